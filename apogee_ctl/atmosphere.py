@@ -1,0 +1,308 @@
+"""US Standard Atmosphere 1976 (0 to 86 km), shifted to the conditions measured at the launch site.
+
+Every property takes the height above the launch site ``h_agl`` [m] as a float, a NumPy array or a
+CasADi symbol, so the same expressions serve simulation, optimisation and identification.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from apogee_ctl._math import if_else, is_symbolic
+from apogee_ctl.errors import ModelError
+
+G0 = 9.80665
+"""Standard gravity [m/s^2]."""
+R_AIR = 287.05287
+"""Specific gas constant of dry air [J/(kg K)]."""
+R_EARTH = 6_356_766.0
+"""Effective earth radius of the 1976 standard, for geopotential height [m]."""
+GAMMA = 1.4
+"""Ratio of specific heats of air [-]."""
+T0, P0 = 288.15, 101_325.0
+"""Sea-level standard temperature [K] and pressure [Pa]."""
+SUTHERLAND_BETA, SUTHERLAND_S = 1.458e-6, 110.4
+"""Sutherland constants [kg/(m s K^0.5)] and [K]."""
+
+LAYER_BASE_H = (0.0, 11_000.0, 20_000.0, 32_000.0, 47_000.0, 51_000.0, 71_000.0)
+"""Geopotential heights of the layer bases [m']."""
+LAYER_LAPSE = (-6.5e-3, 0.0, 1.0e-3, 2.8e-3, 0.0, -2.8e-3, -2.0e-3)
+"""Temperature gradients dT/dH of the layers [K/m']."""
+
+Z_MIN, Z_MAX = -1_000.0, 86_000.0
+"""Geometric altitude range above sea level [m] that the properties are evaluated in."""
+ELEVATION_RANGE = (-500.0, 20_000.0)
+"""Launch-site elevations accepted [m]."""
+
+
+def geopotential(z):
+    """Geopotential height ``H = r0 z / (r0 + z)`` [m'] of the geometric altitude ``z`` [m]."""
+    return R_EARTH * z / (R_EARTH + z)
+
+
+def geometric(H):
+    """Geometric altitude ``z = r0 H / (r0 - H)`` [m] of the geopotential height ``H`` [m']."""
+    return R_EARTH * H / (R_EARTH - H)
+
+
+def _clip(x, lo, hi):
+    if is_symbolic(x):
+        return ca.fmin(ca.fmax(x, lo), hi)
+    out = np.clip(x, lo, hi)
+    return float(out) if np.ndim(out) == 0 else out
+
+
+def _exp(x):
+    return ca.exp(x) if is_symbolic(x) else np.exp(x)
+
+
+def _as_height(h):
+    if is_symbolic(h):
+        return h
+    h = np.asarray(h, dtype=float)
+    return float(h) if h.ndim == 0 else h
+
+
+def _layer_pressure(i, H, H_ref, p_ref, T_base):
+    """Hydrostatic pressure [Pa] at ``H`` inside layer ``i``, from ``p_ref`` at ``H_ref``."""
+    lapse = LAYER_LAPSE[i]
+    if lapse == 0.0:
+        return p_ref * _exp(-G0 * (H - H_ref) / (R_AIR * T_base[i]))
+    T = T_base[i] + lapse * (H - LAYER_BASE_H[i])
+    T_ref = T_base[i] + lapse * (H_ref - LAYER_BASE_H[i])
+    return p_ref * (T / T_ref) ** (-G0 / (R_AIR * lapse))
+
+
+def _layer_of(H):
+    """Index of the layer that holds the float geopotential height ``H``."""
+    return max(i for i, Hb in enumerate(LAYER_BASE_H) if H >= Hb or i == 0)
+
+
+def _base_pressures(T_base, H_ref, p_ref):
+    """Pressures at all layer bases [Pa], integrated layer by layer from ``p_ref`` at ``H_ref``."""
+    n, k = len(LAYER_BASE_H), _layer_of(H_ref)
+    p = [0.0] * n
+    p[k] = _layer_pressure(k, LAYER_BASE_H[k], H_ref, p_ref, T_base)
+    for i in range(k + 1, n):
+        p[i] = _layer_pressure(i - 1, LAYER_BASE_H[i], LAYER_BASE_H[i - 1], p[i - 1], T_base)
+    for i in range(k - 1, -1, -1):
+        p[i] = _layer_pressure(i, LAYER_BASE_H[i], LAYER_BASE_H[i + 1], p[i + 1], T_base)
+    return tuple(p)
+
+
+def _standard_base_temperatures():
+    T = [T0]
+    for i in range(1, len(LAYER_BASE_H)):
+        T.append(T[-1] + LAYER_LAPSE[i - 1] * (LAYER_BASE_H[i] - LAYER_BASE_H[i - 1]))
+    return tuple(T)
+
+
+_T_STD_BASE = _standard_base_temperatures()
+_P_STD_BASE = _base_pressures(_T_STD_BASE, 0.0, P0)
+
+
+def _std_temperature(H):
+    i = _layer_of(H)
+    return _T_STD_BASE[i] + LAYER_LAPSE[i] * (H - LAYER_BASE_H[i])
+
+
+def _std_pressure(H):
+    i = _layer_of(H)
+    return _layer_pressure(i, H, LAYER_BASE_H[i], _P_STD_BASE[i], _T_STD_BASE)
+
+
+def _check_real(value, name):
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ModelError("atmosphere", name, f"expected a number, got {value!r}") from None
+    if not math.isfinite(value):
+        raise ModelError("atmosphere", name, f"expected a finite number, got {value}")
+    return value
+
+
+@dataclass(frozen=True)
+class AirState:
+    """Air at one height: temperature [K], pressure [Pa], density [kg/m^3], speed of sound [m/s],
+    dynamic viscosity [Pa s] and gravity [m/s^2]."""
+
+    temperature: object
+    pressure: object
+    density: object
+    speed_of_sound: object
+    viscosity: object
+    gravity: object
+
+
+@dataclass(frozen=True)
+class Atmosphere:
+    """US Standard Atmosphere 1976, offset to the temperature and pressure measured at the site.
+
+    Offset model: the temperature profile is the 1976 profile shifted by the constant
+    ``dT = T_site - T_std(elevation)``, so every lapse rate is kept; the pressure follows from
+    hydrostatic equilibrium ``dp/dH = -g0 p / (R T(H))`` with that shifted temperature, integrated
+    layer by layer from the measured site pressure. With ``dT = 0`` and
+    ``p_site = p_std(elevation)`` this is the 1976 standard itself.
+
+    Parameters
+    ----------
+    elevation_m : float
+        Launch-site elevation above sea level [m], in [-500, 20000].
+    temperature_K : float or None
+        Air temperature measured at the site [K]; None for the standard value at the elevation.
+    pressure_Pa : float or None
+        Static pressure measured at the site [Pa]; None for the standard value at the elevation.
+    """
+
+    elevation_m: float = 0.0
+    temperature_K: float | None = None
+    pressure_Pa: float | None = None
+    _T_base: tuple = field(init=False, repr=False, compare=False)
+    _p_base: tuple = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        z = _check_real(self.elevation_m, "elevation_m")
+        if not ELEVATION_RANGE[0] <= z <= ELEVATION_RANGE[1]:
+            raise ModelError("atmosphere", "elevation_m",
+                             f"expected {ELEVATION_RANGE[0]:g} to {ELEVATION_RANGE[1]:g} m, got {z:g}")
+        H_site = geopotential(z)
+        T_site = _std_temperature(H_site) if self.temperature_K is None else \
+            _check_real(self.temperature_K, "temperature_K")
+        p_site = _std_pressure(H_site) if self.pressure_Pa is None else \
+            _check_real(self.pressure_Pa, "pressure_Pa")
+        if T_site <= 0.0:
+            raise ModelError("atmosphere", "temperature_K", f"expected > 0 K, got {T_site:g}")
+        if p_site <= 0.0:
+            raise ModelError("atmosphere", "pressure_Pa", f"expected > 0 Pa, got {p_site:g}")
+        dT = T_site - _std_temperature(H_site)
+        T_lowest = min(_std_temperature(geopotential(Z_MIN)), _std_temperature(geopotential(Z_MAX)),
+                       *_T_STD_BASE) + dT
+        if T_lowest <= 0.0:
+            raise ModelError("atmosphere", "temperature_K",
+                             f"site temperature {T_site:g} K shifts the profile below 0 K aloft")
+        T_base = tuple(T + dT for T in _T_STD_BASE)
+        object.__setattr__(self, "elevation_m", z)
+        if self.temperature_K is not None:
+            object.__setattr__(self, "temperature_K", T_site)
+        if self.pressure_Pa is not None:
+            object.__setattr__(self, "pressure_Pa", p_site)
+        object.__setattr__(self, "_T_base", T_base)
+        object.__setattr__(self, "_p_base", _base_pressures(T_base, H_site, p_site))
+
+    @classmethod
+    def standard(cls, elevation_m: float = 0.0) -> Atmosphere:
+        """The 1976 standard atmosphere seen from a site at ``elevation_m`` [m]."""
+        return cls(elevation_m)
+
+    @classmethod
+    def from_site(cls, elevation_m: float, temperature_C: float | None,
+                  pressure_Pa: float | None) -> Atmosphere:
+        """Site conditions as the seed report gives them: ``environment(1400, 35, 86000)``.
+
+        Parameters
+        ----------
+        elevation_m : float
+            Site elevation above sea level [m].
+        temperature_C : float or None
+            Measured air temperature [degC].
+        pressure_Pa : float or None
+            Measured static pressure [Pa].
+        """
+        T = None if temperature_C is None else _check_real(temperature_C, "temperature_C") + 273.15
+        return cls(elevation_m, T, pressure_Pa)
+
+    def _geopotential(self, h_agl):
+        # Numerical guard, not input handling: a solver stepping wildly must not drive the
+        # power laws below to a negative base or overflow, so the altitude is held to the table.
+        z = _clip(_as_height(h_agl) + self.elevation_m, Z_MIN, Z_MAX)
+        return geopotential(z)
+
+    def air(self, h_agl, ceiling_agl_m: float | None = None) -> "AirState":
+        """All properties at once, each layer evaluated once (cheaper in CasADi expressions).
+
+        ``ceiling_agl_m`` drops the layers above that height from the expression (the caller
+        must check its flight stays below it; :mod:`apogee_ctl.simulate` does).
+        """
+        H = self._geopotential(h_agl)
+        n = len(LAYER_BASE_H)
+        if ceiling_agl_m is not None:
+            n = _layer_of(geopotential(self.elevation_m + ceiling_agl_m)) + 1
+        T = self._by_layer(H, lambda i, Hi: self._T_base[i] + LAYER_LAPSE[i] * (Hi - LAYER_BASE_H[i]), n)
+        p = self._by_layer(H, lambda i, Hi: _layer_pressure(i, Hi, LAYER_BASE_H[i], self._p_base[i], self._T_base), n)
+        rho = p / (R_AIR * T)
+        mu = SUTHERLAND_BETA * T**1.5 / (T + SUTHERLAND_S)
+        return AirState(T, p, rho, (GAMMA * R_AIR * T) ** 0.5, mu, self.gravity(h_agl))
+
+    def _by_layer(self, H, of_layer, n=None):
+        """``of_layer(i, H_i)`` with ``H_i`` held inside layer ``i``, selected by ``H``."""
+        n = len(LAYER_BASE_H) if n is None else n
+        bounds = LAYER_BASE_H[1:] + (math.inf,)
+        out = of_layer(n - 1, _clip(H, LAYER_BASE_H[n - 1], math.inf))
+        for i in range(n - 2, -1, -1):
+            lo = -math.inf if i == 0 else LAYER_BASE_H[i]
+            out = if_else(H < bounds[i], of_layer(i, _clip(H, lo, bounds[i])), out)
+        return out
+
+    def temperature(self, h_agl):
+        """Static temperature [K] at ``h_agl`` [m] above the site."""
+        return self._by_layer(self._geopotential(h_agl), lambda i, H:
+                              self._T_base[i] + LAYER_LAPSE[i] * (H - LAYER_BASE_H[i]))
+
+    def pressure(self, h_agl):
+        """Static pressure [Pa] at ``h_agl`` [m] above the site."""
+        return self._by_layer(self._geopotential(h_agl), lambda i, H: _layer_pressure(
+            i, H, LAYER_BASE_H[i], self._p_base[i], self._T_base))
+
+    def density(self, h_agl):
+        """Air density [kg/m^3] at ``h_agl`` [m] above the site (ideal gas)."""
+        return self.pressure(h_agl) / (R_AIR * self.temperature(h_agl))
+
+    def speed_of_sound(self, h_agl):
+        """Speed of sound [m/s] at ``h_agl`` [m] above the site."""
+        T = self.temperature(h_agl)
+        return (GAMMA * R_AIR * T) ** 0.5
+
+    def viscosity(self, h_agl):
+        """Dynamic viscosity [Pa s] at ``h_agl`` [m] above the site (Sutherland's law)."""
+        T = self.temperature(h_agl)
+        return SUTHERLAND_BETA * T ** 1.5 / (T + SUTHERLAND_S)
+
+    def kinematic_viscosity(self, h_agl):
+        """Kinematic viscosity [m^2/s] at ``h_agl`` [m] above the site."""
+        return self.viscosity(h_agl) / self.density(h_agl)
+
+    def gravity(self, h_agl):
+        """Gravitational acceleration [m/s^2] at ``h_agl`` [m] above the site (inverse square)."""
+        z = _clip(_as_height(h_agl) + self.elevation_m, Z_MIN, Z_MAX)
+        return G0 * (R_EARTH / (R_EARTH + z)) ** 2
+
+    def height_from_pressure(self, pressure_Pa):
+        """Height above the site [m] at which the static pressure is ``pressure_Pa`` [Pa].
+
+        The exact inverse of :meth:`pressure`, layer by layer; NumPy only (turns a barometer log
+        into altitude). Pressures outside the table are extrapolated with the end layers.
+
+        Parameters
+        ----------
+        pressure_Pa : float or array_like
+            Static pressure [Pa], > 0.
+        """
+        p = np.asarray(pressure_Pa, dtype=float)
+        if np.any(~(p > 0.0)):
+            raise ModelError("height_from_pressure", "pressure_Pa", "expected pressures > 0 Pa")
+        p_base = np.asarray(self._p_base)
+        layer = np.clip(np.searchsorted(-p_base, -p, side="right") - 1, 0, len(p_base) - 1)
+        H = np.empty_like(p)
+        for i, lapse in enumerate(LAYER_LAPSE):
+            sel = layer == i
+            ratio = p[sel] / p_base[i]
+            if lapse == 0.0:
+                H[sel] = LAYER_BASE_H[i] - R_AIR * self._T_base[i] / G0 * np.log(ratio)
+            else:
+                T = self._T_base[i] * ratio ** (-R_AIR * lapse / G0)
+                H[sel] = LAYER_BASE_H[i] + (T - self._T_base[i]) / lapse
+        h = geometric(H) - self.elevation_m
+        return float(h) if h.ndim == 0 else h

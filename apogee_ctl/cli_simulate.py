@@ -1,0 +1,62 @@
+"""``apogee-ctl simulate MODEL.toml``: one flight, rail to apogee."""
+from __future__ import annotations
+
+import json
+import math
+
+from .config import load_rocket
+from .dynamics import FlightModel
+from .errors import ModelError
+from .simulate import BrakeSchedule, BrakeStep, simulate
+
+
+def add_parser(sub):
+    """Register the sub-command."""
+    p = sub.add_parser("simulate", help="simulate one flight to apogee")
+    p.add_argument("model", help="rocket TOML file")
+    p.add_argument("--brake-angle", type=float, metavar="DEG", help="deploy the brakes to DEG ...")
+    p.add_argument("--brake-at", type=float, metavar="S", help="... at S seconds after ignition")
+    p.add_argument("--brake-schedule", metavar="CSV", help="brake schedule: rows t_s, angle_deg")
+    p.add_argument("--dt", type=float, default=0.01, help="RK4 step [s] (default 0.01)")
+    p.add_argument("--json", metavar="OUT", help="write the summary as JSON")
+    p.add_argument("--csv", metavar="OUT", help="write every sample as CSV")
+    p.add_argument("--plot", metavar="DIR", help="write the flight plots into DIR")
+    return p
+
+
+def brake_from_args(args, model):
+    """The brake command the options describe (or None)."""
+    if args.brake_schedule and (args.brake_angle is not None or args.brake_at is not None):
+        raise ModelError("command line", "--brake-schedule", "give either a schedule or --brake-angle/--brake-at")
+    if args.brake_schedule:
+        return BrakeSchedule.from_csv(args.brake_schedule)
+    if (args.brake_angle is None) != (args.brake_at is None):
+        raise ModelError("command line", "--brake-angle/--brake-at", "give both, or neither")
+    if args.brake_angle is not None:
+        if not math.isfinite(args.brake_at) or args.brake_at < 0:
+            raise ModelError("command line", "--brake-at", "expected a time >= 0 s")
+        cmd = BrakeStep(args.brake_angle, args.brake_at)
+        cmd.check(model, "--brake-angle")
+        return cmd
+    return None
+
+
+def run(args) -> int:
+    """Run the sub-command."""
+    if not (0 < args.dt <= 0.05):
+        raise ModelError("command line", "--dt", "expected a step in (0, 0.05] s")
+    model = FlightModel.from_config(load_rocket(args.model))
+    res = simulate(model, brake=brake_from_args(args, model), dt=args.dt)
+    summ = res.summary()
+    width = max(len(k) for k in summ)
+    for k, v in summ.items():
+        print(f"{k:<{width}}  {v:.4f}" if isinstance(v, float) else f"{k:<{width}}  {v}")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(summ, fh, indent=2)
+    if args.csv:
+        res.to_csv(args.csv)
+    if args.plot:
+        for path in res.plot(args.plot):
+            print(f"wrote {path}")
+    return 0

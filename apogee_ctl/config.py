@@ -1,0 +1,467 @@
+"""Rocket description files: a TOML schema, read strictly into frozen dataclasses.
+
+Every key is known: an unknown key, a missing required key, a wrong type or a value outside
+its range raises :class:`~apogee_ctl.errors.ModelError` naming the file and the key path.
+The schema is documented for users in ``models/README.md``; positions are measured from the
+nose tip, positive towards the tail [m].
+"""
+from __future__ import annotations
+
+import csv
+import math
+import tomllib
+from dataclasses import MISSING, dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+from .errors import ModelError
+
+NOSE_SHAPES = ("ogive", "tangent_ogive", "von_karman", "cone")
+
+
+@dataclass(frozen=True)
+class Body:
+    """Body tube. ``length_m``: nose tip to aft end [m]; ``diameter_m``: reference diameter [m]."""
+
+    length_m: float
+    diameter_m: float
+
+
+@dataclass(frozen=True)
+class Nose:
+    """Nose cone: ``shape`` one of ogive, tangent_ogive, von_karman, cone; ``length_m`` [m]."""
+
+    shape: str
+    length_m: float
+
+
+@dataclass(frozen=True)
+class Boattail:
+    """Conical boat-tail ending at the aft end: ``length_m`` [m], ``aft_diameter_m`` [m]."""
+
+    length_m: float
+    aft_diameter_m: float
+
+
+@dataclass(frozen=True)
+class Fins:
+    """Trapezoidal fin set.
+
+    ``position_m`` is the root leading edge from the nose tip [m]; ``sweep_deg`` the leading-edge
+    sweep [deg]; ``cant_deg`` a fin cant (roll forcing) [deg].
+    """
+
+    count: int
+    root_chord_m: float
+    tip_chord_m: float
+    span_m: float
+    sweep_deg: float
+    thickness_m: float
+    position_m: float
+    cant_deg: float = 0.0
+
+
+@dataclass(frozen=True)
+class Mass:
+    """Mass properties of the rocket without propellant.
+
+    ``includes_motor_casing``: whether ``mass_kg``, ``cm_m`` and the inertias already include the
+    empty motor casing (the seed's Figure 14 convention) or exclude the whole motor.
+    Inertias are about the centre of mass [kg m^2]; ``cm_m`` from the nose tip [m].
+    """
+
+    mass_kg: float
+    ixx_kg_m2: float
+    iyy_kg_m2: float
+    cm_m: float
+    includes_motor_casing: bool = False
+
+
+@dataclass(frozen=True)
+class GrainSpec:
+    """Propellant grain as one hollow cylinder (several grains: total length, sum of masses)."""
+
+    outer_radius_m: float
+    inner_radius_m: float
+    length_m: float
+    density_kg_m3: float
+    center_from_nozzle_m: float
+
+
+@dataclass(frozen=True)
+class MotorSpec:
+    """Motor: RASP ``file`` (relative to the TOML), nozzle exit ``nozzle_position_m`` from the tip.
+
+    ``casing_mass_kg`` defaults to the file's total minus propellant mass; the casing's centre of
+    mass ``casing_cm_from_nozzle_m`` defaults to half the motor length; its inertias default to a
+    thin-walled tube of the motor's diameter and length.
+    """
+
+    file: str
+    nozzle_position_m: float
+    casing_mass_kg: float | None = None
+    casing_cm_from_nozzle_m: float | None = None
+    casing_ixx_kg_m2: float | None = None
+    casing_iyy_kg_m2: float | None = None
+    grain: GrainSpec | None = None
+
+
+@dataclass(frozen=True)
+class LaunchLug:
+    """Launch lug or rail button, a pin protruding from the body (seed section 3.4)."""
+
+    height_m: float
+    diameter_m: float
+    count: int = 1
+
+
+@dataclass(frozen=True)
+class AirBrakes:
+    """Air-brake plates (seed section 3.5.1).
+
+    ``position_m``: plate centre from the nose tip [m]; ``width_m``, ``height_m`` of one plate [m];
+    ``cd0``: drag coefficient of one plate normal to the flow, referred to its area;
+    ``max_angle_deg``; ``rate_deg_s``: servo rate limit; ``azimuth_deg`` of the first plate.
+    """
+
+    count: int
+    width_m: float
+    height_m: float
+    position_m: float
+    cd0: float
+    max_angle_deg: float
+    rate_deg_s: float
+    azimuth_deg: float = 0.0
+
+
+@dataclass(frozen=True)
+class Ailerons:
+    """Ailerons on every fin (seed section 3.5.2): chord ratio c_f/c, span, limit, effectiveness."""
+
+    chord_ratio: float
+    span_m: float
+    max_deflection_deg: float
+    effectiveness_factor: float = 1.0
+
+
+@dataclass(frozen=True)
+class Table:
+    """A numeric table read from CSV or inline: ``columns`` names, ``rows`` of floats."""
+
+    columns: tuple[str, ...]
+    rows: tuple[tuple[float, ...], ...]
+    source: str
+
+    def column(self, name: str) -> tuple[float, ...]:
+        """The named column as a tuple."""
+        i = self.columns.index(name)
+        return tuple(r[i] for r in self.rows)
+
+
+@dataclass(frozen=True)
+class Aero:
+    """Optional aerodynamic overrides. ``drag_table_power_off``/``_on``: Mach -> Cd, replacing the
+    build-up; ``brake_drag_table``: (deployment level 0-1, Mach) -> Cd referred to the body
+    cross-section, replacing the plate law; ``body_lift_k``: Galejs' K (eq. 9)."""
+
+    drag_table_power_off: Table | None = None
+    drag_table_power_on: Table | None = None
+    brake_drag_table: Table | None = None
+    body_lift_k: float = 1.1
+
+
+@dataclass(frozen=True)
+class Site:
+    """Launch site and rail. ``rail_angle_deg``: elevation of the rail above the horizon (0, 90];
+    ``heading_deg``: azimuth of the launch direction, clockwise from north. Temperature and
+    pressure measured at the pad; omitted = standard atmosphere at that elevation."""
+
+    elevation_m: float
+    rail_length_m: float
+    rail_angle_deg: float
+    heading_deg: float = 0.0
+    temperature_C: float | None = None
+    pressure_Pa: float | None = None
+
+
+@dataclass(frozen=True)
+class Wind:
+    """Wind the air moves with: constant east/north components [m/s], plus an optional table of
+    altitude AGL [m] -> u (east), v (north) [m/s] that replaces the constant when given."""
+
+    u_mps: float = 0.0
+    v_mps: float = 0.0
+    profile: Table | None = None
+
+
+@dataclass(frozen=True)
+class RocketConfig:
+    """A whole rocket description, as read from one TOML file."""
+
+    name: str
+    body: Body
+    nose: Nose
+    fins: Fins
+    mass: Mass
+    motor: MotorSpec
+    site: Site
+    wind: Wind = field(default_factory=Wind)
+    boattail: Boattail | None = None
+    launch_lug: LaunchLug | None = None
+    air_brakes: AirBrakes | None = None
+    ailerons: Ailerons | None = None
+    aero: Aero = field(default_factory=Aero)
+    description: str = ""
+    source: str = "<memory>"
+
+    @property
+    def base_dir(self) -> Path:
+        """Folder relative paths in the file are resolved against."""
+        return Path(self.source).resolve().parent
+
+    def motor_path(self) -> Path:
+        """Absolute path of the motor's RASP file."""
+        p = Path(self.motor.file)
+        return p if p.is_absolute() else self.base_dir / p
+
+    def with_changes(self, **sections) -> "RocketConfig":
+        """A copy with whole sections replaced (e.g. ``fins=replace(cfg.fins, span_m=0.2)``)."""
+        out = replace(self, **sections)
+        validate(out)
+        return out
+
+
+# ---------------------------------------------------------------------------------------------
+# reading
+
+_SECTIONS = {
+    "body": Body, "nose": Nose, "boattail": Boattail, "fins": Fins, "mass": Mass,
+    "motor": MotorSpec, "launch_lug": LaunchLug, "air_brakes": AirBrakes, "ailerons": Ailerons,
+    "aero": Aero, "site": Site, "wind": Wind,
+}
+_REQUIRED_SECTIONS = ("body", "nose", "fins", "mass", "motor", "site")
+_TABLE_FIELDS = {
+    ("aero", "drag_table_power_off"): ("mach", "cd"),
+    ("aero", "drag_table_power_on"): ("mach", "cd"),
+    ("aero", "brake_drag_table"): ("deployment_level", "mach", "cd"),
+    ("wind", "profile"): ("altitude_m", "u_mps", "v_mps"),
+}
+
+
+def _type_ok(value: Any, annotation: str) -> bool:
+    if "bool" in annotation:
+        return isinstance(value, bool)
+    if annotation.startswith("int"):
+        return isinstance(value, int) and not isinstance(value, bool)
+    if "float" in annotation:
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if "str" in annotation:
+        return isinstance(value, str)
+    return True
+
+
+def _read_table(src: str, key: str, value: Any, columns: tuple[str, ...], base: Path) -> Table:
+    """A table given as a CSV path (header optional) or an inline list of rows."""
+    if isinstance(value, str):
+        path = Path(value) if Path(value).is_absolute() else base / value
+        if not path.is_file():
+            raise ModelError(src, key, f"table file {value!r} not found")
+        rows = []
+        with open(path, newline="") as fh:
+            for n, raw in enumerate(csv.reader(fh), start=1):
+                cells = [c.strip() for c in raw if c.strip() != ""]
+                if not cells or cells[0].startswith("#"):
+                    continue
+                try:
+                    rows.append(tuple(float(c) for c in cells))
+                except ValueError:
+                    if rows:
+                        raise ModelError(str(path), f"line {n}", f"expected {len(columns)} numbers") from None
+                    continue  # a header line
+                if len(cells) != len(columns):
+                    raise ModelError(str(path), f"line {n}", f"expected {len(columns)} columns {columns}, found {len(cells)}")
+        origin = str(path)
+    elif isinstance(value, list):
+        rows = []
+        for n, r in enumerate(value):
+            if not isinstance(r, list) or len(r) != len(columns) or not all(_type_ok(c, "float") for c in r):
+                raise ModelError(src, f"{key}[{n}]", f"expected a row of {len(columns)} numbers {columns}")
+            rows.append(tuple(float(c) for c in r))
+        origin = f"{src}:{key}"
+    else:
+        raise ModelError(src, key, "expected a CSV file name or a list of rows")
+    if len(rows) < 2:
+        raise ModelError(origin, key, "a table needs at least two rows")
+    return Table(columns=columns, rows=tuple(rows), source=origin)
+
+
+def _build(src: str, prefix: str, cls, data: Any, base: Path):
+    if not isinstance(data, dict):
+        raise ModelError(src, prefix, "expected a table of keys")
+    known = {f.name: f for f in fields(cls)}
+    for k in data:
+        if k not in known:
+            raise ModelError(src, f"{prefix}.{k}", f"unknown key (known: {', '.join(sorted(known))})")
+    kwargs = {}
+    for name, f in known.items():
+        key = f"{prefix}.{name}"
+        if name not in data:
+            if f.default is not MISSING or f.default_factory is not MISSING:
+                continue
+            raise ModelError(src, key, "required key missing")
+        value = data[name]
+        if (prefix, name) in _TABLE_FIELDS:
+            kwargs[name] = _read_table(src, key, value, _TABLE_FIELDS[(prefix, name)], base)
+        elif cls is MotorSpec and name == "grain":
+            kwargs[name] = _build(src, key, GrainSpec, value, base)
+        else:
+            ann = str(f.type)
+            if not _type_ok(value, ann):
+                raise ModelError(src, key, f"expected {ann.replace(' | None', '')}, found {value!r}")
+            kwargs[name] = float(value) if "float" in ann and not isinstance(value, bool) else value
+    return cls(**kwargs)
+
+
+def load_rocket(path: str | Path) -> RocketConfig:
+    """Read and validate a rocket TOML file.
+
+    Raises
+    ------
+    ModelError
+        On any unknown, missing, mistyped or out-of-range key, naming the file and the key.
+    """
+    src = str(path)
+    p = Path(path)
+    if not p.is_file():
+        raise ModelError(src, "file", "not found")
+    try:
+        data = tomllib.loads(p.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ModelError(src, "TOML", str(exc)) from None
+    return rocket_from_dict(data, src)
+
+
+def rocket_from_dict(data: dict, src: str = "<memory>") -> RocketConfig:
+    """Build a validated :class:`RocketConfig` from the parsed TOML dictionary."""
+    base = Path(src).resolve().parent if src != "<memory>" else Path.cwd()
+    top = {"name", "description", *_SECTIONS}
+    for k in data:
+        if k not in top:
+            raise ModelError(src, k, f"unknown key (known: {', '.join(sorted(top))})")
+    for k in _REQUIRED_SECTIONS + ("name",):
+        if k not in data:
+            raise ModelError(src, k, "required section missing")
+    if not isinstance(data["name"], str):
+        raise ModelError(src, "name", "expected a string")
+    kwargs = {k: _build(src, k, cls, data[k], base) for k, cls in _SECTIONS.items() if k in data}
+    cfg = RocketConfig(name=data["name"], description=str(data.get("description", "")), source=src, **kwargs)
+    validate(cfg)
+    return cfg
+
+
+def _positive(src, key, v, allow_zero=False):
+    if v is None:
+        return
+    if not (v > 0 or (allow_zero and v == 0)) or not math.isfinite(v):
+        raise ModelError(src, key, f"expected a {'non-negative' if allow_zero else 'positive'} number, found {v}")
+
+
+def validate(cfg: RocketConfig) -> None:
+    """Check ranges and geometric consistency; raise :class:`ModelError` on the first problem."""
+    s = cfg.source
+    b, n, fi, m, mo, si = cfg.body, cfg.nose, cfg.fins, cfg.mass, cfg.motor, cfg.site
+    for sec, obj in (("body", b), ("nose", n), ("fins", fi), ("mass", m), ("motor", mo), ("site", si)):
+        for f in fields(obj):
+            v = getattr(obj, f.name)
+            if isinstance(v, float) and not math.isfinite(v):
+                raise ModelError(s, f"{sec}.{f.name}", f"expected a finite number, found {v}")
+    _positive(s, "body.length_m", b.length_m)
+    _positive(s, "body.diameter_m", b.diameter_m)
+    if n.shape not in NOSE_SHAPES:
+        raise ModelError(s, "nose.shape", f"expected one of {', '.join(NOSE_SHAPES)}, found {n.shape!r}")
+    _positive(s, "nose.length_m", n.length_m)
+    if n.length_m >= b.length_m:
+        raise ModelError(s, "nose.length_m", "expected a nose shorter than body.length_m")
+    if cfg.boattail:
+        _positive(s, "boattail.length_m", cfg.boattail.length_m)
+        _positive(s, "boattail.aft_diameter_m", cfg.boattail.aft_diameter_m)
+        if cfg.boattail.aft_diameter_m >= b.diameter_m:
+            raise ModelError(s, "boattail.aft_diameter_m", "expected less than body.diameter_m")
+        if n.length_m + cfg.boattail.length_m >= b.length_m:
+            raise ModelError(s, "boattail.length_m", "nose and boat-tail longer than the body")
+    if fi.count < 3 or fi.count > 8:
+        raise ModelError(s, "fins.count", f"expected 3 to 8 fins, found {fi.count}")
+    for k in ("root_chord_m", "span_m", "thickness_m"):
+        _positive(s, f"fins.{k}", getattr(fi, k))
+    _positive(s, "fins.tip_chord_m", fi.tip_chord_m, allow_zero=True)
+    if not -80 < fi.sweep_deg < 80:
+        raise ModelError(s, "fins.sweep_deg", f"expected a sweep in (-80, 80) deg, found {fi.sweep_deg}")
+    if not 0 < fi.position_m <= b.length_m - fi.root_chord_m + 1e-9:
+        raise ModelError(s, "fins.position_m", f"expected the fin root within the body (0, {b.length_m - fi.root_chord_m:.4g}] m")
+    if abs(fi.cant_deg) > 10:
+        raise ModelError(s, "fins.cant_deg", "expected a cant within +-10 deg")
+    _positive(s, "mass.mass_kg", m.mass_kg)
+    _positive(s, "mass.ixx_kg_m2", m.ixx_kg_m2)
+    _positive(s, "mass.iyy_kg_m2", m.iyy_kg_m2)
+    if not 0 < m.cm_m < b.length_m:
+        raise ModelError(s, "mass.cm_m", f"centre of mass {m.cm_m} m lies outside the body (0, {b.length_m}) m")
+    if not 0 < mo.nozzle_position_m <= b.length_m + 0.2:
+        raise ModelError(s, "motor.nozzle_position_m", f"expected the nozzle within (0, {b.length_m + 0.2:.4g}] m")
+    for k in ("casing_mass_kg", "casing_ixx_kg_m2", "casing_iyy_kg_m2"):
+        _positive(s, f"motor.{k}", getattr(mo, k), allow_zero=True)
+    _positive(s, "motor.casing_cm_from_nozzle_m", mo.casing_cm_from_nozzle_m, allow_zero=True)
+    if mo.grain:
+        g = mo.grain
+        for k in ("outer_radius_m", "length_m", "density_kg_m3", "center_from_nozzle_m"):
+            _positive(s, f"motor.grain.{k}", getattr(g, k))
+        if not 0 <= g.inner_radius_m < g.outer_radius_m:
+            raise ModelError(s, "motor.grain.inner_radius_m", "expected 0 <= inner radius < outer radius")
+    if cfg.launch_lug:
+        _positive(s, "launch_lug.height_m", cfg.launch_lug.height_m)
+        _positive(s, "launch_lug.diameter_m", cfg.launch_lug.diameter_m)
+        if cfg.launch_lug.count < 1:
+            raise ModelError(s, "launch_lug.count", "expected at least 1")
+    ab = cfg.air_brakes
+    if ab:
+        if ab.count < 1:
+            raise ModelError(s, "air_brakes.count", "expected at least one plate")
+        for k in ("width_m", "height_m", "cd0", "rate_deg_s"):
+            _positive(s, f"air_brakes.{k}", getattr(ab, k))
+        if not 0 < ab.max_angle_deg <= 90:
+            raise ModelError(s, "air_brakes.max_angle_deg", f"expected (0, 90] deg, found {ab.max_angle_deg}")
+        if not 0 < ab.position_m < b.length_m:
+            raise ModelError(s, "air_brakes.position_m", "expected a position within the body")
+    al = cfg.ailerons
+    if al:
+        if not 0 < al.chord_ratio < 1:
+            raise ModelError(s, "ailerons.chord_ratio", "expected a ratio in (0, 1)")
+        _positive(s, "ailerons.span_m", al.span_m)
+        if al.span_m > fi.span_m:
+            raise ModelError(s, "ailerons.span_m", "expected at most fins.span_m")
+        if not 0 < al.max_deflection_deg <= 30:
+            raise ModelError(s, "ailerons.max_deflection_deg", "expected (0, 30] deg")
+        _positive(s, "ailerons.effectiveness_factor", al.effectiveness_factor)
+    _positive(s, "aero.body_lift_k", cfg.aero.body_lift_k, allow_zero=True)
+    for key in ("drag_table_power_off", "drag_table_power_on"):
+        t = getattr(cfg.aero, key)
+        if t is not None:
+            mach = t.column("mach")
+            if any(b2 <= a2 for a2, b2 in zip(mach, mach[1:])):
+                raise ModelError(t.source, f"aero.{key}", "expected Mach strictly increasing")
+            if any(c < 0 for c in t.column("cd")):
+                raise ModelError(t.source, f"aero.{key}", "expected non-negative Cd")
+    if cfg.aero.brake_drag_table is not None and ab is None:
+        raise ModelError(s, "aero.brake_drag_table", "given without an [air_brakes] section")
+    if not -500 <= si.elevation_m <= 6000:
+        raise ModelError(s, "site.elevation_m", "expected -500 to 6000 m")
+    _positive(s, "site.rail_length_m", si.rail_length_m)
+    if not 0 < si.rail_angle_deg <= 90:
+        raise ModelError(s, "site.rail_angle_deg", f"expected an elevation in (0, 90] deg, found {si.rail_angle_deg}")
+    if si.temperature_C is not None and not -90 < si.temperature_C < 60:
+        raise ModelError(s, "site.temperature_C", "expected -90 to 60 C")
+    if si.pressure_Pa is not None and not 30000 < si.pressure_Pa < 110000:
+        raise ModelError(s, "site.pressure_Pa", "expected 30000 to 110000 Pa")
+    if cfg.wind.profile is not None:
+        alt = cfg.wind.profile.column("altitude_m")
+        if any(b2 <= a2 for a2, b2 in zip(alt, alt[1:])):
+            raise ModelError(cfg.wind.profile.source, "wind.profile", "expected altitude strictly increasing")

@@ -1,0 +1,456 @@
+"""The flight model, written once: 6-DoF rigid-body dynamics with the section-3 aerodynamics.
+
+One CasADi function ``f(t, x, u, p) -> xdot`` (seed section 4.2, eqs. 50-70) and one output
+function ``y(t, x, u, p)`` of logged quantities built from the same expressions. Everything else
+(simulator, brake NLP, MPC, linearisation, identification) calls these.
+
+Frames: world ENU (x east, y north, z up, origin at the centre of mass on the pad); body x
+along the axis towards the nose. ``t`` is the time since ignition [s].
+
+Deviations from the seed, each for a reason:
+- velocity and body rates are states instead of the momenta P, L: with a varying mass,
+  dP/dt = F (eq. 59) credits the rocket with the momentum of the ejected propellant; m dv/dt = F
+  (thrust includes the jet) does not.
+- the angle of attack is taken at the centre of pressure (eqs. 55-58); the damping of eq. 20 is
+  then used without its part about the centre of pressure (parallel-axis split:
+  sum C_i (x_i - x_cm)^2 = C (x_cp - x_cm)^2 + sum C_i (x_i - x_cp)^2), which the velocity at the
+  centre of pressure already produces. Rotational damping is counted once, as in eq. 20.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from . import aero
+from .atmosphere import Atmosphere
+from .config import RocketConfig
+from .geometry import Geometry
+from .motor import Grain, Motor, read_eng
+
+CEILING_AGL_M = 20000.0  #: the model's atmosphere reaches this height above the pad [m]
+EPS_SPEED = 1e-6  #: [m/s] floor inside square roots: derivatives stay finite at zero airspeed
+
+
+@dataclass(frozen=True)
+class Signal:
+    """A named state, input, parameter or output with its unit and meaning."""
+
+    name: str
+    unit: str
+    doc: str
+    default: float = 0.0
+
+
+STATES = (
+    Signal("x", "m", "east position of the centre of mass"),
+    Signal("y", "m", "north position"),
+    Signal("z", "m", "height above the pad (AGL)"),
+    Signal("vx", "m/s", "east velocity"),
+    Signal("vy", "m/s", "north velocity"),
+    Signal("vz", "m/s", "vertical velocity"),
+    Signal("qw", "-", "attitude quaternion body->world, scalar part"),
+    Signal("qx", "-", "quaternion x"),
+    Signal("qy", "-", "quaternion y"),
+    Signal("qz", "-", "quaternion z"),
+    Signal("p", "rad/s", "roll rate (body x)"),
+    Signal("q", "rad/s", "pitch rate (body y)"),
+    Signal("r", "rad/s", "yaw rate (body z)"),
+)
+INPUTS = (
+    Signal("brake_angle", "rad", "air-brake plate angle from the body surface"),
+    Signal("aileron", "rad", "aileron deflection, positive = positive roll moment"),
+)
+#: Model parameters: their defaults mean "nominal", so dispersion and identification change
+#: them without touching the equations.
+PARAMS = (
+    Signal("drag_scale", "-", "multiplier on the body axial-force coefficient C_A", 1.0),
+    Signal("cn_scale", "-", "multiplier on the normal-force coefficient C_N", 1.0),
+    Signal("xcp_scale", "-", "multiplier on the centre-of-pressure distance from the tip", 1.0),
+    Signal("thrust_scale", "-", "multiplier on thrust (same propellant mass)", 1.0),
+    Signal("dry_mass_scale", "-", "multiplier on mass and inertia without propellant", 1.0),
+    Signal("wind_u", "m/s", "east wind added to the file's wind", 0.0),
+    Signal("wind_v", "m/s", "north wind added to the file's wind", 0.0),
+    Signal("brake_cd0_scale", "-", "multiplier on the brake plate C_D0", 1.0),
+    Signal("brake_angle_k", "-", "brake C_D0 slope with angle: C_D0 (1 + k (theta/theta_max - 1/2))", 0.0),
+    Signal("drag_mach_k", "-", "drag rise: C_A (1 + k M^2)", 0.0),
+    Signal("rail_angle_delta", "rad", "added to the rail elevation", 0.0),
+    Signal("heading_delta", "rad", "added to the launch heading", 0.0),
+    Signal("thrust_misalign", "rad", "angle of the thrust line from the body axis", 0.0),
+    Signal("thrust_misalign_azimuth", "rad", "body azimuth of the misalignment", 0.0),
+    Signal("fin_cant", "rad", "fin cant added to the file's", 0.0),
+    Signal("aileron_eff_scale", "-", "multiplier on aileron effectiveness", 1.0),
+)
+OUTPUTS = (
+    Signal("altitude_agl", "m", "height of the centre of mass above the pad"),
+    Signal("speed", "m/s", "airspeed"),
+    Signal("mach", "-", "Mach number"),
+    Signal("reynolds", "-", "Reynolds number on the body length"),
+    Signal("dynamic_pressure", "Pa", "q = rho V^2 / 2"),
+    Signal("alpha", "rad", "angle of attack at the centre of pressure"),
+    Signal("cd", "-", "axial-force coefficient of the body, C_A"),
+    Signal("cd_brakes", "-", "axial coefficient of the brakes on A_ref"),
+    Signal("cn_alpha", "1/rad", "normal-force slope C_N/alpha"),
+    Signal("xcp", "m", "centre of pressure from the tip"),
+    Signal("xcm", "m", "centre of mass from the tip"),
+    Signal("static_margin_cal", "cal", "(x_cp - x_cm)/d with body lift"),
+    Signal("static_margin_cal_no_body_lift", "cal", "same without body lift (eq. 9 off)"),
+    Signal("brake_angle", "rad", "air-brake angle"),
+    Signal("thrust", "N", "thrust"),
+    Signal("mass", "kg", "total mass"),
+    Signal("accel_axial", "m/s^2", "specific force along the body axis (accelerometer, +g on the pad)"),
+    Signal("rail_travel", "m", "distance travelled along the rail"),
+    Signal("pitch_damping", "N m s", "pitch damping coefficient, eq. 20 + eq. 21"),
+    Signal("roll_moment", "N m", "roll moment of ailerons and cant"),
+    Signal("drag_force", "N", "total axial force (body + brakes)"),
+)
+
+
+def names(signals) -> list[str]:
+    """The names of a tuple of :class:`Signal`."""
+    return [s.name for s in signals]
+
+
+def quat_to_dcm(q):
+    """Rotation matrix body->world of quaternion ``q = (w, x, y, z)``."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    return ca.vertcat(
+        ca.horzcat(1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
+        ca.horzcat(2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
+        ca.horzcat(2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)),
+    )
+
+
+def quat_rate(q, w):
+    """dq/dt = q (x) (0, w) / 2 with body rates ``w`` (eqs. 52-54 in the body frame)."""
+    qw, qv = q[0], q[1:4]
+    return 0.5 * ca.vertcat(-ca.dot(qv, w), qw * w + ca.cross(qv, w))
+
+
+def launch_quaternion(elevation, heading):
+    """Attitude on the rail: body x at ``elevation`` above the horizon, towards ``heading``
+    (clockwise from north) [rad]. Yaw about z by 90 deg - heading, then pitch up."""
+    a = math.pi / 2 - heading
+    qz = ca.vertcat(ca.cos(a / 2), 0, 0, ca.sin(a / 2))
+    qy = ca.vertcat(ca.cos(-elevation / 2), 0, ca.sin(-elevation / 2), 0)
+    w1, v1, w2, v2 = qz[0], qz[1:4], qy[0], qy[1:4]
+    return ca.vertcat(w1 * w2 - ca.dot(v1, v2), w1 * v2 + w2 * v1 + ca.cross(v1, v2))
+
+
+def rail_direction(elevation, heading):
+    """Unit vector along the rail (world)."""
+    return ca.vertcat(ca.cos(elevation) * ca.sin(heading), ca.cos(elevation) * ca.cos(heading), ca.sin(elevation))
+
+
+@dataclass(frozen=True)
+class MassProperties:
+    """Mass [kg], centre of mass from the tip [m], axial and transverse inertia about it [kg m^2]."""
+
+    mass: object
+    xcm: object
+    ixx: object
+    iyy: object
+
+
+def mass_properties(cfg: RocketConfig, motor: Motor, t, dry_scale=1.0) -> MassProperties:
+    """Rocket + motor casing + burning hollow-cylinder grain (section 4.2, eq. 49)."""
+    m, mo, eng = cfg.mass, cfg.motor, motor.eng
+    parts = [(m.mass_kg * dry_scale, m.cm_m, m.ixx_kg_m2 * dry_scale, m.iyy_kg_m2 * dry_scale)]
+    noz = mo.nozzle_position_m
+    if not m.includes_motor_casing:
+        mc = mo.casing_mass_kg if mo.casing_mass_kg is not None else motor.casing_mass_kg
+        xc = noz - (mo.casing_cm_from_nozzle_m if mo.casing_cm_from_nozzle_m is not None else eng.length_m / 2)
+        rc = eng.diameter_m / 2
+        ixx = mo.casing_ixx_kg_m2 if mo.casing_ixx_kg_m2 is not None else mc * rc * rc
+        iyy = mo.casing_iyy_kg_m2 if mo.casing_iyy_kg_m2 is not None else mc * (rc * rc / 2 + eng.length_m**2 / 12)
+        parts.append((mc, xc, ixx, iyy))
+    mp = motor.propellant_mass(t)
+    ia, it = motor.propellant_inertia(t)
+    parts.append((mp, noz - motor.grain.center_from_nozzle_m, ia, it))
+    mass = sum(p[0] for p in parts)
+    xcm = sum(p[0] * p[1] for p in parts) / mass
+    ixx = sum(p[2] for p in parts)
+    iyy = sum(p[3] + p[0] * (p[1] - xcm) ** 2 for p in parts)
+    return MassProperties(mass, xcm, ixx, iyy)
+
+
+def build_motor(cfg: RocketConfig) -> Motor:
+    """The motor of ``cfg`` with its grain (the file's, or the documented default)."""
+    eng = read_eng(cfg.motor_path())
+    g = cfg.motor.grain
+    grain = Grain(g.outer_radius_m, g.inner_radius_m, g.length_m, g.density_kg_m3, g.center_from_nozzle_m) \
+        if g else Grain.default_for(eng)
+    return Motor.from_eng(eng, grain)
+
+
+def build_atmosphere(cfg: RocketConfig) -> Atmosphere:
+    """The site's atmosphere (1976 standard offset to the measured temperature and pressure)."""
+    s = cfg.site
+    t_k = s.temperature_C + 273.15 if s.temperature_C is not None else None
+    return Atmosphere(s.elevation_m, t_k, s.pressure_Pa)
+
+
+@dataclass(frozen=True)
+class FlightModel:
+    """The frozen flight model of one rocket: symbols, functions and names with units.
+
+    Build with :meth:`FlightModel.from_config`. ``f(t, x, u, p)`` gives dx/dt; ``y(t, x, u, p)``
+    the outputs named in :data:`OUTPUTS`; ``x0(p)`` the state on the pad.
+    """
+
+    cfg: RocketConfig
+    geo: Geometry
+    motor: Motor
+    atmosphere: Atmosphere
+    f: ca.Function
+    y: ca.Function
+    x0_fn: ca.Function
+    stability: ca.Function
+    f_coast: ca.Function
+    p_default: np.ndarray
+    brake_max: float
+    aileron_max: float
+    rail_length: float
+    state_names: tuple = tuple(names(STATES))
+    input_names: tuple = tuple(names(INPUTS))
+    param_names: tuple = tuple(names(PARAMS))
+    output_names: tuple = tuple(names(OUTPUTS))
+    extras: dict = field(default_factory=dict, compare=False)
+
+    nx = len(STATES)
+    nu = len(INPUTS)
+    np_ = len(PARAMS)
+
+    @classmethod
+    def from_config(cls, cfg: RocketConfig) -> "FlightModel":
+        """Build the CasADi model of ``cfg``."""
+        geo = Geometry.from_config(cfg)
+        motor = build_motor(cfg)
+        atm = build_atmosphere(cfg)
+        t = ca.SX.sym("t")
+        x = ca.SX.sym("x", len(STATES))
+        u = ca.SX.sym("u", len(INPUTS))
+        p = ca.SX.sym("p", len(PARAMS))
+        xdot, y, x0 = _equations(cfg, geo, motor, atm, t, x, u, p)
+        f = ca.Function("f", [t, x, u, p], [ca.cse(xdot)], ["t", "x", "u", "p"], ["xdot"])
+        yf = ca.Function("y", [t, x, u, p], [ca.cse(y)], ["t", "x", "u", "p"], ["y"])
+        # after burnout the same equations with the time frozen: thrust, mass flow and the
+        # propellant are constants, which removes the motor from the expression graph
+        t_coast = motor.burn_time_s + 1.0
+        xdot_c = _equations(cfg, geo, motor, atm, t_coast, x, u, p)[0]
+        f_coast = ca.Function("f_coast", [t, x, u, p], [ca.cse(xdot_c)], ["t", "x", "u", "p"], ["xdot"])
+        x0f = ca.Function("x0", [p], [x0], ["p"], ["x0"])
+        al_s, m_s = ca.SX.sym("alpha"), ca.SX.sym("mach")
+        stab = ca.Function("stability", [t, al_s, m_s, p],
+                           list(static_stability(cfg, geo, motor, t, al_s, m_s, p)),
+                           ["t", "alpha", "mach", "p"],
+                           ["static_margin_cal", "static_margin_cal_no_body_lift", "cn_alpha", "xcp"])
+        ab, al = cfg.air_brakes, cfg.ailerons
+        return cls(cfg=cfg, geo=geo, motor=motor, atmosphere=atm, f=f, y=yf, x0_fn=x0f,
+                   p_default=np.array([s.default for s in PARAMS]),
+                   brake_max=math.radians(ab.max_angle_deg) if ab else 0.0,
+                   aileron_max=math.radians(al.max_deflection_deg) if al else 0.0,
+                   rail_length=cfg.site.rail_length_m, stability=stab, f_coast=f_coast)
+
+    def params(self, **values) -> np.ndarray:
+        """The parameter vector with the named entries changed from nominal."""
+        p = self.p_default.copy()
+        for k, v in values.items():
+            if k not in self.param_names:
+                raise KeyError(f"unknown model parameter {k!r} (known: {', '.join(self.param_names)})")
+            p[self.param_names.index(k)] = v
+        return p
+
+    def x0(self, p=None) -> np.ndarray:
+        """State on the pad for parameters ``p`` (rail angle and heading enter here)."""
+        return np.array(self.x0_fn(self.p_default if p is None else p)).ravel()
+
+    def index(self, name: str) -> int:
+        """Index of a state name."""
+        return self.state_names.index(name)
+
+    def out_index(self, name: str) -> int:
+        """Index of an output name."""
+        return self.output_names.index(name)
+
+
+def _equations(cfg, geo, motor, atm, t, x, u, p):
+    P = {s.name: p[i] for i, s in enumerate(PARAMS)}
+    pos, vel, quat, w = x[0:3], x[3:6], x[6:10], x[10:13]
+    brake, ail = u[0], u[1]
+    h = pos[2]
+    d = geo.diameter
+
+    # environment
+    air = atm.air(h, ceiling_agl_m=CEILING_AGL_M)
+    rho, a_snd, mu, g = air.density, air.speed_of_sound, air.viscosity, air.gravity
+    wind = ca.vertcat(P["wind_u"], P["wind_v"], 0)
+    if cfg.wind.profile is not None:
+        tab = cfg.wind.profile
+        wind += ca.vertcat(aero.interp_clamped(h, tab.column("altitude_m"), tab.column("u_mps")),
+                           aero.interp_clamped(h, tab.column("altitude_m"), tab.column("v_mps")), 0)
+    else:
+        wind += ca.vertcat(cfg.wind.u_mps, cfg.wind.v_mps, 0)
+
+    # mass
+    mp = mass_properties(cfg, motor, t, P["dry_mass_scale"])
+    mass, xcm = mp.mass, mp.xcm
+
+    # air-relative velocity in the body frame, angle of attack at the centre of mass first
+    R = quat_to_dcm(quat)
+    vb = R.T @ (vel - wind)
+
+    def flow(v):
+        vp = ca.sqrt(v[1] ** 2 + v[2] ** 2 + EPS_SPEED**2)
+        sp = ca.sqrt(v[0] ** 2 + vp**2)
+        return ca.atan2(vp, v[0]), vp / sp, sp
+
+    alpha0, sin0, speed0 = flow(vb)
+    mach = speed0 / a_snd
+    K = cfg.aero.body_lift_k
+    xcp0 = aero.center_of_pressure(geo, alpha0, sin0, mach, K) * P["xcp_scale"]
+    # eqs. 56-58: velocity of the centre of pressure
+    v_cp = vb + ca.cross(w, ca.vertcat(xcm - xcp0, 0, 0))
+    alpha, sin_a, speed = flow(v_cp)
+    qdyn = 0.5 * rho * speed0**2
+    nu = mu / rho
+    re_body = speed0 * geo.length / nu
+    re_fin = speed0 * geo.fin_mean_chord / nu
+
+    # normal force (eqs. 4-14, 62, 65) from the parts, at the centre of pressure (eq. 15)
+    parts = aero.normal_force_parts(geo, alpha, sin_a, mach, K)
+    gsum = sum(gi for _, gi in parts) * P["cn_scale"]
+    xcp = sum(xi * gi for xi, gi in parts) / sum(gi for _, gi in parts) * P["xcp_scale"]
+    cn = gsum * sin_a
+    fn_b = -0.5 * rho * speed * geo.aref * gsum * ca.vertcat(0, v_cp[1], v_cp[2])
+    tau = ca.cross(ca.vertcat(xcm - xcp, 0, 0), fn_b)                                     # eq. 67
+
+    # axial force (eqs. 25-38, 63-64)
+    burning = t < motor.burn_time_s
+    tabs = (cfg.aero.drag_table_power_off, cfg.aero.drag_table_power_on)
+    if tabs[0] is not None or tabs[1] is not None:
+        off = aero.drag_table_lookup(tabs[0] or tabs[1], mach)
+        on = aero.drag_table_lookup(tabs[1] or tabs[0], mach)
+        cd0 = ca.if_else(burning, on, off)
+        comp = 1.0
+    else:
+        cd0 = aero.drag_zero_alpha(geo, re_body, re_fin)
+        comp = aero.beta(mach)
+    cd = cd0 + aero.drag_alpha(geo, alpha)
+    ca_body = aero.axial_from_total(cd, cn, alpha) / comp * P["drag_scale"] * (1 + P["drag_mach_k"] * mach**2)
+
+    # ailerons and fin cant (eqs. 46-48), roll damping (eqs. 22-24, 69-70)
+    eta_eq = math.radians(cfg.fins.cant_deg) + P["fin_cant"]
+    if cfg.ailerons is not None:
+        al = cfg.ailerons
+        eff = aero.aileron_effectiveness(al.chord_ratio) * al.effectiveness_factor * P["aileron_eff_scale"]
+        ail_eq = eff * ail * al.span_m / cfg.fins.span_m
+        eta_eq = eta_eq + ail_eq
+        cl_ail = aero.aileron_lift(geo, mach, ail_eq)
+        ca_body = ca_body + geo.fin_count * aero.aileron_induced_drag(cl_ail, ail_eq)
+    roll_moment = qdyn * geo.aref * geo.fin_count * aero.aileron_lift(geo, mach, eta_eq) * aero.fin_roll_moment_arm(geo)
+    tau += ca.vertcat(roll_moment - aero.roll_damping(geo, rho, speed0, mach) * w[0], 0, 0)
+
+    fa = qdyn * geo.aref * ca_body
+    f_b = ca.vertcat(-fa, 0, 0) + fn_b
+
+    # air brakes (section 3.5.1)
+    cd_brakes = 0
+    if cfg.air_brakes is not None:
+        ab = cfg.air_brakes
+        theta_max = math.radians(ab.max_angle_deg)
+        if cfg.aero.brake_drag_table is not None:
+            cd_brakes = _brake_table(cfg.aero.brake_drag_table, brake / theta_max, mach) * P["brake_cd0_scale"]
+            f_b += ca.vertcat(-qdyn * geo.aref * cd_brakes, 0, 0)
+        else:
+            cd0b = ab.cd0 * P["brake_cd0_scale"] * (1 + P["brake_angle_k"] * (brake / theta_max - 0.5))
+            re_x = speed0 * ab.position_m / nu
+            delta = aero.boundary_layer_thickness(ab.position_m, re_x)
+            area = ab.width_m * ab.height_m
+            for i in range(ab.count):
+                phi = math.radians(ab.azimuth_deg) + 2 * math.pi * i / ab.count
+                rhat = ca.vertcat(0, math.cos(phi), math.sin(phi))
+                th_i = ca.fmax(brake + ca.dot(vb, rhat) / speed0, 0)   # local flow angle on plate i
+                fx = -qdyn * area * aero.brake_plate_cd(cd0b, th_i, delta, ab.height_m)
+                fr = -qdyn * area * aero.brake_plate_cl(cd0b, th_i, delta, ab.height_m)
+                f_i = ca.vertcat(fx, 0, 0) + fr * rhat
+                f_b += f_i
+                tau += ca.cross(ca.vertcat(xcm - ab.position_m, geo.radius * math.cos(phi), geo.radius * math.sin(phi)), f_i)
+                cd_brakes = cd_brakes - fx / (qdyn * geo.aref + 1e-12)
+
+    # thrust with optional misalignment, at the nozzle (eq. 60)
+    thrust = motor.thrust(t) * P["thrust_scale"]
+    eps, az = P["thrust_misalign"], P["thrust_misalign_azimuth"]
+    ft_b = thrust * ca.vertcat(ca.cos(eps), ca.sin(eps) * ca.cos(az), ca.sin(eps) * ca.sin(az))
+    x_noz = cfg.motor.nozzle_position_m
+    tau += ca.cross(ca.vertcat(xcm - x_noz, 0, 0), ft_b)
+    f_b += ft_b
+
+    # pitch damping (eqs. 20-21, 68), its part about x_cp removed (see the module docstring)
+    x_prop = x_noz - motor.grain.center_from_nozzle_m
+    c_aero = aero.pitch_damping_aero(geo, rho, speed0, mach, xcp) * P["cn_scale"]
+    c_thr = aero.pitch_damping_thrust(motor.mass_flow(t), x_noz - xcm, x_prop - xcm)
+    tau -= (c_aero + c_thr) * ca.vertcat(0, w[1], w[2])
+
+    # translational and rotational motion
+    gvec = ca.vertcat(0, 0, -g)
+    acc_free = R @ f_b / mass + gvec
+    elev = math.radians(cfg.site.rail_angle_deg) + P["rail_angle_delta"]
+    head = math.radians(cfg.site.heading_deg) + P["heading_delta"]
+    e_rail = rail_direction(elev, head)
+    travel = ca.dot(pos, e_rail)
+    on_rail = travel < cfg.site.rail_length_m
+    a_along = ca.dot(acc_free, e_rail)
+    a_along = ca.if_else(ca.dot(vel, e_rail) > 0, a_along, ca.fmax(a_along, 0))   # the pad holds it
+    acc = ca.if_else(on_rail, a_along * e_rail, acc_free)
+    inertia = ca.vertcat(mp.ixx, mp.iyy, mp.iyy)
+    wdot = (tau - ca.cross(w, inertia * w)) / inertia
+    wdot = ca.if_else(on_rail, ca.DM.zeros(3), wdot)
+    xdot = ca.vertcat(vel, acc, quat_rate(quat, w), wdot)
+
+    # outputs, from the same expressions
+    parts_nbl = aero.normal_force_parts(geo, alpha, sin_a, mach, 0.0)
+    xcp_nbl = sum(xi * gi for xi, gi in parts_nbl) / sum(gi for _, gi in parts_nbl) * P["xcp_scale"]
+    accel_axial = ca.dot(R[:, 0], acc - gvec)
+    y = ca.vertcat(h, speed0, mach, re_body, qdyn, alpha, ca_body, cd_brakes, gsum * sin_a / alpha, xcp, xcm,
+                   (xcp - xcm) / d, (xcp_nbl - xcm) / d, brake, thrust, mass, accel_axial, travel,
+                   c_aero + c_thr, roll_moment, fa + qdyn * geo.aref * cd_brakes)
+    x0 = ca.vertcat(0, 0, 0, 0, 0, 0, launch_quaternion(elev, head), 0, 0, 0)
+    return xdot, y, x0
+
+
+def static_stability(cfg, geo, motor, t, alpha, mach, p):
+    """Static margin [cal] with and without body lift, C_N_alpha [1/rad] and x_cp [m] at a
+    given angle of attack (> 0, e.g. 1e-6 for the small-angle value) and Mach: the same
+    expressions as the 6-DoF model, for the summary and the stability analysis."""
+    P = {s.name: p[i] for i, s in enumerate(PARAMS)}
+    xcm = mass_properties(cfg, motor, t, P["dry_mass_scale"]).xcm
+    sin_a = ca.sin(alpha)
+    out = []
+    for k in (cfg.aero.body_lift_k, 0.0):
+        parts = aero.normal_force_parts(geo, alpha, sin_a, mach, k)
+        xcp = sum(xi * gi for xi, gi in parts) / sum(gi for _, gi in parts) * P["xcp_scale"]
+        out.append((xcp - xcm) / geo.diameter)
+    parts = aero.normal_force_parts(geo, alpha, sin_a, mach, cfg.aero.body_lift_k)
+    cna = sum(gi for _, gi in parts) * P["cn_scale"] * sin_a / alpha
+    xcp = sum(xi * gi for xi, gi in parts) / sum(gi for _, gi in parts) * P["xcp_scale"]
+    return out[0], out[1], cna, xcp
+
+
+def _brake_table(table, level, mach):
+    """Bilinear lookup of a (deployment level, Mach) -> Cd table, held at its edges."""
+    lv = sorted(set(table.column("deployment_level")))
+    rows = {}
+    for dl, m, c in table.rows:
+        rows.setdefault(dl, []).append((m, c))
+    levelc = ca.fmin(ca.fmax(level, lv[0]), lv[-1])
+    out = 0
+    for i, l in enumerate(lv):
+        ms, cs = zip(*sorted(rows[l]))
+        hat = np.zeros(len(lv))
+        hat[i] = 1.0
+        weight = ca.pw_lin(levelc, ca.DM(lv), ca.DM(hat)) if len(lv) > 1 else 1.0
+        out += weight * aero.interp_clamped(mach, ms, cs)
+    return out

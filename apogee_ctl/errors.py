@@ -1,0 +1,28 @@
+"""The one exception type for bad input, and how it is worded.
+
+Every message is one line: ``<source>: <field or line>: <what was expected>``, so the CLI can
+print it as it is and exit non-zero without a traceback.
+"""
+from __future__ import annotations
+
+
+class ModelError(ValueError):
+    """Bad input: a model file, motor file, log, schedule or option.
+
+    Parameters
+    ----------
+    source : str
+        The file (or option) the bad value came from.
+    where : str
+        The field, key path or ``line N`` inside it.
+    what : str
+        What was found and what was expected.
+    """
+
+    def __init__(self, source: str, where: str, what: str):
+        self.source, self.where, self.what = str(source), str(where), str(what)
+        super().__init__(f"{self.source}: {self.where}: {self.what}".replace("\n", " "))
+
+
+class SolverError(RuntimeError):
+    """A numerical solver failed; the message names the solver and its status."""

@@ -1,0 +1,54 @@
+"""Plots of one simulated flight."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def plot_flight(result, folder) -> list[Path]:
+    """Altitude, speed, Mach, acceleration, angle of attack, drag and stability margin against
+    time, and the trajectory; one PNG each in ``folder``. Returns the paths written."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    t = result.t
+    panels = [
+        ("altitude_agl", "altitude AGL [m]", 1.0),
+        ("speed", "airspeed [m/s]", 1.0),
+        ("mach", "Mach [-]", 1.0),
+        ("accel_axial", "axial specific force [m/s^2]", 1.0),
+        ("alpha", "angle of attack [deg]", 180 / np.pi),
+        ("cd", "C_A body [-]", 1.0),
+        ("static_margin_cal", "static margin [cal]", 1.0),
+        ("brake_angle", "brake angle [deg]", 180 / np.pi),
+    ]
+    fig, axes = plt.subplots(4, 2, figsize=(11, 11), sharex=True)
+    for ax, (name, label, k) in zip(axes.ravel(), panels):
+        ax.plot(t, result.series(name) * k)
+        if name == "static_margin_cal":
+            ax.plot(t, result.series("static_margin_cal_no_body_lift"), "--", label="no body lift")
+            ax.legend()
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+        ax.axvline(result.model.motor.burn_time_s, color="r", lw=0.8)
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    fig.suptitle(f"{result.model.cfg.name}: apogee {result.apogee_agl_m:.1f} m AGL at {result.t_apogee_s:.2f} s")
+    fig.tight_layout()
+    p1 = folder / "flight.png"
+    fig.savefig(p1, dpi=90)
+    plt.close(fig)
+    fig = plt.figure(figsize=(6, 6))
+    ax = fig.add_subplot(projection="3d")
+    ax.plot(result.series("x"), result.series("y"), result.series("z"))
+    ax.set_xlabel("east [m]")
+    ax.set_ylabel("north [m]")
+    ax.set_zlabel("up [m]")
+    p2 = folder / "trajectory.png"
+    fig.savefig(p2, dpi=90)
+    plt.close(fig)
+    return [p1, p2]

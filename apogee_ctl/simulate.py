@@ -1,0 +1,432 @@
+"""The 6-DoF simulator: the one flight model rolled out with a fixed-step RK4, rail to apogee.
+
+RK4 at ``dt`` (default 0.01 s, the step the pitch mode needs) is compiled to C once and cached;
+the boost uses the full model, the coast the same equations with the motor burnt out. Rail exit
+and apogee are located inside their step by Newton iteration on a partial RK4 step (the exact
+crossing of the discrete solution, to 1e-9 s), not by the crude grid.
+"""
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+from typing import Callable
+
+import casadi as ca
+import numpy as np
+
+from .compiled import compiled
+from .dynamics import CEILING_AGL_M, FlightModel
+from .errors import ModelError, SolverError
+
+COAST_CHUNK = 128  #: steps per compiled coast call
+
+
+# ------------------------------------------------------------------------------ brake commands
+@dataclass(frozen=True)
+class BrakeStep:
+    """Brakes to ``angle_deg`` from ``t_on_s`` [s] after ignition, shut before."""
+
+    angle_deg: float
+    t_on_s: float
+
+    def angles(self, t: np.ndarray) -> np.ndarray:
+        """Angle [rad] at times ``t`` [s]."""
+        return np.where(np.asarray(t) >= self.t_on_s, math.radians(self.angle_deg), 0.0)
+
+    def check(self, model: FlightModel, source="--brake-angle"):
+        """Raise :class:`ModelError` if the angle is outside the brakes' range."""
+        _check_angles(model, np.array([math.radians(self.angle_deg)]), source, "brake_angle")
+
+
+@dataclass(frozen=True)
+class BrakeSchedule:
+    """A table of (time [s], angle [deg]), linear between points, held beyond its ends."""
+
+    t_s: tuple
+    angle_deg: tuple
+    source: str = "<schedule>"
+
+    @classmethod
+    def from_csv(cls, path) -> "BrakeSchedule":
+        """Read ``t_s, angle_deg`` rows (a header line is allowed)."""
+        path = str(path)
+        if not Path(path).is_file():
+            raise ModelError(path, "file", "brake schedule not found")
+        ts, ang = [], []
+        with open(path, newline="") as fh:
+            for n, row in enumerate(csv.reader(fh), start=1):
+                cells = [c.strip() for c in row if c.strip()]
+                if not cells or cells[0].startswith("#"):
+                    continue
+                try:
+                    a, b = (float(c) for c in cells)
+                except ValueError:
+                    if n == 1 and not ts:
+                        continue
+                    raise ModelError(path, f"line {n}", "expected two numbers: t_s, angle_deg") from None
+                if ts and a <= ts[-1]:
+                    raise ModelError(path, f"line {n}", f"time {a} not after {ts[-1]}: expected increasing time")
+                if not (math.isfinite(a) and math.isfinite(b)):
+                    raise ModelError(path, f"line {n}", "expected finite numbers")
+                ts.append(a)
+                ang.append(b)
+        if not ts:
+            raise ModelError(path, "file", "no schedule rows")
+        return cls(tuple(ts), tuple(ang), path)
+
+    def to_csv(self, path):
+        """Write ``t_s, angle_deg`` rows."""
+        with open(path, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["t_s", "angle_deg"])
+            for a, b in zip(self.t_s, self.angle_deg):
+                w.writerow([f"{a:.6f}", f"{b:.6f}"])
+
+    def angles(self, t: np.ndarray) -> np.ndarray:
+        """Angle [rad] at times ``t`` [s]."""
+        return np.radians(np.interp(t, self.t_s, self.angle_deg))
+
+    def check(self, model: FlightModel, source=None):
+        """Raise :class:`ModelError` if any angle is outside the brakes' range."""
+        _check_angles(model, np.radians(self.angle_deg), source or self.source, "angle_deg")
+
+
+def _check_angles(model: FlightModel, angles, source, where):
+    if model.cfg.air_brakes is None:
+        if np.any(np.asarray(angles) != 0):
+            raise ModelError(source, where, f"the rocket in {model.cfg.source} has no [air_brakes]")
+        return
+    hi = model.brake_max
+    bad = (np.asarray(angles) < 0) | (np.asarray(angles) > hi + 1e-12)
+    if np.any(bad):
+        v = math.degrees(float(np.asarray(angles)[bad][0]))
+        raise ModelError(source, where, f"brake angle {v:.3f} deg outside [0, {math.degrees(hi):.3f}] deg")
+
+
+# ------------------------------------------------------------------------------ integrator
+def rk4(f: ca.Function, nx: int, nu: int, npar: int, h, normalize_quat=True) -> tuple:
+    """One RK4 step of ``f(t, x, u, p)`` of size ``h`` (float or symbol) as expressions.
+
+    Returns ``(x, t, u, p, x_next)`` symbols and expression; the quaternion (states 6-9) is
+    projected back to unit norm, which keeps it within 1e-12 without a correction term in ``f``.
+    """
+    x, t, u, p = ca.SX.sym("x", nx), ca.SX.sym("t"), ca.SX.sym("u", nu), ca.SX.sym("p", npar)
+    k1 = f(t, x, u, p)
+    k2 = f(t + h / 2, x + h / 2 * k1, u, p)
+    k3 = f(t + h / 2, x + h / 2 * k2, u, p)
+    k4 = f(t + h, x + h * k3, u, p)
+    xn = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    if normalize_quat:
+        q = xn[6:10]
+        xn = ca.vertcat(xn[0:6], q / ca.sqrt(ca.dot(q, q)), xn[10:])
+    return x, t, u, p, xn
+
+
+@dataclass
+class Stepper:
+    """Compiled RK4 functions of one model at one step size (built once, cached on the model)."""
+
+    model: FlightModel
+    dt: float
+    compile: bool = True
+    _cache: dict = field(default_factory=dict)
+
+    @property
+    def n_boost(self) -> int:
+        """Boost steps: the burn is cut into equal steps ending exactly at burnout."""
+        return int(math.ceil(self.model.motor.burn_time_s / self.dt - 1e-9))
+
+    @property
+    def dt_boost(self) -> float:
+        """Boost step [s] (<= ``dt``), so that no step straddles the thrust cut-off."""
+        return self.model.motor.burn_time_s / self.n_boost
+
+    def time(self, k):
+        """Time [s] of step index ``k`` (int or array)."""
+        k = np.asarray(k)
+        tb = self.model.motor.burn_time_s
+        return np.where(k <= self.n_boost, k * self.dt_boost, tb + (k - self.n_boost) * self.dt)
+
+    def _fn(self, key, build):
+        if key not in self._cache:
+            fn = build()
+            self._cache[key] = compiled(fn) if self.compile else fn
+        return self._cache[key]
+
+    def step(self, coast: bool) -> ca.Function:
+        """``step(x, t, u, p) -> x_next`` (boost model or coast model)."""
+        def build():
+            m = self.model
+            f = m.f_coast if coast else m.f
+            x, t, u, p, xn = rk4(f, m.nx, m.nu, m.np_, self.dt if coast else self.dt_boost)
+            return ca.Function("rk4_coast" if coast else "rk4_boost", [x, t, u, p], [ca.cse(xn)])
+        return self._fn(("step", coast), build)
+
+    def chunk(self, coast: bool, n: int) -> ca.Function:
+        """``n`` steps: ``chunk(x0, t_row[1 x n], u[nu x n], p) -> X[nx x n]``."""
+        def build():
+            s = self.step(coast)
+            return s.mapaccum(f"{s.name()}_x{n}", n)
+        key = ("chunk", coast, n)
+        if key not in self._cache:
+            self._cache[key] = build()  # the loop calls the compiled step
+        return self._cache[key]
+
+    def partial(self) -> ca.Function:
+        """``partial(x, t, u, p, tau) -> (x_tau, dx_tau/dtau)``: one RK4 step of size ``tau``."""
+        def build():
+            m = self.model
+            tau = ca.SX.sym("tau")
+            x, t, u, p, xn = rk4(m.f, m.nx, m.nu, m.np_, tau)
+            return ca.Function("rk4_partial", [x, t, u, p, tau], [xn, ca.jacobian(xn, tau)])
+        return self._fn("partial", build)
+
+
+def stepper(model: FlightModel, dt: float = 0.01, compile: bool = True) -> Stepper:
+    """The cached :class:`Stepper` of ``model`` at ``dt``."""
+    key = ("stepper", dt, compile)
+    if key not in model.extras:
+        model.extras[key] = Stepper(model, dt, compile)
+    return model.extras[key]
+
+
+def _refine(st: Stepper, x, t, u, p, value, target=0.0, lo=0.0):
+    """Sub-step ``tau`` in (0, dt] where ``value(x_tau) == target`` (Newton, bracketed)."""
+    part = st.partial()
+    a, b = lo, st.dt if t >= st.model.motor.burn_time_s - 1e-12 else st.dt_boost
+    tau = 0.5 * (a + b)
+    for _ in range(40):
+        xt, dx = part(x, t, u, p, tau)
+        xt, dx = np.array(xt).ravel(), np.array(dx).ravel()
+        g, dg = value(xt, dx)
+        g -= target
+        if abs(g) < 1e-12:
+            break
+        if g > 0:
+            b = tau
+        else:
+            a = tau
+        new = tau - g / dg if dg != 0 else 0.5 * (a + b)
+        if not a < new < b:
+            new = 0.5 * (a + b)
+        if abs(new - tau) < 1e-12:
+            tau = new
+            break
+        tau = new
+    xt, _ = part(x, t, u, p, tau)
+    return tau, np.array(xt).ravel()
+
+
+# ------------------------------------------------------------------------------ result
+@dataclass(frozen=True)
+class FlightResult:
+    """One simulated flight: samples of time, state, input and outputs, and its key events."""
+
+    model: FlightModel
+    p: np.ndarray
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    t_rail_exit_s: float
+    v_rail_exit_mps: float
+    t_apogee_s: float
+    apogee_agl_m: float
+    controller_calls: int = 0
+
+    @cached_property
+    def y(self) -> np.ndarray:
+        """Outputs (:data:`~apogee_ctl.dynamics.OUTPUTS`) at every sample, computed on first use
+        from the model's output function."""
+        n = len(self.t)
+        return np.array(self.model.y.map(n)(self.t[None, :], self.x.T, self.u.T, self.p)).T
+
+    def series(self, name: str) -> np.ndarray:
+        """A state or output by name, over the samples."""
+        if name in self.model.state_names:
+            return self.x[:, self.model.index(name)]
+        if name in self.model.output_names:
+            return self.y[:, self.model.out_index(name)]
+        if name == "t":
+            return self.t
+        raise KeyError(f"no series {name!r}")
+
+    def summary(self) -> dict:
+        """The figures a team reads first (SI units, names carry the unit)."""
+        m = self.model
+        tb = m.motor.burn_time_s
+        mach_exit = self.v_rail_exit_mps / float(m.atmosphere.speed_of_sound(0.0))
+        sm0 = [float(v) for v in m.stability(0.0, 1e-4, mach_exit, self.p)[:2]]
+        mach_b = float(np.interp(tb, self.t, self.series("mach")))
+        smb = [float(v) for v in m.stability(tb, 1e-4, mach_b, self.p)[:2]]
+        off = self.t > self.t_rail_exit_s
+        speed = np.hypot(np.hypot(self.series("vx"), self.series("vy")), self.series("vz"))
+        return {
+            "rocket": m.cfg.name,
+            "apogee_agl_m": self.apogee_agl_m,
+            "t_apogee_s": self.t_apogee_s,
+            "v_max_mps": float(speed.max()),
+            "mach_max": float(self.series("mach").max()),
+            "accel_max_mps2": float(self.series("accel_axial").max()),
+            "v_rail_exit_mps": self.v_rail_exit_mps,
+            "t_rail_exit_s": self.t_rail_exit_s,
+            "t_burnout_s": tb,
+            "static_margin_cal_liftoff": sm0[0],
+            "static_margin_cal_liftoff_no_body_lift": sm0[1],
+            "static_margin_cal_burnout": smb[0],
+            "alpha_max_deg": float(np.degrees(self.series("alpha")[off].max())) if off.any() else 0.0,
+            "apogee_east_m": float(self.x[-1, 0]),
+            "apogee_north_m": float(self.x[-1, 1]),
+            "liftoff_mass_kg": float(self.series("mass")[0]),
+        }
+
+    def to_csv(self, path):
+        """Write every sample: time, states and outputs, units in the header."""
+        m = self.model
+        head = ["t [s]"] + [f"{s} [{u}]" for s, u in zip(m.state_names, _units("STATES"))] + \
+               [f"{s} [{u}]" for s, u in zip(m.output_names, _units("OUTPUTS"))]
+        with open(path, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(head)
+            for i in range(len(self.t)):
+                w.writerow([f"{self.t[i]:.6f}"] + [f"{v:.9g}" for v in self.x[i]] + [f"{v:.9g}" for v in self.y[i]])
+
+    def plot(self, folder):
+        """Write the standard flight plots into ``folder`` (see :mod:`apogee_ctl.plotting`)."""
+        from .plotting import plot_flight
+        return plot_flight(self, folder)
+
+
+def _units(which):
+    from . import dynamics
+    return [s.unit for s in getattr(dynamics, which)]
+
+
+# ------------------------------------------------------------------------------ simulate
+BrakeCommand = BrakeStep | BrakeSchedule | Callable | None
+
+
+def simulate(model: FlightModel, p=None, brake: BrakeCommand = None, dt: float = 0.01,
+             t_max: float = 300.0, control_rate_hz: float = 100.0, compile: bool = True,
+             aileron: Callable | None = None) -> FlightResult:
+    """Fly ``model`` from the pad to apogee.
+
+    Parameters
+    ----------
+    model : FlightModel
+    p : array_like, optional
+        Model parameters (``model.params(...)``); nominal when omitted.
+    brake : BrakeStep, BrakeSchedule or callable, optional
+        Brake command. A callable ``brake(t, x) -> angle [rad]`` is called at
+        ``control_rate_hz`` and held between calls (a flight computer).
+    dt : float
+        RK4 step [s].
+    t_max : float
+        Give up (an error, not a result) when no apogee is reached by then [s].
+    control_rate_hz : float
+        Rate of a callable brake or aileron command [Hz].
+    compile : bool
+        Use the compiled (cached) RK4 functions.
+    aileron : callable, optional
+        ``aileron(t, x) -> deflection [rad]``, called like a callable brake.
+
+    Returns
+    -------
+    FlightResult
+    """
+    p = model.p_default if p is None else np.asarray(p, dtype=float)
+    table = isinstance(brake, (BrakeStep, BrakeSchedule))
+    if table:
+        brake.check(model)
+    closed = (brake is not None and not table) or aileron is not None
+    st = stepper(model, dt, compile)
+    n_boost = st.n_boost
+    iz, ivz = model.index("z"), model.index("vz")
+    g0 = float(model.atmosphere.gravity(0.0))
+    per = max(1, int(round(1.0 / (control_rate_hz * dt)))) if closed else 0
+    x = model.x0(p)
+    t_parts, x_parts, u_parts = [np.zeros(1)], [x[None, :]], []
+    k, next_call, calls = 0, 0, 0
+    u_hold = np.zeros(model.nu)
+    apogee = None
+    while apogee is None:
+        if st.time(k) > t_max:
+            raise SolverError(f"no apogee within t_max = {t_max} s (rocket {model.cfg.name})")
+        coast = k >= n_boost
+        if closed:
+            if k == next_call:
+                u_hold = _command(model, brake, aileron, float(st.time(k)), x)
+                calls += 1
+                next_call += per
+            n = next_call - k if coast else min(next_call, n_boost) - k
+        else:
+            # coast: aim just short of the drag-free time to apogee, so one or two calls do
+            n = n_boost - k if not coast else max(16, int(0.9 * max(x[ivz], 0.0) / g0 / dt))
+        trow = st.time(k + np.arange(n))
+        if closed:
+            U = np.repeat(u_hold[:, None], n, axis=1)
+        else:
+            U = np.zeros((model.nu, n))
+            if brake is not None:
+                U[0] = brake.angles(trow)
+        X = np.array(st.chunk(coast, n)(x, trow, U, p)).T      # X[i] at t = trow[i] + dt
+        if not np.all(np.isfinite(X)):
+            raise SolverError(f"the state became non-finite near t = {float(st.time(k)):.2f} s (rocket {model.cfg.name})")
+        if X[:, iz].max() > CEILING_AGL_M:
+            raise SolverError(f"the flight leaves the model's atmosphere ({CEILING_AGL_M:.0f} m above the pad)")
+        down = np.nonzero((X[:, ivz] <= 0) & (X[:, iz] > 0.5))[0]
+        if len(down):
+            j = down[0]
+            xa = x if j == 0 else X[j - 1]
+            tau, xap = _refine(st, xa, trow[j], U[:, j], p, lambda xx, dx: (-xx[ivz], -dx[ivz]))
+            apogee = (trow[j] + tau, xap)
+            X, trow, U = X[:j], trow[:j], U[:, :j]
+        elif k > n_boost and X[-1, iz] < 0.5:
+            raise SolverError(f"the rocket {model.cfg.name} does not leave the pad (thrust below weight?)")
+        t_parts.append(st.time(k + 1 + np.arange(len(trow))))
+        x_parts.append(X)
+        u_parts.append(U.T)
+        k += n
+        x = X[-1] if len(X) else x
+    t_ap, x_ap = apogee
+    T = np.concatenate(t_parts + [[t_ap]])
+    Xa = np.vstack(x_parts + [x_ap[None, :]])
+    Ua = np.vstack(u_parts)
+    Ua = np.vstack([Ua, Ua[-1:], Ua[-1:]])[: len(T)]
+    t_ex, v_ex = _rail_exit(model, st, T, Xa, Ua, p)
+    return FlightResult(model, p, T, Xa, Ua, t_ex, v_ex, float(t_ap), float(x_ap[iz]), calls)
+
+
+def _command(model, brake, aileron, t, x):
+    u = np.zeros(model.nu)
+    if brake is not None:
+        if isinstance(brake, (BrakeStep, BrakeSchedule)):
+            u[0] = float(brake.angles(np.array([t]))[0])
+        else:
+            u[0] = float(brake(t, x))
+            if not (0.0 <= u[0] <= model.brake_max + 1e-12) or model.cfg.air_brakes is None:
+                raise ModelError("brake controller", f"t = {t:.3f} s",
+                                 f"commanded {math.degrees(u[0]):.3f} deg outside [0, {math.degrees(model.brake_max):.3f}] deg")
+    if aileron is not None:
+        u[1] = float(aileron(t, x))
+        if abs(u[1]) > model.aileron_max + 1e-12 or model.cfg.ailerons is None:
+            raise ModelError("aileron controller", f"t = {t:.3f} s",
+                             f"commanded {math.degrees(u[1]):.3f} deg outside +-{math.degrees(model.aileron_max):.3f} deg")
+    return u
+
+
+def _rail_exit(model, st, T, X, U, p):
+    # the rail is the body axis on the pad; travel along it is linear in the position
+    e = np.array(ca.DM(model.x0_fn(p))[6:10]).ravel()
+    w, v = e[0], e[1:]
+    e_rail = np.array([1 - 2 * (v[1] ** 2 + v[2] ** 2), 2 * (v[0] * v[1] + w * v[2]), 2 * (v[0] * v[2] - w * v[1])])
+    travel = X[:, 0:3] @ e_rail
+    j = int(np.argmax(travel >= model.rail_length))
+    if travel[j] < model.rail_length:
+        raise SolverError("the rocket never leaves the rail")
+    i = j - 1
+    tau, xe = _refine(st, X[i], T[i], U[i], p, lambda xx, dx: (xx[0:3] @ e_rail, dx[0:3] @ e_rail),
+                      target=model.rail_length)
+    return float(T[i] + tau), float(np.linalg.norm(xe[3:6]))

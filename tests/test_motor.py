@@ -1,0 +1,248 @@
+"""Tests of apogee_ctl.motor against the motor files in models/motors and hand calculations."""
+import math
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+from scipy.integrate import quad
+
+from apogee_ctl.errors import ModelError
+from apogee_ctl.motor import BURNOUT_STEP_S, EngFile, Grain, Motor, read_eng
+
+MOTOR_DIR = Path(__file__).resolve().parents[1] / "models" / "motors"
+MOTOR_FILES = sorted(MOTOR_DIR.glob("*.eng"))
+M2400T = Motor.from_eng(read_eng(MOTOR_DIR / "AeroTech_M2400T.eng"))
+
+
+def raw_points(path):
+    """Time and thrust columns as written in the file (no normalisation), parsed independently."""
+    rows = [line.split() for line in Path(path).read_text().splitlines()
+            if line.strip() and not line.strip().startswith(";")]
+    return np.array(rows[1:], dtype=float).T
+
+
+@pytest.fixture(params=MOTOR_FILES, ids=lambda p: p.stem)
+def motor(request):
+    return Motor.from_eng(read_eng(request.param))
+
+
+def test_all_five_motor_files_are_present():
+    """Reference: models/motors/README.md lists five motor files."""
+    assert len(MOTOR_FILES) == 5
+
+
+@pytest.mark.parametrize("path", MOTOR_FILES, ids=lambda p: p.stem)
+def test_total_impulse_matches_the_file(path):
+    """Reference: numpy trapezoid of the raw file points, with the RASP ignition point (0, 0)
+    added when the file starts later; relative tolerance 0.1 %."""
+    t, f = raw_points(path)
+    if t[0] > 0.0:
+        t, f = np.r_[0.0, t], np.r_[0.0, f]
+    expected = np.sum(0.5 * (f[1:] + f[:-1]) * np.diff(t))
+    assert Motor.from_eng(read_eng(path)).total_impulse_Ns == pytest.approx(expected, rel=1e-3)
+
+
+def test_m2400t_is_an_m_motor_near_its_advertised_impulse():
+    """Reference: NAR/TRA class M is 5120-10240 N s; AeroTech advertises ~7400 N s (5 %)."""
+    assert 5120.0 < M2400T.total_impulse_Ns < 10240.0
+    assert M2400T.total_impulse_Ns == pytest.approx(7400.0, rel=0.05)
+    assert M2400T.propellant_mass_kg == 3.65254
+    assert M2400T.casing_mass_kg == pytest.approx(6.4512 - 3.65254, rel=1e-12)
+    assert M2400T.burn_time_s == 3.616
+
+
+def test_header_is_read_in_si_units():
+    """Reference: the M2400T header line 'M2400T 98 597 0 3.65254 6.4512 AT' and its comments."""
+    eng = M2400T.eng
+    assert (eng.name, eng.delays, eng.manufacturer) == ("M2400T", "0", "AT")
+    assert (eng.diameter_m, eng.length_m) == pytest.approx((0.098, 0.597), rel=1e-12)
+    assert eng.comments[0] == "AeroTech M2400T"
+    assert eng.time_s[:2] == (0.0, 0.070) and eng.thrust_N[:2] == (0.0, 2441.945)
+
+
+def test_impulse_at_burnout_is_total(motor):
+    """Reference: total_impulse_Ns; impulse_burnt at and after burnout, rel 1e-12; 0 before 0."""
+    assert motor.impulse_burnt(motor.burn_time_s) == pytest.approx(motor.total_impulse_Ns,
+                                                                   rel=1e-12)
+    assert motor.impulse_burnt(motor.burn_time_s + 5.0) == pytest.approx(motor.total_impulse_Ns,
+                                                                         rel=1e-12)
+    assert motor.impulse_burnt(-1.0) == 0.0
+
+
+def test_impulse_is_exact_inside_a_segment():
+    """Reference: hand integral of one linear segment, F_i tau + (F_i+1 - F_i) tau^2 / (2 dt);
+    relative tolerance 1e-12."""
+    t, f = M2400T.eng.time_s, M2400T.eng.thrust_N
+    i, tau = 3, 0.3 * (t[4] - t[3])
+    before = np.sum(0.5 * (np.array(f[1:4]) + f[:3]) * np.diff(t[:4]))
+    expected = before + f[i] * tau + (f[i + 1] - f[i]) * tau ** 2 / (2 * (t[i + 1] - t[i]))
+    assert M2400T.impulse_burnt(t[i] + tau) == pytest.approx(expected, rel=1e-12)
+
+
+def test_propellant_mass_falls_monotonically_to_zero(motor):
+    """Reference: eq. 49 gives m_p at ignition and 0 at burnout (abs 1e-12 kg), never rising."""
+    t = np.linspace(-0.5, motor.burn_time_s + 0.5, 2001)
+    m = motor.propellant_mass(t)
+    assert m[0] == motor.propellant_mass_kg
+    assert m[-1] == pytest.approx(0.0, abs=1e-12)
+    assert np.all(np.diff(m) <= 1e-12)
+    assert m[1000] < 0.9 * motor.propellant_mass_kg
+
+
+def test_mass_flow_integrates_to_propellant_mass(motor):
+    """Reference: m_p from the file; scipy quad of mass_flow over the burn, rel 0.1 %."""
+    burnt, _ = quad(motor.mass_flow, 0.0, motor.burn_time_s, points=motor.eng.time_s[1:-1],
+                    limit=500)
+    assert burnt == pytest.approx(motor.propellant_mass_kg, rel=1e-3)
+    assert motor.mass_flow(0.5 * motor.burn_time_s) > 0.0
+    assert motor.mass_flow(-0.1) == 0.0 and motor.mass_flow(motor.burn_time_s + 0.1) == 0.0
+
+
+def test_impulse_derivative_is_thrust(motor):
+    """Reference: thrust(t); CasADi jacobian of impulse_burnt at mid-segment points and at an
+    interior node; relative tolerance 1e-9."""
+    t = ca.SX.sym("t")
+    rate = ca.Function("rate", [t], [ca.jacobian(motor.impulse_burnt(t), t)])
+    nodes = motor.eng.time_s
+    for value in [0.37 * nodes[1], 0.5 * (nodes[2] + nodes[3]), nodes[4],
+                  0.8 * motor.burn_time_s, 0.999 * motor.burn_time_s]:
+        assert float(rate(value)) == pytest.approx(motor.thrust(value), rel=1e-9)
+
+
+def test_inertia_at_ignition_matches_solid_cylinder_difference():
+    """Reference: hollow cylinder as a solid cylinder of radius Ro minus one of radius Ri,
+    I_axial = m_s R^2/2 and I_transverse = m_s (3 R^2 + L^2)/12 each; relative tolerance 1e-9."""
+    g = M2400T.grain
+    solid = [(g.density_kg_m3 * math.pi * r ** 2 * g.length_m, r)
+             for r in (g.outer_radius_m, g.inner_radius_m)]
+    axial = [m * r ** 2 / 2 for m, r in solid]
+    transverse = [m * (3 * r ** 2 + g.length_m ** 2) / 12 for m, r in solid]
+    got = M2400T.propellant_inertia(0.0)
+    assert got[0] == pytest.approx(axial[0] - axial[1], rel=1e-9)
+    assert got[1] == pytest.approx(transverse[0] - transverse[1], rel=1e-9)
+    assert M2400T.grain_inner_radius(0.0) == pytest.approx(g.inner_radius_m, rel=1e-9)
+    assert M2400T.grain_inner_radius(M2400T.burn_time_s) == pytest.approx(g.outer_radius_m,
+                                                                          rel=1e-12)
+    assert M2400T.propellant_inertia(M2400T.burn_time_s) == pytest.approx((0.0, 0.0), abs=1e-15)
+
+
+def test_default_grain_weighs_the_propellant(motor):
+    """Reference: the file's propellant mass; default grain mass, rel 1e-12, at 1750 kg/m^3."""
+    g = motor.grain
+    assert g.mass_kg == pytest.approx(motor.propellant_mass_kg, rel=1e-12)
+    assert g.density_kg_m3 == 1750.0
+    assert 0.0 < g.inner_radius_m < g.outer_radius_m == pytest.approx(0.45 * motor.eng.diameter_m)
+
+
+def _eng(**changes):
+    base = dict(name="X1", diameter_m=0.05, length_m=0.3, delays="0", propellant_mass_kg=1.0,
+                total_mass_kg=1.5, manufacturer="T", time_s=(0.0, 1.0, 2.0),
+                thrust_N=(0.0, 100.0, 0.0), comments=(), path="x.eng")
+    return EngFile(**{**base, **changes})
+
+
+def test_default_grain_falls_back_to_a_solid_denser_cylinder():
+    """Reference: solid cylinder R = 0.45 D, L = 0.85 length holding 1 kg: rho = m/(pi R^2 L)."""
+    g = Grain.default_for(_eng())
+    assert g.inner_radius_m == 0.0
+    assert g.density_kg_m3 == pytest.approx(1.0 / (math.pi * 0.0225 ** 2 * 0.255), rel=1e-12)
+
+
+@pytest.mark.parametrize("name", ["thrust", "impulse_burnt", "propellant_mass", "mass_flow",
+                                  "grain_inner_radius", "mass"])
+def test_symbolic_equals_float(name):
+    """Reference: the float evaluation; CasADi SX function of the same method, rel 1e-12 of the
+    value mid-burn (pw_lin and np.interp round differently near zero thrust)."""
+    t = ca.SX.sym("t")
+    f = ca.Function("f", [t], [getattr(M2400T, name)(t)])
+    scale = abs(getattr(M2400T, name)(1.234))
+    for value in [-0.5, 0.0, 0.03, 1.234, M2400T.eng.time_s[7], 3.6, 3.616, 5.0]:
+        assert float(f(value)) == pytest.approx(getattr(M2400T, name)(value), abs=1e-12 * scale)
+
+
+def test_symbolic_inertia_equals_float_and_has_finite_jacobian():
+    """Reference: float evaluation (rel 1e-12); jacobians finite at ignition and burnout, also for
+    a solid grain whose core radius starts at 0."""
+    t = ca.SX.sym("t")
+    solid = Motor.from_eng(_eng())
+    for motor in (M2400T, solid):
+        expr = ca.vertcat(*motor.propellant_inertia(t), motor.grain_inner_radius(t))
+        f = ca.Function("f", [t], [expr, ca.jacobian(expr, t)])
+        for value in [0.0, 0.5, motor.burn_time_s, motor.burn_time_s + 1.0]:
+            got, jac = f(value)
+            floats = [*motor.propellant_inertia(value), motor.grain_inner_radius(value)]
+            np.testing.assert_allclose(got.full().ravel(), floats, rtol=1e-12, atol=1e-15)
+            assert np.all(np.isfinite(jac.full()))
+
+
+def test_thrust_scale_scales_impulse_not_propellant():
+    """Reference: the unscaled M2400T; impulse and thrust doubled, mass curve unchanged (1e-12)."""
+    doubled = Motor.from_eng(M2400T.eng, thrust_scale=2.0)
+    assert doubled.total_impulse_Ns == pytest.approx(2 * M2400T.total_impulse_Ns, rel=1e-12)
+    assert doubled.thrust(1.0) == pytest.approx(2 * M2400T.thrust(1.0), rel=1e-12)
+    assert doubled.propellant_mass(1.0) == pytest.approx(M2400T.propellant_mass(1.0), rel=1e-12)
+
+
+def test_grain_that_does_not_weigh_the_propellant_is_rejected():
+    """Reference: a grain 10 % heavier than the file's propellant mass (limit 1 %)."""
+    g = M2400T.grain
+    heavy = Grain(g.outer_radius_m, g.inner_radius_m, g.length_m, 1.1 * g.density_kg_m3,
+                  g.center_from_nozzle_m)
+    with pytest.raises(ModelError, match="^grain: density_kg_m3: .*differs"):
+        Motor.from_eng(M2400T.eng, heavy)
+    with pytest.raises(ModelError, match="^grain: inner_radius_m: "):
+        Grain(0.04, 0.05, 0.5, 1750.0, 0.3)
+
+
+def test_curve_is_completed_at_ignition_and_burnout(tmp_path):
+    """Reference: RASP convention: (0, 0) prepended; a zero point BURNOUT_STEP_S after a file that
+    stops at non-zero thrust."""
+    path = tmp_path / "open.eng"
+    path.write_text("Y2 29 100 P 0.02 0.05 T\n0.1 50\n0.5 40\n")
+    eng = read_eng(path)
+    assert eng.time_s == pytest.approx((0.0, 0.1, 0.5, 0.5 + BURNOUT_STEP_S))
+    assert eng.thrust_N == (0.0, 50.0, 40.0, 0.0)
+
+
+HEADER = "M9 98 597 0 3.6 6.4 AT"
+
+
+@pytest.mark.parametrize("text, line, what", [
+    ("; only a comment\n", 1, "no header"),
+    ("; c\nM9 98 597 0 3.6\n0.1 10\n1 0\n", 2, "7 fields"),
+    ("; c\nM9 9x8 597 0 3.6 6.4 AT\n0.1 10\n1 0\n", 2, "diameter"),
+    ("; c\nM9 98 597 0 0 6.4 AT\n0.1 10\n1 0\n", 2, "propellant mass: expected > 0"),
+    ("; c\nM9 98 -1 0 3.6 6.4 AT\n0.1 10\n1 0\n", 2, "length: expected > 0"),
+    ("; c\nM9 98 597 0 7.0 6.4 AT\n0.1 10\n1 0\n", 2, "exceeds total mass"),
+    (f"; c\n{HEADER}\n0.1 10\n0.1 20\n1 0\n", 4, "strictly increasing"),
+    (f"; c\n{HEADER}\n0.1 10\n0.5 20\n0.3 5\n", 5, "strictly increasing"),
+    (f"; c\n{HEADER}\n-0.1 10\n1 0\n", 3, ">= 0"),
+    (f"; c\n{HEADER}\n0.1 10\n0.5 -20\n1 0\n", 4, "thrust -20 N"),
+    (f"; c\n{HEADER}\n0.1 10\n0.5 abc\n1 0\n", 4, "thrust: expected a number"),
+    (f"; c\n{HEADER}\n0.1 10 3\n1 0\n", 3, "time thrust"),
+    (f"; c\n{HEADER}\n1 0\n", 2, "1 thrust points"),
+])
+def test_malformed_file_names_file_and_line(tmp_path, text, line, what):
+    """Reference: ModelError '<path>: line N: <what>' for each defect."""
+    path = tmp_path / "bad.eng"
+    path.write_text(text)
+    with pytest.raises(ModelError) as err:
+        read_eng(path)
+    assert str(err.value).startswith(f"{path}: line {line}: ")
+    assert what in str(err.value)
+
+
+def test_two_motor_file_is_rejected(tmp_path):
+    """Reference: two RASP motors concatenated; ModelError naming both and the second header."""
+    path = tmp_path / "two.eng"
+    path.write_text(f"{HEADER}\n0.1 10\n1 0\n; next\nK7 54 300 6 1.0 1.5 AT\n0.1 5\n1 0\n")
+    with pytest.raises(ModelError, match=r"two\.eng: line 5: the file holds more than one motor"
+                                         r": a second motor 'K7' follows 'M9'"):
+        read_eng(path)
+
+
+def test_missing_file_is_a_model_error(tmp_path):
+    """Reference: ModelError naming the file for a path that does not exist."""
+    with pytest.raises(ModelError, match="nothere.eng: file: cannot read"):
+        read_eng(tmp_path / "nothere.eng")
