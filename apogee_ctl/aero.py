@@ -177,12 +177,20 @@ def drag_alpha(geo, alpha):
     return cd_body + cd_fin
 
 
+ALPHA_EQ37_MAX = math.radians(60.0)  #: eq. 37 is singular at 90 deg; held here (see below)
+
+
 def axial_from_total(cd, cn, alpha):
-    """Axial coefficient from total drag and normal force, eq. 37."""
-    c = ca.cos(alpha)
-    # 1 - sin^2 = cos^2; floored so that the zero-airspeed state on the pad (alpha undefined,
-    # taken as 90 deg, dynamic pressure zero) stays finite
-    return (cd * c - 0.5 * cn * ca.sin(2 * alpha)) / ca.fmax(c * c, 1e-6)
+    """Axial coefficient from total drag and normal force, eq. 37 (= (C_D - C_N sin a) / cos a).
+
+    Eq. 37 is singular at 90 deg, far past the build-up's validity (a few degrees): there C_D and
+    C_N come from separate formulas and their difference divided by cos(alpha) is meaningless.
+    The angle in this formula is held at 60 deg; that only acts at near-zero airspeed (on the pad
+    with a cross wind), where the dynamic pressure makes the force negligible.
+    """
+    a = ca.fmin(alpha, ALPHA_EQ37_MAX)
+    c = ca.cos(a)
+    return (cd * c - 0.5 * cn * ca.sin(2 * a)) / (c * c)
 
 
 def drag_table_lookup(table, mach):

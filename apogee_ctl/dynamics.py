@@ -18,6 +18,7 @@ Deviations from the seed, each for a reason:
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -129,6 +130,11 @@ def quat_rate(q, w):
     return 0.5 * ca.vertcat(-ca.dot(qv, w), qw * w + ca.cross(qv, w))
 
 
+def rigid_body_rates(w, tau, inertia):
+    """Euler's equations in the body frame: dw/dt = I^-1 (tau - w x I w), diagonal ``inertia``."""
+    return (tau - ca.cross(w, inertia * w)) / inertia
+
+
 def launch_quaternion(elevation, heading):
     """Attitude on the rail: body x at ``elevation`` above the horizon, towards ``heading``
     (clockwise from north) [rad]. Yaw about z by 90 deg - heading, then pitch up."""
@@ -182,12 +188,20 @@ def build_motor(cfg: RocketConfig) -> Motor:
     g = cfg.motor.grain
     grain = Grain(g.outer_radius_m, g.inner_radius_m, g.length_m, g.density_kg_m3, g.center_from_nozzle_m) \
         if g else Grain.default_for(eng)
+    if cfg.motor.propellant_from_grain:   # the grain's mass replaces the file's, casing unchanged
+        eng = dataclasses.replace(eng, propellant_mass_kg=grain.mass_kg,
+                                  total_mass_kg=eng.total_mass_kg - eng.propellant_mass_kg + grain.mass_kg)
     return Motor.from_eng(eng, grain)
 
 
-def build_atmosphere(cfg: RocketConfig) -> Atmosphere:
-    """The site's atmosphere (1976 standard offset to the measured temperature and pressure)."""
+def build_atmosphere(cfg: RocketConfig):
+    """The site's atmosphere: the ``site.weather`` profile when given
+    (:class:`apogee_ctl.weather.ProfileAtmosphere`), else the 1976 standard offset to the
+    measured temperature and pressure."""
     s = cfg.site
+    if s.weather is not None:
+        from .weather import atmosphere_from_site
+        return atmosphere_from_site(s, cfg.base_dir)
     t_k = s.temperature_C + 273.15 if s.temperature_C is not None else None
     return Atmosphere(s.elevation_m, t_k, s.pressure_Pa)
 
@@ -229,6 +243,8 @@ class FlightModel:
         geo = Geometry.from_config(cfg)
         motor = build_motor(cfg)
         atm = build_atmosphere(cfg)
+        if cfg.site.weather is not None and cfg.wind.profile is None:   # the weather's wind
+            cfg = dataclasses.replace(cfg, wind=dataclasses.replace(cfg.wind, profile=atm.wind_table()))
         t = ca.SX.sym("t")
         x = ca.SX.sym("x", len(STATES))
         u = ca.SX.sym("u", len(INPUTS))
@@ -406,7 +422,7 @@ def _equations(cfg, geo, motor, atm, t, x, u, p):
     a_along = ca.if_else(ca.dot(vel, e_rail) > 0, a_along, ca.fmax(a_along, 0))   # the pad holds it
     acc = ca.if_else(on_rail, a_along * e_rail, acc_free)
     inertia = ca.vertcat(mp.ixx, mp.iyy, mp.iyy)
-    wdot = (tau - ca.cross(w, inertia * w)) / inertia
+    wdot = rigid_body_rates(w, tau, inertia)
     wdot = ca.if_else(on_rail, ca.DM.zeros(3), wdot)
     xdot = ca.vertcat(vel, acc, quat_rate(quat, w), wdot)
 

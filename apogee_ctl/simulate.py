@@ -372,11 +372,13 @@ def simulate(model: FlightModel, p=None, brake: BrakeCommand = None, dt: float =
             if brake is not None:
                 U[0] = brake.angles(trow)
         X = np.array(st.chunk(coast, n)(x, trow, U, p)).T      # X[i] at t = trow[i] + dt
-        if not np.all(np.isfinite(X)):
-            raise SolverError(f"the state became non-finite near t = {float(st.time(k)):.2f} s (rocket {model.cfg.name})")
-        if X[:, iz].max() > CEILING_AGL_M:
+        # only the steps up to apogee count: a chunk may run on past it (into the fall)
+        n_fin = int(np.argmin(np.isfinite(X).all(axis=1))) if not np.all(np.isfinite(X)) else len(X)
+        down = np.nonzero((X[:n_fin, ivz] <= 0) & (X[:n_fin, iz] > 0.5))[0]
+        if n_fin < len(X) and not len(down):
+            raise SolverError(f"the state became non-finite near t = {float(trow[n_fin]):.2f} s (rocket {model.cfg.name})")
+        if X[: down[0] if len(down) else len(X), iz].max(initial=-np.inf) > CEILING_AGL_M:
             raise SolverError(f"the flight leaves the model's atmosphere ({CEILING_AGL_M:.0f} m above the pad)")
-        down = np.nonzero((X[:, ivz] <= 0) & (X[:, iz] > 0.5))[0]
         if len(down):
             j = down[0]
             xa = x if j == 0 else X[j - 1]
