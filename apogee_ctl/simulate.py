@@ -200,7 +200,7 @@ def _refine(st: Stepper, x, t, u, p, value, target=0.0, lo=0.0):
     tau = 0.5 * (a + b)
     for _ in range(40):
         xt, dx = part(x, t, u, p, tau)
-        xt, dx = np.array(xt).ravel(), np.array(dx).ravel()
+        xt, dx = xt.full().ravel(), dx.full().ravel()
         g, dg = value(xt, dx)
         g -= target
         if abs(g) < 1e-12:
@@ -371,7 +371,7 @@ def simulate(model: FlightModel, p=None, brake: BrakeCommand = None, dt: float =
             U = np.zeros((model.nu, n))
             if brake is not None:
                 U[0] = brake.angles(trow)
-        X = np.array(st.chunk(coast, n)(x, trow, U, p)).T      # X[i] at t = trow[i] + dt
+        X = st.chunk(coast, n)(x, trow, U, p).full().T      # X[i] at t = trow[i] + dt
         # only the steps up to apogee count: a chunk may run on past it (into the fall)
         n_fin = int(np.argmin(np.isfinite(X).all(axis=1))) if not np.all(np.isfinite(X)) else len(X)
         down = np.nonzero((X[:n_fin, ivz] <= 0) & (X[:n_fin, iz] > 0.5))[0]
