@@ -117,3 +117,25 @@ def test_symbolic_equals_float():
 def test_compressibility_is_subsonic_prandtl_glauert():
     """Eq. 38 with the subsonic sqrt(1 - M^2) (the seed prints the supersonic form)."""
     assert float(aero.beta(0.6)) == pytest.approx(0.8, rel=1e-12)
+
+
+def test_brake_normal_force_vector_sum(roro1_ab):
+    """Seed section 3.5.1: at zero angle of attack the plates' lift cancels (no pitching moment,
+    |dq/dt| < 1e-9); at 3 deg the vector sum is a normal force at the plates, aft of the centre of
+    mass here, so it adds a restoring moment (d(dq/dt) of the sign that reduces alpha)."""
+    m = roro1_ab
+    x = m.x0()
+    qv = x[6:10]
+    w, v = qv[0], qv[1:]
+    ex = np.array([1 - 2 * (v[1] ** 2 + v[2] ** 2), 2 * (v[0] * v[1] + w * v[2]), 2 * (v[0] * v[2] - w * v[1])])
+    ez = np.array([2 * (v[0] * v[2] + w * v[1]), 2 * (v[1] * v[2] - w * v[0]), 1 - 2 * (v[0] ** 2 + v[1] ** 2)])
+    x[0:3] = ex * 100.0
+    t = 10.0
+    wdot = lambda vel, th: np.array(m.f(t, np.r_[x[0:3], vel, x[6:]], [math.radians(th), 0], m.p_default)).ravel()[10:13]
+    axial = 200.0 * ex
+    assert np.max(abs(wdot(axial, 40.0))) < 1e-9
+    a = math.radians(3.0)
+    tilted = 200.0 * (math.cos(a) * ex + math.sin(a) * ez)   # air comes from -z body: alpha in the x-z plane
+    base, braked = wdot(tilted, 0.0), wdot(tilted, 40.0)
+    assert base[1] * (braked[1] - base[1]) > 0     # the brakes add to the (restoring) moment
+    assert abs(braked[1] - base[1]) > 1e-3
