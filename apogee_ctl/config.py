@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 import math
 import tomllib
+from datetime import datetime
 from dataclasses import MISSING, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
@@ -94,7 +95,9 @@ class MotorSpec:
 
     ``casing_mass_kg`` defaults to the file's total minus propellant mass; the casing's centre of
     mass ``casing_cm_from_nozzle_m`` defaults to half the motor length; its inertias default to a
-    thin-walled tube of the motor's diameter and length.
+    thin-walled tube of the motor's diameter and length. ``propellant_from_grain``: take the
+    propellant mass from the ``[motor.grain]`` geometry instead of the file (RocketPy's
+    convention; the casing mass is unchanged).
     """
 
     file: str
@@ -104,6 +107,7 @@ class MotorSpec:
     casing_ixx_kg_m2: float | None = None
     casing_iyy_kg_m2: float | None = None
     grain: GrainSpec | None = None
+    propellant_from_grain: bool = False
 
 
 @dataclass(frozen=True)
@@ -174,7 +178,11 @@ class Aero:
 class Site:
     """Launch site and rail. ``rail_angle_deg``: elevation of the rail above the horizon (0, 90];
     ``heading_deg``: azimuth of the launch direction, clockwise from north. Temperature and
-    pressure measured at the pad; omitted = standard atmosphere at that elevation."""
+    pressure measured at the pad; omitted = standard atmosphere at that elevation.
+    ``weather``: a weather profile replacing both (relative to the TOML): an ERA5 pressure-level
+    ``.nc`` file, read at ``latitude_deg``, ``longitude_deg`` [deg] and ``launch_time`` (ISO 8601,
+    UTC, e.g. ``"2020-02-23T16:00"``), or a CSV table (see :mod:`apogee_ctl.weather`); its wind
+    becomes the ``[wind]`` profile unless one is given there."""
 
     elevation_m: float
     rail_length_m: float
@@ -182,6 +190,10 @@ class Site:
     heading_deg: float = 0.0
     temperature_C: float | None = None
     pressure_Pa: float | None = None
+    weather: str | None = None
+    latitude_deg: float | None = None
+    longitude_deg: float | None = None
+    launch_time: str | None = None
 
 
 @dataclass(frozen=True)
@@ -213,6 +225,7 @@ class RocketConfig:
     aero: Aero = field(default_factory=Aero)
     description: str = ""
     source: str = "<memory>"
+    dispersion: Any = None  #: :class:`~apogee_ctl.dispersion.Dispersion` of the ``[dispersion]`` table
 
     @property
     def base_dir(self) -> Path:
@@ -344,7 +357,7 @@ def load_rocket(path: str | Path) -> RocketConfig:
 def rocket_from_dict(data: dict, src: str = "<memory>") -> RocketConfig:
     """Build a validated :class:`RocketConfig` from the parsed TOML dictionary."""
     base = Path(src).resolve().parent if src != "<memory>" else Path.cwd()
-    top = {"name", "description", *_SECTIONS}
+    top = {"name", "description", "dispersion", *_SECTIONS}
     for k in data:
         if k not in top:
             raise ModelError(src, k, f"unknown key (known: {', '.join(sorted(top))})")
@@ -354,6 +367,9 @@ def rocket_from_dict(data: dict, src: str = "<memory>") -> RocketConfig:
     if not isinstance(data["name"], str):
         raise ModelError(src, "name", "expected a string")
     kwargs = {k: _build(src, k, cls, data[k], base) for k, cls in _SECTIONS.items() if k in data}
+    if "dispersion" in data:  # Monte Carlo spreads, validated strictly by their own module
+        from .dispersion import parse_dispersion
+        kwargs["dispersion"] = parse_dispersion(data["dispersion"], src)
     cfg = RocketConfig(name=data["name"], description=str(data.get("description", "")), source=src, **kwargs)
     validate(cfg)
     return cfg
@@ -410,6 +426,8 @@ def validate(cfg: RocketConfig) -> None:
     for k in ("casing_mass_kg", "casing_ixx_kg_m2", "casing_iyy_kg_m2"):
         _positive(s, f"motor.{k}", getattr(mo, k), allow_zero=True)
     _positive(s, "motor.casing_cm_from_nozzle_m", mo.casing_cm_from_nozzle_m, allow_zero=True)
+    if mo.propellant_from_grain and mo.grain is None:
+        raise ModelError(s, "motor.propellant_from_grain", "needs a [motor.grain] section")
     if mo.grain:
         g = mo.grain
         for k in ("outer_radius_m", "length_m", "density_kg_m3", "center_from_nozzle_m"):
@@ -461,6 +479,20 @@ def validate(cfg: RocketConfig) -> None:
         raise ModelError(s, "site.temperature_C", "expected -90 to 60 C")
     if si.pressure_Pa is not None and not 30000 < si.pressure_Pa < 110000:
         raise ModelError(s, "site.pressure_Pa", "expected 30000 to 110000 Pa")
+    if si.weather is not None:
+        if si.temperature_C is not None or si.pressure_Pa is not None:
+            raise ModelError(s, "site.weather", "give either a weather file or temperature_C/pressure_Pa")
+        if cfg.wind.u_mps != 0.0 or cfg.wind.v_mps != 0.0:
+            raise ModelError(s, "wind.u_mps", "a constant wind with site.weather: the weather gives the wind")
+        if si.latitude_deg is not None and not -90 <= si.latitude_deg <= 90:
+            raise ModelError(s, "site.latitude_deg", "expected -90 to 90 deg")
+        if si.longitude_deg is not None and not -180 <= si.longitude_deg <= 360:
+            raise ModelError(s, "site.longitude_deg", "expected -180 to 360 deg")
+        if si.launch_time is not None:
+            try:
+                datetime.fromisoformat(si.launch_time)
+            except ValueError:
+                raise ModelError(s, "site.launch_time", f"expected an ISO 8601 time, found {si.launch_time!r}") from None
     if cfg.wind.profile is not None:
         alt = cfg.wind.profile.column("altitude_m")
         if any(b2 <= a2 for a2, b2 in zip(alt, alt[1:])):

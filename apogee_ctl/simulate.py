@@ -146,8 +146,11 @@ class Stepper:
 
     def time(self, k):
         """Time [s] of step index ``k`` (int or array)."""
-        k = np.asarray(k)
         tb = self.model.motor.burn_time_s
+        if isinstance(k, (int, np.integer)):  # the closed loop asks once per step: skip numpy
+            nb = self.n_boost
+            return k * (tb / nb) if k <= nb else tb + (k - nb) * self.dt
+        k = np.asarray(k)
         return np.where(k <= self.n_boost, k * self.dt_boost, tb + (k - self.n_boost) * self.dt)
 
     def _fn(self, key, build):
@@ -170,6 +173,8 @@ class Stepper:
         def build():
             s = self.step(coast)
             return s.mapaccum(f"{s.name()}_x{n}", n)
+        if n == 1:  # same signature as one step: skip the mapaccum wrapper (a 100 Hz loop)
+            return self.step(coast)
         key = ("chunk", coast, n)
         if key not in self._cache:
             self._cache[key] = build()  # the loop calls the compiled step
@@ -363,7 +368,8 @@ def simulate(model: FlightModel, p=None, brake: BrakeCommand = None, dt: float =
             n = next_call - k if coast else min(next_call, n_boost) - k
         else:
             # coast: aim just short of the drag-free time to apogee, so one or two calls do
-            n = n_boost - k if not coast else max(16, int(0.9 * max(x[ivz], 0.0) / g0 / dt))
+            # (a power of two: each chunk length is a compiled function, so keep their number small)
+            n = n_boost - k if not coast else 1 << (max(16, int(0.9 * max(x[ivz], 0.0) / g0 / dt)).bit_length() - 1)
         trow = st.time(k + np.arange(n))
         if closed:
             U = np.repeat(u_hold[:, None], n, axis=1)

@@ -1,0 +1,50 @@
+"""``apogee-ctl compare MODEL.toml LOG.csv``: a simulated flight against a measured log."""
+from __future__ import annotations
+
+import json
+
+from .compare import compare
+from .config import load_rocket
+from .dynamics import FlightModel
+from .errors import ModelError
+from .flightlog import read_log
+
+
+def add_parser(sub):
+    """Register the sub-command."""
+    p = sub.add_parser("compare", help="simulate a flight as planned and compare it with a measured log")
+    p.add_argument("model", help="rocket TOML file")
+    p.add_argument("log", help="flight log CSV")
+    p.add_argument("--columns", metavar="SPEC",
+                   help="log columns, e.g. 'time=t:s,altitude_agl=Altitude:ft,accel_axial=Accel:g' "
+                        "(time2=... starts a second time base); default: known files or 'name [unit]' headers")
+    p.add_argument("--dt", type=float, default=0.01, help="RK4 step [s] (default 0.01)")
+    p.add_argument("--json", metavar="OUT", help="write the figures as JSON")
+    p.add_argument("--plot", metavar="DIR", help="write the overlay plot into DIR")
+    return p
+
+
+def run(args) -> int:
+    """Run the sub-command."""
+    if not (0 < args.dt <= 0.05):
+        raise ModelError("command line", "--dt", "expected a step in (0, 0.05] s")
+    model = FlightModel.from_config(load_rocket(args.model))
+    log = read_log(args.log, columns=args.columns, atmosphere=model.atmosphere)
+    comp = compare(model, log, dt=args.dt)
+    d = comp.to_dict()
+    for note in log.notes:
+        print(f"log: {note}")
+    print(f"apogee measured   {comp.apogee_measured_m:10.2f} m  at {comp.t_apogee_measured_s:7.2f} s after liftoff")
+    print(f"apogee simulated  {comp.apogee_sim_m:10.2f} m  at {comp.t_apogee_sim_s:7.2f} s")
+    print(f"apogee error      {comp.apogee_error_m:+10.2f} m  ({comp.apogee_error_pct:+.2f} %), "
+          f"time to apogee {comp.t_apogee_error_s:+.2f} s")
+    for r in comp.residuals.values():
+        print(f"RMS {r.name:<13} {r.rms:10.3f} {r.unit}  (bias {r.bias:+.3f}, {r.n} samples, "
+              f"{r.t0_s:.2f}-{r.t1_s:.2f} s)")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(d, fh, indent=2)
+    if args.plot:
+        for path in comp.plot(args.plot):
+            print(f"wrote {path}")
+    return 0
