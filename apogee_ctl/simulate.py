@@ -132,7 +132,13 @@ class Stepper:
     model: FlightModel
     dt: float
     compile: bool = True
+    dt_coast: float | None = None  #: coast step [s]; None = ``dt``
     _cache: dict = field(default_factory=dict)
+
+    @property
+    def h_coast(self) -> float:
+        """The coast step actually used [s]."""
+        return self.dt if self.dt_coast is None else self.dt_coast
 
     @property
     def n_boost(self) -> int:
@@ -149,9 +155,9 @@ class Stepper:
         tb = self.model.motor.burn_time_s
         if isinstance(k, (int, np.integer)):  # the closed loop asks once per step: skip numpy
             nb = self.n_boost
-            return k * (tb / nb) if k <= nb else tb + (k - nb) * self.dt
+            return k * (tb / nb) if k <= nb else tb + (k - nb) * self.h_coast
         k = np.asarray(k)
-        return np.where(k <= self.n_boost, k * self.dt_boost, tb + (k - self.n_boost) * self.dt)
+        return np.where(k <= self.n_boost, k * self.dt_boost, tb + (k - self.n_boost) * self.h_coast)
 
     def _fn(self, key, build):
         if key not in self._cache:
@@ -164,9 +170,37 @@ class Stepper:
         def build():
             m = self.model
             f = m.f_coast if coast else m.f
-            x, t, u, p, xn = rk4(f, m.nx, m.nu, m.np_, self.dt if coast else self.dt_boost)
+            x, t, u, p, xn = rk4(f, m.nx, m.nu, m.np_, self.h_coast if coast else self.dt_boost)
             return ca.Function("rk4_coast" if coast else "rk4_boost", [x, t, u, p], [ca.cse(xn)])
         return self._fn(("step", coast), build)
+
+    def step_ramp(self, coast: bool) -> ca.Function:
+        """``step(x, t, u0, u1, p)``: one RK4 step with the input linear from ``u0`` to ``u1``
+        across the step (exact for a piecewise-linear schedule between its knots)."""
+        def build():
+            m = self.model
+            f = m.f_coast if coast else m.f
+            h = self.h_coast if coast else self.dt_boost
+            x, t, u0, u1, p = (ca.SX.sym("x", m.nx), ca.SX.sym("t"), ca.SX.sym("u0", m.nu),
+                               ca.SX.sym("u1", m.nu), ca.SX.sym("p", m.np_))
+            um = 0.5 * (u0 + u1)
+            k1 = f(t, x, u0, p)
+            k2 = f(t + h / 2, x + h / 2 * k1, um, p)
+            k3 = f(t + h / 2, x + h / 2 * k2, um, p)
+            k4 = f(t + h, x + h * k3, u1, p)
+            xn = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            q = xn[6:10]
+            xn = ca.vertcat(xn[0:6], q / ca.sqrt(ca.dot(q, q)), xn[10:])
+            return ca.Function("rk4r_coast" if coast else "rk4r_boost", [x, t, u0, u1, p], [ca.cse(xn)])
+        return self._fn(("ramp", coast), build)
+
+    def chunk_ramp(self, coast: bool, n: int) -> ca.Function:
+        """``n`` ramp steps: ``(x0, t_row, U0, U1, p) -> X[nx x n]``."""
+        key = ("chunk_ramp", coast, n)
+        if key not in self._cache:
+            s = self.step_ramp(coast)
+            self._cache[key] = s.mapaccum(f"{s.name()}_x{n}", n)
+        return self._cache[key]
 
     def chunk(self, coast: bool, n: int) -> ca.Function:
         """``n`` steps: ``chunk(x0, t_row[1 x n], u[nu x n], p) -> X[nx x n]``."""
@@ -190,18 +224,19 @@ class Stepper:
         return self._fn("partial", build)
 
 
-def stepper(model: FlightModel, dt: float = 0.01, compile: bool = True) -> Stepper:
-    """The cached :class:`Stepper` of ``model`` at ``dt``."""
-    key = ("stepper", dt, compile)
+def stepper(model: FlightModel, dt: float = 0.01, compile: bool = True,
+            dt_coast: float | None = None) -> Stepper:
+    """The cached :class:`Stepper` of ``model`` at ``dt`` (and ``dt_coast`` after burnout)."""
+    key = ("stepper", dt, compile, dt_coast)
     if key not in model.extras:
-        model.extras[key] = Stepper(model, dt, compile)
+        model.extras[key] = Stepper(model, dt, compile, dt_coast)
     return model.extras[key]
 
 
 def _refine(st: Stepper, x, t, u, p, value, target=0.0, lo=0.0):
     """Sub-step ``tau`` in (0, dt] where ``value(x_tau) == target`` (Newton, bracketed)."""
     part = st.partial()
-    a, b = lo, st.dt if t >= st.model.motor.burn_time_s - 1e-12 else st.dt_boost
+    a, b = lo, st.h_coast if t >= st.model.motor.burn_time_s - 1e-12 else st.dt_boost
     tau = 0.5 * (a + b)
     for _ in range(40):
         xt, dx = part(x, t, u, p, tau)
@@ -315,7 +350,7 @@ BrakeCommand = BrakeStep | BrakeSchedule | Callable | None
 
 def simulate(model: FlightModel, p=None, brake: BrakeCommand = None, dt: float = 0.01,
              t_max: float = 300.0, control_rate_hz: float = 100.0, compile: bool = True,
-             aileron: Callable | None = None) -> FlightResult:
+             aileron: Callable | None = None, dt_coast: float | None = None) -> FlightResult:
     """Fly ``model`` from the pad to apogee.
 
     Parameters
@@ -327,7 +362,13 @@ def simulate(model: FlightModel, p=None, brake: BrakeCommand = None, dt: float =
         Brake command. A callable ``brake(t, x) -> angle [rad]`` is called at
         ``control_rate_hz`` and held between calls (a flight computer).
     dt : float
-        RK4 step [s].
+        RK4 step of the boost [s] (the burn is cut into equal steps ending at burnout).
+    dt_coast : float or None
+        RK4 step after burnout [s] (None: ``dt``). The coast is smooth: 0.04 s gives the apogee of
+        0.01 s to 1 mm on RORO1 and Calisto (tests/test_simulate.py). With a callable command the
+        step divides the control period (e.g. 0.025 s at 20 Hz, 0.01 s at 100 Hz). A brake
+        schedule enters each step as a linear ramp between its values at the step's ends when
+        ``dt_coast`` is given (held at the step's start value otherwise).
     t_max : float
         Give up (an error, not a result) when no apogee is reached by then [s].
     control_rate_hz : float
@@ -346,11 +387,15 @@ def simulate(model: FlightModel, p=None, brake: BrakeCommand = None, dt: float =
     if table:
         brake.check(model)
     closed = (brake is not None and not table) or aileron is not None
-    st = stepper(model, dt, compile)
+    if closed:
+        period = 1.0 / control_rate_hz
+        h = dt if dt_coast is None else dt_coast
+        dt_coast = period / max(1, math.ceil(period / h - 1e-9))
+    st = stepper(model, dt, compile, dt_coast)
     n_boost = st.n_boost
     iz, ivz = model.index("z"), model.index("vz")
     g0 = float(model.atmosphere.gravity(0.0))
-    per = max(1, int(round(1.0 / (control_rate_hz * dt)))) if closed else 0
+    per = max(1, int(round(1.0 / (control_rate_hz * st.h_coast)))) if closed else 0
     x = model.x0(p)
     t_parts, x_parts, u_parts = [np.zeros(1)], [x[None, :]], []
     k, next_call, calls = 0, 0, 0
@@ -369,15 +414,21 @@ def simulate(model: FlightModel, p=None, brake: BrakeCommand = None, dt: float =
         else:
             # coast: aim just short of the drag-free time to apogee, so one or two calls do
             # (a power of two: each chunk length is a compiled function, so keep their number small)
-            n = n_boost - k if not coast else 1 << (max(16, int(0.9 * max(x[ivz], 0.0) / g0 / dt)).bit_length() - 1)
+            n = n_boost - k if not coast else 1 << (max(16, int(0.9 * max(x[ivz], 0.0) / g0 / st.h_coast)).bit_length() - 1)
         trow = st.time(k + np.arange(n))
         if closed:
             U = np.repeat(u_hold[:, None], n, axis=1)
+            X = st.chunk(coast, n)(x, trow, U, p).full().T      # X[i] at t = trow[i] + h
         else:
             U = np.zeros((model.nu, n))
             if brake is not None:
                 U[0] = brake.angles(trow)
-        X = st.chunk(coast, n)(x, trow, U, p).full().T      # X[i] at t = trow[i] + dt
+            if brake is not None and dt_coast is not None:
+                U1 = np.zeros((model.nu, n))
+                U1[0] = brake.angles(st.time(k + 1 + np.arange(n)))
+                X = st.chunk_ramp(coast, n)(x, trow, U, U1, p).full().T
+            else:
+                X = st.chunk(coast, n)(x, trow, U, p).full().T
         # only the steps up to apogee count: a chunk may run on past it (into the fall)
         n_fin = int(np.argmin(np.isfinite(X).all(axis=1))) if not np.all(np.isfinite(X)) else len(X)
         down = np.nonzero((X[:n_fin, ivz] <= 0) & (X[:n_fin, iz] > 0.5))[0]
