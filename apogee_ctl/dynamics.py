@@ -223,6 +223,7 @@ class FlightModel:
     x0_fn: ca.Function
     stability: ca.Function
     f_coast: ca.Function
+    wind: ca.Function  #: wind(h_agl, p) -> (east, north, up) [m/s], the model's own wind rule
     p_default: np.ndarray
     brake_max: float
     aileron_max: float
@@ -258,6 +259,9 @@ class FlightModel:
         xdot_c = _equations(cfg, geo, motor, atm, t_coast, x, u, p)[0]
         f_coast = ca.Function("f_coast", [t, x, u, p], [ca.cse(xdot_c)], ["t", "x", "u", "p"], ["xdot"])
         x0f = ca.Function("x0", [p], [x0], ["p"], ["x0"])
+        h_s = ca.SX.sym("h")
+        windf = ca.Function("wind", [h_s, p], [wind_vector(cfg, h_s, {s.name: p[i] for i, s in enumerate(PARAMS)})],
+                            ["h", "p"], ["wind"])
         al_s, m_s = ca.SX.sym("alpha"), ca.SX.sym("mach")
         stab = ca.Function("stability", [t, al_s, m_s, p],
                            list(static_stability(cfg, geo, motor, t, al_s, m_s, p)),
@@ -268,7 +272,7 @@ class FlightModel:
                    p_default=np.array([s.default for s in PARAMS]),
                    brake_max=math.radians(ab.max_angle_deg) if ab else 0.0,
                    aileron_max=math.radians(al.max_deflection_deg) if al else 0.0,
-                   rail_length=cfg.site.rail_length_m, stability=stab, f_coast=f_coast)
+                   rail_length=cfg.site.rail_length_m, stability=stab, f_coast=f_coast, wind=windf)
 
     def params(self, **values) -> np.ndarray:
         """The parameter vector with the named entries changed from nominal."""
@@ -292,6 +296,17 @@ class FlightModel:
         return self.output_names.index(name)
 
 
+def wind_vector(cfg, h, P):
+    """Wind the air moves with at height ``h`` AGL [m]: the file's constant or profile plus the
+    ``wind_u``/``wind_v`` parameters (``P``: name -> value), east/north/up [m/s]."""
+    wind = ca.vertcat(P["wind_u"], P["wind_v"], 0)
+    if cfg.wind.profile is not None:
+        tab = cfg.wind.profile
+        return wind + ca.vertcat(aero.interp_clamped(h, tab.column("altitude_m"), tab.column("u_mps")),
+                                 aero.interp_clamped(h, tab.column("altitude_m"), tab.column("v_mps")), 0)
+    return wind + ca.vertcat(cfg.wind.u_mps, cfg.wind.v_mps, 0)
+
+
 def _equations(cfg, geo, motor, atm, t, x, u, p):
     P = {s.name: p[i] for i, s in enumerate(PARAMS)}
     pos, vel, quat, w = x[0:3], x[3:6], x[6:10], x[10:13]
@@ -302,13 +317,7 @@ def _equations(cfg, geo, motor, atm, t, x, u, p):
     # environment
     air = atm.air(h, ceiling_agl_m=CEILING_AGL_M)
     rho, a_snd, mu, g = air.density, air.speed_of_sound, air.viscosity, air.gravity
-    wind = ca.vertcat(P["wind_u"], P["wind_v"], 0)
-    if cfg.wind.profile is not None:
-        tab = cfg.wind.profile
-        wind += ca.vertcat(aero.interp_clamped(h, tab.column("altitude_m"), tab.column("u_mps")),
-                           aero.interp_clamped(h, tab.column("altitude_m"), tab.column("v_mps")), 0)
-    else:
-        wind += ca.vertcat(cfg.wind.u_mps, cfg.wind.v_mps, 0)
+    wind = wind_vector(cfg, h, P)
 
     # mass
     mp = mass_properties(cfg, motor, t, P["dry_mass_scale"])

@@ -37,7 +37,6 @@ import control as ct
 import numpy as np
 
 from . import aero
-from ._math import interp_clamped
 from .dynamics import FlightModel, mass_properties, quat_to_dcm, launch_quaternion
 from .errors import ModelError, SolverError
 
@@ -54,21 +53,9 @@ def _quat_mul(a, b):
 
 
 def wind_at(model: FlightModel, height_agl_m: float, p) -> np.ndarray:
-    """The wind the model flies in at a height [m] for parameters ``p``: east, north, up [m/s].
-
-    The same rule as :mod:`apogee_ctl.dynamics` (the file's constant or profile, plus the
-    ``wind_u``/``wind_v`` parameters); the model does not output it.
-    """
-    cfg, names = model.cfg, model.param_names
-    w = np.array([p[names.index("wind_u")], p[names.index("wind_v")], 0.0])
-    tab = cfg.wind.profile
-    if tab is not None:
-        alt = tab.column("altitude_m")
-        w[:2] += [interp_clamped(height_agl_m, alt, tab.column("u_mps")),
-                  interp_clamped(height_agl_m, alt, tab.column("v_mps"))]
-    else:
-        w[:2] += [cfg.wind.u_mps, cfg.wind.v_mps]
-    return w
+    """The wind the model flies in at a height [m] for parameters ``p``: east, north, up [m/s]
+    (the model's own ``wind`` function)."""
+    return np.array(model.wind(height_agl_m, p)).ravel()
 
 
 @dataclass(frozen=True)
