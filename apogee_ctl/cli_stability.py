@@ -55,6 +55,7 @@ def run(args) -> int:
                "static_margin_cal_no_body_lift": sp.static_margin_cal_no_body_lift,
                "wn_rad_s": sp.wn_rad_s, "zeta": sp.zeta, "zeta_closed_form": sp.zeta_closed_form,
                "wn_closed_form_rad_s": _finite(sp.wn_closed_form_rad_s), "zeta_rotational": sp.zeta_rotational,
+               "zeta_closed_form_plunge": sp.zeta_closed_form_plunge,
                "dynamic_pressure_Pa": sp.dynamic_pressure_Pa, "mach": sp.mach,
                "gain_margin_db": None, "phase_margin_deg": None}
         if ctrl is not None:

@@ -219,13 +219,18 @@ def linearise(model: FlightModel, op: OperatingPoint) -> Linearisation:
 class ClosedFormPitch:
     """The seed's closed-form pitch mode (Mandell): corrective moment coefficient
     ``C1 = q A_ref C_Na (x_cp - x_cm)`` [N m/rad], total damping ``C2`` = eq. 20 about x_cm +
-    eq. 21 [N m s], ``wn = sqrt(C1/I_yy)`` [rad/s], ``zeta = C2 / (2 sqrt(C1 I_yy))`` [-]."""
+    eq. 21 [N m s], ``wn = sqrt(C1/I_yy)`` [rad/s], ``zeta = C2 / (2 sqrt(C1 I_yy))`` [-].
+
+    ``zeta_plunge`` adds the textbook short-period plunge term that Mandell's form leaves out
+    (the normal force also turns the flight path, which damps alpha):
+    ``2 zeta wn = C2/I_yy + q A_ref C_Na / (m V)`` [-]."""
 
     c1_Nm_per_rad: float
     c2_Nms: float
     iyy_kg_m2: float
     wn_rad_s: float
     zeta: float
+    zeta_plunge: float = float("nan")
 
 
 def closed_form_pitch(model: FlightModel, op: OperatingPoint) -> ClosedFormPitch:
@@ -249,7 +254,9 @@ def closed_form_pitch(model: FlightModel, op: OperatingPoint) -> ClosedFormPitch
         + float(aero.pitch_damping_thrust(mdot, x_noz - xcm, x_prop - xcm))
     if c1 <= 0:
         return ClosedFormPitch(c1, c2, iyy, float("nan"), float("nan"))
-    return ClosedFormPitch(c1, c2, iyy, math.sqrt(c1 / iyy), c2 / (2 * math.sqrt(c1 * iyy)))
+    wn = math.sqrt(c1 / iyy)
+    plunge = qdyn * geo.aref * cna * P["cn_scale"] / (out["mass"] * V)
+    return ClosedFormPitch(c1, c2, iyy, wn, c2 / (2 * math.sqrt(c1 * iyy)), (c2 / iyy + plunge) / (2 * wn))
 
 
 # ------------------------------------------------------------------------------ nonlinear check
@@ -355,7 +362,9 @@ class StabilityPoint:
         The linear model's damping with the normal force's plunge term left out,
         ``-A[q, q] / (2 wn)``: the damping moment alone, as Mandell's closed form counts it.
     wn_closed_form_rad_s, zeta_closed_form, c1_Nm_per_rad, c2_Nms : float
-        :func:`closed_form_pitch`.
+        :func:`closed_form_pitch` (Mandell's form, the seed's eqs. 20-21).
+    zeta_closed_form_plunge : float
+        The closed form with the short-period plunge term (:class:`ClosedFormPitch`).
     speed_mps, mach, dynamic_pressure_Pa : float
         Air data.
     """
@@ -373,6 +382,7 @@ class StabilityPoint:
     speed_mps: float
     mach: float
     dynamic_pressure_Pa: float
+    zeta_closed_form_plunge: float = float("nan")
 
 
 def stability_at(model: FlightModel, op: OperatingPoint) -> StabilityPoint:
@@ -383,7 +393,7 @@ def stability_at(model: FlightModel, op: OperatingPoint) -> StabilityPoint:
     sm, sm_nbl = (float(v) for v in model.stability(op.t_s, 1e-4, lin.mach, op.p)[:2])
     return StabilityPoint(op.t_s, sm, sm_nbl, wn, zeta, float(-lin.pitch.A[1, 1] / (2 * wn)),
                           cf.wn_rad_s, cf.zeta, cf.c1_Nm_per_rad, cf.c2_Nms, lin.speed_mps, lin.mach,
-                          lin.dynamic_pressure_Pa)
+                          lin.dynamic_pressure_Pa, cf.zeta_plunge)
 
 
 def stability_along(model: FlightModel, result, times) -> list[StabilityPoint]:

@@ -118,12 +118,15 @@ def test_closed_form_against_linear_and_mandell_range(rocket):
     """Reference: the seed's closed form (eqs. 20-21 about x_cm, C1 = q A C_Na (x_cp - x_cm),
     Mandell's wn = sqrt(C1/Iyy), zeta = C2 / (2 sqrt(C1 Iyy))) along the coast:
     wn within 10 % of the linear model; zeta within 10 % of the linear model's damping-moment
-    part -A_qq/(2 wn) (Mandell's assumption); the linear zeta (which adds the plunge term) and the
-    closed form both in Mandell's 0.05-0.3."""
+    part -A_qq/(2 wn) (Mandell's assumption); the whole linear zeta within 10 % of the closed form
+    with the short-period plunge term q A C_Na/(m V) added (Mandell's form is ~30 % lower: it
+    leaves that term out); the linear zeta and the closed form both in Mandell's 0.05-0.3."""
     model, res = rocket
     for sp in stability_along(model, res, coast_instants(res)):
         assert sp.wn_closed_form_rad_s == pytest.approx(sp.wn_rad_s, rel=0.10)
         assert sp.zeta_closed_form == pytest.approx(sp.zeta_rotational, rel=0.10)
+        # the whole linear damping ratio against the closed form with the plunge term
+        assert sp.zeta_closed_form_plunge == pytest.approx(sp.zeta, rel=0.10)
         assert 0.05 <= sp.zeta <= 0.3 and 0.05 <= sp.zeta_closed_form <= 0.3
         assert sp.zeta > sp.zeta_closed_form   # the plunge term only adds damping
 
