@@ -27,10 +27,15 @@ def plot_flight(result, folder) -> list[Path]:
         ("brake_angle", "brake angle [deg]", 180 / np.pi),
     ]
     fig, axes = plt.subplots(4, 2, figsize=(11, 11), sharex=True)
+    off_rail = t >= result.t_rail_exit_s
     for ax, (name, label, k) in zip(axes.ravel(), panels):
-        ax.plot(t, result.series(name) * k)
+        v = result.series(name) * k
+        if name in ("alpha", "cd", "static_margin_cal"):  # undefined at zero airspeed on the pad
+            v = np.where(off_rail, v, np.nan)
+        ax.plot(t, v)
         if name == "static_margin_cal":
-            ax.plot(t, result.series("static_margin_cal_no_body_lift"), "--", label="no body lift")
+            ax.plot(t, np.where(off_rail, result.series("static_margin_cal_no_body_lift"), np.nan), "--",
+                    label="no body lift")
             ax.legend()
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
