@@ -1,0 +1,26 @@
+"""``apogee-ctl bench``: the performance figures, each beside its baseline in one process."""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+
+def add_parser(sub):
+    """Register the sub-command."""
+    p = sub.add_parser("bench", help="speed figures: ours vs solve_ivp vs RocketPy, controller, Monte Carlo")
+    p.add_argument("--json", metavar="OUT", help="write the figures as JSON")
+    p.add_argument("--quick", action="store_true", help="few repetitions: checks that it runs, not a measurement")
+    p.add_argument("--rocket", metavar="TOML", help="main rocket (default models/calisto.toml)")
+    return p
+
+
+def run(args) -> int:
+    """Run the sub-command."""
+    from .bench import format_report, run_bench
+
+    res = run_bench(quick=args.quick, rocket=args.rocket, log=lambda s: print(s, file=sys.stderr))
+    print(format_report(res))
+    if args.json:
+        Path(args.json).write_text(json.dumps(res, indent=2))
+    return 0
