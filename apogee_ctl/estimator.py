@@ -1,0 +1,205 @@
+"""State estimation for the flight computer: an EKF on the planar coast reduction of the one model.
+
+Coast (:class:`CoastEkf`): state ``(z, v_h, v_z, z_baro, drag_scale, brake_cd0_scale, b_acc)``:
+height AGL [m], horizontal and vertical speed [m/s], the lagged barometric height [m], the two
+drag-correction parameters of the model [-] (random walks) and the accelerometer bias [m/s^2].
+Its prediction is one RK4 step of :class:`~apogee_ctl.reduced.PlanarCoast` (``model.f_coast``),
+its measurements the lagged baro height, the axial specific force ``model.y`` gives on the
+embedded 13-state, and the flight-path angle from the attitude reference. Both Jacobians are
+``ca.jacobian`` of those expressions, never finite differences.
+
+Boost (:class:`BoostFilter`): a linear Kalman filter on ``(z, v_z, z_baro)`` driven by the
+vertical specific force (accelerometer along the attitude reference, minus gravity); it hands
+its estimate to the EKF at burnout.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .compiled import compiled
+from .dynamics import FlightModel
+from .mpc import CORRECTED_PARAMS, model_reduction
+
+STATE_NAMES = ("z", "v_h", "v_z", "z_baro", "drag_scale", "brake_cd0_scale", "b_acc")
+NX = len(STATE_NAMES)
+MEAS_NAMES = ("baro_m", "accel_axial_mps2", "flight_path_rad")
+
+
+@dataclass(frozen=True)
+class EkfSettings:
+    """Noise levels the estimator assumes (1-sigma).
+
+    Attributes
+    ----------
+    baro_sigma_m, accel_sigma_mps2, path_sigma_rad : float
+        Measurement noise [m], [m/s^2], [rad].
+    baro_lag_s : float
+        First-order lag of the barometer [s].
+    accel_q_mps2 : float
+        Unmodelled acceleration (process noise on the speeds) [m/s^2 / sqrt(Hz)].
+    drag_q, brake_q : float
+        Random-walk rates of the drag corrections [1/sqrt(s)].
+    bias_q : float
+        Random-walk rate of the accelerometer bias [m/s^2/sqrt(s)].
+    gate_sigma : float
+        Innovations beyond this many sigma are rejected (baro spikes) [-].
+    """
+
+    baro_sigma_m: float = 1.0
+    accel_sigma_mps2: float = 0.3
+    path_sigma_rad: float = math.radians(2.0)
+    baro_lag_s: float = 0.05
+    accel_q_mps2: float = 0.3
+    drag_q: float = 0.003
+    brake_q: float = 0.005
+    bias_q: float = 0.005
+    gate_sigma: float = 5.0
+
+
+def ekf_functions(model: FlightModel) -> dict:
+    """``predict(x, theta, dt) -> (x_next, F)`` and ``measure(x, theta) -> (y, H)`` of the
+    coast EKF (CasADi Functions; ``F``, ``H`` by ``ca.jacobian``), cached on the model."""
+    key = ("coast_ekf",)
+    if key in model.extras:
+        return model.extras[key]
+    pc = model_reduction(model)
+    x = ca.SX.sym("x", NX)
+    th = ca.SX.sym("theta")
+    dt = ca.SX.sym("dt")
+    tau = ca.SX.sym("tau_baro")
+    pfull = ca.SX(model.p_default)
+    for j, name in enumerate(CORRECTED_PARAMS):
+        pfull[model.param_names.index(name)] = x[4 + j]
+    u = ca.vertcat(th, 0)
+
+    def rhs(xx):
+        return ca.vertcat(pc.f(xx[0:3], u, pfull), (xx[0] - xx[3]) / tau, 0, 0, 0)
+
+    k1 = rhs(x)
+    k2 = rhs(x + dt / 2 * k1)
+    k3 = rhs(x + dt / 2 * k2)
+    k4 = rhs(x + dt * k3)
+    xn = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    predict = ca.Function("ekf_predict", [x, th, dt, tau], [xn, ca.jacobian(xn, x)],
+                          ["x", "theta", "dt", "tau"], ["x_next", "F"])
+    x13 = pc.embed(x[0:3], pfull)
+    t_coast = model.motor.burn_time_s + 1.0                     # any time after burnout
+    yall = model.y(t_coast, x13, u, pfull)
+    acc = yall[model.out_index("accel_axial")] + x[6]
+    gamma = ca.atan2(x[2], x[1])
+    y = ca.vertcat(x[3], acc, gamma)
+    measure = ca.Function("ekf_measure", [x, th], [y, ca.jacobian(y, x)], ["x", "theta"], ["y", "H"])
+    fns = {"predict": compiled(predict), "measure": compiled(measure)}
+    model.extras[key] = fns
+    return fns
+
+
+class CoastEkf:
+    """Extended Kalman filter of the coast (see the module docstring).
+
+    Parameters
+    ----------
+    model : FlightModel
+    settings : EkfSettings
+    """
+
+    def __init__(self, model: FlightModel, settings: EkfSettings = EkfSettings()):
+        self.model, self.s = model, settings
+        fns = ekf_functions(model)
+        self._predict, self._measure = fns["predict"], fns["measure"]
+        self.x = None
+        self.P = None
+        self.rejected = 0
+
+    def start(self, z, v_h, v_z, z_baro, var_z=4.0, var_vh=100.0, var_vz=9.0):
+        """Initialise at burnout from the boost filter [m, m/s]; variances [m^2, m^2/s^2]."""
+        self.x = np.array([z, v_h, v_z, z_baro, 1.0, 1.0, 0.0])
+        self.P = np.diag([var_z, var_vh, var_vz, var_z, 0.15**2, 0.15**2, 0.3**2])
+
+    def predict(self, theta, dt):
+        """Propagate over ``dt`` [s] with the brake angle ``theta`` [rad] held."""
+        s = self.s
+        xn, F = self._predict(self.x, theta, dt, s.baro_lag_s)
+        F = np.array(F)
+        q = np.array([0.0, s.accel_q_mps2**2, s.accel_q_mps2**2, 0.0, s.drag_q**2, s.brake_q**2, s.bias_q**2]) * dt
+        Q = np.diag(q)
+        Q[0, 0] = q[2] * dt**2 / 3
+        self.x = np.array(xn).ravel()
+        self.P = F @ self.P @ F.T + Q
+
+    def update(self, y, theta, speed_for_path=None):
+        """Measurement update with ``y = (baro [m], accel [m/s^2], flight path [rad])``; NaN
+        entries (dropouts) are skipped and innovations beyond the gate rejected (counted)."""
+        s = self.s
+        yh, H = self._measure(self.x, theta)
+        yh, H = np.array(yh).ravel(), np.array(H)
+        v = math.hypot(self.x[1], self.x[2])
+        # the attitude follows the air, not the ground: widen for an unknown wind of ~8 m/s
+        r = np.array([s.baro_sigma_m**2, s.accel_sigma_mps2**2, s.path_sigma_rad**2 + (8.0 / max(v, 10.0))**2])
+        for i in range(3):
+            if not np.isfinite(y[i]):
+                continue
+            h = H[i]
+            innov = y[i] - yh[i]
+            S = h @ self.P @ h + r[i]
+            if innov**2 > s.gate_sigma**2 * S:
+                self.rejected += 1
+                continue
+            K = self.P @ h / S
+            self.x = self.x + K * innov
+            I_KH = np.eye(NX) - np.outer(K, h)
+            self.P = I_KH @ self.P @ I_KH.T + r[i] * np.outer(K, K)
+            yh, H = (np.array(a) for a in self._measure(self.x, theta))
+            yh, H = yh.ravel(), H
+
+    @property
+    def reduced_state(self) -> np.ndarray:
+        """``(z, v_h, v_z)`` [m, m/s]."""
+        return self.x[0:3].copy()
+
+    @property
+    def corrections(self) -> np.ndarray:
+        """Estimated ``drag_scale, brake_cd0_scale`` [-]."""
+        return self.x[4:6].copy()
+
+
+class BoostFilter:
+    """Linear Kalman filter on ``(z, v_z, z_baro)`` [m, m/s, m] driven by the vertical specific
+    force, for the boost (the coast reduction does not hold there)."""
+
+    def __init__(self, baro_sigma_m=1.0, accel_sigma_mps2=0.3, baro_lag_s=0.05, gate_sigma=5.0):
+        self.x = np.zeros(3)
+        self.P = np.diag([1.0, 0.01, 1.0])
+        self.r = baro_sigma_m**2
+        self.qa = accel_sigma_mps2**2 + 2.0**2          # accel noise + attitude and sampling error
+        self.tau = baro_lag_s
+        self.gate = gate_sigma
+        self.rejected = 0
+
+    def predict(self, a_vert, dt):
+        """Propagate over ``dt`` [s] with the vertical acceleration ``a_vert`` [m/s^2]."""
+        # exact lag for a height linear over the step (slope v + a dt / 2)
+        a, tau = math.exp(-dt / self.tau), self.tau
+        F = np.array([[1, dt, 0], [0, 1, 0], [1 - a, dt - tau * (1 - a), a]])
+        B = np.array([dt**2 / 2, dt, dt**2 / 2 - dt * tau * (1 - a) / 2])
+        self.x = F @ self.x + B * a_vert
+        G = np.array([dt**2 / 2, dt, 0])
+        self.P = F @ self.P @ F.T + self.qa * np.outer(G, G)
+
+    def update(self, baro):
+        """Update with a baro height [m] (NaN: skipped; beyond the gate: rejected)."""
+        if not np.isfinite(baro):
+            return
+        h = np.array([0.0, 0.0, 1.0])
+        innov = baro - self.x[2]
+        S = h @ self.P @ h + self.r
+        if innov**2 > self.gate**2 * S and self.x[1] > 1.0:
+            self.rejected += 1
+            return
+        K = self.P @ h / S
+        self.x = self.x + K * innov
+        self.P = (np.eye(3) - np.outer(K, h)) @ self.P
