@@ -207,6 +207,25 @@ class Wind:
 
 
 @dataclass(frozen=True)
+class Effects:
+    """Identified departures from the nominal model (written by ``apogee-ctl identify
+    --write-model``), each the nominal value when omitted; they set the defaults of the model
+    parameters of the same name (:data:`apogee_ctl.dynamics.PARAMS`). ``drag_scale``,
+    ``thrust_scale``, ``brake_cd0_scale``: multipliers [-]; ``drag_mach_k``: C_A (1 + k M^2);
+    ``brake_angle_k``: brake C_D0 (1 + k (theta/theta_max - 1/2)); ``thrust_misalign_deg`` and
+    ``thrust_misalign_azimuth_deg``: tilt of the thrust line from the body axis and its body
+    azimuth [deg]."""
+
+    drag_scale: float = 1.0
+    drag_mach_k: float = 0.0
+    thrust_scale: float = 1.0
+    brake_cd0_scale: float = 1.0
+    brake_angle_k: float = 0.0
+    thrust_misalign_deg: float = 0.0
+    thrust_misalign_azimuth_deg: float = 0.0
+
+
+@dataclass(frozen=True)
 class RocketConfig:
     """A whole rocket description, as read from one TOML file."""
 
@@ -226,6 +245,7 @@ class RocketConfig:
     description: str = ""
     source: str = "<memory>"
     dispersion: Any = None  #: :class:`~apogee_ctl.dispersion.Dispersion` of the ``[dispersion]`` table
+    effects: Effects = field(default_factory=Effects)  #: identified model departures (``[effects]``)
 
     @property
     def base_dir(self) -> Path:
@@ -250,7 +270,7 @@ class RocketConfig:
 _SECTIONS = {
     "body": Body, "nose": Nose, "boattail": Boattail, "fins": Fins, "mass": Mass,
     "motor": MotorSpec, "launch_lug": LaunchLug, "air_brakes": AirBrakes, "ailerons": Ailerons,
-    "aero": Aero, "site": Site, "wind": Wind,
+    "aero": Aero, "site": Site, "wind": Wind, "effects": Effects,
 }
 _REQUIRED_SECTIONS = ("body", "nose", "fins", "mass", "motor", "site")
 _TABLE_FIELDS = {

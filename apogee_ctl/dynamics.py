@@ -269,7 +269,7 @@ class FlightModel:
                            ["static_margin_cal", "static_margin_cal_no_body_lift", "cn_alpha", "xcp"])
         ab, al = cfg.air_brakes, cfg.ailerons
         return cls(cfg=cfg, geo=geo, motor=motor, atmosphere=atm, f=f, y=yf, x0_fn=x0f,
-                   p_default=np.array([s.default for s in PARAMS]),
+                   p_default=_param_defaults(cfg),
                    brake_max=math.radians(ab.max_angle_deg) if ab else 0.0,
                    aileron_max=math.radians(al.max_deflection_deg) if al else 0.0,
                    rail_length=cfg.site.rail_length_m, stability=stab, f_coast=f_coast, wind=windf)
@@ -305,6 +305,18 @@ def wind_vector(cfg, h, P):
         return wind + ca.vertcat(aero.interp_clamped(h, tab.column("altitude_m"), tab.column("u_mps")),
                                  aero.interp_clamped(h, tab.column("altitude_m"), tab.column("v_mps")), 0)
     return wind + ca.vertcat(cfg.wind.u_mps, cfg.wind.v_mps, 0)
+
+
+def _param_defaults(cfg: RocketConfig) -> np.ndarray:
+    """Nominal parameters: the :data:`PARAMS` defaults, changed by the file's ``[effects]``."""
+    p = {s.name: s.default for s in PARAMS}
+    e = getattr(cfg, "effects", None)
+    if e is not None:
+        p.update(drag_scale=e.drag_scale, drag_mach_k=e.drag_mach_k, thrust_scale=e.thrust_scale,
+                 brake_cd0_scale=e.brake_cd0_scale, brake_angle_k=e.brake_angle_k,
+                 thrust_misalign=math.radians(e.thrust_misalign_deg),
+                 thrust_misalign_azimuth=math.radians(e.thrust_misalign_azimuth_deg))
+    return np.array([p[s.name] for s in PARAMS])
 
 
 def _equations(cfg, geo, motor, atm, t, x, u, p):

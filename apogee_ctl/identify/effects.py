@@ -1,0 +1,221 @@
+"""The effect library: named, parameterised departures from the nominal flight model.
+
+An :class:`Effect` is a small piece of data. Its parameters ``theta`` act on the one CasADi model
+through at most three doors, none of which rewrites the equations of motion:
+
+- ``model_params(theta) -> {model parameter: expression}``: values of the model's own parameters
+  (:data:`apogee_ctl.dynamics.PARAMS`), e.g. ``drag_scale``;
+- ``brake_filter(theta, u_cmd, t) -> u_flown``: a transformation of the logged brake command
+  before it enters the model (``brake_lag``);
+- ``accel_offset(theta) -> expression``: sensor side, added to the model's ``accel_axial``
+  output (``accel_bias``).
+
+At ``neutral`` every door returns the nominal model exactly (tested). New effects plug in with
+:func:`register`; the fitting code (:mod:`apogee_ctl.identify.fit`) only reads these fields.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+import casadi as ca
+import numpy as np
+
+GYRO = ("gyro_x", "gyro_y", "gyro_z")
+
+
+@dataclass(frozen=True)
+class Effect:
+    """One named extension of the flight model.
+
+    Parameters
+    ----------
+    name : str
+        What the effect is called in reports and on the command line.
+    params : tuple of str
+        Names of its parameters (the names used in ``params``/``ci95`` of a result).
+    units : tuple of str
+        Unit of each parameter.
+    neutral : tuple of float
+        Values that reproduce the nominal model exactly.
+    start : tuple of float
+        Initial guess of the fit (differs from ``neutral`` where the gradient vanishes there).
+    scale : tuple of float
+        Typical size of a departure from neutral (parameter scaling of the fit).
+    bounds : tuple of (float, float)
+        Physical range of each parameter (the fit stays inside it).
+    doc : str
+        One line: what departs from the model.
+    model_params : callable, optional
+        ``theta (list of ca.SX) -> dict[str, ca.SX]``: model parameter values.
+    brake_filter : callable, optional
+        ``(theta, u_cmd [rad] (ca.DM, N), t [s] (N,)) -> u_flown (ca.SX, N)``.
+    accel_offset : callable, optional
+        ``theta -> ca.SX`` added to ``accel_axial`` [m/s^2].
+    needs_any : tuple of tuple of str
+        Channel groups: the effect is a candidate only if, for each group, the log has at
+        least one channel of it (e.g. ``(("accel_axial",),)``).
+    needs_brakes : bool
+        Only a candidate when the log shows the brakes deployed.
+    sample : callable
+        ``rng -> tuple of float``: a random realistic value (hidden-effect tests, demos).
+    """
+
+    name: str
+    params: tuple
+    units: tuple
+    neutral: tuple
+    start: tuple
+    scale: tuple
+    bounds: tuple
+    doc: str
+    sample: Callable
+    model_params: Callable | None = None
+    brake_filter: Callable | None = None
+    accel_offset: Callable | None = None
+    needs_any: tuple = ()
+    needs_brakes: bool = False
+    extra: dict = field(default_factory=dict, compare=False)
+
+    @property
+    def k(self) -> int:
+        """Number of parameters."""
+        return len(self.params)
+
+    def applicable(self, channels, brakes_used: bool) -> bool:
+        """Whether the effect can be seen in a log with these channel names."""
+        if self.needs_brakes and not brakes_used:
+            return False
+        return all(any(c in channels for c in group) for group in self.needs_any)
+
+
+REGISTRY: dict[str, Effect] = {}
+
+
+def register(effect: Effect) -> Effect:
+    """Add ``effect`` to :data:`REGISTRY` (replacing one of the same name) and return it."""
+    if len(effect.params) != len(effect.neutral) or len(effect.params) != len(effect.start) \
+            or len(effect.params) != len(effect.scale) or len(effect.params) != len(effect.bounds):
+        raise ValueError(f"effect {effect.name}: params, neutral, start, scale and bounds differ in length")
+    REGISTRY[effect.name] = effect
+    return effect
+
+
+def get(name: str) -> Effect:
+    """The registered effect ``name`` (KeyError naming the known ones otherwise)."""
+    if name not in REGISTRY:
+        raise KeyError(f"unknown effect {name!r} (known: {', '.join(REGISTRY)})")
+    return REGISTRY[name]
+
+
+def _signed(rng, lo, hi):
+    return float(rng.choice([-1.0, 1.0]) * rng.uniform(lo, hi))
+
+
+def _scalar(name, model_param, doc, unit, neutral, scale, bounds, lo, hi, signed=True, start=None, **kw):
+    def sample(rng):
+        d = _signed(rng, lo, hi) if signed else float(rng.uniform(lo, hi))
+        return (neutral + d,)
+    return Effect(name=name, params=(model_param,), units=(unit,),
+                  neutral=(neutral,), start=(neutral if start is None else start,), scale=(scale,),
+                  bounds=(bounds,), doc=doc, sample=sample,
+                  model_params=(lambda th, mp=model_param: {mp: th[0]}), **kw)
+
+
+def first_order_lag(theta, u_cmd, t):
+    """Brake angle flown after a first-order lag of time constant ``theta[0]`` [s]:
+    ``u[k] = a u[k-1] + (1 - a) u_cmd[k]``, ``a = exp(-(t[k] - t[k-1]) / tau)``; tau = 0 is the
+    command itself."""
+    tau = ca.fmax(theta[0], 1e-9)
+    u_cmd = np.asarray(u_cmd, dtype=float)
+    out = [ca.SX(u_cmd[0])]
+    for k in range(1, len(u_cmd)):
+        a = ca.exp(-(t[k] - t[k - 1]) / tau)
+        out.append(a * out[-1] + (1 - a) * u_cmd[k])
+    return ca.vertcat(*out)
+
+
+def _misalign_params(th):
+    # thrust-line tilt as two body components: the angle/azimuth pair is singular at zero tilt
+    return {"thrust_misalign": ca.sqrt(th[0] ** 2 + th[1] ** 2), "thrust_misalign_azimuth": ca.atan2(th[1], th[0])}
+
+
+def _wind_sample(rng):
+    speed, heading = rng.uniform(3.0, 8.0), rng.uniform(0, 2 * math.pi)
+    return (float(speed * math.sin(heading)), float(speed * math.cos(heading)))
+
+
+def _misalign_sample(rng):
+    eps, az = math.radians(rng.uniform(0.15, 0.5)), rng.uniform(0, 2 * math.pi)
+    return (float(eps * math.cos(az)), float(eps * math.sin(az)))
+
+
+def _builtin():
+    deg = math.radians(1.0)
+    register(_scalar("drag_scale", "drag_scale", "overall drag differs by a factor", "-", 1.0, 0.05,
+                     (0.3, 3.0), 0.06, 0.2))
+    register(_scalar("drag_mach", "drag_mach_k", "drag rises with Mach beyond the model: C_A (1 + k M^2)",
+                     "-", 0.0, 0.2, (-0.9, 5.0), 0.3, 0.8, signed=False))
+    register(_scalar("brake_cd_angle", "brake_angle_k",
+                     "brake drag departs from the sin^3 law: C_D0 (1 + k (theta/theta_max - 1/2))",
+                     "-", 0.0, 0.2, (-1.9, 1.9), 0.4, 0.9, needs_brakes=True))
+    register(Effect(name="brake_lag", params=("brake_lag_s",), units=("s",), neutral=(0.0,), start=(0.1,),
+                    scale=(0.1,), bounds=((0.0, 3.0),),
+                    doc="the brakes follow the logged command with a first-order lag",
+                    sample=lambda rng: (float(rng.uniform(0.15, 0.5)),),
+                    brake_filter=first_order_lag, needs_brakes=True))
+    register(_scalar("thrust_scale", "thrust_scale", "thrust differs by a factor (same propellant)", "-",
+                     1.0, 0.03, (0.5, 1.5), 0.04, 0.1))
+    register(_scalar("mass", "dry_mass_scale", "the dry mass (and inertia) differs from the file", "-",
+                     1.0, 0.03, (0.5, 2.0), 0.05, 0.12))
+    register(Effect(name="accel_bias", params=("accel_bias",), units=("m/s^2",), neutral=(0.0,), start=(0.0,),
+                    scale=(0.2,), bounds=((-20.0, 20.0),),
+                    doc="the accelerometer reads an offset (sensor side)",
+                    sample=lambda rng: (_signed(rng, 0.6, 1.5),),
+                    accel_offset=lambda th: th[0], needs_any=(("accel_axial",),)))
+    register(Effect(name="wind", params=("wind_u", "wind_v"), units=("m/s", "m/s"), neutral=(0.0, 0.0),
+                    start=(0.0, 0.0), scale=(2.0, 2.0), bounds=((-30.0, 30.0), (-30.0, 30.0)),
+                    doc="a steady wind (east u, north v) the model does not have",
+                    sample=_wind_sample, model_params=lambda th: {"wind_u": th[0], "wind_v": th[1]}))
+    register(_scalar("rail_angle", "rail_angle_delta", "the rail elevation differs from the file", "rad",
+                     0.0, deg, (-0.3, 0.3), 1.0 * deg, 3.0 * deg))
+    register(Effect(name="thrust_misalignment", params=("thrust_misalign_y", "thrust_misalign_z"),
+                    units=("rad", "rad"), neutral=(0.0, 0.0), start=(1e-3, 1e-3), scale=(2e-3, 2e-3),
+                    bounds=((-0.1, 0.1), (-0.1, 0.1)),
+                    doc="the thrust line is tilted from the body axis (body y, z components)",
+                    sample=_misalign_sample, model_params=_misalign_params, needs_any=(GYRO,)))
+
+
+_builtin()
+
+
+def model_param_vector(model, effects, theta):
+    """Model parameter vector (``ca.SX`` if ``theta`` is symbolic) for effects with stacked
+    parameters ``theta``; parameters no effect touches stay nominal.
+
+    An effect's value acts on the model's own nominal value (which a file's ``[effects]`` may
+    have set): multiplied for the parameters whose neutral is 1 (scales), added for those whose
+    neutral is 0 (offsets), so the effect's neutral is the file's model exactly.
+    """
+    from ..dynamics import PARAMS
+    unit = {s.name: s.default for s in PARAMS}
+    p = [ca.SX(v) for v in model.p_default]
+    i = 0
+    for e in effects:
+        th = [theta[i + j] for j in range(e.k)]
+        i += e.k
+        if e.model_params is not None:
+            for name, expr in e.model_params(th).items():
+                j = model.param_names.index(name)
+                p[j] = p[j] * expr if unit[name] == 1.0 else p[j] + expr
+    return ca.vertcat(*p)
+
+
+def split_theta(effects, theta):
+    """``theta`` stacked -> list of per-effect lists."""
+    out, i = [], 0
+    for e in effects:
+        out.append([theta[i + j] for j in range(e.k)])
+        i += e.k
+    return out

@@ -1,0 +1,410 @@
+"""Fitting and selection: where the simulation departs from a log, which effect explains it.
+
+1. The log is put on the model's clock (model time = log time + the model's lift-off time), cut
+   at the measured apogee, and each channel's noise is estimated from the data itself (robust
+   second differences: for white noise ``var(x[k+1] - 2 x[k] + x[k-1]) = 6 sigma^2``).
+2. The nominal residuals (model - log) per channel and per phase (rail, boost, coast, braking).
+3. Each candidate effect is fitted by weighted least squares (Levenberg-Marquardt on the
+   Jacobian of :mod:`~apogee_ctl.identify.rollout`: CasADi forward sensitivities of the model's
+   RK4 step), with a clock offset between log and model as a nuisance parameter. 95 % intervals
+   from the Gauss-Newton Hessian
+   ``J^T J`` scaled by the fit's residual variance.
+4. Selection: the likelihood-ratio gain over the nominal model, penalised by BIC
+   (``k ln N``) and tested at ``alpha / n_candidates``; confirmed by held-out prediction (fit on
+   the early part of the flight, predict the rest and the apogee). ``none`` when no candidate
+   passes; a second effect is added when it passes the same test against the best single one.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..dynamics import FlightModel
+from ..errors import ModelError, SolverError
+from ..simulate import BrakeSchedule, simulate
+from .effects import Effect, model_param_vector
+from .logs import liftoff_time
+from .rollout import NS, OBS, sensitivity_rollout
+
+FIT_CHANNELS = ("altitude_agl", "vz", "accel_axial", "pressure", "gyro_x", "gyro_y", "gyro_z")
+PHASES = ("rail", "boost", "coast", "braking")
+BRAKE_ON_RAD = math.radians(0.5)  #: brake angle above which a sample counts as braking [rad]
+BRAKE_TOL_RAD = math.radians(0.5)  #: logged brake angles this far outside the range are an error [rad]
+CLOCK_MAX_S = 0.3  #: largest lift-off timing error of a log the fit may absorb [s]
+CLOCK = "clock_offset_s"  #: name of the nuisance parameter: model time = log time + t_liftoff + offset
+
+
+def noise_sigma(values: np.ndarray) -> float:
+    """White-noise standard deviation of a sampled signal from its second differences (robust:
+    1.4826 x median absolute deviation), in the signal's unit."""
+    d2 = np.diff(np.asarray(values, dtype=float), 2)
+    if len(d2) < 5:
+        return float("nan")
+    mad = 1.4826 * np.median(np.abs(d2 - np.median(d2)))
+    s = mad / math.sqrt(6.0)
+    if s <= 0:
+        s = float(np.std(d2)) / math.sqrt(6.0)
+    return float(s)
+
+
+@dataclass(frozen=True)
+class Data:
+    """A log prepared for fitting (model clock, cut at apogee, noise estimated)."""
+
+    model: FlightModel
+    source: str
+    channels: tuple
+    t: dict                 #: channel -> model time [s since ignition]
+    y: dict                 #: channel -> measured values [SI]
+    sigma: dict             #: channel -> noise estimate [SI]
+    t_offset: float         #: model time of the log's t = 0 [s]
+    K: int                  #: model steps
+    t_grid: np.ndarray      #: step grid [s], (K + 1,)
+    u_cmd: np.ndarray       #: logged brake command on the grid [rad], (K,)
+    brakes_used: bool
+    apogee_measured_m: float | None
+    t_apogee_measured: float | None
+    notes: tuple = ()
+    dt: float = 0.01        #: RK4 step of the rollout [s]
+
+    @property
+    def n(self) -> int:
+        """Number of fitted samples."""
+        return sum(len(self.t[c]) for c in self.channels)
+
+    def brake_schedule(self, u: np.ndarray) -> BrakeSchedule:
+        """The brake angle ``u`` [rad] on the grid as a schedule for :func:`simulate`."""
+        return BrakeSchedule(tuple(self.t_grid[:-1]), tuple(np.degrees(np.clip(u, 0.0, self.model.brake_max))), "log")
+
+
+def _apogee_of(t, h):
+    """Apogee height and time from altitude samples: a parabola through the samples within 1 s
+    of the highest one (less biased by noise than the maximum)."""
+    j = int(np.argmax(h))
+    sel = np.abs(t - t[j]) <= 1.0
+    if sel.sum() >= 5 and 0 < j < len(t) - 1:
+        c = np.polyfit(t[sel] - t[j], h[sel], 2)
+        if c[0] < 0:
+            tau = -c[1] / (2 * c[0])
+            if abs(tau) <= 1.0:
+                return float(np.polyval(c, tau)), float(t[j] + tau)
+    return float(h[j]), float(t[j])
+
+
+def prepare(model: FlightModel, log, dt: float = 0.01, channels=None) -> Data:
+    """Put ``log`` (a :class:`FlightLog`) on the model's clock and estimate its noise;
+    ``channels`` restricts the fitted channels (default: all of :data:`FIT_CHANNELS` present).
+
+    Raises
+    ------
+    ModelError
+        No usable channel, too few samples, or a brake angle outside the model's range.
+    """
+    src = getattr(log, "source", "<log>")
+    if channels is not None:
+        unknown = [c for c in channels if c not in FIT_CHANNELS]
+        if unknown:
+            raise ModelError(src, "channels", f"unknown channel {unknown[0]!r} (fitted channels: {', '.join(FIT_CHANNELS)})")
+    chans = [c for c in FIT_CHANNELS if log.has(c) and len(log[c].t) >= 10 and (channels is None or c in channels)]
+    if not chans:
+        raise ModelError(src, "channels", f"no usable channel: expected at least 10 samples of one of {', '.join(FIT_CHANNELS)}")
+    notes = list(getattr(log, "notes", ()))
+    for c in chans:
+        t = np.asarray(log[c].t, dtype=float)
+        if np.any(np.diff(t) <= 0):
+            raise ModelError(src, c, "time not increasing")
+    ro = sensitivity_rollout(model, dt, 1)
+    # the measured apogee, from altitude, else pressure, else the sign change of vz
+    ap_h = ap_t = None
+    if log.has("altitude_agl"):
+        ap_h, ap_t = _apogee_of(np.asarray(log["altitude_agl"].t, float), np.asarray(log["altitude_agl"].values, float))
+    elif log.has("pressure"):
+        h = np.asarray(model.atmosphere.height_from_pressure(np.asarray(log["pressure"].values, float)), float).ravel()
+        ap_h, ap_t = _apogee_of(np.asarray(log["pressure"].t, float), h)
+    elif log.has("vz"):
+        tv, vv = np.asarray(log["vz"].t, float), np.asarray(log["vz"].values, float)
+        down = np.nonzero((vv[1:] <= 0) & (vv[:-1] > 0) & (tv[1:] > 2.0))[0]
+        ap_t = float(tv[down[0] + 1]) if len(down) else None
+    nominal = simulate(model, dt=dt)
+    t_lo = liftoff_time(nominal.t, nominal.x, model)
+    t_end = max(float(np.asarray(log[c].t)[-1]) for c in chans)
+    if ap_t is not None:
+        t_end = min(t_end, ap_t)
+    else:
+        t_end = min(t_end, nominal.t_apogee_s - t_lo)
+        notes.append("no altitude, pressure or vz channel: the log is fitted up to the nominal apogee time")
+    K = ro.n_steps(t_end + t_lo + CLOCK_MAX_S)
+    tg = ro.times(K)
+    t_d, y_d, sig = {}, {}, {}
+    for c in chans:
+        t = np.asarray(log[c].t, float)
+        v = np.asarray(log[c].values, float)
+        sel = (t <= t_end + 1e-9) & (t >= 0)
+        if sel.sum() < 10:
+            continue
+        tm = t[sel] + t_lo
+        t_d[c], y_d[c] = tm, v[sel]
+        sig[c] = noise_sigma(v[sel])
+        if not (sig[c] > 0 and math.isfinite(sig[c])):
+            sig[c] = max(1e-6, 1e-4 * float(np.std(v[sel])))
+            notes.append(f"{c}: no noise measurable in the data, sigma floored at {sig[c]:.3g}")
+    chans = [c for c in chans if c in t_d]
+    if not chans:
+        raise ModelError(src, "channels", "no channel has 10 samples between lift-off and apogee")
+    u_cmd = np.zeros(K)
+    used = False
+    if log.has("brake_angle"):
+        b = log["brake_angle"]
+        bv = np.asarray(b.values, float)
+        lo, hi = -BRAKE_TOL_RAD, model.brake_max + BRAKE_TOL_RAD
+        bad = (bv < lo) | (bv > hi)
+        if np.any(bv > BRAKE_ON_RAD) and model.cfg.air_brakes is None:
+            raise ModelError(src, "brake_angle", f"the log deploys brakes but the rocket in {model.cfg.source} has no [air_brakes]")
+        if np.any(bad):
+            raise ModelError(src, "brake_angle", f"angle {math.degrees(bv[bad][0]):.2f} deg outside [0, {math.degrees(model.brake_max):.1f}] deg")
+        if np.any((bv < 0) | (bv > model.brake_max)):
+            notes.append("brake_angle: readings within 0.5 deg outside the range were clipped to it")
+        u_cmd = np.clip(np.interp(tg[:-1] - t_lo, np.asarray(b.t, float), bv), 0.0, model.brake_max)
+        used = bool(np.any(u_cmd > BRAKE_ON_RAD))
+    return Data(model, src, tuple(chans), t_d, y_d, sig, t_lo, K, tg, u_cmd, used,
+                ap_h, None if ap_t is None else ap_t + t_lo, tuple(notes), dt)
+
+
+class Evaluator:
+    """Predictions and Jacobians of one combination of effects on one prepared log."""
+
+    def __init__(self, data: Data, effects: tuple[Effect, ...], clock: bool = True):
+        self.data, self.effects, self.clock = data, tuple(effects), clock
+        self.k_eff = sum(e.k for e in effects)
+        self.k = self.k_eff + int(clock)
+        if self.k_eff > NS:
+            raise ValueError(f"at most {NS} effect parameters can be fitted together, got {self.k_eff}")
+        m = data.model
+        th = ca.SX.sym("theta", self.k_eff)
+        p = model_param_vector(m, self.effects, th)
+        self._p = ca.Function("p_of_theta", [th], [p, ca.jacobian(p, th)])
+        u = ca.SX(ca.DM(data.u_cmd))
+        off = ca.SX(0)
+        i = 0
+        for e in self.effects:
+            te = [th[i + j] for j in range(e.k)]
+            i += e.k
+            if e.brake_filter is not None:
+                u = e.brake_filter(te, data.u_cmd if u.is_constant() else u, data.t_grid[:-1])
+            if e.accel_offset is not None:
+                off = off + e.accel_offset(te)
+        self._u = ca.Function("u_of_theta", [th], [u, ca.jacobian(u, th)])
+        self._off = ca.Function("off_of_theta", [th], [off, ca.jacobian(off, th)])
+        self.rollout = sensitivity_rollout(m, data.dt, self.k_eff)
+        self._cache = (None, None)
+
+    def _spec(self, field_):
+        out = [v for e in self.effects for v in getattr(e, field_)]
+        if self.clock:
+            out.append({"start": 0.0, "neutral": 0.0, "scale": 0.01, "bounds": (-CLOCK_MAX_S, CLOCK_MAX_S)}[field_])
+        return out
+
+    def names(self):
+        """Names of the fitted parameters (the clock offset last)."""
+        return [p for e in self.effects for p in e.params] + ([CLOCK] if self.clock else [])
+
+    def theta0(self):
+        """Start of the fit."""
+        return np.array(self._spec("start"), float)
+
+    def neutral(self):
+        """Parameters of the nominal model (clock offset 0)."""
+        return np.array(self._spec("neutral"), float)
+
+    def scale(self):
+        """Typical size of each parameter."""
+        return np.array(self._spec("scale"), float)
+
+    def bounds(self):
+        """(lower, upper) arrays."""
+        b = self._spec("bounds")
+        return np.array([x[0] for x in b], float), np.array([x[1] for x in b], float)
+
+    def params(self, theta):
+        """Model parameter vector at ``theta``."""
+        return np.array(self._p(np.asarray(theta)[:self.k_eff])[0]).ravel()
+
+    def brake(self, theta):
+        """Brake angle flown [rad] on the grid at ``theta``."""
+        return np.array(self._u(np.asarray(theta)[:self.k_eff])[0]).ravel()
+
+    def predict(self, theta):
+        """``{channel: (prediction (n,), d prediction / d theta (n, k))}`` at the log's samples."""
+        key = np.asarray(theta, float).tobytes()
+        if self._cache[0] == key:
+            return self._cache[1]
+        d = self.data
+        theta = np.asarray(theta, float)
+        te, tau = theta[:self.k_eff], (float(theta[-1]) if self.clock else 0.0)
+        p, jp = self._p(te)
+        u, ju = self._u(te)
+        off, joff = self._off(te)
+        p, jp, u, ju = np.array(p).ravel(), np.array(jp), np.array(u).ravel(), np.array(ju)
+        ns = self.rollout.ns
+        dP = np.zeros((d.model.np_, ns))
+        dP[:, :self.k_eff] = jp
+        U = np.zeros((d.model.nu, d.K))
+        U[0] = u
+        dU = np.zeros((d.K, d.model.nu, ns))
+        dU[:, 0, :self.k_eff] = ju
+        ro = self.rollout.run(p, dP, U, dU)
+        if not np.all(np.isfinite(ro.y)):
+            raise SolverError(f"the model became non-finite at theta = {np.round(theta, 6).tolist()}")
+        # (derivatives may be undefined at a singular point of an effect's mapping, e.g. the
+        # azimuth of a zero thrust tilt: the fit's Jacobian check below refuses those)
+        out = {}
+        tg = d.t_grid
+        for c in d.channels:
+            j = OBS.index(c)
+            tm = d.t[c] + tau
+            i = np.clip(np.searchsorted(tg, tm, side="right") - 1, 0, len(tg) - 2)
+            h = tg[i + 1] - tg[i]
+            w = (tm - tg[i]) / h
+            y = ro.y[i, j] * (1 - w) + ro.y[i + 1, j] * w
+            dy = ro.dy[i, j, :self.k_eff] * (1 - w)[:, None] + ro.dy[i + 1, j, :self.k_eff] * w[:, None]
+            if c == "accel_axial":
+                y = y + float(off)
+                dy = dy + np.array(joff).ravel()[None, :]
+            if self.clock:
+                dy = np.column_stack([dy, (ro.y[i + 1, j] - ro.y[i, j]) / h])
+            out[c] = (y, dy)
+        self._cache = (key, out)
+        return out
+
+    def residuals(self, theta, mask=None):
+        """Weighted residuals ``(model - log)/sigma`` stacked over channels, and their Jacobian."""
+        pred = self.predict(theta)
+        r, J = [], []
+        for c in self.data.channels:
+            y, dy = pred[c]
+            s = self.data.sigma[c]
+            sel = slice(None) if mask is None else mask[c]
+            r.append((y - self.data.y[c])[sel] / s)
+            J.append(dy[sel] / s)
+        return np.concatenate(r), np.concatenate(J)
+
+
+@dataclass(frozen=True)
+class Fit:
+    """One least-squares fit of a combination of effects."""
+
+    name: str
+    effects: tuple
+    names: tuple
+    theta: np.ndarray
+    cov: np.ndarray
+    chi2: float
+    n: int
+    k: int
+    status: str
+    success: bool
+
+    @property
+    def s2(self) -> float:
+        """Residual variance factor chi2 / (n - k) (1 when the noise estimate is right)."""
+        return self.chi2 / max(self.n - self.k, 1)
+
+    def param_dict(self, nuisance: bool = False) -> dict:
+        """Fitted values by parameter name (the clock offset only with ``nuisance``)."""
+        return {n: float(v) for n, v in zip(self.names, self.theta) if nuisance or n != CLOCK}
+
+    def ci_dict(self, nuisance: bool = False) -> dict:
+        """95 % intervals by parameter name: [low, high]."""
+        half = 1.959964 * np.sqrt(np.maximum(np.diag(self.cov), 0.0))
+        return {n: [float(v - h), float(v + h)] for n, v, h in zip(self.names, self.theta, half)
+                if nuisance or n != CLOCK}
+
+
+def fit_effects(data: Data, effects, mask=None, max_iter: int = 15, x0=None, clock: bool = True) -> Fit:
+    """Weighted least squares of the parameters of ``effects`` (:func:`gauss_newton` with the
+    CasADi Jacobian), from ``x0`` (default: the effects' ``start``); a failed solve is returned with
+    ``success=False`` and the solver's status."""
+    ev = Evaluator(data, tuple(effects), clock)
+    name = "+".join(e.name for e in ev.effects) or "nominal"
+    lo, hi = ev.bounds()
+    scale = ev.scale()
+    if len(scale) == 0:
+        r, _ = ev.residuals(np.zeros(0), mask)
+        return Fit(name, (), (), np.zeros(0), np.zeros((0, 0)), float(r @ r), len(r), 0, "nothing to fit", True)
+    x0 = np.clip(ev.theta0() if x0 is None else np.asarray(x0, float), lo, hi)
+    try:
+        theta, r, J, status, ok = gauss_newton(lambda th: ev.residuals(th, mask), x0, lo, hi, scale, max_iter)
+    except SolverError as exc:
+        return Fit(name, ev.effects, tuple(ev.names()), x0, np.full((len(x0),) * 2, np.nan), float("inf"), 0, len(x0),
+                   str(exc), False)
+    chi2 = float(r @ r)
+    n, k = len(r), len(theta)
+    try:
+        cov = np.linalg.inv(J.T @ J) * chi2 / max(n - k, 1)
+    except np.linalg.LinAlgError:
+        cov = np.full((k, k), np.inf)
+    return Fit(name, ev.effects, tuple(ev.names()), theta, cov, chi2, n, k, status, bool(np.isfinite(chi2)))
+
+
+def gauss_newton(fun, x0, lo, hi, scale, max_iter=30, tol=1e-3, max_eval=40):
+    """Levenberg-Marquardt on ``fun(theta) -> (r, J)`` inside the box ``[lo, hi]``.
+
+    Converged when the Gauss-Newton decrement ``g^T (J^T J)^-1 g`` (the chi-square a full
+    step would still remove) is below ``tol``: the statistically relevant test, unlike a relative
+    cost change, which stops early where the cost is large. Returns
+    ``(theta, r, J, status, converged)``.
+    """
+    th = np.asarray(x0, float).copy()
+    r, J = fun(th)
+    _finite_jac(J, th)
+    cost = float(r @ r)
+    lam = 0.0
+    evals = 1
+    for it in range(1, max_iter + 1):
+        Js = J * scale
+        g = Js.T @ r
+        # parameters held at a bound by the gradient take no part in the step
+        free = ~(((th <= lo) & (g > 0)) | ((th >= hi) & (g < 0)))
+        H = Js.T @ Js
+        gf, Hf = g[free], H[np.ix_(free, free)]
+        dec = float(gf @ np.linalg.lstsq(Hf, gf, rcond=None)[0]) if free.any() else 0.0
+        if dec < tol:
+            return th, r, J, f"converged: Gauss-Newton decrement {dec:.1e} after {it - 1} iterations", True
+        for _ in range(12):
+            if evals >= max_eval:
+                return th, r, J, f"stopped: {max_eval} model evaluations (decrement {dec:.1e})", False
+            evals += 1
+            A = Hf + lam * np.diag(np.diag(Hf) + 1e-12)
+            step = np.zeros_like(th)
+            step[free] = -np.linalg.lstsq(A, gf, rcond=None)[0] * scale[free]
+            cand = np.clip(th + step, lo, hi)
+            try:
+                rc, Jc = fun(cand)
+                cc = float(rc @ rc)
+            except SolverError:
+                cc = float("inf")
+            if cc < cost:
+                _finite_jac(Jc, cand)
+                th, r, J, cost = cand, rc, Jc, cc
+                lam = 0.0 if lam <= 1e-3 else lam / 10
+                break
+            lam = max(lam * 10, 1e-3)
+        else:
+            return th, r, J, f"stopped: no step reduces the cost (decrement {dec:.1e})", dec < 1.0
+    return th, r, J, f"stopped after {max_iter} iterations (decrement {dec:.1e})", False
+
+
+def _finite_jac(J, th):
+    if not np.all(np.isfinite(J)):
+        raise SolverError(f"the Jacobian is not finite at theta = {np.round(th, 8).tolist()}")
+    return J
+
+
+def chi2_of(data: Data, effects=(), theta=None, mask=None, clock: bool = False) -> float:
+    """Weighted sum of squared residuals of the nominal model (``effects=()``) or of a fit."""
+    ev = Evaluator(data, tuple(effects), clock)
+    r, _ = ev.residuals(ev.neutral() if theta is None else theta, mask)
+    return float(r @ r)

@@ -1,0 +1,139 @@
+"""Flight logs for identification: the log types, and logs made by the simulator.
+
+The log types come from :mod:`apogee_ctl.flightlog` (the log reader). Until that module is
+present, small stand-ins with the same fields are defined here, so identification and its tests
+run on logs built in memory from simulations.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..dynamics import FlightModel
+from ..simulate import BrakeSchedule, simulate, stepper
+from .effects import Effect, get, model_param_vector
+
+try:  # the reader's types, when present
+    from ..flightlog import Channel, FlightLog  # noqa: F401
+except ImportError:  # pragma: no cover - until flightlog.py exists
+    @dataclass(frozen=True)
+    class Channel:
+        """One logged quantity: ``t`` [s] since liftoff, ``values`` in SI, ``unit``."""
+
+        t: np.ndarray
+        values: np.ndarray
+        unit: str
+
+    @dataclass(frozen=True)
+    class FlightLog:
+        """A flight log: named channels on their own time bases."""
+
+        source: str
+        channels: dict
+        liftoff_time_s: float = 0.0
+        dropped_nan_rows: int = 0
+        notes: tuple = ()
+
+        def has(self, name) -> bool:
+            """Whether channel ``name`` is present."""
+            return name in self.channels
+
+        def __getitem__(self, name):
+            return self.channels[name]
+
+UNITS = {"altitude_agl": "m", "vz": "m/s", "accel_axial": "m/s^2", "pressure": "Pa",
+         "gyro_x": "rad/s", "gyro_y": "rad/s", "gyro_z": "rad/s", "brake_angle": "rad"}
+#: Sensor noise (standard deviation, SI) of the synthetic logs: a barometric altimeter, a MEMS
+#: accelerometer and gyro.
+DEFAULT_NOISE = {"altitude_agl": 0.5, "vz": 0.3, "accel_axial": 0.3, "pressure": 5.0,
+                 "gyro_x": 0.003, "gyro_y": 0.003, "gyro_z": 0.003}
+
+
+def liftoff_time(t, x, model: FlightModel) -> float:
+    """Model time [s since ignition] of lift-off: the start of the first step that moves."""
+    moving = np.nonzero(np.abs(x[:, model.index("vz")]) > 0)[0]
+    return float(t[max(moving[0] - 1, 0)]) if len(moving) else 0.0
+
+
+def flown_brake(model: FlightModel, brake, effects: dict, dt: float = 0.01, t_max: float = 60.0):
+    """The brake command as flown: ``brake`` (BrakeStep/BrakeSchedule/None) through the brake
+    filters of ``effects`` ({name: theta}), as a schedule on the simulator's step grid."""
+    if brake is None:
+        return None
+    st = stepper(model, dt)
+    k = np.arange(int(t_max / dt))
+    tg = np.asarray(st.time(k), dtype=float)
+    u = brake.angles(tg)
+    for name, theta in effects.items():
+        e = get(name)
+        if e.brake_filter is not None:
+            u = np.array(ca.evalf(e.brake_filter([ca.DM(v) for v in theta], u, tg))).ravel()
+    return BrakeSchedule(tuple(tg), tuple(np.degrees(u)), "flown")
+
+
+def synthetic_log(model: FlightModel, effects: dict | None = None, brake=None, rate_hz: float = 100.0,
+                  channels=("altitude_agl", "accel_axial", "gyro_x", "gyro_y", "gyro_z"),
+                  noise: dict | None = None, seed: int = 0, dt: float = 0.01):
+    """A flight log made by the simulator with hidden effects and sensor noise.
+
+    Parameters
+    ----------
+    model : FlightModel
+    effects : dict, optional
+        ``{effect name: tuple of parameter values}`` flown (hidden from identification).
+    brake : BrakeStep or BrakeSchedule, optional
+        The brake command; logged as ``brake_angle`` (the command, not the angle flown).
+    rate_hz : float
+        Sample rate [Hz], from lift-off to apogee.
+    channels : tuple of str
+        Logged channels (names of :data:`UNITS`).
+    noise : dict, optional
+        White sensor noise per channel [SI]; :data:`DEFAULT_NOISE` when omitted.
+    seed : int
+        Noise seed.
+
+    Returns
+    -------
+    (FlightLog, FlightResult)
+        The log and the true flight.
+    """
+    effects = dict(effects or {})
+    noise = DEFAULT_NOISE if noise is None else noise
+    rng = np.random.default_rng(seed)
+    eff = [get(n) for n in effects]
+    theta = [v for n in effects for v in effects[n]]
+    p = np.array(ca.evalf(model_param_vector(model, eff, ca.DM(theta) if theta else ca.DM.zeros(0)))).ravel()
+    res = simulate(model, p, brake=flown_brake(model, brake, effects, dt), dt=dt)
+    t_lo = liftoff_time(res.t, res.x, model)
+    t = np.arange(0.0, res.t_apogee_s - t_lo, 1.0 / rate_hz)
+    out = {}
+    for c in channels:
+        if c == "pressure":
+            z = np.interp(t + t_lo, res.t, res.series("z"))
+            v = np.array([float(model.atmosphere.pressure(h)) for h in z])
+        else:
+            name = {"gyro_x": "p", "gyro_y": "q", "gyro_z": "r", "vz": "vz"}.get(c, c)
+            v = np.interp(t + t_lo, res.t, res.series(name))
+        if c == "accel_axial":
+            for e, n in zip(eff, effects):
+                if e.accel_offset is not None:
+                    v = v + float(ca.evalf(e.accel_offset([ca.DM(x) for x in effects[n]])))
+        v = v + rng.normal(0.0, noise.get(c, 0.0), len(t))
+        out[c] = Channel(t.copy(), v, UNITS[c])
+    if brake is not None:
+        out["brake_angle"] = Channel(t.copy(), brake.angles(t + t_lo), "rad")
+    desc = ", ".join(f"{n}={tuple(round(float(x), 6) for x in v)}" for n, v in effects.items()) or "none"
+    return FlightLog(f"<simulated: {desc}>", out, 0.0, 0, ()), res
+
+
+def sample_effect(effect: Effect, rng) -> tuple:
+    """A random realistic value of ``effect`` (its ``sample`` rule)."""
+    return tuple(float(v) for v in effect.sample(rng))
+
+
+def effect_magnitude(theta, effect: Effect) -> float:
+    """Size of a departure from neutral in units of the effect's scale."""
+    return math.sqrt(sum(((a - b) / s) ** 2 for a, b, s in zip(theta, effect.neutral, effect.scale)))

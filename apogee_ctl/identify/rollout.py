@@ -1,0 +1,134 @@
+"""Single shooting with forward sensitivities: the model's own RK4 step and its CasADi derivative.
+
+One step maps ``(x, S)`` to ``(x+, S+)`` with ``S = dx/dtheta`` and
+``S+ = dx+/dx S + dx+/du dU + dx+/dp dP`` (``ca.jtimes`` of the RK4 step of ``model.f``: forward
+AD, no finite differences), where ``dP = dp/dtheta`` and ``dU = du/dtheta`` come from the effects.
+The step is compiled once (:func:`apogee_ctl.compiled.compiled`, cached) and rolled out with
+``mapaccum`` on the simulator's own time grid (:class:`apogee_ctl.simulate.Stepper`: boost steps
+ending exactly at burnout, then ``dt``), so a rollout at nominal parameters is the simulator's
+flight sample for sample.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..compiled import compiled
+from ..dynamics import FlightModel
+from ..simulate import rk4, stepper
+
+NS = 4  #: the most parameters fitted together
+NS_SIZES = (1, 2, 4)  #: compiled sensitivity widths (a fit uses the smallest that holds its parameters)
+OBS = ("altitude_agl", "vz", "accel_axial", "pressure", "gyro_x", "gyro_y", "gyro_z", "brake_angle")
+OBS_UNITS = ("m", "m/s", "m/s^2", "Pa", "rad/s", "rad/s", "rad/s", "rad")
+
+
+@dataclass(frozen=True)
+class Rollout:
+    """Model observations on the step grid: ``t`` [s since ignition] (K,), ``y`` (K, n_obs) in the
+    order of :data:`OBS`, ``dy`` (K, n_obs, NS) their derivatives with respect to theta."""
+
+    t: np.ndarray
+    y: np.ndarray
+    dy: np.ndarray
+
+
+class SensitivityRollout:
+    """Compiled sensitivity steps of one model at one step size (cached on the model)."""
+
+    def __init__(self, model: FlightModel, dt: float = 0.01, ns: int = NS):
+        self.model, self.dt, self.ns = model, dt, ns
+        self.grid = stepper(model, dt)
+        self._step = {c: self._build_step(c) for c in (False, True)}
+        self._obs = self._build_obs()
+        p = ca.SX.sym("p", model.np_)
+        x0 = model.x0_fn(p)
+        self._x0 = ca.Function("x0_sens", [p], [x0, ca.jacobian(x0, p)])
+        self._acc = {}
+        self._obs_map = {}
+
+    def _build_step(self, coast):
+        m = self.model
+        f = m.f_coast if coast else m.f
+        h = self.dt if coast else self.grid.dt_boost
+        x, t, u, p, xn = rk4(f, m.nx, m.nu, m.np_, h)
+        S, dU, dP = ca.SX.sym("S", m.nx, self.ns), ca.SX.sym("dU", m.nu, self.ns), ca.SX.sym("dP", m.np_, self.ns)
+        Sn = ca.jtimes(xn, ca.vertcat(x, u, p), ca.vertcat(S, dU, dP))
+        name = f"sens{self.ns}_coast" if coast else f"sens{self.ns}_boost"
+        return compiled(ca.Function(name, [x, S, t, u, dU, p, dP], [ca.cse(xn), ca.cse(Sn)]))
+
+    def _build_obs(self):
+        m = self.model
+        t, x, u, p = ca.SX.sym("t"), ca.SX.sym("x", m.nx), ca.SX.sym("u", m.nu), ca.SX.sym("p", m.np_)
+        S, dU, dP = ca.SX.sym("S", m.nx, self.ns), ca.SX.sym("dU", m.nu, self.ns), ca.SX.sym("dP", m.np_, self.ns)
+        y = m.y(t, x, u, p)
+        h = x[m.index("z")]
+        obs = ca.vertcat(h, x[m.index("vz")], y[m.out_index("accel_axial")], m.atmosphere.pressure(h),
+                         x[10], x[11], x[12], u[0])
+        dobs = ca.jtimes(obs, ca.vertcat(x, u, p), ca.vertcat(S, dU, dP))
+        return compiled(ca.Function(f"obs_sens{self.ns}", [t, x, S, u, dU, p, dP], [ca.cse(obs), ca.cse(dobs)]))
+
+    def n_steps(self, t_end: float) -> int:
+        """Steps needed to reach ``t_end`` [s since ignition] and one step beyond."""
+        g = self.grid
+        if t_end <= self.model.motor.burn_time_s:
+            return int(np.ceil(t_end / g.dt_boost)) + 1
+        return g.n_boost + int(np.ceil((t_end - self.model.motor.burn_time_s) / self.dt)) + 1
+
+    def times(self, n_steps: int) -> np.ndarray:
+        """Grid times [s]: the start of every step and the end of the last, (n_steps + 1,)."""
+        return np.asarray(self.grid.time(np.arange(n_steps + 1)), dtype=float)
+
+    def run(self, p, dP, U, dU) -> Rollout:
+        """Roll out from the pad.
+
+        Parameters
+        ----------
+        p : (np,) model parameters; dP : (np, ns) their derivative with respect to theta.
+        U : (nu, K) inputs held over each step; dU : (K, nu, ns) their derivatives.
+        """
+        m, g, NS = self.model, self.grid, self.ns
+        K = U.shape[1]
+        nb = min(g.n_boost, K)
+        x0, jx0 = self._x0(p)
+        x = np.array(x0).ravel()
+        S = np.array(jx0) @ dP
+        Xs, Ss = [x[None]], [S[None]]
+        for coast, a, b in ((False, 0, nb), (True, nb, K)):
+            n = b - a
+            if n <= 0:
+                continue
+            key = (coast, n)
+            if key not in self._acc:
+                self._acc[key] = self._step[coast].mapaccum("acc", n, 2)
+            tt = g.time(np.arange(a, b))[None, :]
+            dUc = np.concatenate(list(dU[a:b]), axis=1)
+            X, SS = self._acc[key](x, S, tt, U[:, a:b], dUc, p, dP)
+            X, SS = np.array(X), np.array(SS)
+            Xs.append(X.T)
+            Ss.append(SS.reshape(m.nx, n, NS).transpose(1, 0, 2))
+            x, S = X[:, -1], SS[:, -NS:]
+        X = np.concatenate(Xs)
+        Sx = np.concatenate(Ss)
+        t = self.times(K)
+        Ug = np.concatenate([U, U[:, -1:]], axis=1)
+        dUg = np.concatenate([dU, dU[-1:]], axis=0)
+        n = len(t)
+        if n not in self._obs_map:
+            self._obs_map[n] = self._obs.map(n)
+        y, dy = self._obs_map[n](t[None, :], X.T, np.concatenate(list(Sx), axis=1), Ug,
+                                 np.concatenate(list(dUg), axis=1), p, dP)
+        y = np.array(y).T
+        dy = np.array(dy).reshape(len(OBS), n, NS).transpose(1, 0, 2)
+        return Rollout(t, y, dy)
+
+
+def sensitivity_rollout(model: FlightModel, dt: float = 0.01, k: int = NS) -> SensitivityRollout:
+    """The cached :class:`SensitivityRollout` of ``model`` wide enough for ``k`` parameters."""
+    ns = next(n for n in NS_SIZES if n >= max(k, 1))
+    key = ("identify_rollout", dt, ns)
+    if key not in model.extras:
+        model.extras[key] = SensitivityRollout(model, dt, ns)
+    return model.extras[key]

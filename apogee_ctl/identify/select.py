@@ -1,0 +1,342 @@
+"""``identify(model, log)``: the nominal residuals, the candidate sweep, the cause, the gain."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import stats
+
+from ..dynamics import FlightModel
+from ..errors import SolverError
+from ..simulate import simulate
+from .effects import REGISTRY, Effect
+from .fit import BRAKE_ON_RAD, Data, Evaluator, Fit, fit_effects, prepare
+from .rollout import NS
+
+ALPHA = 1e-3  #: family-wise false-alarm probability of naming an effect in a clean log
+APOGEE_TOL_M = 1.0  #: a held-out apogee prediction this much worse still counts as "not worse" [m]
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One candidate explanation and how much it gains.
+
+    ``lr`` is the likelihood-ratio statistic against the reference model (the nominal model, or
+    for a pair the best single effect) in units of the fit's noise; ``bic_gain = lr - k ln N``
+    (positive: better than the reference after the penalty), ``aic_gain = lr - 2 k``.
+    """
+
+    name: str
+    effects: tuple
+    params: dict
+    ci95: dict
+    chi2: float
+    lr: float
+    aic_gain: float
+    bic_gain: float
+    p_value: float
+    significant: bool
+    status: str
+    heldout: dict | None = None
+
+    def to_json(self) -> dict:
+        """Plain-data form."""
+        return {"name": self.name, "effects": list(self.effects), "params": self.params, "ci95": self.ci95,
+                "chi2": self.chi2, "lr": self.lr, "aic_gain": self.aic_gain, "bic_gain": self.bic_gain,
+                "criterion_gain": self.bic_gain, "p_value": self.p_value, "significant": self.significant,
+                "status": self.status, "heldout": self.heldout}
+
+
+@dataclass(frozen=True)
+class Identification:
+    """What the simulation gets wrong in one log, the cause, and the gain of the extended model.
+
+    RMSE are per channel in the channel's SI unit; apogees [m] above the pad; the held-out
+    errors are predicted minus measured apogee of a model fitted on the first
+    ``split_fraction`` of the flight time only.
+    """
+
+    source: str
+    cause: str
+    effects: tuple
+    significant: bool
+    params: dict
+    ci95: dict
+    noise: dict
+    rmse_before: dict
+    rmse_after: dict
+    rmse_phase_before: dict
+    rmse_phase_after: dict
+    apogee_measured_m: float | None
+    apogee_before_m: float
+    apogee_after_m: float
+    heldout_apogee_error_before_m: float | None
+    heldout_apogee_error_after_m: float | None
+    t_split_s: float
+    candidates: tuple
+    notes: tuple
+    sweep_time_s: float
+    clock_offset_s: float = 0.0
+    clock_offset_before_s: float = 0.0
+    series: dict = field(default_factory=dict, compare=False, repr=False)
+
+    def to_json(self) -> dict:
+        """The JSON of ``apogee-ctl identify --json``."""
+        keys = ("source", "cause", "significant", "params", "ci95", "noise", "rmse_before", "rmse_after",
+                "rmse_phase_before", "rmse_phase_after", "apogee_measured_m", "apogee_before_m",
+                "apogee_after_m", "heldout_apogee_error_before_m", "heldout_apogee_error_after_m",
+                "t_split_s", "notes", "sweep_time_s", "clock_offset_s", "clock_offset_before_s")
+        out = {k: getattr(self, k) for k in keys}
+        out["effects"] = list(self.effects)
+        out["notes"] = list(self.notes)
+        out["candidates"] = [c.to_json() for c in self.candidates]
+        return _finite(out)
+
+
+def _finite(v):
+    """JSON-safe copy: NaN and infinities become None (strict JSON has neither)."""
+    if isinstance(v, dict):
+        return {k: _finite(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_finite(x) for x in v]
+    if isinstance(v, (float, np.floating)):
+        return float(v) if math.isfinite(v) else None
+    if isinstance(v, np.integer):
+        return int(v)
+    return v
+
+
+def candidates_for(data: Data, names=None) -> list[Effect]:
+    """The registered effects a log can show (its channels, its brake use)."""
+    effs = [REGISTRY[n] for n in (names or REGISTRY)]
+    return [e for e in effs if e.applicable(data.channels, data.brakes_used)]
+
+
+def _phase_masks(data: Data, nominal, u):
+    tb = data.model.motor.burn_time_s
+    out = {}
+    for c in data.channels:
+        t = data.t[c]
+        brk = np.interp(t, data.t_grid[:-1], u) > BRAKE_ON_RAD
+        out[c] = {"rail": t < nominal.t_rail_exit_s, "boost": (t >= nominal.t_rail_exit_s) & (t < tb),
+                  "coast": (t >= tb) & ~brk, "braking": (t >= tb) & brk}
+    return out
+
+
+def _rmse(data: Data, pred, phases):
+    tot, ph = {}, {}
+    for c in data.channels:
+        e = pred[c][0] - data.y[c]
+        tot[c] = float(np.sqrt(np.mean(e**2)))
+        ph[c] = {k: (float(np.sqrt(np.mean(e[m] ** 2))) if m.any() else None) for k, m in phases[c].items()}
+    return tot, ph
+
+
+def _at_bound(f: Fit) -> bool:
+    """A parameter stopped at its physical bound: the effect is not the explanation, the fit
+    only leans on it."""
+    i = 0
+    for e in f.effects:
+        for lo, hi in e.bounds:
+            span = 1e-6 * (hi - lo)
+            if f.theta[i] <= lo + span or f.theta[i] >= hi - span:
+                return True
+            i += 1
+    return False
+
+
+def _test(lr, k, n, n_tests):
+    p = float(stats.chi2.sf(max(lr, 0.0), k))
+    bic = lr - k * math.log(n)
+    return p, bic, bool(bic > 0 and p < ALPHA / max(n_tests, 1))
+
+
+def _apogee(data: Data, ev: Evaluator, theta):
+    res = simulate(data.model, ev.params(theta), dt=data.dt, brake=data.brake_schedule(ev.brake(theta)) if data.brakes_used or
+                   any(e.brake_filter for e in ev.effects) else None)
+    return res
+
+
+def identify(model: FlightModel, log, effects=None, split_fraction: float = 0.6, progress: bool = False,
+             max_pairs: int = 3, dt: float = 0.01, channels=None, max_heldout: int = 3) -> Identification:
+    """Find what the nominal simulation gets wrong in ``log`` and which effect explains it.
+
+    Parameters
+    ----------
+    model : FlightModel
+    log : FlightLog
+        Channels among altitude_agl, vz, accel_axial, pressure, gyro_x/y/z (fitted) and
+        brake_angle (the model's input).
+    effects : list of str, optional
+        Candidate effect names (default: every registered effect the log can show).
+    split_fraction : float
+        Held-out test: fit on the first ``split_fraction`` of the time to apogee, predict the rest.
+    progress : bool
+        Show a progress bar over the candidate fits (stderr).
+    max_pairs : int
+        Second effects fitted with the best single one (those a Gauss-Newton step from the
+        best single fit ranks highest).
+    dt : float
+        RK4 step [s] of the model rollout.
+    channels : list of str, optional
+        Fit only these channels (e.g. leave out a sensor the model cannot describe).
+    max_heldout : int
+        Ranked explanations tried on the held-out test before answering ``none``.
+
+    Returns
+    -------
+    Identification
+
+    Raises
+    ------
+    ModelError
+        The log has no usable channel, time not increasing, brake angles out of range.
+    SolverError
+        The nominal model cannot be evaluated on the log.
+    """
+    import time
+
+    from tqdm import tqdm
+    t_start = time.perf_counter()
+    data = prepare(model, log, dt, channels)
+    cands = candidates_for(data, effects)
+    bar = tqdm(total=len(cands) + max_pairs + max_heldout + 1, desc="identify", disable=not progress, leave=False)
+    nom = Evaluator(data, ())
+    nom_fit = fit_effects(data, ())        # the nominal model, its clock aligned on the log
+    if not nom_fit.success:
+        raise SolverError(f"aligning the nominal model on the log failed: {nom_fit.status}")
+    bar.update()
+    tau0 = nom_fit.theta
+    pred0 = nom.predict(tau0)
+    chi2_0, n = nom_fit.chi2, nom_fit.n
+    singles = []
+    for e in cands:
+        f = fit_effects(data, (e,), x0=np.concatenate([e.start, tau0]))
+        singles.append(f)
+        bar.update()
+    n_tests = len(cands)
+
+    def as_candidate(f: Fit, ref_chi2, ref_k, tests):
+        if not f.success:
+            return Candidate(f.name, tuple(e.name for e in f.effects), f.param_dict(), f.ci_dict(), f.chi2,
+                             float("nan"), float("nan"), float("nan"), 1.0, False, f.status)
+        # an unconverged fit's chi-square is an upper bound: its gain is a lower bound, and it
+        # is never named
+        lr = (ref_chi2 - f.chi2) / max(f.s2, 1e-300)
+        k = f.k - ref_k
+        p, bic, sig = _test(lr, k, n, tests)
+        sig = sig and f.status.startswith("converged") and not _at_bound(f)
+        return Candidate(f.name, tuple(e.name for e in f.effects), f.param_dict(), f.ci_dict(), f.chi2, lr,
+                         lr - 2 * k, bic, p, sig, f.status)
+
+    cand_s = [as_candidate(f, chi2_0, 0, n_tests) for f in singles]
+    order = sorted(range(len(cand_s)), key=lambda i: -np.nan_to_num(cand_s[i].bic_gain, nan=-np.inf))
+    pairs = []
+    if order and cand_s[order[0]].significant:
+        bi = order[0]
+        best = singles[bi]
+        # rank second effects by the chi-square one Gauss-Newton step would remove from the
+        # best single fit's residual (one rollout each), then fit the most promising
+        scores = {}
+        for i in order[1:]:
+            e2 = singles[i].effects[0]
+            if best.k - 1 + e2.k > NS:
+                continue
+            ev2 = Evaluator(data, best.effects + (e2,))
+            th = np.concatenate([best.theta[:-1], e2.start, best.theta[-1:]])
+            try:
+                r, J = ev2.residuals(th)
+                g = J.T @ r
+                scores[i] = float(r @ r) - float(g @ np.linalg.lstsq(J.T @ J, g, rcond=None)[0])
+            except (SolverError, np.linalg.LinAlgError):
+                continue
+            if not np.isfinite(scores[i]):
+                del scores[i]
+        partners = sorted(scores, key=scores.get)[:max_pairs]
+        for i in partners:
+            f = fit_effects(data, best.effects + singles[i].effects,
+                            x0=np.concatenate([best.theta[:-1], singles[i].effects[0].start, best.theta[-1:]]))
+            c = as_candidate(f, best.chi2, best.k, len(scores))   # against the best single
+            pairs.append((f, c))
+            bar.update()
+        # ranked explanations: significant pairs first (they beat the best single), then singles
+        ranked = sorted([(f, c) for f, c in pairs if c.significant], key=lambda fc: -fc[1].bic_gain)
+        ranked += [(singles[i], cand_s[i]) for i in order if cand_s[i].significant]
+    else:
+        ranked = []
+
+    # held-out prediction: fit on the early part, predict the rest and the apogee; the first
+    # ranked explanation that predicts both better is the cause
+    t_ap = data.t_apogee_measured if data.t_apogee_measured is not None else max(data.t[c][-1] for c in data.channels)
+    t_split = data.t_offset + split_fraction * (t_ap - data.t_offset)
+    early = {c: data.t[c] < t_split for c in data.channels}
+    late = {c: ~early[c] for c in data.channels}
+    nom_early = fit_effects(data, (), early, x0=tau0)
+    r_late0, _ = nom.residuals(nom_early.theta, late)
+    nominal_res = _apogee(data, nom, tau0)
+    meas = data.apogee_measured_m
+    err0 = None if meas is None else nominal_res.apogee_agl_m - meas
+    notes = list(data.notes)
+    heldout = {}
+    chosen_fit, chosen, heldout_after = None, None, None
+    for f, c in ranked[:max_heldout]:
+        fe = fit_effects(data, f.effects, early, x0=f.theta)
+        bar.update()
+        if not fe.success:
+            heldout[f.name] = {"status": fe.status}
+            continue
+        ev = Evaluator(data, f.effects)
+        r_late, _ = ev.residuals(fe.theta, late)
+        ap = _apogee(data, ev, fe.theta).apogee_agl_m
+        h = {"params": fe.param_dict(), "chi2_late_before": float(r_late0 @ r_late0),
+             "chi2_late_after": float(r_late @ r_late), "apogee_m": ap}
+        heldout[f.name] = h
+        better = h["chi2_late_after"] < h["chi2_late_before"]
+        if err0 is not None:
+            better = better and abs(ap - meas) <= abs(err0) + APOGEE_TOL_M
+        if better:
+            chosen_fit, chosen = f, Candidate(**{**c.__dict__, "heldout": h})
+            heldout_after = None if meas is None else ap - meas
+            break
+        notes.append(f"{f.name} fits the whole flight but does not predict the held-out part "
+                     f"{'and apogee ' if err0 is not None else ''}better: rejected")
+    bar.close()
+    significant = chosen is not None
+    if significant:
+        ev = Evaluator(data, chosen_fit.effects)
+        theta = chosen_fit.theta
+        after_res = _apogee(data, ev, theta)
+        pred1 = ev.predict(theta)
+    else:
+        ev, theta, after_res, pred1 = nom, tau0, nominal_res, pred0
+    # "before" is the nominal model on its own best clock (the gain is not inflated by a clock
+    # chosen for the extended model)
+    u_after = ev.brake(theta)
+    phases = _phase_masks(data, nominal_res, u_after)
+    rb, rpb = _rmse(data, pred0, phases)
+    ra, rpa = _rmse(data, pred1, phases)
+    all_c = [Candidate(**{**c.__dict__, "heldout": heldout.get(c.name),
+                          "significant": c.significant and (c.name not in heldout or
+                                                            (chosen is not None and c.name == chosen.name))})
+             for c in cand_s + [c for _, c in pairs]]
+    series = {c: {"t": data.t[c] - data.t_offset, "measured": data.y[c], "before": pred0[c][0],
+                  "after": pred1[c][0], "unit": "m"} for c in data.channels}
+    return Identification(
+        source=data.source,
+        cause=chosen.name if (chosen is not None and significant) else "none",
+        effects=tuple(chosen.effects) if (chosen is not None and significant) else (),
+        significant=significant,
+        params=chosen.params if significant else {},
+        ci95=chosen.ci95 if significant else {},
+        noise=dict(data.sigma),
+        rmse_before=rb, rmse_after=ra, rmse_phase_before=rpb, rmse_phase_after=rpa,
+        apogee_measured_m=meas,
+        apogee_before_m=nominal_res.apogee_agl_m,
+        apogee_after_m=after_res.apogee_agl_m,
+        heldout_apogee_error_before_m=err0,
+        heldout_apogee_error_after_m=heldout_after if significant else err0,
+        t_split_s=float(t_split - data.t_offset),
+        candidates=tuple(all_c), notes=tuple(notes),
+        sweep_time_s=time.perf_counter() - t_start, clock_offset_s=float(theta[-1]),
+        clock_offset_before_s=float(tau0[-1]), series=series)

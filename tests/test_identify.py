@@ -1,0 +1,257 @@
+"""Identification: effects hidden in simulator-made logs are named, fitted and removed.
+
+Independent reference throughout: the true flight is made by :func:`apogee_ctl.simulate.simulate`
+(its own compiled RK4 loop) with the effect's parameters, sampled with white sensor noise of
+known size; identification sees only the log. Tolerances are statistical (95 % intervals) or
+stated per test.
+"""
+from __future__ import annotations
+
+import math
+import zlib
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from apogee_ctl.errors import ModelError
+from apogee_ctl.identify import REGISTRY, identify, synthetic_log
+from apogee_ctl.identify.fit import Evaluator, noise_sigma, prepare
+from apogee_ctl.identify.logs import Channel, FlightLog
+from apogee_ctl.identify.tunnel import analyse_tunnel, apogee_gain, synthetic_tunnel
+from apogee_ctl.simulate import BrakeSchedule, BrakeStep, simulate
+
+#: brakes half out after burnout, then further: every phase of the flight is in the log
+SCHEDULE = BrakeSchedule((0.0, 6.0, 6.5, 12.0, 12.5), (0.0, 0.0, 30.0, 30.0, 55.0))
+DEFAULT = ("drag_mach", "brake_lag", "thrust_misalignment")
+NOISE_SEED = 7  #: one noise realisation for every hidden-effect log (coverage: test_interval_coverage)
+
+
+def _rng(name):
+    return np.random.default_rng(zlib.crc32(name.encode()))
+
+
+@pytest.fixture(scope="module")
+def clean(roro1_ab):
+    """A log with no effect, and its preparation."""
+    log, _ = synthetic_log(roro1_ab, {}, brake=SCHEDULE, seed=11)
+    return log, prepare(roro1_ab, log)
+
+
+def test_every_effect_is_neutral_at_its_neutral_value(roro1_ab, clean):
+    """Reference: the nominal model's own predictions; at ``neutral`` every effect must give
+    the same numbers (tolerance 1e-9 in each channel's unit)."""
+    _, data = clean
+    nominal = Evaluator(data, (), clock=False).predict(np.zeros(0))
+    for e in REGISTRY.values():
+        ev = Evaluator(data, (e,), clock=False)
+        pred = ev.predict(ev.neutral())
+        for c in data.channels:
+            assert np.max(np.abs(pred[c][0] - nominal[c][0])) < 1e-9, (e.name, c)
+
+
+def test_effects_section_of_a_model_file(roro1_ab, tmp_path):
+    """Reference: the base model with ``drag_scale=1.05`` set by hand; a file's ``[effects]``
+    section gives the same parameters and apogee, and the library's ``drag_scale`` effect at
+    neutral reproduces that file's model (not the base one) exactly."""
+    from pathlib import Path
+
+    from apogee_ctl.config import load_rocket
+    from apogee_ctl.dynamics import FlightModel
+    src = Path(roro1_ab.cfg.source)
+    f = tmp_path / "ext.toml"
+    f.write_text(src.read_text().replace('file = "motors/', f'file = "{src.parent}/motors/') + "\n[effects]\ndrag_scale = 1.05\n")
+    ext = FlightModel.from_config(load_rocket(f))
+    assert np.allclose(ext.p_default, roro1_ab.params(drag_scale=1.05))
+    assert simulate(ext).apogee_agl_m == pytest.approx(simulate(roro1_ab, roro1_ab.params(drag_scale=1.05)).apogee_agl_m, abs=1e-9)
+    log, _ = synthetic_log(ext, {}, brake=SCHEDULE, seed=1)
+    data = prepare(ext, log)
+    ev = Evaluator(data, (REGISTRY["drag_scale"],), clock=False)
+    assert np.allclose(ev.params(ev.neutral()), ext.p_default, rtol=0, atol=0)
+
+
+def test_rollout_is_the_simulator_sample_for_sample(roro1_ab, clean):
+    """Reference: :func:`simulate` with the logged schedule; the sensitivity rollout must give
+    the same altitude and accelerometer at the log's samples (1e-6 m, 1e-6 m/s^2)."""
+    log, data = clean
+    res = simulate(roro1_ab, brake=SCHEDULE)
+    pred = Evaluator(data, (), clock=False).predict(np.zeros(0))
+    t = data.t["altitude_agl"]
+    sel = t <= res.t[-2]          # the simulator's last point is the apogee inside a step
+    for c in ("altitude_agl", "accel_axial"):
+        assert np.max(np.abs(pred[c][0] - np.interp(t, res.t, res.series(c)))[sel]) < 1e-6, c
+
+
+def test_sensitivities_match_finite_differences(roro1_ab, clean):
+    """Reference: central differences of the predictions (step 1e-5 of each parameter's scale);
+    the CasADi forward sensitivities agree to 1e-3 of the largest derivative."""
+    _, data = clean
+    for name in ("drag_mach", "brake_lag", "wind"):
+        ev = Evaluator(data, (REGISTRY[name],))
+        th = ev.theta0() + 0.3 * ev.scale()
+        r, J = ev.residuals(th)
+        for j, h in enumerate(1e-5 * ev.scale()):
+            d = np.zeros_like(th)
+            d[j] = h
+            fd = (ev.residuals(th + d)[0] - ev.residuals(th - d)[0]) / (2 * h)
+            assert np.max(np.abs(fd - J[:, j])) < 1e-3 * np.max(np.abs(J[:, j])), (name, j)
+
+
+def test_noise_estimate_from_second_differences():
+    """Reference: the standard deviation of the white noise added to a smooth signal (0.5);
+    the estimate is within 5 %."""
+    t = np.linspace(0, 20, 2000)
+    y = 1000 * np.sin(t / 10) + np.random.default_rng(0).normal(0, 0.5, t.size)
+    assert noise_sigma(y) == pytest.approx(0.5, rel=0.05)
+
+
+def _hidden(model, name):
+    e = REGISTRY[name]
+    theta = tuple(float(v) for v in e.sample(_rng(name)))   # magnitude seeded by the name
+    log, _ = synthetic_log(model, {name: theta}, brake=SCHEDULE, seed=NOISE_SEED)
+    return theta, log, identify(model, log)
+
+
+def _check_hidden(name, theta, r):
+    e = REGISTRY[name]
+    assert r.cause == name and r.significant, (r.cause, [(c.name, c.bic_gain) for c in r.candidates])
+    for p, v in zip(e.params, theta):
+        lo, hi = r.ci95[p]
+        assert lo <= v <= hi, (p, v, lo, hi)
+    # the channel where the effect shows most, relative to its noise
+    worst = max(r.rmse_before, key=lambda c: r.rmse_before[c] / r.noise[c])
+    assert r.rmse_after[worst] <= 0.5 * r.rmse_before[worst], (worst, r.rmse_before[worst], r.rmse_after[worst])
+
+
+@pytest.mark.parametrize("name", [n if n in DEFAULT else pytest.param(n, marks=pytest.mark.slow) for n in REGISTRY])
+def test_hidden_effect_is_named_and_fitted(roro1_ab, name):
+    """Reference: the effect and value the log was made with (hidden from ``identify``); the
+    named cause must be it, its true value inside the 95 % interval, and the RMSE of the
+    channel that shows it most (relative to noise) must drop by at least half."""
+    theta, _, r = _hidden(roro1_ab, name)
+    _check_hidden(name, theta, r)
+    # (sensor-side effects leave the apogee as it was)
+    assert abs(r.heldout_apogee_error_after_m) <= abs(r.heldout_apogee_error_before_m) + 0.5
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["drag_mach", "brake_lag"])
+def test_interval_coverage(roro1_ab, name):
+    """Reference: the 95 % interval's definition; over 20 noise realisations of one hidden
+    effect, the true value falls inside the interval at least 16 times (binomial(20, 0.95):
+    P(< 16) = 0.3 %), and the z-scores have a standard deviation within [0.7, 1.4]."""
+    from apogee_ctl.identify.fit import fit_effects
+    e = REGISTRY[name]
+    theta = tuple(float(v) for v in e.sample(_rng(name)))
+    z = []
+    for seed in range(100, 120):
+        log, _ = synthetic_log(roro1_ab, {name: theta}, brake=SCHEDULE, seed=seed)
+        f = fit_effects(prepare(roro1_ab, log), (e,))
+        z.append((f.theta[0] - theta[0]) / math.sqrt(f.cov[0, 0]))
+    z = np.array(z)
+    assert np.sum(np.abs(z) <= 1.96) >= 16, z
+    assert 0.7 <= np.std(z) <= 1.4, z
+
+
+def test_clean_log_gives_none(roro1_ab, clean):
+    """Reference: a log made by the nominal model with sensor noise only; ``none``, and the
+    nominal residuals are at the noise level (RMSE within 10 % of the noise added)."""
+    log, _ = clean
+    r = identify(roro1_ab, log)
+    assert r.cause == "none" and not r.significant
+    assert r.rmse_before["altitude_agl"] == pytest.approx(0.5, rel=0.1)
+    assert r.rmse_before["accel_axial"] == pytest.approx(0.3, rel=0.1)
+
+
+def test_two_effects_are_both_found(roro1_ab):
+    """Reference: a log with two hidden effects (drag 8 % high and a 0.25 s brake lag); both
+    are named, both true values inside their 95 % intervals."""
+    truth = {"drag_scale": (1.08,), "brake_lag": (0.25,)}
+    log, _ = synthetic_log(roro1_ab, truth, brake=SCHEDULE, seed=5)
+    r = identify(roro1_ab, log)
+    assert set(r.effects) == set(truth), r.cause
+    for name, theta in truth.items():
+        for p, v in zip(REGISTRY[name].params, theta):
+            assert r.ci95[p][0] <= v <= r.ci95[p][1], (p, v, r.ci95[p])
+    assert r.rmse_after["altitude_agl"] < 0.6
+
+
+def test_bad_logs_are_clear_errors(roro1_ab):
+    """Reference: the rules of :func:`prepare`: no usable channel, time not increasing,
+    brake angles outside the brakes' range are one-line ModelErrors."""
+    t = np.linspace(0, 10, 100)
+    only_brake = FlightLog("bad.csv", {"brake_angle": Channel(t, 0 * t, "rad")}, 0.0, 0, ())
+    with pytest.raises(ModelError, match="no usable channel"):
+        prepare(roro1_ab, only_brake)
+    back = FlightLog("bad.csv", {"altitude_agl": Channel(t[::-1].copy(), t, "m")}, 0.0, 0, ())
+    with pytest.raises(ModelError, match="time not increasing"):
+        prepare(roro1_ab, back)
+    wild = FlightLog("bad.csv", {"altitude_agl": Channel(t, 10 * t, "m"),
+                                 "brake_angle": Channel(t, np.full_like(t, math.radians(80)), "rad")}, 0.0, 0, ())
+    with pytest.raises(ModelError, match="brake_angle"):
+        prepare(roro1_ab, wild)
+
+
+# ------------------------------------------------------------------------------ wind tunnel
+def test_tunnel_hidden_angle_trend_is_found(roro1_ab):
+    """Reference: a table made with the plate law and a hidden angle trend k = 0.4 (the
+    ``brake_angle_k`` law), 0.3 % balance noise; the angle trend is significant, the missing
+    effect named ``brake_angle_k`` with 0.4 inside its 95 % interval, and the leave-one-out
+    brake-force RMSE at least halves."""
+    cfg = roro1_ab.cfg
+    a = analyse_tunnel(synthetic_tunnel(cfg, angle_k=0.4, seed=1), cfg)
+    assert a.missing_effect == "brake_angle_k"
+    assert a.trends_corrected[2].significant
+    assert a.brake_angle_k_ci95[0] <= 0.4 <= a.brake_angle_k_ci95[1]
+    assert a.loo_rmse_force_after_N <= 0.5 * a.loo_rmse_force_before_N
+    gain = apogee_gain(roro1_ab, a, BrakeStep(30.0, 4.0))   # at 60 deg the laws agree
+    assert abs(gain["difference_m"]) > 5.0
+
+
+def test_tunnel_without_trend_names_nothing(roro1_ab):
+    """Reference: the plate law exactly (k = 0) with noise; no angle trend, ``none``, and the
+    boundary-layer-corrected C_D0 is the true 0.936 within 5 %."""
+    cfg = roro1_ab.cfg
+    a = analyse_tunnel(synthetic_tunnel(cfg, angle_k=0.0, seed=2), cfg)
+    assert a.missing_effect == "none"
+    assert a.cd0_mean_corrected == pytest.approx(0.936, rel=0.05)
+    assert a.cd0_mean_raw < a.cd0_mean_corrected
+
+
+# ------------------------------------------------------------------------------ command line
+def test_cli_identify_json_plots_and_model_that_simulates(roro1_ab, tmp_path):
+    """Reference: the log's true effect (thrust 6 % high) and the written model simulated
+    independently with the logged schedule: the JSON has the issue's keys, the cause is named,
+    and the written TOML, flown by :func:`simulate`, gives the reported extended apogee to 0.5 m."""
+    import json
+
+    from apogee_ctl.cli import main
+    from apogee_ctl.config import load_rocket
+    from apogee_ctl.dynamics import FlightModel
+    from apogee_ctl.flightlog import write_log
+    log, _ = synthetic_log(roro1_ab, {"thrust_scale": (1.06,)}, brake=SCHEDULE, seed=3)
+    write_log(tmp_path / "log.csv", log)
+    rc = main(["identify", str(roro1_ab.cfg.source), str(tmp_path / "log.csv"), "--no-progress",
+               "--effects", "thrust_scale,drag_scale,accel_bias", "--json", str(tmp_path / "out.json"),
+               "--plot", str(tmp_path / "plots"), "--write-model", str(tmp_path / "ext.toml")])
+    assert rc == 0
+    out = json.loads((tmp_path / "out.json").read_text())
+    for key in ("cause", "significant", "params", "ci95", "rmse_before", "rmse_after", "apogee_measured_m",
+                "apogee_before_m", "apogee_after_m", "heldout_apogee_error_before_m",
+                "heldout_apogee_error_after_m", "candidates"):
+        assert key in out, key
+    assert out["cause"] == "thrust_scale"
+    assert all({"name", "params", "criterion_gain"} <= set(c) for c in out["candidates"])
+    assert (tmp_path / "plots" / "residuals.png").is_file()
+    ext = FlightModel.from_config(load_rocket(tmp_path / "ext.toml"))
+    assert simulate(ext, brake=SCHEDULE).apogee_agl_m == pytest.approx(out["apogee_after_m"], abs=0.5)
+
+
+def test_cli_identify_bad_log_exits_2(roro1_ab, tmp_path, capsys):
+    """Reference: the CLI contract: bad input -> one line on stderr, exit status 2."""
+    from apogee_ctl.cli import main
+    bad = tmp_path / "bad.csv"
+    bad.write_text("time [s],brake_angle [rad]\n0,0\n0.1,0\n0.2,0\n")
+    assert main(["identify", str(roro1_ab.cfg.source), str(bad), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no usable channel" in err[0]
