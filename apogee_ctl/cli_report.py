@@ -1,0 +1,47 @@
+"""``apogee-ctl report MODEL.toml``: one command from a rocket file to a flight-readiness report."""
+from __future__ import annotations
+
+import math
+import time
+
+from .errors import ModelError
+
+
+def add_parser(sub):
+    """Register the sub-command."""
+    from .report import RUNS_DEFAULT, TARGET_DEFAULT_M
+    p = sub.add_parser("report", help="flight-readiness report: nominal flight, stability, brake schedule, Monte Carlo")
+    p.add_argument("model", help="rocket TOML file")
+    p.add_argument("--target", type=float, default=TARGET_DEFAULT_M, metavar="M",
+                   help=f"target apogee AGL [m] (default {TARGET_DEFAULT_M:g} = 10,000 ft)")
+    p.add_argument("--runs", type=int, default=RUNS_DEFAULT, metavar="N",
+                   help=f"Monte Carlo flights (default {RUNS_DEFAULT}; 0 = no Monte Carlo)")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the dispersions (default 0)")
+    p.add_argument("--out", default="report", metavar="DIR", help="output folder (default ./report)")
+    p.add_argument("--monte-carlo", choices=("auto", "closed_loop", "open_loop"), default="auto",
+                   help="closed-loop MPC study when available (auto), or the open-loop optimal schedule and no brakes")
+    p.add_argument("--workers", type=int, metavar="N", help="Monte Carlo processes (default: the CPU count)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def run(args) -> int:
+    """Run the sub-command."""
+    from .report import build_report, write_report
+
+    if not (math.isfinite(args.target) and args.target > 0):
+        raise ModelError("command line", "--target", "expected an apogee > 0 m")
+    if args.runs < 0:
+        raise ModelError("command line", "--runs", "expected a number of flights >= 0")
+    if args.seed < 0:
+        raise ModelError("command line", "--seed", "expected a non-negative integer")
+    if args.workers is not None and args.workers < 1:
+        raise ModelError("command line", "--workers", "expected at least 1")
+    t0 = time.perf_counter()
+    rep = build_report(args.model, target_m=args.target, runs=args.runs, seed=args.seed, out_dir=args.out,
+                       progress=not args.no_progress, monte_carlo=args.monte_carlo, workers=args.workers)
+    html_path, json_path = write_report(rep, args.out)
+    for line in rep.summary_lines():
+        print(line)
+    print(f"wrote {html_path} and {json_path} in {time.perf_counter() - t0:.1f} s")
+    return 0
