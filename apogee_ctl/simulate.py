@@ -350,7 +350,7 @@ BrakeCommand = BrakeStep | BrakeSchedule | Callable | None
 
 def simulate(model: FlightModel, p=None, brake: BrakeCommand = None, dt: float = 0.01,
              t_max: float = 300.0, control_rate_hz: float = 100.0, compile: bool = True,
-             aileron: Callable | None = None, dt_coast: float | None = None) -> FlightResult:
+             aileron: Callable | None = None, dt_coast: float | None = 0.04) -> FlightResult:
     """Fly ``model`` from the pad to apogee.
 
     Parameters

@@ -74,7 +74,7 @@ def test_rollout_is_the_simulator_sample_for_sample(roro1_ab, clean):
     """Reference: :func:`simulate` with the logged schedule; the sensitivity rollout must give
     the same altitude and accelerometer at the log's samples (1e-6 m, 1e-6 m/s^2)."""
     log, data = clean
-    res = simulate(roro1_ab, brake=SCHEDULE)
+    res = simulate(roro1_ab, brake=SCHEDULE, dt_coast=None)  # the rollout's 0.01 s grid
     pred = Evaluator(data, (), clock=False).predict(np.zeros(0))
     t = data.t["altitude_agl"]
     sel = t <= res.t[-2]          # the simulator's last point is the apogee inside a step

@@ -142,11 +142,21 @@ def test_brake_schedule_and_callable_agree(roro1_ab):
     """A schedule and a callable giving the same angles fly the same flight (within 1 mm)."""
     tb = roro1_ab.motor.burn_time_s
     sched = BrakeSchedule((0.0, tb, tb + 0.001, 40.0), (0.0, 0.0, 30.0, 30.0))
-    a = simulate(roro1_ab, brake=sched)
+    a = simulate(roro1_ab, brake=sched, dt_coast=None)
     b = simulate(roro1_ab, brake=lambda t, x: math.radians(30.0) if t >= tb + 0.001 else 0.0,
-                 control_rate_hz=100.0)
+                 control_rate_hz=100.0, dt_coast=None)
     assert a.apogee_agl_m == pytest.approx(b.apogee_agl_m, abs=0.15)
     assert b.controller_calls > 1000
+
+
+def test_coarse_coast_step_is_as_exact(roro1_ab, roro1):
+    """The default 0.04 s coast step against 0.01 s: apogee within 5 mm and 0.1 ms unbraked
+    (RORO1) and within 2 cm for a smooth braking schedule (linear ramps between its points)."""
+    for m, brake in ((roro1, None), (roro1_ab, BrakeSchedule((0.0, 4.0, 6.0, 30.0), (0.0, 0.0, 40.0, 20.0)))):
+        fine = simulate(m, brake=brake, dt_coast=0.01)
+        coarse = simulate(m, brake=brake)
+        assert coarse.apogee_agl_m == pytest.approx(fine.apogee_agl_m, abs=0.005 if brake is None else 0.02)
+        assert coarse.t_apogee_s == pytest.approx(fine.t_apogee_s, abs=1e-4)
 
 
 def test_schedule_outside_range_is_an_error(roro1_ab, tmp_path):

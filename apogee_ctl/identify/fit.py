@@ -128,7 +128,7 @@ def prepare(model: FlightModel, log, dt: float = 0.01, channels=None) -> Data:
         tv, vv = np.asarray(log["vz"].t, float), np.asarray(log["vz"].values, float)
         down = np.nonzero((vv[1:] <= 0) & (vv[:-1] > 0) & (tv[1:] > 2.0))[0]
         ap_t = float(tv[down[0] + 1]) if len(down) else None
-    nominal = simulate(model, dt=dt)
+    nominal = simulate(model, dt=dt, dt_coast=None)  # the rollout's grid
     t_lo = liftoff_time(nominal.t, nominal.x, model)
     t_end = max(float(np.asarray(log[c].t)[-1]) for c in chans)
     if ap_t is not None:

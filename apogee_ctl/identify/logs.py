@@ -106,7 +106,7 @@ def synthetic_log(model: FlightModel, effects: dict | None = None, brake=None, r
     eff = [get(n) for n in effects]
     theta = [v for n in effects for v in effects[n]]
     p = np.array(ca.evalf(model_param_vector(model, eff, ca.DM(theta) if theta else ca.DM.zeros(0)))).ravel()
-    res = simulate(model, p, brake=flown_brake(model, brake, effects, dt), dt=dt)
+    res = simulate(model, p, brake=flown_brake(model, brake, effects, dt), dt=dt, dt_coast=None)  # the log grid
     t_lo = liftoff_time(res.t, res.x, model)
     t = np.arange(0.0, res.t_apogee_s - t_lo, 1.0 / rate_hz)
     out = {}

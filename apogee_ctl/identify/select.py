@@ -153,7 +153,7 @@ def _test(lr, k, n, n_tests):
 
 
 def _apogee(data: Data, ev: Evaluator, theta):
-    res = simulate(data.model, ev.params(theta), dt=data.dt, brake=data.brake_schedule(ev.brake(theta)) if data.brakes_used or
+    res = simulate(data.model, ev.params(theta), dt=data.dt, dt_coast=None, brake=data.brake_schedule(ev.brake(theta)) if data.brakes_used or
                    any(e.brake_filter for e in ev.effects) else None)
     return res
 
