@@ -72,14 +72,17 @@ def test_effects_section_of_a_model_file(roro1_ab, tmp_path):
 
 def test_rollout_is_the_simulator_sample_for_sample(roro1_ab, clean):
     """Reference: :func:`simulate` with the logged schedule; the sensitivity rollout must give
-    the same altitude and accelerometer at the log's samples (1e-6 m, 1e-6 m/s^2)."""
+    the same altitude and accelerometer at the log's samples (1e-4 m and 1e-3 m/s^2: round-off of
+    two compilations of the same expressions, 1e-8 relative over the flight; the accelerometer's
+    largest difference is one sample at the rail-exit switch)."""
     log, data = clean
     res = simulate(roro1_ab, brake=SCHEDULE, dt_coast=None)  # the rollout's 0.01 s grid
     pred = Evaluator(data, (), clock=False).predict(np.zeros(0))
     t = data.t["altitude_agl"]
     sel = t <= res.t[-2]          # the simulator's last point is the apogee inside a step
     for c in ("altitude_agl", "accel_axial"):
-        assert np.max(np.abs(pred[c][0] - np.interp(t, res.t, res.series(c)))[sel]) < 1e-6, c
+        tol = {"altitude_agl": 1e-4, "accel_axial": 1e-3}[c]
+        assert np.max(np.abs(pred[c][0] - np.interp(t, res.t, res.series(c)))[sel]) < tol, c
 
 
 def test_sensitivities_match_finite_differences(roro1_ab, clean):

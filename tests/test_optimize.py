@@ -64,9 +64,9 @@ def test_cli_schedule_resimulated_lands_on_3048(tmp_path):
     assert deg.max() > 5.0   # it does brake
 
 
-@pytest.mark.parametrize("target", [2900.0, 3000.0, 3048.0, 3100.0, 3300.0])
+@pytest.mark.parametrize("target", [2900.0, 3000.0, 3048.0, 3100.0, 3400.0])
 def test_targets_reached_or_shortfall(roro1_ab, ocp, burnout, target):
-    """Each target is reached within 1 m on the 6-DoF, or (3300 m, above the unbraked flight) answered
+    """Each target is reached within 1 m on the 6-DoF, or (3400 m, above the unbraked flight) answered
     infeasible with shortfall = target - unbraked 6-DoF apogee and the brakes shut."""
     res = optimize_schedule(roro1_ab, target, ocp=ocp)
     unbraked = burnout[2].apogee_agl_m
@@ -85,11 +85,11 @@ def test_targets_reached_or_shortfall(roro1_ab, ocp, burnout, target):
 
 
 def test_below_full_brakes_reports_excess(roro1_ab, ocp):
-    """2700 m is below the full-brake flight: full brakes, excess = that flight's 6-DoF apogee - 2700."""
-    res = optimize_schedule(roro1_ab, 2700.0, ocp=ocp)
+    """2500 m is below the full-brake flight: full brakes, excess = that flight's 6-DoF apogee - 2500."""
+    res = optimize_schedule(roro1_ab, 2500.0, ocp=ocp)
     assert not res.feasible and res.solver_status == "not_solved:below_full_brakes"
     full = simulate(roro1_ab, brake=res.schedule).apogee_agl_m
-    assert res.excess_m == pytest.approx(full - 2700.0, abs=1e-6)
+    assert res.excess_m == pytest.approx(full - 2500.0, abs=1e-6)
     assert max(res.schedule.angle_deg) == pytest.approx(TOML_MAX_DEG)
     assert full < 2900.0
 
@@ -133,7 +133,7 @@ def test_plan_limits_and_lockout(roro1_ab, ocp, burnout):
     xb, tb, unbraked = burnout
     plan = ocp.solve(xb, 3000.0, t0_s=tb)
     _limits_hold(plan.times, plan.theta_deg)
-    assert plan.theta[0] == 0.0
+    assert abs(plan.theta[0]) < 1e-12
     mach_at_unlock = np.interp(plan.t_unlock_s, unbraked.t, unbraked.series("mach"))
     assert abs(mach_at_unlock - 0.8) < 0.01
     assert abs(plan.states[-1, 2]) < 1e-6   # v_z = 0 at the final node

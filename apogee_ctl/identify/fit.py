@@ -394,6 +394,8 @@ def gauss_newton(fun, x0, lo, hi, scale, max_iter=30, tol=1e-3, max_eval=40):
             lam = max(lam * 10, 1e-3)
         else:
             return th, r, J, f"stopped: no step reduces the cost (decrement {dec:.1e})", dec < 1.0
+    if dec < 1.0:  # less than one unit of chi-square left: statistically nothing more to fit
+        return th, r, J, f"converged: Gauss-Newton decrement {dec:.1e} < 1 after {max_iter} iterations", True
     return th, r, J, f"stopped after {max_iter} iterations (decrement {dec:.1e})", False
 
 

@@ -201,7 +201,7 @@ def identify(model: FlightModel, log, effects=None, split_fraction: float = 0.6,
     t_start = time.perf_counter()
     data = prepare(model, log, dt, channels)
     cands = candidates_for(data, effects)
-    bar = tqdm(total=len(cands) + max_pairs + max_heldout + 1, desc="identify", disable=not progress, leave=False)
+    bar = tqdm(total=len(cands) + 2 * max_pairs + max_heldout + 1, desc="identify", disable=not progress, leave=False)
     nom = Evaluator(data, ())
     nom_fit = fit_effects(data, ())        # the nominal model, its clock aligned on the log
     if not nom_fit.success:
@@ -234,32 +234,40 @@ def identify(model: FlightModel, log, effects=None, split_fraction: float = 0.6,
     order = sorted(range(len(cand_s)), key=lambda i: -np.nan_to_num(cand_s[i].bic_gain, nan=-np.inf))
     pairs = []
     if order and cand_s[order[0]].significant:
-        bi = order[0]
-        best = singles[bi]
-        # rank second effects by the chi-square one Gauss-Newton step would remove from the
-        # best single fit's residual (one rollout each), then fit the most promising
-        scores = {}
-        for i in order[1:]:
-            e2 = singles[i].effects[0]
-            if best.k - 1 + e2.k > NS:
-                continue
-            ev2 = Evaluator(data, best.effects + (e2,))
-            th = np.concatenate([best.theta[:-1], e2.start, best.theta[-1:]])
-            try:
-                r, J = ev2.residuals(th)
-                g = J.T @ r
-                scores[i] = float(r @ r) - float(g @ np.linalg.lstsq(J.T @ J, g, rcond=None)[0])
-            except (SolverError, np.linalg.LinAlgError):
-                continue
-            if not np.isfinite(scores[i]):
-                del scores[i]
-        partners = sorted(scores, key=scores.get)[:max_pairs]
-        for i in partners:
-            f = fit_effects(data, best.effects + singles[i].effects,
-                            x0=np.concatenate([best.theta[:-1], singles[i].effects[0].start, best.theta[-1:]]))
-            c = as_candidate(f, best.chi2, best.k, len(scores))   # against the best single
-            pairs.append((f, c))
-            bar.update()
+        # two effects: pairs on each of the two best singles (the best single alone can be a
+        # stand-in for the true pair's partner, e.g. drag rise with Mach for drag + brake lag)
+        bases = [b for b in order[:2] if cand_s[b].significant]
+        tried = set()
+        for bi in bases:
+            best = singles[bi]
+            # rank second effects by the chi-square one Gauss-Newton step would remove from this
+            # single fit's residual (one rollout each), then fit the most promising
+            scores = {}
+            for i in order:
+                if i == bi or frozenset((bi, i)) in tried:
+                    continue
+                e2 = singles[i].effects[0]
+                if best.k - 1 + e2.k > NS:
+                    continue
+                ev2 = Evaluator(data, best.effects + (e2,))
+                th = np.concatenate([best.theta[:-1], e2.start, best.theta[-1:]])
+                try:
+                    r, J = ev2.residuals(th)
+                    g = J.T @ r
+                    scores[i] = float(r @ r) - float(g @ np.linalg.lstsq(J.T @ J, g, rcond=None)[0])
+                except (SolverError, np.linalg.LinAlgError):
+                    continue
+                if not np.isfinite(scores[i]):
+                    del scores[i]
+            partners = sorted(scores, key=scores.get)[:max_pairs]
+            for i in partners:
+                tried.add(frozenset((bi, i)))
+                f = fit_effects(data, best.effects + singles[i].effects,
+                                x0=np.concatenate([best.theta[:-1], singles[i].effects[0].start, best.theta[-1:]]))
+                # judged against the best single of all
+                c = as_candidate(f, singles[order[0]].chi2, singles[order[0]].k, len(scores))
+                pairs.append((f, c))
+                bar.update()
         # ranked explanations: significant pairs first (they beat the best single), then singles
         ranked = sorted([(f, c) for f, c in pairs if c.significant], key=lambda fc: -fc[1].bic_gain)
         ranked += [(singles[i], cand_s[i]) for i in order if cand_s[i].significant]
