@@ -433,7 +433,8 @@ def simulate(model: FlightModel, p=None, brake: BrakeCommand = None, dt: float =
         n_fin = int(np.argmin(np.isfinite(X).all(axis=1))) if not np.all(np.isfinite(X)) else len(X)
         down = np.nonzero((X[:n_fin, ivz] <= 0) & (X[:n_fin, iz] > 0.5))[0]
         if n_fin < len(X) and not len(down):
-            raise SolverError(f"the state became non-finite near t = {float(trow[n_fin]):.2f} s (rocket {model.cfg.name})")
+            raise SolverError(f"the state became non-finite near t = {float(trow[n_fin]):.2f} s (rocket {model.cfg.name})"
+                              + _divergence_hint(model, p, trow, X, U, n_fin, x))
         if X[: down[0] if len(down) else len(X), iz].max(initial=-np.inf) > CEILING_AGL_M:
             raise SolverError(f"the flight leaves the model's atmosphere ({CEILING_AGL_M:.0f} m above the pad)")
         if len(down):
@@ -456,6 +457,23 @@ def simulate(model: FlightModel, p=None, brake: BrakeCommand = None, dt: float =
     Ua = np.vstack([Ua, Ua[-1:], Ua[-1:]])[: len(T)]
     t_ex, v_ex = _rail_exit(model, st, T, Xa, Ua, p)
     return FlightResult(model, p, T, Xa, Ua, t_ex, v_ex, float(t_ap), float(x_ap[iz]), calls)
+
+
+def _divergence_hint(model, p, trow, X, U, n_fin, x_prev) -> str:
+    """Why a flight diverged, in the rocket's terms: the largest angle of attack before it and the
+    static margin there (a tumbling rocket leaves the aerodynamic model's range, a few degrees)."""
+    try:
+        xs = np.vstack([x_prev[None, :], X[:n_fin]])
+        ts = np.r_[trow[0], trow[:n_fin] + (trow[1] - trow[0] if len(trow) > 1 else 0.0)]
+        us = np.hstack([U[:, :1], U[:, :n_fin]])
+        Y = np.array(model.y.map(len(ts))(ts[None, :], xs.T, us, p)).T
+        a = np.degrees(Y[:, model.out_index("alpha")])
+        i = int(np.nanargmax(a))
+        sm = float(model.stability(float(ts[i]), 1e-4, float(Y[i, model.out_index("mach")]), p)[0])
+        return (f": angle of attack reached {a[i]:.0f} deg at t = {ts[i]:.2f} s with a static margin of "
+                f"{sm:.2f} cal (the rocket tumbles; the aerodynamic model is valid to about 10 deg)")
+    except Exception:  # the hint must never hide the error itself
+        return ""
 
 
 def _command(model, brake, aileron, t, x):
