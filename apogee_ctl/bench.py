@@ -14,7 +14,6 @@ the medians. Speed is reported, never asserted; the apogees of ours and ``solve_
 from __future__ import annotations
 
 import inspect
-import math
 import os
 import statistics
 import time

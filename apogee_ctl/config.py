@@ -363,15 +363,19 @@ def load_rocket(path: str | Path) -> RocketConfig:
     ModelError
         On any unknown, missing, mistyped or out-of-range key, naming the file and the key.
     """
+    return rocket_from_dict(read_toml(path), str(path))
+
+
+def read_toml(path) -> dict:
+    """Parse a TOML file; a missing file or a syntax error is a one-line :class:`ModelError`."""
     src = str(path)
     p = Path(path)
     if not p.is_file():
         raise ModelError(src, "file", "not found")
     try:
-        data = tomllib.loads(p.read_text())
+        return tomllib.loads(p.read_text())
     except tomllib.TOMLDecodeError as exc:
-        raise ModelError(src, "TOML", str(exc)) from None
-    return rocket_from_dict(data, src)
+        raise ModelError(src, "TOML", str(exc).replace("\n", " ")) from None
 
 
 def rocket_from_dict(data: dict, src: str = "<memory>") -> RocketConfig:

@@ -25,13 +25,12 @@ from __future__ import annotations
 
 import math
 import re
-import tomllib
 import zlib
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
+from .config import read_toml
 from .errors import ModelError
 
 DISTRIBUTIONS = ("normal", "uniform")
@@ -204,13 +203,7 @@ def parse_dispersion(data, src: str = "<memory>", prefix: str = "dispersion") ->
 def load_dispersion(path) -> Dispersion:
     """Read a dispersion file: a TOML file holding one ``[dispersion]`` table."""
     src = str(path)
-    p = Path(path)
-    if not p.is_file():
-        raise ModelError(src, "file", "not found")
-    try:
-        data = tomllib.loads(p.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ModelError(src, "TOML", str(exc).replace("\n", " ")) from None
+    data = read_toml(path)
     for k in data:
         if k != "dispersion":
             raise ModelError(src, k, "unknown key (a dispersion file holds one [dispersion] table)")

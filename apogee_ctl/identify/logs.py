@@ -7,42 +7,14 @@ run on logs built in memory from simulations.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
 from ..dynamics import FlightModel
+from ..flightlog import Channel, FlightLog
 from ..simulate import BrakeSchedule, simulate, stepper
 from .effects import Effect, get, model_param_vector
-
-try:  # the reader's types, when present
-    from ..flightlog import Channel, FlightLog  # noqa: F401
-except ImportError:  # pragma: no cover - until flightlog.py exists
-    @dataclass(frozen=True)
-    class Channel:
-        """One logged quantity: ``t`` [s] since liftoff, ``values`` in SI, ``unit``."""
-
-        t: np.ndarray
-        values: np.ndarray
-        unit: str
-
-    @dataclass(frozen=True)
-    class FlightLog:
-        """A flight log: named channels on their own time bases."""
-
-        source: str
-        channels: dict
-        liftoff_time_s: float = 0.0
-        dropped_nan_rows: int = 0
-        notes: tuple = ()
-
-        def has(self, name) -> bool:
-            """Whether channel ``name`` is present."""
-            return name in self.channels
-
-        def __getitem__(self, name):
-            return self.channels[name]
 
 UNITS = {"altitude_agl": "m", "vz": "m/s", "accel_axial": "m/s^2", "pressure": "Pa",
          "gyro_x": "rad/s", "gyro_y": "rad/s", "gyro_z": "rad/s", "brake_angle": "rad"}
