@@ -60,5 +60,61 @@ def compiled(fn: ca.Function) -> ca.Function:
                 return fn
             shutil.move(str(tmp_so), out)
     ext = ca.external(fn.name(), str(out))
+    _LIBRARIES[id(ext)] = (str(out), fn.name())
     COMPILE_LOG.append((fn.name(), time.perf_counter() - t0, hit))
     return ext
+
+
+_LIBRARIES: dict[int, tuple[str, str]] = {}  #: id(external Function) -> (library path, name)
+
+
+class NativeCall:
+    """Call a compiled CasADi function through ctypes with dense float64 NumPy inputs.
+
+    The CasADi Python call costs ~40 us in conversions; this costs a few microseconds, which
+    matters in a loop that calls one RK4 step at a time (a 100 Hz flight computer).
+    Inputs and outputs are dense column vectors of the function's sizes.
+    """
+
+    def __init__(self, fn: ca.Function, path: str, name: str):
+        import ctypes
+        import numpy as np
+        lib = ctypes.CDLL(path)
+        self._lib = lib
+        f = getattr(lib, name)
+        work = getattr(lib, f"{name}_work")
+        ci = ctypes.c_longlong
+        sz = [ci(), ci(), ci(), ci()]
+        work(*[ctypes.byref(s) for s in sz])
+        n_arg, n_res, n_iw, n_w = (int(s.value) for s in sz)
+        self._in = [np.zeros(fn.size1_in(i) * fn.size2_in(i)) for i in range(fn.n_in())]
+        self._out = [np.zeros(fn.size1_out(i) * fn.size2_out(i)) for i in range(fn.n_out())]
+        dp = ctypes.POINTER(ctypes.c_double)
+        self._arg = (dp * max(n_arg, 1))(*[a.ctypes.data_as(dp) for a in self._in])
+        self._res = (dp * max(n_res, 1))(*[r.ctypes.data_as(dp) for r in self._out])
+        self._iw = (ci * max(n_iw, 1))()
+        self._w = (ctypes.c_double * max(n_w, 1))()
+        f.restype = ctypes.c_int
+        f.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int]
+        self._f = f
+        self._ptrs = (ctypes.addressof(self._arg), ctypes.addressof(self._res),
+                      ctypes.addressof(self._iw), ctypes.addressof(self._w))
+
+    def __call__(self, *inputs):
+        """Evaluate; returns the first output (a NumPy copy)."""
+        for buf, v in zip(self._in, inputs):
+            buf[:] = v
+        if self._f(*self._ptrs, 0) != 0:
+            raise RuntimeError("compiled function returned an error")
+        return self._out[0].copy()
+
+
+def native(fn: ca.Function) -> NativeCall | None:
+    """A :class:`NativeCall` of ``fn`` if it came from :func:`compiled`, else None."""
+    entry = _LIBRARIES.get(id(fn))
+    if entry is None:
+        return None
+    try:
+        return NativeCall(fn, *entry)
+    except (OSError, AttributeError):
+        return None

@@ -174,6 +174,14 @@ class Stepper:
             return ca.Function("rk4_coast" if coast else "rk4_boost", [x, t, u, p], [ca.cse(xn)])
         return self._fn(("step", coast), build)
 
+    def native(self, coast: bool):
+        """The compiled step as a :class:`~apogee_ctl.compiled.NativeCall` (None if not compiled)."""
+        key = ("native", coast)
+        if key not in self._cache:
+            from .compiled import native
+            self._cache[key] = native(self.step(coast)) if self.compile else None
+        return self._cache[key]
+
     def step_ramp(self, coast: bool) -> ca.Function:
         """``step(x, t, u0, u1, p)``: one RK4 step with the input linear from ``u0`` to ``u1``
         across the step (exact for a piecewise-linear schedule between its knots)."""
@@ -415,11 +423,16 @@ def simulate(model: FlightModel, p=None, brake: BrakeCommand = None, dt: float =
             # coast: aim just short of the drag-free time to apogee, so one or two calls do
             # (a power of two: each chunk length is a compiled function, so keep their number small)
             n = n_boost - k if not coast else 1 << (max(16, int(0.9 * max(x[ivz], 0.0) / g0 / st.h_coast)).bit_length() - 1)
-        trow = st.time(k + np.arange(n))
-        if closed:
+        if closed and n == 1 and st.native(coast) is not None:   # one step: skip CasADi's call overhead
+            trow = np.array([st.time(k)])
+            U = u_hold[:, None].copy()
+            X = st.native(coast)(x, trow[0], u_hold, p)[None, :]
+        elif closed:
+            trow = st.time(k + np.arange(n))
             U = np.repeat(u_hold[:, None], n, axis=1)
             X = st.chunk(coast, n)(x, trow, U, p).full().T      # X[i] at t = trow[i] + h
         else:
+            trow = st.time(k + np.arange(n))
             U = np.zeros((model.nu, n))
             if brake is not None:
                 U[0] = brake.angles(trow)
