@@ -10,6 +10,9 @@ from .errors import ModelError
 from .montecarlo import run_montecarlo
 
 
+from .cli_simulate import add_brake_options  # noqa: E402
+
+
 def add_parser(sub):
     """Register the sub-command."""
     p = sub.add_parser("montecarlo", help="Monte Carlo flights with dispersed parameters")
@@ -19,10 +22,7 @@ def add_parser(sub):
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--workers", type=int, help="local processes (default: number of CPUs; 1 = this process)")
     p.add_argument("--scheduler", metavar="ADDR", help="Dask scheduler tcp://HOST:PORT instead of local processes")
-    p.add_argument("--brake-angle", type=float, metavar="DEG", help="deploy the brakes to DEG ...")
-    p.add_argument("--brake-at", type=float, metavar="S", help="... at S seconds after ignition")
-    p.add_argument("--brake-schedule", metavar="CSV", help="brake schedule: rows t_s, angle_deg")
-    p.add_argument("--dt", type=float, default=0.01, help="RK4 step [s] (default 0.01)")
+    add_brake_options(p)
     p.add_argument("--json", metavar="OUT", help="write the statistics as JSON")
     p.add_argument("--csv", metavar="OUT", help="write one row per flight as CSV")
     p.add_argument("--parquet", metavar="OUT", help="write one row per flight as Parquet (needs pyarrow)")

@@ -14,14 +14,19 @@ def add_parser(sub):
     """Register the sub-command."""
     p = sub.add_parser("simulate", help="simulate one flight to apogee")
     p.add_argument("model", help="rocket TOML file")
-    p.add_argument("--brake-angle", type=float, metavar="DEG", help="deploy the brakes to DEG ...")
-    p.add_argument("--brake-at", type=float, metavar="S", help="... at S seconds after ignition")
-    p.add_argument("--brake-schedule", metavar="CSV", help="brake schedule: rows t_s, angle_deg")
-    p.add_argument("--dt", type=float, default=0.01, help="RK4 step [s] (default 0.01)")
+    add_brake_options(p)
     p.add_argument("--json", metavar="OUT", help="write the summary as JSON")
     p.add_argument("--csv", metavar="OUT", help="write every sample as CSV")
     p.add_argument("--plot", metavar="DIR", help="write the flight plots into DIR")
     return p
+
+
+def add_brake_options(p):
+    """The brake-command and step options shared by the commands that fly a rocket."""
+    p.add_argument("--brake-angle", type=float, metavar="DEG", help="deploy the brakes to DEG ...")
+    p.add_argument("--brake-at", type=float, metavar="S", help="... at S seconds after ignition")
+    p.add_argument("--brake-schedule", metavar="CSV", help="brake schedule: rows t_s, angle_deg")
+    p.add_argument("--dt", type=float, default=0.01, help="RK4 step of the boost [s] (default 0.01)")
 
 
 def brake_from_args(args, model):
