@@ -4,13 +4,11 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from .cli_simulate import add_brake_options
 from .config import load_rocket
 from .dispersion import load_dispersion
 from .errors import ModelError
 from .montecarlo import run_montecarlo
-
-
-from .cli_simulate import add_brake_options  # noqa: E402
 
 
 def add_parser(sub):
