@@ -29,7 +29,7 @@ from .dynamics import FlightModel
 from .integrators import rk4_step
 from .reduced import CORRECTED_PARAMS, corrected_params, planar_coast
 
-__all__ = ["STATE_NAMES", "NX", "MEAS_NAMES", "EkfSettings", "ekf_functions", "CoastEkf", "BoostFilter"]
+__all__ = ["STATE_NAMES", "NX", "MEAS_NAMES", "EkfSettings", "ekf_functions", "process_noise", "CoastEkf", "BoostFilter"]
 
 STATE_NAMES = ("z", "v_h", "v_z", "z_baro", "drag_scale", "brake_cd0_scale", "b_acc", "tau_baro", "dcp_port")
 NX = len(STATE_NAMES)
@@ -69,6 +69,16 @@ class EkfSettings:
     port_q : float
         Random-walk rate of the static port's error coefficient [1/sqrt(s)] (it drifts with Mach
         and the brakes' wake).
+    drag_mach_q : float
+        Random walk of the drag correction in Mach [1/sqrt(Mach)]: a drag curve from a build-up is
+        wrong by a multiplier that varies with Mach (a few percent subsonic, 10-20 % towards Mach
+        0.8-0.9), so the correction learnt at one Mach number is an estimate at that Mach only.
+        Without it the filter takes the drag law's shape as exact and reads the speed off the
+        accelerometer through it.
+    brake_mach_q, brake_angle_q : float
+        Random walk of the brake correction in Mach [1/sqrt(Mach)] and in brake angle
+        [1/sqrt(rad)]: the plates' drag law (its exponent in the angle, a rise with Mach) is not
+        known to better than a multiplier that varies with both.
     """
 
     baro_sigma_m: float = 1.0
@@ -84,6 +94,9 @@ class EkfSettings:
     baro_port_cp_uncertainty: float = 0.005
     lag_q: float = 0.002
     port_q: float = 0.002
+    drag_mach_q: float = 0.15
+    brake_mach_q: float = 0.2
+    brake_angle_q: float = 0.4
 
 
 def ekf_functions(model: FlightModel) -> dict:
@@ -107,19 +120,28 @@ def _build_ekf_functions(model: FlightModel) -> dict:
     x = ca.SX.sym("x", NX)
     th = ca.SX.sym("theta")
     dt = ca.SX.sym("dt")
+    a_meas, w_meas = ca.SX.sym("accel"), ca.SX.sym("w_accel")
     pfull = corrected_params(model, x[4:4 + len(CORRECTED_PARAMS)])
     u = ca.vertcat(th, 0)
+    t_coast = model.motor.burn_time_s + 1.0                     # any time after burnout
+
+    def specific_force(xx):
+        """The model's axial specific force at the embedded state [m/s^2]."""
+        return model.y(t_coast, pc.embed(xx[0:3], pfull), u, pfull)[model.out_index("accel_axial")]
 
     def rhs(_t, xx, _u):
-        return ca.vertcat(pc.f(xx[0:3], u, pfull), (xx[0] - xx[3]) / ca.fmax(xx[7], TAU_RANGE_S[0]), 0, 0, 0, 0, 0)
+        # the model's acceleration, its axial specific force replaced (by the weight w_accel) by the
+        # accelerometer's, less its bias, along the flight direction (the body axis at zero alpha)
+        vdot = pc.f(xx[0:3], u, pfull)
+        speed = ca.sqrt(xx[1] ** 2 + xx[2] ** 2 + 1e-6)
+        da = w_meas * (a_meas - xx[6] - specific_force(xx))
+        vdot = ca.vertcat(vdot[0], vdot[1] + da * xx[1] / speed, vdot[2] + da * xx[2] / speed)
+        return ca.vertcat(vdot, (xx[0] - xx[3]) / ca.fmax(xx[7], TAU_RANGE_S[0]), 0, 0, 0, 0, 0)
 
     xn = rk4_step(rhs, x, dt)
-    predict = ca.Function("ekf_predict", [x, th, dt], [xn, ca.jacobian(xn, x)],
-                          ["x", "theta", "dt"], ["x_next", "F"])
-    x13 = pc.embed(x[0:3], pfull)
-    t_coast = model.motor.burn_time_s + 1.0                     # any time after burnout
-    yall = model.y(t_coast, x13, u, pfull)
-    acc = yall[model.out_index("accel_axial")] + x[6]
+    predict = ca.Function("ekf_predict", [x, th, dt, a_meas, w_meas], [xn, ca.jacobian(xn, x)],
+                          ["x", "theta", "dt", "accel", "w_accel"], ["x_next", "F"])
+    acc = specific_force(x) + x[6]
     gamma = ca.atan2(x[2], x[1])
     y = ca.vertcat(x[3] + x[8] * (x[1] ** 2 + x[2] ** 2) / (2 * G_PORT), acc, gamma)
     measure = ca.Function("ekf_measure", [x, th], [y, ca.jacobian(y, x)], ["x", "theta"], ["y", "H"])
@@ -127,6 +149,44 @@ def _build_ekf_functions(model: FlightModel) -> dict:
 
 
 _EKF_FUNCTIONS = PerModel("estimator.ekf_functions")
+
+
+def process_noise(model: FlightModel, s: EkfSettings, x, x_next, dtheta, dt):
+    """The coast EKF's process noise over one step, the diagonal of ``Q`` (floats or CasADi
+    symbols alike).
+
+    The speeds' noise is white (``accel_q_mps2``), the height its integral (``Q_zz = q dt^2 / 3``);
+    the drag and brake corrections walk in time and, by :class:`EkfSettings`' ``*_mach_q`` and
+    ``brake_angle_q``, in the Mach number and brake angle the step moved through.
+
+    Parameters
+    ----------
+    model : FlightModel
+        Its atmosphere gives the speed of sound.
+    s : EkfSettings
+    x, x_next : array_like
+        The state before and after the step (:data:`STATE_NAMES`).
+    dtheta : float
+        Change of the brake angle over the step [rad].
+    dt : float
+        Step [s].
+
+    Returns
+    -------
+    list
+        ``NX`` variances [state units squared].
+    """
+    sqrt, fabs = (ca.sqrt, ca.fabs) if isinstance(x, (ca.SX, ca.MX)) else (math.sqrt, abs)
+    a = model.atmosphere.speed_of_sound
+
+    def mach(xx):
+        return sqrt(xx[1] ** 2 + xx[2] ** 2) / a(xx[0])
+
+    dmach = fabs(mach(x_next) - mach(x))
+    qv = s.accel_q_mps2**2 * dt
+    return [qv * dt**2 / 3, qv, qv, 0.0, s.drag_q**2 * dt + s.drag_mach_q**2 * dmach,
+            s.brake_q**2 * dt + s.brake_mach_q**2 * dmach + s.brake_angle_q**2 * fabs(dtheta),
+            s.bias_q**2 * dt, s.lag_q**2 * dt, s.port_q**2 * dt]
 
 
 class CoastEkf:
@@ -145,6 +205,7 @@ class CoastEkf:
         self.x = None
         self.P = None
         self.rejected = 0
+        self.theta_last = None       # the brake angle of the last step [rad]
 
     def start(self, z, v_h, v_z, z_baro, var_z=4.0, var_vh=100.0, var_vz=9.0):
         """Initialise at burnout from the boost filter.
@@ -163,7 +224,7 @@ class CoastEkf:
         self.P = np.diag([var_z, var_vh, var_vz, var_z, 0.15**2, 0.15**2, 0.3**2, s.baro_lag_uncertainty_s**2,
                           s.baro_port_cp_uncertainty**2])
 
-    def predict(self, brake_angle_rad, dt):
+    def predict(self, brake_angle_rad, dt, accel_mps2=float("nan")):
         """Propagate the estimate and its covariance over one step.
 
         Parameters
@@ -172,15 +233,19 @@ class CoastEkf:
             Brake angle held over the step [rad].
         dt : float
             Step [s].
+        accel_mps2 : float
+            The accelerometer's axial specific force over the step [m/s^2]: the speeds follow it
+            (less the estimated bias) instead of the model's drag, so that a drag correction learnt
+            now does not rewrite the deceleration already flown; NaN (no usable sample): the model.
         """
-        s = self.s
-        xn, F = self._predict(self.x, brake_angle_rad, dt)
+        has = bool(np.isfinite(accel_mps2))
+        xn, F = self._predict(self.x, brake_angle_rad, dt, accel_mps2 if has else 0.0, 1.0 if has else 0.0)
         F = np.array(F)
-        q = np.array([0.0, s.accel_q_mps2**2, s.accel_q_mps2**2, 0.0, s.drag_q**2, s.brake_q**2, s.bias_q**2,
-                      s.lag_q**2, s.port_q**2]) * dt
-        Q = np.diag(q)
-        Q[0, 0] = q[2] * dt**2 / 3
-        self.x = np.array(xn).ravel()
+        xn = np.array(xn).ravel()
+        dtheta = 0.0 if self.theta_last is None else brake_angle_rad - self.theta_last
+        self.theta_last = brake_angle_rad
+        Q = np.diag([float(v) for v in process_noise(self.model, self.s, self.x, xn, dtheta, dt)])
+        self.x = xn
         self.P = F @ self.P @ F.T + Q
 
     def update(self, y, brake_angle_rad, speed_for_path=None) -> tuple:

@@ -60,6 +60,7 @@ class FlightComputer:
         self.phase = "pad"
         self.t_launch = self.t_coast = None
         self.a_vert_last = 0.0
+        self.accel_last = float("nan")   # the last usable axial specific force [m/s^2]
         self.neg_accel = 0
         self.locked = True
         self.health = SensorHealth(health)
@@ -92,13 +93,16 @@ class FlightComputer:
             used = self._boost_step(s)
             P = self.boost.P
         else:
-            self.ekf.predict(self.brake_mean, s.dt_s)
+            # the speeds follow the accelerometer over the step (its two ends), the model without it
+            a_step = accel if not np.isfinite(self.accel_last) else 0.5 * (self.accel_last + accel)
+            self.ekf.predict(self.brake_mean, s.dt_s, a_step)
             u = self.ekf.update(np.array([baro, accel, s.elevation_rad]), self.brake_mean)
             used = {"baro": u[0], "accel": u[1]}
             z, vh, vz = self.ekf.reduced_state
             mach = math.hypot(vh, vz) / float(self.model.atmosphere.speed_of_sound(max(z, 0.0)))
             self.locked = mach > self.ao.mach_limit or s.t_s < self.t_coast + self.ao.settle_s
             P, ivz = self.ekf.P, 2
+        self.accel_last = accel
         for k, v in zip(("baro", "accel"), raw):
             if h.state[k] != "ok":
                 used[k] = bool(np.isfinite(v))
