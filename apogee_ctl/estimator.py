@@ -220,6 +220,7 @@ class CoastEkf:
             Their variances [m^2], [m^2/s^2], [m^2/s^2].
         """
         s = self.s
+        self.theta_last = None
         self.x = np.array([z, v_h, v_z, z_baro, 1.0, 1.0, 0.0, s.baro_lag_s, 0.0])
         self.P = np.diag([var_z, var_vh, var_vz, var_z, 0.15**2, 0.15**2, 0.3**2, s.baro_lag_uncertainty_s**2,
                           s.baro_port_cp_uncertainty**2])

@@ -4,8 +4,10 @@ Each is built from the very functions the Python flight computer calls (the coas
 :mod:`apogee_ctl.estimator`, the NMPC roll-out of :mod:`apogee_ctl.mpc`, the atmosphere's speed
 of sound), taken symbolic (uncompiled) so that CasADi can write them out as C:
 
-``apc_ekf_predict(x, P, theta, dt) -> (x_next, P_next)``
-    one RK4 step of the coast reduction (with the barometer's lag and port states) and ``F P F' + Q``;
+``apc_ekf_predict(x, P, theta, dt, accel, w_accel, dtheta) -> (x_next, P_next)``
+    one RK4 step of the coast reduction (with the barometer's lag and port states; the speeds
+    following the accelerometer when ``w_accel`` is 1) and ``F P F' + Q`` (``Q`` growing with the
+    Mach number and brake angle the step moved through);
 ``apc_ekf_update(x, P, theta, y, valid) -> (x, P, rejected, used)``
     the three scalar measurement updates (Joseph form) with the innovation gate and the lag's
     clamp, a sample marked invalid (a dropout) skipped; ``used`` per measurement;
@@ -29,7 +31,7 @@ import casadi as ca
 import numpy as np
 
 from ..dynamics import FlightModel
-from ..estimator import NX, TAU_RANGE_S, EkfSettings, baro_variance, ekf_functions
+from ..estimator import NX, TAU_RANGE_S, EkfSettings, baro_variance, ekf_functions, process_noise
 from ..mpc import T_BOUNDS_S, MpcSettings, _ocp_functions
 
 __all__ = ["QP_TOL", "ekf_predict_function", "ekf_update_function", "baro_variance_function", "nmpc_rti_function", "flight_computer_functions",
@@ -54,16 +56,15 @@ def _symbolic():
             os.environ["APOGEE_CTL_NO_COMPILE"] = old
 
 
-def ekf_predict_function(predict: ca.Function, es: EkfSettings) -> ca.Function:
-    """``(x, P, theta, dt) -> (x_next, P_next)`` around the estimator's ``predict``."""
+def ekf_predict_function(predict: ca.Function, es: EkfSettings, model: FlightModel) -> ca.Function:
+    """``(x, P, theta, dt, accel, w_accel, dtheta) -> (x_next, P_next)`` around the estimator's
+    ``predict`` and :func:`~apogee_ctl.estimator.process_noise` (``model``'s atmosphere)."""
     x, P = ca.MX.sym("x", NX), ca.MX.sym("P", NX, NX)
-    th, dt = ca.MX.sym("theta"), ca.MX.sym("dt")
-    xn, F = predict(x, th, dt)
-    q = ca.vertcat(0.0, es.accel_q_mps2**2, es.accel_q_mps2**2, 0.0, es.drag_q**2, es.brake_q**2, es.bias_q**2,
-                   es.lag_q**2, es.port_q**2) * dt
-    Q = ca.diag(ca.vertcat(q[2] * dt**2 / 3, q[1:]))
-    return ca.Function("apc_ekf_predict", [x, P, th, dt], [xn, F @ P @ F.T + Q],
-                       ["x", "P", "theta", "dt"], ["x_next", "P_next"])
+    th, dt, acc, w, dth = (ca.MX.sym(n) for n in ("theta", "dt", "accel", "w_accel", "dtheta"))
+    xn, F = predict(x, th, dt, acc, w)
+    Q = ca.diag(ca.vertcat(*process_noise(model, es, x, xn, dth, dt)))
+    return ca.Function("apc_ekf_predict", [x, P, th, dt, acc, w, dth], [xn, F @ P @ F.T + Q],
+                       ["x", "P", "theta", "dt", "accel", "w_accel", "dtheta"], ["x_next", "P_next"])
 
 
 def ekf_update_function(measure: ca.Function, es: EkfSettings) -> ca.Function:
@@ -158,7 +159,7 @@ def flight_computer_functions(model, es: EkfSettings, target: float, rate_max: f
     sound = ca.Function("apc_sound_speed", [z], [sym.atmosphere.speed_of_sound(z)], ["z"], ["a"])
     ins = roll.mx_in()
     roll_out = ca.Function("apc_roll", ins, roll.call(ins), ["pv", "theta", "T"], ["zN", "vzN", "jac"])
-    return [ekf_predict_function(ekf["predict"], es), ekf_update_function(ekf["measure"], es),
+    return [ekf_predict_function(ekf["predict"], es, sym), ekf_update_function(ekf["measure"], es),
             nmpc_rti_function(roll, ocp["residuals"], settings.n_intervals, target, problem, precision),
             roll_out, sound, baro_variance_function(es)]
 

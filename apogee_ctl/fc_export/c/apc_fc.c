@@ -33,6 +33,9 @@ typedef struct {
     /* boost filter */
     apc_real bP[3][3];
     apc_real a_last;
+    apc_real accel_prev;           /* the last usable axial specific force (NaN: none) */
+    apc_real theta_prev;           /* the brake angle of the EKF's last step */
+    int has_theta_prev;
     int neg_accel;
     /* coast EKF */
     int ekf_on;
@@ -122,13 +125,18 @@ static void ekf_start(apc_real z, apc_real vh, apc_real vz, apc_real zb, apc_rea
     x[0] = z; x[1] = vh; x[2] = vz; x[3] = zb; x[4] = 1; x[5] = 1; x[6] = 0; x[7] = APC_BARO_LAG_S; x[8] = 0;
     for (i = 0; i < NX * NX; i++) fc.P[i] = 0;
     for (i = 0; i < NX; i++) fc.P[i * NX + i] = d[i];
+    fc.has_theta_prev = 0;
     fc.ekf_on = 1;
 }
 
-static int ekf_predict(apc_real theta, apc_real dt) {
-    apc_real xn[NX], Pn[NX * NX];
+static int ekf_predict(apc_real theta, apc_real dt, apc_real accel) {
+    apc_real xn[NX], Pn[NX * NX], w = is_finite(accel) ? 1 : 0, a = w ? accel : 0;
+    apc_real dtheta = fc.has_theta_prev ? theta - fc.theta_prev : 0;
     int i;
+    fc.theta_prev = theta;
+    fc.has_theta_prev = 1;
     fc.arg[0] = fc.st.x; fc.arg[1] = fc.P; fc.arg[2] = &theta; fc.arg[3] = &dt;
+    fc.arg[4] = &a; fc.arg[5] = &w; fc.arg[6] = &dtheta;
     fc.res[0] = xn; fc.res[1] = Pn;
     if (apc_ekf_predict(fc.arg, fc.res, fc.iw, fc.w, 0)) return 1;
     for (i = 0; i < NX; i++) fc.st.x[i] = xn[i];
@@ -362,6 +370,8 @@ void apc_init(void) {
     }
     fc.bP[0][0] = 1; fc.bP[1][1] = (apc_real) 0.01; fc.bP[2][2] = 1;
     fc.a_last = 0;
+    fc.accel_prev = (apc_real) APC_NAN;
+    fc.has_theta_prev = 0;
     fc.neg_accel = 0;
     fc.ekf_on = 0;
     fc.seeded = 0;
@@ -427,7 +437,8 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
     } else {
         apc_real y[3], u[3], a, mach;
         y[0] = baro; y[1] = accel; y[2] = s->elev_rad;
-        ekf_predict(mean, dt);
+        /* the speeds follow the accelerometer over the step (its two ends), the model without it */
+        ekf_predict(mean, dt, is_finite(fc.accel_prev) ? (apc_real) 0.5 * (fc.accel_prev + accel) : accel);
         ekf_update(y, mean, u);
         used[BARO] = u[0] != 0;
         used[ACCEL] = u[1] != 0;
@@ -441,6 +452,7 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
         locked = mach > APC_MACH_LIMIT || t < fc.st.t_coast_s + APC_SETTLE_S;
         P = fc.P; n = NX; ivz = 2;
     }
+    fc.accel_prev = accel;
     for (k = 0; k < 2; k++) {
         if (fc.st.dead[k]) used[k] = is_finite(raw[k]);
         else if (is_finite(raw[k]) && !used[k]) fc.st.rejected_by[k]++;
