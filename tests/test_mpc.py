@@ -32,11 +32,14 @@ def _fly(model, p, name="mpc", faults=Faults(), settings=MpcSettings(), seed=(3,
     return fly(model, p, ctrl, TARGET, 20.0, faults=faults, seed=list(seed)), ctrl
 
 
-def test_ekf_jacobians_are_casadi_jacobians(roro1_ab):
+@pytest.mark.parametrize("accel, w", [(0.0, 0.0), (-20.0, 1.0)])
+def test_ekf_jacobians_are_casadi_jacobians(roro1_ab, accel, w):
     """Reference: ``ca.jacobian`` of an RK4 step and of the measurements built here, independently,
-    from ``PlanarCoast.from_model(model).f`` and ``model.y``; tolerance 1e-9 relative (same
-    expressions, rounding only). A central difference agrees to 1e-4 only, which is what
-    finite differences would have given."""
+    from ``PlanarCoast.from_model(model).f`` and ``model.y``: the model's acceleration (``w = 0``),
+    or with its axial specific force replaced by the accelerometer's less the bias, along the
+    flight direction (``w = 1``); tolerance 1e-9 relative, 1e-10 absolute (same expressions up to the
+    code's 1e-6 m^2/s^2 speed floor, rounding otherwise). A
+    central difference agrees to 1e-4 only, which is what finite differences would have given."""
     m = roro1_ab
     fns = ekf_functions(m)
     pc = PlanarCoast.from_model(m)
@@ -46,8 +49,14 @@ def test_ekf_jacobians_are_casadi_jacobians(roro1_ab):
     for j, n in enumerate(CORRECTED_PARAMS):
         p[m.param_names.index(n)] = x[4 + j]
 
+    def axial(xx):
+        return m.y(m.motor.burn_time_s + 1.0, pc.embed(xx[0:3], p), ca.vertcat(th, 0), p)[m.out_index("accel_axial")]
+
     def rhs(xx):
-        return ca.vertcat(pc.f(xx[0:3], ca.vertcat(th, 0), p), (xx[0] - xx[3]) / xx[7], 0, 0, 0, 0, 0)
+        v = pc.f(xx[0:3], ca.vertcat(th, 0), p)
+        e = xx[1:3] / ca.norm_2(xx[1:3])
+        v = v + ca.vertcat(0, w * (accel - xx[6] - axial(xx)) * e)
+        return ca.vertcat(v, (xx[0] - xx[3]) / xx[7], 0, 0, 0, 0, 0)
 
     k1 = rhs(x)
     k2 = rhs(x + dt / 2 * k1)
@@ -55,16 +64,15 @@ def test_ekf_jacobians_are_casadi_jacobians(roro1_ab):
     k4 = rhs(x + dt * k3)
     xn = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     F_ref = ca.Function("F", [x], [ca.jacobian(xn, x)])
-    yv = ca.vertcat(x[3] + x[8] * (x[1] ** 2 + x[2] ** 2) / (2 * 9.80665), m.y(m.motor.burn_time_s + 1.0, pc.embed(x[0:3], p), ca.vertcat(th, 0), p)[m.out_index("accel_axial")] + x[6],
-                    ca.atan2(x[2], x[1]))
+    yv = ca.vertcat(x[3] + x[8] * (x[1] ** 2 + x[2] ** 2) / (2 * 9.80665), axial(x) + x[6], ca.atan2(x[2], x[1]))
     H_ref = ca.Function("H", [x], [ca.jacobian(yv, x)])
     x0 = np.array([1500.0, 30.0, 200.0, 1495.0, 0.95, 1.05, 0.02, 0.08, 0.003])
-    F = np.array(fns["predict"](x0, th, dt)[1])
+    F = np.array(fns["predict"](x0, th, dt, accel, w)[1])
     H = np.array(fns["measure"](x0, th)[1])
-    np.testing.assert_allclose(F, np.array(F_ref(x0)), rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(F, np.array(F_ref(x0)), rtol=1e-9, atol=1e-10)
     np.testing.assert_allclose(H, np.array(H_ref(x0)), rtol=1e-9, atol=1e-12)
     def step(xx):
-        return np.array(fns["predict"](xx, th, dt)[0]).ravel()
+        return np.array(fns["predict"](xx, th, dt, accel, w)[0]).ravel()
     fd = np.column_stack([(step(x0 + h * e) - step(x0 - h * e)) / (2 * h)
                           for e, h in zip(np.eye(NX), 1e-4 * np.maximum(np.abs(x0), 1.0))])
     np.testing.assert_allclose(F, fd, rtol=1e-4, atol=1e-6)
