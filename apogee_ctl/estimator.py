@@ -144,7 +144,12 @@ def _build_ekf_functions(model: FlightModel) -> dict:
     acc = specific_force(x) + x[6]
     gamma = ca.atan2(x[2], x[1])
     y = ca.vertcat(x[3] + x[8] * (x[1] ** 2 + x[2] ** 2) / (2 * G_PORT), acc, gamma)
-    measure = ca.Function("ekf_measure", [x, th], [y, ca.jacobian(y, x)], ["x", "theta"], ["y", "H"])
+    # the accelerometer observes the drag corrections and its bias, not the flight's state: the
+    # speeds already follow it, and read through a drag law of uncertain shape it would give a
+    # speed as wrong as the shape (its row keeps the columns of the corrections and the bias only)
+    mask = np.ones((3, NX))
+    mask[1, :4] = 0.0
+    measure = ca.Function("ekf_measure", [x, th], [y, ca.jacobian(y, x) * ca.DM(mask)], ["x", "theta"], ["y", "H"])
     return {"predict": compiled(predict), "measure": compiled(measure)}
 
 
@@ -207,7 +212,7 @@ class CoastEkf:
         self.rejected = 0
         self.theta_last = None       # the brake angle of the last step [rad]
 
-    def start(self, z, v_h, v_z, z_baro, var_z=4.0, var_vh=100.0, var_vz=9.0):
+    def start(self, z, v_h, v_z, z_baro, var_z=4.0, var_vh=100.0, var_vz=9.0, var_zb=None):
         """Initialise at burnout from the boost filter.
 
         Parameters
@@ -218,11 +223,16 @@ class CoastEkf:
             Horizontal and vertical speed [m/s].
         var_z, var_vh, var_vz : float
             Their variances [m^2], [m^2/s^2], [m^2/s^2].
+        var_zb : float, optional
+            Variance of the lagged barometric height [m^2] (``var_z`` when omitted): at burnout
+            it carries the barometer's unknown lag and port error at that speed
+            (:func:`baro_variance`), or the first samples of a slower barometer than its data
+            sheet are read as a climb rate.
         """
         s = self.s
         self.theta_last = None
         self.x = np.array([z, v_h, v_z, z_baro, 1.0, 1.0, 0.0, s.baro_lag_s, 0.0])
-        self.P = np.diag([var_z, var_vh, var_vz, var_z, 0.15**2, 0.15**2, 0.3**2, s.baro_lag_uncertainty_s**2,
+        self.P = np.diag([var_z, var_vh, var_vz, var_z if var_zb is None else var_zb, 0.15**2, 0.15**2, 0.3**2, s.baro_lag_uncertainty_s**2,
                           s.baro_port_cp_uncertainty**2])
 
     def predict(self, brake_angle_rad, dt, accel_mps2=float("nan")):

@@ -24,7 +24,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..dynamics import FlightModel
-from ..estimator import BoostFilter, CoastEkf, EkfSettings
+from ..estimator import BoostFilter, CoastEkf, EkfSettings, baro_variance
 from ..health import HealthSettings, SensorHealth
 from .estimate import Estimate
 from .sensors import Sample, SensorOptions
@@ -129,7 +129,9 @@ class FlightComputer:
             z, vz, zb = self.boost.x
             path = s.elevation_rad if np.isfinite(s.elevation_rad) else math.radians(self.model.cfg.site.rail_angle_deg)
             P = self.boost.P
-            self.ekf.start(z, vz / math.tan(max(path, 0.2)), vz, zb, P[0, 0] + 4.0, 100.0, P[1, 1] + 9.0)
+            vh = vz / math.tan(max(path, 0.2))
+            self.ekf.start(z, vh, vz, zb, P[0, 0] + 4.0, 100.0, P[1, 1] + 9.0,
+                           P[2, 2] + 4.0 + baro_variance(self.ekf.s, vz, math.hypot(vh, vz)))
         return {"baro": baro_used, "accel": bool(np.isfinite(s.accel_mps2))}
 
     def estimate(self, s: Sample) -> Estimate:
