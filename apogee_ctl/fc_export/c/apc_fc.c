@@ -117,8 +117,8 @@ static int boost_update(apc_real baro) {
 
 /* ------------------------------------------------------------------ coast EKF */
 static void ekf_start(apc_real z, apc_real vh, apc_real vz, apc_real zb, apc_real var_z, apc_real var_vh,
-                      apc_real var_vz) {
-    apc_real d[NX] = {var_z, var_vh, var_vz, var_z, APC_VAR_DRAG0, APC_VAR_BRAKE0, APC_VAR_BIAS0, APC_VAR_TAU0,
+                      apc_real var_vz, apc_real var_zb) {
+    apc_real d[NX] = {var_z, var_vh, var_vz, var_zb, APC_VAR_DRAG0, APC_VAR_BRAKE0, APC_VAR_BIAS0, APC_VAR_TAU0,
                       APC_VAR_PORT0};
     apc_real *x = fc.st.x;
     int i;
@@ -427,10 +427,14 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
         if ((fc.neg_accel >= 2 && t - fc.st.t_launch_s >= APC_BURN_S) || t - fc.st.t_launch_s > (apc_real) 1.5 * APC_BURN_S) {
             apc_real *b = fc.st.boost_x;
             apc_real path = is_finite(s->elev_rad) ? s->elev_rad : APC_RAIL_ELEV;
+            apc_real vh = b[1] / APC_TAN(maxr(path, (apc_real) 0.2)), sp = APC_SQRT(vh * vh + b[1] * b[1]), r;
             fc.st.phase = APC_COAST;
             fc.st.t_coast_s = t;
-            ekf_start(b[0], b[1] / APC_TAN(maxr(path, (apc_real) 0.2)), b[1], b[2], fc.bP[0][0] + 4, 100,
-                      fc.bP[1][1] + 9);
+            /* the lagged baro height carries the barometer's unknown lag and port error at this speed */
+            fc.arg[0] = &b[1]; fc.arg[1] = &sp;
+            fc.res[0] = &r;
+            apc_baro_variance(fc.arg, fc.res, fc.iw, fc.w, 0);
+            ekf_start(b[0], vh, b[1], b[2], fc.bP[0][0] + 4, 100, fc.bP[1][1] + 9, fc.bP[2][2] + 4 + r);
         }
         for (k = 0; k < 9; k++) bP[k] = fc.bP[k % 3][k / 3];
         P = bP;
