@@ -1,15 +1,24 @@
 """State estimation for the flight computer: an EKF on the planar coast reduction of the one model.
 
 Coast (:class:`CoastEkf`): state ``(z, v_h, v_z, z_baro, drag_scale, brake_cd0_scale, b_acc,
-tau_baro)``: height AGL [m], horizontal and vertical speed [m/s], the lagged barometric height
-[m], the two drag-correction parameters of the model [-] (random walks), the accelerometer bias
-[m/s^2], the barometer's lag [s] (its data-sheet value as the prior: a sensor's own filter is
-often longer than its data sheet says, and at 150 m/s each 0.1 s of lag is 15 m of height) and
-the static port's pressure error coefficient ``dCp`` [-] (the air-data calibration's constant
-position error: the barometer reads ``dCp V^2 / (2 g)`` high; prior 0 +- ``baro_port_cp_uncertainty``).
-Its prediction is one RK4 step of :class:`~apogee_ctl.reduced.PlanarCoast` (``model.f_coast``),
-its measurements the lagged baro height, the axial specific force ``model.y`` gives on the
-embedded 13-state, and the flight-path angle from the attitude reference. Both Jacobians are
+tau_baro, dcp_port)``: height AGL [m], horizontal and vertical speed [m/s], the lagged barometric
+height [m], the two drag-correction parameters of the model [-], the accelerometer bias [m/s^2],
+the barometer's lag [s] (its data-sheet value as the prior: a sensor's own filter is often longer
+than its data sheet says, and at 150 m/s each 0.1 s of lag is 15 m of height) and the static
+port's pressure error coefficient ``dCp`` [-] (the air-data calibration's position error: the
+barometer reads ``dCp V^2 / (2 g)`` high; prior 0 +- ``baro_port_cp_uncertainty``).
+
+Its prediction is one RK4 step of :class:`~apogee_ctl.reduced.PlanarCoast` (``model.f_coast``)
+with the model's axial specific force replaced by the accelerometer's (less its bias) when there
+is a sample: the speeds are the integral of what the accelerometer felt, not of the model's drag.
+Its measurements are the lagged baro height, the axial specific force ``model.y`` gives on the
+embedded 13-state, and the flight-path angle from the attitude reference; the accelerometer's row
+observes the drag corrections and the bias only. The drag and brake corrections (and the port's
+coefficient) are random walks in time and, for the corrections, in the Mach number and brake
+angle the flight moves through (:func:`process_noise`): a drag curve or a plate law of another
+shape than the model's is a correction that changes along the flight, and a filter that takes
+the model's shape as exact reads the speed off the accelerometer through it (metres per second
+wrong within a second of burnout on a transonic drag error). Both Jacobians are
 ``ca.jacobian`` of those expressions, never finite differences.
 
 Boost (:class:`BoostFilter`): a linear Kalman filter on ``(z, v_z, z_baro)`` driven by the
