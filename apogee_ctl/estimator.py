@@ -12,8 +12,9 @@ Its prediction is one RK4 step of :class:`~apogee_ctl.reduced.PlanarCoast` (``mo
 with the model's axial specific force replaced by the accelerometer's (less its bias) when there
 is a sample: the speeds are the integral of what the accelerometer felt, not of the model's drag.
 Its measurements are the lagged baro height, the axial specific force ``model.y`` gives on the
-embedded 13-state, and the flight-path angle from the attitude reference; the accelerometer's row
-observes the drag corrections and the bias only. The drag and brake corrections (and the port's
+embedded 13-state, and the flight-path angle from the attitude reference; while the barometer
+gives samples, the accelerometer's row observes the drag corrections and the bias only
+(:func:`accel_row`). The drag and brake corrections (and the port's
 coefficient) are random walks in time and, for the corrections, in the Mach number and brake
 angle the flight moves through (:func:`process_noise`): a drag curve or a plate law of another
 shape than the model's is a correction that changes along the flight, and a filter that takes
@@ -38,7 +39,8 @@ from .dynamics import FlightModel
 from .integrators import rk4_step
 from .reduced import CORRECTED_PARAMS, corrected_params, planar_coast
 
-__all__ = ["STATE_NAMES", "NX", "MEAS_NAMES", "EkfSettings", "ekf_functions", "process_noise", "CoastEkf", "BoostFilter"]
+__all__ = ["STATE_NAMES", "NX", "MEAS_NAMES", "ACCEL_ROW_MASK", "EkfSettings", "accel_row", "ekf_functions", "process_noise",
+           "CoastEkf", "BoostFilter"]
 
 STATE_NAMES = ("z", "v_h", "v_z", "z_baro", "drag_scale", "brake_cd0_scale", "b_acc", "tau_baro", "dcp_port")
 NX = len(STATE_NAMES)
@@ -153,16 +155,40 @@ def _build_ekf_functions(model: FlightModel) -> dict:
     acc = specific_force(x) + x[6]
     gamma = ca.atan2(x[2], x[1])
     y = ca.vertcat(x[3] + x[8] * (x[1] ** 2 + x[2] ** 2) / (2 * G_PORT), acc, gamma)
-    # the accelerometer observes the drag corrections and its bias, not the flight's state: the
-    # speeds already follow it, and read through a drag law of uncertain shape it would give a
-    # speed as wrong as the shape (its row keeps the columns of the corrections and the bias only)
-    mask = np.ones((3, NX))
-    mask[1, :4] = 0.0
-    measure = ca.Function("ekf_measure", [x, th], [y, ca.jacobian(y, x) * ca.DM(mask)], ["x", "theta"], ["y", "H"])
+    measure = ca.Function("ekf_measure", [x, th], [y, ca.jacobian(y, x)], ["x", "theta"], ["y", "H"])
     return {"predict": compiled(predict), "measure": compiled(measure)}
 
 
 _EKF_FUNCTIONS = PerModel("estimator.ekf_functions")
+
+#: The columns of the accelerometer's measurement row kept while the barometer gives a sample:
+#: the drag corrections, the bias (and the baro states, on which it does not depend), not the
+#: height and speeds.
+ACCEL_ROW_MASK = np.array([0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0, 1.0])
+
+
+def accel_row(h, baro_valid):
+    """The accelerometer's measurement row as the update uses it (floats or CasADi alike).
+
+    With a barometer sample (``baro_valid`` 1) the accelerometer observes the drag corrections
+    and its bias only: the speeds already follow it, and read through a drag law of uncertain
+    shape it would give a speed as wrong as the shape. Without one (a dropout, a dead barometer)
+    the drag law is the only witness of the speed, and the whole row is used.
+
+    Parameters
+    ----------
+    h : array_like or casadi.MX
+        The row ``d accel / d x`` (``NX``).
+    baro_valid : float or casadi.MX
+        1 when this step has a barometer sample, else 0.
+
+    Returns
+    -------
+    array_like or casadi.MX
+        The row used.
+    """
+    mask = ca.DM(ACCEL_ROW_MASK) if isinstance(h, (ca.SX, ca.MX)) else ACCEL_ROW_MASK
+    return h * (1 - baro_valid * (1 - mask))
 
 
 def process_noise(model: FlightModel, s: EkfSettings, x, x_next, dtheta, dt):
@@ -296,7 +322,7 @@ class CoastEkf:
         for i in range(3):
             if not np.isfinite(y[i]):
                 continue
-            h = H[i]
+            h = accel_row(H[i], float(np.isfinite(y[0]))) if i == 1 else H[i]
             innov = y[i] - yh[i]
             S = h @ self.P @ h + r[i]
             if innov**2 > s.gate_sigma**2 * S:

@@ -1,9 +1,9 @@
 """The flight computer against a rocket that is not its model.
 
 Truth everywhere is the full 6-DoF simulator flown with structural errors the flight computer
-does not know (a drag curve of another shape towards transonic, another plate law, a static port
-error, a slower barometer filter, sensor latency, servo backlash): it keeps the nominal rocket
-file, the sensors' data sheet and its own commands.
+does not know (a drag curve of another shape towards transonic, another plate law, fins in the
+plates' wake, a static port error, a slower barometer filter, sensor latency, servo backlash): it
+keeps the nominal rocket file, the sensors' data sheet and its own commands.
 """
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from apogee_ctl.estimator import EkfSettings, process_noise
+from apogee_ctl.estimator import ACCEL_ROW_MASK, EkfSettings, accel_row, process_noise
 from apogee_ctl.flight import ScheduleController, SensorOptions, ServoOptions, fly, make_controller
 
 TARGET = 3048.0
@@ -23,12 +23,6 @@ TARGET = 3048.0
 #: fins losing a fifth of their force in the plates' wake.
 STRUCTURAL = {"drag_shape_2": 0.08, "drag_shape_3": 0.16, "brake_exponent_delta": 0.5, "brake_mach_k": 0.35,
               "brake_fin_loss": 0.2}
-#: The sensors as flown (the flight computer assumes the data sheet: baro lag 0.05 s, no port
-#: error, no latency).
-SENSORS = SensorOptions(static_port_cp_mach2=0.012, baro_lag_s=0.2, accel_lag_s=0.01, latency_s=0.02,
-                        baro_wake_cp_per_deg=1e-4)
-
-
 def _truth(model):
     p = np.array(model.p_default, float)
     for k, v in STRUCTURAL.items():
@@ -57,22 +51,31 @@ def test_process_noise_walks_in_mach_and_brake_angle(roro1_ab):
     np.testing.assert_allclose(np.array(f(x, xn, -0.02)).ravel(), np.array(q, float), rtol=1e-12, atol=1e-15)
 
 
+def test_accelerometer_row_leaves_the_speed_to_the_barometer():
+    """Reference: the row written out: with a baro sample the height, speed and lagged-height
+    columns are zero and the rest unchanged; without one the row is whole (exact)."""
+    h = np.arange(1.0, 10.0)
+    np.testing.assert_array_equal(accel_row(h, 1.0), np.r_[0, 0, 0, 0, h[4:]])
+    np.testing.assert_array_equal(accel_row(h, 0.0), h)
+    assert ACCEL_ROW_MASK.shape == (9,)
+
+
 def test_speed_estimate_holds_on_a_drag_curve_of_another_shape(roro1_ab):
     """Reference: the true climb rate of a 6-DoF flight whose drag is 16 % above the model's
-    towards Mach 1, with the sensors' errors above (the brakes kept shut through the flight
-    computer). A filter that took the drag law's shape as exact, reading the speed off the
-    accelerometer through it, was 3.9 m/s off on this flight (and 7 m/s within 0.4 s of burnout
-    on a gusty one of the realistic study); tolerance 2.5 m/s over the first 4 s of the coast."""
+    towards Mach 1 (its plates and fins off the model too; the brakes kept shut through the
+    flight computer; sensors as their data sheet, so that the drag curve's shape is the error).
+    A filter that took the drag law's shape as exact, reading the speed off the accelerometer
+    through it, was 3.5 m/s off on this flight (and 7 m/s within 0.4 s of burnout on a gusty
+    flight of the realistic study); tolerance 1.5 m/s over the first 4 s of the coast."""
     m = roro1_ab
-    fl = fly(m, _truth(m), ScheduleController("shut", lambda t: 0.0), TARGET, 20.0, sensors=SENSORS,
-             computer_sensors=SensorOptions(), seed=[5, 0])
+    fl = fly(m, _truth(m), ScheduleController("shut", lambda t: 0.0), TARGET, 20.0, seed=[5, 0])
     L = fl.log
     coast = np.isfinite(L["drag_est"])
     t0 = L["t"][coast][0]
     w = coast & (L["t"] <= t0 + 4.0)
     err = np.abs(L["vz_est"][w] - L["vz"][w])
     print(f"climb-rate error over the first 4 s of coast: max {err.max():.2f} m/s")
-    assert err.max() < 2.5
+    assert err.max() < 1.5
 
 
 #: A flight of the realistic study (seed 0, run 5) without its gusts: drag 16 % low with a shape

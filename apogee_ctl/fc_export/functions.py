@@ -31,7 +31,7 @@ import casadi as ca
 import numpy as np
 
 from ..dynamics import FlightModel
-from ..estimator import NX, TAU_RANGE_S, EkfSettings, baro_variance, ekf_functions, process_noise
+from ..estimator import NX, TAU_RANGE_S, EkfSettings, accel_row, baro_variance, ekf_functions, process_noise
 from ..mpc import T_BOUNDS_S, MpcSettings, _ocp_functions
 
 __all__ = ["QP_TOL", "ekf_predict_function", "ekf_update_function", "baro_variance_function", "nmpc_rti_function", "flight_computer_functions",
@@ -77,7 +77,7 @@ def ekf_update_function(measure: ca.Function, es: EkfSettings) -> ca.Function:
     x, P, rejected, used = x0, P0, 0, []
     yh, H = measure(x, th)
     for i in range(3):
-        h = H[i, :].T
+        h = accel_row(H[i, :].T, valid[0]) if i == 1 else H[i, :].T
         innov = y[i] - yh[i]
         S = ca.dot(h, P @ h) + r[i]
         gated = innov**2 > es.gate_sigma**2 * S
