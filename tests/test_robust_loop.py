@@ -11,7 +11,6 @@ import math
 
 import casadi as ca
 import numpy as np
-import pytest
 
 from apogee_ctl.estimator import ACCEL_ROW_MASK, EkfSettings, accel_row, process_noise
 from apogee_ctl.flight import ScheduleController, SensorOptions, ServoOptions, fly, make_controller
