@@ -164,7 +164,7 @@ def write_model(model_path, res, out_path) -> list[str]:
     ext = getattr(res, "extension", {}) or {}
     names = res.effects
     if ext.get("accepted") and res.effects:
-        notes.append(f"the drag correction explains the log better than {res.cause}: written instead of it")
+        notes.append(f"the {ext['variable']} correction explains the log better than {res.cause}: written instead of it")
         names = ()
     for name in names:
         if name == "mass":
@@ -216,19 +216,19 @@ def write_model(model_path, res, out_path) -> list[str]:
         else:
             notes.append(f"{name}: no TOML key; parameters {p}")
     if ext.get("accepted"):
-        old = eff.get("drag_correction")
+        key = ext["table"]
+        old = eff.get(key)
         if old is not None:
-            notes.append("drag_correction: the file's table is replaced by the identified one times the old one at the knots")
+            notes.append(f"{key}: the file's table is replaced by the identified one times the old one at the knots")
         rows = []
-        for m, f in zip(ext["knots_mach"], ext["factor_at_knots"]):
+        for x, f in zip(ext["knots"], ext["factor_at_knots"]):
             f_old = 1.0
             if isinstance(old, list) and old:
-                ms, fs = [r[0] for r in old], [r[1] for r in old]
                 import numpy as np
-                f_old = float(np.interp(m, ms, fs))
-            rows.append([float(m), float(f) * f_old])
-        eff["drag_correction"] = rows
-        notes.append("drag_correction: " + ext["summary"])
+                f_old = float(np.interp(x, [r[0] for r in old], [r[1] for r in old]))
+            rows.append([float(x), float(f) * f_old])
+        eff[key] = rows
+        notes.append(f"{key}: " + ext["summary"])
     if eff:
         data["effects"] = eff
     _absolute_paths(data, base, Path(out_path).resolve().parent)

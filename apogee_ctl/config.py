@@ -261,6 +261,8 @@ class Effects:
     brake_exponent_delta: float = 0.0  #: brake plate law sin^(3 + d) theta
     brake_mach_k: float = 0.0          #: brake plate C_D0 (1 + k M^2)
     drag_correction: Table | None = None  #: factor on C_A against Mach: rows [mach, factor]
+    thrust_correction: Table | None = None  #: factor on thrust against the motor's clock: rows [time_s, factor]
+    brake_correction: Table | None = None  #: factor on the brake plate drag against angle: rows [angle_deg, factor]
 
 
 @dataclass(frozen=True)
@@ -333,6 +335,8 @@ _TABLE_FIELDS = {
     ("aero", "brake_drag_table"): ("deployment_level", "mach", "cd"),
     ("wind", "profile"): ("altitude_m", "u_mps", "v_mps"),
     ("effects", "drag_correction"): ("mach", "factor"),
+    ("effects", "thrust_correction"): ("time_s", "factor"),
+    ("effects", "brake_correction"): ("angle_deg", "factor"),
 }
 
 
@@ -647,12 +651,14 @@ def validate(cfg: RocketConfig) -> None:
         v = getattr(cfg.identify, f.name)
         if v is not None and not (v > 0 and math.isfinite(v)):
             raise ModelError(s, f"identify.{f.name}", f"expected > 0, found {v}")
-    dc = cfg.effects.drag_correction
-    if dc is not None:
-        mc, fc = dc.column("mach"), dc.column("factor")
+    for key, col in (("drag_correction", "mach"), ("thrust_correction", "time_s"), ("brake_correction", "angle_deg")):
+        dc = getattr(cfg.effects, key)
+        if dc is None:
+            continue
+        mc, fc = dc.column(col), dc.column("factor")
         if len(mc) < 2 or any(b2 <= a2 for a2, b2 in zip(mc, mc[1:])) or min(fc) <= 0:
-            raise ModelError(dc.source, "effects.drag_correction",
-                             "expected 2 or more rows [mach, factor], Mach strictly increasing, factor > 0")
+            raise ModelError(dc.source, f"effects.{key}",
+                             f"expected 2 or more rows [{col}, factor], {col} strictly increasing, factor > 0")
     if cfg.wind.profile is not None:
         alt = cfg.wind.profile.column("altitude_m")
         if any(b2 <= a2 for a2, b2 in zip(alt, alt[1:])):

@@ -31,13 +31,14 @@ from .atmosphere import Atmosphere
 from .config import RocketConfig
 from .geometry import Geometry
 from .motor import Grain, Motor, read_motor_file
-from .signals import DRAG_CORR_MACH, INPUTS, OUTPUTS, PARAMS, STATES, Signal, names, param_defaults
+from .signals import BRAKE_CORR_DEPLOY, DRAG_CORR_MACH, INPUTS, THRUST_CORR_BURN, OUTPUTS, PARAMS, STATES, Signal, names, param_defaults
 from .weather import atmosphere_from_site
 
 __all__ = ["CEILING_AGL_M", "EPS_SPEED", "quat_to_dcm", "quat_mul", "normalise_attitude", "quat_rate",
            "rigid_body_rates", "launch_quaternion", "rail_direction", "MassProperties", "mass_properties",
            "build_motor", "build_atmosphere", "FlightModel", "wind_vector", "pitch_damping", "drag_parts",
-           "static_stability", "TOTAL_TABLE_RAMP",
+           "static_stability", "TOTAL_TABLE_RAMP", "hat_basis", "correction_factor", "correction_knots", "correction",
+           "CORRECTION_TABLES",
            "Signal", "STATES", "INPUTS", "PARAMS", "OUTPUTS", "names"]  # the signal tables, re-exported
 
 #: The motor's time axis may be stretched up to this factor (``burn_time_scale``, the motor
@@ -473,25 +474,129 @@ def wind_vector(cfg, h, P, gusts: bool = False):
     return mean(h) + tu.gust(h, w20, P["turbulence"], P["turbulence_seed"])
 
 
-def drag_correction(cfg, mach, P):
-    """Factor on C_A against Mach: the file's ``[effects] drag_correction`` table (a CasADi linear
-    interpolant, held at its ends) times ``1 + sum_i drag_corr_i hat_i(M)`` (hat functions on
-    :data:`DRAG_CORR_MACH`, the non-parametric correction identification fits); 1 by default."""
-    k = DRAG_CORR_MACH
-    out = 1
-    for i, m in enumerate(k):
-        lo = k[i - 1] if i > 0 else None
-        hi = k[i + 1] if i + 1 < len(k) else None
-        up = 1 if lo is None else ca.fmin(ca.fmax((mach - lo) / (m - lo), 0), 1)
-        down = 1 if hi is None else ca.fmin(ca.fmax((hi - mach) / (hi - m), 0), 1)
-        out = out + P[f"drag_corr_{i}"] * ca.fmin(up, down)
-    tab = getattr(getattr(cfg, "effects", None), "drag_correction", None)
-    if tab is not None:
-        mt, ft = tab.column("mach"), tab.column("factor")
-        f = ca.interpolant("drag_correction", "linear", [list(mt)], list(ft))
-        out = out * f(ca.fmin(ca.fmax(mach, mt[0]), mt[-1]))
+def hat_basis(x, knots):
+    """Hat functions of ``x`` on ``knots``: 1 at its knot, linear to 0 at the neighbours, the
+    first and the last held at 1 beyond the ends (a partition of unity).
+
+    Parameters
+    ----------
+    x : float or casadi.SX/MX
+        The correction's variable [its unit: Mach, s, rad].
+    knots : sequence of float
+        Strictly increasing knots [the same unit].
+
+    Returns
+    -------
+    list
+        One expression per knot [-].
+    """
+    out = []
+    for i, m in enumerate(knots):
+        lo = knots[i - 1] if i > 0 else None
+        hi = knots[i + 1] if i + 1 < len(knots) else None
+        up = 1 if lo is None else ca.fmin(ca.fmax((x - lo) / (m - lo), 0), 1)
+        down = 1 if hi is None else ca.fmin(ca.fmax((hi - x) / (hi - m), 0), 1)
+        out.append(ca.fmin(up, down))
     return out
 
+
+def correction_factor(x, knots, weights, table=None, column=None):
+    """A non-parametric correction factor: ``(1 + sum_i w_i hat_i(x))`` (:func:`hat_basis`, the
+    weights identification fits) times the rocket file's table (a CasADi linear interpolant of its
+    ``factor`` against ``column``, held at its ends); 1 by default.
+
+    Parameters
+    ----------
+    x : float or casadi.SX/MX
+        The correction's variable [the unit of ``knots`` and of the table's ``column``].
+    knots : sequence of float
+        Knots of the hat functions.
+    weights : sequence
+        Their weights [-] (model parameters).
+    table : Table, optional
+        The file's ``[effects]`` table, rows ``[column, factor]``.
+    column : str, optional
+        Name of the table's variable column.
+
+    Returns
+    -------
+    casadi.SX/MX or float
+        The factor [-].
+    """
+    out = 1
+    for w, h in zip(weights, hat_basis(x, knots)):
+        out = out + w * h
+    if table is not None:
+        xt, ft = table.column(column), table.column("factor")
+        f = ca.interpolant(f"{column}_correction", "linear", [list(xt)], list(ft))
+        out = out * f(ca.fmin(ca.fmax(x, xt[0]), xt[-1]))
+    return out
+
+
+def correction_knots(cfg, motor, name: str) -> tuple:
+    """Knots of the correction ``name`` (``drag``, ``thrust``, ``brake``) in its variable's unit:
+    Mach [-], the motor's clock [s], the brake angle [rad].
+
+    Parameters
+    ----------
+    cfg : RocketConfig
+        The rocket file.
+    motor : Motor
+        Its motor (the burn time sets the thrust knots).
+    name : str
+        ``drag``, ``thrust`` or ``brake``.
+
+    Returns
+    -------
+    tuple of float
+        The knots.
+    """
+    if name == "drag":
+        return tuple(DRAG_CORR_MACH)
+    if name == "thrust":
+        return tuple(f * motor.burn_time_s for f in THRUST_CORR_BURN)
+    if name == "brake":
+        top = math.radians(cfg.air_brakes.max_angle_deg) if cfg.air_brakes is not None else 1.0
+        return tuple(f * top for f in BRAKE_CORR_DEPLOY)
+    raise KeyError(f"no correction {name!r} (drag, thrust, brake)")
+
+
+#: the corrections beyond the library: name -> (the file's [effects] table, its variable column)
+CORRECTION_TABLES = {"drag": ("drag_correction", "mach"), "thrust": ("thrust_correction", "time_s"),
+                     "brake": ("brake_correction", "angle_deg")}
+
+
+def correction(cfg, motor, name, x, P):
+    """The model's correction ``name`` at ``x`` (:func:`correction_factor` on
+    :func:`correction_knots`, weights ``P[f"{name}_corr_i"]``, and the file's table; the brake
+    table's angle is in degrees).
+
+    Parameters
+    ----------
+    cfg : RocketConfig
+        The rocket file.
+    motor : Motor
+        Its motor.
+    name : str
+        ``drag`` (x: Mach [-]), ``thrust`` (x: the motor's clock [s]) or ``brake`` (x: angle [rad]).
+    x : float or casadi.SX/MX
+        The variable.
+    P : dict
+        Parameter name -> value.
+
+    Returns
+    -------
+    casadi.SX/MX or float
+        The factor [-].
+    """
+    knots = correction_knots(cfg, motor, name)
+    key, col = CORRECTION_TABLES[name]
+    tab = getattr(getattr(cfg, "effects", None), key, None)
+    w = [P[f"{name}_corr_{i}"] for i in range(len(knots))]
+    f = correction_factor(x, knots, w)
+    if tab is not None:
+        f = f * correction_factor(x * (180 / math.pi) if name == "brake" else x, (), (), tab, col)
+    return f
 
 
 def _equations(cfg, geo, motor, atm, t, x, u, p, gusts=False):
@@ -562,7 +667,7 @@ def _equations(cfg, geo, motor, atm, t, x, u, p, gusts=False):
         comp = 1.0
     cd = cd0 + aero.drag_alpha(geo, alpha)
     ca_body = aero.axial_from_total(cd, cn, alpha) / comp * P["drag_scale"] * (1 + P["drag_mach_k"] * mach**2) \
-        * drag_shape(mach, [P[f"drag_shape_{k}"] for k in range(4)]) * drag_correction(cfg, mach, P)
+        * drag_shape(mach, [P[f"drag_shape_{k}"] for k in range(4)]) * correction(cfg, motor, "drag", mach, P)
 
     # ailerons and fin cant (eqs. 46-48), roll damping (eqs. 22-24, 69-70)
     eta_eq = math.radians(cfg.fins.cant_deg) + P["fin_cant"]
@@ -586,7 +691,8 @@ def _equations(cfg, geo, motor, atm, t, x, u, p, gusts=False):
         theta_max = math.radians(ab.max_angle_deg)
         if cfg.aero.brake_drag_table is not None:
             level = brake / theta_max
-            cd_tab = _brake_table(cfg.aero.brake_drag_table, level, mach) * (1 + P["brake_mach_k"] * mach**2)
+            cd_tab = _brake_table(cfg.aero.brake_drag_table, level, mach) * (1 + P["brake_mach_k"] * mach**2) \
+                * correction(cfg, motor, "brake", brake, P)
             if cfg.aero.brake_drag_mode == "total":   # the table is the whole rocket's drag when out
                 out = ca.fmin(ca.fmax(level / TOTAL_TABLE_RAMP, 0), 1)
                 cd_brakes = out * (cd_tab - ca_body) * P["brake_cd0_scale"]
@@ -595,7 +701,7 @@ def _equations(cfg, geo, motor, atm, t, x, u, p, gusts=False):
             f_b += ca.vertcat(-qdyn * geo.aref * cd_brakes, 0, 0)
         else:
             cd0b = aero.brake_cd0(ab.cd0 * P["brake_cd0_scale"], P["brake_angle_k"], brake, theta_max) \
-                * (1 + P["brake_mach_k"] * mach**2)
+                * (1 + P["brake_mach_k"] * mach**2) * correction(cfg, motor, "brake", brake, P)
             re_x = speed0 * ab.position_m / nu
             delta = aero.boundary_layer_thickness(ab.position_m, re_x)
             area = ab.width_m * ab.height_m
@@ -612,7 +718,8 @@ def _equations(cfg, geo, motor, atm, t, x, u, p, gusts=False):
                 cd_brakes = cd_brakes - fx / (qdyn * geo.aref + 1e-12)
 
     # thrust with optional misalignment, at the nozzle (eq. 60)
-    thrust = motor.thrust(t_m) / stretch * P["thrust_scale"] * (1 + P["thrust_tilt"] * (t_m / motor.burn_time_s - 0.5))
+    thrust = motor.thrust(t_m) / stretch * P["thrust_scale"] * (1 + P["thrust_tilt"] * (t_m / motor.burn_time_s - 0.5)) \
+        * correction(cfg, motor, "thrust", t_m, P)
     eps, az = P["thrust_misalign"], P["thrust_misalign_azimuth"]
     ft_b = thrust * ca.vertcat(ca.cos(eps), ca.sin(eps) * ca.cos(az), ca.sin(eps) * ca.sin(az))
     x_noz = cfg.motor.nozzle_position_m

@@ -19,7 +19,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent))
 
-from independent_sim import BRAKE, Hidden, make_log, to_flightlog  # noqa: E402
+from independent_sim import BRAKE, BRAKE_SWEEP, Hidden, make_log, to_flightlog  # noqa: E402
 
 #: case -> (hidden effect of the independent simulator, the library's name for it, or None
 #: when the effect is outside the library: then the extension should explain it)
@@ -42,6 +42,8 @@ CASES = {
     "clock_offset": (Hidden(clock_offset_s=0.5), "clock_offset"),
     "drag_bump": (Hidden(drag_bump=(0.3, 0.8, 0.08)), None),
     "brake_saturation": (Hidden(brake_saturation=0.4), None),
+    "thrust_hump": (Hidden(thrust_hump=(0.25, 0.4, 0.12)), None),
+    "plate_stall": (Hidden(plate_stall_deg=30.0), None, BRAKE_SWEEP),
 }
 
 
@@ -56,14 +58,15 @@ _TRUTH = {}
 
 def run_case(model, name, seed, say=print, truth="independent"):
     from apogee_ctl.identify import identify
-    hidden, expect = CASES[name]
+    hidden, expect = CASES[name][:2]
+    brake = CASES[name][2] if len(CASES[name]) > 2 else BRAKE
     if truth == "rocketpy":
         from rocketpy_sim import fly_rocketpy
         if name not in _TRUTH:
             _TRUTH[name] = fly_rocketpy(hidden)
-        cols, tr = make_log(hidden, BRAKE, seed=seed, truth=_TRUTH[name])
+        cols, tr = make_log(hidden, brake, seed=seed, truth=_TRUTH[name])
     else:
-        cols, tr = make_log(hidden, BRAKE, seed=seed)
+        cols, tr = make_log(hidden, brake, seed=seed)
     log = to_flightlog(cols, f"<{truth}: {name} seed {seed}>")
     t0 = time.perf_counter()
     res = identify(model, log)
@@ -85,6 +88,10 @@ def run_case(model, name, seed, say=print, truth="independent"):
            "heldout_after_pct": None if res.heldout_apogee_error_after_m is None else 100 * abs(res.heldout_apogee_error_after_m) / ap,
            "extension": ext.get("summary") if isinstance(ext, dict) else None,
            "extension_heldout_m": ext.get("heldout_apogee_error_m") if isinstance(ext, dict) else None,
+           "extension_variable": ext.get("variable"), "extension_accepted": ext.get("accepted"),
+           "extension_knots": ext.get("knots"), "extension_factor_at_knots": ext.get("factor_at_knots"),
+           "extension_criteria": ext.get("criteria"),
+           "extension_reference_abs_m": ext.get("heldout_apogee_abs_error_reference_m"),
            "seconds": sec, "apogee_m": ap}
     say(f"{truth[:4]} {name:<17} s{seed} {row['hidden']:<28} -> {res.cause:<28} "
         f"{json.dumps(row['params'])[:60]:<60} alt {row['rmse_alt_before']:7.2f}->{row['rmse_alt_after']:6.2f} m "

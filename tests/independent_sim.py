@@ -86,7 +86,9 @@ class Hidden:
     brake_exponent: float = 3.0           # plate drag ~ sin^n(theta)
     brake_cd0_scale: float = 1.0
     brake_mach_k: float = 0.0             # plate C_D0 (1 + k M^2)
-    brake_saturation: float = 0.0         # plate drag (1 - a theta/theta_max): flow blockage, out of library
+    brake_saturation: float = 0.0         # plate drag (1 - a theta/theta_max): flow blockage
+    plate_stall_deg: float = 0.0          # plates that saturate: sin^n of min_p(theta, stall), p = 6 (0: off)
+    thrust_hump: tuple = (0.0, 0.4, 0.12)  # T (1 + a exp(-((t/t_burn - f0) / w)^2)): a grain's progressive hump
     accel_bias: float = 0.0               # m/s^2
     altimeter_offset_m: float = 0.0
     altimeter_scale: float = 0.0          # reads (1 + k) h
@@ -150,7 +152,8 @@ def fly(hidden: Hidden = Hidden(), brake=None, rocket: Rocket = Rocket(), dt_out
         if t < 0 or t >= t_burn:
             return 0.0
         f = float(np.interp(t / h.burn_stretch, tf, Ff)) / h.burn_stretch
-        return f * h.thrust_scale * (1 + h.thrust_tilt * (t / t_burn - 0.5))
+        a, f0, w = h.thrust_hump
+        return f * h.thrust_scale * (1 + h.thrust_tilt * (t / t_burn - 0.5)) * (1 + a * math.exp(-((t / t_burn - f0) / w) ** 2))
 
     def prop_left(t):
         frac = float(np.interp(min(t, t_burn) / h.burn_stretch, tf, imp)) / imp[-1]
@@ -185,6 +188,8 @@ def fly(hidden: Hidden = Hidden(), brake=None, rocket: Rocket = Rocket(), dt_out
         q = 0.5 * rho * v * v
         th = min(max(b if h.brake_lag_s > 0 else cmd(t), 0.0), th_max)
         cd0b = rocket.brake_cd0 * h.brake_cd0_scale * (1 + h.brake_mach_k * M**2) * (1 - h.brake_saturation * th / th_max)
+        if h.plate_stall_deg > 0:   # the plates' drag stops growing past the stall angle (a smooth minimum)
+            th = th / (1 + (th / math.radians(h.plate_stall_deg)) ** 6) ** (1 / 6)
         d_brake = rocket.brake_count * q * rocket.brake_area_m2 * cd0b * rocket.brake_bl_factor * math.sin(th) ** h.brake_exponent
         drag = q * aref * cd_body(M) + d_brake
         m = m_dry + prop_left(t_lo + t)
@@ -288,3 +293,15 @@ def to_flightlog(cols, source="<independent simulator>"):
 
 #: The brake command of the test flights: half deployment after burnout, then full.
 BRAKE = ((0.0, 0.0), (6.0, 0.0), (6.5, 30.0), (12.0, 30.0), (12.5, 55.0))
+
+
+def _sweep(levels, t0=5.0, hold=1.7, ramp=0.3):
+    out, t = [(0.0, 0.0), (t0, 0.0)], t0
+    for a in levels:
+        out += [(t + ramp, a), (t + ramp + hold, a)]
+        t += ramp + hold
+    return tuple(out)
+
+
+#: A characterisation flight: the plates stepped through their range twice after burnout.
+BRAKE_SWEEP = _sweep((15.0, 45.0, 30.0, 60.0, 15.0, 45.0, 30.0, 60.0, 30.0))

@@ -1,63 +1,155 @@
 """Beyond the library: a regularised non-parametric correction where the residual points.
 
-When no library effect explains the log but the nominal residual stays above the model's
-accuracy (:mod:`~apogee_ctl.identify.localise`), the drag is corrected against Mach by a
-piecewise-linear factor ``1 + sum_i w_i hat_i(M)`` on the knots
-:data:`apogee_ctl.dynamics.DRAG_CORR_MACH` (model parameters ``drag_corr_i``: the same CasADi
-model, its sensitivities by forward AD). The weights are fitted by the same Levenberg-Marquardt
-with a smoothness prior (second differences of the weights, standard deviation
-:data:`SMOOTH_SIGMA`) and a ridge towards no correction (:data:`RIDGE_SIGMA`), as Morelli and
-Klein's regularised output-error fits; the 95 % band comes from the regularised Gauss-Newton
-covariance, inflated for correlated residuals. The gain is measured on held-out data: fitted on
-the early flight, does it predict the late flight and the apogee better than the nominal model?
+When the answer (the nominal model, or the library's cause) leaves a residual above the model's
+accuracy (:mod:`~apogee_ctl.identify.localise`), the model is corrected in one variable by a
+piecewise-linear factor ``1 + sum_i w_i hat_i(x)`` (:func:`apogee_ctl.dynamics.correction`: the
+same CasADi expressions the model flies, its sensitivities by forward AD):
 
-``apogee-ctl identify --write-model`` writes it as ``[effects] drag_correction`` rows
-``[mach, factor]``, which the model reads as a CasADi interpolant (the same factor: linear
-between the knots, held beyond them).
+- ``drag``: C_A against Mach (knots :data:`apogee_ctl.signals.DRAG_CORR_MACH`);
+- ``thrust``: the thrust against the motor's clock (knots at fractions
+  :data:`apogee_ctl.signals.THRUST_CORR_BURN` of the burn);
+- ``brake``: the brake plates' C_D0 against the deployment angle (knots at fractions
+  :data:`apogee_ctl.signals.BRAKE_CORR_DEPLOY` of full deployment).
+
+**Which variable.** Localisation's linearised screen (:func:`~apogee_ctl.identify.localise.screen`)
+of each correction against the nominal residual orders them; since one linearised step of any of
+them may remove most of a large residual (drag and thrust both move the whole altitude), each
+applicable correction is then fitted and the one of least ``chi2 + df ln N`` is judged.
+
+**The fit.** The weights by the same Levenberg-Marquardt with a smoothness prior (second
+differences of the weights, standard deviation :data:`SMOOTH_SIGMA`) and a ridge towards no
+correction (:data:`RIDGE_SIGMA`), as Morelli and Klein's regularised output-error fits; the
+95 % band from the regularised Gauss-Newton covariance, inflated for correlated residuals; its
+effective degrees of freedom ``trace(J (J^T J + R^T R)^-1 J^T)``.
+
+**Against the library.** The correction competes with the answer it would replace (the library's
+named cause, or the nominal model when none was named) and is accepted only when all hold:
+
+1. over the whole flight it removes more than the model's accuracy somewhere (a phase's RMS,
+   :func:`~apogee_ctl.identify.localise.explained`);
+2. charged for its degrees of freedom: its likelihood-ratio gain over the answer exceeds
+   ``(df - k_answer) ln N`` (the BIC charge the library's effects pay);
+3. on held-out data (fitted on the early flight, from each split): the late residual is smaller
+   than the answer's by more than the floor (``chi2_answer - chi2 > sum_late n (floor/sigma)^2``),
+   and the held-out apogee error is on average no larger than the answer's.
+
+``apogee-ctl identify --write-model`` writes an accepted correction into ``[effects]`` as the table
+the model reads (``drag_correction`` rows ``[mach, factor]``, ``thrust_correction``
+``[time_s, factor]``, ``brake_correction`` ``[angle_deg, factor]``).
 """
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
+import casadi as ca
 import numpy as np
 
-from ..dynamics import DRAG_CORR_MACH
+from ..dynamics import CORRECTION_TABLES, correction_knots, hat_basis
 from ..errors import SolverError
 from .effects import Effect
 from .fit import Data, Evaluator, correlation_inflation, gauss_newton
 from . import localise
 
-__all__ = ["hat_matrix", "fit_correction", "extension", "SMOOTH_SIGMA", "RIDGE_SIGMA", "DRAG_CORRECTION"]
+__all__ = ["Correction", "CORRECTIONS", "correction_effect", "hat_matrix", "fit_correction", "choose",
+           "extension", "SMOOTH_SIGMA", "RIDGE_SIGMA"]
 
 SMOOTH_SIGMA = 0.15   #: prior standard deviation of a second difference of the knot weights
 RIDGE_SIGMA = 0.5     #: prior standard deviation of a knot weight
-
-DRAG_CORRECTION = Effect(
-    name="drag_correction", params=tuple(f"drag_corr_{i}" for i in range(len(DRAG_CORR_MACH))),
-    units=("-",) * len(DRAG_CORR_MACH), neutral=(0.0,) * len(DRAG_CORR_MACH), start=(0.0,) * len(DRAG_CORR_MACH),
-    scale=(0.05,) * len(DRAG_CORR_MACH), bounds=((-0.8, 2.0),) * len(DRAG_CORR_MACH),
-    doc="a drag correction against Mach (piecewise linear factor on C_A)", sample=lambda rng: (0.0,) * 4,
-    model_params=lambda th: {f"drag_corr_{i}": th[i] for i in range(len(DRAG_CORR_MACH))})
+MAX_ITER = 25         #: Levenberg-Marquardt iterations of a correction fit (four coupled weights)
+MAX_EVAL = 50         #: and its model evaluations
 
 
-def hat_matrix(mach) -> np.ndarray:
-    """(len(mach), n_knots): the factor's basis at ``mach`` (the model's own hat functions).
+@dataclass(frozen=True)
+class Correction:
+    """One kind of correction beyond the library: what it corrects, against what.
 
     Parameters
     ----------
-    mach : array_like
-        Mach numbers [-].
+    name : str
+        ``drag``, ``thrust`` or ``brake`` (the model parameters ``{name}_corr_i``).
+    variable : str
+        What it is plotted against, with its display unit.
+    quantity : str
+        What the factor multiplies.
+    display : float
+        Display unit per model unit of the variable (180/pi for an angle).
+    needs_brakes : bool
+        Only when the log shows the brakes deployed.
+    """
+
+    name: str
+    variable: str
+    quantity: str
+    display: float = 1.0
+    needs_brakes: bool = False
+
+    @property
+    def table(self) -> str:
+        """The rocket file's ``[effects]`` key."""
+        return CORRECTION_TABLES[self.name][0]
+
+    @property
+    def column(self) -> str:
+        """The table's variable column."""
+        return CORRECTION_TABLES[self.name][1]
+
+
+CORRECTIONS = {
+    "drag": Correction("drag", "Mach", "drag (C_A factor)"),
+    "thrust": Correction("thrust", "time since ignition [s]", "thrust (factor)"),
+    "brake": Correction("brake", "brake angle [deg]", "brake plate drag (C_D0 factor)", 180 / math.pi, True),
+}
+
+
+def correction_effect(model, name: str) -> Effect:
+    """The correction ``name`` as an :class:`Effect` of its knot weights (model parameters
+    ``{name}_corr_i``).
+
+    Parameters
+    ----------
+    model : FlightModel
+        The rocket.
+    name : str
+        A key of :data:`CORRECTIONS`.
+
+    Returns
+    -------
+    Effect
+        The weights' effect (neutral 0: no correction).
+    """
+    c = CORRECTIONS[name]
+    n = len(correction_knots(model.cfg, model.motor, name))
+    return Effect(name=f"{name}_correction", params=tuple(f"{name}_corr_{i}" for i in range(n)), units=("-",) * n,
+                  neutral=(0.0,) * n, start=(0.0,) * n, scale=(0.05,) * n, bounds=((-0.8, 2.0),) * n,
+                  doc=f"a correction of the {c.quantity} against {c.variable} (piecewise linear factor)",
+                  sample=lambda rng: (0.0,) * n, needs_brakes=c.needs_brakes,
+                  model_params=lambda th: {f"{name}_corr_{i}": th[i] for i in range(n)})
+
+
+def hat_matrix(model, name: str, x) -> np.ndarray:
+    """``(len(x), n_knots)``: the correction's basis at ``x`` (the model's own hat functions,
+    :func:`apogee_ctl.dynamics.hat_basis`, evaluated through CasADi).
+
+    Parameters
+    ----------
+    model : FlightModel
+        The rocket (its knots).
+    name : str
+        A key of :data:`CORRECTIONS`.
+    x : array_like
+        The variable in the model's unit (Mach [-], the motor's clock [s], angle [rad]).
 
     Returns
     -------
     ndarray
-        ``(len(mach), n_knots)`` basis values [-].
+        ``(len(x), n_knots)`` basis values [-].
     """
-    k = np.asarray(DRAG_CORR_MACH)
-    out = np.zeros((len(mach), len(k)))
-    for j in range(len(k)):
-        e = np.zeros(len(k))
-        e[j] = 1.0
-        out[:, j] = np.interp(mach, k, e)
-    return out
+    knots = correction_knots(model.cfg, model.motor, name)
+    s = ca.SX.sym("x")
+    f = ca.Function("hats", [s], [ca.vertcat(*hat_basis(s, knots))])
+    x = np.asarray(x, float).ravel()
+    return np.array(f.map(len(x))(x.reshape(1, -1))).T
 
 
 def _prior_rows(n):
@@ -67,8 +159,57 @@ def _prior_rows(n):
     return np.vstack([D / SMOOTH_SIGMA, np.eye(n) / RIDGE_SIGMA])
 
 
-def fit_correction(data: Data, tau0, mask=None):
-    """Regularised fit of the drag correction (and the clock): ``(theta, cov, status, ok)``.
+def fit_correction(data: Data, effect: Effect, tau0, mask=None, x0=None):
+    """Regularised fit of a correction's weights (and the clock).
+
+    Parameters
+    ----------
+    data : Data
+        The log on the model's clock (:func:`~apogee_ctl.identify.fit.prepare`).
+    effect : Effect
+        The correction (:func:`correction_effect`).
+    tau0 : array_like
+        Clock offset of the nominal fit [s], as a 1-vector.
+    mask : dict, optional
+        ``{channel: boolean mask}`` of the samples used; all when None.
+    x0 : array_like, optional
+        Start (weights and clock); no correction at the clock ``tau0`` when None.
+
+    Returns
+    -------
+    tuple
+        ``(theta, cov, status, ok, chi2, df)``: knot weights [-] and clock offset [s], their
+        covariance, the solver's status, converged, the data's chi-square [-] and the fit's
+        effective degrees of freedom [-] (the clock's included).
+    """
+    ev = Evaluator(data, (effect,))
+    n = effect.k
+    P = _prior_rows(n)
+    Jp = np.column_stack([P, np.zeros((len(P), 1))])
+
+    def fun(th):
+        r, J = ev.residuals(th, mask)
+        return np.concatenate([r, P @ th[:n]]), np.vstack([J, Jp])
+    lo, hi = ev.bounds()
+    x0 = np.concatenate([np.zeros(n), np.asarray(tau0, float)]) if x0 is None else np.asarray(x0, float)
+    theta, r, J, status, ok = gauss_newton(fun, x0, lo, hi, ev.scale(), MAX_ITER, max_eval=MAX_EVAL)
+    m = len(r) - len(P)
+    chi2 = float(r[:m] @ r[:m])
+    s2 = chi2 / max(m - n - 1, 1)
+    infl = correlation_inflation(r[:m], [len(data.t[c]) if mask is None else int(mask[c].sum()) for c in data.channels])
+    Jd = J[:m]
+    try:
+        Hinv = np.linalg.inv(J.T @ J)
+        cov = Hinv * s2 * infl
+        df = float(np.trace(Jd.T @ Jd @ Hinv))
+    except np.linalg.LinAlgError:
+        cov, df = np.full((n + 1, n + 1), np.inf), float(n + 1)
+    return theta, cov, status, ok, chi2, df
+
+
+def choose(data: Data, tau0, names=None) -> tuple[str | None, dict]:
+    """The correction localisation points to: the one whose linearised step removes the largest
+    share of the nominal residual (:func:`~apogee_ctl.identify.localise.screen`).
 
     Parameters
     ----------
@@ -76,43 +217,28 @@ def fit_correction(data: Data, tau0, mask=None):
         The log on the model's clock (:func:`~apogee_ctl.identify.fit.prepare`).
     tau0 : array_like
         Clock offset of the nominal fit [s], as a 1-vector.
-    mask : dict, optional
-        ``{channel: boolean mask}`` of the samples used; all when None.
+    names : sequence of str, optional
+        Corrections considered (default: all of :data:`CORRECTIONS` the log can show).
 
     Returns
     -------
     tuple
-        ``(theta, cov, status, ok)``: correction knots [-] and clock offset [s], their covariance,
-        the solver's status, converged.
+        ``(name or None, {name: share of the nominal chi-square removed [-]})``.
     """
-    ev = Evaluator(data, (DRAG_CORRECTION,))
-    n = DRAG_CORRECTION.k
-    P = _prior_rows(n)
-
-    def fun(th):
-        r, J = ev.residuals(th, mask)
-        Jp = np.column_stack([P, np.zeros((len(P), 1))])
-        return np.concatenate([r, P @ th[:n]]), np.vstack([J, Jp])
-    lo, hi = ev.bounds()
-    x0 = np.concatenate([np.zeros(n), np.asarray(tau0, float)])
-    theta, r, J, status, ok = gauss_newton(fun, x0, lo, hi, ev.scale(), 15)
-    m = len(r) - len(P)
-    s2 = float(r[:m] @ r[:m]) / max(m - n - 1, 1)
-    infl = correlation_inflation(r[:m], [len(data.t[c]) if mask is None else int(mask[c].sum()) for c in data.channels])
-    try:
-        cov = np.linalg.inv(J.T @ J) * s2 * infl
-    except np.linalg.LinAlgError:
-        cov = np.full((n + 1, n + 1), np.inf)
-    return theta, cov, status, ok
+    effs = {n: correction_effect(data.model, n) for n in (names or CORRECTIONS)}
+    effs = {n: e for n, e in effs.items() if e.applicable(data.channels, data.brakes_used)}
+    shares = localise.screen(data, list(effs.values()), tau0)
+    shares = {n: shares.get(e.name, 0.0) for n, e in effs.items()}
+    best = max(shares, key=shares.get, default=None)
+    return best, shares
 
 
-def extension(data: Data, tau0, pred0, ph, fl, masks, apogee_of, meas, err0, ref=None) -> dict:
-    """Fit, judge and describe the drag correction (the JSON ``extension``).
+def _late_floor_chi2(data: Data, fl, late) -> float:
+    return sum(int(late[c].sum()) * (fl.get(c, 0.0) / data.sigma[c]) ** 2 for c in data.channels)
 
-    ``apogee_of(evaluator, theta) -> apogee [m]``; ``masks``: (early, late) per held-out split;
-    ``err0``: the nominal held-out apogee error [m] (None without a measured apogee). ``ref``:
-    the library's answer when one was named (``name``, ``pred``, ``chi2_late``, ``abs_err``): the
-    correction must then beat it, by more than the floor and on held-out data, not the nominal model.
+
+def extension(data: Data, tau0, pred0, ph, fl, masks, apogee_of, meas, err0, ref=None, name=None) -> dict:
+    """Fit, judge and describe the correction localisation points to (the JSON ``extension``).
 
     Parameters
     ----------
@@ -123,70 +249,104 @@ def extension(data: Data, tau0, pred0, ph, fl, masks, apogee_of, meas, err0, ref
     pred0 : dict
         The nominal model's predictions (:meth:`~apogee_ctl.identify.fit.Evaluator.predict`).
     ph : dict
-        ``{phase: {channel: mask}}`` of :func:`phases`.
+        ``{phase: {channel: mask}}`` of :func:`~apogee_ctl.identify.localise.phases`.
     fl : dict
         ``{channel: RMS}`` floor [SI unit of the channel].
     masks : sequence of tuple
         ``(early, late)`` channel masks per held-out split.
     apogee_of : callable
-        ``apogee_of(evaluator, theta) -> apogee [m]``.
+        ``apogee_of(evaluator, theta) -> apogee [m]`` as the log's altimeter reads it.
     meas : float or None
         Measured apogee [m].
     err0 : float or None
         Nominal held-out apogee error [m].
     ref : dict, optional
-        The library's named answer (``name``, ``pred``, ``chi2_late``, ``abs_err`` [m]) the
-        correction must beat.
+        The library's named answer the correction must beat: ``name``, ``pred`` (its predictions),
+        ``chi2`` (whole flight), ``k`` (its parameters, the clock's included), ``chi2_late``
+        (held-out, summed over the splits), ``abs_err`` (mean held-out |apogee error| [m]).
+    name : str, optional
+        The correction to fit (default: :func:`choose`).
 
     Returns
     -------
     dict
-        The JSON ``extension``: status, the correction against Mach with its 95 % band [-], held-out
-        figures [m], and whether it is accepted.
+        The JSON ``extension``: the variable and why, the correction with its 95 % band [-],
+        the criteria, held-out figures [m], and whether it is accepted.
     """
     try:
-        theta, cov, status, ok = fit_correction(data, tau0)
-        ev = Evaluator(data, (DRAG_CORRECTION,))
+        _, shares = choose(data, tau0, None if name is None else [name])
+        if not shares:
+            return {"status": "no correction applies to this log"}
+        # the screen orders the variables; the regularised fits decide, each charged for its
+        # effective degrees of freedom (one linearised step of any of them may remove most of a
+        # large residual: the screen alone does not tell drag from thrust)
+        fits = {}
+        for c in sorted(shares, key=lambda c: -shares[c]):
+            f = fit_correction(data, correction_effect(data.model, c), tau0)
+            fits[c] = (f, f[4] + f[5] * math.log(data.n))   # chi-square + df ln N (BIC, noise units)
+        chosen = min(fits, key=lambda c: fits[c][1])
+        corr = CORRECTIONS[chosen]
+        eff = correction_effect(data.model, chosen)
+        theta, cov, status, ok, chi2, df = fits[chosen][0]
+        ev = Evaluator(data, (eff,))
         pred = ev.predict(theta)
     except SolverError as exc:
         return {"status": f"failed: {exc}"}
-    n = DRAG_CORRECTION.k
-    above, where = localise.explained(data, pred0 if ref is None else ref["pred"], pred, ph, fl)
-    grid = np.linspace(DRAG_CORR_MACH[0], DRAG_CORR_MACH[-1], 16)
-    H = hat_matrix(grid)
+    n = eff.k
+    ref_pred = pred0 if ref is None else ref["pred"]
+    above, where = localise.explained(data, ref_pred, pred, ph, fl)
+    # charged for its degrees of freedom, as the library's effects are (BIC)
+    nom = Evaluator(data, ())
+    r_nom, _ = nom.residuals(tau0)
+    chi2_ref, k_ref = (float(r_nom @ r_nom), 1) if ref is None else (ref["chi2"], ref["k"])
+    s2 = chi2 / max(data.n - df, 1)
+    lr = (chi2_ref - chi2) / s2
+    charge = max(df - k_ref, 0.0) * math.log(data.n)
+    knots = np.asarray(correction_knots(data.model.cfg, data.model.motor, chosen))
+    grid = np.linspace(knots[0], knots[-1], 25)
+    H = hat_matrix(data.model, chosen, grid)
     C = cov[:n, :n]
     band = 1.959964 * np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", H, C, H), 0.0))
     factor = 1.0 + H @ theta[:n]
     per = []
-    nom = Evaluator(data, ())
     for early, late in masks:
         try:
-            th_e, _, st, ok_e = fit_correction(data, tau0, early)
+            th_e = fit_correction(data, eff, tau0, early, theta)[0]
             r1, _ = ev.residuals(th_e, late)
             r0, _ = nom.residuals(tau0, late)
             ap = apogee_of(ev, th_e)
         except SolverError as exc:
-            return {"status": f"held-out fit failed: {exc}"}
-        per.append({"chi2_late_before": float(r0 @ r0), "chi2_late_after": float(r1 @ r1), "apogee_m": ap,
+            return {"status": f"held-out fit failed: {exc}", "variable": chosen}
+        per.append({"chi2_late_before": float(r0 @ r0), "chi2_late_after": float(r1 @ r1),
+                    "chi2_late_floor": _late_floor_chi2(data, fl, late), "apogee_m": ap,
                     "apogee_error_m": None if meas is None else ap - meas})
     late = sum(p["chi2_late_after"] for p in per)
-    better = late < (sum(p["chi2_late_before"] for p in per) if ref is None else ref["chi2_late"])
+    late_ref = sum(p["chi2_late_before"] for p in per) if ref is None else ref["chi2_late"]
+    late_floor = sum(p["chi2_late_floor"] for p in per)
     err = None if meas is None else float(np.mean([p["apogee_error_m"] for p in per]))
-    if err is not None and err0 is not None:
-        abs_ref = abs(err0) if ref is None or ref.get("abs_err") is None else ref["abs_err"]
-        better = better and float(np.mean([abs(p["apogee_error_m"]) for p in per])) <= abs_ref
-    accepted = bool(ok and above > 1.0 and better)
-    knots = {f"{m:.2f}": float(1 + w) for m, w in zip(DRAG_CORR_MACH, theta[:n])}
-    shape = ", ".join(f"x{v:.3f} at M {k}" for k, v in knots.items())
+    abs_err = None if meas is None else float(np.mean([abs(p["apogee_error_m"]) for p in per]))
+    abs_ref = None if err0 is None else (abs(err0) if ref is None or ref.get("abs_err") is None else ref["abs_err"])
+    criteria = {"above_floor": above > 1.0, "dof_charge": lr > charge,
+                "heldout_beyond_floor": late_ref - late > late_floor,
+                "heldout_apogee_not_worse": abs_err is None or abs_ref is None or abs_err <= abs_ref}
+    accepted = bool(ok and all(criteria.values()))
+    disp = knots * corr.display
+    shape = ", ".join(f"x{1 + w:.3f} at {v:.3g}" for v, w in zip(disp, theta[:n]))
     lead = "no library effect" if ref is None else f"the library's {ref['name']} leaves a structured residual"
     than = "" if ref is None else f" better than {ref['name']}"
-    summary = (f"{lead}; a drag correction of this shape explains it{than}: {shape} "
+    what = f"a {corr.name} correction against {corr.variable.split(' [')[0]}"
+    failed = ", ".join(k.replace("_", " ") for k, v in criteria.items() if not v) or "not converged"
+    summary = (f"{lead}; {what} of this shape explains it{than}: {shape} "
                f"({above:.1f} x the model's accuracy, {where})" if accepted else
-               f"{lead}; a drag correction against Mach does not explain it{than} ({shape}; {above:.2f} x the floor, "
-               f"held-out {'better' if better else 'not better'})")
-    return {"variable": "mach", "against": "nominal" if ref is None else ref["name"], "quantity": "drag (C_A factor)", "accepted": accepted, "summary": summary,
-            "knots_mach": list(DRAG_CORR_MACH), "factor_at_knots": [float(1 + w) for w in theta[:n]],
-            "weights": [float(w) for w in theta[:n]], "grid_mach": grid.tolist(), "factor": factor.tolist(),
+               f"{lead}; {what} does not explain it{than} ({shape}; {above:.2f} x the floor; fails: {failed})")
+    return {"variable": chosen, "against": corr.variable, "quantity": corr.quantity,
+            "screen": shares, "criterion_by_variable": {c: v[1] for c, v in fits.items()}, "reference": "nominal" if ref is None else ref["name"], "accepted": accepted,
+            "summary": summary, "criteria": criteria, "table": corr.table, "column": corr.column,
+            "knots": disp.tolist(), "factor_at_knots": [float(1 + w) for w in theta[:n]],
+            "weights": [float(w) for w in theta[:n]], "grid": (grid * corr.display).tolist(), "factor": factor.tolist(),
             "band95": band.tolist(), "above_floor": above, "above_floor_where": where, "status": status,
+            "lr": lr, "df": df, "dof_charge": charge, "chi2": chi2, "chi2_reference": chi2_ref,
+            "chi2_late": late, "chi2_late_reference": late_ref, "chi2_late_floor": late_floor,
             "clock_offset_s": float(theta[-1]), "heldout": per, "heldout_apogee_error_m": err,
-            "heldout_apogee_error_before_m": err0, "params": dict(zip(DRAG_CORRECTION.params, map(float, theta[:n])))}
+            "heldout_apogee_abs_error_m": abs_err, "heldout_apogee_abs_error_reference_m": abs_ref,
+            "heldout_apogee_error_before_m": err0, "params": dict(zip(eff.params, map(float, theta[:n])))}

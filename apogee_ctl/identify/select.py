@@ -291,8 +291,9 @@ def identify(model: FlightModel, log, effects=None, split_fractions=(0.5, 0.6, 0
         ``{channel: RMS [SI]}``: the model's accuracy, overriding the defaults and the rocket
         file's ``[identify]`` (:mod:`~apogee_ctl.identify.localise`).
     extend : bool
-        When a structured residual above the floor remains, fit the non-parametric drag
-        correction against Mach (:mod:`~apogee_ctl.identify.extend`).
+        When a structured residual above the floor remains, fit the non-parametric correction
+        localisation points to (drag against Mach, thrust against time, brake drag against
+        angle: :mod:`~apogee_ctl.identify.extend`).
 
     Returns
     -------
@@ -520,8 +521,8 @@ def identify(model: FlightModel, log, effects=None, split_fractions=(0.5, 0.6, 0
         def apogee_of(ev_, th):
             g, o = ev_.sensor(th, "altitude_agl")
             return g * _apogee(data, ev_, th).apogee_agl_m + o
-        ref = None if not significant else {"name": chosen.name, "pred": pred1,
-                                             "chi2_late": chosen.heldout["chi2_late_after"],
+        ref = None if not significant else {"name": chosen.name, "pred": pred1, "chi2": chosen_fit.chi2,
+                                             "k": chosen_fit.k, "chi2_late": chosen.heldout["chi2_late_after"],
                                              "abs_err": chosen.heldout.get("apogee_abs_error_m")}
         extension = fit_extension(data, tau0, pred0, ph, fl, masks, apogee_of, meas, err0, ref)
         if extension.get("summary"):

@@ -112,16 +112,19 @@ def plot_localisation(res):
     return fig
 
 
-def plot_extension(ext):
-    """The correction beyond the library against its variable, with its 95 % band. Returns the figure."""
+def plot_extension(ext, truth=None):
+    """The correction beyond the library against its variable, with its 95 % band (and, when
+    given, a known truth ``(x, factor)`` to compare its shape with). Returns the figure."""
     import numpy as np
     fig, ax = plt.subplots(figsize=(6, 3.6))
-    m, f, b = np.asarray(ext["grid_mach"]), np.asarray(ext["factor"]), np.asarray(ext["band95"])
+    m, f, b = np.asarray(ext["grid"]), np.asarray(ext["factor"]), np.asarray(ext["band95"])
     ax.fill_between(m, f - b, f + b, color="tab:blue", alpha=0.25, label="95 % band")
     ax.plot(m, f, color="tab:blue", label="identified")
-    ax.plot(ext["knots_mach"], ext["factor_at_knots"], "o", color="tab:blue")
+    ax.plot(ext["knots"], ext["factor_at_knots"], "o", color="tab:blue")
+    if truth is not None:
+        ax.plot(truth[0], truth[1], "--", color="tab:red", label="truth")
     ax.axhline(1.0, color="0.4", lw=0.8)
-    ax.set_xlabel("Mach")
+    ax.set_xlabel(ext["against"])
     ax.set_ylabel(f"{ext['quantity']}")
     ax.set_title(("accepted: " if ext["accepted"] else "not accepted: ") + ext["summary"][:90], fontsize=8)
     ax.legend(fontsize=8)
@@ -145,7 +148,7 @@ def plot_identification(res, folder) -> list[Path]:
         out.append(save(fig, folder / f"residual_{c}.png", dpi=110, tight=False))
     if res.localisation:
         out.append(save(plot_localisation(res), folder / "localisation.png", dpi=110, tight=False))
-    if res.extension.get("grid_mach"):
+    if res.extension.get("grid"):
         out.append(save(plot_extension(res.extension), folder / "extension.png", dpi=110, tight=False))
     return out
 

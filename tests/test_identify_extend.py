@@ -1,0 +1,146 @@
+"""The corrections beyond the library: the model reads them, the fit finds their shape.
+
+References: the model's own parameters for the table tests (a constant correction factor is a
+scale of the same equations: same flight to 1e-6); numpy's piecewise-linear interpolation for the
+hat basis; the independent simulator's hidden effects (tests/independent_sim.py: a thrust hump
+and plates that stall, neither in the library) for the fitted shapes and the held-out gain.
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from independent_sim import BRAKE, BRAKE_SWEEP, Hidden, make_log, to_flightlog  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+ROCKET = ROOT / "models" / "roro1_airbrakes.toml"
+
+
+@pytest.fixture(scope="module")
+def model():
+    from apogee_ctl.config import load_rocket
+    from apogee_ctl.dynamics import FlightModel
+    return FlightModel.from_config(load_rocket(ROCKET))
+
+
+def _with_effects(tmp_path, text):
+    from apogee_ctl.config import load_rocket
+    from apogee_ctl.dynamics import FlightModel
+    src = ROCKET.read_text().replace('file = "motors/', f'file = "{ROOT}/models/motors/')
+    (tmp_path / "r.toml").write_text(src + "\n[effects]\n" + text + "\n")
+    return FlightModel.from_config(load_rocket(tmp_path / "r.toml"))
+
+
+def _p(model, **kw):
+    p = np.array(model.p_default, float)
+    for k, v in kw.items():
+        p[model.param_names.index(k)] = v
+    return p
+
+
+@pytest.mark.parametrize("key, scale", [("thrust_correction = [[0.0, 1.05], [9.0, 1.05]]", {"thrust_scale": 1.05}),
+                                        ("brake_correction = [[0.0, 0.8], [60.0, 0.8]]", {"brake_cd0_scale": 0.8})])
+def test_correction_tables_are_read_by_the_model(model, tmp_path, key, scale):
+    # reference: a constant factor on thrust is thrust_scale, on the plates' C_D0 brake_cd0_scale
+    # (the same equations with the model's own parameter); apogee to 1e-6
+    from apogee_ctl.simulate import BrakeSchedule, simulate
+    brake = BrakeSchedule((0.0, 6.0, 6.5), (0.0, 0.0, 40.0))
+    ra = simulate(model, _p(model, **scale), brake=brake)
+    rb = simulate(_with_effects(tmp_path, key), brake=brake)
+    assert rb.apogee_agl_m == pytest.approx(ra.apogee_agl_m, rel=1e-6)
+
+
+def test_written_table_flies_as_the_fitted_weights(model, tmp_path):
+    # reference: the weights as model parameters; the table --write-model writes from them (rows at
+    # the knots, linear between, held beyond) must fly the same flight; apogee to 1e-6
+    from apogee_ctl.dynamics import correction_knots
+    from apogee_ctl.simulate import BrakeSchedule, simulate
+    w = (0.02, 0.15, -0.05, 0.01)
+    kt = correction_knots(model.cfg, model.motor, "thrust")
+    kb = np.degrees(correction_knots(model.cfg, model.motor, "brake"))
+    wb = (-0.05, -0.2, -0.4, -0.5)
+    p = _p(model, **{f"thrust_corr_{i}": v for i, v in enumerate(w)}, **{f"brake_corr_{i}": v for i, v in enumerate(wb)})
+    brake = BrakeSchedule((0.0, 6.0, 6.5, 10.0, 10.5), (0.0, 0.0, 20.0, 20.0, 50.0))
+    ra = simulate(model, p, brake=brake)
+    rows_t = ", ".join(f"[{k:.12g}, {1 + v:.12g}]" for k, v in zip(kt, w))
+    rows_b = ", ".join(f"[{k:.12g}, {1 + v:.12g}]" for k, v in zip(kb, wb))
+    rb = simulate(_with_effects(tmp_path, f"thrust_correction = [{rows_t}]\nbrake_correction = [{rows_b}]"), brake=brake)
+    assert rb.apogee_agl_m == pytest.approx(ra.apogee_agl_m, rel=1e-6)
+    assert ra.apogee_agl_m != pytest.approx(simulate(model, brake=brake).apogee_agl_m, rel=1e-3)
+
+
+@pytest.mark.parametrize("name", ["drag", "thrust", "brake"])
+def test_hat_matrix_is_piecewise_linear_interpolation(model, name):
+    # reference: numpy.interp of the unit vectors on the knots (held beyond the ends); 1e-12
+    from apogee_ctl.dynamics import correction_knots
+    from apogee_ctl.identify.extend import hat_matrix
+    k = np.asarray(correction_knots(model.cfg, model.motor, name))
+    x = np.linspace(k[0] - 0.3 * (k[-1] - k[0]), k[-1] + 0.3 * (k[-1] - k[0]), 101)
+    ref = np.column_stack([np.interp(x, k, np.eye(len(k))[j]) for j in range(len(k))])
+    assert np.max(np.abs(hat_matrix(model, name, x) - ref)) < 1e-12
+
+
+def test_bad_correction_table_is_one_line_error(tmp_path):
+    # reference: the file's contract (rows [variable, factor], variable increasing, factor > 0)
+    from apogee_ctl.errors import ModelError
+    with pytest.raises(ModelError, match="effects.thrust_correction"):
+        _with_effects(tmp_path, "thrust_correction = [[1.0, 1.1], [0.5, 1.1]]")
+    with pytest.raises(ModelError, match="effects.brake_correction"):
+        _with_effects(tmp_path, "brake_correction = [[0.0, 1.0], [60.0, -1.0]]")
+
+
+def _extension_on(model, hidden, brake, name=None, seed=0):
+    """The correction path alone on an independent-simulator log (the library sweep skipped)."""
+    from apogee_ctl.identify import localise
+    from apogee_ctl.identify.extend import extension
+    from apogee_ctl.identify.fit import Evaluator, fit_effects, prepare
+    from apogee_ctl.identify.select import _apogee
+    cols, tr = make_log(hidden, brake, seed=seed)
+    data = prepare(model, to_flightlog(cols))
+    nom = Evaluator(data, ())
+    tau0 = fit_effects(data, ()).theta
+    res0 = _apogee(data, nom, tau0)
+    fl = localise.floors(data, res0.apogee_agl_m)
+    ph = localise.phases(data, res0.t_rail_exit_s)
+    t_ap = data.t_apogee_measured
+    masks = []
+    for fr in (0.5, 0.6, 0.7):
+        ts = data.t_offset + fr * (t_ap - data.t_offset)
+        masks.append(({c: data.t[c] < ts for c in data.channels}, {c: data.t[c] >= ts for c in data.channels}))
+    ext = extension(data, tau0, nom.predict(tau0), ph, fl, masks,
+                    lambda ev, th: _apogee(data, ev, th).apogee_agl_m, data.apogee_measured_m,
+                    res0.apogee_agl_m - data.apogee_measured_m, None, name)
+    return ext, tr
+
+
+def test_thrust_hump_found_by_the_thrust_correction(model):
+    # reference: the independent simulator's motor with a +25 % hump at 40 % of the burn (outside
+    # the library: no scale, tilt or stretch of the curve has a hump). Localisation points to the
+    # thrust; the correction peaks at the knot nearest the hump (35 % of the burn) at x1.10-1.35
+    # (the truth there x1.21), stays within 0.08 of 1 at the others, and halves the nominal's
+    # held-out apogee error
+    ext, tr = _extension_on(model, Hidden(thrust_hump=(0.25, 0.4, 0.12)), BRAKE)
+    assert ext["variable"] == "thrust", ext.get("screen")
+    f = np.asarray(ext["factor_at_knots"])
+    assert int(np.argmax(f)) == 1 and 1.10 <= f[1] <= 1.35, f
+    assert np.all(np.abs(f[[0, 2, 3]] - 1) < 0.08), f
+    assert ext["accepted"], ext["summary"]
+    assert abs(ext["heldout_apogee_error_m"]) < 0.5 * abs(ext["heldout_apogee_error_before_m"])
+
+
+@pytest.mark.slow
+def test_plate_stall_found_by_the_brake_correction(model):
+    # reference: the independent simulator's plates stall past 30 deg (their drag stops growing:
+    # no power of sin and no linear trend in angle has that shape), flown through 15-60 deg; the
+    # correction falls with angle (x < 0.85 at 45 and 60 deg, the truth 0.34 and 0.19 of the
+    # plate law), localisation points to the brakes, the held-out apogee error halves
+    ext, tr = _extension_on(model, Hidden(plate_stall_deg=30.0), BRAKE_SWEEP)
+    assert ext["variable"] == "brake", ext.get("screen")
+    f = np.asarray(ext["factor_at_knots"])
+    assert f[2] < 0.85 and f[3] < 0.85 and f[3] <= f[1], f
+    assert ext["accepted"], ext["summary"]
+    assert abs(ext["heldout_apogee_error_m"]) < 0.5 * abs(ext["heldout_apogee_error_before_m"])
