@@ -143,8 +143,10 @@ def _print(res):
         e = res.extension
         print(f"extension      {e['summary']}")
         if e.get("heldout_apogee_error_m") is not None:
-            print(f"               held-out apogee error {e['heldout_apogee_error_before_m']:+.1f} -> "
-                  f"{e['heldout_apogee_error_m']:+.1f} m")
+            lib = ("" if e.get("reference") in (None, "nominal") else
+                   f", {e['reference']} |{e['heldout_apogee_abs_error_reference_m']:.1f}| m")
+            print(f"               held-out apogee error: nominal {e['heldout_apogee_error_before_m']:+.1f} m{lib}, "
+                  f"correction {e['heldout_apogee_error_m']:+.1f} m ({'accepted' if e['accepted'] else 'not accepted'})")
     for n in res.notes:
         print(f"note: {n}")
 
@@ -215,7 +217,9 @@ def write_model(model_path, res, out_path) -> list[str]:
                          "filter the brake command with this time constant")
         else:
             notes.append(f"{name}: no TOML key; parameters {p}")
-    if ext.get("accepted"):
+    if ext.get("accepted") and ext.get("table") is None:
+        notes.append(f"{ext['variable']}: the sensor's, not the flight's: not in the model; " + ext["summary"])
+    elif ext.get("accepted"):
         key = ext["table"]
         old = eff.get(key)
         if old is not None:

@@ -75,13 +75,15 @@ PARAMS = (
     Signal("burn_time_scale", "-", "burn time multiplier at the same impulse (thrust curve stretched in time)", 1.0),
     Signal("motor_temp_delta", "K", "grain temperature above the thrust curve's: burn time x exp(-sigma_p dT)", 0.0),
 ) + tuple(Signal(f"drag_corr_{i}", "-", f"drag correction: C_A (1 + sum_i w_i hat_i(M)), hat at Mach {m}", 0.0)
-                 for i, m in enumerate((0.15, 0.4, 0.65, 0.9))) \
+                 for i, m in enumerate((0.3, 0.6, 0.8, 0.95))) \
   + tuple(Signal(f"thrust_corr_{i}", "-", "thrust correction: T (1 + sum_i w_i hat_i(t/t_burn)), hat at "
                  f"{f:.0%} of the burn", 0.0) for i, f in enumerate((0.1, 0.35, 0.6, 0.85))) \
   + tuple(Signal(f"brake_corr_{i}", "-", "brake plate drag correction: C_D0 (1 + sum_i w_i hat_i(theta/theta_max)), "
                  f"hat at {f:.0%} deployment", 0.0) for i, f in enumerate((0.25, 0.5, 0.75, 1.0)))
-#: Mach knots of the hat functions of the ``drag_corr_i`` parameters (non-parametric drag correction)
-DRAG_CORR_MACH = (0.15, 0.4, 0.65, 0.9)
+#: Mach knots of the hat functions of the ``drag_corr_i`` parameters (non-parametric drag correction):
+#: three of the four where a subsonic rocket's drag changes with Mach (the transonic rise), the
+#: factor held below the first (the drag of low Mach is flat in Mach) and beyond the last
+DRAG_CORR_MACH = (0.3, 0.6, 0.8, 0.95)
 #: knots of the ``thrust_corr_i`` hat functions, as fractions of the motor's burn time [-]
 THRUST_CORR_BURN = (0.1, 0.35, 0.6, 0.85)
 #: knots of the ``brake_corr_i`` hat functions, as fractions of the brakes' full deployment angle [-]

@@ -44,6 +44,7 @@ CASES = {
     "brake_saturation": (Hidden(brake_saturation=0.4), None),
     "thrust_hump": (Hidden(thrust_hump=(0.25, 0.4, 0.12)), None),
     "plate_stall": (Hidden(plate_stall_deg=30.0), None, BRAKE_SWEEP),
+    "altitude_filter2": (Hidden(altitude_lag2_s=0.3), None),
 }
 
 

@@ -95,6 +95,7 @@ class Hidden:
     altitude_lag_s: float = 0.0           # on-board filter on the logged altitude (first order)
     accel_lag_s: float = 0.0              # on-board filter on the logged acceleration
     altitude_ma_s: float = 0.0            # moving-average window on the logged altitude
+    altitude_lag2_s: float = 0.0          # a second-order filter on the logged altitude (two first-order stages)
     clock_offset_s: float = 0.0           # log time = true time since lift-off + offset
 
 
@@ -272,6 +273,7 @@ def make_log(hidden: Hidden = Hidden(), brake=None, rate_hz: float = 50.0, seed:
     t_fine = tr["t"]
     alt = tr["z"] * (1 + h.altimeter_scale) + h.altimeter_offset_m
     alt = _moving_average(t_fine, _first_order(t_fine, alt, h.altitude_lag_s), h.altitude_ma_s)
+    alt = _first_order(t_fine, _first_order(t_fine, alt, h.altitude_lag2_s), h.altitude_lag2_s)
     acc = _first_order(t_fine, tr["accel_axial"], h.accel_lag_s) + h.accel_bias
     t_log = np.arange(0.0, t_fine[-1], 1.0 / rate_hz)
     cols = {"time": t_log + h.clock_offset_s}

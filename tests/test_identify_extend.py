@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from independent_sim import BRAKE, BRAKE_SWEEP, Hidden, make_log, to_flightlog  # noqa: E402
+from independent_sim import BRAKE, Hidden, make_log, to_flightlog  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 ROCKET = ROOT / "models" / "roro1_airbrakes.toml"
@@ -49,8 +49,8 @@ def test_correction_tables_are_read_by_the_model(model, tmp_path, key, scale):
     # (the same equations with the model's own parameter); apogee to 1e-6
     from apogee_ctl.simulate import BrakeSchedule, simulate
     brake = BrakeSchedule((0.0, 6.0, 6.5), (0.0, 0.0, 40.0))
-    ra = simulate(model, _p(model, **scale), brake=brake)
-    rb = simulate(_with_effects(tmp_path, key), brake=brake)
+    ra = simulate(model, _p(model, **scale), brake=brake, compile=False)
+    rb = simulate(_with_effects(tmp_path, key), brake=brake, compile=False)
     assert rb.apogee_agl_m == pytest.approx(ra.apogee_agl_m, rel=1e-6)
 
 
@@ -65,12 +65,12 @@ def test_written_table_flies_as_the_fitted_weights(model, tmp_path):
     wb = (-0.05, -0.2, -0.4, -0.5)
     p = _p(model, **{f"thrust_corr_{i}": v for i, v in enumerate(w)}, **{f"brake_corr_{i}": v for i, v in enumerate(wb)})
     brake = BrakeSchedule((0.0, 6.0, 6.5, 10.0, 10.5), (0.0, 0.0, 20.0, 20.0, 50.0))
-    ra = simulate(model, p, brake=brake)
+    ra = simulate(model, p, brake=brake, compile=False)
     rows_t = ", ".join(f"[{k:.12g}, {1 + v:.12g}]" for k, v in zip(kt, w))
     rows_b = ", ".join(f"[{k:.12g}, {1 + v:.12g}]" for k, v in zip(kb, wb))
-    rb = simulate(_with_effects(tmp_path, f"thrust_correction = [{rows_t}]\nbrake_correction = [{rows_b}]"), brake=brake)
+    rb = simulate(_with_effects(tmp_path, f"thrust_correction = [{rows_t}]\nbrake_correction = [{rows_b}]"), brake=brake, compile=False)
     assert rb.apogee_agl_m == pytest.approx(ra.apogee_agl_m, rel=1e-6)
-    assert ra.apogee_agl_m != pytest.approx(simulate(model, brake=brake).apogee_agl_m, rel=1e-3)
+    assert ra.apogee_agl_m != pytest.approx(simulate(model, brake=brake, compile=False).apogee_agl_m, rel=1e-3)
 
 
 @pytest.mark.parametrize("name", ["drag", "thrust", "brake"])
@@ -81,7 +81,7 @@ def test_hat_matrix_is_piecewise_linear_interpolation(model, name):
     k = np.asarray(correction_knots(model.cfg, model.motor, name))
     x = np.linspace(k[0] - 0.3 * (k[-1] - k[0]), k[-1] + 0.3 * (k[-1] - k[0]), 101)
     ref = np.column_stack([np.interp(x, k, np.eye(len(k))[j]) for j in range(len(k))])
-    assert np.max(np.abs(hat_matrix(model, name, x) - ref)) < 1e-12
+    assert np.max(np.abs(hat_matrix(k, x) - ref)) < 1e-12
 
 
 def test_bad_correction_table_is_one_line_error(tmp_path):
@@ -119,28 +119,56 @@ def _extension_on(model, hidden, brake, name=None, seed=0):
 
 def test_thrust_hump_found_by_the_thrust_correction(model):
     # reference: the independent simulator's motor with a +25 % hump at 40 % of the burn (outside
-    # the library: no scale, tilt or stretch of the curve has a hump). Localisation points to the
-    # thrust; the correction peaks at the knot nearest the hump (35 % of the burn) at x1.10-1.35
-    # (the truth there x1.21), stays within 0.08 of 1 at the others, and halves the nominal's
-    # held-out apogee error
-    ext, tr = _extension_on(model, Hidden(thrust_hump=(0.25, 0.4, 0.12)), BRAKE)
-    assert ext["variable"] == "thrust", ext.get("screen")
+    # the library: no scale, tilt or stretch of the curve has a hump). The thrust correction peaks
+    # at the knot nearest the hump (35 % of the burn) at x1.10-1.35 (the truth there x1.21), stays
+    # within 0.08 of 1 at the others, and the held-out apogee error is under 3 m (nominal -159 m)
+    ext, tr = _extension_on(model, Hidden(thrust_hump=(0.25, 0.4, 0.12)), BRAKE, "thrust")
     f = np.asarray(ext["factor_at_knots"])
     assert int(np.argmax(f)) == 1 and 1.10 <= f[1] <= 1.35, f
     assert np.all(np.abs(f[[0, 2, 3]] - 1) < 0.08), f
     assert ext["accepted"], ext["summary"]
-    assert abs(ext["heldout_apogee_error_m"]) < 0.5 * abs(ext["heldout_apogee_error_before_m"])
+    assert abs(ext["heldout_apogee_error_m"]) < 3.0 < abs(ext["heldout_apogee_error_before_m"])
+    assert "no library effect; a thrust correction" in ext["summary"]
 
 
 @pytest.mark.slow
-def test_plate_stall_found_by_the_brake_correction(model):
-    # reference: the independent simulator's plates stall past 30 deg (their drag stops growing:
-    # no power of sin and no linear trend in angle has that shape), flown through 15-60 deg; the
-    # correction falls with angle (x < 0.85 at 45 and 60 deg, the truth 0.34 and 0.19 of the
-    # plate law), localisation points to the brakes, the held-out apogee error halves
-    ext, tr = _extension_on(model, Hidden(plate_stall_deg=30.0), BRAKE_SWEEP)
-    assert ext["variable"] == "brake", ext.get("screen")
-    f = np.asarray(ext["factor_at_knots"])
-    assert f[2] < 0.85 and f[3] < 0.85 and f[3] <= f[1], f
+@pytest.mark.parametrize("case", ["drag_bump", "thrust_hump", "altitude_filter2"])
+def test_the_residual_points_to_the_right_variable(model, case):
+    # reference: the independent simulator's hidden effect, none in the library: a +30 % drag bump
+    # at Mach 0.8 (the drag correction: largest at the Mach 0.8 knot, x1.15-1.45, the truth 1.30,
+    # within 0.1 of 1 elsewhere), the thrust hump (the thrust correction), a second-order filter
+    # of 2 x 0.3 s on the logged altitude (the altitude's response: its mean delay with the clock
+    # offset 0.6 s +- 0.2); each accepted against the nominal model, every variable fitted
+    hidden = {"drag_bump": Hidden(drag_bump=(0.3, 0.8, 0.08)), "thrust_hump": Hidden(thrust_hump=(0.25, 0.4, 0.12)),
+              "altitude_filter2": Hidden(altitude_lag2_s=0.3)}[case]
+    ext, tr = _extension_on(model, hidden, BRAKE)
+    want = {"drag_bump": "drag", "thrust_hump": "thrust", "altitude_filter2": "altitude_agl_response"}[case]
+    assert ext["variable"] == want, ext["criterion_by_variable"]
     assert ext["accepted"], ext["summary"]
-    assert abs(ext["heldout_apogee_error_m"]) < 0.5 * abs(ext["heldout_apogee_error_before_m"])
+    f = np.asarray(ext["factor_at_knots"])
+    if case == "drag_bump":
+        assert int(np.argmax(f)) == 2 and 1.15 <= f[2] <= 1.45 and np.all(np.abs(f[[0, 1, 3]] - 1) < 0.1), f
+    if case == "altitude_filter2":
+        delay = float(np.dot(ext["weights"], ext["knots"])) + ext["clock_offset_s"]
+        assert delay == pytest.approx(0.6, abs=0.2), (ext["weights"], ext["clock_offset_s"])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", ["drag_bump", "thrust_hump"])
+def test_extension_halves_the_library_answer_heldout(model, case):
+    # reference: the independent simulator's out-of-library effects through the whole tool; the
+    # library's best answer is named first (a pair for the drag bump), then the correction must beat
+    # it on held-out data by more than the floor: accepted, and its mean held-out |apogee error| at
+    # most half the library answer's
+    from bench_identify_foreign import run_case
+    row = run_case(model, case, 0, say=lambda *a, **k: None)
+    assert row["extension_accepted"], row["extension"]
+    lib = row["extension_reference_abs_m"]
+    assert lib is not None and abs(row["extension_heldout_m"]) <= 0.5 * lib, row
+
+
+def test_clean_log_leaves_nothing_to_extend(model):
+    # reference: the independent simulator with nothing hidden: its gap to our model is the floor's
+    # (0.08 % of apogee), so no correction is accepted against the nominal model
+    ext, _ = _extension_on(model, Hidden(), BRAKE, "drag")
+    assert not ext["accepted"], ext["summary"]

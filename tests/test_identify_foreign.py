@@ -95,8 +95,8 @@ def test_drag_correction_table_is_read_by_the_model(model, tmp_path):
     (tmp_path / "b.toml").write_text(text + "\n[effects]\ndrag_correction = [[0.1, 1.1], [0.5, 1.1], [1.0, 1.1]]\n")
     p = np.array(model.p_default, float)
     p[model.param_names.index("drag_scale")] = 1.1
-    ra = simulate(model, p)
-    rb = simulate(FlightModel.from_config(load_rocket(tmp_path / "b.toml")))
+    ra = simulate(model, p, compile=False)   # interpreted: no compile of a one-off model
+    rb = simulate(FlightModel.from_config(load_rocket(tmp_path / "b.toml")), compile=False)
     assert rb.apogee_agl_m == pytest.approx(ra.apogee_agl_m, rel=1e-6)
 
 

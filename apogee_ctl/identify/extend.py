@@ -49,13 +49,14 @@ from ..dynamics import CORRECTION_TABLES, correction_knots, hat_basis
 from ..errors import SolverError
 from .effects import Effect
 from .fit import Data, Evaluator, correlation_inflation, gauss_newton
-from . import localise
+from . import localise, response
 
 __all__ = ["Correction", "CORRECTIONS", "correction_effect", "hat_matrix", "fit_correction", "choose",
-           "extension", "SMOOTH_SIGMA", "RIDGE_SIGMA"]
+           "extension", "floor_weights", "SMOOTH_SIGMA", "RIDGE_SIGMA"]
 
 SMOOTH_SIGMA = 0.15   #: prior standard deviation of a second difference of the knot weights
 RIDGE_SIGMA = 0.5     #: prior standard deviation of a knot weight
+FLOOR_WEIGHTED = True  #: fit with the floor counted in each sample's error (:func:`floor_weights`)
 MAX_ITER = 25         #: Levenberg-Marquardt iterations of a correction fit (four coupled weights)
 MAX_EVAL = 50         #: and its model evaluations
 
@@ -127,27 +128,24 @@ def correction_effect(model, name: str) -> Effect:
                   model_params=lambda th: {f"{name}_corr_{i}": th[i] for i in range(n)})
 
 
-def hat_matrix(model, name: str, x) -> np.ndarray:
-    """``(len(x), n_knots)``: the correction's basis at ``x`` (the model's own hat functions,
+def hat_matrix(knots, x) -> np.ndarray:
+    """``(len(x), len(knots))``: the correction's basis at ``x`` (the model's own hat functions,
     :func:`apogee_ctl.dynamics.hat_basis`, evaluated through CasADi).
 
     Parameters
     ----------
-    model : FlightModel
-        The rocket (its knots).
-    name : str
-        A key of :data:`CORRECTIONS`.
+    knots : sequence of float
+        Strictly increasing knots (:func:`apogee_ctl.dynamics.correction_knots`).
     x : array_like
-        The variable in the model's unit (Mach [-], the motor's clock [s], angle [rad]).
+        The variable in the knots' unit (Mach [-], the motor's clock [s], angle [rad], delay [s]).
 
     Returns
     -------
     ndarray
-        ``(len(x), n_knots)`` basis values [-].
+        ``(len(x), len(knots))`` basis values [-].
     """
-    knots = correction_knots(model.cfg, model.motor, name)
     s = ca.SX.sym("x")
-    f = ca.Function("hats", [s], [ca.vertcat(*hat_basis(s, knots))])
+    f = ca.Function("hats", [s], [ca.vertcat(*hat_basis(s, tuple(float(k) for k in knots)))])
     x = np.asarray(x, float).ravel()
     return np.array(f.map(len(x))(x.reshape(1, -1))).T
 
@@ -159,7 +157,7 @@ def _prior_rows(n):
     return np.vstack([D / SMOOTH_SIGMA, np.eye(n) / RIDGE_SIGMA])
 
 
-def fit_correction(data: Data, effect: Effect, tau0, mask=None, x0=None):
+def fit_correction(data: Data, effect: Effect, tau0, mask=None, x0=None, weights=None):
     """Regularised fit of a correction's weights (and the clock).
 
     Parameters
@@ -174,6 +172,8 @@ def fit_correction(data: Data, effect: Effect, tau0, mask=None, x0=None):
         ``{channel: boolean mask}`` of the samples used; all when None.
     x0 : array_like, optional
         Start (weights and clock); no correction at the clock ``tau0`` when None.
+    weights : dict, optional
+        ``{channel: (n,) factor on the weighted residuals}`` (:func:`floor_weights`); 1 when None.
 
     Returns
     -------
@@ -186,14 +186,21 @@ def fit_correction(data: Data, effect: Effect, tau0, mask=None, x0=None):
     n = effect.k
     P = _prior_rows(n)
     Jp = np.column_stack([P, np.zeros((len(P), 1))])
+    wt = None if weights is None else np.concatenate([weights[c] if mask is None else weights[c][mask[c]]
+                                                      for c in data.channels])
 
     def fun(th):
         r, J = ev.residuals(th, mask)
+        if wt is not None:
+            r, J = r * wt, J * wt[:, None]
         return np.concatenate([r, P @ th[:n]]), np.vstack([J, Jp])
     lo, hi = ev.bounds()
     x0 = np.concatenate([np.zeros(n), np.asarray(tau0, float)]) if x0 is None else np.asarray(x0, float)
     theta, r, J, status, ok = gauss_newton(fun, x0, lo, hi, ev.scale(), MAX_ITER, max_eval=MAX_EVAL)
     m = len(r) - len(P)
+    if wt is not None:   # the data's chi-square in noise units, as every other fit reports it
+        r, J = ev.residuals(theta, mask)
+        r, J = np.concatenate([r, P @ theta[:n]]), np.vstack([J, Jp])
     chi2 = float(r[:m] @ r[:m])
     s2 = chi2 / max(m - n - 1, 1)
     infl = correlation_inflation(r[:m], [len(data.t[c]) if mask is None else int(mask[c].sum()) for c in data.channels])
@@ -205,6 +212,35 @@ def fit_correction(data: Data, effect: Effect, tau0, mask=None, x0=None):
     except np.linalg.LinAlgError:
         cov, df = np.full((n + 1, n + 1), np.inf), float(n + 1)
     return theta, cov, status, ok, chi2, df
+
+
+def floor_weights(data: Data, ph: dict, fl: dict) -> dict:
+    """``{channel: (n,) sigma / sqrt(sigma^2 + floor^2)}``: the model's accuracy counted as part of
+    each sample's error (the phase's floor, :func:`~apogee_ctl.identify.localise.phase_floor`), so
+    that a correction is not drawn to the phases where the nominal model is itself least exact.
+
+    Parameters
+    ----------
+    data : Data
+        The log on the model's clock (:func:`~apogee_ctl.identify.fit.prepare`).
+    ph : dict
+        ``{phase: {channel: mask}}`` of :func:`~apogee_ctl.identify.localise.phases`.
+    fl : dict
+        ``{channel: RMS}`` floor [SI unit of the channel].
+
+    Returns
+    -------
+    dict
+        Factors on the residuals [-].
+    """
+    out = {}
+    for c in data.channels:
+        f = np.full(len(data.t[c]), fl.get(c, 0.0))
+        for name, masks in ph.items():
+            if c in masks:
+                f[masks[c]] = localise.phase_floor(fl, name, c)
+        out[c] = data.sigma[c] / np.sqrt(data.sigma[c] ** 2 + f**2)
+    return out
 
 
 def choose(data: Data, tau0, names=None) -> tuple[str | None, dict]:
@@ -237,8 +273,88 @@ def _late_floor_chi2(data: Data, fl, late) -> float:
     return sum(int(late[c].sum()) * (fl.get(c, 0.0) / data.sigma[c]) ** 2 for c in data.channels)
 
 
+class _ModelCandidate:
+    """A correction of the model (:data:`CORRECTIONS`): fitted through the roll-out."""
+
+    baseline = 1.0
+
+    def __init__(self, data, name, tau0, wts):
+        self.data, self.name, self.tau0, self.wts = data, name, tau0, wts
+        self.corr = CORRECTIONS[name]
+        self.effect = correction_effect(data.model, name)
+        self.ev = Evaluator(data, (self.effect,))
+        self.knots = np.asarray(correction_knots(data.model.cfg, data.model.motor, name))
+        self.display = self.corr.display
+        self.against, self.quantity, self.table, self.column = (self.corr.variable, self.corr.quantity,
+                                                                 self.corr.table, self.corr.column)
+        self.what = f"a {name} correction against {self.corr.variable.split(' [')[0]}"
+
+    def fit(self, mask=None, x0=None):
+        return fit_correction(self.data, self.effect, self.tau0, mask, x0, self.wts)
+
+    def predict(self, theta):
+        return self.ev.predict(theta)
+
+    def late_residuals(self, theta, late):
+        return self.ev.residuals(theta, late)[0]
+
+    def apogee(self, theta, apogee_of, nominal_apogee):
+        return apogee_of(self.ev, theta)
+
+
+class _ResponseCandidate:
+    """A logged channel's own response (:mod:`~apogee_ctl.identify.response`): linear in its weights."""
+
+    baseline = 0.0
+
+    def __init__(self, data, channel, tau0, pred0, wts):
+        self.data, self.channel, self.tau0, self.pred0, self.wts = data, channel, tau0, pred0, wts
+        self.name = f"{channel}_response"
+        self.knots = np.asarray(response.DELAYS_S)
+        self.display = 1.0
+        self.against, self.quantity = "delay [s]", f"share of the logged {channel} that old"
+        self.table, self.column = None, "delay_s"
+        self.what = f"a lag of the logged {channel} (a response over {response.DELAYS_S[-1]:g} s)"
+        self.prior = _prior_rows(len(self.knots))
+        nom = Evaluator(data, ())
+        self._r = {c: (pred0[c][0] - data.y[c]) / data.sigma[c] for c in data.channels}
+        self._nom = nom
+
+    def fit(self, mask=None, x0=None):
+        w, cov, chi2_c, df, self._A = response.fit_response(self.data, self.channel, self.pred0, self.prior, mask, self.wts)
+        sel = {c: (slice(None) if mask is None else mask[c]) for c in self.data.channels}
+        chi2 = chi2_c + sum(float(self._r[c][sel[c]] @ self._r[c][sel[c]]) for c in self.data.channels if c != self.channel)
+        return np.concatenate([w, self.tau0]), cov, "solved (linear least squares)", True, chi2, df
+
+    def predict(self, theta):
+        out = dict(self.pred0)
+        y, dy = self.pred0[self.channel]
+        out[self.channel] = (y + self._A @ theta[:len(self.knots)], dy)
+        return out
+
+    def late_residuals(self, theta, late):
+        pred = self.predict(theta)
+        return np.concatenate([((pred[c][0] - self.data.y[c]) / self.data.sigma[c])[late[c]] for c in self.data.channels])
+
+    def apogee(self, theta, apogee_of, nominal_apogee):
+        if self.channel != "altitude_agl":
+            return nominal_apogee
+        return nominal_apogee - float(np.sum(theta[:len(self.knots)] * response.G_APOGEE * self.knots**2 / 2))
+
+
+def _candidates(data, tau0, pred0, wts, names):
+    out = {}
+    for n in CORRECTIONS:
+        if (names is None or n in names) and correction_effect(data.model, n).applicable(data.channels, data.brakes_used):
+            out[n] = _ModelCandidate(data, n, tau0, wts)
+    for c in response.CHANNELS:
+        if c in data.channels and (names is None or f"{c}_response" in names):
+            out[f"{c}_response"] = _ResponseCandidate(data, c, tau0, pred0, wts)
+    return out
+
+
 def extension(data: Data, tau0, pred0, ph, fl, masks, apogee_of, meas, err0, ref=None, name=None) -> dict:
-    """Fit, judge and describe the correction localisation points to (the JSON ``extension``).
+    """Fit, judge and describe the correction the residual points to (the JSON ``extension``).
 
     Parameters
     ----------
@@ -265,7 +381,8 @@ def extension(data: Data, tau0, pred0, ph, fl, masks, apogee_of, meas, err0, ref
         ``chi2`` (whole flight), ``k`` (its parameters, the clock's included), ``chi2_late``
         (held-out, summed over the splits), ``abs_err`` (mean held-out |apogee error| [m]).
     name : str, optional
-        The correction to fit (default: :func:`choose`).
+        The correction to fit: ``drag``, ``thrust``, ``brake`` or ``<channel>_response``
+        (default: each that applies, the best by ``chi2 + df ln N``).
 
     Returns
     -------
@@ -273,53 +390,56 @@ def extension(data: Data, tau0, pred0, ph, fl, masks, apogee_of, meas, err0, ref
         The JSON ``extension``: the variable and why, the correction with its 95 % band [-],
         the criteria, held-out figures [m], and whether it is accepted.
     """
+    wts = floor_weights(data, ph, fl) if FLOOR_WEIGHTED else None
+    nom = Evaluator(data, ())
     try:
-        _, shares = choose(data, tau0, None if name is None else [name])
-        if not shares:
+        cands = _candidates(data, tau0, pred0, wts, None if name is None else [name])
+        if not cands:
             return {"status": "no correction applies to this log"}
+        model_names = [n for n in cands if n in CORRECTIONS]
+        shares = choose(data, tau0, model_names)[1] if model_names else {}
         # the screen orders the variables; the regularised fits decide, each charged for its
         # effective degrees of freedom (one linearised step of any of them may remove most of a
         # large residual: the screen alone does not tell drag from thrust)
         fits = {}
-        for c in sorted(shares, key=lambda c: -shares[c]):
-            f = fit_correction(data, correction_effect(data.model, c), tau0)
+        for c in sorted(cands, key=lambda c: -shares.get(c, 0.0)):
+            f = cands[c].fit()
             fits[c] = (f, f[4] + f[5] * math.log(data.n))   # chi-square + df ln N (BIC, noise units)
         chosen = min(fits, key=lambda c: fits[c][1])
-        corr = CORRECTIONS[chosen]
-        eff = correction_effect(data.model, chosen)
+        cand = cands[chosen]
         theta, cov, status, ok, chi2, df = fits[chosen][0]
-        ev = Evaluator(data, (eff,))
-        pred = ev.predict(theta)
+        pred = cand.predict(theta)
+        nominal_apogee = apogee_of(nom, tau0)
     except SolverError as exc:
         return {"status": f"failed: {exc}"}
-    n = eff.k
+    n = len(cand.knots)
     ref_pred = pred0 if ref is None else ref["pred"]
     above, where = localise.explained(data, ref_pred, pred, ph, fl)
     # charged for its degrees of freedom, as the library's effects are (BIC)
-    nom = Evaluator(data, ())
     r_nom, _ = nom.residuals(tau0)
     chi2_ref, k_ref = (float(r_nom @ r_nom), 1) if ref is None else (ref["chi2"], ref["k"])
     s2 = chi2 / max(data.n - df, 1)
     lr = (chi2_ref - chi2) / s2
     charge = max(df - k_ref, 0.0) * math.log(data.n)
-    knots = np.asarray(correction_knots(data.model.cfg, data.model.motor, chosen))
-    grid = np.linspace(knots[0], knots[-1], 25)
-    H = hat_matrix(data.model, chosen, grid)
+    grid = np.linspace(cand.knots[0], cand.knots[-1], 25)
+    H = hat_matrix(cand.knots, grid)
     C = cov[:n, :n]
     band = 1.959964 * np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", H, C, H), 0.0))
-    factor = 1.0 + H @ theta[:n]
+    factor = cand.baseline + H @ theta[:n]
     per = []
     for early, late in masks:
         try:
-            th_e = fit_correction(data, eff, tau0, early, theta)[0]
-            r1, _ = ev.residuals(th_e, late)
+            th_e = cand.fit(early, theta)[0]
+            r1 = cand.late_residuals(th_e, late)
             r0, _ = nom.residuals(tau0, late)
-            ap = apogee_of(ev, th_e)
+            ap = cand.apogee(th_e, apogee_of, nominal_apogee)
         except SolverError as exc:
             return {"status": f"held-out fit failed: {exc}", "variable": chosen}
         per.append({"chi2_late_before": float(r0 @ r0), "chi2_late_after": float(r1 @ r1),
                     "chi2_late_floor": _late_floor_chi2(data, fl, late), "apogee_m": ap,
                     "apogee_error_m": None if meas is None else ap - meas})
+    if isinstance(cand, _ResponseCandidate):
+        cand.fit()   # its sensitivities back on the whole flight
     late = sum(p["chi2_late_after"] for p in per)
     late_ref = sum(p["chi2_late_before"] for p in per) if ref is None else ref["chi2_late"]
     late_floor = sum(p["chi2_late_floor"] for p in per)
@@ -330,23 +450,25 @@ def extension(data: Data, tau0, pred0, ph, fl, masks, apogee_of, meas, err0, ref
                 "heldout_beyond_floor": late_ref - late > late_floor,
                 "heldout_apogee_not_worse": abs_err is None or abs_ref is None or abs_err <= abs_ref}
     accepted = bool(ok and all(criteria.values()))
-    disp = knots * corr.display
-    shape = ", ".join(f"x{1 + w:.3f} at {v:.3g}" for v, w in zip(disp, theta[:n]))
+    disp = cand.knots * cand.display
+    at = cand.baseline + theta[:n]
+    shape = ", ".join((f"x{v:.3f} at {x:.3g}" if cand.baseline == 1.0 else f"{v:.3f} at {x:.3g} s") for x, v in zip(disp, at))
     lead = "no library effect" if ref is None else f"the library's {ref['name']} leaves a structured residual"
     than = "" if ref is None else f" better than {ref['name']}"
-    what = f"a {corr.name} correction against {corr.variable.split(' [')[0]}"
     failed = ", ".join(k.replace("_", " ") for k, v in criteria.items() if not v) or "not converged"
-    summary = (f"{lead}; {what} of this shape explains it{than}: {shape} "
+    summary = (f"{lead}; {cand.what} of this shape explains it{than}: {shape} "
                f"({above:.1f} x the model's accuracy, {where})" if accepted else
-               f"{lead}; {what} does not explain it{than} ({shape}; {above:.2f} x the floor; fails: {failed})")
-    return {"variable": chosen, "against": corr.variable, "quantity": corr.quantity,
-            "screen": shares, "criterion_by_variable": {c: v[1] for c, v in fits.items()}, "reference": "nominal" if ref is None else ref["name"], "accepted": accepted,
-            "summary": summary, "criteria": criteria, "table": corr.table, "column": corr.column,
-            "knots": disp.tolist(), "factor_at_knots": [float(1 + w) for w in theta[:n]],
-            "weights": [float(w) for w in theta[:n]], "grid": (grid * corr.display).tolist(), "factor": factor.tolist(),
+               f"{lead}; {cand.what} does not explain it{than} ({shape}; {above:.2f} x the floor; fails: {failed})")
+    return {"variable": chosen, "against": cand.against, "quantity": cand.quantity, "baseline": cand.baseline,
+            "screen": shares, "criterion_by_variable": {c: v[1] for c, v in fits.items()},
+            "reference": "nominal" if ref is None else ref["name"], "accepted": accepted,
+            "summary": summary, "criteria": criteria, "table": cand.table, "column": cand.column,
+            "knots": disp.tolist(), "factor_at_knots": [float(v) for v in at],
+            "weights": [float(w) for w in theta[:n]], "grid": (grid * cand.display).tolist(), "factor": factor.tolist(),
             "band95": band.tolist(), "above_floor": above, "above_floor_where": where, "status": status,
             "lr": lr, "df": df, "dof_charge": charge, "chi2": chi2, "chi2_reference": chi2_ref,
             "chi2_late": late, "chi2_late_reference": late_ref, "chi2_late_floor": late_floor,
             "clock_offset_s": float(theta[-1]), "heldout": per, "heldout_apogee_error_m": err,
             "heldout_apogee_abs_error_m": abs_err, "heldout_apogee_abs_error_reference_m": abs_ref,
-            "heldout_apogee_error_before_m": err0, "params": dict(zip(eff.params, map(float, theta[:n])))}
+            "heldout_apogee_error_before_m": err0,
+            "params": {f"{chosen}_{i}": float(w) for i, w in enumerate(theta[:n])}}

@@ -123,7 +123,7 @@ def plot_extension(ext, truth=None):
     ax.plot(ext["knots"], ext["factor_at_knots"], "o", color="tab:blue")
     if truth is not None:
         ax.plot(truth[0], truth[1], "--", color="tab:red", label="truth")
-    ax.axhline(1.0, color="0.4", lw=0.8)
+    ax.axhline(ext.get("baseline", 1.0), color="0.4", lw=0.8)
     ax.set_xlabel(ext["against"])
     ax.set_ylabel(f"{ext['quantity']}")
     ax.set_title(("accepted: " if ext["accepted"] else "not accepted: ") + ext["summary"][:90], fontsize=8)
