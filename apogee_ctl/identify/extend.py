@@ -9,7 +9,9 @@ same CasADi expressions the model flies, its sensitivities by forward AD):
 - ``thrust``: the thrust against the motor's clock (knots at fractions
   :data:`apogee_ctl.signals.THRUST_CORR_BURN` of the burn);
 - ``brake``: the brake plates' C_D0 against the deployment angle (knots at fractions
-  :data:`apogee_ctl.signals.BRAKE_CORR_DEPLOY` of full deployment).
+  :data:`apogee_ctl.signals.BRAKE_CORR_DEPLOY` of full deployment);
+- ``<channel>_response``: not the model but a logged channel's own lag, a regularised response
+  over delays (:mod:`~apogee_ctl.identify.response`).
 
 **Which variable.** Localisation's linearised screen (:func:`~apogee_ctl.identify.localise.screen`)
 of each correction against the nominal residual orders them; since one linearised step of any of
@@ -18,9 +20,11 @@ applicable correction is then fitted and the one of least ``chi2 + df ln N`` is 
 
 **The fit.** The weights by the same Levenberg-Marquardt with a smoothness prior (second
 differences of the weights, standard deviation :data:`SMOOTH_SIGMA`) and a ridge towards no
-correction (:data:`RIDGE_SIGMA`), as Morelli and Klein's regularised output-error fits; the
-95 % band from the regularised Gauss-Newton covariance, inflated for correlated residuals; its
-effective degrees of freedom ``trace(J (J^T J + R^T R)^-1 J^T)``.
+correction (:data:`RIDGE_SIGMA`), as Morelli and Klein's regularised output-error fits; each
+sample's error counts the model's accuracy besides the noise (:func:`floor_weights`: the
+correction is not drawn to the phases where the nominal model is itself least exact, the boost's
+accelerometer); the 95 % band from the regularised Gauss-Newton covariance, inflated for
+correlated residuals; its effective degrees of freedom ``trace(J (J^T J + R^T R)^-1 J^T)``.
 
 **Against the library.** The correction competes with the answer it would replace (the library's
 named cause, or the nominal model when none was named) and is accepted only when all hold:
