@@ -510,7 +510,7 @@ def correction_factor(x, knots, weights, table=None, column=None):
     x : float or casadi.SX/MX
         The correction's variable [the unit of ``knots`` and of the table's ``column``].
     knots : sequence of float
-        Knots of the hat functions.
+        Knots of the hat functions [the unit of ``x``].
     weights : sequence
         Their weights [-] (model parameters).
     table : Table, optional
@@ -549,7 +549,7 @@ def correction_knots(cfg, motor, name: str) -> tuple:
     Returns
     -------
     tuple of float
-        The knots.
+        The knots [-, s or rad].
     """
     if name == "drag":
         return tuple(DRAG_CORR_MACH)
@@ -580,7 +580,7 @@ def correction(cfg, motor, name, x, P):
     name : str
         ``drag`` (x: Mach [-]), ``thrust`` (x: the motor's clock [s]) or ``brake`` (x: angle [rad]).
     x : float or casadi.SX/MX
-        The variable.
+        The variable [Mach: -, clock: s, angle: rad].
     P : dict
         Parameter name -> value.
 

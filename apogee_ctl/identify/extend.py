@@ -139,7 +139,7 @@ def hat_matrix(knots, x) -> np.ndarray:
     Parameters
     ----------
     knots : sequence of float
-        Strictly increasing knots (:func:`apogee_ctl.dynamics.correction_knots`).
+        Strictly increasing knots [the variable's unit] (:func:`apogee_ctl.dynamics.correction_knots`).
     x : array_like
         The variable in the knots' unit (Mach [-], the motor's clock [s], angle [rad], delay [s]).
 
@@ -175,7 +175,7 @@ def fit_correction(data: Data, effect: Effect, tau0, mask=None, x0=None, weights
     mask : dict, optional
         ``{channel: boolean mask}`` of the samples used; all when None.
     x0 : array_like, optional
-        Start (weights and clock); no correction at the clock ``tau0`` when None.
+        Start: weights [-] and clock [s]; no correction at the clock ``tau0`` when None.
     weights : dict, optional
         ``{channel: (n,) factor on the weighted residuals}`` (:func:`floor_weights`); 1 when None.
 

@@ -61,7 +61,7 @@ def fit_response(data: Data, channel: str, pred0: dict, prior: np.ndarray, mask=
     pred0 : dict
         The nominal model's predictions (:meth:`~apogee_ctl.identify.fit.Evaluator.predict`).
     prior : ndarray
-        Prior rows ``R`` (the fit minimises ``|r|^2 + |R w|^2``).
+        Prior rows ``R`` [-] (the fit minimises ``|r|^2 + |R w|^2``).
     mask : dict, optional
         ``{channel: boolean mask}`` of the samples used; all when None.
     weights : dict, optional
