@@ -172,3 +172,25 @@ def test_clean_log_leaves_nothing_to_extend(model):
     # (0.08 % of apogee), so no correction is accepted against the nominal model
     ext, _ = _extension_on(model, Hidden(), BRAKE, "drag")
     assert not ext["accepted"], ext["summary"]
+
+
+def test_write_model_writes_the_correction_the_model_reads(model, tmp_path):
+    # reference: the weights as the model's own parameters; --write-model's file must fly the same
+    # flight (apogee to 1e-6) and say in its header what the correction is
+    from types import SimpleNamespace
+
+    from apogee_ctl.cli_identify import write_model
+    from apogee_ctl.config import load_rocket
+    from apogee_ctl.dynamics import FlightModel, correction_knots
+    from apogee_ctl.simulate import simulate
+    w = (0.0, 0.2, 0.03, 0.0)
+    kt = correction_knots(model.cfg, model.motor, "thrust")
+    ext = {"accepted": True, "variable": "thrust", "table": "thrust_correction", "knots": list(kt),
+           "factor_at_knots": [1 + v for v in w], "summary": "no library effect; a thrust correction of this shape explains it"}
+    res = SimpleNamespace(params={}, effects=(), cause="none", extension=ext)
+    write_model(ROCKET, res, tmp_path / "x.toml")
+    text = (tmp_path / "x.toml").read_text()
+    assert "thrust correction of this shape" in text
+    rb = simulate(FlightModel.from_config(load_rocket(tmp_path / "x.toml")), compile=False)
+    ra = simulate(model, _p(model, **{f"thrust_corr_{i}": v for i, v in enumerate(w)}), compile=False)
+    assert rb.apogee_agl_m == pytest.approx(ra.apogee_agl_m, rel=1e-6)
