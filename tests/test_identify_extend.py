@@ -149,7 +149,8 @@ def test_the_residual_points_to_the_right_variable(model, case):
     if case == "drag_bump":
         assert int(np.argmax(f)) == 2 and 1.15 <= f[2] <= 1.45 and np.all(np.abs(f[[0, 1, 3]] - 1) < 0.1), f
     if case == "altitude_filter2":
-        delay = float(np.dot(ext["weights"], ext["knots"])) + ext["clock_offset_s"]
+        # model time = log time + clock offset: a log that lags reads the model at an earlier time
+        delay = float(np.dot(ext["weights"], ext["knots"])) - ext["clock_offset_s"]
         assert delay == pytest.approx(0.6, abs=0.2), (ext["weights"], ext["clock_offset_s"])
 
 
