@@ -42,6 +42,7 @@ CASES = {
     "clock_offset": (Hidden(clock_offset_s=0.5), "clock_offset"),
     "drag_bump": (Hidden(drag_bump=(0.3, 0.8, 0.08)), None),
     "brake_saturation": (Hidden(brake_saturation=0.4), None),
+    "drag_bump_07": (Hidden(drag_bump=(0.3, 0.7, 0.08)), None),
     "thrust_hump": (Hidden(thrust_hump=(0.25, 0.4, 0.12)), None),
     "plate_stall": (Hidden(plate_stall_deg=30.0), None, BRAKE_SWEEP),
     "altitude_filter2": (Hidden(altitude_lag2_s=0.3), None),
@@ -120,8 +121,10 @@ def main(argv=None):
         print(f"clean logs: none in {sum(r['ok'] for r in clean)}/{len(clean)}")
     out = [r for r in rows if r["ok"] is None]
     for r in out:
-        print(f"outside the library: {r['case']}: {r['named']}; extension: {r['extension']}; held-out apogee error "
-              f"{r['heldout_before_m']:+.1f} -> {r['extension_heldout_m']} m")
+        ext = r["extension_heldout_m"]
+        print(f"outside the library: {r['case']} s{r['seed']}: {r['named']}; extension: {r['extension']}; held-out apogee "
+              f"error: nominal {r['heldout_before_m']:+.1f} m, library {r['heldout_after_m']:+.1f} m, correction "
+              f"{'-' if ext is None else f'{ext:+.1f}'} m ({'accepted' if r['extension_accepted'] else 'not accepted'})")
     if a.json:
         Path(a.json).write_text(json.dumps(rows, indent=1, default=float))
     return rows
