@@ -568,8 +568,8 @@ CORRECTION_TABLES = {"drag": ("drag_correction", "mach"), "thrust": ("thrust_cor
 
 def correction(cfg, motor, name, x, P):
     """The model's correction ``name`` at ``x`` (:func:`correction_factor` on
-    :func:`correction_knots`, weights ``P[f"{name}_corr_i"]``, and the file's table; the brake
-    table's angle is in degrees).
+    :func:`correction_knots`, the drag's at the parameters ``P[f"drag_knot_i"]``, weights
+    ``P[f"{name}_corr_i"]``, and the file's table; the brake table's angle is in degrees).
 
     Parameters
     ----------
@@ -590,6 +590,8 @@ def correction(cfg, motor, name, x, P):
         The factor [-].
     """
     knots = correction_knots(cfg, motor, name)
+    if name == "drag":   # the drag's knots are parameters: identification may lay them out otherwise
+        knots = [P[f"drag_knot_{i}"] for i in range(len(knots))]
     key, col = CORRECTION_TABLES[name]
     tab = getattr(getattr(cfg, "effects", None), key, None)
     w = [P[f"{name}_corr_{i}"] for i in range(len(knots))]

@@ -76,6 +76,8 @@ PARAMS = (
     Signal("motor_temp_delta", "K", "grain temperature above the thrust curve's: burn time x exp(-sigma_p dT)", 0.0),
 ) + tuple(Signal(f"drag_corr_{i}", "-", f"drag correction: C_A (1 + sum_i w_i hat_i(M)), hat at Mach {m}", 0.0)
                  for i, m in enumerate((0.3, 0.6, 0.8, 0.95))) \
+  + tuple(Signal(f"drag_knot_{i}", "-", f"Mach of the drag correction's knot {i} (its hat functions' layout)", m)
+          for i, m in enumerate((0.3, 0.6, 0.8, 0.95))) \
   + tuple(Signal(f"thrust_corr_{i}", "-", "thrust correction: T (1 + sum_i w_i hat_i(t/t_burn)), hat at "
                  f"{f:.0%} of the burn", 0.0) for i, f in enumerate((0.1, 0.35, 0.6, 0.85))) \
   + tuple(Signal(f"brake_corr_{i}", "-", "brake plate drag correction: C_D0 (1 + sum_i w_i hat_i(theta/theta_max)), "

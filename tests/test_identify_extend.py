@@ -147,7 +147,9 @@ def test_the_residual_points_to_the_right_variable(model, case):
     assert ext["accepted"], ext["summary"]
     f = np.asarray(ext["factor_at_knots"])
     if case == "drag_bump":
-        assert int(np.argmax(f)) == 2 and 1.15 <= f[2] <= 1.45 and np.all(np.abs(f[[0, 1, 3]] - 1) < 0.1), f
+        k = int(np.argmin(np.abs(np.asarray(ext["knots"]) - 0.8)))   # the knot at Mach 0.8
+        others = [i for i in range(len(f)) if i != k]
+        assert int(np.argmax(f)) == k and 1.15 <= f[k] <= 1.45 and np.all(np.abs(f[others] - 1) < 0.1), (ext["knots"], f)
     if case == "altitude_filter2":
         # model time = log time + clock offset: a log that lags reads the model at an earlier time
         delay = float(np.dot(ext["weights"], ext["knots"])) - ext["clock_offset_s"]

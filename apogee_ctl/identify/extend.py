@@ -16,7 +16,9 @@ same CasADi expressions the model flies, its sensitivities by forward AD):
 **Which variable.** Localisation's linearised screen (:func:`~apogee_ctl.identify.localise.screen`)
 of each correction against the nominal residual orders them; since one linearised step of any of
 them may remove most of a large residual (drag and thrust both move the whole altitude), each
-applicable correction is then fitted and the one of least ``chi2 + df ln N`` is judged.
+applicable correction is then fitted and the one of least ``chi2 + df ln N`` is judged. The drag
+is fitted on two knot layouts (the model's, and one between its knots,
+:data:`DRAG_KNOTS_BETWEEN`: four hat functions cannot follow a feature narrower than their spacing).
 
 **The fit.** The weights by the same Levenberg-Marquardt with a smoothness prior (second
 differences of the weights, standard deviation :data:`SMOOTH_SIGMA`) and a ridge towards no
@@ -56,7 +58,7 @@ from .fit import Data, Evaluator, correlation_inflation, gauss_newton
 from . import localise, response
 
 __all__ = ["Correction", "CORRECTIONS", "correction_effect", "hat_matrix", "fit_correction", "choose",
-           "extension", "floor_weights", "SMOOTH_SIGMA", "RIDGE_SIGMA"]
+           "extension", "floor_weights", "SMOOTH_SIGMA", "RIDGE_SIGMA", "DRAG_KNOTS_BETWEEN"]
 
 SMOOTH_SIGMA = 0.15   #: prior standard deviation of a second difference of the knot weights
 RIDGE_SIGMA = 0.5     #: prior standard deviation of a knot weight
@@ -107,7 +109,12 @@ CORRECTIONS = {
 }
 
 
-def correction_effect(model, name: str) -> Effect:
+#: the drag correction's alternative knot layout: between the default's knots (four hat functions
+#: cannot follow a feature narrower than their spacing; the layout that fits better is judged)
+DRAG_KNOTS_BETWEEN = (0.25, 0.5, 0.7, 0.9)
+
+
+def correction_effect(model, name: str, knots=None) -> Effect:
     """The correction ``name`` as an :class:`Effect` of its knot weights (model parameters
     ``{name}_corr_i``).
 
@@ -117,6 +124,8 @@ def correction_effect(model, name: str) -> Effect:
         The rocket.
     name : str
         A key of :data:`CORRECTIONS`.
+    knots : sequence of float, optional
+        The drag correction's Mach knots [-] (model parameters ``drag_knot_i``); the model's when None.
 
     Returns
     -------
@@ -124,12 +133,15 @@ def correction_effect(model, name: str) -> Effect:
         The weights' effect (neutral 0: no correction).
     """
     c = CORRECTIONS[name]
-    n = len(correction_knots(model.cfg, model.motor, name))
+    default = correction_knots(model.cfg, model.motor, name)
+    n = len(default)
+    shift = {} if knots is None else {f"drag_knot_{i}": float(k) - float(model.p_default[model.param_names.index(f"drag_knot_{i}")])
+                                      for i, k in enumerate(knots)}
     return Effect(name=f"{name}_correction", params=tuple(f"{name}_corr_{i}" for i in range(n)), units=("-",) * n,
                   neutral=(0.0,) * n, start=(0.0,) * n, scale=(0.05,) * n, bounds=((-0.8, 2.0),) * n,
                   doc=f"a correction of the {c.quantity} against {c.variable} (piecewise linear factor)",
                   sample=lambda rng: (0.0,) * n, needs_brakes=c.needs_brakes,
-                  model_params=lambda th: {f"{name}_corr_{i}": th[i] for i in range(n)})
+                  model_params=lambda th: {**{f"{name}_corr_{i}": th[i] for i in range(n)}, **shift})
 
 
 def hat_matrix(knots, x) -> np.ndarray:
@@ -282,12 +294,12 @@ class _ModelCandidate:
 
     baseline = 1.0
 
-    def __init__(self, data, name, tau0, wts):
+    def __init__(self, data, name, tau0, wts, knots=None):
         self.data, self.name, self.tau0, self.wts = data, name, tau0, wts
         self.corr = CORRECTIONS[name]
-        self.effect = correction_effect(data.model, name)
+        self.effect = correction_effect(data.model, name, knots)
         self.ev = Evaluator(data, (self.effect,))
-        self.knots = np.asarray(correction_knots(data.model.cfg, data.model.motor, name))
+        self.knots = np.asarray(correction_knots(data.model.cfg, data.model.motor, name) if knots is None else knots)
         self.display = self.corr.display
         self.against, self.quantity, self.table, self.column = (self.corr.variable, self.corr.quantity,
                                                                  self.corr.table, self.corr.column)
@@ -351,6 +363,8 @@ def _candidates(data, tau0, pred0, wts, names):
     for n in CORRECTIONS:
         if (names is None or n in names) and correction_effect(data.model, n).applicable(data.channels, data.brakes_used):
             out[n] = _ModelCandidate(data, n, tau0, wts)
+            if n == "drag":
+                out["drag between"] = _ModelCandidate(data, n, tau0, wts, DRAG_KNOTS_BETWEEN)
     for c in response.CHANNELS:
         if c in data.channels and (names is None or f"{c}_response" in names):
             out[f"{c}_response"] = _ResponseCandidate(data, c, tau0, pred0, wts)
@@ -406,7 +420,7 @@ def extension(data: Data, tau0, pred0, ph, fl, masks, apogee_of, meas, err0, ref
         # effective degrees of freedom (one linearised step of any of them may remove most of a
         # large residual: the screen alone does not tell drag from thrust)
         fits = {}
-        for c in sorted(cands, key=lambda c: -shares.get(c, 0.0)):
+        for c in sorted(cands, key=lambda c: -shares.get(cands[c].name, 0.0)):
             f = cands[c].fit()
             fits[c] = (f, f[4] + f[5] * math.log(data.n))   # chi-square + df ln N (BIC, noise units)
         chosen = min(fits, key=lambda c: fits[c][1])
@@ -438,7 +452,7 @@ def extension(data: Data, tau0, pred0, ph, fl, masks, apogee_of, meas, err0, ref
             r0, _ = nom.residuals(tau0, late)
             ap = cand.apogee(th_e, apogee_of, nominal_apogee)
         except SolverError as exc:
-            return {"status": f"held-out fit failed: {exc}", "variable": chosen}
+            return {"status": f"held-out fit failed: {exc}", "variable": cand.name}
         per.append({"chi2_late_before": float(r0 @ r0), "chi2_late_after": float(r1 @ r1),
                     "chi2_late_floor": _late_floor_chi2(data, fl, late), "apogee_m": ap,
                     "apogee_error_m": None if meas is None else ap - meas})
@@ -463,7 +477,7 @@ def extension(data: Data, tau0, pred0, ph, fl, masks, apogee_of, meas, err0, ref
     summary = (f"{lead}; {cand.what} of this shape explains it{than}: {shape} "
                f"({above:.1f} x the model's accuracy, {where})" if accepted else
                f"{lead}; {cand.what} does not explain it{than} ({shape}; {above:.2f} x the floor; fails: {failed})")
-    return {"variable": chosen, "against": cand.against, "quantity": cand.quantity, "baseline": cand.baseline,
+    return {"variable": cand.name, "layout": chosen, "against": cand.against, "quantity": cand.quantity, "baseline": cand.baseline,
             "screen": shares, "criterion_by_variable": {c: v[1] for c, v in fits.items()},
             "reference": "nominal" if ref is None else ref["name"], "accepted": accepted,
             "summary": summary, "criteria": criteria, "table": cand.table, "column": cand.column,
@@ -475,4 +489,4 @@ def extension(data: Data, tau0, pred0, ph, fl, masks, apogee_of, meas, err0, ref
             "clock_offset_s": float(theta[-1]), "heldout": per, "heldout_apogee_error_m": err,
             "heldout_apogee_abs_error_m": abs_err, "heldout_apogee_abs_error_reference_m": abs_ref,
             "heldout_apogee_error_before_m": err0,
-            "params": {f"{chosen}_{i}": float(w) for i, w in enumerate(theta[:n])}}
+            "params": {f"{cand.name}_{i}": float(w) for i, w in enumerate(theta[:n])}}
