@@ -132,22 +132,27 @@ def test_thrust_hump_found_by_the_thrust_correction(model):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("case", ["drag_bump", "thrust_hump", "altitude_filter2"])
+@pytest.mark.parametrize("case", ["drag_bump", "drag_bump_07", "thrust_hump", "altitude_filter2"])
 def test_the_residual_points_to_the_right_variable(model, case):
     # reference: the independent simulator's hidden effect, none in the library: a +30 % drag bump
     # at Mach 0.8 (the drag correction: largest at the Mach 0.8 knot, x1.15-1.45, the truth 1.30,
-    # within 0.1 of 1 elsewhere), the thrust hump (the thrust correction), a second-order filter
+    # within 0.1 of 1 elsewhere; at Mach 0.7, between the model's knots: the layout between them,
+    # largest at its Mach 0.7 knot), the thrust hump (the thrust correction), a second-order filter
     # of 2 x 0.3 s on the logged altitude (the altitude's response: its mean delay with the clock
     # offset 0.6 s +- 0.2); each accepted against the nominal model, every variable fitted
-    hidden = {"drag_bump": Hidden(drag_bump=(0.3, 0.8, 0.08)), "thrust_hump": Hidden(thrust_hump=(0.25, 0.4, 0.12)),
+    hidden = {"drag_bump": Hidden(drag_bump=(0.3, 0.8, 0.08)), "drag_bump_07": Hidden(drag_bump=(0.3, 0.7, 0.08)),
+              "thrust_hump": Hidden(thrust_hump=(0.25, 0.4, 0.12)),
               "altitude_filter2": Hidden(altitude_lag2_s=0.3)}[case]
     ext, tr = _extension_on(model, hidden, BRAKE)
-    want = {"drag_bump": "drag", "thrust_hump": "thrust", "altitude_filter2": "altitude_agl_response"}[case]
+    want = {"drag_bump": "drag", "drag_bump_07": "drag", "thrust_hump": "thrust",
+            "altitude_filter2": "altitude_agl_response"}[case]
     assert ext["variable"] == want, ext["criterion_by_variable"]
     assert ext["accepted"], ext["summary"]
     f = np.asarray(ext["factor_at_knots"])
-    if case == "drag_bump":
-        k = int(np.argmin(np.abs(np.asarray(ext["knots"]) - 0.8)))   # the knot at Mach 0.8
+    if case.startswith("drag_bump"):
+        m0 = 0.8 if case == "drag_bump" else 0.7
+        k = int(np.argmin(np.abs(np.asarray(ext["knots"]) - m0)))   # the knot at the bump's Mach
+        assert abs(ext["knots"][k] - m0) < 0.01, ext["knots"]
         others = [i for i in range(len(f)) if i != k]
         assert int(np.argmax(f)) == k and 1.15 <= f[k] <= 1.45 and np.all(np.abs(f[others] - 1) < 0.1), (ext["knots"], f)
     if case == "altitude_filter2":
