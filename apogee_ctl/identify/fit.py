@@ -22,6 +22,7 @@
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import casadi as ca
@@ -225,6 +226,42 @@ def prepare(model: FlightModel, log, dt: float = 0.01, channels=None) -> Data:
                 ap_h, None if ap_t is None else ap_t + t_lo, tuple(notes), dt)
 
 
+MAPS_CACHED = 64  #: effect combinations whose parameter, brake and sensor maps are kept
+_MAPS: OrderedDict = OrderedDict()
+
+
+def _maps(data: Data, effects: tuple, k_eff: int) -> tuple:
+    """The CasADi maps of ``effects`` on ``data``: model parameters, brake angle flown and sensor
+    gains and offsets as functions of theta, with their Jacobians.
+
+    Built once per log and combination (a brake filter is a symbolic recursion over every step
+    of the log, the costliest part of an :class:`Evaluator`) and kept for the last
+    :data:`MAPS_CACHED` combinations.
+    """
+    key = (id(data), tuple(id(e) for e in effects))
+    hit = _MAPS.get(key)
+    if hit is not None and hit[0] is data and all(a is b for a, b in zip(hit[1], effects)):
+        _MAPS.move_to_end(key)
+        return hit[2]
+    th = ca.SX.sym("theta", k_eff)
+    p = model_param_vector(data.model, effects, th)
+    p_fn = ca.Function("p_of_theta", [th], [p, ca.jacobian(p, th)])
+    u = ca.SX(ca.DM(data.u_cmd))
+    for e, te in zip(effects, split_theta(effects, th)):
+        if e.brake_filter is not None:
+            u = e.brake_filter(te, data.u_cmd if u.is_constant() else u, data.t_grid[:-1])
+    u_fn = ca.Function("u_of_theta", [th], [u, ca.jacobian(u, th)])
+    # sensor side: logged = gain * model output + offset, per channel
+    sensor = {}
+    for c, (g, o) in sensor_maps(effects, th).items():
+        g, o = ca.SX(g), ca.SX(o)
+        sensor[c] = ca.Function(f"sensor_{c}", [th], [g, o, ca.jacobian(g, th), ca.jacobian(o, th)])
+    _MAPS[key] = (data, tuple(effects), (p_fn, u_fn, sensor))
+    if len(_MAPS) > MAPS_CACHED:
+        _MAPS.popitem(last=False)
+    return p_fn, u_fn, sensor
+
+
 class Evaluator:
     """Predictions and Jacobians of one combination of effects on one prepared log."""
 
@@ -235,19 +272,7 @@ class Evaluator:
         if self.k_eff > NS:
             raise ValueError(f"at most {NS} effect parameters can be fitted together, got {self.k_eff}")
         m = data.model
-        th = ca.SX.sym("theta", self.k_eff)
-        p = model_param_vector(m, self.effects, th)
-        self._p = ca.Function("p_of_theta", [th], [p, ca.jacobian(p, th)])
-        u = ca.SX(ca.DM(data.u_cmd))
-        for e, te in zip(self.effects, split_theta(self.effects, th)):
-            if e.brake_filter is not None:
-                u = e.brake_filter(te, data.u_cmd if u.is_constant() else u, data.t_grid[:-1])
-        self._u = ca.Function("u_of_theta", [th], [u, ca.jacobian(u, th)])
-        # sensor side: logged = gain * model output + offset, per channel
-        self._sensor = {}
-        for c, (g, o) in sensor_maps(self.effects, th).items():
-            g, o = ca.SX(g), ca.SX(o)
-            self._sensor[c] = ca.Function(f"sensor_{c}", [th], [g, o, ca.jacobian(g, th), ca.jacobian(o, th)])
+        self._p, self._u, self._sensor = _maps(data, self.effects, self.k_eff)
         # on-board filters of logged channels: applied to the prediction after the sensor map
         self._filters, i0 = {}, 0
         for e in self.effects:

@@ -7,9 +7,17 @@ The step is compiled once (:func:`apogee_ctl.compiled.compiled`, cached) and rol
 ``mapaccum`` on the simulator's own time grid (:class:`apogee_ctl.simulate.Stepper`: boost steps
 ending exactly at burnout, then ``dt``), so a rollout at nominal parameters is the simulator's
 flight sample for sample.
+
+A rollout depends only on its inputs ``(p, dP, U, dU)`` (the clock offset and the sensor-side
+effects act after it), and the sweep asks for the same one many times (a fit's start is the
+screening point; a sensor effect's fit rolls out the nominal flight at every iteration; the
+held-out fits start where the whole-flight fit ended): the last :data:`CACHED` are kept, keyed
+by their inputs' bytes, and returned as they were computed (read-only arrays).
 """
 from __future__ import annotations
 
+import hashlib
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import casadi as ca
@@ -23,6 +31,7 @@ __all__ = ["NS", "NS_SIZES", "OBS", "Rollout", "SensitivityRollout", "sensitivit
 
 NS = 4  #: the most parameters fitted together
 NS_SIZES = (1, 2, 4)  #: compiled sensitivity widths (a fit uses the smallest that holds its parameters)
+CACHED = 48  #: rollouts kept per compiled rollout (each a few hundred kB)
 OBS = ("altitude_agl", "vz", "accel_axial", "pressure", "gyro_x", "gyro_y", "gyro_z", "brake_angle")
 
 
@@ -49,6 +58,7 @@ class SensitivityRollout:
         self._x0 = ca.Function("x0_sens", [p], [x0, ca.jacobian(x0, p)])
         self._acc = {}
         self._obs_map = {}
+        self._done = OrderedDict()
 
     def _build_step(self, coast):
         m = self.model
@@ -123,6 +133,23 @@ class SensitivityRollout:
         Rollout
             Grid times [s since ignition], observations (:data:`OBS`) and their derivatives with respect to theta.
         """
+        args = [np.ascontiguousarray(a, dtype=float) for a in (p, dP, U, dU)]
+        h = hashlib.blake2b(repr([a.shape for a in args]).encode(), digest_size=20)
+        for a in args:
+            h.update(a.tobytes())
+        key = h.digest()
+        if key in self._done:
+            self._done.move_to_end(key)
+            return self._done[key]
+        out = self._run(*args)
+        for a in (out.t, out.y, out.dy):
+            a.setflags(write=False)
+        self._done[key] = out
+        if len(self._done) > CACHED:
+            self._done.popitem(last=False)
+        return out
+
+    def _run(self, p, dP, U, dU) -> Rollout:
         m, g, NS = self.model, self.grid, self.ns
         K = U.shape[1]
         nb = min(g.n_boost, K)
@@ -136,11 +163,10 @@ class SensitivityRollout:
                 continue
             key = (coast, n)
             if key not in self._acc:
-                self._acc[key] = self._step[coast].mapaccum("acc", n, 2)
+                self._acc[key] = _Buffered(self._step[coast].mapaccum("acc", n, 2))
             tt = g.time(np.arange(a, b))[None, :]
-            dUc = np.concatenate(list(dU[a:b]), axis=1)
+            dUc = dU[a:b].transpose(1, 0, 2).reshape(m.nu, n * NS)
             X, SS = self._acc[key](x, S, tt, U[:, a:b], dUc, p, dP)
-            X, SS = np.array(X), np.array(SS)
             Xs.append(X.T)
             Ss.append(SS.reshape(m.nx, n, NS).transpose(1, 0, 2))
             x, S = X[:, -1], SS[:, -NS:]
@@ -151,12 +177,40 @@ class SensitivityRollout:
         dUg = np.concatenate([dU, dU[-1:]], axis=0)
         n = len(t)
         if n not in self._obs_map:
-            self._obs_map[n] = self._obs.map(n)
-        y, dy = self._obs_map[n](t[None, :], X.T, np.concatenate(list(Sx), axis=1), Ug,
-                                 np.concatenate(list(dUg), axis=1), p, dP)
-        y = np.array(y).T
-        dy = np.array(dy).reshape(len(OBS), n, NS).transpose(1, 0, 2)
+            self._obs_map[n] = _Buffered(self._obs.map(n))
+        y, dy = self._obs_map[n](t[None, :], X.T, Sx.transpose(1, 0, 2).reshape(m.nx, n * NS), Ug,
+                                 dUg.transpose(1, 0, 2).reshape(m.nu, n * NS), p, dP)
+        y = np.ascontiguousarray(y.T)
+        dy = dy.reshape(len(OBS), n, NS).transpose(1, 0, 2)
         return Rollout(t, y, dy)
+
+
+class _Buffered:
+    """A CasADi function called on numpy arrays through its buffer interface: the inputs and
+    outputs are read and written in place (column-major), without the conversions to and from
+    ``DM`` that cost a fifth of a rollout. An input with fewer columns than the function takes
+    is repeated, as a ``DM`` call would (a mapped function's constant parameters)."""
+
+    def __init__(self, fn: ca.Function):
+        self.fn = fn
+        self.buf, self.eval = fn.buffer()
+        self.shape_in = [(fn.size1_in(i), fn.size2_in(i)) for i in range(fn.n_in())]
+        self.shape_out = [(fn.size1_out(i), fn.size2_out(i)) for i in range(fn.n_out())]
+
+    def __call__(self, *args):
+        cols = []
+        for i, (a, (r, c)) in enumerate(zip(args, self.shape_in)):
+            a = np.asarray(a, dtype=float).reshape(r, -1)
+            if a.shape[1] != c:
+                a = np.tile(a, (1, c // a.shape[1]))
+            a = np.ascontiguousarray(a.T)        # column-major data of a
+            cols.append(a)
+            self.buf.set_arg(i, memoryview(a))
+        outs = [np.empty((c, r)) for r, c in self.shape_out]
+        for i, o in enumerate(outs):
+            self.buf.set_res(i, memoryview(o))
+        self.eval()
+        return [o.T for o in outs]
 
 
 _ROLLOUTS = PerModel("identify.sensitivity_rollout")
