@@ -363,7 +363,7 @@ def run_bench(quick: bool = False, rocket=None, log=print) -> dict:
         out["identify"] = None
         out["notes"].append("--quick: the identification sweep (seconds) skipped, its figure null")
     else:
-        log("identification sweep of a 100 Hz air-brake log ...")
+        log("identification sweep of a 30 s, 100 Hz air-brake log ...")
         out["identify"] = bench_sweep(progress=False, say=lambda *a, **k: None)
 
     out["load_average_end"] = os.getloadavg()[0]
@@ -412,9 +412,9 @@ def format_report(r: dict) -> str:
     i = r.get("identify")
     if i:
         lines.append(f"identify sweep: {i['candidates']} candidate fits on a {i['log_duration_s']:.1f} s 100 Hz log "
-                     f"({i['samples']} samples) {i['sweep_s']:.1f} s = {i['ratio']:.0f}x one simulation "
-                     f"({i['simulate_s'] * 1e3:.1f} ms); {i['per_log_second_s']:.2f} s per log second "
-                     f"(30 s ascent: {30 * i['per_log_second_s']:.1f} s); cause {i['cause']}")
+                     f"({i['samples']} samples) {i['sweep_s']:.1f} s ({i['sweep_cpu_s']:.1f} s CPU) = "
+                     f"{i['ratio']:.0f}x one simulation ({i['simulate_s'] * 1e3:.1f} ms); "
+                     f"{i['per_log_second_s']:.2f} s per log second (goal: < {i['goal_s']:.0f} s); cause {i['cause']}")
     lines += format_fc(r.get("flight_computer") or {})
     hits = sum(c["cache_hit"] for c in r["compile"])
     lines.append(f"compile: {r['compile_s_total']:.2f} s for {len(r['compile'])} functions ({hits} from cache), apart from the medians")

@@ -39,6 +39,9 @@ def add_parser(sub):
     p.add_argument("--floor", metavar="LIST", help="the model's accuracy per channel, RMS in SI units, e.g. "
                    "'altitude_agl=3,accel_axial=0.8' (default: the rocket file's [identify], else the built-in floor)")
     p.add_argument("--no-extension", action="store_true", help="do not fit a correction beyond the library")
+    p.add_argument("--windows", metavar="LIST", help="also identify from each early part of the flight on its own, "
+                   "as shares of the time to apogee, e.g. '0.5,0.6,0.7', and say whether the cause and its values "
+                   "hold across them")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_unstable_option(p)
     return p
@@ -54,6 +57,7 @@ def run(args) -> int:
         bad = [e for e in effects if e not in REGISTRY]
         if bad:
             raise ModelError("command line", "--effects", f"unknown effect {bad[0]!r} (known: {', '.join(REGISTRY)})")
+    fractions = _windows_arg(args.windows) if args.windows else None
     log = log_from_args(args, model.atmosphere)
     for note in log.notes:   # what the reader did to the log (repeated stamps, gravity, descent ...)
         print(f"log: {note}")
@@ -68,8 +72,15 @@ def run(args) -> int:
     res = identify(model, log, effects=effects, progress=not args.no_progress, channels=channels, floor=floor,
                    extend=not args.no_extension)
     _print(res)
+    extra = {}
+    if fractions:
+        from .identify import identify_windows
+        st = identify_windows(model, log, fractions, whole=res, effects=effects, channels=channels, floor=floor,
+                              extend=False)
+        _print_windows(st)
+        extra["windows"] = st.to_json()
     if args.json:
-        write_json(args.json, {**res.to_json(), "warnings": warnings}, default=str)
+        write_json(args.json, {**res.to_json(), **extra, "warnings": warnings}, default=str)
         print(f"wrote {args.json}")
     if args.plot:
         from .plotting.identify import plot_identification
@@ -100,6 +111,28 @@ def _floor_arg(text) -> dict:
         out[name] = v
     return out
 
+
+def _windows_arg(text) -> tuple:
+    out = []
+    for item in text.split(","):
+        try:
+            v = float(item)
+        except ValueError:
+            raise ModelError("command line", "--windows", f"expected shares of the time to apogee, e.g. "
+                                                          f"'0.5,0.6,0.7', found {item.strip()!r}") from None
+        if not 0.0 < v <= 1.0:
+            raise ModelError("command line", "--windows", f"expected a share in (0, 1], found {item.strip()!r}")
+        out.append(v)
+    return tuple(sorted(set(out)))
+
+
+def _print_windows(st):
+    print("fit windows (each identified on its own, the rest of the flight and the apogee held out):")
+    for w in st.windows:
+        vals = ", ".join(f"{k} {v:.4g} [{w.ci95[k][0]:.4g}, {w.ci95[k][1]:.4g}]" for k, v in w.params.items())
+        err = "" if w.apogee_error_m is None else f" ({w.apogee_error_m:+.1f} m)"
+        print(f"  {w.fraction:>4.0%} t < {w.t_end_s:5.2f} s  {w.cause:<28} {vals or '-'}; apogee {w.apogee_m:.1f} m{err}")
+    print(f"windows        {st.verdict}")
 
 
 def _print(res):

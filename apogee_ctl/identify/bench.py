@@ -1,12 +1,19 @@
 """Benchmark of the full candidate sweep: ``python -m apogee_ctl.identify.bench``.
 
-A 100 Hz log (altitude, accelerometer, three gyros, brake command) of the air-brake rocket from
-lift-off to apogee with two hidden effects, through :func:`~apogee_ctl.identify.identify` with its
-progress bar; printed as seconds and as a ratio to one nominal simulation in the same process.
+A 100 Hz log (altitude, accelerometer, three gyros, brake command) from lift-off to apogee of
+a 30 s ascent with two hidden effects, through :func:`~apogee_ctl.identify.identify`; printed
+as seconds (wall and this process's CPU) and as a ratio to one nominal simulation in the same
+process. The rocket is the shipped air-brake rocket with a third of its drag (``drag_scale``
+0.35 in its ``[effects]``: a sleeker, higher-flying airframe of the same motor), so that its
+ascent lasts 30 s, the length the identification is held to (under a minute).
 """
 from __future__ import annotations
 
+import os
 import time
+from dataclasses import replace
+
+import numpy as np
 
 from ..config import load_rocket
 from ..dynamics import FlightModel
@@ -14,17 +21,21 @@ from ..simulate import BrakeSchedule, simulate
 from ..shipped import shipped
 from . import identify, synthetic_log
 
-__all__ = ["bench_sweep"]
+__all__ = ["LOW_DRAG", "bench_sweep"]
+
+LOW_DRAG = 0.35  #: drag of the benchmark's airframe, as a share of the shipped rocket's (a 30 s ascent)
+GOAL_S = 60.0    #: identification of a 30 s, 100 Hz log must take less than this [s]
 
 
 def bench_sweep(model_path=None, progress: bool = True, say=print) -> dict:
-    """Time the sweep; returns ``{"sweep_s", "simulate_s", "ratio", "log_duration_s", "samples",
-    "per_log_second_s", "cause", "candidates"}``.
+    """Time the sweep; returns ``{"sweep_s", "sweep_cpu_s", "simulate_s", "ratio", "log_duration_s",
+    "samples", "per_log_second_s", "cause", "candidates", "goal_s", "load_average"}``.
 
     Parameters
     ----------
     model_path : str or pathlib.Path, optional
-        Rocket file; the shipped ``roro1_airbrakes.toml`` when None.
+        Rocket file; the shipped ``roro1_airbrakes.toml`` when None (its drag then scaled by
+        :data:`LOW_DRAG`; a given file is flown as it is).
     progress : bool
         Show a progress bar over the candidate fits.
     say : callable
@@ -33,31 +44,38 @@ def bench_sweep(model_path=None, progress: bool = True, say=print) -> dict:
     Returns
     -------
     dict
-        ``sweep_s`` [s], ``simulate_s`` [s], ``ratio`` [-], ``log_duration_s`` [s], ``samples``,
-        ``per_log_second_s`` [s/s], ``cause``, ``candidates``.
+        ``sweep_s`` [s] (wall), ``sweep_cpu_s`` [s] (this process), ``simulate_s`` [s],
+        ``ratio`` [-] (sweep over one simulation, the median of 5, both wall), ``log_duration_s`` [s],
+        ``samples``, ``per_log_second_s`` [s/s], ``cause``, ``candidates``, ``goal_s`` [s],
+        ``load_average`` [-] (1 min, at the end).
     """
-    path = model_path or shipped("roro1_airbrakes.toml")
-    model = FlightModel.from_config(load_rocket(path))
-    sched = BrakeSchedule((0.0, 6.0, 6.5, 12.0, 12.5), (0.0, 0.0, 30.0, 30.0, 55.0))
+    cfg = load_rocket(model_path or shipped("roro1_airbrakes.toml"))
+    if model_path is None:
+        cfg = replace(cfg, effects=replace(cfg.effects, drag_scale=LOW_DRAG))
+    model = FlightModel.from_config(cfg)
+    sched = BrakeSchedule((0.0, 10.0, 10.5, 18.0, 18.5), (0.0, 0.0, 20.0, 20.0, 40.0))
     log, _ = synthetic_log(model, {"drag_scale": (1.06,), "brake_lag": (0.3,)}, brake=sched, seed=0)
     identify(model, log, effects=["drag_scale"])          # compile / load the cached code first
-    t0 = time.perf_counter()
     simulate(model, brake=sched)
-    t_sim = time.perf_counter() - t0
-    t0 = time.perf_counter()
+    sims = []
+    for _ in range(5):                                    # the baseline: one simulation, median of 5
+        t0 = time.perf_counter()
+        simulate(model, brake=sched)
+        sims.append(time.perf_counter() - t0)
+    t_sim = float(np.median(sims))
+    t0, c0 = time.perf_counter(), time.process_time()
     res = identify(model, log, progress=progress)
-    t_sweep = time.perf_counter() - t0
+    t_sweep, c_sweep = time.perf_counter() - t0, time.process_time() - c0
     n = sum(len(ch.t) for name, ch in log.channels.items() if name != "brake_angle")
-    out = {"sweep_s": t_sweep, "simulate_s": t_sim, "ratio": t_sweep / t_sim,
+    out = {"sweep_s": t_sweep, "sweep_cpu_s": c_sweep, "simulate_s": t_sim, "ratio": t_sweep / t_sim,
            "log_duration_s": float(log["altitude_agl"].t[-1]), "samples": n, "cause": res.cause,
-           "candidates": len(res.candidates)}
-    # the ascent is all a log holds (identification stops at apogee); rollouts and samples
-    # both grow linearly with its length, so a 30 s ascent costs in proportion
+           "candidates": len(res.candidates), "goal_s": GOAL_S, "load_average": os.getloadavg()[0]}
+    # the ascent is all a log holds (identification stops at apogee)
     out["per_log_second_s"] = t_sweep / out["log_duration_s"]
-    say(f"sweep of {out['candidates']} candidate fits on a {out['log_duration_s']:.1f} s log "
-          f"({n} samples): {t_sweep:.1f} s = {out['ratio']:.0f} x one simulation ({t_sim * 1e3:.1f} ms); "
-          f"cause {res.cause}; {out['per_log_second_s']:.2f} s per second of log, "
-          f"{30 * out['per_log_second_s']:.1f} s for a 30 s ascent (linear)")
+    say(f"sweep of {out['candidates']} candidate fits on a {out['log_duration_s']:.1f} s 100 Hz log "
+        f"({n} samples): {t_sweep:.1f} s wall ({c_sweep:.1f} s CPU, load {out['load_average']:.1f}) = "
+        f"{out['ratio']:.0f} x one simulation ({t_sim * 1e3:.1f} ms); cause {res.cause}; "
+        f"{out['per_log_second_s']:.2f} s per second of log (goal: a 30 s log in < {GOAL_S:.0f} s)")
     return out
 
 

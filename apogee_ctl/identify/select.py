@@ -535,7 +535,8 @@ def _extension(nom: _Nominal, ho: _Heldout, pred1) -> dict:
 
 def identify(model: FlightModel, log, effects=None, split_fractions=(0.5, 0.6, 0.7), progress: bool = False,
              max_pairs: int = 3, dt: float = 0.01, channels=None, max_heldout: int = 3,
-             pair_bases: int = 4, floor: dict | None = None, extend: bool = True) -> Identification:
+             pair_bases: int = 4, floor: dict | None = None, extend: bool = True,
+             fit_until: float | None = None) -> Identification:
     """Find what the nominal simulation gets wrong in ``log`` and which effect explains it.
 
     Parameters
@@ -569,6 +570,9 @@ def identify(model: FlightModel, log, effects=None, split_fractions=(0.5, 0.6, 0
     extend : bool
         When a structured residual above the floor remains, fit the non-parametric drag
         correction against Mach (:mod:`~apogee_ctl.identify.extend`).
+    fit_until : float, optional
+        Fit only the first this share of the time from lift-off to apogee [-], the measured
+        apogee held out (a fit window: :mod:`~apogee_ctl.identify.windows`).
 
     Returns
     -------
@@ -584,6 +588,9 @@ def identify(model: FlightModel, log, effects=None, split_fractions=(0.5, 0.6, 0
 
     t_start = time.perf_counter()
     data = prepare(model, log, dt, channels)
+    if fit_until is not None:
+        from .windows import truncated
+        data = truncated(data, fit_until)
     cands = candidates_for(data, effects)
     bar = tqdm(total=len(cands) + 2 * max_pairs + max_heldout + 1, desc="identify", disable=not progress, leave=False)
     nom = _align_nominal(data, floor)
