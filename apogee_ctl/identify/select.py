@@ -8,6 +8,7 @@ from itertools import combinations
 
 import numpy as np
 from scipy import stats
+from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from ..dynamics import FlightModel
@@ -587,22 +588,26 @@ def identify(model: FlightModel, log, effects=None, split_fractions=(0.5, 0.6, 0
     """
 
     t_start = time.perf_counter()
-    data = prepare(model, log, dt, channels)
-    if fit_until is not None:
-        from .windows import truncated
-        data = truncated(data, fit_until)
-    cands = candidates_for(data, effects)
-    bar = tqdm(total=len(cands) + 2 * max_pairs + max_heldout + 1, desc="identify", disable=not progress, leave=False)
-    nom = _align_nominal(data, floor)
-    bar.update()
-    cands, screen, cols, pruned = _order_candidates(nom, cands)
-    bar.total -= len(pruned)
-    singles = _sweep_singles(nom, cands, bar)
-    cand_s = [_judge(nom, f, nom.chi2_0, 0, len(cands)) for f in singles]
-    pairs, ranked = _pair_stage(nom, singles, cand_s, cols, max_pairs, pair_bases, bar)
-    ho = _heldout_choice(nom, ranked, split_fractions, max_heldout, bar)
-    bar.close()
-    return _assemble(nom, cands, cand_s, pairs, ho, screen, pruned, floor, extend, t_start)
+    # the linear algebra is of tall, thin matrices (samples x a few parameters): threads of the
+    # BLAS only wait on each other (on a loaded 2-core machine they cost half the sweep's time)
+    with threadpool_limits(limits=1, user_api="blas"):
+        data = prepare(model, log, dt, channels)
+        if fit_until is not None:
+            from .windows import truncated
+            data = truncated(data, fit_until)
+        cands = candidates_for(data, effects)
+        bar = tqdm(total=len(cands) + 2 * max_pairs + max_heldout + 1, desc="identify", disable=not progress,
+                   leave=False)
+        nom = _align_nominal(data, floor)
+        bar.update()
+        cands, screen, cols, pruned = _order_candidates(nom, cands)
+        bar.total -= len(pruned)
+        singles = _sweep_singles(nom, cands, bar)
+        cand_s = [_judge(nom, f, nom.chi2_0, 0, len(cands)) for f in singles]
+        pairs, ranked = _pair_stage(nom, singles, cand_s, cols, max_pairs, pair_bases, bar)
+        ho = _heldout_choice(nom, ranked, split_fractions, max_heldout, bar)
+        bar.close()
+        return _assemble(nom, cands, cand_s, pairs, ho, screen, pruned, floor, extend, t_start)
 
 
 def _assemble(nom: _Nominal, cands, cand_s, pairs, ho: _Heldout, screen, pruned, floor, extend: bool,
