@@ -31,7 +31,7 @@ __all__ = ["NS", "NS_SIZES", "OBS", "Rollout", "SensitivityRollout", "sensitivit
 
 NS = 4  #: the most parameters fitted together
 NS_SIZES = (1, 2, 4)  #: compiled sensitivity widths (a fit uses the smallest that holds its parameters)
-CACHED = 48  #: rollouts kept per compiled rollout (each a few hundred kB)
+CACHED = 16  #: rollouts kept per compiled rollout (each a few hundred kB; the repeats come within a few fits: 16 or 200 kept compute 401 or 383 on NDRT)
 OBS = ("altitude_agl", "vz", "accel_axial", "pressure", "gyro_x", "gyro_y", "gyro_z", "brake_angle")
 
 
