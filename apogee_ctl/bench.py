@@ -414,7 +414,7 @@ def format_report(r: dict) -> str:
         lines.append(f"identify sweep: {i['candidates']} candidate fits on a {i['log_duration_s']:.1f} s 100 Hz log "
                      f"({i['samples']} samples) {i['sweep_s']:.1f} s ({i['sweep_cpu_s']:.1f} s CPU) = "
                      f"{i['ratio']:.0f}x one simulation ({i['simulate_s'] * 1e3:.1f} ms); "
-                     f"{i['per_log_second_s']:.2f} s per log second (goal: < {i['goal_s']:.0f} s); cause {i['cause']}")
+                     f"{i['per_log_second_s']:.2f} s per log second (goal: a 30 s log in < {i['goal_s']:.0f} s); cause {i['cause']}")
     lines += format_fc(r.get("flight_computer") or {})
     hits = sum(c["cache_hit"] for c in r["compile"])
     lines.append(f"compile: {r['compile_s_total']:.2f} s for {len(r['compile'])} functions ({hits} from cache), apart from the medians")
