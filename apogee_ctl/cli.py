@@ -30,11 +30,25 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The parser with every sub-command whose module is present."""
+def build_parser(argv=None) -> argparse.ArgumentParser:
+    """The parser with every sub-command whose module is present.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The command line. When its first word names a sub-command, only that sub-command's module
+        is imported (each pulls in its own machinery: python-control, the report, RocketPy, ...);
+        otherwise (no command, ``--help``, a misspelt command) every one is, so that the usage lists them all.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The parser.
+    """
     parser = _Parser(prog="apogee-ctl", description="Hit a target apogee with air brakes.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    for name in COMMANDS:
+    first = argv[0].replace("-", "_") if argv else None
+    for name in (first,) if first in COMMANDS else COMMANDS:
         try:
             mod = importlib.import_module(f"apogee_ctl.cli_{name}")
         except ModuleNotFoundError as exc:
@@ -58,7 +72,8 @@ def main(argv=None) -> int:
     warnings.showwarning = _show_warning   # a model warning is one line, like an error
     previous = _watch_sigint(console=argv is None)
     try:
-        args = build_parser().parse_args(argv)
+        words = sys.argv[1:] if argv is None else list(argv)
+        args = build_parser(words).parse_args(words)
         check_output_paths(args)         # before any work: a bad --json never costs a whole study
         return int(args._run(args) or 0)
     except (ModelError, SolverError) as exc:
