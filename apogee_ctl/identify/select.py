@@ -18,6 +18,7 @@ from ..signals import CHANNELS
 from ..simulate import simulate
 from .checks import ALIAS_COS, aliases, altimeter_scale_expected, drag_buildup, parallel, residual_oscillations
 from .effects import REGISTRY, Effect
+from .cut import truncated
 from .fit import BRAKE_ON_RAD, Data, Evaluator, Fit, fit_effects, prepare
 from . import localise
 from .rollout import NS
@@ -594,7 +595,6 @@ def identify(model: FlightModel, log, effects=None, split_fractions=(0.5, 0.6, 0
     with threadpool_limits(limits=1, user_api="blas"):
         data = prepare(model, log, dt, channels)
         if fit_until is not None:
-            from .windows import truncated
             data = truncated(data, fit_until)
         cands = candidates_for(data, effects)
         bar = tqdm(total=len(cands) + 2 * max_pairs + max_heldout + 1, desc="identify", disable=not progress,
