@@ -39,6 +39,9 @@ def add_parser(sub):
     p.add_argument("--floor", metavar="LIST", help="the model's accuracy per channel, RMS in SI units, e.g. "
                    "'altitude_agl=3,accel_axial=0.8' (default: the rocket file's [identify], else the built-in floor)")
     p.add_argument("--no-extension", action="store_true", help="do not fit a correction beyond the library")
+    p.add_argument("--windows", metavar="LIST", help="also identify from each early part of the flight on its own, "
+                   "as shares of the time to apogee, e.g. '0.5,0.6,0.7', and say whether the cause and its values "
+                   "hold across them")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_unstable_option(p)
     return p
@@ -54,6 +57,7 @@ def run(args) -> int:
         bad = [e for e in effects if e not in REGISTRY]
         if bad:
             raise ModelError("command line", "--effects", f"unknown effect {bad[0]!r} (known: {', '.join(REGISTRY)})")
+    fractions = _windows_arg(args.windows) if args.windows else None
     log = log_from_args(args, model.atmosphere)
     for note in log.notes:   # what the reader did to the log (repeated stamps, gravity, descent ...)
         print(f"log: {note}")
@@ -68,8 +72,15 @@ def run(args) -> int:
     res = identify(model, log, effects=effects, progress=not args.no_progress, channels=channels, floor=floor,
                    extend=not args.no_extension)
     _print(res)
+    extra = {}
+    if fractions:
+        from .identify import identify_windows
+        st = identify_windows(model, log, fractions, whole=res, effects=effects, channels=channels, floor=floor,
+                              extend=False)
+        _print_windows(st)
+        extra["windows"] = st.to_json()
     if args.json:
-        write_json(args.json, {**res.to_json(), "warnings": warnings}, default=str)
+        write_json(args.json, {**res.to_json(), **extra, "warnings": warnings}, default=str)
         print(f"wrote {args.json}")
     if args.plot:
         from .plotting.identify import plot_identification
@@ -100,6 +111,28 @@ def _floor_arg(text) -> dict:
         out[name] = v
     return out
 
+
+def _windows_arg(text) -> tuple:
+    out = []
+    for item in text.split(","):
+        try:
+            v = float(item)
+        except ValueError:
+            raise ModelError("command line", "--windows", f"expected shares of the time to apogee, e.g. "
+                                                          f"'0.5,0.6,0.7', found {item.strip()!r}") from None
+        if not 0.0 < v <= 1.0:
+            raise ModelError("command line", "--windows", f"expected a share in (0, 1], found {item.strip()!r}")
+        out.append(v)
+    return tuple(sorted(set(out)))
+
+
+def _print_windows(st):
+    print("fit windows (each identified on its own, the rest of the flight and the apogee held out):")
+    for w in st.windows:
+        vals = ", ".join(f"{k} {v:.4g} [{w.ci95[k][0]:.4g}, {w.ci95[k][1]:.4g}]" for k, v in w.params.items())
+        err = "" if w.apogee_error_m is None else f" ({w.apogee_error_m:+.1f} m)"
+        print(f"  {w.fraction:>4.0%} t < {w.t_end_s:5.2f} s  {w.cause:<28} {vals or '-'}; apogee {w.apogee_m:.1f} m{err}")
+    print(f"windows        {st.verdict}")
 
 
 def _print(res):
@@ -143,8 +176,10 @@ def _print(res):
         e = res.extension
         print(f"extension      {e['summary']}")
         if e.get("heldout_apogee_error_m") is not None:
-            print(f"               held-out apogee error {e['heldout_apogee_error_before_m']:+.1f} -> "
-                  f"{e['heldout_apogee_error_m']:+.1f} m")
+            lib = ("" if e.get("reference") in (None, "nominal") else
+                   f", {e['reference']} |{e['heldout_apogee_abs_error_reference_m']:.1f}| m")
+            print(f"               held-out apogee error: nominal {e['heldout_apogee_error_before_m']:+.1f} m{lib}, "
+                  f"correction {e['heldout_apogee_error_m']:+.1f} m ({'accepted' if e['accepted'] else 'not accepted'})")
     for n in res.notes:
         print(f"note: {n}")
 
@@ -164,7 +199,7 @@ def write_model(model_path, res, out_path) -> list[str]:
     ext = getattr(res, "extension", {}) or {}
     names = res.effects
     if ext.get("accepted") and res.effects:
-        notes.append(f"the drag correction explains the log better than {res.cause}: written instead of it")
+        notes.append(f"the {ext['variable']} correction explains the log better than {res.cause}: written instead of it")
         names = ()
     for name in names:
         if name == "mass":
@@ -215,20 +250,22 @@ def write_model(model_path, res, out_path) -> list[str]:
                          "filter the brake command with this time constant")
         else:
             notes.append(f"{name}: no TOML key; parameters {p}")
-    if ext.get("accepted"):
-        old = eff.get("drag_correction")
+    if ext.get("accepted") and ext.get("table") is None:
+        notes.append(f"{ext['variable']}: the sensor's, not the flight's: not in the model; " + ext["summary"])
+    elif ext.get("accepted"):
+        key = ext["table"]
+        old = eff.get(key)
         if old is not None:
-            notes.append("drag_correction: the file's table is replaced by the identified one times the old one at the knots")
+            notes.append(f"{key}: the file's table is replaced by the identified one times the old one at the knots")
         rows = []
-        for m, f in zip(ext["knots_mach"], ext["factor_at_knots"]):
+        for x, f in zip(ext["knots"], ext["factor_at_knots"]):
             f_old = 1.0
             if isinstance(old, list) and old:
-                ms, fs = [r[0] for r in old], [r[1] for r in old]
                 import numpy as np
-                f_old = float(np.interp(m, ms, fs))
-            rows.append([float(m), float(f) * f_old])
-        eff["drag_correction"] = rows
-        notes.append("drag_correction: " + ext["summary"])
+                f_old = float(np.interp(x, [r[0] for r in old], [r[1] for r in old]))
+            rows.append([float(x), float(f) * f_old])
+        eff[key] = rows
+        notes.append(f"{key}: " + ext["summary"])
     if eff:
         data["effects"] = eff
     _absolute_paths(data, base, Path(out_path).resolve().parent)
