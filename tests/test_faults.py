@@ -146,5 +146,7 @@ def test_fault_table_reports_every_scenario():
     print("\n".join(tab.lines()))
     assert {r["scenario"] for r in tab.rows} == set(SCENARIOS)
     for r in tab.rows:
-        assert r["account"]["faults_injected"] == list(SCENARIOS[r["scenario"]].describe()) or r["scenario"] == "none"
+        # a study's account is the union over its flights of each flight's injected faults, listed in
+        # sorted order (flight.results.account_summary); a flight's own account keeps Faults.describe()'s order
+        assert r["account"]["faults_injected"] == sorted(SCENARIOS[r["scenario"]].describe()), r["scenario"]
         assert ("brakes_closed" in r["account"]["modes_flown"]) == (r["scenario"] == "both dead at 9 s")
