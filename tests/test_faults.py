@@ -115,6 +115,21 @@ def test_servo_dead_band_backlash_latency_and_load(roro1_ab):
     assert math.degrees(s.feedback()) == pytest.approx(0.7 * 100.0 * dt)
 
 
+def test_study_account_is_the_union_of_its_flights():
+    """Reference: the definition of a study's account (flight.results.account_summary): the faults
+    injected in any flight, once each and sorted; per kind of event the flights that saw it; per
+    mode the flights that flew it; counts summed; a failed flight (no account) left out."""
+    from apogee_ctl.flight.results import account_summary
+    both = Faults(baro_dead_at_s=9.0, accel_dead_at_s=9.0).describe()
+    a = {"faults_injected": list(both), "faults_seen": [(9.5, "baro dead (no sample for 0.5 s)")],
+         "modes_s": {"full": 9.5, "accel_only": 3.0}, "counts": {"baro_missing": 10}}
+    b = {"faults_injected": ["brake stuck from 8 s"], "faults_seen": [], "modes_s": {"full": 20.0}, "counts": {"baro_missing": 5}}
+    s = account_summary([a, None, b])
+    assert s["faults_injected"] == ["accelerometer dead from 9 s", "baro dead from 9 s", "brake stuck from 8 s"]
+    assert s["flights"] == 2 and s["flights_with_faults_seen"] == 1 and s["faults_seen"] == {"baro dead": 1}
+    assert s["modes_flown"] == {"full": 2, "accel_only": 1} and s["counts"] == {"baro_missing": 15}
+
+
 def test_cli_fault_options_and_their_report(tmp_path, capsys):
     """The fault options reach every closed-loop flight and the JSON says what each controller's
     computer saw; a bad --sensor-death is a one-line error, exit 2."""
