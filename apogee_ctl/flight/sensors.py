@@ -208,7 +208,8 @@ class Sensors:
             + so.baro_sigma_m * noise[0]
         if u01[3] < fa.spike_prob:
             baro += math.copysign(fa.spike_m * (0.25 + 0.75 * u01[4]), u01[5] - 0.5)
-        baro = round(baro / so.baro_quantum_m) * so.baro_quantum_m if so.baro_quantum_m > 0 else baro
+        if so.baro_quantum_m > 0 and math.isfinite(baro):   # a diverged truth reads NaN; the simulator reports it
+            baro = round(baro / so.baro_quantum_m) * so.baro_quantum_m
         if so.accel_lag_s > 0 and self.acc_lagged is not None:
             acc_true = self.acc_lagged + (acc_true - self.acc_lagged) * (1 - math.exp(-dt / so.accel_lag_s))
         self.acc_lagged = acc_true
