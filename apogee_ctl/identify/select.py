@@ -8,6 +8,7 @@ from itertools import combinations
 
 import numpy as np
 from scipy import stats
+from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from ..dynamics import FlightModel
@@ -526,7 +527,7 @@ def _extension(nom: _Nominal, ho: _Heldout, pred1) -> dict:
     def apogee_of(ev_, th):
         g, o = ev_.sensor(th, "altitude_agl")
         return g * _apogee(data, ev_, th).apogee_agl_m + o
-    ref = None if ho.chosen is None else {"name": ho.chosen.name, "pred": pred1,
+    ref = None if ho.chosen is None else {"name": ho.chosen.name, "pred": pred1, "chi2": ho.fit.chi2, "k": ho.fit.k,
                                           "chi2_late": ho.chosen.heldout["chi2_late_after"],
                                           "abs_err": ho.chosen.heldout.get("apogee_abs_error_m")}
     return fit_extension(data, nom.tau0, nom.pred0, nom.phases, nom.floor, ho.masks, apogee_of,
@@ -535,7 +536,8 @@ def _extension(nom: _Nominal, ho: _Heldout, pred1) -> dict:
 
 def identify(model: FlightModel, log, effects=None, split_fractions=(0.5, 0.6, 0.7), progress: bool = False,
              max_pairs: int = 3, dt: float = 0.01, channels=None, max_heldout: int = 3,
-             pair_bases: int = 4, floor: dict | None = None, extend: bool = True) -> Identification:
+             pair_bases: int = 4, floor: dict | None = None, extend: bool = True,
+             fit_until: float | None = None) -> Identification:
     """Find what the nominal simulation gets wrong in ``log`` and which effect explains it.
 
     Parameters
@@ -567,8 +569,12 @@ def identify(model: FlightModel, log, effects=None, split_fractions=(0.5, 0.6, 0
         ``{channel: RMS [SI]}``: the model's accuracy, overriding the defaults and the rocket
         file's ``[identify]`` (:mod:`~apogee_ctl.identify.localise`).
     extend : bool
-        When a structured residual above the floor remains, fit the non-parametric drag
-        correction against Mach (:mod:`~apogee_ctl.identify.extend`).
+        When a structured residual above the floor remains, fit the non-parametric correction
+        localisation points to (drag against Mach, thrust against time, brake drag against
+        angle: :mod:`~apogee_ctl.identify.extend`).
+    fit_until : float, optional
+        Fit only the first this share of the time from lift-off to apogee [-], the measured
+        apogee held out (a fit window: :mod:`~apogee_ctl.identify.windows`).
 
     Returns
     -------
@@ -583,19 +589,26 @@ def identify(model: FlightModel, log, effects=None, split_fractions=(0.5, 0.6, 0
     """
 
     t_start = time.perf_counter()
-    data = prepare(model, log, dt, channels)
-    cands = candidates_for(data, effects)
-    bar = tqdm(total=len(cands) + 2 * max_pairs + max_heldout + 1, desc="identify", disable=not progress, leave=False)
-    nom = _align_nominal(data, floor)
-    bar.update()
-    cands, screen, cols, pruned = _order_candidates(nom, cands)
-    bar.total -= len(pruned)
-    singles = _sweep_singles(nom, cands, bar)
-    cand_s = [_judge(nom, f, nom.chi2_0, 0, len(cands)) for f in singles]
-    pairs, ranked = _pair_stage(nom, singles, cand_s, cols, max_pairs, pair_bases, bar)
-    ho = _heldout_choice(nom, ranked, split_fractions, max_heldout, bar)
-    bar.close()
-    return _assemble(nom, cands, cand_s, pairs, ho, screen, pruned, floor, extend, t_start)
+    # the linear algebra is of tall, thin matrices (samples x a few parameters): threads of the
+    # BLAS only wait on each other (on a loaded 2-core machine they cost half the sweep's time)
+    with threadpool_limits(limits=1, user_api="blas"):
+        data = prepare(model, log, dt, channels)
+        if fit_until is not None:
+            from .windows import truncated
+            data = truncated(data, fit_until)
+        cands = candidates_for(data, effects)
+        bar = tqdm(total=len(cands) + 2 * max_pairs + max_heldout + 1, desc="identify", disable=not progress,
+                   leave=False)
+        nom = _align_nominal(data, floor)
+        bar.update()
+        cands, screen, cols, pruned = _order_candidates(nom, cands)
+        bar.total -= len(pruned)
+        singles = _sweep_singles(nom, cands, bar)
+        cand_s = [_judge(nom, f, nom.chi2_0, 0, len(cands)) for f in singles]
+        pairs, ranked = _pair_stage(nom, singles, cand_s, cols, max_pairs, pair_bases, bar)
+        ho = _heldout_choice(nom, ranked, split_fractions, max_heldout, bar)
+        bar.close()
+        return _assemble(nom, cands, cand_s, pairs, ho, screen, pruned, floor, extend, t_start)
 
 
 def _assemble(nom: _Nominal, cands, cand_s, pairs, ho: _Heldout, screen, pruned, floor, extend: bool,
