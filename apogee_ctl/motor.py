@@ -522,6 +522,15 @@ class Motor:
         return self.eng.time_s[-1]
 
     @property
+    def impulse_centroid_s(self) -> float:
+        """Impulse-weighted mean time of the burn, ``int t F dt / int F dt`` [s] (exact for the
+        linear segments): where a tilt of the curve about it leaves the impulse unchanged."""
+        t, F = np.asarray(self.eng.time_s, float), np.asarray(self._F, float)
+        h = np.diff(t)
+        moment = float(np.sum(h * (F[:-1] * (2 * t[:-1] + t[1:]) + F[1:] * (t[:-1] + 2 * t[1:])) / 6.0))
+        return moment / self.total_impulse_Ns
+
+    @property
     def propellant_mass_kg(self) -> float:
         """Propellant mass before ignition [kg]."""
         return self.eng.propellant_mass_kg

@@ -14,7 +14,10 @@ designer hands over). Its own equations:
 - its own drag: a cubic spline through the C_D table (scipy ``CubicSpline``), brake plates
   ``n q A C_D0 f_bl sin^3(theta)`` with a constant boundary-layer factor f_bl = 0.90;
 - its own motor: the .eng thrust curve read here, linear between points, mass burnt in
-  proportion to the impulse delivered;
+  proportion to the impulse delivered; a burn stretched at the same impulse is ``T(t/s)/s``, a
+  front- or back-loaded one a warp of the burn's clock (same impulse, same burn time);
+- a barometer: the static pressure of its own atmosphere at the rocket's height (the day's air
+  may be warmer than the rocket file says: ``air_temp_delta_K``, which also changes the density);
 - scipy ``solve_ivp`` (DOP853, rtol 1e-9) with terminal events for rail exit and apogee.
 
 Hidden effects (:class:`Hidden`) are implemented here in their own terms (e.g. a brake
@@ -81,6 +84,9 @@ class Hidden:
     thrust_scale: float = 1.0
     thrust_tilt: float = 0.0              # T (1 + k (t / t_burn - 1/2))
     burn_stretch: float = 1.0             # T(t / s) / s: the same impulse over s times the burn
+    thrust_shape: float = 0.0             # the burn's clock warped, w(u) = u + a u (1 - u): the same impulse and
+                                          # burn time, front-loaded for a > 0 (|a| < 1)
+    air_temp_delta_K: float = 0.0         # the day's air warmer than the rocket file's site temperature
     mass_scale: float = 1.0
     brake_lag_s: float = 0.0              # actuator: first-order lag on the command
     brake_exponent: float = 3.0           # plate drag ~ sin^n(theta)
@@ -99,8 +105,8 @@ class Hidden:
 class Atmosphere:
     """Troposphere from the pad's temperature and pressure, constant lapse rate."""
 
-    def __init__(self, rocket: Rocket):
-        self.T0, self.p0, self.h0 = rocket.pad_temperature_K, rocket.pad_pressure_Pa, rocket.pad_elevation_m
+    def __init__(self, rocket: Rocket, temp_delta_K: float = 0.0):
+        self.T0, self.p0, self.h0 = rocket.pad_temperature_K + temp_delta_K, rocket.pad_pressure_Pa, rocket.pad_elevation_m
 
     def state(self, h):
         """(density [kg/m^3], speed of sound [m/s], pressure [Pa]) at ``h`` [m] above the pad."""
@@ -146,14 +152,21 @@ def fly(hidden: Hidden = Hidden(), brake=None, rocket: Rocket = Rocket(), dt_out
     t_burn = t_burn0 * h.burn_stretch
     imp = np.concatenate([[0.0], np.cumsum(0.5 * (Ff[1:] + Ff[:-1]) * np.diff(tf))])
 
+    def warp(t):
+        """(motor-file time, d file time / dt) at time ``t`` since ignition."""
+        u = min(max(t / t_burn, 0.0), 1.0)
+        a = h.thrust_shape
+        return t_burn0 * (u + a * u * (1 - u)), (1 + a * (1 - 2 * u)) / h.burn_stretch
+
     def thrust(t):
         if t < 0 or t >= t_burn:
             return 0.0
-        f = float(np.interp(t / h.burn_stretch, tf, Ff)) / h.burn_stretch
+        tm, rate = warp(t)
+        f = float(np.interp(tm, tf, Ff)) * rate
         return f * h.thrust_scale * (1 + h.thrust_tilt * (t / t_burn - 0.5))
 
     def prop_left(t):
-        frac = float(np.interp(min(t, t_burn) / h.burn_stretch, tf, imp)) / imp[-1]
+        frac = float(np.interp(warp(min(t, t_burn))[0], tf, imp)) / imp[-1]
         return mp * (1 - frac)
 
     tab = np.loadtxt(rocket.drag_file, delimiter=",", skiprows=4)
@@ -164,7 +177,7 @@ def fly(hidden: Hidden = Hidden(), brake=None, rocket: Rocket = Rocket(), dt_out
         a, m0, w = h.drag_bump
         return float(spline(M)) * h.drag_scale * (1 + h.drag_mach_k * M**2) * (1 + a * math.exp(-((M - m0) / w) ** 2))
 
-    atm = Atmosphere(rocket)
+    atm = Atmosphere(rocket, h.air_temp_delta_K)
     aref = math.pi * rocket.diameter_m**2 / 4
     elev = math.radians(rocket.rail_elevation_deg)
     rail_dir = np.array([math.cos(elev), math.sin(elev)])
@@ -225,6 +238,7 @@ def fly(hidden: Hidden = Hidden(), brake=None, rocket: Rocket = Rocket(), dt_out
         spd.append(v)
     b = Y[4] if h.brake_lag_s > 0 else np.array([cmd(tk) for tk in t])
     return {"t": t, "z": Y[1], "vz": Y[3], "speed": np.array(spd), "mach": np.array(mach),
+            "pressure": np.array([atm.state(z)[2] for z in Y[1]]),
             "accel_axial": np.array(acc), "brake_cmd": np.array([cmd(tk) for tk in t]), "brake": b,
             "apogee_m": float(s2.y[1, -1]), "t_apogee_s": t_ap, "t_liftoff_s": t_lo}
 
@@ -249,7 +263,7 @@ def _moving_average(t, y, w):
     return np.where(t - t[0] < 1e-12, y, (c - np.interp(t0, t, c)) / span)
 
 
-NOISE = {"altitude_agl": 0.6, "accel_axial": 0.3}
+NOISE = {"altitude_agl": 0.6, "accel_axial": 0.3, "pressure": 6.0}  # 6 Pa: 0.6 m at the pad
 
 
 def make_log(hidden: Hidden = Hidden(), brake=None, rate_hz: float = 50.0, seed: int = 0,
@@ -270,7 +284,7 @@ def make_log(hidden: Hidden = Hidden(), brake=None, rate_hz: float = 50.0, seed:
     acc = _first_order(t_fine, tr["accel_axial"], h.accel_lag_s) + h.accel_bias
     t_log = np.arange(0.0, t_fine[-1], 1.0 / rate_hz)
     cols = {"time": t_log + h.clock_offset_s}
-    series = {"altitude_agl": alt, "accel_axial": acc}
+    series = {"altitude_agl": alt, "accel_axial": acc, "pressure": tr["pressure"]}
     for c in channels:
         cols[c] = np.interp(t_log, t_fine, series[c]) + rng.normal(0.0, noise.get(c, 0.0), len(t_log))
     cols["brake_angle"] = np.interp(t_log, t_fine, tr["brake_cmd"])
@@ -280,7 +294,7 @@ def make_log(hidden: Hidden = Hidden(), brake=None, rate_hz: float = 50.0, seed:
 def to_flightlog(cols, source="<independent simulator>"):
     """The columns as an :class:`apogee_ctl.flightlog.FlightLog` (the log type only)."""
     from apogee_ctl.flightlog import Channel, FlightLog
-    units = {"altitude_agl": "m", "accel_axial": "m/s^2", "brake_angle": "rad", "vz": "m/s"}
+    units = {"altitude_agl": "m", "accel_axial": "m/s^2", "brake_angle": "rad", "vz": "m/s", "pressure": "Pa"}
     t = np.asarray(cols["time"], float)
     ch = {c: Channel(t.copy(), np.asarray(v, float), units[c]) for c, v in cols.items() if c != "time"}
     return FlightLog(source, ch, 0.0, 0, ())

@@ -22,6 +22,7 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
+from ..dynamics import BURN_STRETCH_MAX
 from ..signals import PARAMS
 
 __all__ = ["GYRO", "Effect", "REGISTRY", "register", "get", "first_order_lag", "sensor_maps", "model_param_vector",
@@ -53,7 +54,8 @@ class Effect:
     doc : str
         One line: what departs from the model.
     model_params : callable, optional
-        ``theta (list of ca.SX) -> dict[str, ca.SX]``: model parameter values.
+        ``theta (list of ca.SX) -> dict[str, ca.SX]``: model parameter values (``(theta, model)``
+        when ``extra["of_model"]``: values that depend on the rocket, e.g. its motor's curve).
     brake_filter : callable, optional
         ``(theta, u_cmd [rad] (ca.DM, N), t [s] (N,)) -> u_flown (ca.SX, N)``.
     sensor : callable, optional
@@ -64,6 +66,12 @@ class Effect:
         least one channel of it (e.g. ``(("accel_axial",),)``).
     needs_brakes : bool
         Only a candidate when the log shows the brakes deployed.
+    extra : dict
+        Further doors, read by :mod:`~apogee_ctl.identify.fit`: ``"filter"`` (channel, kind) an
+        on-board filter of a logged channel; ``"long_burn"`` the thrust may outlast the file's burn;
+        ``"pressure_height_scale"`` ``(theta, model) -> s``: the logged pressure at height h is the
+        model atmosphere's at ``h s``; ``"of_model"`` ``model_params`` takes the model too;
+        ``"fit"`` keywords of its single fit (:func:`~apogee_ctl.identify.fit.fit_effects`).
     sample : callable
         ``rng -> tuple of float``: a random realistic value (hidden-effect tests, demos).
     """
@@ -249,6 +257,27 @@ def _misalign_params(th):
     return {"thrust_misalign": ca.sqrt(th[0] ** 2 + th[1] ** 2), "thrust_misalign_azimuth": ca.atan2(th[1], th[0])}
 
 
+def _same_impulse_tilt(th, model):
+    # the model's tilt k (t/t_burn - 1/2) changes the impulse by the factor 1 + k (t_c/t_burn - 1/2)
+    # (t_c the impulse centroid); the thrust scale takes it back: the same impulse, another shape
+    c = model.motor.impulse_centroid_s / model.motor.burn_time_s
+    return {"thrust_tilt": th[0], "thrust_scale": 1.0 / (1.0 + th[0] * (c - 0.5))}
+
+
+def _air_height_scale(th, model):
+    # a troposphere offset by dT throughout: p_day(h) = p_model(h T0 / (T0 + dT)) exactly for a
+    # constant-lapse layer (heights in geopotential), T0 the model's pad temperature
+    t0 = float(model.atmosphere.temperature(0.0))
+    return t0 / (t0 + th[0])
+
+
+def _air_temperature_params(th, model):
+    # the same day's air is thinner: rho_day(h) = s rho_model(h s), s the height scale; to first
+    # order in dT the drag changes by the factor s (the height scale inside rho is ~1 % of the
+    # drag at 3 km for 10 K and is left out)
+    return {"drag_scale": _air_height_scale(th, model)}
+
+
 def _wind_sample(rng):
     speed, heading = rng.uniform(3.0, 8.0), rng.uniform(0, 2 * math.pi)
     return (float(speed * math.sin(heading)), float(speed * math.cos(heading)))
@@ -275,10 +304,19 @@ def _builtin():
                     brake_filter=first_order_lag, needs_brakes=True))
     register(_scalar("thrust_scale", "thrust_scale", "thrust differs by a factor (same propellant)", "-",
                      1.0, 0.03, (0.5, 1.5), 0.04, 0.1))
-    register(_scalar("thrust_tilt", "thrust_tilt",
-                     "the thrust curve tilts against the file: T (1 + k (t/t_burn - 1/2)), more thrust early "
-                     "and less late for k < 0 (a motor that burns off its test curve)", "-",
-                     0.0, 0.1, (-1.5, 1.5), 0.15, 0.4))
+    register(Effect(name="thrust_tilt", params=("thrust_tilt",), units=("-",), neutral=(0.0,), start=(0.0,),
+                    scale=(0.1,), bounds=((-1.5, 1.5),),
+                    doc="the thrust curve is front-loaded (k < 0) or back-loaded (k > 0) at the same impulse: "
+                        "T (1 + k (t/t_burn - 1/2)) / (1 + k (t_c/t_burn - 1/2)), t_c the impulse centroid "
+                        "(a motor that burns off its test curve)",
+                    sample=lambda rng: (_signed(rng, 0.15, 0.4),), model_params=_same_impulse_tilt,
+                    extra={"of_model": True}))
+    register(_scalar("burn_time", "burn_time_scale",
+                     "the motor burns longer (s > 1) or shorter at the same impulse: the thrust curve stretched "
+                     "in time, T(t/s)/s (a cold or hot grain, another batch)", "-",
+                     1.0, 0.03, (0.8, BURN_STRETCH_MAX), 0.06, 0.15,
+                     # the whole curve moves: more iterations than a scale needs
+                     extra={"long_burn": True, "fit": {"max_iter": 30, "max_eval": 60}}))
     register(_scalar("mass", "dry_mass_scale", "the dry mass (and inertia) differs from the file", "-",
                      1.0, 0.03, (0.5, 2.0), 0.05, 0.12))
     register(_scalar("brake_cd0_scale", "brake_cd0_scale", "the brake plates' C_D0 differs by a factor", "-",
@@ -319,6 +357,13 @@ def _builtin():
                         "at another pressure, or a filtered log that starts after lift-off",
                     sample=lambda rng: (_signed(rng, 1.5, 4.0),),
                     sensor=lambda th: {"altitude_agl": (1.0, th[0])}, needs_any=(("altitude_agl",),)))
+    register(Effect(name="air_temperature", params=("air_temp_delta_K",), units=("K",), neutral=(0.0,), start=(0.0,),
+                    scale=(2.0,), bounds=((-40.0, 40.0),),
+                    doc="the day's air is warmer (dT > 0) or colder than the rocket file's site weather: the "
+                        "barometer's pressure falls more slowly with height, and the air is thinner",
+                    sample=lambda rng: (_signed(rng, 5.0, 15.0),), model_params=_air_temperature_params,
+                    needs_any=(("pressure",),),
+                    extra={"of_model": True, "pressure_height_scale": _air_height_scale}))
     register(Effect(name="wind", params=("wind_u", "wind_v"), units=("m/s", "m/s"), neutral=(0.0, 0.0),
                     start=(0.0, 0.0), scale=(2.0, 2.0), bounds=((-30.0, 30.0), (-30.0, 30.0)),
                     doc="a steady wind (east u, north v) the model does not have",
@@ -390,7 +435,8 @@ def model_param_vector(model, effects, theta):
         th = [theta[i + j] for j in range(e.k)]
         i += e.k
         if e.model_params is not None:
-            for name, expr in e.model_params(th).items():
+            values = e.model_params(th, model) if e.extra.get("of_model") else e.model_params(th)
+            for name, expr in values.items():
                 j = model.param_names.index(name)
                 p[j] = p[j] * expr if unit[name] == 1.0 else p[j] + expr
     return ca.vertcat(*p)

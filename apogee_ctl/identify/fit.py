@@ -34,7 +34,7 @@ from .effects import Effect, channel_filter, model_param_vector, sensor_maps, sp
 from .logs import liftoff_time
 from .rollout import NS, OBS, sensitivity_rollout
 
-__all__ = ["FIT_CHANNELS", "PHASES", "BRAKE_ON_RAD", "BRAKE_TOL_RAD", "CLOCK_MAX_S", "CLOCK", "noise_sigma", "Data",
+__all__ = ["FIT_CHANNELS", "PHASES", "BRAKE_ON_RAD", "BRAKE_TOL_RAD", "CLOCK_MAX_S", "CLOCK_WIDE_S", "CLOCK", "noise_sigma", "Data",
            "prepare", "Evaluator", "Fit", "fit_effects", "RHO_MAX", "correlation_inflation", "gauss_newton",
            "chi2_of"]
 
@@ -43,6 +43,7 @@ PHASES = ("rail", "boost", "coast", "braking")
 BRAKE_ON_RAD = math.radians(0.5)  #: brake angle above which a sample counts as braking [rad]
 BRAKE_TOL_RAD = math.radians(0.5)  #: logged brake angles this far outside the range are an error [rad]
 CLOCK_MAX_S = 0.3  #: largest lift-off timing error of a log the fit may absorb [s]
+CLOCK_WIDE_S = 1.5  #: the bound once the nominal fit has reached :data:`CLOCK_MAX_S` (the log's zero is not lift-off) [s]
 CLOCK = "clock_offset_s"  #: name of the nuisance parameter: model time = log time + t_liftoff + offset
 
 
@@ -89,6 +90,7 @@ class Data:
     t_apogee_measured: float | None
     notes: tuple = ()
     dt: float = 0.01        #: RK4 step of the rollout [s]
+    clock_max_s: float = 0.3  #: bound of the fitted clock offset [s] (:data:`CLOCK_MAX_S` unless widened)
 
     @property
     def n(self) -> int:
@@ -125,7 +127,7 @@ def _apogee_of(t, h):
     return float(h[j]), float(t[j])
 
 
-def prepare(model: FlightModel, log, dt: float = 0.01, channels=None) -> Data:
+def prepare(model: FlightModel, log, dt: float = 0.01, channels=None, clock_max_s: float = 0.3) -> Data:
     """Put ``log`` (a :class:`FlightLog`) on the model's clock and estimate its noise;
     ``channels`` restricts the fitted channels (default: all of :data:`FIT_CHANNELS` present).
 
@@ -139,6 +141,8 @@ def prepare(model: FlightModel, log, dt: float = 0.01, channels=None) -> Data:
         RK4 step of the rollout [s].
     channels : sequence of str, optional
         Fitted channels; all of :data:`FIT_CHANNELS` present when None.
+    clock_max_s : float
+        Bound of the clock offset the fits may use [s].
 
     Returns
     -------
@@ -188,7 +192,7 @@ def prepare(model: FlightModel, log, dt: float = 0.01, channels=None) -> Data:
     else:
         t_end = min(t_end, nominal.t_apogee_s - t_lo)
         notes.append("no altitude, pressure or vz channel: the log is fitted up to the nominal apogee time")
-    K = ro.n_steps(t_end + t_lo + CLOCK_MAX_S)
+    K = ro.n_steps(t_end + t_lo + clock_max_s)
     tg = ro.times(K)
     t_d, y_d, sig = {}, {}, {}
     for c in chans:
@@ -222,7 +226,7 @@ def prepare(model: FlightModel, log, dt: float = 0.01, channels=None) -> Data:
         u_cmd = np.clip(np.interp(tg[:-1] - t_lo, np.asarray(b.t, float), bv), 0.0, model.brake_angle_max_rad)
         used = bool(np.any(u_cmd > BRAKE_ON_RAD))
     return Data(model, src, tuple(chans), t_d, y_d, sig, t_lo, K, tg, u_cmd, used,
-                ap_h, None if ap_t is None else ap_t + t_lo, tuple(notes), dt)
+                ap_h, None if ap_t is None else ap_t + t_lo, tuple(notes), dt, clock_max_s)
 
 
 class Evaluator:
@@ -248,19 +252,34 @@ class Evaluator:
         for c, (g, o) in sensor_maps(self.effects, th).items():
             g, o = ca.SX(g), ca.SX(o)
             self._sensor[c] = ca.Function(f"sensor_{c}", [th], [g, o, ca.jacobian(g, th), ca.jacobian(o, th)])
+        # the barometer's air: the logged pressure at height h is the model atmosphere's at h * s(theta)
+        self._height_scale = None
+        for e, te in zip(self.effects, split_theta(self.effects, th)):
+            if "pressure_height_scale" in e.extra:
+                sc = e.extra["pressure_height_scale"](te, m)
+                self._height_scale = sc if self._height_scale is None else self._height_scale * sc
+        if self._height_scale is not None and "pressure" in data.channels:
+            hs = ca.SX.sym("h")
+            pr = m.atmosphere.pressure(hs)
+            self._pressure = ca.Function("pressure_of_h", [hs], [pr, ca.jacobian(pr, hs)])
+            sc = ca.SX(self._height_scale)
+            self._scale_fn = ca.Function("height_scale", [th], [sc, ca.jacobian(sc, th)])
+        else:
+            self._height_scale = None
         # on-board filters of logged channels: applied to the prediction after the sensor map
         self._filters, i0 = {}, 0
         for e in self.effects:
             if "filter" in e.extra:
                 self._filters.setdefault(e.extra["filter"][0], []).append((e, i0))
             i0 += e.k
-        self.rollout = sensitivity_rollout(m, data.dt, self.k_eff)
+        self.rollout = sensitivity_rollout(m, data.dt, self.k_eff, any(e.extra.get("long_burn") for e in self.effects))
         self._cache = (None, None)
 
     def _spec(self, field_):
         out = [v for e in self.effects for v in getattr(e, field_)]
         if self.clock:
-            out.append({"start": 0.0, "neutral": 0.0, "scale": 0.01, "bounds": (-CLOCK_MAX_S, CLOCK_MAX_S)}[field_])
+            b = self.data.clock_max_s
+            out.append({"start": 0.0, "neutral": 0.0, "scale": 0.01, "bounds": (-b, b)}[field_])
         return out
 
     def names(self):
@@ -407,19 +426,26 @@ class Evaluator:
         tg = d.t_grid
         for c in d.channels:
             j = OBS.index(c)
+            Y, dY = ro.y[:, j], ro.dy[:, j, :self.k_eff]
+            if c == "pressure" and self._height_scale is not None:
+                sc, dsc = (np.array(v, float).ravel() for v in self._scale_fn(te))
+                jh = OBS.index("altitude_agl")
+                z, dz = ro.y[:, jh], ro.dy[:, jh, :self.k_eff]
+                pz, dpz = (np.array(v, float).ravel() for v in self._pressure.map(len(z))(z * sc[0]))
+                Y, dY = pz, dpz[:, None] * (sc[0] * dz + z[:, None] * dsc[None, :])
             tm = d.t[c] + tau
             i = np.clip(np.searchsorted(tg, tm, side="right") - 1, 0, len(tg) - 2)
             h = tg[i + 1] - tg[i]
             w = (tm - tg[i]) / h
-            y = ro.y[i, j] * (1 - w) + ro.y[i + 1, j] * w
-            dy = ro.dy[i, j, :self.k_eff] * (1 - w)[:, None] + ro.dy[i + 1, j, :self.k_eff] * w[:, None]
+            y = Y[i] * (1 - w) + Y[i + 1] * w
+            dy = dY[i] * (1 - w)[:, None] + dY[i + 1] * w[:, None]
             if c in self._sensor:
                 g, o, jg, jo = (np.array(v, float) for v in self._sensor[c](te))
                 g, o = float(g.ravel()[0]), float(o.ravel()[0])
                 dy = g * dy + y[:, None] * jg.ravel()[None, :] + jo.ravel()[None, :]
                 y = g * y + o
             if self.clock:
-                dy = np.column_stack([dy, (ro.y[i + 1, j] - ro.y[i, j]) / h])
+                dy = np.column_stack([dy, (Y[i + 1] - Y[i]) / h])
             for e, i0 in self._filters.get(c, ()):
                 y, dy, dtau = channel_filter(e.extra["filter"][1], float(theta[i0]), d.t[c], y, dy)
                 dy = dy.copy()
@@ -608,7 +634,9 @@ def gauss_newton(fun, x0, lo, hi, scale, max_iter=30, tol=1e-3, max_eval=40):
 
     Converged when the Gauss-Newton decrement ``g^T (J^T J)^-1 g`` (the chi-square a full
     step would still remove) is below ``tol``: the statistically relevant test, unlike a relative
-    cost change, which stops early where the cost is large. Returns
+    cost change, which stops early where the cost is large. When the iterations or the steps run
+    out, a decrement below one unit of chi-square in the fit's residual variance
+    (``max(1, chi2 / (n - k))`` times :func:`correlation_inflation`) also counts as converged. Returns
     ``(theta, r, J, status, converged)``.
 
     Parameters
@@ -640,6 +668,10 @@ def gauss_newton(fun, x0, lo, hi, scale, max_iter=30, tol=1e-3, max_eval=40):
     lam = 0.0
     evals = 1
     for it in range(1, max_iter + 1):
+        # one unit of chi-square in the fit's own residual variance, its correlated residuals counted
+        # as fewer samples (> 1 where the model's accuracy, not the noise, sets the residual): a
+        # decrement below it is nothing the statistics can see
+        unit = max(1.0, cost / max(len(r) - len(th), 1) * correlation_inflation(r, [len(r)]))
         Js = J * scale
         g = Js.T @ r
         # parameters held at a bound by the gradient take no part in the step
@@ -654,7 +686,7 @@ def gauss_newton(fun, x0, lo, hi, scale, max_iter=30, tol=1e-3, max_eval=40):
             return th, r, J, f"converged: Gauss-Newton decrement {dec:.1e} after {it - 1} iterations", True
         for _ in range(12):
             if evals >= max_eval:
-                return th, r, J, f"stopped: {max_eval} model evaluations (decrement {dec:.1e})", False
+                return th, r, J, f"stopped: {max_eval} model evaluations (decrement {dec:.1e})", dec < unit
             evals += 1
             A = Hf + lam * np.diag(np.diag(Hf) + 1e-12)
             step = np.zeros_like(th)
@@ -676,9 +708,9 @@ def gauss_newton(fun, x0, lo, hi, scale, max_iter=30, tol=1e-3, max_eval=40):
                 break
             lam = max(lam * 10, 1e-3)
         else:
-            return th, r, J, f"stopped: no step reduces the cost (decrement {dec:.1e})", dec < 1.0
-    if dec < 1.0:  # less than one unit of chi-square left: statistically nothing more to fit
-        return th, r, J, f"converged: Gauss-Newton decrement {dec:.1e} < 1 after {max_iter} iterations", True
+            return th, r, J, f"stopped: no step reduces the cost (decrement {dec:.1e})", dec < unit
+    if dec < unit:  # less than one unit of chi-square left: statistically nothing more to fit
+        return th, r, J, f"converged: Gauss-Newton decrement {dec:.1e} < {unit:.3g} after {max_iter} iterations", True
     return th, r, J, f"stopped after {max_iter} iterations (decrement {dec:.1e})", False
 
 

@@ -53,7 +53,8 @@ SIGNATURE = {"drag_scale": "scale", "thrust_scale": "scale", "mass": "scale", "a
              "accel_average": "lag",
              "drag_mach": "mach", "brake_mach": "mach",
              "brake_cd_angle": "angle", "brake_exponent": "angle",
-             "accel_bias": "offset", "altimeter_offset": "offset"}
+             "accel_bias": "offset", "altimeter_offset": "offset",
+             "burn_time": "time shift", "thrust_tilt": "other", "air_temperature": "scale"}
 
 
 def floors(data: Data, apogee_m: float, overrides: dict | None = None) -> dict:

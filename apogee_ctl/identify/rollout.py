@@ -16,13 +16,17 @@ import casadi as ca
 import numpy as np
 
 from ..compiled import PerModel, compiled
-from ..dynamics import FlightModel
+from ..dynamics import BURN_STRETCH_MAX, FlightModel
 from ..simulate import rk4, stepper
 
 __all__ = ["NS", "NS_SIZES", "OBS", "Rollout", "SensitivityRollout", "sensitivity_rollout"]
 
 NS = 4  #: the most parameters fitted together
-NS_SIZES = (1, 2, 4)  #: compiled sensitivity widths (a fit uses the smallest that holds its parameters)
+NS_SIZES = (1, 2, 4)
+#: RK4 substeps of the full model beyond the file's burnout (a stretched burn): the thrust's
+#: tail-off then falls inside a step, and at one RK4 step per 0.01 s its impulse would be
+#: integrated with an error that jumps as the burn time moves (a rough cost for the fit)
+LATE_SUBSTEPS = 8  #: compiled sensitivity widths (a fit uses the smallest that holds its parameters)
 OBS = ("altitude_agl", "vz", "accel_axial", "pressure", "gyro_x", "gyro_y", "gyro_z", "brake_angle")
 
 
@@ -39,10 +43,16 @@ class Rollout:
 class SensitivityRollout:
     """Compiled sensitivity steps of one model at one step size (:func:`sensitivity_rollout` keeps one per model)."""
 
-    def __init__(self, model: FlightModel, dt: float = 0.01, ns: int = NS):
+    def __init__(self, model: FlightModel, dt: float = 0.01, ns: int = NS, long_burn: bool = False):
         self.model, self.dt, self.ns = model, dt, ns
         self.grid = stepper(model, dt)
+        # a burn stretched beyond the file's: the full model, in coast steps on the same grid, up to
+        # the longest stretch the model allows (the coast model has no thrust)
+        tb = model.motor.burn_time_s
+        self.n_late = int(np.ceil(tb * (BURN_STRETCH_MAX - 1.0) / dt)) + 1 if long_burn else 0
         self._step = {c: self._build_step(c) for c in (False, True)}
+        if self.n_late:
+            self._step["late"] = self._build_step("late")
         self._obs = self._build_obs()
         p = ca.SX.sym("p", model.np_)
         x0 = model.x0_fn(p)
@@ -52,12 +62,12 @@ class SensitivityRollout:
 
     def _build_step(self, coast):
         m = self.model
-        f = m.f_coast if coast else m.f
-        h = self.dt if coast else self.grid.dt_boost
+        f = m.f if coast in (False, "late") else m.f_coast
+        h = {False: self.grid.dt_boost, True: self.dt, "late": self.dt / LATE_SUBSTEPS}[coast]
         x, t, u, p, xn = rk4(f, m.nx, m.nu, m.np_, h)
         S, dU, dP = ca.SX.sym("S", m.nx, self.ns), ca.SX.sym("dU", m.nu, self.ns), ca.SX.sym("dP", m.np_, self.ns)
         Sn = ca.jtimes(xn, ca.vertcat(x, u, p), ca.vertcat(S, dU, dP))
-        name = f"sens{self.ns}_coast" if coast else f"sens{self.ns}_boost"
+        name = f"sens{self.ns}_" + {False: "boost", True: "coast", "late": "late_burn"}[coast]
         return compiled(ca.Function(name, [x, S, t, u, dU, p, dP], [ca.cse(xn), ca.cse(Sn)]))
 
     def _build_obs(self):
@@ -130,20 +140,22 @@ class SensitivityRollout:
         x = np.array(x0).ravel()
         S = np.array(jx0) @ dP
         Xs, Ss = [x[None]], [S[None]]
-        for coast, a, b in ((False, 0, nb), (True, nb, K)):
-            n = b - a
+        nl = min(nb + self.n_late, K)
+        for coast, a, b in ((False, 0, nb), ("late", nb, nl), (True, nl, K)):
+            sub = LATE_SUBSTEPS if coast == "late" else 1
+            n = (b - a) * sub
             if n <= 0:
                 continue
             key = (coast, n)
             if key not in self._acc:
                 self._acc[key] = self._step[coast].mapaccum("acc", n, 2)
-            tt = g.time(np.arange(a, b))[None, :]
-            dUc = np.concatenate(list(dU[a:b]), axis=1)
-            X, SS = self._acc[key](x, S, tt, U[:, a:b], dUc, p, dP)
-            X, SS = np.array(X), np.array(SS)
+            tt = (g.time(np.repeat(np.arange(a, b), sub)) + np.tile(np.arange(sub), b - a) * (self.dt / sub))[None, :]
+            dUc = np.concatenate([dU[k] for k in range(a, b) for _ in range(sub)], axis=1)
+            X, SS = self._acc[key](x, S, tt, np.repeat(U[:, a:b], sub, axis=1), dUc, p, dP)
+            X, SS = np.array(X)[:, sub - 1::sub], np.array(SS).reshape(m.nx, n, NS)[:, sub - 1::sub, :]
             Xs.append(X.T)
-            Ss.append(SS.reshape(m.nx, n, NS).transpose(1, 0, 2))
-            x, S = X[:, -1], SS[:, -NS:]
+            Ss.append(SS.transpose(1, 0, 2))
+            x, S = X[:, -1], SS[:, -1, :]
         X = np.concatenate(Xs)
         Sx = np.concatenate(Ss)
         t = self.times(K)
@@ -162,8 +174,9 @@ class SensitivityRollout:
 _ROLLOUTS = PerModel("identify.sensitivity_rollout")
 
 
-def sensitivity_rollout(model: FlightModel, dt: float = 0.01, k: int = NS) -> SensitivityRollout:
-    """The cached :class:`SensitivityRollout` of ``model`` wide enough for ``k`` parameters.
+def sensitivity_rollout(model: FlightModel, dt: float = 0.01, k: int = NS, long_burn: bool = False) -> SensitivityRollout:
+    """The cached :class:`SensitivityRollout` of ``model`` wide enough for ``k`` parameters
+    (with ``long_burn``, the full model beyond burnout, for a burn stretched in time).
 
     Parameters
     ----------
@@ -173,6 +186,8 @@ def sensitivity_rollout(model: FlightModel, dt: float = 0.01, k: int = NS) -> Se
         RK4 step [s].
     k : int
         Parameters the sensitivities must hold.
+    long_burn : bool
+        The thrust may last beyond the file's burn time (``burn_time_scale`` fitted).
 
     Returns
     -------
@@ -180,4 +195,5 @@ def sensitivity_rollout(model: FlightModel, dt: float = 0.01, k: int = NS) -> Se
         The cached rollout.
     """
     ns = next(n for n in NS_SIZES if n >= max(k, 1))
-    return _ROLLOUTS.get(model, (dt, ns), lambda: SensitivityRollout(model, dt, ns))
+    key = (dt, ns, "long burn") if long_burn else (dt, ns)
+    return _ROLLOUTS.get(model, key, lambda: SensitivityRollout(model, dt, ns, long_burn))

@@ -337,7 +337,7 @@ def identify(model: FlightModel, log, effects=None, split_fractions=(0.5, 0.6, 0
         return preds[f.name]
     singles = []
     for e in cands:
-        f = fit_effects(data, (e,), x0=np.concatenate([e.start, tau0]))
+        f = fit_effects(data, (e,), x0=np.concatenate([e.start, tau0]), **e.extra.get("fit", {}))
         singles.append(f)
         bar.update()
     n_tests = len(cands)
