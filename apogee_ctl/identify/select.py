@@ -257,6 +257,270 @@ def _check_notes(data: Data, fit: Fit | None, cands, meas, nominal=None, found=N
     return out
 
 
+@dataclass(frozen=True)
+class _Nominal:
+    """The nominal model aligned on the log: what every candidate is judged against."""
+
+    data: Data
+    ev: Evaluator
+    tau0: np.ndarray       #: its fitted clock offset, as a parameter vector
+    pred0: dict            #: its predictions per channel
+    chi2_0: float
+    n: int                 #: fitted samples
+    result: object         #: its simulation (:class:`~apogee_ctl.simulate.SimResult`)
+    floor: dict            #: the model's accuracy per channel [SI]
+    phases: dict           #: the log's phases (:func:`~apogee_ctl.identify.localise.phases`)
+    preds: dict = field(default_factory=dict, compare=False, repr=False)
+
+    def pred_of(self, f: Fit) -> dict:
+        """The predictions of a fit (computed once per candidate)."""
+        if f.name not in self.preds:
+            self.preds[f.name] = Evaluator(self.data, f.effects).predict(f.theta)
+        return self.preds[f.name]
+
+
+def _align_nominal(data: Data, floor: dict | None) -> _Nominal:
+    """The nominal model on its best clock, its simulation, the floor and the log's phases."""
+    nom = Evaluator(data, ())
+    nom_fit = fit_effects(data, ())        # the nominal model, its clock aligned on the log
+    if not nom_fit.success:
+        raise SolverError(f"aligning the nominal model on the log failed: {nom_fit.status}")
+    tau0 = nom_fit.theta
+    nominal_res = _apogee(data, nom, tau0)
+    return _Nominal(data, nom, tau0, nom.predict(tau0), nom_fit.chi2, nom_fit.n, nominal_res,
+                    localise.floors(data, nominal_res.apogee_agl_m, floor),
+                    localise.phases(data, nominal_res.t_rail_exit_s))
+
+
+def _order_candidates(nom: _Nominal, cands) -> tuple[list, dict, dict, list]:
+    """Localisation before fitting: the candidates by the share of the nominal chi-square one
+    linear step removes, without those that cannot reach the floor.
+
+    Returns ``(candidates, screen, columns, pruned names)``.
+    """
+    data, fl = nom.data, nom.floor
+    cols = {}
+    screen = localise.screen(data, cands, nom.tau0, cols)
+    n_min = {c: min(int(m[c].sum()) for m in nom.phases.values() if c in m and m[c].any()) for c in data.channels}
+    least = PRUNE * min(n_min[c] * (fl[c] / data.sigma[c]) ** 2 for c in data.channels)
+    pruned = [e.name for e in cands if screen.get(e.name, 1.0) * nom.chi2_0 < least]
+    kept = sorted([e for e in cands if e.name not in pruned], key=lambda e: -screen.get(e.name, 1.0))
+    return kept, screen, cols, pruned
+
+
+def _sweep_singles(nom: _Nominal, cands, bar) -> list[Fit]:
+    """Each candidate fitted alone (with the clock), from its start and the nominal clock."""
+    singles = []
+    for e in cands:
+        singles.append(fit_effects(nom.data, (e,), x0=np.concatenate([e.start, nom.tau0])))
+        bar.update()
+    return singles
+
+
+def _judge(nom: _Nominal, f: Fit, ref_chi2: float, ref_k: int, tests: int, ref_pred=None) -> Candidate:
+    """A fit as a candidate: its gain over the reference (the nominal, or the best single),
+    the statistical test, and whether it explains more than the model's accuracy."""
+    if not f.success:
+        return Candidate(f.name, tuple(e.name for e in f.effects), f.param_dict(), f.ci_dict(), f.chi2,
+                         float("nan"), float("nan"), float("nan"), 1.0, False, f.status)
+    # an unconverged fit's chi-square is an upper bound: its gain is a lower bound, and it
+    # is never named
+    lr = (ref_chi2 - f.chi2) / max(f.s2, 1e-300)
+    k = f.k - ref_k
+    p, bic, screened = _test(lr, k, nom.n, tests)
+    ok = f.status.startswith("converged") and not _at_bound(f)
+    sig = ok and _test(lr / f.inflation, k, nom.n, tests)[2]
+    # and it must explain more than the model's own accuracy somewhere in the flight
+    try:
+        above, where = localise.explained(nom.data, nom.pred0 if ref_pred is None else ref_pred, nom.pred_of(f),
+                                          nom.phases, nom.floor)
+    except SolverError:
+        above, where = 0.0, ""
+    return Candidate(f.name, tuple(e.name for e in f.effects), f.param_dict(), f.ci_dict(), f.chi2, lr,
+                     lr - 2 * k, bic, p, sig and above > 1.0, f.status, inflation=f.inflation,
+                     screened=screened and ok and above > 1.0, above_floor=above, above_floor_where=where)
+
+
+def _pair_plan(nom: _Nominal, singles, cand_s, order, sig_singles, cols, max_pairs: int, pair_bases: int) -> list:
+    """Which pairs of singles (indices) to fit.
+
+    Every pair among the best few singles that pass the (uncorrected) test (a pair can be far
+    from both of its singles: two effects whose signs cancel in one channel), and for the two
+    best singles, the partners one Gauss-Newton step from the single fit ranks highest (the
+    single can be a stand-in for the true pair's partner). The bases are the best singles of
+    distinct directions: a single whose sensitivity at the nominal is parallel to a better
+    one's (|cos| >= ALIAS_COS: a moving average beside a lag of the same channel) is the same
+    explanation on this log, so it takes no base's place (and a pair of the two could not be
+    fitted apart).
+    """
+    data = nom.data
+    bases = []
+    for i in sig_singles:
+        ci = cols.get(singles[i].name)
+        if ci is None or all(cols.get(singles[j].name) is None or parallel(ci, cols[singles[j].name]) < ALIAS_COS
+                             for j in bases):
+            bases.append(i)
+    plan = list(combinations(bases[:pair_bases], 2))
+    for bi in bases[:2]:
+        best = singles[bi]
+        scores = {}
+        for i in order:
+            if i == bi:
+                continue
+            e2 = singles[i].effects[0]
+            if best.k - 1 + e2.k > NS:
+                continue
+            ev2 = Evaluator(data, best.effects + (e2,))
+            th = np.concatenate([best.theta[:-1], e2.start, best.theta[-1:]])
+            try:
+                r, J = ev2.residuals(th)
+                g = J.T @ r
+                scores[i] = float(r @ r) - float(g @ np.linalg.lstsq(J.T @ J, g, rcond=None)[0])
+            except (SolverError, np.linalg.LinAlgError):
+                continue
+            if not np.isfinite(scores[i]):
+                del scores[i]
+        plan += [(bi, i) for i in sorted(scores, key=scores.get)[:max_pairs]]
+    seen = set()
+    plan = [pq for pq in plan if not (frozenset(pq) in seen or seen.add(frozenset(pq)))]
+    return [(a, b) for a, b in plan if singles[a].k + singles[b].k - 2 <= NS and not (
+        singles[a].name in cols and singles[b].name in cols and
+        parallel(cols[singles[a].name], cols[singles[b].name]) >= ALIAS_COS)]
+
+
+def _pair_stage(nom: _Nominal, singles, cand_s, cols, max_pairs: int, pair_bases: int, bar) -> tuple[list, list]:
+    """Second effects, and the ranked explanations.
+
+    Returns ``(pairs, ranked)``: the fitted pairs as ``(Fit, Candidate)`` and the explanations
+    that may be named, best first (significant pairs, which beat the best single, then singles).
+    """
+    data = nom.data
+    order = sorted(range(len(cand_s)), key=lambda i: -np.nan_to_num(cand_s[i].bic_gain, nan=-np.inf))
+    sig_singles = [i for i in order if cand_s[i].screened]
+    if not sig_singles:
+        return [], []
+    best_single = min((f for f in singles if f.success), key=lambda f: f.chi2, default=None)
+    if localise.excess(data, nom.pred_of(best_single), nom.phases, nom.floor) <= 1.0:
+        # the best single leaves nothing above the model's accuracy anywhere: no pair can beat it
+        # by more than the floor, so none is fitted
+        return [], [(singles[i], cand_s[i]) for i in sig_singles if cand_s[i].significant]
+    plan = _pair_plan(nom, singles, cand_s, order, sig_singles, cols, max_pairs, pair_bases)
+    bar.total = bar.total - 2 * max_pairs + len(plan)
+    bar.refresh()
+    pairs = []
+    for a, b in plan:
+        if cand_s[b].bic_gain > cand_s[a].bic_gain:
+            a, b = b, a
+        base = singles[a]
+        # from the base's fitted values with the partner at its start or, if its own single
+        # fit gained (converged, inside its bounds), at that fit, whichever fits better; with
+        # the budget of a pair: an unconverged pair is reported as such, never named
+        effs = base.effects + singles[b].effects
+        own = [singles[b].theta[:-1]] if cand_s[b].screened else []
+        x0 = _better_start(data, effs, [np.concatenate([base.theta[:-1], p, base.theta[-1:]])
+                                        for p in [singles[b].effects[0].start] + own])
+        f = fit_effects(data, effs, max_iter=PAIR_MAX_ITER, max_eval=PAIR_MAX_EVAL, x0=x0)
+        # judged against the best single of all (the lowest chi-square any single reached)
+        pairs.append((f, _judge(nom, f, best_single.chi2, best_single.k, len(plan), nom.pred_of(best_single))))
+        bar.update()
+    ranked = sorted([(f, c) for f, c in pairs if c.significant], key=lambda fc: -fc[1].bic_gain)
+    ranked += [(singles[i], cand_s[i]) for i in sig_singles if cand_s[i].significant]
+    return pairs, ranked
+
+
+@dataclass(frozen=True)
+class _Heldout:
+    """The held-out test of the ranked explanations and the one it chose."""
+
+    splits: tuple          #: model times of the splits [s]
+    masks: list            #: ``(early, late)`` sample masks per split
+    err0: float | None     #: the nominal's apogee error [m]
+    table: dict            #: per explanation tried: its splits and sums
+    fit: Fit | None        #: the chosen explanation's fit
+    chosen: Candidate | None
+    apogee_error_m: float | None  #: the chosen one's mean held-out apogee error [m]
+    notes: tuple
+
+
+def _heldout_choice(nom: _Nominal, ranked, split_fractions, max_heldout: int, bar) -> _Heldout:
+    """Held-out prediction, from several origins (rolling-origin validation: one split alone is
+    a coin toss on a real flight): fit on the early part, predict the rest and the apogee; the
+    first ranked explanation whose late residuals are smaller in sum and whose apogee error is
+    on average no larger is the cause."""
+    data = nom.data
+    t_ap = data.t_apogee_measured if data.t_apogee_measured is not None else max(data.t[c][-1] for c in data.channels)
+    splits = tuple(data.t_offset + fr * (t_ap - data.t_offset) for fr in split_fractions)
+    masks = [({c: data.t[c] < ts for c in data.channels}, {c: data.t[c] >= ts for c in data.channels}) for ts in splits]
+    meas = data.apogee_measured_m
+    err0 = None if meas is None else nom.result.apogee_agl_m - meas
+    chi2_late0 = []
+    for early, late in masks:
+        r0, _ = nom.ev.residuals(fit_effects(data, (), early, x0=nom.tau0).theta, late)
+        chi2_late0.append(float(r0 @ r0))
+    notes, heldout = [], {}
+    for f, c in ranked[:max_heldout]:
+        ev = Evaluator(data, f.effects)
+        per = []
+        for (early, late), ts, c0 in zip(masks, splits, chi2_late0):
+            fe = fit_effects(data, f.effects, early, x0=f.theta)
+            if not fe.success:
+                per = None
+                heldout[f.name] = {"status": fe.status}
+                break
+            r_late, _ = ev.residuals(fe.theta, late)
+            # compared in the log's frame: the apogee the logged altimeter would read
+            g, o = ev.sensor(fe.theta, "altitude_agl")
+            ap = g * _apogee(data, ev, fe.theta).apogee_agl_m + o
+            per.append({"t_split_s": float(ts - data.t_offset), "params": fe.param_dict(),
+                        "chi2_late_before": c0, "chi2_late_after": float(r_late @ r_late), "apogee_m": ap,
+                        "apogee_error_m": None if meas is None else ap - meas})
+        bar.update()
+        if per is None:
+            continue
+        h = {"splits": per, "chi2_late_before": sum(x["chi2_late_before"] for x in per),
+             "chi2_late_after": sum(x["chi2_late_after"] for x in per),
+             "apogee_m": float(np.mean([x["apogee_m"] for x in per]))}
+        better = h["chi2_late_after"] < h["chi2_late_before"]
+        if err0 is not None:
+            h["apogee_error_m"] = float(np.mean([x["apogee_error_m"] for x in per]))
+            h["apogee_abs_error_m"] = float(np.mean([abs(x["apogee_error_m"]) for x in per]))
+            better = better and h["apogee_abs_error_m"] <= abs(err0) + APOGEE_TOL_M
+        heldout[f.name] = h
+        if better:
+            return _Heldout(splits, masks, err0, heldout, f, Candidate(**{**c.__dict__, "heldout": h}),
+                            h.get("apogee_error_m"), tuple(notes))
+        notes.append(f"{f.name} fits the whole flight but does not predict the held-out part "
+                     f"{'and apogee ' if err0 is not None else ''}better: rejected")
+    return _Heldout(splits, masks, err0, heldout, None, None, None, tuple(notes))
+
+
+def _none_note(nom: _Nominal, cand_s) -> str:
+    """Why no effect is named: the residual is within the model's accuracy."""
+    data, fl, ap0 = nom.data, nom.floor, nom.result.apogee_agl_m
+    within = ", ".join(f"{c} {fl[c]:.3g} {data_units(c)} RMS" for c in data.channels)
+    alt = f", {100 * fl['altitude_agl'] / ap0:.2f} % of apogee" if "altitude_agl" in fl else ""
+    best_c = max((c for c in cand_s if c.above_floor == c.above_floor), key=lambda c: c.above_floor, default=None)
+    return f"none: residual within the model's accuracy ({within}{alt})" + (
+        f"; the best candidate, {best_c.name}, explains {best_c.above_floor:.2f} x the floor "
+        f"({best_c.above_floor_where})" if best_c is not None else "")
+
+
+def _extension(nom: _Nominal, ho: _Heldout, pred1) -> dict:
+    """A structured residual above the model's accuracy left by the answer (the nominal model or
+    the library's cause): the correction beyond the library against it."""
+    from .extend import extension as fit_extension
+    data = nom.data
+
+    def apogee_of(ev_, th):
+        g, o = ev_.sensor(th, "altitude_agl")
+        return g * _apogee(data, ev_, th).apogee_agl_m + o
+    ref = None if ho.chosen is None else {"name": ho.chosen.name, "pred": pred1,
+                                          "chi2_late": ho.chosen.heldout["chi2_late_after"],
+                                          "abs_err": ho.chosen.heldout.get("apogee_abs_error_m")}
+    return fit_extension(data, nom.tau0, nom.pred0, nom.phases, nom.floor, ho.masks, apogee_of,
+                         data.apogee_measured_m, ho.err0, ref)
+
+
 def identify(model: FlightModel, log, effects=None, split_fractions=(0.5, 0.6, 0.7), progress: bool = False,
              max_pairs: int = 3, dt: float = 0.01, channels=None, max_heldout: int = 3,
              pair_bases: int = 4, floor: dict | None = None, extend: bool = True) -> Identification:
@@ -310,224 +574,50 @@ def identify(model: FlightModel, log, effects=None, split_fractions=(0.5, 0.6, 0
     data = prepare(model, log, dt, channels)
     cands = candidates_for(data, effects)
     bar = tqdm(total=len(cands) + 2 * max_pairs + max_heldout + 1, desc="identify", disable=not progress, leave=False)
-    nom = Evaluator(data, ())
-    nom_fit = fit_effects(data, ())        # the nominal model, its clock aligned on the log
-    if not nom_fit.success:
-        raise SolverError(f"aligning the nominal model on the log failed: {nom_fit.status}")
+    nom = _align_nominal(data, floor)
     bar.update()
-    tau0 = nom_fit.theta
-    pred0 = nom.predict(tau0)
-    chi2_0, n = nom_fit.chi2, nom_fit.n
-    # the model's accuracy, and where the nominal residual departs from it (before fitting)
-    nominal_res = _apogee(data, nom, tau0)
-    fl = localise.floors(data, nominal_res.apogee_agl_m, floor)
-    ph = localise.phases(data, nominal_res.t_rail_exit_s)
-    cols = {}
-    screen = localise.screen(data, cands, tau0, cols)
-    n_min = {c: min(int(m[c].sum()) for m in ph.values() if c in m and m[c].any()) for c in data.channels}
-    least = PRUNE * min(n_min[c] * (fl[c] / data.sigma[c]) ** 2 for c in data.channels)
-    pruned = [e.name for e in cands if screen.get(e.name, 1.0) * chi2_0 < least]
-    cands = sorted([e for e in cands if e.name not in pruned], key=lambda e: -screen.get(e.name, 1.0))
+    cands, screen, cols, pruned = _order_candidates(nom, cands)
     bar.total -= len(pruned)
-    preds = {}
-
-    def pred_of(f):
-        if f.name not in preds:
-            preds[f.name] = Evaluator(data, f.effects).predict(f.theta)
-        return preds[f.name]
-    singles = []
-    for e in cands:
-        f = fit_effects(data, (e,), x0=np.concatenate([e.start, tau0]))
-        singles.append(f)
-        bar.update()
-    n_tests = len(cands)
-
-    def as_candidate(f: Fit, ref_chi2, ref_k, tests, ref_pred=None):
-        if not f.success:
-            return Candidate(f.name, tuple(e.name for e in f.effects), f.param_dict(), f.ci_dict(), f.chi2,
-                             float("nan"), float("nan"), float("nan"), 1.0, False, f.status)
-        # an unconverged fit's chi-square is an upper bound: its gain is a lower bound, and it
-        # is never named
-        lr = (ref_chi2 - f.chi2) / max(f.s2, 1e-300)
-        k = f.k - ref_k
-        p, bic, screened = _test(lr, k, n, tests)
-        ok = f.status.startswith("converged") and not _at_bound(f)
-        sig = ok and _test(lr / f.inflation, k, n, tests)[2]
-        # and it must explain more than the model's own accuracy somewhere in the flight
-        try:
-            above, where = localise.explained(data, pred0 if ref_pred is None else ref_pred, pred_of(f), ph, fl)
-        except SolverError:
-            above, where = 0.0, ""
-        return Candidate(f.name, tuple(e.name for e in f.effects), f.param_dict(), f.ci_dict(), f.chi2, lr,
-                         lr - 2 * k, bic, p, sig and above > 1.0, f.status, inflation=f.inflation,
-                         screened=screened and ok and above > 1.0, above_floor=above, above_floor_where=where)
-
-    cand_s = [as_candidate(f, chi2_0, 0, n_tests) for f in singles]
-    order = sorted(range(len(cand_s)), key=lambda i: -np.nan_to_num(cand_s[i].bic_gain, nan=-np.inf))
-    pairs = []
-    sig_singles = [i for i in order if cand_s[i].screened]
-    best_single = min((f for f in singles if f.success), key=lambda f: f.chi2, default=None)
-    if sig_singles and localise.excess(data, pred_of(best_single), ph, fl) <= 1.0:
-        # the best single leaves nothing above the model's accuracy anywhere: no pair can beat it
-        # by more than the floor, so none is fitted
-        ranked = [(singles[i], cand_s[i]) for i in sig_singles if cand_s[i].significant]
-    elif sig_singles:
-        # two effects. Which pairs: every pair among the best few singles that pass the (uncorrected) test (a pair can
-        # be far from both of its singles: two effects whose signs cancel in one channel), and
-        # for the two best singles, the partners one Gauss-Newton step from the single fit ranks
-        # highest (the single can be a stand-in for the true pair's partner)
-        # the bases are the best singles of distinct directions: a single whose sensitivity at the
-        # nominal is parallel to a better one's (|cos| >= ALIAS_COS: a moving average beside a lag
-        # of the same channel) is the same explanation on this log, so it takes no base's place
-        # (and a pair of the two could not be fitted apart)
-        bases = []
-        for i in sig_singles:
-            ci = cols.get(singles[i].name)
-            if ci is None or all(cols.get(singles[j].name) is None or parallel(ci, cols[singles[j].name]) < ALIAS_COS
-                                 for j in bases):
-                bases.append(i)
-        plan = list(combinations(bases[:pair_bases], 2))
-        for bi in bases[:2]:
-            best = singles[bi]
-            scores = {}
-            for i in order:
-                if i == bi:
-                    continue
-                e2 = singles[i].effects[0]
-                if best.k - 1 + e2.k > NS:
-                    continue
-                ev2 = Evaluator(data, best.effects + (e2,))
-                th = np.concatenate([best.theta[:-1], e2.start, best.theta[-1:]])
-                try:
-                    r, J = ev2.residuals(th)
-                    g = J.T @ r
-                    scores[i] = float(r @ r) - float(g @ np.linalg.lstsq(J.T @ J, g, rcond=None)[0])
-                except (SolverError, np.linalg.LinAlgError):
-                    continue
-                if not np.isfinite(scores[i]):
-                    del scores[i]
-            plan += [(bi, i) for i in sorted(scores, key=scores.get)[:max_pairs]]
-        seen = set()
-        plan = [pq for pq in plan if not (frozenset(pq) in seen or seen.add(frozenset(pq)))]
-        plan = [(a, b) for a, b in plan if singles[a].k + singles[b].k - 2 <= NS and not (
-            singles[a].name in cols and singles[b].name in cols and
-            parallel(cols[singles[a].name], cols[singles[b].name]) >= ALIAS_COS)]
-        bar.total = bar.total - 2 * max_pairs + len(plan)
-        bar.refresh()
-        ref = min((f for f in singles if f.success), key=lambda f: f.chi2)
-        for a, b in plan:
-            if cand_s[b].bic_gain > cand_s[a].bic_gain:
-                a, b = b, a
-            base = singles[a]
-            # from the base's fitted values with the partner at its start or, if its own single
-            # fit gained (converged, inside its bounds), at that fit, whichever fits better; with
-            # the budget of a pair: an unconverged pair is reported as such, never named
-            effs = base.effects + singles[b].effects
-            own = [singles[b].theta[:-1]] if cand_s[b].screened else []
-            x0 = _better_start(data, effs, [np.concatenate([base.theta[:-1], p, base.theta[-1:]])
-                                            for p in [singles[b].effects[0].start] + own])
-            f = fit_effects(data, effs, max_iter=PAIR_MAX_ITER, max_eval=PAIR_MAX_EVAL, x0=x0)
-            # judged against the best single of all (the lowest chi-square any single reached)
-            c = as_candidate(f, ref.chi2, ref.k, len(plan), pred_of(ref))
-            pairs.append((f, c))
-            bar.update()
-        # ranked explanations: significant pairs first (they beat the best single), then singles
-        ranked = sorted([(f, c) for f, c in pairs if c.significant], key=lambda fc: -fc[1].bic_gain)
-        ranked += [(singles[i], cand_s[i]) for i in sig_singles if cand_s[i].significant]
-    else:
-        ranked = []
-
-    # held-out prediction, from several origins (rolling-origin validation: one split alone is
-    # a coin toss on a real flight): fit on the early part, predict the rest and the apogee; the
-    # first ranked explanation whose late residuals are smaller in sum and whose apogee error is
-    # on average no larger is the cause
-    t_ap = data.t_apogee_measured if data.t_apogee_measured is not None else max(data.t[c][-1] for c in data.channels)
-    splits = tuple(data.t_offset + fr * (t_ap - data.t_offset) for fr in split_fractions)
-    masks = [({c: data.t[c] < ts for c in data.channels}, {c: data.t[c] >= ts for c in data.channels}) for ts in splits]
-    meas = data.apogee_measured_m
-    err0 = None if meas is None else nominal_res.apogee_agl_m - meas
-    chi2_late0 = []
-    for early, late in masks:
-        r0, _ = nom.residuals(fit_effects(data, (), early, x0=tau0).theta, late)
-        chi2_late0.append(float(r0 @ r0))
-    notes = list(data.notes)
-    heldout = {}
-    chosen_fit, chosen, heldout_after = None, None, None
-    for f, c in ranked[:max_heldout]:
-        ev = Evaluator(data, f.effects)
-        per = []
-        for (early, late), ts, c0 in zip(masks, splits, chi2_late0):
-            fe = fit_effects(data, f.effects, early, x0=f.theta)
-            if not fe.success:
-                per = None
-                heldout[f.name] = {"status": fe.status}
-                break
-            r_late, _ = ev.residuals(fe.theta, late)
-            # compared in the log's frame: the apogee the logged altimeter would read
-            g, o = ev.sensor(fe.theta, "altitude_agl")
-            ap = g * _apogee(data, ev, fe.theta).apogee_agl_m + o
-            per.append({"t_split_s": float(ts - data.t_offset), "params": fe.param_dict(),
-                        "chi2_late_before": c0, "chi2_late_after": float(r_late @ r_late), "apogee_m": ap,
-                        "apogee_error_m": None if meas is None else ap - meas})
-        bar.update()
-        if per is None:
-            continue
-        h = {"splits": per, "chi2_late_before": sum(x["chi2_late_before"] for x in per),
-             "chi2_late_after": sum(x["chi2_late_after"] for x in per),
-             "apogee_m": float(np.mean([x["apogee_m"] for x in per]))}
-        better = h["chi2_late_after"] < h["chi2_late_before"]
-        if err0 is not None:
-            h["apogee_error_m"] = float(np.mean([x["apogee_error_m"] for x in per]))
-            h["apogee_abs_error_m"] = float(np.mean([abs(x["apogee_error_m"]) for x in per]))
-            better = better and h["apogee_abs_error_m"] <= abs(err0) + APOGEE_TOL_M
-        heldout[f.name] = h
-        if better:
-            chosen_fit, chosen = f, Candidate(**{**c.__dict__, "heldout": h})
-            heldout_after = h.get("apogee_error_m")
-            break
-        notes.append(f"{f.name} fits the whole flight but does not predict the held-out part "
-                     f"{'and apogee ' if err0 is not None else ''}better: rejected")
+    singles = _sweep_singles(nom, cands, bar)
+    cand_s = [_judge(nom, f, nom.chi2_0, 0, len(cands)) for f in singles]
+    pairs, ranked = _pair_stage(nom, singles, cand_s, cols, max_pairs, pair_bases, bar)
+    ho = _heldout_choice(nom, ranked, split_fractions, max_heldout, bar)
     bar.close()
+    return _assemble(nom, cands, cand_s, pairs, ho, screen, pruned, floor, extend, t_start)
+
+
+def _assemble(nom: _Nominal, cands, cand_s, pairs, ho: _Heldout, screen, pruned, floor, extend: bool,
+              t_start: float) -> Identification:
+    """The answer: the chosen explanation (or none), its checks, ambiguity, the extension beyond
+    the library, the residuals before and after, and every candidate with its held-out figures."""
+    from .checks import ambiguity_sets
+    from .fit import CLOCK_MAX_S
+    data, fl, nominal_res = nom.data, nom.floor, nom.result
+    chosen = ho.chosen
     significant = chosen is not None
     if significant:
-        ev = Evaluator(data, chosen_fit.effects)
-        theta = chosen_fit.theta
+        ev = Evaluator(data, ho.fit.effects)
+        theta = ho.fit.theta
         after_res = _apogee(data, ev, theta)
         pred1 = ev.predict(theta)
     else:
-        ev, theta, after_res, pred1 = nom, tau0, nominal_res, pred0
-    from .checks import ambiguity_sets
-    found = aliases(data, chosen_fit, cands) if significant else []
-    notes += _check_notes(data, chosen_fit if significant else None, cands, meas, nominal_res, found)
-    ambiguity = ambiguity_sets(data, chosen_fit, cands, cand_s, found) if significant else ()
+        ev, theta, after_res, pred1 = nom.ev, nom.tau0, nominal_res, nom.pred0
+    meas = data.apogee_measured_m
+    notes = list(data.notes) + list(ho.notes)
+    found = aliases(data, ho.fit, cands) if significant else []
+    notes += _check_notes(data, ho.fit if significant else None, cands, meas, nominal_res, found)
+    ambiguity = ambiguity_sets(data, ho.fit, cands, cand_s, found) if significant else ()
     ap0 = nominal_res.apogee_agl_m
     floor_info = {"rms": fl, "apogee_share": {c: v / ap0 for c, v in fl.items() if c == "altitude_agl"},
                   "how": localise.floor_source(data, floor)}
     if not significant:
-        within = ", ".join(f"{c} {fl[c]:.3g} {data_units(c)} RMS" for c in data.channels)
-        alt = f", {100 * fl['altitude_agl'] / ap0:.2f} % of apogee" if "altitude_agl" in fl else ""
-        best_c = max((c for c in cand_s if c.above_floor == c.above_floor), key=lambda c: c.above_floor, default=None)
-        notes.insert(0, f"none: residual within the model's accuracy ({within}{alt})" + (
-            f"; the best candidate, {best_c.name}, explains {best_c.above_floor:.2f} x the floor "
-            f"({best_c.above_floor_where})" if best_c is not None else ""))
+        notes.insert(0, _none_note(nom, cand_s))
     extension = {}
-    # a structured residual above the model's accuracy left by the answer (the nominal model or the
-    # library's cause): try the correction beyond the library against it
-    excess = localise.excess(data, pred1, ph, fl)
-    if extend and excess > 1.0 and "altitude_agl" in data.channels:
-        from .extend import extension as fit_extension
-
-        def apogee_of(ev_, th):
-            g, o = ev_.sensor(th, "altitude_agl")
-            return g * _apogee(data, ev_, th).apogee_agl_m + o
-        ref = None if not significant else {"name": chosen.name, "pred": pred1,
-                                             "chi2_late": chosen.heldout["chi2_late_after"],
-                                             "abs_err": chosen.heldout.get("apogee_abs_error_m")}
-        extension = fit_extension(data, tau0, pred0, ph, fl, masks, apogee_of, meas, err0, ref)
+    if extend and localise.excess(data, pred1, nom.phases, fl) > 1.0 and "altitude_agl" in data.channels:
+        extension = _extension(nom, ho, pred1)
         if extension.get("summary"):
             notes.append(extension["summary"])
     clock = float(theta[-1])
-    from .fit import CLOCK_MAX_S
     if abs(clock) >= CLOCK_MAX_S * (1 - 1e-3):
         notes.append(f"clock offset {clock:+.3f} s is at its bound (+-{CLOCK_MAX_S} s): the log's time zero is not "
                      f"lift-off, or the model is early/late for another reason (a slower burn, a filter lag)")
@@ -535,38 +625,37 @@ def identify(model: FlightModel, log, effects=None, split_fractions=(0.5, 0.6, 0
     notes += [o.describe() for o in oscillations]
     # "before" is the nominal model on its own best clock (the gain is not inflated by a clock
     # chosen for the extended model)
-    u_after = ev.brake(theta)
-    phases = _phase_masks(data, nominal_res, u_after)
-    rb, rpb = _rmse(data, pred0, phases)
+    phases = _phase_masks(data, nominal_res, ev.brake(theta))
+    rb, rpb = _rmse(data, nom.pred0, phases)
     ra, rpa = _rmse(data, pred1, phases)
-    all_c = [Candidate(**{**c.__dict__, "heldout": heldout.get(c.name),
-                          "significant": c.significant and (c.name not in heldout or
+    all_c = [Candidate(**{**c.__dict__, "heldout": ho.table.get(c.name),
+                          "significant": c.significant and (c.name not in ho.table or
                                                             (chosen is not None and c.name == chosen.name))})
              for c in cand_s + [c for _, c in pairs]]
-    localisation = {"phase_rms_before": localise.phase_rms(data, pred0, ph),
-                    "phase_rms_after": localise.phase_rms(data, pred1, ph),
+    localisation = {"phase_rms_before": localise.phase_rms(data, nom.pred0, nom.phases),
+                    "phase_rms_after": localise.phase_rms(data, pred1, nom.phases),
                     "signature": {k: {"share": v[0], "effect": v[1]} for k, v in localise.signatures(screen).items()},
                     "screen": screen, "pruned": pruned}
-    series = {c: {"t": data.t[c] - data.t_offset, "measured": data.y[c], "before": pred0[c][0],
+    series = {c: {"t": data.t[c] - data.t_offset, "measured": data.y[c], "before": nom.pred0[c][0],
                   "after": pred1[c][0], "unit": CHANNELS[c]} for c in data.channels}
     return Identification(
         source=data.source,
-        cause=chosen.name if (chosen is not None and significant) else "none",
-        effects=tuple(chosen.effects) if (chosen is not None and significant) else (),
+        cause=chosen.name if significant else "none",
+        effects=tuple(chosen.effects) if significant else (),
         significant=significant,
         params=chosen.params if significant else {},
         ci95=chosen.ci95 if significant else {},
         noise=dict(data.sigma),
         rmse_before=rb, rmse_after=ra, rmse_phase_before=rpb, rmse_phase_after=rpa,
         apogee_measured_m=meas,
-        apogee_before_m=nominal_res.apogee_agl_m,
+        apogee_before_m=ap0,
         apogee_after_m=after_res.apogee_agl_m,
-        heldout_apogee_error_before_m=err0,
-        heldout_apogee_error_after_m=heldout_after if significant else err0,
-        t_split_s=tuple(float(ts - data.t_offset) for ts in splits),
+        heldout_apogee_error_before_m=ho.err0,
+        heldout_apogee_error_after_m=ho.apogee_error_m if significant else ho.err0,
+        t_split_s=tuple(float(ts - data.t_offset) for ts in ho.splits),
         candidates=tuple(all_c), notes=tuple(notes),
-        sweep_time_s=time.perf_counter() - t_start, clock_offset_s=float(theta[-1]),
-        clock_offset_before_s=float(tau0[-1]), oscillations=oscillations,
+        sweep_time_s=time.perf_counter() - t_start, clock_offset_s=clock,
+        clock_offset_before_s=float(nom.tau0[-1]), oscillations=oscillations,
         apogee_after_as_logged_m=float(np.polyval(ev.sensor(theta, "altitude_agl"), after_res.apogee_agl_m)),
         floor=floor_info, localisation=localisation, ambiguity=tuple(ambiguity), extension=extension,
         series=series)
