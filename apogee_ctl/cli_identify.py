@@ -116,6 +116,9 @@ def _print(res):
               f"{res.apogee_after_m:.1f} m" + (
                   f" (as the log's altimeter reads it: {res.apogee_after_as_logged_m:.1f} m)"
                   if abs(res.apogee_after_as_logged_m - res.apogee_after_m) > 0.05 else ""))
+        if res.apogee_standard_m is not None:
+            print(f"apogee         {res.apogee_measured_m:.1f} m in the site's weather, {res.apogee_standard_m:.1f} m "
+                  "as a standard-atmosphere altimeter reads it (the official reading)")
         print(f"held-out apogee error  {res.heldout_apogee_error_before_m:+.1f} -> "
               f"{res.heldout_apogee_error_after_m:+.1f} m (mean of fits on t < "
               f"{', '.join(f'{t:.1f}' for t in res.t_split_s)} s)")
@@ -187,8 +190,18 @@ def write_model(model_path, res, out_path) -> list[str]:
             eff["drag_mach_k"] = p["drag_mach_k"] + float(eff.get("drag_mach_k", 0.0))
         elif name == "thrust_scale":
             eff["thrust_scale"] = p["thrust_scale"] * float(eff.get("thrust_scale", 1.0))
-        elif name == "thrust_tilt":
-            eff["thrust_tilt"] = p["thrust_tilt"] + float(eff.get("thrust_tilt", 0.0))
+        elif name == "thrust_tilt":   # at the same impulse: the thrust scale that goes with the tilt
+            from .config import load_rocket
+            from .dynamics import build_motor
+            from .identify.effects import same_impulse_scale
+            k = p["thrust_tilt"]
+            eff["thrust_tilt"] = k + float(eff.get("thrust_tilt", 0.0))
+            eff["thrust_scale"] = float(eff.get("thrust_scale", 1.0)) * same_impulse_scale(
+                build_motor(load_rocket(model_path)), k)
+        elif name == "burn_time":
+            eff["burn_time_scale"] = p["burn_time_scale"] * float(eff.get("burn_time_scale", 1.0))
+        elif name == "air_temperature":   # the day's weather, not the rocket's
+            data["site"]["temperature_C"] = float(data["site"].get("temperature_C", 15.0)) + p["air_temp_delta"]
         elif name == "brake_cd0_scale":
             eff["brake_cd0_scale"] = p["brake_cd0_scale"] * float(eff.get("brake_cd0_scale", 1.0))
         elif name == "brake_exponent":

@@ -36,7 +36,7 @@ from .weather import atmosphere_from_site
 
 __all__ = ["CEILING_AGL_M", "EPS_SPEED", "quat_to_dcm", "quat_mul", "normalise_attitude", "quat_rate",
            "rigid_body_rates", "launch_quaternion", "rail_direction", "MassProperties", "mass_properties",
-           "build_motor", "build_atmosphere", "FlightModel", "wind_vector", "pitch_damping", "drag_parts",
+           "build_motor", "build_atmosphere", "day_scale", "day_air", "FlightModel", "wind_vector", "pitch_damping", "drag_parts",
            "static_stability", "TOTAL_TABLE_RAMP",
            "Signal", "STATES", "INPUTS", "PARAMS", "OUTPUTS", "names"]  # the signal tables, re-exported
 
@@ -257,6 +257,40 @@ def build_motor(cfg: RocketConfig) -> Motor:
         eng = dataclasses.replace(eng, propellant_mass_kg=grain.mass_kg,
                                   total_mass_kg=eng.total_mass_kg - eng.propellant_mass_kg + grain.mass_kg)
     return Motor.from_eng(eng, grain)
+
+
+def day_scale(atm, temp_delta):
+    """Height scale ``s = T0 / (T0 + dT)`` of a day whose air is ``temp_delta`` [K] warmer than
+    ``atm`` throughout (T0 its pad temperature [K]): that day's troposphere at height h is ``atm``'s
+    at ``h s`` with temperature divided by s (pressure, and so the hydrostatic balance, the same):
+    exact for a layer of constant lapse rate above the same pad pressure (heights in geopotential)."""
+    t0 = float(atm.temperature(0.0))
+    return t0 / (t0 + temp_delta)
+
+
+def day_air(atm, h, temp_delta, ceiling_agl_m: float | None = None):
+    """The :class:`~apogee_ctl.atmosphere.AirState` at ``h`` [m] above the pad on a day
+    ``temp_delta`` [K] warmer than ``atm`` (:func:`day_scale`); ``atm``'s own at 0 K.
+
+    Parameters
+    ----------
+    atm : Atmosphere
+        The site's atmosphere as the rocket file gives it.
+    h : float or casadi.SX
+        Height above the pad [m].
+    temp_delta : float or casadi.SX
+        The day's air minus the site's [K].
+    ceiling_agl_m : float, optional
+        As in :meth:`~apogee_ctl.atmosphere.Atmosphere.air`.
+
+    Returns
+    -------
+    AirState
+        Temperature, pressure, density, speed of sound, viscosity and gravity at ``h``.
+    """
+    s = day_scale(atm, temp_delta)
+    a = atm.air(h * s, ceiling_agl_m=ceiling_agl_m)
+    return atm.state(a.temperature / s, a.pressure, atm.gravity(h))
 
 
 def build_atmosphere(cfg: RocketConfig):
@@ -502,7 +536,7 @@ def _equations(cfg, geo, motor, atm, t, x, u, p, gusts=False):
     d = geo.diameter
 
     # environment
-    air = atm.air(h, ceiling_agl_m=CEILING_AGL_M)
+    air = day_air(atm, h, P["air_temp_delta"], CEILING_AGL_M)
     rho, a_snd, mu, g = air.density, air.speed_of_sound, air.viscosity, air.gravity
     wind = wind_vector(cfg, h, P, gusts)
 

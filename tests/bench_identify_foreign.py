@@ -19,12 +19,14 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent))
 
-from independent_sim import BRAKE, Hidden, make_log, to_flightlog  # noqa: E402
+from independent_sim import BRAKE, Hidden, fly, make_log, to_flightlog  # noqa: E402
 
+BARO = ("pressure",)  #: a barometer-only log
 #: case -> (hidden effect of the independent simulator, the library's name for it, or None
-#: when the effect is outside the library: then the extension should explain it)
+#: when the effect is outside the library: then the extension should explain it[, channels])
 CASES = {
     "clean": (Hidden(), ""),
+    "clean_baro": (Hidden(), "", BARO),
     "drag_scale": (Hidden(drag_scale=1.10), "drag_scale"),
     "drag_mach": (Hidden(drag_mach_k=0.5), "drag_mach"),
     "thrust_scale": (Hidden(thrust_scale=1.05), "thrust_scale"),
@@ -39,7 +41,8 @@ CASES = {
     "altitude_lag": (Hidden(altitude_lag_s=0.3), "altitude_lag"),
     "accel_lag": (Hidden(accel_lag_s=0.15), "accel_lag"),
     "burn_stretch": (Hidden(burn_stretch=1.15), "burn_time"),
-    "clock_offset": (Hidden(clock_offset_s=0.5), "clock_offset"),
+    "clock_offset": (Hidden(clock_offset_s=0.5), "clock_offset"),   # a nuisance: found, nothing named
+    "air_temperature": (Hidden(air_temp_delta_K=10.0), "air_temperature", BARO),
     "drag_bump": (Hidden(drag_bump=(0.3, 0.8, 0.08)), None),
     "brake_saturation": (Hidden(brake_saturation=0.4), None),
 }
@@ -56,14 +59,16 @@ _TRUTH = {}
 
 def run_case(model, name, seed, say=print, truth="independent"):
     from apogee_ctl.identify import identify
-    hidden, expect = CASES[name]
-    if truth == "rocketpy":
-        from rocketpy_sim import fly_rocketpy
-        if name not in _TRUTH:
-            _TRUTH[name] = fly_rocketpy(hidden)
-        cols, tr = make_log(hidden, BRAKE, seed=seed, truth=_TRUTH[name])
-    else:
-        cols, tr = make_log(hidden, BRAKE, seed=seed)
+    hidden, expect, *rest = CASES[name]
+    channels = rest[0] if rest else ("altitude_agl", "accel_axial")
+    key = (truth, name)
+    if key not in _TRUTH:   # one flight, several noise seeds
+        if truth == "rocketpy":
+            from rocketpy_sim import fly_rocketpy
+            _TRUTH[key] = fly_rocketpy(hidden)
+        else:
+            _TRUTH[key] = fly(hidden, BRAKE)
+    cols, tr = make_log(hidden, BRAKE, seed=seed, truth=_TRUTH[key], channels=channels)
     log = to_flightlog(cols, f"<{truth}: {name} seed {seed}>")
     t0 = time.perf_counter()
     res = identify(model, log)
@@ -74,20 +79,26 @@ def run_case(model, name, seed, say=print, truth="independent"):
         ok = None
     elif expect == "":
         ok = not named
+    elif expect == "clock_offset":   # found (model time = log time - offset), nothing else named
+        ok = not named and abs(res.clock_offset_s + hidden.clock_offset_s) < 0.05
     else:
         ok = named == {expect} or any(expect in s and named <= s for s in amb)
     ap = tr["apogee_m"]
     ext = getattr(res, "extension", None) or {}
+    ch = channels[0]
     row = {"truth": truth, "case": name, "seed": seed, "hidden": describe(hidden), "named": res.cause,
-           "params": {k: round(v, 5) for k, v in res.params.items()}, "ok": ok,
-           "rmse_alt_before": res.rmse_before.get("altitude_agl"), "rmse_alt_after": res.rmse_after.get("altitude_agl"),
+           "params": {**{k: round(v, 5) for k, v in res.params.items()}, "clock_s": round(res.clock_offset_s, 4)},
+           "ok": ok, "channel": ch, "noise": res.noise.get(ch), "expect": expect,
+           "rmse_alt_before": res.rmse_before.get(ch), "rmse_alt_after": res.rmse_after.get(ch),
+           "apogee_standard_m": getattr(res, "apogee_standard_m", None),
            "heldout_before_m": res.heldout_apogee_error_before_m, "heldout_after_m": res.heldout_apogee_error_after_m,
            "heldout_after_pct": None if res.heldout_apogee_error_after_m is None else 100 * abs(res.heldout_apogee_error_after_m) / ap,
            "extension": ext.get("summary") if isinstance(ext, dict) else None,
            "extension_heldout_m": ext.get("heldout_apogee_error_m") if isinstance(ext, dict) else None,
            "seconds": sec, "apogee_m": ap}
+    unit = "Pa" if ch == "pressure" else "m"
     say(f"{truth[:4]} {name:<17} s{seed} {row['hidden']:<28} -> {res.cause:<28} "
-        f"{json.dumps(row['params'])[:60]:<60} alt {row['rmse_alt_before']:7.2f}->{row['rmse_alt_after']:6.2f} m "
+        f"{json.dumps(row['params'])[:60]:<60} {ch[:4]} {row['rmse_alt_before']:7.2f}->{row['rmse_alt_after']:6.2f} {unit} "
         f"held-out {row['heldout_before_m']:+7.1f}->{row['heldout_after_m']:+7.1f} m "
         f"({row['heldout_after_pct']:.2f} %) {sec:5.1f} s {'' if ok is None else ('OK' if ok else 'MISS')}", flush=True)
     return row
@@ -99,24 +110,43 @@ def main(argv=None):
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--json", help="write the rows as JSON")
     ap.add_argument("--truth", default="independent", help="independent (tests/independent_sim.py) or rocketpy")
+    ap.add_argument("--seed0", type=int, default=0, help="first noise seed")
     a = ap.parse_args(argv)
     from apogee_ctl.config import load_rocket
     from apogee_ctl.dynamics import FlightModel
     model = FlightModel.from_config(load_rocket(HERE.parent / "models" / "roro1_airbrakes.toml"))
-    rows = [run_case(model, c, s, truth=a.truth) for c in a.cases.split(",") for s in range(a.seeds)]
-    lib = [r for r in rows if r["ok"] is not None and r["case"] != "clean"]
-    clean = [r for r in rows if r["case"] == "clean"]
-    if lib:
-        print(f"library effects: exact cause (or its ambiguity set) in {sum(r['ok'] for r in lib)}/{len(lib)}")
-    if clean:
-        print(f"clean logs: none in {sum(r['ok'] for r in clean)}/{len(clean)}")
-    out = [r for r in rows if r["ok"] is None]
-    for r in out:
-        print(f"outside the library: {r['case']}: {r['named']}; extension: {r['extension']}; held-out apogee error "
-              f"{r['heldout_before_m']:+.1f} -> {r['extension_heldout_m']} m")
+    rows = [run_case(model, c, s, truth=a.truth) for c in a.cases.split(",")
+            for s in range(a.seed0, a.seed0 + a.seeds)]
+    summarise(rows)
     if a.json:
         Path(a.json).write_text(json.dumps(rows, indent=1, default=float))
     return rows
+
+
+def summarise(rows, say=print):
+    """The goal figures over ``rows``: exact cause, ``none`` on clean logs, RMSE after against the
+    noise, held-out apogee error against the apogee."""
+    lib = [r for r in rows if r["ok"] is not None and not r["case"].startswith("clean")]
+    clean = [r for r in rows if r["case"].startswith("clean")]
+    if lib:
+        say(f"library effects: exact cause (or its ambiguity set) in {sum(r['ok'] for r in lib)}/{len(lib)} "
+            f"({100 * sum(r['ok'] for r in lib) / len(lib):.0f} %, goal 90 %)")
+        miss = sorted({r["case"] for r in lib if not r["ok"]})
+        if miss:
+            say("  missed in: " + ", ".join(f"{c} {sum(not r['ok'] for r in lib if r['case'] == c)}/"
+                                            f"{sum(r['case'] == c for r in lib)}" for c in miss))
+        fit = [r for r in lib if r["rmse_alt_after"] is not None and r["noise"]]
+        k = sum(r["rmse_alt_after"] <= 1.5 * r["noise"] for r in fit)
+        say(f"altitude (pressure) RMSE after the fit <= 1.5 x noise: {k}/{len(fit)}")
+        ho = [r for r in lib if r["heldout_after_pct"] is not None]
+        k = sum(r["heldout_after_pct"] <= 0.3 for r in ho)
+        say(f"held-out apogee error <= 0.3 % of apogee: {k}/{len(ho)} (largest {max(r['heldout_after_pct'] for r in ho):.2f} %)")
+    if clean:
+        say(f"clean logs: none in {sum(r['ok'] for r in clean)}/{len(clean)} (goal 95 %)")
+    out = [r for r in rows if r["ok"] is None]
+    for r in out:
+        say(f"outside the library: {r['case']} s{r['seed']}: {r['named']}; extension: {r['extension']}; held-out apogee "
+            f"error {r['heldout_before_m']:+.1f} -> {r['extension_heldout_m']} m")
 
 
 if __name__ == "__main__":

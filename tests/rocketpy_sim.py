@@ -34,6 +34,12 @@ def fly_rocketpy(hidden: Hidden = Hidden(), brake=BRAKE, rocket: Rocket = Rocket
     r_out, r_in, length = 0.049, 0.02, 0.5
     rho_grain = mp / (math.pi * (r_out**2 - r_in**2) * length)
     thrust = np.column_stack([tf * h.burn_stretch, Ff * h.thrust_scale / h.burn_stretch])
+    if h.thrust_shape:   # the burn's clock warped (same impulse and burn time), as independent_sim does it
+        tb = thrust[-1, 0]
+        u = np.linspace(0.0, 1.0, 2001)
+        a = h.thrust_shape
+        f = np.interp(tf[-1] * (u + a * u * (1 - u)), tf, Ff) * (1 + a * (1 - 2 * u)) * h.thrust_scale / h.burn_stretch
+        thrust = np.column_stack([u * tb, f])
     if h.thrust_tilt:
         tb = thrust[-1, 0]
         thrust[:, 1] *= 1 + h.thrust_tilt * (thrust[:, 0] / tb - 0.5)

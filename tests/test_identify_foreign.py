@@ -128,16 +128,20 @@ def test_foreign_brake_plate_law(model):
     assert any(k.startswith("brake step") for k in res.localisation["phase_rms_before"])
 
 
-LIBRARY = ["drag_scale", "drag_mach", "thrust_scale", "mass", "brake_lag", "brake_exponent", "brake_cd0_scale",
-           "brake_mach", "accel_bias", "altimeter_offset", "altitude_lag", "accel_lag"]
+LIBRARY = ["drag_scale", "drag_mach", "thrust_scale", "thrust_shape", "burn_stretch", "mass", "brake_lag",
+           "brake_exponent", "brake_cd0_scale", "brake_mach", "accel_bias", "altimeter_offset", "altitude_lag",
+           "accel_lag", "air_temperature", "clock_offset"]
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("case", LIBRARY + ["clean"])
+@pytest.mark.parametrize("case", LIBRARY + ["clean", "clean_baro"])
 def test_foreign_hidden_effect_over_seeds(model, case):
-    # reference: the independent simulator's hidden effect; the exact cause (or an ambiguity set
-    # holding it) in at least 4 of 5 noise seeds; `none` in every clean seed
+    # reference: the independent simulator's hidden effect (tests/bench_identify_foreign.py's
+    # cases: a front-loaded burn at the same impulse, a 15 % longer burn, a day 10 K warmer on a
+    # barometer-only log, a log whose zero is 0.5 s before lift-off, ...); the exact cause (or an
+    # ambiguity set holding it; for the clock, the offset found within 0.05 s and nothing named) in
+    # at least 4 of 5 noise seeds; `none` in every clean seed
     from bench_identify_foreign import run_case
     rows = [run_case(model, case, s) for s in range(5)]
-    need = 5 if case == "clean" else 4
+    need = 5 if case.startswith("clean") else 4
     assert sum(bool(r["ok"]) for r in rows) >= need, rows

@@ -26,7 +26,7 @@ from ..dynamics import BURN_STRETCH_MAX
 from ..signals import PARAMS
 
 __all__ = ["GYRO", "Effect", "REGISTRY", "register", "get", "first_order_lag", "sensor_maps", "model_param_vector",
-           "split_theta"]
+           "split_theta", "same_impulse_scale"]
 
 GYRO = ("gyro_x", "gyro_y", "gyro_z")
 
@@ -69,8 +69,7 @@ class Effect:
     extra : dict
         Further doors, read by :mod:`~apogee_ctl.identify.fit`: ``"filter"`` (channel, kind) an
         on-board filter of a logged channel; ``"long_burn"`` the thrust may outlast the file's burn;
-        ``"pressure_height_scale"`` ``(theta, model) -> s``: the logged pressure at height h is the
-        model atmosphere's at ``h s``; ``"of_model"`` ``model_params`` takes the model too;
+        ``"of_model"`` ``model_params`` takes the model too;
         ``"fit"`` keywords of its single fit (:func:`~apogee_ctl.identify.fit.fit_effects`).
     sample : callable
         ``rng -> tuple of float``: a random realistic value (hidden-effect tests, demos).
@@ -257,25 +256,27 @@ def _misalign_params(th):
     return {"thrust_misalign": ca.sqrt(th[0] ** 2 + th[1] ** 2), "thrust_misalign_azimuth": ca.atan2(th[1], th[0])}
 
 
+def same_impulse_scale(motor, k):
+    """The thrust scale that keeps the impulse of ``motor`` under the model's tilt ``k``: the tilt
+    ``T (1 + k (t/t_burn - 1/2))`` changes it by ``1 + k (t_c/t_burn - 1/2)``, t_c the impulse centroid.
+
+    Parameters
+    ----------
+    motor : Motor
+    k : float or casadi.SX
+        Tilt [-].
+
+    Returns
+    -------
+    float or casadi.SX
+        Thrust scale [-].
+    """
+    return 1.0 / (1.0 + k * (motor.impulse_centroid_s / motor.burn_time_s - 0.5))
+
+
 def _same_impulse_tilt(th, model):
-    # the model's tilt k (t/t_burn - 1/2) changes the impulse by the factor 1 + k (t_c/t_burn - 1/2)
-    # (t_c the impulse centroid); the thrust scale takes it back: the same impulse, another shape
-    c = model.motor.impulse_centroid_s / model.motor.burn_time_s
-    return {"thrust_tilt": th[0], "thrust_scale": 1.0 / (1.0 + th[0] * (c - 0.5))}
-
-
-def _air_height_scale(th, model):
-    # a troposphere offset by dT throughout: p_day(h) = p_model(h T0 / (T0 + dT)) exactly for a
-    # constant-lapse layer (heights in geopotential), T0 the model's pad temperature
-    t0 = float(model.atmosphere.temperature(0.0))
-    return t0 / (t0 + th[0])
-
-
-def _air_temperature_params(th, model):
-    # the same day's air is thinner: rho_day(h) = s rho_model(h s), s the height scale; to first
-    # order in dT the drag changes by the factor s (the height scale inside rho is ~1 % of the
-    # drag at 3 km for 10 K and is left out)
-    return {"drag_scale": _air_height_scale(th, model)}
+    # the same impulse, another shape
+    return {"thrust_tilt": th[0], "thrust_scale": same_impulse_scale(model.motor, th[0])}
 
 
 def _wind_sample(rng):
@@ -357,13 +358,10 @@ def _builtin():
                         "at another pressure, or a filtered log that starts after lift-off",
                     sample=lambda rng: (_signed(rng, 1.5, 4.0),),
                     sensor=lambda th: {"altitude_agl": (1.0, th[0])}, needs_any=(("altitude_agl",),)))
-    register(Effect(name="air_temperature", params=("air_temp_delta_K",), units=("K",), neutral=(0.0,), start=(0.0,),
-                    scale=(2.0,), bounds=((-40.0, 40.0),),
-                    doc="the day's air is warmer (dT > 0) or colder than the rocket file's site weather: the "
-                        "barometer's pressure falls more slowly with height, and the air is thinner",
-                    sample=lambda rng: (_signed(rng, 5.0, 15.0),), model_params=_air_temperature_params,
-                    needs_any=(("pressure",),),
-                    extra={"of_model": True, "pressure_height_scale": _air_height_scale}))
+    register(_scalar("air_temperature", "air_temp_delta",
+                     "the day's air is warmer (dT > 0) or colder than the rocket file's site weather: the "
+                     "barometer's pressure falls more slowly with height, and the air is thinner", "K",
+                     0.0, 2.0, (-40.0, 40.0), 5.0, 15.0, needs_any=(("pressure",),)))
     register(Effect(name="wind", params=("wind_u", "wind_v"), units=("m/s", "m/s"), neutral=(0.0, 0.0),
                     start=(0.0, 0.0), scale=(2.0, 2.0), bounds=((-30.0, 30.0), (-30.0, 30.0)),
                     doc="a steady wind (east u, north v) the model does not have",

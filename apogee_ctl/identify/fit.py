@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..dynamics import FlightModel
+from ..dynamics import FlightModel, day_scale
 from ..errors import ModelError, SolverError
 from ..simulate import BrakeSchedule, simulate
 from .effects import Effect, channel_filter, model_param_vector, sensor_maps, split_theta
@@ -252,20 +252,10 @@ class Evaluator:
         for c, (g, o) in sensor_maps(self.effects, th).items():
             g, o = ca.SX(g), ca.SX(o)
             self._sensor[c] = ca.Function(f"sensor_{c}", [th], [g, o, ca.jacobian(g, th), ca.jacobian(o, th)])
-        # the barometer's air: the logged pressure at height h is the model atmosphere's at h * s(theta)
-        self._height_scale = None
-        for e, te in zip(self.effects, split_theta(self.effects, th)):
-            if "pressure_height_scale" in e.extra:
-                sc = e.extra["pressure_height_scale"](te, m)
-                self._height_scale = sc if self._height_scale is None else self._height_scale * sc
-        if self._height_scale is not None and "pressure" in data.channels:
-            hs = ca.SX.sym("h")
-            pr = m.atmosphere.pressure(hs)
-            self._pressure = ca.Function("pressure_of_h", [hs], [pr, ca.jacobian(pr, hs)])
-            sc = ca.SX(self._height_scale)
-            self._scale_fn = ca.Function("height_scale", [th], [sc, ca.jacobian(sc, th)])
-        else:
-            self._height_scale = None
+        # a barometer-only log's apogee is a height in the site's weather: on another day's air the
+        # model's apogee h reads h s there (:func:`~apogee_ctl.dynamics.day_scale`)
+        self._baro_apogee = "altitude_agl" not in data.channels and "pressure" in data.channels
+        self._i_air = m.param_names.index("air_temp_delta")
         # on-board filters of logged channels: applied to the prediction after the sensor map
         self._filters, i0 = {}, 0
         for e in self.effects:
@@ -367,7 +357,9 @@ class Evaluator:
 
     def sensor(self, theta, channel: str) -> tuple[float, float]:
         """``(gain, offset)`` of the sensor-side effects on ``channel`` at ``theta``: the log
-        reads ``gain * model output + offset`` ((1, 0) when no effect touches it).
+        reads ``gain * model output + offset`` ((1, 0) when no effect touches it). The altitude of
+        a barometer-only log is its pressure's height in the site's weather: on a day of other air
+        (``air_temp_delta``) the gain holds that day's height scale.
 
         Parameters
         ----------
@@ -382,10 +374,13 @@ class Evaluator:
         tuple of float
             ``(gain [-], offset [channel unit])``.
         """
+        scale = 1.0
+        if channel == "altitude_agl" and self._baro_apogee:
+            scale = float(day_scale(self.data.model.atmosphere, self.params(theta)[self._i_air]))
         if channel not in self._sensor:
-            return 1.0, 0.0
+            return scale, 0.0
         g, o, _, _ = self._sensor[channel](np.asarray(theta, float)[:self.k_eff])
-        return float(np.array(g).ravel()[0]), float(np.array(o).ravel()[0])
+        return scale * float(np.array(g).ravel()[0]), float(np.array(o).ravel()[0])
 
     def predict(self, theta):
         """``{channel: (prediction (n,), d prediction / d theta (n, k))}`` at the log's samples.
@@ -427,12 +422,6 @@ class Evaluator:
         for c in d.channels:
             j = OBS.index(c)
             Y, dY = ro.y[:, j], ro.dy[:, j, :self.k_eff]
-            if c == "pressure" and self._height_scale is not None:
-                sc, dsc = (np.array(v, float).ravel() for v in self._scale_fn(te))
-                jh = OBS.index("altitude_agl")
-                z, dz = ro.y[:, jh], ro.dy[:, jh, :self.k_eff]
-                pz, dpz = (np.array(v, float).ravel() for v in self._pressure.map(len(z))(z * sc[0]))
-                Y, dY = pz, dpz[:, None] * (sc[0] * dz + z[:, None] * dsc[None, :])
             tm = d.t[c] + tau
             i = np.clip(np.searchsorted(tg, tm, side="right") - 1, 0, len(tg) - 2)
             h = tg[i + 1] - tg[i]

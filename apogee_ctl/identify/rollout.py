@@ -16,7 +16,7 @@ import casadi as ca
 import numpy as np
 
 from ..compiled import PerModel, compiled
-from ..dynamics import BURN_STRETCH_MAX, FlightModel
+from ..dynamics import BURN_STRETCH_MAX, FlightModel, day_scale
 from ..simulate import rk4, stepper
 
 __all__ = ["NS", "NS_SIZES", "OBS", "Rollout", "SensitivityRollout", "sensitivity_rollout"]
@@ -76,7 +76,9 @@ class SensitivityRollout:
         S, dU, dP = ca.SX.sym("S", m.nx, self.ns), ca.SX.sym("dU", m.nu, self.ns), ca.SX.sym("dP", m.np_, self.ns)
         y = m.y(t, x, u, p)
         h = x[m.index("z")]
-        obs = ca.vertcat(h, x[m.index("vz")], y[m.out_index("accel_axial")], m.atmosphere.pressure(h),
+        # the barometer reads the day's air (its temperature a model parameter)
+        p_static = m.atmosphere.pressure(h * day_scale(m.atmosphere, p[m.param_names.index("air_temp_delta")]))
+        obs = ca.vertcat(h, x[m.index("vz")], y[m.out_index("accel_axial")], p_static,
                          x[10], x[11], x[12], u[0])
         dobs = ca.jtimes(obs, ca.vertcat(x, u, p), ca.vertcat(S, dU, dP))
         return compiled(ca.Function(f"obs_sens{self.ns}", [t, x, S, u, dU, p, dP], [ca.cse(obs), ca.cse(dobs)]))

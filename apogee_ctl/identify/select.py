@@ -29,7 +29,8 @@ __all__ = ["ALPHA", "APOGEE_TOL_M", "Candidate", "Identification", "candidates_f
 ALPHA = 1e-3  #: family-wise false-alarm probability of naming an effect in a clean log
 PAIR_MAX_ITER = 25  #: Gauss-Newton iterations of a pair fit (a single's 15 stop pairs of coupled effects early)
 PAIR_MAX_EVAL = 30  #: and its model evaluations
-APOGEE_TOL_M = 1.0  #: a held-out apogee prediction this much worse (or the altitude floor, if larger) still counts as "not worse" [m]
+APOGEE_TOL_M = 1.0  #: a held-out apogee prediction this much worse still counts as "not worse" [m] ...
+APOGEE_FLOOR_FACTOR = 2.0  #: ... or this many altitude floors, if larger
 
 
 @dataclass(frozen=True)
@@ -116,6 +117,9 @@ class Identification:
     localisation: dict = field(default_factory=dict)  #: the nominal residual by phase and by signature
     ambiguity: tuple = ()                             #: sets of effects the log cannot tell apart
     extension: dict = field(default_factory=dict)     #: a non-parametric correction beyond the library
+    #: the log's apogee as a standard-atmosphere altimeter zeroed on the pad reads it (the official reading of a
+    #: competition), beside ``apogee_measured_m`` in the site's weather [m]
+    apogee_standard_m: float | None = None
     series: dict = field(default_factory=dict, compare=False, repr=False)
 
     def to_json(self) -> dict:
@@ -130,7 +134,7 @@ class Identification:
                 "rmse_phase_before", "rmse_phase_after", "apogee_measured_m", "apogee_before_m",
                 "apogee_after_m", "heldout_apogee_error_before_m", "heldout_apogee_error_after_m",
                 "t_split_s", "notes", "sweep_time_s", "clock_offset_s", "clock_offset_before_s",
-                "apogee_after_as_logged_m")
+                "apogee_after_as_logged_m", "apogee_standard_m")
         out = {k: getattr(self, k) for k in keys}
         out["effects"] = list(self.effects)
         out["notes"] = list(self.notes)
@@ -460,8 +464,10 @@ def _heldout_choice(nom: _Nominal, ranked, split_fractions, max_heldout: int, ba
         chi2_late0.append(float(r0 @ r0))
     notes, heldout = [], {}
     # "no worse" within the model's own accuracy at apogee (a correct effect may undo a nominal
-    # error that happened to cancel the model-form gap)
-    tol = max(APOGEE_TOL_M, nom.floor.get("altitude_agl", localise.FLOOR_ALTITUDE_SHARE * nom.result.apogee_agl_m))
+    # error that happened to cancel the model-form gap): at one point, twice the altitude floor
+    # (an RMS over the flight: independent codes differ by 0.08-0.17 % at apogee, 0.06 % RMS)
+    tol = max(APOGEE_TOL_M, APOGEE_FLOOR_FACTOR * nom.floor.get(
+        "altitude_agl", localise.FLOOR_ALTITUDE_SHARE * nom.result.apogee_agl_m))
     for f, c in ranked[:max_heldout]:
         ev = Evaluator(data, f.effects)
         per = []
@@ -668,4 +674,5 @@ def _assemble(nom: _Nominal, cands, cand_s, pairs, ho: _Heldout, screen, pruned,
         clock_offset_before_s=float(nom.tau0[-1]), oscillations=oscillations,
         apogee_after_as_logged_m=float(np.polyval(ev.sensor(theta, "altitude_agl"), after_res.apogee_agl_m)),
         floor=floor_info, localisation=localisation, ambiguity=tuple(ambiguity), extension=extension,
+        apogee_standard_m=None if meas is None or meas <= 0 else meas * (1 + altimeter_scale_expected(data.model, meas)),
         series=series)

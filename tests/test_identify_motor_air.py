@@ -1,0 +1,109 @@
+"""The motor and air effects of the identification library: burn time and thrust shape at the
+same impulse, the day's air temperature for a barometer, the standard-atmosphere apogee.
+
+References: the motor file's thrust curve integrated here on a fine grid (not the library's
+integral); the independent simulator's own atmosphere (tests/independent_sim.py) flown on a
+warmer day; ``ambiance`` (ISA 1976) for the standard-atmosphere altimeter reading.
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from independent_sim import BRAKE, Atmosphere, Hidden, Rocket, make_log, read_eng, to_flightlog  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def model():
+    from apogee_ctl.config import load_rocket
+    from apogee_ctl.dynamics import FlightModel
+    return FlightModel.from_config(load_rocket(ROOT / "models" / "roro1_airbrakes.toml"))
+
+
+def _curve():
+    t, f, _ = read_eng(ROOT / "models" / "motors" / "AeroTech_M2100G.eng")
+    tt = np.linspace(0.0, t[-1], 200001)
+    return tt, np.interp(tt, t, f)
+
+
+def test_impulse_centroid_against_the_curve(model):
+    # reference: int t F dt / int F dt of the .eng curve on a 20 us grid; 1e-6 relative
+    tt, ff = _curve()
+    ref = np.trapezoid(tt * ff, tt) / np.trapezoid(ff, tt)
+    assert model.motor.impulse_centroid_s == pytest.approx(ref, rel=1e-6)
+
+
+@pytest.mark.parametrize("k", [-0.4, 0.3])
+def test_thrust_tilt_keeps_the_impulse(model, k):
+    # reference: the impulse of the file's curve tilted by k (t/t_b - 1/2) and rescaled by the
+    # effect, integrated here on a fine grid: equal to the file's impulse to 1e-6, while the shape
+    # moves (the first half's impulse changes by more than 2 %)
+    from apogee_ctl.identify.effects import REGISTRY, model_param_vector
+    import casadi as ca
+    p = np.array(ca.evalf(model_param_vector(model, (REGISTRY["thrust_tilt"],), [k]))).ravel()
+    s = p[model.param_names.index("thrust_scale")]
+    assert p[model.param_names.index("thrust_tilt")] == pytest.approx(k)
+    tt, ff = _curve()
+    tb = tt[-1]
+    shaped = ff * s * (1 + k * (tt / tb - 0.5))
+    assert np.trapezoid(shaped, tt) == pytest.approx(np.trapezoid(ff, tt), rel=1e-6)
+    half = tt <= tb / 2
+    assert abs(np.trapezoid(shaped[half], tt[half]) / np.trapezoid(ff[half], tt[half]) - 1) > 0.02
+
+
+def test_day_air_against_the_independent_atmosphere(model):
+    # reference: the independent simulator's troposphere on a day 10 K warmer than the file's site
+    # (its own hydrostatics and gas law); the model's air on that day is its site atmosphere at the
+    # scaled height: the change of pressure, density and speed of sound from the site's day agrees
+    # to 3e-4 of the value (the two codes' atmospheres differ by ~1e-4 on the same day)
+    from apogee_ctl.dynamics import day_air
+    warm, same = Atmosphere(Rocket(), 10.0), Atmosphere(Rocket())
+    atm = model.atmosphere
+    for h in (0.0, 1000.0, 2000.0, 3200.0):
+        ours, ours0 = day_air(atm, h, 10.0), atm.air(h)
+        (rho, a, p), (rho0, a0, p0) = warm.state(h), same.state(h)
+        assert abs((float(ours.pressure) - float(ours0.pressure)) - (p - p0)) < 3e-4 * p
+        assert abs((float(ours.density) - float(ours0.density)) - (rho - rho0)) < 3e-4 * rho
+        assert abs((float(ours.speed_of_sound) - float(ours0.speed_of_sound)) - (a - a0)) < 3e-4 * a
+    assert (p - p0) / p > 5e-3 and (rho0 - rho) / rho > 0.02   # and the change itself is large
+    # the site's own day is the atmosphere itself, exactly
+    assert float(day_air(atm, 2500.0, 0.0).density) == float(atm.air(2500.0).density)
+
+
+def test_standard_atmosphere_apogee_against_ambiance(model):
+    # reference: ambiance (ISA 1976): the height of the apogee's pressure (site weather) above the
+    # height of the pad's, as a standard-atmosphere altimeter zeroed on the pad reads; 0.5 m
+    ambiance = pytest.importorskip("ambiance")
+    from apogee_ctl.identify.checks import altimeter_scale_expected
+    h = 3100.0
+    p_pad, p_ap = float(model.atmosphere.pressure(0.0)), float(model.atmosphere.pressure(h))
+    ref = float(ambiance.Atmosphere.from_pressure(p_ap).h[0] - ambiance.Atmosphere.from_pressure(p_pad).h[0])
+    assert h * (1 + altimeter_scale_expected(model, h)) == pytest.approx(ref, abs=0.5)
+
+
+def test_barometer_only_log_reports_both_apogees(model):
+    # reference: the independent simulator's barometer (its own atmosphere, 10 K warmer than the
+    # file) on a barometer-only log; the identification prints the standard-atmosphere apogee beside
+    # the site-weather one, in the text and the JSON
+    import contextlib
+    import io
+    from apogee_ctl.cli_identify import _print
+    from apogee_ctl.identify import identify
+    cols, tr = make_log(Hidden(air_temp_delta_K=10.0), BRAKE, channels=("pressure",))
+    res = identify(model, to_flightlog(cols), effects=["air_temperature"], extend=False)
+    js = res.to_json()
+    assert js["apogee_standard_m"] == pytest.approx(res.apogee_standard_m)
+    assert abs(res.apogee_standard_m - res.apogee_measured_m) > 20.0   # 35 C at 1400 m: ~9 % apart
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        _print(res)
+    assert "standard-atmosphere altimeter" in out.getvalue()
+    # and the day's air is found: 10 K warmer, within 1.5 K
+    assert res.cause == "air_temperature"
+    assert res.params["air_temp_delta"] == pytest.approx(10.0, abs=1.5)
