@@ -515,6 +515,18 @@ def _none_note(nom: _Nominal, cand_s) -> str:
         f"({best_c.above_floor_where})" if best_c is not None else "")
 
 
+def _ambiguity(nom: _Nominal, ho: _Heldout, cands, cand_s) -> tuple[list, tuple]:
+    """The checks of the answer (weather, drag build-up, effects the log cannot tell apart) as
+    notes, and the ambiguity sets with the figures of each member."""
+    from .checks import ambiguity_sets
+    data = nom.data
+    if ho.fit is None:
+        return _check_notes(data, None, cands, data.apogee_measured_m, nom.result, []), ()
+    found = aliases(data, ho.fit, cands)
+    return (_check_notes(data, ho.fit, cands, data.apogee_measured_m, nom.result, found),
+            tuple(ambiguity_sets(data, ho.fit, cands, cand_s, found)))
+
+
 def _extension(nom: _Nominal, ho: _Heldout, pred1) -> dict:
     """A structured residual above the model's accuracy left by the answer (the nominal model or
     the library's cause): the correction beyond the library against it."""
@@ -607,7 +619,6 @@ def _assemble(nom: _Nominal, cands, cand_s, pairs, ho: _Heldout, screen, pruned,
               t_start: float) -> Identification:
     """The answer: the chosen explanation (or none), its checks, ambiguity, the extension beyond
     the library, the residuals before and after, and every candidate with its held-out figures."""
-    from .checks import ambiguity_sets
     data, fl, nominal_res = nom.data, nom.floor, nom.result
     chosen = ho.chosen
     significant = chosen is not None
@@ -619,10 +630,8 @@ def _assemble(nom: _Nominal, cands, cand_s, pairs, ho: _Heldout, screen, pruned,
     else:
         ev, theta, after_res, pred1 = nom.ev, nom.tau0, nominal_res, nom.pred0
     meas = data.apogee_measured_m
-    notes = list(data.notes) + list(ho.notes)
-    found = aliases(data, ho.fit, cands) if significant else []
-    notes += _check_notes(data, ho.fit if significant else None, cands, meas, nominal_res, found)
-    ambiguity = ambiguity_sets(data, ho.fit, cands, cand_s, found) if significant else ()
+    checks, ambiguity = _ambiguity(nom, ho, cands, cand_s)
+    notes = list(data.notes) + list(ho.notes) + checks
     ap0 = nominal_res.apogee_agl_m
     floor_info = {"rms": fl, "apogee_share": {c: v / ap0 for c, v in fl.items() if c == "altitude_agl"},
                   "how": localise.floor_source(data, floor)}
