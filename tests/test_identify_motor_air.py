@@ -107,3 +107,18 @@ def test_barometer_only_log_reports_both_apogees(model):
     # and the day's air is found: 10 K warmer, within 1.5 K
     assert res.cause == "air_temperature"
     assert res.params["air_temp_delta"] == pytest.approx(10.0, abs=1.5)
+
+
+def test_clock_shift_moves_the_whole_log(model):
+    # reference: the same log with its times moved by hand (every channel and the brake command):
+    # prepare's clock shift gives the same samples and the same brake input on the model's grid
+    from apogee_ctl.identify.fit import prepare
+    cols, _ = make_log(Hidden(clock_offset_s=0.5), BRAKE)
+    moved = dict(cols, time=cols["time"] - 0.5)
+    a = prepare(model, to_flightlog(cols), clock_shift_s=-0.5)
+    b = prepare(model, to_flightlog(moved))
+    for c in b.channels:
+        np.testing.assert_allclose(a.t[c], b.t[c], atol=1e-12)
+        np.testing.assert_array_equal(a.y[c], b.y[c])
+    np.testing.assert_allclose(a.u_cmd, b.u_cmd, atol=1e-12)
+    assert a.clock_shift_s == -0.5

@@ -90,7 +90,8 @@ class Data:
     t_apogee_measured: float | None
     notes: tuple = ()
     dt: float = 0.01        #: RK4 step of the rollout [s]
-    clock_max_s: float = 0.3  #: bound of the fitted clock offset [s] (:data:`CLOCK_MAX_S` unless widened)
+    clock_max_s: float = 0.3  #: bound of the fitted clock offset [s] (:data:`CLOCK_MAX_S`, or wider for a first alignment)
+    clock_shift_s: float = 0.0  #: added to the log's times before fitting (the log's zero was not lift-off) [s]
 
     @property
     def n(self) -> int:
@@ -127,7 +128,8 @@ def _apogee_of(t, h):
     return float(h[j]), float(t[j])
 
 
-def prepare(model: FlightModel, log, dt: float = 0.01, channels=None, clock_max_s: float = 0.3) -> Data:
+def prepare(model: FlightModel, log, dt: float = 0.01, channels=None, clock_shift_s: float = 0.0,
+            clock_max_s: float = 0.3) -> Data:
     """Put ``log`` (a :class:`FlightLog`) on the model's clock and estimate its noise;
     ``channels`` restricts the fitted channels (default: all of :data:`FIT_CHANNELS` present).
 
@@ -141,8 +143,12 @@ def prepare(model: FlightModel, log, dt: float = 0.01, channels=None, clock_max_
         RK4 step of the rollout [s].
     channels : sequence of str, optional
         Fitted channels; all of :data:`FIT_CHANNELS` present when None.
+    clock_shift_s : float
+        Added to the log's times before anything else (brake command too): a log whose zero is
+        not lift-off, its offset found by a first alignment [s].
     clock_max_s : float
-        Bound of the clock offset the fits may use [s].
+        Bound of the clock offset the fits may use [s] (:data:`CLOCK_MAX_S`; wider for that first
+        alignment).
 
     Returns
     -------
@@ -176,17 +182,18 @@ def prepare(model: FlightModel, log, dt: float = 0.01, channels=None, clock_max_
     # the measured apogee, from altitude, else pressure, else the sign change of vz
     ap_h = ap_t = None
     if log.has("altitude_agl"):
-        ap_h, ap_t = _apogee_of(np.asarray(log["altitude_agl"].t, float), np.asarray(log["altitude_agl"].values, float))
+        ap_h, ap_t = _apogee_of(np.asarray(log["altitude_agl"].t, float) + clock_shift_s,
+                                np.asarray(log["altitude_agl"].values, float))
     elif log.has("pressure"):
         h = np.asarray(model.atmosphere.height_from_pressure(np.asarray(log["pressure"].values, float)), float).ravel()
-        ap_h, ap_t = _apogee_of(np.asarray(log["pressure"].t, float), h)
+        ap_h, ap_t = _apogee_of(np.asarray(log["pressure"].t, float) + clock_shift_s, h)
     elif log.has("vz"):
-        tv, vv = np.asarray(log["vz"].t, float), np.asarray(log["vz"].values, float)
+        tv, vv = np.asarray(log["vz"].t, float) + clock_shift_s, np.asarray(log["vz"].values, float)
         down = np.nonzero((vv[1:] <= 0) & (vv[:-1] > 0) & (tv[1:] > 2.0))[0]
         ap_t = float(tv[down[0] + 1]) if len(down) else None
     nominal = simulate(model, dt=dt, dt_coast=None)  # the rollout's grid
     t_lo = liftoff_time(nominal.t, nominal.x, model)
-    t_end = max(float(np.asarray(log[c].t)[-1]) for c in chans)
+    t_end = max(float(np.asarray(log[c].t)[-1]) for c in chans) + clock_shift_s
     if ap_t is not None:
         t_end = min(t_end, ap_t)
     else:
@@ -196,7 +203,7 @@ def prepare(model: FlightModel, log, dt: float = 0.01, channels=None, clock_max_
     tg = ro.times(K)
     t_d, y_d, sig = {}, {}, {}
     for c in chans:
-        t = np.asarray(log[c].t, float)
+        t = np.asarray(log[c].t, float) + clock_shift_s
         v = np.asarray(log[c].values, float)
         sel = (t <= t_end + 1e-9) & (t >= 0)
         if sel.sum() < 10:
@@ -223,10 +230,11 @@ def prepare(model: FlightModel, log, dt: float = 0.01, channels=None, clock_max_
             raise ModelError(src, "brake_angle", f"angle {math.degrees(bv[bad][0]):.2f} deg outside [0, {math.degrees(model.brake_angle_max_rad):.1f}] deg")
         if np.any((bv < 0) | (bv > model.brake_angle_max_rad)):
             notes.append("brake_angle: readings within 0.5 deg outside the range were clipped to it")
-        u_cmd = np.clip(np.interp(tg[:-1] - t_lo, np.asarray(b.t, float), bv), 0.0, model.brake_angle_max_rad)
+        u_cmd = np.clip(np.interp(tg[:-1] - t_lo, np.asarray(b.t, float) + clock_shift_s, bv), 0.0,
+                        model.brake_angle_max_rad)
         used = bool(np.any(u_cmd > BRAKE_ON_RAD))
     return Data(model, src, tuple(chans), t_d, y_d, sig, t_lo, K, tg, u_cmd, used,
-                ap_h, None if ap_t is None else ap_t + t_lo, tuple(notes), dt, clock_max_s)
+                ap_h, None if ap_t is None else ap_t + t_lo, tuple(notes), dt, clock_max_s, clock_shift_s)
 
 
 class Evaluator:

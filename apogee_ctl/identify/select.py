@@ -18,7 +18,7 @@ from ..signals import CHANNELS
 from ..simulate import simulate
 from .checks import ALIAS_COS, aliases, altimeter_scale_expected, drag_buildup, parallel, residual_oscillations
 from .effects import REGISTRY, Effect
-from .fit import BRAKE_ON_RAD, CLOCK_WIDE_S, Data, Evaluator, Fit, fit_effects, prepare
+from .fit import BRAKE_ON_RAD, CLOCK_MAX_S, CLOCK_WIDE_S, Data, Evaluator, Fit, fit_effects, prepare
 from . import localise
 from .rollout import NS
 
@@ -598,11 +598,14 @@ def identify(model: FlightModel, log, effects=None, split_fractions=(0.5, 0.6, 0
     bar = tqdm(total=len(cands) + 2 * max_pairs + max_heldout + 1, desc="identify", disable=not progress, leave=False)
     nom = _align_nominal(data, floor)
     if abs(float(nom.tau0[-1])) >= data.clock_max_s * (1 - 1e-3):
-        # the log's zero is not lift-off: the clock's bound widened once and the nominal refitted
-        msg = (f"clock offset reached its bound +-{data.clock_max_s} s: widened to +-{CLOCK_WIDE_S} s and the "
-               "nominal model aligned again")
-        data = prepare(model, log, dt, channels, CLOCK_WIDE_S)
-        data = dataclasses.replace(data, notes=data.notes + (msg,))
+        # the log's zero is not lift-off: aligned once more with the bound widened, then the whole
+        # log (brake command too) moved by that offset and fitted with the usual bound
+        wide = _align_nominal(prepare(model, log, dt, channels, clock_max_s=CLOCK_WIDE_S), floor)
+        shift = float(wide.tau0[-1])
+        data = prepare(model, log, dt, channels, clock_shift_s=shift)
+        data = dataclasses.replace(data, notes=data.notes + (
+            f"clock offset reached its bound +-{CLOCK_MAX_S} s: aligned again within +-{CLOCK_WIDE_S} s, the log's "
+            f"time moved by {shift:+.3f} s (its zero is not lift-off) and fitted from there",))
         nom = _align_nominal(data, floor)
     bar.update()
     cands, screen, cols, pruned = _order_candidates(nom, cands)
@@ -644,7 +647,8 @@ def _assemble(nom: _Nominal, cands, cand_s, pairs, ho: _Heldout, screen, pruned,
             notes.append(extension["summary"])
     clock = float(theta[-1])
     if abs(clock) >= data.clock_max_s * (1 - 1e-3):
-        notes.append(f"clock offset {clock:+.3f} s is at its bound (+-{data.clock_max_s} s): the log's time zero is not "
+        notes.append(f"clock offset {clock:+.3f} s is at its bound (+-{data.clock_max_s} s"
+                     f"{'' if not data.clock_shift_s else f' after moving the log by {data.clock_shift_s:+.3f} s'}): the log's time zero is not "
                      f"lift-off, or the model is early/late for another reason (a slower burn, a filter lag)")
     oscillations = tuple(residual_oscillations(data, pred1, nominal_res))
     notes += [o.describe() for o in oscillations]
@@ -679,8 +683,8 @@ def _assemble(nom: _Nominal, cands, cand_s, pairs, ho: _Heldout, screen, pruned,
         heldout_apogee_error_after_m=ho.apogee_error_m if significant else ho.err0,
         t_split_s=tuple(float(ts - data.t_offset) for ts in ho.splits),
         candidates=tuple(all_c), notes=tuple(notes),
-        sweep_time_s=time.perf_counter() - t_start, clock_offset_s=clock,
-        clock_offset_before_s=float(nom.tau0[-1]), oscillations=oscillations,
+        sweep_time_s=time.perf_counter() - t_start, clock_offset_s=data.clock_shift_s + clock,
+        clock_offset_before_s=data.clock_shift_s + float(nom.tau0[-1]), oscillations=oscillations,
         apogee_after_as_logged_m=float(np.polyval(ev.sensor(theta, "altitude_agl"), after_res.apogee_agl_m)),
         floor=floor_info, localisation=localisation, ambiguity=tuple(ambiguity), extension=extension,
         apogee_standard_m=None if meas is None or meas <= 0 else meas * (1 + altimeter_scale_expected(data.model, meas)),
