@@ -11,7 +11,7 @@ import math
 import casadi as ca
 import numpy as np
 
-from ..dynamics import FlightModel
+from ..dynamics import FlightModel, day_scale
 from ..flightlog import Channel, FlightLog
 from ..signals import CHANNELS
 from ..simulate import BrakeSchedule, simulate, stepper
@@ -123,7 +123,9 @@ def synthetic_log(model: FlightModel, effects: dict | None = None, brake=None, r
     for c in channels:
         if c == "pressure":
             z = np.interp(t + t_lo, res.t, res.series("z"))
-            v = np.array([float(model.atmosphere.pressure(h)) for h in z])
+            # the barometer reads the day's air (the model's air_temp_delta)
+            s = float(day_scale(model.atmosphere, p[model.param_names.index("air_temp_delta")]))
+            v = np.array([float(model.atmosphere.pressure(h * s)) for h in z])
         else:
             name = {"gyro_x": "p", "gyro_y": "q", "gyro_z": "r", "vz": "vz"}.get(c, c)
             v = np.interp(t + t_lo, res.t, res.series(name))
