@@ -88,7 +88,7 @@ def run_case(model, name, seed, say=print, truth="independent"):
     ch = channels[0]
     row = {"truth": truth, "case": name, "seed": seed, "hidden": describe(hidden), "named": res.cause,
            "params": {**{k: round(v, 5) for k, v in res.params.items()}, "clock_s": round(res.clock_offset_s, 4)},
-           "ok": ok, "channel": ch, "noise": res.noise.get(ch), "expect": expect,
+           "ok": ok, "channel": ch, "noise": res.noise.get(ch), "expect": expect, "ambiguity": [sorted(x) for x in amb],
            "rmse_alt_before": res.rmse_before.get(ch), "rmse_alt_after": res.rmse_after.get(ch),
            "apogee_standard_m": getattr(res, "apogee_standard_m", None),
            "heldout_before_m": res.heldout_apogee_error_before_m, "heldout_after_m": res.heldout_apogee_error_after_m,

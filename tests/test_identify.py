@@ -39,14 +39,16 @@ def clean(roro1_ab):
 
 def test_every_effect_is_neutral_at_its_neutral_value(roro1_ab, clean):
     """Reference: the nominal model's own predictions; at ``neutral`` every effect must give
-    the same numbers (tolerance 1e-9 in each channel's unit)."""
+    the same numbers (tolerance 1e-9 in each channel's unit; 1e-7 for an effect that may stretch
+    the burn, whose rollout integrates the 0.9 s after the file's burnout in 8 RK4 substeps)."""
     _, data = clean
     nominal = Evaluator(data, (), clock=False).predict(np.zeros(0))
     for e in REGISTRY.values():
         ev = Evaluator(data, (e,), clock=False)
         pred = ev.predict(ev.neutral())
+        tol = 1e-7 if e.extra.get("long_burn") else 1e-9
         for c in data.channels:
-            assert np.max(np.abs(pred[c][0] - nominal[c][0])) < 1e-9, (e.name, c)
+            assert np.max(np.abs(pred[c][0] - nominal[c][0])) < tol, (e.name, c)
 
 
 def test_effects_section_of_a_model_file(roro1_ab, tmp_path):
