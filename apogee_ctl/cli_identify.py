@@ -179,8 +179,10 @@ def _print(res):
         e = res.extension
         print(f"extension      {e['summary']}")
         if e.get("heldout_apogee_error_m") is not None:
-            print(f"               held-out apogee error {e['heldout_apogee_error_before_m']:+.1f} -> "
-                  f"{e['heldout_apogee_error_m']:+.1f} m")
+            lib = ("" if e.get("reference") in (None, "nominal") else
+                   f", {e['reference']} |{e['heldout_apogee_abs_error_reference_m']:.1f}| m")
+            print(f"               held-out apogee error: nominal {e['heldout_apogee_error_before_m']:+.1f} m{lib}, "
+                  f"correction {e['heldout_apogee_error_m']:+.1f} m ({'accepted' if e['accepted'] else 'not accepted'})")
     for n in res.notes:
         print(f"note: {n}")
 
@@ -200,7 +202,7 @@ def write_model(model_path, res, out_path) -> list[str]:
     ext = getattr(res, "extension", {}) or {}
     names = res.effects
     if ext.get("accepted") and res.effects:
-        notes.append(f"the drag correction explains the log better than {res.cause}: written instead of it")
+        notes.append(f"the {ext['variable']} correction explains the log better than {res.cause}: written instead of it")
         names = ()
     for name in names:
         if name == "mass":
@@ -261,20 +263,22 @@ def write_model(model_path, res, out_path) -> list[str]:
                          "filter the brake command with this time constant")
         else:
             notes.append(f"{name}: no TOML key; parameters {p}")
-    if ext.get("accepted"):
-        old = eff.get("drag_correction")
+    if ext.get("accepted") and ext.get("table") is None:
+        notes.append(f"{ext['variable']}: the sensor's, not the flight's: not in the model; " + ext["summary"])
+    elif ext.get("accepted"):
+        key = ext["table"]
+        old = eff.get(key)
         if old is not None:
-            notes.append("drag_correction: the file's table is replaced by the identified one times the old one at the knots")
+            notes.append(f"{key}: the file's table is replaced by the identified one times the old one at the knots")
         rows = []
-        for m, f in zip(ext["knots_mach"], ext["factor_at_knots"]):
+        for x, f in zip(ext["knots"], ext["factor_at_knots"]):
             f_old = 1.0
             if isinstance(old, list) and old:
-                ms, fs = [r[0] for r in old], [r[1] for r in old]
                 import numpy as np
-                f_old = float(np.interp(m, ms, fs))
-            rows.append([float(m), float(f) * f_old])
-        eff["drag_correction"] = rows
-        notes.append("drag_correction: " + ext["summary"])
+                f_old = float(np.interp(x, [r[0] for r in old], [r[1] for r in old]))
+            rows.append([float(x), float(f) * f_old])
+        eff[key] = rows
+        notes.append(f"{key}: " + ext["summary"])
     if eff:
         data["effects"] = eff
     _absolute_paths(data, base, Path(out_path).resolve().parent)

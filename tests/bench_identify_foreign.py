@@ -19,11 +19,12 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent))
 
-from independent_sim import BRAKE, Hidden, fly, make_log, to_flightlog  # noqa: E402
+from independent_sim import BRAKE, BRAKE_SWEEP, Hidden, fly, make_log, to_flightlog  # noqa: E402
 
-BARO = ("pressure",)  #: a barometer-only log
+BARO = {"channels": ("pressure",)}  #: a barometer-only log
 #: case -> (hidden effect of the independent simulator, the library's name for it, or None
-#: when the effect is outside the library: then the extension should explain it[, channels])
+#: when the effect is outside the library: then the extension should explain it[, options: the
+#: log's channels, the brake schedule])
 CASES = {
     "clean": (Hidden(), ""),
     "clean_baro": (Hidden(), "", BARO),
@@ -45,6 +46,10 @@ CASES = {
     "air_temperature": (Hidden(air_temp_delta_K=10.0), "air_temperature", BARO),
     "drag_bump": (Hidden(drag_bump=(0.3, 0.8, 0.08)), None),
     "brake_saturation": (Hidden(brake_saturation=0.4), None),
+    "drag_bump_07": (Hidden(drag_bump=(0.3, 0.7, 0.08)), None),
+    "thrust_hump": (Hidden(thrust_hump=(0.25, 0.4, 0.12)), None),
+    "plate_stall": (Hidden(plate_stall_deg=30.0), None, {"brake": BRAKE_SWEEP}),
+    "altitude_filter2": (Hidden(altitude_lag2_s=0.3), None),
 }
 
 
@@ -59,16 +64,18 @@ _TRUTH = {}
 
 def run_case(model, name, seed, say=print, truth="independent"):
     from apogee_ctl.identify import identify
-    hidden, expect, *rest = CASES[name]
-    channels = rest[0] if rest else ("altitude_agl", "accel_axial")
+    hidden, expect = CASES[name][:2]
+    opts = CASES[name][2] if len(CASES[name]) > 2 else {}
+    channels = opts.get("channels", ("altitude_agl", "accel_axial"))
+    brake = opts.get("brake", BRAKE)
     key = (truth, name)
     if key not in _TRUTH:   # one flight, several noise seeds
         if truth == "rocketpy":
             from rocketpy_sim import fly_rocketpy
-            _TRUTH[key] = fly_rocketpy(hidden)
+            _TRUTH[key] = fly_rocketpy(hidden, brake)
         else:
-            _TRUTH[key] = fly(hidden, BRAKE)
-    cols, tr = make_log(hidden, BRAKE, seed=seed, truth=_TRUTH[key], channels=channels)
+            _TRUTH[key] = fly(hidden, brake)
+    cols, tr = make_log(hidden, brake, seed=seed, truth=_TRUTH[key], channels=channels)
     log = to_flightlog(cols, f"<{truth}: {name} seed {seed}>")
     t0 = time.perf_counter()
     res = identify(model, log)
@@ -95,6 +102,10 @@ def run_case(model, name, seed, say=print, truth="independent"):
            "heldout_after_pct": None if res.heldout_apogee_error_after_m is None else 100 * abs(res.heldout_apogee_error_after_m) / ap,
            "extension": ext.get("summary") if isinstance(ext, dict) else None,
            "extension_heldout_m": ext.get("heldout_apogee_error_m") if isinstance(ext, dict) else None,
+           "extension_variable": ext.get("variable"), "extension_accepted": ext.get("accepted"),
+           "extension_knots": ext.get("knots"), "extension_factor_at_knots": ext.get("factor_at_knots"),
+           "extension_criteria": ext.get("criteria"),
+           "extension_reference_abs_m": ext.get("heldout_apogee_abs_error_reference_m"),
            "seconds": sec, "apogee_m": ap}
     unit = "Pa" if ch == "pressure" else "m"
     say(f"{truth[:4]} {name:<17} s{seed} {row['hidden']:<28} -> {res.cause:<28} "
@@ -145,8 +156,10 @@ def summarise(rows, say=print):
         say(f"clean logs: none in {sum(r['ok'] for r in clean)}/{len(clean)} (goal 95 %)")
     out = [r for r in rows if r["ok"] is None]
     for r in out:
+        ext = r["extension_heldout_m"]
         say(f"outside the library: {r['case']} s{r['seed']}: {r['named']}; extension: {r['extension']}; held-out apogee "
-            f"error {r['heldout_before_m']:+.1f} -> {r['extension_heldout_m']} m")
+            f"error: nominal {r['heldout_before_m']:+.1f} m, library {r['heldout_after_m']:+.1f} m, correction "
+            f"{'-' if ext is None else f'{ext:+.1f}'} m ({'accepted' if r['extension_accepted'] else 'not accepted'})")
 
 
 if __name__ == "__main__":
