@@ -611,17 +611,26 @@ def identify(model: FlightModel, log, effects=None, split_fractions=(0.5, 0.6, 0
                    leave=False)
         nom = _align_nominal(data, floor)
         if abs(float(nom.tau0[-1])) >= data.clock_max_s * (1 - 1e-3):
-            # the log's zero is not lift-off: aligned once more with the bound widened, then the
-            # whole log (brake command too) moved by that offset and fitted with the usual bound
+            # the log's zero may not be lift-off: aligned once more with the bound widened and the
+            # whole log (brake command too) moved by that offset; kept when the nominal model then
+            # follows the log within its accuracy everywhere (the offset alone explains it), else the
+            # clock stays at its bound (a faster or slower flight, not the log's zero) and is flagged
             wide = _align_nominal(prepare(model, log, dt, channels, clock_max_s=CLOCK_WIDE_S), floor)
             shift = float(wide.tau0[-1])
-            data = prepare(model, log, dt, channels, clock_shift_s=shift)
+            moved = prepare(model, log, dt, channels, clock_shift_s=shift)
             if fit_until is not None:
-                data = truncated(data, fit_until)
-            data = dataclasses.replace(data, notes=data.notes + (
-                f"clock offset reached its bound +-{CLOCK_MAX_S} s: aligned again within +-{CLOCK_WIDE_S} s, the "
-                f"log's time moved by {shift:+.3f} s (its zero is not lift-off) and fitted from there",))
-            nom = _align_nominal(data, floor)
+                moved = truncated(moved, fit_until)
+            nom_moved = _align_nominal(moved, floor)
+            if localise.excess(moved, nom_moved.pred0, nom_moved.phases, nom_moved.floor) <= 1.0:
+                data = dataclasses.replace(moved, notes=moved.notes + (
+                    f"clock offset reached its bound +-{CLOCK_MAX_S} s: aligned again within +-{CLOCK_WIDE_S} s, "
+                    f"the log's time moved by {shift:+.3f} s (its zero is not lift-off) and fitted from there",))
+                nom = _align_nominal(data, floor)
+            else:
+                data = dataclasses.replace(data, notes=data.notes + (
+                    f"clock offset at its bound +-{CLOCK_MAX_S} s: moving the log by {shift:+.3f} s would not bring the "
+                    "nominal model within its accuracy, so the bound is kept (an effect, not the log's zero)",))
+                nom = dataclasses.replace(nom, data=data)
         bar.update()
         cands, screen, cols, pruned = _order_candidates(nom, cands)
         bar.total -= len(pruned)
