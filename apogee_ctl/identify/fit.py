@@ -28,14 +28,14 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..dynamics import FlightModel
+from ..dynamics import FlightModel, day_scale
 from ..errors import ModelError, SolverError
 from ..simulate import BrakeSchedule, simulate
 from .effects import Effect, channel_filter, model_param_vector, sensor_maps, split_theta
 from .logs import liftoff_time
 from .rollout import NS, OBS, sensitivity_rollout
 
-__all__ = ["FIT_CHANNELS", "PHASES", "BRAKE_ON_RAD", "BRAKE_TOL_RAD", "CLOCK_MAX_S", "CLOCK", "noise_sigma", "Data",
+__all__ = ["FIT_CHANNELS", "PHASES", "BRAKE_ON_RAD", "BRAKE_TOL_RAD", "CLOCK_MAX_S", "CLOCK_WIDE_S", "CLOCK", "noise_sigma", "Data",
            "prepare", "Evaluator", "Fit", "fit_effects", "RHO_MAX", "correlation_inflation", "gauss_newton",
            "chi2_of"]
 
@@ -44,6 +44,7 @@ PHASES = ("rail", "boost", "coast", "braking")
 BRAKE_ON_RAD = math.radians(0.5)  #: brake angle above which a sample counts as braking [rad]
 BRAKE_TOL_RAD = math.radians(0.5)  #: logged brake angles this far outside the range are an error [rad]
 CLOCK_MAX_S = 0.3  #: largest lift-off timing error of a log the fit may absorb [s]
+CLOCK_WIDE_S = 1.5  #: the bound once the nominal fit has reached :data:`CLOCK_MAX_S` (the log's zero is not lift-off) [s]
 CLOCK = "clock_offset_s"  #: name of the nuisance parameter: model time = log time + t_liftoff + offset
 
 
@@ -90,6 +91,8 @@ class Data:
     t_apogee_measured: float | None
     notes: tuple = ()
     dt: float = 0.01        #: RK4 step of the rollout [s]
+    clock_max_s: float = 0.3  #: bound of the fitted clock offset [s] (:data:`CLOCK_MAX_S`, or wider for a first alignment)
+    clock_shift_s: float = 0.0  #: added to the log's times before fitting (the log's zero was not lift-off) [s]
 
     @property
     def n(self) -> int:
@@ -126,7 +129,8 @@ def _apogee_of(t, h):
     return float(h[j]), float(t[j])
 
 
-def prepare(model: FlightModel, log, dt: float = 0.01, channels=None) -> Data:
+def prepare(model: FlightModel, log, dt: float = 0.01, channels=None, clock_shift_s: float = 0.0,
+            clock_max_s: float = 0.3) -> Data:
     """Put ``log`` (a :class:`FlightLog`) on the model's clock and estimate its noise;
     ``channels`` restricts the fitted channels (default: all of :data:`FIT_CHANNELS` present).
 
@@ -140,6 +144,12 @@ def prepare(model: FlightModel, log, dt: float = 0.01, channels=None) -> Data:
         RK4 step of the rollout [s].
     channels : sequence of str, optional
         Fitted channels; all of :data:`FIT_CHANNELS` present when None.
+    clock_shift_s : float
+        Added to the log's times before anything else (brake command too): a log whose zero is
+        not lift-off, its offset found by a first alignment [s].
+    clock_max_s : float
+        Bound of the clock offset the fits may use [s] (:data:`CLOCK_MAX_S`; wider for that first
+        alignment).
 
     Returns
     -------
@@ -173,27 +183,28 @@ def prepare(model: FlightModel, log, dt: float = 0.01, channels=None) -> Data:
     # the measured apogee, from altitude, else pressure, else the sign change of vz
     ap_h = ap_t = None
     if log.has("altitude_agl"):
-        ap_h, ap_t = _apogee_of(np.asarray(log["altitude_agl"].t, float), np.asarray(log["altitude_agl"].values, float))
+        ap_h, ap_t = _apogee_of(np.asarray(log["altitude_agl"].t, float) + clock_shift_s,
+                                np.asarray(log["altitude_agl"].values, float))
     elif log.has("pressure"):
         h = np.asarray(model.atmosphere.height_from_pressure(np.asarray(log["pressure"].values, float)), float).ravel()
-        ap_h, ap_t = _apogee_of(np.asarray(log["pressure"].t, float), h)
+        ap_h, ap_t = _apogee_of(np.asarray(log["pressure"].t, float) + clock_shift_s, h)
     elif log.has("vz"):
-        tv, vv = np.asarray(log["vz"].t, float), np.asarray(log["vz"].values, float)
+        tv, vv = np.asarray(log["vz"].t, float) + clock_shift_s, np.asarray(log["vz"].values, float)
         down = np.nonzero((vv[1:] <= 0) & (vv[:-1] > 0) & (tv[1:] > 2.0))[0]
         ap_t = float(tv[down[0] + 1]) if len(down) else None
     nominal = simulate(model, dt=dt, dt_coast=None)  # the rollout's grid
     t_lo = liftoff_time(nominal.t, nominal.x, model)
-    t_end = max(float(np.asarray(log[c].t)[-1]) for c in chans)
+    t_end = max(float(np.asarray(log[c].t)[-1]) for c in chans) + clock_shift_s
     if ap_t is not None:
         t_end = min(t_end, ap_t)
     else:
         t_end = min(t_end, nominal.t_apogee_s - t_lo)
         notes.append("no altitude, pressure or vz channel: the log is fitted up to the nominal apogee time")
-    K = ro.n_steps(t_end + t_lo + CLOCK_MAX_S)
+    K = ro.n_steps(t_end + t_lo + clock_max_s)
     tg = ro.times(K)
     t_d, y_d, sig = {}, {}, {}
     for c in chans:
-        t = np.asarray(log[c].t, float)
+        t = np.asarray(log[c].t, float) + clock_shift_s
         v = np.asarray(log[c].values, float)
         sel = (t <= t_end + 1e-9) & (t >= 0)
         if sel.sum() < 10:
@@ -220,10 +231,11 @@ def prepare(model: FlightModel, log, dt: float = 0.01, channels=None) -> Data:
             raise ModelError(src, "brake_angle", f"angle {math.degrees(bv[bad][0]):.2f} deg outside [0, {math.degrees(model.brake_angle_max_rad):.1f}] deg")
         if np.any((bv < 0) | (bv > model.brake_angle_max_rad)):
             notes.append("brake_angle: readings within 0.5 deg outside the range were clipped to it")
-        u_cmd = np.clip(np.interp(tg[:-1] - t_lo, np.asarray(b.t, float), bv), 0.0, model.brake_angle_max_rad)
+        u_cmd = np.clip(np.interp(tg[:-1] - t_lo, np.asarray(b.t, float) + clock_shift_s, bv), 0.0,
+                        model.brake_angle_max_rad)
         used = bool(np.any(u_cmd > BRAKE_ON_RAD))
     return Data(model, src, tuple(chans), t_d, y_d, sig, t_lo, K, tg, u_cmd, used,
-                ap_h, None if ap_t is None else ap_t + t_lo, tuple(notes), dt)
+                ap_h, None if ap_t is None else ap_t + t_lo, tuple(notes), dt, clock_max_s, clock_shift_s)
 
 
 MAPS_CACHED = 64  #: effect combinations whose parameter, brake and sensor maps are kept
@@ -273,19 +285,24 @@ class Evaluator:
             raise ValueError(f"at most {NS} effect parameters can be fitted together, got {self.k_eff}")
         m = data.model
         self._p, self._u, self._sensor = _maps(data, self.effects, self.k_eff)
+        # a barometer-only log's apogee is a height in the site's weather: on another day's air the
+        # model's apogee h reads h s there (:func:`~apogee_ctl.dynamics.day_scale`)
+        self._baro_apogee = "altitude_agl" not in data.channels and "pressure" in data.channels
+        self._i_air = m.param_names.index("air_temp_delta")
         # on-board filters of logged channels: applied to the prediction after the sensor map
         self._filters, i0 = {}, 0
         for e in self.effects:
             if "filter" in e.extra:
                 self._filters.setdefault(e.extra["filter"][0], []).append((e, i0))
             i0 += e.k
-        self.rollout = sensitivity_rollout(m, data.dt, self.k_eff)
+        self.rollout = sensitivity_rollout(m, data.dt, self.k_eff, any(e.extra.get("long_burn") for e in self.effects))
         self._cache = (None, None)
 
     def _spec(self, field_):
         out = [v for e in self.effects for v in getattr(e, field_)]
         if self.clock:
-            out.append({"start": 0.0, "neutral": 0.0, "scale": 0.01, "bounds": (-CLOCK_MAX_S, CLOCK_MAX_S)}[field_])
+            b = self.data.clock_max_s
+            out.append({"start": 0.0, "neutral": 0.0, "scale": 0.01, "bounds": (-b, b)}[field_])
         return out
 
     def names(self):
@@ -373,7 +390,9 @@ class Evaluator:
 
     def sensor(self, theta, channel: str) -> tuple[float, float]:
         """``(gain, offset)`` of the sensor-side effects on ``channel`` at ``theta``: the log
-        reads ``gain * model output + offset`` ((1, 0) when no effect touches it).
+        reads ``gain * model output + offset`` ((1, 0) when no effect touches it). The altitude of
+        a barometer-only log is its pressure's height in the site's weather: on a day of other air
+        (``air_temp_delta``) the gain holds that day's height scale.
 
         Parameters
         ----------
@@ -388,10 +407,13 @@ class Evaluator:
         tuple of float
             ``(gain [-], offset [channel unit])``.
         """
+        scale = 1.0
+        if channel == "altitude_agl" and self._baro_apogee:
+            scale = float(day_scale(self.data.model.atmosphere, self.params(theta)[self._i_air]))
         if channel not in self._sensor:
-            return 1.0, 0.0
+            return scale, 0.0
         g, o, _, _ = self._sensor[channel](np.asarray(theta, float)[:self.k_eff])
-        return float(np.array(g).ravel()[0]), float(np.array(o).ravel()[0])
+        return scale * float(np.array(g).ravel()[0]), float(np.array(o).ravel()[0])
 
     def predict(self, theta):
         """``{channel: (prediction (n,), d prediction / d theta (n, k))}`` at the log's samples.
@@ -432,19 +454,20 @@ class Evaluator:
         tg = d.t_grid
         for c in d.channels:
             j = OBS.index(c)
+            Y, dY = ro.y[:, j], ro.dy[:, j, :self.k_eff]
             tm = d.t[c] + tau
             i = np.clip(np.searchsorted(tg, tm, side="right") - 1, 0, len(tg) - 2)
             h = tg[i + 1] - tg[i]
             w = (tm - tg[i]) / h
-            y = ro.y[i, j] * (1 - w) + ro.y[i + 1, j] * w
-            dy = ro.dy[i, j, :self.k_eff] * (1 - w)[:, None] + ro.dy[i + 1, j, :self.k_eff] * w[:, None]
+            y = Y[i] * (1 - w) + Y[i + 1] * w
+            dy = dY[i] * (1 - w)[:, None] + dY[i + 1] * w[:, None]
             if c in self._sensor:
                 g, o, jg, jo = (np.array(v, float) for v in self._sensor[c](te))
                 g, o = float(g.ravel()[0]), float(o.ravel()[0])
                 dy = g * dy + y[:, None] * jg.ravel()[None, :] + jo.ravel()[None, :]
                 y = g * y + o
             if self.clock:
-                dy = np.column_stack([dy, (ro.y[i + 1, j] - ro.y[i, j]) / h])
+                dy = np.column_stack([dy, (Y[i + 1] - Y[i]) / h])
             for e, i0 in self._filters.get(c, ()):
                 y, dy, dtau = channel_filter(e.extra["filter"][1], float(theta[i0]), d.t[c], y, dy)
                 dy = dy.copy()
@@ -633,7 +656,9 @@ def gauss_newton(fun, x0, lo, hi, scale, max_iter=30, tol=1e-3, max_eval=40):
 
     Converged when the Gauss-Newton decrement ``g^T (J^T J)^-1 g`` (the chi-square a full
     step would still remove) is below ``tol``: the statistically relevant test, unlike a relative
-    cost change, which stops early where the cost is large. Returns
+    cost change, which stops early where the cost is large. When the iterations or the steps run
+    out, a decrement below one unit of chi-square in the fit's residual variance
+    (``max(1, chi2 / (n - k))`` times :func:`correlation_inflation`) also counts as converged. Returns
     ``(theta, r, J, status, converged)``.
 
     Parameters
@@ -665,6 +690,10 @@ def gauss_newton(fun, x0, lo, hi, scale, max_iter=30, tol=1e-3, max_eval=40):
     lam = 0.0
     evals = 1
     for it in range(1, max_iter + 1):
+        # one unit of chi-square in the fit's own residual variance, its correlated residuals counted
+        # as fewer samples (> 1 where the model's accuracy, not the noise, sets the residual): a
+        # decrement below it is nothing the statistics can see
+        unit = max(1.0, cost / max(len(r) - len(th), 1) * correlation_inflation(r, [len(r)]))
         Js = J * scale
         g = Js.T @ r
         # parameters held at a bound by the gradient take no part in the step
@@ -679,7 +708,7 @@ def gauss_newton(fun, x0, lo, hi, scale, max_iter=30, tol=1e-3, max_eval=40):
             return th, r, J, f"converged: Gauss-Newton decrement {dec:.1e} after {it - 1} iterations", True
         for _ in range(12):
             if evals >= max_eval:
-                return th, r, J, f"stopped: {max_eval} model evaluations (decrement {dec:.1e})", False
+                return th, r, J, f"stopped: {max_eval} model evaluations (decrement {dec:.1e})", dec < unit
             evals += 1
             A = Hf + lam * np.diag(np.diag(Hf) + 1e-12)
             step = np.zeros_like(th)
@@ -701,9 +730,9 @@ def gauss_newton(fun, x0, lo, hi, scale, max_iter=30, tol=1e-3, max_eval=40):
                 break
             lam = max(lam * 10, 1e-3)
         else:
-            return th, r, J, f"stopped: no step reduces the cost (decrement {dec:.1e})", dec < 1.0
-    if dec < 1.0:  # less than one unit of chi-square left: statistically nothing more to fit
-        return th, r, J, f"converged: Gauss-Newton decrement {dec:.1e} < 1 after {max_iter} iterations", True
+            return th, r, J, f"stopped: no step reduces the cost (decrement {dec:.1e})", dec < unit
+    if dec < unit:  # less than one unit of chi-square left: statistically nothing more to fit
+        return th, r, J, f"converged: Gauss-Newton decrement {dec:.1e} < {unit:.3g} after {max_iter} iterations", True
     return th, r, J, f"stopped after {max_iter} iterations (decrement {dec:.1e})", False
 
 

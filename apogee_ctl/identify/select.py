@@ -1,6 +1,7 @@
 """``identify(model, log)``: the nominal residuals, the candidate sweep, the cause, the gain."""
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -19,7 +20,7 @@ from ..simulate import simulate
 from .checks import ALIAS_COS, aliases, altimeter_scale_expected, drag_buildup, parallel, residual_oscillations
 from .effects import REGISTRY, Effect
 from .cut import truncated
-from .fit import BRAKE_ON_RAD, Data, Evaluator, Fit, fit_effects, prepare
+from .fit import BRAKE_ON_RAD, CLOCK_MAX_S, CLOCK_WIDE_S, Data, Evaluator, Fit, fit_effects, prepare
 from . import localise
 from .rollout import NS
 
@@ -30,7 +31,8 @@ __all__ = ["ALPHA", "APOGEE_TOL_M", "Candidate", "Identification", "candidates_f
 ALPHA = 1e-3  #: family-wise false-alarm probability of naming an effect in a clean log
 PAIR_MAX_ITER = 25  #: Gauss-Newton iterations of a pair fit (a single's 15 stop pairs of coupled effects early)
 PAIR_MAX_EVAL = 30  #: and its model evaluations
-APOGEE_TOL_M = 1.0  #: a held-out apogee prediction this much worse still counts as "not worse" [m]
+APOGEE_TOL_M = 1.0  #: a held-out apogee prediction this much worse still counts as "not worse" [m] ...
+APOGEE_FLOOR_FACTOR = 2.0  #: ... or this many altitude floors, if larger
 
 
 @dataclass(frozen=True)
@@ -117,6 +119,9 @@ class Identification:
     localisation: dict = field(default_factory=dict)  #: the nominal residual by phase and by signature
     ambiguity: tuple = ()                             #: sets of effects the log cannot tell apart
     extension: dict = field(default_factory=dict)     #: a non-parametric correction beyond the library
+    #: the log's apogee as a standard-atmosphere altimeter zeroed on the pad reads it (the official reading of a
+    #: competition), beside ``apogee_measured_m`` in the site's weather [m]
+    apogee_standard_m: float | None = None
     series: dict = field(default_factory=dict, compare=False, repr=False)
 
     def to_json(self) -> dict:
@@ -131,7 +136,7 @@ class Identification:
                 "rmse_phase_before", "rmse_phase_after", "apogee_measured_m", "apogee_before_m",
                 "apogee_after_m", "heldout_apogee_error_before_m", "heldout_apogee_error_after_m",
                 "t_split_s", "notes", "sweep_time_s", "clock_offset_s", "clock_offset_before_s",
-                "apogee_after_as_logged_m")
+                "apogee_after_as_logged_m", "apogee_standard_m")
         out = {k: getattr(self, k) for k in keys}
         out["effects"] = list(self.effects)
         out["notes"] = list(self.notes)
@@ -314,7 +319,7 @@ def _sweep_singles(nom: _Nominal, cands, bar) -> list[Fit]:
     """Each candidate fitted alone (with the clock), from its start and the nominal clock."""
     singles = []
     for e in cands:
-        singles.append(fit_effects(nom.data, (e,), x0=np.concatenate([e.start, nom.tau0])))
+        singles.append(fit_effects(nom.data, (e,), x0=np.concatenate([e.start, nom.tau0]), **e.extra.get("fit", {})))
         bar.update()
     return singles
 
@@ -460,6 +465,11 @@ def _heldout_choice(nom: _Nominal, ranked, split_fractions, max_heldout: int, ba
         r0, _ = nom.ev.residuals(fit_effects(data, (), early, x0=nom.tau0).theta, late)
         chi2_late0.append(float(r0 @ r0))
     notes, heldout = [], {}
+    # "no worse" within the model's own accuracy at apogee (a correct effect may undo a nominal
+    # error that happened to cancel the model-form gap): at one point, twice the altitude floor
+    # (an RMS over the flight: independent codes differ by 0.08-0.17 % at apogee, 0.06 % RMS)
+    tol = max(APOGEE_TOL_M, APOGEE_FLOOR_FACTOR * nom.floor.get(
+        "altitude_agl", localise.FLOOR_ALTITUDE_SHARE * nom.result.apogee_agl_m))
     for f, c in ranked[:max_heldout]:
         ev = Evaluator(data, f.effects)
         per = []
@@ -486,7 +496,7 @@ def _heldout_choice(nom: _Nominal, ranked, split_fractions, max_heldout: int, ba
         if err0 is not None:
             h["apogee_error_m"] = float(np.mean([x["apogee_error_m"] for x in per]))
             h["apogee_abs_error_m"] = float(np.mean([abs(x["apogee_error_m"]) for x in per]))
-            better = better and h["apogee_abs_error_m"] <= abs(err0) + APOGEE_TOL_M
+            better = better and h["apogee_abs_error_m"] <= abs(err0) + tol
         heldout[f.name] = h
         if better:
             return _Heldout(splits, masks, err0, heldout, f, Candidate(**{**c.__dict__, "heldout": h}),
@@ -600,6 +610,27 @@ def identify(model: FlightModel, log, effects=None, split_fractions=(0.5, 0.6, 0
         bar = tqdm(total=len(cands) + 2 * max_pairs + max_heldout + 1, desc="identify", disable=not progress,
                    leave=False)
         nom = _align_nominal(data, floor)
+        if abs(float(nom.tau0[-1])) >= data.clock_max_s * (1 - 1e-3):
+            # the log's zero may not be lift-off: aligned once more with the bound widened and the
+            # whole log (brake command too) moved by that offset; kept when the nominal model then
+            # follows the log within its accuracy everywhere (the offset alone explains it), else the
+            # clock stays at its bound (a faster or slower flight, not the log's zero) and is flagged
+            wide = _align_nominal(prepare(model, log, dt, channels, clock_max_s=CLOCK_WIDE_S), floor)
+            shift = float(wide.tau0[-1])
+            moved = prepare(model, log, dt, channels, clock_shift_s=shift)
+            if fit_until is not None:
+                moved = truncated(moved, fit_until)
+            nom_moved = _align_nominal(moved, floor)
+            if localise.excess(moved, nom_moved.pred0, nom_moved.phases, nom_moved.floor) <= 1.0:
+                data = dataclasses.replace(moved, notes=moved.notes + (
+                    f"clock offset reached its bound +-{CLOCK_MAX_S} s: aligned again within +-{CLOCK_WIDE_S} s, "
+                    f"the log's time moved by {shift:+.3f} s (its zero is not lift-off) and fitted from there",))
+                nom = _align_nominal(data, floor)
+            else:
+                data = dataclasses.replace(data, notes=data.notes + (
+                    f"clock offset at its bound +-{CLOCK_MAX_S} s: moving the log by {shift:+.3f} s would not bring the "
+                    "nominal model within its accuracy, so the bound is kept (an effect, not the log's zero)",))
+                nom = dataclasses.replace(nom, data=data)
         bar.update()
         cands, screen, cols, pruned = _order_candidates(nom, cands)
         bar.total -= len(pruned)
@@ -615,7 +646,6 @@ def _assemble(nom: _Nominal, cands, cand_s, pairs, ho: _Heldout, screen, pruned,
               t_start: float) -> Identification:
     """The answer: the chosen explanation (or none), its checks, ambiguity, the extension beyond
     the library, the residuals before and after, and every candidate with its held-out figures."""
-    from .fit import CLOCK_MAX_S
     data, fl, nominal_res = nom.data, nom.floor, nom.result
     chosen = ho.chosen
     significant = chosen is not None
@@ -640,8 +670,9 @@ def _assemble(nom: _Nominal, cands, cand_s, pairs, ho: _Heldout, screen, pruned,
         if extension.get("summary"):
             notes.append(extension["summary"])
     clock = float(theta[-1])
-    if abs(clock) >= CLOCK_MAX_S * (1 - 1e-3):
-        notes.append(f"clock offset {clock:+.3f} s is at its bound (+-{CLOCK_MAX_S} s): the log's time zero is not "
+    if abs(clock) >= data.clock_max_s * (1 - 1e-3):
+        notes.append(f"clock offset {clock:+.3f} s is at its bound (+-{data.clock_max_s} s"
+                     f"{'' if not data.clock_shift_s else f' after moving the log by {data.clock_shift_s:+.3f} s'}): the log's time zero is not "
                      f"lift-off, or the model is early/late for another reason (a slower burn, a filter lag)")
     oscillations = tuple(residual_oscillations(data, pred1, nominal_res))
     notes += [o.describe() for o in oscillations]
@@ -676,8 +707,9 @@ def _assemble(nom: _Nominal, cands, cand_s, pairs, ho: _Heldout, screen, pruned,
         heldout_apogee_error_after_m=ho.apogee_error_m if significant else ho.err0,
         t_split_s=tuple(float(ts - data.t_offset) for ts in ho.splits),
         candidates=tuple(all_c), notes=tuple(notes),
-        sweep_time_s=time.perf_counter() - t_start, clock_offset_s=clock,
-        clock_offset_before_s=float(nom.tau0[-1]), oscillations=oscillations,
+        sweep_time_s=time.perf_counter() - t_start, clock_offset_s=data.clock_shift_s + clock,
+        clock_offset_before_s=data.clock_shift_s + float(nom.tau0[-1]), oscillations=oscillations,
         apogee_after_as_logged_m=float(np.polyval(ev.sensor(theta, "altitude_agl"), after_res.apogee_agl_m)),
         floor=floor_info, localisation=localisation, ambiguity=tuple(ambiguity), extension=extension,
+        apogee_standard_m=None if meas is None or meas <= 0 else meas * (1 + altimeter_scale_expected(data.model, meas)),
         series=series)
