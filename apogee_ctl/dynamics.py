@@ -264,7 +264,20 @@ def day_scale(atm, temp_delta):
     """Height scale ``s = T0 / (T0 + dT)`` of a day whose air is ``temp_delta`` [K] warmer than
     ``atm`` throughout (T0 its pad temperature [K]): that day's troposphere at height h is ``atm``'s
     at ``h s`` with temperature divided by s (pressure, and so the hydrostatic balance, the same):
-    exact for a layer of constant lapse rate above the same pad pressure (heights in geopotential)."""
+    exact for a layer of constant lapse rate above the same pad pressure (heights in geopotential).
+
+    Parameters
+    ----------
+    atm : Atmosphere
+        The site's atmosphere as the rocket file gives it.
+    temp_delta : float or casadi.SX
+        The day's air minus the site's [K].
+
+    Returns
+    -------
+    float or casadi.SX
+        The height scale s [-].
+    """
     t0 = float(atm.temperature(0.0))
     return t0 / (t0 + temp_delta)
 
@@ -282,7 +295,8 @@ def day_air(atm, h, temp_delta, ceiling_agl_m: float | None = None):
     temp_delta : float or casadi.SX
         The day's air minus the site's [K].
     ceiling_agl_m : float, optional
-        As in :meth:`~apogee_ctl.atmosphere.Atmosphere.air`.
+        Height above the pad where the profile's data end [m], as in
+        :meth:`~apogee_ctl.atmosphere.Atmosphere.air`.
 
     Returns
     -------
