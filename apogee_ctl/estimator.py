@@ -191,13 +191,16 @@ def accel_row(h, baro_valid):
     return h * (1 - baro_valid * (1 - mask))
 
 
-def process_noise(model: FlightModel, s: EkfSettings, x, x_next, dtheta, dt):
+def process_noise(model: FlightModel, s: EkfSettings, x, x_next, dtheta, dt, walk=1.0):
     """The coast EKF's process noise over one step, the diagonal of ``Q`` (floats or CasADi
     symbols alike).
 
     The speeds' noise is white (``accel_q_mps2``), the height its integral (``Q_zz = q dt^2 / 3``);
     the drag and brake corrections walk in time and, by :class:`EkfSettings`' ``*_mach_q`` and
-    ``brake_angle_q``, in the Mach number and brake angle the step moved through.
+    ``brake_angle_q``, in the Mach number and brake angle the step moved through. With the
+    barometer dead (``walk`` 0) the corrections walk in time only: the accelerometer, read through
+    the drag law, is then the only witness of the speed, and corrections free to follow Mach would
+    take up what it says about the speed.
 
     Parameters
     ----------
@@ -210,6 +213,8 @@ def process_noise(model: FlightModel, s: EkfSettings, x, x_next, dtheta, dt):
         Change of the brake angle over the step [rad].
     dt : float
         Step [s].
+    walk : float or casadi.MX
+        1 while the barometer is alive, 0 when it is dead [-].
 
     Returns
     -------
@@ -224,8 +229,8 @@ def process_noise(model: FlightModel, s: EkfSettings, x, x_next, dtheta, dt):
 
     dmach = fabs(mach(x_next) - mach(x))
     qv = s.accel_q_mps2**2 * dt
-    return [qv * dt**2 / 3, qv, qv, 0.0, s.drag_q**2 * dt + s.drag_mach_q**2 * dmach,
-            s.brake_q**2 * dt + s.brake_mach_q**2 * dmach + s.brake_angle_q**2 * fabs(dtheta),
+    return [qv * dt**2 / 3, qv, qv, 0.0, s.drag_q**2 * dt + walk * s.drag_mach_q**2 * dmach,
+            s.brake_q**2 * dt + walk * (s.brake_mach_q**2 * dmach + s.brake_angle_q**2 * fabs(dtheta)),
             s.bias_q**2 * dt, s.lag_q**2 * dt, s.port_q**2 * dt]
 
 
@@ -270,7 +275,7 @@ class CoastEkf:
         self.P = np.diag([var_z, var_vh, var_vz, var_z if var_zb is None else var_zb, 0.15**2, 0.15**2, 0.3**2, s.baro_lag_uncertainty_s**2,
                           s.baro_port_cp_uncertainty**2])
 
-    def predict(self, brake_angle_rad, dt, accel_mps2=float("nan")):
+    def predict(self, brake_angle_rad, dt, accel_mps2=float("nan"), baro_alive=True):
         """Propagate the estimate and its covariance over one step.
 
         Parameters
@@ -283,6 +288,9 @@ class CoastEkf:
             The accelerometer's axial specific force over the step [m/s^2]: the speeds follow it
             (less the estimated bias) instead of the model's drag, so that a drag correction learnt
             now does not rewrite the deceleration already flown; NaN (no usable sample): the model.
+        baro_alive : bool
+            False once the barometer is judged dead: the corrections stop walking in Mach and
+            brake angle (:func:`process_noise`).
         """
         has = bool(np.isfinite(accel_mps2))
         xn, F = self._predict(self.x, brake_angle_rad, dt, accel_mps2 if has else 0.0, 1.0 if has else 0.0)
@@ -290,7 +298,8 @@ class CoastEkf:
         xn = np.array(xn).ravel()
         dtheta = 0.0 if self.theta_last is None else brake_angle_rad - self.theta_last
         self.theta_last = brake_angle_rad
-        Q = np.diag([float(v) for v in process_noise(self.model, self.s, self.x, xn, dtheta, dt)])
+        Q = np.diag([float(v) for v in process_noise(self.model, self.s, self.x, xn, dtheta, dt,
+                                                               1.0 if baro_alive else 0.0)])
         self.x = xn
         self.P = F @ self.P @ F.T + Q
 

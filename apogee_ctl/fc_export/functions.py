@@ -4,7 +4,7 @@ Each is built from the very functions the Python flight computer calls (the coas
 :mod:`apogee_ctl.estimator`, the NMPC roll-out of :mod:`apogee_ctl.mpc`, the atmosphere's speed
 of sound), taken symbolic (uncompiled) so that CasADi can write them out as C:
 
-``apc_ekf_predict(x, P, theta, dt, accel, w_accel, dtheta) -> (x_next, P_next)``
+``apc_ekf_predict(x, P, theta, dt, accel, w_accel, dtheta, walk) -> (x_next, P_next)``
     one RK4 step of the coast reduction (with the barometer's lag and port states; the speeds
     following the accelerometer when ``w_accel`` is 1) and ``F P F' + Q`` (``Q`` growing with the
     Mach number and brake angle the step moved through);
@@ -57,14 +57,14 @@ def _symbolic():
 
 
 def ekf_predict_function(predict: ca.Function, es: EkfSettings, model: FlightModel) -> ca.Function:
-    """``(x, P, theta, dt, accel, w_accel, dtheta) -> (x_next, P_next)`` around the estimator's
+    """``(x, P, theta, dt, accel, w_accel, dtheta, walk) -> (x_next, P_next)`` around the estimator's
     ``predict`` and :func:`~apogee_ctl.estimator.process_noise` (``model``'s atmosphere)."""
     x, P = ca.MX.sym("x", NX), ca.MX.sym("P", NX, NX)
-    th, dt, acc, w, dth = (ca.MX.sym(n) for n in ("theta", "dt", "accel", "w_accel", "dtheta"))
+    th, dt, acc, w, dth, walk = (ca.MX.sym(n) for n in ("theta", "dt", "accel", "w_accel", "dtheta", "walk"))
     xn, F = predict(x, th, dt, acc, w)
-    Q = ca.diag(ca.vertcat(*process_noise(model, es, x, xn, dth, dt)))
-    return ca.Function("apc_ekf_predict", [x, P, th, dt, acc, w, dth], [xn, F @ P @ F.T + Q],
-                       ["x", "P", "theta", "dt", "accel", "w_accel", "dtheta"], ["x_next", "P_next"])
+    Q = ca.diag(ca.vertcat(*process_noise(model, es, x, xn, dth, dt, walk)))
+    return ca.Function("apc_ekf_predict", [x, P, th, dt, acc, w, dth, walk], [xn, F @ P @ F.T + Q],
+                       ["x", "P", "theta", "dt", "accel", "w_accel", "dtheta", "walk"], ["x_next", "P_next"])
 
 
 def ekf_update_function(measure: ca.Function, es: EkfSettings) -> ca.Function:

@@ -129,14 +129,17 @@ static void ekf_start(apc_real z, apc_real vh, apc_real vz, apc_real zb, apc_rea
     fc.ekf_on = 1;
 }
 
+enum { BARO = 0, ACCEL = 1 };
+
 static int ekf_predict(apc_real theta, apc_real dt, apc_real accel) {
     apc_real xn[NX], Pn[NX * NX], w = is_finite(accel) ? 1 : 0, a = w ? accel : 0;
+    apc_real walk = fc.st.dead[BARO] ? 0 : 1;   /* a dead barometer: the corrections walk in time only */
     apc_real dtheta = fc.has_theta_prev ? theta - fc.theta_prev : 0;
     int i;
     fc.theta_prev = theta;
     fc.has_theta_prev = 1;
     fc.arg[0] = fc.st.x; fc.arg[1] = fc.P; fc.arg[2] = &theta; fc.arg[3] = &dt;
-    fc.arg[4] = &a; fc.arg[5] = &w; fc.arg[6] = &dtheta;
+    fc.arg[4] = &a; fc.arg[5] = &w; fc.arg[6] = &dtheta; fc.arg[7] = &walk;
     fc.res[0] = xn; fc.res[1] = Pn;
     if (apc_ekf_predict(fc.arg, fc.res, fc.iw, fc.w, 0)) return 1;
     for (i = 0; i < NX; i++) fc.st.x[i] = xn[i];
@@ -277,7 +280,6 @@ static void servo(apc_real cmd, apc_real dt) {
 }
 
 /* ------------------------------------------------------------------ sensor health */
-enum { BARO = 0, ACCEL = 1 };
 
 /* the reading if plausible, else NaN (counted) */
 static apc_real usable(int k, apc_real v, apc_real lo, apc_real hi) {
