@@ -291,8 +291,12 @@ def make_log(hidden: Hidden = Hidden(), brake=None, rate_hz: float = 50.0, seed:
     acc = _first_order(t_fine, tr["accel_axial"], h.accel_lag_s) + h.accel_bias
     t_log = np.arange(0.0, t_fine[-1], 1.0 / rate_hz)
     cols = {"time": t_log + h.clock_offset_s}
-    series = {"altitude_agl": alt, "accel_axial": acc, "pressure": tr["pressure"]}
+    series = {"altitude_agl": alt, "accel_axial": acc}
+    if "pressure" in tr:        # a truth without a barometer (RocketPy's) logs no pressure channel
+        series["pressure"] = tr["pressure"]
     for c in channels:
+        if c not in series:
+            raise ValueError(f"this truth has no {c!r} channel (it has {', '.join(sorted(series))})")
         cols[c] = np.interp(t_log, t_fine, series[c]) + rng.normal(0.0, noise.get(c, 0.0), len(t_log))
     cols["brake_angle"] = np.interp(t_log, t_fine, tr["brake_cmd"])
     return cols, tr
