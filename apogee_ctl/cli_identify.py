@@ -14,11 +14,13 @@ from pathlib import Path
 
 from .cli_simulate import add_unstable_option, checked_model, print_warnings
 from .compare import sim_liftoff_time
+from .dispersion import compose
 from .errors import ModelError
 from .logcheck import consistency_warnings, measured_apogee
 from .logoptions import add_log_options, log_from_args
 from .output import write_json
 from .shipped import resolve_rocket
+from .signals import PARAMS
 from .simulate import simulate
 
 __all__ = ["add_parser", "run", "write_model", "dumps_toml"]
@@ -188,6 +190,14 @@ def _print(res):
 
 
 # ------------------------------------------------------------------------------ --write-model
+#: library effects that are one of the model's parameters of the same name in ``[effects]``
+_FILE_EFFECTS = {"drag_scale": "drag_scale", "drag_mach": "drag_mach_k", "thrust_scale": "thrust_scale",
+                 "burn_time": "burn_time_scale", "brake_cd0_scale": "brake_cd0_scale",
+                 "brake_exponent": "brake_exponent_delta", "brake_mach": "brake_mach_k",
+                 "brake_cd_angle": "brake_angle_k"}
+_PARAM_DEFAULT = {s.name: s.default for s in PARAMS}
+
+
 def write_model(model_path, res, out_path) -> list[str]:
     """Write the model of ``model_path`` extended with the identified effects of ``res`` as
     TOML (the file's own keys where it has them: mass, wind, rail angle; else ``[effects]``).
@@ -219,36 +229,23 @@ def write_model(model_path, res, out_path) -> list[str]:
                              f"({p['wind_u']:.2f}, {p['wind_v']:.2f}) m/s")
         elif name == "rail_angle":
             data["site"]["rail_angle_deg"] = float(data["site"]["rail_angle_deg"]) + math.degrees(p["rail_angle_delta"])
-        elif name == "drag_scale":
-            eff["drag_scale"] = p["drag_scale"] * float(eff.get("drag_scale", 1.0))
-        elif name == "drag_mach":
-            eff["drag_mach_k"] = p["drag_mach_k"] + float(eff.get("drag_mach_k", 0.0))
-        elif name == "thrust_scale":
-            eff["thrust_scale"] = p["thrust_scale"] * float(eff.get("thrust_scale", 1.0))
+        elif name in _FILE_EFFECTS:    # one of the model's own parameters, composed with the file's value
+            k = _FILE_EFFECTS[name]
+            eff[k] = compose(k, float(eff.get(k, _PARAM_DEFAULT[k])), p[k])
         elif name == "thrust_tilt":   # at the same impulse: the thrust scale that goes with the tilt
             from .config import load_rocket
             from .dynamics import build_motor
             from .identify.effects import same_impulse_scale
             k = p["thrust_tilt"]
-            eff["thrust_tilt"] = k + float(eff.get("thrust_tilt", 0.0))
-            eff["thrust_scale"] = float(eff.get("thrust_scale", 1.0)) * same_impulse_scale(
-                build_motor(load_rocket(model_path)), k)
-        elif name == "burn_time":
-            eff["burn_time_scale"] = p["burn_time_scale"] * float(eff.get("burn_time_scale", 1.0))
+            eff["thrust_tilt"] = compose("thrust_tilt", float(eff.get("thrust_tilt", 0.0)), k)
+            eff["thrust_scale"] = compose("thrust_scale", float(eff.get("thrust_scale", 1.0)),
+                                          same_impulse_scale(build_motor(load_rocket(model_path)), k))
         elif name == "air_temperature":   # the day's weather, not the rocket's
             data["site"]["temperature_C"] = float(data["site"].get("temperature_C", 15.0)) + p["air_temp_delta"]
-        elif name == "brake_cd0_scale":
-            eff["brake_cd0_scale"] = p["brake_cd0_scale"] * float(eff.get("brake_cd0_scale", 1.0))
-        elif name == "brake_exponent":
-            eff["brake_exponent_delta"] = p["brake_exponent_delta"] + float(eff.get("brake_exponent_delta", 0.0))
-        elif name == "brake_mach":
-            eff["brake_mach_k"] = p["brake_mach_k"] + float(eff.get("brake_mach_k", 0.0))
         elif "filter" in REGISTRY[name].extra:
             ch, kind = REGISTRY[name].extra["filter"]
             notes.append(f"{name} {p[name + '_s']:.3f} s: the logged {ch} went through a {kind.replace('_', ' ')} "
                          "filter (the sensor's, not the flight's): not in the model")
-        elif name == "brake_cd_angle":
-            eff["brake_angle_k"] = p["brake_angle_k"] + float(eff.get("brake_angle_k", 0.0))
         elif name == "thrust_misalignment":
             y, z = p["thrust_misalign_y"], p["thrust_misalign_z"]
             if eff.get("thrust_misalign_deg", 0.0):

@@ -22,8 +22,8 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
+from ..dispersion import compose
 from ..dynamics import BURN_STRETCH_MAX
-from ..signals import PARAMS
 
 __all__ = ["GYRO", "Effect", "REGISTRY", "register", "get", "first_order_lag", "sensor_maps", "model_param_vector",
            "split_theta", "same_impulse_scale"]
@@ -426,7 +426,6 @@ def model_param_vector(model, effects, theta):
     casadi.SX or casadi.DM
         The model parameter vector [SI units of ``model.param_names``].
     """
-    unit = {s.name: s.default for s in PARAMS}
     p = [ca.SX(v) for v in model.p_default]
     i = 0
     for e in effects:
@@ -436,7 +435,7 @@ def model_param_vector(model, effects, theta):
             values = e.model_params(th, model) if e.extra.get("of_model") else e.model_params(th)
             for name, expr in values.items():
                 j = model.param_names.index(name)
-                p[j] = p[j] * expr if unit[name] == 1.0 else p[j] + expr
+                p[j] = compose(name, p[j], expr)
     return ca.vertcat(*p)
 
 
