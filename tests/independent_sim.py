@@ -132,7 +132,8 @@ def _schedule(brake):
     return lambda t: float(np.interp(t, ts, an))
 
 
-def fly(hidden: Hidden = Hidden(), brake=None, rocket: Rocket = Rocket(), dt_out: float = 0.001):
+def fly(hidden: Hidden = Hidden(), brake=None, rocket: Rocket = Rocket(), dt_out: float = 0.001,
+        controller=None, rate_hz: float = 20.0):
     """Fly from the pad to apogee.
 
     Parameters
@@ -142,6 +143,14 @@ def fly(hidden: Hidden = Hidden(), brake=None, rocket: Rocket = Rocket(), dt_out
     rocket : Rocket
     dt_out : float
         Spacing of the returned truth [s].
+    controller : callable, optional
+        A flight computer in the loop: ``controller(t [s since ignition], z [m], path [rad],
+        accel_axial [m/s^2]) -> brake command [rad]``, called every ``1/rate_hz`` s from lift-off
+        with this simulator's true state; the command is held until the next call (``brake`` is
+        then ignored). Returns only ``apogee_m``, ``t_apogee_s``, ``t_liftoff_s`` and the
+        ``commands`` [rad] sent.
+    rate_hz : float
+        Rate of the controller's calls [Hz].
 
     Returns
     -------
@@ -186,7 +195,8 @@ def fly(hidden: Hidden = Hidden(), brake=None, rocket: Rocket = Rocket(), dt_out
     elev = math.radians(rocket.rail_elevation_deg)
     rail_dir = np.array([math.cos(elev), math.sin(elev)])
     th_max = math.radians(rocket.brake_max_deg)
-    cmd = _schedule(brake)
+    hold = [0.0]
+    cmd = (lambda t: hold[0]) if controller is not None else _schedule(brake)
     m_dry = rocket.dry_mass_kg * h.mass_scale
 
     # lift-off: thrust first exceeds the weight along the rail
@@ -231,6 +241,8 @@ def fly(hidden: Hidden = Hidden(), brake=None, rocket: Rocket = Rocket(), dt_out
     apogee.terminal, apogee.direction = True, -1
 
     opt = dict(method="DOP853", rtol=1e-9, atol=1e-9, dense_output=True, max_step=0.01)
+    if controller is not None:
+        return _fly_in_loop(controller, rate_hz, rhs, forces, rail_exit, apogee, opt, t_lo, elev, hold)
     s1 = solve_ivp(rhs, (0.0, 5.0), [0, 0, 0, 0, 0.0], events=rail_exit, args=(True,), **opt)
     s2 = solve_ivp(rhs, (s1.t[-1], 200.0), s1.y[:, -1], events=apogee, args=(False,), **opt)
     t_ap = float(s2.t[-1])
@@ -247,6 +259,25 @@ def fly(hidden: Hidden = Hidden(), brake=None, rocket: Rocket = Rocket(), dt_out
             "pressure": np.array([atm.state(z)[2] for z in Y[1]]),
             "accel_axial": np.array(acc), "brake_cmd": np.array([cmd(tk) for tk in t]), "brake": b,
             "apogee_m": float(s2.y[1, -1]), "t_apogee_s": t_ap, "t_liftoff_s": t_lo}
+
+
+def _fly_in_loop(controller, rate_hz, rhs, forces, rail_exit, apogee, opt, t_lo, elev, hold):
+    """The flight with a controller sampled at ``rate_hz`` and its command held between samples."""
+    y, t, on_rail, commands = np.zeros(5), 0.0, True, []
+    while True:
+        T, D, m, v, M = forces(t, y)
+        path = elev if on_rail or v < 1.0 else math.atan2(y[3], y[2])
+        hold[0] = float(controller(t_lo + t, float(y[1]), path, (T - D) / m))
+        commands.append(hold[0])
+        s = solve_ivp(rhs, (t, t + 1.0 / rate_hz), y, events=rail_exit if on_rail else apogee, args=(on_rail,), **opt)
+        y, t = s.y[:, -1], float(s.t[-1])
+        if s.status == 1:
+            if not on_rail:
+                return {"apogee_m": float(y[1]), "t_apogee_s": t, "t_liftoff_s": t_lo, "commands": np.array(commands)}
+            on_rail = False
+            # the rest of this control interval off the rail, then the next sample
+            s = solve_ivp(rhs, (t, len(commands) / rate_hz), y, events=apogee, args=(False,), **opt)
+            y, t = s.y[:, -1], float(s.t[-1])
 
 
 def _first_order(t, y, tau):
