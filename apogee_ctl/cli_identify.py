@@ -192,7 +192,7 @@ def _print(res):
 # ------------------------------------------------------------------------------ --write-model
 #: library effects that are one of the model's parameters of the same name in ``[effects]``
 _FILE_EFFECTS = {"drag_scale": "drag_scale", "drag_mach": "drag_mach_k", "thrust_scale": "thrust_scale",
-                 "burn_time": "burn_time_scale", "brake_cd0_scale": "brake_cd0_scale",
+                 "burn_time": "burn_time_scale", "thrust_warp": "thrust_warp", "brake_cd0_scale": "brake_cd0_scale",
                  "brake_exponent": "brake_exponent_delta", "brake_mach": "brake_mach_k",
                  "brake_cd_angle": "brake_angle_k"}
 _PARAM_DEFAULT = {s.name: s.default for s in PARAMS}

@@ -249,12 +249,14 @@ class Effects:
     ``brake_angle_k``: brake C_D0 (1 + k (theta/theta_max - 1/2)); ``thrust_misalign_deg`` and
     ``thrust_misalign_azimuth_deg``: tilt of the thrust line from the body axis and its body
     azimuth [deg]; ``thrust_tilt``: thrust T (1 + k (t/t_burn - 1/2)) during the burn [-];
-    ``burn_time_scale``: the burn stretched in time at the same impulse [-]."""
+    ``burn_time_scale``: the burn stretched in time at the same impulse [-]; ``thrust_warp``: the
+    burn's clock warped at the same impulse and burn time, burn fraction u -> u + a u (1 - u) [-]."""
 
     drag_scale: float = 1.0
     drag_mach_k: float = 0.0
     thrust_scale: float = 1.0
     thrust_tilt: float = 0.0
+    thrust_warp: float = 0.0
     burn_time_scale: float = 1.0
     brake_cd0_scale: float = 1.0
     brake_angle_k: float = 0.0

@@ -664,9 +664,15 @@ def _equations(cfg, geo, motor, atm, t, x, u, p, gusts=False):
     # the motor's clock: the thrust curve stretched in time at the same impulse
     stretch = P["burn_time_scale"] * ca.exp(-BURN_RATE_TEMP_SENSITIVITY * P["motor_temp_delta"])
     t_m = t / stretch
+    # and warped at the same impulse and burn time (a front- or back-loaded grain): the burn fraction
+    # u -> u + a u (1 - u), the thrust curve and the propellant read on the warped clock t_w, whose rate
+    # dt_w/dt_m = 1 + a (1 - 2u) multiplies the thrust and the mass flow
+    u_b = ca.fmin(ca.fmax(t_m / motor.burn_time_s, 0), 1)
+    t_w = t_m + P["thrust_warp"] * motor.burn_time_s * u_b * (1 - u_b)
+    warp_rate = 1 + P["thrust_warp"] * (1 - 2 * u_b)
 
     # mass
-    mp = mass_properties(cfg, motor, t_m, P["dry_mass_scale"])
+    mp = mass_properties(cfg, motor, t_w, P["dry_mass_scale"])
     mass, xcm = mp.mass, mp.xcm
 
     # air-relative velocity in the body frame, angle of attack at the centre of mass first
@@ -768,7 +774,7 @@ def _equations(cfg, geo, motor, atm, t, x, u, p, gusts=False):
                 cd_brakes = cd_brakes - fx / (qdyn * geo.aref + 1e-12)
 
     # thrust with optional misalignment, at the nozzle (eq. 60)
-    thrust = motor.thrust(t_m) / stretch * P["thrust_scale"] * (1 + P["thrust_tilt"] * (t_m / motor.burn_time_s - 0.5)) \
+    thrust = motor.thrust(t_w) * warp_rate / stretch * P["thrust_scale"] * (1 + P["thrust_tilt"] * (t_m / motor.burn_time_s - 0.5)) \
         * correction(cfg, motor, "thrust", t_m, P)
     eps, az = P["thrust_misalign"], P["thrust_misalign_azimuth"]
     ft_b = thrust * ca.vertcat(ca.cos(eps), ca.sin(eps) * ca.cos(az), ca.sin(eps) * ca.sin(az))
@@ -777,7 +783,7 @@ def _equations(cfg, geo, motor, atm, t, x, u, p, gusts=False):
     f_b += ft_b
 
     # pitch damping (eqs. 20-21, 68), its part about x_cp removed (see the module docstring)
-    c_damp = pitch_damping(cfg, geo, motor, t_m, rho, speed0, mach, xcp, xcm, P["cn_scale"], stretch)
+    c_damp = pitch_damping(cfg, geo, motor, t_w, rho, speed0, mach, xcp, xcm, P["cn_scale"], stretch / warp_rate)
     tau -= c_damp * ca.vertcat(0, w[1], w[2])
 
     # translational and rotational motion

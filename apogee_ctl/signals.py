@@ -75,6 +75,8 @@ PARAMS = (
     Signal("burn_time_scale", "-", "burn time multiplier at the same impulse (thrust curve stretched in time)", 1.0),
     Signal("motor_temp_delta", "K", "grain temperature above the thrust curve's: burn time x exp(-sigma_p dT)", 0.0),
     Signal("air_temp_delta", "K", "the day's air warmer than the site's weather, the whole profile shifted", 0.0),
+    Signal("thrust_warp", "-", "the burn's clock warped at the same impulse and burn time: burn fraction "
+           "u -> u + a u (1 - u) (a > 0 front-loaded, a progressive grain a < 0)", 0.0),
 ) + tuple(Signal(f"drag_corr_{i}", "-", f"drag correction: C_A (1 + sum_i w_i hat_i(M)), hat at Mach {m}", 0.0)
                  for i, m in enumerate((0.3, 0.6, 0.8, 0.95))) \
   + tuple(Signal(f"drag_knot_{i}", "-", f"Mach of the drag correction's knot {i} (its hat functions' layout)", m)
@@ -144,7 +146,7 @@ def param_defaults(cfg) -> np.ndarray:
     e = getattr(cfg, "effects", None)
     if e is not None:
         p.update(drag_scale=e.drag_scale, drag_mach_k=e.drag_mach_k, thrust_scale=e.thrust_scale,
-                 thrust_tilt=e.thrust_tilt, burn_time_scale=e.burn_time_scale,
+                 thrust_tilt=e.thrust_tilt, thrust_warp=e.thrust_warp, burn_time_scale=e.burn_time_scale,
                  brake_cd0_scale=e.brake_cd0_scale, brake_angle_k=e.brake_angle_k,
                  brake_exponent_delta=e.brake_exponent_delta, brake_mach_k=e.brake_mach_k,
                  thrust_misalign=math.radians(e.thrust_misalign_deg),

@@ -22,6 +22,9 @@ def fly_rocketpy(hidden: Hidden = Hidden(), brake=BRAKE, rocket: Rocket = Rocket
     from rocketpy import Environment, Flight, SolidMotor
     from rocketpy import Rocket as RPRocket
     h = hidden
+    unsupported = [k for k in ("air_temp_delta_K",) if getattr(h, k) != getattr(Hidden(), k)]
+    if unsupported:   # RocketPy's truth logs no pressure: a hidden effect it cannot show is an error, not ignored
+        raise ValueError(f"the RocketPy truth cannot fly {', '.join(unsupported)}")
     atm = Atmosphere(rocket)
     env = Environment(latitude=32.99, longitude=-106.97, elevation=rocket.pad_elevation_m)
     hs = np.linspace(rocket.pad_elevation_m, rocket.pad_elevation_m + 6000, 61)
@@ -40,6 +43,11 @@ def fly_rocketpy(hidden: Hidden = Hidden(), brake=BRAKE, rocket: Rocket = Rocket
         a = h.thrust_shape
         f = np.interp(tf[-1] * (u + a * u * (1 - u)), tf, Ff) * (1 + a * (1 - 2 * u)) * h.thrust_scale / h.burn_stretch
         thrust = np.column_stack([u * tb, f])
+    if h.thrust_hump[0]:   # a grain's progressive hump, T (1 + a exp(-((t/t_burn - f0)/w)^2)), on a fine grid
+        tb = thrust[-1, 0]
+        tt = np.linspace(0.0, tb, 2001)
+        a, f0, w = h.thrust_hump
+        thrust = np.column_stack([tt, np.interp(tt, thrust[:, 0], thrust[:, 1]) * (1 + a * np.exp(-((tt / tb - f0) / w) ** 2))])
     if h.thrust_tilt:
         tb = thrust[-1, 0]
         thrust[:, 1] *= 1 + h.thrust_tilt * (thrust[:, 0] / tb - 0.5)
@@ -67,6 +75,8 @@ def fly_rocketpy(hidden: Hidden = Hidden(), brake=BRAKE, rocket: Rocket = Rocket
     def brake_cd(level, mach):
         th = th_max * min(max(level, 0.0), 1.0)
         cd0 = rocket.brake_cd0 * h.brake_cd0_scale * (1 + h.brake_mach_k * mach**2) * (1 - h.brake_saturation * th / th_max)
+        if h.plate_stall_deg > 0:   # plates whose drag stops growing past the stall angle (as independent_sim)
+            th = th / (1 + (th / math.radians(h.plate_stall_deg)) ** 6) ** (1 / 6)
         return rocket.brake_count * rocket.brake_area_m2 * cd0 * rocket.brake_bl_factor * math.sin(th) ** h.brake_exponent / aref
 
     ts = np.array([b[0] for b in brake], float)

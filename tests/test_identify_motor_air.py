@@ -57,6 +57,42 @@ def test_thrust_tilt_keeps_the_impulse(model, k):
     assert abs(np.trapezoid(shaped[half], tt[half]) / np.trapezoid(ff[half], tt[half]) - 1) > 0.02
 
 
+@pytest.mark.parametrize("a", [-0.3, 0.3])
+def test_thrust_warp_against_the_curve(model, a):
+    # reference: the file's curve on the warped clock, F(t_b w(u)) w'(u), w(u) = u + a u (1 - u),
+    # evaluated here from the .eng points (the independent simulator's front-loaded burn), and its
+    # integral on a 20 us grid: the model's thrust output agrees to 1e-9 relative at 60 times, the
+    # impulse and the burn time are the file's, the first half's impulse moves by more than 10 %;
+    # the propellant left follows the impulse delivered on the warped clock (1e-6 kg)
+    import casadi as ca
+    from apogee_ctl.identify.effects import REGISTRY, model_param_vector
+    p = np.array(ca.evalf(model_param_vector(model, (REGISTRY["thrust_warp"],), [a]))).ravel()
+    t, f, _ = read_eng(ROOT / "models" / "motors" / "AeroTech_M2100G.eng")
+    tb = t[-1]
+
+    def warped(tt):
+        u = np.clip(tt / tb, 0.0, 1.0)
+        return np.interp(tb * (u + a * u * (1 - u)), t, f) * (1 + a * (1 - 2 * u)) * (tt < tb)
+    x0 = np.asarray(model.x0(p), float).ravel()
+    k_thr, k_m = model.output_names.index("thrust"), model.output_names.index("mass")
+    p0 = model.p_default
+    for tt in np.linspace(0.05, tb - 0.05, 60):
+        y = np.array(model.y(tt, x0, [0.0, 0.0], p)).ravel()
+        assert y[k_thr] == pytest.approx(warped(tt), rel=1e-9, abs=1e-6)
+    tt = np.linspace(0.0, tb, 200001)
+    ff = warped(tt)
+    assert np.trapezoid(ff, tt) == pytest.approx(np.trapezoid(np.interp(tt, t, f), tt), rel=1e-5)
+    half = tt <= tb / 2
+    assert abs(np.trapezoid(ff[half], tt[half]) / np.trapezoid(np.interp(tt[half], t, f), tt[half]) - 1) > 0.1
+    # the propellant burnt by mid-burn is the nominal model's at the warped time
+    tm = tb / 2
+    y_w = np.array(model.y(tm, x0, [0.0, 0.0], p)).ravel()
+    y_n = np.array(model.y(tb * (0.5 + a * 0.25), x0, [0.0, 0.0], p0)).ravel()
+    assert y_w[k_m] == pytest.approx(y_n[k_m], abs=1e-6)
+    # and after burnout nothing is left to warp
+    assert abs(np.array(model.y(tb + 0.2, x0, [0.0, 0.0], p)).ravel()[k_thr]) < 1e-6
+
+
 def test_day_air_against_the_independent_atmosphere(model):
     # reference: the independent simulator's troposphere on a day 10 K warmer than the file's site
     # (its own hydrostatics and gas law); the model's air on that day is its site atmosphere at the

@@ -315,6 +315,7 @@ SEPARATES = (
     ({"wind"}, {"rail_angle"}, "a horizontal position channel (GPS): wind drifts the rocket downwind, a rail angle along the rail's heading"),
     ({"wind", "rail_angle"}, {"thrust_misalignment"}, "a gyro (pitch/yaw rates in the boost)"),
     ({"thrust_scale", "thrust_tilt"}, {"mass"}, "the rocket weighed at the pad, or an accelerometer through the whole coast"),
+    ({"thrust_tilt", "thrust_warp", "burn_time"}, set(), "a static firing of the motor batch, or an accelerometer sampled fast through the burn"),
     ({"drag_scale"}, {"drag_mach"}, "a flight over another Mach range, or a measured drag curve (tunnel, CFD)"),
     ({"altimeter_scale", "altimeter_offset"}, set(), "a second altimeter or a GPS altitude"),
     ({"brake_cd0_scale", "brake_exponent", "brake_cd_angle", "brake_mach", "brake_lag"}, set(),

@@ -312,6 +312,11 @@ def _builtin():
                         "(a motor that burns off its test curve)",
                     sample=lambda rng: (_signed(rng, 0.15, 0.4),), model_params=_same_impulse_tilt,
                     extra={"of_model": True}))
+    register(_scalar("thrust_warp", "thrust_warp",
+                     "the motor delivers its impulse earlier (a > 0) or later in the same burn time: the burn's "
+                     "clock warped, burn fraction u -> u + a u (1 - u) (a regressive or progressive grain: the "
+                     "curve's features move in time, unlike thrust_tilt, which reweights them)", "-",
+                     0.0, 0.1, (-0.9, 0.9), 0.15, 0.4))
     register(_scalar("burn_time", "burn_time_scale",
                      "the motor burns longer (s > 1) or shorter at the same impulse: the thrust curve stretched "
                      "in time, T(t/s)/s (a cold or hot grain, another batch)", "-",

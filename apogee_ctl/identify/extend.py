@@ -285,10 +285,6 @@ def choose(data: Data, tau0, names=None) -> tuple[str | None, dict]:
     return best, shares
 
 
-def _late_floor_chi2(data: Data, fl, late) -> float:
-    return sum(int(late[c].sum()) * (fl.get(c, 0.0) / data.sigma[c]) ** 2 for c in data.channels)
-
-
 class _ModelCandidate:
     """A correction of the model (:data:`CORRECTIONS`): fitted through the roll-out."""
 
@@ -454,7 +450,7 @@ def extension(data: Data, tau0, pred0, ph, fl, masks, apogee_of, meas, err0, ref
         except SolverError as exc:
             return {"status": f"held-out fit failed: {exc}", "variable": cand.name}
         per.append({"chi2_late_before": float(r0 @ r0), "chi2_late_after": float(r1 @ r1),
-                    "chi2_late_floor": _late_floor_chi2(data, fl, late), "apogee_m": ap,
+                    "chi2_late_floor": localise.floor_chi2(data, fl, late), "apogee_m": ap,
                     "apogee_error_m": None if meas is None else ap - meas})
     if isinstance(cand, _ResponseCandidate):
         cand.fit()   # its sensitivities back on the whole flight

@@ -54,7 +54,7 @@ SIGNATURE = {"drag_scale": "scale", "thrust_scale": "scale", "mass": "scale", "a
              "drag_mach": "mach", "brake_mach": "mach",
              "brake_cd_angle": "angle", "brake_exponent": "angle",
              "accel_bias": "offset", "altimeter_offset": "offset",
-             "burn_time": "time shift", "thrust_tilt": "other", "air_temperature": "scale"}
+             "burn_time": "time shift", "thrust_warp": "time shift", "thrust_tilt": "other", "air_temperature": "scale"}
 
 
 def floors(data: Data, apogee_m: float, overrides: dict | None = None) -> dict:
@@ -301,8 +301,9 @@ def signatures(screened: dict) -> dict:
     return dict(sorted(out.items(), key=lambda kv: -kv[1][0]))
 
 
-def floor_chi2(data: Data, floor: dict) -> float:
-    """The chi-square a discrepancy of the floor's RMS in every channel would leave.
+def floor_chi2(data: Data, floor: dict, masks: dict | None = None) -> float:
+    """The chi-square a discrepancy of the floor's RMS in every channel would leave (over the
+    samples of ``masks`` only, e.g. the held-out part of the flight).
 
     Parameters
     ----------
@@ -310,13 +311,16 @@ def floor_chi2(data: Data, floor: dict) -> float:
         The log on the model's clock (:func:`~apogee_ctl.identify.fit.prepare`).
     floor : dict
         ``{channel: RMS}`` the model's accuracy [SI unit of the channel].
+    masks : dict, optional
+        ``{channel: sample mask}``; every sample when None.
 
     Returns
     -------
     float
         Chi-square [-].
     """
-    return sum(len(data.t[c]) * (floor.get(c, 0.0) / data.sigma[c]) ** 2 for c in data.channels)
+    return sum((len(data.t[c]) if masks is None else int(masks[c].sum())) * (floor.get(c, 0.0) / data.sigma[c]) ** 2
+               for c in data.channels)
 
 
 def floor_source(data: Data, overrides: dict | None) -> dict:

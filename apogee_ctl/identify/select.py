@@ -449,11 +449,14 @@ class _Heldout:
     notes: tuple
 
 
-def _heldout_choice(nom: _Nominal, ranked, split_fractions, max_heldout: int, bar) -> _Heldout:
+def _heldout_choice(nom: _Nominal, ranked, split_fractions, max_heldout: int, bar, singles=()) -> _Heldout:
     """Held-out prediction, from several origins (rolling-origin validation: one split alone is
     a coin toss on a real flight): fit on the early part, predict the rest and the apogee; the
     first ranked explanation whose late residuals are smaller in sum and whose apogee error is
-    on average no larger is the cause."""
+    on average no larger is the cause. A pair must also beat each of its effects alone (``singles``:
+    ``(Fit, Candidate)`` of the single fits) on the held-out part by more than the model's accuracy
+    (late chi-square lower by more than a floor-sized discrepancy would leave there); where it does
+    not, the single effect is the answer when it passes on its own."""
     data = nom.data
     t_ap = data.t_apogee_measured if data.t_apogee_measured is not None else max(data.t[c][-1] for c in data.channels)
     splits = tuple(data.t_offset + fr * (t_ap - data.t_offset) for fr in split_fractions)
@@ -464,21 +467,25 @@ def _heldout_choice(nom: _Nominal, ranked, split_fractions, max_heldout: int, ba
     for early, late in masks:
         r0, _ = nom.ev.residuals(fit_effects(data, (), early, x0=nom.tau0).theta, late)
         chi2_late0.append(float(r0 @ r0))
+    late_floor = sum(localise.floor_chi2(data, nom.floor, late) for _, late in masks)
     notes, heldout = [], {}
     # "no worse" within the model's own accuracy at apogee (a correct effect may undo a nominal
     # error that happened to cancel the model-form gap): at one point, twice the altitude floor
     # (an RMS over the flight: independent codes differ by 0.08-0.17 % at apogee, 0.06 % RMS)
     tol = max(APOGEE_TOL_M, APOGEE_FLOOR_FACTOR * nom.floor.get(
         "altitude_agl", localise.FLOOR_ALTITUDE_SHARE * nom.result.apogee_agl_m))
-    for f, c in ranked[:max_heldout]:
+
+    def held_out(f: Fit):
+        """The held-out figures of fit ``f`` (None when a split's fit fails)."""
+        if f.name in heldout:
+            return heldout[f.name] if "splits" in heldout[f.name] else None
         ev = Evaluator(data, f.effects)
         per = []
         for (early, late), ts, c0 in zip(masks, splits, chi2_late0):
             fe = fit_effects(data, f.effects, early, x0=f.theta)
             if not fe.success:
-                per = None
                 heldout[f.name] = {"status": fe.status}
-                break
+                return None
             r_late, _ = ev.residuals(fe.theta, late)
             # compared in the log's frame: the apogee the logged altimeter would read
             g, o = ev.sensor(fe.theta, "altitude_agl")
@@ -486,23 +493,58 @@ def _heldout_choice(nom: _Nominal, ranked, split_fractions, max_heldout: int, ba
             per.append({"t_split_s": float(ts - data.t_offset), "params": fe.param_dict(),
                         "chi2_late_before": c0, "chi2_late_after": float(r_late @ r_late), "apogee_m": ap,
                         "apogee_error_m": None if meas is None else ap - meas})
-        bar.update()
-        if per is None:
-            continue
         h = {"splits": per, "chi2_late_before": sum(x["chi2_late_before"] for x in per),
-             "chi2_late_after": sum(x["chi2_late_after"] for x in per),
+             "chi2_late_after": sum(x["chi2_late_after"] for x in per), "chi2_late_floor": late_floor,
              "apogee_m": float(np.mean([x["apogee_m"] for x in per]))}
-        better = h["chi2_late_after"] < h["chi2_late_before"]
         if err0 is not None:
             h["apogee_error_m"] = float(np.mean([x["apogee_error_m"] for x in per]))
             h["apogee_abs_error_m"] = float(np.mean([abs(x["apogee_error_m"]) for x in per]))
-            better = better and h["apogee_abs_error_m"] <= abs(err0) + tol
         heldout[f.name] = h
-        if better:
-            return _Heldout(splits, masks, err0, heldout, f, Candidate(**{**c.__dict__, "heldout": h}),
-                            h.get("apogee_error_m"), tuple(notes))
-        notes.append(f"{f.name} fits the whole flight but does not predict the held-out part "
-                     f"{'and apogee ' if err0 is not None else ''}better: rejected")
+        return h
+
+    def passes(h) -> bool:
+        better = h["chi2_late_after"] < h["chi2_late_before"]
+        return better and (err0 is None or h["apogee_abs_error_m"] <= abs(err0) + tol)
+
+    def chosen(f, c, h):
+        return _Heldout(splits, masks, err0, heldout, f, Candidate(**{**c.__dict__, "heldout": h}),
+                        h.get("apogee_error_m"), tuple(notes))
+
+    by_name = {fc[1].name: fc for fc in singles}
+    for f, c in ranked[:max_heldout]:
+        h = held_out(f)
+        bar.update()
+        if h is None:
+            continue
+        if not passes(h):
+            notes.append(f"{f.name} fits the whole flight but does not predict the held-out part "
+                         f"{'and apogee ' if err0 is not None else ''}better: rejected")
+            continue
+        if len(f.effects) < 2:
+            return chosen(f, c, h)
+        # a second effect only when the pair beats each of its effects alone on the held-out part by
+        # more than the model's accuracy (and predicts the apogee no worse)
+        weaker = None
+        for e in f.effects:
+            if e.name not in by_name:
+                continue
+            fs, cs = by_name[e.name]
+            hs = held_out(fs)
+            if hs is None:
+                continue
+            gain = hs["chi2_late_after"] - h["chi2_late_after"]
+            no_worse = err0 is None or h["apogee_abs_error_m"] <= hs["apogee_abs_error_m"] + tol
+            if not (gain > late_floor and no_worse):
+                weaker = (fs, cs, hs, gain)
+                break
+        if weaker is None:
+            return chosen(f, c, h)
+        fs, cs, hs, gain = weaker
+        notes.append(f"{f.name} does not predict the held-out part better than {fs.name} alone by more than the model's "
+                     f"accuracy (late chi-square {gain:+.0f} against the floor's {late_floor:.0f}): the second effect "
+                     "is not named")
+        if cs.significant and passes(hs):
+            return chosen(fs, cs, hs)
     return _Heldout(splits, masks, err0, heldout, None, None, None, tuple(notes))
 
 
@@ -637,7 +679,7 @@ def identify(model: FlightModel, log, effects=None, split_fractions=(0.5, 0.6, 0
         singles = _sweep_singles(nom, cands, bar)
         cand_s = [_judge(nom, f, nom.chi2_0, 0, len(cands)) for f in singles]
         pairs, ranked = _pair_stage(nom, singles, cand_s, cols, max_pairs, pair_bases, bar)
-        ho = _heldout_choice(nom, ranked, split_fractions, max_heldout, bar)
+        ho = _heldout_choice(nom, ranked, split_fractions, max_heldout, bar, list(zip(singles, cand_s)))
         bar.close()
         return _assemble(nom, cands, cand_s, pairs, ho, screen, pruned, floor, extend, t_start)
 
