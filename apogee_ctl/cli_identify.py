@@ -139,7 +139,8 @@ def _print_windows(st):
 
 def _print(res):
     print(f"log            {res.source}")
-    print(f"cause          {res.cause}  (significant: {res.significant})")
+    print(f"answer         {res.answer}")
+    print(f"cause          {res.cause}  (significant: {res.significant}; the library's best explanation)")
     for k, v in res.params.items():
         lo, hi = res.ci95[k]
         print(f"  {k:<24} {v:.6g}  95 % [{lo:.6g}, {hi:.6g}]")
@@ -212,7 +213,8 @@ def write_model(model_path, res, out_path) -> list[str]:
     ext = getattr(res, "extension", {}) or {}
     names = res.effects
     if ext.get("accepted") and res.effects:
-        notes.append(f"the {ext['variable']} correction explains the log better than {res.cause}: written instead of it")
+        notes.append(f"the {ext['variable']} correction explains the log better than {ext.get('reference', res.cause)}: "
+                     "written instead of it")
         names = ()
     for name in names:
         if name == "mass":

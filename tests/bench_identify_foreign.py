@@ -93,7 +93,7 @@ def run_case(model, name, seed, say=print, truth="independent"):
     ap = tr["apogee_m"]
     ext = getattr(res, "extension", None) or {}
     ch = channels[0]
-    row = {"truth": truth, "case": name, "seed": seed, "hidden": describe(hidden), "named": res.cause,
+    row = {"truth": truth, "case": name, "seed": seed, "hidden": describe(hidden), "named": res.cause, "answer": res.answer,
            "params": {**{k: round(v, 5) for k, v in res.params.items()}, "clock_s": round(res.clock_offset_s, 4)},
            "ok": ok, "channel": ch, "noise": res.noise.get(ch), "expect": expect, "ambiguity": [sorted(x) for x in amb],
            "rmse_alt_before": res.rmse_before.get(ch), "rmse_alt_after": res.rmse_after.get(ch),

@@ -173,6 +173,8 @@ def test_extension_halves_the_library_answer_heldout(model, case):
     assert row["extension_accepted"], row["extension"]
     lib = row["extension_reference_abs_m"]
     assert lib is not None and abs(row["extension_heldout_m"]) <= 0.5 * lib, row
+    # and the one-line answer says the correction, not the library's stand-in, explains the log
+    assert row["answer"].startswith(("drag correction beyond the library", "thrust correction beyond the library")), row["answer"]
 
 
 def test_clean_log_leaves_nothing_to_extend(model):

@@ -135,11 +135,12 @@ def test_barometer_only_log_reports_both_apogees(model):
     res = identify(model, to_flightlog(cols), effects=["air_temperature"], extend=False)
     js = res.to_json()
     assert js["apogee_standard_m"] == pytest.approx(res.apogee_standard_m)
+    assert js["answer"] == res.answer == res.cause == "air_temperature"
     assert abs(res.apogee_standard_m - res.apogee_measured_m) > 20.0   # 35 C at 1400 m: ~9 % apart
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
         _print(res)
-    assert "standard-atmosphere altimeter" in out.getvalue()
+    assert "standard-atmosphere altimeter" in out.getvalue() and "answer         air_temperature" in out.getvalue()
     # and the day's air is found: 10 K warmer, within 1.5 K
     assert res.cause == "air_temperature"
     assert res.params["air_temp_delta"] == pytest.approx(10.0, abs=1.5)

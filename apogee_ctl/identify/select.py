@@ -122,6 +122,9 @@ class Identification:
     #: the log's apogee as a standard-atmosphere altimeter zeroed on the pad reads it (the official reading of a
     #: competition), beside ``apogee_measured_m`` in the site's weather [m]
     apogee_standard_m: float | None = None
+    #: the answer in one line: the library's cause, ``none`` within the model's accuracy, or the
+    #: correction beyond the library that replaces the cause when the extension is accepted
+    answer: str = ""
     series: dict = field(default_factory=dict, compare=False, repr=False)
 
     def to_json(self) -> dict:
@@ -136,7 +139,7 @@ class Identification:
                 "rmse_phase_before", "rmse_phase_after", "apogee_measured_m", "apogee_before_m",
                 "apogee_after_m", "heldout_apogee_error_before_m", "heldout_apogee_error_after_m",
                 "t_split_s", "notes", "sweep_time_s", "clock_offset_s", "clock_offset_before_s",
-                "apogee_after_as_logged_m", "apogee_standard_m")
+                "apogee_after_as_logged_m", "apogee_standard_m", "answer")
         out = {k: getattr(self, k) for k in keys}
         out["effects"] = list(self.effects)
         out["notes"] = list(self.notes)
@@ -711,6 +714,13 @@ def _assemble(nom: _Nominal, cands, cand_s, pairs, ho: _Heldout, screen, pruned,
         extension = _extension(nom, ho, pred1)
         if extension.get("summary"):
             notes.append(extension["summary"])
+    if extension.get("accepted"):
+        answer = (f"{extension['variable']} correction beyond the library"
+                  + ("" if not significant else f" (replaces the library's {chosen.name})"))
+    elif significant:
+        answer = chosen.name
+    else:
+        answer = "none: residual within the model's accuracy"
     clock = float(theta[-1])
     if abs(clock) >= data.clock_max_s * (1 - 1e-3):
         notes.append(f"clock offset {clock:+.3f} s is at its bound (+-{data.clock_max_s} s"
@@ -752,6 +762,6 @@ def _assemble(nom: _Nominal, cands, cand_s, pairs, ho: _Heldout, screen, pruned,
         sweep_time_s=time.perf_counter() - t_start, clock_offset_s=data.clock_shift_s + clock,
         clock_offset_before_s=data.clock_shift_s + float(nom.tau0[-1]), oscillations=oscillations,
         apogee_after_as_logged_m=float(np.polyval(ev.sensor(theta, "altitude_agl"), after_res.apogee_agl_m)),
-        floor=floor_info, localisation=localisation, ambiguity=tuple(ambiguity), extension=extension,
+        floor=floor_info, localisation=localisation, ambiguity=tuple(ambiguity), extension=extension, answer=answer,
         apogee_standard_m=None if meas is None or meas <= 0 else meas * (1 + altimeter_scale_expected(data.model, meas)),
         series=series)
