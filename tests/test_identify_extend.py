@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from independent_sim import BRAKE, Hidden, make_log, to_flightlog  # noqa: E402
+from independent_sim import BRAKE, BRAKE_SWEEP, Hidden, make_log, to_flightlog  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 ROCKET = ROOT / "models" / "roro1_airbrakes.toml"
@@ -129,6 +129,26 @@ def test_thrust_hump_found_by_the_thrust_correction(model):
     assert ext["accepted"], ext["summary"]
     assert abs(ext["heldout_apogee_error_m"]) < 3.0 < abs(ext["heldout_apogee_error_before_m"])
     assert "no library effect; a thrust correction" in ext["summary"]
+
+
+def test_plate_stall_found_by_the_brake_correction(model):
+    # reference: the independent simulator's plates whose drag stops growing past 30 deg (outside the
+    # library: sin^n of a smooth min(theta, 30 deg)), flown through 15-60 deg twice (BRAKE_SWEEP); the
+    # truth's factor on the sin^3 law at the knots, (sin(theta_eff) / sin(theta))^3, computed here:
+    # 0.99 / 0.73 / 0.34 / 0.19 at 15 / 30 / 45 / 60 deg. The brake correction against angle falls
+    # with angle, within 0.06 of the truth at 30-60 deg and 0.15 at 15 deg (where the two codes'
+    # boundary-layer factors differ most against the plates' small drag), is accepted against the
+    # nominal model, and predicts the held-out apogee within 3 m (nominal about -148 m)
+    ext, _ = _extension_on(model, Hidden(plate_stall_deg=30.0), BRAKE_SWEEP, "brake")
+    th = np.radians(ext["knots"])
+    th_eff = th / (1 + (th / np.radians(30.0)) ** 6) ** (1 / 6)
+    truth = (np.sin(th_eff) / np.sin(th)) ** 3
+    f = np.asarray(ext["factor_at_knots"])
+    assert np.all(np.diff(f) < 0), f
+    assert np.all(np.abs(f[1:] - truth[1:]) < 0.06) and abs(f[0] - truth[0]) < 0.15, (f, truth)
+    assert ext["accepted"], ext["summary"]
+    assert abs(ext["heldout_apogee_error_m"]) < 3.0 and abs(ext["heldout_apogee_error_before_m"]) > 100.0
+    assert "a brake correction against brake angle" in ext["summary"]
 
 
 @pytest.mark.slow
