@@ -21,7 +21,9 @@ command line (``--floor altitude_agl=3,accel_axial=0.8``) overrides them.
 
 An effect is named only when, in some phase of the flight, it removes more than the floor's
 share of the residual: ``sqrt(ms_before - ms_after) > floor`` (mean squares over that phase's
-samples of one channel); a second effect only when the pair does that against the best single.
+samples of one channel); a second effect only when the pair does that against the best single,
+and predicts the held-out part of the flight better than each of its effects alone by more than
+the floor's chi-square there (:func:`floor_chi2`; ``select._heldout_choice``).
 
 **Localisation.** The nominal residual by phase (rail, boost, unbraked coast, each brake step)
 and by signature: how much of it one linearised step of each library effect removes, grouped
