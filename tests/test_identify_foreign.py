@@ -128,9 +128,15 @@ def test_foreign_brake_plate_law(model):
     assert any(k.startswith("brake step") for k in res.localisation["phase_rms_before"])
 
 
-LIBRARY = ["drag_scale", "drag_mach", "thrust_scale", "thrust_shape", "burn_stretch", "mass", "brake_lag",
-           "brake_exponent", "brake_cd0_scale", "brake_mach", "accel_bias", "altimeter_offset", "altitude_lag",
-           "accel_lag", "air_temperature", "clock_offset"]
+#: a burn 15 % longer at the same impulse: our model keeps the lower base drag of a burning motor over
+#: the longer burn, the independent simulator has one drag table for the whole flight; burn_time
+#: alone then predicts the held-out apogee 7 m (0.22 %) high, beyond the floor, and a 0.56 % drag
+#: scale comes with it (`burn_time+drag_scale`): a model-form gap between the two codes, not fixed
+#: by tuning the floor (which would hide a 3 m altimeter offset)
+BURN_STRETCH_GAP = pytest.mark.xfail(strict=True, reason="model-form gap: base drag while burning (one drag table in the truth)")
+LIBRARY = ["drag_scale", "drag_mach", "thrust_scale", "thrust_shape", pytest.param("burn_stretch", marks=BURN_STRETCH_GAP),
+           "mass", "brake_lag", "brake_exponent", "brake_cd0_scale", "brake_mach", "accel_bias", "altimeter_offset",
+           "altitude_lag", "accel_lag", "air_temperature", "clock_offset"]
 
 
 @pytest.mark.slow

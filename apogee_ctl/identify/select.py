@@ -456,10 +456,11 @@ def _heldout_choice(nom: _Nominal, ranked, split_fractions, max_heldout: int, ba
     """Held-out prediction, from several origins (rolling-origin validation: one split alone is
     a coin toss on a real flight): fit on the early part, predict the rest and the apogee; the
     first ranked explanation whose late residuals are smaller in sum and whose apogee error is
-    on average no larger is the cause. A pair must also beat each of its effects alone (``singles``:
-    ``(Fit, Candidate)`` of the single fits) on the held-out part by more than the model's accuracy
-    (late chi-square lower by more than a floor-sized discrepancy would leave there); where it does
-    not, the single effect is the answer when it passes on its own."""
+    on average no larger is the cause. A pair must also beat each of its effects alone that is an
+    answer of its own (``singles``: ``(Fit, Candidate)`` of the single fits; significant, and passing
+    the held-out test) on the held-out part by more than the model's accuracy (late chi-square lower
+    by more than a floor-sized discrepancy would leave there); where it does not, that single effect
+    is the answer."""
     data = nom.data
     t_ap = data.t_apogee_measured if data.t_apogee_measured is not None else max(data.t[c][-1] for c in data.channels)
     splits = tuple(data.t_offset + fr * (t_ap - data.t_offset) for fr in split_fractions)
@@ -527,27 +528,25 @@ def _heldout_choice(nom: _Nominal, ranked, split_fractions, max_heldout: int, ba
             return chosen(f, c, h)
         # a second effect only when the pair beats each of its effects alone on the held-out part by
         # more than the model's accuracy (and predicts the apogee no worse)
-        weaker = None
+        # (against the singles that are answers of their own: significant on the whole flight and
+        # predicting the held-out part better than the nominal model; a pair is never dropped for
+        # `none`, since an effect acting early in the flight, a sensor scale in the boost, shows
+        # little on the late part)
         for e in f.effects:
-            if e.name not in by_name:
+            if e.name not in by_name or not by_name[e.name][1].significant:
                 continue
             fs, cs = by_name[e.name]
             hs = held_out(fs)
-            if hs is None:
+            if hs is None or not passes(hs):
                 continue
             gain = hs["chi2_late_after"] - h["chi2_late_after"]
             no_worse = err0 is None or h["apogee_abs_error_m"] <= hs["apogee_abs_error_m"] + tol
             if not (gain > late_floor and no_worse):
-                weaker = (fs, cs, hs, gain)
-                break
-        if weaker is None:
-            return chosen(f, c, h)
-        fs, cs, hs, gain = weaker
-        notes.append(f"{f.name} does not predict the held-out part better than {fs.name} alone by more than the model's "
-                     f"accuracy (late chi-square {gain:+.0f} against the floor's {late_floor:.0f}): the second effect "
-                     "is not named")
-        if cs.significant and passes(hs):
-            return chosen(fs, cs, hs)
+                notes.append(f"{f.name} does not predict the held-out part better than {fs.name} alone by more than the "
+                             f"model's accuracy (late chi-square {gain:+.0f} against the floor's {late_floor:.0f}): the "
+                             "second effect is not named")
+                return chosen(fs, cs, hs)
+        return chosen(f, c, h)
     return _Heldout(splits, masks, err0, heldout, None, None, None, tuple(notes))
 
 
