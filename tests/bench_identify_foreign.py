@@ -106,6 +106,7 @@ def run_case(model, name, seed, say=print, truth="independent"):
            "extension_knots": ext.get("knots"), "extension_factor_at_knots": ext.get("factor_at_knots"),
            "extension_criteria": ext.get("criteria"),
            "extension_reference_abs_m": ext.get("heldout_apogee_abs_error_reference_m"),
+           "floor_altitude_m": (res.floor.get("rms") or {}).get("altitude_agl"),
            "seconds": sec, "apogee_m": ap}
     unit = "Pa" if ch == "pressure" else "m"
     say(f"{truth[:4]} {name:<17} s{seed} {row['hidden']:<28} -> {res.cause:<28} "
@@ -126,11 +127,13 @@ def main(argv=None):
     from apogee_ctl.config import load_rocket
     from apogee_ctl.dynamics import FlightModel
     model = FlightModel.from_config(load_rocket(HERE.parent / "models" / "roro1_airbrakes.toml"))
-    rows = [run_case(model, c, s, truth=a.truth) for c in a.cases.split(",")
-            for s in range(a.seed0, a.seed0 + a.seeds)]
+    rows = []
+    for c in a.cases.split(","):
+        for s in range(a.seed0, a.seed0 + a.seeds):
+            rows.append(run_case(model, c, s, truth=a.truth))
+            if a.json:   # after every log: a long run that is cut off keeps what it measured
+                Path(a.json).write_text(json.dumps(rows, indent=1, default=float))
     summarise(rows)
-    if a.json:
-        Path(a.json).write_text(json.dumps(rows, indent=1, default=float))
     return rows
 
 

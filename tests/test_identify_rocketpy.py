@@ -12,6 +12,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -51,13 +52,23 @@ def test_rocketpy_hidden_effect_over_seeds(model, case):
 @pytest.mark.slow
 @pytest.mark.parametrize("case", ["drag_bump", "thrust_hump"])
 def test_rocketpy_outside_the_library(model, case):
-    # reference: an effect no library entry describes (a transonic drag bump, a grain's thrust hump)
-    # flown by RocketPy: the extension's correction halves the held-out apogee error of the answer it
-    # replaces in at least 2 of 3 seeds, or the answer is already within the floor at apogee
+    # reference: an effect no library entry describes, flown by RocketPy: a +30 % drag bump at Mach
+    # 0.8 (truth x1.30 at the Mach 0.8 knot, 1.00 at the others) and a +25 % thrust hump at 40 % of
+    # the burn (truth x1.21 at the 35 % knot, 1.00-1.02 at the others). In every one of 3 seeds the
+    # correction has the truth's shape (largest at the feature's knot, x1.15-1.45 there, within 0.1
+    # of 1 at the others), and either it is accepted and halves the held-out apogee error of the
+    # answer it replaces, or that answer is already within the altitude floor at apogee (then there
+    # is nothing to halve, and keeping the library's answer is right)
     rows = [run_case(model, case, s, truth="rocketpy") for s in range(3)]
-    ok = 0
+    peak = {"drag_bump": 0.8, "thrust_hump": 0.35}[case]
     for r in rows:
-        ref = r["extension_reference_abs_m"] if r["extension_reference_abs_m"] is not None else abs(r["heldout_after_m"])
-        ext = r["extension_heldout_m"]
-        ok += bool(r["extension_accepted"] and ext is not None and abs(ext) <= 0.5 * ref)
-    assert ok >= 2, [(r["seed"], r["named"], r["extension"]) for r in rows]
+        knots = np.asarray(r["extension_knots"], float)
+        if case == "thrust_hump":   # the thrust knots are times: as a share of the burn (knots at 10/35/60/85 %)
+            knots = 0.1 + 0.25 * np.arange(len(knots))
+        f = np.asarray(r["extension_factor_at_knots"], float)
+        k = int(np.argmin(np.abs(knots - peak)))
+        others = [i for i in range(len(f)) if i != k]
+        assert int(np.argmax(f)) == k and 1.15 <= f[k] <= 1.45 and np.all(np.abs(f[others] - 1) < 0.1), (r["seed"], knots, f)
+        ref = r["extension_reference_abs_m"]
+        halved = bool(r["extension_accepted"]) and abs(r["extension_heldout_m"]) <= 0.5 * ref
+        assert halved or ref <= r["floor_altitude_m"], (r["seed"], r["named"], ref, r["floor_altitude_m"], r["extension"])
