@@ -175,7 +175,8 @@ def _print(res):
         if loc.get("pruned"):
             print(f"  not fitted (cannot reach the floor): {', '.join(loc['pruned'])}")
     for a in res.ambiguity:
-        figs = "; ".join(f"{m}: " + ", ".join(f"{k} {v:.4g}" for k, v in (f or {}).get("params", {}).items())
+        figs = "; ".join(f"{m}: " + (", ".join(f"{k} {v:.4g}" for k, v in (f or {}).get("params", {}).items())
+                                     if (f or {}).get("converged", True) else f"its own fit did not converge ({f['status']})")
                          for m, f in a["figures"].items())
         print(f"ambiguous      {' or '.join(a['alias'])} (|cos| {a['cos']:.4f}): {figs}; separated by {a['separated_by']}")
     if res.extension.get("summary"):

@@ -407,3 +407,31 @@ def test_parallel_sensitivities_by_their_angle():
     assert parallel(u, -v[:, :1]) == pytest.approx(np.cos(a), abs=1e-12)
     assert parallel(np.hstack([u, v[:, 1:]]), v[:, 1:]) == pytest.approx(1.0, abs=1e-12)
     assert parallel(np.zeros((3, 1)), v) == 0.0
+
+
+def test_wind_and_rail_angle_are_an_ambiguity_answer(roro1_ab, capsys):
+    """Reference: a log made with a 5 m/s head wind along the rail's heading (hidden), logged as
+    altitude and axial acceleration only: a wind and a rail elevation change the vertical
+    flight alike (sensitivities parallel to |cos| > 0.999). The one-line answer must name both,
+    not the fitted one alone, with the measurement that separates them (a horizontal position,
+    GPS); the JSON's ambiguity set holds both members' own figures with their solver status, and
+    the text output says when a member's own fit did not converge rather than print its values."""
+    from apogee_ctl.cli_identify import _print
+    log, _ = synthetic_log(roro1_ab, {"wind": (0.0, -5.0)}, brake=SCHEDULE, rate_hz=50.0,
+                           channels=("altitude_agl", "accel_axial"), seed=NOISE_SEED)
+    r = identify(roro1_ab, log)
+    assert r.cause in ("wind", "rail_angle"), r.cause
+    sets = [a for a in r.ambiguity if set(a["alias"]) == {"wind", "rail_angle"}]
+    assert sets and sets[0]["cos"] > 0.999, r.ambiguity
+    a = sets[0]
+    assert "GPS" in a["separated_by"]
+    assert "wind" in r.answer and "rail_angle" in r.answer and "GPS" in r.answer, r.answer
+    for m in ("wind", "rail_angle"):
+        f = a["figures"][m]
+        assert f["converged"] == f["status"].startswith("converged"), f
+    _print(r)
+    out = capsys.readouterr().out
+    line = next(x for x in out.splitlines() if x.startswith("ambiguous"))
+    for m, f in a["figures"].items():
+        if not f["converged"]:
+            assert f"{m}: its own fit did not converge" in line, line

@@ -336,6 +336,17 @@ def separating_measurement(a: str, b: str) -> str:
     return "a second independent sensor of the affected quantity (a gyro, a second altimeter, GPS)"
 
 
+def _member_figures(single) -> dict | None:
+    """One ambiguity member's own figures: its single fit (values, 95 % intervals, chi-square),
+    with the solver's status and whether it converged: a member whose own fit did not converge
+    (e.g. a wind on a log without horizontal channels, whose fit stalls) is reported as such,
+    its values the fit's last iterate, not a result."""
+    if single is None:
+        return None
+    return {"params": single.params, "ci95": single.ci95, "chi2": single.chi2, "above_floor": single.above_floor,
+            "status": single.status, "converged": single.status.startswith("converged")}
+
+
 def ambiguity_sets(data: Data, fit: Fit, candidates, singles, found=None) -> list[dict]:
     """Sets of effects the log cannot tell apart from the chosen ones: for each alias (parallel
     sensitivities, :func:`aliases`), the set, each member's own single fit (values, 95 %
@@ -344,8 +355,7 @@ def ambiguity_sets(data: Data, fit: Fit, candidates, singles, found=None) -> lis
     out = []
     for a, b, cos in (aliases(data, fit, candidates) if found is None else found):
         members = [a, b]
-        figures = {m: ({"params": by_name[m].params, "ci95": by_name[m].ci95, "chi2": by_name[m].chi2,
-                        "above_floor": by_name[m].above_floor} if m in by_name else None) for m in members}
+        figures = {m: _member_figures(by_name.get(m)) for m in members}
         out.append({"effects": [e.name for e in fit.effects if e.name != a] + members, "alias": [a, b], "cos": cos,
                     "figures": figures, "separated_by": separating_measurement(a, b)})
     return out

@@ -686,6 +686,20 @@ def identify(model: FlightModel, log, effects=None, split_fractions=(0.5, 0.6, 0
         return _assemble(nom, cands, cand_s, pairs, ho, screen, pruned, floor, extend, t_start)
 
 
+def _named_with_aliases(name: str, ambiguity) -> str:
+    """The one-line answer for a library cause: the cause, and each explanation the log cannot
+    tell from it with the measurement that would (ambiguity is an answer, not a footnote)."""
+    alts = []
+    for a in ambiguity:
+        alt = "+".join(e for e in a["effects"] if e != a["alias"][0])
+        if alt != name and alt not in [x for x, _ in alts]:
+            alts.append((alt, a))
+    if not alts:
+        return name
+    return name + "".join(f", or {alt} (the log cannot tell them apart, |cos| {a['cos']:.4f}; "
+                          f"{a['separated_by'].split(':')[0]} would)" for alt, a in alts)
+
+
 def _assemble(nom: _Nominal, cands, cand_s, pairs, ho: _Heldout, screen, pruned, floor, extend: bool,
               t_start: float) -> Identification:
     """The answer: the chosen explanation (or none), its checks, ambiguity, the extension beyond
@@ -717,7 +731,7 @@ def _assemble(nom: _Nominal, cands, cand_s, pairs, ho: _Heldout, screen, pruned,
         answer = (f"{extension['variable']} correction beyond the library"
                   + ("" if not significant else f" (replaces the library's {chosen.name})"))
     elif significant:
-        answer = chosen.name
+        answer = _named_with_aliases(chosen.name, ambiguity)
     else:
         answer = "none: residual within the model's accuracy"
     clock = float(theta[-1])
