@@ -651,6 +651,9 @@ def correlation_inflation(r: np.ndarray, sizes) -> float:
     return num / den if den > 0 else 1.0
 
 
+DAMPING_FLOOR = 1e-3  #: least Marquardt damping of a parameter, as a share of the stiffest one's [-]
+
+
 def gauss_newton(fun, x0, lo, hi, scale, max_iter=30, tol=1e-3, max_eval=40):
     """Levenberg-Marquardt on ``fun(theta) -> (r, J)`` inside the box ``[lo, hi]``.
 
@@ -710,7 +713,12 @@ def gauss_newton(fun, x0, lo, hi, scale, max_iter=30, tol=1e-3, max_eval=40):
             if evals >= max_eval:
                 return th, r, J, f"stopped: {max_eval} model evaluations (decrement {dec:.1e})", dec < unit
             evals += 1
-            A = Hf + lam * np.diag(np.diag(Hf) + 1e-12)
+            # Marquardt's damping on the curvature of each parameter, floored at DAMPING_FLOOR of
+            # the stiffest: a parameter the residuals hardly see at this point (a cross wind at
+            # calm, its effect even in its speed) is otherwise left undamped and thrown to its
+            # bound at every trial step, so that no step ever reduces the cost
+            d = np.diag(Hf)
+            A = Hf + lam * np.diag(np.maximum(d, DAMPING_FLOOR * d.max()) + 1e-12)
             step = np.zeros_like(th)
             try:
                 step[free] = -np.linalg.lstsq(A, gf, rcond=None)[0] * scale[free]
