@@ -414,8 +414,9 @@ def test_wind_and_rail_angle_are_an_ambiguity_answer(roro1_ab, capsys):
     altitude and axial acceleration only: a wind and a rail elevation change the vertical
     flight alike (sensitivities parallel to |cos| > 0.999). The one-line answer must name both,
     not the fitted one alone, with the measurement that separates them (a horizontal position,
-    GPS); the JSON's ambiguity set holds both members' own figures with their solver status, and
-    the text output says when a member's own fit did not converge rather than print its values."""
+    GPS); the JSON's ambiguity set holds both members' own figures with their solver status (the
+    true head wind inside the wind's own 95 % interval), and the text output
+    says when a member's own fit did not converge rather than print its values."""
     from apogee_ctl.cli_identify import _print
     log, _ = synthetic_log(roro1_ab, {"wind": (0.0, -5.0)}, brake=SCHEDULE, rate_hz=50.0,
                            channels=("altitude_agl", "accel_axial"), seed=NOISE_SEED)
@@ -429,6 +430,10 @@ def test_wind_and_rail_angle_are_an_ambiguity_answer(roro1_ab, capsys):
     for m in ("wind", "rail_angle"):
         f = a["figures"][m]
         assert f["converged"] == f["status"].startswith("converged"), f
+    # the hidden member's own figures: the head wind inside its 95 % interval (the cross wind, whose
+    # effect is even in its speed, is a flat direction its fit may still be walking along)
+    w = a["figures"]["wind"]
+    assert w["ci95"]["wind_v"][0] <= -5.0 <= w["ci95"]["wind_v"][1], w
     _print(r)
     out = capsys.readouterr().out
     line = next(x for x in out.splitlines() if x.startswith("ambiguous"))
