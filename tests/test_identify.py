@@ -125,7 +125,10 @@ WIDEN_999 = 3.2905 / 1.96
 
 #: the burn stretched at the same impulse, fitted on our own model's noisy log: the estimate sits
 #: 2e-4 (5 standard errors) below the truth on every one of noise seeds 7-11, and 4e-6 from it on
-#: a noise-free log: a bias the stated interval does not carry (measured; cause not found yet)
+#: a noise-free log: a bias the stated interval does not carry. From the accelerometer alone the
+#: fit is unbiased (z 0.7, -0.6, 0.1 on seeds 7-9); the bias comes with the altitude, whose fit
+#: alone stalls near the start (1.003) in 2 of 3 seeds: its objective in the burn time is not
+#: smooth near the truth (measured; the mechanism is not found yet)
 BURN_TIME_BIAS = pytest.mark.xfail(strict=True, reason="burn_time_scale biased by -2e-4 (5 standard errors) on noisy logs")
 
 
