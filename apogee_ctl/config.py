@@ -655,6 +655,15 @@ def validate(cfg: RocketConfig) -> None:
         v = getattr(cfg.identify, f.name)
         if v is not None and not (v > 0 and math.isfinite(v)):
             raise ModelError(s, f"identify.{f.name}", f"expected > 0, found {v}")
+    ef = cfg.effects
+    for key, ok, want in (("thrust_warp", -1 < ef.thrust_warp < 1, "a warp in (-1, 1) (the warped clock must run forward)"),
+                          ("burn_time_scale", ef.burn_time_scale > 0, "a burn-time multiplier > 0"),
+                          ("thrust_scale", ef.thrust_scale > 0, "a thrust multiplier > 0"),
+                          ("drag_scale", ef.drag_scale >= 0, "a drag multiplier >= 0"),
+                          ("brake_cd0_scale", ef.brake_cd0_scale >= 0, "a brake drag multiplier >= 0")):
+        v = getattr(ef, key)
+        if not (math.isfinite(v) and ok):
+            raise ModelError(s, f"effects.{key}", f"expected {want}, found {v}")
     for key, col in (("drag_correction", "mach"), ("thrust_correction", "time_s"), ("brake_correction", "angle_deg")):
         dc = getattr(cfg.effects, key)
         if dc is None:

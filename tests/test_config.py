@@ -25,6 +25,10 @@ def _write(tmp_path, text, name="bad.toml"):
 
 
 CASES = [
+    ("thrust warp past the clock's reversal", BASE + "\n[effects]\nthrust_warp = 1.2\n",
+     r"effects\.thrust_warp: expected a warp in \(-1, 1\).*found 1\.2"),
+    ("burn time not positive", BASE + "\n[effects]\nburn_time_scale = 0.0\n", r"effects\.burn_time_scale: expected a burn-time multiplier > 0"),
+    ("negative drag multiplier", BASE + "\n[effects]\ndrag_scale = -0.1\n", r"effects\.drag_scale: expected a drag multiplier >= 0"),
     ("unknown key", BASE.replace("[body]\n", "[body]\ncolour = 'red'\n"), r"body\.colour: unknown key"),
     ("unknown section", BASE + "\n[parachute]\nsize = 1\n", r"parachute: unknown key"),
     ("missing key", BASE.replace("diameter_m = 0.158\n", ""), r"body\.diameter_m: required key missing"),
