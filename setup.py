@@ -1,6 +1,6 @@
 """Packaging beyond pyproject.toml: the top-level ``models/`` folder (rockets, motors, tables,
 logs; data only) installed as the package data ``apogee_ctl/data``, so an installed package finds
-its shipped models (``apogee_ctl/shipped.py``). Everything else is in pyproject.toml."""
+its shipped models (``apogee_ctl/model/shipped.py``). Everything else is in pyproject.toml."""
 from setuptools import find_packages, setup
 
 setup(

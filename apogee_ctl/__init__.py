@@ -1,6 +1,6 @@
 """apogee_ctl: hit a target apogee with air brakes.
 
-One CasADi flight model (:mod:`apogee_ctl.dynamics`) serves the simulator, the brake-schedule
+One CasADi flight model (:mod:`apogee_ctl.model.dynamics`) serves the simulator, the brake-schedule
 optimiser, the MPC, the linear stability analysis and the identification.
 
 The top-level API, from a rocket file to its figures::
@@ -31,15 +31,15 @@ __all__ = ["ActuatorOptions", "BrakeSchedule", "BrakeStep", "COMPETITION_DISPERS
 __version__ = "0.1.0"
 
 _LAZY = {
-    **dict.fromkeys(("RocketConfig", "load_rocket"), "config"),
+    **dict.fromkeys(("RocketConfig", "load_rocket"), "model.config"),
     **dict.fromkeys(("COMPETITION_DISPERSION", "TYPICAL_DISPERSION", "Dispersion", "load_dispersion",
-                     "parse_dispersion"), "dispersion"),
-    "FlightModel": "dynamics",
+                     "parse_dispersion"), "model.dispersion"),
+    "FlightModel": "model.dynamics",
     **dict.fromkeys(("ActuatorOptions", "Estimate", "Faults", "SensorOptions", "StudyOptions", "StudyResult", "fly",
                      "make_controller", "run_study"), "flight"),
-    **dict.fromkeys(("MonteCarloResult", "run_montecarlo"), "montecarlo"),
-    "optimize_schedule": "optimize",
-    **dict.fromkeys(("BrakeSchedule", "BrakeStep", "FlightResult", "simulate"), "simulate"),
+    **dict.fromkeys(("MonteCarloResult", "run_montecarlo"), "studies.montecarlo"),
+    "optimize_schedule": "control.optimize",
+    **dict.fromkeys(("BrakeSchedule", "BrakeStep", "FlightResult", "simulate"), "model.simulate"),
     **dict.fromkeys(("build_report", "write_report"), "report"),
 }
 

@@ -124,8 +124,8 @@ def main(argv=None):
     ap.add_argument("--truth", default="independent", help="independent (tests/independent_sim.py) or rocketpy")
     ap.add_argument("--seed0", type=int, default=0, help="first noise seed")
     a = ap.parse_args(argv)
-    from apogee_ctl.config import load_rocket
-    from apogee_ctl.dynamics import FlightModel
+    from apogee_ctl.model.config import load_rocket
+    from apogee_ctl.model.dynamics import FlightModel
     model = FlightModel.from_config(load_rocket(HERE.parent / "models" / "roro1_airbrakes.toml"))
     rows = []
     for c in a.cases.split(","):

@@ -24,5 +24,5 @@ def roro1_ab():
 @pytest.fixture(scope="session")
 def roro1_flight(roro1):
     """Nominal RORO1 flight."""
-    from apogee_ctl.simulate import simulate
+    from apogee_ctl.model.simulate import simulate
     return simulate(roro1)

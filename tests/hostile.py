@@ -65,7 +65,7 @@ class Outcome:
 
 # ------------------------------------------------------------------------------ files
 def _toml_dump(data: dict) -> str:
-    from apogee_ctl.cli_identify import dumps_toml
+    from apogee_ctl.cli.identify import dumps_toml
     return dumps_toml(data)
 
 
@@ -97,8 +97,8 @@ def _eng_scaled(thrust_scale: float) -> str:
 
 def _margin_cm(margin_cal: float) -> float:
     """``mass.cm_m`` of the base rocket that gives a small-angle margin of ``margin_cal`` at lift-off."""
-    from apogee_ctl.config import load_rocket
-    from apogee_ctl.dynamics import FlightModel
+    from apogee_ctl.model.config import load_rocket
+    from apogee_ctl.model.dynamics import FlightModel
     from dataclasses import replace
     cfg = load_rocket(BASE)
 
@@ -393,7 +393,10 @@ def warm():
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot  # noqa: F401
-    from apogee_ctl import cli, compare, montecarlo, optimize, report  # noqa: F401
+    from apogee_ctl import cli, report  # noqa: F401
+    from apogee_ctl.control import optimize  # noqa: F401
+    from apogee_ctl.logs import compare  # noqa: F401
+    from apogee_ctl.studies import montecarlo  # noqa: F401
     from apogee_ctl.flight import study  # noqa: F401
     from apogee_ctl.identify import identify  # noqa: F401
     cli.build_parser()

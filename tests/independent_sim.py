@@ -1,7 +1,7 @@
 """A small flight simulator written for the tests, independent of apogee_ctl's physics.
 
 It is the truth the identification tests compare against: it shares nothing with
-``apogee_ctl.dynamics`` but the rocket's description (masses, motor file, rail, brake plates)
+``apogee_ctl.model.dynamics`` but the rocket's description (masses, motor file, rail, brake plates)
 and a tabulated drag coefficient (``tests/data/roro1_ab_cd_mach.csv``, the kind of table a
 designer hands over). Its own equations:
 
@@ -334,8 +334,8 @@ def make_log(hidden: Hidden = Hidden(), brake=None, rate_hz: float = 50.0, seed:
 
 
 def to_flightlog(cols, source="<independent simulator>"):
-    """The columns as an :class:`apogee_ctl.flightlog.FlightLog` (the log type only)."""
-    from apogee_ctl.flightlog import Channel, FlightLog
+    """The columns as an :class:`apogee_ctl.logs.flightlog.FlightLog` (the log type only)."""
+    from apogee_ctl.logs.flightlog import Channel, FlightLog
     units = {"altitude_agl": "m", "accel_axial": "m/s^2", "brake_angle": "rad", "vz": "m/s", "pressure": "Pa"}
     t = np.asarray(cols["time"], float)
     ch = {c: Channel(t.copy(), np.asarray(v, float), units[c]) for c, v in cols.items() if c != "time"}

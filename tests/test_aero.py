@@ -8,8 +8,8 @@ import pytest
 from ambiance import Atmosphere as Ambiance
 
 from apogee_ctl import FlightModel, load_rocket
-from apogee_ctl import aero
-from apogee_ctl.geometry import Geometry
+from apogee_ctl.model import aero
+from apogee_ctl.model.geometry import Geometry
 
 from conftest import MODELS
 

@@ -1,10 +1,10 @@
-"""Tests of apogee_ctl.atmosphere: references are ambiance, the printed 1976 tables and physics."""
+"""Tests of apogee_ctl.model.atmosphere: references are ambiance, the printed 1976 tables and physics."""
 import ambiance
 import casadi as ca
 import numpy as np
 import pytest
 
-from apogee_ctl.atmosphere import LAYER_BASE_H, Atmosphere, geometric, geopotential
+from apogee_ctl.model.atmosphere import LAYER_BASE_H, Atmosphere, geometric, geopotential
 from apogee_ctl.errors import ModelError
 
 STANDARD = Atmosphere.standard()

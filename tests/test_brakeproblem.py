@@ -14,12 +14,12 @@ import math
 import numpy as np
 import pytest
 
-from apogee_ctl.brakeproblem import BrakeProblem
+from apogee_ctl.control.brakeproblem import BrakeProblem
 from apogee_ctl.errors import ModelError
-from apogee_ctl.mpc import CORRECTED_PARAMS, MpcSettings, Nmpc
-from apogee_ctl.ocp import BrakeOCP
-from apogee_ctl.optimize import burnout_state
-from apogee_ctl.reduced import PlanarCoast
+from apogee_ctl.control.mpc import CORRECTED_PARAMS, MpcSettings, Nmpc
+from apogee_ctl.control.ocp import BrakeOCP
+from apogee_ctl.control.optimize import burnout_state
+from apogee_ctl.model.reduced import PlanarCoast
 
 TARGET_M = 3046.0
 

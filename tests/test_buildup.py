@@ -3,7 +3,7 @@ are not ours: RocketPy's Calisto drag curves and published flight, two measured 
 seed's Table 1 (MATLAB) and RockSim; WGS-84 gravity against an independent series formula and
 RocketPy's published value; the static margin at Mach 0 against RocketPy's.
 
-Component laws: Niskanen, OpenRocket technical documentation (see apogee_ctl/aero.py).
+Component laws: Niskanen, OpenRocket technical documentation (see apogee_ctl/model/aero.py).
 """
 import math
 from dataclasses import replace
@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 from apogee_ctl import FlightModel, load_rocket
-from apogee_ctl import aero
-from apogee_ctl.atmosphere import normal_gravity
+from apogee_ctl.model import aero
+from apogee_ctl.model.atmosphere import normal_gravity
 from apogee_ctl.errors import ModelError
-from apogee_ctl.simulate import simulate
+from apogee_ctl.model.simulate import simulate
 
 from conftest import MODELS
 
@@ -49,7 +49,7 @@ def test_calisto_parts_by_hand():
     """Calisto's boat-tail (length/height 0.060/0.040 = 1.5: 3/4 of the base drag of its aft area)
     and its fins' leading edge at Mach 0.8 (rounded: (1 - (0.8 cos 38.66 deg)^2)^-0.417 - 1,
     times cos^2 of the sweep, plus half the base drag, on 4 x 5 mm x 100 mm)."""
-    from apogee_ctl.geometry import Geometry
+    from apogee_ctl.model.geometry import Geometry
     geo = Geometry.from_config(load_rocket(MODELS / "calisto.toml"))
     aref = math.pi * 0.0635**2
     assert float(aero.cd_boattail(geo, 0.0)) == pytest.approx(0.75 * 0.12 * math.pi * 0.0435**2 / aref, rel=1e-9)
@@ -185,7 +185,7 @@ def test_calisto_gravity_effect_against_rocketpy():
     RocketPy's (3.80 m), within 0.1 m; each apogee within 1 m (measured +0.55 m at both: the
     offset is not the gravity's)."""
     rocketpy = pytest.importorskip("rocketpy")
-    from apogee_ctl.bench import rocketpy_calisto, rocketpy_flight
+    from apogee_ctl.bench.bench.bench import rocketpy_calisto, rocketpy_flight
     _, rocket = rocketpy_calisto()
     ours, theirs = {}, {}
     cfg = load_rocket(MODELS / "calisto.toml")
@@ -221,7 +221,7 @@ def test_ndrt_transition_by_hand():
     C_N_alpha = 2 ((0.155/0.203)^2 - 1) = -0.834 (RocketPy: -0.83), the fins and the base on the
     aft tube's 0.155 m, the body's wetted area pi (0.203 (1.2 - 0.61) + 0.155 (3.391 - 1.327)) plus
     the cone's slant surface."""
-    from apogee_ctl.geometry import Geometry
+    from apogee_ctl.model.geometry import Geometry
     geo = Geometry.from_config(load_rocket(MODELS / "ndrt_2020.toml"))
     tr = next(p for p in geo.parts if p.name == "transition")
     assert tr.cn_alpha_potential == pytest.approx(2 * ((0.155 / 0.203) ** 2 - 1), rel=1e-12)

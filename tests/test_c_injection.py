@@ -95,8 +95,8 @@ def test_hostile_name_through_export_fc_and_the_study_cache(tmp_path, monkeypatc
     assert raw == name.encode("utf-8")
     del lib
     # 2. the study library of `mpc --fc c`, built through the compile cache
-    from apogee_ctl.config import load_rocket
-    from apogee_ctl.dynamics import FlightModel
+    from apogee_ctl.model.config import load_rocket
+    from apogee_ctl.model.dynamics import FlightModel
     from apogee_ctl.fc_export.loop import study_library_path
     model = FlightModel.from_config(load_rocket(rocket))
     path = study_library_path(model)

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from apogee_ctl.cluster import validate_address
+from apogee_ctl.studies.cluster import validate_address
 from apogee_ctl.errors import ModelError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -86,7 +86,7 @@ def local_cluster():
 
 @pytest.mark.slow
 def test_dask_same_numbers_as_serial(local_cluster):
-    from apogee_ctl.montecarlo import run_montecarlo
+    from apogee_ctl.studies.montecarlo import run_montecarlo
     serial = run_montecarlo(str(ROCKET), _dispersion(), runs=12, seed=3, workers=1)
     dask = run_montecarlo(str(ROCKET), _dispersion(), runs=12, seed=3, scheduler=local_cluster.scheduler_address)
     np.testing.assert_array_equal(serial.out, dask.out)
@@ -96,7 +96,7 @@ def test_dask_same_numbers_as_serial(local_cluster):
 def test_dask_lost_worker_is_retried(local_cluster):
     """Kill a worker mid-study: its tasks run on the other, and the numbers are the serial ones."""
     import threading
-    from apogee_ctl.montecarlo import run_montecarlo
+    from apogee_ctl.studies.montecarlo import run_montecarlo
     serial = run_montecarlo(str(ROCKET), _dispersion(), runs=24, seed=5, workers=1)
     workers = list(local_cluster.workers.values())
 
@@ -112,8 +112,8 @@ def test_dask_lost_worker_is_retried(local_cluster):
 @pytest.mark.slow
 def test_dask_no_worker_is_a_clean_error(monkeypatch):
     distributed = pytest.importorskip("distributed")
-    from apogee_ctl import cluster
-    from apogee_ctl.montecarlo import run_montecarlo
+    from apogee_ctl.studies import cluster
+    from apogee_ctl.studies.montecarlo import run_montecarlo
     monkeypatch.setattr(cluster, "WORKER_WAIT_S", 2.0)
     with distributed.LocalCluster(n_workers=0, dashboard_address=None) as empty:
         t0 = time.monotonic()
@@ -123,5 +123,5 @@ def test_dask_no_worker_is_a_clean_error(monkeypatch):
 
 
 def _dispersion():
-    from apogee_ctl.dispersion import load_dispersion
+    from apogee_ctl.model.dispersion import load_dispersion
     return load_dispersion(DISPERSION)

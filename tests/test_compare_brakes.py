@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from apogee_ctl.cli import main
-from apogee_ctl.compare import compare
+from apogee_ctl.logs.compare import compare
 from apogee_ctl.errors import ModelError
-from apogee_ctl.flightlog import Channel, FlightLog, write_log
-from apogee_ctl.simulate import BrakeSchedule, simulate
+from apogee_ctl.logs.flightlog import Channel, FlightLog, write_log
+from apogee_ctl.model.simulate import BrakeSchedule, simulate
 
 from conftest import MODELS
 
@@ -22,7 +22,7 @@ from conftest import MODELS
 def braked_flight(roro1_ab):
     sched = BrakeSchedule((0.0, 7.0, 7.0, 30.0), (0.0, 0.0, 45.0, 45.0), "step")
     res = simulate(roro1_ab, brake=sched)
-    from apogee_ctl.compare import sim_liftoff_time
+    from apogee_ctl.logs.compare import sim_liftoff_time
     t_lo = sim_liftoff_time(res)
     t = np.arange(-1.0, res.t_apogee_s - t_lo, 0.05)
     h = np.interp(t + t_lo, res.t, res.series("altitude_agl"))

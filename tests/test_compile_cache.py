@@ -12,7 +12,7 @@ import stat
 import casadi as ca
 import pytest
 
-from apogee_ctl import compiled
+from apogee_ctl.numerics import compiled
 
 pytestmark = pytest.mark.skipif(compiled.shutil.which("gcc") is None and compiled.shutil.which("cc") is None,
                                 reason="no C compiler")

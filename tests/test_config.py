@@ -93,7 +93,7 @@ def test_console_script_no_traceback(tmp_path):
 def test_shipped_models_load_and_fly_within_target():
     """The shipped air-brake rocket's unbraked apogee is 5-10 % above 3048 m (the brakes' working margin)."""
     from apogee_ctl import FlightModel
-    from apogee_ctl.simulate import simulate
+    from apogee_ctl.model.simulate import simulate
     m = FlightModel.from_config(load_rocket(MODELS / "roro1_airbrakes.toml"))
     apo = simulate(m).apogee_agl_m
     assert 1.05 * 3048 <= apo <= 1.10 * 3048
@@ -146,7 +146,7 @@ def test_rocketpy_example_table_top_level_is_a_one_line_error(tmp_path):
     """RocketPy's example air-brake table (models/data/calisto_air_brakes_cd.csv, rows in
     RocketPy's order) ends with a level 1.1 holding one Mach row: the error names it (no CasADi
     'pw_lin: N>=2'); without that row the same table, in RocketPy's row order, is accepted."""
-    from apogee_ctl.config import Table, check_brake_table
+    from apogee_ctl.model.config import Table, check_brake_table
     table = MODELS / "data" / "calisto_air_brakes_cd.csv"
     p = _write(tmp_path, _ab_with_table(GOOD).split("brake_drag_table")[0] + f"brake_drag_table = {str(table)!r}\n")
     with pytest.raises(Exception, match=r"calisto_air_brakes_cd.csv: aero.brake_drag_table: level 1.1 has 1 Mach point"):
@@ -182,8 +182,8 @@ def test_total_brake_table_is_the_whole_rocket_drag():
     from dataclasses import replace
     import numpy as np
     from apogee_ctl import FlightModel
-    from apogee_ctl.config import AirBrakes, Table
-    from apogee_ctl.simulate import simulate
+    from apogee_ctl.model.config import AirBrakes, Table
+    from apogee_ctl.model.simulate import simulate
     cfg = load_rocket(MODELS / "calisto.toml")
     rows = tuple((lv, m, cd * (1 + 1.5 * lv)) for lv in (0.0, 0.5, 1.0) for m, cd in cfg.aero.drag_table_power_off.rows)
     tab = Table(("deployment_level", "mach", "cd"), rows, "total.csv")

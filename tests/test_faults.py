@@ -1,6 +1,6 @@
 """Faults in the loop, reported; the truth side's sensor and servo errors.
 
-References: the flight computer's rules (:mod:`apogee_ctl.health`) on closed-loop flights of the
+References: the flight computer's rules (:mod:`apogee_ctl.control.health`) on closed-loop flights of the
 6-DoF truth with a fault injected at a known time; analytic sensor and servo laws (a static
 pressure error ``dCp V^2 / 2g``, a latency as the state between two steps, a dead band, backlash,
 a rate lost under load).
@@ -16,7 +16,7 @@ import pytest
 
 from apogee_ctl.flight import (ActuatorOptions, Faults, SensorOptions, Sensors, Servo, ServoOptions,
                                dispersed_samples, fly, make_controller)
-from apogee_ctl.health import MODES
+from apogee_ctl.control.health import MODES
 
 TARGET = 3048.0
 QUIET = SensorOptions(baro_sigma_m=0.0, baro_quantum_m=0.0, baro_lag_s=0.0, accel_sigma_mps2=0.0, accel_bias_mps2=0.0,

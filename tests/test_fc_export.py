@@ -22,7 +22,7 @@ from apogee_ctl.cli import main
 from apogee_ctl.flight import Faults, dispersed_samples, fly, make_controller
 from apogee_ctl.fc_export.loop import fly_loop
 from apogee_ctl.fc_export.sil import fly_c, library_path
-from apogee_ctl.mpc import MpcSettings
+from apogee_ctl.control.mpc import MpcSettings
 
 TARGET = 3048.0
 RUN = 1                       #: a dispersed flight of seed 3 well inside the reachable band
@@ -60,7 +60,7 @@ def test_c_flight_computer_in_the_loop_equals_python(roro1_ab, flight):
 
 @needs_cc
 def test_c_sensor_health_equals_python(roro1_ab, flight):
-    """Reference: the Python flight computer's sensor health (apogee_ctl.health) on one flight
+    """Reference: the Python flight computer's sensor health (apogee_ctl.control.health) on one flight
     whose brake jams, whose barometer then dies (accelerometer only) and whose accelerometer
     dies last (brakes closed): the C flight computer flies the same modes, the same commands
     to 1e-9 rad and counts the same samples not used."""
@@ -103,7 +103,7 @@ def test_generated_folder_builds_with_make_and_allocates_nothing(roro1_ab, tmp_p
 @needs_cc
 def test_open_loop_flight_in_one_call_equals_the_simulator(roro1_ab, flight):
     from apogee_ctl.fc_export.loop import OpenFlight, coast_step
-    from apogee_ctl.simulate import simulate
+    from apogee_ctl.model.simulate import simulate
     p, _ = flight
     h = coast_step(20.0)[0]
     one = OpenFlight(roro1_ab, h, library=library_path(roro1_ab, TARGET, 20.0, "float64", mpc_settings=SETTINGS))

@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from apogee_ctl.atmosphere import Atmosphere
+from apogee_ctl.model.atmosphere import Atmosphere
 from apogee_ctl.errors import ModelError
-from apogee_ctl.flightlog import CHANNELS, Channel, FlightLog, read_log, write_log
+from apogee_ctl.logs.flightlog import CHANNELS, Channel, FlightLog, read_log, write_log
 
 LOGS = Path(__file__).resolve().parents[1] / "models" / "logs"
 NDRT = LOGS / "ndrt_2020_flight_data.csv"
@@ -273,7 +273,7 @@ def test_descent_masked_and_window(tmp_path):
     assert any("window 2 to 5 s" in n for n in w.notes)
     with pytest.raises(ModelError, match="--window.*leaves channel altitude_agl 0 sample"):
         log.window(100.0, 200.0)
-    from apogee_ctl.flightlog import parse_window
+    from apogee_ctl.logs.flightlog import parse_window
     assert parse_window("2:") == (2.0, np.inf)
     with pytest.raises(ModelError, match="--window"):
         parse_window("5:2")

@@ -1,13 +1,13 @@
 """The flight computer's sensor health: states, modes and the account of a flight.
 
-Reference: the rules of :mod:`apogee_ctl.health` worked by hand on scripted sample streams
+Reference: the rules of :mod:`apogee_ctl.control.health` worked by hand on scripted sample streams
 (times exact to the 50 ms step).
 """
 import math
 
 import numpy as np
 
-from apogee_ctl.health import HealthSettings, SensorHealth
+from apogee_ctl.control.health import HealthSettings, SensorHealth
 
 DT = 0.05
 P_OK = np.diag([4.0, 100.0, 1.0])

@@ -1,6 +1,6 @@
 """Identification: effects hidden in simulator-made logs are named, fitted and removed.
 
-Independent reference throughout: the true flight is made by :func:`apogee_ctl.simulate.simulate`
+Independent reference throughout: the true flight is made by :func:`apogee_ctl.model.simulate.simulate`
 (its own compiled RK4 loop) with the effect's parameters, sampled with white sensor noise of
 known size; identification sees only the log. Tolerances are statistical (95 % intervals) or
 stated per test.
@@ -18,7 +18,7 @@ from apogee_ctl.identify import REGISTRY, identify, synthetic_log
 from apogee_ctl.identify.fit import Evaluator, noise_sigma, prepare
 from apogee_ctl.identify.logs import Channel, FlightLog
 from apogee_ctl.identify.tunnel import analyse_tunnel, apogee_gain, synthetic_tunnel
-from apogee_ctl.simulate import BrakeSchedule, BrakeStep, simulate
+from apogee_ctl.model.simulate import BrakeSchedule, BrakeStep, simulate
 
 #: brakes half out after burnout, then further: every phase of the flight is in the log
 SCHEDULE = BrakeSchedule((0.0, 6.0, 6.5, 12.0, 12.5), (0.0, 0.0, 30.0, 30.0, 55.0))
@@ -57,8 +57,8 @@ def test_effects_section_of_a_model_file(roro1_ab, tmp_path):
     neutral reproduces that file's model (not the base one) exactly."""
     from pathlib import Path
 
-    from apogee_ctl.config import load_rocket
-    from apogee_ctl.dynamics import FlightModel
+    from apogee_ctl.model.config import load_rocket
+    from apogee_ctl.model.dynamics import FlightModel
     src = Path(roro1_ab.cfg.source)
     f = tmp_path / "ext.toml"
     f.write_text(src.read_text().replace('file = "motors/', f'file = "{src.parent}/motors/') + "\n[effects]\ndrag_scale = 1.05\n")
@@ -255,9 +255,9 @@ def test_cli_identify_json_plots_and_model_that_simulates(roro1_ab, tmp_path):
     import json
 
     from apogee_ctl.cli import main
-    from apogee_ctl.config import load_rocket
-    from apogee_ctl.dynamics import FlightModel
-    from apogee_ctl.flightlog import write_log
+    from apogee_ctl.model.config import load_rocket
+    from apogee_ctl.model.dynamics import FlightModel
+    from apogee_ctl.logs.flightlog import write_log
     log, _ = synthetic_log(roro1_ab, {"thrust_scale": (1.06,)}, brake=SCHEDULE, seed=3)
     write_log(tmp_path / "log.csv", log)
     rc = main(["identify", str(roro1_ab.cfg.source), str(tmp_path / "log.csv"), "--no-progress",
@@ -312,7 +312,7 @@ def _oscillations(model, log, res):
 
 
 def _pitch_hz(model, res):
-    from apogee_ctl.linear import OperatingPoint, linearise
+    from apogee_ctl.control.linear import OperatingPoint, linearise
     ts = np.linspace(model.motor.burn_time_s, res.t_apogee_s - 1.0, 25)
     f = []
     for t in ts:
@@ -375,7 +375,7 @@ def test_a_pressure_log_is_fitted_once(roro1_ab, tmp_path):
     pressure; identification fits the pressure only (the same measurement twice would double
     its weight, and the altitude's zero, taken from the noisy pad pressure, would pass for an
     altimeter offset). Named: drag_scale alone, the truth inside its interval."""
-    from apogee_ctl.flightlog import read_log, write_log
+    from apogee_ctl.logs.flightlog import read_log, write_log
     log, _ = synthetic_log(roro1_ab, {"drag_scale": (1.07,)}, brake=SCHEDULE, channels=("pressure", "accel_axial"),
                            rate_hz=50.0, seed=3)
     back = read_log(write_log(tmp_path / "baro.csv", log), atmosphere=roro1_ab.atmosphere)
@@ -433,7 +433,7 @@ def test_wind_and_rail_angle_are_an_ambiguity_answer(roro1_ab, capsys):
     GPS); the JSON's ambiguity set holds both members' own figures with their solver status (the
     true head wind inside the wind's own 95 % interval), and the text output
     says when a member's own fit did not converge rather than print its values."""
-    from apogee_ctl.cli_identify import _print
+    from apogee_ctl.cli.identify import _print
     log, _ = synthetic_log(roro1_ab, {"wind": (0.0, -5.0)}, brake=SCHEDULE, rate_hz=50.0,
                            channels=("altitude_agl", "accel_axial"), seed=NOISE_SEED)
     r = identify(roro1_ab, log)

@@ -22,14 +22,14 @@ ROCKET = ROOT / "models" / "roro1_airbrakes.toml"
 
 @pytest.fixture(scope="module")
 def model():
-    from apogee_ctl.config import load_rocket
-    from apogee_ctl.dynamics import FlightModel
+    from apogee_ctl.model.config import load_rocket
+    from apogee_ctl.model.dynamics import FlightModel
     return FlightModel.from_config(load_rocket(ROCKET))
 
 
 def _with_effects(tmp_path, text):
-    from apogee_ctl.config import load_rocket
-    from apogee_ctl.dynamics import FlightModel
+    from apogee_ctl.model.config import load_rocket
+    from apogee_ctl.model.dynamics import FlightModel
     src = ROCKET.read_text().replace('file = "motors/', f'file = "{ROOT}/models/motors/')
     (tmp_path / "r.toml").write_text(src + "\n[effects]\n" + text + "\n")
     return FlightModel.from_config(load_rocket(tmp_path / "r.toml"))
@@ -47,7 +47,7 @@ def _p(model, **kw):
 def test_correction_tables_are_read_by_the_model(model, tmp_path, key, scale):
     # reference: a constant factor on thrust is thrust_scale, on the plates' C_D0 brake_cd0_scale
     # (the same equations with the model's own parameter); apogee to 1e-6
-    from apogee_ctl.simulate import BrakeSchedule, simulate
+    from apogee_ctl.model.simulate import BrakeSchedule, simulate
     brake = BrakeSchedule((0.0, 6.0, 6.5), (0.0, 0.0, 40.0))
     ra = simulate(model, _p(model, **scale), brake=brake, compile=False)
     rb = simulate(_with_effects(tmp_path, key), brake=brake, compile=False)
@@ -57,8 +57,8 @@ def test_correction_tables_are_read_by_the_model(model, tmp_path, key, scale):
 def test_written_table_flies_as_the_fitted_weights(model, tmp_path):
     # reference: the weights as model parameters; the table --write-model writes from them (rows at
     # the knots, linear between, held beyond) must fly the same flight; apogee to 1e-6
-    from apogee_ctl.dynamics import correction_knots
-    from apogee_ctl.simulate import BrakeSchedule, simulate
+    from apogee_ctl.model.dynamics import correction_knots
+    from apogee_ctl.model.simulate import BrakeSchedule, simulate
     w = (0.02, 0.15, -0.05, 0.01)
     kt = correction_knots(model.cfg, model.motor, "thrust")
     kb = np.degrees(correction_knots(model.cfg, model.motor, "brake"))
@@ -76,7 +76,7 @@ def test_written_table_flies_as_the_fitted_weights(model, tmp_path):
 @pytest.mark.parametrize("name", ["drag", "thrust", "brake"])
 def test_hat_matrix_is_piecewise_linear_interpolation(model, name):
     # reference: numpy.interp of the unit vectors on the knots (held beyond the ends); 1e-12
-    from apogee_ctl.dynamics import correction_knots
+    from apogee_ctl.model.dynamics import correction_knots
     from apogee_ctl.identify.extend import hat_matrix
     k = np.asarray(correction_knots(model.cfg, model.motor, name))
     x = np.linspace(k[0] - 0.3 * (k[-1] - k[0]), k[-1] + 0.3 * (k[-1] - k[0]), 101)
@@ -209,10 +209,10 @@ def test_write_model_writes_the_correction_the_model_reads(model, tmp_path):
     # flight (apogee to 1e-6) and say in its header what the correction is
     from types import SimpleNamespace
 
-    from apogee_ctl.cli_identify import write_model
-    from apogee_ctl.config import load_rocket
-    from apogee_ctl.dynamics import FlightModel, correction_knots
-    from apogee_ctl.simulate import simulate
+    from apogee_ctl.cli.identify import write_model
+    from apogee_ctl.model.config import load_rocket
+    from apogee_ctl.model.dynamics import FlightModel, correction_knots
+    from apogee_ctl.model.simulate import simulate
     w = (0.0, 0.2, 0.03, 0.0)
     kt = correction_knots(model.cfg, model.motor, "thrust")
     ext = {"accepted": True, "variable": "thrust", "table": "thrust_correction", "knots": list(kt),

@@ -16,8 +16,8 @@ import pytest
 from scipy.optimize import brentq
 
 from apogee_ctl import FlightModel, load_rocket
-from apogee_ctl.atmosphere import Atmosphere
-from apogee_ctl.flightlog import read_log
+from apogee_ctl.model.atmosphere import Atmosphere
+from apogee_ctl.logs.flightlog import read_log
 from apogee_ctl.identify import identify
 from apogee_ctl.identify.checks import altimeter_scale_expected
 from apogee_ctl.identify.fit import correlation_inflation
@@ -148,7 +148,7 @@ def test_ndrt_shaped_log_with_the_found_cause_hidden():
     seeds tried by hand, 12 had the truth inside the 95 % intervals, two at 2.3 and 3.4 standard
     errors), and predict the held-out apogee within 3 m. This shows the sweep can recover the
     real log's answer from data of the real log's shape; it does not show the real log is that."""
-    from apogee_ctl.flightlog import Channel, FlightLog
+    from apogee_ctl.logs.flightlog import Channel, FlightLog
     from apogee_ctl.identify import synthetic_log
     m = FlightModel.from_config(load_rocket(MODELS / "ndrt_2020.toml"))
     log, _ = synthetic_log(m, {"drag_scale": (0.58,), "thrust_scale": (0.918,)}, rate_hz=400.0,

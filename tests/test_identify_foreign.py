@@ -19,8 +19,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @pytest.fixture(scope="module")
 def model():
-    from apogee_ctl.config import load_rocket
-    from apogee_ctl.dynamics import FlightModel
+    from apogee_ctl.model.config import load_rocket
+    from apogee_ctl.model.dynamics import FlightModel
     return FlightModel.from_config(load_rocket(ROOT / "models" / "roro1_airbrakes.toml"))
 
 
@@ -42,7 +42,7 @@ def test_nominal_gap_within_the_floor(model):
     # floor (0.06 % of apogee RMS in altitude) and 0.3 % in apogee, not more
     from apogee_ctl.identify.logs import liftoff_time
     from apogee_ctl.identify.localise import FLOOR_ALTITUDE_SHARE
-    from apogee_ctl.simulate import BrakeSchedule, simulate
+    from apogee_ctl.model.simulate import BrakeSchedule, simulate
     tr = fly(Hidden(), BRAKE)
     r0 = simulate(model, dt=0.01, dt_coast=None)
     t_lo = liftoff_time(r0.t, r0.x, model)
@@ -72,8 +72,8 @@ def test_channel_filter_derivative(kind):
 
 def test_floor_from_rocket_file_and_command_line(tmp_path):
     # reference: the [identify] table and --floor as written; a bad value is a one-line error
-    from apogee_ctl.cli_identify import _floor_arg
-    from apogee_ctl.config import load_rocket
+    from apogee_ctl.cli.identify import _floor_arg
+    from apogee_ctl.model.config import load_rocket
     from apogee_ctl.errors import ModelError
     text = (ROOT / "models" / "roro1_airbrakes.toml").read_text().replace(
         'file = "motors/', f'file = "{ROOT}/models/motors/') + "\n[identify]\nfloor_altitude_m = 4.5\n"
@@ -87,9 +87,9 @@ def test_floor_from_rocket_file_and_command_line(tmp_path):
 
 def test_drag_correction_table_is_read_by_the_model(model, tmp_path):
     # reference: a constant correction factor 1.1 is a drag_scale of 1.1 (same equations); 1e-6
-    from apogee_ctl.config import load_rocket
-    from apogee_ctl.dynamics import FlightModel
-    from apogee_ctl.simulate import simulate
+    from apogee_ctl.model.config import load_rocket
+    from apogee_ctl.model.dynamics import FlightModel
+    from apogee_ctl.model.simulate import simulate
     text = (ROOT / "models" / "roro1_airbrakes.toml").read_text().replace(
         'file = "motors/', f'file = "{ROOT}/models/motors/')
     (tmp_path / "b.toml").write_text(text + "\n[effects]\ndrag_correction = [[0.1, 1.1], [0.5, 1.1], [1.0, 1.1]]\n")

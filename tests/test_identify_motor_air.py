@@ -21,8 +21,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @pytest.fixture(scope="module")
 def model():
-    from apogee_ctl.config import load_rocket
-    from apogee_ctl.dynamics import FlightModel
+    from apogee_ctl.model.config import load_rocket
+    from apogee_ctl.model.dynamics import FlightModel
     return FlightModel.from_config(load_rocket(ROOT / "models" / "roro1_airbrakes.toml"))
 
 
@@ -98,7 +98,7 @@ def test_day_air_against_the_independent_atmosphere(model):
     # (its own hydrostatics and gas law); the model's air on that day is its site atmosphere at the
     # scaled height: the change of pressure, density and speed of sound from the site's day agrees
     # to 3e-4 of the value (the two codes' atmospheres differ by ~1e-4 on the same day)
-    from apogee_ctl.dynamics import day_air
+    from apogee_ctl.model.dynamics import day_air
     warm, same = Atmosphere(Rocket(), 10.0), Atmosphere(Rocket())
     atm = model.atmosphere
     for h in (0.0, 1000.0, 2000.0, 3200.0):
@@ -129,7 +129,7 @@ def test_barometer_only_log_reports_both_apogees(model):
     # the site-weather one, in the text and the JSON
     import contextlib
     import io
-    from apogee_ctl.cli_identify import _print
+    from apogee_ctl.cli.identify import _print
     from apogee_ctl.identify import identify
     cols, tr = make_log(Hidden(air_temp_delta_K=10.0), BRAKE, channels=("pressure",))
     res = identify(model, to_flightlog(cols), effects=["air_temperature"], extend=False)

@@ -28,8 +28,8 @@ LIBRARY = [c for c, v in CASES.items() if v[1] and not (len(v) > 2 and "channels
 
 @pytest.fixture(scope="module")
 def model():
-    from apogee_ctl.config import load_rocket
-    from apogee_ctl.dynamics import FlightModel
+    from apogee_ctl.model.config import load_rocket
+    from apogee_ctl.model.dynamics import FlightModel
     return FlightModel.from_config(load_rocket(ROOT / "models" / "roro1_airbrakes.toml"))
 
 

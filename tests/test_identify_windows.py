@@ -129,7 +129,7 @@ def test_real_flight_windows(toml, csv):
     it reports; an unstable answer names every window that differs; a window naming the whole
     flight's explanation predicts the measured apogee from outside the window within 2 %."""
     from apogee_ctl import FlightModel, load_rocket
-    from apogee_ctl.flightlog import read_log
+    from apogee_ctl.logs.flightlog import read_log
     m = FlightModel.from_config(load_rocket(MODELS / toml))
     log = read_log(MODELS / "logs" / csv, atmosphere=m.atmosphere)
     whole = identify(m, log)

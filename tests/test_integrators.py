@@ -11,8 +11,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from apogee_ctl.dynamics import normalise_attitude, quat_rate
-from apogee_ctl.integrators import find_crossing, rk4_amplification, rk4_step, rk4_substeps
+from apogee_ctl.model.dynamics import normalise_attitude, quat_rate
+from apogee_ctl.numerics.integrators import find_crossing, rk4_amplification, rk4_step, rk4_substeps
 
 
 def _integrate(rhs, x0, t_end, n, **kw):

@@ -11,13 +11,13 @@ import numpy as np
 import pytest
 
 from apogee_ctl.cli import main
-from apogee_ctl.config import load_rocket
-from apogee_ctl.dynamics import FlightModel
+from apogee_ctl.model.config import load_rocket
+from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.errors import ModelError
-from apogee_ctl.linear import (OperatingPoint, closed_form_pitch, fit_pitch_mode, kick_response, linearise,
-                               stability_along, stability_at)
-from apogee_ctl.roll_control import design_roll_controller, margins_along
-from apogee_ctl.simulate import simulate
+from apogee_ctl.control.linear import (OperatingPoint, closed_form_pitch, fit_pitch_mode, kick_response, linearise,
+    stability_along, stability_at)
+from apogee_ctl.control.roll_control import design_roll_controller, margins_along
+from apogee_ctl.model.simulate import simulate
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
 #: early-coast instants of the RORO1 flight: speed falls by < 10 % per pitch period there

@@ -1,4 +1,4 @@
-"""Tests of apogee_ctl.dispersion and apogee_ctl.montecarlo.
+"""Tests of apogee_ctl.model.dispersion and apogee_ctl.studies.montecarlo.
 
 References: the requested distributions themselves (sample moments of the draws against the
 stated mean/sigma or uniform bounds, tolerance 4 standard errors), the serial run (the parallel
@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 from apogee_ctl import load_rocket
-from apogee_ctl.dispersion import Dispersion, draw_samples, load_dispersion, parse_dispersion
-from apogee_ctl.dynamics import FlightModel
+from apogee_ctl.model.dispersion import Dispersion, draw_samples, load_dispersion, parse_dispersion
+from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.errors import ModelError
-from apogee_ctl.montecarlo import OUTPUT_COLUMNS, run_montecarlo
-from apogee_ctl.simulate import BrakeStep, simulate
+from apogee_ctl.studies.montecarlo import OUTPUT_COLUMNS, run_montecarlo
+from apogee_ctl.model.simulate import BrakeStep, simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 RORO1 = ROOT / "models" / "roro1.toml"
@@ -76,7 +76,7 @@ def test_drawn_samples_match_the_requested_distributions():
     cfg = load_rocket(RORO1)
     n = 20000
     vals, P = draw_samples(cfg, DISP, n, seed=5)
-    from apogee_ctl.dynamics import PARAMS
+    from apogee_ctl.model.dynamics import PARAMS
     col = {s.name: P[:, i] for i, s in enumerate(PARAMS)}
     for name in DISP.names:
         sp = DISP.spread(name)
@@ -240,7 +240,7 @@ def test_parquet_output_or_a_clear_error(serial, tmp_path):
 def test_packaged_default_dispersion_is_the_typical_file():
     """A rocket file without [dispersion] flies models/dispersion_typical.toml (the packaged
     default); one with its own table flies that table."""
-    from apogee_ctl.dispersion import default_dispersion_file, study_dispersion
+    from apogee_ctl.model.dispersion import default_dispersion_file, study_dispersion
     DEFAULT_DISPERSION_FILE = default_dispersion_file()
     assert DEFAULT_DISPERSION_FILE == ROOT / "models" / "dispersion_typical.toml"
     cfg = load_rocket(ROOT / "models" / "roro1.toml")
@@ -276,5 +276,5 @@ def test_dispersion_composes_with_the_files_effects(tmp_path):
 
 def test_shipped_dispersion_file_is_the_bench_dispersion():
     """models/dispersion_typical.toml parses and holds the spreads the benchmark uses."""
-    from apogee_ctl.dispersion import TYPICAL_DISPERSION
+    from apogee_ctl.model.dispersion import TYPICAL_DISPERSION
     assert load_dispersion(ROOT / "models" / "dispersion_typical.toml").spreads == parse_dispersion(TYPICAL_DISPERSION).spreads

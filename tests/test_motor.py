@@ -1,4 +1,4 @@
-"""Tests of apogee_ctl.motor against the motor files in models/motors and hand calculations."""
+"""Tests of apogee_ctl.model.motor against the motor files in models/motors and hand calculations."""
 import math
 from pathlib import Path
 
@@ -8,7 +8,7 @@ import pytest
 from scipy.integrate import quad
 
 from apogee_ctl.errors import ModelError
-from apogee_ctl.motor import BURNOUT_STEP_S, EngFile, Grain, Motor, read_eng
+from apogee_ctl.model.motor import BURNOUT_STEP_S, EngFile, Grain, Motor, read_eng
 
 MOTOR_DIR = Path(__file__).resolve().parents[1] / "models" / "motors"
 MOTOR_FILES = sorted(MOTOR_DIR.glob("*.eng"))
@@ -264,7 +264,7 @@ def test_csv_motor_equals_the_eng_it_was_made_from(tmp_path):
     """The M2400T written as a CSV (t, F) with its masses and size in the rocket file flies the
     same flight as the .eng: apogee within 0.1 m (the curve and masses are the same numbers)."""
     from apogee_ctl import FlightModel, load_rocket
-    from apogee_ctl.simulate import simulate
+    from apogee_ctl.model.simulate import simulate
     eng = read_eng(MOTOR_DIR / "AeroTech_M2400T.eng")
     t, f = raw_points(MOTOR_DIR / "AeroTech_M2400T.eng")
     (tmp_path / "m2400t.csv").write_text("time_s,thrust_N\n" + "".join(f"{float(a)!r},{float(b)!r}\n" for a, b in zip(t, f)))
@@ -291,7 +291,7 @@ def test_csv_motor_equals_the_eng_it_was_made_from(tmp_path):
     ("0,0\n1,0\n", r"bad.csv: .*no impulse"),
 ])
 def test_csv_motor_errors_name_the_line(tmp_path, body, match):
-    from apogee_ctl.motor import read_thrust_csv
+    from apogee_ctl.model.motor import read_thrust_csv
     p = tmp_path / "bad.csv"
     p.write_text(body)
     with pytest.raises(ModelError, match=match):
@@ -317,7 +317,7 @@ RSE = """<engine-database>
 def test_rse_read_by_hand(tmp_path):
     """A RockSim .rse written by hand: mm, g converted; impulse by hand 0.05*600 + 1.9*550 + 0.1*500
     = 1125 N s (trapezoids); masses 0.8 kg propellant of 1.5 kg."""
-    from apogee_ctl.motor import read_motor_file
+    from apogee_ctl.model.motor import read_motor_file
     p = tmp_path / "k500.rse"
     p.write_text(RSE)
     eng = read_motor_file(p)
@@ -337,7 +337,7 @@ def test_rse_read_by_hand(tmp_path):
     (lambda s: s.replace(' f="600."', ""), r"k.rse: line 7: <eng-data> has no f= attribute"),
 ])
 def test_rse_errors_name_the_line(tmp_path, edit, match):
-    from apogee_ctl.motor import read_rse
+    from apogee_ctl.model.motor import read_rse
     p = tmp_path / "k.rse"
     p.write_text(edit(RSE))
     with pytest.raises(ModelError, match=match) as exc:

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from apogee_ctl.flight import Faults, StudyOptions, dispersed_samples, fly, make_controller, run_study
-from apogee_ctl.estimator import NX, ekf_functions
-from apogee_ctl.mpc import CORRECTED_PARAMS, MpcSettings
-from apogee_ctl.reduced import PlanarCoast
+from apogee_ctl.control.estimator import NX, ekf_functions
+from apogee_ctl.control.mpc import CORRECTED_PARAMS, MpcSettings
+from apogee_ctl.model.reduced import PlanarCoast
 
 TARGET = 3048.0
 #: dispersed flights of seed 3 (the rocket file's spreads) whose target is well inside the reachable band
@@ -147,7 +147,7 @@ def test_a_diverging_truth_is_a_failed_flight_not_a_crash(roro1_ab):
     from apogee_ctl.errors import SolverError
     from apogee_ctl.flight.baselines import nominal_baselines
     from apogee_ctl.flight.study import fly_one
-    from apogee_ctl.simulate import simulate
+    from apogee_ctl.model.simulate import simulate
     p = dispersed_samples(roro1_ab, 500, 0)[87]
     with pytest.raises(SolverError, match="non-finite"):
         simulate(roro1_ab, p=p)
@@ -171,7 +171,7 @@ def test_benchmark_step_times_and_50hz_flight(roro1_ab):
     """Benchmark (slow, prints): NMPC step times of single flights at 20 Hz, and one 50 Hz
     closed-loop flight's wall time against an open-loop flight in the same process."""
     import time
-    from apogee_ctl.simulate import simulate
+    from apogee_ctl.model.simulate import simulate
     P = dispersed_samples(roro1_ab, 8, 3)
     fly(roro1_ab, P[1], make_controller("mpc", roro1_ab, TARGET), TARGET, 20.0)      # warm caches
     steps = []

@@ -22,7 +22,7 @@ import pytest
 
 from apogee_ctl import load_rocket
 from apogee_ctl.cli import main
-from apogee_ctl.openrocket import read_ork
+from apogee_ctl.logs.openrocket import read_ork
 
 RHO_GF, RHO_PLY = 1850.0, 700.0
 R, T = 0.079, 0.003               # body radius, wall
@@ -223,8 +223,8 @@ def test_mass_and_cg_by_hand(design):
 def test_cli_import_writes_a_rocket_that_flies(tmp_path, design, capsys):
     """The CLI writes a rocket file that loads, resolves M2100G to the shipped .eng, prints the
     table and our figures beside the stored ones; margin against Barrowman by hand (0.1 cal)."""
-    from apogee_ctl.cli_import import summary
-    from apogee_ctl.openrocket import read_ork as _read
+    from apogee_ctl.cli.import_design import summary
+    from apogee_ctl.logs.openrocket import read_ork as _read
     out = tmp_path / "imported.toml"
     assert main(["import", str(design), "-o", str(out)]) == 0
     text = capsys.readouterr().out
@@ -236,7 +236,7 @@ def test_cli_import_writes_a_rocket_that_flies(tmp_path, design, capsys):
     hand = hand_parts()
     M = sum(m for m, _ in hand.values())
     X = sum(m * x for m, x in hand.values()) / M
-    from apogee_ctl.motor import read_eng
+    from apogee_ctl.model.motor import read_eng
     eng = read_eng(cfg.motor_path())
     x_motor = LN + LB + OVERHANG - eng.length_m / 2      # casing and grain both centred (the defaults)
     m_all = M + eng.total_mass_kg

@@ -1,4 +1,4 @@
-"""Tests of the brake-schedule NLP (apogee_ctl.ocp, apogee_ctl.optimize, cli_optimize).
+"""Tests of the brake-schedule NLP (apogee_ctl.control.ocp, apogee_ctl.control.optimize, cli_optimize).
 
 Independent references: the 6-DoF simulator (``simulate`` and ``apogee-ctl simulate
 --brake-schedule``) for every verified apogee and for the reachable band; for the NLP's own
@@ -17,9 +17,9 @@ import pytest
 
 from apogee_ctl.cli import main
 from apogee_ctl.errors import ModelError, SolverError
-from apogee_ctl.ocp import BrakeOCP
-from apogee_ctl.optimize import burnout_state, envelope, marginal_apogee, optimize_schedule
-from apogee_ctl.simulate import BrakeSchedule, rk4, simulate
+from apogee_ctl.control.ocp import BrakeOCP
+from apogee_ctl.control.optimize import burnout_state, envelope, marginal_apogee, optimize_schedule
+from apogee_ctl.model.simulate import BrakeSchedule, rk4, simulate
 
 from conftest import MODELS
 
@@ -95,7 +95,7 @@ def test_below_full_brakes_reports_excess(roro1_ab, ocp):
 
 
 def _reduced_rollout(ocp, xr, t0, sched, dt=0.01):
-    """The reduced model flown like the simulator: rk4 from apogee_ctl.simulate, the angle sampled
+    """The reduced model flown like the simulator: rk4 from apogee_ctl.model.simulate, the angle sampled
     at each step start, apogee by linear interpolation of z in v_z over the last step (error
     ~ g dt^2 / 8 ~ 1e-4 m)."""
     m = ocp.model

@@ -17,11 +17,11 @@ import pytest
 
 from apogee_ctl import FlightModel, load_rocket
 from apogee_ctl.errors import ModelError, SolverError
-from apogee_ctl.flightlog import read_log
-from apogee_ctl.logcheck import consistency_warnings, measured_apogee
+from apogee_ctl.logs.flightlog import read_log
+from apogee_ctl.logs.logcheck import consistency_warnings, measured_apogee
 from apogee_ctl.output import check_file_target, check_folder_target, dumps_json
-from apogee_ctl.plausibility import check_rocket, flight_warnings, worst_margin
-from apogee_ctl.tables import read_text
+from apogee_ctl.model.plausibility import check_rocket, flight_warnings, worst_margin
+from apogee_ctl.model.tables import read_text
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
 NDRT_LOG = MODELS / "logs" / "ndrt_2020_flight_data.csv"
@@ -72,7 +72,7 @@ def test_marginal_rocket_refused_unless_allowed(ab_cfg):
 
 
 def test_supersonic_flight_warned(ab_cfg):
-    from apogee_ctl.simulate import simulate
+    from apogee_ctl.model.simulate import simulate
     model = FlightModel.from_config(ab_cfg)
     res = simulate(model, p=model.params(thrust_scale=4.0))
     (w,) = [w for w in flight_warnings(res) if "reaches Mach" in w]
@@ -80,7 +80,7 @@ def test_supersonic_flight_warned(ab_cfg):
 
 
 def test_pad_failure_names_the_forces(ab_cfg):
-    from apogee_ctl.simulate import simulate
+    from apogee_ctl.model.simulate import simulate
     model = FlightModel.from_config(replace(ab_cfg, mass=replace(ab_cfg.mass, mass_kg=400.0)))
     with pytest.raises(SolverError, match=r"peak thrust \d+ N against a weight of \d+ N"):
         simulate(model)
@@ -88,8 +88,8 @@ def test_pad_failure_names_the_forces(ab_cfg):
 
 # ------------------------------------------------------------------------------ logs
 def _nominal(model):
-    from apogee_ctl.compare import sim_liftoff_time
-    from apogee_ctl.simulate import simulate
+    from apogee_ctl.logs.compare import sim_liftoff_time
+    from apogee_ctl.model.simulate import simulate
     res = simulate(model)
     return res, sim_liftoff_time(res)
 
@@ -152,7 +152,7 @@ def test_non_utf8_names_the_byte(tmp_path, data, where):
 
 
 def test_names_are_plain_text():
-    from apogee_ctl.cli_identify import _comment
+    from apogee_ctl.cli.identify import _comment
     from apogee_ctl.plotting._save import plain
     assert plain("$\\frac{1}$\nAB") == "\\$\\frac{1}\\$ AB"
     assert "\n" not in _comment("RORO1\nAB = 1\n[evil]")

@@ -13,7 +13,7 @@ import pytest
 from apogee_ctl import FlightModel, load_rocket
 from apogee_ctl.cli import main
 from apogee_ctl.report import SECTIONS, build_report, fmt, write_report
-from apogee_ctl.simulate import simulate
+from apogee_ctl.model.simulate import simulate
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
 AB = MODELS / "roro1_airbrakes.toml"

@@ -12,7 +12,7 @@ import math
 import casadi as ca
 import numpy as np
 
-from apogee_ctl.estimator import ACCEL_ROW_MASK, EkfSettings, accel_row, process_noise
+from apogee_ctl.control.estimator import ACCEL_ROW_MASK, EkfSettings, accel_row, process_noise
 from apogee_ctl.flight import ScheduleController, SensorOptions, ServoOptions, fly, make_controller
 
 TARGET = 3048.0

@@ -11,7 +11,7 @@ import pytest
 from apogee_ctl import load_rocket
 from apogee_ctl.cli import main
 from apogee_ctl.errors import ModelError
-from apogee_ctl.shipped import models_dir, resolve_rocket, shipped_rockets
+from apogee_ctl.model.shipped import models_dir, resolve_rocket, shipped_rockets
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -8,8 +8,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from apogee_ctl import FlightModel, load_rocket
-from apogee_ctl.dynamics import quat_rate, rigid_body_rates
-from apogee_ctl.simulate import BrakeSchedule, BrakeStep, rk4, simulate
+from apogee_ctl.model.dynamics import quat_rate, rigid_body_rates
+from apogee_ctl.model.simulate import BrakeSchedule, BrakeStep, rk4, simulate
 
 from conftest import MODELS
 
@@ -78,7 +78,7 @@ def test_torque_free_rigid_body_conserves_momentum_and_energy():
     roll = step.mapaccum(10000)
     x0 = np.r_[1, 0, 0, 0, 3.0, 0.4, -0.2]
     X = np.array(roll(x0, np.zeros((1, 10000)), np.zeros((0, 10000)), np.zeros((0, 1)))).T
-    from apogee_ctl.dynamics import quat_to_dcm
+    from apogee_ctl.model.dynamics import quat_to_dcm
     qs = ca.SX.sym("q", 4)
     dcm = ca.Function("R", [qs], [quat_to_dcm(qs)])
     inertia_diag = np.array(inertia).ravel()
@@ -171,7 +171,7 @@ def test_schedule_outside_range_is_an_error(roro1_ab, tmp_path):
 def test_result_logging_and_csv(roro1_flight, tmp_path):
     """Logged outputs recomputed from the same functions: Mach = speed / a(h) against ambiance's
     speed of sound with the site offset (rel 1e-6), mass at lift-off = dry + motor total."""
-    from apogee_ctl.atmosphere import Atmosphere
+    from apogee_ctl.model.atmosphere import Atmosphere
     r = roro1_flight
     atm = Atmosphere.from_site(1400, 35, 86000)
     i = len(r.t) // 2

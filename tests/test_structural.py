@@ -11,12 +11,12 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from apogee_ctl import turbulence as tu
-from apogee_ctl.dispersion import draw_samples
-from apogee_ctl.dynamics import PARAMS
+from apogee_ctl.model import turbulence as tu
+from apogee_ctl.model.dispersion import draw_samples
+from apogee_ctl.model.dynamics import PARAMS
 from apogee_ctl.errors import ModelError
-from apogee_ctl.presets import load_preset, parse_preset
-from apogee_ctl.simulate import simulate
+from apogee_ctl.flight.presets import load_preset, parse_preset
+from apogee_ctl.model.simulate import simulate
 
 STRUCTURAL = ("drag_shape_0", "drag_shape_1", "drag_shape_2", "drag_shape_3", "brake_exponent_delta", "brake_mach_k",
               "brake_fin_loss", "wind_shear_exp", "turbulence", "turbulence_seed", "burn_time_scale", "motor_temp_delta")

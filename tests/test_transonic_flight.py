@@ -16,12 +16,13 @@ import pytest
 from ambiance import Atmosphere as Ambiance
 from scipy.integrate import solve_ivp
 
-from apogee_ctl import FlightModel, aero, load_rocket
+from apogee_ctl import FlightModel, load_rocket
+from apogee_ctl.model import aero
 from apogee_ctl.cli import main
-from apogee_ctl.config import FIN_PROFILES
-from apogee_ctl.dynamics import build_motor, drag_parts, mass_properties
-from apogee_ctl.geometry import Geometry
-from apogee_ctl.simulate import coast_substeps, simulate
+from apogee_ctl.model.config import FIN_PROFILES
+from apogee_ctl.model.dynamics import build_motor, drag_parts, mass_properties
+from apogee_ctl.model.geometry import Geometry
+from apogee_ctl.model.simulate import coast_substeps, simulate
 
 from conftest import MODELS
 

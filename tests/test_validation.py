@@ -14,11 +14,11 @@ from pathlib import Path
 import pytest
 
 from apogee_ctl.cli import main
-from apogee_ctl.compare import compare
-from apogee_ctl.config import load_rocket
-from apogee_ctl.dynamics import FlightModel
-from apogee_ctl.flightlog import read_log
-from apogee_ctl.simulate import simulate
+from apogee_ctl.logs.compare import compare
+from apogee_ctl.model.config import load_rocket
+from apogee_ctl.model.dynamics import FlightModel
+from apogee_ctl.logs.flightlog import read_log
+from apogee_ctl.model.simulate import simulate
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
 

@@ -1,7 +1,7 @@
 """Weather profiles: the table atmosphere against the 1976 standard it is sampled from, CasADi
 against floats, the ERA5 reader against the file's raw grid values, and the model wiring.
 
-References: :class:`apogee_ctl.atmosphere.Atmosphere` (itself checked against the 1976 tables);
+References: :class:`apogee_ctl.model.atmosphere.Atmosphere` (itself checked against the 1976 tables);
 the raw ERA5 values at a grid point and analysis time (read directly with xarray).
 """
 import sys
@@ -11,10 +11,10 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from apogee_ctl.atmosphere import G0, Atmosphere, geometric
-from apogee_ctl.config import load_rocket
+from apogee_ctl.model.atmosphere import G0, Atmosphere, geometric
+from apogee_ctl.model.config import load_rocket
 from apogee_ctl.errors import ModelError
-from apogee_ctl.weather import ProfileAtmosphere, WeatherProfile, read_era5, read_profile_csv
+from apogee_ctl.model.weather import ProfileAtmosphere, WeatherProfile, read_era5, read_profile_csv
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
 NDRT_NC = MODELS / "weather" / "ndrt_2020_weather_data_ERA5.nc"
@@ -116,7 +116,7 @@ def test_model_uses_the_weather():
     """site.weather: build_atmosphere returns the profile atmosphere; its wind becomes the model's
     wind profile (same values as the ERA5 interpolation at the site); pad pressure from ERA5."""
     pytest.importorskip("xarray")
-    from apogee_ctl.dynamics import FlightModel, build_atmosphere
+    from apogee_ctl.model.dynamics import FlightModel, build_atmosphere
     cfg = load_rocket(MODELS / "ndrt_2020.toml")
     atm = build_atmosphere(cfg)
     assert isinstance(atm, ProfileAtmosphere)
@@ -143,7 +143,7 @@ def test_weather_config_conflicts(tmp_path):
 
 def test_model_with_csv_weather(tmp_path):
     """site.weather may be a CSV table: the model's atmosphere and wind come from it."""
-    from apogee_ctl.dynamics import FlightModel
+    from apogee_ctl.model.dynamics import FlightModel
     w = tmp_path / "w.csv"
     w.write_text("altitude_asl_m,temperature_K,pressure_Pa,u_mps,v_mps\n1000,300,90000,2,0\n"
                  "2000,293.5,79900,6,1\n6000,267.5,47000,20,3\n")

@@ -20,13 +20,13 @@ from pathlib import Path
 
 import casadi as ca
 
-from ..constants import TARGET_APOGEE_AGL_M
-from ..estimator import NX
-from ..flight.computer import FlightComputer
-from ..flight.sensors import SensorOptions
-from ..flight.servo import ActuatorOptions
-from ..health import STILL_RAD
-from ..mpc import MpcSettings
+from apogee_ctl.constants import TARGET_APOGEE_AGL_M
+from apogee_ctl.control.estimator import NX
+from apogee_ctl.flight.computer import FlightComputer
+from apogee_ctl.flight.sensors import SensorOptions
+from apogee_ctl.flight.servo import ActuatorOptions
+from apogee_ctl.control.health import STILL_RAD
+from apogee_ctl.control.mpc import MpcSettings
 from .ctext import c_comment, c_int, c_real, c_string
 from .functions import flight_computer_functions, work_sizes
 

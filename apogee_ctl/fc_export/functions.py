@@ -1,7 +1,7 @@
 """The flight computer's numerical pieces as CasADi Functions, ready for C code generation.
 
 Each is built from the very functions the Python flight computer calls (the coast EKF of
-:mod:`apogee_ctl.estimator`, the NMPC roll-out of :mod:`apogee_ctl.mpc`, the atmosphere's speed
+:mod:`apogee_ctl.control.estimator`, the NMPC roll-out of :mod:`apogee_ctl.control.mpc`, the atmosphere's speed
 of sound), taken symbolic (uncompiled) so that CasADi can write them out as C:
 
 ``apc_ekf_predict(x, P, theta, dt, accel, w_accel, dtheta, walk) -> (x_next, P_next)``
@@ -12,7 +12,7 @@ of sound), taken symbolic (uncompiled) so that CasADi can write them out as C:
     the three scalar measurement updates (Joseph form) with the innovation gate and the lag's
     clamp, a sample marked invalid (a dropout) skipped; ``used`` per measurement;
 ``apc_baro_variance(v_z, speed) -> r``
-    the boost filter's speed-dependent baro noise (:func:`apogee_ctl.estimator.baro_variance`);
+    the boost filter's speed-dependent baro noise (:func:`apogee_ctl.control.estimator.baro_variance`);
 ``apc_nmpc_rti(pv, theta_nodes, T) -> (theta_nodes, T, z_N, d)``
     one Gauss-Newton SQP iteration of the shrinking-horizon plan: roll-out and Jacobian, the
     QP's matrices, and the QP solved by ``qrqp`` generated as C too; the step ``d`` is returned
@@ -30,9 +30,9 @@ from contextlib import contextmanager
 import casadi as ca
 import numpy as np
 
-from ..dynamics import FlightModel
-from ..estimator import NX, TAU_RANGE_S, EkfSettings, accel_row, baro_variance, ekf_functions, process_noise
-from ..mpc import T_BOUNDS_S, MpcSettings, _ocp_functions
+from apogee_ctl.model.dynamics import FlightModel
+from apogee_ctl.control.estimator import NX, TAU_RANGE_S, EkfSettings, accel_row, baro_variance, ekf_functions, process_noise
+from apogee_ctl.control.mpc import T_BOUNDS_S, MpcSettings, _ocp_functions
 
 __all__ = ["QP_TOL", "ekf_predict_function", "ekf_update_function", "baro_variance_function", "nmpc_rti_function", "flight_computer_functions",
            "work_sizes"]
@@ -58,7 +58,7 @@ def _symbolic():
 
 def ekf_predict_function(predict: ca.Function, es: EkfSettings, model: FlightModel) -> ca.Function:
     """``(x, P, theta, dt, accel, w_accel, dtheta, walk) -> (x_next, P_next)`` around the estimator's
-    ``predict`` and :func:`~apogee_ctl.estimator.process_noise` (``model``'s atmosphere)."""
+    ``predict`` and :func:`~apogee_ctl.control.estimator.process_noise` (``model``'s atmosphere)."""
     x, P = ca.MX.sym("x", NX), ca.MX.sym("P", NX, NX)
     th, dt, acc, w, dth, walk = (ca.MX.sym(n) for n in ("theta", "dt", "accel", "w_accel", "dtheta", "walk"))
     xn, F = predict(x, th, dt, acc, w)
@@ -69,7 +69,7 @@ def ekf_predict_function(predict: ca.Function, es: EkfSettings, model: FlightMod
 
 def ekf_update_function(measure: ca.Function, es: EkfSettings) -> ca.Function:
     """``(x, P, theta, y, valid) -> (x, P, rejected, used)``: the sequential scalar updates of
-    :meth:`apogee_ctl.estimator.CoastEkf.update` (the measurement re-linearised after each)."""
+    :meth:`apogee_ctl.control.estimator.CoastEkf.update` (the measurement re-linearised after each)."""
     x0, P0 = ca.MX.sym("x", NX), ca.MX.sym("P", NX, NX)
     th, y, valid = ca.MX.sym("theta"), ca.MX.sym("y", 3), ca.MX.sym("valid", 3)
     v = ca.sqrt(x0[1] ** 2 + x0[2] ** 2)
@@ -97,14 +97,14 @@ def ekf_update_function(measure: ca.Function, es: EkfSettings) -> ca.Function:
 
 
 def baro_variance_function(es: EkfSettings) -> ca.Function:
-    """``(v_z, speed) -> r``: :func:`apogee_ctl.estimator.baro_variance` of the filters' settings."""
+    """``(v_z, speed) -> r``: :func:`apogee_ctl.control.estimator.baro_variance` of the filters' settings."""
     vz, sp = ca.SX.sym("v_z"), ca.SX.sym("speed")
     return ca.Function("apc_baro_variance", [vz, sp], [baro_variance(es, vz, sp)], ["v_z", "speed"], ["r"])
 
 
 def nmpc_rti_function(roll: ca.Function, residuals: ca.Function, N: int, target: float, problem,
                       precision: str = "float64") -> ca.Function:
-    """One Gauss-Newton SQP iteration of :meth:`apogee_ctl.mpc.Nmpc._rti` as one Function: the
+    """One Gauss-Newton SQP iteration of :meth:`apogee_ctl.control.mpc.Nmpc._rti` as one Function: the
     roll-out and the problem's residuals (the controller's own functions), the chain rule through
     the apogee, the QP's matrices and the QP solved by ``qrqp`` (a conic CasADi writes out as C)."""
     pv, th, T = ca.MX.sym("pv", 6), ca.MX.sym("theta", N), ca.MX.sym("T")

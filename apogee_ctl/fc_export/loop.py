@@ -3,7 +3,7 @@
 :func:`fly_loop` makes one call per flight into a library that holds the exported flight
 computer (:mod:`apogee_ctl.fc_export.export`), the 6-DoF truth step generated from the same
 model the Python simulator steps (``Stepper.step``, ``Stepper.partial``, the accelerometer's
-output) and ``apc_loop.c``, the loop of :func:`apogee_ctl.simulate.simulate` with the sensors and
+output) and ``apc_loop.c``, the loop of :func:`apogee_ctl.model.simulate.simulate` with the sensors and
 servo of :mod:`apogee_ctl.flight` (:class:`~apogee_ctl.flight.Sensors`, :class:`~apogee_ctl.flight.Servo`). The sensor noise is drawn here, from the
 same generator and in the same order as the Python flight computer draws it, so a flight of one
 seed sees the same noise in Python, in SIL and in the C loop.
@@ -21,15 +21,15 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from ..compiled import cache_dir
-from ..constants import TARGET_APOGEE_AGL_M
-from ..dynamics import CEILING_AGL_M, FlightModel
-from ..errors import SolverError
-from ..flight.loop import ClosedLoopFlight
-from ..flight.sensors import Faults, SensorOptions, axial_accelerometer
-from ..flight.servo import ActuatorOptions
-from ..mpc import MpcSettings
-from ..simulate import Stepper, stepper
+from apogee_ctl.numerics.compiled import cache_dir
+from apogee_ctl.constants import TARGET_APOGEE_AGL_M
+from apogee_ctl.model.dynamics import CEILING_AGL_M, FlightModel
+from apogee_ctl.errors import SolverError
+from apogee_ctl.flight.loop import ClosedLoopFlight
+from apogee_ctl.flight.sensors import Faults, SensorOptions, axial_accelerometer
+from apogee_ctl.flight.servo import ActuatorOptions
+from apogee_ctl.control.mpc import MpcSettings
+from apogee_ctl.model.simulate import Stepper, stepper
 from .export import _template, build, export_flight_computer
 from .functions import _symbolic
 from .sources import source_key
@@ -65,7 +65,7 @@ class _Out(ctypes.Structure):
 
 def coast_step(rate_hz: float, h: float = 0.04) -> tuple[float, int]:
     """The simulator's coast step with a flight computer at ``rate_hz`` and the calls' spacing in
-    steps (:func:`apogee_ctl.simulate.simulate`: the step divides the control period)."""
+    steps (:func:`apogee_ctl.model.simulate.simulate`: the step divides the control period)."""
     period = 1.0 / rate_hz
     dt_coast = period / max(1, math.ceil(period / h - 1e-9))
     return dt_coast, max(1, int(round(1.0 / (rate_hz * dt_coast))))
@@ -181,7 +181,7 @@ def _load(path):
 
 
 def flight_opts(model, h: float, t_max: float = 300.0, period_s: float = 0.0, per: int = 0) -> FlightOpts:
-    """How the truth is stepped: boost steps of :func:`~apogee_ctl.simulate.stepper` at 0.01 s,
+    """How the truth is stepped: boost steps of :func:`~apogee_ctl.model.simulate.stepper` at 0.01 s,
     coast steps of ``h`` [s]."""
     st = stepper(model, 0.01, True, h)
     return FlightOpts(dt_boost=st.dt_boost, h_coast=h, burn_s=model.motor.burn_time_s, t_max_s=t_max,

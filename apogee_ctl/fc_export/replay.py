@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..constants import TARGET_APOGEE_AGL_M
+from apogee_ctl.constants import TARGET_APOGEE_AGL_M
 from . import sil
 from .export import _template
 

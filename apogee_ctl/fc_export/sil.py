@@ -17,15 +17,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..estimator import NX
-from ..health import MODES, SENSORS
-from ..constants import TARGET_APOGEE_AGL_M
-from ..flight.estimate import Estimate
-from ..flight.loop import ClosedLoopFlight, FlightLog
-from ..flight.sensors import Faults, SensorOptions, Sensors
-from ..flight.servo import ActuatorOptions, Servo
-from ..mpc import MpcSettings
-from ..simulate import simulate
+from apogee_ctl.control.estimator import NX
+from apogee_ctl.control.health import MODES, SENSORS
+from apogee_ctl.constants import TARGET_APOGEE_AGL_M
+from apogee_ctl.flight.estimate import Estimate
+from apogee_ctl.flight.loop import ClosedLoopFlight, FlightLog
+from apogee_ctl.flight.sensors import Faults, SensorOptions, Sensors
+from apogee_ctl.flight.servo import ActuatorOptions, Servo
+from apogee_ctl.control.mpc import MpcSettings
+from apogee_ctl.model.simulate import simulate
 from .loop import study_library_path
 
 __all__ = ["library_path", "FlightComputerLibrary", "load_library", "estimate_of", "SilFlight", "fly_c"]
@@ -92,7 +92,7 @@ def load_library(model, precision="float64", **kw) -> FlightComputerLibrary:
 
 
 def account_of(status) -> dict:
-    """The C flight computer's counters under the names of :meth:`apogee_ctl.health.SensorHealth.report`
+    """The C flight computer's counters under the names of :meth:`apogee_ctl.control.health.SensorHealth.report`
     (``counts``, ``sensors``, ``brake_stuck_deg``)."""
     counts = {}
     for i, k in enumerate(SENSORS):

@@ -1,6 +1,6 @@
 """Open-loop baselines of the closed-loop study: brake tables flown without a flight computer.
 
-The seed's 50 deg timer and the offline optimal schedule (:mod:`apogee_ctl.optimize`) are both
+The seed's 50 deg timer and the offline optimal schedule (:mod:`apogee_ctl.control.optimize`) are both
 tables of the nominal flight: computed once (:func:`nominal_baselines`) and passed on to
 whoever flies them. The full-brake edge of the reachable band is a table of each dispersed
 flight (:func:`full_brake_schedule`). All open at the servo rate.
@@ -12,11 +12,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..dynamics import FlightModel
-from ..errors import ModelError, SolverError
-from ..integrators import find_crossing
-from ..optimize import optimize_schedule
-from ..simulate import BrakeSchedule, simulate
+from apogee_ctl.model.dynamics import FlightModel
+from apogee_ctl.errors import ModelError, SolverError
+from apogee_ctl.numerics.integrators import find_crossing
+from apogee_ctl.control.optimize import optimize_schedule
+from apogee_ctl.model.simulate import BrakeSchedule, simulate
 from .servo import ActuatorOptions
 
 __all__ = ["TIMER_ANGLE_DEG", "Baselines", "timer_schedule", "offline_schedule", "full_brake_schedule",
@@ -62,7 +62,7 @@ def timer_schedule(model: FlightModel, target: float, angle_deg: float = TIMER_A
                    actuator: ActuatorOptions = ActuatorOptions()) -> BrakeSchedule:
     """The seed's open-loop timer: ``angle_deg`` from a fixed time on (reached at the servo rate),
     the time chosen on the full simulator so that the nominal flight hits ``target`` [m]
-    (:func:`~apogee_ctl.integrators.find_crossing`, regula falsi on the deployment time, to 1e-6 m)."""
+    (:func:`~apogee_ctl.numerics.integrators.find_crossing`, regula falsi on the deployment time, to 1e-6 m)."""
     rate = _rate_deg_s(model, actuator)
     lo, hi = model.motor.burn_time_s, 25.0
     def miss(t_on):
@@ -77,7 +77,7 @@ def timer_schedule(model: FlightModel, target: float, angle_deg: float = TIMER_A
 
 
 def offline_schedule(model: FlightModel, target: float, actuator: ActuatorOptions = ActuatorOptions()) -> BrakeSchedule:
-    """The offline optimal schedule of the nominal flight (:func:`apogee_ctl.optimize.optimize_schedule`,
+    """The offline optimal schedule of the nominal flight (:func:`apogee_ctl.control.optimize.optimize_schedule`,
     the same Mach lockout); raises :class:`SolverError` when it fails."""
     res = optimize_schedule(model, target, mach_limit=actuator.mach_limit)
     if not res.feasible:

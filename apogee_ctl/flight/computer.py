@@ -1,15 +1,15 @@
 """The flight computer: phase detection, the estimators it owns, the lockout and its servo model.
 
 ``make_step(sample) -> Estimate``: on the pad it waits for the launch (specific force above
-2 g); during the boost a linear Kalman filter (:class:`~apogee_ctl.estimator.BoostFilter`) runs
+2 g); during the boost a linear Kalman filter (:class:`~apogee_ctl.control.estimator.BoostFilter`) runs
 on the baro height and the vertical specific force; at burnout (the accelerometer negative twice
 and the motor's burn time passed) it hands over to the coast EKF
-(:class:`~apogee_ctl.estimator.CoastEkf`). The brakes are locked out on the pad, in the boost,
+(:class:`~apogee_ctl.control.estimator.CoastEkf`). The brakes are locked out on the pad, in the boost,
 for a settling time after burnout and above a Mach limit estimated on board.
 ``send(t, command_rad, dt) -> command_rad`` applies the lockout and moves the computer's own model of the
 servo, which is where it believes the brakes are (it is not told of a jam).
 
-Sensor health (:class:`~apogee_ctl.health.SensorHealth`) judges every sample: implausible readings
+Sensor health (:class:`~apogee_ctl.control.health.SensorHealth`) judges every sample: implausible readings
 are not used, a sensor without usable samples is dead, and the mode follows (``full``,
 ``baro_only``, ``accel_only``, ``brakes_closed``); in ``brakes_closed`` (nothing left to trust,
 or the estimate's own uncertainty too large) the brakes are locked shut. With the servo's
@@ -23,9 +23,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..dynamics import FlightModel
-from ..estimator import BoostFilter, CoastEkf, EkfSettings, baro_variance
-from ..health import HealthSettings, SensorHealth
+from apogee_ctl.model.dynamics import FlightModel
+from apogee_ctl.control.estimator import BoostFilter, CoastEkf, EkfSettings, baro_variance
+from apogee_ctl.control.health import HealthSettings, SensorHealth
 from .estimate import Estimate
 from .sensors import Sample, SensorOptions
 from .servo import ActuatorOptions, Servo

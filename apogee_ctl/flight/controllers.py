@@ -1,7 +1,7 @@
 """Brake controllers: each turns the flight computer's :class:`~.estimate.Estimate` into a
 brake command, and knows nothing else of the flight computer.
 
-:class:`MpcController` (:class:`~apogee_ctl.mpc.Nmpc`), :class:`PidController` (PID on the
+:class:`MpcController` (:class:`~apogee_ctl.control.mpc.Nmpc`), :class:`PidController` (PID on the
 apogee predicted from the estimate, the common team practice), :class:`ScheduleController`
 (any angle of time through the same flight computer and servo) and :class:`FullBrakes`.
 """
@@ -13,8 +13,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from ..dynamics import FlightModel
-from ..mpc import MpcSettings, Nmpc, predict_apogee
+from apogee_ctl.model.dynamics import FlightModel
+from apogee_ctl.control.mpc import MpcSettings, Nmpc, predict_apogee
 from .estimate import Estimate
 
 __all__ = ["Controller", "MpcController", "PidController", "ScheduleController", "FullBrakes"]
@@ -44,7 +44,7 @@ class Controller(Protocol):
 
 
 class MpcController:
-    """NMPC (:class:`~apogee_ctl.mpc.Nmpc`) on the estimate; the first plan is made while the
+    """NMPC (:class:`~apogee_ctl.control.mpc.Nmpc`) on the estimate; the first plan is made while the
     brakes are still locked out in the coast (off the control path)."""
 
     name = "mpc"

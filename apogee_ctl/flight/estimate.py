@@ -53,5 +53,5 @@ class Estimate:
 
     @property
     def drag_corrections(self) -> np.ndarray:
-        """``(drag_scale, brake_cd0_scale)`` [-], in the order of :data:`~apogee_ctl.mpc.CORRECTED_PARAMS`."""
+        """``(drag_scale, brake_cd0_scale)`` [-], in the order of :data:`~apogee_ctl.control.mpc.CORRECTED_PARAMS`."""
         return np.array([self.drag_scale, self.brake_cd0_scale])

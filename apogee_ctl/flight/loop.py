@@ -7,7 +7,7 @@ Each control step, in :func:`fly`::
     command = fc.send(t, controller.make_step(estimate), sample.dt_s)
     angle = servo.make_step(t, command, sample.dt_s)                # mean brake angle over the step
 
-and the simulator (:func:`~apogee_ctl.simulate.simulate`, which owns time, the steps and the
+and the simulator (:func:`~apogee_ctl.model.simulate.simulate`, which owns time, the steps and the
 apogee event) holds ``angle`` until the next step.
 """
 from __future__ import annotations
@@ -18,17 +18,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..dynamics import FlightModel
-from ..errors import ModelError
-from ..health import MODES
-from ..mpc import MpcSettings
-from ..simulate import simulate
+from apogee_ctl.model.dynamics import FlightModel
+from apogee_ctl.errors import ModelError
+from apogee_ctl.control.health import MODES
+from apogee_ctl.control.mpc import MpcSettings
+from apogee_ctl.model.simulate import simulate
 from .baselines import TIMER_ANGLE_DEG, Baselines, offline_schedule, timer_schedule
 from .computer import FlightComputer
 from .controllers import Controller, FullBrakes, MpcController, PidController, ScheduleController
 from .estimate import Estimate
 from .sensors import Faults, Sample, SensorOptions, Sensors
 from .servo import ActuatorOptions, Servo, ServoOptions
+from apogee_ctl.model.accept import flight_model
 
 __all__ = ["CONTROLLERS", "ClosedLoopFlight", "FlightLog", "fly", "make_controller"]
 
@@ -60,7 +61,7 @@ class ClosedLoopFlight:
         Per-step series (:data:`LOG_KEYS`: truth, estimate, sensors, command and brake angle,
         SI units, angles in [rad]).
     account : dict
-        What the flight computer saw and did (:meth:`~apogee_ctl.health.SensorHealth.report`:
+        What the flight computer saw and did (:meth:`~apogee_ctl.control.health.SensorHealth.report`:
         ``faults_seen``, ``modes_s``, ``counts``, ``sensors``, ``brake_stuck_deg``), with the
         faults injected (``faults_injected``, in words) and the controller's re-plans that fell
         back (``counts["controller_fallbacks"]``).
@@ -78,7 +79,7 @@ class ClosedLoopFlight:
 
     def plot(self, folder):
         """Write this flight's plots (see :mod:`apogee_ctl.plotting.mpc`)."""
-        from ..plotting.mpc import plot_flight_estimates
+        from apogee_ctl.plotting.mpc import plot_flight_estimates
         return plot_flight_estimates(self, folder)
 
 
@@ -90,7 +91,7 @@ class FlightLog:
 
     def record(self, x, s: Sample, e: Estimate, command: float, angle: float, mode: str = "full"):
         """One step: true state ``x``, sample, estimate, command and brake angle [rad], and the
-        flight computer's mode (logged as its index in :data:`apogee_ctl.health.MODES`)."""
+        flight computer's mode (logged as its index in :data:`apogee_ctl.control.health.MODES`)."""
         for k, v in (("t", s.t_s), ("z", x[2]), ("vz", x[5]), ("vh", math.hypot(x[3], x[4])), ("z_est", e.altitude_m),
                      ("vz_est", e.vertical_speed_mps), ("vh_est", e.horizontal_speed_mps), ("baro", s.baro_m),
                      ("accel", s.accel_mps2), ("brake_angle_cmd_rad", command), ("brake_angle_rad", angle), ("drag_est", e.drag_scale),
@@ -131,6 +132,7 @@ def fly(model: FlightModel, p_true, controller: Controller | None, target: float
     computer_sensors : SensorOptions, optional
         The sensors as the flight computer knows them (their data sheet); ``sensors`` when omitted.
     """
+    model = flight_model(model)
     truth = model if truth is None else truth
     t0 = time.perf_counter()
     if controller is None:
@@ -168,6 +170,7 @@ def make_controller(name: str, model: FlightModel, target: float, rate_hz: float
     ``timer`` and ``offline`` fly the schedule of ``baselines`` (computed here for the nominal
     flight when not given; a :class:`~apogee_ctl.errors.SolverError` when that fails).
     """
+    model = flight_model(model)
     if name == "mpc":
         rate = math.radians(actuator.rate_deg_s) if actuator.rate_deg_s else None
         return MpcController(model, target, mpc_settings, rate)

@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..simulate import simulate
+from apogee_ctl.model.simulate import simulate
 
 __all__ = ["StudyResult", "account_summary", "study_from_rows"]
 
@@ -87,7 +87,7 @@ class StudyResult:
 
     def plot(self, folder):
         """Histograms per controller and one flight's plots (see :mod:`apogee_ctl.plotting.mpc`)."""
-        from ..plotting.mpc import plot_study
+        from apogee_ctl.plotting.mpc import plot_study
         return plot_study(self, folder)
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-from ..presets import Preset, load_preset
+from .presets import Preset, load_preset
 from .study import StudyOptions, run_study
 
 __all__ = ["SensitivityTable", "sensitivity"]

@@ -19,8 +19,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..compiled import compiled
-from ..dynamics import FlightModel
+from apogee_ctl.numerics.compiled import compiled
+from apogee_ctl.model.dynamics import FlightModel
 
 __all__ = ["SensorOptions", "Faults", "Sample", "axial_accelerometer", "Sensors"]
 

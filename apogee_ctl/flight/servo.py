@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..dynamics import FlightModel
+from apogee_ctl.model.dynamics import FlightModel
 
 __all__ = ["ActuatorOptions", "Servo", "ServoOptions"]
 

@@ -1,12 +1,12 @@
 """The closed-loop study: every controller flown on the same dispersed flights with the same
-sensor noise, on :class:`~apogee_ctl.runner.StudyRunner` (this process, local processes or Dask).
+sensor noise, on :class:`~apogee_ctl.studies.runner.StudyRunner` (this process, local processes or Dask).
 
 The open-loop baselines (the seed's timer and the offline optimal schedule, both of the nominal
 flight) are computed once, before the flights, and handed to every task; they and the reachable
 band's full-brake flight need no flight computer and fly their tables directly.
 
 The flights are the rocket file's spreads (its ``[dispersion]``, else the packaged typical ones)
-with the structural errors of a study preset (:mod:`apogee_ctl.presets`: ``nominal`` has none,
+with the structural errors of a study preset (:mod:`apogee_ctl.flight.presets`: ``nominal`` has none,
 ``realistic`` draws the drag curve's shape, the brake law, gusts, the motor, the sensors' and the
 servo's errors), all on the truth side: the flight computer and the controllers keep the nominal
 model and the sensors' data sheet.
@@ -18,16 +18,16 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..config import RocketConfig, load_rocket
-from ..constants import TARGET_APOGEE_AGL_M
-from ..dispersion import Dispersion, draw_samples
-from ..dynamics import FlightModel
-from ..errors import ModelError, SolverError
-from ..fc_export import FC_PRECISION
-from ..mpc import MpcSettings
-from ..presets import Preset, load_preset
-from ..runner import StudyRunner, worker_model
-from ..simulate import simulate
+from apogee_ctl.model.accept import rocket_config
+from apogee_ctl.constants import TARGET_APOGEE_AGL_M
+from apogee_ctl.model.dispersion import Dispersion, draw_samples
+from apogee_ctl.model.dynamics import FlightModel
+from apogee_ctl.errors import ModelError, SolverError
+from apogee_ctl.fc_export import FC_PRECISION
+from apogee_ctl.control.mpc import MpcSettings
+from .presets import Preset, load_preset
+from apogee_ctl.studies.runner import StudyRunner, worker_model
+from apogee_ctl.model.simulate import simulate
 from .baselines import Baselines, full_brake_schedule, nominal_baselines
 from .loop import CONTROLLERS, fly, make_controller
 from .results import StudyResult, study_from_rows
@@ -54,7 +54,7 @@ class StudyOptions:
     keep_logs : bool
         Keep every MPC flight's log (for plots).
     preset : Preset
-        The structural errors flown (:func:`~apogee_ctl.presets.load_preset`; ``nominal``: none).
+        The structural errors flown (:func:`~apogee_ctl.flight.presets.load_preset`; ``nominal``: none).
     dispersion : Dispersion, optional
         The parameter spreads; the rocket file's ``[dispersion]`` (else the packaged typical
         spreads) when omitted.
@@ -103,8 +103,8 @@ def _record(apogee, fl=None, error="", keep_logs=False) -> dict:
 def fly_one(rocket, opts: StudyOptions, baselines: Baselines, seed: int, run_index: int, p,
             sensor_errors: dict | None = None, servo_errors: dict | None = None) -> dict:
     """All controllers on one dispersed flight (same sensor noise for the closed loops): a
-    picklable task. ``rocket`` is a :class:`~apogee_ctl.config.RocketConfig` (its models are
-    built once per process) or a :class:`~apogee_ctl.dynamics.FlightModel`; ``baselines`` holds
+    picklable task. ``rocket`` is a :class:`~apogee_ctl.model.config.RocketConfig` (its models are
+    built once per process) or a :class:`~apogee_ctl.model.dynamics.FlightModel`; ``baselines`` holds
     the nominal flight's timer and offline schedules for the controllers that fly them;
     ``sensor_errors``/``servo_errors`` are this flight's draws of the preset's sensor and servo
     errors (truth side)."""
@@ -130,7 +130,7 @@ def fly_one(rocket, opts: StudyOptions, baselines: Baselines, seed: int, run_ind
             elif name in ("timer", "offline"):
                 out[name] = _record(simulate(truth, p=p, brake=baselines.schedule(name)).apogee_agl_m)
             elif name == "mpc" and opts.fc != "python":
-                from ..fc_export.loop import fly_loop      # the C flight computer imports this package
+                from apogee_ctl.fc_export.loop import fly_loop      # the C flight computer imports this package
                 fl = fly_loop(model, p, opts.target, opts.rate_hz, opts.sensors, opts.actuator, opts.faults,
                               seed=[int(seed), int(run_index)], precision=FC_PRECISION[opts.fc], mpc_settings=opts.mpc,
                               true_sensors=true_sensors)
@@ -153,8 +153,8 @@ def run_study(rocket, runs: int, seed: int = 0, opts: StudyOptions = StudyOption
 
     Parameters
     ----------
-    rocket : str, Path or RocketConfig
-        The rocket (its TOML file or its config; each worker builds its model once).
+    rocket : str, Path, RocketConfig or FlightModel
+        The rocket (a shipped name, its TOML file, its config or its model; each worker builds its model once).
     runs, seed : int
         Number of flights and the seed of dispersions and noise.
     opts : StudyOptions
@@ -169,7 +169,7 @@ def run_study(rocket, runs: int, seed: int = 0, opts: StudyOptions = StudyOption
     -------
     StudyResult
     """
-    cfg = rocket if isinstance(rocket, RocketConfig) else load_rocket(str(rocket))
+    cfg = rocket_config(rocket)
     model = worker_model(cfg)
     P = dispersed_samples(model, runs, seed, opts.preset, opts.dispersion)
     draws = {g: opts.preset.option_draws(g, runs, seed) for g in ("sensors", "servo")}
@@ -178,7 +178,7 @@ def run_study(rocket, runs: int, seed: int = 0, opts: StudyOptions = StudyOption
     baselines, errors = nominal_baselines(model, opts.target, opts.actuator, wanted)
     opts = replace(opts, controllers=tuple(n for n in opts.controllers if n not in errors))
     if opts.fc != "python" and "mpc" in opts.controllers:      # build the C library once, before the workers
-        from ..fc_export.loop import study_library_path   # the C flight computer imports this package
+        from apogee_ctl.fc_export.loop import study_library_path   # the C flight computer imports this package
         study_library_path(model, opts.target, opts.rate_hz, FC_PRECISION[opts.fc], opts.sensors, opts.actuator, opts.mpc)
     t0 = time.perf_counter()
     rows = []

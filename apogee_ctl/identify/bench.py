@@ -15,10 +15,10 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..config import load_rocket
-from ..dynamics import FlightModel
-from ..simulate import BrakeSchedule, simulate
-from ..shipped import shipped
+from apogee_ctl.model.config import load_rocket
+from apogee_ctl.model.dynamics import FlightModel
+from apogee_ctl.model.simulate import BrakeSchedule, simulate
+from apogee_ctl.model.shipped import shipped
 from . import identify, synthetic_log
 
 __all__ = ["LOW_DRAG", "bench_sweep"]

@@ -9,11 +9,11 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.signal import lombscargle
 
-from ..atmosphere import Atmosphere
-from ..dynamics import FlightModel
-from ..errors import SolverError
-from ..linear import OperatingPoint, linearise
-from ..signals import CHANNELS
+from apogee_ctl.model.atmosphere import Atmosphere
+from apogee_ctl.model.dynamics import FlightModel
+from apogee_ctl.errors import SolverError
+from apogee_ctl.control.linear import OperatingPoint, linearise
+from apogee_ctl.model.signals import CHANNELS
 from .effects import Effect
 from .fit import Data, Evaluator, Fit
 from .rollout import NS
@@ -239,7 +239,7 @@ def residual_oscillations(data: Data, pred: dict, result) -> list[Oscillation]:
     a single sinusoid carries :data:`OSC_POWER` of the detrended residual and is
     :data:`OSC_AMPLITUDE` noise sigmas high oscillates; neighbouring ones at frequencies within
     :data:`MODE_TOL` form one oscillation. Its windows' frequencies are compared with the model's
-    damped pitch frequency (:func:`apogee_ctl.linear.linearise` on ``result``, the nominal
+    damped pitch frequency (:func:`apogee_ctl.control.linear.linearise` on ``result``, the nominal
     flight) and roll rate at the same times. White noise never qualifies (its amplitude is
     about 1.4 sigma).
 

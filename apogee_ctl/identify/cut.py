@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from ..errors import ModelError
+from apogee_ctl.errors import ModelError
 from .fit import Data
 
 __all__ = ["truncated", "window_base"]

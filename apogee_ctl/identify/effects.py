@@ -4,7 +4,7 @@ An :class:`Effect` is a small piece of data. Its parameters ``theta`` act on the
 through at most three doors, none of which rewrites the equations of motion:
 
 - ``model_params(theta) -> {model parameter: expression}``: values of the model's own parameters
-  (:data:`apogee_ctl.dynamics.PARAMS`), e.g. ``drag_scale``;
+  (:data:`apogee_ctl.model.dynamics.PARAMS`), e.g. ``drag_scale``;
 - ``brake_filter(theta, u_cmd, t) -> u_flown``: a transformation of the logged brake command
   before it enters the model (``brake_lag``);
 - ``sensor(theta) -> {channel: (gain, offset)}``: sensor side, the logged value of a channel is
@@ -22,8 +22,8 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
-from ..dispersion import compose
-from ..dynamics import BURN_STRETCH_MAX
+from apogee_ctl.model.dispersion import compose
+from apogee_ctl.model.dynamics import BURN_STRETCH_MAX
 
 __all__ = ["GYRO", "Effect", "REGISTRY", "register", "get", "first_order_lag", "sensor_maps", "model_param_vector",
            "split_theta", "same_impulse_scale"]

@@ -2,14 +2,14 @@
 
 When the answer (the nominal model, or the library's cause) leaves a residual above the model's
 accuracy (:mod:`~apogee_ctl.identify.localise`), the model is corrected in one variable by a
-piecewise-linear factor ``1 + sum_i w_i hat_i(x)`` (:func:`apogee_ctl.dynamics.correction`: the
+piecewise-linear factor ``1 + sum_i w_i hat_i(x)`` (:func:`apogee_ctl.model.dynamics.correction`: the
 same CasADi expressions the model flies, its sensitivities by forward AD):
 
-- ``drag``: C_A against Mach (knots :data:`apogee_ctl.signals.DRAG_CORR_MACH`);
+- ``drag``: C_A against Mach (knots :data:`apogee_ctl.model.signals.DRAG_CORR_MACH`);
 - ``thrust``: the thrust against the motor's clock (knots at fractions
-  :data:`apogee_ctl.signals.THRUST_CORR_BURN` of the burn);
+  :data:`apogee_ctl.model.signals.THRUST_CORR_BURN` of the burn);
 - ``brake``: the brake plates' C_D0 against the deployment angle (knots at fractions
-  :data:`apogee_ctl.signals.BRAKE_CORR_DEPLOY` of full deployment);
+  :data:`apogee_ctl.model.signals.BRAKE_CORR_DEPLOY` of full deployment);
 - ``<channel>_response``: not the model but a logged channel's own lag, a regularised response
   over delays (:mod:`~apogee_ctl.identify.response`).
 
@@ -51,8 +51,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..dynamics import CORRECTION_TABLES, correction_knots, hat_basis
-from ..errors import SolverError
+from apogee_ctl.model.dynamics import CORRECTION_TABLES, correction_knots, hat_basis
+from apogee_ctl.errors import SolverError
 from .effects import Effect
 from .fit import Data, Evaluator, correlation_inflation, gauss_newton
 from . import localise, response
@@ -146,12 +146,12 @@ def correction_effect(model, name: str, knots=None) -> Effect:
 
 def hat_matrix(knots, x) -> np.ndarray:
     """``(len(x), len(knots))``: the correction's basis at ``x`` (the model's own hat functions,
-    :func:`apogee_ctl.dynamics.hat_basis`, evaluated through CasADi).
+    :func:`apogee_ctl.model.dynamics.hat_basis`, evaluated through CasADi).
 
     Parameters
     ----------
     knots : sequence of float
-        Strictly increasing knots [the variable's unit] (:func:`apogee_ctl.dynamics.correction_knots`).
+        Strictly increasing knots [the variable's unit] (:func:`apogee_ctl.model.dynamics.correction_knots`).
     x : array_like
         The variable in the knots' unit (Mach [-], the motor's clock [s], angle [rad], delay [s]).
 

@@ -28,9 +28,9 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..dynamics import FlightModel, day_scale
-from ..errors import ModelError, SolverError
-from ..simulate import BrakeSchedule, simulate
+from apogee_ctl.model.dynamics import FlightModel, day_scale
+from apogee_ctl.errors import ModelError, SolverError
+from apogee_ctl.model.simulate import BrakeSchedule, simulate
 from .effects import Effect, channel_filter, model_param_vector, sensor_maps, split_theta
 from .logs import liftoff_time
 from .rollout import NS, OBS, sensitivity_rollout
@@ -286,7 +286,7 @@ class Evaluator:
         m = data.model
         self._p, self._u, self._sensor = _maps(data, self.effects, self.k_eff)
         # a barometer-only log's apogee is a height in the site's weather: on another day's air the
-        # model's apogee h reads h s there (:func:`~apogee_ctl.dynamics.day_scale`)
+        # model's apogee h reads h s there (:func:`~apogee_ctl.model.dynamics.day_scale`)
         self._baro_apogee = "altitude_agl" not in data.channels and "pressure" in data.channels
         self._i_air = m.param_names.index("air_temp_delta")
         # on-board filters of logged channels: applied to the prediction after the sensor map

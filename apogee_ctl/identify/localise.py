@@ -36,7 +36,7 @@ import math
 
 import numpy as np
 
-from ..errors import SolverError
+from apogee_ctl.errors import SolverError
 from .fit import BRAKE_ON_RAD, Data, Evaluator
 
 __all__ = ["floors", "phases", "phase_floor", "phase_rms", "explained", "screen", "signatures", "floor_chi2", "floor_source", "excess", "FLOOR_KEYS", "FLOOR_ALTITUDE_SHARE", "FLOOR_MIN", "PRUNE_SHARE", "SIGNATURE", "MIN_PHASE_S", "BOOST_ACCEL_FACTOR"]

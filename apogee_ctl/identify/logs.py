@@ -1,6 +1,6 @@
 """Flight logs for identification: the log types, and logs made by the simulator.
 
-The log types come from :mod:`apogee_ctl.flightlog` (the log reader). Until that module is
+The log types come from :mod:`apogee_ctl.logs.flightlog` (the log reader). Until that module is
 present, small stand-ins with the same fields are defined here, so identification and its tests
 run on logs built in memory from simulations.
 """
@@ -11,10 +11,10 @@ import math
 import casadi as ca
 import numpy as np
 
-from ..dynamics import FlightModel, day_scale
-from ..flightlog import Channel, FlightLog
-from ..signals import CHANNELS
-from ..simulate import BrakeSchedule, simulate, stepper
+from apogee_ctl.model.dynamics import FlightModel, day_scale
+from apogee_ctl.logs.flightlog import Channel, FlightLog
+from apogee_ctl.model.signals import CHANNELS
+from apogee_ctl.model.simulate import BrakeSchedule, simulate, stepper
 from .effects import Effect, channel_filter, get, model_param_vector, sensor_maps
 
 __all__ = ["DEFAULT_NOISE", "liftoff_time", "flown_brake", "synthetic_log", "sample_effect", "effect_magnitude"]
@@ -33,7 +33,7 @@ def liftoff_time(t, x, model: FlightModel) -> float:
     t : ndarray
         Simulated times [s since ignition].
     x : ndarray
-        States at ``t`` [SI units of :data:`~apogee_ctl.dynamics.STATES`].
+        States at ``t`` [SI units of :data:`~apogee_ctl.model.dynamics.STATES`].
     model : FlightModel
         The rocket.
 
@@ -96,7 +96,7 @@ def synthetic_log(model: FlightModel, effects: dict | None = None, brake=None, r
     rate_hz : float
         Sample rate [Hz], from lift-off to apogee.
     channels : tuple of str
-        Logged channels (names of :data:`~apogee_ctl.signals.CHANNELS`).
+        Logged channels (names of :data:`~apogee_ctl.model.signals.CHANNELS`).
     noise : dict, optional
         White sensor noise per channel [SI]; :data:`DEFAULT_NOISE` when omitted.
     seed : int

@@ -3,8 +3,8 @@
 One step maps ``(x, S)`` to ``(x+, S+)`` with ``S = dx/dtheta`` and
 ``S+ = dx+/dx S + dx+/du dU + dx+/dp dP`` (``ca.jtimes`` of the RK4 step of ``model.f``: forward
 AD, no finite differences), where ``dP = dp/dtheta`` and ``dU = du/dtheta`` come from the effects.
-The step is compiled once (:func:`apogee_ctl.compiled.compiled`, cached) and rolled out with
-``mapaccum`` on the simulator's own time grid (:class:`apogee_ctl.simulate.Stepper`: boost steps
+The step is compiled once (:func:`apogee_ctl.numerics.compiled.compiled`, cached) and rolled out with
+``mapaccum`` on the simulator's own time grid (:class:`apogee_ctl.model.simulate.Stepper`: boost steps
 ending exactly at burnout, then ``dt``), so a rollout at nominal parameters is the simulator's
 flight sample for sample.
 
@@ -23,9 +23,9 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..compiled import PerModel, compiled
-from ..dynamics import BURN_STRETCH_MAX, FlightModel, day_scale
-from ..simulate import rk4, stepper
+from apogee_ctl.numerics.compiled import PerModel, compiled
+from apogee_ctl.model.dynamics import BURN_STRETCH_MAX, FlightModel, day_scale
+from apogee_ctl.model.simulate import rk4, stepper
 
 __all__ = ["NS", "NS_SIZES", "OBS", "Rollout", "SensitivityRollout", "sensitivity_rollout"]
 

@@ -12,11 +12,11 @@ from scipy import stats
 from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
-from ..dynamics import FlightModel
-from ..errors import SolverError
-from ..jsonsafe import json_safe
-from ..signals import CHANNELS
-from ..simulate import simulate
+from apogee_ctl.model.dynamics import FlightModel
+from apogee_ctl.errors import SolverError
+from apogee_ctl.jsonsafe import json_safe
+from apogee_ctl.model.signals import CHANNELS
+from apogee_ctl.model.simulate import simulate
 from .checks import ALIAS_COS, aliases, altimeter_scale_expected, drag_buildup, parallel, residual_oscillations
 from .effects import REGISTRY, Effect
 from .cut import truncated
@@ -277,7 +277,7 @@ class _Nominal:
     pred0: dict            #: its predictions per channel
     chi2_0: float
     n: int                 #: fitted samples
-    result: object         #: its simulation (:class:`~apogee_ctl.simulate.SimResult`)
+    result: object         #: its simulation (:class:`~apogee_ctl.model.simulate.SimResult`)
     floor: dict            #: the model's accuracy per channel [SI]
     phases: dict           #: the log's phases (:func:`~apogee_ctl.identify.localise.phases`)
     preds: dict = field(default_factory=dict, compare=False, repr=False)

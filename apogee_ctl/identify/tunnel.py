@@ -10,7 +10,7 @@ The brakes' drag is the brake run less the rocket run at the same speed (interpo
 ``drag / V^2`` when speeds differ); per plate and on its own area, ``C_D_theta = F / (q n A)``,
 and by eq. 73 ``C_D0 = C_D_theta / sin^3 theta``, or with the boundary-layer correction of eq. 43
 ``C_D0 = C_D_theta / (sin^3 theta (1 - 0.25 delta / h))``, ``delta`` by
-:func:`apogee_ctl.aero.boundary_layer_thickness` at the plate's distance from the tip. Trends of
+:func:`apogee_ctl.model.aero.boundary_layer_thickness` at the plate's distance from the tip. Trends of
 C_D0 with Reynolds number and with angle are the coefficients of one linear regression, each with
 its t-test. An angle trend is the model's ``brake_angle_k``
 (``C_D0 (1 + k (theta/theta_max - 1/2))``); the extended law is fitted and its gain reported as the
@@ -26,11 +26,11 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from .. import aero
-from ..atmosphere import Atmosphere
-from ..config import RocketConfig
-from ..errors import ModelError
-from ..simulate import simulate
+from apogee_ctl.model import aero
+from apogee_ctl.model.atmosphere import Atmosphere
+from apogee_ctl.model.config import RocketConfig
+from apogee_ctl.errors import ModelError
+from apogee_ctl.model.simulate import simulate
 
 __all__ = ["CONFIGS", "P_TREND", "TunnelRun", "read_tunnel_csv", "write_tunnel_csv", "Trend", "TunnelAnalysis",
            "analyse_tunnel", "synthetic_tunnel", "extended_params", "apogee_gain"]
@@ -176,7 +176,7 @@ def _air(temperature_C, pressure_Pa):
 
 
 def _plate_law(theta, delta, height):
-    """:func:`apogee_ctl.aero.brake_plate_cd` per unit C_D0 at each run (arrays) [-]."""
+    """:func:`apogee_ctl.model.aero.brake_plate_cd` per unit C_D0 at each run (arrays) [-]."""
     return np.array([float(aero.brake_plate_cd(1.0, a, d, height)) for a, d in zip(theta, delta)])
 
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 
-from ..jsonsafe import json_safe
+from apogee_ctl.jsonsafe import json_safe
 from .cut import truncated, window_base
 from .fit import Data
 
@@ -208,7 +208,7 @@ def _why_other(w, cause: str) -> str:
 
 def _phase_shares(data: Data, t_end: float) -> tuple:
     """``((phase, share of its samples before t_end), ...)`` over the whole log's phases."""
-    from ..simulate import simulate
+    from apogee_ctl.model.simulate import simulate
     from .localise import phases
     nominal = simulate(data.model, dt=data.dt, dt_coast=None)
     out = []

@@ -1,4 +1,4 @@
-"""Plots of a simulated flight overlaid on a measured one (:class:`apogee_ctl.compare.Comparison`).
+"""Plots of a simulated flight overlaid on a measured one (:class:`apogee_ctl.logs.compare.Comparison`).
 
 Each measured channel in its own units (metres for altitude, with a pressure channel's
 standard-atmosphere reading beside it; the pressure itself in Pa), the model over it, the residual
@@ -12,7 +12,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-from ..atmosphere import Atmosphere
+from apogee_ctl.model.atmosphere import Atmosphere
 from ._save import plain, save
 
 __all__ = ["PRE_LIFTOFF_S", "mark_events", "standard_height", "plot_comparison"]

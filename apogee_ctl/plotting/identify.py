@@ -10,7 +10,7 @@ import matplotlib.pyplot as plt
 
 import numpy as np
 
-from ..signals import CHANNELS
+from apogee_ctl.model.signals import CHANNELS
 from ._save import save
 from .compare import PRE_LIFTOFF_S, mark_events, standard_height
 

@@ -14,7 +14,7 @@ __all__ = ["plot_schedule", "plot_envelope", "plot_marginal"]
 
 def plot_schedule(result, folder) -> list[Path]:
     """Brake angle (NLP grid and the schedule flown), altitude and Mach of the verifying 6-DoF
-    flight of an :class:`~apogee_ctl.optimize.OptimizeResult`. Returns the paths written."""
+    flight of an :class:`~apogee_ctl.control.optimize.OptimizeResult`. Returns the paths written."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     fl, plan = result.flight, result.plan
@@ -40,7 +40,7 @@ def plot_schedule(result, folder) -> list[Path]:
 
 
 def plot_envelope(env, folder, target_m: float | None = None) -> list[Path]:
-    """Apogee against deployment time and angle of an :class:`~apogee_ctl.optimize.Envelope`."""
+    """Apogee against deployment time and angle of an :class:`~apogee_ctl.control.optimize.Envelope`."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     fig, ax = plt.subplots(figsize=(8, 5.5))
@@ -58,7 +58,7 @@ def plot_envelope(env, folder, target_m: float | None = None) -> list[Path]:
 
 def plot_marginal(marg, folder) -> list[Path]:
     """Apogee removed per degree-second of braking along the flight (a
-    :class:`~apogee_ctl.optimize.Marginal`)."""
+    :class:`~apogee_ctl.control.optimize.Marginal`)."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     fig, ax = plt.subplots(figsize=(8, 4.5))

@@ -14,7 +14,7 @@ __all__ = ["plot_stability_along", "plot_bode", "plot_roll_flight"]
 
 def plot_stability_along(points, folder, name="stability.png") -> Path:
     """Static margin, natural frequency and damping ratio (linear and closed form) against time
-    from a list of :class:`~apogee_ctl.linear.StabilityPoint`. Returns the path written."""
+    from a list of :class:`~apogee_ctl.control.linear.StabilityPoint`. Returns the path written."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     t = np.array([p.t_s for p in points])
@@ -58,7 +58,7 @@ def _bode(systems, labels, title, path, omega):
 
 def plot_bode(lins, folder, omega=None) -> list[Path]:
     """Bode plots of pitch rate to gust angle and (if any aileron authority) roll rate to aileron
-    at each :class:`~apogee_ctl.linear.Linearisation` of ``lins``. Returns the paths written."""
+    at each :class:`~apogee_ctl.control.linear.Linearisation` of ``lins``. Returns the paths written."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     omega = np.logspace(-1, 2.5, 400) if omega is None else omega

@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from ..config import load_rocket
-from ..constants import REPORT_RUNS, TARGET_APOGEE_AGL_M
-from ..dynamics import FlightModel
-from ..errors import ModelError
+from apogee_ctl.model.config import load_rocket
+from apogee_ctl.constants import REPORT_RUNS, TARGET_APOGEE_AGL_M
+from apogee_ctl.model.dynamics import FlightModel
+from apogee_ctl.errors import ModelError
 from .montecarlo import montecarlo_section
 from .page import write_html
 from .result import Report, Section
@@ -59,7 +59,7 @@ def build_report(model_path, target_m: float = TARGET_APOGEE_AGL_M, runs: int = 
     workers : int, optional
         Processes of the Monte Carlo (default: the CPU count).
     preset : str or Preset
-        Structural errors of the closed-loop study (:mod:`apogee_ctl.presets`; default
+        Structural errors of the closed-loop study (:mod:`apogee_ctl.flight.presets`; default
         ``realistic``: the rocket is not the model; ``nominal``: parameter spreads only).
 
     Returns

@@ -1,6 +1,6 @@
 """The report's Monte Carlo section: the dispersed flights of the closed-loop study (MPC and its
 baselines, :func:`apogee_ctl.flight.run_study`) or, open loop, the optimal schedule and no brakes
-flown by :func:`~apogee_ctl.montecarlo.run_montecarlo`; errors over the flights whose target is
+flown by :func:`~apogee_ctl.studies.montecarlo.run_montecarlo`; errors over the flights whose target is
 inside the brakes' band. Returns its section and its own figures.
 """
 from __future__ import annotations
@@ -9,14 +9,14 @@ import math
 
 import numpy as np
 
-from ..config import load_rocket
-from ..dispersion import study_dispersion
-from ..presets import load_preset
-from ..errors import ModelError, SolverError
-from ..flight import StudyOptions, run_study
-from ..montecarlo import run_montecarlo
-from ..plotting.report import plot_errors, plot_study_errors
-from ..simulate import BrakeStep
+from apogee_ctl.model.config import load_rocket
+from apogee_ctl.model.dispersion import study_dispersion
+from apogee_ctl.flight.presets import load_preset
+from apogee_ctl.errors import ModelError, SolverError
+from apogee_ctl.flight import StudyOptions, run_study
+from apogee_ctl.studies.montecarlo import run_montecarlo
+from apogee_ctl.plotting.report import plot_errors, plot_study_errors
+from apogee_ctl.model.simulate import BrakeStep
 from .figures import CONTROLLER_LABELS
 from .result import Plot, Section
 from .rules import LIMITS

@@ -4,8 +4,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..jsonsafe import json_safe
-from ..output import write_json
+from apogee_ctl.jsonsafe import json_safe
+from apogee_ctl.output import write_json
 from .figures import fmt, render, template_keys
 
 __all__ = ["SCHEMA", "SECTIONS", "Plot", "Section", "ReportWarning", "Report"]

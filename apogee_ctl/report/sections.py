@@ -2,11 +2,11 @@
 its own figures (nothing shared is changed), and draws its plots through
 :mod:`apogee_ctl.plotting.report`.
 
-- :func:`nominal_section`: the nominal flight (:func:`~apogee_ctl.simulate.simulate`);
+- :func:`nominal_section`: the nominal flight (:func:`~apogee_ctl.model.simulate.simulate`);
 - :func:`stability_section`: static margins and the pitch stability along that flight
-  (:func:`~apogee_ctl.linear.stability_along`, Bode data from :func:`~apogee_ctl.linear.linearise`);
+  (:func:`~apogee_ctl.control.linear.stability_along`, Bode data from :func:`~apogee_ctl.control.linear.linearise`);
 - :func:`optimal_section`: the optimal brake schedule and the reachable-apogee envelope
-  (:mod:`apogee_ctl.optimize`).
+  (:mod:`apogee_ctl.control.optimize`).
 
 A section whose analysis fails (``ModelError`` or ``SolverError``) is returned "not available",
 with ``<name>_reason`` saying why.
@@ -18,12 +18,12 @@ import math
 import control as ct
 import numpy as np
 
-from ..errors import ModelError, SolverError
-from ..linear import OperatingPoint, default_instants, linearise, stability_along, wind_at
-from ..optimize import envelope, optimize_schedule
-from ..plausibility import worst_margin
-from ..plotting.report import plot_nominal, plot_optimal, plot_static_margin_only, plot_stability
-from ..simulate import simulate
+from apogee_ctl.errors import ModelError, SolverError
+from apogee_ctl.control.linear import OperatingPoint, default_instants, linearise, stability_along, wind_at
+from apogee_ctl.control.optimize import envelope, optimize_schedule
+from apogee_ctl.model.plausibility import worst_margin
+from apogee_ctl.plotting.report import plot_nominal, plot_optimal, plot_static_margin_only, plot_stability
+from apogee_ctl.model.simulate import simulate
 from .result import Plot, Section
 
 __all__ = ["nominal_section", "stability_section", "optimal_section", "reason", "wind_speed_at_rail_top"]

@@ -1,0 +1,425 @@
+"""State estimation for the flight computer: an EKF on the planar coast reduction of the one model.
+
+Coast (:class:`CoastEkf`): state ``(z, v_h, v_z, z_baro, drag_scale, brake_cd0_scale, b_acc,
+tau_baro, dcp_port)``: height AGL [m], horizontal and vertical speed [m/s], the lagged barometric
+height [m], the two drag-correction parameters of the model [-], the accelerometer bias [m/s^2],
+the barometer's lag [s] (its data-sheet value as the prior: a sensor's own filter is often longer
+than its data sheet says, and at 150 m/s each 0.1 s of lag is 15 m of height) and the static
+port's pressure error coefficient ``dCp`` [-] (the air-data calibration's position error: the
+barometer reads ``dCp V^2 / (2 g)`` high; prior 0 +- ``baro_port_cp_uncertainty``).
+
+Its prediction is one RK4 step of :class:`~apogee_ctl.model.reduced.PlanarCoast` (``model.f_coast``)
+with the model's axial specific force replaced by the accelerometer's (less its bias) when there
+is a sample: the speeds are the integral of what the accelerometer felt, not of the model's drag.
+Its measurements are the lagged baro height, the axial specific force ``model.y`` gives on the
+embedded 13-state, and the flight-path angle from the attitude reference; while the barometer
+gives samples, the accelerometer's row observes the drag corrections and the bias only
+(:func:`accel_row`). The drag and brake corrections (and the port's
+coefficient) are random walks in time and, for the corrections, in the Mach number and brake
+angle the flight moves through (:func:`process_noise`): a drag curve or a plate law of another
+shape than the model's is a correction that changes along the flight, and a filter that takes
+the model's shape as exact reads the speed off the accelerometer through it (metres per second
+wrong within a second of burnout on a transonic drag error). Both Jacobians are
+``ca.jacobian`` of those expressions, never finite differences.
+
+Boost (:class:`BoostFilter`): a linear Kalman filter on ``(z, v_z, z_baro)`` driven by the
+vertical specific force (accelerometer along the attitude reference, minus gravity); it hands
+its estimate to the EKF at burnout.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from apogee_ctl.numerics.compiled import PerModel, compiled
+from apogee_ctl.model.dynamics import FlightModel
+from apogee_ctl.numerics.integrators import rk4_step
+from apogee_ctl.model.reduced import CORRECTED_PARAMS, corrected_params, planar_coast
+
+__all__ = ["STATE_NAMES", "NX", "MEAS_NAMES", "ACCEL_ROW_MASK", "EkfSettings", "accel_row", "ekf_functions", "process_noise",
+           "CoastEkf", "BoostFilter"]
+
+STATE_NAMES = ("z", "v_h", "v_z", "z_baro", "drag_scale", "brake_cd0_scale", "b_acc", "tau_baro", "dcp_port")
+NX = len(STATE_NAMES)
+G_PORT = 9.80665  #: g in the static port's height error dCp V^2 / (2 g) [m/s^2]
+#: The estimated baro lag is held in this range [s]: below 0.02 s the RK4 step of 0.05 s (20 Hz)
+#: is unstable on the lag's own dynamics (dt/tau < 2.78), above 1 s no barometer is that slow.
+TAU_RANGE_S = (0.02, 1.0)
+MEAS_NAMES = ("baro_m", "accel_axial_mps2", "flight_path_rad")
+
+
+@dataclass(frozen=True)
+class EkfSettings:
+    """Noise levels the estimator assumes (1-sigma).
+
+    Attributes
+    ----------
+    baro_sigma_m, accel_sigma_mps2, path_sigma_rad : float
+        Measurement noise [m], [m/s^2], [rad].
+    baro_lag_s : float
+        First-order lag of the barometer [s].
+    accel_q_mps2 : float
+        Unmodelled acceleration (process noise on the speeds) [m/s^2 / sqrt(Hz)].
+    drag_q, brake_q : float
+        Random-walk rates of the drag corrections [1/sqrt(s)].
+    bias_q : float
+        Random-walk rate of the accelerometer bias [m/s^2/sqrt(s)].
+    gate_sigma : float
+        Innovations beyond this many sigma are rejected (baro spikes) [-].
+    baro_lag_uncertainty_s, baro_port_cp_uncertainty : float
+        How far the barometer's lag [s] and its port's pressure coefficient [-] may be from
+        the data sheet. The coast EKF estimates the lag (this its prior sigma) and assumes a baro
+        noise growing as ``(dCp V^2 / 2g)^2``; the boost filter, which does not estimate the lag,
+        also adds ``(dtau v_z)^2``: the filters lean on the accelerometer and the model at speed
+        and on the barometer near apogee (a static-port error of unknown size, not a model of it).
+    lag_q : float
+        Random-walk rate of the barometer's lag [s/sqrt(s)].
+    port_q : float
+        Random-walk rate of the static port's error coefficient [1/sqrt(s)] (it drifts with Mach
+        and the brakes' wake).
+    drag_mach_q : float
+        Random walk of the drag correction in Mach [1/sqrt(Mach)]: a drag curve from a build-up is
+        wrong by a multiplier that varies with Mach (a few percent subsonic, 10-20 % towards Mach
+        0.8-0.9), so the correction learnt at one Mach number is an estimate at that Mach only.
+        Without it the filter takes the drag law's shape as exact and reads the speed off the
+        accelerometer through it.
+    brake_mach_q, brake_angle_q : float
+        Random walk of the brake correction in Mach [1/sqrt(Mach)] and in brake angle
+        [1/sqrt(rad)]: the plates' drag law (its exponent in the angle, a rise with Mach) is not
+        known to better than a multiplier that varies with both.
+    """
+
+    baro_sigma_m: float = 1.0
+    accel_sigma_mps2: float = 0.3
+    path_sigma_rad: float = math.radians(2.0)
+    baro_lag_s: float = 0.05
+    accel_q_mps2: float = 0.3
+    drag_q: float = 0.003
+    brake_q: float = 0.005
+    bias_q: float = 0.005
+    gate_sigma: float = 5.0
+    baro_lag_uncertainty_s: float = 0.1
+    baro_port_cp_uncertainty: float = 0.005
+    lag_q: float = 0.002
+    port_q: float = 0.002
+    drag_mach_q: float = 0.15
+    brake_mach_q: float = 0.2
+    brake_angle_q: float = 0.4
+
+
+def ekf_functions(model: FlightModel) -> dict:
+    """The coast EKF's compiled functions, built once per model and kept by this module.
+
+    Parameters
+    ----------
+    model : FlightModel
+
+    Returns
+    -------
+    dict
+        ``predict(x, theta [rad], dt [s]) -> (x_next, F)`` and
+        ``measure(x, theta [rad]) -> (y, H)`` (CasADi Functions; ``F``, ``H`` by ``ca.jacobian``).
+    """
+    return _EKF_FUNCTIONS.get(model, "coast_ekf", lambda: _build_ekf_functions(model))
+
+
+def _build_ekf_functions(model: FlightModel) -> dict:
+    pc = planar_coast(model)
+    x = ca.SX.sym("x", NX)
+    th = ca.SX.sym("theta")
+    dt = ca.SX.sym("dt")
+    a_meas, w_meas = ca.SX.sym("accel"), ca.SX.sym("w_accel")
+    pfull = corrected_params(model, x[4:4 + len(CORRECTED_PARAMS)])
+    u = ca.vertcat(th, 0)
+    t_coast = model.motor.burn_time_s + 1.0                     # any time after burnout
+
+    def specific_force(xx):
+        """The model's axial specific force at the embedded state [m/s^2]."""
+        return model.y(t_coast, pc.embed(xx[0:3], pfull), u, pfull)[model.out_index("accel_axial")]
+
+    def rhs(_t, xx, _u):
+        # the model's acceleration, its axial specific force replaced (by the weight w_accel) by the
+        # accelerometer's, less its bias, along the flight direction (the body axis at zero alpha)
+        vdot = pc.f(xx[0:3], u, pfull)
+        speed = ca.sqrt(xx[1] ** 2 + xx[2] ** 2 + 1e-6)
+        da = w_meas * (a_meas - xx[6] - specific_force(xx))
+        vdot = ca.vertcat(vdot[0], vdot[1] + da * xx[1] / speed, vdot[2] + da * xx[2] / speed)
+        return ca.vertcat(vdot, (xx[0] - xx[3]) / ca.fmax(xx[7], TAU_RANGE_S[0]), 0, 0, 0, 0, 0)
+
+    xn = rk4_step(rhs, x, dt)
+    predict = ca.Function("ekf_predict", [x, th, dt, a_meas, w_meas], [xn, ca.jacobian(xn, x)],
+                          ["x", "theta", "dt", "accel", "w_accel"], ["x_next", "F"])
+    acc = specific_force(x) + x[6]
+    gamma = ca.atan2(x[2], x[1])
+    y = ca.vertcat(x[3] + x[8] * (x[1] ** 2 + x[2] ** 2) / (2 * G_PORT), acc, gamma)
+    measure = ca.Function("ekf_measure", [x, th], [y, ca.jacobian(y, x)], ["x", "theta"], ["y", "H"])
+    return {"predict": compiled(predict), "measure": compiled(measure)}
+
+
+_EKF_FUNCTIONS = PerModel("estimator.ekf_functions")
+
+#: The columns of the accelerometer's measurement row kept while the barometer gives a sample:
+#: the drag corrections, the bias (and the baro states, on which it does not depend), not the
+#: height and speeds.
+ACCEL_ROW_MASK = np.array([0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0, 1.0])
+
+
+def accel_row(h, baro_valid):
+    """The accelerometer's measurement row as the update uses it (floats or CasADi alike).
+
+    With a barometer sample (``baro_valid`` 1) the accelerometer observes the drag corrections
+    and its bias only: the speeds already follow it, and read through a drag law of uncertain
+    shape it would give a speed as wrong as the shape. Without one (a dropout, a dead barometer)
+    the drag law is the only witness of the speed, and the whole row is used.
+
+    Parameters
+    ----------
+    h : array_like or casadi.MX
+        The row ``d accel / d x`` (``NX``).
+    baro_valid : float or casadi.MX
+        1 when this step has a barometer sample, else 0.
+
+    Returns
+    -------
+    array_like or casadi.MX
+        The row used.
+    """
+    mask = ca.DM(ACCEL_ROW_MASK) if isinstance(h, (ca.SX, ca.MX)) else ACCEL_ROW_MASK
+    return h * (1 - baro_valid * (1 - mask))
+
+
+def process_noise(model: FlightModel, s: EkfSettings, x, x_next, dtheta, dt, walk=1.0):
+    """The coast EKF's process noise over one step, the diagonal of ``Q`` (floats or CasADi
+    symbols alike).
+
+    The speeds' noise is white (``accel_q_mps2``), the height its integral (``Q_zz = q dt^2 / 3``);
+    the drag and brake corrections walk in time and, by :class:`EkfSettings`' ``*_mach_q`` and
+    ``brake_angle_q``, in the Mach number and brake angle the step moved through. With the
+    barometer dead (``walk`` 0) the corrections walk in time only: the accelerometer, read through
+    the drag law, is then the only witness of the speed, and corrections free to follow Mach would
+    take up what it says about the speed.
+
+    Parameters
+    ----------
+    model : FlightModel
+        Its atmosphere gives the speed of sound.
+    s : EkfSettings
+    x, x_next : array_like
+        The state before and after the step (:data:`STATE_NAMES`).
+    dtheta : float
+        Change of the brake angle over the step [rad].
+    dt : float
+        Step [s].
+    walk : float or casadi.MX
+        1 while the barometer is alive, 0 when it is dead [-].
+
+    Returns
+    -------
+    list
+        ``NX`` variances [state units squared].
+    """
+    sqrt, fabs = (ca.sqrt, ca.fabs) if isinstance(x, (ca.SX, ca.MX)) else (math.sqrt, abs)
+    a = model.atmosphere.speed_of_sound
+
+    def mach(xx):
+        return sqrt(xx[1] ** 2 + xx[2] ** 2) / a(xx[0])
+
+    dmach = fabs(mach(x_next) - mach(x))
+    qv = s.accel_q_mps2**2 * dt
+    return [qv * dt**2 / 3, qv, qv, 0.0, s.drag_q**2 * dt + walk * s.drag_mach_q**2 * dmach,
+            s.brake_q**2 * dt + walk * (s.brake_mach_q**2 * dmach + s.brake_angle_q**2 * fabs(dtheta)),
+            s.bias_q**2 * dt, s.lag_q**2 * dt, s.port_q**2 * dt]
+
+
+class CoastEkf:
+    """Extended Kalman filter of the coast (see the module docstring).
+
+    Parameters
+    ----------
+    model : FlightModel
+    settings : EkfSettings
+    """
+
+    def __init__(self, model: FlightModel, settings: EkfSettings = EkfSettings()):
+        self.model, self.s = model, settings
+        fns = ekf_functions(model)
+        self._predict, self._measure = fns["predict"], fns["measure"]
+        self.x = None
+        self.P = None
+        self.rejected = 0
+        self.theta_last = None       # the brake angle of the last step [rad]
+
+    def start(self, z, v_h, v_z, z_baro, var_z=4.0, var_vh=100.0, var_vz=9.0, var_zb=None):
+        """Initialise at burnout from the boost filter.
+
+        Parameters
+        ----------
+        z, z_baro : float
+            Height AGL and lagged barometric height [m].
+        v_h, v_z : float
+            Horizontal and vertical speed [m/s].
+        var_z, var_vh, var_vz : float
+            Their variances [m^2], [m^2/s^2], [m^2/s^2].
+        var_zb : float, optional
+            Variance of the lagged barometric height [m^2] (``var_z`` when omitted): at burnout
+            it carries the barometer's unknown lag and port error at that speed
+            (:func:`baro_variance`), or the first samples of a slower barometer than its data
+            sheet are read as a climb rate.
+        """
+        s = self.s
+        self.theta_last = None
+        self.x = np.array([z, v_h, v_z, z_baro, 1.0, 1.0, 0.0, s.baro_lag_s, 0.0])
+        self.P = np.diag([var_z, var_vh, var_vz, var_z if var_zb is None else var_zb, 0.15**2, 0.15**2, 0.3**2, s.baro_lag_uncertainty_s**2,
+                          s.baro_port_cp_uncertainty**2])
+
+    def predict(self, brake_angle_rad, dt, accel_mps2=float("nan"), baro_alive=True):
+        """Propagate the estimate and its covariance over one step.
+
+        Parameters
+        ----------
+        brake_angle_rad : float
+            Brake angle held over the step [rad].
+        dt : float
+            Step [s].
+        accel_mps2 : float
+            The accelerometer's axial specific force over the step [m/s^2]: the speeds follow it
+            (less the estimated bias) instead of the model's drag, so that a drag correction learnt
+            now does not rewrite the deceleration already flown; NaN (no usable sample): the model.
+        baro_alive : bool
+            False once the barometer is judged dead: the corrections stop walking in Mach and
+            brake angle (:func:`process_noise`).
+        """
+        has = bool(np.isfinite(accel_mps2))
+        xn, F = self._predict(self.x, brake_angle_rad, dt, accel_mps2 if has else 0.0, 1.0 if has else 0.0)
+        F = np.array(F)
+        xn = np.array(xn).ravel()
+        dtheta = 0.0 if self.theta_last is None else brake_angle_rad - self.theta_last
+        self.theta_last = brake_angle_rad
+        Q = np.diag([float(v) for v in process_noise(self.model, self.s, self.x, xn, dtheta, dt,
+                                                               1.0 if baro_alive else 0.0)])
+        self.x = xn
+        self.P = F @ self.P @ F.T + Q
+
+    def update(self, y, brake_angle_rad, speed_for_path=None) -> tuple:
+        """Measurement update, one channel at a time; NaN entries (dropouts) are skipped and
+        innovations beyond the gate rejected (counted in ``rejected``).
+
+        Parameters
+        ----------
+        y : array_like
+            ``(baro [m], accel [m/s^2], flight path [rad])``.
+        brake_angle_rad : float
+            Brake angle [rad].
+        speed_for_path : float, optional
+            Unused; kept for callers of the earlier signature.
+
+        Returns
+        -------
+        tuple of bool
+            Per measurement, whether it was used (False: missing or rejected).
+        """
+        s = self.s
+        yh, H = self._measure(self.x, brake_angle_rad)
+        yh, H = np.array(yh).ravel(), np.array(H)
+        v = math.hypot(self.x[1], self.x[2])
+        # the attitude follows the air, not the ground: widen for an unknown wind of ~8 m/s
+        r = np.array([baro_variance(s, 0.0, v), s.accel_sigma_mps2**2, s.path_sigma_rad**2 + (8.0 / max(v, 10.0))**2])
+        used = [False, False, False]
+        for i in range(3):
+            if not np.isfinite(y[i]):
+                continue
+            h = accel_row(H[i], float(np.isfinite(y[0]))) if i == 1 else H[i]
+            innov = y[i] - yh[i]
+            S = h @ self.P @ h + r[i]
+            if innov**2 > s.gate_sigma**2 * S:
+                self.rejected += 1
+                continue
+            used[i] = True
+            K = self.P @ h / S
+            self.x = self.x + K * innov
+            self.x[7] = min(max(self.x[7], TAU_RANGE_S[0]), TAU_RANGE_S[1])
+            I_KH = np.eye(NX) - np.outer(K, h)
+            self.P = I_KH @ self.P @ I_KH.T + r[i] * np.outer(K, K)
+            yh, H = (np.array(a) for a in self._measure(self.x, brake_angle_rad))
+            yh, H = yh.ravel(), H
+        return tuple(used)
+
+    @property
+    def reduced_state(self) -> np.ndarray:
+        """``(z, v_h, v_z)`` [m, m/s]."""
+        return self.x[0:3].copy()
+
+    @property
+    def corrections(self) -> np.ndarray:
+        """Estimated ``drag_scale, brake_cd0_scale`` [-]."""
+        return self.x[4:6].copy()
+
+
+def baro_variance(s: EkfSettings, v_z: float, speed: float) -> float:
+    """The baro noise variance the filters assume at climb rate ``v_z`` and airspeed ``speed``
+    [m^2] (see :class:`EkfSettings`)."""
+    return s.baro_sigma_m**2 + (s.baro_lag_uncertainty_s * v_z) ** 2 + \
+        (s.baro_port_cp_uncertainty * speed**2 / (2 * 9.80665)) ** 2
+
+
+class BoostFilter:
+    """Linear Kalman filter on ``(z, v_z, z_baro)`` [m, m/s, m] driven by the vertical specific
+    force, for the boost (the coast reduction does not hold there); its baro noise grows with
+    speed as the coast EKF's (:func:`baro_variance`, ``settings``)."""
+
+    def __init__(self, baro_sigma_m=1.0, accel_sigma_mps2=0.3, baro_lag_s=0.05, gate_sigma=5.0,
+                 settings: EkfSettings | None = None):
+        self.x = np.zeros(3)
+        self.P = np.diag([1.0, 0.01, 1.0])
+        self.s = settings if settings is not None else EkfSettings(baro_sigma_m=baro_sigma_m, baro_lag_s=baro_lag_s)
+        self.qa = accel_sigma_mps2**2 + 2.0**2          # accel noise + attitude and sampling error
+        self.tau = baro_lag_s
+        self.gate = gate_sigma
+        self.rejected = 0
+
+    def predict(self, a_vert, dt):
+        """Propagate over one step.
+
+        Parameters
+        ----------
+        a_vert : float
+            Vertical acceleration [m/s^2] (specific force along the attitude, less gravity).
+        dt : float
+            Step [s].
+        """
+        # exact lag for a height linear over the step (slope v + a dt / 2)
+        a, tau = math.exp(-dt / self.tau), self.tau
+        F = np.array([[1, dt, 0], [0, 1, 0], [1 - a, dt - tau * (1 - a), a]])
+        B = np.array([dt**2 / 2, dt, dt**2 / 2 - dt * tau * (1 - a) / 2])
+        self.x = F @ self.x + B * a_vert
+        G = np.array([dt**2 / 2, dt, 0])
+        self.P = F @ self.P @ F.T + self.qa * np.outer(G, G)
+
+    def update(self, baro) -> bool:
+        """Update with a barometric height (NaN: skipped; beyond the gate: rejected).
+
+        Parameters
+        ----------
+        baro : float
+            Barometric height AGL [m].
+
+        Returns
+        -------
+        bool
+            Whether the sample was used.
+        """
+        if not np.isfinite(baro):
+            return False
+        h = np.array([0.0, 0.0, 1.0])
+        innov = baro - self.x[2]
+        S = h @ self.P @ h + baro_variance(self.s, self.x[1], abs(self.x[1]))
+        if innov**2 > self.gate**2 * S and self.x[1] > 1.0:
+            self.rejected += 1
+            return False
+        K = self.P @ h / S
+        self.x = self.x + K * innov
+        self.P = (np.eye(3) - np.outer(K, h)) @ self.P
+        return True

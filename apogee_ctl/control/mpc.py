@@ -1,0 +1,481 @@
+"""The real-time transcription of the brake problem: shrinking-horizon NMPC of the brake angle.
+
+The problem is :class:`apogee_ctl.control.brakeproblem.BrakeProblem` (the same statement
+:mod:`apogee_ctl.control.ocp` transcribes offline), here with a soft terminal (a hard terminal altitude
+made SQP fail near the end, CASADI-NOTES) on the planar coast reduction
+:class:`~apogee_ctl.model.reduced.PlanarCoast`. Each step re-plans over the remaining coast to apogee:
+single shooting over ``N`` node angles on a uniform grid (linear in between, each interval
+:func:`~apogee_ctl.control.brakeproblem.brake_interval`), free time to apogee ``T`` with ``v_z(T) = 0``
+kept hard; the servo's angle and rate limits are bounds and linear constraints. Each step is one
+Gauss-Newton SQP iteration (real-time iteration) on the problem's least-squares residuals
+(:meth:`~apogee_ctl.control.brakeproblem.BrakeProblem.residuals`), warm-started from the last plan
+shifted to now (primal only); the roll-out, the residuals and their Jacobians are one CasADi
+function (``ca.jacobian``) compiled to C, the QP is solved by ``qrqp``. The first plan is made
+while the brakes are still locked out (the flight computer holds the lockout): Gauss-Newton
+iterations from a mid-angle guess, IPOPT on the same roll-out when they do not converge. A failed
+solve or a solve over the time budget falls back to the last feasible plan and is counted.
+
+Deviation from CASADI-NOTES' prototype (``sqpmethod`` + ``qrqp``): measured here, ``sqpmethod``'s
+exact Hessian of the interpreted NLP took ~10 ms a step (5 ms Hessian, 2 ms Jacobians, 2.6 ms QP);
+the compiled Gauss-Newton step takes ~1.3-2 ms.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .brakeproblem import BrakeProblem, brake_interval
+from apogee_ctl.numerics.compiled import PerModel, compiled
+from apogee_ctl.model.dynamics import FlightModel
+from apogee_ctl.numerics.integrators import find_crossing
+from apogee_ctl.model.reduced import CORRECTED_PARAMS, corrected_params
+
+__all__ = ["CORRECTED_PARAMS", "MpcSettings", "MpcStep", "Nmpc", "predict_apogee"]
+
+T_BOUNDS_S = (0.1, 60.0)  #: the plan's time to apogee is kept in this range [s]
+
+
+@dataclass(frozen=True)
+class MpcSettings:
+    """Options of :class:`Nmpc`.
+
+    Attributes
+    ----------
+    n_intervals : int
+        Shooting intervals over the remaining coast [-].
+    substeps : int
+        RK4 steps per interval [-].
+    time_budget_s : float
+        A solve taking longer than this counts as an overrun and falls back [s].
+    sqp_iterations : int
+        SQP iterations per step (1 = real-time iteration) [-].
+    w_rate : float
+        :attr:`BrakeProblem.w_rate <apogee_ctl.control.brakeproblem.BrakeProblem>`: servo rate over the
+        servo's limit, squared, per second of coast [1/s].
+    w_mid : float
+        :attr:`BrakeProblem.w_mid`: angle's distance from mid-travel over the travel, squared, per
+        second of coast [1/s]: keeps authority both ways for the corrections still to come.
+    w_chatter : float
+        :attr:`BrakeProblem.w_chatter`: change of rate between intervals [-].
+    w_apogee : float
+        :attr:`BrakeProblem.w_apogee`: the apogee error's penalty [1/m^2].
+    stop_vz_mps : float
+        Below this estimated climb rate the last command is held (apogee imminent) [m/s].
+    theta_guess_min_rad : float
+        Floor on the warm-start angle: the brake drag goes as sin^3, so theta = 0 is a
+        stationary point the solver cannot leave [rad].
+    """
+
+    n_intervals: int = 16
+    substeps: int = 2
+    time_budget_s: float = 0.02
+    sqp_iterations: int = 1
+    w_rate: float = 0.01
+    w_mid: float = 1.0
+    w_chatter: float = 0.0
+    w_apogee: float = 1.0
+    stop_vz_mps: float = 4.0
+    theta_guess_min_rad: float = math.radians(3.0)
+
+    def problem(self, model: FlightModel, rate_rad_s: float | None = None) -> BrakeProblem:
+        """The :class:`~apogee_ctl.control.brakeproblem.BrakeProblem` these settings state for ``model``
+        (the file's brake travel; its rate unless ``rate_rad_s`` [rad/s] is given; no lockout:
+        the flight computer holds it).
+
+        Parameters
+        ----------
+        model : FlightModel
+        rate_rad_s : float, optional
+            Servo rate limit [rad/s].
+
+        Returns
+        -------
+        BrakeProblem
+        """
+        return BrakeProblem.for_model(model, rate_rad_s=rate_rad_s, mach_limit=None, w_mid=self.w_mid,
+                                      w_rate=self.w_rate, w_chatter=self.w_chatter, w_apogee=self.w_apogee)
+
+
+@dataclass(frozen=True)
+class MpcStep:
+    """One controller step: the command and what it cost.
+
+    Attributes
+    ----------
+    brake_angle_cmd_rad : float
+        Commanded brake angle [rad].
+    solve_ms : float
+        Wall time of the solve [ms].
+    fell_back : bool
+        The command came from the last feasible plan.
+    status : str
+        ``"ok"``, ``"hold"`` or why the step fell back.
+    predicted_apogee_m : float
+        Apogee of the plan [m].
+    """
+
+    brake_angle_cmd_rad: float
+    solve_ms: float
+    fell_back: bool
+    status: str
+    predicted_apogee_m: float
+
+
+class Nmpc:
+    """The controller: ``step(t, xr, theta, pcorr, dt_ctrl) -> MpcStep``; keeps its last plan.
+
+    Single shooting over the node angles ``theta_1..theta_N`` (``theta_0`` is the servo's
+    angle now; linear in between, so the rate limit ``|theta_k+1 - theta_k| <= rate T/N`` is a
+    linear constraint) and the time to apogee ``T``. Each step is one Gauss-Newton SQP iteration
+    (real-time iteration) on :meth:`BrakeProblem.residuals
+    <apogee_ctl.control.brakeproblem.BrakeProblem.residuals>`: the roll-out, the residuals and their
+    Jacobians come from one compiled CasADi function, the QP is solved by ``qrqp``.
+
+    Parameters
+    ----------
+    model : FlightModel
+    target_agl_m : float
+        Target apogee above the pad [m].
+    settings : MpcSettings
+    rate_max_rad_s : float, optional
+        Servo rate limit; the rocket file's ``air_brakes.rate_deg_s`` when omitted [rad/s].
+    problem : BrakeProblem, optional
+        The problem to plan; default ``settings.problem(model, rate_max_rad_s)``. A hard terminal
+        becomes an equality row of each QP.
+    """
+
+    def __init__(self, model: FlightModel, target_agl_m: float, settings: MpcSettings = MpcSettings(),
+                 rate_max_rad_s: float | None = None, problem: BrakeProblem | None = None):
+        self.model, self.target, self.s = model, float(target_agl_m), settings
+        self.problem = settings.problem(model, rate_max_rad_s) if problem is None else problem
+        self.rate_max = self.problem.rate_rad_s
+        self.theta_max = self.problem.theta_max_rad
+        self.fallbacks = 0
+        self.solve_ms: list[float] = []
+        self.seed_ms: list[float] = []
+        self.plan = None          # (t0, node times [s], node angles [rad], T [s], apogee [m])
+        N = settings.n_intervals
+        fns = _ocp_functions(model, N, settings.substeps, self.problem)
+        self._roll, self._residuals, self._ipopt = fns["roll"], fns["residuals"], fns["ipopt"]
+        self._N = N
+        hard = self.problem.hard_terminal
+        nv, nc = N + 1, 2 * N + 1 + hard
+        self._qp = ca.conic("nmpc_qp", "qrqp", {"h": ca.Sparsity.dense(nv, nv), "a": ca.Sparsity.dense(nc, nv)},
+                            {"print_iter": False, "print_header": False, "error_on_fail": False})
+        # rate rows: +-(theta_k+1 - theta_k) - rate T / N <= 0 (theta_0 enters through the bound)
+        D = np.zeros((N, N + 1))
+        for k in range(N):
+            D[k, k] = 1.0
+            if k > 0:
+                D[k, k - 1] = -1.0
+        self._D = D                                          # differences of (theta_1..N) (+theta_0 apart)
+        lo, hi = T_BOUNDS_S
+        self._ipopt_lbx = np.r_[np.zeros(N), lo]
+        self._ipopt_ubx = np.r_[np.full(N, self.theta_max), hi]
+
+    # --------------------------------------------------------------------------- helpers
+    def _pvec(self, xr, theta, pcorr):
+        return np.concatenate([xr, [theta], pcorr])
+
+    def _store(self, t, th, T, zN):
+        tn = t + np.linspace(0, T, self._N + 1)
+        self.plan = (t, tn, th.copy(), float(T), float(zN))
+
+    def plan_theta(self, t) -> float:
+        """Angle of the last feasible plan (held beyond its end).
+
+        Parameters
+        ----------
+        t : float
+            Time after ignition [s].
+
+        Returns
+        -------
+        float
+            Brake angle [rad].
+        """
+        return float(np.interp(t, self.plan[1], self.plan[2]))
+
+    def plan_next_node(self, t) -> float:
+        """Angle of the last feasible plan's first node after ``t`` (what a successful step
+        commands; the last node beyond the plan's end).
+
+        Parameters
+        ----------
+        t : float
+            Time after ignition [s].
+
+        Returns
+        -------
+        float
+            Brake angle [rad].
+        """
+        _, tn, thn, _, _ = self.plan
+        k = int(np.searchsorted(tn, t, side="right"))
+        return float(thn[min(k, len(thn) - 1)])
+
+    def plan_apogee(self) -> float:
+        """Apogee of the last feasible plan.
+
+        Returns
+        -------
+        float
+            Apogee AGL [m].
+        """
+        return self.plan[4]
+
+    def seed(self, t, xr, brake_angle_rad, pcorr, iterations: int = 12) -> bool:
+        """The first plan (made while the brakes are locked out; its time is kept apart in
+        ``seed_ms``): Gauss-Newton SQP iterations from a mid-angle guess; IPOPT on the same
+        roll-out when they do not converge.
+
+        Parameters
+        ----------
+        t : float
+            Time after ignition [s].
+        xr : array_like
+            Estimated reduced state ``(z, v_h, v_z)`` [m, m/s, m/s].
+        brake_angle_rad : float
+            Servo angle now [rad].
+        pcorr : array_like
+            Estimated :data:`~apogee_ctl.model.reduced.CORRECTED_PARAMS` [-].
+        iterations : int
+            Gauss-Newton iterations before IPOPT is tried [-].
+
+        Returns
+        -------
+        bool
+            A plan was made.
+        """
+        N = self._N
+        g0 = float(self.model.atmosphere.gravity(0.0))
+        T0 = min(max(float(xr[2]) / g0 * 0.8, 0.5), 50.0)
+        t0 = time.perf_counter()
+        self._store(t, np.r_[brake_angle_rad, np.full(N, 0.5 * self.theta_max)], T0, float("nan"))
+        res, _ = self._rti(t, xr, brake_angle_rad, pcorr, iterations=iterations)
+        ok = res is not None and abs(float(self._roll(self._pvec(xr, brake_angle_rad, pcorr), res[0][1:], res[1])[1])) < 1e-3
+        if ok:
+            self._store(t, *res)
+        else:
+            ok = self._seed_ipopt(t, xr, brake_angle_rad, pcorr, T0)
+        self.seed_ms.append(1e3 * (time.perf_counter() - t0))
+        if not ok:
+            self.plan = None
+        return ok
+
+    def _seed_ipopt(self, t, xr, theta, pcorr, T0) -> bool:
+        N = self._N
+        v0 = np.r_[np.full(N, 0.5 * self.theta_max), T0]
+        n_eq = 1 + self.problem.hard_terminal
+        lbg = np.r_[np.zeros(n_eq), np.full(2 * N, -np.inf)]
+        ubg = np.r_[np.zeros(n_eq), np.zeros(2 * N)]
+        sol = self._ipopt(x0=v0, p=np.r_[self._pvec(xr, theta, pcorr), self.target],
+                          lbx=self._ipopt_lbx, ubx=self._ipopt_ubx, lbg=lbg, ubg=ubg)
+        v = np.array(sol["x"]).ravel()
+        if not (self._ipopt.stats()["success"] and np.all(np.isfinite(v))):
+            return False
+        zN = float(self._roll(self._pvec(xr, theta, pcorr), v[:N], v[N])[0])
+        self._store(t, np.r_[theta, v[:N]], v[N], zN)
+        return True
+
+    def _rti(self, t, xr, theta, pcorr, iterations=None):
+        """Gauss-Newton SQP iteration(s) from the shifted last plan; ((angles, T, z_N), status)
+        or (None, status)."""
+        N, s = self._N, self.s
+        _, tn, thn, T_old, _ = self.plan
+        T = max(tn[-1] - t, 0.1)
+        tk = t + np.linspace(0, T, N + 1)
+        th = np.interp(tk, tn, thn)
+        th[1:] = np.clip(np.maximum(th[1:], s.theta_guess_min_rad), 0, self.theta_max)
+        pv = self._pvec(xr, theta, pcorr)
+        t_lo, t_hi = T_BOUNDS_S
+        hard = self.problem.hard_terminal
+        Dv = np.hstack([self._D[:, :N], np.zeros((N, 1))])
+        for _ in range(iterations or s.sqp_iterations):
+            zN, vzN, J = (np.array(a).ravel() for a in self._roll(pv, th[1:], T))
+            zN, vzN = float(zN[0]), float(vzN[0])
+            jz, jv = J[:N + 1], J[N + 1:]
+            r, dr, dr_dz = (np.array(a) for a in self._residuals(theta, th[1:], T, zN, self.target))
+            r, Jr = r.ravel(), dr + dr_dz @ jz[None, :]      # chain rule through the apogee
+            # Gauss-Newton model of the problem's least-squares cost (a small ridge keeps H > 0)
+            H = 2 * Jr.T @ Jr + 1e-6 * np.eye(N + 1)
+            g = 2 * Jr.T @ r
+            dth = np.r_[th[1] - theta, np.diff(th[1:])]
+            rate_lim = self.rate_max * T / N
+            rows = [jv[None, :], np.hstack([Dv[:, :N], np.full((N, 1), -self.rate_max / N)]),
+                    np.hstack([-Dv[:, :N], np.full((N, 1), -self.rate_max / N)])]
+            lba = [[-vzN], np.full(2 * N, -np.inf)]
+            uba = [[-vzN], -(dth - rate_lim), -(-dth - rate_lim)]
+            if hard:
+                rows.append(jz[None, :])
+                lba.append([self.target - zN])
+                uba.append([self.target - zN])
+            sol = self._qp(h=H, g=g, a=np.vstack(rows), lba=np.concatenate(lba), uba=np.concatenate(uba),
+                           lbx=np.r_[-th[1:], t_lo - T], ubx=np.r_[self.theta_max - th[1:], t_hi - T])
+            if not self._qp.stats()["success"]:
+                return None, self._qp.stats()["return_status"]
+            d = np.array(sol["x"]).ravel()
+            if not np.all(np.isfinite(d)):
+                return None, "non-finite step"
+            th = np.r_[theta, np.clip(th[1:] + d[:N], 0, self.theta_max)]
+            T = float(np.clip(T + d[N], t_lo, t_hi))
+            zN = zN + float(jz @ d)          # the plan's apogee, linearised (no extra roll-out)
+        if not np.isfinite(zN):
+            return None, "non-finite roll-out"
+        return (th, T, zN), "ok"
+
+    def step(self, t, xr, brake_angle_rad, pcorr, dt_ctrl) -> MpcStep:
+        """Re-plan from an estimate and return the command for the next control period.
+
+        Parameters
+        ----------
+        t : float
+            Time after ignition [s].
+        xr : array_like
+            Estimated reduced state ``(z, v_h, v_z)`` [m, m/s, m/s].
+        brake_angle_rad : float
+            Servo angle now [rad].
+        pcorr : array_like
+            Estimated :data:`~apogee_ctl.model.reduced.CORRECTED_PARAMS` [-].
+        dt_ctrl : float
+            Control period [s].
+
+        Returns
+        -------
+        MpcStep
+        """
+        xr = np.asarray(xr, dtype=float)
+        if self.plan is None and not self.seed(t, xr, brake_angle_rad, pcorr):
+            self.fallbacks += 1
+            return MpcStep(brake_angle_rad, self.seed_ms[-1], True, "seed failed", float("nan"))
+        if xr[2] < self.s.stop_vz_mps:
+            return MpcStep(self.plan_next_node(t + dt_ctrl), 0.0, False, "hold", self.plan_apogee())
+        t0 = time.perf_counter()
+        res, st = self._rti(t, xr, brake_angle_rad, pcorr)
+        ms = 1e3 * (time.perf_counter() - t0)
+        self.solve_ms.append(ms)
+        if res is not None and ms <= 1e3 * self.s.time_budget_s:
+            th, T, zN = res
+            self._store(t, th, T, zN)
+            # the plan is linear over its first interval (T/N, ~1 s at first): command its first
+            # node and let the servo get there at its own rate; the next plan starts from there
+            return MpcStep(float(th[1]), ms, False, st, zN)
+        self.fallbacks += 1
+        why = st if res is None else f"over budget ({ms:.2f} ms)"
+        return MpcStep(self.plan_next_node(t + dt_ctrl), ms, True, why, self.plan_apogee())
+
+
+_FUNCTIONS = PerModel("mpc.functions")
+
+
+def _ocp_functions(model: FlightModel, N: int, ns: int, problem: BrakeProblem | None = None) -> dict:
+    """The NMPC's compiled functions, built once per model, grid and problem.
+
+    ``roll(pv, theta_1..N, T) -> (z_N, v_z,N, d(z_N, v_z,N)/d(theta, T))`` (compiled);
+    ``residuals(theta_0, theta_1..N, T, z_N, target) -> (r, dr/d(theta, T), dr/dz_N)``, the
+    problem's least-squares residuals; ``ipopt``: the seed solver on the same roll-out.
+    ``pv = (z, v_h, v_z, theta_0, corrections)``.
+    """
+    roll = _FUNCTIONS.get(model, ("roll", N, ns), lambda: compiled(_roll_function(model, N, ns)[0]))
+    if problem is None:
+        return {"roll": roll}
+    return _FUNCTIONS.get(model, ("plan", N, ns, problem), lambda: {"roll": roll, **_plan_functions(model, N, ns, problem)})
+
+
+def _roll_function(model: FlightModel, N: int, ns: int):
+    """The roll-out as an MX graph of calls to one interval function
+    (:func:`~apogee_ctl.control.brakeproblem.brake_interval`), and its symbols.
+
+    Written this way the generated C holds the interval (and its derivatives) once instead of
+    N * ns unrolled copies: it compiles in seconds instead of minutes, for the same numbers.
+    """
+    interval = brake_interval(model, ns, "nmpc_interval")
+    pv = ca.MX.sym("pv", 4 + len(CORRECTED_PARAMS))       # z, v_h, v_z, theta_0, corrections
+    th, T = ca.MX.sym("theta", N), ca.MX.sym("T")
+    ps = ca.SX.sym("pc", len(CORRECTED_PARAMS))
+    p = ca.Function("pfull", [ps], [corrected_params(model, ps)])(pv[4:])
+    nodes = ca.vertcat(pv[3], th)
+    x = pv[0:3]
+    for k in range(N):
+        x = interval(x, nodes[k], nodes[k + 1], T / N, p)
+    jac = ca.jacobian(ca.vertcat(x[0], x[2]), ca.vertcat(th, T))
+    roll = ca.Function("nmpc_roll", [pv, th, T], [x[0], x[2], ca.vec(jac.T).T], ["pv", "theta", "T"],
+                       ["zN", "vzN", "jac"])
+    return roll, (pv, th, T, nodes, x)
+
+
+def _plan_functions(model: FlightModel, N: int, ns: int, problem: BrakeProblem) -> dict:
+    # the residuals as a function of the node angles, T and the apogee: small, so it is kept apart
+    # from the roll-out (whose Jacobian is the expensive part) and chained to it in the QP
+    th0, th, T, z, target = (ca.SX.sym(n) for n in ("theta0", "theta", "T", "zN", "target"))
+    th = ca.SX.sym("theta", N)
+    nodes = ca.vertcat(th0, th)
+    h = T / N
+    r = problem.residuals(nodes[:N], ca.diff(nodes) / h, ca.repmat(h, N, 1), z, target)
+    v = ca.vertcat(th, T)
+    cost_res = ca.Function("nmpc_residuals", [th0, th, T, z, target], [r, ca.jacobian(r, v), ca.jacobian(r, z)],
+                           ["theta0", "theta", "T", "zN", "target"], ["r", "dr", "dr_dz"])
+    # IPOPT seed: the same roll-out expanded to SX, exact Hessian (one solve per flight)
+    roll, (pv, th_m, T_m, _, x) = _roll_function(model, N, ns)
+    pvs, tgs = ca.SX.sym("pv", pv.shape[0]), ca.SX.sym("target")
+    zN, vzN = ca.Function("xN", [pv, th_m, T_m], [x[0], x[2]]).expand()(pvs, th, T)
+    dth = ca.diff(ca.vertcat(pvs[3], th))
+    J = problem.cost(ca.vertcat(pvs[3], th)[:N], dth / h, ca.repmat(h, N, 1), zN, tgs)
+    eq = [vzN] + ([zN - tgs] if problem.hard_terminal else [])
+    g = ca.vertcat(*eq, dth - problem.rate_rad_s * h, -dth - problem.rate_rad_s * h)
+    nlp = {"x": v, "p": ca.vertcat(pvs, tgs), "f": J, "g": g}
+    ipopt = ca.nlpsol("nmpc_seed", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                                                 "ipopt.max_iter": 300, "ipopt.tol": 1e-8})
+    return {"residuals": compiled(cost_res), "ipopt": ipopt}
+
+
+def predict_apogee(model: FlightModel, xr, brake_angle_rad, pcorr, iters: int = 8,
+                   settings: MpcSettings = MpcSettings(), t_guess: float | None = None, with_time: bool = False):
+    """Apogee predicted on the reduction at a constant brake angle: Newton on the time to apogee
+    (:func:`~apogee_ctl.numerics.integrators.find_crossing`) over the NMPC's compiled roll-out.
+
+    Parameters
+    ----------
+    model : FlightModel
+    xr : array_like
+        Reduced state ``(z, v_h, v_z)`` [m, m/s, m/s].
+    brake_angle_rad : float
+        Brake angle held [rad].
+    pcorr : array_like
+        :data:`~apogee_ctl.model.reduced.CORRECTED_PARAMS` [-].
+    iters : int
+        Most Newton iterations [-].
+    settings : MpcSettings
+        Grid of the roll-out (``n_intervals``, ``substeps``).
+    t_guess : float, optional
+        First guess of the time to apogee [s]; default from the climb rate and gravity.
+    with_time : bool
+        Also return the time to apogee.
+
+    Returns
+    -------
+    float or tuple
+        Apogee [m], or ``(apogee [m], time to apogee [s])`` with ``with_time``.
+    """
+    roll = _ocp_functions(model, settings.n_intervals, settings.substeps)["roll"]
+    N = settings.n_intervals
+    vz = float(xr[2])
+    if vz <= 0:
+        return (float(xr[0]), 0.0) if with_time else float(xr[0])
+    pv = np.r_[np.asarray(xr, float), brake_angle_rad, np.asarray(pcorr, float)]
+    nodes = np.full(N, brake_angle_rad)
+    g0 = float(model.atmosphere.gravity(0.0))
+    T0 = max(vz / g0 * 0.8, 0.05) if t_guess is None else max(t_guess, 0.05)
+
+    def vz_end(T):
+        _, v, J = (np.array(a).ravel() for a in roll(pv, nodes, T))
+        return float(v[0]), float(J[2 * N + 1])
+
+    T = float(find_crossing(vz_end, 0.05, T_BOUNDS_S[1], guess=T0, rising=False, ftol=0.0, xtol=1e-4,
+                            max_iter=iters))
+    z = float(np.array(roll(pv, nodes, T)[0]).ravel()[0])
+    return (z, T) if with_time else z

@@ -1,0 +1,958 @@
+"""The 6-DoF simulator: the one flight model rolled out with a fixed-step RK4, rail to apogee.
+
+RK4 at ``dt`` (default 0.01 s, the step the pitch mode needs) is compiled to C once and cached;
+the boost uses the full model, the coast the same equations with the motor burnt out, each coast
+step cut into substeps when the model's fastest decaying mode at burnout (the roll rate's) would
+leave RK4's stability region at that step (:func:`coast_substeps`). Rail exit
+and apogee are located inside their step by Newton iteration on a partial RK4 step (the exact
+crossing of the discrete solution, to 1e-9 s), not by the crude grid.
+"""
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+from typing import Callable
+
+import casadi as ca
+import numpy as np
+
+from . import dynamics
+from apogee_ctl.numerics.compiled import PerModel, compiled, native
+from .dynamics import CEILING_AGL_M, FlightModel, normalise_attitude
+from apogee_ctl.errors import ModelError, SolverError
+from apogee_ctl.numerics.integrators import find_crossing, rk4_step, rk4_substeps
+from .tables import open_text
+from .accept import flight_model
+
+__all__ = ["COAST_CHUNK", "BrakeStep", "SCHEDULE_HELP", "BrakeSchedule", "rk4", "Stepper", "stepper", "coast_substeps",
+           "FlightResult", "simulate"]
+
+COAST_CHUNK = 128  #: steps per compiled coast call
+
+
+# ------------------------------------------------------------------------------ brake commands
+@dataclass(frozen=True)
+class BrakeStep:
+    """Brakes to ``angle_deg`` from ``t_on_s`` [s] after ignition, shut before."""
+
+    angle_deg: float
+    t_on_s: float
+
+    def angles(self, t: np.ndarray) -> np.ndarray:
+        """The commanded angle over time.
+
+        Parameters
+        ----------
+        t : array_like
+            Times after ignition [s].
+
+        Returns
+        -------
+        ndarray
+            Brake angle [rad] at ``t``.
+        """
+        return np.where(np.asarray(t) >= self.t_on_s, math.radians(self.angle_deg), 0.0)
+
+    def check(self, model: FlightModel, source="--brake-angle"):
+        """Check the angle against the rocket's brakes.
+
+        Parameters
+        ----------
+        model : FlightModel
+        source : str
+            What to name in the error (a CLI option or a file).
+
+        Raises
+        ------
+        ModelError
+            The angle is outside ``[0, max_angle_deg]`` or the rocket has no brakes.
+        """
+        _check_angles(model, np.array([math.radians(self.angle_deg)]), source, "brake_angle")
+
+
+SCHEDULE_HELP = ("brake schedule CSV, rows t_s, angle_deg (t since ignition, a header line allowed): linear "
+                 "between points, the first angle before the first point, the last held after the last; "
+                 "a time written twice is a step (the second angle from that instant on; of more rows at "
+                 "one time the first and last are kept, counted)")
+"""How a brake schedule is read, for the commands' ``--help``."""
+
+
+@dataclass(frozen=True)
+class BrakeSchedule:
+    """A table of (time since ignition [s], angle [deg]).
+
+    Linear between points; the first angle holds before the first point and the last after the
+    last point. Times are non-decreasing: a time written twice is a step, the second angle applying
+    from that instant on (right-continuous). Read from a file, several rows at one time (a logger
+    writing faster than its clock) keep the first and the last (the step between them), a row
+    repeating the one before is one point; ``notes`` says how many rows that merged.
+    """
+
+    t_s: tuple
+    angle_deg: tuple
+    source: str = "<schedule>"
+    notes: tuple = ()
+
+    @classmethod
+    def from_csv(cls, path) -> "BrakeSchedule":
+        """Read ``t_s, angle_deg`` rows (a header line is allowed).
+
+        Parameters
+        ----------
+        path : str or Path
+            CSV file: time after ignition [s], brake angle [deg].
+
+        Returns
+        -------
+        BrakeSchedule
+
+        Raises
+        ------
+        ModelError
+            Missing file, a row that is not two finite numbers, a time earlier than the one
+            before, or no rows.
+        """
+        path = str(path)
+        if not Path(path).is_file():
+            raise ModelError(path, "file", "brake schedule not found")
+        ts, ang, merged = [], [], 0
+        with open_text(path, "brake schedule CSV") as fh:
+            for n, row in enumerate(csv.reader(fh), start=1):
+                cells = [c.strip() for c in row if c.strip()]
+                if not cells or cells[0].startswith("#"):
+                    continue
+                try:
+                    a, b = (float(c) for c in cells)
+                except ValueError:
+                    if not ts and len(cells) == 2 and n <= 3:
+                        continue
+                    raise ModelError(path, f"line {n}", "expected two numbers: t_s, angle_deg") from None
+                if not (math.isfinite(a) and math.isfinite(b)):
+                    raise ModelError(path, f"line {n}", "expected finite numbers")
+                if ts and a < ts[-1]:
+                    raise ModelError(path, f"line {n}", f"time {a:g} s before {ts[-1]:g} s: expected "
+                                                        "non-decreasing time (a time twice is a step)")
+                if ts and a == ts[-1] and (b == ang[-1] or (len(ts) >= 2 and ts[-2] == a)):
+                    merged += 1          # the same point again, or a third row at one time
+                    if b != ang[-1]:
+                        ang[-1] = b      # the last row at that time is the angle after the step
+                    continue
+                ts.append(a)
+                ang.append(b)
+        if not ts:
+            raise ModelError(path, "file", "no schedule rows")
+        notes = (f"{merged} row(s) at a time already given merged: the first and the last angle at "
+                 "each time kept (a step between them)",) if merged else ()
+        return cls(tuple(ts), tuple(ang), path, notes)
+
+    def to_csv(self, path):
+        """Write ``t_s, angle_deg`` rows.
+
+        Parameters
+        ----------
+        path : str or Path
+            File to write: time after ignition [s], brake angle [deg].
+        """
+        with open(path, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["t_s", "angle_deg"])
+            for a, b in zip(self.t_s, self.angle_deg):
+                w.writerow([f"{a:.6f}", f"{b:.6f}"])
+
+    def angles(self, t: np.ndarray) -> np.ndarray:
+        """The scheduled angle over time (linear between rows, held beyond the ends,
+        right-continuous at a step).
+
+        Parameters
+        ----------
+        t : array_like
+            Times after ignition [s].
+
+        Returns
+        -------
+        ndarray
+            Brake angle [rad] at ``t``.
+        """
+        ts, ang = np.asarray(self.t_s, float), np.asarray(self.angle_deg, float)
+        t = np.asarray(t, dtype=float)
+        if ts.size == 1:
+            return np.radians(np.full(t.shape, ang[0]))
+        i = np.clip(np.searchsorted(ts, t, side="right"), 1, ts.size - 1)
+        t0, t1, a0, a1 = ts[i - 1], ts[i], ang[i - 1], ang[i]
+        w = np.clip(np.where(t1 > t0, (t - t0) / np.where(t1 > t0, t1 - t0, 1.0), 1.0), 0.0, 1.0)
+        return np.radians(a0 + w * (a1 - a0))
+
+    def check(self, model: FlightModel, source=None):
+        """Check every angle against the rocket's brakes.
+
+        Parameters
+        ----------
+        model : FlightModel
+        source : str, optional
+            What to name in the error; default the schedule's file.
+
+        Raises
+        ------
+        ModelError
+            An angle outside ``[0, max_angle_deg]`` or a rocket without brakes.
+        """
+        _check_angles(model, np.radians(self.angle_deg), source or self.source, "angle_deg")
+
+    def boost_warning(self, model: FlightModel, p=None) -> str | None:
+        """A warning when the schedule opens the brakes during the boost (before burnout, or
+        while the closed-loop Mach lockout would still hold them shut), else None.
+
+        A deployment log converted naively (its clock since power-on or since liftoff taken as
+        time since ignition, or the command logged while the lockout held the brakes) shows up here.
+
+        Parameters
+        ----------
+        model : FlightModel
+            The rocket (its burn time and Mach lockout).
+        p : array_like, optional
+            Model parameters [SI units of ``model.param_names``]; nominal when omitted.
+
+        Returns
+        -------
+        str or None
+            The warning, None when the brakes stay shut through the boost.
+        """
+        t_b = model.motor.burn_time_s
+        ts = np.asarray(self.t_s, float)
+        grid = np.union1d(ts[ts < t_b], np.linspace(0.0, t_b, 201)[:-1])
+        a = np.degrees(self.angles(grid))
+        open_ = a > 0.5
+        if not open_.any():
+            return None
+        t0 = float(grid[open_][0])
+        return (f"{self.source}: the brakes are open ({float(a[open_][0]):.3g} deg) at {t0:.3g} s after ignition, "
+                f"before burnout at {t_b:.3g} s: is the schedule's time since ignition (not since power-on "
+                "or liftoff), and was the boost lockout applied?")
+
+
+def _check_angles(model: FlightModel, angles, source, where):
+    if model.cfg.air_brakes is None:
+        if np.any(np.asarray(angles) != 0):
+            raise ModelError(source, where, f"the rocket in {model.cfg.source} has no [air_brakes]")
+        return
+    hi = model.brake_angle_max_rad
+    bad = (np.asarray(angles) < 0) | (np.asarray(angles) > hi + 1e-12)
+    if np.any(bad):
+        v = math.degrees(float(np.asarray(angles)[bad][0]))
+        raise ModelError(source, where, f"brake angle {v:.3f} deg outside [0, {math.degrees(hi):.3f}] deg")
+
+
+# ------------------------------------------------------------------------------ integrator
+def rk4(f: ca.Function, nx: int, nu: int, npar: int, h, normalize_quat=True) -> tuple:
+    """One RK4 step of ``f(t, x, u, p)`` of size ``h`` as symbols and expression
+    (:func:`apogee_ctl.numerics.integrators.rk4_step`).
+
+    Parameters
+    ----------
+    f : casadi.Function
+        ``f(t, x, u, p) -> dx/dt``.
+    nx, nu, npar : int
+        Sizes of the state, input and parameter vectors [-].
+    h : float or casadi.SX
+        Step size [s].
+    normalize_quat : bool
+        Project the quaternion (states 6-9) back to unit norm
+        (:func:`apogee_ctl.model.dynamics.normalise_attitude`); False for a model without one.
+
+    Returns
+    -------
+    tuple
+        ``(x, t, u, p, x_next)``: the SX symbols and the state after ``h``.
+    """
+    x, t, u, p = ca.SX.sym("x", nx), ca.SX.sym("t"), ca.SX.sym("u", nu), ca.SX.sym("p", npar)
+    xn = rk4_step(lambda tt, xx, uu: f(tt, xx, uu, p), x, h, t=t, u=u,
+                  projection=normalise_attitude if normalize_quat else None)
+    return x, t, u, p, xn
+
+
+@dataclass
+class Stepper:
+    """Compiled RK4 functions of one model at one step size (built once; :func:`stepper` keeps
+    one per model and step size).
+
+    Attributes
+    ----------
+    model : FlightModel
+    dt : float
+        Nominal boost step [s] (the burn is cut into equal steps ending at burnout).
+    compile : bool
+        Compile the steps to C (:func:`apogee_ctl.numerics.compiled.compiled`).
+    dt_coast : float or None
+        Coast step [s]; None: ``dt``.
+    coast_substeps : int
+        Equal RK4 substeps in each coast step (the output grid stays at ``dt_coast``): more than
+        one when a decaying mode is too fast for the coast step (:func:`coast_substeps`).
+    """
+
+    model: FlightModel
+    dt: float
+    compile: bool = True
+    dt_coast: float | None = None  #: coast step [s]; None = ``dt``
+    coast_substeps: int = 1
+    boost_s: float | None = None   #: the full model's span from ignition [s]; None = the burn time
+    _cache: dict = field(default_factory=dict)
+
+    @property
+    def t_boost(self) -> float:
+        """Time the full model hands over to the coast model [s] (the burn time, or longer for a
+        motor whose burn is stretched)."""
+        return self.model.motor.burn_time_s if self.boost_s is None else self.boost_s
+
+    @property
+    def h_coast(self) -> float:
+        """The coast step actually used [s]."""
+        return self.dt if self.dt_coast is None else self.dt_coast
+
+    @property
+    def n_boost(self) -> int:
+        """Boost steps: the burn is cut into equal steps ending exactly at burnout."""
+        return int(math.ceil(self.t_boost / self.dt - 1e-9))
+
+    @property
+    def dt_boost(self) -> float:
+        """Boost step [s] (<= ``dt``), so that no step straddles the thrust cut-off."""
+        return self.t_boost / self.n_boost
+
+    def time(self, k):
+        """Time of a step index.
+
+        Parameters
+        ----------
+        k : int or array_like
+            Step index [-] (0 = ignition).
+
+        Returns
+        -------
+        float or ndarray
+            Time after ignition [s].
+        """
+        tb = self.t_boost
+        if isinstance(k, (int, np.integer)):  # the closed loop asks once per step: skip numpy
+            nb = self.n_boost
+            return k * (tb / nb) if k <= nb else tb + (k - nb) * self.h_coast
+        k = np.asarray(k)
+        return np.where(k <= self.n_boost, k * self.dt_boost, tb + (k - self.n_boost) * self.h_coast)
+
+    def _fn(self, key, build):
+        if key not in self._cache:
+            fn = build()
+            self._cache[key] = compiled(fn) if self.compile else fn
+        return self._cache[key]
+
+    def _substeps(self, coast: bool) -> int:
+        return self.coast_substeps if coast else 1
+
+    def _symbols(self, coast: bool):
+        m = self.model
+        f = m.f_coast if coast else m.f
+        x, t, u, p = ca.SX.sym("x", m.nx), ca.SX.sym("t"), ca.SX.sym("u", m.nu), ca.SX.sym("p", m.np_)
+        return (lambda tt, xx, uu: f(tt, xx, uu, p)), x, t, u, p
+
+    def step(self, coast: bool) -> ca.Function:
+        """``step(x, t [s], u, p) -> x_next``: one RK4 step of the boost or the coast model.
+
+        Parameters
+        ----------
+        coast : bool
+            The coast model (motor burnt out) and the coast step.
+
+        Returns
+        -------
+        casadi.Function
+        """
+        def build():
+            rhs, x, t, u, p = self._symbols(coast)
+            h = self.h_coast if coast else self.dt_boost
+            xn = rk4_step(rhs, x, h, t=t, u=u, substeps=self._substeps(coast), projection=normalise_attitude)
+            return ca.Function("rk4_coast" if coast else "rk4_boost", [x, t, u, p], [ca.cse(xn)])
+        return self._fn(("step", coast), build)
+
+    def native(self, coast: bool):
+        """The compiled step as a :class:`~apogee_ctl.numerics.compiled.NativeCall`.
+
+        Parameters
+        ----------
+        coast : bool
+            The coast step (else the boost step).
+
+        Returns
+        -------
+        NativeCall or None
+            None when not compiled.
+        """
+        key = ("native", coast)
+        if key not in self._cache:
+            self._cache[key] = native(self.step(coast)) if self.compile else None
+        return self._cache[key]
+
+    def step_ramp(self, coast: bool) -> ca.Function:
+        """``step(x, t [s], u0, u1, p) -> x_next``: one RK4 step with the input linear from ``u0``
+        to ``u1`` across the step (exact for a piecewise-linear schedule between its knots).
+
+        Parameters
+        ----------
+        coast : bool
+            The coast model and step (else the boost's).
+
+        Returns
+        -------
+        casadi.Function
+        """
+        def build():
+            rhs, x, t, u0, p = self._symbols(coast)
+            u1 = ca.SX.sym("u1", self.model.nu)
+            h = self.h_coast if coast else self.dt_boost
+            xn = rk4_step(rhs, x, h, t=t, u=u0, u_end=u1, substeps=self._substeps(coast), projection=normalise_attitude)
+            return ca.Function("rk4r_coast" if coast else "rk4r_boost", [x, t, u0, u1, p], [ca.cse(xn)])
+        return self._fn(("ramp", coast), build)
+
+    def chunk_ramp(self, coast: bool, n: int) -> ca.Function:
+        """``n`` ramp steps: ``(x0, t_row [s], U0, U1, p) -> X[nx x n]``.
+
+        Parameters
+        ----------
+        coast : bool
+            The coast model and step.
+        n : int
+            Steps [-].
+
+        Returns
+        -------
+        casadi.Function
+        """
+        key = ("chunk_ramp", coast, n)
+        if key not in self._cache:
+            s = self.step_ramp(coast)
+            self._cache[key] = s.mapaccum(f"{s.name()}_x{n}", n)
+        return self._cache[key]
+
+    def chunk(self, coast: bool, n: int) -> ca.Function:
+        """``n`` steps: ``chunk(x0, t_row[1 x n] [s], u[nu x n], p) -> X[nx x n]``.
+
+        Parameters
+        ----------
+        coast : bool
+            The coast model and step.
+        n : int
+            Steps [-].
+
+        Returns
+        -------
+        casadi.Function
+        """
+        if n == 1:  # same signature as one step: skip the mapaccum wrapper (a 100 Hz loop)
+            return self.step(coast)
+        key = ("chunk", coast, n)
+        if key not in self._cache:
+            s = self.step(coast)
+            self._cache[key] = s.mapaccum(f"{s.name()}_x{n}", n)  # the loop calls the compiled step
+        return self._cache[key]
+
+    def partial_native(self, substeps: int = 1):
+        """:meth:`partial` as a :class:`~apogee_ctl.numerics.compiled.NativeCall`.
+
+        Parameters
+        ----------
+        substeps : int
+            Equal RK4 substeps of the partial step [-].
+
+        Returns
+        -------
+        NativeCall or None
+            None when not compiled.
+        """
+        key = ("partial_native", substeps)
+        if key not in self._cache:
+            self._cache[key] = native(self.partial(substeps)) if self.compile else None
+        return self._cache[key]
+
+    def partial(self, substeps: int = 1) -> ca.Function:
+        """``partial(x, t [s], u, p, tau [s]) -> (x_tau, dx_tau/dtau)``: one RK4 step of the boost
+        model (valid in the coast too) of size ``tau``, for events inside a step.
+
+        Parameters
+        ----------
+        substeps : int
+            Equal RK4 substeps of the partial step [-] (the coast's, to follow its discrete solution).
+
+        Returns
+        -------
+        casadi.Function
+        """
+        def build():
+            rhs, x, t, u, p = self._symbols(False)
+            tau = ca.SX.sym("tau")
+            xn = rk4_step(rhs, x, tau, t=t, u=u, substeps=substeps, projection=normalise_attitude)
+            return ca.Function("rk4_partial", [x, t, u, p, tau], [xn, ca.jacobian(xn, tau)])
+        return self._fn(("partial", substeps), build)
+
+    def crossing(self, x, t, u, p, value, target=0.0, lo=0.0):
+        """The sub-step ``tau`` in ``(lo, step]`` where ``value(x_tau) == target``
+        (:func:`~apogee_ctl.numerics.integrators.find_crossing`, Newton on the partial RK4 step).
+
+        Parameters
+        ----------
+        x : ndarray
+            State at the start of the step (13,) [state units].
+        t : float
+            Time at the start of the step [s].
+        u, p : ndarray
+            Input held over the step [rad, rad/s] and model parameters [SI units of ``model.param_names``].
+        value : callable
+            ``value(x_tau, dx_tau/dtau) -> (g, dg/dtau)``, rising through ``target`` in the step.
+        target : float
+            Value to cross [unit of ``g``].
+        lo : float
+            Lower end of the bracket [s].
+
+        Returns
+        -------
+        tuple
+            ``(tau [s], x_tau (13,))``.
+        """
+        coast = t >= self.model.motor.burn_time_s - 1e-12
+        fast = self.partial_native(self._substeps(coast))
+        if fast is not None:
+            part = fast.all
+        else:
+            f = self.partial(self._substeps(coast))
+
+            def part(*args):
+                return [np.asarray(v.full()).ravel() for v in f(*args)]
+
+        def g(tau):
+            xt, dx = part(x, t, u, p, tau)
+            v, dv = value(xt, dx)
+            return v - target, dv
+
+        hi = self.h_coast if coast else self.dt_boost
+        tau = find_crossing(g, lo, hi, max_iter=40)
+        xt, _ = part(x, t, u, p, tau)
+        return float(tau), np.asarray(xt, dtype=float).ravel()
+
+
+_STEPPERS = PerModel("simulate.stepper")
+
+
+def stepper(model: FlightModel, dt: float = 0.01, compile: bool = True,
+            dt_coast: float | None = None, coast_substeps: int = 1, boost_s: float | None = None) -> Stepper:
+    """The :class:`Stepper` of ``model`` at ``dt`` (and ``dt_coast`` after burnout; the full model
+    up to ``boost_s`` when given), built once per model and kept by this module
+    (:class:`apogee_ctl.numerics.compiled.PerModel`).
+
+    Parameters
+    ----------
+    model : FlightModel
+    dt : float
+        Boost step [s].
+    compile : bool
+        Compile the steps to C.
+    dt_coast : float or None
+        Coast step [s]; None: ``dt``.
+    coast_substeps : int
+        RK4 substeps in each coast step (:func:`coast_substeps`).
+    boost_s : float or None
+        End of the full model's span [s since ignition]; None: burnout.
+
+    Returns
+    -------
+    Stepper
+    """
+    key = (dt, compile, dt_coast, coast_substeps) + (() if boost_s is None else (boost_s,))
+    return _STEPPERS.get(model, key, lambda: Stepper(model, dt, compile, dt_coast, coast_substeps, boost_s))
+
+
+_COAST_JACOBIANS = PerModel("simulate.coast_jacobian")
+
+
+def coast_substeps(model: FlightModel, x, t: float, u, p, h: float) -> int:
+    """RK4 substeps a coast step ``h`` needs at state ``x`` (:func:`~apogee_ctl.numerics.integrators.rk4_substeps`
+    on the eigenvalues of the coast model's Jacobian d f / d x, ``ca.jacobian`` of the model).
+
+    The fastest mode is the roll rate's: the fins' roll damping over the roll inertia,
+    ``(rho/2) v N (2 pi / beta) sum(c xi dxi) / I_xx`` (eqs. 22-24), ~115 1/s at burnout on a
+    slender 158 mm rocket at Mach 1.07, where 0.04 s steps amplify round-off 3.5x per step.
+    It is largest at burnout (speed and density fall through the coast), where this is asked.
+
+    Parameters
+    ----------
+    model : FlightModel
+    x : ndarray
+        State (13,) [state units].
+    t : float
+        Time [s].
+    u, p : ndarray
+        Input [rad, rad/s] and model parameters [SI units of ``model.param_names``].
+    h : float
+        Coast step [s].
+
+    Returns
+    -------
+    int
+        Substeps [-], 1 when the step is stable as it is.
+    """
+    def build():
+        xs, ts, us, ps = ca.SX.sym("x", model.nx), ca.SX.sym("t"), ca.SX.sym("u", model.nu), ca.SX.sym("p", model.np_)
+        return ca.Function("coast_jacobian", [ts, xs, us, ps], [ca.jacobian(model.f_coast(ts, xs, us, ps), xs)])
+    jac = _COAST_JACOBIANS.get(model, "jacobian", build)
+    a = np.array(jac(t, x, u, p))
+    if not np.all(np.isfinite(a)):
+        return 1   # a state already non-finite is reported by the caller
+    return rk4_substeps(np.linalg.eigvals(a), h)
+
+
+def boost_span(model: FlightModel, p) -> float | None:
+    """The full model's span for parameters ``p`` [s]: None (the burn time) unless the motor's
+    burn is stretched beyond it (``burn_time_scale``, ``motor_temp_delta``), then the longest
+    stretch the model allows.
+
+    Raises
+    ------
+    ModelError
+        When the stretch is not positive or beyond :data:`~apogee_ctl.model.dynamics.BURN_STRETCH_MAX`,
+        or turbulence is asked of a model built without its gust field.
+    """
+    from .dynamics import BURN_RATE_TEMP_SENSITIVITY, BURN_STRETCH_MAX
+    i = model.param_names.index
+    if not model.gusts and float(p[i("turbulence")]) != 0.0:
+        raise ModelError("parameters", "turbulence", "this flight model has no gust field: build it with "
+                         "FlightModel.from_config(cfg, gusts=True) to fly turbulence")
+    s = float(p[i("burn_time_scale")]) * math.exp(-BURN_RATE_TEMP_SENSITIVITY * float(p[i("motor_temp_delta")]))
+    if not 0.0 < s <= BURN_STRETCH_MAX:
+        raise ModelError("parameters", "burn_time_scale",
+                         f"a burn stretched by {s:.3f} is outside (0, {BURN_STRETCH_MAX}] (burn time scale and motor temperature)")
+    return None if s <= 1.0 else model.motor.burn_time_s * BURN_STRETCH_MAX
+
+
+# ------------------------------------------------------------------------------ result
+@dataclass(frozen=True)
+class FlightResult:
+    """One simulated flight: samples of time, state, input and outputs, and its key events."""
+
+    model: FlightModel
+    p: np.ndarray
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    t_rail_exit_s: float
+    v_rail_exit_mps: float
+    t_apogee_s: float
+    apogee_agl_m: float
+    controller_calls: int = 0
+
+    @cached_property
+    def y(self) -> np.ndarray:
+        """Outputs (:data:`~apogee_ctl.model.dynamics.OUTPUTS`) at every sample, computed on first use
+        from the model's output function."""
+        n = len(self.t)
+        return np.array(self.model.y.map(n)(self.t[None, :], self.x.T, self.u.T, self.p)).T
+
+    def series(self, name: str) -> np.ndarray:
+        """A state or output by name, over the samples.
+
+        Parameters
+        ----------
+        name : str
+            A state (:data:`~apogee_ctl.model.dynamics.STATES`), an output
+            (:data:`~apogee_ctl.model.dynamics.OUTPUTS`) or ``"t"``.
+
+        Returns
+        -------
+        ndarray
+            Its samples [the unit of its :class:`~apogee_ctl.model.dynamics.Signal`].
+
+        Raises
+        ------
+        KeyError
+            Unknown name.
+        """
+        if name in self.model.state_names:
+            return self.x[:, self.model.index(name)]
+        if name in self.model.output_names:
+            return self.y[:, self.model.out_index(name)]
+        if name == "t":
+            return self.t
+        raise KeyError(f"no series {name!r}")
+
+    def summary(self) -> dict:
+        """The figures a team reads first.
+
+        Returns
+        -------
+        dict
+            Name -> value; each name carries its unit (``apogee_agl_m`` [m], ``t_apogee_s`` [s],
+            ``v_max_mps`` [m/s], ``static_margin_cal_liftoff`` [cal] ...).
+        """
+        m = self.model
+        tb = m.motor.burn_time_s
+        mach_exit = self.v_rail_exit_mps / float(m.atmosphere.speed_of_sound(0.0))
+        sm0 = [float(v) for v in m.stability(0.0, 1e-4, mach_exit, self.p)[:2]]
+        mach_b = float(np.interp(tb, self.t, self.series("mach")))
+        smb = [float(v) for v in m.stability(tb, 1e-4, mach_b, self.p)[:2]]
+        sm_mach0 = [float(m.stability(t, 1e-4, 0.0, self.p)[0]) for t in (0.0, tb)]
+        off = self.t > self.t_rail_exit_s
+        speed = np.hypot(np.hypot(self.series("vx"), self.series("vy")), self.series("vz"))
+        return {
+            "rocket": m.cfg.name,
+            "apogee_agl_m": self.apogee_agl_m,
+            "t_apogee_s": self.t_apogee_s,
+            "v_max_mps": float(speed.max()),
+            "mach_max": float(self.series("mach").max()),
+            "accel_max_mps2": float(self.series("accel_axial").max()),
+            "v_rail_exit_mps": self.v_rail_exit_mps,
+            "t_rail_exit_s": self.t_rail_exit_s,
+            "t_burnout_s": tb,
+            "static_margin_cal_liftoff": sm0[0],
+            "static_margin_cal_liftoff_no_body_lift": sm0[1],
+            "static_margin_cal_burnout": smb[0],
+            "static_margin_cal_liftoff_mach0": sm_mach0[0],   # RocketPy's / OpenRocket's convention
+            "static_margin_cal_burnout_mach0": sm_mach0[1],
+            "alpha_max_deg": float(np.degrees(self.series("alpha")[off].max())) if off.any() else 0.0,
+            "apogee_east_m": float(self.x[-1, 0]),
+            "apogee_north_m": float(self.x[-1, 1]),
+            "liftoff_mass_kg": float(self.series("mass")[0]),
+        }
+
+    def to_csv(self, path):
+        """Write every sample: time, states and outputs, units in the header.
+
+        Parameters
+        ----------
+        path : str or Path
+            File to write.
+        """
+        m = self.model
+        head = ["t [s]"] + [f"{s} [{u}]" for s, u in zip(m.state_names, _units("STATES"))] + \
+               [f"{s} [{u}]" for s, u in zip(m.output_names, _units("OUTPUTS"))]
+        with open(path, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(head)
+            for i in range(len(self.t)):
+                w.writerow([f"{self.t[i]:.6f}"] + [f"{v:.9g}" for v in self.x[i]] + [f"{v:.9g}" for v in self.y[i]])
+
+    def plot(self, folder):
+        """Write the standard flight plots (see :mod:`apogee_ctl.plotting`).
+
+        Parameters
+        ----------
+        folder : str or Path
+            Where the figures go.
+
+        Returns
+        -------
+        list
+            The files written.
+        """
+        from apogee_ctl.plotting import plot_flight
+        return plot_flight(self, folder)
+
+
+def _units(which):
+    return [s.unit for s in getattr(dynamics, which)]
+
+
+# ------------------------------------------------------------------------------ simulate
+BrakeCommand = BrakeStep | BrakeSchedule | Callable | None
+
+
+def simulate(model: FlightModel, p=None, brake: BrakeCommand = None, dt: float = 0.01,
+             t_max: float = 300.0, control_rate_hz: float = 100.0, compile: bool = True,
+             aileron: Callable | None = None, dt_coast: float | None = 0.04) -> FlightResult:
+    """Fly ``model`` from the pad to apogee.
+
+    Parameters
+    ----------
+    model : FlightModel
+    p : array_like, optional
+        Model parameters (``model.params(...)``) [SI units of ``model.param_names``]; nominal when omitted.
+    brake : BrakeStep, BrakeSchedule or callable, optional
+        Brake command. A callable ``brake(t, x) -> angle [rad]`` is called at
+        ``control_rate_hz`` and held between calls (a flight computer).
+    dt : float
+        RK4 step of the boost [s] (the burn is cut into equal steps ending at burnout).
+    dt_coast : float or None
+        RK4 step after burnout [s] (None: ``dt``). The coast is smooth: 0.04 s gives the apogee of
+        0.01 s to 1 mm on RORO1 and Calisto (tests/test_simulate.py). A mode too fast for the step
+        (the roll rate of a light, fast rocket: ~-115 1/s at burnout on the imported RORO1-class
+        design past Mach 1) is kept stable by substeps chosen at burnout (:func:`coast_substeps`);
+        the output grid stays at ``dt_coast``. With a callable command the
+        step divides the control period (e.g. 0.025 s at 20 Hz, 0.01 s at 100 Hz). A brake
+        schedule enters each step as a linear ramp between its values at the step's ends when
+        ``dt_coast`` is given (held at the step's start value otherwise).
+    t_max : float
+        Give up (an error, not a result) when no apogee is reached by then [s].
+    control_rate_hz : float
+        Rate of a callable brake or aileron command [Hz].
+    compile : bool
+        Use the compiled (cached) RK4 functions.
+    aileron : callable, optional
+        ``aileron(t, x) -> deflection [rad]``, called like a callable brake.
+
+    Returns
+    -------
+    FlightResult
+    """
+    model = flight_model(model)
+    p = model.p_default if p is None else np.asarray(p, dtype=float)
+    table = isinstance(brake, (BrakeStep, BrakeSchedule))
+    if table:
+        brake.check(model)
+    closed = (brake is not None and not table) or aileron is not None
+    if closed:
+        period = 1.0 / control_rate_hz
+        h = dt if dt_coast is None else dt_coast
+        dt_coast = period / max(1, math.ceil(period / h - 1e-9))
+    span = boost_span(model, p)
+    st = boost = stepper(model, dt, compile, dt_coast, boost_s=span)
+    n_boost = st.n_boost
+    iz, ivz = model.index("z"), model.index("vz")
+    g0 = float(model.atmosphere.gravity(0.0))
+    per = max(1, int(round(1.0 / (control_rate_hz * st.h_coast)))) if closed else 0
+    x = model.x0(p)
+    t_parts, x_parts, u_parts = [np.zeros(1)], [x[None, :]], []
+    k, next_call, calls = 0, 0, 0
+    u_hold = np.zeros(model.nu)
+    apogee = None
+    while apogee is None:
+        if st.time(k) > t_max:
+            raise SolverError(f"no apogee within t_max = {t_max} s (rocket {model.cfg.name})")
+        coast = k >= n_boost
+        if k == n_boost:   # burnout: the coast step is kept stable on the fastest mode (the roll rate's)
+            u_b = u_hold if closed else np.r_[brake.angles(np.array([st.time(k)])) if brake is not None else [0.0],
+                                              np.zeros(model.nu - 1)]
+            subs = coast_substeps(model, x, float(st.time(k)), u_b, p, st.h_coast)
+            if subs > 1:
+                st = stepper(model, dt, compile, dt_coast, subs, boost_s=span)
+        if closed:
+            if k == next_call:
+                u_hold = _command(model, brake, aileron, float(st.time(k)), x)
+                calls += 1
+                next_call += per
+            n = next_call - k if coast else min(next_call, n_boost) - k
+        else:
+            # coast: aim just short of the drag-free time to apogee, so one or two calls do
+            # (a power of two: each chunk length is a compiled function, so keep their number small)
+            n = n_boost - k if not coast else 1 << (max(16, int(0.9 * max(x[ivz], 0.0) / g0 / st.h_coast)).bit_length() - 1)
+        if closed and n == 1 and st.native(coast) is not None:   # one step: skip CasADi's call overhead
+            trow = np.array([st.time(k)])
+            U = u_hold[:, None].copy()
+            X = st.native(coast)(x, trow[0], u_hold, p)[None, :]
+        elif closed:
+            trow = st.time(k + np.arange(n))
+            U = np.repeat(u_hold[:, None], n, axis=1)
+            X = st.chunk(coast, n)(x, trow, U, p).full().T      # X[i] at t = trow[i] + h
+        else:
+            trow = st.time(k + np.arange(n))
+            U = np.zeros((model.nu, n))
+            if brake is not None:
+                U[0] = brake.angles(trow)
+            if brake is not None and dt_coast is not None:
+                U1 = np.zeros((model.nu, n))
+                U1[0] = brake.angles(st.time(k + 1 + np.arange(n)))
+                X = st.chunk_ramp(coast, n)(x, trow, U, U1, p).full().T
+            else:
+                X = st.chunk(coast, n)(x, trow, U, p).full().T
+        # only the steps up to apogee count: a chunk may run on past it (into the fall)
+        n_fin = int(np.argmin(np.isfinite(X).all(axis=1))) if not np.all(np.isfinite(X)) else len(X)
+        down = np.nonzero((X[:n_fin, ivz] <= 0) & (X[:n_fin, iz] > 0.5))[0]
+        if n_fin < len(X) and not len(down):
+            raise SolverError(f"the state became non-finite near t = {float(trow[n_fin]):.2f} s (rocket {model.cfg.name})"
+                              + _divergence_hint(model, p, trow, X, U, n_fin, x))
+        if X[: down[0] if len(down) else len(X), iz].max(initial=-np.inf) > CEILING_AGL_M:
+            raise SolverError(f"the flight leaves the model's atmosphere ({CEILING_AGL_M:.0f} m above the pad)")
+        if len(down):
+            j = down[0]
+            xa = x if j == 0 else X[j - 1]
+            tau, xap = st.crossing(xa, trow[j], U[:, j], p, lambda xx, dx: (-xx[ivz], -dx[ivz]))
+            apogee = (trow[j] + tau, xap)
+            X, trow, U = X[:j], trow[:j], U[:, :j]
+        elif k > n_boost and X[-1, iz] < 0.5:
+            raise SolverError(f"the rocket {model.cfg.name} does not leave the pad: "
+                              + _pad_reason(model, p, np.concatenate(t_parts[1:] + [trow]), np.vstack(x_parts[1:] + [X]),
+                                            np.hstack([u.T for u in u_parts] + [U])))
+        t_parts.append(st.time(k + 1 + np.arange(len(trow))))
+        x_parts.append(X)
+        u_parts.append(U.T)
+        k += n
+        x = X[-1] if len(X) else x
+    t_ap, x_ap = apogee
+    T = np.concatenate(t_parts + [[t_ap]])
+    Xa = np.vstack(x_parts + [x_ap[None, :]])
+    Ua = np.vstack(u_parts)
+    Ua = np.vstack([Ua, Ua[-1:], Ua[-1:]])[: len(T)]
+    t_ex, v_ex = _rail_exit(model, boost, T, Xa, Ua, p)
+    return FlightResult(model, p, T, Xa, Ua, t_ex, v_ex, float(t_ap), float(x_ap[iz]), calls)
+
+
+def _divergence_hint(model, p, trow, X, U, n_fin, x_prev) -> str:
+    """Why a flight diverged, in the rocket's terms: the largest angle of attack before it and the
+    static margin there (a tumbling rocket leaves the aerodynamic model's range, a few degrees)."""
+    try:
+        xs = np.vstack([x_prev[None, :], X[:n_fin]])
+        ts = np.r_[trow[0], trow[:n_fin] + (trow[1] - trow[0] if len(trow) > 1 else 0.0)]
+        us = np.hstack([U[:, :1], U[:, :n_fin]])
+        Y = np.array(model.y.map(len(ts))(ts[None, :], xs.T, us, p)).T
+        a = np.degrees(Y[:, model.out_index("alpha")])
+        i = int(np.nanargmax(a))
+        sm = float(model.stability(float(ts[i]), 1e-4, float(Y[i, model.out_index("mach")]), p)[0])
+        return (f": angle of attack reached {a[i]:.0f} deg at t = {ts[i]:.2f} s with a static margin of "
+                f"{sm:.2f} cal (the rocket tumbles; the aerodynamic model is valid to about 10 deg)")
+    except Exception:  # the hint must never hide the error itself
+        return ""
+
+
+def _pad_reason(model, p, ts, X, U) -> str:
+    """Why a rocket stayed on the pad, from its own forces over the burn: the thrust against the
+    weight, and against the drag (a wind or a drag that holds it down)."""
+    try:
+        Y = np.array(model.y.map(len(ts))(ts[None, :], X.T, U, p)).T
+        thrust, drag = Y[:, model.out_index("thrust")], Y[:, model.out_index("drag_force")]
+        weight = Y[:, model.out_index("mass")] * float(model.atmosphere.gravity(0.0))
+        i = int(np.argmax(thrust))
+        if thrust[i] < weight[i]:
+            return f"peak thrust {thrust[i]:.0f} N against a weight of {weight[i]:.0f} N"
+        return (f"at the peak thrust {thrust[i]:.0f} N (t = {ts[i]:.2f} s) the drag is {drag[i]:.3g} N "
+                f"and the weight {weight[i]:.0f} N")
+    except Exception:  # the reason must never hide the error itself
+        return "thrust below weight and drag"
+
+
+def _command(model, brake, aileron, t, x):
+    u = np.zeros(model.nu)
+    if brake is not None:
+        if isinstance(brake, (BrakeStep, BrakeSchedule)):
+            u[0] = float(brake.angles(np.array([t]))[0])
+        else:
+            u[0] = float(brake(t, x))
+            if not (0.0 <= u[0] <= model.brake_angle_max_rad + 1e-12) or model.cfg.air_brakes is None:
+                raise ModelError("brake controller", f"t = {t:.3f} s",
+                                 f"commanded {math.degrees(u[0]):.3f} deg outside [0, {math.degrees(model.brake_angle_max_rad):.3f}] deg")
+    if aileron is not None:
+        u[1] = float(aileron(t, x))
+        if abs(u[1]) > model.aileron_max + 1e-12 or model.cfg.ailerons is None:
+            raise ModelError("aileron controller", f"t = {t:.3f} s",
+                             f"commanded {math.degrees(u[1]):.3f} deg outside +-{math.degrees(model.aileron_max):.3f} deg")
+    return u
+
+
+def _rail_exit(model, st, T, X, U, p):
+    # the rail is the body axis on the pad; travel along it is linear in the position
+    e = np.array(ca.DM(model.x0_fn(p))[6:10]).ravel()
+    w, v = e[0], e[1:]
+    e_rail = np.array([1 - 2 * (v[1] ** 2 + v[2] ** 2), 2 * (v[0] * v[1] + w * v[2]), 2 * (v[0] * v[2] - w * v[1])])
+    travel = X[:, 0:3] @ e_rail
+    j = int(np.argmax(travel >= model.rail_length))
+    if travel[j] < model.rail_length:
+        raise SolverError("the rocket never leaves the rail")
+    i = j - 1
+    tau, xe = st.crossing(X[i], T[i], U[i], p, lambda xx, dx: (xx[0:3] @ e_rail, dx[0:3] @ e_rail),
+                          target=model.rail_length)
+    return float(T[i] + tau), float(np.linalg.norm(xe[3:6]))

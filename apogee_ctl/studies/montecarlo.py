@@ -1,0 +1,232 @@
+"""Monte Carlo flights (seed section 4.5): dispersed parameters, many flights, apogee statistics.
+
+All samples are drawn up front from the seed (:func:`~apogee_ctl.model.dispersion.draw_samples`), and
+each flight is deterministic, so the results do not depend on the number of workers or on where
+the flights run: in this process (``workers=1``), on local processes (default, one model built
+per worker) or on a Dask cluster (``scheduler="tcp://HOST:PORT"`` or a ``distributed.Client``).
+"""
+from __future__ import annotations
+
+import csv
+import math
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+from tqdm import tqdm
+
+from apogee_ctl.model.accept import rocket_config
+from apogee_ctl.model.dispersion import Dispersion, draw_samples, study_dispersion
+from apogee_ctl.model.dynamics import FlightModel
+from apogee_ctl.errors import ModelError, SolverError
+from .runner import StudyRunner, remember_model, worker_model
+from apogee_ctl.model.simulate import BrakeSchedule, BrakeStep, simulate
+
+__all__ = ["OUTPUT_COLUMNS", "PERCENTILES", "MonteCarloResult", "run_montecarlo"]
+
+#: Per-flight outputs, in table order.
+OUTPUT_COLUMNS = ("apogee_agl_m", "t_apogee_s", "apogee_east_m", "apogee_north_m", "v_rail_exit_mps", "v_max_mps")
+PERCENTILES = (1, 5, 25, 50, 75, 95, 99)
+
+
+@dataclass(frozen=True)
+class MonteCarloResult:
+    """The flights of one Monte Carlo study.
+
+    ``values`` holds the drawn quantities (each in its own unit, see
+    :data:`~apogee_ctl.model.dispersion.QUANTITIES`), ``P`` the model parameter matrix
+    (``runs x n_params``), ``out`` the per-flight outputs (:data:`OUTPUT_COLUMNS`, NaN where the
+    flight failed) and ``errors`` the failure message per flight ("" when it flew).
+    """
+
+    rocket: str
+    seed: int
+    runs: int
+    dispersion: Dispersion
+    values: dict
+    P: np.ndarray
+    out: np.ndarray
+    errors: tuple
+    wall_s: float
+    where: str
+
+    def column(self, name: str) -> np.ndarray:
+        """An output or a drawn quantity by name."""
+        if name in OUTPUT_COLUMNS:
+            return self.out[:, OUTPUT_COLUMNS.index(name)]
+        return self.values[name]
+
+    @property
+    def ok(self) -> np.ndarray:
+        """Mask of the flights that reached apogee."""
+        return np.array([e == "" for e in self.errors], dtype=bool)
+
+    def stats(self) -> dict:
+        """Apogee statistics over the flights that reached apogee [m, s]."""
+        ok = self.ok
+        a = self.column("apogee_agl_m")[ok]
+        drift = np.hypot(self.column("apogee_east_m"), self.column("apogee_north_m"))[ok]
+        ta = self.column("t_apogee_s")[ok]
+        s = {"runs": self.runs, "failed": int((~ok).sum()), "seed": self.seed}
+        if len(a) == 0:
+            return s
+        s.update({
+            "apogee_mean_m": float(a.mean()),
+            "apogee_std_m": float(a.std(ddof=1)) if len(a) > 1 else 0.0,
+            "apogee_min_m": float(a.min()),
+            "apogee_max_m": float(a.max()),
+            **{f"apogee_p{q:02d}_m": float(v) for q, v in zip(PERCENTILES, np.percentile(a, PERCENTILES))},
+            "t_apogee_mean_s": float(ta.mean()),
+            "t_apogee_std_s": float(ta.std(ddof=1)) if len(ta) > 1 else 0.0,
+            "apogee_drift_mean_m": float(drift.mean()),
+            "apogee_drift_p95_m": float(np.percentile(drift, 95)),
+        })
+        return s
+
+    def summary(self) -> dict:
+        """Statistics plus what was run (JSON-ready)."""
+        return {"rocket": self.rocket, **self.stats(), "wall_s": self.wall_s, "where": self.where,
+                "dispersed": list(self.dispersion.names)}
+
+    def table(self) -> tuple[list, list]:
+        """``(header, columns)``: run index, drawn quantities, outputs, error."""
+        head = ["run", *self.values, *OUTPUT_COLUMNS, "error"]
+        cols = [np.arange(self.runs), *self.values.values(), *self.out.T, list(self.errors)]
+        return head, cols
+
+    def to_csv(self, path):
+        """Write one row per flight."""
+        head, cols = self.table()
+        with open(path, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(head)
+            for i in range(self.runs):
+                w.writerow([c[i] if isinstance(c[i], (str, np.integer)) else f"{c[i]:.10g}" for c in cols])
+
+    def to_parquet(self, path):
+        """Write one row per flight as Parquet (needs ``pyarrow``)."""
+        try:
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+        except ImportError:
+            raise ModelError(str(path), "parquet", "writing Parquet needs pyarrow (pip install pyarrow)") from None
+        head, cols = self.table()
+        pq.write_table(pa.table({h: np.asarray(c) if h != "error" else list(c) for h, c in zip(head, cols)}), str(path))
+
+    def plot(self, folder) -> list[Path]:
+        """Apogee scatter (east/north) and apogee histogram (see :mod:`apogee_ctl.plotting.montecarlo`)."""
+        from apogee_ctl.plotting.montecarlo import plot_montecarlo
+        return plot_montecarlo(self, folder)
+
+
+# ------------------------------------------------------------------------------ flights
+def _fly(model, p, brake, controller_factory, dt):
+    cmd = controller_factory(model, p) if controller_factory is not None else brake
+    try:
+        r = simulate(model, p, brake=cmd, dt=dt)
+    except SolverError as exc:
+        return [math.nan] * len(OUTPUT_COLUMNS), str(exc) or "solver failed"
+    v = np.linalg.norm(r.x[:, 3:6], axis=1).max()
+    return [r.apogee_agl_m, r.t_apogee_s, r.x[-1, 0], r.x[-1, 1], r.v_rail_exit_mps, float(v)], ""
+
+
+def _run_chunk(cfg, brake, controller_factory, dt, idx, P):
+    """Fly the rows ``P`` (indices ``idx``); returns ``(idx, out rows, errors)``."""
+    model = worker_model(cfg)
+    rows, errs = zip(*(_fly(model, p, brake, controller_factory, dt) for p in P))
+    return idx, np.array(rows, dtype=float), list(errs)
+
+
+def _chunks(runs: int, size: int):
+    return [np.arange(i, min(i + size, runs)) for i in range(0, runs, size)]
+
+
+# ------------------------------------------------------------------------------ runner
+def _check_options(runs, seed, brake, controller_factory):
+    """One-line errors for options out of range."""
+    if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
+        raise ModelError("montecarlo", "runs", f"expected a positive integer, found {runs!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ModelError("montecarlo", "seed", f"expected a non-negative integer, found {seed!r}")
+    if brake is not None and controller_factory is not None:
+        raise ModelError("montecarlo", "brake", "give a brake command or a controller factory, not both")
+    if brake is not None and not isinstance(brake, (BrakeStep, BrakeSchedule)):
+        raise ModelError("montecarlo", "brake", "expected a BrakeStep or BrakeSchedule; pass a controller "
+                         "as controller_factory(model, p) -> brake(t, x)")
+
+
+def run_montecarlo(rocket, dispersion: Dispersion | None = None, runs: int = 100, seed: int = 0,
+                   workers: int | None = None, scheduler=None, brake: BrakeStep | BrakeSchedule | None = None,
+                   controller_factory: Callable | None = None, dt: float = 0.01, progress: bool = True,
+                   chunk_size: int | None = None) -> MonteCarloResult:
+    """Fly ``runs`` dispersed flights of ``rocket`` to apogee.
+
+    Parameters
+    ----------
+    rocket : RocketConfig, FlightModel or path
+        The rocket (its TOML file, its config or its model).
+    dispersion : Dispersion, optional
+        The spreads; the rocket file's ``[dispersion]`` table when omitted, else the packaged
+        typical spreads (:func:`~apogee_ctl.model.dispersion.study_dispersion`).
+    runs : int
+        Number of flights.
+    seed : int
+        Seed of every draw: the same seed gives the same flights whatever ``workers``/``scheduler``.
+    workers : int, optional
+        Local processes (default: the number of CPUs); 1 runs in this process.
+    scheduler : str or distributed.Client, optional
+        Run on a Dask cluster instead: its address ``"tcp://HOST:PORT"`` or a client. The workers
+        must be able to read the rocket's motor file at the same path.
+    brake : BrakeStep or BrakeSchedule, optional
+        The same brake command for every flight.
+    controller_factory : callable, optional
+        ``controller_factory(model, p) -> brake(t, x) -> angle [rad]``, called once per flight
+        (a fresh controller each time); must be picklable (a module-level function or class)
+        to run on processes.
+    dt : float
+        RK4 step [s].
+    progress : bool
+        Show a tqdm progress bar.
+    chunk_size : int, optional
+        Flights per task (default: about 8 tasks per worker).
+
+    Returns
+    -------
+    MonteCarloResult
+    """
+    cfg, local_model = rocket_config(rocket), rocket if isinstance(rocket, FlightModel) else None
+    _check_options(runs, seed, brake, controller_factory)
+    dispersion = study_dispersion(cfg, dispersion)
+    values, P = draw_samples(cfg, dispersion, runs, seed)
+    if brake is not None:
+        brake.check(local_model or worker_model(cfg))
+    out = np.full((runs, len(OUTPUT_COLUMNS)), np.nan)
+    errors = [""] * runs
+    if scheduler is None:
+        workers = (os.cpu_count() or 1) if workers is None else workers
+        if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+            raise ModelError("montecarlo", "workers", f"expected a positive integer, found {workers!r}")
+        if workers == 1 and local_model is not None:
+            remember_model(local_model)
+    t0 = time.perf_counter()
+    with StudyRunner(workers, scheduler, "montecarlo") as runner:
+        size = chunk_size or max(1, math.ceil(runs / (8 * runner.slots)))
+        bar = _bar(runs, progress)
+        items = [(idx, P[idx]) for idx in _chunks(runs, size)]
+        for idx, rows, errs in runner.map(_run_chunk, (cfg, brake, controller_factory, dt), items, cfg,
+                                          flights=[len(i) for i, _ in items]):
+            out[idx] = rows
+            for i, e in zip(idx, errs):
+                errors[i] = e
+            bar.update(len(idx))
+        bar.close()
+        where = runner.where
+    return MonteCarloResult(cfg.name, int(seed), int(runs), dispersion, values, P, out, tuple(errors),
+                            time.perf_counter() - t0, where)
+
+
+def _bar(total, on):
+    return tqdm(total=total, disable=not on, unit="flight", desc="Monte Carlo")
