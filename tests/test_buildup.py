@@ -185,7 +185,7 @@ def test_calisto_gravity_effect_against_rocketpy():
     RocketPy's (3.80 m), within 0.1 m; each apogee within 1 m (measured +0.55 m at both: the
     offset is not the gravity's)."""
     rocketpy = pytest.importorskip("rocketpy")
-    from apogee_ctl.bench.bench.bench import rocketpy_calisto, rocketpy_flight
+    from apogee_ctl.bench.bench import rocketpy_calisto, rocketpy_flight
     _, rocket = rocketpy_calisto()
     ours, theirs = {}, {}
     cfg = load_rocket(MODELS / "calisto.toml")

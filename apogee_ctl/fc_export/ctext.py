@@ -15,7 +15,7 @@ __all__ = ["c_string", "c_comment", "c_identifier", "c_real", "c_int"]
 _PRINTABLE = {chr(c) for c in range(0x20, 0x7F)} - {'"', "\\", "?"}
 
 
-def c_string(text: str, limit: int = 200) -> str:
+def c_string(text: str, limit: int | None = None) -> str:
     """``text`` as a C string literal, quotes included: printable ASCII kept, every other byte of
     its UTF-8 encoding (quotes, backslashes, ``?`` (trigraphs), newlines, NUL, non-ASCII) as a
     three-digit octal escape.
@@ -24,8 +24,8 @@ def c_string(text: str, limit: int = 200) -> str:
     ----------
     text : str
         Any text.
-    limit : int
-        Longest text kept [characters]; a longer one is cut and ends in ``...``.
+    limit : int, optional
+        Longest text kept [characters]; a longer one is cut and ends in ``...`` (default: whole).
 
     Returns
     -------
@@ -33,7 +33,7 @@ def c_string(text: str, limit: int = 200) -> str:
         A literal that the C compiler reads back as exactly the UTF-8 bytes of ``text``.
     """
     text = str(text)
-    if len(text) > limit:
+    if limit is not None and len(text) > limit:
         text = text[:limit] + "..."
     out = []
     for ch in text:
