@@ -7,7 +7,6 @@ writes the JSON, the residual plots and the extended model as TOML that ``simula
 """
 from __future__ import annotations
 
-import json
 import math
 import tomllib
 from pathlib import Path
@@ -20,6 +19,7 @@ from apogee_ctl.logs.logcheck import consistency_warnings, measured_apogee
 from apogee_ctl.logs.logoptions import add_log_options, log_from_args
 from apogee_ctl.output import write_json
 from apogee_ctl.model.shipped import resolve_rocket
+from apogee_ctl.model.rocketfile import absolute_paths, dumps_toml, toml_comment
 from apogee_ctl.model.signals import PARAMS
 from apogee_ctl.model.simulate import simulate
 
@@ -281,54 +281,10 @@ def write_model(model_path, res, out_path) -> list[str]:
         notes.append(f"{key}: " + ext["summary"])
     if eff:
         data["effects"] = eff
-    _absolute_paths(data, base, Path(out_path).resolve().parent)
-    head = f"# {_comment(data.get('name', ''))} extended by apogee-ctl identify: cause {_comment(res.cause)}\n"
-    head += "".join(f"# note: {_comment(n)}\n" for n in notes)
+    absolute_paths(data, base)
+    head = f"# {toml_comment(data.get('name', ''))} extended by apogee-ctl identify: cause {toml_comment(res.cause)}\n"
+    head += "".join(f"# note: {toml_comment(n)}\n" for n in notes)
     Path(out_path).write_text(head + dumps_toml(data))
     return notes
 
 
-def _comment(text) -> str:
-    """``text`` for one TOML comment line: control characters (newlines) escaped."""
-    return json.dumps(str(text))[1:-1]
-
-
-def _absolute_paths(data, base: Path, out_dir: Path):
-    # file references stay valid from the new file's folder
-    def fix(v):
-        pth = Path(v)
-        return v if pth.is_absolute() else str((base / pth).resolve())
-    if "motor" in data and "file" in data["motor"]:
-        data["motor"]["file"] = fix(data["motor"]["file"])
-    for sec, key in (("aero", "drag_table_power_off"), ("aero", "drag_table_power_on"),
-                     ("aero", "brake_drag_table"), ("wind", "profile"), ("site", "weather")):
-        v = data.get(sec, {}).get(key)
-        if isinstance(v, str):
-            data[sec][key] = fix(v)
-
-
-def _value(v):
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(float(v)) if isinstance(v, float) else str(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, list):
-        return "[" + ", ".join(_value(x) for x in v) + "]"
-    raise TypeError(f"cannot write {type(v).__name__} to TOML")
-
-
-def dumps_toml(data: dict, prefix: str = "") -> str:
-    """TOML text of nested dicts of numbers, strings, booleans and lists (what model files hold)."""
-    lines, subs = [], []
-    for k, v in data.items():
-        if isinstance(v, dict):
-            subs.append((k, v))
-        else:
-            lines.append(f"{k} = {_value(v)}")
-    out = "\n".join(lines) + ("\n" if lines else "")
-    for k, v in subs:
-        name = f"{prefix}.{k}" if prefix else k
-        out += f"\n[{name}]\n" + dumps_toml(v, name)
-    return out

@@ -20,7 +20,7 @@ from apogee_ctl.model.simulate import BrakeSchedule, simulate
 from .servo import ActuatorOptions
 
 __all__ = ["TIMER_ANGLE_DEG", "Baselines", "timer_schedule", "offline_schedule", "full_brake_schedule",
-           "nominal_baselines"]
+           "deployment_time", "full_brake_ramp", "nominal_baselines"]
 
 #: The seed's timer opens the brakes to this angle [deg].
 TIMER_ANGLE_DEG = 50.0
@@ -99,12 +99,53 @@ def nominal_baselines(model: FlightModel, target: float, actuator: ActuatorOptio
     return Baselines(**made), errors
 
 
+def deployment_time(model: FlightModel, unbraked, actuator: ActuatorOptions = ActuatorOptions()) -> float:
+    """The first instant the true flight lets the brakes open: burnout + settle time, true Mach
+    below the limit [s] (the apogee's time when it never does).
+
+    Parameters
+    ----------
+    model : FlightModel
+    unbraked : FlightResult
+        The flight with the brakes shut.
+    actuator : ActuatorOptions
+        The lockout (settle time, Mach limit).
+
+    Returns
+    -------
+    float
+        Time since ignition [s].
+    """
+    mach = unbraked.series("mach")
+    ok = (unbraked.t >= model.motor.burn_time_s + actuator.settle_s) & (mach <= actuator.mach_limit)
+    return float(unbraked.t[np.argmax(ok)]) if ok.any() else float(unbraked.t[-1])
+
+
+def full_brake_ramp(model: FlightModel, t_open: float, actuator: ActuatorOptions = ActuatorOptions(),
+                    angle_deg: float | None = None) -> BrakeSchedule:
+    """Shut until ``t_open`` [s], then to ``angle_deg`` (default the brakes' travel) at the servo rate.
+
+    Parameters
+    ----------
+    model : FlightModel
+    t_open : float
+        Time the brakes start opening [s].
+    actuator : ActuatorOptions
+        The servo rate (the rocket file's when not set).
+    angle_deg : float, optional
+        The full angle [deg].
+
+    Returns
+    -------
+    BrakeSchedule
+    """
+    full = math.degrees(model.brake_angle_max_rad) if angle_deg is None else angle_deg
+    return _ramp(t_open, full, _rate_deg_s(model, actuator))
+
+
 def full_brake_schedule(model: FlightModel, p, actuator: ActuatorOptions = ActuatorOptions()) -> tuple[BrakeSchedule, float]:
     """Full brakes as soon as the true flight allows (burnout + settle time, true Mach below the
     limit), at the servo rate: the lower edge of the reachable band. Also returns the unbraked
     apogee [m]."""
     res = simulate(model, p=p)
-    mach = res.series("mach")
-    ok = (res.t >= model.motor.burn_time_s + actuator.settle_s) & (mach <= actuator.mach_limit)
-    t_u = float(res.t[np.argmax(ok)]) if ok.any() else float(res.t[-1])
-    return _ramp(t_u, math.degrees(model.brake_angle_max_rad), _rate_deg_s(model, actuator)), res.apogee_agl_m
+    return full_brake_ramp(model, deployment_time(model, res, actuator), actuator), res.apogee_agl_m

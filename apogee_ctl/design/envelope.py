@@ -1,0 +1,229 @@
+"""What each dispersed flight needs of the design for the target to be reachable.
+
+A flight is *reachable* when its unbraked apogee clears the target by ``margin_top`` and its
+full-brake apogee (the brakes opened as soon as the true flight allows, at the servo rate:
+:func:`~apogee_ctl.flight.baselines.full_brake_ramp`) falls below it by ``margin_bottom``. Rather
+than flying a sample of candidate designs, each dispersed flight is asked two questions, each by
+the one crossing finder (:func:`~apogee_ctl.numerics.integrators.find_crossing`) on the simulator's
+compiled flight:
+
+- the largest ballast ``b_i`` [kg] with which its unbraked apogee still clears the target by
+  ``margin_top`` (negative: the rocket must be lighter);
+- at a given ballast, the smallest brake scale ``k_i`` [-] (a multiplier on the plates' drag
+  area, the model's ``brake_cd0_scale``) with which full brakes bring it ``margin_bottom`` below.
+
+The reachable share of any design (ballast ``b``, brake scale ``k``) is then the share of flights
+with ``b <= b_i`` and ``k >= k_i(b)``: one table, computed once, for every candidate.
+
+The design variables act on the model's parameters: a plate width scaled by ``k`` is exactly
+``brake_cd0_scale`` times ``k`` (the plates' drag and lift are proportional to their area and their
+boundary-layer term depends on the height only); ballast at the airframe's centre of mass is
+``dry_mass_scale`` times ``(m + b) / m`` (mass and centre of mass exact; the inertia is scaled with
+it, where a point ballast at the centre of mass adds none: a second-order effect on apogee, checked
+on the written rocket file in the tests). The flights are flown without gusts (a gust field costs
+~30x a flight); the margins cover them, and the closed-loop study of a written design flies them.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from apogee_ctl.errors import ModelError, SolverError
+from apogee_ctl.flight.baselines import deployment_time, full_brake_ramp
+from apogee_ctl.flight.servo import ActuatorOptions
+from apogee_ctl.model.dynamics import FlightModel
+from apogee_ctl.model.signals import PARAMS
+from apogee_ctl.model.simulate import simulate
+from apogee_ctl.numerics.integrators import find_crossing
+
+__all__ = ["K_RANGE", "Margins", "FlightNeeds", "design_params", "flight_needs", "dry_mass_kg"]
+
+_NAMES = [s.name for s in PARAMS]
+#: brake scales searched [-]: a flight that needs more than the upper end is "out of reach"
+K_RANGE = (1.0 / 8.0, 8.0)
+_TOL_M = 1.0   #: apogee tolerance of the root searches [m] (the margins are ten times it)
+
+
+@dataclass(frozen=True)
+class Margins:
+    """The controller's headroom at each end of the brake envelope.
+
+    Attributes
+    ----------
+    top_m : float
+        The unbraked apogee must clear the target by this much [m].
+    bottom_m : float
+        The full-brake apogee must fall this far below the target [m].
+    """
+
+    top_m: float = 10.0
+    bottom_m: float = 10.0
+
+
+@dataclass(frozen=True)
+class FlightNeeds:
+    """What one dispersed flight needs of the design.
+
+    Attributes
+    ----------
+    unbraked_m : float
+        Unbraked apogee of the file's design [m] (NaN: the flight failed).
+    full_brakes_m : float
+        Full-brake apogee of the file's design [m].
+    ballast_max_kg : float
+        Largest ballast that keeps the unbraked apogee ``margin_top`` above the target [kg]
+        (``-inf``: none, even far lighter; ``inf``: any).
+    brake_scale : tuple
+        Smallest brake scale per ballast of ``ballasts_kg`` [-] (``inf``: beyond :data:`K_RANGE`).
+    ballasts_kg : tuple
+        The ballasts ``brake_scale`` was found at [kg].
+    q_open_pa : float
+        Dynamic pressure when the brakes start to open, file's design [Pa].
+    error : str
+        Why the flight failed ("" if it did not).
+    """
+
+    unbraked_m: float
+    full_brakes_m: float
+    ballast_max_kg: float
+    brake_scale: tuple
+    ballasts_kg: tuple
+    q_open_pa: float
+    error: str = ""
+
+
+def dry_mass_kg(model: FlightModel) -> float:
+    """The airframe mass the ballast adds to (the rocket file's ``[mass] mass_kg``) [kg].
+
+    Parameters
+    ----------
+    model : FlightModel
+
+    Returns
+    -------
+    float
+    """
+    return float(model.cfg.mass.mass_kg)
+
+
+def design_params(model: FlightModel, p, ballast_kg: float = 0.0, brake_scale: float = 1.0) -> np.ndarray:
+    """A dispersed flight's parameters with the design change applied.
+
+    Parameters
+    ----------
+    model : FlightModel
+    p : array_like
+        The flight's parameters (nominal composed with its draws).
+    ballast_kg : float
+        Ballast added at the airframe's centre of mass [kg].
+    brake_scale : float
+        Multiplier on the plates' drag area [-].
+
+    Returns
+    -------
+    np.ndarray
+    """
+    q = np.array(p, dtype=float)
+    q[_NAMES.index("dry_mass_scale")] *= (dry_mass_kg(model) + ballast_kg) / dry_mass_kg(model)
+    q[_NAMES.index("brake_cd0_scale")] *= brake_scale
+    return q
+
+
+def _unbraked(model, p, ballast):
+    return simulate(model, p=design_params(model, p, ballast))
+
+
+def _full(model, p, ballast, k, t_open, actuator, angle_deg):
+    return simulate(model, p=design_params(model, p, ballast, k),
+                    brake=full_brake_ramp(model, t_open, actuator, angle_deg)).apogee_agl_m
+
+
+def _ballast_root(model, p, target, margin, u0, dry):
+    """Largest ballast [kg] with the unbraked apogee at ``target + margin``, searched from -50 % to
+    +100 % of the airframe's mass (a flight that fails under the ballast counts as falling short)."""
+    goal = target + margin
+
+    def g(b):
+        try:
+            return _unbraked(model, p, b).apogee_agl_m - goal
+        except (SolverError, ModelError):
+            return -goal
+    g0 = u0 - goal
+    lo, hi = (0.0, dry) if g0 >= 0 else (-0.5 * dry, 0.0)
+    g_end = g(hi) if g0 >= 0 else g(lo)
+    if g0 >= 0 and g_end >= 0:
+        return math.inf
+    if g0 < 0 and g_end < 0:
+        return -math.inf
+    g_lo, g_hi = (g0, g_end) if g0 >= 0 else (g_end, g0)
+    return float(find_crossing(g, lo, hi, rising=False, g_lo=g_lo, g_hi=g_hi, ftol=_TOL_M, xtol=1e-2, max_iter=10))
+
+
+def _brake_root(model, p, target, margin, ballast, t_open, actuator, angle_deg, b1):
+    """Smallest brake scale [-] with the full-brake apogee at ``target - margin`` (in log k)."""
+    goal = target - margin
+    lo, hi = math.log(K_RANGE[0]), math.log(K_RANGE[1])
+
+    def g(s):
+        return _full(model, p, ballast, math.exp(s), t_open, actuator, angle_deg) - goal
+    g0 = b1 - goal
+    if g0 <= 0:           # reachable already: how much smaller could the plates be?
+        g_lo = g(lo)
+        if g_lo <= 0:
+            return K_RANGE[0]
+        return math.exp(find_crossing(g, lo, 0.0, rising=False, g_lo=g_lo, g_hi=g0, ftol=_TOL_M, xtol=1e-2, max_iter=10))
+    g_hi = g(hi)
+    if g_hi > 0:
+        return math.inf
+    return math.exp(find_crossing(g, 0.0, hi, rising=False, g_lo=g0, g_hi=g_hi, ftol=_TOL_M, xtol=1e-2, max_iter=10))
+
+
+def flight_needs(model: FlightModel, p, target: float, margins: Margins = Margins(), ballasts_kg=(0.0,),
+                 actuator: ActuatorOptions = ActuatorOptions(), angle_deg: float | None = None,
+                 ballast_root: bool = True) -> FlightNeeds:
+    """Ask one dispersed flight what it needs of the design (see the module's text).
+
+    Parameters
+    ----------
+    model : FlightModel
+        The rocket (without gusts).
+    p : array_like
+        The flight's parameters.
+    target : float
+        Target apogee AGL [m].
+    margins : Margins
+    ballasts_kg : tuple of float
+        Ballasts at which the smallest brake scale is found [kg].
+    actuator : ActuatorOptions
+        Lockout and servo rate of the full-brake flight.
+    angle_deg : float, optional
+        Full brake angle [deg] (default the rocket file's travel).
+    ballast_root : bool
+        Also find the largest ballast (else ``ballast_max_kg`` is NaN).
+
+    Returns
+    -------
+    FlightNeeds
+    """
+    dry = dry_mass_kg(model)
+    try:
+        base = _unbraked(model, p, 0.0)
+        t0 = deployment_time(model, base, actuator)
+        q_open = float(np.interp(t0, base.t, base.series("dynamic_pressure")))
+        full0 = _full(model, p, 0.0, 1.0, t0, actuator, angle_deg)
+        b_max = _ballast_root(model, p, target, margins.top_m, base.apogee_agl_m, dry) if ballast_root else math.nan
+        ks = []
+        for b in ballasts_kg:
+            if b == 0.0:
+                t_b, full_b = t0, full0
+            else:
+                t_b = deployment_time(model, _unbraked(model, p, b), actuator)
+                full_b = _full(model, p, b, 1.0, t_b, actuator, angle_deg)
+            ks.append(_brake_root(model, p, target, margins.bottom_m, b, t_b, actuator, angle_deg, full_b))
+        return FlightNeeds(base.apogee_agl_m, full0, b_max, tuple(ks), tuple(ballasts_kg), q_open)
+    except (SolverError, ModelError) as exc:
+        nan = math.nan
+        return FlightNeeds(nan, nan, -math.inf, tuple(math.inf for _ in ballasts_kg), tuple(ballasts_kg), nan,
+                           str(exc).splitlines()[0])
