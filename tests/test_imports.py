@@ -140,7 +140,7 @@ LAYERS = {
     "model": 2,
     "control": 3, "logs": 3, "studies": 3,
     "flight": 4, "fc_export": 4,
-    "identify": 5,
+    "identify": 5, "design": 5,
     "plotting": 6,
     "report": 7,
     "bench": 8,

@@ -22,7 +22,7 @@ __all__ = ["COMMANDS", "build_parser", "main"]
 _default_showwarning = warnings.showwarning
 
 COMMANDS = ("simulate", "optimize", "stability", "compare", "montecarlo", "mpc", "identify", "bench", "report", "models", "import",
-            "export_fc")
+            "export_fc", "design")
 
 #: sub-command -> its module, where the command is not a Python name
 _MODULES = {"import": "import_design"}

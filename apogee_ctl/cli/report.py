@@ -33,6 +33,7 @@ def add_parser(sub):
     p.add_argument("--preset", default="realistic", metavar="NAME",
                    help="structural errors of the closed-loop study: realistic (default), nominal, or a preset file")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-design", action="store_true", help="leave out the design search for reachability")
     return p
 
 
@@ -55,7 +56,7 @@ def run(args) -> int:
     t0 = time.perf_counter()
     rep = build_report(args.model, target_m=args.target, runs=args.runs, seed=args.seed, out_dir=args.out,
                        progress=not args.no_progress, monte_carlo=args.monte_carlo, workers=args.workers,
-                       preset=load_preset(args.preset))
+                       preset=load_preset(args.preset), design=not args.no_design)
     html_path, json_path = write_report(rep, args.out)
     for line in rep.summary_lines():
         print(line)

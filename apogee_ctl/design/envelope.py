@@ -33,16 +33,20 @@ import numpy as np
 from apogee_ctl.errors import ModelError, SolverError
 from apogee_ctl.flight.baselines import deployment_time, full_brake_ramp
 from apogee_ctl.flight.servo import ActuatorOptions
+from apogee_ctl.model import aero
 from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.model.signals import PARAMS
 from apogee_ctl.model.simulate import simulate
 from apogee_ctl.numerics.integrators import find_crossing
 
-__all__ = ["K_RANGE", "Margins", "FlightNeeds", "design_params", "flight_needs", "dry_mass_kg"]
+__all__ = ["K_RANGE", "Margins", "FlightNeeds", "FlightEnvelope", "design_params", "flight_needs", "flight_envelope",
+           "dry_mass_kg"]
 
 _NAMES = [s.name for s in PARAMS]
 #: brake scales searched [-]: a flight that needs more than the upper end is "out of reach"
 K_RANGE = (1.0 / 8.0, 8.0)
+#: a dynamic pressure no subsonic flight reaches at the brakes' opening (Mach 1 at sea level: 71 kPa) [Pa]
+Q_IMPLAUSIBLE_PA = 2e5
 _TOL_M = 1.0   #: apogee tolerance of the root searches [m] (the margins are ten times it)
 
 
@@ -81,6 +85,8 @@ class FlightNeeds:
         The ballasts ``brake_scale`` was found at [kg].
     q_open_pa : float
         Dynamic pressure when the brakes start to open, file's design [Pa].
+    delta_open_m : float
+        Boundary-layer thickness at the plates then [m].
     error : str
         Why the flight failed ("" if it did not).
     """
@@ -91,7 +97,33 @@ class FlightNeeds:
     brake_scale: tuple
     ballasts_kg: tuple
     q_open_pa: float
+    delta_open_m: float
     error: str = ""
+
+
+@dataclass(frozen=True)
+class FlightEnvelope:
+    """One dispersed flight's brake envelope for one design.
+
+    Attributes
+    ----------
+    unbraked_m, full_brakes_m : float
+        Apogees with the brakes shut and fully open as soon as allowed [m] (NaN: failed).
+    q_open_pa : float
+        Dynamic pressure when the brakes start to open [Pa].
+    error : str
+        Why the flight failed ("" if it did not).
+    """
+
+    unbraked_m: float
+    full_brakes_m: float
+    q_open_pa: float
+    error: str = ""
+
+    def reachable(self, target: float, margins: "Margins") -> bool:
+        """Whether the target lies inside the envelope with the margins."""
+        return (not self.error and self.unbraked_m >= target + margins.top_m
+                and self.full_brakes_m <= target - margins.bottom_m)
 
 
 def dry_mass_kg(model: FlightModel) -> float:
@@ -166,8 +198,11 @@ def _brake_root(model, p, target, margin, ballast, t_open, actuator, angle_deg, 
     goal = target - margin
     lo, hi = math.log(K_RANGE[0]), math.log(K_RANGE[1])
 
-    def g(s):
-        return _full(model, p, ballast, math.exp(s), t_open, actuator, angle_deg) - goal
+    def g(s):           # a flight that fails with these plates does not reach the target with them
+        try:
+            return _full(model, p, ballast, math.exp(s), t_open, actuator, angle_deg) - goal
+        except (SolverError, ModelError):
+            return 1e6 if s > 0 else -1e6
     g0 = b1 - goal
     if g0 <= 0:           # reachable already: how much smaller could the plates be?
         g_lo = g(lo)
@@ -212,18 +247,57 @@ def flight_needs(model: FlightModel, p, target: float, margins: Margins = Margin
         base = _unbraked(model, p, 0.0)
         t0 = deployment_time(model, base, actuator)
         q_open = float(np.interp(t0, base.t, base.series("dynamic_pressure")))
+        if not (math.isfinite(q_open) and q_open < Q_IMPLAUSIBLE_PA and math.isfinite(base.apogee_agl_m)):
+            raise SolverError(f"implausible flight: dynamic pressure {q_open:.3g} Pa when the brakes open")
+        re_open = float(np.interp(t0, base.t, base.series("reynolds")))
+        ab = model.cfg.air_brakes
+        delta = float(aero.boundary_layer_thickness(ab.position_m, re_open * ab.position_m / model.cfg.body.length_m))
         full0 = _full(model, p, 0.0, 1.0, t0, actuator, angle_deg)
         b_max = _ballast_root(model, p, target, margins.top_m, base.apogee_agl_m, dry) if ballast_root else math.nan
         ks = []
         for b in ballasts_kg:
-            if b == 0.0:
-                t_b, full_b = t0, full0
-            else:
-                t_b = deployment_time(model, _unbraked(model, p, b), actuator)
-                full_b = _full(model, p, b, 1.0, t_b, actuator, angle_deg)
-            ks.append(_brake_root(model, p, target, margins.bottom_m, b, t_b, actuator, angle_deg, full_b))
-        return FlightNeeds(base.apogee_agl_m, full0, b_max, tuple(ks), tuple(ballasts_kg), q_open)
+            try:
+                if b == 0.0:
+                    t_b, full_b = t0, full0
+                else:
+                    t_b = deployment_time(model, _unbraked(model, p, b), actuator)
+                    full_b = _full(model, p, b, 1.0, t_b, actuator, angle_deg)
+                ks.append(_brake_root(model, p, target, margins.bottom_m, b, t_b, actuator, angle_deg, full_b))
+            except (SolverError, ModelError):     # fails with this ballast: not reachable with it
+                ks.append(math.inf)
+        return FlightNeeds(base.apogee_agl_m, full0, b_max, tuple(ks), tuple(ballasts_kg), q_open, delta)
     except (SolverError, ModelError) as exc:
         nan = math.nan
-        return FlightNeeds(nan, nan, -math.inf, tuple(math.inf for _ in ballasts_kg), tuple(ballasts_kg), nan,
+        return FlightNeeds(nan, nan, -math.inf, tuple(math.inf for _ in ballasts_kg), tuple(ballasts_kg), nan, nan,
                            str(exc).splitlines()[0])
+
+
+def flight_envelope(model: FlightModel, p, ballast_kg: float = 0.0, brake_scale: float = 1.0,
+                    actuator: ActuatorOptions = ActuatorOptions(), angle_deg: float | None = None) -> FlightEnvelope:
+    """One dispersed flight flown with the brakes shut and fully open, for one design.
+
+    Parameters
+    ----------
+    model : FlightModel
+        The rocket (without gusts).
+    p : array_like
+        The flight's parameters.
+    ballast_kg : float
+        Ballast at the airframe's centre of mass [kg].
+    brake_scale : float
+        Multiplier on the plates' drag area [-].
+    actuator : ActuatorOptions
+    angle_deg : float, optional
+        Full brake angle [deg] (default the rocket file's travel).
+
+    Returns
+    -------
+    FlightEnvelope
+    """
+    try:
+        base = _unbraked(model, p, ballast_kg)
+        t0 = deployment_time(model, base, actuator)
+        q_open = float(np.interp(t0, base.t, base.series("dynamic_pressure")))
+        return FlightEnvelope(base.apogee_agl_m, _full(model, p, ballast_kg, brake_scale, t0, actuator, angle_deg), q_open)
+    except (SolverError, ModelError) as exc:
+        return FlightEnvelope(math.nan, math.nan, math.nan, str(exc).splitlines()[0])

@@ -58,21 +58,31 @@ class StudyResult:
         """Runs whose target lies between the fully braked and the unbraked apogee."""
         return (self.full_brakes_m <= self.target) & (self.target <= self.unbraked_m)
 
-    def error_figures(self, name) -> dict:
-        """Mean, p95 and max |apogee - target| over the reachable runs [m]."""
-        e = np.abs(self.apogee[name][self.reachable] - self.target)
-        e = e[np.isfinite(e)]
-        if e.size == 0:
-            return {"mean_abs_error_m": float("nan"), "p95_abs_error_m": float("nan"), "max_abs_error_m": float("nan"), "n": 0}
-        return {"mean_abs_error_m": float(e.mean()), "p95_abs_error_m": float(np.percentile(e, 95)),
-                "max_abs_error_m": float(e.max()), "n": int(e.size)}
+    def error_figures(self, name, reachable_only: bool = True) -> dict:
+        """Mean, p95 and max |apogee - target| [m] over the reachable runs (``reachable_only``) or
+        over every run (a failed flight, NaN, counts as an infinite miss in the p95 and the max and
+        is left out of the mean; ``n_failed`` counts them)."""
+        a = self.apogee[name][self.reachable] if reachable_only else self.apogee[name]
+        e = np.abs(a - self.target)
+        failed = int(np.sum(~np.isfinite(e)))
+        fin = e[np.isfinite(e)]
+        if fin.size == 0:
+            return {"mean_abs_error_m": float("nan"), "p95_abs_error_m": float("nan"), "max_abs_error_m": float("nan"), "n": 0,
+                    "n_failed": failed}
+        full = np.where(np.isfinite(e), e, np.inf) if not reachable_only else fin
+        return {"mean_abs_error_m": float(fin.mean()), "p95_abs_error_m": float(np.percentile(full, 95, method="higher")
+                                                                                if not reachable_only else np.percentile(fin, 95)),
+                "max_abs_error_m": float(full.max()), "n": int(fin.size), "n_failed": failed}
 
     def to_dict(self) -> dict:
         """The JSON of ``apogee-ctl mpc``."""
         d = {"runs": int(len(self.P)), "reachable": int(self.reachable.sum()), "target_m": self.target,
              "rate_hz": self.rate_hz, "seed": self.seed}
         if "mpc" in self.apogee:
-            d.update({k: v for k, v in self.error_figures("mpc").items() if k != "n"})
+            d.update({k: v for k, v in self.error_figures("mpc").items() if k not in ("n", "n_failed")})
+            every = self.error_figures("mpc", reachable_only=False)   # reachable or not: what the flights score
+            d.update({"mean_abs_error_all_m": every["mean_abs_error_m"], "p95_abs_error_all_m": every["p95_abs_error_m"],
+                      "max_abs_error_all_m": every["max_abs_error_m"], "failed_all": every["n_failed"]})
         d["step_ms_median"] = float(np.median(self.step_ms)) if self.step_ms.size else float("nan")
         d["step_ms_max"] = float(np.max(self.step_ms)) if self.step_ms.size else float("nan")
         d["seed_ms_median"] = float(np.median(self.seed_ms)) if self.seed_ms.size else float("nan")

@@ -13,6 +13,7 @@ from apogee_ctl.model.config import load_rocket
 from apogee_ctl.constants import REPORT_RUNS, TARGET_APOGEE_AGL_M
 from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.errors import ModelError
+from .design import DESIGN_RUNS, design_section
 from .montecarlo import montecarlo_section
 from .page import write_html
 from .result import Report, Section
@@ -37,7 +38,7 @@ def _check_options(target_m, runs, seed, monte_carlo):
 
 def build_report(model_path, target_m: float = TARGET_APOGEE_AGL_M, runs: int = REPORT_RUNS, seed: int = 0,
                  out_dir="report", progress: bool = False, monte_carlo: str = "auto",
-                 workers: int | None = None, preset="realistic") -> Report:
+                 workers: int | None = None, preset="realistic", design: bool = True) -> Report:
     """Run every analysis on a rocket file and gather the figures.
 
     Parameters
@@ -61,6 +62,9 @@ def build_report(model_path, target_m: float = TARGET_APOGEE_AGL_M, runs: int = 
     preset : str or Preset
         Structural errors of the closed-loop study (:mod:`apogee_ctl.flight.presets`; default
         ``realistic``: the rocket is not the model; ``nominal``: parameter spreads only).
+    design : bool
+        Run the design search for reachability (:mod:`.design`: ten times the Monte Carlo's
+        flights, at most :data:`~apogee_ctl.report.design.DESIGN_RUNS`; rockets with air brakes).
 
     Returns
     -------
@@ -97,6 +101,9 @@ def build_report(model_path, target_m: float = TARGET_APOGEE_AGL_M, runs: int = 
         bar.set_postfix_str("brake schedule")
         sec, G, opt = optimal_section(model, float(target_m), plots_dir)
         add(sec, G)
+        bar.set_postfix_str("design for reachability")
+        add(*design_section(cfg, float(target_m), int(seed), preset, workers,
+                            runs=min(DESIGN_RUNS, max(20, 10 * int(runs))) if design and runs > 0 else 0), steps=0)
         if runs > 0 and res is None:
             F["montecarlo_reason"] = "not run: the nominal flight failed"
             add(Section("montecarlo", "Monte Carlo", False, (), {}), {}, runs)

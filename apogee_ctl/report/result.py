@@ -11,7 +11,7 @@ from .figures import fmt, render, template_keys
 __all__ = ["SCHEMA", "SECTIONS", "Plot", "Section", "ReportWarning", "Report"]
 
 SCHEMA = "apogee_ctl.report/1"
-SECTIONS = ("nominal", "stability", "optimal", "montecarlo")
+SECTIONS = ("nominal", "stability", "optimal", "design", "montecarlo")
 
 
 @dataclass(frozen=True)

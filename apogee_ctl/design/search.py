@@ -1,0 +1,557 @@
+"""The smallest design change that keeps the target reachable in a requested share of flights.
+
+For the rocket's dispersed flights (its spreads and a study preset's structural errors, as the
+closed-loop study draws them) :func:`search` asks every flight what it needs
+(:func:`~apogee_ctl.design.envelope.flight_needs`: the largest ballast, the smallest brake scale
+at two ballasts), so that the reachable share of any (ballast, brake scale) is read off one table;
+the cheapest change that reaches the share is then flown again, exactly, on every flight (the
+share reported is that verified one). The same is done for each motor of the shipped library that
+fits the motor mount (diameter and length no larger than the rocket's motor's), with the ballast
+it needs, ranked by the size of the change.
+
+Size of a change: the mass it adds or removes, ``|ballast| + plate areal density x |added plate
+area|`` [kg]; a brake change is read as a plate width (exact in the model: see
+:mod:`~apogee_ctl.design.envelope`) or, when only the height may change, as the height whose area
+and boundary-layer term give the same drag area at the deployment's boundary layer.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from apogee_ctl.constants import TARGET_APOGEE_AGL_M
+from apogee_ctl.errors import ModelError
+from apogee_ctl.flight.presets import load_preset
+from apogee_ctl.flight.servo import ActuatorOptions
+from apogee_ctl.flight.study import dispersed_samples
+from apogee_ctl.model import aero
+from apogee_ctl.model.config import RocketConfig, load_rocket
+from apogee_ctl.model.rocketfile import absolute_paths, dumps_toml, toml_comment
+from apogee_ctl.model.dynamics import build_motor, mass_properties
+from apogee_ctl.model.motor import read_motor_file
+from apogee_ctl.model.shipped import shipped_files
+from apogee_ctl.model.signals import PARAMS
+from apogee_ctl.studies.runner import StudyRunner, worker_model
+from .envelope import K_RANGE, Margins, flight_envelope, flight_needs
+
+__all__ = ["VARIABLES", "DesignOptions", "Change", "DesignResult", "search", "share_of", "verify", "with_motor",
+           "changed_config", "write_rocket", "fitting_motors", "describe"]
+
+#: what may change
+VARIABLES = ("plate_width", "plate_height", "max_angle", "ballast", "motor")
+_NAMES = [s.name for s in PARAMS]
+
+
+@dataclass(frozen=True)
+class DesignOptions:
+    """What :func:`search` asks.
+
+    Attributes
+    ----------
+    target : float
+        Target apogee AGL [m].
+    reachable : float
+        Requested share of reachable flights [-].
+    preset : str or Preset
+        Study preset of structural errors (``realistic``, ``nominal``, a file, or a loaded preset).
+    runs, seed : int
+        Dispersed flights and their seed (the closed-loop study's draws of the same seed).
+    margins : Margins
+        The controller's headroom at each end of the envelope [m].
+    vary : tuple
+        Design variables that may change (:data:`VARIABLES`).
+    plate_density_kg_m2 : float
+        Plates' areal density [kg/m^2] (8.1: 3 mm aluminium), for the mass of a larger plate.
+    ballast_step_kg : float, optional
+        Ballast at which the second brake scale is found [kg] (default 5 % of the airframe).
+    lighter : bool
+        Allow negative ballast (an airframe lighter by that much).
+    actuator : ActuatorOptions
+        Lockout and servo of the full-brake flight.
+    """
+
+    target: float = TARGET_APOGEE_AGL_M
+    reachable: float = 0.99
+    preset: object = "realistic"
+    runs: int = 500
+    seed: int = 0
+    margins: Margins = Margins()
+    vary: tuple = ("plate_width", "ballast")
+    plate_density_kg_m2: float = 8.1
+    ballast_step_kg: float | None = None
+    lighter: bool = False
+    actuator: ActuatorOptions = ActuatorOptions()
+
+
+@dataclass(frozen=True)
+class Change:
+    """A design and its figures over the dispersed flights.
+
+    Attributes
+    ----------
+    motor : str
+        Motor designation.
+    motor_file : str
+    ballast_kg : float
+        Ballast at the airframe's centre of mass [kg] (negative: lighter airframe).
+    brake_scale : float
+        Multiplier on the plates' drag area [-].
+    plate_width_m, plate_height_m : float
+        One plate [m].
+    share : float
+        Reachable share [-] (verified: every flight flown again with the change).
+    predicted_share : float
+        The share the needs table predicted [-].
+    short_unbraked : float
+        Share of flights whose unbraked apogee falls short of target + margin [-].
+    brakes_too_weak : float
+        Share of the others whose full-brake apogee stays above target - margin [-].
+    failed : float
+        Share of flights that failed (diverged, tumbled) [-].
+    added_mass_kg : float
+        Ballast plus the plates' added mass [kg].
+    size_kg : float
+        Size of the change [kg] (see the module's text).
+    liftoff_mass_kg : float
+    unbraked_margin_p1_m, unbraked_margin_median_m : float
+        Unbraked apogee above the target, 1st percentile and median [m].
+    plate_load_max_n : float
+        Largest force on one plate, at the highest dynamic pressure the plates open in (fully open
+        there: a bound) [N].
+    stowed_drag : float
+        Drag the stowed plates add (0: the plate law has none when shut) [-].
+    """
+
+    motor: str
+    motor_file: str
+    ballast_kg: float
+    brake_scale: float
+    plate_width_m: float
+    plate_height_m: float
+    share: float
+    predicted_share: float
+    short_unbraked: float
+    brakes_too_weak: float
+    failed: float
+    added_mass_kg: float
+    size_kg: float
+    liftoff_mass_kg: float
+    unbraked_margin_p1_m: float
+    unbraked_margin_median_m: float
+    plate_load_max_n: float
+    stowed_drag: float = 0.0
+
+
+@dataclass(frozen=True)
+class DesignResult:
+    """What :func:`search` found.
+
+    Attributes
+    ----------
+    rocket : str
+    options : DesignOptions
+    now : Change
+        The rocket as it is.
+    recommended : Change or None
+        The smallest change reaching the requested share on the file's motor (None: none does).
+    motors : tuple of Change
+        The best change per fitting motor, ranked (those reaching the share first, then by size).
+    share_curve : tuple
+        ``(brake_scale, share)`` at the file's ballast [-] (the share as a function of the plates).
+    wall_s : float
+    notes : tuple of str
+    """
+
+    rocket: str
+    options: DesignOptions
+    now: Change
+    recommended: Change | None
+    motors: tuple
+    share_curve: tuple
+    wall_s: float
+    notes: tuple = field(default_factory=tuple)
+
+    def sentence(self) -> str:
+        """The answer in plain words."""
+        o, n, r = self.options, self.now, self.recommended
+        head = (f"{100 * n.share:.1f} % of {o.runs} flights reach {o.target:g} m "
+                f"({100 * n.short_unbraked:.1f} % short with the brakes shut, {100 * n.brakes_too_weak:.1f} % "
+                f"above it with full brakes, {100 * n.failed:.1f} % failed)")
+        if n.share >= o.reachable:
+            return head + f": the requested {100 * o.reachable:g} % is met as designed."
+        if r is None:
+            best = next((m for m in self.motors if m.share >= o.reachable), None)
+            tail = f"; on the {best.motor}: {describe(best, n)}" if best else "; no fitting motor reaches it either"
+            return head + f": no change of {', '.join(o.vary)} on this motor reaches {100 * o.reachable:g} %" + tail + "."
+        return head + f": {100 * o.reachable:g} % needs {describe(r, n)} ({100 * r.share:.1f} % verified)."
+
+    def to_dict(self) -> dict:
+        """The JSON of ``apogee-ctl design``."""
+        o = replace(self.options, preset=getattr(self.options.preset, "name", str(self.options.preset)))
+        return {"rocket": self.rocket, "options": asdict(o),
+                "now": asdict(self.now), "recommended": None if self.recommended is None else asdict(self.recommended),
+                "motors": [asdict(m) for m in self.motors], "share_curve": [list(c) for c in self.share_curve],
+                "answer": self.sentence(), "wall_s": self.wall_s, "notes": list(self.notes)}
+
+
+def describe(c: Change, now: Change) -> str:
+    """A change in plain words, relative to ``now``."""
+    parts = []
+    if c.motor != now.motor:
+        parts.append(f"the {c.motor} motor")
+    if abs(c.plate_width_m - now.plate_width_m) > 1e-6:
+        parts.append(f"plates {1e3 * c.plate_width_m:.0f} mm wide (now {1e3 * now.plate_width_m:.0f})")
+    if abs(c.plate_height_m - now.plate_height_m) > 1e-6:
+        parts.append(f"plates {1e3 * c.plate_height_m:.0f} mm high (now {1e3 * now.plate_height_m:.0f})")
+    if c.ballast_kg > 1e-6:
+        parts.append(f"{c.ballast_kg:.2f} kg of ballast at the centre of mass")
+    elif c.ballast_kg < -1e-6:
+        parts.append(f"an airframe {-c.ballast_kg:.2f} kg lighter")
+    return ", ".join(parts) or "no change"
+
+
+def with_motor(cfg: RocketConfig, motor_file) -> RocketConfig:
+    """``cfg`` on another motor: the airframe's mass keeps or drops the casing as the file says
+    (a file whose ``[mass]`` includes the empty casing swaps the old casing for the new one, each a
+    thin tube centred half its length ahead of the nozzle).
+
+    Parameters
+    ----------
+    cfg : RocketConfig
+    motor_file : str or Path
+        A RASP ``.eng`` or RockSim ``.rse`` file.
+
+    Returns
+    -------
+    RocketConfig
+    """
+    motor = replace(cfg.motor, file=str(Path(motor_file).resolve()), casing_mass_kg=None, casing_cm_from_nozzle_m=None,
+                    casing_ixx_kg_m2=None, casing_iyy_kg_m2=None, grain=None, designation=None)
+    out = cfg.with_changes(motor=motor)
+    if not cfg.mass.includes_motor_casing:
+        return out
+    old, new = build_motor(cfg), build_motor(out)
+    noz = cfg.motor.nozzle_position_m
+
+    def casing(m):
+        mc, L, r = m.casing_mass_kg, m.eng.length_m, m.eng.diameter_m / 2
+        return mc, noz - L / 2, mc * (r * r / 2 + L * L / 12)
+    (m0, x0, i0), (m1, x1, i1) = casing(old), casing(new)
+    ms = cfg.mass
+    mass = ms.mass_kg - m0 + m1
+    cm = (ms.mass_kg * ms.cm_m - m0 * x0 + m1 * x1) / mass
+    iyy = ms.iyy_kg_m2 + ms.mass_kg * (ms.cm_m - cm) ** 2 - i0 - m0 * (x0 - cm) ** 2 + i1 + m1 * (x1 - cm) ** 2
+    ixx = ms.ixx_kg_m2 - m0 * (old.eng.diameter_m / 2) ** 2 + m1 * (new.eng.diameter_m / 2) ** 2
+    return out.with_changes(mass=replace(ms, mass_kg=mass, cm_m=cm, iyy_kg_m2=iyy, ixx_kg_m2=ixx))
+
+
+def changed_config(cfg: RocketConfig, c: Change) -> RocketConfig:
+    """The rocket file of a change: motor, plates, and the ballast as a point mass at the
+    airframe's centre of mass (its mass added, the centre of mass and inertias unchanged).
+
+    Parameters
+    ----------
+    cfg : RocketConfig
+    c : Change
+
+    Returns
+    -------
+    RocketConfig
+    """
+    out = cfg if Path(c.motor_file).resolve() == cfg.motor_path().resolve() else with_motor(cfg, c.motor_file)
+    ms = out.mass
+    return out.with_changes(mass=replace(ms, mass_kg=ms.mass_kg + c.ballast_kg),
+                            air_brakes=replace(out.air_brakes, width_m=c.plate_width_m, height_m=c.plate_height_m))
+
+
+def write_rocket(cfg: RocketConfig, c: Change, out_path, note: str = "") -> RocketConfig:
+    """Write the rocket file of a change (the file's own text and spreads kept, file references
+    made absolute) and read it back.
+
+    Parameters
+    ----------
+    cfg : RocketConfig
+        The rocket the change is of (read from a file).
+    c : Change
+    out_path : str or Path
+    note : str
+        What the change is, for the file's head comment.
+
+    Returns
+    -------
+    RocketConfig
+        The written rocket, as :func:`~apogee_ctl.model.config.load_rocket` reads it.
+    """
+    import tomllib
+    new = changed_config(cfg, c)
+    data = tomllib.loads(Path(cfg.source).read_text())
+    data["mass"].update(mass_kg=new.mass.mass_kg, cm_m=new.mass.cm_m, ixx_kg_m2=new.mass.ixx_kg_m2,
+                        iyy_kg_m2=new.mass.iyy_kg_m2)
+    data["air_brakes"].update(width_m=c.plate_width_m, height_m=c.plate_height_m)
+    if new.motor.file != cfg.motor.file:
+        data["motor"] = {k: v for k, v in data["motor"].items()
+                         if k in ("nozzle_position_m",)} | {"file": new.motor.file}
+    absolute_paths(data, Path(cfg.source).parent)
+    head = (f"# {toml_comment(cfg.name)} changed by apogee-ctl design: {toml_comment(note)}\n"
+            f"# reachable share {100 * c.share:.1f} % of the search's flights\n")
+    out = Path(out_path)
+    tmp = out.with_name(out.name + ".part")
+    tmp.write_text(head + dumps_toml(data))
+    try:
+        back = load_rocket(tmp)
+    except ModelError:
+        tmp.unlink(missing_ok=True)
+        raise
+    tmp.replace(out)
+    return replace(back, source=str(out))
+
+
+def fitting_motors(cfg: RocketConfig) -> list[Path]:
+    """Motor files of the shipped library no wider and no longer than the rocket's motor.
+
+    Parameters
+    ----------
+    cfg : RocketConfig
+
+    Returns
+    -------
+    list of Path
+    """
+    own = build_motor(cfg).eng
+    out = []
+    for f in shipped_files("motors"):
+        if f.suffix.lower() not in (".eng", ".rse"):
+            continue
+        try:
+            e = read_motor_file(f)
+        except ModelError:
+            continue
+        if e.diameter_m <= own.diameter_m + 1e-6 and e.length_m <= own.length_m + 1e-6:
+            out.append(f)
+    return out
+
+
+def _needs_task(cfg, target, margins, ballasts, actuator, index, p):
+    return index, flight_needs(worker_model(cfg), p, target, margins, ballasts, actuator)
+
+
+def _envelope_task(cfg, ballast, k, actuator, index, p):
+    return index, flight_envelope(worker_model(cfg), p, ballast, k, actuator)
+
+
+def _map(task, shared, cfg, P, workers):
+    rows = [None] * len(P)
+    with StudyRunner(1 if len(P) == 1 else workers, None, "design") as runner:
+        for i, n in runner.map(task, shared, [(i, P[i]) for i in range(len(P))], cfg):
+            rows[i] = n
+    return rows
+
+
+def _needs(cfg, P, opts, ballasts, workers):
+    return _map(_needs_task, (cfg, opts.target, opts.margins, tuple(ballasts), opts.actuator), cfg, P, workers)
+
+
+def verify(cfg: RocketConfig, P, opts: DesignOptions, ballast_kg: float, brake_scale: float, workers=None):
+    """Every flight flown again with the change: the envelopes and the verified share parts.
+
+    Parameters
+    ----------
+    cfg : RocketConfig
+    P : np.ndarray
+        The dispersed flights' parameters.
+    opts : DesignOptions
+    ballast_kg, brake_scale : float
+        The change [kg], [-].
+    workers : int, optional
+
+    Returns
+    -------
+    tuple
+        ``(envelopes, (share, short_unbraked, brakes_too_weak, failed))``.
+    """
+    env = _map(_envelope_task, (cfg, ballast_kg, brake_scale, opts.actuator), cfg, P, workers)
+    n, m, t = len(env), opts.margins, opts.target
+    failed = sum(1 for e in env if e.error) / n
+    short = sum(1 for e in env if not e.error and e.unbraked_m < t + m.top_m) / n
+    weak = sum(1 for e in env if not e.error and e.unbraked_m >= t + m.top_m and e.full_brakes_m > t - m.bottom_m) / n
+    return env, (1.0 - failed - short - weak, short, weak, failed)
+
+
+def share_of(needs, ballast_kg: float, brake_scale: float) -> tuple[float, float, float, float]:
+    """The reachable share of (``ballast_kg``, ``brake_scale``) read off the needs table (the
+    smallest brake scale interpolated linearly in the ballast between the table's ballasts).
+
+    Parameters
+    ----------
+    needs : list of FlightNeeds
+    ballast_kg : float
+    brake_scale : float
+
+    Returns
+    -------
+    tuple of float
+        ``(share, short_unbraked, brakes_too_weak, failed)`` [-].
+    """
+    n = len(needs)
+    failed = sum(1 for x in needs if x.error) / n
+    ok = [x for x in needs if not x.error]
+    short = sum(1 for x in ok if ballast_kg > x.ballast_max_kg) / n
+    weak = 0
+    for x in ok:
+        if ballast_kg > x.ballast_max_kg:
+            continue
+        ks = np.array(x.brake_scale)
+        if len(ks) == 1 or not np.all(np.isfinite(ks)):
+            k = float(ks[0]) if len(ks) == 1 or not np.isfinite(ks[0]) else float(np.interp(ballast_kg, x.ballasts_kg, ks))
+        else:
+            b0, b1 = x.ballasts_kg[0], x.ballasts_kg[-1]
+            k = float(ks[0] + (ks[-1] - ks[0]) * (ballast_kg - b0) / (b1 - b0))
+        if brake_scale < k:
+            weak += 1
+    return 1.0 - failed - short - weak / n, short, weak / n, failed
+
+
+def _plates(cfg, scale, vary, delta_m):
+    """(width, height) of one plate giving ``scale`` times the drag area: the width when it may
+    change, else the height at the boundary layer ``delta_m`` [m] of the deployment."""
+    ab = cfg.air_brakes
+    if scale == 1.0 or "plate_width" in vary or "plate_height" not in vary:
+        return ab.width_m * scale, ab.height_m
+    h, w = ab.height_m, ab.width_m
+    goal = scale * h * (1 - 0.25 * delta_m / h)          # drag area per unit width of eq. 45's correction
+    # h' (1 - 0.25 delta / h') = h' - 0.25 delta: linear in h'
+    return w, goal + 0.25 * delta_m
+
+
+def _boundary_layer_m(needs) -> float:
+    """The boundary layer at the plates when they open, at the median flight [m]."""
+    return float(np.nanmedian([x.delta_open_m for x in needs if not x.error]))
+
+
+def _change(cfg, model, env, opts, motor_name, motor_file, ballast, k, predicted, share_parts, delta_m) -> Change:
+    ab = cfg.air_brakes
+    w, h = _plates(cfg, k, opts.vary, delta_m)
+    added = ballast + opts.plate_density_kg_m2 * ab.count * (w * h - ab.width_m * ab.height_m)
+    size = abs(ballast) + opts.plate_density_kg_m2 * ab.count * abs(w * h - ab.width_m * ab.height_m)
+    ok = [x for x in env if not x.error]
+    U = np.array([x.unbraked_m for x in ok]) - opts.target
+    qmax = max((x.q_open_pa for x in ok), default=math.nan)
+    cd = aero.brake_plate_cd(ab.cd0, model.brake_angle_max_rad, delta_m, h)
+    liftoff = float(mass_properties(model.cfg, model.motor, 0.0).mass) + ballast
+    share, short, weak, failed = share_parts
+    return Change(motor_name, str(motor_file), float(ballast), float(k), float(w), float(h), float(share), float(predicted),
+                  float(short), float(weak), float(failed), float(added), float(size), liftoff,
+                  float(np.percentile(U, 1)) if U.size else math.nan, float(np.median(U)) if U.size else math.nan,
+                  float(qmax * w * h * float(cd)))
+
+
+def _best(needs, opts, b_lo, b_hi):
+    """The cheapest (ballast, brake scale) the table says reaches the share, or None."""
+    best = None
+    ballasts = np.unique(np.concatenate([np.linspace(b_lo, b_hi, 41), [0.0]])) if "ballast" in opts.vary else [0.0]
+    ks = np.exp(np.linspace(math.log(K_RANGE[0]), math.log(K_RANGE[1]), 241))
+    plates = {"plate_width", "plate_height"} & set(opts.vary)
+    if not plates:
+        ks = np.array([1.0])
+    for b in ballasts:
+        if b < 0 and not opts.lighter:
+            continue
+        for k in ks:
+            s = share_of(needs, b, k)[0]
+            if s >= opts.reachable:
+                size = abs(b) + abs(k - 1.0)          # ranked again on the mass of the change below
+                if best is None or size < best[2]:
+                    best = (float(b), float(k), size, s)
+                break
+    return best
+
+
+def _evaluate(cfg, P, opts, workers, motor_file):
+    """Needs table of one motor, the rocket as it is, and its best change verified (or None)."""
+    model = worker_model(cfg)
+    step = opts.ballast_step_kg if opts.ballast_step_kg is not None else 0.05 * cfg.mass.mass_kg
+    ballasts = (0.0, step) if "ballast" in opts.vary else (0.0,)
+    needs = _needs(cfg, P, opts, ballasts, workers)
+    ok = [x for x in needs if not x.error]
+    finite_b = [x.ballast_max_kg for x in ok if np.isfinite(x.ballast_max_kg)]
+    b_hi = max(step, float(np.percentile(finite_b, 50))) if finite_b else step
+    b_lo = -0.1 * cfg.mass.mass_kg if opts.lighter else 0.0
+    delta = _boundary_layer_m(needs) if ok else 0.0
+    name = model.motor.eng.name
+    now_parts = share_of(needs, 0.0, 1.0)
+    now = _change(cfg, model, needs, opts, name, motor_file, 0.0, 1.0, now_parts[0], now_parts, delta)
+    best = _best(needs, opts, b_lo, b_hi)
+    if best is None:
+        return needs, now, None
+    b, k, _, predicted = best
+    for _ in range(4):             # the table interpolates in the ballast: verified, widened until it holds
+        env, parts = verify(cfg, P, opts, b, k, workers)
+        if parts[0] >= opts.reachable or k >= K_RANGE[1] or not ({"plate_width", "plate_height"} & set(opts.vary)):
+            break
+        k = min(k * 1.05, K_RANGE[1])
+    if parts[0] < opts.reachable:
+        return needs, now, None
+    return needs, now, _change(cfg, model, env, opts, name, motor_file, b, k, predicted, parts, delta)
+
+
+def search(rocket: RocketConfig, opts: DesignOptions = DesignOptions(), workers: int | None = None) -> DesignResult:
+    """The smallest change of ``opts.vary`` that makes ``opts.reachable`` of the dispersed flights
+    reachable, on the file's motor and (with ``motor`` in ``opts.vary``) on each fitting motor.
+
+    Parameters
+    ----------
+    rocket : RocketConfig
+        A rocket with air brakes.
+    opts : DesignOptions
+    workers : int, optional
+        Local processes (default the CPU count).
+
+    Returns
+    -------
+    DesignResult
+
+    Raises
+    ------
+    ModelError
+        A rocket without air brakes, an unknown design variable, a share outside (0, 1].
+    """
+    t0 = time.perf_counter()
+    cfg = rocket
+    if cfg.air_brakes is None:
+        raise ModelError(str(cfg.source), "air_brakes", "the design search needs a rocket with [air_brakes]")
+    bad = [v for v in opts.vary if v not in VARIABLES]
+    if bad:
+        raise ModelError("command line", "--vary", f"expected some of {', '.join(VARIABLES)}, found {', '.join(bad)}")
+    if not 0.0 < opts.reachable <= 1.0:
+        raise ModelError("command line", "--reachable", f"expected a share in (0, 1], found {opts.reachable:g}")
+    if "max_angle" in opts.vary:
+        raise ModelError("command line", "--vary", "max_angle: not searched (the servo's travel is the rocket's; "
+                                                   "give a rocket file with another max_angle_deg to compare)")
+    preset = load_preset(opts.preset) if isinstance(opts.preset, str) else opts.preset
+    model = worker_model(cfg)
+    P = dispersed_samples(model, opts.runs, opts.seed, preset)
+    P[:, _NAMES.index("turbulence")] = 0.0     # no gust field in the search's flights: see design.envelope
+    needs, now, rec = _evaluate(cfg, P, opts, workers, cfg.motor_path())
+    curve = tuple((float(k), float(share_of(needs, 0.0, k)[0])) for k in (0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 3.0, 4.0))
+    motors = []
+    notes = []
+    if "motor" in opts.vary:
+        for f in fitting_motors(cfg):
+            if f.resolve() == cfg.motor_path().resolve():
+                motors.append(rec or now)
+                continue
+            mcfg = with_motor(cfg, f)
+            try:
+                mmodel = worker_model(mcfg)
+                Pm = dispersed_samples(mmodel, opts.runs, opts.seed, preset)
+                Pm[:, _NAMES.index("turbulence")] = 0.0
+                _, m_now, m_rec = _evaluate(mcfg, Pm, opts, workers, f)
+                motors.append(m_rec or m_now)
+            except ModelError as exc:
+                notes.append(f"{f.name}: {exc}")
+        motors.sort(key=lambda c: (c.share < opts.reachable, c.size_kg if c.share >= opts.reachable else -c.share))
+    return DesignResult(cfg.name, opts, now, rec, tuple(motors), curve, time.perf_counter() - t0, tuple(notes))

@@ -1,0 +1,132 @@
+"""Design for reachability: what each flight needs of the design, and the smallest change.
+
+References:
+- the seed's plate law (eq. 45): a plate's drag and lift are its area times a coefficient whose
+  boundary-layer term depends on the plate's height only, so a plate ``k`` times wider is exactly
+  ``brake_cd0_scale`` times ``k``: the search's brake scale is checked against a rocket file whose
+  plates are ``k`` times wider, flown as a new rocket (tolerance 1 mm);
+- closed form of the search on a known needs table: when flight ``i`` needs brake scale
+  ``k_i = 1 + i/100`` (100 flights), the smallest scale that makes 99 % reachable is ``k_98 = 1.98``
+  (found on the search's grid, whose steps are 1.75 %);
+- the ballast proxy (the airframe's mass scaled) against a written rocket file with the ballast as a
+  point mass at the centre of mass (inertia unchanged): the apogee within 0.5 m;
+- each root: flown again at the found brake scale / ballast, the full-brake / unbraked apogee is at
+  the target's margin within the search's tolerance (1 m, plus the scale's step).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from conftest import MODELS
+
+from apogee_ctl import load_rocket
+from apogee_ctl.cli import main
+from apogee_ctl.design.envelope import FlightNeeds, Margins, design_params, flight_envelope, flight_needs
+from apogee_ctl.design.search import DesignOptions, _best, search, share_of, write_rocket
+from apogee_ctl.flight.study import dispersed_samples
+from apogee_ctl.model.dynamics import FlightModel
+from apogee_ctl.model.signals import PARAMS
+
+TARGET = 3048.0
+_NAMES = [s.name for s in PARAMS]
+
+
+@pytest.fixture(scope="module")
+def ab():
+    return FlightModel.from_config(load_rocket(MODELS / "roro1_airbrakes.toml"))
+
+
+@pytest.fixture(scope="module")
+def draws(ab):
+    P = dispersed_samples(ab, 3, 5, "realistic")
+    P[:, _NAMES.index("turbulence")] = 0.0
+    return P
+
+
+def test_brake_scale_is_a_wider_plate(ab, draws):
+    k = 1.3
+    wide = FlightModel.from_config(ab.cfg.with_changes(air_brakes=replace(ab.cfg.air_brakes, width_m=ab.cfg.air_brakes.width_m * k)))
+    for p in draws[:2]:
+        a = flight_envelope(ab, p, 0.0, k)
+        b = flight_envelope(wide, p, 0.0, 1.0)
+        assert abs(a.full_brakes_m - b.full_brakes_m) < 1e-3 and abs(a.unbraked_m - b.unbraked_m) < 1e-3
+
+
+def test_ballast_proxy_against_a_written_rocket(ab, draws, tmp_path):
+    from apogee_ctl.design.search import Change
+    ballast = 1.5
+    c = Change("M2100G", str(ab.cfg.motor_path()), ballast, 1.0, ab.cfg.air_brakes.width_m, ab.cfg.air_brakes.height_m,
+               *([math.nan] * 11))
+    written = write_rocket(ab.cfg, c, tmp_path / "ballast.toml", "1.5 kg of ballast")
+    assert abs(written.mass.mass_kg - (ab.cfg.mass.mass_kg + ballast)) < 1e-9
+    assert written.mass.cm_m == ab.cfg.mass.cm_m and written.mass.iyy_kg_m2 == ab.cfg.mass.iyy_kg_m2
+    heavy = FlightModel.from_config(written)
+    p = draws[0]
+    proxy = flight_envelope(ab, p, ballast, 1.0)
+    exact = flight_envelope(heavy, p, 0.0, 1.0)
+    assert abs(proxy.unbraked_m - exact.unbraked_m) < 0.5 and abs(proxy.full_brakes_m - exact.full_brakes_m) < 0.5
+    assert exact.unbraked_m < flight_envelope(ab, p).unbraked_m - 50      # 1.5 kg costs the apogee
+
+
+def test_each_flight_root_lands_on_its_margin(ab, draws):
+    m = Margins(10.0, 10.0)
+    p = draws[1]
+    need = flight_needs(ab, p, TARGET, m, ballasts_kg=(0.0,))
+    assert need.error == "" and np.isfinite(need.brake_scale[0]) and np.isfinite(need.ballast_max_kg)
+    at_k = flight_envelope(ab, p, 0.0, need.brake_scale[0])
+    assert abs(at_k.full_brakes_m - (TARGET - m.bottom_m)) < 3.0
+    at_b = flight_envelope(ab, p, need.ballast_max_kg, 1.0)
+    assert abs(at_b.unbraked_m - (TARGET + m.top_m)) < 1.5
+    # the proxy of both is what design_params says
+    q = design_params(ab, p, 2.0, 1.5)
+    assert q[_NAMES.index("brake_cd0_scale")] == pytest.approx(p[_NAMES.index("brake_cd0_scale")] * 1.5)
+
+
+def test_search_reads_the_smallest_scale_off_a_known_table():
+    needs = [FlightNeeds(3300.0, 3000.0, math.inf, (1.0 + i / 100,), (0.0,), 3e4, 0.003) for i in range(100)]
+    assert share_of(needs, 0.0, 1.98)[0] == pytest.approx(0.99)
+    assert share_of(needs, 0.0, 1.97)[0] == pytest.approx(0.98)
+    b, k, _, s = _best(needs, DesignOptions(reachable=0.99, vary=("plate_width",)), 0.0, 0.0)
+    assert b == 0.0 and 1.98 <= k <= 1.98 * 1.0176 and s >= 0.99
+
+
+def test_small_plates_get_a_recommendation_that_holds(tmp_path):
+    """A rocket whose plates are 40 % as wide: the search finds the wider plates, and its verified
+    share (every flight flown again with them) reaches the request."""
+    cfg = load_rocket(MODELS / "roro1_airbrakes.toml")
+    small = cfg.with_changes(air_brakes=replace(cfg.air_brakes, width_m=0.4 * cfg.air_brakes.width_m))
+    res = search(small, DesignOptions(runs=40, reachable=0.9, preset="nominal", vary=("plate_width",)), workers=1)
+    assert res.now.share < 0.9 and res.now.brakes_too_weak > 0.1
+    r = res.recommended
+    assert r is not None and r.share >= 0.9 and r.plate_width_m > small.air_brakes.width_m * 1.3
+    assert "wide" in res.sentence() and "verified" in res.sentence()
+
+
+def test_cli_design_writes_json_and_a_rocket_that_flies(tmp_path, capsys):
+    out = tmp_path / "d.json"
+    rocket = tmp_path / "rec.toml"
+    cfg = load_rocket(MODELS / "roro1_airbrakes.toml")
+    small = tmp_path / "small.toml"
+    text = (MODELS / "roro1_airbrakes.toml").read_text().replace("width_m = 0.11", "width_m = 0.05")
+    small.write_text(text.replace('file = "motors/', f'file = "{MODELS}/motors/'))
+    assert cfg.air_brakes.width_m == 0.11
+    rc = main(["design", str(small), "--runs", "24", "--reachable", "0.9", "--preset", "nominal", "--vary", "plate_width",
+               "--workers", "1", "--json", str(out), "--write-model", str(rocket)])
+    text_out = capsys.readouterr().out
+    assert rc == 0 and "recommended" in text_out
+    import json
+    d = json.loads(out.read_text())
+    assert d["recommended"]["share"] >= 0.9 and d["now"]["share"] < 0.9
+    back = load_rocket(rocket)
+    assert back.air_brakes.width_m == pytest.approx(d["recommended"]["plate_width_m"])
+    assert main(["simulate", str(rocket)]) == 0
+
+
+def test_cli_design_bad_options_exit_2(capsys):
+    assert main(["design", str(MODELS / "roro1_airbrakes.toml"), "--vary", "fins"]) == 2
+    assert "--vary" in capsys.readouterr().err
+    assert main(["design", str(MODELS / "roro1.toml"), "--runs", "20"]) == 2
+    assert "air_brakes" in capsys.readouterr().err
