@@ -55,19 +55,22 @@ def test_brake_scale_is_a_wider_plate(ab, draws):
         assert abs(a.full_brakes_m - b.full_brakes_m) < 1e-3 and abs(a.unbraked_m - b.unbraked_m) < 1e-3
 
 
-def test_ballast_proxy_against_a_written_rocket(ab, draws, tmp_path):
+def test_ballast_parameters_against_a_written_rocket(ab, draws, tmp_path):
+    """The model's ballast point mass against the rocket file written with it merged into [mass]
+    (parallel axes): the same flight to 1 mm, and nose ballast moves the centre of mass forward."""
+    from apogee_ctl.design.envelope import ballast_position_m
     from apogee_ctl.design.search import Change
-    ballast = 1.5
-    c = Change("M2100G", str(ab.cfg.motor_path()), ballast, 1.0, ab.cfg.air_brakes.width_m, ab.cfg.air_brakes.height_m,
+    ballast, at = 1.5, ballast_position_m(ab)
+    c = Change("M2100G", str(ab.cfg.motor_path()), ballast, at, 1.0, ab.cfg.air_brakes.width_m, ab.cfg.air_brakes.height_m,
                *([math.nan] * 11))
-    written = write_rocket(ab.cfg, c, tmp_path / "ballast.toml", "1.5 kg of ballast")
+    written = write_rocket(ab.cfg, c, tmp_path / "ballast.toml", "1.5 kg of nose ballast")
     assert abs(written.mass.mass_kg - (ab.cfg.mass.mass_kg + ballast)) < 1e-9
-    assert written.mass.cm_m == ab.cfg.mass.cm_m and written.mass.iyy_kg_m2 == ab.cfg.mass.iyy_kg_m2
+    assert written.mass.cm_m < ab.cfg.mass.cm_m - 0.05                    # forward: more static margin
     heavy = FlightModel.from_config(written)
     p = draws[0]
-    proxy = flight_envelope(ab, p, ballast, 1.0)
+    param = flight_envelope(ab, p, ballast, 1.0)
     exact = flight_envelope(heavy, p, 0.0, 1.0)
-    assert abs(proxy.unbraked_m - exact.unbraked_m) < 0.5 and abs(proxy.full_brakes_m - exact.full_brakes_m) < 0.5
+    assert abs(param.unbraked_m - exact.unbraked_m) < 1e-3 and abs(param.full_brakes_m - exact.full_brakes_m) < 1e-3
     assert exact.unbraked_m < flight_envelope(ab, p).unbraked_m - 50      # 1.5 kg costs the apogee
 
 

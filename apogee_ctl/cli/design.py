@@ -9,6 +9,7 @@ from apogee_ctl.constants import TARGET_APOGEE_AGL_M
 from apogee_ctl.design.envelope import Margins
 from apogee_ctl.design.search import VARIABLES, DesignOptions, describe, search, write_rocket
 from apogee_ctl.errors import ModelError
+from apogee_ctl.model.config import load_rocket
 from apogee_ctl.output import write_json
 
 __all__ = ["add_parser", "run", "format_table"]
@@ -28,7 +29,9 @@ def add_parser(sub):
     p.add_argument("--seed", type=int, default=0, help="seed of the dispersions (default 0: the closed-loop study's)")
     p.add_argument("--margin", type=float, default=10.0,
                    help="the controller's headroom at each end of the envelope [m] (default 10)")
-    p.add_argument("--lighter", action="store_true", help="allow a lighter airframe (negative ballast)")
+    p.add_argument("--lighter", action="store_true", help="allow negative ballast (mass removed at the ballast's place)")
+    p.add_argument("--ballast-at", type=float, metavar="M",
+                   help="where ballast goes, from the nose tip [m] (default half-way down the nose cone)")
     p.add_argument("--workers", type=int, help="local processes (default: number of CPUs; 1 = this process)")
     p.add_argument("--write-model", metavar="OUT.toml", help="write the recommended rocket file")
     p.add_argument("--json", metavar="OUT", help="write the table as JSON")
@@ -67,10 +70,14 @@ def run(args) -> int:
     if not (math.isfinite(args.margin) and 0 <= args.margin < 0.2 * args.target):
         raise ModelError("command line", "--margin", f"expected 0 to {0.2 * args.target:g} m, got {args.margin}")
     vary = tuple(v.strip() for v in args.vary.split(",") if v.strip())
+    body = load_rocket(args.model).body.length_m
+    if args.ballast_at is not None and not (math.isfinite(args.ballast_at) and 0 <= args.ballast_at <= body):
+        raise ModelError("command line", "--ballast-at", f"expected 0 to {body:g} m from the nose tip, got {args.ballast_at}")
     model, warnings = checked_model(args)
     print_warnings(warnings)
     opts = DesignOptions(target=args.target, reachable=args.reachable, preset=args.preset, runs=args.runs, seed=args.seed,
-                         margins=Margins(args.margin, args.margin), vary=vary, lighter=args.lighter)
+                         margins=Margins(args.margin, args.margin), vary=vary, lighter=args.lighter,
+                         ballast_at_m=args.ballast_at)
     res = search(model.cfg, opts, args.workers)
     print(format_table(res))
     if args.write_model:

@@ -250,7 +250,7 @@ def closed_form_pitch(model: FlightModel, op: OperatingPoint) -> ClosedFormPitch
     _, _, cna, xcp = (float(v) for v in model.stability(op.t_s, 1e-4, mach, op.p))
     geo, motor = model.geo, model.motor
     rho = 2 * qdyn / V**2
-    iyy = float(mass_properties(model.cfg, motor, op.t_s, P["dry_mass_scale"]).iyy)
+    iyy = float(mass_properties(model.cfg, motor, op.t_s, P["dry_mass_scale"], (P["ballast_mass"], P["ballast_position"])).iyy)
     c1 = qdyn * geo.aref * cna * (xcp - xcm)
     c2 = float(pitch_damping(model.cfg, geo, motor, op.t_s, rho, V, mach, xcm, xcm, P["cn_scale"]))
     if c1 <= 0:

@@ -17,10 +17,9 @@ with ``b <= b_i`` and ``k >= k_i(b)``: one table, computed once, for every candi
 
 The design variables act on the model's parameters: a plate width scaled by ``k`` is exactly
 ``brake_cd0_scale`` times ``k`` (the plates' drag and lift are proportional to their area and their
-boundary-layer term depends on the height only); ballast at the airframe's centre of mass is
-``dry_mass_scale`` times ``(m + b) / m`` (mass and centre of mass exact; the inertia is scaled with
-it, where a point ballast at the centre of mass adds none: a second-order effect on apogee, checked
-on the written rocket file in the tests). The flights are flown without gusts (a gust field costs
+boundary-layer term depends on the height only); ballast is the model's own point mass
+(``ballast_mass`` at ``ballast_position``, half-way down the nose cone unless told: forward of the
+centre of mass, it adds static margin as well as mass). The flights are flown without gusts (a gust field costs
 ~30x a flight); the margins cover them, and the closed-loop study of a written design flies them.
 """
 from __future__ import annotations
@@ -40,7 +39,7 @@ from apogee_ctl.model.simulate import simulate
 from apogee_ctl.numerics.integrators import find_crossing
 
 __all__ = ["K_RANGE", "Margins", "FlightNeeds", "FlightEnvelope", "design_params", "flight_needs", "flight_envelope",
-           "dry_mass_kg"]
+           "dry_mass_kg", "ballast_position_m"]
 
 _NAMES = [s.name for s in PARAMS]
 #: brake scales searched [-]: a flight that needs more than the upper end is "out of reach"
@@ -140,7 +139,8 @@ def dry_mass_kg(model: FlightModel) -> float:
     return float(model.cfg.mass.mass_kg)
 
 
-def design_params(model: FlightModel, p, ballast_kg: float = 0.0, brake_scale: float = 1.0) -> np.ndarray:
+def design_params(model: FlightModel, p, ballast_kg: float = 0.0, brake_scale: float = 1.0,
+                  ballast_at_m: float | None = None) -> np.ndarray:
     """A dispersed flight's parameters with the design change applied.
 
     Parameters
@@ -149,37 +149,55 @@ def design_params(model: FlightModel, p, ballast_kg: float = 0.0, brake_scale: f
     p : array_like
         The flight's parameters (nominal composed with its draws).
     ballast_kg : float
-        Ballast added at the airframe's centre of mass [kg].
+        Ballast added [kg] (negative: mass removed there).
     brake_scale : float
         Multiplier on the plates' drag area [-].
+    ballast_at_m : float, optional
+        The ballast's distance from the nose tip [m] (default :func:`ballast_position_m`).
 
     Returns
     -------
     np.ndarray
     """
     q = np.array(p, dtype=float)
-    q[_NAMES.index("dry_mass_scale")] *= (dry_mass_kg(model) + ballast_kg) / dry_mass_kg(model)
+    q[_NAMES.index("ballast_mass")] += ballast_kg
+    q[_NAMES.index("ballast_position")] = ballast_position_m(model) if ballast_at_m is None else ballast_at_m
     q[_NAMES.index("brake_cd0_scale")] *= brake_scale
     return q
 
 
-def _unbraked(model, p, ballast):
-    return simulate(model, p=design_params(model, p, ballast))
+def ballast_position_m(model: FlightModel) -> float:
+    """Where a design's ballast goes by default: half-way down the nose cone, from the tip [m]
+    (forward of the centre of mass: ballast there adds static margin).
+
+    Parameters
+    ----------
+    model : FlightModel
+
+    Returns
+    -------
+    float
+    """
+    return 0.5 * float(model.cfg.nose.length_m)
 
 
-def _full(model, p, ballast, k, t_open, actuator, angle_deg):
-    return simulate(model, p=design_params(model, p, ballast, k),
+def _unbraked(model, p, ballast, at):
+    return simulate(model, p=design_params(model, p, ballast, 1.0, at))
+
+
+def _full(model, p, ballast, k, t_open, actuator, angle_deg, at):
+    return simulate(model, p=design_params(model, p, ballast, k, at),
                     brake=full_brake_ramp(model, t_open, actuator, angle_deg)).apogee_agl_m
 
 
-def _ballast_root(model, p, target, margin, u0, dry):
+def _ballast_root(model, p, target, margin, u0, dry, at):
     """Largest ballast [kg] with the unbraked apogee at ``target + margin``, searched from -50 % to
     +100 % of the airframe's mass (a flight that fails under the ballast counts as falling short)."""
     goal = target + margin
 
     def g(b):
         try:
-            return _unbraked(model, p, b).apogee_agl_m - goal
+            return _unbraked(model, p, b, at).apogee_agl_m - goal
         except (SolverError, ModelError):
             return -goal
     g0 = u0 - goal
@@ -193,14 +211,14 @@ def _ballast_root(model, p, target, margin, u0, dry):
     return float(find_crossing(g, lo, hi, rising=False, g_lo=g_lo, g_hi=g_hi, ftol=_TOL_M, xtol=1e-2, max_iter=10))
 
 
-def _brake_root(model, p, target, margin, ballast, t_open, actuator, angle_deg, b1):
+def _brake_root(model, p, target, margin, ballast, t_open, actuator, angle_deg, b1, at):
     """Smallest brake scale [-] with the full-brake apogee at ``target - margin`` (in log k)."""
     goal = target - margin
     lo, hi = math.log(K_RANGE[0]), math.log(K_RANGE[1])
 
     def g(s):           # a flight that fails with these plates does not reach the target with them
         try:
-            return _full(model, p, ballast, math.exp(s), t_open, actuator, angle_deg) - goal
+            return _full(model, p, ballast, math.exp(s), t_open, actuator, angle_deg, at) - goal
         except (SolverError, ModelError):
             return 1e6 if s > 0 else -1e6
     g0 = b1 - goal
@@ -217,7 +235,7 @@ def _brake_root(model, p, target, margin, ballast, t_open, actuator, angle_deg, 
 
 def flight_needs(model: FlightModel, p, target: float, margins: Margins = Margins(), ballasts_kg=(0.0,),
                  actuator: ActuatorOptions = ActuatorOptions(), angle_deg: float | None = None,
-                 ballast_root: bool = True) -> FlightNeeds:
+                 ballast_root: bool = True, ballast_at_m: float | None = None) -> FlightNeeds:
     """Ask one dispersed flight what it needs of the design (see the module's text).
 
     Parameters
@@ -237,6 +255,8 @@ def flight_needs(model: FlightModel, p, target: float, margins: Margins = Margin
         Full brake angle [deg] (default the rocket file's travel).
     ballast_root : bool
         Also find the largest ballast (else ``ballast_max_kg`` is NaN).
+    ballast_at_m : float, optional
+        Where the ballast goes, from the nose tip [m] (default :func:`ballast_position_m`).
 
     Returns
     -------
@@ -244,7 +264,7 @@ def flight_needs(model: FlightModel, p, target: float, margins: Margins = Margin
     """
     dry = dry_mass_kg(model)
     try:
-        base = _unbraked(model, p, 0.0)
+        base = _unbraked(model, p, 0.0, ballast_at_m)
         t0 = deployment_time(model, base, actuator)
         q_open = float(np.interp(t0, base.t, base.series("dynamic_pressure")))
         if not (math.isfinite(q_open) and q_open < Q_IMPLAUSIBLE_PA and math.isfinite(base.apogee_agl_m)):
@@ -252,17 +272,17 @@ def flight_needs(model: FlightModel, p, target: float, margins: Margins = Margin
         re_open = float(np.interp(t0, base.t, base.series("reynolds")))
         ab = model.cfg.air_brakes
         delta = float(aero.boundary_layer_thickness(ab.position_m, re_open * ab.position_m / model.cfg.body.length_m))
-        full0 = _full(model, p, 0.0, 1.0, t0, actuator, angle_deg)
-        b_max = _ballast_root(model, p, target, margins.top_m, base.apogee_agl_m, dry) if ballast_root else math.nan
+        full0 = _full(model, p, 0.0, 1.0, t0, actuator, angle_deg, ballast_at_m)
+        b_max = _ballast_root(model, p, target, margins.top_m, base.apogee_agl_m, dry, ballast_at_m) if ballast_root else math.nan
         ks = []
         for b in ballasts_kg:
             try:
                 if b == 0.0:
                     t_b, full_b = t0, full0
                 else:
-                    t_b = deployment_time(model, _unbraked(model, p, b), actuator)
-                    full_b = _full(model, p, b, 1.0, t_b, actuator, angle_deg)
-                ks.append(_brake_root(model, p, target, margins.bottom_m, b, t_b, actuator, angle_deg, full_b))
+                    t_b = deployment_time(model, _unbraked(model, p, b, ballast_at_m), actuator)
+                    full_b = _full(model, p, b, 1.0, t_b, actuator, angle_deg, ballast_at_m)
+                ks.append(_brake_root(model, p, target, margins.bottom_m, b, t_b, actuator, angle_deg, full_b, ballast_at_m))
             except (SolverError, ModelError):     # fails with this ballast: not reachable with it
                 ks.append(math.inf)
         return FlightNeeds(base.apogee_agl_m, full0, b_max, tuple(ks), tuple(ballasts_kg), q_open, delta)
@@ -273,7 +293,8 @@ def flight_needs(model: FlightModel, p, target: float, margins: Margins = Margin
 
 
 def flight_envelope(model: FlightModel, p, ballast_kg: float = 0.0, brake_scale: float = 1.0,
-                    actuator: ActuatorOptions = ActuatorOptions(), angle_deg: float | None = None) -> FlightEnvelope:
+                    actuator: ActuatorOptions = ActuatorOptions(), angle_deg: float | None = None,
+                    ballast_at_m: float | None = None) -> FlightEnvelope:
     """One dispersed flight flown with the brakes shut and fully open, for one design.
 
     Parameters
@@ -289,15 +310,17 @@ def flight_envelope(model: FlightModel, p, ballast_kg: float = 0.0, brake_scale:
     actuator : ActuatorOptions
     angle_deg : float, optional
         Full brake angle [deg] (default the rocket file's travel).
+    ballast_at_m : float, optional
+        Where the ballast goes, from the nose tip [m] (default :func:`ballast_position_m`).
 
     Returns
     -------
     FlightEnvelope
     """
     try:
-        base = _unbraked(model, p, ballast_kg)
+        base = _unbraked(model, p, ballast_kg, ballast_at_m)
         t0 = deployment_time(model, base, actuator)
         q_open = float(np.interp(t0, base.t, base.series("dynamic_pressure")))
-        return FlightEnvelope(base.apogee_agl_m, _full(model, p, ballast_kg, brake_scale, t0, actuator, angle_deg), q_open)
+        return FlightEnvelope(base.apogee_agl_m, _full(model, p, ballast_kg, brake_scale, t0, actuator, angle_deg, ballast_at_m), q_open)
     except (SolverError, ModelError) as exc:
         return FlightEnvelope(math.nan, math.nan, math.nan, str(exc).splitlines()[0])

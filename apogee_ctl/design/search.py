@@ -36,7 +36,7 @@ from apogee_ctl.model.motor import read_motor_file
 from apogee_ctl.model.shipped import shipped_files
 from apogee_ctl.model.signals import PARAMS
 from apogee_ctl.studies.runner import StudyRunner, worker_model
-from .envelope import K_RANGE, Margins, flight_envelope, flight_needs
+from .envelope import K_RANGE, Margins, ballast_position_m, flight_envelope, flight_needs
 
 __all__ = ["VARIABLES", "DesignOptions", "Change", "DesignResult", "search", "share_of", "verify", "with_motor",
            "changed_config", "write_rocket", "fitting_motors", "describe"]
@@ -69,7 +69,9 @@ class DesignOptions:
     ballast_step_kg : float, optional
         Ballast at which the second brake scale is found [kg] (default 5 % of the airframe).
     lighter : bool
-        Allow negative ballast (an airframe lighter by that much).
+        Allow negative ballast (that much mass removed at the ballast's place).
+    ballast_at_m : float, optional
+        Where the ballast goes, from the nose tip [m] (default half-way down the nose cone).
     actuator : ActuatorOptions
         Lockout and servo of the full-brake flight.
     """
@@ -84,6 +86,7 @@ class DesignOptions:
     plate_density_kg_m2: float = 8.1
     ballast_step_kg: float | None = None
     lighter: bool = False
+    ballast_at_m: float | None = None
     actuator: ActuatorOptions = ActuatorOptions()
 
 
@@ -97,7 +100,9 @@ class Change:
         Motor designation.
     motor_file : str
     ballast_kg : float
-        Ballast at the airframe's centre of mass [kg] (negative: lighter airframe).
+        Ballast [kg] (negative: that much mass removed there).
+    ballast_position_m : float
+        Where it goes, from the nose tip [m].
     brake_scale : float
         Multiplier on the plates' drag area [-].
     plate_width_m, plate_height_m : float
@@ -129,6 +134,7 @@ class Change:
     motor: str
     motor_file: str
     ballast_kg: float
+    ballast_position_m: float
     brake_scale: float
     plate_width_m: float
     plate_height_m: float
@@ -208,9 +214,9 @@ def describe(c: Change, now: Change) -> str:
     if abs(c.plate_height_m - now.plate_height_m) > 1e-6:
         parts.append(f"plates {1e3 * c.plate_height_m:.0f} mm high (now {1e3 * now.plate_height_m:.0f})")
     if c.ballast_kg > 1e-6:
-        parts.append(f"{c.ballast_kg:.2f} kg of ballast at the centre of mass")
+        parts.append(f"{c.ballast_kg:.2f} kg of ballast {c.ballast_position_m:.2f} m from the tip")
     elif c.ballast_kg < -1e-6:
-        parts.append(f"an airframe {-c.ballast_kg:.2f} kg lighter")
+        parts.append(f"{-c.ballast_kg:.2f} kg less mass {c.ballast_position_m:.2f} m from the tip")
     return ", ".join(parts) or "no change"
 
 
@@ -250,8 +256,8 @@ def with_motor(cfg: RocketConfig, motor_file) -> RocketConfig:
 
 
 def changed_config(cfg: RocketConfig, c: Change) -> RocketConfig:
-    """The rocket file of a change: motor, plates, and the ballast as a point mass at the
-    airframe's centre of mass (its mass added, the centre of mass and inertias unchanged).
+    """The rocket file of a change: motor, plates, and the ballast as a point mass merged into the
+    airframe's ``[mass]`` (mass, centre of mass, and the transverse inertia by the parallel axes).
 
     Parameters
     ----------
@@ -263,8 +269,11 @@ def changed_config(cfg: RocketConfig, c: Change) -> RocketConfig:
     RocketConfig
     """
     out = cfg if Path(c.motor_file).resolve() == cfg.motor_path().resolve() else with_motor(cfg, c.motor_file)
-    ms = out.mass
-    return out.with_changes(mass=replace(ms, mass_kg=ms.mass_kg + c.ballast_kg),
+    ms, b, xb = out.mass, c.ballast_kg, c.ballast_position_m
+    mass = ms.mass_kg + b
+    cm = (ms.mass_kg * ms.cm_m + b * xb) / mass
+    iyy = ms.iyy_kg_m2 + ms.mass_kg * (ms.cm_m - cm) ** 2 + b * (xb - cm) ** 2
+    return out.with_changes(mass=replace(ms, mass_kg=mass, cm_m=cm, iyy_kg_m2=iyy),
                             air_brakes=replace(out.air_brakes, width_m=c.plate_width_m, height_m=c.plate_height_m))
 
 
@@ -335,12 +344,12 @@ def fitting_motors(cfg: RocketConfig) -> list[Path]:
     return out
 
 
-def _needs_task(cfg, target, margins, ballasts, actuator, index, p):
-    return index, flight_needs(worker_model(cfg), p, target, margins, ballasts, actuator)
+def _needs_task(cfg, target, margins, ballasts, actuator, ballast_at, index, p):
+    return index, flight_needs(worker_model(cfg), p, target, margins, ballasts, actuator, ballast_at_m=ballast_at)
 
 
-def _envelope_task(cfg, ballast, k, actuator, index, p):
-    return index, flight_envelope(worker_model(cfg), p, ballast, k, actuator)
+def _envelope_task(cfg, ballast, k, actuator, ballast_at, index, p):
+    return index, flight_envelope(worker_model(cfg), p, ballast, k, actuator, ballast_at_m=ballast_at)
 
 
 def _map(task, shared, cfg, P, workers):
@@ -352,7 +361,8 @@ def _map(task, shared, cfg, P, workers):
 
 
 def _needs(cfg, P, opts, ballasts, workers):
-    return _map(_needs_task, (cfg, opts.target, opts.margins, tuple(ballasts), opts.actuator), cfg, P, workers)
+    return _map(_needs_task, (cfg, opts.target, opts.margins, tuple(ballasts), opts.actuator, opts.ballast_at_m), cfg, P,
+                workers)
 
 
 def verify(cfg: RocketConfig, P, opts: DesignOptions, ballast_kg: float, brake_scale: float, workers=None):
@@ -373,7 +383,7 @@ def verify(cfg: RocketConfig, P, opts: DesignOptions, ballast_kg: float, brake_s
     tuple
         ``(envelopes, (share, short_unbraked, brakes_too_weak, failed))``.
     """
-    env = _map(_envelope_task, (cfg, ballast_kg, brake_scale, opts.actuator), cfg, P, workers)
+    env = _map(_envelope_task, (cfg, ballast_kg, brake_scale, opts.actuator, opts.ballast_at_m), cfg, P, workers)
     n, m, t = len(env), opts.margins, opts.target
     failed = sum(1 for e in env if e.error) / n
     short = sum(1 for e in env if not e.error and e.unbraked_m < t + m.top_m) / n
@@ -443,7 +453,9 @@ def _change(cfg, model, env, opts, motor_name, motor_file, ballast, k, predicted
     cd = aero.brake_plate_cd(ab.cd0, model.brake_angle_max_rad, delta_m, h)
     liftoff = float(mass_properties(model.cfg, model.motor, 0.0).mass) + ballast
     share, short, weak, failed = share_parts
-    return Change(motor_name, str(motor_file), float(ballast), float(k), float(w), float(h), float(share), float(predicted),
+    at = opts.ballast_at_m if opts.ballast_at_m is not None else ballast_position_m(model)
+    return Change(motor_name, str(motor_file), float(ballast), float(at), float(k), float(w), float(h), float(share),
+                  float(predicted),
                   float(short), float(weak), float(failed), float(added), float(size), liftoff,
                   float(np.percentile(U, 1)) if U.size else math.nan, float(np.median(U)) if U.size else math.nan,
                   float(qmax * w * h * float(cd)))

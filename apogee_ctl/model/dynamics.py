@@ -198,7 +198,7 @@ class MassProperties:
     iyy: object
 
 
-def mass_properties(cfg: RocketConfig, motor: Motor, t, dry_scale=1.0) -> MassProperties:
+def mass_properties(cfg: RocketConfig, motor: Motor, t, dry_scale=1.0, ballast=None) -> MassProperties:
     """Rocket + motor casing + burning hollow-cylinder grain (section 4.2, eq. 49).
 
     Parameters
@@ -211,6 +211,9 @@ def mass_properties(cfg: RocketConfig, motor: Motor, t, dry_scale=1.0) -> MassPr
         Time since ignition [s].
     dry_scale : float or casadi.SX/MX
         Factor on the dry mass and inertia [-] (the ``dry_mass_scale`` parameter).
+    ballast : tuple, optional
+        ``(mass [kg], distance from the nose tip [m])`` of a point mass added to the airframe (the
+        ``ballast_mass`` and ``ballast_position`` parameters), scaled with it by ``dry_scale``.
 
     Returns
     -------
@@ -230,6 +233,8 @@ def mass_properties(cfg: RocketConfig, motor: Motor, t, dry_scale=1.0) -> MassPr
     mp = motor.propellant_mass(t)
     ia, it = motor.propellant_inertia(t)
     parts.append((mp, noz - motor.grain.center_from_nozzle_m, ia, it))
+    if ballast is not None:
+        parts.append((ballast[0] * dry_scale, ballast[1], 0.0, 0.0))   # part of the airframe: weighed with it
     mass = sum(p[0] for p in parts)
     xcm = sum(p[0] * p[1] for p in parts) / mass
     ixx = sum(p[2] for p in parts)
@@ -672,7 +677,7 @@ def _equations(cfg, geo, motor, atm, t, x, u, p, gusts=False):
     warp_rate = 1 + P["thrust_warp"] * (1 - 2 * u_b)
 
     # mass
-    mp = mass_properties(cfg, motor, t_w, P["dry_mass_scale"])
+    mp = mass_properties(cfg, motor, t_w, P["dry_mass_scale"], (P["ballast_mass"], P["ballast_position"]))
     mass, xcm = mp.mass, mp.xcm
 
     # air-relative velocity in the body frame, angle of attack at the centre of mass first
@@ -917,7 +922,7 @@ def static_stability(cfg, geo, motor, t, alpha, mach, p):
         [1/rad], centre of pressure from the tip [m].
     """
     P = {s.name: p[i] for i, s in enumerate(PARAMS)}
-    xcm = mass_properties(cfg, motor, t, P["dry_mass_scale"]).xcm
+    xcm = mass_properties(cfg, motor, t, P["dry_mass_scale"], (P["ballast_mass"], P["ballast_position"])).xcm
     sin_a = ca.sin(alpha)
     out = []
     for k in (cfg.aero.body_lift_k, 0.0):

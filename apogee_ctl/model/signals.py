@@ -84,7 +84,9 @@ PARAMS = (
   + tuple(Signal(f"thrust_corr_{i}", "-", "thrust correction: T (1 + sum_i w_i hat_i(t/t_burn)), hat at "
                  f"{f:.0%} of the burn", 0.0) for i, f in enumerate((0.1, 0.35, 0.6, 0.85))) \
   + tuple(Signal(f"brake_corr_{i}", "-", "brake plate drag correction: C_D0 (1 + sum_i w_i hat_i(theta/theta_max)), "
-                 f"hat at {f:.0%} deployment", 0.0) for i, f in enumerate((0.25, 0.5, 0.75, 1.0)))
+                 f"hat at {f:.0%} deployment", 0.0) for i, f in enumerate((0.25, 0.5, 0.75, 1.0))) \
+  + (Signal("ballast_mass", "kg", "point mass added to the airframe (a design's ballast; 0: none)", 0.0),
+     Signal("ballast_position", "m", "the ballast's distance from the nose tip", 0.0))
 #: Mach knots of the hat functions of the ``drag_corr_i`` parameters (non-parametric drag correction):
 #: three of the four where a subsonic rocket's drag changes with Mach (the transonic rise), the
 #: factor held below the first (the drag of low Mach is flat in Mach) and beyond the last
