@@ -11,7 +11,7 @@ from apogee_ctl.errors import ModelError
 from apogee_ctl.model.motor import BURNOUT_STEP_S, EngFile, Grain, Motor, read_eng
 
 MOTOR_DIR = Path(__file__).resolve().parents[1] / "models" / "motors"
-MOTOR_FILES = sorted(MOTOR_DIR.glob("*.eng"))
+MOTOR_FILES = sorted(p for p in MOTOR_DIR.glob("*.eng") if p.name != "RASAero_Motors.eng")   # one motor each
 M2400T = Motor.from_eng(read_eng(MOTOR_DIR / "AeroTech_M2400T.eng"))
 
 
@@ -27,9 +27,12 @@ def motor(request):
     return Motor.from_eng(read_eng(request.param))
 
 
-def test_all_five_motor_files_are_present():
-    """Reference: models/motors/README.md lists five motor files."""
-    assert len(MOTOR_FILES) == 5
+def test_every_motor_file_is_listed_in_the_readme():
+    """Reference: models/motors/README.md names every shipped motor file with its source and licence."""
+    readme = (MOTOR_DIR / "README.md").read_text()
+    files = sorted(MOTOR_DIR.glob("*.eng"))
+    assert len(files) >= 60
+    assert [p.name for p in files if f"`{p.name}`" not in readme] == []
 
 
 @pytest.mark.parametrize("path", MOTOR_FILES, ids=lambda p: p.stem)
@@ -131,8 +134,12 @@ def test_default_grain_weighs_the_propellant(motor):
     """Reference: the file's propellant mass; default grain mass, rel 1e-12, at 1750 kg/m^3."""
     g = motor.grain
     assert g.mass_kg == pytest.approx(motor.propellant_mass_kg, rel=1e-12)
-    assert g.density_kg_m3 == 1750.0
-    assert 0.0 < g.inner_radius_m < g.outer_radius_m == pytest.approx(0.45 * motor.eng.diameter_m)
+    assert g.outer_radius_m == pytest.approx(0.45 * motor.eng.diameter_m)
+    solid = 1750.0 * math.pi * g.outer_radius_m ** 2 * g.length_m     # the solid grain at 1750 kg/m^3
+    if motor.propellant_mass_kg <= solid:
+        assert g.density_kg_m3 == 1750.0 and 0.0 <= g.inner_radius_m < g.outer_radius_m
+    else:                                 # a dense short motor (Pro54 1281K360): solid, denser
+        assert g.inner_radius_m == 0.0 and g.density_kg_m3 > 1750.0
 
 
 def _eng(**changes):

@@ -23,7 +23,8 @@ from apogee_ctl.numerics._math import as_real, clip, if_else, interp_clamped, is
 from apogee_ctl.errors import ModelError
 from .tables import read_text
 
-__all__ = ["BURNOUT_STEP_S", "APCP_DENSITY_KG_M3", "EngFile", "read_eng", "read_thrust_csv", "read_rse",
+__all__ = ["BURNOUT_STEP_S", "APCP_DENSITY_KG_M3", "EngFile", "read_eng", "read_eng_motors", "motor_key",
+           "read_thrust_csv", "read_rse",
            "read_motor_file", "Grain", "Motor"]
 
 BURNOUT_STEP_S = 1e-3
@@ -113,13 +114,17 @@ def _read_header(tokens, source, where):
                 total_mass_kg=values["total mass"], manufacturer=" ".join(tokens[6:]))
 
 
-def read_eng(path) -> EngFile:
-    """Read a RASP ``.eng`` thrust-curve file holding exactly one motor.
+def read_eng(path, designation: str | None = None) -> EngFile:
+    """Read a RASP ``.eng`` thrust-curve file: its one motor, or the motor named ``designation``
+    among the several of a multi-motor file (OpenRocket's ``RASAero_Motors.eng`` holds 867).
 
     Parameters
     ----------
     path : str or pathlib.Path
         The file.
+    designation : str, optional
+        The motor to take from a file of several (matched as :func:`motor_key` does: ``H669N``,
+        ``AeroTech_H669N`` and ``H669N-14A`` are one motor); ignored for a one-motor file.
 
     Returns
     -------
@@ -130,14 +135,48 @@ def read_eng(path) -> EngFile:
     ModelError
         ``<path>: line N: <what>`` for a missing or short header, a non-numeric or non-positive
         dimension or mass, propellant heavier than the motor, times not strictly increasing or
-        negative, negative thrust, fewer than two points, or a second motor in the file.
+        negative, negative thrust, fewer than two points; a file of several motors without a
+        ``designation``, or without that one.
+    """
+    motors = read_eng_motors(path, _first_only=designation is None)
+    if designation is None or len(motors) == 1:
+        return motors[0]
+    want = motor_key(designation)
+    hits = [m for m in motors if motor_key(m.name) == want]
+    if not hits:
+        near = sorted({m.name for m in motors if motor_key(m.name)[:1] == want[:1]})[:8]
+        raise ModelError(str(path), "motor", f"no motor {designation!r} among its {len(motors)} motors"
+                                             + (f" (class {want[:1]}: {', '.join(near)})" if near else ""))
+    return hits[0]
+
+
+def read_eng_motors(path, _first_only: bool = False, skipped: list | None = None) -> list[EngFile]:
+    """Every motor of a RASP ``.eng`` file, in file order (a motor's ``;`` comment lines are those
+    after the previous motor's points).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file.
+    skipped : list, optional
+        When given, a motor that fails the checks is left out and its one-line error appended here
+        (a library file of many motors stays usable); when None, the first failure raises.
+
+    Returns
+    -------
+    list of EngFile
+
+    Raises
+    ------
+    ModelError
+        The checks of :func:`read_eng`, for every motor (unless ``skipped``); no readable motor.
     """
     source = str(path)
     try:
         lines = read_text(path, "RASP .eng motor file").splitlines()
     except OSError as err:
         raise ModelError(source, "file", f"cannot read: {err.strerror}") from None
-    header, header_line, times, thrusts, comments = None, 0, [], [], []
+    blocks, comments = [], []          # (header tokens, header line, [(line, tokens)], comments)
     for n, line in enumerate(lines, start=1):
         text = line.strip()
         if text.startswith(";"):
@@ -146,22 +185,80 @@ def read_eng(path) -> EngFile:
         tokens = text.split(";", 1)[0].split()
         if not tokens:
             continue
-        where = f"line {n}"
-        if header is None:
-            header, header_line = _read_header(tokens, source, where), n
+        if not blocks or (len(tokens) >= 7 and not _is_number(tokens[0])):
+            if blocks and _first_only:
+                raise ModelError(source, f"line {n}", f"the file holds more than one motor: a second motor "
+                                                      f"{tokens[0]!r} follows {blocks[0][0][0]!r}; name the one "
+                                                      "to fly with [motor] designation")
+            blocks.append((tokens, n, [], comments))
+            comments = []
             continue
-        if len(tokens) >= 7 and not _is_number(tokens[0]):
-            raise ModelError(source, where, f"the file holds more than one motor: a second motor "
-                                            f"{tokens[0]!r} follows {header['name']!r}; "
-                                            "keep one motor per file")
-        if len(tokens) != 2:
-            raise ModelError(source, where, f"expected 'time thrust', got {text!r}")
-        _add_point(tokens[0], tokens[1], times, thrusts, source, where)
-    if header is None:
+        blocks[-1][2].append((n, tokens, text))
+    if not blocks:
         raise ModelError(source, f"line {len(lines) or 1}", "no header line: expected NAME "
                                                             "DIAMETER_mm LENGTH_mm DELAYS "
                                                             "PROPELLANT_kg TOTAL_kg MANUFACTURER")
-    return _eng_file(times, thrusts, comments, source, f"line {header_line}", header)
+    motors = []
+    for tokens, n, points, notes in blocks:
+        try:
+            header = _read_header(tokens, source, f"line {n}")
+            times, thrusts = [], []
+            for k, ptoks, text in points:
+                if len(ptoks) != 2:
+                    raise ModelError(source, f"line {k}", f"expected 'time thrust', got {text!r}")
+                _add_point(ptoks[0], ptoks[1], times, thrusts, source, f"line {k}")
+            motors.append(_eng_file(times, thrusts, notes, source, f"line {n}", header))
+        except ModelError as err:
+            if skipped is None:
+                raise
+            skipped.append(str(err))
+    if not motors:
+        raise ModelError(source, "file", f"no readable motor ({len(skipped or [])} refused)")
+    return motors
+
+
+_MAKERS = ("AEROTECH", "AT", "CESARONI", "CTI", "LOKI", "AMW", "ANIMALMOTORWORKS", "ESTES", "ES", "QUEST", "QU",
+           "APOGEE", "AP", "PML", "KLIMA", "HYPERTEK", "RATT", "CONTRAIL", "KOSDON", "GORILLA", "PRO38", "PRO54",
+           "PRO75", "PRO98", "ELLISMOUNTAIN", "RCS", "WCOOR")
+
+
+def motor_key(designation: str) -> str:
+    """A motor designation reduced to what manufacturers' spellings share: upper case, no spaces,
+    no manufacturer prefix (``AeroTech_H669N``, ``Cesaroni-L1395``), no leading total impulse
+    (Cesaroni's ``4895L1395``), no delay or variant suffix (``-14A``, ``-P``, ``-BS``).
+
+    Parameters
+    ----------
+    designation : str
+        As written in a design, a motor file's header or its file name.
+
+    Returns
+    -------
+    str
+        E.g. ``H669N`` for ``AeroTech_H669N-14A``, ``L1395`` for ``4895L1395-P``.
+    """
+    n = designation.strip().upper().replace(" ", "")
+    for sep in ("_", "/"):
+        if sep in n:
+            head, tail = n.split(sep, 1)
+            if head.replace("-", "") in _MAKERS or head.isalpha():
+                n = tail
+    for mk in sorted(_MAKERS, key=len, reverse=True):
+        if n.startswith(mk + "-") and len(n) > len(mk) + 1:
+            n = n[len(mk) + 1:]
+            break
+    parts = [p for p in n.split("-") if p]
+    if not parts:
+        return n
+    head = parts[0]
+    if head.isdigit() and len(parts) > 1:          # Cesaroni's '2245-K1075-SK-P'
+        head = parts[1]
+    j = 0
+    while j < len(head) and head[j].isdigit():      # Cesaroni's '4895L1395': the impulse first
+        j += 1
+    if 0 < j < len(head) and head[j].isalpha():
+        head = head[j:]
+    return head
 
 
 def _add_point(t_token, f_token, times, thrusts, source, where):
@@ -341,7 +438,8 @@ def _element_lines(text):
 
 def read_motor_file(path, spec=None) -> "EngFile":
     """The thrust curve of ``path`` by its suffix: ``.eng`` (RASP), ``.rse`` (RockSim XML) or
-    ``.csv`` (time, thrust; masses and size from ``spec``, a :class:`~apogee_ctl.model.config.MotorSpec`).
+    ``.csv`` (time, thrust; masses and size from ``spec``, a :class:`~apogee_ctl.model.config.MotorSpec`);
+    of a RASP file of several motors, or of a folder of motor files, the one ``spec.designation`` names.
 
     Parameters
     ----------
@@ -355,6 +453,11 @@ def read_motor_file(path, spec=None) -> "EngFile":
     EngFile
         The thrust curve, masses and size.
     """
+    if Path(path).is_dir():         # a folder of the user's: the motor named by [motor] designation
+        from .motorlib import find_motor, library
+        if not getattr(spec, "designation", None):
+            raise ModelError(str(path), "motor.designation", "the motor file is a folder: name the motor to fly")
+        return find_motor(spec.designation, "", library([path], shipped=False)).eng
     suffix = Path(path).suffix.lower()
     if suffix == ".rse":
         return read_rse(path)
@@ -368,7 +471,7 @@ def read_motor_file(path, spec=None) -> "EngFile":
                                spec.length_m, getattr(spec, "designation", None))
     if suffix != ".eng":
         raise ModelError(str(path), "file", f"unknown motor file type {suffix!r} (expected .eng, .rse or .csv)")
-    return read_eng(path)
+    return read_eng(path, getattr(spec, "designation", None))
 
 
 def _is_number(token):
