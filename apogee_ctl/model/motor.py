@@ -138,15 +138,17 @@ def read_eng(path, designation: str | None = None) -> EngFile:
         negative, negative thrust, fewer than two points; a file of several motors without a
         ``designation``, or without that one.
     """
-    motors = read_eng_motors(path, _first_only=designation is None)
-    if designation is None or len(motors) == 1:
+    skipped = None if designation is None else []
+    motors = read_eng_motors(path, _first_only=designation is None, skipped=skipped)
+    if designation is None or (len(motors) == 1 and not skipped):
         return motors[0]
     want = motor_key(designation)
     hits = [m for m in motors if motor_key(m.name) == want]
     if not hits:
         near = sorted({m.name for m in motors if motor_key(m.name)[:1] == want[:1]})[:8]
-        raise ModelError(str(path), "motor", f"no motor {designation!r} among its {len(motors)} motors"
-                                             + (f" (class {want[:1]}: {', '.join(near)})" if near else ""))
+        raise ModelError(str(path), "motor", f"no motor {designation!r} among its {len(motors)} readable motors"
+                                             + (f" (class {want[:1]}: {', '.join(near)})" if near else "")
+                                             + (f"; {len(skipped)} refused, the first: {skipped[0]}" if skipped else ""))
     return hits[0]
 
 
