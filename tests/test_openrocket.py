@@ -105,7 +105,7 @@ ORK = f"""<?xml version='1.0' encoding='utf-8'?>
       <conditions>
         <configid>c1</configid>
         <launchrodlength>5.2</launchrodlength>
-        <launchrodangle>0.08726646</launchrodangle>
+        <launchrodangle>5.0</launchrodangle>
         <launchroddirection>0.0</launchroddirection>
         <windaverage>0.0</windaverage>
         <launchaltitude>1400.0</launchaltitude>
@@ -263,7 +263,7 @@ def test_other_fin_shapes_are_approximated_with_a_warning(tmp_path):
 @pytest.mark.parametrize("edit, match", [
     (lambda s: s.replace("<openrocket", "<rocksim").replace("</openrocket>", "</rocksim>"), r"expected an <openrocket> document"),
     (lambda s: s.replace("<length>2.0</length>", "<length>two</length>"), r"<bodytube> 'Airframe': <length>: expected a number, found 'two'"),
-    (lambda s: s.replace("M2100G", "Q9999X"), r"motor 'Q9999X' not among .*--motor FILE.eng"),
+    (lambda s: s.replace("M2100G", "Q9999X"), r"motor 'Q9999X' .*not among .*--motor FILE.eng"),
     (lambda s: s[:200], r"line \d+: not XML"),
 ])
 def test_bad_designs_are_one_line_errors(tmp_path, edit, match, capsys):

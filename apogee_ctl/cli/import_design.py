@@ -24,7 +24,7 @@ from apogee_ctl.errors import ModelError
 from apogee_ctl.model.config import load_rocket
 from apogee_ctl.model.dynamics import FlightModel, mass_properties
 
-__all__ = ["add_parser", "summary", "resolve", "write_checked", "run"]
+__all__ = ["add_parser", "summary", "resolve", "readback", "write_checked", "run"]
 
 ORDER = ["name", "description", "body", "nose", "transition", "boattail", "fins", "mass", "motor", "launch_lug", "aero",
          "site", "wind", "recovery"]
@@ -43,6 +43,8 @@ def add_parser(sub):
     p.add_argument("--stage", metavar="N|NAME",
                    help="the lowest stage of the stack imported (1 = the sustainer at the top); default: the first "
                         "stage from the top with a motor mount and fins")
+    p.add_argument("--no-recovery", action="store_true",
+                   help="leave the recovery devices out of the rocket file (they are written as [[recovery]] otherwise)")
     p.add_argument("--force", action="store_true", help="overwrite an existing output file")
     return p
 
@@ -111,13 +113,58 @@ def _known_sections() -> set:
     return set(getattr(config, "_SECTIONS", {}))
 
 
-def write_checked(out: Path, text: str):
-    """Write ``text`` to ``out`` only if it reads back: a temporary file beside ``out`` is parsed as
-    TOML and loaded as a rocket file (motor and tables), then renamed over ``out``; on any failure
-    it is removed and the error raised (nothing is left on disk).
+def readback(path):
+    """Load a written rocket file as the rocket-file loader does (:class:`RocketConfig`, motor
+    included). Where this build's loader does not know the ``[[recovery]]`` tables (the descent
+    model's), they are checked as TOML against their schema and the rest is loaded without them
+    (a copy beside the file, removed after).
 
-    Where this build's loader does not know the ``[[recovery]]`` tables (the descent model's), they
-    are checked as TOML against their schema and the rest is loaded without them.
+    Parameters
+    ----------
+    path : str or Path
+        The rocket file.
+
+    Returns
+    -------
+    RocketConfig
+
+    Raises
+    ------
+    ModelError
+        The file does not parse, or the loader or the recovery schema refuses it.
+    """
+    path = Path(path)
+    text = path.read_text(encoding="utf-8")
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ModelError(str(path), "TOML", str(err)) from None
+    if "recovery" not in data or "recovery" in _known_sections():
+        cfg = load_rocket(path)
+        FlightModel.from_config(cfg)
+        return cfg
+    _check_recovery(path, data["recovery"])
+    lines, skip = [], False
+    for line in text.splitlines():
+        if line.strip().startswith("["):
+            skip = line.strip() == "[[recovery]]"
+        if not skip:
+            lines.append(line)
+    fd, aside = tempfile.mkstemp(prefix=".import-check-", suffix=".toml", dir=path.resolve().parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write("\n".join(lines) + "\n")
+        cfg = load_rocket(aside)
+        FlightModel.from_config(cfg)
+        return cfg
+    finally:
+        Path(aside).unlink(missing_ok=True)
+
+
+def write_checked(out: Path, text: str):
+    """Write ``text`` to ``out`` only if it reads back (:func:`readback`): a temporary file beside
+    ``out`` is read back, then renamed over ``out``; on any failure it is removed and the error
+    raised (nothing is left on disk).
 
     Returns
     -------
@@ -127,38 +174,19 @@ def write_checked(out: Path, text: str):
     out = Path(out)
     fd, tmp = tempfile.mkstemp(prefix=".import-", suffix=".toml", dir=out.resolve().parent)
     tmp = Path(tmp)
-    aside = None
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             f.write(text)
         try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as err:
-            raise ModelError(str(out), "written file", f"does not read back as TOML ({err}); nothing written") from None
-        if "recovery" in data and "recovery" not in _known_sections():
-            _check_recovery(out, data["recovery"])
-            fd2, aside = tempfile.mkstemp(prefix=".import-check-", suffix=".toml", dir=out.resolve().parent)
-            aside = Path(aside)
-            lines, skip = [], False
-            for line in text.splitlines():
-                if line.strip().startswith("["):
-                    skip = line.strip() == "[[recovery]]"
-                if not skip:
-                    lines.append(line)
-            with os.fdopen(fd2, "w", encoding="utf-8") as f:
-                f.write("\n".join(lines) + "\n")
-        try:
-            cfg = load_rocket(aside or tmp)
-            FlightModel.from_config(cfg)
+            cfg = readback(tmp)
         except ModelError as err:
             raise ModelError(str(out), "written file", f"does not read back ({err.where}: {err.what}); nothing written") from None
         os.replace(tmp, out)
         tmp = None
         return cfg
     finally:
-        for p in (tmp, aside):
-            if p is not None:
-                p.unlink(missing_ok=True)
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
 
 
 _RECOVERY_KEYS = {"name": str, "kind": str, "cd": float, "diameter_m": float, "area_m2": float, "cd_area_m2": float,
@@ -204,8 +232,10 @@ def run(args) -> int:
         rel = str(motor.resolve())
     imp.sections["motor"] = {"file": rel, **({"designation": designation} if designation else {}), **imp.sections["motor"]}
     recovery = recovery_tables(imp, Motor.from_eng(eng).burn_time_s)
-    if recovery:
+    if recovery and not getattr(args, "no_recovery", False):
         imp.sections["recovery"] = recovery
+    elif recovery:
+        imp.note("recovery", "dropped", f"{len(recovery)} device(s) left out (--no-recovery)")
     imp.note("air brakes", "dropped", "OpenRocket has no air-brake component: add an [air_brakes] section "
                                       "(models/README.md); a mass component for the mechanism is kept as mass")
     sections = {k: imp.sections[k] for k in ORDER if k in imp.sections}

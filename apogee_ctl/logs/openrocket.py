@@ -46,7 +46,6 @@ error naming the file, the component and the element.
 from __future__ import annotations
 
 import gzip
-import io
 import math
 import re
 import xml.etree.ElementTree as ET
@@ -949,7 +948,7 @@ def _simulation(root, config):
 
 
 def _stored_results(imp: Imported, root, comparable: bool):
-    """OpenRocket's stored flight: apogee, mass and CG at t = 0, CP and margin at the first
+    """OpenRocket's stored flight: apogee, mass and CG at t = 0 (its first datapoint with them), CP and margin at the first
     instant OpenRocket gives them (with their time and Mach number)."""
     src = imp.source
     imp.stored["comparable"] = comparable
@@ -980,10 +979,9 @@ def _stored_results(imp: Imported, root, comparable: bool):
                 return math.nan
             c = cells[col[n]].strip()
             return math.nan if c in ("NaN", "") else _value(c, src, f"<datapoint> {k + 1}", n, lo=-1e7, hi=1e7)
-        if k == 0:
-            for key, n in (("or_mass_kg", "Mass"), ("or_cg_m", "CG location")):
-                if math.isfinite(val(n)):
-                    imp.stored[key] = val(n)
+        for key, n in (("or_mass_kg", "Mass"), ("or_cg_m", "CG location")):   # at the first instant given
+            if key not in imp.stored and math.isfinite(val(n)):
+                imp.stored[key] = val(n)
         cp, margin = val("CP location"), val("Stability margin calibers")
         if math.isfinite(cp) and math.isfinite(margin):
             imp.stored.update(or_cp_m=cp, or_margin_cal=margin, or_at_t_s=val("Time"), or_at_mach=val("Mach number"),
