@@ -255,7 +255,7 @@ def run(args) -> int:
         t = f"{theirs:11.3f}" if theirs is not None and math.isfinite(theirs) else f"{'-':>11}"
         print(f"{name:<20} {ours:10.3f} {t}  {unit}")
     if not st.get("comparable", True):
-        print("OpenRocket's stored flight is of the whole stack of stages: not compared")
+        print("OpenRocket's stored flight is not of the imported stack and motors (a stage or a motor dropped): not compared")
     if "apogee_m" in st:
         print(f"OpenRocket's stored apogee {st['apogee_m']:.1f} m in {st.get('simulation', 'its simulation')!r} "
               f"(run 'apogee-ctl simulate {out}' for ours)")

@@ -927,6 +927,7 @@ def _motor(imp, w, src, configs, doc, flown):
     for lm in loaded:
         if lm not in aft:
             imp.note(f"motor in {_name(lm[0])!r}", "dropped", "the motor of an upper stage: not ignited, its mass not counted")
+            imp.stored["upper_motor_dropped"] = True
     mount, mtop, mlen, _, mm, motor = aft[0]
     overhang = _num(mm, "overhang", src, default=0.0, lo=-_LENGTH_MAX_M, hi=_LENGTH_MAX_M)
     s["motor"] = {"nozzle_position_m": mtop + mlen + overhang}
@@ -951,7 +952,7 @@ def _stored_results(imp: Imported, root, comparable: bool):
     """OpenRocket's stored flight: apogee, mass and CG at t = 0 (its first datapoint with them), CP and margin at the first
     instant OpenRocket gives them (with their time and Mach number)."""
     src = imp.source
-    imp.stored["comparable"] = comparable
+    imp.stored["comparable"] = comparable and not imp.stored.get("upper_motor_dropped")
     sim = _simulation(root, imp.stored.get("configid"))
     if sim is None:
         return
@@ -967,7 +968,7 @@ def _stored_results(imp: Imported, root, comparable: bool):
     if br is None:
         return
     types = [t.strip() for t in (br.get("types") or "").split(",")]
-    col = {n: types.index(n) for n in ("Time", "Mass", "CG location", "CP location", "Stability margin calibers",
+    col = {n: types.index(n) for n in ("Time", "Mass", "Motor mass", "CG location", "CP location", "Stability margin calibers",
                                        "Mach number", "Angle of attack") if n in types}
     for k, dp in enumerate(br.findall("datapoint")):
         cells = (dp.text or "").split(",")
@@ -979,7 +980,8 @@ def _stored_results(imp: Imported, root, comparable: bool):
                 return math.nan
             c = cells[col[n]].strip()
             return math.nan if c in ("NaN", "") else _value(c, src, f"<datapoint> {k + 1}", n, lo=-1e7, hi=1e7)
-        for key, n in (("or_mass_kg", "Mass"), ("or_cg_m", "CG location")):   # at the first instant given
+        for key, n in (("or_mass_kg", "Mass"), ("or_cg_m", "CG location"),
+                       ("or_motor_mass_kg", "Motor mass")):                       # at the first instant given
             if key not in imp.stored and math.isfinite(val(n)):
                 imp.stored[key] = val(n)
         cp, margin = val("CP location"), val("Stability margin calibers")
@@ -1026,12 +1028,17 @@ def _conditions(imp: Imported, root):
     v = _num(cond, "windaverage", src, default=0.0, lo=0.0, hi=200.0)
     if v > 0:
         d = _num(cond, "winddirection", src, default=0.0, lo=-100.0, hi=100.0)        # [rad], where it comes from
-        s["wind"] = {"u_mps": -v * math.sin(d), "v_mps": -v * math.cos(d)}
+        s["wind"] = {"u_mps": _clean(-v * math.sin(d)), "v_mps": _clean(-v * math.cos(d))}
         imp.note("wind", "approximated", f"average {v:g} m/s from {math.degrees(d) % 360:.0f} deg as a constant wind "
                                          f"(turbulence {_num(cond, 'windturbulence', src, default=0.0, lo=0.0, hi=10.0):g} dropped)")
         model = (cond.findtext("windmodeltype") or "average").strip().lower()
         if model != "average":
             imp.note("wind", "approximated", f"OpenRocket's wind model '{safe_text(model, 20)}': its average wind taken")
+
+
+def _clean(v: float) -> float:
+    """A wind component without the rounding residue of a cosine (below 1 um/s is zero)."""
+    return 0.0 if abs(v) < 1e-6 else v
 
 
 def recovery_tables(imp: Imported, burn_time_s: float) -> list[dict]:
