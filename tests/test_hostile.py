@@ -161,3 +161,183 @@ def test_property_options(option, value, files):
              "report": ("--out", files["out"] + "_prop_report", "--no-progress"),
              "mpc": (), "stability": ()}[cmd]
     _run((cmd, files["base"], opt, value) + extra, files, timeout_s=30.0, expect="error")
+
+
+# ------------------------------------------------------------------------------ hostile OpenRocket designs
+# `apogee-ctl import` against hostile .ork files. Reference: the import's stated limits
+# (apogee_ctl.logs.openrocket: MAX_XML_BYTES 64 MB decompressed, MAX_DEPTH 64 levels, no document
+# type declarations, every number finite and in range) and the CLI contract (exit 2, one line naming
+# the file and the element, no traceback); a written rocket file always reads back, and nothing is
+# left on disk when it would not.
+def _ork_text():
+    from test_openrocket import ORK
+    return ORK
+
+
+def _zip(path, text_or_bytes, name="rocket.ork"):
+    import zipfile
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr(name, text_or_bytes)
+    return path
+
+
+def _ork_cases(folder: Path):
+    """(id, file, expected message) of each hostile design."""
+    import gzip
+    import zipfile
+    ork = _ork_text()
+    cases = []
+
+    def add(cid, data, match, zipped=True):
+        p = folder / f"{cid}.ork"
+        if zipped:
+            _zip(p, data)
+        else:
+            p.write_bytes(data if isinstance(data, bytes) else data.encode())
+        cases.append((cid, p, match))
+
+    bomb = folder / "zip-bomb.ork"            # 200 MB of blanks in 0.2 MB
+    with zipfile.ZipFile(bomb, "w", zipfile.ZIP_DEFLATED) as z, z.open("rocket.ork", "w") as f:
+        f.write(b"<openrocket>")
+        block = b" " * (1 << 20)
+        for _ in range(200):
+            f.write(block)
+        f.write(b"</openrocket>")
+    cases.append(("zip-bomb", bomb, "decompresses to more than 64 MB"))
+    add("gzip-bomb", gzip.compress(b"<openrocket>" + b" " * (100 << 20) + b"</openrocket>"),
+        "decompresses to more than 64 MB", zipped=False)
+    full = gzip.compress(ork.encode())
+    add("gzip-truncated", full[: len(full) // 2], "truncated or corrupt compressed data", zipped=False)
+    good = _zip(folder / "good.ork", ork).read_bytes()
+    k = good.find(b"rocket.ork") + 40                  # inside the member's deflated data
+    add("zip-corrupt-member", good[:k] + bytes(b ^ 0x5A for b in good[k:k + 200]) + good[k + 200:],
+        r"(corrupt|truncated)", zipped=False)
+    enc = bytearray(good)                              # the 'encrypted' flag set in both headers
+    for sig, off in ((b"PK\x03\x04", 6), (b"PK\x01\x02", 8)):
+        i = enc.find(sig)
+        enc[i + off] |= 0x01
+    add("zip-encrypted", bytes(enc), "encrypted")
+    add("zip-truncated", good[: len(good) // 2], r"(not an OpenRocket design|corrupt|not XML)", zipped=False)
+    for cid, old, new, match in [
+        ("length-text", "<length>2.0</length>", "<length>two metres</length>", r"<bodytube> 'Airframe': <length>: expected a number"),
+        ("length-nan", "<length>2.0</length>", "<length>NaN</length>", r"<length>: expected a finite number"),
+        ("length-1e400", "<length>2.0</length>", "<length>1e400</length>", r"<length>: expected a finite number"),
+        ("length-negative", "<length>2.0</length>", "<length>-2.0</length>", r"<length>: -2 is outside"),
+        ("density-text", 'density="1850.0">Fiberglass</material>\n            <length>2.0',
+         'density="heavy">Fiberglass</material>\n            <length>2.0', r"'Airframe': <material density=>: expected a number"),
+        ("density-inf", 'density="700.0">Plywood</material>\n                <length>0.01',
+         'density="inf">Plywood</material>\n                <length>0.01', r"'Avionics bulkhead': <material density=>: expected a finite"),
+        ("rootchord-zero", "<rootchord>0.35</rootchord>", "<rootchord>0</rootchord>", r"'Fins': <rootchord>: 0 is outside \(0"),
+        ("chords-zero", "<rootchord>0.35</rootchord><tipchord>0.12</tipchord>",
+         "<rootchord>0.0</rootchord><tipchord>0.0</tipchord>", r"'Fins': <rootchord>: 0 is outside"),
+        ("span-zero", "<height>0.2</height></trapezoidfinset>", "<height>0</height></trapezoidfinset>", r"'Fins': <height>: 0 is outside"),
+        ("fincount-fraction", "<fincount>3</fincount>", "<fincount>2.5</fincount>", r"<fincount>: expected a whole number"),
+        ("fincount-huge", "<fincount>3</fincount>", "<fincount>1e9</fincount>", r"<fincount>: 1e\+09 is outside"),
+        ("mass-text", "<mass>2.5</mass>", "<mass>2,5</mass>", r"'Avionics': <mass>: expected a number, found '2,5'"),
+        ("rod-angle-text", "<launchrodangle>5.0</launchrodangle>", "<launchrodangle>five</launchrodangle>",
+         r"<launchrodangle>: expected a number"),
+        ("rod-angle-100deg", "<launchrodangle>5.0</launchrodangle>", "<launchrodangle>100</launchrodangle>",
+         r"<launchrodangle>: 100 is outside"),
+        ("offset-method", 'method="top">0.05</axialoffset>', 'method="sideways">0.05</axialoffset>', r"unknown method 'sideways'"),
+        ("stored-apogee-text", 'maxaltitude="3380.0"', 'maxaltitude="high"', r"<maxaltitude=>: expected a number"),
+        ("entities", "<?xml version='1.0' encoding='utf-8'?>",
+         "<?xml version='1.0'?><!DOCTYPE r [<!ENTITY a \"aaaaaaaaaa\"><!ENTITY b \"&a;&a;&a;&a;&a;&a;&a;&a;\">]>",
+         "document type declaration"),
+    ]:
+        assert old in ork, cid
+        add(cid, ork.replace(old, new, 1), match)
+    deep = "<openrocket><rocket>" + "<subcomponents><stage>" * 50000 + "</stage></subcomponents>" * 50000 + \
+        "</rocket></openrocket>"
+    add("nesting-100000", deep, "nested deeper than 64 levels")
+    return cases
+
+
+@pytest.fixture(scope="module")
+def ork_cases(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("hostile_ork")
+    return folder, _ork_cases(folder)
+
+
+ORK_IDS = ["zip-bomb", "gzip-bomb", "gzip-truncated", "zip-corrupt-member", "zip-encrypted", "zip-truncated",
+           "length-text", "length-nan", "length-1e400", "length-negative", "density-text", "density-inf",
+           "rootchord-zero", "chords-zero", "span-zero", "fincount-fraction", "fincount-huge", "mass-text",
+           "rod-angle-text", "rod-angle-100deg", "offset-method", "stored-apogee-text", "entities", "nesting-100000"]
+
+
+@pytest.mark.parametrize("cid", ORK_IDS)
+def test_hostile_ork_is_one_line_error(cid, ork_cases, capsys):
+    """Each hostile design: exit 2 with one line naming the file and the element (run in this
+    process under a 60 s alarm: a traceback raises out of ``main``, a hang is the alarm), nothing
+    written, no temporary left."""
+    import re
+    import signal
+    from apogee_ctl.cli import main
+    folder, cases = ork_cases
+    _, path, match = next(c for c in cases if c[0] == cid)
+    out = folder / f"{cid}.toml"
+
+    def hang(*_):
+        raise TimeoutError(f"import of {cid} still running after 60 s")
+    old = signal.signal(signal.SIGALRM, hang)
+    signal.alarm(60)
+    try:
+        code = main(["import", str(path), "-o", str(out)])
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert str(path) in err and re.search(match, err), err
+    assert not out.exists() and not list(folder.glob(".import-*"))
+
+
+def test_zip_bomb_fails_before_decompressing_whole(ork_cases):
+    """The 200 MB member is refused with at most the 64 MB limit (plus one 1 MB chunk) held:
+    Python's traced peak below 80 MB (tracemalloc), not 200 MB."""
+    import tracemalloc
+    from apogee_ctl.errors import ModelError
+    from apogee_ctl.logs.openrocket import read_ork
+    _, cases = ork_cases
+    path = next(c[1] for c in cases if c[0] == "zip-bomb")
+    assert path.stat().st_size < 2 << 20
+    tracemalloc.start()
+    try:
+        with pytest.raises(ModelError, match="decompresses to more than 64 MB"):
+            read_ork(path)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 80 << 20, peak
+
+
+@pytest.mark.parametrize("name", ["RORO1\nclass", 'quote " and \\ backslash', "[body]\nlength_m = 1e9\n",
+                                  "tab\there\u2028sep\x7f", "x" * 5000])
+def test_design_name_cannot_break_the_rocket_file(tmp_path, name, capsys):
+    """A name with newlines, quotes, a TOML table header, control characters or 5000 characters:
+    the written file reads back (tomllib and the rocket-file loader), its name one printable line of
+    at most 200 characters, the body as designed (2.65 m)."""
+    import tomllib
+    from xml.sax.saxutils import escape
+    from apogee_ctl.cli import main
+    ork = _ork_text().replace("<name>RORO1-class air-brake test rocket</name>",
+                              f"<name>{escape(name)}</name>", 1)
+    p = _zip(tmp_path / "named.ork", ork)
+    out = tmp_path / "named.toml"
+    assert main(["import", str(p), "-o", str(out)]) == 0
+    data = tomllib.loads(out.read_text())
+    assert "\n" not in data["name"] and len(data["name"]) <= 200 and data["name"].isprintable()
+    assert data["body"]["length_m"] == pytest.approx(2.65)
+    from apogee_ctl.cli.import_design import readback
+    assert readback(out).name == data["name"]
+
+
+def test_a_design_that_would_not_read_back_leaves_nothing(tmp_path, capsys):
+    """A motor overhang of 5 m puts the nozzle 5 m behind the body: the loader refuses the written
+    file, so import exits 2 saying so and leaves no file (neither the output nor its temporary)."""
+    from apogee_ctl.cli import main
+    p = _zip(tmp_path / "overhang.ork", _ork_text().replace("<overhang>0.1</overhang>", "<overhang>5.0</overhang>"))
+    out = tmp_path / "overhang.toml"
+    assert main(["import", str(p), "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "does not read back" in err and "motor.nozzle_position_m" in err and "nothing written" in err
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["overhang.ork"]

@@ -963,7 +963,7 @@ def _stored_results(imp: Imported, root, comparable: bool):
     for key, attr in (("apogee_m", "maxaltitude"), ("t_apogee_s", "timetoapogee"), ("max_mach", "maxmach"),
                       ("rail_exit_speed_mps", "launchrodvelocity")):
         if fd.get(attr) not in (None, "", "NaN"):
-            imp.stored[key] = _value(fd.get(attr), src, "<flightdata>", attr, lo=-1e7, hi=1e7)
+            imp.stored[key] = _value(fd.get(attr), src, "<flightdata>", f"{attr}=", lo=-1e7, hi=1e7)
     br = fd.find("databranch")
     if br is None:
         return
