@@ -23,7 +23,8 @@ from apogee_ctl.numerics._math import as_real, clip, if_else, interp_clamped, is
 from apogee_ctl.errors import ModelError
 from .tables import read_text
 
-__all__ = ["BURNOUT_STEP_S", "APCP_DENSITY_KG_M3", "EngFile", "read_eng", "read_eng_motors", "motor_key",
+__all__ = ["BURNOUT_STEP_S", "APCP_DENSITY_KG_M3", "MAX_FOLDER_FILES", "EngFile", "read_eng", "read_eng_motors",
+           "motor_key", "folder_motors",
            "read_thrust_csv", "read_rse",
            "read_motor_file", "Grain", "Motor"]
 
@@ -456,10 +457,13 @@ def read_motor_file(path, spec=None) -> "EngFile":
         The thrust curve, masses and size.
     """
     if Path(path).is_dir():         # a folder of the user's: the motor named by [motor] designation
-        from .motorlib import find_motor, library
-        if not getattr(spec, "designation", None):
+        designation = getattr(spec, "designation", None)
+        if not designation:
             raise ModelError(str(path), "motor.designation", "the motor file is a folder: name the motor to fly")
-        return find_motor(spec.designation, "", library([path], shipped=False)).eng
+        hits = [e for _, e in folder_motors(path) if motor_key(e.name) == motor_key(designation)]
+        if not hits:
+            raise ModelError(str(path), "motor.designation", f"no motor {designation!r} in the folder")
+        return hits[0]
     suffix = Path(path).suffix.lower()
     if suffix == ".rse":
         return read_rse(path)
@@ -474,6 +478,51 @@ def read_motor_file(path, spec=None) -> "EngFile":
     if suffix != ".eng":
         raise ModelError(str(path), "file", f"unknown motor file type {suffix!r} (expected .eng, .rse or .csv)")
     return read_eng(path, getattr(spec, "designation", None))
+
+
+MAX_FOLDER_FILES = 5000
+"""Motor files read from one folder at most [-] (a folder of more is refused)."""
+
+
+def folder_motors(folder, notes: list | None = None) -> list[tuple[Path, EngFile]]:
+    """Every motor of the ``.eng`` and ``.rse`` files of ``folder``, with its file, in name order.
+
+    Parameters
+    ----------
+    folder : str or pathlib.Path
+        A folder of motor files.
+    notes : list, optional
+        When given, a file or a motor of a file of many that fails the checks is left out and its
+        one-line error appended here; when None, the first failure raises.
+
+    Returns
+    -------
+    list of (Path, EngFile)
+
+    Raises
+    ------
+    ModelError
+        More than :data:`MAX_FOLDER_FILES` files; a file's error when ``notes`` is None.
+    """
+    folder = Path(folder)
+    files = sorted(p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in (".eng", ".rse"))
+    if len(files) > MAX_FOLDER_FILES:
+        raise ModelError(str(folder), "motor folder", f"{len(files)} motor files, more than the {MAX_FOLDER_FILES} read")
+    out = []
+    for p in files:
+        try:
+            if p.suffix.lower() == ".rse":
+                out.append((p, read_rse(p)))
+                continue
+            skipped = [] if notes is not None else None
+            out += [(p, e) for e in read_eng_motors(p, skipped=skipped)]
+            if notes is not None:
+                notes += [f"skipped: {x}" for x in skipped]
+        except ModelError as err:
+            if notes is None:
+                raise
+            notes.append(f"skipped: {err}")
+    return out
 
 
 def _is_number(token):

@@ -13,14 +13,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from apogee_ctl.errors import ModelError
-from .motor import EngFile, motor_key, read_eng_motors, read_rse
+from .motor import EngFile, folder_motors, motor_key
 from .shipped import models_dir
 
-__all__ = ["ENV_FOLDERS", "MAX_FOLDER_FILES", "LibraryMotor", "user_folders", "library", "find_motor",
+__all__ = ["ENV_FOLDERS", "LibraryMotor", "user_folders", "library", "find_motor",
            "impulse_class", "maker_key"]
 
 ENV_FOLDERS = "APOGEE_CTL_MOTORS"   #: environment variable naming the user's motor folders
-MAX_FOLDER_FILES = 5000             #: motor files read from one folder at most [-] (a folder of more is refused)
 
 _MAKER_ALIASES = {"AT": "AEROTECH", "AEROTECH": "AEROTECH", "CTI": "CESARONI", "CESARONI": "CESARONI",
                   "CESARONITECHNOLOGY": "CESARONI", "ES": "ESTES", "ESTES": "ESTES", "QU": "QUEST",
@@ -122,23 +121,6 @@ def user_folders(extra=()) -> list[Path]:
     return out
 
 
-def _files(folder: Path) -> list[Path]:
-    files = sorted(p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in (".eng", ".rse"))
-    if len(files) > MAX_FOLDER_FILES:
-        raise ModelError(str(folder), "motor folder", f"{len(files)} motor files, more than the {MAX_FOLDER_FILES} read")
-    return files
-
-
-def _read(path: Path, notes) -> list[EngFile]:
-    if path.suffix.lower() == ".rse":
-        return [read_rse(path)]
-    skipped = []
-    out = read_eng_motors(path, skipped=skipped)
-    if notes is not None:
-        notes += [f"skipped: {s}" for s in skipped]
-    return out
-
-
 def library(folders=(), shipped: bool = True, notes: list | None = None) -> list[LibraryMotor]:
     """Every motor of the shipped library (``shipped``) and of the user's ``folders`` (with
     ``$APOGEE_CTL_MOTORS``); the user's first, so theirs wins a designation both hold.
@@ -157,17 +139,11 @@ def library(folders=(), shipped: bool = True, notes: list | None = None) -> list
     -------
     list of LibraryMotor
     """
-    out = []
+    out, notes = [], [] if notes is None else notes
     for folder in user_folders(folders):
-        for p in _files(folder):
-            try:
-                out += [LibraryMotor(p, e, False) for e in _read(p, notes)]
-            except ModelError as err:
-                if notes is not None:
-                    notes.append(f"skipped: {err}")
+        out += [LibraryMotor(p, e, False) for p, e in folder_motors(folder, notes=notes)]
     if shipped:
-        for p in _files(models_dir() / "motors"):
-            out += [LibraryMotor(p, e, True) for e in _read(p, notes)]
+        out += [LibraryMotor(p, e, True) for p, e in folder_motors(models_dir() / "motors", notes=notes)]
     return out
 
 
