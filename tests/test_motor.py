@@ -350,3 +350,95 @@ def test_rse_errors_name_the_line(tmp_path, edit, match):
     with pytest.raises(ModelError, match=match) as exc:
         read_rse(p)
     assert "\n" not in str(exc.value)
+
+
+# ------------------------------------------------------------------------------ files of many motors, the library
+RASAERO = MOTOR_DIR / "RASAero_Motors.eng"
+
+
+def test_multi_motor_file_read_by_designation():
+    """Reference: OpenRocket's RASAero_Motors.eng as written: the H669N header 'H669N 38 152 0 0.096
+    0.252 AT' (38 mm, 152 mm, 96 g propellant, 252 g loaded); 889 headers in the file, of which
+    4 repeat a time and are refused (listed), 885 read."""
+    from apogee_ctl.model.motor import read_eng_motors
+    eng = read_eng(RASAERO, "AeroTech_H669N-14A")
+    assert (eng.name, eng.manufacturer, eng.diameter_m, eng.length_m) == ("H669N", "AT", 0.038, 0.152)
+    assert (eng.propellant_mass_kg, eng.total_mass_kg) == (0.096, 0.252)
+    headers = sum(1 for line in RASAERO.read_text().splitlines()
+                  if line.strip() and not line.startswith(";") and len(line.split()) >= 7)
+    skipped = []
+    motors = read_eng_motors(RASAERO, skipped=skipped)
+    assert headers == 889 and len(motors) == 885 and len(skipped) == 4
+    assert all("expected strictly increasing times" in s for s in skipped)
+    with pytest.raises(ModelError, match=r"no motor 'Z99' among its 885 readable motors.*4 refused"):
+        read_eng(RASAERO, "Z99")
+
+
+@pytest.mark.parametrize("spelling, key", [("H669N", "H669N"), ("AeroTech_H669N", "H669N"), ("H669N-14A", "H669N"),
+                                           ("aerotech h669n", "H669N"), ("Cesaroni_4895L1395-P", "L1395"),
+                                           ("L1395-BS", "L1395"), ("2245-K1075-SK-P", "K1075"), ("CTI-L1395", "L1395"),
+                                           ("K1000T-P", "K1000T"), ("A8-3", "A8")])
+def test_designations_match_across_spellings(spelling, key):
+    """Reference: manufacturers' spellings of one motor (ThrustCurve.org's common names)."""
+    from apogee_ctl.model.motor import motor_key
+    assert motor_key(spelling) == key
+
+
+def test_library_picks_the_designs_manufacturer():
+    """C6 is made by Estes, Quest and Apogee (three curves in the RASAero file): the design's maker
+    picks (Estes C6: 8.8 N s; Quest: 8.5 N s); no maker is refused naming them."""
+    from apogee_ctl.model.motorlib import find_motor, library, maker_key
+    lib = library()
+    assert maker_key(find_motor("C6", "Estes", lib).eng.manufacturer) == "ESTES"
+    assert maker_key(find_motor("C6", "Quest", lib).eng.manufacturer) == "QUEST"
+    with pytest.raises(ModelError, match="made by APOGEE, ESTES, QUEST"):
+        find_motor("C6", "", lib)
+
+
+def test_user_folder_comes_first(tmp_path, monkeypatch):
+    """A motor in $APOGEE_CTL_MOTORS wins over the shipped one of the same designation."""
+    from apogee_ctl.model.motorlib import find_motor, library
+    (tmp_path / "mine.eng").write_text("M2100G 98 597 4 4.0 7.0 AT\n0.1 2000\n3.5 0\n")
+    monkeypatch.setenv("APOGEE_CTL_MOTORS", str(tmp_path))
+    m = find_motor("M2100G", "AeroTech", library())
+    assert m.path == tmp_path / "mine.eng" and not m.shipped
+    monkeypatch.setenv("APOGEE_CTL_MOTORS", str(tmp_path / "absent"))
+    with pytest.raises(ModelError, match="APOGEE_CTL_MOTORS: not a folder"):
+        library()
+
+
+def test_impulse_classes():
+    """Reference: NAR/TRA classes: A up to 2.5 N s, each letter doubles (H: 160-320 N s)."""
+    from apogee_ctl.model.motorlib import impulse_class
+    assert [impulse_class(v) for v in (0.5, 1.0, 2.5, 2.6, 219.7, 7655.8, 40960.0, 1e6)] == \
+        ["1/4A", "1/2A", "A", "B", "H", "M", "O", "beyond O"]
+
+
+def test_models_motors_lists_class_impulse_burn_and_mass(capsys):
+    """'apogee-ctl models --motors': the H669N as the RASAero file gives it (class H, 219.7 N s
+    by trapezoids of its points, 0.252 kg), and the count."""
+    from apogee_ctl.cli import main
+    assert main(["models", "--motors"]) == 0
+    out = capsys.readouterr().out
+    line = next(x for x in out.splitlines() if x.startswith("H669N "))
+    assert " H " in line and "219.7Ns" in line and "0.252kg" in line and "RASAero_Motors.eng" in line
+    assert "947 motors (947 shipped)" in out
+
+
+def test_rocket_file_motor_from_a_multi_motor_file_or_a_folder(tmp_path):
+    """[motor] file naming the RASAero file with a designation, or a folder with a designation:
+    the same curve as read directly."""
+    from apogee_ctl import load_rocket
+    from apogee_ctl.model.dynamics import FlightModel
+    base = (MOTOR_DIR.parent / "roro1.toml").read_text()
+    import re
+    folder = tmp_path / "motors"
+    folder.mkdir()
+    (folder / "a.eng").write_text((MOTOR_DIR / "AeroTech_M2400T.eng").read_text())
+    for spec in (f'file = "{RASAERO}"\ndesignation = "M2100G"', f'file = "{folder}"\ndesignation = "AeroTech_M2400T"'):
+        text = re.sub(r'file = "[^"]*"', spec, base, count=1)
+        p = tmp_path / "r.toml"
+        p.write_text(text)
+        eng = FlightModel.from_config(load_rocket(p)).motor.eng
+        want = read_eng(RASAERO, "M2100G") if "RASAero" in spec else read_eng(MOTOR_DIR / "AeroTech_M2400T.eng")
+        assert (eng.name, eng.time_s, eng.thrust_N) == (want.name, want.time_s, want.thrust_N)

@@ -140,7 +140,7 @@ def read_eng(path, designation: str | None = None) -> EngFile:
         ``designation``, or without that one.
     """
     skipped = None if designation is None else []
-    motors = read_eng_motors(path, _first_only=designation is None, skipped=skipped)
+    motors = read_eng_motors(path, first_only=designation is None, skipped=skipped)
     if designation is None or (len(motors) == 1 and not skipped):
         return motors[0]
     want = motor_key(designation)
@@ -153,7 +153,7 @@ def read_eng(path, designation: str | None = None) -> EngFile:
     return hits[0]
 
 
-def read_eng_motors(path, _first_only: bool = False, skipped: list | None = None) -> list[EngFile]:
+def read_eng_motors(path, first_only: bool = False, skipped: list | None = None) -> list[EngFile]:
     """Every motor of a RASP ``.eng`` file, in file order (a motor's ``;`` comment lines are those
     after the previous motor's points).
 
@@ -161,6 +161,8 @@ def read_eng_motors(path, _first_only: bool = False, skipped: list | None = None
     ----------
     path : str or pathlib.Path
         The file.
+    first_only : bool
+        Refuse a second motor (the file must hold one: :func:`read_eng` without a designation).
     skipped : list, optional
         When given, a motor that fails the checks is left out and its one-line error appended here
         (a library file of many motors stays usable); when None, the first failure raises.
@@ -189,7 +191,7 @@ def read_eng_motors(path, _first_only: bool = False, skipped: list | None = None
         if not tokens:
             continue
         if not blocks or (len(tokens) >= 7 and not _is_number(tokens[0])):
-            if blocks and _first_only:
+            if blocks and first_only:
                 raise ModelError(source, f"line {n}", f"the file holds more than one motor: a second motor "
                                                       f"{tokens[0]!r} follows {blocks[0][0][0]!r}; name the one "
                                                       "to fly with [motor] designation")
@@ -240,7 +242,10 @@ def motor_key(designation: str) -> str:
     str
         E.g. ``H669N`` for ``AeroTech_H669N-14A``, ``L1395`` for ``4895L1395-P``.
     """
-    n = designation.strip().upper().replace(" ", "")
+    words = designation.strip().upper().split()
+    if len(words) > 1 and words[0].replace("-", "") in _MAKERS:      # 'AeroTech H669N'
+        words = words[1:]
+    n = "".join(words)
     for sep in ("_", "/"):
         if sep in n:
             head, tail = n.split(sep, 1)
