@@ -224,3 +224,20 @@ def test_import_then_fly_an_openrocket_design(tmp_path, capsys):
     assert Path(cfg.motor_path()).name == "RASAero_Motors.eng" and cfg.motor.designation == "H669N"
     assert main(["stability", str(plain)]) == 0
     assert main(["simulate", str(plain)]) == 0
+
+
+def test_motor_option_flies_any_motor_with_a_note(tmp_path, capsys):
+    """--motor FILE of another designation: imported with a note that it differs from the design's,
+    OpenRocket's figures (of its own motor) not compared; --motor of the RASAero file (many motors)
+    takes the design's designation from it."""
+    out = tmp_path / "k.toml"
+    other = DATA.parents[1].parent / "models" / "motors" / "AeroTech_K828FJ.eng"
+    assert main(["import", str(DATA / "dual_parachute_deployment.ork"), "-o", str(out), "--motor", str(other),
+                 "--no-recovery"]) == 0
+    text = capsys.readouterr().out
+    assert "flown on K828FJ (AeroTech_K828FJ.eng), not the design's H669N" in text
+    assert next(x for x in text.splitlines() if x.startswith("mass at lift-off")).split()[-2] == "-"
+    many = DATA.parents[1].parent / "models" / "motors" / "RASAero_Motors.eng"
+    assert main(["import", str(DATA / "dual_parachute_deployment.ork"), "-o", str(out), "--force", "--motor", str(many),
+                 "--no-recovery"]) == 0
+    assert tomllib.loads(out.read_text())["motor"]["designation"] == "H669N"

@@ -81,7 +81,10 @@ def resolve(imp, motor_file=None, folders=()):
     if motor_file:
         p = Path(motor_file)
         if p.suffix.lower() == ".eng":
-            motors = read_eng_motors(p)
+            skipped = []
+            motors = read_eng_motors(p, skipped=skipped)
+            for why in skipped:
+                imp.note("motor file", "dropped", f"a motor of the file refused: {why}")
             mine = [m for m in motors if motor_key(m.name) == motor_key(want)]
             if len(motors) > 1 and not mine:
                 raise ModelError(str(p), "motor", f"{len(motors)} motors, none the design's {want!r}: "
@@ -93,7 +96,7 @@ def resolve(imp, motor_file=None, folders=()):
             imp.stored["motor_replaced"] = True
             imp.note("motor", "approximated", f"flown on {eng.name} ({p.name}), not the design's {want}: "
                                               "OpenRocket's stored figures are for its own motor and are not compared")
-        several = p.suffix.lower() == ".eng" and len(read_eng_motors(p)) > 1
+        several = p.suffix.lower() == ".eng" and len(motors) > 1
         return p, eng.name if several else None, eng
     notes = []
     lib = library(folders, notes=notes)
