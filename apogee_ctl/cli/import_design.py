@@ -251,8 +251,12 @@ def run(args) -> int:
         print(f"{comp:<{w}}  {status:<12}  {detail}")
     print()
     st = imp.stored
-    when = (f" (CP and margin at t = {st['or_at_t_s']:.2f} s, Mach {st['or_at_mach']:.2f}, angle of attack "
-            f"{math.degrees(st.get('or_at_alpha_rad', 0.0)):.1f} deg)") if "or_at_t_s" in st else ""
+    at = []
+    for key, fmt in (("or_at_t_s", "t = {:.2f} s"), ("or_at_mach", "Mach {:.2f}"), ("or_at_alpha_rad", "angle of attack {:.1f} deg")):
+        v = st.get(key)
+        if v is not None and math.isfinite(v):
+            at.append(fmt.format(math.degrees(v) if key == "or_at_alpha_rad" else v))
+    when = f" (CP and margin at {', '.join(at)})" if at else ""
     print(f"{'':<20} {'ours':>10} {'OpenRocket':>11}{when}")
     for name, ours, theirs, unit in summary(cfg, imp):
         t = f"{theirs:11.3f}" if theirs is not None and math.isfinite(theirs) else f"{'-':>11}"
