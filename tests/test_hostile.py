@@ -341,3 +341,42 @@ def test_a_design_that_would_not_read_back_leaves_nothing(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "does not read back" in err and "motor.nozzle_position_m" in err and "nothing written" in err
     assert sorted(x.name for x in tmp_path.iterdir()) == ["overhang.ork"]
+
+
+_ORK_NUMBERS = None
+
+
+def _ork_number_spans():
+    """(start, end) of every number written in the hand-made design's elements and attributes."""
+    import re
+    global _ORK_NUMBERS
+    if _ORK_NUMBERS is None:
+        text = _ork_text()
+        _ORK_NUMBERS = [m.span(1) for m in re.finditer(r'(?:>|=")(-?[0-9][0-9.eE+-]*)(?:<|")', text)]
+    return _ORK_NUMBERS
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=list(HealthCheck), derandomize=True)
+@given(k=st.integers(0, 10_000), token=st.sampled_from(["0", "-0.0", "-1", "1e308", "-1e308", "1e-320", "nan", "inf",
+                                                         "", "auto", "auto x", "1,5", "0x10", "1e400", "٣", "12345678901234567890"]))
+def test_property_ork_numbers(k, token, tmp_path_factory):
+    """Any one number of the design replaced by an absurd token: import exits 0 with a rocket file
+    that reads back, or 2 with one line naming the file; never a traceback (raised out of main)."""
+    import contextlib
+    import io
+    from apogee_ctl.cli import main
+    from apogee_ctl.cli.import_design import readback
+    spans = _ork_number_spans()
+    a, b = spans[k % len(spans)]
+    text = _ork_text()
+    folder = tmp_path_factory.mktemp("ork_prop")
+    p = _zip(folder / "p.ork", text[:a] + token + text[b:])
+    out = folder / "p.toml"
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        code = main(["import", str(p), "-o", str(out)])
+    assert code in (0, 2), err.getvalue()
+    if code == 0:
+        readback(out)
+    else:
+        assert len(err.getvalue().strip().splitlines()) == 1 and str(p) in err.getvalue() and not out.exists()

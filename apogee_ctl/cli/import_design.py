@@ -164,10 +164,10 @@ def readback(path):
         Path(aside).unlink(missing_ok=True)
 
 
-def write_checked(out: Path, text: str):
+def write_checked(out: Path, text: str, source: str | None = None):
     """Write ``text`` to ``out`` only if it reads back (:func:`readback`): a temporary file beside
     ``out`` is read back, then renamed over ``out``; on any failure it is removed and the error
-    raised (nothing is left on disk).
+    raised (nothing is left on disk), naming ``source`` (the design) when given.
 
     Returns
     -------
@@ -183,7 +183,10 @@ def write_checked(out: Path, text: str):
         try:
             cfg = readback(tmp)
         except ModelError as err:
-            raise ModelError(str(out), "written file", f"does not read back ({err.where}: {err.what}); nothing written") from None
+            if source is None:
+                raise ModelError(str(out), "written file", f"does not read back ({err.where}: {err.what}); nothing written") from None
+            raise ModelError(source, "the rocket file it gives", f"does not read back ({err.where}: {err.what}); "
+                                                                 f"nothing written to {out}") from None
         os.replace(tmp, out)
         tmp = None
         return cfg
@@ -244,7 +247,7 @@ def run(args) -> int:
     sections = {k: imp.sections[k] for k in ORDER if k in imp.sections}
     from apogee_ctl.logs.openrocket import safe_text
     head = f"# imported by apogee-ctl import from {safe_text(Path(args.design).name)}; positions from the nose tip [m]\n"
-    cfg = write_checked(out, head + to_toml(sections))
+    cfg = write_checked(out, head + to_toml(sections), str(args.design))
     w = max(len(r[0]) for r in imp.rows)
     print(f"{'component':<{w}}  {'status':<12}  detail")
     for comp, status, detail in imp.rows:

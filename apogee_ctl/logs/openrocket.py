@@ -471,7 +471,7 @@ class _Walker:
         if tag == "nosecone":
             R = _length(el, "aftradius", src, auto=parent_r, positive=True)
             shape = (el.findtext("shape") or "ogive").strip().lower()
-            prof = _nose_profile(shape, _num(el, "shapeparameter", src, default=0.0, lo=0.0, hi=2.0), length, R)
+            prof = _nose_profile(shape, _num(el, "shapeparameter", src, default=0.0, lo=0.0, hi=1.0), length, R)
             if _flag(el, "isflipped"):      # a tail cone: its tip aft (refused as the rocket's nose, in _shape)
                 fwd = prof
                 prof = lambda s: fwd(length - np.asarray(s))   # noqa: E731
@@ -825,7 +825,7 @@ def _shape(imp: Imported, w: _Walker, src, configs, doc, flown):
     if _flag(nose[1], "isflipped"):
         raise ModelError(src, _where(nose[1]), "a flipped nose cone (a tail cone) at the front is not expressible")
     shape = (nose[1].findtext("shape") or "ogive").strip().lower()
-    param = _num(nose[1], "shapeparameter", src, default=1.0 if shape == "ogive" else 0.0, lo=0.0, hi=2.0)
+    param = _num(nose[1], "shapeparameter", src, default=1.0 if shape == "ogive" else 0.0, lo=0.0, hi=1.0)
     ours = NOSE_SHAPES.get(shape)
     if shape == "ogive" and abs(param - 1.0) > 1e-6:
         ours = None
@@ -883,6 +883,9 @@ def _shape(imp: Imported, w: _Walker, src, configs, doc, flown):
         for other in w.lugs[1:]:
             imp.note(_name(other[0]), "dropped", "a further lug/button set (drag of the first only; its mass is kept)")
     tot = combine(imp.parts, "rocket without motor")
+    if not all(math.isfinite(v) for v in (tot.mass, tot.x, tot.ixx, tot.iyy)):
+        bad = next((p.name for p in imp.parts if not all(math.isfinite(v) for v in (p.mass, p.x, p.ixx, p.iyy))), "?")
+        raise ModelError(src, repr(bad), "its mass or centre is not a finite number (a degenerate shape)")
     if tot.mass <= 0:
         raise ModelError(src, "stage", "the design weighs nothing (no material densities or masses)")
     s["mass"] = {"mass_kg": tot.mass, "ixx_kg_m2": tot.ixx, "iyy_kg_m2": tot.iyy, "cm_m": tot.x,
