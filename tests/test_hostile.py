@@ -249,6 +249,7 @@ def _ork_cases(folder: Path):
     deep = "<openrocket><rocket>" + "<subcomponents><stage>" * 50000 + "</stage></subcomponents>" * 50000 + \
         "</rocket></openrocket>"
     add("nesting-100000", deep, "nested deeper than 64 levels")
+    add("elements-300000", "<openrocket>" + "<a/>" * 300000 + "</openrocket>", "more than 200000 XML elements")
     return cases
 
 
@@ -261,7 +262,8 @@ def ork_cases(tmp_path_factory):
 ORK_IDS = ["zip-bomb", "gzip-bomb", "gzip-truncated", "zip-corrupt-member", "zip-encrypted", "zip-truncated",
            "length-text", "length-nan", "length-1e400", "length-negative", "density-text", "density-inf",
            "rootchord-zero", "chords-zero", "span-zero", "fincount-fraction", "fincount-huge", "mass-text",
-           "rod-angle-text", "rod-angle-100deg", "offset-method", "stored-apogee-text", "entities", "nesting-100000"]
+           "rod-angle-text", "rod-angle-100deg", "offset-method", "stored-apogee-text", "entities", "nesting-100000",
+           "elements-300000"]
 
 
 @pytest.mark.parametrize("cid", ORK_IDS)
