@@ -175,11 +175,17 @@ def write_checked(out: Path, text: str, source: str | None = None):
         The rocket as read back.
     """
     out = Path(out)
-    fd, tmp = tempfile.mkstemp(prefix=".import-", suffix=".toml", dir=out.resolve().parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".import-", suffix=".toml", dir=out.resolve().parent)
+    except OSError as err:
+        raise ModelError(str(out), "file", f"cannot be written: {err.strerror}") from None
     tmp = Path(tmp)
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as f:
+                f.write(text)
+        except OSError as err:
+            raise ModelError(str(out), "file", f"cannot be written: {err.strerror}") from None
         try:
             cfg = readback(tmp)
         except ModelError as err:
@@ -187,7 +193,10 @@ def write_checked(out: Path, text: str, source: str | None = None):
                 raise ModelError(str(out), "written file", f"does not read back ({err.where}: {err.what}); nothing written") from None
             raise ModelError(source, "the rocket file it gives", f"does not read back ({err.where}: {err.what}); "
                                                                  f"nothing written to {out}") from None
-        os.replace(tmp, out)
+        try:
+            os.replace(tmp, out)
+        except OSError as err:
+            raise ModelError(str(out), "file", f"cannot be written: {err.strerror}") from None
         tmp = None
         return cfg
     finally:
