@@ -281,3 +281,32 @@ def test_shipped_design_is_this_one():
     from conftest import MODELS
     with zipfile.ZipFile(MODELS / "designs" / "roro1_class.ork") as z:
         assert z.read("rocket.ork").decode() == ORK
+
+
+def test_recovery_devices_and_their_events(tmp_path, capsys):
+    """The design's main as OpenRocket writes a parachute (C_D 1.3, at apogee + 1.5 s), a streamer
+    of 1.2 m x 0.1 m (C_D 0.5, at 300 m), a streamer with C_D 'auto' (dropped, said) and a device
+    'never' deployed (dropped, said): [[recovery]] carries the two with the schema's keys."""
+    import tomllib
+    main_chute = ("<diameter>2.0</diameter>", "<cd>1.3</cd><deployevent>apogee</deployevent>"
+                  "<deploydelay>1.5</deploydelay><diameter>2.0</diameter>")
+    streamer = ('<streamer><name>Drogue streamer</name><axialoffset method="top">0.9</axialoffset>'
+                '<material type="surface" density="0.05">Mylar</material><cd>0.5</cd>'
+                '<deployevent>altitude</deployevent><deployaltitude>300</deployaltitude><deploydelay>0</deploydelay>'
+                '<striplength>1.2</striplength><stripwidth>0.1</stripwidth></streamer>')
+    auto = streamer.replace("Drogue streamer", "Auto streamer").replace("<cd>0.5</cd>", "<cd>auto</cd>")
+    never = streamer.replace("Drogue streamer", "Spare").replace("altitude</deployevent>", "never</deployevent>")
+    text = ORK.replace(*main_chute).replace("<bulkhead><name>Avionics bulkhead", streamer + auto + never +
+                                            "<bulkhead><name>Avionics bulkhead")
+    p = tmp_path / "rec.ork"
+    p.write_text(text)
+    out = tmp_path / "rec.toml"
+    assert main(["import", str(p), "-o", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "Auto streamer" in printed and "C_D 'auto'" in printed and "'never' is not expressible" in printed
+    rec = tomllib.loads(out.read_text())["recovery"]
+    assert rec == [{"name": "Main", "kind": "parachute", "cd": 1.3, "diameter_m": 2.0, "deploy": "apogee", "delay_s": 1.5},
+                   {"name": "Drogue streamer", "kind": "streamer", "cd": 0.5, "area_m2": pytest.approx(0.12),
+                    "deploy": "altitude", "altitude_m": 300.0, "delay_s": 0.0}]
+    m = read_ork(p).sections["mass"]["mass_kg"]       # the streamers' mass: 3 x 0.05 kg/m^2 x 0.12 m^2
+    assert m == pytest.approx(sum(x for x, _ in hand_parts().values()) + 3 * 0.05 * 0.12, rel=5e-3)

@@ -1073,7 +1073,9 @@ def recovery_tables(imp: Imported, burn_time_s: float) -> list[dict]:
             if kind == "parachute":
                 cd, why = PARACHUTE_AUTO_CD, f"C_D 'auto': OpenRocket's default {PARACHUTE_AUTO_CD}"
             else:
-                raise ModelError(src, _where(el), "<cd> 'auto' for a streamer: give its C_D in OpenRocket")
+                imp.note(name, "dropped", "a streamer of C_D 'auto' (OpenRocket estimates it): give its C_D in "
+                                          "OpenRocket, or add it to [[recovery]] by hand")
+                continue
         else:
             cd, why = _value(cd_text, src, _where(el), "cd", lo=0.0, hi=10.0, lo_open=True), None
         t = {"name": name, "kind": kind, "cd": cd}
