@@ -42,7 +42,8 @@ SINGLE = {
 }
 """The example designs whose flown stack imports whole. Two apogees miss the 5 % goal and carry a
 wider, stated tolerance: Dual parachute deployment (-5.3 %: our component drag build-up is 15 %
-above OpenRocket's at Mach 0.3, 0.94 against 0.82: skin friction 0.58 against 0.51, the rail
+above OpenRocket's at Mach 0.3, 0.94 against 0.82: skin friction 0.58 against 0.51, because
+OpenRocket takes the fins' friction on the rocket's length and we on their mean chord; the rail
 buttons as pins 0.065) and ARC payload rocket (+6.5 %: the RASAero file's F50T gives 74 N at
 0.5 s where OpenRocket's own curve gave 67 N, and burns 4.5 g more propellant)."""
 
