@@ -620,6 +620,11 @@ class _Walker:
                                               f"{parts[0].x:.3f} m), their aerodynamics and any fins on them dropped")
             self.imp.note(name, status, detail)
             return parts
+        elif tag == "parallelstage":
+            self.imp.note(name, "dropped", "parallel boosters: not expressible, their mass and motors not counted "
+                                           "(OpenRocket's stored flight then not compared)")
+            self.imp.stored["upper_motor_dropped"] = True
+            return []
         elif tag == "tubefinset":
             self.imp.note(name, "dropped", "a tube fin set is not expressible (the rocket file has flat fins only)")
             self.tube_fins = getattr(self, "tube_fins", []) + [name]
