@@ -312,7 +312,7 @@ def test_zip_bomb_fails_before_decompressing_whole(ork_cases):
     assert peak < 80 << 20, peak
 
 
-@pytest.mark.parametrize("name", ["RORO1\nclass", 'quote " and \\ backslash', "[body]\nlength_m = 1e9\n",
+@pytest.mark.parametrize("name", ["RORO1\nclass", "rocket \U0001F680 \u00e9", 'quote " and \\ backslash', "[body]\nlength_m = 1e9\n",
                                   "tab\there\u2028sep\x7f", "x" * 5000])
 def test_design_name_cannot_break_the_rocket_file(tmp_path, name, capsys):
     """A name with newlines, quotes, a TOML table header, control characters or 5000 characters:

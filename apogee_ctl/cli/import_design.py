@@ -231,7 +231,8 @@ def _check_recovery(out, tables):
 
 def run(args) -> int:
     """Run the sub-command."""
-    from apogee_ctl.logs.openrocket import read_ork, recovery_tables, to_toml
+    from apogee_ctl.logs.openrocket import read_ork, recovery_tables
+    from apogee_ctl.model.rocketfile import dumps_toml, toml_comment
     from apogee_ctl.model.motor import Motor
     out = Path(args.out)
     if out.exists() and not args.force:
@@ -254,9 +255,8 @@ def run(args) -> int:
     imp.note("air brakes", "dropped", "OpenRocket has no air-brake component: add an [air_brakes] section "
                                       "(models/README.md); a mass component for the mechanism is kept as mass")
     sections = {k: imp.sections[k] for k in ORDER if k in imp.sections}
-    from apogee_ctl.logs.openrocket import safe_text
-    head = f"# imported by apogee-ctl import from {safe_text(Path(args.design).name)}; positions from the nose tip [m]\n"
-    cfg = write_checked(out, head + to_toml(sections), str(args.design))
+    head = f"# imported by apogee-ctl import from {toml_comment(Path(args.design).name)}; positions from the nose tip [m]\n"
+    cfg = write_checked(out, head + dumps_toml(sections), str(args.design))
     w = max(len(r[0]) for r in imp.rows)
     print(f"{'component':<{w}}  {'status':<12}  detail")
     for comp, status, detail in imp.rows:

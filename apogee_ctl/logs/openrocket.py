@@ -60,7 +60,7 @@ from apogee_ctl.errors import ModelError
 
 __all__ = ["SLICES", "MAX_XML_BYTES", "MAX_DEPTH", "MAX_ELEMENTS", "MAX_NAME_CHARS", "BODY_TAGS", "NOSE_SHAPES",
            "FINISH_ROUGHNESS_M", "PARACHUTE_AUTO_CD", "Part", "Imported", "combine", "read_ork", "recovery_tables",
-           "safe_text", "to_toml"]
+           "safe_text"]
 
 SLICES = 200  #: axial slices of a shell of revolution [-]
 MAX_XML_BYTES = 64 * 2 ** 20  #: largest design XML read, decompressed [bytes] (OpenRocket's examples: 0.3-1.6 MB)
@@ -1110,50 +1110,3 @@ def recovery_tables(imp: Imported, burn_time_s: float) -> list[dict]:
                  + (f" at {t.get('altitude_m', t.get('time_s')):g}" if t["deploy"] != "apogee" else "")
                  + (f" + {delay:g} s" if delay else "") + (f" ({why})" if why else ""))
     return out
-
-
-def _toml_value(v):
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if not math.isfinite(v):
-            raise ValueError(f"not a finite number: {v}")
-        return repr(v)
-    text = str(v)
-    out = []
-    for c in text:
-        if c == "\\":
-            out.append("\\\\")
-        elif c == '"':
-            out.append('\\"')
-        elif ord(c) < 32 or ord(c) == 127:
-            out.append(f"\\u{ord(c):04x}")
-        else:
-            out.append(c)
-    return '"' + "".join(out) + '"'
-
-
-def to_toml(sections: dict) -> str:
-    """The sections as TOML text: top-level keys first, then one table per section, a list of
-    tables as an array of tables (``[[recovery]]``); strings escaped (quotes, backslashes and
-    control characters), floats written to round trip.
-
-    Parameters
-    ----------
-    sections : dict
-        Top-level values, tables (dict) and arrays of tables (list of dict).
-
-    Returns
-    -------
-    str
-    """
-    lines = [f"{k} = {_toml_value(v)}" for k, v in sections.items() if not isinstance(v, (dict, list))]
-    for k, v in sections.items():
-        if isinstance(v, dict):
-            lines += ["", f"[{k}]"] + [f"{kk} = {_toml_value(vv)}" for kk, vv in v.items()]
-        elif isinstance(v, list):
-            for item in v:
-                lines += ["", f"[[{k}]]"] + [f"{kk} = {_toml_value(vv)}" for kk, vv in item.items()]
-    return "\n".join(lines) + "\n"

@@ -19,8 +19,10 @@ def _value(v):
         return "true" if v else "false"
     if isinstance(v, (int, float)):
         return repr(float(v)) if isinstance(v, float) else str(v)
-    if isinstance(v, str):
-        return json.dumps(v)
+    if isinstance(v, str):      # TOML escapes: control characters and DEL as \uXXXX, the rest as it is
+        return '"' + "".join(f"\\u{ord(c):04x}" if ord(c) < 32 or ord(c) == 127 else
+                             "\\" + c if c in '"\\' else
+                             "\ufffd" if 0xD800 <= ord(c) <= 0xDFFF else c for c in v) + '"'
     if isinstance(v, list):
         return "[" + ", ".join(_value(x) for x in v) + "]"
     raise TypeError(f"cannot write {type(v).__name__} to TOML")
