@@ -242,3 +242,29 @@ def test_motor_option_flies_any_motor_with_a_note(tmp_path, capsys):
     assert main(["import", str(DATA / "dual_parachute_deployment.ork"), "-o", str(out), "--force", "--motor", str(many),
                  "--no-recovery"]) == 0
     assert tomllib.loads(out.read_text())["motor"]["designation"] == "H669N"
+
+
+@pytest.mark.parametrize("name", sorted(set(SINGLE) - {"dual_parachute_deployment.ork"}))
+def test_inertia_beside_openrocket(tmp_path, name, capsys):
+    """Reference: OpenRocket's stored longitudinal (pitch) and rotational (roll) moments of inertia
+    at lift-off, motor included; pitch 3 %, roll 5 % (the fins' share of it is our thin-plate
+    estimate), plus OpenRocket's rounding (3 decimals, or 4 digits in e-notation).
+    Dual parachute deployment is left out: its stage's mass override (1.36 kg for 0.97 kg of parts)
+    scales our inertias with the mass (0.292 kg m^2 against OpenRocket's 0.229): OpenRocket does
+    not scale them so, and how it does is not in the file."""
+    from apogee_ctl.model.dynamics import FlightModel, mass_properties
+    out = _imported(tmp_path, name, "--no-recovery")
+    m = FlightModel.from_config(readback(out))
+    mp = mass_properties(m.cfg, m.motor, 0.0)
+    with zipfile.ZipFile(DATA / name) as z:
+        import xml.etree.ElementTree as ET
+        root = ET.fromstring(z.read("rocket.ork"))
+    br = root.find("./simulations/simulation/flightdata/databranch")
+    types = br.get("types").split(",")
+    first = br.find("datapoint").text.split(",")
+    for ours, col, rel in ((float(mp.iyy), "Longitudinal moment of inertia", 0.03),
+                           (float(mp.ixx), "Rotational moment of inertia", 0.05)):
+        text = first[types.index(col)]
+        theirs = float(text)
+        rounding = 0.5 * 10 ** (int(text.split("e")[1]) - 3) if "e" in text else 0.0005
+        assert ours == pytest.approx(theirs, abs=rel * theirs + rounding), (col, ours, theirs)
