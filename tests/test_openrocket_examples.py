@@ -174,6 +174,8 @@ def test_multistage_imports_the_sustainer_or_a_chosen_stack(tmp_path, capsys):
     assert main(["import", str(DATA / "two_stage_high_power_rocket.ork"), "-o", str(out), "--force", "--stage", "2"]) == 0
     text = capsys.readouterr().out
     assert "the stack of 2 stages" in text and "the motor of an upper stage" in text
+    assert main(["import", str(DATA / "two_stage_high_power_rocket.ork"), "-o", str(out), "--force", "--stage", "Booster"]) == 0
+    assert "the stack of 2 stages" in capsys.readouterr().out
     assert main(["import", str(DATA / "two_stage_high_power_rocket.ork"), "-o", str(out), "--force", "--stage", "3"]) == 2
     assert "expected a stage number 1-2" in capsys.readouterr().err
 
