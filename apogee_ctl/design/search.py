@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from apogee_ctl.constants import TARGET_APOGEE_AGL_M
-from apogee_ctl.errors import ModelError
+from apogee_ctl.errors import ModelError, SolverError
 from apogee_ctl.flight.presets import load_preset
 from apogee_ctl.flight.servo import ActuatorOptions
 from apogee_ctl.flight.study import dispersed_samples
@@ -32,8 +32,8 @@ from apogee_ctl.model import aero
 from apogee_ctl.model.config import RocketConfig, load_rocket
 from apogee_ctl.model.rocketfile import absolute_paths, dumps_toml, toml_comment
 from apogee_ctl.model.dynamics import build_motor, mass_properties
-from apogee_ctl.model.motor import read_motor_file
-from apogee_ctl.model.shipped import shipped_files
+from apogee_ctl.model.motor import motor_key
+from apogee_ctl.model.motorlib import library
 from apogee_ctl.model.signals import PARAMS
 from apogee_ctl.studies.runner import StudyRunner, worker_model
 from .envelope import K_RANGE, Margins, ballast_position_m, flight_envelope, flight_needs
@@ -220,7 +220,7 @@ def describe(c: Change, now: Change) -> str:
     return ", ".join(parts) or "no change"
 
 
-def with_motor(cfg: RocketConfig, motor_file) -> RocketConfig:
+def with_motor(cfg: RocketConfig, motor_file, designation: str | None = None) -> RocketConfig:
     """``cfg`` on another motor: the airframe's mass keeps or drops the casing as the file says
     (a file whose ``[mass]`` includes the empty casing swaps the old casing for the new one, each a
     thin tube centred half its length ahead of the nozzle).
@@ -230,13 +230,15 @@ def with_motor(cfg: RocketConfig, motor_file) -> RocketConfig:
     cfg : RocketConfig
     motor_file : str or Path
         A RASP ``.eng`` or RockSim ``.rse`` file.
+    designation : str, optional
+        The motor of a file of many.
 
     Returns
     -------
     RocketConfig
     """
     motor = replace(cfg.motor, file=str(Path(motor_file).resolve()), casing_mass_kg=None, casing_cm_from_nozzle_m=None,
-                    casing_ixx_kg_m2=None, casing_iyy_kg_m2=None, grain=None, designation=None)
+                    casing_ixx_kg_m2=None, casing_iyy_kg_m2=None, grain=None, designation=designation)
     out = cfg.with_changes(motor=motor)
     if not cfg.mass.includes_motor_casing:
         return out
@@ -319,29 +321,41 @@ def write_rocket(cfg: RocketConfig, c: Change, out_path, note: str = "") -> Rock
     return replace(back, source=str(out))
 
 
-def fitting_motors(cfg: RocketConfig) -> list[Path]:
-    """Motor files of the shipped library no wider and no longer than the rocket's motor.
+#: motors of the library considered beside the rocket's: total impulse within this factor of its [-]
+IMPULSE_BAND = (0.7, 1.3)
+#: most alternative motors flown through the whole search (the closest in impulse first)
+MAX_MOTORS = 4
+
+
+def fitting_motors(cfg: RocketConfig, max_motors: int = MAX_MOTORS) -> list:
+    """Motors of the library (shipped and the user's) that fit the motor mount (no wider and no
+    longer than the rocket's motor) with a total impulse within :data:`IMPULSE_BAND` of its, the
+    most impulse per kilogram of lift-off mass first (the ideal speed at burnout scales with it:
+    the motors that leave the most room for brakes and ballast).
 
     Parameters
     ----------
     cfg : RocketConfig
+    max_motors : int
+        Most motors returned besides the rocket's own.
 
     Returns
     -------
-    list of Path
+    list of LibraryMotor
     """
-    own = build_motor(cfg).eng
-    out = []
-    for f in shipped_files("motors"):
-        if f.suffix.lower() not in (".eng", ".rse"):
+    own = build_motor(cfg)
+    lo, hi = (f * own.total_impulse_Ns for f in IMPULSE_BAND)
+    seen, out = {motor_key(own.eng.name)}, []
+    for lm in library():
+        e = lm.eng
+        if motor_key(e.name) in seen or not (e.diameter_m <= own.eng.diameter_m + 1e-6 and e.length_m <= own.eng.length_m + 1e-6):
             continue
-        try:
-            e = read_motor_file(f)
-        except ModelError:
-            continue
-        if e.diameter_m <= own.diameter_m + 1e-6 and e.length_m <= own.length_m + 1e-6:
-            out.append(f)
-    return out
+        if lo <= lm.total_impulse_Ns <= hi:
+            seen.add(motor_key(e.name))
+            out.append(lm)
+    airframe = cfg.mass.mass_kg - (own.casing_mass_kg if cfg.mass.includes_motor_casing else 0.0)
+    out.sort(key=lambda m: -m.total_impulse_Ns / (airframe + m.eng.total_mass_kg))
+    return out[:max_motors]
 
 
 def _needs_task(cfg, target, margins, ballasts, actuator, ballast_at, index, p):
@@ -552,18 +566,16 @@ def search(rocket: RocketConfig, opts: DesignOptions = DesignOptions(), workers:
     motors = []
     notes = []
     if "motor" in opts.vary:
-        for f in fitting_motors(cfg):
-            if f.resolve() == cfg.motor_path().resolve():
-                motors.append(rec or now)
-                continue
-            mcfg = with_motor(cfg, f)
+        motors.append(rec or now)
+        for lm in fitting_motors(cfg):
             try:
+                mcfg = with_motor(cfg, lm.path, lm.eng.name)
                 mmodel = worker_model(mcfg)
                 Pm = dispersed_samples(mmodel, opts.runs, opts.seed, preset)
                 Pm[:, _NAMES.index("turbulence")] = 0.0
-                _, m_now, m_rec = _evaluate(mcfg, Pm, opts, workers, f)
+                _, m_now, m_rec = _evaluate(mcfg, Pm, opts, workers, lm.path)
                 motors.append(m_rec or m_now)
-            except ModelError as exc:
-                notes.append(f"{f.name}: {exc}")
+            except (ModelError, SolverError) as exc:
+                notes.append(f"{lm.eng.name} ({lm.path.name}): {str(exc).splitlines()[0]}")
         motors.sort(key=lambda c: (c.share < opts.reachable, c.size_kg if c.share >= opts.reachable else -c.share))
     return DesignResult(cfg.name, opts, now, rec, tuple(motors), curve, time.perf_counter() - t0, tuple(notes))
