@@ -76,3 +76,98 @@ def test_writable_by_others_is_refused(cache, capsys):
     assert "not using the compile cache" in err and "0777" in err
     private = compiled.cache_dir()
     assert private != cache and stat.S_IMODE(private.stat().st_mode) == 0o700
+
+
+# ------------------------------------------------------------------------------ built C libraries
+_FLY_OPEN = """
+import json, sys
+from apogee_ctl import FlightModel, load_rocket
+from apogee_ctl.fc_export.loop import OpenFlight
+m = FlightModel.from_config(load_rocket(sys.argv[1]))
+print(json.dumps(OpenFlight(m, 0.04)(m.p_default, 0.3)[0]))
+"""
+
+_FLY_STUDY = """
+import json, sys
+from apogee_ctl import FlightModel, load_rocket
+from apogee_ctl.fc_export.loop import fly_loop
+m = FlightModel.from_config(load_rocket(sys.argv[1]))
+print(json.dumps(fly_loop(m, m.p_default, 3048.0).apogee_agl_m))
+"""
+
+
+def _in_process(code, rocket, cache):
+    """Run ``code`` in a fresh interpreter (a library damaged on disk is never mapped by the test
+    itself): its printed apogee [m] and its standard error."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+    env = dict(os.environ, APOGEE_CTL_CACHE=str(cache), CFLAGS="-O0", APOGEE_CTL_CFLAGS="-O0", PYTHONPATH=str(root))
+    res = subprocess.run([sys.executable, "-c", code, str(rocket)], capture_output=True, text=True, env=env,
+                         cwd=root, timeout=600)
+    assert res.returncode == 0, res.stderr[-2000:]
+    return json.loads(res.stdout.strip().splitlines()[-1]), res.stderr
+
+
+def _rocket():
+    from pathlib import Path
+    return Path(__file__).resolve().parents[1] / "models" / "roro1_airbrakes.toml"
+
+
+def _one(cache, prefix):
+    (folder,) = [f for f in cache.glob(f"{prefix}_*") if f.is_dir()]
+    return folder
+
+
+@pytest.mark.slow
+def test_damaged_study_library_is_rebuilt_and_flies_right(tmp_path):
+    """The closed-loop study library (flight computer, truth and loop in C) truncated, then swapped
+    for another build (the truth-only library): the next process rebuilds it with a one-line note
+    and flies the closed-loop flight it flew before the damage (reference: the same flight from
+    the freshly built library, equal to 1 mm; today's failure is a bus error or foreign code)."""
+    cache = tmp_path / "cache"
+    before, err = _in_process(_FLY_STUDY, _rocket(), cache)
+    lib = _one(cache, "fcloop_float64") / "libapc_study.so"
+    with open(lib, "r+b") as fh:
+        fh.truncate(lib.stat().st_size // 2)
+    after, err = _in_process(_FLY_STUDY, _rocket(), cache)
+    assert sum("libapc_study.so does not match its stored SHA-256" in line for line in err.splitlines()) == 1
+    assert abs(after - before) < 1e-3
+    _in_process(_FLY_OPEN, _rocket(), cache)
+    lib.write_bytes((_one(cache, "truth") / "libapc_truth.so").read_bytes())
+    after, err = _in_process(_FLY_STUDY, _rocket(), cache)
+    assert sum("libapc_study.so does not match its stored SHA-256" in line for line in err.splitlines()) == 1
+    assert abs(after - before) < 1e-3
+
+
+def test_damaged_truth_library_is_rebuilt_and_flies_right(tmp_path):
+    """The truth library (pad to apogee in one C call) truncated, then swapped for another build
+    (the same rocket at another coast step, whose apogee differs): each time the next process
+    rebuilds it with a one-line note and flies the flight of the Python simulator (reference:
+    :func:`apogee_ctl.model.simulate.simulate` with the same steps, brakes 0.3 rad after burnout,
+    to 1 mm; a foreign or truncated library would crash or give another apogee)."""
+    from apogee_ctl import FlightModel, load_rocket
+    from apogee_ctl.model.simulate import simulate
+    m = FlightModel.from_config(load_rocket(_rocket()))
+    ref = simulate(m, brake=lambda t, x: 0.3 if t > m.motor.burn_time_s - 1e-6 else 0.0, control_rate_hz=25.0)
+    cache = tmp_path / "cache"
+    apogee, err = _in_process(_FLY_OPEN, _rocket(), cache)
+    assert abs(apogee - ref.apogee_agl_m) < 1e-3 and "rebuilding" not in err
+    lib = _one(cache, "truth") / "libapc_truth.so"
+    with open(lib, "r+b") as fh:
+        fh.truncate(lib.stat().st_size // 3)
+    apogee, err = _in_process(_FLY_OPEN, _rocket(), cache)
+    notes = [line for line in err.splitlines() if "rebuilding" in line]
+    assert len(notes) == 1 and "does not match its stored SHA-256" in notes[0] and "libapc_truth.so" in notes[0]
+    assert abs(apogee - ref.apogee_agl_m) < 1e-3
+    # another build: the truth at half the coast step (another library, another apogee)
+    other = _in_process(_FLY_OPEN.replace("OpenFlight(m, 0.04)", "OpenFlight(m, 0.02)"), _rocket(), cache)[0]
+    assert abs(other - apogee) > 1e-6, "the swapped-in library must be a different build"
+    (foreign,) = [f for f in cache.glob("truth_*") if f.is_dir() and f != lib.parent]
+    lib.write_bytes((foreign / "libapc_truth.so").read_bytes())
+    apogee, err = _in_process(_FLY_OPEN, _rocket(), cache)
+    assert sum("does not match its stored SHA-256" in line for line in err.splitlines()) == 1
+    assert abs(apogee - ref.apogee_agl_m) < 1e-3
+    assert not [f for f in cache.iterdir() if f.name.startswith(".")], "no staging or old folder left"

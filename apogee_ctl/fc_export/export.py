@@ -13,7 +13,6 @@ import hashlib
 import json
 import math
 import shutil
-import subprocess
 from dataclasses import asdict, dataclass
 from importlib import resources
 from pathlib import Path
@@ -27,6 +26,7 @@ from apogee_ctl.flight.sensors import SensorOptions
 from apogee_ctl.flight.servo import ActuatorOptions
 from apogee_ctl.control.health import STILL_RAD
 from apogee_ctl.control.mpc import MpcSettings
+from apogee_ctl.numerics.compiled import run_compiler
 from .ctext import c_comment, c_int, c_real, c_string
 from .functions import flight_computer_functions, work_sizes
 
@@ -233,8 +233,7 @@ def build(folder, make: str = "make", jobs: int = 2, target: str | None = None) 
     RuntimeError with the compiler's message when the build fails."""
     if shutil.which(make) is None:
         raise RuntimeError(f"{make} not found: the flight computer needs make and a C compiler")
-    res = subprocess.run([make, f"-j{jobs}", "-C", str(folder)] + ([target] if target else []), capture_output=True,
-                         text=True)
-    if res.returncode != 0:
-        raise RuntimeError(f"building the flight computer in {folder} failed: {res.stderr.strip()[-400:]}")
+    code, err = run_compiler([make, f"-j{jobs}", "-C", str(folder)] + ([target] if target else []))
+    if code != 0:
+        raise RuntimeError(f"building the flight computer in {folder} failed: {err.strip()[-400:]}")
     return Path(folder) / "libapc_fc.so"

@@ -12,16 +12,13 @@ from __future__ import annotations
 
 import ctypes
 import math
-import os
-import shutil
-import tempfile
 import time
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-from apogee_ctl.numerics.compiled import cache_dir
+from apogee_ctl.numerics.compiled import cached_build
 from apogee_ctl.constants import TARGET_APOGEE_AGL_M
 from apogee_ctl.model.dynamics import CEILING_AGL_M, FlightModel
 from apogee_ctl.errors import SolverError
@@ -146,24 +143,14 @@ def study_library_path(model, target=TARGET_APOGEE_AGL_M, rate_hz=20.0, precisio
 
 
 def _cached_build(name: str, target: str, write) -> Path:
-    """The cache folder ``name``: on a miss, ``write(folder)`` into a temporary folder, ``make
-    target`` there, then move it in (a concurrent builder of the same sources wins harmlessly)."""
-    final = cache_dir() / name
-    if final.exists():
-        return final
-    with tempfile.TemporaryDirectory() as tmp:
-        folder = Path(tmp) / "src"
-        folder.mkdir()
+    """The verified cache folder of ``name`` (:func:`apogee_ctl.numerics.compiled.cached_build`,
+    keyed by ``name``, the inputs that determine the generated sources, and the compiler command):
+    on a miss or a library that does not match its stored hash, ``write(folder)`` then
+    ``make target`` there."""
+    def write_and_build(folder):
         write(folder)
         build(folder, target=target)
-        final.parent.mkdir(parents=True, exist_ok=True)
-        staging = Path(str(final) + f".{os.getpid()}")
-        shutil.copytree(folder, staging, dirs_exist_ok=True)
-        try:
-            staging.rename(final)
-        except OSError:
-            shutil.rmtree(staging, ignore_errors=True)
-    return final
+    return cached_build(name, name.encode(), write_and_build, (f"libapc_{target}.so",), cc="gcc", flags=("-O2",))
 
 
 _LIBS: dict = {}

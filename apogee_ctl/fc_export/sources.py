@@ -7,6 +7,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 
 __all__ = ["source_key", "sources_digest"]
 
@@ -27,8 +28,12 @@ def sources_digest() -> bytes:
 
 
 def source_key(model, target, rate_hz, precision, sensors, actuator, mpc_settings) -> str:
-    """Hash of everything the generated library depends on (package sources, rocket, options)."""
+    """Hash of everything the generated library depends on (package sources, rocket, options, and
+    the motor's thrust curve and masses: the rocket file names the motor file, not its content)."""
     mpc_settings = replace(mpc_settings, time_budget_s=0.0)     # the C flight computer has no time budget
     h = hashlib.sha256(sources_digest())
+    eng = model.motor.eng
+    h.update(np.asarray(eng.time_s, dtype=float).tobytes() + np.asarray(eng.thrust_N, dtype=float).tobytes())
+    h.update(repr((eng.propellant_mass_kg, eng.total_mass_kg, model.motor.grain, model.motor.thrust_scale)).encode())
     h.update(repr((model.cfg, target, rate_hz, precision, sensors, actuator, mpc_settings, ca.__version__)).encode())
     return h.hexdigest()[:20]

@@ -12,7 +12,18 @@ A shared library is code run in this process, so the cache is guarded:
 - a library is compiled into a temporary file in the cache folder itself and moved into place
   with ``os.replace`` (atomic on one file system: a reader sees the old file or the whole new one);
 - next to each library its SHA-256 is stored (``.sha256``); a library whose bytes do not match
-  (truncated by a full disk, corrupted, replaced) is never loaded: it is compiled again.
+  (truncated by a full disk, corrupted, replaced) is never loaded: it is compiled again;
+- the key of a library is the hash of what determines its code (the generated source, or the
+  inputs that generate it) and of the compiler command (``CC``, the flags, the compiler's version):
+  another compiler or other flags build another library.
+
+The C flight computer's and the closed-loop study's libraries (built by ``make`` from a generated
+folder) go through the same cache (:func:`cached_build`): a folder per key, the libraries' hashes
+in its ``MANIFEST.sha256``, built in a private staging folder and moved into place in one rename.
+
+A compiler (``cc``, or ``make`` and all it starts) runs in its own process group and is killed with
+its parent: on Ctrl-C, on SIGTERM (turned into ``SystemExit`` while it runs) or on any error the
+whole group is killed and the temporary folders are removed (:func:`run_compiler`).
 """
 from __future__ import annotations
 
@@ -32,7 +43,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-__all__ = ["COMPILE_LOG", "cache_dir", "compiled", "NativeCall", "native", "PerModel"]
+__all__ = ["COMPILE_LOG", "cache_dir", "compiled", "NativeCall", "native", "PerModel", "compiler_identity",
+           "run_compiler", "cached_build"]
 
 COMPILE_LOG: list[tuple[str, float, bool]] = []  #: (name, seconds, cache hit)
 _WARNED = []
@@ -101,22 +113,90 @@ def _install(built: Path, lib: Path) -> None:
     os.replace(built, lib)
 
 
-def _compile(cc: str, source: Path, lib: Path) -> tuple[int, str]:
-    """Run the compiler in its own process group: on Ctrl-C (or any error) the whole group (the
-    driver and its ``cc1``) is killed, none is left running."""
-    cmd = [cc, *os.environ.get("APOGEE_CTL_CFLAGS", "-O3 -march=native").split(), "-fPIC", "-shared", str(source),
-           "-o", str(lib)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
-    try:
-        _, err = proc.communicate()
-    except BaseException:
+def _cflags() -> list[str]:
+    return os.environ.get("APOGEE_CTL_CFLAGS", "-O3 -march=native").split()
+
+
+_VERSIONS: dict[str, str] = {}
+
+
+def compiler_identity(cc: str, flags: list[str] | tuple = ()) -> bytes:
+    """What the compiler command contributes to a library's key: the compiler's path, its flags and
+    the first line of its ``--version`` (asked once per process and compiler).
+
+    Parameters
+    ----------
+    cc : str
+        The compiler (a path or a name on ``PATH``).
+    flags : sequence of str
+        The flags it is called with.
+
+    Returns
+    -------
+    bytes
+        Text to hash into the key.
+    """
+    path = shutil.which(cc) or cc
+    if path not in _VERSIONS:
         try:
+            out = subprocess.run([path, "--version"], capture_output=True, text=True, timeout=30).stdout
+        except (OSError, subprocess.SubprocessError):
+            out = ""
+        _VERSIONS[path] = (out.splitlines() or ["unknown version"])[0]
+    return repr((path, list(flags), _VERSIONS[path])).encode()
+
+
+def _on_sigterm(signum, frame):
+    raise SystemExit(128 + signum)
+
+
+def run_compiler(cmd: list[str], cwd: Path | None = None) -> tuple[int, str]:
+    """Run a compiler (``cc``, or ``make`` and the compilers it starts) in its own process group.
+
+    On Ctrl-C, on SIGTERM (which raises ``SystemExit(143)`` in the main thread while the compiler
+    runs, so that every ``finally`` above runs and removes its temporary folder) or on any error,
+    the whole group is killed and reaped: no ``cc1`` is left running.
+
+    Parameters
+    ----------
+    cmd : list of str
+        The command.
+    cwd : Path, optional
+        Folder to run it in.
+
+    Returns
+    -------
+    tuple
+        ``(return code, standard error text)``.
+    """
+    import threading
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                start_new_session=True)
+        try:
+            _, err = proc.communicate()
+        except BaseException:
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)
+            except OSError:
+                pass
+            proc.wait()
+            raise
+        try:   # make's children are gone with make; kill any straggler of the group all the same
             os.killpg(proc.pid, signal.SIGKILL)
         except OSError:
             pass
-        proc.wait()
-        raise
-    return proc.returncode, err
+        return proc.returncode, err
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _compile(cc: str, source: Path, lib: Path) -> tuple[int, str]:
+    return run_compiler([cc, *_cflags(), "-fPIC", "-shared", str(source), "-o", str(lib)])
 
 
 def compiled(fn: ca.Function) -> ca.Function:
@@ -139,7 +219,7 @@ def compiled(fn: ca.Function) -> ca.Function:
         cg.add(fn)
         cg.generate(tmp + os.sep)
         src = Path(tmp, cname).read_bytes()
-        digest = hashlib.sha256(src + ca.__version__.encode()).hexdigest()[:20]
+        digest = hashlib.sha256(src + ca.__version__.encode() + compiler_identity(cc, _cflags())).hexdigest()[:20]
         folder = cache_dir()
         out = folder / f"{fn.name()}_{digest}.so"
         hit = _verified(out)
@@ -165,6 +245,111 @@ def compiled(fn: ca.Function) -> ca.Function:
     _LIBRARIES[id(ext)] = (str(out), fn.name())
     COMPILE_LOG.append((fn.name(), time.perf_counter() - t0, hit))
     return ext
+
+
+MANIFEST = "MANIFEST.sha256"   #: in a cached build folder: ``<sha256>  <library>`` per line
+_CHECKED: dict[str, tuple] = {}   #: build folder -> (inode, size, mtime) of each library when last verified
+
+
+def _stamp(lib: Path) -> tuple:
+    st = lib.stat()
+    return st.st_ino, st.st_size, st.st_mtime_ns
+
+
+def _folder_verified(folder: Path, libraries) -> str:
+    """"" if every library of ``folder`` matches its manifest hash, else why not."""
+    try:
+        lines = (folder / MANIFEST).read_text().splitlines()
+    except OSError:
+        return "it has no manifest of hashes"
+    stored = {lib.strip(): digest for digest, lib in (line.split(None, 1) for line in lines if line.strip())}
+    stamps = []
+    for name in libraries:
+        lib = folder / name
+        if name not in stored:
+            return f"{name} is not in its manifest"
+        try:
+            if _sha256(lib) != stored[name].strip():
+                return f"{name} does not match its stored SHA-256 (truncated, corrupted or replaced)"
+            stamps.append(_stamp(lib))
+        except OSError:
+            return f"{name} is missing"
+    _CHECKED[str(folder)] = tuple(stamps)
+    return ""
+
+
+def cached_build(name: str, key: bytes, write_and_build, libraries, cc: str = "gcc", flags=()) -> Path:
+    """The cache folder of a library built from a generated folder (``make``): verified, else built.
+
+    The folder is ``<cache>/<name>_<digest>``, the digest hashing ``key`` (what determines the
+    generated sources) and the compiler command (:func:`compiler_identity`). A folder whose
+    libraries do not match the hashes of its ``MANIFEST.sha256`` is never used: it is built again,
+    with a one-line note. A build happens in a private staging folder next to it, hashed, then moved
+    into place in one rename (a concurrent builder of the same key wins harmlessly); the staging
+    folder is removed whatever happens (an error, Ctrl-C, SIGTERM).
+
+    Parameters
+    ----------
+    name : str
+        Prefix of the folder's name (what the library is).
+    key : bytes
+        Hash input that determines the generated sources.
+    write_and_build : callable
+        ``write_and_build(folder)``: generate the sources into ``folder`` and build them there.
+    libraries : sequence of str
+        File names of the built libraries in the folder, hashed and checked before every use.
+    cc : str
+        The C compiler ``make`` uses (``$CC`` when set).
+    flags : sequence of str
+        Its flags (``$CFLAGS`` when set), both part of the key.
+
+    Returns
+    -------
+    Path
+        The verified folder.
+    """
+    cc = os.environ.get("CC", cc)
+    flags = os.environ.get("CFLAGS", " ".join(flags)).split()
+    digest = hashlib.sha256(key + ca.__version__.encode() + compiler_identity(cc, flags)).hexdigest()[:20]
+    folder = cache_dir()
+    final = folder / f"{name}_{digest}"
+    t0 = time.perf_counter()
+    if final.is_dir():
+        known = _CHECKED.get(str(final))
+        try:
+            if known is not None and tuple(_stamp(final / n) for n in libraries) == known:
+                return final          # verified in this process and untouched since
+        except OSError:
+            pass
+        why = _folder_verified(final, libraries)
+        if not why:
+            COMPILE_LOG.append((name, time.perf_counter() - t0, True))
+            return final
+        print(f"apogee_ctl: cached library {final.name}: {why}; rebuilding it", file=sys.stderr)
+        _CHECKED.pop(str(final), None)
+        trash = Path(tempfile.mkdtemp(dir=folder, prefix=f".old_{name}_"))
+        try:
+            os.replace(final, trash / "old")
+        except OSError:
+            pass
+        shutil.rmtree(trash, ignore_errors=True)
+    staging = Path(tempfile.mkdtemp(dir=folder, prefix=f".{name}_"))
+    try:
+        src = staging / "src"
+        src.mkdir()
+        write_and_build(src)
+        (src / MANIFEST).write_text("".join(f"{_sha256(src / n)}  {n}\n" for n in libraries))
+        try:
+            os.rename(src, final)
+        except OSError:          # another process placed the same build first: use it if it checks
+            if _folder_verified(final, libraries):
+                raise
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    if _folder_verified(final, libraries):
+        raise RuntimeError(f"the library built in {final} does not match the hash just stored")
+    COMPILE_LOG.append((name, time.perf_counter() - t0, False))
+    return final
 
 
 _LIBRARIES: dict[int, tuple[str, str]] = {}  #: id(external Function) -> (library path, name)
