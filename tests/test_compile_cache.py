@@ -171,3 +171,73 @@ def test_damaged_truth_library_is_rebuilt_and_flies_right(tmp_path):
     assert sum("does not match its stored SHA-256" in line for line in err.splitlines()) == 1
     assert abs(apogee - ref.apogee_agl_m) < 1e-3
     assert not [f for f in cache.iterdir() if f.name.startswith(".")], "no staging or old folder left"
+
+
+_BUILDS = {
+    "make": """
+import sys
+from apogee_ctl import FlightModel, load_rocket
+from apogee_ctl.fc_export.loop import truth_library_path
+truth_library_path(FlightModel.from_config(load_rocket(sys.argv[1])), 0.04)
+""",
+    "cc": """
+import casadi as ca
+from apogee_ctl.numerics.compiled import compiled
+x = ca.SX.sym("x", 40)
+y = x
+for _ in range(60):
+    y = ca.sin(y * 1.0001 + ca.vertcat(y[1:], y[0]))
+compiled(ca.Function("sigterm_probe", [x], [y]))
+""",
+}
+
+
+def _processes_under(paths) -> list[str]:
+    """Command lines of the processes running in, or naming, one of ``paths``."""
+    found = []
+    for d in os.listdir("/proc"):
+        if not d.isdigit() or int(d) == os.getpid():
+            continue
+        try:
+            cmd = open(f"/proc/{d}/cmdline", "rb").read().replace(b"\0", b" ").decode(errors="replace")
+            cwd = os.readlink(f"/proc/{d}/cwd")
+        except OSError:
+            continue
+        if any(p in cmd or cwd.startswith(p) for p in paths) and "-c" not in cmd.split()[:2]:
+            found.append(cmd)
+    return found
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="needs /proc to see the compiler processes")
+@pytest.mark.parametrize("kind", ["make", "cc"])
+def test_sigterm_during_a_build_kills_the_compiler_and_removes_its_folders(tmp_path, kind):
+    """SIGTERM to a process while ``make``/``cc1`` (or ``cc`` for a CasADi function) builds a
+    library: the process exits 143, and afterwards no compiler process runs in or names its
+    folders and no temporary or staging folder is left (reference: /proc, the folders' listing)."""
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+    tmp, cache = tmp_path / "tmp", tmp_path / "cache"
+    tmp.mkdir()
+    env = dict(os.environ, APOGEE_CTL_CACHE=str(cache), TMPDIR=str(tmp), CFLAGS="-O2", APOGEE_CTL_CFLAGS="-O2",
+               PYTHONPATH=str(root))
+    proc = subprocess.Popen([sys.executable, "-c", _BUILDS[kind], str(_rocket())], env=env, cwd=root,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 300
+        while not any("cc1" in c or "gcc" in c or " cc " in c for c in _processes_under([str(tmp), str(cache)])):
+            assert proc.poll() is None, "the build ended before a compiler was seen: " + proc.stderr.read().decode()[-500:]
+            assert time.monotonic() < deadline, "no compiler seen within 300 s"
+            time.sleep(0.02)
+        proc.terminate()
+        assert proc.wait(timeout=60) == 143
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    time.sleep(0.2)
+    assert _processes_under([str(tmp), str(cache)]) == [], "a compiler outlived its parent"
+    assert list(tmp.iterdir()) == [], "a temporary folder was left behind"
+    assert [p.name for p in cache.iterdir() if p.name.startswith(".")] == [], "a staging file was left behind"

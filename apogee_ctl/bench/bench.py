@@ -8,6 +8,7 @@
   for RORO1 (the seed's rocket) and Calisto (the RocketPy peer);
 - a flight with a brake controller called at 100 Hz: ours against RocketPy's air brakes
   (``time_overshoot=False``) with the same control law on the same drag table;
+- a thrust curve of 100,000 rows against the shipped one (:mod:`apogee_ctl.bench.bench_curve`);
 - 1000 dispersed flights (Monte Carlo on local processes).
 
 Compile time (:data:`apogee_ctl.numerics.compiled.COMPILE_LOG`) and the first call are reported apart from
@@ -27,6 +28,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from apogee_ctl.numerics import compiled
+from .bench_curve import LONG_CURVE_ROWS, format_curve, long_curve_figures
 from .bench_fc import fc_figures, format_fc
 from apogee_ctl.model.config import AirBrakes, load_rocket
 from apogee_ctl.model.dispersion import TYPICAL_DISPERSION, parse_dispersion
@@ -295,6 +297,10 @@ def run_bench(quick: bool = False, rocket=None, log=print) -> dict:
     elif not _have_rocketpy():
         out["notes"].append("rocketpy not installed: RocketPy figures null (pip install 'apogee-ctl[rocketpy]')")
 
+    rows = 10_000 if quick else LONG_CURVE_ROWS
+    log(f"{cfg.name}: a {rows}-row thrust curve against the shipped one ...")
+    out["long_curve"] = long_curve_figures(cfg, rows, 3 if quick else 20, pair)
+
     # a brake controller at 100 Hz: ours on the braked variant of the main rocket
     log("controlled flights at 100 Hz ...")
     bcfg = calisto_with_brakes(cfg) if cfg.name == "Calisto" else (
@@ -415,6 +421,7 @@ def format_report(r: dict) -> str:
                      f"({i['samples']} samples) {i['sweep_s']:.1f} s ({i['sweep_cpu_s']:.1f} s CPU) = "
                      f"{i['ratio']:.0f}x one simulation ({i['simulate_s'] * 1e3:.1f} ms); "
                      f"{i['per_log_second_s']:.2f} s per log second (goal: a 30 s log in < {i['goal_s']:.0f} s); cause {i['cause']}")
+    lines += format_curve(r.get("long_curve"))
     lines += format_fc(r.get("flight_computer") or {})
     hits = sum(c["cache_hit"] for c in r["compile"])
     lines.append(f"compile: {r['compile_s_total']:.2f} s for {len(r['compile'])} functions ({hits} from cache), apart from the medians")

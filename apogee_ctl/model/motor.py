@@ -19,7 +19,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from apogee_ctl.numerics._math import as_real, clip, if_else, interp_clamped, is_symbolic
+from apogee_ctl.numerics._math import as_real, clip, if_else, integral_clamped, interp_clamped, is_symbolic
 from apogee_ctl.errors import ModelError
 from .tables import read_text
 
@@ -569,13 +569,7 @@ class Motor:
         float or casadi.SX/MX
             Impulse delivered [N s].
         """
-        t, ts, F = as_real(t), self.eng.time_s, self._F
-        total = 0.0
-        for i in range(len(ts) - 1):
-            slope = (F[i + 1] - F[i]) / (ts[i + 1] - ts[i])
-            tau = clip(t, ts[i], ts[i + 1]) - ts[i]
-            total = total + F[i] * tau + 0.5 * slope * tau ** 2
-        return total
+        return integral_clamped(as_real(t), self.eng.time_s, self._F, self._I)
 
     def propellant_mass(self, t):
         """Propellant left at ``t`` [s], [kg]: ``m_p (1 - I(t)/I_total)`` (seed eq. 49).

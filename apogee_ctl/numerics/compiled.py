@@ -173,26 +173,36 @@ def run_compiler(cmd: list[str], cwd: Path | None = None) -> tuple[int, str]:
     previous = None
     if threading.current_thread() is threading.main_thread():
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    scratch = tempfile.mkdtemp(prefix="apogee_ctl_cc_")    # the compilers' own temporaries (TMPDIR)
     try:
         proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                start_new_session=True)
+                                start_new_session=True, env=dict(os.environ, TMPDIR=scratch))
         try:
             _, err = proc.communicate()
         except BaseException:
-            try:
-                os.killpg(proc.pid, signal.SIGKILL)
-            except OSError:
-                pass
-            proc.wait()
+            _end_group(proc)
             raise
-        try:   # make's children are gone with make; kill any straggler of the group all the same
-            os.killpg(proc.pid, signal.SIGKILL)
-        except OSError:
-            pass
         return proc.returncode, err
     finally:
+        shutil.rmtree(scratch, ignore_errors=True)
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+
+
+def _end_group(proc: subprocess.Popen) -> None:
+    """Terminate the process group of ``proc`` (SIGTERM, then SIGKILL after 2 s) and reap it."""
+    for sig, wait_s in ((signal.SIGTERM, 2.0), (signal.SIGKILL, None)):
+        try:
+            os.killpg(proc.pid, sig)
+        except OSError:
+            break
+        try:
+            proc.wait(timeout=wait_s)
+            if sig == signal.SIGTERM:
+                time.sleep(0.05)     # the group's other members (cc1) end on the same signal
+        except subprocess.TimeoutExpired:
+            continue
+    proc.wait()
 
 
 def _compile(cc: str, source: Path, lib: Path) -> tuple[int, str]:
