@@ -576,8 +576,7 @@ def correction_factor(x, knots, weights, table=None, column=None):
         out = out + w * h
     if table is not None:
         xt, ft = table.column(column), table.column("factor")
-        f = ca.interpolant(f"{column}_correction", "linear", [list(xt)], list(ft))
-        out = out * f(ca.fmin(ca.fmax(x, xt[0]), xt[-1]))
+        out = out * aero.interp_clamped(x, xt, ft)
     return out
 
 
@@ -948,6 +947,6 @@ def _brake_table(table, level, mach):
         ms, cs = zip(*sorted(rows[lvl]))
         hat = np.zeros(len(lv))
         hat[i] = 1.0
-        weight = ca.pw_lin(levelc, ca.DM(lv), ca.DM(hat)) if len(lv) > 1 else 1.0
+        weight = aero.interp_clamped(levelc, lv, hat) if len(lv) > 1 else 1.0
         out += weight * aero.interp_clamped(mach, ms, cs)
     return out
