@@ -24,7 +24,7 @@ import numpy as np
 
 from apogee_ctl.numerics.compiled import PerModel
 from .dynamics import CEILING_AGL_M, FlightModel
-from .simulate import Stepper, boost_span, coast_substeps, stepper
+from .simulate import Stepper, boost_span, coast_substeps_many, stepper
 from .accept import flight_model
 
 __all__ = ["BATCH_CHUNK", "STATUS", "BatchFlights", "fly_batch", "brake_envelope"]
@@ -161,8 +161,8 @@ def _fly_group(model, P, brakes, rows, span, dt, dt_coast, t_max, threads, apoge
     acc = np.array(_mapped(st, False, st.n_boost, n, threads)(acc))
     # burnout: the coast steppers (substeps against the fastest mode, as the simulator chooses them)
     t_b = float(st.time(st.n_boost))
-    subs = np.array([coast_substeps(model, acc[nx:2 * nx, j], t_b, np.zeros(model.nu), P[j], st.h_coast)
-                     if acc[2 * nx + 1, j] == 0 else 1 for j in range(n)])
+    subs = coast_substeps_many(model, acc[nx:2 * nx], t_b, np.zeros((model.nu, n)), P.T, st.h_coast, threads)
+    subs[acc[2 * nx + 1] != 0] = 1
     U[0] = brakes
     acc[2 * nx + 2] = brakes
     steps = st.n_boost

@@ -28,6 +28,7 @@ from .tables import open_text
 from .accept import flight_model
 
 __all__ = ["COAST_CHUNK", "BrakeStep", "SCHEDULE_HELP", "BrakeSchedule", "rk4", "Stepper", "stepper", "coast_substeps",
+           "coast_substeps_many",
            "FlightResult", "simulate"]
 
 COAST_CHUNK = 128  #: steps per compiled coast call
@@ -599,14 +600,49 @@ def coast_substeps(model: FlightModel, x, t: float, u, p, h: float) -> int:
     int
         Substeps [-], 1 when the step is stable as it is.
     """
+    return int(coast_substeps_many(model, np.asarray(x, float)[:, None], t, np.asarray(u, float)[:, None],
+                                   np.asarray(p, float)[:, None], h)[0])
+
+
+def _coast_jacobian(model: FlightModel, n: int, threads: int = 1) -> ca.Function:
     def build():
         xs, ts, us, ps = ca.SX.sym("x", model.nx), ca.SX.sym("t"), ca.SX.sym("u", model.nu), ca.SX.sym("p", model.np_)
-        return ca.Function("coast_jacobian", [ts, xs, us, ps], [ca.jacobian(model.f_coast(ts, xs, us, ps), xs)])
-    jac = _COAST_JACOBIANS.get(model, "jacobian", build)
-    a = np.array(jac(t, x, u, p))
-    if not np.all(np.isfinite(a)):
-        return 1   # a state already non-finite is reported by the caller
-    return rk4_substeps(np.linalg.eigvals(a), h)
+        jac = ca.Function("coast_jacobian", [ts, xs, us, ps], [ca.jacobian(model.f_coast(ts, xs, us, ps), xs)])
+        return jac if n == 1 else jac.map(n, "thread", threads) if threads > 1 else jac.map(n)
+    return _COAST_JACOBIANS.get(model, ("jacobian", n, threads), build)
+
+
+def coast_substeps_many(model: FlightModel, X, t: float, U, P, h: float, threads: int = 1) -> np.ndarray:
+    """:func:`coast_substeps` of many flights at once: the coast Jacobians of all columns in one
+    mapped call.
+
+    Parameters
+    ----------
+    model : FlightModel
+    X : ndarray
+        States, one column per flight (13 x N) [state units].
+    t : float
+        Time [s].
+    U, P : ndarray
+        Inputs (nu x N) [rad, rad/s] and parameters (np x N) [SI units of ``model.param_names``].
+    h : float
+        Coast step [s].
+    threads : int
+        Threads of the mapped call [-].
+
+    Returns
+    -------
+    ndarray
+        Substeps per flight [-] (int), 1 for a flight whose state is not finite.
+    """
+    n = X.shape[1]
+    J = np.array(_coast_jacobian(model, n, threads if n > 1 else 1)(t, X, U, P)).reshape(model.nx, n, model.nx)
+    out = np.ones(n, dtype=int)
+    for j in range(n):
+        a = J[:, j, :]
+        if np.all(np.isfinite(a)):   # a state already non-finite is reported by the caller
+            out[j] = rk4_substeps(np.linalg.eigvals(a), h)
+    return out
 
 
 def boost_span(model: FlightModel, p) -> float | None:
