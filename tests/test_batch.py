@@ -58,3 +58,19 @@ def test_batch_reports_a_flight_without_apogee(roro1_ab, dispersed):
     assert list(res.status) == [4, 4] and np.all(np.isnan(res.apogee_agl_m))
     with pytest.raises(ValueError, match="parameters per flight"):
         fly_batch(roro1_ab, dispersed[:, :3])
+
+
+def test_montecarlo_flies_its_flights_batched_as_one_by_one():
+    """The Monte Carlo (no brake command) flies each chunk batched: every output column of 12
+    dispersed Calisto flights equals the simulator's flight alone (apogee, its time and place, the
+    rail exit speed, the largest speed), exactly."""
+    from apogee_ctl import load_rocket
+    from apogee_ctl.studies import montecarlo as mc
+    from apogee_ctl.studies.runner import worker_model
+    from conftest import MODELS
+    cfg = load_rocket(MODELS / "calisto.toml")
+    res = mc.run_montecarlo(cfg, runs=12, seed=5, workers=1, progress=False)
+    model = worker_model(cfg)
+    alone = np.array([mc._fly(model, p, None, None, 0.01)[0] for p in res.P])
+    assert set(res.errors) == {""}
+    np.testing.assert_array_equal(res.out, alone)

@@ -24,7 +24,7 @@ import numpy as np
 
 from apogee_ctl.numerics.compiled import PerModel
 from .dynamics import CEILING_AGL_M, FlightModel
-from .simulate import Stepper, boost_span, coast_substeps_many, stepper
+from .simulate import Stepper, boost_span, coast_substeps_many, rail_axis, rail_exit, stepper
 from .accept import flight_model
 
 __all__ = ["BATCH_CHUNK", "STATUS", "BatchFlights", "fly_batch", "brake_envelope"]
@@ -33,19 +33,26 @@ BATCH_CHUNK = 64   #: coast steps per compiled call of the whole batch [-]
 
 #: per-flight status codes of :class:`BatchFlights`
 STATUS = {0: "ok", 2: "the state became non-finite", 3: "the flight leaves the model's atmosphere",
-          4: "no apogee within t_max"}
+          4: "no apogee within t_max", 5: "the rocket never leaves the rail"}
 
 
 @dataclass(frozen=True)
 class BatchFlights:
-    """Apogees of a batch of open-loop flights.
+    """A batch of open-loop flights, in the order of their parameter vectors.
 
     Attributes
     ----------
     apogee_agl_m : ndarray
-        Apogee of each flight [m above the pad]; NaN where ``status`` is not 0.
+        Apogee of each flight [m above the pad]; NaN where ``status`` is not 0 (also below).
     t_apogee_s : ndarray
-        Time of apogee [s since ignition]; NaN where ``status`` is not 0.
+        Time of apogee [s since ignition].
+    apogee_east_m, apogee_north_m : ndarray
+        Position of the apogee [m east, m north of the pad].
+    v_rail_exit_mps : ndarray
+        Speed at the rail's end [m/s].
+    v_max_mps : ndarray
+        Largest speed of the flight's samples [m/s] (the simulator's samples: its step grid and
+        the apogee).
     status : ndarray
         0 for a flight that reached apogee, else a key of :data:`STATUS`.
     steps : int
@@ -56,6 +63,10 @@ class BatchFlights:
 
     apogee_agl_m: np.ndarray
     t_apogee_s: np.ndarray
+    apogee_east_m: np.ndarray
+    apogee_north_m: np.ndarray
+    v_rail_exit_mps: np.ndarray
+    v_max_mps: np.ndarray
     status: np.ndarray
     steps: int
     threads: int
@@ -64,17 +75,33 @@ class BatchFlights:
 _FOLDS = PerModel("batch.folds")
 
 
+#: layout of a flight's accumulator: name -> size (``nx`` for a state)
+def _layout(m) -> dict:
+    return {"x_before": m.nx, "x": m.nx, "k": 1, "done": 1, "v_max": 1, "x_rail": m.nx, "k_rail": 1, "railed": 1,
+            "e_rail": 3, "u": m.nu, "p": m.np_}
+
+
+def _slices(m) -> dict:
+    out, i = {}, 0
+    for name, n in _layout(m).items():
+        out[name] = slice(i, i + n)
+        i += n
+    return out
+
+
 def _freeze_step(st: Stepper, coast: bool) -> ca.Function:
-    """``acc -> acc`` with ``acc = [x_before; x; k; done; u; p]``: one step of the compiled RK4
-    from ``x`` at step ``k`` unless ``done``; ``done`` = 1 (and ``x_before`` the state at step
-    ``k``) once the step has crossed apogee (``v_z <= 0`` above 0.5 m, as the simulator tests it),
-    2 when the state became non-finite, 3 above the model's ceiling. The input ``u`` and the
-    parameters ``p`` ride along unchanged (a fold maps only its accumulator)."""
+    """``acc -> acc`` (:func:`_layout`): one step of the compiled RK4 from ``x`` at step ``k``
+    unless ``done``; ``done`` = 1 (and ``x_before`` the state at step ``k``) once the step has
+    crossed apogee (``v_z <= 0`` above 0.5 m, as the simulator tests it), 2 when the state became
+    non-finite, 3 above the model's ceiling. Along the way: the largest speed of the grid's
+    states, and the last state before the rail's end (``x_rail`` at step ``k_rail``, travel along
+    ``e_rail``). The input ``u`` and the parameters ``p`` ride along (a fold maps only its
+    accumulator)."""
     m = st.model
-    nx, iz, ivz = m.nx, m.index("z"), m.index("vz")
-    acc = ca.MX.sym("acc", 2 * nx + 2 + m.nu + m.np_)
-    x, k, done = acc[nx:2 * nx], acc[2 * nx], acc[2 * nx + 1]
-    u, p = acc[2 * nx + 2:2 * nx + 2 + m.nu], acc[2 * nx + 2 + m.nu:]
+    sl = _slices(m)
+    iz, ivz = m.index("z"), m.index("vz")
+    acc = ca.MX.sym("acc", sum(_layout(m).values()))
+    x, k, done, u, p = acc[sl["x"]], acc[sl["k"]], acc[sl["done"]], acc[sl["u"]], acc[sl["p"]]
     nb, tb = st.n_boost, st.t_boost
     # the simulator's clock (Stepper.time): k * (tb / nb) in the boost, tb + (k - nb) h after it
     t = tb + (k - nb) * st.h_coast if coast else k * (tb / nb)
@@ -82,7 +109,14 @@ def _freeze_step(st: Stepper, coast: bool) -> ca.Function:
     finite = ca.sum1(xn - xn) == 0          # NaN or inf anywhere makes the sum NaN
     down = ca.logic_and(xn[ivz] <= 0, xn[iz] > 0.5)
     verdict = ca.if_else(ca.logic_not(finite), 2, ca.if_else(down, 1, ca.if_else(xn[iz] > CEILING_AGL_M, 3, 0)))
-    moved = ca.vertcat(x, ca.if_else(finite, xn, x), ca.if_else(verdict == 0, k + 1, k), verdict, u, p)
+    kept = verdict == 0                      # xn is a state of the flight's grid
+    speed = ca.sqrt(xn[3] * xn[3] + xn[4] * xn[4] + xn[5] * xn[5])
+    leaves = ca.logic_and(ca.logic_and(kept, acc[sl["railed"]] == 0),
+                          ca.dot(xn[0:3], acc[sl["e_rail"]]) >= m.rail_length)
+    moved = ca.vertcat(x, ca.if_else(finite, xn, x), ca.if_else(kept, k + 1, k), verdict,
+                       ca.if_else(kept, ca.fmax(acc[sl["v_max"]], speed), acc[sl["v_max"]]),
+                       ca.if_else(leaves, x, acc[sl["x_rail"]]), ca.if_else(leaves, k, acc[sl["k_rail"]]),
+                       ca.if_else(leaves, 1, acc[sl["railed"]]), acc[sl["e_rail"]], u, p)
     out = ca.if_else(done > 0, acc, moved)
     return ca.Function("batch_step_coast" if coast else "batch_step_boost", [acc], [out])
 
@@ -140,52 +174,64 @@ def fly_batch(model: FlightModel, P, brake_rad=0.0, dt: float = 0.01, dt_coast: 
     n = P.shape[0]
     brakes = np.broadcast_to(np.asarray(brake_rad, dtype=float), (n,)).copy()
     threads = _threads(threads)
-    apogee, t_ap, status = np.full(n, np.nan), np.full(n, np.nan), np.zeros(n, dtype=int)
+    out = {k: np.full(n, np.nan) for k in _OUTPUTS}
+    status = np.zeros(n, dtype=int)
     spans = [boost_span(model, p) for p in P]
     most = 0
     for span in sorted(set(spans), key=lambda s: -1.0 if s is None else s):
         rows = np.array([i for i, s in enumerate(spans) if s == span])
-        most = max(most, _fly_group(model, P[rows], brakes[rows], rows, span, dt, dt_coast, t_max, threads,
-                                    apogee, t_ap, status))
-    return BatchFlights(apogee, t_ap, status, most, threads)
+        most = max(most, _fly_group(model, P[rows], brakes[rows], rows, span, dt, dt_coast, t_max, threads, out,
+                                    status))
+    return BatchFlights(**out, status=status, steps=most, threads=threads)
 
 
-def _fly_group(model, P, brakes, rows, span, dt, dt_coast, t_max, threads, apogee, t_ap, status) -> int:
-    """The flights of one boost span: boost in one call, then coast chunks until all are done."""
-    nx, n = model.nx, len(rows)
+_OUTPUTS = ("apogee_agl_m", "t_apogee_s", "apogee_east_m", "apogee_north_m", "v_rail_exit_mps", "v_max_mps")
+
+
+def _fly_group(model, P, brakes, rows, span, dt, dt_coast, t_max, threads, out, status) -> int:
+    """The flights of one boost span: the boost in one call, then coast chunks until all are done;
+    the apogee and the rail exit located by the simulator's crossings."""
+    n, sl = len(rows), _slices(model)
     iz, ivz = model.index("z"), model.index("vz")
     st = stepper(model, dt, True, dt_coast, boost_s=span)
     x0 = np.array(model.x0_fn.map(n)(P.T))
-    U = np.zeros((model.nu, n))
-    acc = np.vstack([x0, x0, np.zeros((2, n)), U, P.T])
+    e_rail = np.column_stack([rail_axis(model, x0[:, j]) for j in range(n)])
+    parts = {"x_before": x0, "x": x0, "x_rail": x0, "e_rail": e_rail, "u": np.zeros((model.nu, n)), "p": P.T}
+    acc = np.vstack([parts.get(k, np.zeros((size, n))) for k, size in _layout(model).items()])
     acc = np.array(_mapped(st, False, st.n_boost, n, threads)(acc))
     # burnout: the coast steppers (substeps against the fastest mode, as the simulator chooses them)
     t_b = float(st.time(st.n_boost))
-    subs = coast_substeps_many(model, acc[nx:2 * nx], t_b, np.zeros((model.nu, n)), P.T, st.h_coast, threads)
-    subs[acc[2 * nx + 1] != 0] = 1
-    U[0] = brakes
-    acc[2 * nx + 2] = brakes
+    subs = coast_substeps_many(model, acc[sl["x"]], t_b, np.zeros((model.nu, n)), P.T, st.h_coast, threads)
+    subs[acc[sl["done"]][0] != 0] = 1
+    acc[sl["u"].start] = brakes
     steps = st.n_boost
     for sub in sorted(set(subs)):
         cols = np.nonzero(subs == sub)[0]
         cs = st if sub == 1 else stepper(model, dt, True, dt_coast, int(sub), boost_s=span)
-        a, u, p = acc[:, cols], U[:, cols], P[cols].T
+        a = acc[:, cols]
         fn = _mapped(cs, True, BATCH_CHUNK, len(cols), threads)
         k = st.n_boost
-        while np.any(a[2 * nx + 1] == 0) and cs.time(k) <= t_max:
+        while np.any(a[sl["done"]][0] == 0) and cs.time(k) <= t_max:
             a = np.array(fn(a))
             k += BATCH_CHUNK
-        acc[:, cols] = a
-        steps = max(steps, int(a[2 * nx].max()) + 1)
+        steps = max(steps, int(a[sl["k"]].max()) + 1)
         for j, col in enumerate(cols):
-            verdict, i = int(a[2 * nx + 1, j]), rows[col]
+            verdict, i, f = int(a[sl["done"]][0, j]), rows[col], a[:, j]
             if verdict != 1:
                 status[i] = 4 if verdict == 0 else verdict
                 continue
-            kk = int(a[2 * nx, j])
-            t_k = float(cs.time(kk))
-            tau, xap = cs.crossing(a[:nx, j], t_k, u[:, j], p[:, j], lambda xx, dx: (-xx[ivz], -dx[ivz]))
-            apogee[i], t_ap[i] = float(xap[iz]), t_k + tau
+            u, p = f[sl["u"]], f[sl["p"]]
+            t_k = float(cs.time(int(f[sl["k"]][0])))
+            tau, xap = cs.crossing(f[sl["x_before"]], t_k, u, p, lambda xx, dx: (-xx[ivz], -dx[ivz]))
+            if f[sl["railed"]][0] == 0:
+                status[i] = 5
+                continue
+            t_rail = float(st.time(int(f[sl["k_rail"]][0])))
+            _, v_rail = rail_exit(st, f[sl["x_rail"]], t_rail, np.zeros(model.nu), p, f[sl["e_rail"]])
+            values = (float(xap[iz]), t_k + tau, float(xap[0]), float(xap[1]), v_rail,
+                      max(float(f[sl["v_max"]][0]), float(np.linalg.norm(xap[3:6]))))
+            for name, v in zip(_OUTPUTS, values):
+                out[name][i] = v
     return steps
 
 

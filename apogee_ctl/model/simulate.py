@@ -28,7 +28,7 @@ from .tables import open_text
 from .accept import flight_model
 
 __all__ = ["COAST_CHUNK", "BrakeStep", "SCHEDULE_HELP", "BrakeSchedule", "rk4", "Stepper", "stepper", "coast_substeps",
-           "coast_substeps_many",
+           "coast_substeps_many", "rail_axis", "rail_exit",
            "FlightResult", "simulate"]
 
 COAST_CHUNK = 128  #: steps per compiled coast call
@@ -979,16 +979,58 @@ def _command(model, brake, aileron, t, x):
     return u
 
 
-def _rail_exit(model, st, T, X, U, p):
-    # the rail is the body axis on the pad; travel along it is linear in the position
-    e = np.array(ca.DM(model.x0_fn(p))[6:10]).ravel()
+def rail_axis(model: FlightModel, x0) -> np.ndarray:
+    """The rail's unit vector (world) of a flight: the body axis on the pad, from the pad state's
+    attitude quaternion; travel along the rail is ``position @ rail_axis``.
+
+    Parameters
+    ----------
+    model : FlightModel
+    x0 : ndarray
+        The pad state (13,) [state units].
+
+    Returns
+    -------
+    ndarray
+        Unit vector (3,) [-].
+    """
+    e = np.asarray(x0, dtype=float)[6:10]
     w, v = e[0], e[1:]
-    e_rail = np.array([1 - 2 * (v[1] ** 2 + v[2] ** 2), 2 * (v[0] * v[1] + w * v[2]), 2 * (v[0] * v[2] - w * v[1])])
+    return np.array([1 - 2 * (v[1] ** 2 + v[2] ** 2), 2 * (v[0] * v[1] + w * v[2]), 2 * (v[0] * v[2] - w * v[1])])
+
+
+def rail_exit(st: Stepper, x, t: float, u, p, e_rail) -> tuple[float, float]:
+    """Time [s] and speed [m/s] of the rail exit inside the step from ``x`` at ``t``: the
+    crossing of the rail's length by the travel along ``e_rail`` (:meth:`Stepper.crossing`).
+
+    Parameters
+    ----------
+    st : Stepper
+        The boost's stepper.
+    x : ndarray
+        The last state before the exit (13,) [state units].
+    t : float
+        Its time [s].
+    u, p : ndarray
+        Input [rad, rad/s] and parameters [SI units of ``model.param_names``].
+    e_rail : ndarray
+        :func:`rail_axis` of the flight [-].
+
+    Returns
+    -------
+    tuple
+        ``(t_exit [s], v_exit [m/s])``.
+    """
+    tau, xe = st.crossing(x, t, u, p, lambda xx, dx: (xx[0:3] @ e_rail, dx[0:3] @ e_rail),
+                          target=st.model.rail_length)
+    return float(t + tau), float(np.linalg.norm(xe[3:6]))
+
+
+def _rail_exit(model, st, T, X, U, p):
+    e_rail = rail_axis(model, np.array(ca.DM(model.x0_fn(p))).ravel())
     travel = X[:, 0:3] @ e_rail
     j = int(np.argmax(travel >= model.rail_length))
     if travel[j] < model.rail_length:
         raise SolverError("the rocket never leaves the rail")
     i = j - 1
-    tau, xe = st.crossing(X[i], T[i], U[i], p, lambda xx, dx: (xx[0:3] @ e_rail, dx[0:3] @ e_rail),
-                          target=model.rail_length)
-    return float(T[i] + tau), float(np.linalg.norm(xe[3:6]))
+    return rail_exit(st, X[i], T[i], U[i], p, e_rail)

@@ -19,6 +19,7 @@ import numpy as np
 from tqdm import tqdm
 
 from apogee_ctl.model.accept import rocket_config
+from apogee_ctl.model.batch import fly_batch
 from apogee_ctl.model.dispersion import Dispersion, draw_samples, study_dispersion
 from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.errors import ModelError, SolverError
@@ -134,8 +135,19 @@ def _fly(model, p, brake, controller_factory, dt):
 
 
 def _run_chunk(cfg, brake, controller_factory, dt, idx, P):
-    """Fly the rows ``P`` (indices ``idx``); returns ``(idx, out rows, errors)``."""
+    """Fly the rows ``P`` (indices ``idx``); returns ``(idx, out rows, errors)``. Without a brake
+    command the flights of the chunk are flown together in one compiled call per chunk of steps
+    (:func:`~apogee_ctl.model.batch.fly_batch`, the same flights as one by one); a flight that
+    fails there is flown alone, for the simulator's own message."""
     model = worker_model(cfg)
+    if brake is None and controller_factory is None:
+        b = fly_batch(model, P, 0.0, dt=dt, threads=1)
+        rows = np.column_stack([getattr(b, name) for name in OUTPUT_COLUMNS])
+        errs = [""] * len(P)
+        for j in np.nonzero(b.status != 0)[0]:
+            row, errs[j] = _fly(model, P[j], None, None, dt)
+            rows[j] = row
+        return idx, rows, errs
     rows, errs = zip(*(_fly(model, p, brake, controller_factory, dt) for p in P))
     return idx, np.array(rows, dtype=float), list(errs)
 
