@@ -33,6 +33,11 @@ def test_quick_bench_json_and_apogee_agreement(tmp_path):
     assert res["controlled_apogee_ours_m"] < res["apogee_ours_m"] - 100
     assert res["montecarlo_1000_s"] is None and res["montecarlo_runs"] == 8   # quick: not the 1000 figure
     assert res["rocketpy_controlled_100hz_ms_median"] is None                 # quick: skipped
+    # the batch flies the flights simulate flies one by one (the same apogees, exactly)
+    assert res["batch"]["alone_equal_to_batch"] is True and res["batch"]["batch_all_cores_failed"] == 0
+    assert res["batch"]["limit_ms_per_flight"] > 0 and res["batch"]["steps"] > 100
+    # a 10,000-row resampling of the motor's curve flies the shipped curve's flight (1 mm)
+    assert res["long_curve"]["rows"] >= 10_000 and abs(res["long_curve"]["apogee_diff_m"]) < 1e-3
     if importlib.util.find_spec("rocketpy") is None:
         assert res["rocketpy_ms_median"] is None
     elif res["rocket"] == "Calisto":

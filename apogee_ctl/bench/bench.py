@@ -8,6 +8,8 @@
   for RORO1 (the seed's rocket) and Calisto (the RocketPy peer);
 - a flight with a brake controller called at 100 Hz: ours against RocketPy's air brakes
   (``time_overshoot=False``) with the same control law on the same drag table;
+- 10,000 dispersed open-loop flights batched on one thread and on every core, against the same
+  flights one by one, with the physical limit (:mod:`apogee_ctl.bench.bench_batch`);
 - a thrust curve of 100,000 rows against the shipped one (:mod:`apogee_ctl.bench.bench_curve`);
 - 1000 dispersed flights (Monte Carlo on local processes).
 
@@ -28,6 +30,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from apogee_ctl.numerics import compiled
+from .bench_batch import batch_figures, format_batch
 from .bench_curve import LONG_CURVE_ROWS, format_curve, long_curve_figures
 from .bench_fc import fc_figures, format_fc
 from apogee_ctl.model.config import AirBrakes, load_rocket
@@ -297,6 +300,10 @@ def run_bench(quick: bool = False, rocket=None, log=print) -> dict:
     elif not _have_rocketpy():
         out["notes"].append("rocketpy not installed: RocketPy figures null (pip install 'apogee-ctl[rocketpy]')")
 
+    n_batch = 200 if quick else 10_000
+    log(f"{cfg.name}: {n_batch} dispersed open-loop flights batched ...")
+    out["batch"] = batch_figures(main, n_batch, 20 if quick else 100)
+
     rows = 10_000 if quick else LONG_CURVE_ROWS
     log(f"{cfg.name}: a {rows}-row thrust curve against the shipped one ...")
     out["long_curve"] = long_curve_figures(cfg, rows, 3 if quick else 20, pair)
@@ -421,6 +428,7 @@ def format_report(r: dict) -> str:
                      f"({i['samples']} samples) {i['sweep_s']:.1f} s ({i['sweep_cpu_s']:.1f} s CPU) = "
                      f"{i['ratio']:.0f}x one simulation ({i['simulate_s'] * 1e3:.1f} ms); "
                      f"{i['per_log_second_s']:.2f} s per log second (goal: a 30 s log in < {i['goal_s']:.0f} s); cause {i['cause']}")
+    lines += format_batch(r.get("batch"))
     lines += format_curve(r.get("long_curve"))
     lines += format_fc(r.get("flight_computer") or {})
     hits = sum(c["cache_hit"] for c in r["compile"])

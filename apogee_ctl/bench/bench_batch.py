@@ -1,0 +1,112 @@
+"""Benchmark figures of batched open-loop flights (:func:`apogee_ctl.model.batch.fly_batch`).
+
+N dispersed flights of the main rocket (the typical spreads) flown in one batch on one thread and
+on every core, against the same flights flown one by one with
+:func:`~apogee_ctl.model.simulate.simulate` (a sample of them, timed in the same process and
+scaled to N); each figure a ratio, beside the load average (the machine is shared). The
+physical limit is the cost of one compiled RK4 step (four right-hand sides) times the steps of a
+flight: what a flight costs with no overhead at all.
+"""
+from __future__ import annotations
+
+import os
+import statistics
+import time
+
+import numpy as np
+
+from apogee_ctl.model.batch import fly_batch
+from apogee_ctl.model.dispersion import TYPICAL_DISPERSION, draw_samples, parse_dispersion
+from apogee_ctl.model.dynamics import FlightModel
+from apogee_ctl.model.simulate import simulate, stepper
+
+__all__ = ["step_cost_us", "batch_figures", "format_batch"]
+
+
+def step_cost_us(model: FlightModel, steps: int = 2000) -> float:
+    """CPU time of one compiled boost RK4 step [us], from a fold of ``steps`` steps in one call.
+
+    Parameters
+    ----------
+    model : FlightModel
+    steps : int
+        Steps folded [-].
+
+    Returns
+    -------
+    float
+        Median CPU microseconds per step over 5 calls.
+    """
+    st = stepper(model, 0.01, True, 0.04)
+    fold = st.step(False).fold(steps)
+    x, p, u = model.x0(), model.p_default, np.zeros(model.nu)
+    t = np.full((1, steps), 0.5)
+    fold(x, t, u, p)
+    costs = []
+    for _ in range(5):
+        c = time.process_time()
+        fold(x, t, u, p)
+        costs.append((time.process_time() - c) / steps)
+    return 1e6 * statistics.median(costs)
+
+
+def batch_figures(model: FlightModel, n: int = 10_000, alone: int = 100, seed: int = 2026) -> dict:
+    """``n`` dispersed open-loop flights batched (1 thread, all cores) and ``alone`` of them one by one.
+
+    Parameters
+    ----------
+    model : FlightModel
+        The rocket.
+    n : int
+        Flights of the batch [-].
+    alone : int
+        Flights timed one by one with ``simulate`` (scaled to ``n``) [-].
+    seed : int
+        Seed of the draws.
+
+    Returns
+    -------
+    dict
+        Wall and CPU seconds, ratios, steps, the step cost [us] and the physical limit [ms per flight].
+    """
+    P = draw_samples(model.cfg, parse_dispersion(TYPICAL_DISPERSION, "bench"), n, seed)[1]
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    fly_batch(model, P[:4], threads=1)
+    fly_batch(model, P[:4], threads=cores)
+    load0 = os.getloadavg()[0]
+    out = {"flights": n, "cores": cores, "load_average_start": load0}
+    for key, th in (("one_thread", 1), ("all_cores", cores)):
+        w, c = time.perf_counter(), time.process_time()
+        b = fly_batch(model, P, threads=th)
+        out[f"batch_{key}_s"], out[f"batch_{key}_cpu_s"] = time.perf_counter() - w, time.process_time() - c
+        out[f"batch_{key}_failed"] = int(np.sum(b.status != 0))
+    out["steps"] = b.steps
+    simulate(model, p=P[0])
+    w, c = time.perf_counter(), time.process_time()
+    ref = [simulate(model, p=p).apogee_agl_m for p in P[:alone]]
+    out["alone_ms_per_flight"] = 1e3 * (time.perf_counter() - w) / alone
+    out["alone_cpu_ms_per_flight"] = 1e3 * (time.process_time() - c) / alone
+    out["alone_equal_to_batch"] = bool(np.array_equal(ref, b.apogee_agl_m[:alone]))
+    out["serial_estimate_s"] = out["alone_ms_per_flight"] * n / 1e3
+    out["batch_ms_per_flight"] = 1e3 * out["batch_all_cores_s"] / n
+    out["batch_over_alone"] = out["serial_estimate_s"] / out["batch_all_cores_s"]
+    out["all_cores_over_one_thread"] = out["batch_one_thread_s"] / out["batch_all_cores_s"]
+    out["step_cost_us"] = step_cost_us(model)
+    out["limit_ms_per_flight"] = out["step_cost_us"] * b.steps / 1e3
+    out["batch_cpu_ms_per_flight"] = 1e3 * out["batch_one_thread_cpu_s"] / n
+    out["load_average_end"] = os.getloadavg()[0]
+    return out
+
+
+def format_batch(r: dict | None) -> list[str]:
+    """The batch figures as printed lines."""
+    if not r:
+        return []
+    return [f"{r['flights']} open-loop dispersed flights batched: {r['batch_all_cores_s']:.2f} s on {r['cores']} cores "
+            f"({r['batch_ms_per_flight']:.3f} ms a flight; goal 10,000 <= 5 s), {r['batch_one_thread_s']:.2f} s on one "
+            f"thread = {r['all_cores_over_one_thread']:.2f}x from the cores; one by one (simulate) "
+            f"{r['alone_ms_per_flight']:.2f} ms a flight = {r['batch_over_alone']:.1f}x slower; apogees equal: "
+            f"{r['alone_equal_to_batch']}; load average {r['load_average_start']:.1f} -> {r['load_average_end']:.1f}",
+            f"  physical limit: {r['steps']} RK4 steps x {r['step_cost_us']:.2f} us = {r['limit_ms_per_flight']:.3f} ms "
+            f"a flight on one core; the batch spends {r['batch_cpu_ms_per_flight']:.3f} ms CPU a flight "
+            f"({r['batch_cpu_ms_per_flight'] / r['limit_ms_per_flight']:.2f}x the limit)"]
