@@ -133,8 +133,8 @@ def integral_clamped(x, xs, ys, cumulative):
         xc = ca.fmin(ca.fmax(x, xs[0]), xs[-1])
         index = _table("index", xs, np.arange(n, dtype=float))(xc)
         k = ca.fmin(ca.fmax(ca.floor(index), 0.0), n - 2.0)
-        left = _table("knots", np.arange(n, dtype=float), xs, ys, cum, uniform=True)(k)
-        x_k, y_k, c_k = left[0], left[1], left[2]
+        iota = np.arange(n, dtype=float)   # one table per column: compiled code shares the arrays
+        x_k, y_k, c_k = (_table("knot", iota, v, uniform=True)(k) for v in (xs, ys, cum))
         return c_k + 0.5 * (y_k + interp_clamped(xc, xs, ys)) * (xc - x_k)
     xa = np.clip(np.asarray(x, dtype=float), xs[0], xs[-1])
     k = np.clip(np.searchsorted(xs, xa, side="right") - 1, 0, n - 2)
