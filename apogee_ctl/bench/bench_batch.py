@@ -20,7 +20,9 @@ from apogee_ctl.model.dispersion import TYPICAL_DISPERSION, draw_samples, parse_
 from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.model.simulate import simulate, stepper
 
-__all__ = ["step_cost_us", "batch_figures", "format_batch"]
+__all__ = ["TIGHT_DT_S", "step_cost_us", "step_error", "batch_figures", "format_batch"]
+
+TIGHT_DT_S = (0.000625, 0.01)  #: boost and coast steps of the tight reference flight [s]
 
 
 def step_cost_us(model: FlightModel, steps: int = 2000) -> float:
@@ -48,6 +50,26 @@ def step_cost_us(model: FlightModel, steps: int = 2000) -> float:
         fold(x, t, u, p)
         costs.append((time.process_time() - c) / steps)
     return 1e6 * statistics.median(costs)
+
+
+def step_error(model: FlightModel) -> dict:
+    """The default steps' apogee error against a tight reference flight (boost and coast steps of
+    :data:`TIGHT_DT_S`), and the steps of each phase.
+
+    Parameters
+    ----------
+    model : FlightModel
+
+    Returns
+    -------
+    dict
+        ``apogee_error_m`` [m], ``boost_steps``, ``coast_steps`` [-] of the default flight.
+    """
+    ref = simulate(model, dt=TIGHT_DT_S[0], dt_coast=TIGHT_DT_S[1])
+    res = simulate(model)
+    st = stepper(model, 0.01, True, 0.04)
+    return {"apogee_error_m": res.apogee_agl_m - ref.apogee_agl_m, "boost_steps": st.n_boost,
+            "coast_steps": len(res.t) - 2 - st.n_boost, "tight_steps_s": list(TIGHT_DT_S)}
 
 
 def batch_figures(model: FlightModel, n: int = 10_000, alone: int = 100, seed: int = 2026) -> dict:
@@ -94,6 +116,7 @@ def batch_figures(model: FlightModel, n: int = 10_000, alone: int = 100, seed: i
     out["step_cost_us"] = step_cost_us(model)
     out["limit_ms_per_flight"] = out["step_cost_us"] * b.steps / 1e3
     out["batch_cpu_ms_per_flight"] = 1e3 * out["batch_one_thread_cpu_s"] / n
+    out["step_error"] = step_error(model)
     out["load_average_end"] = os.getloadavg()[0]
     return out
 
@@ -109,4 +132,7 @@ def format_batch(r: dict | None) -> list[str]:
             f"{r['alone_equal_to_batch']}; load average {r['load_average_start']:.1f} -> {r['load_average_end']:.1f}",
             f"  physical limit: {r['steps']} RK4 steps x {r['step_cost_us']:.2f} us = {r['limit_ms_per_flight']:.3f} ms "
             f"a flight on one core; the batch spends {r['batch_cpu_ms_per_flight']:.3f} ms CPU a flight "
-            f"({r['batch_cpu_ms_per_flight'] / r['limit_ms_per_flight']:.2f}x the limit)"]
+            f"({r['batch_cpu_ms_per_flight'] / r['limit_ms_per_flight']:.2f}x the limit)",
+            f"  steps: {r['step_error']['boost_steps']} boost + {r['step_error']['coast_steps']} coast; apogee "
+            f"{r['step_error']['apogee_error_m'] * 1e3:+.1f} mm from a flight at {r['step_error']['tight_steps_s'][0]} / "
+            f"{r['step_error']['tight_steps_s'][1]} s steps (goal: within 10 mm)"]
