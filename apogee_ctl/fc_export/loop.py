@@ -150,7 +150,8 @@ def _cached_build(name: str, target: str, write) -> Path:
     def write_and_build(folder):
         write(folder)
         build(folder, target=target)
-    return cached_build(name, name.encode(), write_and_build, (f"libapc_{target}.so",), cc="gcc", flags=("-O2",))
+    # make keeps its built-in CC (cc) over the Makefile's `CC ?= gcc`: the key names the compiler make runs
+    return cached_build(name, name.encode(), write_and_build, (f"libapc_{target}.so",), cc="cc", flags=("-O2",))
 
 
 _LIBS: dict = {}

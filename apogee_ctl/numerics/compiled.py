@@ -288,7 +288,7 @@ def _folder_verified(folder: Path, libraries) -> str:
     return ""
 
 
-def cached_build(name: str, key: bytes, write_and_build, libraries, cc: str = "gcc", flags=()) -> Path:
+def cached_build(name: str, key: bytes, write_and_build, libraries, cc: str = "cc", flags=()) -> Path:
     """The cache folder of a library built from a generated folder (``make``): verified, else built.
 
     The folder is ``<cache>/<name>_<digest>``, the digest hashing ``key`` (what determines the
