@@ -120,7 +120,20 @@ class FlightEnvelope:
     error: str = ""
 
     def reachable(self, target: float, margins: "Margins") -> bool:
-        """Whether the target lies inside the envelope with the margins."""
+        """Whether the target lies inside the envelope with the margins.
+
+        Parameters
+        ----------
+        target : float
+            Target apogee AGL [m].
+        margins : Margins
+            Headroom at each end [m].
+
+        Returns
+        -------
+        bool
+            True when reachable [-].
+        """
         return (not self.error and self.unbraked_m >= target + margins.top_m
                 and self.full_brakes_m <= target - margins.bottom_m)
 
@@ -135,6 +148,7 @@ def dry_mass_kg(model: FlightModel) -> float:
     Returns
     -------
     float
+        Airframe mass [kg].
     """
     return float(model.cfg.mass.mass_kg)
 
@@ -147,7 +161,7 @@ def design_params(model: FlightModel, p, ballast_kg: float = 0.0, brake_scale: f
     ----------
     model : FlightModel
     p : array_like
-        The flight's parameters (nominal composed with its draws).
+        The flight's parameters (nominal composed with its draws) [units of PARAMS].
     ballast_kg : float
         Ballast added [kg] (negative: mass removed there).
     brake_scale : float
@@ -158,6 +172,7 @@ def design_params(model: FlightModel, p, ballast_kg: float = 0.0, brake_scale: f
     Returns
     -------
     np.ndarray
+        The changed parameters [units of PARAMS].
     """
     q = np.array(p, dtype=float)
     q[_NAMES.index("ballast_mass")] += ballast_kg
@@ -177,6 +192,7 @@ def ballast_position_m(model: FlightModel) -> float:
     Returns
     -------
     float
+        Distance from the nose tip [m].
     """
     return 0.5 * float(model.cfg.nose.length_m)
 
@@ -243,7 +259,7 @@ def flight_needs(model: FlightModel, p, target: float, margins: Margins = Margin
     model : FlightModel
         The rocket (without gusts).
     p : array_like
-        The flight's parameters.
+        The flight's parameters [units of PARAMS].
     target : float
         Target apogee AGL [m].
     margins : Margins
@@ -302,7 +318,7 @@ def flight_envelope(model: FlightModel, p, ballast_kg: float = 0.0, brake_scale:
     model : FlightModel
         The rocket (without gusts).
     p : array_like
-        The flight's parameters.
+        The flight's parameters [units of PARAMS].
     ballast_kg : float
         Ballast at the airframe's centre of mass [kg].
     brake_scale : float

@@ -182,7 +182,13 @@ class DesignResult:
     notes: tuple = field(default_factory=tuple)
 
     def sentence(self) -> str:
-        """The answer in plain words."""
+        """The answer in plain words.
+
+        Returns
+        -------
+        str
+            One sentence [-].
+        """
         o, n, r = self.options, self.now, self.recommended
         head = (f"{100 * n.share:.1f} % of {o.runs} flights reach {o.target:g} m "
                 f"({100 * n.short_unbraked:.1f} % short with the brakes shut, {100 * n.brakes_too_weak:.1f} % "
@@ -196,7 +202,13 @@ class DesignResult:
         return head + f": {100 * o.reachable:g} % needs {describe(r, n)} ({100 * r.share:.1f} % verified)."
 
     def to_dict(self) -> dict:
-        """The JSON of ``apogee-ctl design``."""
+        """The JSON of ``apogee-ctl design``.
+
+        Returns
+        -------
+        dict
+            Plain JSON-ready data [units in the keys].
+        """
         o = replace(self.options, preset=getattr(self.options.preset, "name", str(self.options.preset)))
         return {"rocket": self.rocket, "options": asdict(o),
                 "now": asdict(self.now), "recommended": None if self.recommended is None else asdict(self.recommended),
@@ -205,7 +217,18 @@ class DesignResult:
 
 
 def describe(c: Change, now: Change) -> str:
-    """A change in plain words, relative to ``now``."""
+    """A change in plain words, relative to ``now``.
+
+    Parameters
+    ----------
+    c, now : Change
+        The change and the rocket as it is.
+
+    Returns
+    -------
+    str
+        The words [-].
+    """
     parts = []
     if c.motor != now.motor:
         parts.append(f"the {c.motor} motor")
@@ -386,7 +409,7 @@ def verify(cfg: RocketConfig, P, opts: DesignOptions, ballast_kg: float, brake_s
     ----------
     cfg : RocketConfig
     P : np.ndarray
-        The dispersed flights' parameters.
+        The dispersed flights' parameters [units of PARAMS].
     opts : DesignOptions
     ballast_kg, brake_scale : float
         The change [kg], [-].
@@ -413,7 +436,9 @@ def share_of(needs, ballast_kg: float, brake_scale: float) -> tuple[float, float
     ----------
     needs : list of FlightNeeds
     ballast_kg : float
+        Ballast [kg].
     brake_scale : float
+        Multiplier on the plates' drag area [-].
 
     Returns
     -------
