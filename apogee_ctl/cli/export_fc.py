@@ -1,4 +1,11 @@
-"""``apogee-ctl export-fc MODEL.toml --out DIR``: the flight computer as a C library."""
+"""``apogee-ctl export-fc MODEL.toml --out DIR``: the flight computer as a C library.
+
+The rocket passes the same plausibility checks as ``simulate`` (an unstable rocket is refused
+unless ``--allow-unstable``; the unbraked flight's validity warnings are printed), and the target
+must lie in the rocket's envelope: between the apogee with full brakes from burnout and the
+apogee with the brakes shut (``--allow-unreachable`` exports it anyway, with a warning). The
+folder is the export's own (see :func:`apogee_ctl.fc_export.export.check_export_folder`).
+"""
 from __future__ import annotations
 
 import math
@@ -6,13 +13,15 @@ import shutil
 from pathlib import Path
 
 from apogee_ctl.bench.bench_fc import library_sizes
-from apogee_ctl.model.config import load_rocket
 from apogee_ctl.constants import TARGET_APOGEE_AGL_M
-from apogee_ctl.model.dynamics import FlightModel
+from apogee_ctl.control.optimize import burnout_state
 from apogee_ctl.errors import ModelError
-from apogee_ctl.fc_export.export import build, export_flight_computer
+from apogee_ctl.fc_export.export import build, check_export_folder, export_flight_computer
+from apogee_ctl.model.plausibility import flight_warnings
+from apogee_ctl.model.simulate import BrakeStep, simulate
+from .simulate import add_unstable_option, checked_model, print_warnings
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_parser", "apogee_span", "run"]
 
 
 def add_parser(sub):
@@ -23,9 +32,23 @@ def add_parser(sub):
                    help=f"target apogee AGL [m] (default {TARGET_APOGEE_AGL_M:g})")
     p.add_argument("--rate", type=float, default=20.0, help="control rate [Hz] (default 20)")
     p.add_argument("--float32", action="store_true", help="single precision (a Cortex-M4F's FPU)")
-    p.add_argument("--out", required=True, help="folder to write (created)")
+    p.add_argument("--out", required=True, help="folder to write: new, empty, or an earlier export's (with --force)")
+    p.add_argument("--force", action="store_true",
+                   help="replace an earlier export in --out (only the files its export.json lists, unchanged)")
+    p.add_argument("--allow-unreachable", action="store_true",
+                   help="export a target outside the rocket's envelope (full brakes .. brakes shut) with a warning")
+    add_unstable_option(p)
     p.add_argument("--no-build", action="store_true", help="only write the sources (default: also run make)")
     return p
+
+
+def apogee_span(model):
+    """The apogees [m AGL] the brakes can span, ``(full_brakes, shut)``, and the unbraked flight:
+    full brakes from burnout (the lowest any schedule reaches; the flight computer's lockouts
+    only raise it) and the brakes shut."""
+    _, t_burnout, shut = burnout_state(model)
+    full = simulate(model, brake=BrakeStep(math.degrees(model.brake_angle_max_rad), t_burnout))
+    return full.apogee_agl_m, shut.apogee_agl_m, shut
 
 
 def run(args) -> int:
@@ -35,13 +58,22 @@ def run(args) -> int:
     if not (math.isfinite(args.rate) and 1.0 <= args.rate <= 1000.0):
         raise ModelError("command line", "--rate", f"expected a control rate in [1, 1000] Hz, got {args.rate:g}")
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise ModelError("command line", "--out", f"{out} exists and is not a folder")
-    cfg = load_rocket(args.model)
+    check_export_folder(out, args.force)              # before the work: never after it
+    model, warnings = checked_model(args)
+    cfg = model.cfg
     if cfg.air_brakes is None:
         raise ModelError(args.model, "air_brakes", "the flight computer needs a rocket with [air_brakes]")
-    model = FlightModel.from_config(cfg)
-    info = export_flight_computer(model, out, args.target, args.rate, "float32" if args.float32 else "float64")
+    low, high, unbraked = apogee_span(model)
+    warnings = warnings + flight_warnings(unbraked)
+    print_warnings(warnings)
+    if not low <= args.target <= high:
+        what = (f"target {args.target:g} m is outside the rocket's envelope: {low:.0f} m with full brakes from "
+                f"burnout to {high:.0f} m with the brakes shut")
+        if not args.allow_unreachable:
+            raise ModelError("command line", "--target", what + " (--allow-unreachable exports it anyway)")
+        print_warnings([what + ": the flight computer cannot reach it"])
+    info = export_flight_computer(model, out, args.target, args.rate, "float32" if args.float32 else "float64",
+                                  force=args.force)
     print(f"wrote {info.precision} flight computer for {cfg.name} into {out} "
           f"(work arrays: {info.work['w']} reals, {info.work['iw']} ints)")
     if not args.no_build and shutil.which("make") and shutil.which("cc"):

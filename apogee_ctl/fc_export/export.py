@@ -6,13 +6,22 @@ speed of sound), the hand-written state machine (``apc_fc.c/.h``, copied from th
 rocket's and the flight computer's constants (``apc_constants.h``, generated) and a Makefile that
 needs only a C compiler. The constants are read from a Python :class:`~apogee_ctl.flight.FlightComputer`
 built with the same options, so the C and the Python flight computers fly the same settings.
+
+The folder is the export's own: :func:`check_export_folder` accepts a missing or empty folder, or
+one holding an earlier export's manifest (``export.json``: every file written with its SHA-256,
+the build's products once ``make`` ran) when asked to replace it; a file the manifest does not
+list, or one changed since it was written, is never overwritten. Files are generated in a
+temporary folder and moved in one by one (``os.replace``: a symbolic link in the way is replaced,
+its target never written).
 """
 from __future__ import annotations
 
 import hashlib
 import json
 import math
+import os
 import shutil
+import tempfile
 from dataclasses import asdict, dataclass
 from importlib import resources
 from pathlib import Path
@@ -27,13 +36,21 @@ from apogee_ctl.flight.servo import ActuatorOptions
 from apogee_ctl.control.health import STILL_RAD
 from apogee_ctl.control.mpc import MpcSettings
 from apogee_ctl.numerics.compiled import run_compiler
+from apogee_ctl.errors import ModelError
 from .ctext import c_comment, c_int, c_real, c_string
 from .functions import flight_computer_functions, work_sizes
 
-__all__ = ["PRECISIONS", "TEMPLATE_FILES", "ExportInfo", "export_flight_computer", "build"]
+__all__ = ["PRECISIONS", "TEMPLATE_FILES", "SOURCE_FILES", "BUILT_FILES", "MANIFEST", "ExportInfo",
+           "check_export_folder", "read_manifest", "export_flight_computer", "build"]
 
 PRECISIONS = ("float64", "float32")
 TEMPLATE_FILES = ("apc_fc.c", "apc_fc.h")
+#: every source an export writes (the manifest lists each with its SHA-256)
+SOURCE_FILES = ("apc_casadi.c", "apc_casadi.h", "apc_constants.h") + TEMPLATE_FILES + ("Makefile",)
+#: what the export's Makefile builds (recorded in the manifest after ``make``)
+BUILT_FILES = ("apc_fc.o", "apc_casadi.o", "libapc_fc.a", "libapc_fc.so")
+MANIFEST = "export.json"
+_TOOL = "apogee-ctl export-fc"
 #: float32 builds call the single-precision maths (C's sqrt() on a float is a double call)
 _MATH32 = ("sqrt", "exp", "log", "pow", "sin", "cos", "tan", "atan2", "atan", "asin", "acos",
            "fabs", "fmin", "fmax", "floor", "ceil", "tanh", "sinh", "cosh", "fmod")
@@ -183,15 +200,103 @@ def _casadi_source(functions, precision: str, folder: Path) -> None:
     (folder / "apc_casadi.c").write_text(src)
 
 
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def read_manifest(folder) -> dict | None:
+    """The manifest of an earlier export in ``folder`` (``None`` when there is none, or it is not
+    one: unreadable, not JSON, or without its file list)."""
+    path = Path(folder) / MANIFEST
+    if not path.is_file() or path.is_symlink():
+        return None
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    files = data.get("files") if isinstance(data, dict) else None
+    if data.get("tool") != _TOOL or not isinstance(files, dict) or not all(
+            isinstance(k, str) and isinstance(v, str) for k, v in files.items()):
+        return None
+    built = data.get("built", {})
+    return {**data, "built": built if isinstance(built, dict) else {}}
+
+
+def _listing(names, n_max: int = 4) -> str:
+    names = sorted(names)
+    more = f" and {len(names) - n_max} more" if len(names) > n_max else ""
+    return ", ".join(repr(n) for n in names[:n_max]) + more
+
+
+def check_export_folder(folder, force: bool = False) -> dict:
+    """Raise :class:`ModelError` unless an export may write into ``folder``: missing or empty, or
+    (with ``force``) an earlier export whose files are all as its manifest recorded them.
+
+    Parameters
+    ----------
+    folder : str or Path
+        Where the export goes.
+    force : bool
+        Replace an earlier export's files (never a file its manifest does not list).
+
+    Returns
+    -------
+    dict
+        The earlier export's files, name -> SHA-256 (empty for a new folder).
+    """
+    folder = Path(folder)
+    where = str(folder)
+    if folder.is_symlink() or (folder.exists() and not folder.is_dir()):
+        raise ModelError("--out", where, "exists and is not a folder")
+    if not folder.exists():
+        return {}
+    present = {p.name for p in folder.iterdir()}
+    if not present:
+        return {}
+    manifest = read_manifest(folder)
+    if manifest is None:
+        raise ModelError("--out", where, f"holds files export-fc did not write ({_listing(present)}): expected an "
+                         "empty folder or an earlier export's (with its export.json)")
+    if not force:
+        raise ModelError("--out", where, f"holds an earlier export (rocket {manifest.get('rocket', '?')!s:.60}): "
+                         "--force replaces its files")
+    ours = {**manifest["files"], **manifest["built"]}
+    ours.pop(MANIFEST, None)
+    written = set(SOURCE_FILES) | set(BUILT_FILES)
+    for name in sorted(present & written):
+        p = folder / name
+        if name not in ours:
+            raise ModelError("--out", str(p), "is not in the earlier export's manifest: not export-fc's, never "
+                             "overwritten (move it away)")
+        if p.is_symlink() or not p.is_file() or _sha256(p) != ours[name]:
+            raise ModelError("--out", str(p), "was changed since export-fc wrote it (its SHA-256 differs from the "
+                             "manifest's): never overwritten (move it away)")
+    return ours
+
+
+def _install(staging: Path, folder: Path, names) -> dict:
+    """Move ``names`` from ``staging`` into ``folder``; their SHA-256."""
+    out = {}
+    for name in names:
+        src = staging / name
+        out[name] = _sha256(src)
+        tmp = folder / f".{name}.{os.getpid()}.tmp"
+        shutil.copyfile(src, tmp)
+        os.replace(tmp, folder / name)
+    return out
+
+
 def export_flight_computer(model, out, target: float = TARGET_APOGEE_AGL_M, rate_hz: float = 20.0, precision: str = "float64",
-                           sensors=None, actuator=None, mpc_settings: MpcSettings = MpcSettings()) -> ExportInfo:
+                           sensors=None, actuator=None, mpc_settings: MpcSettings = MpcSettings(),
+                           force: bool = False) -> ExportInfo:
     """Write the C flight computer of ``model`` into the folder ``out``.
 
     Parameters
     ----------
     model : FlightModel
     out : str or Path
-        Folder (created; files of the same names are overwritten).
+        Folder: missing (created), empty, or an earlier export's (with ``force``; see
+        :func:`check_export_folder`).
     target : float
         Target apogee above the pad [m].
     rate_hz : float
@@ -201,31 +306,50 @@ def export_flight_computer(model, out, target: float = TARGET_APOGEE_AGL_M, rate
         The options the flight computer's filters and servo model are set from (defaults of
         :mod:`apogee_ctl.flight` when omitted).
     mpc_settings : MpcSettings
+    force : bool
+        Replace an earlier export in ``out`` (its own files only).
 
     Returns
     -------
     ExportInfo
+
+    Raises
+    ------
+    ModelError
+        The folder holds files that are not this tool's, or an earlier export without ``force``.
     """
     if precision not in PRECISIONS:
         raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
+    folder = Path(out)
+    earlier = check_export_folder(folder, force)
     fc = FlightComputer(model, sensors or SensorOptions(), actuator or ActuatorOptions())
     fns = flight_computer_functions(model, fc.ekf.s, target, fc.servo.rate, mpc_settings, precision)
     work = work_sizes(fns)
-    folder = Path(out)
-    folder.mkdir(parents=True, exist_ok=True)
-    _casadi_source(fns, precision, folder)
-    (folder / "apc_constants.h").write_text(_constants(fc, mpc_settings, target, rate_hz, precision, work, model))
-    for name in TEMPLATE_FILES:
-        (folder / name).write_text(_template(name))
-    (folder / "Makefile").write_text(_makefile(precision))
-    h = hashlib.sha256()
-    for name in sorted(p.name for p in folder.iterdir() if p.suffix in (".c", ".h") or p.name == "Makefile"):
-        h.update(name.encode() + (folder / name).read_bytes())
+    with tempfile.TemporaryDirectory(prefix="apc_export_") as tmp:
+        staging = Path(tmp)
+        _casadi_source(fns, precision, staging)
+        (staging / "apc_constants.h").write_text(_constants(fc, mpc_settings, target, rate_hz, precision, work, model))
+        for name in TEMPLATE_FILES:
+            (staging / name).write_text(_template(name))
+        (staging / "Makefile").write_text(_makefile(precision))
+        h = hashlib.sha256()
+        for name in sorted(SOURCE_FILES):
+            h.update(name.encode() + (staging / name).read_bytes())
+        folder.mkdir(parents=True, exist_ok=True)
+        for name in set(earlier) - set(SOURCE_FILES):     # the earlier build's products: stale now
+            (folder / name).unlink(missing_ok=True)
+        files = _install(staging, folder, SOURCE_FILES)
     info = ExportInfo(folder, precision, work, h.hexdigest()[:20])
-    (folder / "export.json").write_text(json.dumps({"rocket": model.cfg.name, "target_m": target, "rate_hz": rate_hz,
-                                                    "precision": precision, "work": work, "digest": info.digest,
-                                                    "mpc": asdict(mpc_settings)}, indent=2))
+    _write_manifest(folder, {"tool": _TOOL, "rocket": model.cfg.name, "target_m": target, "rate_hz": rate_hz,
+                             "precision": precision, "work": work, "digest": info.digest,
+                             "mpc": asdict(mpc_settings), "files": files, "built": {}})
     return info
+
+
+def _write_manifest(folder: Path, data: dict) -> None:
+    tmp = folder / f".{MANIFEST}.{os.getpid()}.tmp"
+    tmp.write_text(json.dumps(data, indent=2))
+    os.replace(tmp, folder / MANIFEST)
 
 
 def build(folder, make: str = "make", jobs: int = 2, target: str | None = None) -> Path:
@@ -236,4 +360,8 @@ def build(folder, make: str = "make", jobs: int = 2, target: str | None = None) 
     code, err = run_compiler([make, f"-j{jobs}", "-C", str(folder)] + ([target] if target else []))
     if code != 0:
         raise RuntimeError(f"building the flight computer in {folder} failed: {err.strip()[-400:]}")
+    manifest = read_manifest(folder)
+    if manifest is not None:            # an export's folder: its products join its manifest
+        built = {n: _sha256(Path(folder) / n) for n in BUILT_FILES if (Path(folder) / n).is_file()}
+        _write_manifest(Path(folder), {**manifest, "built": {**manifest["built"], **built}})
     return Path(folder) / "libapc_fc.so"
