@@ -22,7 +22,7 @@ from apogee_ctl.errors import ModelError
 
 __all__ = ["FIN_SPAN_MAX_CAL", "FINENESS_MIN", "BRAKE_AREA_MAX_AREF", "BRAKE_CD0_MAX", "DRAG_CD_MAX",
            "WIND_MAX_MPS", "MACH_VALID", "ALPHA_VALID_DEG", "check_geometry", "worst_margin", "check_stability",
-           "check_rocket", "flight_warnings"]
+           "check_rocket", "validity_figures", "flight_warnings"]
 
 FIN_SPAN_MAX_CAL = 5.0       #: fin span at most 5 body diameters (real sets: 0.5-2)
 FINENESS_MIN = 3.0           #: body length at least 3 diameters (real rockets: 10-25)
@@ -125,27 +125,49 @@ def check_rocket(model, allow_unstable: bool = False) -> list[str]:
     return check_stability(model, allow_unstable)
 
 
-def flight_warnings(result) -> list[str]:
-    """Where a flown flight leaves the aerodynamic model's range, one sentence each."""
-    out = []
+def validity_figures(result) -> dict:
+    """Where a flown flight stands against the aerodynamic model's range: the highest Mach
+    ``mach_max`` [-] at ``t_mach_max_s`` [s] (and the span above :data:`MACH_VALID`,
+    ``t_above_mach_valid_s``), the largest angle of attack where the flow matters
+    ``alpha_max_flow_deg`` [deg] (off the rail, Mach >= 0.15) at ``t_alpha_max_flow_s`` [s] and
+    its Mach, the lowest in-flight static margin ``static_margin_flight_min_cal`` [cal] at
+    ``t_static_margin_flight_min_s`` [s]; the limits ``mach_valid``, ``alpha_valid_deg``."""
     t = result.t
     mach = result.series("mach")
     i = int(np.argmax(mach))
-    if mach[i] > MACH_VALID:
-        above = t[mach > MACH_VALID]
-        out.append(f"the flight reaches Mach {mach[i]:.2f} at t = {t[i]:.2f} s (above Mach {MACH_VALID:g} from "
-                   f"{above[0]:.2f} to {above[-1]:.2f} s): the aerodynamics are subsonic, valid to Mach {MACH_VALID:g}")
+    F = {"mach_valid": MACH_VALID, "alpha_valid_deg": ALPHA_VALID_DEG, "mach_max": float(mach[i]),
+         "t_mach_max_s": float(t[i])}
+    above = t[mach > MACH_VALID]
+    if len(above):
+        F["t_above_mach_valid_s"] = (float(above[0]), float(above[-1]))
     off = (t > result.t_rail_exit_s) & (mach >= ALPHA_CHECK_MACH)
     if off.any():
         alpha = np.degrees(result.series("alpha"))
         j = int(np.argmax(np.where(off, alpha, -np.inf)))
-        if alpha[j] > ALPHA_VALID_DEG:
-            out.append(f"the angle of attack reaches {alpha[j]:.1f} deg at t = {t[j]:.2f} s (Mach {mach[j]:.2f}): "
-                       f"the normal-force laws are valid to about {ALPHA_VALID_DEG:g} deg")
+        F.update(alpha_max_flow_deg=float(alpha[j]), t_alpha_max_flow_s=float(t[j]), mach_alpha_max_flow=float(mach[j]))
     after = t > result.t_rail_exit_s
     if after.any():
         sm = result.series("static_margin_cal")
         k = int(np.argmin(np.where(after, sm, np.inf)))
-        if sm[k] < 0:
-            out.append(f"the static margin falls to {sm[k]:.2f} cal at t = {t[k]:.2f} s: unstable in flight")
+        F.update(static_margin_flight_min_cal=float(sm[k]), t_static_margin_flight_min_s=float(t[k]))
+    return F
+
+
+def flight_warnings(result) -> list[str]:
+    """Where a flown flight leaves the aerodynamic model's range, one sentence each (from
+    :func:`validity_figures`)."""
+    F = validity_figures(result)
+    out = []
+    if F["mach_max"] > MACH_VALID:
+        t0, t1 = F["t_above_mach_valid_s"]
+        out.append(f"the flight reaches Mach {F['mach_max']:.2f} at t = {F['t_mach_max_s']:.2f} s (above Mach "
+                   f"{MACH_VALID:g} from {t0:.2f} to {t1:.2f} s): the aerodynamics are subsonic, valid to Mach "
+                   f"{MACH_VALID:g}")
+    if F.get("alpha_max_flow_deg", -math.inf) > ALPHA_VALID_DEG:
+        out.append(f"the angle of attack reaches {F['alpha_max_flow_deg']:.1f} deg at t = {F['t_alpha_max_flow_s']:.2f} s "
+                   f"(Mach {F['mach_alpha_max_flow']:.2f}): the normal-force laws are valid to about "
+                   f"{ALPHA_VALID_DEG:g} deg")
+    if F.get("static_margin_flight_min_cal", math.inf) < 0:
+        out.append(f"the static margin falls to {F['static_margin_flight_min_cal']:.2f} cal at t = "
+                   f"{F['t_static_margin_flight_min_s']:.2f} s: unstable in flight")
     return out

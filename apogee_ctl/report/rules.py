@@ -10,14 +10,18 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
+from apogee_ctl.model.plausibility import ALPHA_VALID_DEG, MACH_VALID
 from .result import ReportWarning
 
 __all__ = ["LIMITS", "Rule", "RULES", "evaluate", "headline"]
 
 #: Recommended ranges: static margin [cal] (rule of thumb), pitch damping ratio (Mandell), rail
-#: exit speed: at least ``limit_rail_speed_mps`` and ``limit_rail_wind_ratio`` times the wind speed.
+#: exit speed: at least ``limit_rail_speed_mps`` and ``limit_rail_wind_ratio`` times the wind speed;
+#: the aerodynamic model's range (the limits of ``simulate``'s validity warnings,
+#: :mod:`apogee_ctl.model.plausibility`): Mach and angle of attack where the flow matters.
 LIMITS = {"limit_margin_low_cal": 1.0, "limit_margin_high_cal": 2.0, "limit_zeta_low": 0.05,
-          "limit_zeta_high": 0.3, "limit_rail_speed_mps": 15.0, "limit_rail_wind_ratio": 5.0}
+          "limit_zeta_high": 0.3, "limit_rail_speed_mps": 15.0, "limit_rail_wind_ratio": 5.0,
+          "limit_mach_valid": MACH_VALID, "limit_alpha_valid_deg": ALPHA_VALID_DEG}
 
 
 @dataclass(frozen=True)
@@ -59,6 +63,14 @@ class Rule:
 
 
 RULES = (
+    Rule("mach_beyond_model", "nominal", "mach_max", ">", "limit_mach_valid",
+         "The nominal flight reaches Mach {mach_max} at {t_mach_max_s} s, beyond the aerodynamic model's range "
+         "(subsonic, valid to Mach {limit_mach_valid}): its apogee, drag, stability and brake figures are not "
+         "predictions there."),
+    Rule("alpha_beyond_model", "nominal", "alpha_max_flow_deg", ">", "limit_alpha_valid_deg",
+         "The angle of attack reaches {alpha_max_flow_deg} deg at {t_alpha_max_flow_s} s (Mach "
+         "{mach_alpha_max_flow}), beyond the normal-force laws' range (about {limit_alpha_valid_deg} deg): the "
+         "flight's figures are not predictions there."),
     Rule("margin_low", "stable", "static_margin_low_cal", "<", "limit_margin_low_cal",
          "The static margin drops to {static_margin_low_cal} cal, below the recommended {limit_margin_low_cal} cal: "
          "the rocket is marginally stable; move mass forward or enlarge the fins."),

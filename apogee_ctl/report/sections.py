@@ -21,7 +21,7 @@ import numpy as np
 from apogee_ctl.errors import ModelError, SolverError
 from apogee_ctl.control.linear import OperatingPoint, default_instants, linearise, stability_along, wind_at
 from apogee_ctl.control.optimize import envelope, optimize_schedule
-from apogee_ctl.model.plausibility import worst_margin
+from apogee_ctl.model.plausibility import validity_figures, worst_margin
 from apogee_ctl.plotting.report import plot_nominal, plot_optimal, plot_static_margin_only, plot_stability
 from apogee_ctl.model.simulate import simulate
 from .result import Plot, Section
@@ -62,7 +62,8 @@ def nominal_section(model, plots_dir) -> tuple[Section, dict, object]:
               "mach_max": "max Mach [-]", "accel_max_mps2": "max axial acceleration [m/s²]",
               "v_rail_exit_mps": "rail exit speed [m/s]", "t_rail_exit_s": "rail exit time [s]",
               "wind_speed_rail_mps": "wind at the rail top [m/s]", "t_burnout_s": "burnout [s]",
-              "alpha_max_deg": "max angle of attack [deg]", "apogee_drift_m": "apogee drift from the pad [m]"}
+              "alpha_max_deg": "max angle of attack [deg]", "apogee_drift_m": "apogee drift from the pad [m]",
+              "alpha_max_flow_deg": "max angle of attack off the rail, where the flow matters [deg]"}
     F["t_burnout_s"] = float(model.motor.burn_time_s)
     F["wind_speed_rail_mps"] = wind_speed_at_rail_top(model, model.p_default)
     sm, t_sm, mach_sm = worst_margin(model)
@@ -80,13 +81,17 @@ def nominal_section(model, plots_dir) -> tuple[Section, dict, object]:
               "t_rail_exit_s", "alpha_max_deg"):
         F[k] = float(s[k])
     F["apogee_drift_m"] = float(math.hypot(s["apogee_east_m"], s["apogee_north_m"]))
+    V = validity_figures(res)           # where the flight leaves the model's range, as simulate warns
+    F.update({k: V[k] for k in ("t_mach_max_s", "alpha_max_flow_deg", "t_alpha_max_flow_s", "mach_alpha_max_flow")
+              if k in V})
     i = _downsample(res.t)
     data = {"t_s": res.t[i], "altitude_agl_m": res.series("altitude_agl")[i], "speed_mps": res.series("speed")[i],
             "mach": res.series("mach")[i], "accel_axial_mps2": res.series("accel_axial")[i],
             "alpha_deg": np.degrees(res.series("alpha")[i])}
     plots = tuple(Plot(n, str(p), c) for n, p, c in plot_nominal(res, plots_dir))
     keys = ("apogee_agl_m", "t_apogee_s", "v_max_mps", "mach_max", "v_rail_exit_mps", "t_rail_exit_s",
-            "accel_max_mps2", "alpha_max_deg", "t_burnout_s", "wind_speed_rail_mps", "apogee_drift_m")
+            "accel_max_mps2", "alpha_max_deg", "alpha_max_flow_deg", "t_burnout_s", "wind_speed_rail_mps",
+            "apogee_drift_m")
     summ = ("apogee {apogee_agl_m} m AGL at {t_apogee_s} s; max speed {v_max_mps} m/s (Mach {mach_max}); "
             "rail exit {v_rail_exit_mps} m/s")
     return Section("nominal", "Nominal flight", True, keys, labels, plots, (), data, summ), F, res
