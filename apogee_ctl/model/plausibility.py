@@ -21,7 +21,7 @@ from .aero import MACH_CAP
 from apogee_ctl.errors import ModelError
 
 __all__ = ["FIN_SPAN_MAX_CAL", "FINENESS_MIN", "BRAKE_AREA_MAX_AREF", "BRAKE_CD0_MAX", "DRAG_CD_MAX",
-           "WIND_MAX_MPS", "MACH_VALID", "ALPHA_VALID_DEG", "check_geometry", "worst_margin", "check_stability",
+           "BRAKE_TABLE_CD_MAX", "THRUST_WEIGHT_MAX", "WIND_MAX_MPS", "MACH_VALID", "ALPHA_VALID_DEG", "check_geometry", "worst_margin", "check_stability",
            "check_rocket", "validity_figures", "flight_warnings"]
 
 FIN_SPAN_MAX_CAL = 5.0       #: fin span at most 5 body diameters (real sets: 0.5-2)
@@ -29,6 +29,11 @@ FINENESS_MIN = 3.0           #: body length at least 3 diameters (real rockets: 
 BRAKE_AREA_MAX_AREF = 3.0    #: total plate area at most 3 body cross-sections (RORO1-AB: 1.0)
 BRAKE_CD0_MAX = 3.0          #: a flat plate normal to the flow: 1.2 (Hoerner); seed eq. 74: 0.94
 DRAG_CD_MAX = 10.0           #: body drag coefficient (subsonic rockets: 0.3-0.8)
+#: brake-table Cd (referred to the body cross-section) at most the plate rules' largest
+#: (3 cross-sections of plates at Cd 3) plus a body's: the table may hold the whole rocket's drag
+BRAKE_TABLE_CD_MAX = BRAKE_AREA_MAX_AREF * BRAKE_CD0_MAX + DRAG_CD_MAX
+#: peak thrust at most 300 lift-off weights (the most violent hobby motors: about 100 g)
+THRUST_WEIGHT_MAX = 300.0
 WIND_MAX_MPS = 100.0         #: the strongest jet-stream winds; no launch happens in 50 m/s
 MACH_VALID = MACH_CAP        #: Prandtl-Glauert held above this Mach: no transonic/supersonic model
 ALPHA_VALID_DEG = 10.0       #: small-angle normal-force laws (seed eqs. 8-14)
@@ -58,6 +63,11 @@ def check_geometry(model) -> None:
         if ab.cd0 > BRAKE_CD0_MAX:
             raise ModelError(s, "air_brakes.cd0", f"{ab.cd0:g}: expected a plate drag coefficient up to "
                              f"{BRAKE_CD0_MAX:g} (a flat plate normal to the flow: 1.2)")
+    bt = cfg.aero.brake_drag_table
+    if bt is not None and max(bt.column("cd")) > BRAKE_TABLE_CD_MAX:
+        raise ModelError(bt.source, "aero.brake_drag_table", f"brake Cd up to {max(bt.column('cd')):g}: expected at "
+                         f"most {BRAKE_TABLE_CD_MAX:g} (referred to the body cross-section: plates of 3 "
+                         f"cross-sections at Cd {BRAKE_CD0_MAX:g}, plus a body's {DRAG_CD_MAX:g})")
     for key in ("drag_table_power_off", "drag_table_power_on"):
         t = getattr(cfg.aero, key)
         if t is not None and max(t.column("cd")) > DRAG_CD_MAX:
@@ -86,6 +96,11 @@ def check_geometry(model) -> None:
     if peak < weight:
         raise ModelError(s, "mass.mass_kg", f"lift-off weight {weight:.0f} N exceeds the motor's peak thrust "
                          f"{peak:.0f} N: the rocket cannot leave the pad")
+    if not peak <= THRUST_WEIGHT_MAX * weight:
+        scaled = " (with the file's thrust_scale)" if peak != max(eng.thrust_N) else ""
+        raise ModelError(eng.path, "thrust", f"peak thrust {peak:.4g} N{scaled} is {peak / weight:.3g} times the "
+                         f"lift-off weight {weight:.0f} N: expected at most {THRUST_WEIGHT_MAX:g} (the most "
+                         "violent hobby motors: about 100)")
 
 
 def worst_margin(model, p=None) -> tuple[float, float, float]:

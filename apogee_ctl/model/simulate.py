@@ -936,9 +936,23 @@ def _divergence_hint(model, p, trow, X, U, n_fin, x_prev) -> str:
         ts = np.r_[trow[0], trow[:n_fin] + (trow[1] - trow[0] if len(trow) > 1 else 0.0)]
         us = np.hstack([U[:, :1], U[:, :n_fin]])
         Y = np.array(model.y.map(len(ts))(ts[None, :], xs.T, us, p)).T
-        a = np.degrees(Y[:, model.out_index("alpha")])
+        from .plausibility import ALPHA_CHECK_MACH, ALPHA_VALID_DEG, THRUST_WEIGHT_MAX
+        # the angle of attack where the flow matters (at rest on the pad it is undefined)
+        a = np.where(Y[:, model.out_index("mach")] >= ALPHA_CHECK_MACH, np.degrees(Y[:, model.out_index("alpha")]), 0.0)
         i = int(np.nanargmax(a))
         sm = float(model.stability(float(ts[i]), 1e-4, float(Y[i, model.out_index("mach")]), p)[0])
+        weight = Y[:, model.out_index("mass")] * 9.80665
+        ratios = {k: np.nan_to_num(np.abs(Y[:, model.out_index(c)]) / weight, nan=0.0)
+                  for k, c in (("thrust", "thrust"), ("drag", "drag_force"))}
+        # the thrust is an input, the drag follows the speed: an absurd thrust is named first
+        name = next((k for k in ("thrust", "drag") if ratios[k].max() > THRUST_WEIGHT_MAX), None)
+        if name is None and not a[i] > ALPHA_VALID_DEG:
+            name = max(ratios, key=lambda k: ratios[k].max())
+        if name is not None:   # the quantity out of range, not its consequence
+            j = int(np.argmax(ratios[name]))
+            f = float(Y[j, model.out_index("thrust" if name == "thrust" else "drag_force")])
+            return (f": the {name} reached {f:.4g} N at t = {ts[j]:.2f} s, {ratios[name][j]:.3g} times the weight "
+                    f"(the angle of attack at most {a[i]:.1f} deg): a {name} out of range, not a tumble")
         return (f": angle of attack reached {a[i]:.0f} deg at t = {ts[i]:.2f} s with a static margin of "
                 f"{sm:.2f} cal (the rocket tumbles; the aerodynamic model is valid to about 10 deg)")
     except Exception:  # the hint must never hide the error itself
