@@ -144,12 +144,14 @@ def test_brake_table_grid_is_validated(tmp_path, rows, match):
 
 def test_rocketpy_example_table_top_level_is_a_one_line_error(tmp_path):
     """RocketPy's example air-brake table (models/data/calisto_air_brakes_cd.csv, rows in
-    RocketPy's order) ends with a level 1.1 holding one Mach row: the error names it (no CasADi
-    'pw_lin: N>=2'); without that row the same table, in RocketPy's row order, is accepted."""
+    RocketPy's order) ends with a level 1.1 holding one Mach row: the error names it, a level
+    beyond full deployment (no CasADi 'pw_lin: N>=2'); without that row the same table, in
+    RocketPy's row order, is accepted."""
     from apogee_ctl.model.config import Table, check_brake_table
     table = MODELS / "data" / "calisto_air_brakes_cd.csv"
     p = _write(tmp_path, _ab_with_table(GOOD).split("brake_drag_table")[0] + f"brake_drag_table = {str(table)!r}\n")
-    with pytest.raises(Exception, match=r"calisto_air_brakes_cd.csv: aero.brake_drag_table: level 1.1 has 1 Mach point"):
+    with pytest.raises(Exception, match=r"calisto_air_brakes_cd.csv: aero.brake_drag_table row 23 \(level 1.1, Mach 0\): "
+                       r"deployment level 1.1: expected a level in \[0, 1\]"):
         load_rocket(p)
     rows = [tuple(float(c) for c in line.split(",")) for line in table.read_text().splitlines()[1:] if line.strip()]
     check_brake_table(Table(("deployment_level", "mach", "cd"), tuple(r for r in rows if r[0] <= 1.0), "rocketpy"))
@@ -162,7 +164,7 @@ def test_brake_drag_mode_values_and_closed_row_warning(tmp_path):
     from apogee_ctl.errors import ModelWarning
     with pytest.raises(Exception, match=r"aero\.brake_drag_mode: expected one of increment, total"):
         load_rocket(_write(tmp_path, _ab_with_table(GOOD, "override")))
-    total_like = [(0.0, 0.0, 0.45), (0.0, 1.0, 0.5)] + GOOD[2:]
+    total_like = [(0.0, 0.0, 0.25), (0.0, 1.0, 0.3)] + GOOD[2:]
     with pytest.warns(ModelWarning, match=r"closed-brake row \(level 0\) is not zero.*brake_drag_mode = \"total\""):
         load_rocket(_write(tmp_path, _ab_with_table(total_like), "w.toml"))
     with warnings.catch_warnings():

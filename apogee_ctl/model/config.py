@@ -15,6 +15,8 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .dispersion import parse_dispersion
 from apogee_ctl.errors import ModelError, ModelWarning
 from .shipped import resolve_rocket, shipped_rockets
@@ -24,6 +26,7 @@ from .tables import open_text
 __all__ = ["NOSE_SHAPES", "DRAG_BUILDUPS", "FIN_PROFILES", "BRAKE_DRAG_MODES", "Body", "Nose", "Boattail",
            "Transition", "Fins", "Mass", "GrainSpec", "MotorSpec", "LaunchLug", "AirBrakes", "Ailerons", "Aero",
            "Site", "Wind", "Effects", "RocketConfig", "load_rocket", "rocket_from_dict", "check_brake_table",
+           "brake_table_decreases",
            "config_warnings", "validate"]
 
 NOSE_SHAPES = ("ogive", "tangent_ogive", "von_karman", "cone")
@@ -189,7 +192,9 @@ class Aero:
     cross-section, replacing the plate law; ``brake_drag_mode``: how that table is read,
     ``"increment"`` (the drag the brakes add to the body's, 0 when closed) or ``"total"`` (the
     whole rocket's drag while the brakes are out, RocketPy's ``override_rocket_drag``; closed,
-    the body's own drag); ``body_lift_k``: Galejs' K (eq. 9).
+    the body's own drag); ``brake_drag_decrease_reason``: why the table's Cd falls with opening
+    at some Mach (e.g. a measured stall of the plates): without it such a table is refused, with
+    it read with a warning; ``body_lift_k``: Galejs' K (eq. 9).
 
     ``drag_buildup``: the zero-angle drag without a table: ``"component"`` (each part with its
     own Mach law, :func:`apogee_ctl.model.aero.drag_components`) or ``"seed"`` (the seed's eqs. 25-31,
@@ -201,6 +206,7 @@ class Aero:
     drag_table_power_on: Table | None = None
     brake_drag_table: Table | None = None
     brake_drag_mode: str = "increment"
+    brake_drag_decrease_reason: str = ""
     body_lift_k: float = 1.1
     drag_buildup: str = "component"
     surface_roughness_m: float = 20e-6
@@ -465,12 +471,36 @@ def _positive(src, key, v, allow_zero=False):
         raise ModelError(src, key, f"expected a {'non-negative' if allow_zero else 'positive'} number, found {v}")
 
 
-def check_brake_table(t: Table) -> None:
+def _cd_at(points, mach: float) -> float:
+    """One level's Cd at ``mach``: linear between its Mach points, held at its ends (as the model reads it)."""
+    ms, cs = zip(*sorted(points.items()))
+    return float(np.interp(mach, ms, cs))
+
+
+def brake_table_decreases(t: Table) -> list[tuple[float, float, float, float, float]]:
+    """Where a (level, Mach) -> Cd table's drag falls as the brakes open: ``(Mach, lower level,
+    its Cd, higher level, its Cd)`` for each Mach of the table and successive levels (each level
+    read at every Mach of the table, linear in Mach and held at its ends)."""
+    seen: dict[float, dict[float, float]] = {}
+    for lv, m, cd in t.rows:
+        seen.setdefault(lv, {})[m] = cd
+    levels = sorted(seen)
+    out = []
+    for m in sorted({m for _, m, _ in t.rows}):
+        cds = [_cd_at(seen[lv], m) for lv in levels]
+        out += [(m, levels[k], cds[k], levels[k + 1], cds[k + 1]) for k in range(len(levels) - 1)
+                if cds[k + 1] < cds[k] - 1e-12]
+    return out
+
+
+def check_brake_table(t: Table, decrease_reason: str = "") -> None:
     """A (deployment level, Mach) -> Cd grid the model can interpolate, else a one-line
     :class:`ModelError`. Rows may come in any order (RocketPy's tables list the Mach 0 row of
     every level first); per level the Mach numbers must be distinct (so that, sorted, they
     increase strictly), at least two of them, and a level 0 row set (brakes closed) must exist;
-    levels, Mach and Cd >= 0."""
+    levels in [0, 1] (1: the plates at their largest angle), Mach and Cd >= 0. The drag must not
+    fall as the brakes open, at any Mach (unless ``decrease_reason`` says why), and full
+    deployment must add drag at some Mach."""
     key = "aero.brake_drag_table"
     seen: dict[float, dict[float, int]] = {}
     for n, (lv, m, cd) in enumerate(t.rows):
@@ -479,6 +509,9 @@ def check_brake_table(t: Table) -> None:
             raise ModelError(t.source, where, "expected finite numbers")
         if lv < 0 or m < 0 or cd < 0:
             raise ModelError(t.source, where, "expected a level, Mach and Cd >= 0")
+        if lv > 1:
+            raise ModelError(t.source, where, f"deployment level {lv:g}: expected a level in [0, 1] (1 is the plates "
+                                              "at air_brakes.max_angle_deg; beyond it the brakes cannot open)")
         row = seen.setdefault(lv, {})
         if m in row:
             raise ModelError(t.source, where, f"Mach {m:g} given twice at level {lv:g} (row {row[m]} too): "
@@ -491,6 +524,19 @@ def check_brake_table(t: Table) -> None:
         if len(seen[lv]) < 2:
             raise ModelError(t.source, key, f"level {lv:g} has {len(seen[lv])} Mach point: expected at least "
                                             "two per level (interpolation in Mach needs two)")
+    falls = brake_table_decreases(t)
+    if falls and not decrease_reason.strip():
+        m, l0, c0, l1, c1 = falls[0]
+        raise ModelError(t.source, key, f"at Mach {m:g} the Cd falls from {c0:g} at level {l0:g} to {c1:g} at "
+                         f"level {l1:g} ({len(falls)} such place{'s' if len(falls) > 1 else ''}): expected the drag "
+                         "to grow as the brakes open (aero.brake_drag_decrease_reason = \"...\" says why it may not)")
+    cds: dict[float, dict[float, float]] = {}
+    for lv, m, c in t.rows:
+        cds.setdefault(lv, {})[m] = c
+    top, machs = max(cds), {m for _, m, _ in t.rows}
+    if not any(_cd_at(cds[top], m) > _cd_at(cds[0.0], m) for m in machs):
+        raise ModelError(t.source, key, f"opening the brakes (level {top:g}) adds no drag at any Mach: expected "
+                                        "levels above 0 with more drag than level 0")
 
 
 def config_warnings(cfg: RocketConfig) -> list[str]:
@@ -504,6 +550,13 @@ def config_warnings(cfg: RocketConfig) -> list[str]:
                        f"{max(closed):.3g}) but brake_drag_mode = \"increment\" adds it to the body's drag with "
                        "the brakes shut; a whole-rocket table (RocketPy's override_rocket_drag) is "
                        "brake_drag_mode = \"total\"")
+    if t is not None and cfg.aero.brake_drag_decrease_reason.strip():
+        falls = brake_table_decreases(t)
+        if falls:
+            m, l0, c0, l1, c1 = falls[0]
+            out.append(f"{t.source}: aero.brake_drag_table: the Cd falls as the brakes open in {len(falls)} "
+                       f"place(s) (first at Mach {m:g}, level {l0:g} -> {l1:g}: {c0:g} -> {c1:g}), accepted "
+                       "because aero.brake_drag_decrease_reason is given")
     return out
 
 
@@ -627,7 +680,7 @@ def validate(cfg: RocketConfig) -> None:
     if cfg.aero.brake_drag_table is not None:
         if ab is None:
             raise ModelError(s, "aero.brake_drag_table", "given without an [air_brakes] section")
-        check_brake_table(cfg.aero.brake_drag_table)
+        check_brake_table(cfg.aero.brake_drag_table, cfg.aero.brake_drag_decrease_reason)
     if not -500 <= si.elevation_m <= 6000:
         raise ModelError(s, "site.elevation_m", "expected -500 to 6000 m")
     _positive(s, "site.rail_length_m", si.rail_length_m)
