@@ -1,11 +1,20 @@
 """The one exception type for bad input, and how it is worded.
 
 Every message is one line: ``<source>: <field or line>: <what was expected>``, so the CLI can
-print it as it is and exit non-zero without a traceback.
+print it as it is and exit non-zero without a traceback. A message never quotes what it could
+not parse (:func:`unparsed`): a rocket file may name any file as its motor or weather, and an
+error is often shown where that file's content should not be.
 """
 from __future__ import annotations
 
-__all__ = ["ModelError", "SolverError", "ModelWarning"]
+__all__ = ["ModelError", "SolverError", "ModelWarning", "unparsed"]
+
+
+def unparsed(text: str, sep: str | None = None) -> str:
+    """How a piece of a file that could not be read looks, without its content: its fields and
+    characters (``sep``: the field separator, default white space)."""
+    n = len([c for c in (text.split(sep) if sep else text.split()) if c.strip()])
+    return f"{n} field{'s' if n != 1 else ''}, {len(text)} characters"
 
 
 class ModelError(ValueError):

@@ -152,7 +152,7 @@ def test_unknown_unit_and_missing_column(tmp_path):
     with pytest.raises(ModelError, match="no time column"):
         read_log(_write(tmp_path / "notime.csv", "alt [m],x\n0,0\n1,1\n"))
     bad = _write(tmp_path / "text.csv", "time [s],altitude_agl [m]\n0,0\n1,abc\n")
-    with pytest.raises(ModelError, match="text.csv.*line 3.*'abc'"):
+    with pytest.raises(ModelError, match="text.csv.*line 3: expected a number, found 3 characters"):
         read_log(bad)
 
 

@@ -292,7 +292,7 @@ def test_csv_motor_equals_the_eng_it_was_made_from(tmp_path):
 @pytest.mark.parametrize("body, match", [
     ("0,0\n0.5,100\n0.4,50\n", r"bad.csv: line 3: time 0.4 s: expected strictly increasing"),
     ("t,F\n0,0\n0.5,-3\n", r"bad.csv: line 3: thrust -3 N: expected >= 0"),
-    ("0,0\n0.5,abc\n", r"bad.csv: line 2: thrust: expected a number, got 'abc'"),
+    ("0,0\n0.5,abc\n", r"bad.csv: line 2: thrust: expected a number, found 3 characters that are not one"),
     ("0,0\n0.5,1,2\n", r"bad.csv: line 2: expected 'time_s, thrust_N'"),
     ("0,100\n", r"bad.csv: line 1: motor 'bad' has 1 thrust points"),
     ("0,0\n1,0\n", r"bad.csv: .*no impulse"),

@@ -211,6 +211,12 @@ def compare(model: FlightModel, log: FlightLog, dt: float = 0.01, p=None, brake:
         d = np.interp(ch.t[sel], t_sim, _sim_channel(res, name)) - ch.values[sel]
         residuals[name] = ChannelResidual(name, ch.unit, float(np.sqrt(np.mean(d * d))), float(np.mean(d)),
                                           int(sel.sum()), float(ch.t[sel][0]), float(ch.t[sel][-1]))
+    if window is not None and not residuals:      # a window the flight never entered: nothing compared
+        spans = [f"{n} {max(0.0, float(log[n].t[0])):.2f}-{min(float(t_sim[-1]), float(log[n].t[-1])):.2f} s"
+                 for n in COMPARED if log.has(n)]
+        raise ModelError(log.source, "--window", f"{w0:g}:{w1:g} s after liftoff holds fewer than two samples of "
+                         f"every compared channel (the log and the simulation overlap in: {', '.join(spans) or 'none'})"
+                         ": expected a window inside the flight")
     return Comparison(rocket=model.cfg.name, log_source=log.source,
                       apogee_measured_m=math.nan if apogee is None else apogee, apogee_sim_m=float(res.apogee_agl_m),
                       t_apogee_measured_s=math.nan if t_apogee is None else t_apogee,

@@ -264,7 +264,8 @@ def _number(cell: str, src: str, column: str, line: int) -> float:
     try:
         return float(cell)
     except ValueError:
-        raise ModelError(src, f"column {column!r} line {line}", f"expected a number, found {cell!r}") from None
+        raise ModelError(src, f"column {column!r} line {line}", f"expected a number, found {len(cell)} characters "
+                         "that are not one") from None
 
 
 def _liftoff_accel(t, a):
@@ -472,7 +473,7 @@ def read_log(path, columns: str | None = None, atmosphere=None, duplicates: str 
     items = parse_spec(columns, spec_src)
     for it in items:
         if it.column not in header:
-            raise ModelError(src, it.column, f"column missing (header: {', '.join(header)})")
+            raise ModelError(src, it.column, f"column missing (the header's {len(header)} columns do not include it)")
         if header.count(it.column) > 1:
             raise ModelError(src, it.column, "column name appears more than once in the header")
     dropped = 0

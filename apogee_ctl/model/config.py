@@ -560,6 +560,31 @@ def config_warnings(cfg: RocketConfig) -> list[str]:
     return out
 
 
+#: no length of the airframe above this [m]: longer than any rocket built (Starship: 121 m); beyond
+#: it the drag build-up's powers of the fineness overflow (1e300 m) long before physics objects
+SIZE_MAX_M = 200.0
+_SIZED = ("body", "nose", "boattail", "transition", "fins", "mass", "motor", "launch_lug", "air_brakes", "ailerons")
+
+
+def _check_sizes(cfg: RocketConfig) -> None:
+    """Every length of the airframe (keys ending ``_m``) finite and within :data:`SIZE_MAX_M`."""
+    for sec in _SIZED:
+        obj = getattr(cfg, sec)
+        if obj is None:
+            continue
+        for f in fields(obj):
+            v = getattr(obj, f.name)
+            if f.name.endswith("_m") and isinstance(v, float) and math.isfinite(v) and abs(v) > SIZE_MAX_M:
+                raise ModelError(cfg.source, f"{sec}.{f.name}", f"{v:g} m: expected at most {SIZE_MAX_M:g} m "
+                                 "(longer than any rocket built; Starship: 121 m)")
+    grain = getattr(cfg.motor, "grain", None)
+    if grain is not None:
+        for f in fields(grain):
+            v = getattr(grain, f.name)
+            if f.name.endswith("_m") and isinstance(v, float) and math.isfinite(v) and abs(v) > SIZE_MAX_M:
+                raise ModelError(cfg.source, f"motor.grain.{f.name}", f"{v:g} m: expected at most {SIZE_MAX_M:g} m")
+
+
 def validate(cfg: RocketConfig) -> None:
     """Check ranges and geometric consistency; raise :class:`ModelError` on the first problem."""
     s = cfg.source
@@ -569,6 +594,7 @@ def validate(cfg: RocketConfig) -> None:
             v = getattr(obj, f.name)
             if isinstance(v, float) and not math.isfinite(v):
                 raise ModelError(s, f"{sec}.{f.name}", f"expected a finite number, found {v}")
+    _check_sizes(cfg)
     _positive(s, "body.length_m", b.length_m)
     _positive(s, "body.diameter_m", b.diameter_m)
     if n.shape not in NOSE_SHAPES:

@@ -20,7 +20,7 @@ import casadi as ca
 import numpy as np
 
 from apogee_ctl.numerics._math import as_real, clip, if_else, integral_clamped, interp_clamped, is_symbolic
-from apogee_ctl.errors import ModelError
+from apogee_ctl.errors import ModelError, unparsed
 from .tables import read_text
 
 __all__ = ["BURNOUT_STEP_S", "APCP_DENSITY_KG_M3", "MAX_FOLDER_FILES", "EngFile", "read_eng", "read_eng_motors",
@@ -50,9 +50,10 @@ def _number(token, source, where, name):
     try:
         value = float(token)
     except ValueError:
-        raise ModelError(source, where, f"{name}: expected a number, got {token!r}") from None
+        raise ModelError(source, where, f"{name}: expected a number, found {len(token)} characters that are "
+                                        "not one") from None
     if not math.isfinite(value):
-        raise ModelError(source, where, f"{name}: expected a finite number, got {token!r}")
+        raise ModelError(source, where, f"{name}: expected a finite number, got {value}")
     return value
 
 
@@ -210,7 +211,7 @@ def read_eng_motors(path, first_only: bool = False, skipped: list | None = None)
             times, thrusts = [], []
             for k, ptoks, text in points:
                 if len(ptoks) != 2:
-                    raise ModelError(source, f"line {k}", f"expected 'time thrust', got {text!r}")
+                    raise ModelError(source, f"line {k}", f"expected 'time thrust', found {unparsed(text)}")
                 _add_point(ptoks[0], ptoks[1], times, thrusts, source, f"line {k}")
             motors.append(_eng_file(times, thrusts, notes, source, f"line {n}", header))
         except ModelError as err:
@@ -361,7 +362,7 @@ def read_thrust_csv(path, propellant_mass_kg: float, casing_mass_kg: float, diam
         if first_row and len(cells) == 2 and not (_is_number(cells[0]) and _is_number(cells[1])):
             continue   # the header line
         if len(cells) != 2:
-            raise ModelError(source, f"line {n}", f"expected 'time_s, thrust_N', got {text!r}")
+            raise ModelError(source, f"line {n}", f"expected 'time_s, thrust_N', found {unparsed(text, ',')}")
         _add_point(cells[0], cells[1], times, thrusts, source, f"line {n}")
     header = _masses(source, "motor", name or Path(path).stem, diameter_m, length_m, propellant_mass_kg,
                      propellant_mass_kg + casing_mass_kg)

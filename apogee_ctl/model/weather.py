@@ -28,7 +28,7 @@ import numpy as np
 
 from apogee_ctl.numerics._math import interp_clamped, is_symbolic
 from .atmosphere import G0, AirLaws, AirState, Atmosphere, geometric
-from apogee_ctl.errors import ModelError
+from apogee_ctl.errors import ModelError, unparsed
 from .tables import Table
 
 __all__ = ["PROFILE_COLUMNS", "EXTENSION_TOP_ASL_M", "WeatherProfile", "read_profile_csv", "read_era5",
@@ -110,7 +110,10 @@ def read_profile_csv(path) -> WeatherProfile:
     head = [h.strip() for h in rows[0]]
     for c in PROFILE_COLUMNS:
         if c not in head:
-            raise ModelError(str(path), c, f"column missing (header: {', '.join(head)})")
+            found = [k for k in PROFILE_COLUMNS if k in head]     # only our own names are quoted
+            seen = (f"the header has {', '.join(found)}" if found else
+                    f"the first line ({unparsed(','.join(rows[0]), ',')}) is not a weather table's header")
+            raise ModelError(str(path), c, f"column missing ({seen}; expected {', '.join(PROFILE_COLUMNS)})")
     idx = [head.index(c) for c in PROFILE_COLUMNS]
     data = []
     for n, r in enumerate(rows[1:], start=2):
