@@ -8,7 +8,10 @@ results here. What can go wrong outside the flight model is handled once:
   (:func:`connect`: :data:`CONNECT_TIMEOUT_S`, :data:`WORKER_WAIT_S`);
 - a worker lost mid-study: its tasks are retried on the others (:data:`RETRIES`; nothing is
   scattered, so no single copy of the rocket lives on one worker); when no worker is left for
-  :data:`WORKER_WAIT_S` the study stops with an error saying how many flights had finished;
+  :data:`WORKER_WAIT_S` (or a task's last worker died with it) the cluster is lost: a one-line
+  :class:`~apogee_ctl.errors.ModelError` saying how many flights had finished, exit 2 as for a
+  cluster without a worker at the start; a task that kept killing its workers while others live
+  is a :class:`~apogee_ctl.errors.SolverError` (exit 3);
 - Ctrl-C stops the study at once: local workers are killed (they ignore SIGINT themselves, so a
   terminal's Ctrl-C does not print one traceback per worker), Dask tasks are cancelled, and
   :class:`~apogee_ctl.errors.Interrupted` says how many flights had finished.
@@ -26,7 +29,7 @@ import time
 from apogee_ctl.errors import Interrupted, ModelError, SolverError
 
 __all__ = ["CONNECT_TIMEOUT_S", "WORKER_WAIT_S", "RETRIES", "SCHEMES", "Tally", "validate_address", "connect",
-           "ignore_sigint", "serial_results", "local_results", "dask_results"]
+           "ignore_sigint", "serial_results", "local_results", "dask_results", "cluster_lost"]
 
 CONNECT_TIMEOUT_S = 10.0   #: a scheduler that does not answer within this is an error
 WORKER_WAIT_S = 30.0       #: a scheduler without any worker for this long is an error
@@ -170,6 +173,20 @@ def local_results(executor, futures: dict, tally: Tally):
         raise
 
 
+def cluster_lost(address: str, tally: Tally, how: str) -> ModelError:
+    """The error of a cluster that lost every worker mid-study (``how``: what was seen)."""
+    return ModelError("--scheduler", address, f"the cluster lost every worker ({how}); {tally.done} of "
+                      f"{tally.total} flights finished, no results written")
+
+
+def _workers(client) -> int | None:
+    """Workers the scheduler knows now (None: the scheduler itself no longer answers)."""
+    try:
+        return len(client.scheduler_info().get("workers", {}))
+    except Exception:       # a closed comm, a timeout: the scheduler is gone with its workers
+        return None
+
+
 def dask_results(client, futures: list, tally: Tally):
     """As :func:`local_results` on a Dask cluster: a study left without any worker for
     :data:`WORKER_WAIT_S` is an error; so is a task whose workers kept dying (:data:`RETRIES`)."""
@@ -188,6 +205,9 @@ def dask_results(client, futures: list, tally: Tally):
                     r = fu.result()
                 except Exception as exc:
                     if type(exc).__name__ in ("KilledWorker", "FutureCancelledError", "CancelledError"):
+                        if not _workers(client):      # its last worker went with it: the cluster is lost
+                            raise cluster_lost(address, tally, f"a task's workers died {RETRIES + 1} times "
+                                               "and none is left") from None
                         raise SolverError(f"Dask at {address}: a task failed with its worker {RETRIES + 1} times "
                                           f"({type(exc).__name__}); {tally.done} of {tally.total} flights "
                                           "finished") from None
@@ -195,13 +215,15 @@ def dask_results(client, futures: list, tally: Tally):
                 tally.add(index[fu])
                 yield r
             if pending:
-                if client.scheduler_info().get("workers"):
+                n = _workers(client)
+                if n is None:
+                    raise cluster_lost(address, tally, "the scheduler no longer answers")
+                if n:
                     alone_since = None
                 elif alone_since is None:
                     alone_since = time.monotonic()
                 elif time.monotonic() - alone_since > WORKER_WAIT_S:
-                    raise SolverError(f"Dask at {address}: no worker left for {WORKER_WAIT_S:g} s; "
-                                      f"{tally.done} of {tally.total} flights finished")
+                    raise cluster_lost(address, tally, f"none for {WORKER_WAIT_S:g} s mid-study")
     except KeyboardInterrupt:
         client.cancel(list(pending))
         raise Interrupted(tally.message()) from None
