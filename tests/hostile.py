@@ -9,6 +9,11 @@ folder by :func:`build_files`, with what a correct tool must do with it:
 - ``"error"``: exit 2 or 3 with one line on stderr;
 - ``"any"``: either of the above, as long as it is clean.
 
+A case may also name words its output must hold (``must_say``: the quantity out of range, the
+validity warning; missing is silent nonsense), words it must not hold (``must_not_say``: the
+content of a file it could not parse) and files it must leave as they were (``untouched``: a
+user's own files in an output folder).
+
 :func:`run_case` runs ``apogee_ctl.cli.main`` in a forked child (the imports are paid once, a
 hang is killed at the time limit) and returns one of the outcomes of :data:`OUTCOMES`.
 ``python tests/hostile.py [--all] [--out FILE]`` prints the table of outcomes by command.
@@ -33,6 +38,7 @@ NDRT = MODELS / "ndrt_2020.toml"
 NDRT_LOG = MODELS / "logs" / "ndrt_2020_flight_data.csv"
 MOTOR = MODELS / "motors" / "AeroTech_M2100G.eng"
 
+SECRET = "SECRET-7f3a"        #: marks every line of a file that must never be quoted in an error
 OUTCOMES = ("traceback", "hang", "non-finite", "silent nonsense", "wrong outcome", "clean error", "ok")
 _NONFINITE = re.compile(r"(?<![A-Za-z_])(nan|inf|infinity)(?![A-Za-z_])", re.IGNORECASE)
 
@@ -47,6 +53,9 @@ class Case:
     timeout_s: float = 120.0
     quick: bool = False          #: part of the default (fast) test run
     outputs: tuple = ()          #: files written (checked for strict JSON / finite numbers)
+    must_say: tuple = ()         #: words the output (stdout, stderr, the outputs) must hold: else silent
+    must_not_say: tuple = ()     #: words no output may hold (a file's content quoted back)
+    untouched: tuple = ()        #: files whose bytes must be the same after the run (a user's own)
 
     @property
     def command(self) -> str:
@@ -170,6 +179,47 @@ def build_files(folder: Path) -> dict:
     f["sched_latin1"] = str(folder / "sched_latin1.csv")
     f["sched_too_wide"] = _write(folder / "sched_wide.csv", ["0,0", "5,200"])
     f["sched_one"] = _write(folder / "sched_one.csv", ["0,10"])
+    # the quantity out of range, not a consequence
+    giga = folder / "giga.eng"
+    giga.write_text(_eng_scaled(1e9 / 2100.0))
+    rocket("thrust_1e9", _rocket(motor__file=str(giga)))
+    bt = {"brake_cd_1e6": [(0, 0, 0), (0, 1, 0), (1, 0, 1e6), (1, 1, 1e6)],
+          "brake_falls": [(0, 0, 0), (0, 1, 0), (0.5, 0, 0.4), (0.5, 1, 0.5), (1, 0, 0.2), (1, 1, 0.6)],
+          "brake_zeroes": [(0, 0, 0), (0, 1, 0), (0.5, 0, 0.4), (0.5, 1, 0.5), (1, 0, 0.0), (1, 1, 0.0)],
+          "brake_level5": [(0, 0, 0), (0, 1, 0), (1, 0, 0.3), (1, 1, 0.4), (5, 0, 0.5), (5, 1, 0.6)],
+          "brake_no_effect": [(0, 0, 0), (0, 1, 0), (1, 0, 0), (1, 1, 0)]}
+    for name, rows in bt.items():
+        t = folder / f"{name}.csv"
+        t.write_text("deployment_level,mach,cd\n" + "".join(f"{a},{b},{c}\n" for a, b, c in rows))
+        rocket(name, _rocket(aero__brake_drag_table=str(t)))
+    rocket("body_1e300", _rocket(body__length_m=1e300))
+    # a file that is not what its role expects, every line marked: never quoted back
+    secret = "".join(f"{SECRET}{i}:x:{i}:{i}:{SECRET}:/home/{SECRET}:/bin/sh\n" for i in range(6))
+    for ext in ("", ".eng", ".csv"):
+        (folder / f"secret{ext}").write_text(secret)
+    f["secret"], f["secret_csv"] = str(folder / "secret"), str(folder / "secret.csv")
+    for role in ("motor__file", "site__weather", "aero__drag_table_power_off", "aero__brake_drag_table",
+                 "wind__profile", "effects__thrust_correction"):
+        for ext in ("", ".csv"):
+            ch = {role: str(folder / f"secret{ext}")}
+            if role == "site__weather":
+                ch.update(site__temperature_C=None, site__pressure_Pa=None)
+            rocket(f"secret_{role.split('__')[1]}{ext.replace('.', '_')}", _rocket(**ch))
+    # export-fc folders: a user's own, an earlier export, one with a stranger beside the manifest
+    user = folder / "fc_user"
+    user.mkdir(exist_ok=True)
+    (user / "Makefile").write_text("all:\n\techo the team's own build\n")
+    f["fc_user"], f["fc_user_makefile"] = str(user), str(user / "Makefile")
+    earlier = folder / "fc_earlier"
+    earlier.mkdir(exist_ok=True)
+    (earlier / "export.json").write_text(json.dumps({"tool": "apogee-ctl export-fc", "rocket": "RORO1-AB",
+                                                     "files": {}, "built": {}}))
+    f["fc_earlier"] = str(earlier)
+    stranger = folder / "fc_stranger"
+    stranger.mkdir(exist_ok=True)
+    (stranger / "export.json").write_text((earlier / "export.json").read_text())
+    (stranger / "apc_fc.c").write_text("/* the team's patched state machine */\n")
+    f["fc_stranger"], f["fc_stranger_c"] = str(stranger), str(stranger / "apc_fc.c")
     # output places
     (folder / "a_file").write_text("in the way\n")
     f["file_in_way"] = str(folder / "a_file" / "out")
@@ -341,8 +391,103 @@ def _cases() -> list[Case]:
             argv = (cmd, "{base}", "--runs", "2", "--scheduler", addr) + (("--no-progress", "--dispersion", "{dispersion}") if cmd == "montecarlo" else ())
             cases.append(Case(f"{cmd}-scheduler-{addr}", argv, "error", timeout_s=60.0,
                               quick=addr in ("nonsense", "tcp://localhost:99999")))
+    cases += _cases_named_quantities() + _cases_foreign_files() + _cases_export_fc() + _cases_written_places()
     ids = [c.id for c in cases]
     assert len(ids) == len(set(ids)), "duplicate case ids"
+    return cases
+
+
+def _cases_named_quantities() -> list[Case]:
+    """Absurd quantities answered by name (not by a consequence such as a tumble), brake tables that
+    lower the drag on opening or list levels beyond 1, a 1e300 m body, a window without samples, a
+    flight beyond the aerodynamics warned in the report."""
+    cases = []
+    named = {"thrust_1e9": ("thrust", "times the lift-off weight"), "brake_cd_1e6": ("brake_drag_table", "Cd up to"),
+             "brake_falls": ("brake_drag_table", "the Cd falls"), "brake_zeroes": ("brake_drag_table", "the Cd falls"),
+             "brake_level5": ("brake_drag_table", "level 5"), "brake_no_effect": ("brake_drag_table", "adds no drag"),
+             "body_1e300": ("body.length_m", "at most 200 m")}
+    for rocket, words in named.items():
+        for cmd in ("simulate", "optimize", "mpc", "report"):
+            cases.append(Case(f"{cmd}-{rocket}", _cmd(rocket, cmd), "error", timeout_s=60.0, quick=cmd == "simulate",
+                              must_say=words, must_not_say=("tumble", "Traceback")))
+    cases.append(Case("export_fc-thrust_1e9", ("export-fc", "{thrust_1e9}", "--out", "{out}_fc_giga", "--no-build"),
+                      "error", timeout_s=60.0, quick=True, must_say=("thrust",), must_not_say=("tumble",)))
+    cases.append(Case("compare-window-empty", ("compare", "{ndrt}", "{ndrt_log}", "--window", "500:600"), "error",
+                      timeout_s=60.0, quick=True, must_say=("--window", "fewer than two samples")))
+    cases.append(Case("report-json-mach23", ("report", "{mach23}", "--runs", "0", "--out", "{out}_rep_mach23",
+                                             "--no-progress"), "reject", timeout_s=120.0,
+                      outputs=("{out}_rep_mach23/report.json",), must_say=("mach_beyond_model",)))
+    return cases
+
+
+def _cases_foreign_files() -> list[Case]:
+    """A marked file in every role a rocket file or the command line gives a file: one clean error,
+    the file's content never in it."""
+    cases = []
+    for role in ("file", "weather", "drag_table_power_off", "brake_drag_table", "profile", "thrust_correction"):
+        for ext in ("", "_csv"):
+            cases.append(Case(f"simulate-secret_{role}{ext}", ("simulate", "{secret_" + role + ext + "}"), "error",
+                              timeout_s=60.0, quick=True, must_not_say=(SECRET,)))
+    for cid, argv in (("compare-secret_log", ("compare", "{base}", "{secret_csv}")),
+                      ("compare-secret_log-columns", ("compare", "{base}", "{secret_csv}", "--columns",
+                                                      "time=t:s,altitude_agl=h:m")),
+                      ("identify-secret_log", ("identify", "{base}", "{secret}", "--no-progress")),
+                      ("simulate-secret_schedule", ("simulate", "{base}", "--brake-schedule", "{secret_csv}")),
+                      ("montecarlo-secret_dispersion", ("montecarlo", "{base}", "--dispersion", "{secret}",
+                                                        "--runs", "2", "--no-progress")),
+                      ("mpc-secret_preset", ("mpc", "{base}", "--preset", "{secret}", "--runs", "1"))):
+        cases.append(Case(cid, argv, "error", timeout_s=60.0, quick=True, must_not_say=(SECRET,)))
+    return cases
+
+
+def _cases_export_fc() -> list[Case]:
+    """``export-fc``: only into a new, empty or its own folder; the plausibility checks of simulate;
+    a target in the rocket's envelope."""
+    fc = ("--no-build",)
+    return [
+        Case("export_fc-user_folder", ("export-fc", "{base}", "--out", "{fc_user}") + fc, "error", timeout_s=60.0,
+             quick=True, must_say=("did not write",), untouched=("{fc_user_makefile}",)),
+        Case("export_fc-user_folder-force", ("export-fc", "{base}", "--out", "{fc_user}", "--force") + fc, "error",
+             timeout_s=60.0, quick=True, untouched=("{fc_user_makefile}",)),
+        Case("export_fc-out-empty", ("export-fc", "{base}", "--out", "") + fc, "error", timeout_s=60.0, quick=True,
+             must_say=("--out",)),
+        Case("export_fc-earlier-no_force", ("export-fc", "{base}", "--out", "{fc_earlier}") + fc, "error",
+             timeout_s=60.0, quick=True, must_say=("--force",)),
+        Case("export_fc-stranger-force", ("export-fc", "{base}", "--out", "{fc_stranger}", "--force") + fc, "error",
+             timeout_s=60.0, quick=True, must_say=("apc_fc.c",), untouched=("{fc_stranger_c}",)),
+        Case("export_fc-unstable", ("export-fc", "{cg_behind}", "--out", "{out}_fc_unstable") + fc, "error",
+             timeout_s=60.0, quick=True, must_say=("unstable",)),
+        Case("export_fc-margin_m002", ("export-fc", "{margin_m002}", "--out", "{out}_fc_m002") + fc, "error",
+             timeout_s=60.0, must_say=("unstable",)),
+        Case("export_fc-fin_10m", ("export-fc", "{fin_10m}", "--out", "{out}_fc_fin") + fc, "error", timeout_s=60.0,
+             quick=True),
+        Case("export_fc-target-1e9", ("export-fc", "{base}", "--out", "{out}_fc_1e9", "--target", "1e9") + fc, "error",
+             timeout_s=90.0, quick=True, must_say=("envelope",)),
+        Case("export_fc-target-10", ("export-fc", "{base}", "--out", "{out}_fc_10", "--target", "10") + fc, "error",
+             timeout_s=90.0, must_say=("envelope",)),
+        Case("export_fc-mach23", ("export-fc", "{mach23}", "--out", "{out}_fc_mach23") + fc, "reject", timeout_s=90.0,
+             must_say=("Mach",)),
+    ]
+
+
+def _cases_written_places() -> list[Case]:
+    """Output places that exist but take no data (a full device, procfs): refused before the work,
+    for root too."""
+    cases = []
+    for cid, argv in (("simulate-json-dev_full", ("simulate", "{base}", "--json", "/dev/full")),
+                      ("simulate-csv-proc", ("simulate", "{base}", "--csv", "/proc/apogee_ctl_flight.csv")),
+                      ("identify-write_model-dev_full", ("identify", "{ndrt}", "{ndrt_log}", "--effects", "drag_scale",
+                                                         "--no-progress", "--write-model", "/dev/full")),
+                      ("identify-json-proc", ("identify", "{ndrt}", "{ndrt_log}", "--effects", "drag_scale",
+                                              "--no-progress", "--json", "/proc/apogee_ctl_identify.json")),
+                      ("montecarlo-json-dev_full", ("montecarlo", "{base}", "--runs", "2", "--workers", "1",
+                                                    "--no-progress", "--dispersion", "{dispersion}", "--json",
+                                                    "/dev/full")),
+                      ("report-out-proc", ("report", "{base}", "--runs", "0", "--no-progress", "--out",
+                                           "/proc/apogee_ctl_report")),
+                      ("optimize-plot-proc", ("optimize", "{base}", "--target", "3048", "--plot",
+                                              "/proc/apogee_ctl_plots"))):
+        cases.append(Case(cid, argv, "error", timeout_s=30.0, quick=True, must_say=(argv[-1],)))
     return cases
 
 
@@ -409,6 +554,7 @@ def run_case(case: Case, files: dict, workdir: Path) -> Outcome:
     argv = _fill(case.argv, files)
     for o in case.outputs:
         Path(_fill([o], files)[0]).unlink(missing_ok=True)
+    kept = {u: Path(_fill([u], files)[0]).read_bytes() for u in case.untouched}
     stem = re.sub(r"[^A-Za-z0-9_.-]", "_", case.id)
     out_p, err_p = workdir / f"{stem}.out", workdir / f"{stem}.err"
     ctx = mp.get_context("fork")
@@ -429,6 +575,34 @@ def run_case(case: Case, files: dict, workdir: Path) -> Outcome:
     code = proc.exitcode
     out = out_p.read_text(errors="replace") if out_p.exists() else ""
     err = err_p.read_text(errors="replace") if err_p.exists() else ""
+    outcome = _classify(case, files, code, out, err, dt)
+    if outcome.kind in ("traceback", "hang"):
+        return outcome
+    return _said(case, files, outcome, out + err, kept)
+
+
+def _said(case, files, outcome, text, kept) -> Outcome:
+    """The checks on what a run said and left: words it must and must not say, files it must not touch."""
+    for u, data in kept.items():
+        p = Path(_fill([u], files)[0])
+        if not p.exists() or p.read_bytes() != data:
+            return Outcome(case, "wrong outcome", outcome.code, outcome.stderr, outcome.seconds, f"{p.name} changed")
+    for o in case.outputs:
+        p = Path(_fill([o], files)[0])
+        if p.is_file():
+            text += p.read_text(errors="replace")
+    bad = [w for w in case.must_not_say if w in text]
+    if bad:
+        return Outcome(case, "wrong outcome", outcome.code, outcome.stderr, outcome.seconds, f"said {bad[0]!r}")
+    missing = [w for w in case.must_say if w not in text]
+    if missing:
+        return Outcome(case, "silent nonsense", outcome.code, outcome.stderr, outcome.seconds,
+                       f"did not say {missing[0]!r}: {outcome.detail}")
+    return outcome
+
+
+def _classify(case, files, code, out, err, dt) -> Outcome:
+    """How the run ended: its exit code, its error lines, the finiteness of what it wrote."""
     err_lines = [ln for ln in err.splitlines() if ln.startswith(("error:", "solver failed:", "interrupted", "apogee-ctl"))]
     if code == 97 or "Traceback (most recent call last)" in err or code is None or code < 0:
         last = [ln for ln in err.splitlines() if ln.strip()]

@@ -4,7 +4,9 @@
 Reference: the contract of :mod:`apogee_ctl.cli` (bad input exit 2, solver/flight failure exit 3,
 one line, no traceback) and, for the "reject" cases, physical plausibility (a 10 m fin on a
 0.16 m body is no rocket). The cases and the runner are in ``tests/hostile.py``; the cheap ones
-(errors found before any flight) are in the default run, the rest are ``slow``.
+(errors found before any flight) are in the default run, the rest are ``slow``. Beyond the way a run
+ends, a case may require words in its output (the quantity out of range, a validity warning),
+forbid words (the content of a file it could not parse) and require a user's files untouched.
 """
 from __future__ import annotations
 
@@ -56,10 +58,28 @@ def test_hostile_full(case, files):
 
 
 def test_suite_size():
-    """At least 200 cases, every sub-command present."""
-    assert len(hostile.CASES) >= 200
+    """At least 300 cases, every sub-command present, and the classes that check what a run says
+    and leaves: the quantity named, no file content quoted, a user's files untouched."""
+    assert len(hostile.CASES) >= 300
     assert {c.command for c in hostile.CASES} >= {"simulate", "optimize", "mpc", "stability", "compare",
-                                                  "identify", "montecarlo", "bench", "report"}
+                                                  "identify", "montecarlo", "bench", "report", "export-fc"}
+    assert sum(bool(c.must_say) for c in hostile.CASES) >= 40
+    assert sum(bool(c.must_not_say) for c in hostile.CASES) >= 40
+    assert sum(bool(c.untouched) for c in hostile.CASES) >= 3
+
+
+def test_runner_catches_what_it_claims(files, tmp_path):
+    """The runner's own checks can fail: a run that quotes a marked word, misses a word it must say,
+    or changes a file it must leave is not counted clean (a case that cannot fail proves nothing)."""
+    victim = tmp_path / "victim.txt"
+    victim.write_text("mine\n")
+    out = tmp_path / "o.json"
+    quoted = hostile.Case("self-quote", ("simulate", "{base}", "--json", str(out)), "ok", must_not_say=("apogee_agl_m",))
+    assert hostile.run_case(quoted, files, Path(files["_runs"])).kind == "wrong outcome"
+    silent = hostile.Case("self-silent", ("simulate", "{base}"), "ok", must_say=("no such words",))
+    assert hostile.run_case(silent, files, Path(files["_runs"])).kind == "silent nonsense"
+    touched = hostile.Case("self-touch", ("simulate", "{base}", "--json", str(victim)), "ok", untouched=(str(victim),))
+    assert hostile.run_case(touched, files, Path(files["_runs"])).kind == "wrong outcome"
 
 
 # ------------------------------------------------------------------------------ properties
