@@ -119,3 +119,18 @@ def test_cli_refusals(tmp_path):
     r = _cli(unstable, "--out", tmp_path / "b", "--no-build")
     assert r.returncode == 2 and "mass.cm_m" in r.stderr and "unstable" in r.stderr, r.stderr
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists() and os.listdir(tmp_path) == ["unstable.toml"]
+
+
+def test_forged_manifest_removes_nothing_elsewhere(tmp_path):
+    """A manifest listing a file outside the folder (``../victim``) with its true hash: ``--force``
+    replaces the export's own files and leaves that file alone."""
+    folder = tmp_path / "fc"
+    folder.mkdir()
+    victim = tmp_path / "victim.txt"
+    victim.write_text("the team's notes\n")
+    (folder / MANIFEST).write_text(json.dumps({
+        "tool": "apogee-ctl export-fc", "rocket": "x", "built": {},
+        "files": {"../victim.txt": hashlib.sha256(victim.read_bytes()).hexdigest()}}))
+    export_flight_computer(FlightModel.from_config(load_rocket(ROCKET)), folder, force=True)
+    assert victim.read_text() == "the team's notes\n"
+    assert set(json.loads((folder / MANIFEST).read_text())["files"]) == set(SOURCE_FILES)

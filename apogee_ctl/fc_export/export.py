@@ -336,7 +336,9 @@ def export_flight_computer(model, out, target: float = TARGET_APOGEE_AGL_M, rate
         for name in sorted(SOURCE_FILES):
             h.update(name.encode() + (staging / name).read_bytes())
         folder.mkdir(parents=True, exist_ok=True)
-        for name in set(earlier) - set(SOURCE_FILES):     # the earlier build's products: stale now
+        # the earlier build's products are stale now; only our own names, checked above (a
+        # manifest is a file like any other: a name it lists elsewhere is never removed)
+        for name in set(earlier) & set(BUILT_FILES):
             (folder / name).unlink(missing_ok=True)
         files = _install(staging, folder, SOURCE_FILES)
     info = ExportInfo(folder, precision, work, h.hexdigest()[:20])
