@@ -152,7 +152,7 @@ def test_non_utf8_names_the_byte(tmp_path, data, where):
 
 
 def test_names_are_plain_text():
-    from apogee_ctl.cli.identify import _comment
+    from apogee_ctl.model.rocketfile import toml_comment as _comment
     from apogee_ctl.plotting._save import plain
     assert plain("$\\frac{1}$\nAB") == "\\$\\frac{1}\\$ AB"
     assert "\n" not in _comment("RORO1\nAB = 1\n[evil]")

@@ -170,6 +170,8 @@ class DesignResult:
         ``(brake_scale, share)`` at the file's ballast [-] (the share as a function of the plates).
     wall_s : float
     notes : tuple of str
+    unbraked_m, full_brakes_m : tuple
+        Each dispersed flight's envelope as designed [m] (NaN: failed).
     """
 
     rocket: str
@@ -180,6 +182,24 @@ class DesignResult:
     share_curve: tuple
     wall_s: float
     notes: tuple = field(default_factory=tuple)
+    unbraked_m: tuple = ()
+    full_brakes_m: tuple = ()
+
+    def plot(self, folder):
+        """Write the design plot into ``folder`` (see :mod:`apogee_ctl.plotting.design`).
+
+        Parameters
+        ----------
+        folder : str or pathlib.Path
+            Folder the figure is written into.
+
+        Returns
+        -------
+        list of pathlib.Path
+            The files written.
+        """
+        from apogee_ctl.plotting.design import plot_design
+        return plot_design(self, folder)
 
     def sentence(self) -> str:
         """The answer in plain words.
@@ -603,4 +623,5 @@ def search(rocket: RocketConfig, opts: DesignOptions = DesignOptions(), workers:
             except (ModelError, SolverError) as exc:
                 notes.append(f"{lm.eng.name} ({lm.path.name}): {str(exc).splitlines()[0]}")
         motors.sort(key=lambda c: (c.share < opts.reachable, c.size_kg if c.share >= opts.reachable else -c.share))
-    return DesignResult(cfg.name, opts, now, rec, tuple(motors), curve, time.perf_counter() - t0, tuple(notes))
+    return DesignResult(cfg.name, opts, now, rec, tuple(motors), curve, time.perf_counter() - t0, tuple(notes),
+                        tuple(x.unbraked_m for x in needs), tuple(x.full_brakes_m for x in needs))

@@ -103,7 +103,8 @@ def build_report(model_path, target_m: float = TARGET_APOGEE_AGL_M, runs: int = 
         add(sec, G)
         bar.set_postfix_str("design for reachability")
         add(*design_section(cfg, float(target_m), int(seed), preset, workers,
-                            runs=min(DESIGN_RUNS, max(20, 10 * int(runs))) if design and runs > 0 else 0), steps=0)
+                            runs=min(DESIGN_RUNS, max(20, 10 * int(runs))) if design and runs > 0 else 0,
+                            plots_dir=plots_dir), steps=0)
         if runs > 0 and res is None:
             F["montecarlo_reason"] = "not run: the nominal flight failed"
             add(Section("montecarlo", "Monte Carlo", False, (), {}), {}, runs)

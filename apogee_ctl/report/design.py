@@ -6,7 +6,7 @@ from __future__ import annotations
 from apogee_ctl.design.envelope import Margins
 from apogee_ctl.design.search import DesignOptions, describe, search
 from apogee_ctl.errors import ModelError, SolverError
-from .result import Section
+from .result import Plot, Section
 from .sections import reason
 
 __all__ = ["DESIGN_RUNS", "REQUESTED_SHARE", "design_section"]
@@ -24,7 +24,7 @@ _LABELS = {"design_share_pct": "reachable flights, brakes as designed [%]",
 
 
 def design_section(cfg, target_m: float, seed: int, preset, workers=None, runs: int = DESIGN_RUNS,
-                   requested: float = REQUESTED_SHARE, margins: Margins = Margins()) -> tuple[Section, dict]:
+                   requested: float = REQUESTED_SHARE, margins: Margins = Margins(), plots_dir=None) -> tuple[Section, dict]:
     """The design section and its figures.
 
     Parameters
@@ -42,6 +42,8 @@ def design_section(cfg, target_m: float, seed: int, preset, workers=None, runs: 
     requested : float
         Requested share of reachable flights [-].
     margins : Margins
+    plots_dir : str or Path, optional
+        Folder of the section's plot (none without).
 
     Returns
     -------
@@ -76,4 +78,9 @@ def design_section(cfg, target_m: float, seed: int, preset, workers=None, runs: 
              "rocket's spreads and the study preset's structural errors, without gusts. The plate load is one plate "
              "fully open at the highest dynamic pressure the plates start to open in (a bound).")
     summ = "{design_share_pct} % of {design_runs} flights reachable (requested {design_requested_pct} %): {design_recommendation}"
-    return Section("design", "Design for reachability", True, keys, _LABELS, (), notes, {}, summ), F
+    plots = () if plots_dir is None else tuple(Plot("design", str(p), "Each dispersed flight's brake envelope (full brakes "
+                                                     "to shut) against the target and its margins; the share of reachable "
+                                                     "flights against the plates' drag area.") for p in res.plot(plots_dir))
+    data = {"unbraked_m": list(res.unbraked_m), "full_brakes_m": list(res.full_brakes_m),
+            "share_curve": [list(c) for c in res.share_curve]}
+    return Section("design", "Design for reachability", True, keys, _LABELS, plots, notes, data, summ), F
