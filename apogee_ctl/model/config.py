@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from .dispersion import parse_dispersion
+from .recovery import RECOVERY_LIMITS, Range, parse_range, parse_recovery, parse_recovery_limits, parse_sections
 from apogee_ctl.errors import ModelError, ModelWarning
 from .shipped import resolve_rocket, shipped_rockets
 from .tables import Table, read_toml
@@ -216,7 +217,9 @@ class Site:
     ``.nc`` file, read at ``latitude_deg``, ``longitude_deg`` [deg] and ``launch_time`` (ISO 8601,
     UTC, e.g. ``"2020-02-23T16:00"``), or a CSV table (see :mod:`apogee_ctl.model.weather`); its wind
     becomes the ``[wind]`` profile unless one is given there. ``latitude_deg`` also sets the
-    gravity (WGS-84 normal gravity with height; inverse-square from g0 without it)."""
+    gravity (WGS-84 normal gravity with height; inverse-square from g0 without it).
+    ``range_radius_m`` [m] or ``range_polygon_m`` (``[[east_m, north_m], ...]`` about the pad): the
+    range's edge the landing points are measured against (:class:`~apogee_ctl.model.recovery.Range`)."""
 
     elevation_m: float
     rail_length_m: float
@@ -228,6 +231,8 @@ class Site:
     latitude_deg: float | None = None
     longitude_deg: float | None = None
     launch_time: str | None = None
+    range_radius_m: float | None = None
+    range_polygon_m: tuple | None = None
 
 
 @dataclass(frozen=True)
@@ -305,6 +310,14 @@ class RocketConfig:
     dispersion: Any = None  #: :class:`~apogee_ctl.model.dispersion.Dispersion` of the ``[dispersion]`` table
     effects: Effects = field(default_factory=Effects)  #: identified model departures (``[effects]``)
     identify: Identify = field(default_factory=Identify)  #: the model's accuracy for identification
+    recovery: tuple = ()  #: :class:`~apogee_ctl.model.recovery.RecoveryDevice` of each ``[[recovery]]``
+    sections: tuple = ()  #: :class:`~apogee_ctl.model.recovery.Section` of each ``[[section]]``
+    recovery_limits: tuple = tuple(RECOVERY_LIMITS.items())  #: ``(name, value)`` of the recovery checks' limits
+
+    @property
+    def range(self) -> Range | None:
+        """The range's edge (``[site] range_radius_m`` or ``range_polygon_m``), None when not given."""
+        return parse_range(self.site.range_radius_m, self.site.range_polygon_m, self.source)
 
     @property
     def base_dir(self) -> Path:
@@ -439,7 +452,7 @@ def load_rocket(path: str | Path) -> RocketConfig:
 def rocket_from_dict(data: dict, src: str = "<memory>") -> RocketConfig:
     """Build a validated :class:`RocketConfig` from the parsed TOML dictionary."""
     base = Path(src).resolve().parent if src != "<memory>" else Path.cwd()
-    top = {"name", "description", "dispersion", *_SECTIONS}
+    top = {"name", "description", "dispersion", "recovery", "section", "recovery_limits", *_SECTIONS}
     for k in data:
         if k not in top:
             raise ModelError(src, k, f"unknown key (known: {', '.join(sorted(top))})")
@@ -451,6 +464,15 @@ def rocket_from_dict(data: dict, src: str = "<memory>") -> RocketConfig:
     kwargs = {k: _build(src, k, cls, data[k], base) for k, cls in _SECTIONS.items() if k in data}
     if "dispersion" in data:  # Monte Carlo spreads, validated strictly by their own module
         kwargs["dispersion"] = parse_dispersion(data["dispersion"], src)
+    poly = kwargs["site"].range_polygon_m
+    if isinstance(poly, list):   # frozen: vertices as tuples (parse_range checks them)
+        kwargs["site"] = replace(kwargs["site"], range_polygon_m=tuple(tuple(v) if isinstance(v, list) else v for v in poly))
+    if "recovery" in data:   # parachutes and streamers, the sections after separation, the checks' limits
+        kwargs["recovery"] = parse_recovery(data["recovery"], src)
+    if "section" in data:
+        kwargs["sections"] = parse_sections(data["section"], src)
+    if "recovery_limits" in data:
+        kwargs["recovery_limits"] = tuple(parse_recovery_limits(data["recovery_limits"], src).items())
     cfg = RocketConfig(name=data["name"], description=str(data.get("description", "")), source=src, **kwargs)
     validate(cfg)
     for text in config_warnings(cfg):
@@ -672,6 +694,9 @@ def validate(cfg: RocketConfig) -> None:
         if len(mc) < 2 or any(b2 <= a2 for a2, b2 in zip(mc, mc[1:])) or min(fc) <= 0:
             raise ModelError(dc.source, f"effects.{key}",
                              f"expected 2 or more rows [{col}, factor], {col} strictly increasing, factor > 0")
+    cfg.range   # the range's edge: one-line errors for a bad radius or polygon
+    if cfg.sections and not cfg.recovery:
+        raise ModelError(s, "section", "sections given without a [[recovery]] device: the descent is not flown")
     if cfg.wind.profile is not None:
         alt = cfg.wind.profile.column("altitude_m")
         if any(b2 <= a2 for a2, b2 in zip(alt, alt[1:])):
