@@ -11,8 +11,9 @@ from apogee_ctl.errors import ModelError
 from apogee_ctl.output import write_json
 from apogee_ctl.model.plausibility import flight_warnings
 from apogee_ctl.model.simulate import SCHEDULE_HELP, BrakeSchedule, BrakeStep, simulate
+from apogee_ctl.model.descent import fly_descent
 
-__all__ = ["DRAG_NOTES", "add_parser", "add_brake_options", "brake_from_args", "run"]
+__all__ = ["DRAG_NOTES", "add_parser", "add_brake_options", "brake_from_args", "print_descent", "run"]
 
 
 DRAG_NOTES = """\
@@ -59,7 +60,8 @@ def workers_max() -> int:
 
 def add_parser(sub):
     """Register the sub-command."""
-    p = sub.add_parser("simulate", help="simulate one flight to apogee", epilog=DRAG_NOTES,
+    p = sub.add_parser("simulate", help="simulate one flight to apogee, and to the ground when the rocket has "
+                       "[[recovery]] devices", epilog=DRAG_NOTES,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("model", help="rocket TOML file")
     add_brake_options(p)
@@ -123,6 +125,26 @@ def brake_from_args(args, model):
     return None
 
 
+def print_descent(d) -> None:
+    """The descent's figures: each deployment, the descent rate under each device, the landing."""
+    print("recovery:")
+    for e in d.deployments:
+        if e.t_s == e.t_s:
+            print(f"  {e.name} ({e.kind}, {e.event}) deployed at {e.t_s:.2f} s, {e.altitude_m:.1f} m AGL, "
+                  f"air speed {e.speed_mps:.1f} m/s" + (f" ({e.note})" if e.note else ""))
+        else:
+            print(f"  {e.name} ({e.kind}, {e.event}): {e.note}")
+    for ph in d.phases:
+        under = "free fall from apogee" if ph.device == "none" else f"under {ph.device}"
+        print(f"  descent rate {under}: {ph.rate_mps:.2f} m/s ({ph.t_start_s:.1f}-{ph.t_end_s:.1f} s; "
+              f"{ph.rate_end_mps:.2f} m/s at its end)")
+    print(f"  landing at {d.t_landing_s:.2f} s ({d.t_landing_s - d.t_apogee_s:.1f} s after apogee), "
+          f"{d.landing_east_m:.1f} m east, {d.landing_north_m:.1f} m north: drift {d.drift_m:.1f} m, "
+          f"{d.landing_rate_mps:.2f} m/s")
+    for name, e in d.landing_energy_J().items():
+        print(f"  kinetic energy at landing, {name}: {e:.1f} J")
+
+
 def run(args) -> int:
     """Run the sub-command."""
     check_dt(args.dt)
@@ -130,12 +152,20 @@ def run(args) -> int:
     res = simulate(model, brake=brake_from_args(args, model), dt=args.dt)
     warnings = warnings + flight_warnings(res)
     summ = {**res.summary(), "warnings": warnings}
+    descent = fly_descent(res) if model.cfg.recovery else None
     print_summary(summ, warnings)
+    if descent is not None:
+        print_descent(descent)
+        summ["descent"] = descent.summary()
     if args.json:
         write_json(args.json, summ)
     if args.csv:
         res.to_csv(args.csv)
     if args.plot:
-        for path in res.plot(args.plot):
+        paths = res.plot(args.plot)
+        if descent is not None:
+            from apogee_ctl.plotting.descent import plot_descent
+            paths += plot_descent(descent, args.plot, f"{model.cfg.name}: descent", ascent=res)
+        for path in paths:
             print(f"wrote {path}")
     return 0

@@ -37,19 +37,20 @@ from apogee_ctl.numerics.integrators import find_crossing, rk4_step
 from .dynamics import CEILING_AGL_M, EPS_SPEED, FlightModel, day_air
 from .signals import PARAMS
 
-__all__ = ["DESCENT_STEP", "DESCENT_DT_MAX", "DESCENT_DZ_MAX", "NOT_YET", "SECTION_MASS_TOLERANCE", "descent_rhs", "DescentModel", "descent_model",
-           "Deployment", "Phase", "DescentResult", "fly_descent", "section_masses"]
+__all__ = ["DESCENT_STEP", "DESCENT_DT_MAX", "DESCENT_DZ_MAX", "NOT_YET", "BODY_DRAG_SPEED_MPS", "SECTION_MASS_TOLERANCE", "descent_rhs", "DescentModel", "descent_model",
+           "Deployment", "Phase", "DescentResult", "fly_descent", "descend", "section_masses"]
 
 DESCENT_STEP = 1.0   #: RK4 step as a share of the drag's time constant, h |lambda| [-] (tests/test_descent.py)
 DESCENT_DT_MAX = 1.0  #: longest descent step [s]
 DESCENT_DZ_MAX = 10.0  #: most height fallen in one step [m] (the wind profile and the gusts resolved)
 NOT_YET = 1e9      #: deployment time of a device not yet deployed [s]
 SECTION_MASS_TOLERANCE = 0.05  #: the sections' masses must sum to the burnt-out rocket's within this share [-]
+BODY_DRAG_SPEED_MPS = 20.0  #: air speed the body's drag coefficient is read at [m/s]
 _CHUNK_MAX = 64   #: most RK4 steps per compiled call
 _SETTLE_S = 3.0    #: a phase's descent rate is read from this long after its device is fully open [s]
 
 
-def open_fraction(t, t_deploy, opening_s: float):
+def open_fraction(t, t_deploy, opening_s: float, t_step=None):
     """Share of a device's drag area out at ``t``: 0 before ``t_deploy``, growing linearly over
     ``opening_s``, then 1.
 
@@ -57,6 +58,9 @@ def open_fraction(t, t_deploy, opening_s: float):
     ----------
     t : float or casadi.SX
         Time since ignition [s].
+    t_step : float or casadi.SX, optional
+        A time inside the current step [s]: a device opening at once is judged there, so that
+        every stage of a step sees the same devices (deployments are step boundaries).
     t_deploy : float or casadi.SX
         Deployment instant [s since ignition].
     opening_s : float
@@ -68,11 +72,11 @@ def open_fraction(t, t_deploy, opening_s: float):
         The share [-].
     """
     if opening_s <= 0:
-        return ca.if_else(t >= t_deploy, 1.0, 0.0)
+        return ca.if_else((t if t_step is None else t_step) >= t_deploy, 1.0, 0.0)
     return ca.fmin(ca.fmax((t - t_deploy) / opening_s, 0.0), 1.0)
 
 
-def descent_rhs(model: FlightModel, t, s, p, q):
+def descent_rhs(model: FlightModel, t, s, p, q, t_step=None):
     """d/dt of the descent state ``s = (east, north, up, v_east, v_north, v_up)``.
 
     Parameters
@@ -87,6 +91,8 @@ def descent_rhs(model: FlightModel, t, s, p, q):
         Model parameters [SI units of ``model.param_names``] (wind, shear, gusts, air temperature).
     q : casadi.SX
         ``(mass [kg], body C_A A_ref [m^2], t_deploy of each device [s])``.
+    t_step : float or casadi.SX, optional
+        A time inside the current RK4 step [s] (:func:`open_fraction`).
 
     Returns
     -------
@@ -100,7 +106,7 @@ def descent_rhs(model: FlightModel, t, s, p, q):
     speed = ca.sqrt(ca.dot(rel, rel) + EPS_SPEED**2)
     cda = q[1]
     for i, dev in enumerate(model.cfg.recovery):
-        cda = cda + dev.cd_area_m2 * open_fraction(t, q[2 + i], dev.opening_s)
+        cda = cda + dev.cd_area_m2 * open_fraction(t, q[2 + i], dev.opening_s, t_step)
     acc = -0.5 * air.density * speed * cda * rel / q[0] - ca.vertcat(0, 0, air.gravity)
     return ca.vertcat(vel, acc)
 
@@ -176,7 +182,7 @@ def descent_model(model: FlightModel, compile: bool = True) -> DescentModel:
     def build():
         s, t, h = ca.SX.sym("s", 6), ca.SX.sym("t"), ca.SX.sym("h")
         p, q = ca.SX.sym("p", model.np_), ca.SX.sym("q", 2 + len(model.cfg.recovery))
-        sn = rk4_step(lambda tt, ss, _u: descent_rhs(model, tt, ss, p, q), s, h, t=t)
+        sn = rk4_step(lambda tt, ss, _u: descent_rhs(model, tt, ss, p, q, t + h / 2), s, h, t=t)
         step = ca.Function("descent_step", [s, t, h, p, q], [ca.cse(sn)])
         part = ca.Function("descent_partial", [s, t, h, p, q], [sn, ca.jacobian(sn, h)])
         P = {sig.name: p[i] for i, sig in enumerate(PARAMS)}
@@ -374,6 +380,17 @@ def section_masses(cfg, mass_kg: float) -> tuple:
     return tuple((s.name, s.mass_kg) for s in cfg.sections)
 
 
+def _body(model, t, s0, p) -> tuple:
+    """The falling mass [kg] and the body's drag area C_A A_ref [m^2] from the model's outputs, at
+    ``s0``'s height falling nose first at the air speed :data:`BODY_DRAG_SPEED_MPS` (zero angle of attack)."""
+    x = np.zeros(model.nx)
+    x[0:3] = s0[0:3]
+    x[3:6] = np.asarray(model.wind(s0[2], p)).ravel() + np.array([0.0, 0.0, -BODY_DRAG_SPEED_MPS])
+    x[6:10] = (math.sqrt(0.5), 0.0, math.sqrt(0.5), 0.0)   # body axis pointing down
+    y = np.asarray(model.y(t, x, np.zeros(model.nu), p)).ravel()
+    return float(y[model.out_index("mass")]), float(y[model.out_index("cd")]) * model.geo.aref
+
+
 def _plan(cfg, t_apogee, z_apogee):
     """Deployment instants known at apogee, the altitude triggers still pending, the notes."""
     t_dep = np.full(len(cfg.recovery), NOT_YET)
@@ -406,12 +423,41 @@ def _step_size(dm, s, t, p, q, dt) -> float:
 
 
 def fly_descent(flight, dt: float | None = None, t_max_s: float = 3600.0, compile: bool = True) -> DescentResult:
-    """Fly the descent of a 6-DoF flight from its apogee to the ground.
+    """Fly the descent of a 6-DoF flight from its apogee to the ground (:func:`descend` from its
+    apogee state).
 
     Parameters
     ----------
     flight : FlightResult
         The ascent (:func:`~apogee_ctl.model.simulate.simulate`), of a rocket with ``[[recovery]]``.
+    dt : float, optional
+        A fixed RK4 step [s] (default: following the drag's time constant).
+    t_max_s : float
+        Give up when not on the ground this long after apogee [s].
+    compile : bool
+        Use the compiled step.
+
+    Returns
+    -------
+    DescentResult
+    """
+    return descend(flight.model, flight.p, float(flight.t_apogee_s), flight.x[-1, 0:6], dt, t_max_s, compile)
+
+
+def descend(model: FlightModel, p, t_apogee: float, s_apogee, dt: float | None = None, t_max_s: float = 3600.0,
+            compile: bool = True) -> DescentResult:
+    """Fly the descent from an apogee state to the ground.
+
+    Parameters
+    ----------
+    model : FlightModel
+        A rocket with ``[[recovery]]`` devices.
+    p : array_like
+        Model parameters [SI units of ``model.param_names``].
+    t_apogee : float
+        The apogee instant [s since ignition].
+    s_apogee : array_like
+        Position above the pad and velocity there (6,) [m, m/s].
     dt : float, optional
         A fixed RK4 step [s]; by default the step follows the drag's time constant
         (:data:`DESCENT_STEP`, :data:`DESCENT_DT_MAX`, :data:`DESCENT_DZ_MAX`).
@@ -432,20 +478,18 @@ def fly_descent(flight, dt: float | None = None, t_max_s: float = 3600.0, compil
         Not on the ground within ``t_max_s`` or a non-finite state.
     """
     from apogee_ctl.errors import SolverError
-    model, p = flight.model, np.asarray(flight.p, float)
+    p = np.asarray(p, float)
     dm = descent_model(model, compile)
     cfg = model.cfg
-    y_ap = np.asarray(model.y(flight.t[-1], flight.x[-1], flight.u[-1], p)).ravel()   # the outputs at apogee only
-    mass = float(y_ap[model.out_index("mass")])
-    body_cda = float(y_ap[model.out_index("cd")]) * model.geo.aref
+    t = float(t_apogee)
+    s = np.asarray(s_apogee, float).ravel()[0:6].copy()
+    mass, body_cda = _body(model, t, s, p)
     sections = section_masses(cfg, mass)
-    t = float(flight.t_apogee_s)
-    s = np.asarray(flight.x[-1, 0:6], float).copy()
     t_dep, pending, notes = _plan(cfg, t, float(s[2]))
     q = np.r_[mass, body_cda, t_dep]
     T, S = [t], [s[None, :]]
     while True:
-        if t - flight.t_apogee_s > t_max_s:
+        if t - t_apogee > t_max_s:
             raise SolverError(f"the rocket {cfg.name} is not on the ground {t_max_s:.0f} s after apogee "
                               f"(at {s[2]:.0f} m, falling at {-s[5]:.2f} m/s)")
         marks = [m for d, tt in zip(cfg.recovery, q[2:]) for m in (tt, tt + d.opening_s) if m > t + 1e-9 and tt < NOT_YET]
@@ -486,8 +530,7 @@ def fly_descent(flight, dt: float | None = None, t_max_s: float = 3600.0, compil
         q[2 + i] = t + cfg.recovery[i].delay_s
     t_all, s_all = np.concatenate([np.atleast_1d(a) for a in T]), np.vstack(S)
     deps = _deployments(cfg, t_all, s_all, q[2:], notes, model, p)
-    return DescentResult(t_all, s_all, deps, _phases(cfg, t_all, s_all, q[2:]), mass, sections,
-                         float(flight.t_apogee_s))
+    return DescentResult(t_all, s_all, deps, _phases(cfg, t_all, s_all, q[2:]), mass, sections, float(t_apogee))
 
 
 def _deployments(cfg, t, s, t_dep, notes, model, p) -> tuple:
