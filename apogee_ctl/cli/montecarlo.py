@@ -13,7 +13,7 @@ from apogee_ctl.model.simulate import simulate
 
 RUNS_MAX = 1_000_000   #: flights of one study on the command line
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_parser", "print_landing", "run"]
 
 
 def add_parser(sub):
@@ -29,10 +29,27 @@ def add_parser(sub):
     p.add_argument("--json", metavar="OUT", help="write the statistics as JSON")
     p.add_argument("--csv", metavar="OUT", help="write one row per flight as CSV")
     p.add_argument("--parquet", metavar="OUT", help="write one row per flight as Parquet (needs pyarrow)")
-    p.add_argument("--plot", metavar="DIR", help="write the apogee scatter and histogram into DIR")
+    p.add_argument("--plot", metavar="DIR", help="write the apogee scatter and histogram (and the landing points with their ellipses) into DIR")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_unstable_option(p)
     return p
+
+
+def print_landing(L: dict) -> None:
+    """The landing points' figures: drift, each ellipse and its distance to the range's edge."""
+    print(f"landing: {L['landed']} flights flown to the ground")
+    if not L["landed"]:
+        return
+    print(f"  drift from the pad: mean {L['drift_mean_m']:.1f} m, 95 % {L['drift_p95_m']:.1f} m, max {L['drift_max_m']:.1f} m")
+    for e in L.get("ellipses", []):
+        edge = f", {e['edge_distance_m']:.1f} m inside the range's edge" if "edge_distance_m" in e else ""
+        if "edge_distance_m" in e and e["edge_distance_m"] < 0:
+            edge = f", {-e['edge_distance_m']:.1f} m beyond the range's edge"
+        print(f"  {100 * e['probability']:g} % ellipse: centre ({e['centre_east_m']:.1f} E, {e['centre_north_m']:.1f} N) m, "
+              f"semi-axes {e['semi_major_m']:.1f} x {e['semi_minor_m']:.1f} m, major axis {e['major_azimuth_deg']:.0f} deg"
+              + edge)
+    if "outside_range_n" in L:
+        print(f"  landings outside the range: {L['outside_range_n']}")
 
 
 def run(args) -> int:
@@ -62,7 +79,9 @@ def run(args) -> int:
     res = run_montecarlo(model, disp, runs=args.runs, seed=args.seed, workers=args.workers,
                          scheduler=args.scheduler, brake=brake, dt=args.dt, progress=not args.no_progress)
     summ = {**res.summary(), "warnings": warnings}
-    print_summary(summ, warnings, digits=3)
+    print_summary({k: v for k, v in summ.items() if k != "landing"}, warnings, digits=3)
+    if "landing" in summ:
+        print_landing(summ["landing"])
     if args.json:
         write_json(args.json, summ)
     if args.csv:

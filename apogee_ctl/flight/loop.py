@@ -65,6 +65,9 @@ class ClosedLoopFlight:
         ``faults_seen``, ``modes_s``, ``counts``, ``sensors``, ``brake_stuck_deg``), with the
         faults injected (``faults_injected``, in words) and the controller's re-plans that fell
         back (``counts["controller_fallbacks"]``).
+    apogee_state : tuple
+        ``(t_apogee [s], east, north, up [m], v_east, v_north, v_up [m/s])`` of the truth at apogee,
+        where the descent starts (:func:`~apogee_ctl.model.descent.descend`).
     """
 
     controller: str
@@ -76,6 +79,7 @@ class ClosedLoopFlight:
     wall_s: float
     log: dict
     account: dict = None
+    apogee_state: tuple = ()
 
     def plot(self, folder):
         """Write this flight's plots (see :mod:`apogee_ctl.plotting.mpc`)."""
@@ -138,7 +142,7 @@ def fly(model: FlightModel, p_true, controller: Controller | None, target: float
     if controller is None:
         res = simulate(truth, p=p_true)
         return ClosedLoopFlight("no_brakes", res.apogee_agl_m, res.apogee_agl_m - target, np.zeros(0), np.zeros(0),
-                                0, time.perf_counter() - t0, {})
+                                0, time.perf_counter() - t0, {}, apogee_state=_apogee_state(res))
     probe = Sensors(truth, p_true, rate_hz, sensors, faults, seed, accelerometer)
     fc = FlightComputer(model, sensors if computer_sensors is None else computer_sensors, actuator)
     brakes = Servo(truth, actuator, stuck_at_s=faults.stuck_at_s, options=servo)
@@ -159,7 +163,11 @@ def fly(model: FlightModel, p_true, controller: Controller | None, target: float
     account["counts"]["controller_fallbacks"] = int(controller.fallbacks)
     return ClosedLoopFlight(controller.name, res.apogee_agl_m, res.apogee_agl_m - target, np.array(controller.step_ms),
                             np.array(getattr(controller, "seed_ms", [])), int(controller.fallbacks),
-                            time.perf_counter() - t0, log.arrays(), account)
+                            time.perf_counter() - t0, log.arrays(), account, _apogee_state(res))
+
+
+def _apogee_state(res) -> tuple:
+    return (float(res.t_apogee_s), *(float(v) for v in res.x[-1, 0:6]))
 
 
 def make_controller(name: str, model: FlightModel, target: float, rate_hz: float = 20.0,

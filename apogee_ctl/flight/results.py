@@ -6,6 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from apogee_ctl.model.simulate import simulate
+from apogee_ctl.model.landing import landing_dispersion
 
 __all__ = ["StudyResult", "account_summary", "study_from_rows"]
 
@@ -36,6 +37,11 @@ class StudyResult:
     accounts : dict
         Closed-loop controller name -> each run's flight-computer account
         (:attr:`~apogee_ctl.flight.loop.ClosedLoopFlight.account`; None for a failed flight).
+    landing : dict
+        Closed-loop controller name -> ``runs x 4`` (landing time [s], east, north [m], landing
+        rate [m/s]) of its flights flown on to the ground (a rocket with recovery devices).
+    range : Range or None
+        The range's edge (:class:`~apogee_ctl.model.recovery.Range`).
     """
 
     target: float
@@ -52,6 +58,21 @@ class StudyResult:
     errors: dict
     flights: tuple = ()
     accounts: dict = None
+    landing: dict = None
+    range: object = None
+
+    def landing_figures(self, name) -> dict:
+        """The landing points of controller ``name``'s flights: ellipses, drift, distance to the
+        range's edge (:func:`~apogee_ctl.model.landing.landing_dispersion`), landing rate [m/s]."""
+        a = (self.landing or {}).get(name)
+        if a is None:
+            return {}
+        a = a[np.isfinite(a).all(axis=1)]
+        out = landing_dispersion(a[:, 1], a[:, 2], self.range)
+        if len(a):
+            out["t_landing_mean_s"] = float(a[:, 0].mean())
+            out["landing_rate_max_mps"] = float(a[:, 3].max())
+        return out
 
     @property
     def reachable(self) -> np.ndarray:
@@ -82,6 +103,8 @@ class StudyResult:
                           for k in self.apogee if k != "mpc"}
         d["failed_flights"] = {k: v for k, v in self.errors.items() if v}
         d["faults"] = {k: account_summary(v) for k, v in (self.accounts or {}).items()}
+        if self.landing:
+            d["landing"] = {k: self.landing_figures(k) for k in self.landing}
         d["wall_s"] = self.wall_s
         return d
 
@@ -142,5 +165,8 @@ def study_from_rows(rows, P, opts, seed: int, wall_s: float, errors=None, model=
             errors[n] = "; ".join(bad[:5]) + (f" (+{len(bad) - 5} more)" if len(bad) > 5 else "")
     flights = tuple(r.get("mpc", {}).get("flight") for r in rows) if opts.keep_logs else ()
     accounts = {n: [r[n].get("account") for r in rows] for n in names if any(r[n].get("account") for r in rows)}
+    landing = {n: np.array([r[n]["landing"] if r[n].get("landing") is not None else [np.nan] * 4 for r in rows], float)
+               for n in names if any(r[n].get("landing") is not None for r in rows)}
+    rng = model.cfg.range if model is not None else None
     return StudyResult(opts.target, opts.rate_hz, seed, P, apogee, full, unbraked, step, seeds, fb, wall_s, errors,
-                       flights, accounts)
+                       flights, accounts, landing or None, rng)

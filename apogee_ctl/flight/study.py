@@ -28,6 +28,7 @@ from apogee_ctl.control.mpc import MpcSettings
 from .presets import Preset, load_preset
 from apogee_ctl.studies.runner import StudyRunner, worker_model
 from apogee_ctl.model.simulate import simulate
+from apogee_ctl.model.descent import descend
 from .baselines import Baselines, full_brake_schedule, nominal_baselines
 from .loop import CONTROLLERS, fly, make_controller
 from .results import StudyResult, study_from_rows
@@ -91,8 +92,20 @@ def _account(fl) -> dict | None:
     return None if fl is None or fl.account is None else fl.account
 
 
-def _record(apogee, fl=None, error="", keep_logs=False) -> dict:
-    d = {"apogee_m": apogee, "step_ms": [] if fl is None else fl.step_ms.tolist(),
+def _landing(truth, p, fl) -> list | None:
+    """``[t_landing [s], east, north [m], landing rate [m/s]]`` of a closed-loop flight flown on to
+    the ground from its true apogee (a rocket with recovery devices), else None."""
+    if not truth.cfg.recovery or fl is None or not fl.apogee_state:
+        return None
+    try:
+        d = descend(truth, p, fl.apogee_state[0], fl.apogee_state[1:])
+    except (SolverError, ModelError):
+        return [float("nan")] * 4
+    return [d.t_landing_s, d.landing_east_m, d.landing_north_m, d.landing_rate_mps]
+
+
+def _record(apogee, fl=None, error="", keep_logs=False, landing=None) -> dict:
+    d = {"apogee_m": apogee, "landing": landing, "step_ms": [] if fl is None else fl.step_ms.tolist(),
          "seed_ms": [] if fl is None else fl.seed_ms.tolist(), "fallbacks": 0 if fl is None else fl.fallbacks,
          "wall_s": 0.0 if fl is None else fl.wall_s, "error": error, "account": _account(fl)}
     if keep_logs and fl is not None:
@@ -141,7 +154,7 @@ def fly_one(rocket, opts: StudyOptions, baselines: Baselines, seed: int, run_ind
                 fl = fly(model, p, ctrl, opts.target, opts.rate_hz, true_sensors, opts.actuator, opts.faults,
                          seed=[int(seed), int(run_index)], accelerometer=accelerometer, servo=true_servo,
                          truth=truth, computer_sensors=opts.sensors)
-                out[name] = _record(fl.apogee_agl_m, fl, keep_logs=opts.keep_logs)
+                out[name] = _record(fl.apogee_agl_m, fl, keep_logs=opts.keep_logs, landing=_landing(truth, p, fl))
         except (SolverError, ModelError) as exc:
             out[name] = _record(float("nan"), error=str(exc))
     return out

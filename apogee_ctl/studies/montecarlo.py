@@ -24,11 +24,35 @@ from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.errors import ModelError, SolverError
 from .runner import StudyRunner, remember_model, worker_model
 from apogee_ctl.model.simulate import BrakeSchedule, BrakeStep, simulate
+from apogee_ctl.model.descent import fly_descent
+from apogee_ctl.model.landing import landing_dispersion
 
-__all__ = ["OUTPUT_COLUMNS", "PERCENTILES", "MonteCarloResult", "run_montecarlo"]
+__all__ = ["OUTPUT_COLUMNS", "LANDING_COLUMNS", "PERCENTILES", "MonteCarloResult", "descent_columns", "descent_row",
+           "run_montecarlo"]
 
 #: Per-flight outputs, in table order.
 OUTPUT_COLUMNS = ("apogee_agl_m", "t_apogee_s", "apogee_east_m", "apogee_north_m", "v_rail_exit_mps", "v_max_mps")
+#: Per-flight outputs of the descent (a rocket with ``[[recovery]]``), before one rate per device.
+LANDING_COLUMNS = ("t_landing_s", "landing_east_m", "landing_north_m", "drift_m", "landing_rate_mps")
+
+
+def descent_columns(cfg) -> tuple:
+    """The descent's per-flight columns of a rocket: :data:`LANDING_COLUMNS` and the descent rate
+    under each device ``rate_<name>_mps``; none without recovery devices."""
+    if not cfg.recovery:
+        return ()
+    return LANDING_COLUMNS + tuple(f"rate_{d.name}_mps" for d in cfg.recovery)
+
+
+def descent_row(flight) -> tuple[list, str]:
+    """The descent columns of one flight (:func:`descent_columns`) and its error ("" when it landed)."""
+    cfg = flight.model.cfg
+    try:
+        d = fly_descent(flight)
+    except (SolverError, ModelError) as exc:
+        return [math.nan] * len(descent_columns(cfg)), f"descent: {exc}"
+    return [d.t_landing_s, d.landing_east_m, d.landing_north_m, d.drift_m, d.landing_rate_mps,
+            *(d.rate_under(dev.name) for dev in cfg.recovery)], ""
 PERCENTILES = (1, 5, 25, 50, 75, 95, 99)
 
 
@@ -52,12 +76,40 @@ class MonteCarloResult:
     errors: tuple
     wall_s: float
     where: str
+    columns: tuple = OUTPUT_COLUMNS  #: the names of ``out``'s columns (the descent's after the ascent's)
+    range: object = None             #: the range's edge (:class:`~apogee_ctl.model.recovery.Range`) or None
+    surface_wind: tuple = (0.0, 0.0)  #: mean wind at the pad over the flights, east, north [m/s]
 
     def column(self, name: str) -> np.ndarray:
         """An output or a drawn quantity by name."""
-        if name in OUTPUT_COLUMNS:
-            return self.out[:, OUTPUT_COLUMNS.index(name)]
+        if name in self.columns:
+            return self.out[:, self.columns.index(name)]
         return self.values[name]
+
+    @property
+    def landed(self) -> np.ndarray:
+        """Mask of the flights that were flown to the ground."""
+        if "t_landing_s" not in self.columns:
+            return np.zeros(self.runs, dtype=bool)
+        return self.ok & np.isfinite(self.column("t_landing_s"))
+
+    def landing(self) -> dict:
+        """The landing points' figures (:func:`~apogee_ctl.model.landing.landing_dispersion`: ellipses
+        of 68, 95, 99.7 %, their distance to the range's edge) and the descent's statistics; empty
+        without recovery devices."""
+        if "t_landing_s" not in self.columns:
+            return {}
+        ok = self.landed
+        out = landing_dispersion(self.column("landing_east_m")[ok], self.column("landing_north_m")[ok], self.range)
+        for name in self.columns[len(OUTPUT_COLUMNS):]:
+            if name.startswith("rate_") or name in ("landing_rate_mps", "t_landing_s"):
+                v = self.column(name)[ok]
+                v = v[np.isfinite(v)]
+                if len(v):
+                    out[f"{name}_mean"] = float(v.mean())
+                    out[f"{name}_min"] = float(v.min())
+                    out[f"{name}_max"] = float(v.max())
+        return out
 
     @property
     def ok(self) -> np.ndarray:
@@ -87,13 +139,16 @@ class MonteCarloResult:
         return s
 
     def summary(self) -> dict:
-        """Statistics plus what was run (JSON-ready)."""
-        return {"rocket": self.rocket, **self.stats(), "wall_s": self.wall_s, "where": self.where,
-                "dispersed": list(self.dispersion.names)}
+        """Statistics plus what was run (JSON-ready); ``landing`` with recovery devices."""
+        out = {"rocket": self.rocket, **self.stats(), "wall_s": self.wall_s, "where": self.where,
+               "dispersed": list(self.dispersion.names)}
+        if "t_landing_s" in self.columns:
+            out["landing"] = self.landing()
+        return out
 
     def table(self) -> tuple[list, list]:
         """``(header, columns)``: run index, drawn quantities, outputs, error."""
-        head = ["run", *self.values, *OUTPUT_COLUMNS, "error"]
+        head = ["run", *self.values, *self.columns, "error"]
         cols = [np.arange(self.runs), *self.values.values(), *self.out.T, list(self.errors)]
         return head, cols
 
@@ -117,26 +172,40 @@ class MonteCarloResult:
         pq.write_table(pa.table({h: np.asarray(c) if h != "error" else list(c) for h, c in zip(head, cols)}), str(path))
 
     def plot(self, folder) -> list[Path]:
-        """Apogee scatter (east/north) and apogee histogram (see :mod:`apogee_ctl.plotting.montecarlo`)."""
+        """Apogee scatter (east/north) and apogee histogram (see :mod:`apogee_ctl.plotting.montecarlo`),
+        and the landing points with their ellipses when the flights were flown to the ground."""
         from apogee_ctl.plotting.montecarlo import plot_montecarlo
-        return plot_montecarlo(self, folder)
+        paths = plot_montecarlo(self, folder)
+        if self.landed.any():
+            from apogee_ctl.plotting.descent import plot_landing
+            ok = self.landed
+            paths.append(plot_landing(self.column("landing_east_m")[ok], self.column("landing_north_m")[ok],
+                                      self.landing().get("ellipses", []), folder, self.range, self.surface_wind,
+                                      f"{self.rocket}: landing points, {int(ok.sum())} of {self.runs} flights",
+                                      "montecarlo_landing.png"))
+        return paths
 
 
 # ------------------------------------------------------------------------------ flights
-def _fly(model, p, brake, controller_factory, dt):
+def _fly(model, p, brake, controller_factory, dt, descent=True):
     cmd = controller_factory(model, p) if controller_factory is not None else brake
+    n_desc = len(descent_columns(model.cfg)) if descent else 0
     try:
         r = simulate(model, p, brake=cmd, dt=dt)
     except SolverError as exc:
-        return [math.nan] * len(OUTPUT_COLUMNS), str(exc) or "solver failed"
+        return [math.nan] * (len(OUTPUT_COLUMNS) + n_desc), str(exc) or "solver failed"
     v = np.linalg.norm(r.x[:, 3:6], axis=1).max()
-    return [r.apogee_agl_m, r.t_apogee_s, r.x[-1, 0], r.x[-1, 1], r.v_rail_exit_mps, float(v)], ""
+    row = [r.apogee_agl_m, r.t_apogee_s, r.x[-1, 0], r.x[-1, 1], r.v_rail_exit_mps, float(v)]
+    if not n_desc:
+        return row, ""
+    land, err = descent_row(r)
+    return row + land, err
 
 
-def _run_chunk(cfg, brake, controller_factory, dt, idx, P):
+def _run_chunk(cfg, brake, controller_factory, dt, descent, idx, P):
     """Fly the rows ``P`` (indices ``idx``); returns ``(idx, out rows, errors)``."""
     model = worker_model(cfg)
-    rows, errs = zip(*(_fly(model, p, brake, controller_factory, dt) for p in P))
+    rows, errs = zip(*(_fly(model, p, brake, controller_factory, dt, descent) for p in P))
     return idx, np.array(rows, dtype=float), list(errs)
 
 
@@ -161,8 +230,9 @@ def _check_options(runs, seed, brake, controller_factory):
 def run_montecarlo(rocket, dispersion: Dispersion | None = None, runs: int = 100, seed: int = 0,
                    workers: int | None = None, scheduler=None, brake: BrakeStep | BrakeSchedule | None = None,
                    controller_factory: Callable | None = None, dt: float = 0.01, progress: bool = True,
-                   chunk_size: int | None = None) -> MonteCarloResult:
-    """Fly ``runs`` dispersed flights of ``rocket`` to apogee.
+                   chunk_size: int | None = None, descent: bool = True) -> MonteCarloResult:
+    """Fly ``runs`` dispersed flights of ``rocket`` to apogee, and on to the ground when it has
+    recovery devices (``descent``).
 
     Parameters
     ----------
@@ -192,6 +262,9 @@ def run_montecarlo(rocket, dispersion: Dispersion | None = None, runs: int = 100
         Show a tqdm progress bar.
     chunk_size : int, optional
         Flights per task (default: about 8 tasks per worker).
+    descent : bool
+        Fly each flight from apogee to the ground under its ``[[recovery]]`` devices (the landing
+        columns, :data:`LANDING_COLUMNS`); no effect without them.
 
     Returns
     -------
@@ -203,7 +276,8 @@ def run_montecarlo(rocket, dispersion: Dispersion | None = None, runs: int = 100
     values, P = draw_samples(cfg, dispersion, runs, seed)
     if brake is not None:
         brake.check(local_model or worker_model(cfg))
-    out = np.full((runs, len(OUTPUT_COLUMNS)), np.nan)
+    columns = OUTPUT_COLUMNS + (descent_columns(cfg) if descent else ())
+    out = np.full((runs, len(columns)), np.nan)
     errors = [""] * runs
     if scheduler is None:
         workers = (os.cpu_count() or 1) if workers is None else workers
@@ -216,7 +290,7 @@ def run_montecarlo(rocket, dispersion: Dispersion | None = None, runs: int = 100
         size = chunk_size or max(1, math.ceil(runs / (8 * runner.slots)))
         bar = _bar(runs, progress)
         items = [(idx, P[idx]) for idx in _chunks(runs, size)]
-        for idx, rows, errs in runner.map(_run_chunk, (cfg, brake, controller_factory, dt), items, cfg,
+        for idx, rows, errs in runner.map(_run_chunk, (cfg, brake, controller_factory, dt, descent), items, cfg,
                                           flights=[len(i) for i, _ in items]):
             out[idx] = rows
             for i, e in zip(idx, errs):
@@ -225,7 +299,14 @@ def run_montecarlo(rocket, dispersion: Dispersion | None = None, runs: int = 100
         bar.close()
         where = runner.where
     return MonteCarloResult(cfg.name, int(seed), int(runs), dispersion, values, P, out, tuple(errors),
-                            time.perf_counter() - t0, where)
+                            time.perf_counter() - t0, where, columns, cfg.range, _surface_wind(local_model or worker_model(cfg), P)
+                            if len(columns) > len(OUTPUT_COLUMNS) else (0.0, 0.0))
+
+
+def _surface_wind(model, P) -> tuple:
+    """The mean wind at the pad over the drawn parameters, east and north [m/s]."""
+    w = np.mean([np.asarray(model.wind(2.0, p)).ravel()[:2] for p in P[: min(len(P), 200)]], axis=0)
+    return float(w[0]), float(w[1])
 
 
 def _bar(total, on):
