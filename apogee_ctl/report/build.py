@@ -14,6 +14,7 @@ from apogee_ctl.constants import REPORT_RUNS, TARGET_APOGEE_AGL_M
 from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.errors import ModelError
 from .montecarlo import montecarlo_section
+from .recovery import recovery_section
 from .page import write_html
 from .result import Report, Section
 from .rules import LIMITS, evaluate, headline
@@ -104,6 +105,9 @@ def build_report(model_path, target_m: float = TARGET_APOGEE_AGL_M, runs: int = 
             bar.set_postfix_str("Monte Carlo")
             add(*montecarlo_section(model, model_path, float(target_m), int(runs), int(seed), opt, res, plots_dir,
                                     bar.update, monte_carlo, workers, preset), steps=0)
+        if cfg.recovery:   # parachutes and streamers: the descent and where the rocket lands
+            bar.set_postfix_str("recovery")
+            add(*recovery_section(model, res, int(runs), int(seed), plots_dir, workers), steps=0)
         bar.set_postfix_str("warnings")
         W, stable, G = evaluate(F, sections)
         F.update(G)

@@ -8,10 +8,12 @@ from apogee_ctl.jsonsafe import json_safe
 from apogee_ctl.output import write_json
 from .figures import fmt, render, template_keys
 
-__all__ = ["SCHEMA", "SECTIONS", "Plot", "Section", "ReportWarning", "Report"]
+__all__ = ["SCHEMA", "SECTIONS", "OPTIONAL_SECTIONS", "Plot", "Section", "ReportWarning", "Report"]
 
 SCHEMA = "apogee_ctl.report/1"
 SECTIONS = ("nominal", "stability", "optimal", "montecarlo")
+#: Sections a report holds when the rocket has what they study (``recovery``: ``[[recovery]]`` devices).
+OPTIONAL_SECTIONS = ("recovery",)
 
 
 @dataclass(frozen=True)
@@ -30,7 +32,7 @@ class Section:
     Attributes
     ----------
     name : str
-        One of :data:`SECTIONS`.
+        One of :data:`SECTIONS` or :data:`OPTIONAL_SECTIONS`.
     title : str
     available : bool
         False when the analysis failed; ``figures['<name>_reason']`` then says why.

@@ -10,14 +10,19 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
+from apogee_ctl.model.recovery import RECOVERY_LIMITS
 from .result import ReportWarning
 
 __all__ = ["LIMITS", "Rule", "RULES", "evaluate", "headline"]
 
 #: Recommended ranges: static margin [cal] (rule of thumb), pitch damping ratio (Mandell), rail
 #: exit speed: at least ``limit_rail_speed_mps`` and ``limit_rail_wind_ratio`` times the wind speed.
+#: The recovery checks' limits (:data:`~apogee_ctl.model.recovery.RECOVERY_LIMITS`: the drogue's descent rate band, the
+#: main's highest rate and deployment altitude, the landing energy per section, the drift) are
+#: ``limit_<name>``; a rocket file's ``[recovery_limits]`` overrides each for its report.
 LIMITS = {"limit_margin_low_cal": 1.0, "limit_margin_high_cal": 2.0, "limit_zeta_low": 0.05,
-          "limit_zeta_high": 0.3, "limit_rail_speed_mps": 15.0, "limit_rail_wind_ratio": 5.0}
+          "limit_zeta_high": 0.3, "limit_rail_speed_mps": 15.0, "limit_rail_wind_ratio": 5.0,
+          **{f"limit_{k}": v for k, v in RECOVERY_LIMITS.items()}}
 
 
 @dataclass(frozen=True)
@@ -93,6 +98,28 @@ RULES = (
          "In {mc_unreachable_n} of {mc_runs} dispersed flights the target is outside the brakes' authority (the "
          "flight without brakes is too low, or full brakes too high).",
          ("mc_unreachable_n", lambda F: F["mc_runs"] - F["mc_reachable_n"])),
+    Rule("drogue_rate_low", "recovery", "rec_drogue_rate_mps", "<", "limit_drogue_rate_min_mps",
+         "Under the drogue the rocket comes down at {rec_drogue_rate_mps} m/s, slower than the {limit_drogue_rate_min_mps} "
+         "m/s the rules ask for: it drifts farther in the wind than it needs to; a smaller drogue."),
+    Rule("drogue_rate_high", "recovery", "rec_drogue_rate_mps", ">", "limit_drogue_rate_max_mps",
+         "Under the drogue the rocket comes down at {rec_drogue_rate_mps} m/s, faster than the {limit_drogue_rate_max_mps} "
+         "m/s the rules allow: the main opens at too high a speed; a larger drogue."),
+    Rule("main_rate_high", "recovery", "rec_main_rate_mps", ">", "limit_main_rate_max_mps",
+         "Under the main the rocket lands at {rec_main_rate_mps} m/s, faster than the {limit_main_rate_max_mps} m/s "
+         "the rules allow; a larger main."),
+    Rule("main_altitude_high", "recovery", "rec_main_altitude_m", ">", "limit_main_altitude_max_m",
+         "The main opens at {rec_main_altitude_m} m AGL, above the {limit_main_altitude_max_m} m the rules allow: "
+         "the rocket drifts under it; deploy it lower."),
+    Rule("landing_energy_high", "recovery", "rec_energy_max_J", ">", "limit_landing_energy_max_J",
+         "The {rec_energy_section} section lands with {rec_energy_max_J} J, more than the {limit_landing_energy_max_J} J "
+         "the rules allow; a larger main or a lighter section."),
+    Rule("drift_high", "recovery", "rec_drift_worst_m", ">", "limit_drift_max_m",
+         "The rocket drifts up to {rec_drift_worst_m} m from the pad, more than the {limit_drift_max_m} m the rules "
+         "allow; deploy the main lower or fly in less wind."),
+    Rule("landing_outside_range", "recovery", "rec_ellipse_997_edge_m", "<", 0,
+         "The 99.7 % landing ellipse reaches {rec_ellipse_997_beyond_m} m beyond the range's edge "
+         "({rec_mc_outside_range_n} of {rec_mc_landed_n} dispersed flights land outside it).",
+         ("rec_ellipse_997_beyond_m", lambda F: -F["rec_ellipse_997_edge_m"])),
 )
 
 UNSTABLE = ("UNSTABLE: the centre of mass is behind the centre of pressure (static margin "
