@@ -28,6 +28,7 @@ from scipy.integrate import solve_ivp
 
 from apogee_ctl.numerics import compiled
 from .bench_fc import fc_figures, format_fc
+from .bench_descent import descent_figures
 from apogee_ctl.model.config import AirBrakes, load_rocket
 from apogee_ctl.model.dispersion import TYPICAL_DISPERSION, parse_dispersion
 from apogee_ctl.model.dynamics import FlightModel
@@ -338,7 +339,7 @@ def run_bench(quick: bool = False, rocket=None, log=print) -> dict:
     mc_runs = 8 if quick else 1000
     log(f"Monte Carlo, {mc_runs} flights on {os.cpu_count()} local processes ...")
     mc = run_montecarlo(cfg, parse_dispersion(TYPICAL_DISPERSION, "bench"), runs=mc_runs, seed=2026,
-                        progress=False)
+                        progress=False, descent=False)
     out["montecarlo_runs"] = mc_runs
     out["montecarlo_s"] = mc.wall_s
     out["montecarlo_1000_s"] = mc.wall_s if mc_runs == 1000 else None
@@ -346,6 +347,8 @@ def run_bench(quick: bool = False, rocket=None, log=print) -> dict:
     out["montecarlo_apogee_mean_m"] = mc.stats().get("apogee_mean_m")
     out["montecarlo_apogee_std_m"] = mc.stats().get("apogee_std_m")
     out["montecarlo_where"] = mc.where
+    if cfg.recovery:   # the same flights on to the ground under the parachutes, against to apogee
+        out["montecarlo_descent"] = descent_figures(cfg, 16 if quick else 1000, 1, log)
 
     rp_open = None
     if have_rp and not quick:
@@ -409,6 +412,10 @@ def format_report(r: dict) -> str:
                  f"{f(r.get('rocketpy_controlled_100hz_cpu_ms_median'), nd=0)}")
     lines.append(f"Monte Carlo {r['montecarlo_runs']} flights: {r['montecarlo_s']:.2f} s on {r['montecarlo_where']}"
                  f" ({r['montecarlo_failed']} failed)")
+    if r.get("montecarlo_descent"):
+        d = r["montecarlo_descent"]
+        lines.append(f"Monte Carlo {d['runs']} flights in this process: to apogee {d['to_apogee_s']:.2f} s, to the "
+                     f"ground {d['to_ground_s']:.2f} s (x{d['ratio']:.2f})")
     i = r.get("identify")
     if i:
         lines.append(f"identify sweep: {i['candidates']} candidate fits on a {i['log_duration_s']:.1f} s 100 Hz log "
