@@ -344,3 +344,74 @@ def test_cli_simulate_reports_the_descent(tmp_path, capsys):
     js = json.loads(out.read_text())["descent"]
     assert js["landing_rate_mps"] == pytest.approx(5.2, abs=0.2) and len(js["deployments"]) == 2
     assert (tmp_path / "descent.png").is_file()
+
+
+# ------------------------------------------------------------------------------ studies and the report
+def _calisto_with(**top):
+    data = _calisto_dict()
+    data["site"] = {**data["site"], "range_radius_m": 2000.0}
+    data["dispersion"] = {"C_A": "1 +- 0.05", "mass": "1 +- 0.01",
+                          "wind_speed_mps": {"distribution": "uniform", "low": 0.0, "high": 5.0},
+                          "wind_direction_deg": {"distribution": "uniform", "low": 0.0, "high": 360.0}}
+    data.update(top)
+    return rocket_from_dict(data, str(MODELS / "calisto.toml"))
+
+
+def test_montecarlo_flies_to_the_ground():
+    """Each dispersed flight lands: its landing point is the single descent's (the same parameters
+    flown alone, to 1e-9 m), the ellipses and the range's distance are in the summary, and the
+    rate under each device is a column; ``descent=False`` keeps the apogee study as it was."""
+    from apogee_ctl.studies.montecarlo import OUTPUT_COLUMNS, run_montecarlo
+    cfg = _calisto_with()
+    mc = run_montecarlo(cfg, runs=6, seed=3, workers=1, progress=False)
+    assert mc.landed.all()
+    m = FlightModel.from_config(cfg)
+    d = fly_descent(simulate(m, mc.P[2]))
+    assert mc.column("landing_east_m")[2] == pytest.approx(d.landing_east_m, abs=1e-9)
+    assert mc.column("rate_main_mps")[2] == pytest.approx(d.rate_under("main"), abs=1e-9)
+    L = mc.summary()["landing"]
+    assert [e["probability"] for e in L["ellipses"]] == [0.68, 0.95, 0.997] and "edge_distance_m" in L["ellipses"][0]
+    assert L["range"] == {"radius_m": 2000.0}
+    plain = run_montecarlo(cfg, runs=2, seed=3, workers=1, progress=False, descent=False)
+    assert plain.columns == OUTPUT_COLUMNS and "landing" not in plain.summary()
+
+
+def test_recovery_section_and_its_checks(tmp_path):
+    """The report's recovery section on Calisto (RocketPy's parachutes): its figures are the nominal
+    descent's; the checks fire where the figures break the default limits (the main at 773 m, above
+    457.2 m = 1500 ft; 220 J above 101.7 J = 75 ft lbf) and not where a rocket file's
+    [recovery_limits] allows them."""
+    from apogee_ctl.report.recovery import recovery_section
+    from apogee_ctl.report.rules import LIMITS, RULES
+    cfg = _calisto_with()
+    m = FlightModel.from_config(cfg)
+    f = simulate(m)
+    sec, F = recovery_section(m, f, 5, 0, tmp_path)
+    assert sec.available and {p.name for p in sec.plots} == {"descent", "recovery_landing"}
+    d = fly_descent(f)
+    assert F["rec_main_altitude_m"] == pytest.approx(d.deployments[1].altitude_m)
+    G = {**LIMITS, **F}
+    fired = {r.code for r in RULES if r.when == "recovery" and r.fires(G)}
+    assert {"main_altitude_high", "landing_energy_high"} <= fired and "main_rate_high" not in fired
+    loose = _calisto_with(recovery_limits={"main_altitude_max_m": 900.0, "landing_energy_max_J": 300.0})
+    m2 = FlightModel.from_config(loose)
+    _, F2 = recovery_section(m2, simulate(m2), 0, 0, tmp_path)
+    G2 = {**LIMITS, **F2}
+    assert not {r.code for r in RULES if r.when == "recovery" and r.fires(G2)} & {"main_altitude_high",
+                                                                                  "landing_energy_high"}
+
+
+def test_closed_loop_study_lands_its_flights():
+    """The closed-loop study descends each closed-loop flight from its true apogee: every PID flight
+    lands (finite time, point and rate) 100-400 s after apogee, and the study's JSON holds its
+    landing figures; the unbraked edge, flown without a flight computer, has none."""
+    from apogee_ctl.flight.study import StudyOptions, run_study
+    data = read_toml(MODELS / "roro1_airbrakes.toml")
+    data["recovery"] = [{"name": "drogue", "kind": "parachute", "cd_area_m2": 0.8, "deploy": "apogee"},
+                        {"name": "main", "kind": "parachute", "cd_area_m2": 8.0, "deploy": "altitude", "altitude_m": 450.0}]
+    cfg = rocket_from_dict(data, str(MODELS / "roro1_airbrakes.toml"))
+    st = run_study(cfg, 3, 0, StudyOptions(controllers=("no_brakes", "pid")), workers=1)
+    a = st.landing["pid"]
+    assert np.isfinite(a).all() and a.shape == (3, 4)
+    assert 100 < a[0, 0] - 20 < 400 and st.to_dict()["landing"]["pid"]["landed"] == 3
+    assert "no_brakes" not in st.landing
