@@ -139,12 +139,13 @@ def _open_loop_runs(model, runs, seed, opt, progress, workers, F):
     """No brakes, the optimal schedule ``opt`` and full brakes flown open loop (see :func:`montecarlo_section`)."""
     disp = study_dispersion(model.cfg)
     w = 1 if runs <= 200 else workers
-    mc = {"no_brakes": run_montecarlo(model, disp, runs, seed, workers=w, progress=False)}
+    mc = {"no_brakes": run_montecarlo(model, disp, runs, seed, workers=w, progress=False, descent=False)}
     progress(runs // 3)
     if opt is not None:
-        mc["offline"] = run_montecarlo(model, disp, runs, seed, workers=w, brake=opt.schedule, progress=False)
+        mc["offline"] = run_montecarlo(model, disp, runs, seed, workers=w, brake=opt.schedule, progress=False,
+                                       descent=False)
         progress(runs // 3)
-        full_mc = run_montecarlo(model, disp, runs, seed, workers=w, progress=False,
+        full_mc = run_montecarlo(model, disp, runs, seed, workers=w, progress=False, descent=False,
                                  brake=BrakeStep(math.degrees(model.brake_angle_max_rad), float(opt.plan.t_unlock_s)))
         full = full_mc.column("apogee_agl_m")
     else:
