@@ -34,6 +34,7 @@ import apogee_ctl.identify
 MODULES = ["model.dynamics", "model.aero", "model.geometry", "model.atmosphere", "model.motor", "model.simulate",
            "numerics.integrators", "control.brakeproblem", "control.ocp", "control.optimize", "control.mpc", "model.reduced",
            "model.accept"]
+MODULES += ["model.descent", "model.recovery", "model.landing"]
 MODULES = [f"apogee_ctl.{m}" for m in MODULES] + ["apogee_ctl.identify"] + [
     f"apogee_ctl.identify.{m.name}" for m in pkgutil.iter_modules(apogee_ctl.identify.__path__)]
 
