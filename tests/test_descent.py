@@ -108,8 +108,8 @@ def calisto():
 
 
 def test_step_follows_the_drag_time_constant(calisto):
-    """The adaptive step (h |lambda| = 1, at most 1 s and 10 m) against a fixed 0.005 s step (56 000
-    steps): landing time within 0.05 s, point within 0.5 m (measured 0.6 ms, 1 cm; 817 steps)."""
+    """The adaptive step (h |lambda| = 1.5, at most 1 s and 15 m) against a fixed 0.005 s step (56 000
+    steps): landing time within 0.05 s, point within 0.5 m (measured 5 ms, 7 cm; 556 steps)."""
     m, f, d = calisto
     ref = fly_descent(f, dt=0.005)
     assert d.t_landing_s == pytest.approx(ref.t_landing_s, abs=0.05)

@@ -32,7 +32,7 @@ import casadi as ca
 import numpy as np
 
 from apogee_ctl.errors import ModelError
-from apogee_ctl.numerics.compiled import PerModel, compiled
+from apogee_ctl.numerics.compiled import PerModel, compiled, native
 from apogee_ctl.numerics.integrators import find_crossing, rk4_step
 from .dynamics import CEILING_AGL_M, EPS_SPEED, FlightModel, day_air
 from .signals import PARAMS
@@ -40,13 +40,13 @@ from .signals import PARAMS
 __all__ = ["DESCENT_STEP", "DESCENT_DT_MAX", "DESCENT_DZ_MAX", "NOT_YET", "BODY_DRAG_SPEED_MPS", "SECTION_MASS_TOLERANCE", "descent_rhs", "DescentModel", "descent_model",
            "Deployment", "Phase", "DescentResult", "fly_descent", "descend", "section_masses"]
 
-DESCENT_STEP = 1.0   #: RK4 step as a share of the drag's time constant, h |lambda| [-] (tests/test_descent.py)
+DESCENT_STEP = 1.5   #: RK4 step as a share of the drag's time constant, h |lambda| [-] (tests/test_descent.py)
 DESCENT_DT_MAX = 1.0  #: longest descent step [s]
-DESCENT_DZ_MAX = 10.0  #: most height fallen in one step [m] (the wind profile and the gusts resolved)
+DESCENT_DZ_MAX = 15.0  #: most height fallen in one step [m] (the wind profile and the gusts resolved)
 NOT_YET = 1e9      #: deployment time of a device not yet deployed [s]
 SECTION_MASS_TOLERANCE = 0.05  #: the sections' masses must sum to the burnt-out rocket's within this share [-]
 BODY_DRAG_SPEED_MPS = 20.0  #: air speed the body's drag coefficient is read at [m/s]
-_CHUNK_MAX = 64   #: most RK4 steps per compiled call
+_CHUNK = 64        #: most RK4 steps per call
 _SETTLE_S = 3.0    #: a phase's descent rate is read from this long after its device is fully open [s]
 
 
@@ -113,33 +113,60 @@ def descent_rhs(model: FlightModel, t, s, p, q, t_step=None):
 
 @dataclass(frozen=True)
 class DescentModel:
-    """The compiled descent of one rocket.
+    """The descent of one rocket as one CasADi function, compiled to C and called through ctypes
+    (:class:`~apogee_ctl.numerics.compiled.NativeCall`: a CasADi call from Python costs ~70 us,
+    a native one a few; a chunk of steps mapped in CasADi would be unrolled into code a hundred
+    times longer to compile).
 
     Attributes
     ----------
     model : FlightModel
     step : casadi.Function
-        ``step(s, t [s], h [s], p, q) -> s_next``: one RK4 step.
-    partial : casadi.Function
-        ``partial(s, t, h, p, q) -> (s_next, d s_next / d h)``, for events inside a step.
-    stiffness : casadi.Function
-        ``stiffness(s, t, p, q) -> lambda [1/s]``: the fastest decay rate of the velocity,
-        ``rho |v - w| C_D S / m`` (the largest eigenvalue of the quadratic drag's Jacobian), with
-        every device deployed by ``t`` fully open.
+        ``step(s, t [s], h [s], p, q) -> (s_next, lambda [1/s])``: one RK4 step and the velocity's
+        fastest decay rate at its end, ``rho |v - w| C_D S / m`` (the largest eigenvalue of the
+        quadratic drag's Jacobian), every device deployed by then counted fully open.
+    compile : bool
+        Compile to C (else CasADi's virtual machine).
     """
 
     model: FlightModel
     step: ca.Function
-    partial: ca.Function
-    stiffness: ca.Function
+    compile: bool = True
 
     @property
     def nq(self) -> int:
         """Size of ``q`` [-]: mass, body drag area, one deployment time per device."""
         return 2 + len(self.model.cfg.recovery)
 
+    def compiled_step(self) -> ca.Function:
+        """:attr:`step` compiled to C (once per model), or itself when not compiling.
+
+        Returns
+        -------
+        casadi.Function
+        """
+        return _CALLS.get(self.model, ("compiled", self.compile), lambda: compiled(self.step) if self.compile else self.step)
+
+    def caller(self):
+        """``call(s, t, h, p, q) -> (s_next (6,), lambda (1,))`` as NumPy arrays: the compiled step
+        through ctypes (a few microseconds), else through CasADi.
+
+        Returns
+        -------
+        callable
+        """
+        def make():
+            fn = self.compiled_step()
+            call = native(fn) if self.compile else None
+            if call is None:   # not compiled, or no compiler
+                return lambda *a: [np.asarray(v.full()).ravel() for v in fn(*a)]
+            return call.all
+        return _CALLS.get(self.model, ("step", self.compile), make)
+
     def chunk(self, n: int) -> ca.Function:
-        """``n`` steps of one size: ``(s0, t_row [s], h [s], p, q) -> S[6 x n]``.
+        """``(s0, t_row [1 x n] [s], h [s], p, q) -> (S [6 x n], lambda [1 x n] [1/s])``: ``n`` steps of
+        the compiled step, mapped by CasADi's virtual machine (one call from Python; the compiled
+        code is the one step's).
 
         Parameters
         ----------
@@ -150,15 +177,16 @@ class DescentModel:
         -------
         casadi.Function
         """
-        return _CHUNKS.get(self.model, n, lambda: self.step.mapaccum(f"descent_x{n}", n))
+        return _CALLS.get(self.model, ("chunk", n, self.compile),
+                          lambda: self.compiled_step().mapaccum(f"descent_x{n}", n))
 
 
 _MODELS = PerModel("descent.model")
-_CHUNKS = PerModel("descent.chunk")
+_CALLS = PerModel("descent.calls")
 
 
 def descent_model(model: FlightModel, compile: bool = True) -> DescentModel:
-    """The :class:`DescentModel` of ``model``, built once per model (compiled to C when asked).
+    """The :class:`DescentModel` of ``model``, built once per model.
 
     Parameters
     ----------
@@ -183,17 +211,15 @@ def descent_model(model: FlightModel, compile: bool = True) -> DescentModel:
         s, t, h = ca.SX.sym("s", 6), ca.SX.sym("t"), ca.SX.sym("h")
         p, q = ca.SX.sym("p", model.np_), ca.SX.sym("q", 2 + len(model.cfg.recovery))
         sn = rk4_step(lambda tt, ss, _u: descent_rhs(model, tt, ss, p, q, t + h / 2), s, h, t=t)
-        step = ca.Function("descent_step", [s, t, h, p, q], [ca.cse(sn)])
-        part = ca.Function("descent_partial", [s, t, h, p, q], [sn, ca.jacobian(sn, h)])
         P = {sig.name: p[i] for i, sig in enumerate(PARAMS)}
-        rel = s[3:6] - model.wind(s[2], p)
-        cda = q[1] + sum(d.cd_area_m2 * ca.if_else(t >= q[2 + i], 1.0, 0.0) for i, d in enumerate(model.cfg.recovery))
-        rho = day_air(model.atmosphere, s[2], P["air_temp_delta"], CEILING_AGL_M).density
-        stiff = ca.Function("descent_stiffness", [s, t, p, q],
-                            [rho * ca.sqrt(ca.dot(rel, rel) + EPS_SPEED**2) * cda / q[0]])
-        if compile:
-            step, part, stiff = compiled(step), compiled(part), compiled(stiff)
-        return DescentModel(model, step, part, stiff)
+        rel = sn[3:6] - model.wind(sn[2], p)
+        # a device deploying at the step's end counts (deployments end a step, to round-off)
+        cda = q[1] + sum(d.cd_area_m2 * ca.if_else(t + h >= q[2 + i] - 1e-6, 1.0, 0.0)
+                         for i, d in enumerate(model.cfg.recovery))
+        rho = day_air(model.atmosphere, sn[2], P["air_temp_delta"], CEILING_AGL_M).density
+        lam = rho * ca.sqrt(ca.dot(rel, rel) + EPS_SPEED**2) * cda / q[0]
+        out = ca.cse(ca.vertcat(sn, lam))
+        return DescentModel(model, ca.Function("descent_step", [s, t, h, p, q], [out[:6], out[6]]), compile)
     return _MODELS.get(model, compile, build)
 
 
@@ -413,12 +439,17 @@ def _plan(cfg, t_apogee, z_apogee):
     return t_dep, pending, notes
 
 
-def _step_size(dm, s, t, p, q, dt) -> float:
+def _marks(cfg, q, t) -> list:
+    """The deployment instants and the ends of the filling times after ``t``, in order [s]."""
+    return sorted({m for d, td in zip(cfg.recovery, q[2:]) if td < NOT_YET
+                   for m in (td, td + d.opening_s) if m > t + 1e-9})
+
+
+def _step_size(lam, s, dt) -> float:
     """The next steps' size [s]: ``dt`` when given, else :data:`DESCENT_STEP` over the drag's
-    decay rate, at most :data:`DESCENT_DT_MAX` and :data:`DESCENT_DZ_MAX` of fall."""
+    decay rate ``lam`` [1/s], at most :data:`DESCENT_DT_MAX` and :data:`DESCENT_DZ_MAX` of fall."""
     if dt is not None:
         return dt
-    lam = float(dm.stiffness(s, t, p, q))
     return max(0.005, min(DESCENT_STEP / max(lam, 1e-9), DESCENT_DT_MAX, DESCENT_DZ_MAX / max(abs(s[5]), 1e-9)))
 
 
@@ -487,48 +518,61 @@ def descend(model: FlightModel, p, t_apogee: float, s_apogee, dt: float | None =
     sections = section_masses(cfg, mass)
     t_dep, pending, notes = _plan(cfg, t, float(s[2]))
     q = np.r_[mass, body_cda, t_dep]
-    T, S = [t], [s[None, :]]
+    call = dm.caller()
+    T, S = [np.array([t])], [s[None, :]]
+    lam = float(call(s, t, 1e-6, p, q)[1][0])    # the drag's decay rate at apogee (the state is not kept)
+    marks = _marks(cfg, q, t)
+    triggers = sorted(((alt, i) for i, alt in pending.items()), reverse=True)   # the higher first
     while True:
         if t - t_apogee > t_max_s:
             raise SolverError(f"the rocket {cfg.name} is not on the ground {t_max_s:.0f} s after apogee "
                               f"(at {s[2]:.0f} m, falling at {-s[5]:.2f} m/s)")
-        marks = [m for d, tt in zip(cfg.recovery, q[2:]) for m in (tt, tt + d.opening_s) if m > t + 1e-9 and tt < NOT_YET]
-        t_next = min(marks, default=math.inf)
-        hs = _step_size(dm, s, t, p, q, dt)
-        n_full = int(math.floor((t_next - t) / hs + 1e-9)) if math.isfinite(t_next) else _CHUNK_MAX
-        if n_full == 0:          # a partial step to the next deployment mark
-            h, n = t_next - t, 1
+        while marks and marks[0] <= t + 1e-9:
+            marks.pop(0)
+        h = _step_size(lam, s, dt)
+        n = min(_CHUNK, int((marks[0] - t) / h + 1e-9)) if marks else _CHUNK
+        if n == 0:     # one partial step to the next deployment (or the end of a filling)
+            h, n = marks[0] - t, 1
+        if n == 1:
+            xs, ls = call(s, t, h, p, q)
+            X, L = xs[None, :], ls
         else:
-            h, n = hs, 1 << (min(n_full, _CHUNK_MAX).bit_length() - 1)
-        trow = t + h * np.arange(n)
-        X = np.asarray(dm.chunk(n)(s, trow[None, :], h, p, q) if n > 1 else dm.step(s, t, h, p, q)).reshape(6, n).T
-        if not np.all(np.isfinite(X)):
+            X, L = dm.chunk(n)(s, t + h * np.arange(n)[None, :], h, p, q)
+            X, L = np.asarray(X).T, np.asarray(L).ravel()
+        if not np.all(np.isfinite(L)):   # lambda holds the whole state
             raise SolverError(f"the descent's state became non-finite near t = {t:.2f} s (rocket {cfg.name})")
-        # the first step that reaches the ground or a pending altitude trigger
-        targets = [(0.0, None)] + [(alt, i) for i, alt in pending.items()]
-        hits = [(int(np.argmax(X[:, 2] <= z)), z, i) for z, i in targets if np.any(X[:, 2] <= z)]
-        if not hits:
-            T.append(trow + h)
+        z = X[:, 2]
+        hit = None      # the first step through a pending altitude trigger (the higher first) or the ground
+        for alt, i in triggers + [(0.0, None)]:
+            below = z <= alt
+            if below.any():
+                j = int(np.argmax(below))
+                if hit is None or j < hit[0]:
+                    hit = (j, alt, i)
+        if hit is None:
+            T.append(t + h * np.arange(1, n + 1))
             S.append(X)
-            t, s = float(trow[-1] + h), X[-1].copy()
+            t, s, lam = t + n * h, X[-1], float(L[-1])
             continue
-        j, z, i = min(hits, key=lambda v: (v[0], -v[1]))
-        x0 = s if j == 0 else X[j - 1]
-        t0 = float(trow[j])
+        j, alt, i = hit
+        x0, t0 = (s if j == 0 else X[j - 1]), t + j * h
 
-        def g(tau, x0=x0, t0=t0, z=z):
-            xn, dx = dm.partial(x0, t0, tau, p, q)
-            return float(xn[2]) - z, float(dx[2])
-        tau = float(find_crossing(g, 0.0, h, rising=False, max_iter=40))
-        xc = np.asarray(dm.partial(x0, t0, tau, p, q)[0]).ravel()
-        T.append(np.r_[trow[:j] + h, t0 + tau])
-        S.append(np.vstack([X[:j], xc[None, :]]))
-        t, s = t0 + tau, xc
+        def g(tau, x0=x0, t0=t0, alt=alt):     # the partial step: the same RK4 of size tau
+            return float(call(x0, t0, tau, p, q)[0][2]) - alt
+        tau = float(find_crossing(g, 0.0, h, rising=False, g_lo=x0[2] - alt, g_hi=X[j, 2] - alt, xtol=1e-9,
+                                  max_iter=60))
+        xs, ls = call(x0, t0, tau, p, q)
+        T.append(np.r_[t + h * np.arange(1, j + 1), t0 + tau])
+        S.append(np.vstack([X[:j], xs[None, :]]))
+        t, s, lam = t0 + tau, xs, float(ls[0])
         if i is None:
             break
         del pending[i]
+        triggers = [tr for tr in triggers if tr[1] != i]
         q[2 + i] = t + cfg.recovery[i].delay_s
-    t_all, s_all = np.concatenate([np.atleast_1d(a) for a in T]), np.vstack(S)
+        lam = float(call(s, t, 1e-6, p, q)[1][0])
+        marks = _marks(cfg, q, t)
+    t_all, s_all = np.concatenate(T), np.vstack(S)
     deps = _deployments(cfg, t_all, s_all, q[2:], notes, model, p)
     return DescentResult(t_all, s_all, deps, _phases(cfg, t_all, s_all, q[2:]), mass, sections, float(t_apogee))
 
