@@ -90,6 +90,31 @@ def test_sizes_sections_limits_and_range_are_read_strictly(tmp_path):
             _load(d2, tmp_path)
 
 
+def test_error_names_stay_on_one_line(tmp_path):
+    """A device named across lines is named on one line in its errors."""
+    data = _calisto_dict()
+    data["recovery"][0].update({"name": "dro\ngue", "kind": "balloon"})
+    with pytest.raises(ModelError) as e:
+        _load(data, tmp_path)
+    assert "recovery[0] (dro gue).kind" in str(e.value) and "\n" not in str(e.value)
+
+
+def test_gusts_move_the_landing_point():
+    """The descent flies the model's Dryden gusts (a truth model built with them): light turbulence
+    moves Calisto's landing point by metres to tens of metres (not 0, not kilometres), and the same
+    gust seed lands at the same point (to 1e-9 m)."""
+    m = FlightModel.from_config(load_rocket(MODELS / "calisto.toml"), gusts=True)
+    f = simulate(m)
+    calm = fly_descent(f)
+    p = m.params(turbulence=1.0, turbulence_seed=3.0)
+    s0 = f.x[-1, 0:6]
+    a, b = descend(m, p, f.t_apogee_s, s0), descend(m, p, f.t_apogee_s, s0)
+    moved = math.hypot(a.landing_east_m - calm.landing_east_m, a.landing_north_m - calm.landing_north_m)
+    print(f"gusts move the landing point {moved:.1f} m")
+    assert 1.0 < moved < 500.0
+    assert a.landing_east_m == pytest.approx(b.landing_east_m, abs=1e-9)
+
+
 def test_sections_must_weigh_the_rocket():
     """The sections' masses sum to the burnt-out rocket within 5 %, else a one-line error naming both."""
     data = _calisto_dict()

@@ -130,7 +130,7 @@ def _device(src: str, n: int, d: Any) -> RecoveryDevice:
             raise ModelError(src, f"{where}.{k}", "required key missing")
         if not isinstance(d[k], str):
             raise ModelError(src, f"{where}.{k}", f"expected a string, found {d[k]!r}")
-    where = f"recovery[{n}] ({d['name']})"
+    where = f"recovery[{n}] ({' '.join(d['name'].split())[:40]})"   # the name on one line
     if d["kind"] not in DEVICE_KINDS:
         raise ModelError(src, f"{where}.kind", f"expected one of {', '.join(DEVICE_KINDS)}, found {d['kind']!r}")
     if d["deploy"] not in DEPLOY_EVENTS:
