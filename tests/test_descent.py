@@ -440,3 +440,27 @@ def test_closed_loop_study_lands_its_flights():
     assert np.isfinite(a).all() and a.shape == (3, 4)
     assert 100 < a[0, 0] - 20 < 400 and st.to_dict()["landing"]["pid"]["landed"] == 3
     assert "no_brakes" not in st.landing
+
+
+def test_cli_montecarlo_prints_and_writes_the_landing(tmp_path, capsys):
+    """``apogee-ctl montecarlo`` of a rocket with parachutes, a range and a dispersion prints the
+    landing ellipses with their distance to the range's edge and writes them under ``landing``; the
+    CSV has the landing columns and the landing map is drawn."""
+    text = (MODELS / "calisto.toml").read_text()
+    text = text.replace('"motors/', f'"{MODELS}/motors/').replace('"data/', f'"{MODELS}/data/')
+    text = text.replace("heading_deg = 0.0", "heading_deg = 0.0\nrange_radius_m = 2500.0")
+    text += ('\n[dispersion]\nC_A = "1 +- 0.05"\nwind_speed_mps = { distribution = "uniform", low = 0, high = 5 }\n'
+             'wind_direction_deg = { distribution = "uniform", low = 0, high = 360 }\n')
+    rocket = tmp_path / "calisto_range.toml"
+    rocket.write_text(text)
+    out, table = tmp_path / "mc.json", tmp_path / "mc.csv"
+    assert main(["montecarlo", str(rocket), "--runs", "8", "--workers", "1", "--no-progress", "--json", str(out),
+                 "--csv", str(table), "--plot", str(tmp_path)]) == 0
+    printed = capsys.readouterr().out
+    assert "99.7 % ellipse" in printed
+    assert "inside the range's edge" in printed or "beyond the range's edge" in printed
+    L = json.loads(out.read_text())["landing"]
+    assert L["landed"] == 8 and L["range"] == {"radius_m": 2500.0} and len(L["ellipses"]) == 3
+    head = table.read_text().splitlines()[0]
+    assert "landing_east_m" in head and "rate_drogue_mps" in head
+    assert (tmp_path / "montecarlo_landing.png").is_file()
