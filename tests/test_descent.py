@@ -464,3 +464,16 @@ def test_cli_montecarlo_prints_and_writes_the_landing(tmp_path, capsys):
     head = table.read_text().splitlines()[0]
     assert "landing_east_m" in head and "rate_drogue_mps" in head
     assert (tmp_path / "montecarlo_landing.png").is_file()
+
+
+def test_cli_bad_recovery_exits_2(tmp_path, capsys):
+    """A rocket file whose main has no trigger height: exit 2, one line naming the file, the device
+    and the key, no traceback."""
+    text = (MODELS / "calisto.toml").read_text().replace("altitude_m = 800.0\n", "")
+    text = text.replace('"motors/', f'"{MODELS}/motors/').replace('"data/', f'"{MODELS}/data/')
+    rocket = tmp_path / "bad.toml"
+    rocket.write_text(text)
+    assert main(["simulate", str(rocket)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "bad.toml" in err and "recovery[1] (main).altitude_m" in err and "Traceback" not in err
+    assert len(err.splitlines()) == 1
