@@ -418,6 +418,8 @@ def test_recovery_section_and_its_checks(tmp_path):
     G = {**LIMITS, **F}
     fired = {r.code for r in RULES if r.when == "recovery" and r.fires(G)}
     assert {"main_altitude_high", "landing_energy_high"} <= fired and "main_rate_high" not in fired
+    assert F["rec_check_main_altitude_high"].startswith("OUTSIDE") and F["rec_check_main_rate_high"] == "inside the limit"
+    assert sum(n.startswith("Check:") for n in sec.notes) == sum(r.when == "recovery" for r in RULES)   # each, the range too
     loose = _calisto_with(recovery_limits={"main_altitude_max_m": 900.0, "landing_energy_max_J": 300.0})
     m2 = FlightModel.from_config(loose)
     _, F2 = recovery_section(m2, simulate(m2), 0, 0, tmp_path)

@@ -16,11 +16,17 @@ from apogee_ctl.model.dispersion import study_dispersion
 from apogee_ctl.plotting.descent import plot_descent, plot_landing
 from apogee_ctl.studies.montecarlo import run_montecarlo
 from .result import Plot, Section
+from .rules import RULES
 from .sections import reason
 
 __all__ = ["RECOVERY_RUNS_MAX", "recovery_section"]
 
 RECOVERY_RUNS_MAX = 300  #: most dispersed flights the section flies to the ground
+_CHECKS = {"drogue_rate_low": "descent rate under the drogue", "drogue_rate_high": "descent rate under the drogue",
+           "main_rate_high": "descent rate under the main", "main_altitude_high": "main deployment height AGL",
+           "landing_energy_high": "largest landing energy of a section", "drift_high": "farthest drift from the pad",
+           "landing_outside_range": "99.7 % ellipse inside the range's edge by"}
+_UNITS = (("_mps", "m/s"), ("_J", "J"), ("_m", "m"))
 
 
 def _limits(cfg) -> dict:
@@ -122,6 +128,13 @@ def recovery_section(model, nominal, runs: int, seed: int, plots_dir, workers=No
             data["landing"] = {"east_m": east.tolist(), "north_m": north.tolist(), "ellipses": L.get("ellipses", [])}
             notes.append("Dispersed flights flown open loop with the brakes shut (the highest apogees, the longest "
                          "drifts), the rocket file's spreads.")
+    for r in RULES:            # every recovery check with its figure and its limit, inside or not
+        if r.when == "recovery" and r.figure in F and (not isinstance(r.limit, str) or r.limit in F):
+            F[f"rec_check_{r.code}"] = "OUTSIDE the limit (a warning)" if r.fires(F) else "inside the limit"
+            lim = "{" + r.limit + "}" if isinstance(r.limit, str) else f"{r.limit:g}"
+            unit = next((u for suffix, u in _UNITS if r.figure.endswith(suffix)), "")
+            notes.append(f"Check: {_CHECKS.get(r.code, r.code)} {{{r.figure}}} {unit}, {'at least' if r.op == '<' else 'at most'} "
+                         f"{lim} {unit}: {{rec_check_{r.code}}}.")
     notes.append("Descent: a point mass under the deployed devices' and the body's drag in the site's wind; "
                  "neglected: added mass and opening shock, swing, the sections' separate paths (see models/README.md).")
     summ = "landing {rec_descent_time_s} s after apogee, drift {rec_drift_m} m, {rec_landing_rate_mps} m/s"
