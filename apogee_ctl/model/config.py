@@ -25,7 +25,7 @@ from .tables import open_text
 __all__ = ["NOSE_SHAPES", "DRAG_BUILDUPS", "FIN_PROFILES", "BRAKE_DRAG_MODES", "Body", "Nose", "Boattail",
            "Transition", "Fins", "Mass", "GrainSpec", "MotorSpec", "LaunchLug", "AirBrakes", "Ailerons", "Aero",
            "Site", "Wind", "Effects", "RocketConfig", "load_rocket", "rocket_from_dict", "check_brake_table",
-           "config_warnings", "validate"]
+           "config_warnings", "validate", "EXTRA_SECTIONS"]
 
 NOSE_SHAPES = ("ogive", "tangent_ogive", "von_karman", "cone")
 DRAG_BUILDUPS = ("component", "seed")
@@ -346,6 +346,8 @@ _SECTIONS = {
     "identify": Identify,
 }
 _REQUIRED_SECTIONS = ("body", "nose", "fins", "mass", "motor", "site")
+#: Sections read by their own modules rather than a dataclass of :data:`_SECTIONS`.
+EXTRA_SECTIONS = ("dispersion", "recovery", "section", "recovery_limits")
 _TABLE_FIELDS = {
     ("aero", "drag_table_power_off"): ("mach", "cd"),
     ("aero", "drag_table_power_on"): ("mach", "cd"),
@@ -452,7 +454,7 @@ def load_rocket(path: str | Path) -> RocketConfig:
 def rocket_from_dict(data: dict, src: str = "<memory>") -> RocketConfig:
     """Build a validated :class:`RocketConfig` from the parsed TOML dictionary."""
     base = Path(src).resolve().parent if src != "<memory>" else Path.cwd()
-    top = {"name", "description", "dispersion", "recovery", "section", "recovery_limits", *_SECTIONS}
+    top = {"name", "description", *EXTRA_SECTIONS, *_SECTIONS}
     for k in data:
         if k not in top:
             raise ModelError(src, k, f"unknown key (known: {', '.join(sorted(top))})")

@@ -148,8 +148,8 @@ def _device(src: str, n: int, d: Any) -> RecoveryDevice:
             raise ModelError(src, where, "expected cd with one of diameter_m or area_m2, or cd_area_m2 alone")
         area = num["area_m2"] if "area_m2" in num else math.pi * num["diameter_m"] ** 2 / 4
         cda = num["cd"] * area
-    if num.get("cd", 1.0) > 5:
-        raise ModelError(src, f"{where}.cd", f"expected a drag coefficient up to 5, found {num['cd']}")
+    if num.get("cd", 1.0) > 10:
+        raise ModelError(src, f"{where}.cd", f"expected a drag coefficient up to 10, found {num['cd']}")
     need = {"altitude": "altitude_m", "time": "time_s"}
     for event, key in need.items():
         if d["deploy"] == event and key not in num:

@@ -28,6 +28,7 @@ from .tables import open_text
 from .accept import flight_model
 
 __all__ = ["COAST_CHUNK", "BrakeStep", "SCHEDULE_HELP", "BrakeSchedule", "rk4", "Stepper", "stepper", "coast_substeps",
+           "coast_substeps_many", "rail_axis", "rail_exit",
            "FlightResult", "simulate"]
 
 COAST_CHUNK = 128  #: steps per compiled coast call
@@ -599,14 +600,49 @@ def coast_substeps(model: FlightModel, x, t: float, u, p, h: float) -> int:
     int
         Substeps [-], 1 when the step is stable as it is.
     """
+    return int(coast_substeps_many(model, np.asarray(x, float)[:, None], t, np.asarray(u, float)[:, None],
+                                   np.asarray(p, float)[:, None], h)[0])
+
+
+def _coast_jacobian(model: FlightModel, n: int, threads: int = 1) -> ca.Function:
     def build():
         xs, ts, us, ps = ca.SX.sym("x", model.nx), ca.SX.sym("t"), ca.SX.sym("u", model.nu), ca.SX.sym("p", model.np_)
-        return ca.Function("coast_jacobian", [ts, xs, us, ps], [ca.jacobian(model.f_coast(ts, xs, us, ps), xs)])
-    jac = _COAST_JACOBIANS.get(model, "jacobian", build)
-    a = np.array(jac(t, x, u, p))
-    if not np.all(np.isfinite(a)):
-        return 1   # a state already non-finite is reported by the caller
-    return rk4_substeps(np.linalg.eigvals(a), h)
+        jac = ca.Function("coast_jacobian", [ts, xs, us, ps], [ca.jacobian(model.f_coast(ts, xs, us, ps), xs)])
+        return jac if n == 1 else jac.map(n, "thread", threads) if threads > 1 else jac.map(n)
+    return _COAST_JACOBIANS.get(model, ("jacobian", n, threads), build)
+
+
+def coast_substeps_many(model: FlightModel, X, t: float, U, P, h: float, threads: int = 1) -> np.ndarray:
+    """:func:`coast_substeps` of many flights at once: the coast Jacobians of all columns in one
+    mapped call.
+
+    Parameters
+    ----------
+    model : FlightModel
+    X : ndarray
+        States, one column per flight (13 x N) [state units].
+    t : float
+        Time [s].
+    U, P : ndarray
+        Inputs (nu x N) [rad, rad/s] and parameters (np x N) [SI units of ``model.param_names``].
+    h : float
+        Coast step [s].
+    threads : int
+        Threads of the mapped call [-].
+
+    Returns
+    -------
+    ndarray
+        Substeps per flight [-] (int), 1 for a flight whose state is not finite.
+    """
+    n = X.shape[1]
+    J = np.array(_coast_jacobian(model, n, threads if n > 1 else 1)(t, X, U, P)).reshape(model.nx, n, model.nx)
+    out = np.ones(n, dtype=int)
+    for j in range(n):
+        a = J[:, j, :]
+        if np.all(np.isfinite(a)):   # a state already non-finite is reported by the caller
+            out[j] = rk4_substeps(np.linalg.eigvals(a), h)
+    return out
 
 
 def boost_span(model: FlightModel, p) -> float | None:
@@ -943,16 +979,58 @@ def _command(model, brake, aileron, t, x):
     return u
 
 
-def _rail_exit(model, st, T, X, U, p):
-    # the rail is the body axis on the pad; travel along it is linear in the position
-    e = np.array(ca.DM(model.x0_fn(p))[6:10]).ravel()
+def rail_axis(model: FlightModel, x0) -> np.ndarray:
+    """The rail's unit vector (world) of a flight: the body axis on the pad, from the pad state's
+    attitude quaternion; travel along the rail is ``position @ rail_axis``.
+
+    Parameters
+    ----------
+    model : FlightModel
+    x0 : ndarray
+        The pad state (13,) [state units].
+
+    Returns
+    -------
+    ndarray
+        Unit vector (3,) [-].
+    """
+    e = np.asarray(x0, dtype=float)[6:10]
     w, v = e[0], e[1:]
-    e_rail = np.array([1 - 2 * (v[1] ** 2 + v[2] ** 2), 2 * (v[0] * v[1] + w * v[2]), 2 * (v[0] * v[2] - w * v[1])])
+    return np.array([1 - 2 * (v[1] ** 2 + v[2] ** 2), 2 * (v[0] * v[1] + w * v[2]), 2 * (v[0] * v[2] - w * v[1])])
+
+
+def rail_exit(st: Stepper, x, t: float, u, p, e_rail) -> tuple[float, float]:
+    """Time [s] and speed [m/s] of the rail exit inside the step from ``x`` at ``t``: the
+    crossing of the rail's length by the travel along ``e_rail`` (:meth:`Stepper.crossing`).
+
+    Parameters
+    ----------
+    st : Stepper
+        The boost's stepper.
+    x : ndarray
+        The last state before the exit (13,) [state units].
+    t : float
+        Its time [s].
+    u, p : ndarray
+        Input [rad, rad/s] and parameters [SI units of ``model.param_names``].
+    e_rail : ndarray
+        :func:`rail_axis` of the flight [-].
+
+    Returns
+    -------
+    tuple
+        ``(t_exit [s], v_exit [m/s])``.
+    """
+    tau, xe = st.crossing(x, t, u, p, lambda xx, dx: (xx[0:3] @ e_rail, dx[0:3] @ e_rail),
+                          target=st.model.rail_length)
+    return float(t + tau), float(np.linalg.norm(xe[3:6]))
+
+
+def _rail_exit(model, st, T, X, U, p):
+    e_rail = rail_axis(model, np.array(ca.DM(model.x0_fn(p))).ravel())
     travel = X[:, 0:3] @ e_rail
     j = int(np.argmax(travel >= model.rail_length))
     if travel[j] < model.rail_length:
         raise SolverError("the rocket never leaves the rail")
     i = j - 1
-    tau, xe = st.crossing(X[i], T[i], U[i], p, lambda xx, dx: (xx[0:3] @ e_rail, dx[0:3] @ e_rail),
-                          target=model.rail_length)
-    return float(T[i] + tau), float(np.linalg.norm(xe[3:6]))
+    return rail_exit(st, X[i], T[i], U[i], p, e_rail)

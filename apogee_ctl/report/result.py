@@ -11,7 +11,7 @@ from .figures import fmt, render, template_keys
 __all__ = ["SCHEMA", "SECTIONS", "OPTIONAL_SECTIONS", "Plot", "Section", "ReportWarning", "Report"]
 
 SCHEMA = "apogee_ctl.report/1"
-SECTIONS = ("nominal", "stability", "optimal", "montecarlo")
+SECTIONS = ("nominal", "stability", "optimal", "design", "montecarlo")
 #: Sections a report holds when the rocket has what they study (``recovery``: ``[[recovery]]`` devices).
 OPTIONAL_SECTIONS = ("recovery",)
 

@@ -19,12 +19,13 @@ import numpy as np
 from tqdm import tqdm
 
 from apogee_ctl.model.accept import rocket_config
+from apogee_ctl.model.batch import fly_batch
 from apogee_ctl.model.dispersion import Dispersion, draw_samples, study_dispersion
 from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.errors import ModelError, SolverError
 from .runner import StudyRunner, remember_model, worker_model
 from apogee_ctl.model.simulate import BrakeSchedule, BrakeStep, simulate
-from apogee_ctl.model.descent import fly_descent
+from apogee_ctl.model.descent import descend
 from apogee_ctl.model.landing import landing_dispersion
 
 __all__ = ["OUTPUT_COLUMNS", "LANDING_COLUMNS", "PERCENTILES", "MonteCarloResult", "descent_columns", "descent_row",
@@ -44,15 +45,18 @@ def descent_columns(cfg) -> tuple:
     return LANDING_COLUMNS + tuple(f"rate_{d.name}_mps" for d in cfg.recovery)
 
 
-def descent_row(flight) -> tuple[list, str]:
-    """The descent columns of one flight (:func:`descent_columns`) and its error ("" when it landed)."""
-    cfg = flight.model.cfg
+def descent_row(model, p, t_apogee: float, s_apogee) -> tuple[list, str]:
+    """The descent columns (:func:`descent_columns`) of one flight from its apogee state
+    (:func:`~apogee_ctl.model.descent.descend`) and its error ("" when it landed)."""
+    cfg = model.cfg
     try:
-        d = fly_descent(flight)
+        d = descend(model, p, t_apogee, s_apogee)
     except (SolverError, ModelError) as exc:
         return [math.nan] * len(descent_columns(cfg)), f"descent: {exc}"
     return [d.t_landing_s, d.landing_east_m, d.landing_north_m, d.drift_m, d.landing_rate_mps,
             *(d.rate_under(dev.name) for dev in cfg.recovery)], ""
+
+
 PERCENTILES = (1, 5, 25, 50, 75, 95, 99)
 
 
@@ -198,13 +202,31 @@ def _fly(model, p, brake, controller_factory, dt, descent=True):
     row = [r.apogee_agl_m, r.t_apogee_s, r.x[-1, 0], r.x[-1, 1], r.v_rail_exit_mps, float(v)]
     if not n_desc:
         return row, ""
-    land, err = descent_row(r)
+    land, err = descent_row(model, p, r.t_apogee_s, r.x[-1, 0:6])
     return row + land, err
 
 
 def _run_chunk(cfg, brake, controller_factory, dt, descent, idx, P):
-    """Fly the rows ``P`` (indices ``idx``); returns ``(idx, out rows, errors)``."""
+    """Fly the rows ``P`` (indices ``idx``); returns ``(idx, out rows, errors)``. Without a brake
+    command the flights of the chunk are flown together in one compiled call per chunk of steps
+    (:func:`~apogee_ctl.model.batch.fly_batch`, the same flights as one by one); a flight that
+    fails there is flown alone, for the simulator's own message. With ``descent`` and recovery
+    devices each flight goes on from its apogee state to the ground."""
     model = worker_model(cfg)
+    if brake is None and controller_factory is None:
+        b = fly_batch(model, P, 0.0, dt=dt, threads=1)
+        rows = np.column_stack([getattr(b, name) for name in OUTPUT_COLUMNS])
+        errs = [""] * len(P)
+        if descent and cfg.recovery:
+            land = np.full((len(P), len(descent_columns(cfg))), np.nan)
+            for j in np.nonzero(b.status == 0)[0]:
+                s_ap = np.r_[b.apogee_east_m[j], b.apogee_north_m[j], b.apogee_agl_m[j], b.apogee_velocity[j]]
+                land[j], errs[j] = descent_row(model, P[j], float(b.t_apogee_s[j]), s_ap)
+            rows = np.hstack([rows, land])
+        for j in np.nonzero(b.status != 0)[0]:
+            row, errs[j] = _fly(model, P[j], None, None, dt, descent)
+            rows[j] = row
+        return idx, rows, errs
     rows, errs = zip(*(_fly(model, p, brake, controller_factory, dt, descent) for p in P))
     return idx, np.array(rows, dtype=float), list(errs)
 
