@@ -133,8 +133,9 @@ def calisto():
 
 
 def test_step_follows_the_drag_time_constant(calisto):
-    """The adaptive step (h |lambda| = 1.5, at most 1 s and 15 m) against a fixed 0.005 s step (56 000
-    steps): landing time within 0.05 s, point within 0.5 m (measured 5 ms, 7 cm; 556 steps)."""
+    """The adaptive step (h |lambda| = 2, at most 2 s and 20 m) against a fixed 0.005 s step (56 000
+    steps): landing time within 0.05 s, point within 0.5 m (measured 23 ms, 29 cm of a 653 m drift;
+    422 steps)."""
     m, f, d = calisto
     ref = fly_descent(f, dt=0.005)
     assert d.t_landing_s == pytest.approx(ref.t_landing_s, abs=0.05)
@@ -249,7 +250,7 @@ def test_descent_against_the_real_flight(flown, name, log, what, band, tol):
     """The descent flown with the parachutes RocketPy's examples give these rockets, against the
     flight's own altimeter: the mean rate between two heights (the same estimator on both), and
     the time from apogee to the altimeter's ground reading + 1 m. Measured: Bella Lui drogue
-    19.65 against 19.99 m/s (-1.7 %), 24.8 against 24.4 s (+1.7 %); NDRT main 4.47 against 4.55 m/s
+    19.60 against 19.99 m/s (-2.0 %), 24.8 against 24.4 s (+1.8 %); NDRT main 4.47 against 4.55 m/s
     (-1.6 %), 74.2 against 69.1 s (+7.4 %). Tolerance 10 %, but NDRT's drogue: 28.2 against 25.3 m/s
     (+11.4 %), 15 %. Its published size (24 in at C_D 1.5, 0.438 m^2) gives that rate by the closed
     form sqrt(2 m g / (rho C_D S)) at the band's density, so the gap is the drogue's data, not the
@@ -296,7 +297,7 @@ def test_descent_against_rocketpy_from_its_apogee(rocketpy_calisto_descent):
     """RocketPy's Calisto example with its parachutes (drogue 1 m^2 at apogee + 1.5 s, main 10 m^2
     at 800 m + 1.5 s; pressure noise off) in a 5 m/s wind, to the ground; ours descends from
     RocketPy's apogee state. Landing point within 5 % of RocketPy's drift from apogee (measured
-    22 m of 1265 m, 1.7 %: RocketPy's parachutes carry an added mass, ours none), descent time
+    24 m of 1265 m, 1.9 %: RocketPy's parachutes carry an added mass, ours none), descent time
     (277.1 against 276.7 s) and the rates under drogue and main within 10 % (measured -0.3 %, 0.0 %)."""
     fl, m = rocketpy_calisto_descent
     t_ap = fl.apogee_time
@@ -319,7 +320,7 @@ def test_descent_against_rocketpy_from_its_apogee(rocketpy_calisto_descent):
 def test_whole_flight_against_rocketpy(rocketpy_calisto_descent):
     """The same flight from the pad: our apogee lies about 110 m from RocketPy's in this wind (the
     ascent's weathercocking: the apogee state, not the descent), so the landing points differ by
-    about 20 % of the drift from the pad (measured 145 m of 725 m); within 25 %."""
+    about 20 % of the drift from the pad (measured 143 m of 726 m); within 25 %."""
     fl, m = rocketpy_calisto_descent
     d = fly_descent(simulate(m))
     drift = math.hypot(fl.x_impact, fl.y_impact)

@@ -40,9 +40,9 @@ from .signals import PARAMS
 __all__ = ["DESCENT_STEP", "DESCENT_DT_MAX", "DESCENT_DZ_MAX", "NOT_YET", "BODY_DRAG_SPEED_MPS", "SECTION_MASS_TOLERANCE", "descent_rhs", "DescentModel", "descent_model",
            "Deployment", "Phase", "DescentResult", "fly_descent", "descend", "section_masses"]
 
-DESCENT_STEP = 1.5   #: RK4 step as a share of the drag's time constant, h |lambda| [-] (tests/test_descent.py)
-DESCENT_DT_MAX = 1.0  #: longest descent step [s]
-DESCENT_DZ_MAX = 15.0  #: most height fallen in one step [m] (the wind profile and the gusts resolved)
+DESCENT_STEP = 2.0   #: RK4 step as a share of the drag's time constant, h |lambda| [-] (tests/test_descent.py)
+DESCENT_DT_MAX = 2.0  #: longest descent step [s]
+DESCENT_DZ_MAX = 20.0  #: most height fallen in one step [m] (the wind profile and the gusts resolved)
 NOT_YET = 1e9      #: deployment time of a device not yet deployed [s]
 SECTION_MASS_TOLERANCE = 0.05  #: the sections' masses must sum to the burnt-out rocket's within this share [-]
 BODY_DRAG_SPEED_MPS = 20.0  #: air speed the body's drag coefficient is read at [m/s]
