@@ -113,7 +113,7 @@ def resolve(imp, motor_file=None, folders=()):
 
 def _known_sections() -> set:
     from apogee_ctl.model import config
-    return set(getattr(config, "_SECTIONS", {}))
+    return set(getattr(config, "_SECTIONS", {})) | set(getattr(config, "EXTRA_SECTIONS", ()))
 
 
 def readback(path):

@@ -59,6 +59,8 @@ class BatchFlights:
         RK4 steps of the longest flight [-] (boost and coast).
     threads : int
         Threads the compiled calls ran on [-].
+    apogee_velocity : ndarray
+        ``(n, 3)`` velocity at apogee, east, north, up [m/s] (where a descent starts).
     """
 
     apogee_agl_m: np.ndarray
@@ -70,6 +72,7 @@ class BatchFlights:
     status: np.ndarray
     steps: int
     threads: int
+    apogee_velocity: np.ndarray | None = None
 
 
 _FOLDS = PerModel("batch.folds")
@@ -175,6 +178,7 @@ def fly_batch(model: FlightModel, P, brake_rad=0.0, dt: float = 0.01, dt_coast: 
     brakes = np.broadcast_to(np.asarray(brake_rad, dtype=float), (n,)).copy()
     threads = _threads(threads)
     out = {k: np.full(n, np.nan) for k in _OUTPUTS}
+    out["apogee_velocity"] = np.full((n, 3), np.nan)
     status = np.zeros(n, dtype=int)
     spans = [boost_span(model, p) for p in P]
     most = 0
@@ -232,6 +236,7 @@ def _fly_group(model, P, brakes, rows, span, dt, dt_coast, t_max, threads, out, 
                       max(float(f[sl["v_max"]][0]), float(np.linalg.norm(xap[3:6]))))
             for name, v in zip(_OUTPUTS, values):
                 out[name][i] = v
+            out["apogee_velocity"][i] = xap[3:6]
     return steps
 
 
