@@ -102,10 +102,11 @@ def build_report(model_path, target_m: float = TARGET_APOGEE_AGL_M, runs: int = 
         bar.set_postfix_str("brake schedule")
         sec, G, opt = optimal_section(model, float(target_m), plots_dir)
         add(sec, G)
-        bar.set_postfix_str("design for reachability")
-        add(*design_section(cfg, float(target_m), int(seed), preset, workers,
-                            runs=min(DESIGN_RUNS, max(20, 10 * int(runs))) if design and runs > 0 else 0,
-                            plots_dir=plots_dir), steps=0)
+        if runs > 0:                 # like the Monte Carlo: a report without dispersed flights has none
+            bar.set_postfix_str("design for reachability")
+            add(*design_section(cfg, float(target_m), int(seed), preset, workers,
+                                runs=min(DESIGN_RUNS, max(20, 10 * int(runs))) if design else 0,
+                                plots_dir=plots_dir), steps=0)
         if runs > 0 and res is None:
             F["montecarlo_reason"] = "not run: the nominal flight failed"
             add(Section("montecarlo", "Monte Carlo", False, (), {}), {}, runs)

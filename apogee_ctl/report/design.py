@@ -72,9 +72,10 @@ def design_section(cfg, target_m: float, seed: int, preset, workers=None, runs: 
               "design_recommended_share_pct": 100.0 * r.share if r is not None else float("nan"),
               "design_added_mass_kg": r.added_mass_kg if r is not None else float("nan"),
               "design_plate_load_n": (r or n).plate_load_max_n})
+    F.update({"design_margin_top_m": margins.top_m, "design_margin_bottom_m": margins.bottom_m})
     notes = ("{design_answer}",
-             "A flight is reachable when its unbraked apogee clears the target by " f"{margins.top_m:g} m and full "
-             f"brakes bring it {margins.bottom_m:g} m below (the controller's headroom); the flights carry the "
+             "A flight is reachable when its unbraked apogee clears the target by {design_margin_top_m} m and full "
+             "brakes bring it {design_margin_bottom_m} m below (the controller's headroom); the flights carry the "
              "rocket's spreads and the study preset's structural errors, without gusts. The plate load is one plate "
              "fully open at the highest dynamic pressure the plates start to open in (a bound).")
     summ = "{design_share_pct} % of {design_runs} flights reachable (requested {design_requested_pct} %): {design_recommendation}"
