@@ -206,6 +206,20 @@ def _full(model, p, ballast, k, t_open, actuator, angle_deg, at):
                     brake=full_brake_ramp(model, t_open, actuator, angle_deg)).apogee_agl_m
 
 
+def _opening(model, base, actuator):
+    """When the brakes start to open in the unbraked flight ``base``: the time [s], the dynamic
+    pressure [Pa] and the boundary layer at the plates [m]; a flight whose state is not physical
+    there (a numerical blow-up that reached apogee) is a failed flight."""
+    t0 = deployment_time(model, base, actuator)
+    q_open = float(np.interp(t0, base.t, base.series("dynamic_pressure")))
+    if not (math.isfinite(q_open) and q_open < Q_IMPLAUSIBLE_PA and math.isfinite(base.apogee_agl_m)):
+        raise SolverError(f"implausible flight: dynamic pressure {q_open:.3g} Pa when the brakes open")
+    re_open = float(np.interp(t0, base.t, base.series("reynolds")))
+    ab = model.cfg.air_brakes
+    delta = float(aero.boundary_layer_thickness(ab.position_m, re_open * ab.position_m / model.cfg.body.length_m))
+    return t0, q_open, delta
+
+
 def _ballast_root(model, p, target, margin, u0, dry, at):
     """Largest ballast [kg] with the unbraked apogee at ``target + margin``, searched from -50 % to
     +100 % of the airframe's mass (a flight that fails under the ballast counts as falling short)."""
@@ -281,13 +295,7 @@ def flight_needs(model: FlightModel, p, target: float, margins: Margins = Margin
     dry = dry_mass_kg(model)
     try:
         base = _unbraked(model, p, 0.0, ballast_at_m)
-        t0 = deployment_time(model, base, actuator)
-        q_open = float(np.interp(t0, base.t, base.series("dynamic_pressure")))
-        if not (math.isfinite(q_open) and q_open < Q_IMPLAUSIBLE_PA and math.isfinite(base.apogee_agl_m)):
-            raise SolverError(f"implausible flight: dynamic pressure {q_open:.3g} Pa when the brakes open")
-        re_open = float(np.interp(t0, base.t, base.series("reynolds")))
-        ab = model.cfg.air_brakes
-        delta = float(aero.boundary_layer_thickness(ab.position_m, re_open * ab.position_m / model.cfg.body.length_m))
+        t0, q_open, delta = _opening(model, base, actuator)
         full0 = _full(model, p, 0.0, 1.0, t0, actuator, angle_deg, ballast_at_m)
         b_max = _ballast_root(model, p, target, margins.top_m, base.apogee_agl_m, dry, ballast_at_m) if ballast_root else math.nan
         ks = []
@@ -335,8 +343,7 @@ def flight_envelope(model: FlightModel, p, ballast_kg: float = 0.0, brake_scale:
     """
     try:
         base = _unbraked(model, p, ballast_kg, ballast_at_m)
-        t0 = deployment_time(model, base, actuator)
-        q_open = float(np.interp(t0, base.t, base.series("dynamic_pressure")))
+        t0, q_open, _ = _opening(model, base, actuator)
         return FlightEnvelope(base.apogee_agl_m, _full(model, p, ballast_kg, brake_scale, t0, actuator, angle_deg, ballast_at_m), q_open)
     except (SolverError, ModelError) as exc:
         return FlightEnvelope(math.nan, math.nan, math.nan, str(exc).splitlines()[0])
