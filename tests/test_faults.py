@@ -165,3 +165,39 @@ def test_fault_table_reports_every_scenario():
         # sorted order (flight.results.account_summary); a flight's own account keeps Faults.describe()'s order
         assert r["account"]["faults_injected"] == sorted(SCENARIOS[r["scenario"]].describe()), r["scenario"]
         assert ("brakes_closed" in r["account"]["modes_flown"]) == (r["scenario"] == "both dead at 9 s")
+
+
+@pytest.mark.parametrize("faults, goal_m", [(Faults(dropout_prob=0.5), 10.0), (Faults(baro_brake_bias_m_per_deg=1.0), 10.0)],
+                         ids=["dropouts 50 %", "baro brake bias 1 m/deg"])
+def test_degraded_sensors_keep_the_miss_small(roro1_ab, faults, goal_m):
+    """Reference: the true 6-DoF apogee of the fault table's eight dispersed flights (seed 0) flown
+    by the MPC with half of every sensor's samples lost, or with a barometer reading
+    1 m high per degree of brake (a port in the plates' wake); goal: mean miss below 10 m each
+    (before: 74 m and 44 m on the fault table's eight). The boost predicts through its gaps (the
+    last attitude, the motor's thrust change), launch is back-dated over the gap before it, and
+    the coast EKF estimates the barometer's error per brake angle (its state ``baro_brake``):
+    within 0.3 m/deg of the injected 1 m/deg at apogee."""
+    import apogee_ctl.flight.loop as loop
+    from apogee_ctl.flight import dispersed_samples
+    from apogee_ctl.flight.computer import FlightComputer
+    made = []
+
+    class Kept(FlightComputer):
+        def __init__(self, *a, **k):
+            super().__init__(*a, **k)
+            made.append(self)
+
+    P = dispersed_samples(roro1_ab, 8, 0)
+    errs = []
+    mp = pytest.MonkeyPatch()
+    mp.setattr(loop, "FlightComputer", Kept)
+    try:
+        for i in range(8):
+            fl = fly(roro1_ab, P[i], make_controller("mpc", roro1_ab, TARGET), TARGET, 20.0, faults=faults, seed=[0, i])
+            errs.append(fl.error_m)
+            if faults.baro_brake_bias_m_per_deg:
+                assert math.radians(made[-1].ekf.x[9]) == pytest.approx(1.0, abs=0.3)     # [m/deg]
+    finally:
+        mp.undo()
+    print("misses [m]:", np.round(errs, 1))
+    assert np.mean(np.abs(errs)) < goal_m, errs

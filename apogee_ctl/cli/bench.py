@@ -18,7 +18,7 @@ def add_parser(sub):
 
 def run(args) -> int:
     """Run the sub-command."""
-    from apogee_ctl.bench.bench.bench import format_report, run_bench
+    from apogee_ctl.bench.bench import format_report, run_bench
 
     if args.rocket:
         from apogee_ctl.model.config import load_rocket

@@ -5,7 +5,7 @@ import math
 import shutil
 from pathlib import Path
 
-from apogee_ctl.bench.bench.bench_fc import library_sizes
+from apogee_ctl.bench.bench_fc import library_sizes
 from apogee_ctl.model.config import load_rocket
 from apogee_ctl.constants import TARGET_APOGEE_AGL_M
 from apogee_ctl.model.dynamics import FlightModel

@@ -1,12 +1,15 @@
 """State estimation for the flight computer: an EKF on the planar coast reduction of the one model.
 
 Coast (:class:`CoastEkf`): state ``(z, v_h, v_z, z_baro, drag_scale, brake_cd0_scale, b_acc,
-tau_baro, dcp_port)``: height AGL [m], horizontal and vertical speed [m/s], the lagged barometric
-height [m], the two drag-correction parameters of the model [-], the accelerometer bias [m/s^2],
-the barometer's lag [s] (its data-sheet value as the prior: a sensor's own filter is often longer
-than its data sheet says, and at 150 m/s each 0.1 s of lag is 15 m of height) and the static
+tau_baro, dcp_port, baro_brake)``: height AGL [m], horizontal and vertical speed [m/s], the lagged
+barometric height [m], the two drag-correction parameters of the model [-], the accelerometer bias
+[m/s^2], the barometer's lag [s] (its data-sheet value as the prior: a sensor's own filter is often
+longer than its data sheet says, and at 150 m/s each 0.1 s of lag is 15 m of height), the static
 port's pressure error coefficient ``dCp`` [-] (the air-data calibration's position error: the
-barometer reads ``dCp V^2 / (2 g)`` high; prior 0 +- ``baro_port_cp_uncertainty``).
+barometer reads ``dCp V^2 / (2 g)`` high; prior 0 +- ``baro_port_cp_uncertainty``) and the
+barometer's height error per radian of brake [m/rad] (a port in the brakes' wake reads high by
+this times the angle; prior 0 +- ``baro_brake_uncertainty_m_per_rad``: it is seen as the step in
+the barometer's reading, absent from the accelerometer's, when the brakes move).
 
 Its prediction is one RK4 step of :class:`~apogee_ctl.model.reduced.PlanarCoast` (``model.f_coast``)
 with the model's axial specific force replaced by the accelerometer's (less its bias) when there
@@ -40,9 +43,9 @@ from apogee_ctl.numerics.integrators import rk4_step
 from apogee_ctl.model.reduced import CORRECTED_PARAMS, corrected_params, planar_coast
 
 __all__ = ["STATE_NAMES", "NX", "MEAS_NAMES", "ACCEL_ROW_MASK", "EkfSettings", "accel_row", "ekf_functions", "process_noise",
-           "CoastEkf", "BoostFilter"]
+           "specific_thrust_function", "specific_thrust", "CoastEkf", "BoostFilter"]
 
-STATE_NAMES = ("z", "v_h", "v_z", "z_baro", "drag_scale", "brake_cd0_scale", "b_acc", "tau_baro", "dcp_port")
+STATE_NAMES = ("z", "v_h", "v_z", "z_baro", "drag_scale", "brake_cd0_scale", "b_acc", "tau_baro", "dcp_port", "baro_brake")
 NX = len(STATE_NAMES)
 G_PORT = 9.80665  #: g in the static port's height error dCp V^2 / (2 g) [m/s^2]
 #: The estimated baro lag is held in this range [s]: below 0.02 s the RK4 step of 0.05 s (20 Hz)
@@ -80,6 +83,11 @@ class EkfSettings:
     port_q : float
         Random-walk rate of the static port's error coefficient [1/sqrt(s)] (it drifts with Mach
         and the brakes' wake).
+    baro_brake_uncertainty_m_per_rad : float
+        Prior sigma of the barometer's height error per radian of brake [m/rad] (28.6 m/rad =
+        0.5 m/deg: a port in the plates' wake; 0 on a port far from them).
+    baro_brake_q : float
+        Its random-walk rate [m/rad/sqrt(s)].
     drag_mach_q : float
         Random walk of the drag correction in Mach [1/sqrt(Mach)]: a drag curve from a build-up is
         wrong by a multiplier that varies with Mach (a few percent subsonic, 10-20 % towards Mach
@@ -105,6 +113,8 @@ class EkfSettings:
     baro_port_cp_uncertainty: float = 0.005
     lag_q: float = 0.002
     port_q: float = 0.002
+    baro_brake_uncertainty_m_per_rad: float = 28.6
+    baro_brake_q: float = 0.0
     drag_mach_q: float = 0.15
     brake_mach_q: float = 0.2
     brake_angle_q: float = 0.4
@@ -124,6 +134,22 @@ def ekf_functions(model: FlightModel) -> dict:
         ``measure(x, theta [rad]) -> (y, H)`` (CasADi Functions; ``F``, ``H`` by ``ca.jacobian``).
     """
     return _EKF_FUNCTIONS.get(model, "coast_ekf", lambda: _build_ekf_functions(model))
+
+
+def specific_thrust_function(model: FlightModel) -> ca.Function:
+    """``specific_thrust(t) -> a``: the nominal motor's thrust over the rocket's mass [m/s^2] at
+    ``t`` [s] after ignition (``model.y``'s ``thrust`` and ``mass``), symbolic. Through a gap in
+    the accelerometer's samples in the boost, the specific force changes by what this changes
+    (the drag of the last sample held): a burnout inside a gap is seen, not flown through."""
+    t = ca.SX.sym("t")
+    p = ca.DM(model.p_default)
+    y = model.y(t, ca.DM(model.x0(model.p_default)), ca.DM.zeros(model.nu), p)
+    return ca.Function("specific_thrust", [t], [y[model.out_index("thrust")] / y[model.out_index("mass")]], ["t"], ["a"])
+
+
+def specific_thrust(model: FlightModel) -> ca.Function:
+    """:func:`specific_thrust_function`, compiled and kept per model."""
+    return _EKF_FUNCTIONS.get(model, "specific_thrust", lambda: compiled(specific_thrust_function(model)))
 
 
 def _build_ekf_functions(model: FlightModel) -> dict:
@@ -147,14 +173,14 @@ def _build_ekf_functions(model: FlightModel) -> dict:
         speed = ca.sqrt(xx[1] ** 2 + xx[2] ** 2 + 1e-6)
         da = w_meas * (a_meas - xx[6] - specific_force(xx))
         vdot = ca.vertcat(vdot[0], vdot[1] + da * xx[1] / speed, vdot[2] + da * xx[2] / speed)
-        return ca.vertcat(vdot, (xx[0] - xx[3]) / ca.fmax(xx[7], TAU_RANGE_S[0]), 0, 0, 0, 0, 0)
+        return ca.vertcat(vdot, (xx[0] - xx[3]) / ca.fmax(xx[7], TAU_RANGE_S[0]), 0, 0, 0, 0, 0, 0)
 
     xn = rk4_step(rhs, x, dt)
     predict = ca.Function("ekf_predict", [x, th, dt, a_meas, w_meas], [xn, ca.jacobian(xn, x)],
                           ["x", "theta", "dt", "accel", "w_accel"], ["x_next", "F"])
     acc = specific_force(x) + x[6]
     gamma = ca.atan2(x[2], x[1])
-    y = ca.vertcat(x[3] + x[8] * (x[1] ** 2 + x[2] ** 2) / (2 * G_PORT), acc, gamma)
+    y = ca.vertcat(x[3] + x[8] * (x[1] ** 2 + x[2] ** 2) / (2 * G_PORT) + x[9] * th, acc, gamma)
     measure = ca.Function("ekf_measure", [x, th], [y, ca.jacobian(y, x)], ["x", "theta"], ["y", "H"])
     return {"predict": compiled(predict), "measure": compiled(measure)}
 
@@ -164,7 +190,7 @@ _EKF_FUNCTIONS = PerModel("estimator.ekf_functions")
 #: The columns of the accelerometer's measurement row kept while the barometer gives a sample:
 #: the drag corrections, the bias (and the baro states, on which it does not depend), not the
 #: height and speeds.
-ACCEL_ROW_MASK = np.array([0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0, 1.0])
+ACCEL_ROW_MASK = np.array([0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
 
 
 def accel_row(h, baro_valid):
@@ -231,7 +257,7 @@ def process_noise(model: FlightModel, s: EkfSettings, x, x_next, dtheta, dt, wal
     qv = s.accel_q_mps2**2 * dt
     return [qv * dt**2 / 3, qv, qv, 0.0, s.drag_q**2 * dt + walk * s.drag_mach_q**2 * dmach,
             s.brake_q**2 * dt + walk * (s.brake_mach_q**2 * dmach + s.brake_angle_q**2 * fabs(dtheta)),
-            s.bias_q**2 * dt, s.lag_q**2 * dt, s.port_q**2 * dt]
+            s.bias_q**2 * dt, s.lag_q**2 * dt, s.port_q**2 * dt, s.baro_brake_q**2 * dt]
 
 
 class CoastEkf:
@@ -271,9 +297,9 @@ class CoastEkf:
         """
         s = self.s
         self.theta_last = None
-        self.x = np.array([z, v_h, v_z, z_baro, 1.0, 1.0, 0.0, s.baro_lag_s, 0.0])
+        self.x = np.array([z, v_h, v_z, z_baro, 1.0, 1.0, 0.0, s.baro_lag_s, 0.0, 0.0])
         self.P = np.diag([var_z, var_vh, var_vz, var_z if var_zb is None else var_zb, 0.15**2, 0.15**2, 0.3**2, s.baro_lag_uncertainty_s**2,
-                          s.baro_port_cp_uncertainty**2])
+                          s.baro_port_cp_uncertainty**2, s.baro_brake_uncertainty_m_per_rad**2])
 
     def predict(self, brake_angle_rad, dt, accel_mps2=float("nan"), baro_alive=True):
         """Propagate the estimate and its covariance over one step.
@@ -379,6 +405,25 @@ class BoostFilter:
         self.tau = baro_lag_s
         self.gate = gate_sigma
         self.rejected = 0
+
+    def launch(self, a_vert, back_s):
+        """Start the boost at a launch detected ``back_s`` after the ignition's best estimate.
+
+        The ignition lies somewhere between the last sample at rest and the first above the
+        launch threshold (a gap of ``2 back_s``, longer when samples were lost): taken at its
+        middle, with the vertical acceleration of the detecting sample since, and the spread of
+        a time uniform over the gap in the speed's and height's variances.
+
+        Parameters
+        ----------
+        a_vert : float
+            Vertical acceleration at the detecting sample [m/s^2].
+        back_s : float
+            Time from the estimated ignition to the detecting sample [s].
+        """
+        v, z = a_vert * back_s, 0.5 * a_vert * back_s**2
+        self.x = np.array([self.x[0] + z, v, self.x[2]])
+        self.P = self.P + np.diag([z**2 / 3, v**2 / 3, 0.0])
 
     def predict(self, a_vert, dt):
         """Propagate over one step.

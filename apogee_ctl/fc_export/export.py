@@ -22,7 +22,7 @@ import casadi as ca
 
 from apogee_ctl.constants import TARGET_APOGEE_AGL_M
 from apogee_ctl.control.estimator import NX
-from apogee_ctl.flight.computer import FlightComputer
+from apogee_ctl.flight.computer import LAUNCH_G, REST_G, FlightComputer
 from apogee_ctl.flight.sensors import SensorOptions
 from apogee_ctl.flight.servo import ActuatorOptions
 from apogee_ctl.control.health import STILL_RAD
@@ -94,6 +94,9 @@ def _constants(fc, nmpc_settings: MpcSettings, target: float, rate_hz: float, pr
         ("APC_VAR_BIAS0", 0.3**2, "initial variance of the accelerometer bias [m^2/s^4]"),
         ("APC_VAR_TAU0", es.baro_lag_uncertainty_s**2, "initial variance of the barometer lag [s^2]"),
         ("APC_VAR_PORT0", es.baro_port_cp_uncertainty**2, "initial variance of the static-port coefficient [-]"),
+        ("APC_VAR_BARO_BRAKE0", es.baro_brake_uncertainty_m_per_rad**2, "initial variance of the baro error per brake angle [m^2/rad^2]"),
+        ("APC_LAUNCH_G", LAUNCH_G, "launch: axial specific force above this many g [-]"),
+        ("APC_REST_G", REST_G, "a pad sample below this many g is at rest [-]"),
         ("APC_THETA_MAX", model.brake_angle_max_rad, "brake travel [rad]"),
         ("APC_THETA_GUESS_MIN", s.theta_guess_min_rad, "floor of the warm-start angle [rad]"),
         ("APC_STOP_VZ", s.stop_vz_mps, "below this climb rate the plan is held [m/s]"),

@@ -20,7 +20,9 @@ of sound), taken symbolic (uncompiled) so that CasADi can write them out as C:
 ``apc_roll(pv, theta_nodes, T) -> (z_N, v_z,N, jac)``
     the roll-out itself (the first plan's convergence test and the apogee predictor);
 ``apc_sound_speed(z) -> a``
-    for the on-board Mach lockout.
+    for the on-board Mach lockout;
+``apc_specific_thrust(t) -> a``
+    the nominal motor's thrust over the rocket's mass (the boost through an accelerometer gap).
 """
 from __future__ import annotations
 
@@ -31,7 +33,8 @@ import casadi as ca
 import numpy as np
 
 from apogee_ctl.model.dynamics import FlightModel
-from apogee_ctl.control.estimator import NX, TAU_RANGE_S, EkfSettings, accel_row, baro_variance, ekf_functions, process_noise
+from apogee_ctl.control.estimator import (NX, TAU_RANGE_S, EkfSettings, accel_row, baro_variance, ekf_functions, process_noise,
+                                          specific_thrust_function)
 from apogee_ctl.control.mpc import T_BOUNDS_S, MpcSettings, _ocp_functions
 
 __all__ = ["QP_TOL", "ekf_predict_function", "ekf_update_function", "baro_variance_function", "nmpc_rti_function", "flight_computer_functions",
@@ -157,11 +160,13 @@ def flight_computer_functions(model, es: EkfSettings, target: float, rate_max: f
         roll = ocp["roll"]
     z = ca.SX.sym("z")
     sound = ca.Function("apc_sound_speed", [z], [sym.atmosphere.speed_of_sound(z)], ["z"], ["a"])
+    t = ca.SX.sym("t")
+    thrust = ca.Function("apc_specific_thrust", [t], [specific_thrust_function(sym)(t)], ["t"], ["a"])
     ins = roll.mx_in()
     roll_out = ca.Function("apc_roll", ins, roll.call(ins), ["pv", "theta", "T"], ["zN", "vzN", "jac"])
     return [ekf_predict_function(ekf["predict"], es, sym), ekf_update_function(ekf["measure"], es),
             nmpc_rti_function(roll, ocp["residuals"], settings.n_intervals, target, problem, precision),
-            roll_out, sound, baro_variance_function(es)]
+            roll_out, sound, baro_variance_function(es), thrust]
 
 
 def work_sizes(functions) -> dict:

@@ -24,13 +24,16 @@ from dataclasses import replace
 import numpy as np
 
 from apogee_ctl.model.dynamics import FlightModel
-from apogee_ctl.control.estimator import BoostFilter, CoastEkf, EkfSettings, baro_variance
+from apogee_ctl.control.estimator import BoostFilter, CoastEkf, EkfSettings, baro_variance, specific_thrust
 from apogee_ctl.control.health import HealthSettings, SensorHealth
 from .estimate import Estimate
 from .sensors import Sample, SensorOptions
 from .servo import ActuatorOptions, Servo
 
-__all__ = ["FlightComputer"]
+__all__ = ["LAUNCH_G", "REST_G", "FlightComputer"]
+
+LAUNCH_G = 2.0   #: launch: an axial specific force above this many g [-]
+REST_G = 1.2     #: a pad sample below this many g is at rest (the ignition is after it) [-]
 
 
 class FlightComputer:
@@ -59,7 +62,11 @@ class FlightComputer:
         self.servo = Servo(model, actuator)        # where the computer believes the brakes are
         self.phase = "pad"
         self.t_launch = self.t_coast = None
+        self.t_rest = None               # the last accelerometer sample at rest on the pad [s]
         self.a_vert_last = 0.0
+        self.thrust_accel = specific_thrust(model)
+        self.accel_meas = None           # the last axial sample of the boost and its motor time (a, t [s])
+        self.elev_last = math.radians(model.cfg.site.rail_angle_deg)   # the last elevation [rad] (the rail's before one)
         self.accel_last = float("nan")   # the last usable axial specific force [m/s^2]
         self.neg_accel = 0
         self.locked = True
@@ -85,8 +92,19 @@ class FlightComputer:
             self.brake_mean = self.servo.mean_angle_rad
         P, ivz = None, 1
         if self.phase == "pad":
-            if np.isfinite(accel) and accel > 2 * self.g0:
-                self.phase, self.t_launch = "boost", s.t_s
+            if np.isfinite(s.elevation_rad):
+                self.elev_last = s.elevation_rad
+            if self.t_rest is None:
+                self.t_rest = s.t_s
+            if np.isfinite(accel) and accel > LAUNCH_G * self.g0:
+                # back-dated to the middle of the gap since the last sample at rest
+                back = 0.5 * (s.t_s - self.t_rest)
+                self.phase, self.t_launch = "boost", s.t_s - back
+                self.a_vert_last = accel * math.sin(self.elev_last) - self.g0
+                self.accel_meas = (accel, back)
+                self.boost.launch(self.a_vert_last, back)
+            elif np.isfinite(accel) and accel < REST_G * self.g0:
+                self.t_rest = s.t_s
             self.boost.update(baro)
             used = {"baro": np.isfinite(baro), "accel": np.isfinite(accel)}
         elif self.phase == "boost":
@@ -116,14 +134,24 @@ class FlightComputer:
         return self.estimate(s)
 
     def _boost_step(self, s: Sample) -> dict:
-        ok = np.isfinite(s.accel_mps2) and np.isfinite(s.elevation_rad)
-        a_vert = (s.accel_mps2 * math.sin(s.elevation_rad) - self.g0) if ok else self.a_vert_last
-        self.a_vert_last = a_vert
-        self.boost.predict(a_vert, s.dt_s)
-        baro_used = self.boost.update(s.baro_m)
-        self.neg_accel = self.neg_accel + 1 if (np.isfinite(s.accel_mps2) and s.accel_mps2 < 0) else 0
-        # the thrust tails off before the motor's burn time: wait for both
+        # through a gap the attitude, which changes slowly, is its last sample (the rail's before
+        # the first): a missing elevation alone does not stop the accelerometer driving the filter
         t_boost = s.t_s - self.t_launch
+        if np.isfinite(s.elevation_rad):
+            self.elev_last = s.elevation_rad
+        if np.isfinite(s.accel_mps2):
+            self.accel_meas = (s.accel_mps2, t_boost)
+            acc = s.accel_mps2
+        else:   # the last sample's drag held, the motor's thrust followed (a burnout in the gap is
+            # seen); once a sample reads negative the motor is taken to be out and it is held
+            a0, t0 = self.accel_meas
+            acc = a0 + float(self.thrust_accel(t_boost)) - float(self.thrust_accel(t0)) if a0 > 0 else a0
+        self.a_vert_last = acc * math.sin(self.elev_last) - self.g0
+        self.boost.predict(self.a_vert_last, s.dt_s)
+        baro_used = self.boost.update(s.baro_m)
+        if np.isfinite(s.accel_mps2):        # a gap does not break a run of negative samples
+            self.neg_accel = self.neg_accel + 1 if s.accel_mps2 < 0 else 0
+        # the thrust tails off before the motor's burn time: wait for both
         if (self.neg_accel >= 2 and t_boost >= self.burn) or t_boost > 1.5 * self.burn:
             self.phase, self.t_coast = "coast", s.t_s
             z, vz, zb = self.boost.x

@@ -19,7 +19,7 @@ SCENARIOS = {
     "dropouts 50 %": Faults(dropout_prob=0.5),
     "baro spikes 5 %": Faults(spike_prob=0.05, spike_m=200.0),
     "brake stuck at 8 s": Faults(stuck_at_s=8.0),
-    "baro brake bias 0.5 m/deg": Faults(baro_brake_bias_m_per_deg=0.5),
+    "baro brake bias 1 m/deg": Faults(baro_brake_bias_m_per_deg=1.0),
     "baro dead at 9 s": Faults(baro_dead_at_s=9.0),
     "accelerometer dead at 9 s": Faults(accel_dead_at_s=9.0),
     "baro dead at launch": Faults(baro_dead_at_s=0.0),

@@ -33,6 +33,10 @@ typedef struct {
     /* boost filter */
     apc_real bP[3][3];
     apc_real a_last;
+    apc_real elev_last;            /* the last elevation sample (the rail's before one) [rad] */
+    apc_real t_rest;               /* the last accelerometer sample at rest on the pad [s] */
+    int has_rest;
+    apc_real acc_meas, t_acc_meas; /* the boost's last axial sample [m/s^2] and its motor time [s] */
     apc_real accel_prev;           /* the last usable axial specific force (NaN: none) */
     apc_real theta_prev;           /* the brake angle of the EKF's last step */
     int has_theta_prev;
@@ -115,14 +119,32 @@ static int boost_update(apc_real baro) {
     return 1;
 }
 
+/* the launch detected back_s after the ignition's estimate: the climb since, and its spread */
+static void boost_launch(apc_real a_vert, apc_real back_s) {
+    apc_real v = a_vert * back_s, z = (apc_real) 0.5 * a_vert * back_s * back_s;
+    fc.st.boost_x[0] += z;
+    fc.st.boost_x[1] = v;
+    fc.bP[0][0] += z * z / 3;
+    fc.bP[1][1] += v * v / 3;
+}
+
+/* the nominal motor's thrust over the rocket's mass at t [s] after ignition [m/s^2] */
+static apc_real specific_thrust(apc_real t) {
+    apc_real a;
+    fc.arg[0] = &t;
+    fc.res[0] = &a;
+    apc_specific_thrust(fc.arg, fc.res, fc.iw, fc.w, 0);
+    return a;
+}
+
 /* ------------------------------------------------------------------ coast EKF */
 static void ekf_start(apc_real z, apc_real vh, apc_real vz, apc_real zb, apc_real var_z, apc_real var_vh,
                       apc_real var_vz, apc_real var_zb) {
     apc_real d[NX] = {var_z, var_vh, var_vz, var_zb, APC_VAR_DRAG0, APC_VAR_BRAKE0, APC_VAR_BIAS0, APC_VAR_TAU0,
-                      APC_VAR_PORT0};
+                      APC_VAR_PORT0, APC_VAR_BARO_BRAKE0};
     apc_real *x = fc.st.x;
     int i;
-    x[0] = z; x[1] = vh; x[2] = vz; x[3] = zb; x[4] = 1; x[5] = 1; x[6] = 0; x[7] = APC_BARO_LAG_S; x[8] = 0;
+    x[0] = z; x[1] = vh; x[2] = vz; x[3] = zb; x[4] = 1; x[5] = 1; x[6] = 0; x[7] = APC_BARO_LAG_S; x[8] = 0; x[9] = 0;
     for (i = 0; i < NX * NX; i++) fc.P[i] = 0;
     for (i = 0; i < NX; i++) fc.P[i * NX + i] = d[i];
     fc.has_theta_prev = 0;
@@ -372,6 +394,10 @@ void apc_init(void) {
     }
     fc.bP[0][0] = 1; fc.bP[1][1] = (apc_real) 0.01; fc.bP[2][2] = 1;
     fc.a_last = 0;
+    fc.elev_last = APC_RAIL_ELEV;
+    fc.t_rest = 0;
+    fc.has_rest = 0;
+    fc.acc_meas = fc.t_acc_meas = 0;
     fc.accel_prev = (apc_real) APC_NAN;
     fc.has_theta_prev = 0;
     fc.neg_accel = 0;
@@ -411,22 +437,42 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
         mean = fc.st.applied_belief_rad;
     }
     if (fc.st.phase == APC_PAD) {
-        if (is_finite(accel) && accel > 2 * APC_G0) {
+        if (is_finite(s->elev_rad)) fc.elev_last = s->elev_rad;
+        if (!fc.has_rest) {
+            fc.t_rest = t;
+            fc.has_rest = 1;
+        }
+        if (is_finite(accel) && accel > APC_LAUNCH_G * APC_G0) {
+            /* back-dated to the middle of the gap since the last sample at rest */
+            apc_real back = (apc_real) 0.5 * (t - fc.t_rest);
             fc.st.phase = APC_BOOST;
-            fc.st.t_launch_s = t;
+            fc.st.t_launch_s = t - back;
+            fc.a_last = accel * APC_SIN(fc.elev_last) - APC_G0;
+            fc.acc_meas = accel;
+            fc.t_acc_meas = back;
+            boost_launch(fc.a_last, back);
+        } else if (is_finite(accel) && accel < APC_REST_G * APC_G0) {
+            fc.t_rest = t;
         }
         boost_update(baro);
         used[BARO] = is_finite(baro);
         used[ACCEL] = is_finite(accel);
     } else if (fc.st.phase == APC_BOOST) {
-        apc_real a_vert = (is_finite(accel) && is_finite(s->elev_rad))
-                              ? accel * APC_SIN(s->elev_rad) - APC_G0 : fc.a_last;
-        fc.a_last = a_vert;
-        boost_predict(a_vert, dt);
+        apc_real tb = t - fc.st.t_launch_s, acc;
+        if (is_finite(s->elev_rad)) fc.elev_last = s->elev_rad;
+        if (is_finite(accel)) {
+            fc.acc_meas = accel;
+            fc.t_acc_meas = tb;
+            acc = accel;
+        } else {   /* the last sample's drag held, the motor's thrust followed (held once negative) */
+            acc = fc.acc_meas > 0 ? fc.acc_meas + specific_thrust(tb) - specific_thrust(fc.t_acc_meas) : fc.acc_meas;
+        }
+        fc.a_last = acc * APC_SIN(fc.elev_last) - APC_G0;
+        boost_predict(fc.a_last, dt);
         used[BARO] = boost_update(baro);
         used[ACCEL] = is_finite(accel);
-        fc.neg_accel = (is_finite(accel) && accel < 0) ? fc.neg_accel + 1 : 0;
-        if ((fc.neg_accel >= 2 && t - fc.st.t_launch_s >= APC_BURN_S) || t - fc.st.t_launch_s > (apc_real) 1.5 * APC_BURN_S) {
+        if (is_finite(accel)) fc.neg_accel = accel < 0 ? fc.neg_accel + 1 : 0;   /* a gap does not break the run */
+        if ((fc.neg_accel >= 2 && tb >= APC_BURN_S) || tb > (apc_real) 1.5 * APC_BURN_S) {
             apc_real *b = fc.st.boost_x;
             apc_real path = is_finite(s->elev_rad) ? s->elev_rad : APC_RAIL_ELEV;
             apc_real vh = b[1] / APC_TAN(maxr(path, (apc_real) 0.2)), sp = APC_SQRT(vh * vh + b[1] * b[1]), r;

@@ -50,7 +50,7 @@ typedef struct {
     apc_real t_launch_s, t_coast_s;       /* detected launch and burnout times [s] */
     apc_real x[APC_NX];        /* coast EKF state: z [m], v_h, v_z [m/s], z_baro [m], drag_scale,
                                   brake_cd0_scale [-], accel bias [m/s^2], baro lag [s],
-                                  static-port coefficient [-] */
+                                  static-port coefficient [-], baro error per brake angle [m/rad] */
     apc_real boost_x[3];       /* boost filter: z [m], v_z [m/s], z_baro [m] */
     apc_real theta_cmd_rad;    /* last command [rad] */
     apc_real theta_belief_rad; /* servo position the flight computer believes [rad] */
