@@ -2,7 +2,8 @@
 report (the faults the flight computer saw, the modes it flew, what it could not use).
 
 :data:`SCENARIOS` are the faults a team should fly before launch day: sample dropouts, baro spikes,
-a jammed brake, a barometer in the brakes' wake, and the death of one sensor or both.
+a jammed brake, a barometer in the brakes' wake (1 m high per degree of brake), and the death of
+one sensor or both.
 """
 from __future__ import annotations
 
