@@ -133,3 +133,68 @@ def test_float32_flight_computer_on_an_emulated_cortex_m4f(roro1_ab, flight, tmp
     board = run_replay(folder)
     assert len(board) == len(host)
     assert np.max(np.abs(board.astype(float) - host)) < np.radians(0.5)
+
+
+@needs_cc
+@pytest.mark.parametrize("target", [2500.0, 3800.0], ids=["below full brakes", "above no brakes"])
+def test_unreachable_target_is_held_at_its_bound_in_python_and_c(roro1_ab, flight, target):
+    """Reference: the truth's own bounds of the flight (the 6-DoF apogee with the brakes shut and
+    with them fully open from burnout, ``full_brake_schedule``): a target outside them is flown at
+    the bound that side (the brakes fully open below, shut above) from the second unlocked step
+    on; the plan sits on that bound and each step skips the QP (status ``saturated``: one roll-out
+    and a Newton step on the time to apogee), the first plan made once; the C flight computer
+    commands the same angles to 1e-9 rad. Step times (this thread's CPU time) are printed, not
+    asserted."""
+    import apogee_ctl.control.mpc as mpc_mod
+    from apogee_ctl.flight.baselines import full_brake_schedule
+    from apogee_ctl.model.simulate import simulate
+    p, _ = flight
+    full, unbraked = full_brake_schedule(roro1_ab, p)
+    lowest = simulate(roro1_ab, p=p, brake=full).apogee_agl_m
+    assert not lowest <= target <= unbraked
+    ctrl = make_controller("mpc", roro1_ab, target, mpc_settings=SETTINGS)
+    statuses = []
+    step = ctrl.nmpc.step
+
+    def kept(*a, **k):
+        st = step(*a, **k)
+        statuses.append(st.status)
+        return st
+    mp = pytest.MonkeyPatch()
+    mp.setattr(ctrl.nmpc, "step", kept)
+    try:
+        ref = fly(roro1_ab, p, ctrl, target, 20.0, faults=FAULTS, seed=[3, RUN])
+    finally:
+        mp.undo()
+    sil = fly_c(roro1_ab, p, target, 20.0, faults=FAULTS, seed=[3, RUN], mpc_settings=SETTINGS).flight
+    bound = roro1_ab.brake_angle_max_rad if target < lowest else 0.0
+    unlocked = ref.log["locked"] < 0.5
+    cmd = ref.log["brake_angle_cmd_rad"][unlocked]
+    assert np.all(np.abs(cmd[1:] - bound) < 1e-12)
+    assert len(ref.seed_ms) == 1 and statuses[2:] and all(s in ("saturated", "hold") for s in statuses[2:])
+    assert np.max(np.abs(sil.log["brake_angle_cmd_rad"] - ref.log["brake_angle_cmd_rad"])) < 1e-9
+    assert mpc_mod.saturated(np.full(4, bound), lowest if bound else unbraked, target, roro1_ab.brake_angle_max_rad,
+                             SETTINGS.theta_guess_min_rad)
+    print(f"target {target:g} m: Python step {np.median(ref.step_ms):.3f} / {ref.step_ms.max():.3f} ms, "
+          f"C step {np.median(sil.step_ms):.3f} / {sil.step_ms.max():.3f} ms (median / max)")
+
+
+def test_a_failed_first_plan_is_not_made_again_on_the_control_path(roro1_ab, flight):
+    """Reference: the rule of the first plan (control.mpc.Nmpc.seed): when it fails (forced here:
+    the Gauss-Newton iterations and IPOPT both refuse) the brakes are shut and every later step is
+    one real-time iteration from there; the first plan's iterations are never run again (one
+    entry in seed_ms), and the iterations, one a step, still bring the flight within 10 m of the
+    target (the true 6-DoF apogee)."""
+    from apogee_ctl.control.mpc import Nmpc
+    p, _ = flight
+    ctrl = make_controller("mpc", roro1_ab, TARGET, mpc_settings=SETTINGS)
+    rti = Nmpc._rti
+    mp = pytest.MonkeyPatch()
+    mp.setattr(Nmpc, "_rti", lambda self, *a, iterations=None, **k: (None, "refused") if iterations else rti(self, *a, **k))
+    mp.setattr(Nmpc, "_seed_ipopt", lambda self, *a, **k: False)
+    try:
+        fl = fly(roro1_ab, p, ctrl, TARGET, 20.0, faults=FAULTS, seed=[3, RUN])
+    finally:
+        mp.undo()
+    print(f"miss {fl.error_m:.2f} m")
+    assert len(fl.seed_ms) == 1 and len(fl.step_ms) > 100 and abs(fl.error_m) < 10.0

@@ -34,7 +34,7 @@ from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.numerics.integrators import find_crossing
 from apogee_ctl.model.reduced import CORRECTED_PARAMS, corrected_params
 
-__all__ = ["CORRECTED_PARAMS", "MpcSettings", "MpcStep", "Nmpc", "predict_apogee"]
+__all__ = ["CORRECTED_PARAMS", "MpcSettings", "MpcStep", "Nmpc", "predict_apogee", "saturated"]
 
 T_BOUNDS_S = (0.1, 60.0)  #: the plan's time to apogee is kept in this range [s]
 
@@ -50,7 +50,8 @@ class MpcSettings:
     substeps : int
         RK4 steps per interval [-].
     time_budget_s : float
-        A solve taking longer than this counts as an overrun and falls back [s].
+        A solve taking longer than this (the thread's CPU time: what a board running nothing
+        else would spend, not a shared machine's wall clock) counts as an overrun and falls back [s].
     sqp_iterations : int
         SQP iterations per step (1 = real-time iteration) [-].
     w_rate : float
@@ -109,11 +110,12 @@ class MpcStep:
     brake_angle_cmd_rad : float
         Commanded brake angle [rad].
     solve_ms : float
-        Wall time of the solve [ms].
+        CPU time of the solve (this thread's) [ms].
     fell_back : bool
         The command came from the last feasible plan.
     status : str
-        ``"ok"``, ``"hold"`` or why the step fell back.
+        ``"ok"``, ``"saturated"`` (the target out of reach at the bound the plan sits on: no
+        QP), ``"hold"`` or why the step fell back.
     predicted_apogee_m : float
         Apogee of the plan [m].
     """
@@ -254,7 +256,7 @@ class Nmpc:
         N = self._N
         g0 = float(self.model.atmosphere.gravity(0.0))
         T0 = min(max(float(xr[2]) / g0 * 0.8, 0.5), 50.0)
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         self._store(t, np.r_[brake_angle_rad, np.full(N, 0.5 * self.theta_max)], T0, float("nan"))
         res, _ = self._rti(t, xr, brake_angle_rad, pcorr, iterations=iterations)
         ok = res is not None and abs(float(self._roll(self._pvec(xr, brake_angle_rad, pcorr), res[0][1:], res[1])[1])) < 1e-3
@@ -262,9 +264,11 @@ class Nmpc:
             self._store(t, *res)
         else:
             ok = self._seed_ipopt(t, xr, brake_angle_rad, pcorr, T0)
-        self.seed_ms.append(1e3 * (time.perf_counter() - t0))
+        self.seed_ms.append(1e3 * (time.thread_time() - t0))
         if not ok:
-            self.plan = None
+            # no first plan: the brakes shut, and every later step is one iteration from there
+            # (never the first plan's iterations again on the control path)
+            self._store(t, np.r_[brake_angle_rad, np.zeros(N)], T0, float("nan"))
         return ok
 
     def _seed_ipopt(self, t, xr, theta, pcorr, T0) -> bool:
@@ -295,10 +299,22 @@ class Nmpc:
         t_lo, t_hi = T_BOUNDS_S
         hard = self.problem.hard_terminal
         Dv = np.hstack([self._D[:, :N], np.zeros((N, 1))])
+        status = "ok"
         for _ in range(iterations or s.sqp_iterations):
             zN, vzN, J = (np.array(a).ravel() for a in self._roll(pv, th[1:], T))
             zN, vzN = float(zN[0]), float(vzN[0])
             jz, jv = J[:N + 1], J[N + 1:]
+            if saturated(th[1:], zN, self.target, self.theta_max, s.theta_guess_min_rad):
+                # the target is out of reach on the side the plan's nodes already sit: the QP's
+                # answer is that bound; only the time to apogee is moved (v_z(T) = 0, Newton)
+                bound = self.theta_max if zN > self.target else 0.0
+                dT = -vzN / jv[N]
+                zN = zN + float(jz[:N] @ (bound - th[1:])) + float(jz[N]) * dT
+                th = np.r_[theta, np.full(N, bound)]
+                T = float(np.clip(T + dT, t_lo, t_hi))
+                status = "saturated"
+                continue
+            status = "ok"
             r, dr, dr_dz = (np.array(a) for a in self._residuals(theta, th[1:], T, zN, self.target))
             r, Jr = r.ravel(), dr + dr_dz @ jz[None, :]      # chain rule through the apogee
             # Gauss-Newton model of the problem's least-squares cost (a small ridge keeps H > 0)
@@ -326,7 +342,7 @@ class Nmpc:
             zN = zN + float(jz @ d)          # the plan's apogee, linearised (no extra roll-out)
         if not np.isfinite(zN):
             return None, "non-finite roll-out"
-        return (th, T, zN), "ok"
+        return (th, T, zN), status
 
     def step(self, t, xr, brake_angle_rad, pcorr, dt_ctrl) -> MpcStep:
         """Re-plan from an estimate and return the command for the next control period.
@@ -351,12 +367,12 @@ class Nmpc:
         xr = np.asarray(xr, dtype=float)
         if self.plan is None and not self.seed(t, xr, brake_angle_rad, pcorr):
             self.fallbacks += 1
-            return MpcStep(brake_angle_rad, self.seed_ms[-1], True, "seed failed", float("nan"))
+            return MpcStep(self.plan_next_node(t + dt_ctrl), self.seed_ms[-1], True, "seed failed", float("nan"))
         if xr[2] < self.s.stop_vz_mps:
             return MpcStep(self.plan_next_node(t + dt_ctrl), 0.0, False, "hold", self.plan_apogee())
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         res, st = self._rti(t, xr, brake_angle_rad, pcorr)
-        ms = 1e3 * (time.perf_counter() - t0)
+        ms = 1e3 * (time.thread_time() - t0)
         self.solve_ms.append(ms)
         if res is not None and ms <= 1e3 * self.s.time_budget_s:
             th, T, zN = res
@@ -367,6 +383,28 @@ class Nmpc:
         self.fallbacks += 1
         why = st if res is None else f"over budget ({ms:.2f} ms)"
         return MpcStep(self.plan_next_node(t + dt_ctrl), ms, True, why, self.plan_apogee())
+
+
+def saturated(nodes, apogee_m, target_m, theta_max_rad, floor_rad) -> bool:
+    """Whether a warm-started plan is at the bound its miss asks for: every node at the brakes'
+    travel with the apogee still above the target, or every node at or below the warm start's
+    floor with the apogee below it (an unreachable target: no QP needed).
+
+    Parameters
+    ----------
+    nodes : array_like
+        The plan's node angles after the first [rad].
+    apogee_m, target_m : float
+        The plan's apogee and the target [m].
+    theta_max_rad, floor_rad : float
+        The brakes' travel and the warm start's floor [rad].
+
+    Returns
+    -------
+    bool
+    """
+    nodes = np.asarray(nodes, float)
+    return bool((np.all(nodes >= theta_max_rad) and apogee_m > target_m) or (np.all(nodes <= floor_rad) and apogee_m < target_m))
 
 
 _FUNCTIONS = PerModel("mpc.functions")

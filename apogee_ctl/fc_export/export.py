@@ -26,7 +26,7 @@ from apogee_ctl.flight.computer import LAUNCH_G, REST_G, FlightComputer
 from apogee_ctl.flight.sensors import SensorOptions
 from apogee_ctl.flight.servo import ActuatorOptions
 from apogee_ctl.control.health import STILL_RAD
-from apogee_ctl.control.mpc import MpcSettings
+from apogee_ctl.control.mpc import T_BOUNDS_S, MpcSettings
 from .ctext import c_comment, c_int, c_real, c_string
 from .functions import flight_computer_functions, work_sizes
 
@@ -100,6 +100,8 @@ def _constants(fc, nmpc_settings: MpcSettings, target: float, rate_hz: float, pr
         ("APC_THETA_MAX", model.brake_angle_max_rad, "brake travel [rad]"),
         ("APC_THETA_GUESS_MIN", s.theta_guess_min_rad, "floor of the warm-start angle [rad]"),
         ("APC_STOP_VZ", s.stop_vz_mps, "below this climb rate the plan is held [m/s]"),
+        ("APC_T_MIN_S", T_BOUNDS_S[0], "shortest time to apogee of a plan [s]"),
+        ("APC_T_MAX_S", T_BOUNDS_S[1], "longest time to apogee of a plan [s]"),
         ("APC_RATE_MAX", fc.servo.rate, "servo rate limit [rad/s]"),
         ("APC_SERVO_LAG_S", ao.lag_s, "servo first-order lag [s]"),
         ("APC_MACH_LIMIT", ao.mach_limit, "brakes locked above this Mach number [-]"),

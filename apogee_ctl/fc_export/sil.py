@@ -141,9 +141,9 @@ def fly_c(model, p_true, target, rate_hz=20.0, sensors=None, actuator=None, faul
 
     def step(t, x):
         s = probe.make_step(t, x, servo.mean_angle_rad)
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         command = lib.step(s.t_s, s.baro_m, s.accel_mps2, s.elevation_rad, s.dt_s, servo.feedback())
-        ms = 1e3 * (time.perf_counter() - t0)
+        ms = 1e3 * (time.thread_time() - t0)
         st = lib.status
         if not st.locked:
             step_ms.append(ms)

@@ -97,7 +97,7 @@ class PidController:
         """The PID command on the predicted apogee error."""
         if e.brakes_locked:
             return 0.0
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         dt = e.dt_s
         tg = None if self.t_apo is None else self.t_apo - dt
         zap, self.t_apo = predict_apogee(self.model, e.coast_state, e.brake_angle_rad, e.drag_corrections,
@@ -108,7 +108,7 @@ class PidController:
         u = self.kp * err + self.ki * (self.integral + err * dt) + self.kd * de
         if 0.0 < u < self.model.brake_angle_max_rad:
             self.integral += err * dt
-        self.step_ms.append(1e3 * (time.perf_counter() - t0))
+        self.step_ms.append(1e3 * (time.thread_time() - t0))
         return float(np.clip(u, 0.0, self.model.brake_angle_max_rad))
 
 

@@ -221,9 +221,12 @@ static apc_real plan_next_node(apc_real t) {
     return fc.plan_th[k < NN ? k : NN];
 }
 
-/* Gauss-Newton iterations from the shifted plan; 0 and (th, T, zN) on success */
+static int roll(const apc_real pv[6], const apc_real th[NN], apc_real T, apc_real *zN, apc_real *vzN, apc_real jac[2 * NN + 2]);
+
+/* Gauss-Newton iterations from the shifted plan; 0 and (th, T, zN) on success. A plan at the
+ * bound its miss asks for skips the QP: the nodes stay at the bound, T takes a Newton step. */
 static int rti(apc_real t, apc_real theta, int iterations, apc_real th[NN + 1], apc_real *T_out, apc_real *zN) {
-    apc_real pv[6], T, Tn, z, d[NN + 1], thn[NN];
+    apc_real pv[6], T, Tn, z, d[NN + 1], thn[NN], vz, jac[2 * NN + 2];
     int i, it;
     T = maxr(fc.plan_tn[NN] - t, (apc_real) 0.1);
     {
@@ -234,6 +237,25 @@ static int rti(apc_real t, apc_real theta, int iterations, apc_real th[NN + 1], 
     pvec(pv, theta);
     z = 0;
     for (it = 0; it < iterations; it++) {
+        int hi = 1, lo = 1;
+        for (i = 1; i <= NN; i++) {
+            hi = hi && th[i] >= APC_THETA_MAX;
+            lo = lo && th[i] <= APC_THETA_GUESS_MIN;
+        }
+        if (hi || lo) {
+            if (roll(pv, th + 1, T, &z, &vz, jac)) return 1;
+            /* every node at the travel with the apogee above the target, or at or below the warm
+             * start's floor with it below (apogee_ctl.control.mpc.saturated): out of reach there */
+            if ((hi && z > APC_TARGET_AGL_M) || (lo && z < APC_TARGET_AGL_M)) {
+                apc_real bound = z > APC_TARGET_AGL_M ? APC_THETA_MAX : 0, dT = -vz / jac[2 * NN + 1], dz = 0;
+                for (i = 0; i < NN; i++) dz += jac[i] * (bound - th[i + 1]);
+                z = z + dz + jac[NN] * dT;
+                th[0] = theta;
+                for (i = 1; i <= NN; i++) th[i] = bound;
+                T = clampr(T + dT, APC_T_MIN_S, APC_T_MAX_S);
+                continue;
+            }
+        }
         fc.arg[0] = pv; fc.arg[1] = th + 1; fc.arg[2] = &T;
         fc.res[0] = thn; fc.res[1] = &Tn; fc.res[2] = &z; fc.res[3] = d;
         if (apc_nmpc_rti(fc.arg, fc.res, fc.iw, fc.w, 0)) return 1;
@@ -268,8 +290,13 @@ static int seed(apc_real t, apc_real theta) {
         pvec(pv, theta);
         ok = roll(pv, th + 1, T, &z, &vz, jac) == 0 && APC_FABS(vz) < (apc_real) 1e-3;
     }
-    if (ok) store(t, th, T, zN);
-    else fc.st.has_plan = 0;
+    if (ok) {
+        store(t, th, T, zN);
+    } else {   /* no first plan: the brakes shut, one iteration a step from there */
+        for (i = 1; i <= NN; i++) th[i] = 0;
+        th[0] = theta;
+        store(t, th, T0, (apc_real) APC_NAN);
+    }
     return ok;
 }
 
@@ -278,7 +305,7 @@ static apc_real nmpc_step(apc_real t, apc_real theta, apc_real dt) {
     if (!fc.st.has_plan && !seed(t, theta)) {
         fc.st.fallbacks++;
         fc.st.last_solve_ok = 0;
-        return theta;
+        return plan_next_node(t + dt);
     }
     if (fc.st.x[2] < APC_STOP_VZ) return plan_next_node(t + dt);
     if (rti(t, theta, APC_SQP_ITERATIONS, th, &T, &zN) == 0) {
