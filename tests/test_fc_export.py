@@ -198,3 +198,49 @@ def test_a_failed_first_plan_is_not_made_again_on_the_control_path(roro1_ab, fli
         mp.undo()
     print(f"miss {fl.error_m:.2f} m")
     assert len(fl.seed_ms) == 1 and len(fl.step_ms) > 100 and abs(fl.error_m) < 10.0
+
+
+@needs_cc
+def test_past_apogee_the_descent_phase_shuts_the_brakes_in_python_and_c(roro1_ab, flight):
+    """Reference: a ballistic fall from the flight's apogee (z = z_a - g t^2 / 2, a small axial
+    drag, no attitude): once the estimated climb rate is below -2 m/s (0.2 s of fall at g) both
+    flight computers enter the descent phase and command the brakes shut for the rest of the
+    flight (before, they kept commanding the last plan's angle); the C one enters it at the same
+    sample as the Python one."""
+    import apogee_ctl.flight.loop as loop
+    from apogee_ctl.fc_export.sil import load_library
+    from apogee_ctl.flight.computer import FlightComputer
+    p, _ = flight
+    made = []
+
+    class Kept(FlightComputer):
+        def __init__(self, *a, **k):
+            super().__init__(*a, **k)
+            made.append(self)
+
+    ctrl = make_controller("mpc", roro1_ab, TARGET, mpc_settings=SETTINGS)
+    mp = pytest.MonkeyPatch()
+    mp.setattr(loop, "FlightComputer", Kept)
+    try:
+        ref = fly(roro1_ab, p, ctrl, TARGET, 20.0, seed=[3, RUN])
+    finally:
+        mp.undo()
+    sil = fly_c(roro1_ab, p, TARGET, 20.0, seed=[3, RUN], mpc_settings=SETTINGS)
+    lib = load_library(roro1_ab, target=TARGET, rate_hz=20.0, mpc_settings=SETTINGS)
+    assert lib.status.steps == len(sil.t_s)                   # the library that flew the flight
+    fc, dt, g = made[-1], 0.05, 9.81
+    t0, z0 = float(ref.log["t"][-1]), ref.apogee_agl_m
+    phases_py, phases_c, cmd_py, cmd_c = [], [], [], []
+    from apogee_ctl.flight.sensors import Sample
+    for k in range(1, 41):
+        t = t0 + k * dt
+        z, acc = z0 - 0.5 * g * (k * dt) ** 2, -0.02 * (g * k * dt) ** 2 / g
+        e = fc.make_step(Sample(t, dt, z, acc, float("nan"), np.zeros(3)))
+        cmd_py.append(fc.send(t, ctrl.make_step(e), dt))
+        phases_py.append(fc.phase)
+        cmd_c.append(lib.step(t, z, acc, float("nan"), dt))
+        phases_c.append(lib.status.phase)
+    first = phases_py.index("descent")
+    assert first * dt <= 1.0 and phases_c.index(3) == first
+    assert set(phases_py[first:]) == {"descent"} and set(phases_c[first:]) == {3}
+    assert np.all(np.array(cmd_py[first:]) == 0.0) and np.all(np.array(cmd_c[first:]) == 0.0)

@@ -22,7 +22,7 @@ import casadi as ca
 
 from apogee_ctl.constants import TARGET_APOGEE_AGL_M
 from apogee_ctl.control.estimator import NX
-from apogee_ctl.flight.computer import LAUNCH_G, REST_G, FlightComputer
+from apogee_ctl.flight.computer import DESCENT_VZ_MPS, LAUNCH_G, REST_G, FlightComputer
 from apogee_ctl.flight.sensors import SensorOptions
 from apogee_ctl.flight.servo import ActuatorOptions
 from apogee_ctl.control.health import STILL_RAD
@@ -97,6 +97,7 @@ def _constants(fc, nmpc_settings: MpcSettings, target: float, rate_hz: float, pr
         ("APC_VAR_BARO_BRAKE0", es.baro_brake_uncertainty_m_per_rad**2, "initial variance of the baro error per brake angle [m^2/rad^2]"),
         ("APC_LAUNCH_G", LAUNCH_G, "launch: axial specific force above this many g [-]"),
         ("APC_REST_G", REST_G, "a pad sample below this many g is at rest [-]"),
+        ("APC_DESCENT_VZ", DESCENT_VZ_MPS, "past apogee below minus this climb rate: the brakes shut [m/s]"),
         ("APC_THETA_MAX", model.brake_angle_max_rad, "brake travel [rad]"),
         ("APC_THETA_GUESS_MIN", s.theta_guess_min_rad, "floor of the warm-start angle [rad]"),
         ("APC_STOP_VZ", s.stop_vz_mps, "below this climb rate the plan is held [m/s]"),

@@ -20,7 +20,7 @@ import numpy as np
 from apogee_ctl.control.estimator import NX
 from apogee_ctl.control.health import MODES, SENSORS
 from apogee_ctl.constants import TARGET_APOGEE_AGL_M
-from apogee_ctl.flight.estimate import Estimate
+from apogee_ctl.flight.estimate import PHASES, Estimate
 from apogee_ctl.flight.loop import ClosedLoopFlight, FlightLog
 from apogee_ctl.flight.sensors import Faults, SensorOptions, Sensors
 from apogee_ctl.flight.servo import ActuatorOptions, Servo
@@ -108,8 +108,8 @@ def account_of(status) -> dict:
 def estimate_of(status, t, dt):
     """The C flight computer's status as the :class:`~apogee_ctl.flight.Estimate` the Python
     flight computer would hand its controller."""
-    phase = ("pad", "boost", "coast")[status.phase]
-    if phase == "coast":
+    phase = PHASES[status.phase]
+    if phase in ("coast", "descent"):
         x = status.x
         return Estimate(t, dt, phase, float(x[0]), float(x[2]), float(x[1]), float(x[4]), float(x[5]),
                         float(status.brake_rad), bool(status.locked))

@@ -5,7 +5,8 @@
 on the baro height and the vertical specific force; at burnout (the accelerometer negative twice
 and the motor's burn time passed) it hands over to the coast EKF
 (:class:`~apogee_ctl.control.estimator.CoastEkf`). The brakes are locked out on the pad, in the boost,
-for a settling time after burnout and above a Mach limit estimated on board.
+for a settling time after burnout, above a Mach limit estimated on board and in the descent (the
+estimated climb rate below ``-DESCENT_VZ_MPS``: past apogee, for the rest of the flight).
 ``send(t, command_rad, dt) -> command_rad`` applies the lockout and moves the computer's own model of the
 servo, which is where it believes the brakes are (it is not told of a jam).
 
@@ -30,9 +31,10 @@ from .estimate import Estimate
 from .sensors import Sample, SensorOptions
 from .servo import ActuatorOptions, Servo
 
-__all__ = ["LAUNCH_G", "REST_G", "FlightComputer"]
+__all__ = ["LAUNCH_G", "REST_G", "DESCENT_VZ_MPS", "FlightComputer"]
 
 LAUNCH_G = 2.0   #: launch: an axial specific force above this many g [-]
+DESCENT_VZ_MPS = 2.0   #: past apogee: the estimated climb rate below minus this [m/s]; the brakes shut
 REST_G = 1.2     #: a pad sample below this many g is at rest (the ignition is after it) [-]
 
 
@@ -117,8 +119,10 @@ class FlightComputer:
             u = self.ekf.update(np.array([baro, accel, s.elevation_rad]), self.brake_mean)
             used = {"baro": u[0], "accel": u[1]}
             z, vh, vz = self.ekf.reduced_state
+            if vz < -DESCENT_VZ_MPS:
+                self.phase = "descent"          # past apogee: the brakes shut for the rest of the flight
             mach = math.hypot(vh, vz) / float(self.model.atmosphere.speed_of_sound(max(z, 0.0)))
-            self.locked = mach > self.ao.mach_limit or s.t_s < self.t_coast + self.ao.settle_s
+            self.locked = self.phase == "descent" or mach > self.ao.mach_limit or s.t_s < self.t_coast + self.ao.settle_s
             P, ivz = self.ekf.P, 2
         self.accel_last = accel
         for k, v in zip(("baro", "accel"), raw):
@@ -164,7 +168,7 @@ class FlightComputer:
 
     def estimate(self, s: Sample) -> Estimate:
         """The current estimate, stamped with the sample's time."""
-        if self.phase == "coast":
+        if self.phase in ("coast", "descent"):
             x = self.ekf.x
             return Estimate(s.t_s, s.dt_s, self.phase, float(x[0]), float(x[2]), float(x[1]), float(x[4]), float(x[5]),
                             self._brake_now(), self.locked)

@@ -9,7 +9,7 @@ import numpy as np
 __all__ = ["PHASES", "Estimate"]
 
 #: Flight phases as the flight computer detects them.
-PHASES = ("pad", "boost", "coast")
+PHASES = ("pad", "boost", "coast", "descent")
 
 
 @dataclass(frozen=True)

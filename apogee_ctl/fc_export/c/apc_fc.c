@@ -8,7 +8,8 @@
  * for a settling time after burnout. The first brake plan is made during the lockout
  * (Gauss-Newton iterations of apc_nmpc_rti from a mid-angle guess); after it, every unlocked
  * step is one real-time iteration from the last plan shifted to now. A failed or non-finite
- * step falls back to the last feasible plan (counted). A missing sample (NaN) is skipped by
+ * step falls back to the last feasible plan (counted). Past apogee (the estimated climb rate below
+ * -APC_DESCENT_VZ) the descent phase keeps the brakes shut. A missing sample (NaN) is skipped by
  * the filter it feeds; the boost filter then coasts on the last vertical acceleration.
  *
  * Sensor health (apogee_ctl.health.SensorHealth, the same rules and the limits of its
@@ -527,8 +528,9 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
             fc.res[0] = &a;
             apc_sound_speed(fc.arg, fc.res, fc.iw, fc.w, 0);
         }
+        if (fc.st.x[2] < -APC_DESCENT_VZ) fc.st.phase = APC_DESCENT;   /* past apogee: shut for good */
         mach = APC_SQRT(fc.st.x[1] * fc.st.x[1] + fc.st.x[2] * fc.st.x[2]) / a;
-        locked = mach > APC_MACH_LIMIT || t < fc.st.t_coast_s + APC_SETTLE_S;
+        locked = fc.st.phase == APC_DESCENT || mach > APC_MACH_LIMIT || t < fc.st.t_coast_s + APC_SETTLE_S;
         P = fc.P; n = NX; ivz = 2;
     }
     fc.accel_prev = accel;
@@ -536,7 +538,7 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
         if (fc.st.dead[k]) used[k] = is_finite(raw[k]);
         else if (is_finite(raw[k]) && !used[k]) fc.st.rejected_by[k]++;
     }
-    climb = fc.st.phase == APC_COAST ? fc.st.x[2] : fc.st.boost_x[1];
+    climb = fc.st.phase >= APC_COAST ? fc.st.x[2] : fc.st.boost_x[1];
     health_update(dt, used);
     baro_frozen(dt, raw[BARO], climb);
     locked = choose_mode(P, n, ivz) == APC_BRAKES_CLOSED || locked;

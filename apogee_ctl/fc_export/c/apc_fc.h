@@ -29,7 +29,7 @@ typedef struct {
     apc_real brake_fb_rad; /* brake servo position feedback [rad], NaN if the servo has none */
 } apc_sample;
 
-enum apc_phase { APC_PAD = 0, APC_BOOST = 1, APC_COAST = 2 };
+enum apc_phase { APC_PAD = 0, APC_BOOST = 1, APC_COAST = 2, APC_DESCENT = 3 };  /* descent: past apogee, brakes shut */
 enum apc_mode { APC_FULL = 0, APC_BARO_ONLY = 1, APC_ACCEL_ONLY = 2, APC_BRAKES_CLOSED = 3 };
 
 /* What the flight computer believes and how it got there. */
