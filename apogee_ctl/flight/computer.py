@@ -5,7 +5,8 @@
 on the baro height and the vertical specific force; at burnout (the accelerometer negative twice
 and the motor's burn time passed) it hands over to the coast EKF
 (:class:`~apogee_ctl.control.estimator.CoastEkf`). The brakes are locked out on the pad, in the boost,
-for a settling time after burnout and above a Mach limit estimated on board.
+for a settling time after burnout, above a Mach limit estimated on board and in the descent (the
+estimated climb rate below ``-DESCENT_VZ_MPS``: past apogee, for the rest of the flight).
 ``send(t, command_rad, dt) -> command_rad`` applies the lockout and moves the computer's own model of the
 servo, which is where it believes the brakes are (it is not told of a jam).
 
@@ -24,13 +25,17 @@ from dataclasses import replace
 import numpy as np
 
 from apogee_ctl.model.dynamics import FlightModel
-from apogee_ctl.control.estimator import BoostFilter, CoastEkf, EkfSettings, baro_variance
+from apogee_ctl.control.estimator import BoostFilter, CoastEkf, EkfSettings, baro_variance, specific_thrust
 from apogee_ctl.control.health import HealthSettings, SensorHealth
 from .estimate import Estimate
 from .sensors import Sample, SensorOptions
 from .servo import ActuatorOptions, Servo
 
-__all__ = ["FlightComputer"]
+__all__ = ["LAUNCH_G", "REST_G", "DESCENT_VZ_MPS", "FlightComputer"]
+
+LAUNCH_G = 2.0   #: launch: an axial specific force above this many g [-]
+DESCENT_VZ_MPS = 2.0   #: past apogee: the estimated climb rate below minus this [m/s]; the brakes shut
+REST_G = 1.2     #: a pad sample below this many g is at rest (the ignition is after it) [-]
 
 
 class FlightComputer:
@@ -59,7 +64,11 @@ class FlightComputer:
         self.servo = Servo(model, actuator)        # where the computer believes the brakes are
         self.phase = "pad"
         self.t_launch = self.t_coast = None
+        self.t_rest = None               # the last accelerometer sample at rest on the pad [s]
         self.a_vert_last = 0.0
+        self.thrust_accel = specific_thrust(model)
+        self.accel_meas = None           # the last axial sample of the boost and its motor time (a, t [s])
+        self.elev_last = math.radians(model.cfg.site.rail_angle_deg)   # the last elevation [rad] (the rail's before one)
         self.accel_last = float("nan")   # the last usable axial specific force [m/s^2]
         self.neg_accel = 0
         self.locked = True
@@ -85,8 +94,19 @@ class FlightComputer:
             self.brake_mean = self.servo.mean_angle_rad
         P, ivz = None, 1
         if self.phase == "pad":
-            if np.isfinite(accel) and accel > 2 * self.g0:
-                self.phase, self.t_launch = "boost", s.t_s
+            if np.isfinite(s.elevation_rad):
+                self.elev_last = s.elevation_rad
+            if self.t_rest is None:
+                self.t_rest = s.t_s
+            if np.isfinite(accel) and accel > LAUNCH_G * self.g0:
+                # back-dated to the middle of the gap since the last sample at rest
+                back = 0.5 * (s.t_s - self.t_rest)
+                self.phase, self.t_launch = "boost", s.t_s - back
+                self.a_vert_last = accel * math.sin(self.elev_last) - self.g0
+                self.accel_meas = (accel, back)
+                self.boost.launch(self.a_vert_last, back)
+            elif np.isfinite(accel) and accel < REST_G * self.g0:
+                self.t_rest = s.t_s
             self.boost.update(baro)
             used = {"baro": np.isfinite(baro), "accel": np.isfinite(accel)}
         elif self.phase == "boost":
@@ -99,8 +119,10 @@ class FlightComputer:
             u = self.ekf.update(np.array([baro, accel, s.elevation_rad]), self.brake_mean)
             used = {"baro": u[0], "accel": u[1]}
             z, vh, vz = self.ekf.reduced_state
+            if vz < -DESCENT_VZ_MPS:
+                self.phase = "descent"          # past apogee: the brakes shut for the rest of the flight
             mach = math.hypot(vh, vz) / float(self.model.atmosphere.speed_of_sound(max(z, 0.0)))
-            self.locked = mach > self.ao.mach_limit or s.t_s < self.t_coast + self.ao.settle_s
+            self.locked = self.phase == "descent" or mach > self.ao.mach_limit or s.t_s < self.t_coast + self.ao.settle_s
             P, ivz = self.ekf.P, 2
         self.accel_last = accel
         for k, v in zip(("baro", "accel"), raw):
@@ -116,14 +138,24 @@ class FlightComputer:
         return self.estimate(s)
 
     def _boost_step(self, s: Sample) -> dict:
-        ok = np.isfinite(s.accel_mps2) and np.isfinite(s.elevation_rad)
-        a_vert = (s.accel_mps2 * math.sin(s.elevation_rad) - self.g0) if ok else self.a_vert_last
-        self.a_vert_last = a_vert
-        self.boost.predict(a_vert, s.dt_s)
-        baro_used = self.boost.update(s.baro_m)
-        self.neg_accel = self.neg_accel + 1 if (np.isfinite(s.accel_mps2) and s.accel_mps2 < 0) else 0
-        # the thrust tails off before the motor's burn time: wait for both
+        # through a gap the attitude, which changes slowly, is its last sample (the rail's before
+        # the first): a missing elevation alone does not stop the accelerometer driving the filter
         t_boost = s.t_s - self.t_launch
+        if np.isfinite(s.elevation_rad):
+            self.elev_last = s.elevation_rad
+        if np.isfinite(s.accel_mps2):
+            self.accel_meas = (s.accel_mps2, t_boost)
+            acc = s.accel_mps2
+        else:   # the last sample's drag held, the motor's thrust followed (a burnout in the gap is
+            # seen); once a sample reads negative the motor is taken to be out and it is held
+            a0, t0 = self.accel_meas
+            acc = a0 + float(self.thrust_accel(t_boost)) - float(self.thrust_accel(t0)) if a0 > 0 else a0
+        self.a_vert_last = acc * math.sin(self.elev_last) - self.g0
+        self.boost.predict(self.a_vert_last, s.dt_s)
+        baro_used = self.boost.update(s.baro_m)
+        if np.isfinite(s.accel_mps2):        # a gap does not break a run of negative samples
+            self.neg_accel = self.neg_accel + 1 if s.accel_mps2 < 0 else 0
+        # the thrust tails off before the motor's burn time: wait for both
         if (self.neg_accel >= 2 and t_boost >= self.burn) or t_boost > 1.5 * self.burn:
             self.phase, self.t_coast = "coast", s.t_s
             z, vz, zb = self.boost.x
@@ -136,7 +168,7 @@ class FlightComputer:
 
     def estimate(self, s: Sample) -> Estimate:
         """The current estimate, stamped with the sample's time."""
-        if self.phase == "coast":
+        if self.phase in ("coast", "descent"):
             x = self.ekf.x
             return Estimate(s.t_s, s.dt_s, self.phase, float(x[0]), float(x[2]), float(x[1]), float(x[4]), float(x[5]),
                             self._brake_now(), self.locked)

@@ -8,7 +8,8 @@
  * for a settling time after burnout. The first brake plan is made during the lockout
  * (Gauss-Newton iterations of apc_nmpc_rti from a mid-angle guess); after it, every unlocked
  * step is one real-time iteration from the last plan shifted to now. A failed or non-finite
- * step falls back to the last feasible plan (counted). A missing sample (NaN) is skipped by
+ * step falls back to the last feasible plan (counted). Past apogee (the estimated climb rate below
+ * -APC_DESCENT_VZ) the descent phase keeps the brakes shut. A missing sample (NaN) is skipped by
  * the filter it feeds; the boost filter then coasts on the last vertical acceleration.
  *
  * Sensor health (apogee_ctl.health.SensorHealth, the same rules and the limits of its
@@ -33,6 +34,10 @@ typedef struct {
     /* boost filter */
     apc_real bP[3][3];
     apc_real a_last;
+    apc_real elev_last;            /* the last elevation sample (the rail's before one) [rad] */
+    apc_real t_rest;               /* the last accelerometer sample at rest on the pad [s] */
+    int has_rest;
+    apc_real acc_meas, t_acc_meas; /* the boost's last axial sample [m/s^2] and its motor time [s] */
     apc_real accel_prev;           /* the last usable axial specific force (NaN: none) */
     apc_real theta_prev;           /* the brake angle of the EKF's last step */
     int has_theta_prev;
@@ -115,14 +120,32 @@ static int boost_update(apc_real baro) {
     return 1;
 }
 
+/* the launch detected back_s after the ignition's estimate: the climb since, and its spread */
+static void boost_launch(apc_real a_vert, apc_real back_s) {
+    apc_real v = a_vert * back_s, z = (apc_real) 0.5 * a_vert * back_s * back_s;
+    fc.st.boost_x[0] += z;
+    fc.st.boost_x[1] = v;
+    fc.bP[0][0] += z * z / 3;
+    fc.bP[1][1] += v * v / 3;
+}
+
+/* the nominal motor's thrust over the rocket's mass at t [s] after ignition [m/s^2] */
+static apc_real specific_thrust(apc_real t) {
+    apc_real a;
+    fc.arg[0] = &t;
+    fc.res[0] = &a;
+    apc_specific_thrust(fc.arg, fc.res, fc.iw, fc.w, 0);
+    return a;
+}
+
 /* ------------------------------------------------------------------ coast EKF */
 static void ekf_start(apc_real z, apc_real vh, apc_real vz, apc_real zb, apc_real var_z, apc_real var_vh,
                       apc_real var_vz, apc_real var_zb) {
     apc_real d[NX] = {var_z, var_vh, var_vz, var_zb, APC_VAR_DRAG0, APC_VAR_BRAKE0, APC_VAR_BIAS0, APC_VAR_TAU0,
-                      APC_VAR_PORT0};
+                      APC_VAR_PORT0, APC_VAR_BARO_BRAKE0};
     apc_real *x = fc.st.x;
     int i;
-    x[0] = z; x[1] = vh; x[2] = vz; x[3] = zb; x[4] = 1; x[5] = 1; x[6] = 0; x[7] = APC_BARO_LAG_S; x[8] = 0;
+    x[0] = z; x[1] = vh; x[2] = vz; x[3] = zb; x[4] = 1; x[5] = 1; x[6] = 0; x[7] = APC_BARO_LAG_S; x[8] = 0; x[9] = 0;
     for (i = 0; i < NX * NX; i++) fc.P[i] = 0;
     for (i = 0; i < NX; i++) fc.P[i * NX + i] = d[i];
     fc.has_theta_prev = 0;
@@ -199,9 +222,12 @@ static apc_real plan_next_node(apc_real t) {
     return fc.plan_th[k < NN ? k : NN];
 }
 
-/* Gauss-Newton iterations from the shifted plan; 0 and (th, T, zN) on success */
+static int roll(const apc_real pv[6], const apc_real th[NN], apc_real T, apc_real *zN, apc_real *vzN, apc_real jac[2 * NN + 2]);
+
+/* Gauss-Newton iterations from the shifted plan; 0 and (th, T, zN) on success. A plan at the
+ * bound its miss asks for skips the QP: the nodes stay at the bound, T takes a Newton step. */
 static int rti(apc_real t, apc_real theta, int iterations, apc_real th[NN + 1], apc_real *T_out, apc_real *zN) {
-    apc_real pv[6], T, Tn, z, d[NN + 1], thn[NN];
+    apc_real pv[6], T, Tn, z, d[NN + 1], thn[NN], vz, jac[2 * NN + 2];
     int i, it;
     T = maxr(fc.plan_tn[NN] - t, (apc_real) 0.1);
     {
@@ -212,6 +238,25 @@ static int rti(apc_real t, apc_real theta, int iterations, apc_real th[NN + 1], 
     pvec(pv, theta);
     z = 0;
     for (it = 0; it < iterations; it++) {
+        int hi = 1, lo = 1;
+        for (i = 1; i <= NN; i++) {
+            hi = hi && th[i] >= APC_THETA_MAX;
+            lo = lo && th[i] <= APC_THETA_GUESS_MIN;
+        }
+        if (hi || lo) {
+            if (roll(pv, th + 1, T, &z, &vz, jac)) return 1;
+            /* every node at the travel with the apogee above the target, or at or below the warm
+             * start's floor with it below (apogee_ctl.control.mpc.saturated): out of reach there */
+            if ((hi && z > APC_TARGET_AGL_M) || (lo && z < APC_TARGET_AGL_M)) {
+                apc_real bound = z > APC_TARGET_AGL_M ? APC_THETA_MAX : 0, dT = -vz / jac[2 * NN + 1], dz = 0;
+                for (i = 0; i < NN; i++) dz += jac[i] * (bound - th[i + 1]);
+                z = z + dz + jac[NN] * dT;
+                th[0] = theta;
+                for (i = 1; i <= NN; i++) th[i] = bound;
+                T = clampr(T + dT, APC_T_MIN_S, APC_T_MAX_S);
+                continue;
+            }
+        }
         fc.arg[0] = pv; fc.arg[1] = th + 1; fc.arg[2] = &T;
         fc.res[0] = thn; fc.res[1] = &Tn; fc.res[2] = &z; fc.res[3] = d;
         if (apc_nmpc_rti(fc.arg, fc.res, fc.iw, fc.w, 0)) return 1;
@@ -246,8 +291,13 @@ static int seed(apc_real t, apc_real theta) {
         pvec(pv, theta);
         ok = roll(pv, th + 1, T, &z, &vz, jac) == 0 && APC_FABS(vz) < (apc_real) 1e-3;
     }
-    if (ok) store(t, th, T, zN);
-    else fc.st.has_plan = 0;
+    if (ok) {
+        store(t, th, T, zN);
+    } else {   /* no first plan: the brakes shut, one iteration a step from there */
+        for (i = 1; i <= NN; i++) th[i] = 0;
+        th[0] = theta;
+        store(t, th, T0, (apc_real) APC_NAN);
+    }
     return ok;
 }
 
@@ -256,7 +306,7 @@ static apc_real nmpc_step(apc_real t, apc_real theta, apc_real dt) {
     if (!fc.st.has_plan && !seed(t, theta)) {
         fc.st.fallbacks++;
         fc.st.last_solve_ok = 0;
-        return theta;
+        return plan_next_node(t + dt);
     }
     if (fc.st.x[2] < APC_STOP_VZ) return plan_next_node(t + dt);
     if (rti(t, theta, APC_SQP_ITERATIONS, th, &T, &zN) == 0) {
@@ -372,6 +422,10 @@ void apc_init(void) {
     }
     fc.bP[0][0] = 1; fc.bP[1][1] = (apc_real) 0.01; fc.bP[2][2] = 1;
     fc.a_last = 0;
+    fc.elev_last = APC_RAIL_ELEV;
+    fc.t_rest = 0;
+    fc.has_rest = 0;
+    fc.acc_meas = fc.t_acc_meas = 0;
     fc.accel_prev = (apc_real) APC_NAN;
     fc.has_theta_prev = 0;
     fc.neg_accel = 0;
@@ -411,22 +465,42 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
         mean = fc.st.applied_belief_rad;
     }
     if (fc.st.phase == APC_PAD) {
-        if (is_finite(accel) && accel > 2 * APC_G0) {
+        if (is_finite(s->elev_rad)) fc.elev_last = s->elev_rad;
+        if (!fc.has_rest) {
+            fc.t_rest = t;
+            fc.has_rest = 1;
+        }
+        if (is_finite(accel) && accel > APC_LAUNCH_G * APC_G0) {
+            /* back-dated to the middle of the gap since the last sample at rest */
+            apc_real back = (apc_real) 0.5 * (t - fc.t_rest);
             fc.st.phase = APC_BOOST;
-            fc.st.t_launch_s = t;
+            fc.st.t_launch_s = t - back;
+            fc.a_last = accel * APC_SIN(fc.elev_last) - APC_G0;
+            fc.acc_meas = accel;
+            fc.t_acc_meas = back;
+            boost_launch(fc.a_last, back);
+        } else if (is_finite(accel) && accel < APC_REST_G * APC_G0) {
+            fc.t_rest = t;
         }
         boost_update(baro);
         used[BARO] = is_finite(baro);
         used[ACCEL] = is_finite(accel);
     } else if (fc.st.phase == APC_BOOST) {
-        apc_real a_vert = (is_finite(accel) && is_finite(s->elev_rad))
-                              ? accel * APC_SIN(s->elev_rad) - APC_G0 : fc.a_last;
-        fc.a_last = a_vert;
-        boost_predict(a_vert, dt);
+        apc_real tb = t - fc.st.t_launch_s, acc;
+        if (is_finite(s->elev_rad)) fc.elev_last = s->elev_rad;
+        if (is_finite(accel)) {
+            fc.acc_meas = accel;
+            fc.t_acc_meas = tb;
+            acc = accel;
+        } else {   /* the last sample's drag held, the motor's thrust followed (held once negative) */
+            acc = fc.acc_meas > 0 ? fc.acc_meas + specific_thrust(tb) - specific_thrust(fc.t_acc_meas) : fc.acc_meas;
+        }
+        fc.a_last = acc * APC_SIN(fc.elev_last) - APC_G0;
+        boost_predict(fc.a_last, dt);
         used[BARO] = boost_update(baro);
         used[ACCEL] = is_finite(accel);
-        fc.neg_accel = (is_finite(accel) && accel < 0) ? fc.neg_accel + 1 : 0;
-        if ((fc.neg_accel >= 2 && t - fc.st.t_launch_s >= APC_BURN_S) || t - fc.st.t_launch_s > (apc_real) 1.5 * APC_BURN_S) {
+        if (is_finite(accel)) fc.neg_accel = accel < 0 ? fc.neg_accel + 1 : 0;   /* a gap does not break the run */
+        if ((fc.neg_accel >= 2 && tb >= APC_BURN_S) || tb > (apc_real) 1.5 * APC_BURN_S) {
             apc_real *b = fc.st.boost_x;
             apc_real path = is_finite(s->elev_rad) ? s->elev_rad : APC_RAIL_ELEV;
             apc_real vh = b[1] / APC_TAN(maxr(path, (apc_real) 0.2)), sp = APC_SQRT(vh * vh + b[1] * b[1]), r;
@@ -454,8 +528,9 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
             fc.res[0] = &a;
             apc_sound_speed(fc.arg, fc.res, fc.iw, fc.w, 0);
         }
+        if (fc.st.x[2] < -APC_DESCENT_VZ) fc.st.phase = APC_DESCENT;   /* past apogee: shut for good */
         mach = APC_SQRT(fc.st.x[1] * fc.st.x[1] + fc.st.x[2] * fc.st.x[2]) / a;
-        locked = mach > APC_MACH_LIMIT || t < fc.st.t_coast_s + APC_SETTLE_S;
+        locked = fc.st.phase == APC_DESCENT || mach > APC_MACH_LIMIT || t < fc.st.t_coast_s + APC_SETTLE_S;
         P = fc.P; n = NX; ivz = 2;
     }
     fc.accel_prev = accel;
@@ -463,7 +538,7 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
         if (fc.st.dead[k]) used[k] = is_finite(raw[k]);
         else if (is_finite(raw[k]) && !used[k]) fc.st.rejected_by[k]++;
     }
-    climb = fc.st.phase == APC_COAST ? fc.st.x[2] : fc.st.boost_x[1];
+    climb = fc.st.phase >= APC_COAST ? fc.st.x[2] : fc.st.boost_x[1];
     health_update(dt, used);
     baro_frozen(dt, raw[BARO], climb);
     locked = choose_mode(P, n, ivz) == APC_BRAKES_CLOSED || locked;

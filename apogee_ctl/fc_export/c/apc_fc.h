@@ -29,7 +29,7 @@ typedef struct {
     apc_real brake_fb_rad; /* brake servo position feedback [rad], NaN if the servo has none */
 } apc_sample;
 
-enum apc_phase { APC_PAD = 0, APC_BOOST = 1, APC_COAST = 2 };
+enum apc_phase { APC_PAD = 0, APC_BOOST = 1, APC_COAST = 2, APC_DESCENT = 3 };  /* descent: past apogee, brakes shut */
 enum apc_mode { APC_FULL = 0, APC_BARO_ONLY = 1, APC_ACCEL_ONLY = 2, APC_BRAKES_CLOSED = 3 };
 
 /* What the flight computer believes and how it got there. */
@@ -50,7 +50,7 @@ typedef struct {
     apc_real t_launch_s, t_coast_s;       /* detected launch and burnout times [s] */
     apc_real x[APC_NX];        /* coast EKF state: z [m], v_h, v_z [m/s], z_baro [m], drag_scale,
                                   brake_cd0_scale [-], accel bias [m/s^2], baro lag [s],
-                                  static-port coefficient [-] */
+                                  static-port coefficient [-], baro error per brake angle [m/rad] */
     apc_real boost_x[3];       /* boost filter: z [m], v_z [m/s], z_baro [m] */
     apc_real theta_cmd_rad;    /* last command [rad] */
     apc_real theta_belief_rad; /* servo position the flight computer believes [rad] */
