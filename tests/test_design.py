@@ -133,3 +133,27 @@ def test_cli_design_bad_options_exit_2(capsys):
     assert "--vary" in capsys.readouterr().err
     assert main(["design", str(MODELS / "roro1.toml"), "--runs", "20"]) == 2
     assert "air_brakes" in capsys.readouterr().err
+
+
+def test_report_design_section_recommends_or_says_why():
+    """The readiness report's design section: on the shipped rocket (30 of its dispersed flights:
+    short of 99 % as designed) it says by how much, what limits it and the change (verified to reach
+    99 % on those flights, or "none" with the reason); on a rocket whose plates are too small it
+    recommends the wider plates that reach the share, in plain words, and its rule fires."""
+    from apogee_ctl.report.design import design_section
+    from apogee_ctl.report.rules import RULES, evaluate
+    cfg = load_rocket(MODELS / "roro1_airbrakes.toml")
+    sec, F = design_section(cfg, TARGET, 0, "realistic", workers=1, runs=30, requested=0.99)
+    assert sec.available and F["design_share_pct"] < 99.0
+    assert (F["design_recommendation"] == "none of the plates and ballast on this motor"
+            or F["design_recommended_share_pct"] >= 99.0), F
+    assert "short with the brakes shut" in F["design_answer"] and "above it with full brakes" in F["design_answer"]
+    small = cfg.with_changes(air_brakes=replace(cfg.air_brakes, width_m=0.4 * cfg.air_brakes.width_m))
+    sec, F = design_section(small, TARGET, 0, "nominal", workers=1, runs=30, requested=0.9)
+    assert sec.available and F["design_share_pct"] < 90.0
+    assert F["design_recommendation"].startswith("plates") and "wide" in F["design_recommendation"]
+    assert F["design_recommended_share_pct"] >= 90.0
+    F.update({k: 2.0 for k in ("static_margin_pad_cal", "static_margin_burnout_cal", "static_margin_min_cal",
+                               "static_margin_no_body_lift_min_cal", "static_margin_pad_no_body_lift_cal")})
+    warnings, _, _ = evaluate(F, [sec], rules=[r for r in RULES if r.when == "design"])
+    assert any(w.code == "design_short" and "Recommended: {design_recommendation}" in w.text for w in warnings)
