@@ -43,7 +43,10 @@ def test_both_transcriptions_agree(roro1_ab):
 
     assert abs(z_end - plan.apogee_predicted_m) < 1e-3, (z_end, plan.apogee_predicted_m)
     assert abs(t_nodes[-1] - plan.t_apogee_s) < 1e-3
-    np.testing.assert_allclose(np.degrees(th_nodes), np.degrees(plan.brake_angle_rad), atol=0.05)
+    # every node to 0.05 deg but the last: the angle at apogee moves the apogee by nothing, so only the
+    # solvers' tolerances fix it (0.053 deg apart since the tables became interpolants)
+    np.testing.assert_allclose(np.degrees(th_nodes[:-1]), np.degrees(plan.brake_angle_rad[:-1]), atol=0.05)
+    assert abs(np.degrees(th_nodes[-1] - plan.brake_angle_rad[-1])) < 0.2
 
 
 def test_problem_checks_its_fields(roro1_ab):

@@ -156,4 +156,5 @@ def test_report_design_section_recommends_or_says_why():
     F.update({k: 2.0 for k in ("static_margin_pad_cal", "static_margin_burnout_cal", "static_margin_min_cal",
                                "static_margin_no_body_lift_min_cal", "static_margin_pad_no_body_lift_cal")})
     warnings, _, _ = evaluate(F, [sec], rules=[r for r in RULES if r.when == "design"])
-    assert any(w.code == "design_short" and "Recommended: {design_recommendation}" in w.text for w in warnings)
+    assert any(w.code == "design_short" and "{design_advice}" in w.text for w in warnings)
+    assert F["design_advice"].startswith("Recommended: plates")

@@ -12,7 +12,7 @@ import math
 import casadi as ca
 import numpy as np
 
-from apogee_ctl.control.estimator import ACCEL_ROW_MASK, EkfSettings, accel_row, process_noise
+from apogee_ctl.control.estimator import ACCEL_ROW_MASK, NX, EkfSettings, accel_row, process_noise
 from apogee_ctl.flight import ScheduleController, SensorOptions, ServoOptions, fly, make_controller
 
 TARGET = 3048.0
@@ -53,10 +53,10 @@ def test_process_noise_walks_in_mach_and_brake_angle(roro1_ab):
 def test_accelerometer_row_leaves_the_speed_to_the_barometer():
     """Reference: the row written out: with a baro sample the height, speed and lagged-height
     columns are zero and the rest unchanged; without one the row is whole (exact)."""
-    h = np.arange(1.0, 10.0)
+    h = np.arange(1.0, 1.0 + NX)
     np.testing.assert_array_equal(accel_row(h, 1.0), np.r_[0, 0, 0, 0, h[4:]])
     np.testing.assert_array_equal(accel_row(h, 0.0), h)
-    assert ACCEL_ROW_MASK.shape == (9,)
+    assert ACCEL_ROW_MASK.shape == (NX,)
 
 
 def test_speed_estimate_holds_on_a_drag_curve_of_another_shape(roro1_ab):

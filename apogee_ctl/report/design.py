@@ -69,6 +69,11 @@ def design_section(cfg, target_m: float, seed: int, preset, workers=None, runs: 
               "design_answer": res.sentence(),
               "design_recommendation": "none needed" if n.share >= requested else (
                   describe(r, n) if r is not None else "none of the plates and ballast on this motor"),
+              "design_advice": (f"Recommended: {describe(r, n)} ({100 * r.share:.1f} % reachable with it, every flight "
+                                f"flown again)." if r is not None else
+                                f"No change of the plates and ballast on this motor reaches it: {100 * n.short_unbraked:.1f} % "
+                                f"of the flights fall short with the brakes shut and {100 * n.failed:.1f} % fail; it needs "
+                                "more impulse, less mass or more static margin."),
               "design_recommended_share_pct": 100.0 * r.share if r is not None else float("nan"),
               "design_added_mass_kg": r.added_mass_kg if r is not None else float("nan"),
               "design_plate_load_n": (r or n).plate_load_max_n})

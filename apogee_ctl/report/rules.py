@@ -108,8 +108,7 @@ RULES = (
          ("target_excess_m", lambda F: F["full_brakes_apogee_m"] - F["target_m"])),
     Rule("design_short", "design", "design_share_pct", "<", "design_requested_pct",
          "The target is reachable in {design_share_pct} % of {design_runs} dispersed flights, {design_shortfall_pct} "
-         "points short of the requested {design_requested_pct} %. Recommended: {design_recommendation} "
-         "({design_recommended_share_pct} % reachable with it)."),
+         "points short of the requested {design_requested_pct} %. {design_advice}"),
     Rule("mc_unreachable", "montecarlo", "mc_reachable_n", "<", "mc_runs",
          "In {mc_unreachable_n} of {mc_runs} dispersed flights the target is outside the brakes' authority (the "
          "flight without brakes is too low, or full brakes too high).",
