@@ -103,6 +103,10 @@ class Hidden:
     altitude_ma_s: float = 0.0            # moving-average window on the logged altitude
     altitude_lag2_s: float = 0.0          # a second-order filter on the logged altitude (two first-order stages)
     clock_offset_s: float = 0.0           # log time = true time since lift-off + offset
+    accel_scale: float = 0.0              # the accelerometer reads (1 + k) times the specific force
+    shared_lag_s: float = 0.0             # one on-board first-order filter on every logged channel
+    clock_rate: float = 0.0               # the log's clock runs fast: log time = (1 + r) true time (+ offset)
+    pad_s: float = 0.0                    # seconds of the log on the pad before lift-off (at rest on the rail)
 
 
 class Atmosphere:
@@ -315,21 +319,33 @@ def make_log(hidden: Hidden = Hidden(), brake=None, rate_hz: float = 50.0, seed:
     h = hidden
     noise = NOISE if noise is None else noise
     rng = np.random.default_rng(seed)
-    t_fine = tr["t"]
-    alt = tr["z"] * (1 + h.altimeter_scale) + h.altimeter_offset_m
+    t_fine, z, a_true = tr["t"], tr["z"], tr["accel_axial"]
+    p_true = tr.get("pressure")
+    if h.pad_s > 0:             # at rest on the rail before lift-off: g along the rail, the pad's height
+        dt = float(t_fine[1] - t_fine[0])
+        t_pad = np.arange(-h.pad_s, 0.0, dt)
+        g_rail = G0 * (R_EARTH / (R_EARTH + Rocket().pad_elevation_m)) ** 2 * math.sin(math.radians(
+            tr.get("rail_elevation_deg", Rocket().rail_elevation_deg)))
+        t_fine = np.concatenate([t_pad, t_fine])
+        z = np.concatenate([np.zeros(len(t_pad)), z])
+        a_true = np.concatenate([np.full(len(t_pad), g_rail), a_true])
+        if p_true is not None:
+            p_true = np.concatenate([np.full(len(t_pad), p_true[0]), p_true])
+    alt = z * (1 + h.altimeter_scale) + h.altimeter_offset_m
     alt = _moving_average(t_fine, _first_order(t_fine, alt, h.altitude_lag_s), h.altitude_ma_s)
     alt = _first_order(t_fine, _first_order(t_fine, alt, h.altitude_lag2_s), h.altitude_lag2_s)
-    acc = _first_order(t_fine, tr["accel_axial"], h.accel_lag_s) + h.accel_bias
-    t_log = np.arange(0.0, t_fine[-1], 1.0 / rate_hz)
-    cols = {"time": t_log + h.clock_offset_s}
+    acc = _first_order(t_fine, a_true * (1 + h.accel_scale), h.accel_lag_s) + h.accel_bias
+    alt, acc = _first_order(t_fine, alt, h.shared_lag_s), _first_order(t_fine, acc, h.shared_lag_s)
+    t_log = np.arange(t_fine[0], t_fine[-1], 1.0 / rate_hz)
+    cols = {"time": t_log * (1 + h.clock_rate) + h.clock_offset_s}
     series = {"altitude_agl": alt, "accel_axial": acc}
-    if "pressure" in tr:        # a truth without a barometer (RocketPy's) logs no pressure channel
-        series["pressure"] = tr["pressure"]
+    if p_true is not None:      # a truth without a barometer (RocketPy's) logs no pressure channel
+        series["pressure"] = _first_order(t_fine, p_true, h.shared_lag_s)
     for c in channels:
         if c not in series:
             raise ValueError(f"this truth has no {c!r} channel (it has {', '.join(sorted(series))})")
         cols[c] = np.interp(t_log, t_fine, series[c]) + rng.normal(0.0, noise.get(c, 0.0), len(t_log))
-    cols["brake_angle"] = np.interp(t_log, t_fine, tr["brake_cmd"])
+    cols["brake_angle"] = np.interp(t_log, tr["t"], tr["brake_cmd"], left=0.0)
     return cols, tr
 
 

@@ -129,6 +129,27 @@ def _apogee_of(t, h):
     return float(h[j]), float(t[j])
 
 
+def _ends_climbing(log, model: FlightModel, clock_shift_s: float) -> bool:
+    """Whether the log's height channel (altitude, else pressure) ends before apogee: no descent
+    after its highest sample and still climbing at its end (a window cut before apogee)."""
+    from apogee_ctl.logs.logcheck import DESCENT_MIN_FRAC, DESCENT_MIN_M, climbing_at_end
+    if log.has("altitude_agl"):
+        t, h = np.asarray(log["altitude_agl"].t, float), np.asarray(log["altitude_agl"].values, float)
+    elif log.has("pressure"):
+        t = np.asarray(log["pressure"].t, float)
+        h = np.asarray(model.atmosphere.height_from_pressure(np.asarray(log["pressure"].values, float)), float).ravel()
+    else:
+        return False
+    sel = t + clock_shift_s >= 0
+    t, h = t[sel], h[sel]
+    if len(h) < 3:
+        return False
+    i = int(np.argmax(h))
+    cut = any("after apogee" in n and "masked" in n for n in getattr(log, "notes", ()))
+    return bool(h[i] - h[i:].min() < max(DESCENT_MIN_M, DESCENT_MIN_FRAC * h[i]) and not cut
+                and climbing_at_end(t, h))
+
+
 def prepare(model: FlightModel, log, dt: float = 0.01, channels=None, clock_shift_s: float = 0.0,
             clock_max_s: float = 0.3) -> Data:
     """Put ``log`` (a :class:`FlightLog`) on the model's clock and estimate its noise;
@@ -192,6 +213,10 @@ def prepare(model: FlightModel, log, dt: float = 0.01, channels=None, clock_shif
         tv, vv = np.asarray(log["vz"].t, float) + clock_shift_s, np.asarray(log["vz"].values, float)
         down = np.nonzero((vv[1:] <= 0) & (vv[:-1] > 0) & (tv[1:] > 2.0))[0]
         ap_t = float(tv[down[0] + 1]) if len(down) else None
+    if ap_t is not None and _ends_climbing(log, model, clock_shift_s):
+        notes.append(f"the log ends at t = {ap_t - clock_shift_s:.2f} s still climbing (its highest sample "
+                     f"{ap_h:.1f} m is no apogee): no measured apogee, no apogee error and no official reading")
+        ap_h = ap_t = None
     nominal = simulate(model, dt=dt, dt_coast=None)  # the rollout's grid
     t_lo = liftoff_time(nominal.t, nominal.x, model)
     t_end = max(float(np.asarray(log[c].t)[-1]) for c in chans) + clock_shift_s
@@ -199,7 +224,8 @@ def prepare(model: FlightModel, log, dt: float = 0.01, channels=None, clock_shif
         t_end = min(t_end, ap_t)
     else:
         t_end = min(t_end, nominal.t_apogee_s - t_lo)
-        notes.append("no altitude, pressure or vz channel: the log is fitted up to the nominal apogee time")
+        if not (log.has("altitude_agl") or log.has("pressure") or log.has("vz")):
+            notes.append("no altitude, pressure or vz channel: the log is fitted up to the nominal apogee time")
     K = ro.n_steps(t_end + t_lo + clock_max_s)
     tg = ro.times(K)
     t_d, y_d, sig = {}, {}, {}

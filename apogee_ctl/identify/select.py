@@ -26,13 +26,18 @@ from .rollout import NS
 
 PRUNE = localise.PRUNE_SHARE
 
-__all__ = ["ALPHA", "APOGEE_TOL_M", "Candidate", "Identification", "candidates_for", "identify"]
+__all__ = ["ALPHA", "APOGEE_BAND_M", "APOGEE_BAND_SHARE", "FLOOR_STANDS_FOR", "APOGEE_TOL_M", "Candidate", "Identification", "candidates_for", "identify"]
 
 ALPHA = 1e-3  #: family-wise false-alarm probability of naming an effect in a clean log
 PAIR_MAX_ITER = 25  #: Gauss-Newton iterations of a pair fit (a single's 15 stop pairs of coupled effects early)
 PAIR_MAX_EVAL = 30  #: and its model evaluations
 APOGEE_TOL_M = 1.0  #: a held-out apogee prediction this much worse still counts as "not worse" [m] ...
 APOGEE_FLOOR_FACTOR = 2.0  #: ... or this many altitude floors, if larger
+APOGEE_BAND_M = 3.0      #: an airframe effect that moves this flight's apogee less than this is negligible [m] ...
+APOGEE_BAND_SHARE = 1e-3  #: ... or this share of the apogee, if larger
+#: what the built-in floor stands for (the source of the model's accuracy)
+FLOOR_STANDS_FOR = ("independent codes on the same rocket: our model against tests/independent_sim.py and RocketPy "
+                    "differ by 0.08-0.17 % at apogee, 0.06 % RMS of altitude; no validation flight sets it")
 
 
 @dataclass(frozen=True)
@@ -125,7 +130,14 @@ class Identification:
     #: the answer in one line: the library's cause, ``none`` within the model's accuracy, or the
     #: correction beyond the library that replaces the cause when the extension is accepted
     answer: str = ""
+    #: the instruments stage, checked before the airframe (:mod:`~apogee_ctl.identify.instruments`)
+    instruments: dict = field(default_factory=dict)
+    #: ``"none"``, ``"negligible"``, ``"undecided"``, ``"unexplained"`` or ``"cause"``
+    verdict: str = ""
+    #: the chosen effect's consequence at this flight: metres of apogee, its interval and band
+    relevance: dict = field(default_factory=dict)
     series: dict = field(default_factory=dict, compare=False, repr=False)
+    instruments_series: dict = field(default_factory=dict, compare=False, repr=False)
 
     def to_json(self) -> dict:
         """The JSON of ``apogee-ctl identify --json``.
@@ -139,7 +151,7 @@ class Identification:
                 "rmse_phase_before", "rmse_phase_after", "apogee_measured_m", "apogee_before_m",
                 "apogee_after_m", "heldout_apogee_error_before_m", "heldout_apogee_error_after_m",
                 "t_split_s", "notes", "sweep_time_s", "clock_offset_s", "clock_offset_before_s",
-                "apogee_after_as_logged_m", "apogee_standard_m", "answer")
+                "apogee_after_as_logged_m", "apogee_standard_m", "answer", "verdict", "relevance", "instruments")
         out = {k: getattr(self, k) for k in keys}
         out["effects"] = list(self.effects)
         out["notes"] = list(self.notes)
@@ -592,7 +604,8 @@ def _extension(nom: _Nominal, ho: _Heldout, pred1) -> dict:
 def identify(model: FlightModel, log, effects=None, split_fractions=(0.5, 0.6, 0.7), progress: bool = False,
              max_pairs: int = 3, dt: float = 0.01, channels=None, max_heldout: int = 3,
              pair_bases: int = 4, floor: dict | None = None, extend: bool = True,
-             fit_until: float | None = None) -> Identification:
+             fit_until: float | None = None, instruments: bool = True,
+             temp_spread_K: float = 5.0) -> Identification:
     """Find what the nominal simulation gets wrong in ``log`` and which effect explains it.
 
     Parameters
@@ -630,6 +643,11 @@ def identify(model: FlightModel, log, effects=None, split_fractions=(0.5, 0.6, 0
     fit_until : float, optional
         Fit only the first this share of the time from lift-off to apogee [-], the measured
         apogee held out (a fit window: :mod:`~apogee_ctl.identify.windows`).
+    instruments : bool
+        Check the instruments by kinematics first (:mod:`~apogee_ctl.identify.instruments`) and
+        fit the airframe on the channels corrected for what it names.
+    temp_spread_K : float
+        Spread of the site's air temperature [K] (a barometric height's gain in that check).
 
     Returns
     -------
@@ -647,6 +665,15 @@ def identify(model: FlightModel, log, effects=None, split_fractions=(0.5, 0.6, 0
     # the linear algebra is of tall, thin matrices (samples x a few parameters): threads of the
     # BLAS only wait on each other (on a loaded 2-core machine they cost half the sweep's time)
     with threadpool_limits(limits=1, user_api="blas"):
+        ins = None
+        if instruments:
+            from .instruments import check_instruments
+            try:
+                ins = check_instruments(model, log, temp_spread_K=temp_spread_K)
+                log = ins.correct(log)
+            except (ValueError, np.linalg.LinAlgError, SolverError) as exc:
+                ins = None
+                log = dataclasses.replace(log, notes=tuple(log.notes) + (f"instruments: the kinematic check failed ({exc})",))
         data = prepare(model, log, dt, channels)
         if fit_until is not None:
             data = truncated(data, fit_until)
@@ -683,7 +710,73 @@ def identify(model: FlightModel, log, effects=None, split_fractions=(0.5, 0.6, 0
         pairs, ranked = _pair_stage(nom, singles, cand_s, cols, max_pairs, pair_bases, bar)
         ho = _heldout_choice(nom, ranked, split_fractions, max_heldout, bar, list(zip(singles, cand_s)))
         bar.close()
-        return _assemble(nom, cands, cand_s, pairs, ho, screen, pruned, floor, extend, t_start)
+        res = _assemble(nom, cands, cand_s, pairs, ho, screen, pruned, floor, extend, t_start)
+        return _with_instruments(res, ins)
+
+
+def _relevance(nom: _Nominal, chosen: Candidate, apogee_after_m: float) -> dict:
+    """What the chosen explanation does at this flight: metres of apogee, with the interval its
+    parameters' 95 % intervals give (linearly), against the negligible band."""
+    ap0 = nom.result.apogee_agl_m
+    band = max(APOGEE_BAND_M, APOGEE_BAND_SHARE * ap0)
+    d = apogee_after_m - ap0
+    rel = 0.0
+    for e in chosen.effects:
+        eff = REGISTRY[e]
+        for pname, neutral in zip(eff.params, eff.neutral):
+            v, (lo, hi) = chosen.params[pname], chosen.ci95[pname]
+            if abs(v - neutral) > 1e-12:
+                rel = max(rel, (hi - lo) / 2 / abs(v - neutral))
+    lo, hi = sorted((d * (1 - rel), d * (1 + rel)))
+    if (lo > band or hi < -band) or chosen.effects and all(REGISTRY[e].sensor is not None or "filter" in REGISTRY[e].extra
+                                                           for e in chosen.effects):
+        verdict = "cause"     # a sensor's effect is judged by the instruments' band, not the apogee's
+    elif -band <= lo and hi <= band:
+        verdict = "negligible"
+    else:
+        verdict = "undecided"
+    vals = ", ".join(f"{k} {v:.4g}" for k, v in chosen.params.items())
+    return {"apogee_change_m": d, "apogee_change_ci95_m": [lo, hi], "band_m": band, "verdict": verdict,
+            "text": f"{chosen.name} ({vals}): {d:+.1f} m at apogee [{lo:+.1f}, {hi:+.1f}] against a band of "
+                    f"+-{band:.1f} m",
+            "decide": "a longer flight, a second flight or a channel of another kind (an accelerometer beside a "
+                      "barometer) would narrow the interval"}
+
+
+def _floor_sensitivity(nom: _Nominal, cand_s, chosen, left: float, verdict: str) -> dict:
+    """The decision at half and twice the floor (the floor test of each candidate and of the
+    residual left recomputed; the fits are the same)."""
+    out = {}
+    for name, f in (("half", 0.5), ("twice", 2.0)):
+        named = chosen is not None and chosen.above_floor / f > 1.0
+        others = sorted(c.name for c in cand_s if c.screened is not None and c.above_floor == c.above_floor
+                        and c.p_value < ALPHA and c.above_floor / f > 1.0 and c.status.startswith("converged"))
+        if chosen is not None:
+            v = "cause" if named else ("unexplained" if left / f > 1.0 else "none")
+        else:
+            v = "unexplained" if left / f > 1.0 else "none"
+            if f < 1 and others:
+                v = "a candidate would pass the floor: " + ", ".join(others[:3])
+        out[name] = v
+    base = "cause" if chosen is not None else verdict
+    depends = any(v != base for v in out.values())
+    out["depends"] = depends
+    out["text"] = (f"the answer depends on the floor: at half of it {out['half']}, at twice {out['twice']}"
+                   if depends else "the answer holds at half and twice the floor")
+    return out
+
+
+def _with_instruments(res: Identification, ins) -> Identification:
+    """The answer with the instruments stage first."""
+    if ins is None:
+        return res
+    named = [e for e in ins.named]
+    answer = res.answer
+    if named:
+        answer = "instruments: " + ", ".join(f"{e.name} {e.value:.3g} {e.unit}" for e in named) + "; airframe: " + answer
+    return dataclasses.replace(res, instruments=ins.to_json(), answer=answer,
+                               notes=(f"instruments (kinematics only): {ins.summary()}",) + tuple(res.notes),
+                               instruments_series=ins.series)
 
 
 def _named_with_aliases(name: str, ambiguity) -> str:
@@ -719,7 +812,7 @@ def _assemble(nom: _Nominal, cands, cand_s, pairs, ho: _Heldout, screen, pruned,
     notes = list(data.notes) + list(ho.notes) + checks
     ap0 = nominal_res.apogee_agl_m
     floor_info = {"rms": fl, "apogee_share": {c: v / ap0 for c, v in fl.items() if c == "altitude_agl"},
-                  "how": localise.floor_source(data, floor)}
+                  "how": localise.floor_source(data, floor), "stands_for": FLOOR_STANDS_FOR}
     if not significant:
         notes.insert(0, _none_note(nom, cand_s))
     extension = {}
@@ -734,6 +827,30 @@ def _assemble(nom: _Nominal, cands, cand_s, pairs, ho: _Heldout, screen, pruned,
         answer = _named_with_aliases(chosen.name, ambiguity)
     else:
         answer = "none: residual within the model's accuracy"
+    left = localise.excess(data, pred1, nom.phases, fl)
+    relevance = {}
+    if extension.get("accepted"):
+        verdict = "cause"
+    elif significant:
+        relevance = _relevance(nom, chosen, after_res.apogee_agl_m)
+        verdict = relevance["verdict"]
+        if verdict == "negligible":
+            answer = f"none: {relevance['text']} (negligible; {answer} is the largest effect)"
+        elif verdict == "undecided":
+            answer = f"undecided: {relevance['text']}; {answer} or nothing: {relevance['decide']}"
+    elif left > 1.0:
+        verdict = "unexplained"
+        where = max(((ph, c, math.sqrt(max(v**2 - data.sigma[c] ** 2, 0.0)) / localise.phase_floor(fl, ph, c))
+                     for ph, r in localise.phase_rms(data, pred1, nom.phases).items() for c, v in r.items()
+                     if fl.get(c, 0) > 0), key=lambda x: x[2], default=("", "", 0.0))
+        answer = (f"unexplained: the residual is {left:.1f} x the model's accuracy; no library effect or correction "
+                  f"explains it (largest in {where[1]}, {where[0]}: {where[2]:.1f} x)")
+        notes[0] = answer
+    else:
+        verdict = "none"
+    floor_info["sensitivity"] = _floor_sensitivity(nom, cand_s, chosen, left, verdict)
+    if floor_info["sensitivity"].get("depends"):
+        notes.append(floor_info["sensitivity"]["text"])
     clock = float(theta[-1])
     if abs(clock) >= data.clock_max_s * (1 - 1e-3):
         notes.append(f"clock offset {clock:+.3f} s is at its bound (+-{data.clock_max_s} s"
@@ -776,5 +893,6 @@ def _assemble(nom: _Nominal, cands, cand_s, pairs, ho: _Heldout, screen, pruned,
         clock_offset_before_s=data.clock_shift_s + float(nom.tau0[-1]), oscillations=oscillations,
         apogee_after_as_logged_m=float(np.polyval(ev.sensor(theta, "altitude_agl"), after_res.apogee_agl_m)),
         floor=floor_info, localisation=localisation, ambiguity=tuple(ambiguity), extension=extension, answer=answer,
+        verdict=verdict, relevance=relevance,
         apogee_standard_m=None if meas is None or meas <= 0 else meas * (1 + altimeter_scale_expected(data.model, meas)),
         series=series)

@@ -135,14 +135,15 @@ class FlightLog:
         return self.channels[name]
 
     def window(self, t0: float, t1: float) -> "FlightLog":
-        """The log restricted to ``t0 <= t <= t1`` [s since liftoff], with a note.
+        """The log restricted to ``t0 <= t <= t1`` [s since liftoff], with a note; either end may
+        be open (``-inf`` or ``inf``: the log's own start or end).
 
         Raises
         ------
         ModelError
             An empty or reversed window, or one that leaves a channel fewer than two samples.
         """
-        if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
+        if math.isnan(t0) or math.isnan(t1) or not t1 > t0 or t0 == math.inf or t1 == -math.inf:
             raise ModelError(self.source, "--window", f"expected T0:T1 with T1 > T0, found {t0:g}:{t1:g}")
         out = {}
         for name, ch in self.channels.items():
@@ -152,7 +153,9 @@ class FlightLog:
                                                           f"{int(sel.sum())} sample(s) (it spans "
                                                           f"{ch.t[0]:.2f} to {ch.t[-1]:.2f} s)")
             out[name] = Channel(ch.t[sel], ch.values[sel], ch.unit, ch.derived_from)
-        note = f"window {t0:g} to {t1:g} s after liftoff kept"
+        start = "the log's start" if t0 == -math.inf else f"{t0:g}"
+        end = "the log's end" if t1 == math.inf else f"{t1:g} s"
+        note = f"window {start} to {end} after liftoff kept"
         return FlightLog(self.source, out, self.liftoff_time_s, self.dropped_nan_rows, self.notes + (note,))
 
 

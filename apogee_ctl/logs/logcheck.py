@@ -20,7 +20,7 @@ import numpy as np
 
 from apogee_ctl.errors import ModelError
 
-__all__ = ["LIFTOFF_RISE_M", "DESCENT_MIN_M", "DESCENT_MIN_FRAC", "RATE_WINDOW_S", "END_RATE_FRAC",
+__all__ = ["climbing_at_end", "LIFTOFF_RISE_M", "DESCENT_MIN_M", "DESCENT_MIN_FRAC", "RATE_WINDOW_S", "END_RATE_FRAC",
            "END_RATE_MIN_MPS", "RATIO_LIMITS", "measured_apogee", "consistency_warnings"]
 
 LIFTOFF_RISE_M = 10.0      #: a log whose altitude never rises this far above the pad holds no flight [m]
@@ -50,13 +50,13 @@ def measured_apogee(log) -> tuple[float | None, float | None, str]:
     need = max(DESCENT_MIN_M, DESCENT_MIN_FRAC * v[i])
     # the reader cuts a log at its apogee when a descent follows (and notes it): the descent was seen
     cut_at_apogee = any("after apogee" in n and "masked" in n for n in log.notes)
-    if drop < need and not cut_at_apogee and _climbing_at_end(t, v):
+    if drop < need and not cut_at_apogee and climbing_at_end(t, v):
         return None, None, (f"the log ends at t = {t[-1]:.2f} s before apogee (highest altitude {v[i]:.1f} m at "
                             f"{t[i]:.2f} s, no descent after it): no measured apogee")
     return float(v[i]), float(t[i]), ""
 
 
-def _climbing_at_end(t, v) -> bool:
+def climbing_at_end(t, v) -> bool:
     """Whether the altitude still rises at the end of the log: its rate over the last
     :data:`RATE_WINDOW_S` above :data:`END_RATE_FRAC` of the largest rate of the flight (a log
     that ends at apogee has a climb rate near zero there)."""

@@ -1,0 +1,621 @@
+"""The instruments before the airframe: a data-compatibility check from kinematics alone.
+
+Flight-test practice (data compatibility analysis, or flight-path reconstruction: Klein and
+Morelli, *Aircraft System Identification*, ch. 10; Jategaonkar, ch. 10) checks the sensors against
+each other before any aerodynamic model is fitted: the measured specific force, integrated through
+the kinematic equations, must reproduce the measured height. What does not is an instrument error.
+
+Here, with no aerodynamic model at all:
+
+- **the pad segment** (samples before lift-off): at rest on the rail the accelerometer reads
+  ``g sin(rail elevation)`` (times its scale, plus its bias) and the altitude is flat;
+- **the flight**: the accelerometer's specific force ``f`` (corrected: ``(a - b) / (1 + k)``,
+  on the log's clock corrected for its rate ``r``: true time = log time / (1 + r)) drives the point
+  mass along the rail (``s'' = f - g sin(elevation)``) and then on a gravity turn (``v' = f - g sin
+  gamma``, ``gamma' = -g cos gamma / v``, ``h' = v sin gamma``: no angle of attack, no wind; the
+  rail elevation is a nuisance parameter with its spread); the reconstructed height, through the
+  relative lag of the height channel against the accelerometer and the height channel's own gain
+  and offset (the barometric height's gain is the day's air temperature: a nuisance with its
+  spread), is compared with the measured height. The residual covariance holds the height noise
+  and the accelerometer's noise integrated twice (a random walk of the reconstructed speed), so the
+  intervals are those of a generalised least-squares fit;
+- **the edges**: a lag of the accelerometer as a whole (its own filter plus one shared by every
+  channel) shows where the specific force changes fastest, at burnout: the measured edge against
+  the motor file's thrust over mass (a first-order filter, its time shift, thrust level, time
+  scale and a linear drag trend fitted in a window around burnout). Together with the kinematic
+  relative lag this gives each channel's total lag; the part both share is the shared lag.
+
+A lag shared by all channels cannot be seen kinematically (the relations between filtered
+signals are those between the true ones); the edge is what shows it. A log with a single channel
+says which of these checks it cannot make.
+
+Each estimate has a 95 % interval and a negligible band stated in what it does: metres per second
+of the flight computer's speed estimate (the accelerometer integrated, or the height
+differentiated) by apogee. It is *named* when its interval lies outside the band, *negligible* when
+inside, *undecided* when it straddles (with what would decide).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import linalg
+from scipy.optimize import least_squares
+from scipy.signal import lfilter, lfilter_zi
+
+from apogee_ctl.jsonsafe import json_safe
+from apogee_ctl.logs.flightlog import Channel, FlightLog
+from apogee_ctl.model.dynamics import FlightModel, mass_properties
+from .fit import correlation_inflation, noise_sigma
+
+__all__ = ["SPEED_BAND_MPS", "TEMP_SPREAD_K", "RAIL_SPREAD_DEG", "Estimate", "Instruments", "check_instruments",
+           "reconstruct"]
+
+SPEED_BAND_MPS = 1.0   #: an instrument error smaller than this in the flight computer's speed estimate is negligible [m/s]
+TEMP_SPREAD_K = 5.0    #: spread of the site's air temperature when no sounding is given [K] (a barometric height's gain)
+RAIL_SPREAD_DEG = 1.0  #: spread of the rail's elevation [deg]
+DT_S = 0.02            #: step of the reconstruction [s]
+N_HEIGHT_MAX = 400     #: height samples in the generalised least-squares fit (evenly thinned) [-]
+EDGE_BEFORE_S, EDGE_AFTER_S = 1.2, 1.5  #: the burnout window [s]
+Z95 = 1.959963984540054
+
+#: the kinematic parameters: name, unit, start, scale, bounds
+_KIN = (("accel_bias", "m/s^2", 0.0, 0.1, (-5.0, 5.0)),
+        ("accel_scale", "-", 0.0, 0.01, (-0.3, 0.3)),
+        ("clock_rate", "-", 0.0, 0.001, (-0.05, 0.05)),
+        ("relative_lag_s", "s", 0.0, 0.05, (-1.5, 1.5)),
+        ("height_scale", "-", 0.0, 0.005, (-0.2, 0.2)),
+        ("height_offset_m", "m", 0.0, 1.0, (-500.0, 500.0)),
+        ("rail_angle_delta", "rad", 0.0, 0.005, (-0.2, 0.2)))
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """One instrument quantity, its 95 % interval, its negligible band and the verdict.
+
+    ``speed_error_mps`` is what the value does to the flight computer's speed estimate by apogee
+    [m/s] (its interval ``speed_ci95``), ``band`` the negligible band in the estimate's own unit.
+    """
+
+    name: str
+    value: float
+    ci95: tuple
+    unit: str
+    band: float
+    speed_error_mps: float
+    speed_ci95: tuple
+    verdict: str          #: "named", "negligible", "undecided" or "nuisance"
+    meaning: str = ""     #: one line: what it is and what would decide it
+
+    def to_json(self) -> dict:
+        """Plain-data form.
+
+        Returns
+        -------
+        dict
+            Plain data.
+        """
+        return json_safe({"name": self.name, "value": self.value, "ci95": list(self.ci95), "unit": self.unit,
+                          "band": self.band, "speed_error_mps": self.speed_error_mps,
+                          "speed_ci95": list(self.speed_ci95), "verdict": self.verdict, "meaning": self.meaning})
+
+
+@dataclass(frozen=True)
+class Instruments:
+    """The instruments stage of one log: what was checked, what could not be, and the verdicts."""
+
+    channels: tuple               #: the channels it used
+    estimates: tuple              #: :class:`Estimate` per quantity
+    unchecked: tuple              #: what this log cannot check, one sentence each
+    pad: dict                     #: the pad segment's figures (empty without one)
+    residual_rms_m: float | None  #: height residual of the reconstruction [m]
+    notes: tuple = ()
+    series: dict = field(default_factory=dict, compare=False, repr=False)
+
+    def get(self, name: str) -> Estimate | None:
+        """The estimate of ``name`` (None when not checked).
+
+        Parameters
+        ----------
+        name : str
+            Quantity name.
+
+        Returns
+        -------
+        Estimate or None
+            The estimate.
+        """
+        return next((e for e in self.estimates if e.name == name), None)
+
+    @property
+    def named(self) -> tuple:
+        """The estimates whose interval lies outside their negligible band."""
+        return tuple(e for e in self.estimates if e.verdict == "named")
+
+    def summary(self) -> str:
+        """One line: the instrument errors named, or that none is.
+
+        Returns
+        -------
+        str
+            The line.
+        """
+        if self.named:
+            return "; ".join(f"{e.name} {e.value:.4g} {e.unit} [{e.ci95[0]:.4g}, {e.ci95[1]:.4g}] "
+                             f"({e.speed_error_mps:+.1f} m/s of speed by apogee)" for e in self.named)
+        und = [e for e in self.estimates if e.verdict == "undecided"]
+        if und:
+            return "none named; undecided: " + ", ".join(e.name for e in und)
+        return "none: every checked instrument within its negligible band" if self.estimates else \
+            "not checked: " + "; ".join(self.unchecked)
+
+    def correct(self, log: FlightLog) -> FlightLog:
+        """``log`` with the named accelerometer bias and scale and clock rate removed (the
+        channels the airframe fit then reads); lags are not undone (a deconvolution amplifies the
+        noise): they stay for the airframe fit's own lag effects.
+
+        Parameters
+        ----------
+        log : FlightLog
+            The log this stage checked.
+
+        Returns
+        -------
+        FlightLog
+            The corrected log (the same log when nothing is named), with a note per correction.
+        """
+        names = {e.name: e.value for e in self.named}
+        if not set(names) & {"accel_bias", "accel_scale", "clock_rate"}:
+            return log
+        b, k, r = names.get("accel_bias", 0.0), names.get("accel_scale", 0.0), names.get("clock_rate", 0.0)
+        out = {}
+        for c, ch in log.channels.items():
+            t = np.asarray(ch.t, float) / (1 + r)
+            v = np.asarray(ch.values, float)
+            if c == "accel_axial":
+                v = (v - b) / (1 + k)
+            out[c] = Channel(t, v, ch.unit, ch.derived_from)
+        note = ("instruments: corrected before the airframe fit: " +
+                ", ".join(f"{n} {names[n]:.4g}" for n in ("accel_bias", "accel_scale", "clock_rate") if n in names))
+        return FlightLog(log.source, out, log.liftoff_time_s, log.dropped_nan_rows, log.notes + (note,))
+
+    def to_json(self) -> dict:
+        """The ``instruments`` section of ``apogee-ctl identify --json``.
+
+        Returns
+        -------
+        dict
+            Plain data.
+        """
+        return json_safe({"channels": list(self.channels), "estimates": [e.to_json() for e in self.estimates],
+                          "named": [e.name for e in self.named], "summary": self.summary(),
+                          "unchecked": list(self.unchecked), "pad": self.pad,
+                          "residual_rms_m": self.residual_rms_m, "notes": list(self.notes)})
+
+
+def _gravity_line(model: FlightModel):
+    """``g(h) = g0 + dg h`` from the model's own gravity at the pad and 3 km [m/s^2, 1/s^2]."""
+    g0 = float(model.atmosphere.gravity(0.0))
+    return g0, (float(model.atmosphere.gravity(3000.0)) - g0) / 3000.0
+
+
+def reconstruct(model: FlightModel, t_a, a_m, theta, tau_end: float, sigma_a: float = 0.3, i_start=None):
+    """The flight path the accelerometer alone implies.
+
+    Parameters
+    ----------
+    model : FlightModel
+        The rocket (its rail and gravity only).
+    t_a, a_m : ndarray
+        Accelerometer times [s of the log's clock] and axial specific force [m/s^2].
+    theta : sequence of float
+        Kinematic parameters in the order of ``_KIN`` (bias [m/s^2], scale [-], clock rate [-],
+        relative lag [s], height gain [-], height offset [m], rail angle delta [rad]).
+    tau_end : float
+        End of the reconstruction [s of true time].
+    sigma_a : float
+        Accelerometer noise [m/s^2] (where lift-off is detected).
+    i_start : int, optional
+        Step of lift-off (held fixed in a fit: the cost stays smooth); detected when None.
+
+    Returns
+    -------
+    dict
+        ``tau`` [s of true time], ``h`` [m], ``vz`` [m/s], ``v`` [m/s along the path],
+        ``t_lift`` [s of true time: the reconstructed lift-off].
+    """
+    b, k, r, _, _, _, de = theta
+    g0, dg = _gravity_line(model)
+    elev = math.radians(model.cfg.site.rail_angle_deg) + de
+    rail = model.cfg.site.rail_length_m
+    tau_a = np.asarray(t_a, float) / (1 + r)
+    tau = np.arange(tau_a[0], max(tau_end, tau_a[0] + DT_S), DT_S)
+    f = (np.interp(tau, tau_a, a_m) - b) / (1 + k)
+    ge = g0 * math.sin(elev)
+    if i_start is None:
+        over = f > ge + max(3 * sigma_a, 2.0)
+        i0 = int(np.argmax(over)) if over.any() else len(f) - 1
+        while i0 > 0 and f[i0 - 1] > ge:
+            i0 -= 1
+    else:
+        i0 = min(int(i_start), len(f) - 1)
+    n = len(tau)
+    h, vz, vv = np.zeros(n), np.zeros(n), np.zeros(n)
+    s, v, gam, z = 0.0, 0.0, elev, 0.0
+    on_rail = True
+    sg = math.sin(elev)
+    for i in range(i0, n - 1):      # Heun's method, the specific force at both ends of the step
+        if on_rail:
+            a1 = max(f[i] - (g0 + dg * z) * sg, 0.0)
+            v2 = v + a1 * DT_S
+            a2 = max(f[i + 1] - (g0 + dg * (s + v2 * DT_S) * sg) * sg, 0.0)
+            v2 = v + 0.5 * (a1 + a2) * DT_S
+            s += 0.5 * (v + v2) * DT_S
+            v = v2
+            z = s * sg
+            if s >= rail:
+                on_rail = False
+        else:
+            g = g0 + dg * z
+            sgm, cgm = math.sin(gam), math.cos(gam)
+            a1, w1, z1 = f[i] - g * sgm, -g * cgm / max(v, 1.0), v * sgm
+            vp, gp = v + a1 * DT_S, gam + w1 * DT_S
+            zp = z + z1 * DT_S
+            g2 = g0 + dg * zp
+            sgp, cgp = math.sin(gp), math.cos(gp)
+            a2, w2, z2 = f[i + 1] - g2 * sgp, -g2 * cgp / max(vp, 1.0), vp * sgp
+            v += 0.5 * (a1 + a2) * DT_S
+            gam += 0.5 * (w1 + w2) * DT_S
+            z += 0.5 * (z1 + z2) * DT_S
+        h[i + 1], vz[i + 1], vv[i + 1] = z, v * math.sin(gam), v
+    return {"tau": tau, "h": h, "vz": vz, "v": vv, "t_lift": float(tau[i0]), "f": f, "i_start": i0}
+
+
+def _first_order(x, lag):
+    """``x`` on the :data:`DT_S` grid through a first-order filter of time constant ``lag`` [s],
+    exact for an input linear between samples (smooth in ``lag`` down to 0, where it is ``x``),
+    started at rest on ``x[0]``."""
+    if lag <= 0.0:
+        return np.asarray(x, float)
+    a = math.exp(-DT_S / lag)
+    b0 = 1.0 - lag * (1.0 - a) / DT_S
+    b = [b0, (1.0 - a) - b0]
+    return lfilter(b, [1.0, -a], x, zi=lfilter_zi(b, [1.0, -a]) * x[0])[0]
+
+
+def _lagged(tau, h, vz, lag):
+    """The height as a channel lagging the accelerometer by ``lag`` [s] reads it (a first-order
+    filter; a negative lag: the accelerometer lags, the height leads by ``-lag``)."""
+    if lag >= 0.0:
+        return _first_order(h, lag)
+    return h - lag * vz
+
+
+def _rw_covariance(tt, q):
+    """Covariance of the twice-integrated white noise of spectral density ``q`` [m^2/s^3] at
+    times ``tt`` [s since its start]: ``q (t1 t2 m - (t1 + t2) m^2 / 2 + m^3 / 3)``, m = min."""
+    t1, t2 = np.meshgrid(tt, tt, indexing="ij")
+    m = np.minimum(t1, t2)
+    return q * (t1 * t2 * m - (t1 + t2) * m**2 / 2 + m**3 / 3)
+
+
+def _height_channel(model: FlightModel, log):
+    if log.has("altitude_agl"):
+        ch = log["altitude_agl"]
+        return "altitude_agl", np.asarray(ch.t, float), np.asarray(ch.values, float)
+    if log.has("pressure"):
+        ch = log["pressure"]
+        h = np.asarray(model.atmosphere.height_from_pressure(np.asarray(ch.values, float)), float).ravel()
+        return "pressure", np.asarray(ch.t, float), h
+    return None, None, None
+
+
+def _apogee_index(h):
+    return int(np.argmax(h))
+
+
+def _interval(x, se):
+    return (float(x - Z95 * se), float(x + Z95 * se))
+
+
+def _verdict(val, lo, hi, band) -> str:
+    if lo > band or hi < -band:
+        return "named"
+    if -band <= lo and hi <= band:
+        return "negligible"
+    return "undecided"
+
+
+def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREAD_K,
+                      rail_spread_deg: float = RAIL_SPREAD_DEG, speed_band_mps: float = SPEED_BAND_MPS) -> Instruments:
+    """Check the log's instruments against each other by kinematics, before any airframe fit.
+
+    Parameters
+    ----------
+    model : FlightModel
+        The rocket: its rail, gravity, atmosphere (a barometer's height) and motor (the burnout
+        edge); never its aerodynamics.
+    log : FlightLog
+        The flight log (times in s since the reader's lift-off; samples before it are the pad).
+    temp_spread_K : float
+        Spread of the site's air temperature [K]: the prior of the barometric height's gain.
+    rail_spread_deg : float
+        Spread of the rail's elevation [deg]: the prior of its delta.
+    speed_band_mps : float
+        Negligible band of an instrument error in the flight computer's speed estimate by
+        apogee [m/s].
+
+    Returns
+    -------
+    Instruments
+        The estimates with intervals and verdicts, and what could not be checked.
+    """
+    hc, t_h, h_m = _height_channel(model, log)
+    has_a = log.has("accel_axial") and len(log["accel_axial"].t) >= 10
+    unchecked, notes, estimates, pad = [], [], [], {}
+    chans = tuple(c for c in (("accel_axial",) if has_a else ()) + ((hc,) if hc else ()))
+    g0, _ = _gravity_line(model)
+    elev = math.radians(model.cfg.site.rail_angle_deg)
+    t_a = a_m = None
+    if has_a:
+        t_a, a_m = np.asarray(log["accel_axial"].t, float), np.asarray(log["accel_axial"].values, float)
+    if hc is not None:
+        still = t_h < -0.2
+        if still.sum() >= 10:
+            pad["height_mean_m"] = float(np.mean(h_m[still]))
+            pad["height_drift_m"] = float(np.polyfit(t_h[still], h_m[still], 1)[0] * (t_h[still][-1] - t_h[still][0]))
+            pad["height_samples"] = int(still.sum())
+    if has_a:
+        still = t_a < -0.2
+        if still.sum() >= 10:
+            pad["accel_mean_mps2"] = float(np.mean(a_m[still]))
+            pad["accel_expected_mps2"] = g0 * math.sin(elev)
+            pad["accel_samples"] = int(still.sum())
+        else:
+            unchecked.append("no pad segment before lift-off: the accelerometer's reading at rest (g along the rail) "
+                             "is not checked")
+    if not (has_a and hc is not None):
+        one = chans[0] if chans else "no channel"
+        unchecked.append(f"a single channel ({one}): the accelerometer cannot be integrated against a height, so its "
+                         "bias, scale, the lag between channels and the clock's rate are not checked")
+        if has_a:
+            est = _edge_lag(model, t_a, a_m, speed_band_mps)
+            if est is not None:
+                estimates.append(est)
+            unchecked.append("a lag shared by every channel cannot be told from the accelerometer's own")
+        return Instruments(chans, tuple(estimates), tuple(unchecked), pad, None, tuple(notes))
+    sig_h = noise_sigma(h_m[t_h >= 0])
+    sig_a = noise_sigma(a_m)
+    ia = _apogee_index(np.where(t_h >= 0, h_m, -np.inf))
+    t_ap = float(t_h[ia])
+    sel_h = (t_h >= -2.0) & (t_h <= t_ap)
+    th, hh = t_h[sel_h], h_m[sel_h]
+    if len(th) > N_HEIGHT_MAX:
+        keep = np.unique(np.linspace(0, len(th) - 1, N_HEIGHT_MAX).round().astype(int))
+        th, hh = th[keep], hh[keep]
+    sel_a = t_a <= t_ap + 0.5
+    ta, aa = t_a[sel_a], a_m[sel_a]
+    dt_a = float(np.median(np.diff(ta)))
+    q = sig_a**2 * dt_a
+    T_site = float(model.atmosphere.temperature(0.0))
+    prior_sd = {"height_scale": max(temp_spread_K / T_site, 1e-5), "rail_angle_delta": max(math.radians(rail_spread_deg), 1e-5)}
+    names = [p[0] for p in _KIN]
+    x0 = np.array([p[2] for p in _KIN], float)
+    if "accel_mean_mps2" in pad:
+        x0[0] = pad["accel_mean_mps2"] - pad["accel_expected_mps2"]
+    if "height_mean_m" in pad:
+        x0[5] = pad["height_mean_m"]
+    lo = np.array([p[4][0] for p in _KIN])
+    hi = np.array([p[4][1] for p in _KIN])
+    x_scale = np.array([p[3] for p in _KIN])
+    pad_a = t_a < -0.2
+    n_pad = int(pad_a.sum())
+    chol = {}
+
+    def parts(x):
+        rec = reconstruct(model, ta, aa, x, float(th[-1]) / (1 + x[2]) + 0.1, sig_a, chol.get("i0"))
+        chol.setdefault("i0", rec["i_start"])
+        hp = _lagged(rec["tau"], rec["h"], rec["vz"], x[3])
+        tau_h = th / (1 + x[2])
+        pred = (1 + x[4]) * np.interp(tau_h, rec["tau"], hp, left=0.0) + x[5]
+        return rec, pred, tau_h
+
+    def resid(x):
+        rec, pred, tau_h = parts(x)
+        e = pred - hh
+        if "L" not in chol:   # the covariance at the start's lift-off (it moves by a sample at most)
+            u = np.maximum(tau_h - rec["t_lift"], 0.0)
+            C = _rw_covariance(u, q) + sig_h**2 * np.eye(len(u))
+            chol["L"] = linalg.cholesky(C, lower=True)
+        out = [linalg.solve_triangular(chol["L"], e, lower=True)]
+        if n_pad:
+            out.append(np.array([(np.mean(a_m[pad_a]) - ((1 + x[1]) * g0 * math.sin(elev + x[6]) + x[0]))
+                                 / (sig_a / math.sqrt(n_pad))]))
+        out.append(np.array([x[4] / prior_sd["height_scale"], x[6] / prior_sd["rail_angle_delta"]]))
+        return np.concatenate(out)
+
+    # fitted in units of each parameter's typical size (finite-difference steps of 1e-3 of it)
+    sol = least_squares(lambda z: resid(z * x_scale), np.clip(x0, lo, hi) / x_scale, bounds=(lo / x_scale, hi / x_scale),
+                        diff_step=1e-3, max_nfev=60, method="trf", x_scale=1.0)
+    x = sol.x * x_scale
+    r = resid(x)
+    J = sol.jac / x_scale
+    n_h = len(th)
+    dof = max(len(r) - len(x), 1)
+    s2 = max(float(r @ r) / dof, 1.0)
+    infl = correlation_inflation(r[:n_h], [n_h])
+    notes.append(f"kinematic fit: chi2/dof {s2:.2f}, inflation {infl:.1f}, {sol.nfev} evaluations, {sol.message}")
+    try:
+        cov = np.linalg.pinv(J.T @ J) * s2 * infl
+    except np.linalg.LinAlgError:
+        cov = np.full((len(x), len(x)), np.inf)
+    se = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    rec, pred, tau_h = parts(x)
+    t_ap_true = t_ap / (1 + x[2])
+    # what each quantity does to the flight computer's speed estimate by apogee (the accelerometer
+    # integrated on the log's clock): the speed implied with it minus without it, at its largest
+    band_lag = speed_band_mps / g0
+    for i, name in enumerate(names):
+        unit = _KIN[i][1]
+        val, ci = float(x[i]), _interval(x[i], se[i])
+        if name in ("accel_bias", "accel_scale", "clock_rate"):
+            dv = _speed_fc(ta, aa, x, t_ap_true, name)
+            per = dv / val if abs(val) > 1e-12 else 0.0
+            band = speed_band_mps / abs(per) if per else float("inf")
+            sp_ci = tuple(sorted((ci[0] * per, ci[1] * per)))
+            verdict = _verdict(val, ci[0], ci[1], band)
+            meaning = {"accel_bias": "the accelerometer's zero (a pad segment, or a longer one, decides it)",
+                       "accel_scale": "the accelerometer's gain (the boost's specific force against the height)",
+                       "clock_rate": "the log's clock against gravity's pull in the coast"}[name]
+            estimates.append(Estimate(name, val, ci, unit, band, dv, sp_ci, verdict, meaning))
+        elif name == "relative_lag_s":
+            estimates.append(Estimate(name, val, ci, unit, band_lag, val * g0, (ci[0] * g0, ci[1] * g0), "nuisance",
+                                      "the height channel's lag minus the accelerometer's (kinematics sees only it)"))
+        else:
+            meaning = {"height_scale": f"the height channel's gain ({hc}: the day's air temperature, prior "
+                                       f"+-{temp_spread_K:g} K)",
+                       "height_offset_m": "the height channel's zero on the pad (the pad pressure for a barometer)",
+                       "rail_angle_delta": f"the rail's elevation against the file's (prior +-{rail_spread_deg:g} deg)"}[name]
+            estimates.append(Estimate(name, val, ci, unit, float("nan"), float("nan"), (float("nan"), float("nan")),
+                                      "nuisance", meaning))
+    # what pad and flight measure alike: the accelerometer's error at 1 g (k g + b); bias and scale
+    # apart only through the height's gain and the clock (a sounding, a GPS height, a true clock)
+    wv = np.zeros(len(x))
+    wv[0], wv[1] = 1.0, g0
+    one_g, se_1g = float(x[0] + g0 * x[1]), float(math.sqrt(max(wv @ cov @ wv, 0.0)))
+    per = estimates[0].speed_error_mps / x[0] if abs(x[0]) > 1e-12 else 0.0
+    ci = _interval(one_g, se_1g)
+    band = estimates[0].band
+    estimates.append(Estimate("accel_one_g_error", one_g, ci, "m/s^2", band, one_g * per, (ci[0] * per, ci[1] * per),
+                              _verdict(one_g, ci[0], ci[1], band),
+                              "the accelerometer's error at 1 g (bias + scale x g): what the pad and the flight both "
+                              "measure; bias and scale apart need the height's gain and the clock (a sounding, a GPS "
+                              "height)"))
+    estimates.append(Estimate("clock_offset_s", float(rec["t_lift"] * (1 + x[2])), _interval(rec["t_lift"], dt_a),
+                              "s", float("nan"), float("nan"), (float("nan"), float("nan")), "nuisance",
+                              "the accelerometer's lift-off on the log's clock (the log's zero is the reader's)"))
+    edge = _edge_lag(model, ta, (aa - x[0]) / (1 + x[1]), speed_band_mps, t_scale=1 + x[2])
+    if edge is not None:
+        estimates += _split_lags(edge, estimates[3], band_lag, speed_band_mps, g0)
+    else:
+        unchecked.append("no burnout edge in the accelerometer: its total lag, and a lag shared by every channel, "
+                         "are not checked")
+    res_rms = float(np.sqrt(np.mean((pred - hh) ** 2)))
+    series = {"t": th, "height": hh, "reconstructed": pred, "channel": hc, "t_rec": rec["tau"] * (1 + x[2]),
+              "v_rec": rec["v"]}
+    if not sol.success:
+        notes.append(f"the kinematic fit stopped without converging ({sol.message})")
+    return Instruments(chans, tuple(estimates), tuple(unchecked), pad, res_rms, tuple(notes), series)
+
+
+def _speed_fc(ta, aa, x, t_end, which: str) -> float:
+    """What the instrument error ``which`` of ``x`` alone does to the flight computer's speed
+    (the accelerometer integrated on the log's clock, from lift-off to apogee): its largest
+    magnitude over the flight, signed [m/s]."""
+    b, k, r = x[0], x[1], x[2]
+    sel = (ta >= 0.0) & (ta <= t_end * (1 + r))
+    t, a = ta[sel], aa[sel]
+    if len(t) < 2:
+        return 0.0
+    dt = np.diff(t)
+
+    def integral(y, step):
+        return np.concatenate([[0.0], np.cumsum(0.5 * (y[1:] + y[:-1]) * step)])
+    true = (a - b) / (1 + k)
+    if which == "accel_bias":
+        d = integral(a - true * (1 + k), dt)
+    elif which == "accel_scale":
+        d = integral(true * (1 + k) - true, dt)
+    else:   # the log's clock fast by r: the same specific force integrated over a longer time
+        d = integral(true - 9.80665, dt) - integral(true - 9.80665, dt / (1 + r))
+    i = int(np.argmax(np.abs(d)))
+    return float(d[i])
+
+
+def _edge_lag(model: FlightModel, ta, aa, speed_band_mps, t_scale: float = 1.0):
+    """The accelerometer's total lag from its burnout edge against the motor's thrust over mass."""
+    g0, _ = _gravity_line(model)
+    motor, cfg = model.motor, model.cfg
+    tb = motor.burn_time_s
+    tm = np.linspace(0.0, tb * 1.3, 400)
+    thrust = np.array([float(motor.thrust(t)) for t in tm])
+    mass = np.array([float(mass_properties(cfg, motor, t).mass) for t in tm[::20]])
+    mass = np.interp(tm, tm[::20], mass)
+    tpl = thrust / mass
+    ip = int(np.argmax(tpl))
+    # the motor's burnout: the template's fastest fall after its peak; the log's: the accel's
+    k_tb = ip + int(np.argmin(np.diff(tpl[ip:])))
+    t_tb = float(tm[k_tb])
+    tau = np.asarray(ta, float) / t_scale
+    a = np.asarray(aa, float)
+    if len(a) < 20:
+        return None
+    # smoothed accel's steepest fall after its peak
+    w = max(1, int(round(0.1 / max(np.median(np.diff(tau)), 1e-3))))
+    sm = np.convolve(a, np.ones(w) / w, mode="same")
+    jp = int(np.argmax(sm))
+    if jp >= len(sm) - 5:
+        return None
+    jb = jp + int(np.argmin(np.diff(sm[jp:])))
+    t_b = float(tau[jb])
+    win = (tau >= t_b - EDGE_BEFORE_S) & (tau <= t_b + EDGE_AFTER_S)
+    if win.sum() < 15 or tau[0] > t_b - EDGE_BEFORE_S - 0.2:
+        return None
+    grid = np.arange(t_b - EDGE_BEFORE_S - 1.5, t_b + EDGE_AFTER_S, DT_S)
+    tw, aw = tau[win], a[win]
+    sig = noise_sigma(a)
+
+    def model_edge(p):
+        lag, shift, gain, tsc, c0, c1 = p
+        tt = t_tb + (grid - t_b - shift) * tsc
+        x = gain * np.interp(tt, tm, tpl, left=tpl[0], right=0.0) + c0 + c1 * (grid - t_b)
+        return np.interp(tw, grid, _first_order(x, lag))
+
+    def resid(p):
+        return (model_edge(p) - aw) / sig
+
+    lvl = float(np.median(aw[tw < t_b - 0.3])) if (tw < t_b - 0.3).any() else float(aw[0])
+    gain0 = max(lvl, 1.0) / max(float(np.interp(t_tb - 0.5, tm, tpl)), 1.0)
+    p0 = np.array([0.05, 0.0, gain0, 1.0, float(np.median(aw[tw > t_b + 0.5])) if (tw > t_b + 0.5).any() else 0.0, 0.0])
+    lo = np.array([0.0, -0.5, 0.3, 0.6, -50.0, -30.0])
+    hi = np.array([1.5, 0.5, 3.0, 1.6, 50.0, 30.0])
+    best = None
+    sc = np.array([0.05, 0.02, 0.05, 0.05, 0.5, 0.5])
+    for lag0 in (0.02, 0.2, 0.5):
+        p0[0] = lag0
+        s = least_squares(lambda z: resid(z * sc), np.clip(p0, lo, hi) / sc, bounds=(lo / sc, hi / sc),
+                          diff_step=1e-3, max_nfev=80)
+        s.x, s.jac = s.x * sc, s.jac / sc
+        if best is None or s.cost < best.cost:
+            best = s
+    r = best.fun
+    dof = max(len(r) - 6, 1)
+    s2 = max(float(r @ r) / dof, 1.0)
+    infl = correlation_inflation(r, [len(r)])
+    cov = np.linalg.pinv(best.jac.T @ best.jac) * s2 * infl
+    se = math.sqrt(max(cov[0, 0], 0.0))
+    return {"lag": float(best.x[0]), "se": se, "shift": float(best.x[1]), "time_scale": float(best.x[3])}
+
+
+def _split_lags(edge, rel: Estimate, band_lag, speed_band_mps, g0):
+    """Each channel's lag and the part they share from the accelerometer's total lag (the edge)
+    and the height's lag relative to it (kinematics)."""
+    la, se_a = edge["lag"], edge["se"]
+    se_r = (rel.ci95[1] - rel.ci95[0]) / (2 * Z95)
+    lh, se_h = la + rel.value, math.hypot(se_a, se_r)
+    shared = max(min(la, lh), 0.0)
+    se_s = se_a if la <= lh else se_h
+    out = []
+
+    def est(name, val, se, meaning):
+        ci = _interval(val, se)
+        return Estimate(name, val, ci, "s", band_lag, val * g0, (ci[0] * g0, ci[1] * g0),
+                        _verdict(val, ci[0], ci[1], band_lag), meaning)
+    out.append(est("shared_lag_s", shared, se_s, "one lag on every channel (an on-board filter of all of them): the "
+                                                 "accelerometer's burnout edge against the motor's thrust"))
+    out.append(est("accel_lag_s", la - shared, se_a if la > lh else se_r,
+                   "the accelerometer's own lag beyond the shared one"))
+    out.append(est("height_lag_s", lh - shared, se_r if lh > la else se_h,
+                   "the height channel's own lag beyond the shared one"))
+    return out
