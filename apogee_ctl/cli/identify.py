@@ -41,6 +41,8 @@ def add_parser(sub):
     p.add_argument("--floor", metavar="LIST", help="the model's accuracy per channel, RMS in SI units, e.g. "
                    "'altitude_agl=3,accel_axial=0.8' (default: the rocket file's [identify], else the built-in floor)")
     p.add_argument("--no-extension", action="store_true", help="do not fit a correction beyond the library")
+    p.add_argument("--temperature-spread", metavar="K", type=float, default=5.0,
+                   help="spread of the site's air temperature [K] (a barometric height's gain; default 5)")
     p.add_argument("--windows", metavar="LIST", help="also identify from each early part of the flight on its own, "
                    "as shares of the time to apogee, e.g. '0.5,0.6,0.7', and say whether the cause and its values "
                    "hold across them")
@@ -71,8 +73,10 @@ def run(args) -> int:
     print_warnings(warnings)                                 # before the fit: it may take minutes
     channels = [c.strip() for c in args.channels.split(",") if c.strip()] if args.channels else None
     floor = _floor_arg(args.floor) if args.floor else None
+    if not (args.temperature_spread >= 0 and math.isfinite(args.temperature_spread)):
+        raise ModelError("command line", "--temperature-spread", f"expected >= 0 K, found {args.temperature_spread}")
     res = identify(model, log, effects=effects, progress=not args.no_progress, channels=channels, floor=floor,
-                   extend=not args.no_extension)
+                   extend=not args.no_extension, temp_spread_K=args.temperature_spread)
     _print(res)
     extra = {}
     if fractions:
@@ -137,9 +141,26 @@ def _print_windows(st):
     print(f"windows        {st.verdict}")
 
 
+def _print_instruments(ins: dict):
+    if not ins:
+        return
+    print(f"instruments    {ins['summary']}  (kinematics only, before the airframe)")
+    for e in ins["estimates"]:
+        lo, hi = e["ci95"]
+        sp = "" if e["speed_error_mps"] is None else f"; {e['speed_error_mps']:+.2f} m/s of speed by apogee"
+        print(f"  {e['name']:<22} {e['value']:.4g} {e['unit']}  95 % [{lo:.4g}, {hi:.4g}]  {e['verdict']}{sp}")
+    for u in ins["unchecked"]:
+        print(f"  not checked: {u}")
+
+
 def _print(res):
     print(f"log            {res.source}")
+    _print_instruments(res.instruments)
     print(f"answer         {res.answer}")
+    print(f"verdict        {res.verdict}" + (f"  ({res.relevance['text']})" if res.relevance else ""))
+    sens = res.floor.get("sensitivity", {})
+    if sens:
+        print(f"floor test     {sens['text']} (the floor stands for: {res.floor.get('stands_for', '')})")
     print(f"cause          {res.cause}  (significant: {res.significant}; the library's best explanation)")
     for k, v in res.params.items():
         lo, hi = res.ci95[k]

@@ -145,7 +145,10 @@ def _ends_climbing(log, model: FlightModel, clock_shift_s: float) -> bool:
     if len(h) < 3:
         return False
     i = int(np.argmax(h))
-    cut = any("after apogee" in n and "masked" in n for n in getattr(log, "notes", ()))
+    notes = getattr(log, "notes", ())
+    # the reader cut the log at its apogee, unless a window ended it before that since
+    cut = (any("after apogee" in n and "masked" in n for n in notes)
+           and not any(n.startswith("window ") and "the log's end" not in n for n in notes))
     return bool(h[i] - h[i:].min() < max(DESCENT_MIN_M, DESCENT_MIN_FRAC * h[i]) and not cut
                 and climbing_at_end(t, h))
 

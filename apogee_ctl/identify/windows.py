@@ -18,9 +18,10 @@ from apogee_ctl.jsonsafe import json_safe
 from .cut import truncated, window_base
 from .fit import Data
 
-__all__ = ["WINDOWS", "Window", "Stability", "truncated", "same_explanation", "stability", "identify_windows"]
+__all__ = ["APOGEE_MISS_FLOORS", "WINDOWS", "Window", "Stability", "truncated", "same_explanation", "stability", "identify_windows"]
 
 WINDOWS = (0.5, 0.6, 0.7)  #: fit windows [share of the time from lift-off to apogee]
+APOGEE_MISS_FLOORS = 5.0  #: a window whose apogee misses the measured one by more altitude floors is not stable
 
 
 @dataclass(frozen=True)
@@ -180,6 +181,13 @@ def stability(windows, aliases=(), floor_m: float | None = None) -> tuple[bool, 
                        f"each other's 95 % intervals, which hold the noise only: " + "; ".join(reasons)), tuple(reasons), True
     if reasons:
         return False, f"not stable across the {names} fit windows: " + "; ".join(reasons), tuple(reasons), False
+    miss = [w for w in ws if w.apogee_error_m is not None and floor_m is not None
+            and abs(w.apogee_error_m) > APOGEE_MISS_FLOORS * floor_m]
+    if miss:
+        what_miss = ", ".join(f"{_label(w)} {w.apogee_error_m:+.1f} m" for w in miss)
+        return False, (f"unexplained across the {names} fit windows: {what} but the windows miss the measured apogee "
+                       f"by more than {APOGEE_MISS_FLOORS:g} x the model's accuracy ({what_miss})"), \
+            (f"apogee missed: {what_miss}",), False
     if causes == ["none"]:
         return True, f"stable across the {names} fit windows: none in every window", (), True
     return True, (f"stable across the {names} fit windows: {what}, each value inside the other windows' 95 % "

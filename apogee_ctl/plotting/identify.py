@@ -14,7 +14,7 @@ from apogee_ctl.model.signals import CHANNELS
 from ._save import save
 from .compare import PRE_LIFTOFF_S, mark_events, standard_height
 
-__all__ = ["plot_overlay", "plot_residuals", "plot_identification", "plot_tunnel"]
+__all__ = ["plot_overlay", "plot_residuals", "plot_identification", "plot_tunnel", "plot_instruments"]
 
 
 def _events(res):
@@ -150,7 +150,40 @@ def plot_identification(res, folder) -> list[Path]:
         out.append(save(plot_localisation(res), folder / "localisation.png", dpi=110, tight=False))
     if res.extension.get("grid"):
         out.append(save(plot_extension(res.extension), folder / "extension.png", dpi=110, tight=False))
+    if getattr(res, "instruments_series", None):
+        out.append(save(plot_instruments(res), folder / "instruments.png", dpi=110, tight=False))
     return out
+
+
+def plot_instruments(res):
+    """The instruments stage: the measured height against the height the accelerometer implies
+    (kinematics only, after the fitted instrument errors), the difference below, and each
+    estimate's 95 % interval against its negligible band. Returns the figure."""
+    s, ins = res.instruments_series, res.instruments
+    fig, axes = plt.subplots(3, 1, figsize=(10, 9), gridspec_kw={"height_ratios": [3, 1, 2]})
+    axes[0].plot(s["t"], s["height"], ".", ms=2, label=f"measured ({s['channel']})")
+    axes[0].plot(s["t"], s["reconstructed"], "-", lw=1, label="accelerometer integrated (kinematics)")
+    axes[0].set_ylabel("height [m]")
+    axes[0].legend(loc="best")
+    axes[0].set_title("instruments: " + ins.get("summary", ""), fontsize=9)
+    axes[1].plot(s["t"], np.asarray(s["reconstructed"]) - np.asarray(s["height"]), ".", ms=2)
+    axes[1].set_ylabel("difference [m]")
+    axes[1].set_xlabel("time [s of the log]")
+    est = [e for e in ins.get("estimates", []) if e.get("speed_error_mps") is not None
+           and e["speed_ci95"][0] == e["speed_ci95"][0]]
+    ax = axes[2]
+    for i, e in enumerate(est):
+        lo, hi = e["speed_ci95"]
+        colour = {"named": "C3", "negligible": "C2", "undecided": "C1"}.get(e["verdict"], "C7")
+        ax.plot([lo, hi], [i, i], "-", color=colour, lw=3)
+        ax.plot([e["speed_error_mps"]], [i], "o", color=colour)
+    band = 1.0 if not est else max(abs(e["band"] * (e["speed_error_mps"] / e["value"])) if e["value"] else 0.0
+                                   for e in est)
+    ax.axvspan(-band, band, color="0.85", label="negligible band")
+    ax.set_yticks(range(len(est)), [f"{e['name']} ({e['verdict']})" for e in est])
+    ax.set_xlabel("flight computer's speed error by apogee [m/s], 95 % interval")
+    ax.legend(loc="best")
+    return fig
 
 
 def plot_tunnel(analysis, path=None):

@@ -1,0 +1,128 @@
+"""The instruments stage (kinematics only) on logs of a simulator that is not ours.
+
+Reference: tests/independent_sim.py (its own equations, atmosphere, gravity and filters), each log
+with one instrument error hidden in its own terms; the stage must find it, name it (its 95 %
+interval outside the negligible band of 1 m/s of the flight computer's speed) and size it. The
+heights of these logs are geometric: the check is told so by a small temperature spread (0.3 K:
+a sounding), since a barometric height's gain (+-5 K, 1.6 %) leaves bias and scale apart
+undecided (only their sum at 1 g, bias + scale x g, is measured then).
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from independent_sim import BRAKE, Hidden, fly, make_log, to_flightlog  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+SOUNDING_K = 0.3
+
+
+@pytest.fixture(scope="module")
+def model():
+    from apogee_ctl.model.config import load_rocket
+    from apogee_ctl.model.dynamics import FlightModel
+    return FlightModel.from_config(load_rocket(ROOT / "models" / "roro1_airbrakes.toml"))
+
+
+@pytest.fixture(scope="module")
+def truth():
+    return fly(Hidden(), BRAKE)
+
+
+def _check(model, truth, hidden, seed=1, **kw):
+    from apogee_ctl.identify.instruments import check_instruments
+    cols, _ = make_log(hidden, BRAKE, seed=seed, truth=truth)
+    return check_instruments(model, to_flightlog(cols), temp_spread_K=kw.pop("spread", SOUNDING_K), **kw)
+
+
+def test_clean_foreign_log_names_no_instrument(model, truth):
+    # reference: a clean independent-simulator log; nothing named (lags and the 1 g error inside their bands)
+    ins = _check(model, truth, Hidden())
+    assert ins.named == ()
+    assert ins.get("accel_one_g_error").verdict == "negligible"
+    assert ins.get("shared_lag_s").verdict == "negligible"
+
+
+@pytest.mark.parametrize("hidden, name, size, tol", [
+    (Hidden(accel_bias=0.3, pad_s=2.0), "accel_one_g_error", 0.3, 0.06),     # bias: 0.3 m/s^2 at 1 g
+    (Hidden(accel_scale=0.03), "accel_one_g_error", 0.03 * 9.80, 0.06),       # scale 3 %: 0.29 m/s^2 at 1 g
+    (Hidden(altitude_lag_s=0.3), "height_lag_s", 0.3, 0.03),
+    (Hidden(accel_lag_s=0.15), "accel_lag_s", 0.15, 0.05),
+])
+def test_hidden_instrument_error_is_found_named_and_sized(model, truth, hidden, name, size, tol):
+    # reference: the hidden error's size in the independent simulator; tolerance as given (m/s^2, s)
+    # and nothing else named but what the same error is (bias and the 1 g error are one reading)
+    ins = _check(model, truth, hidden)
+    e = ins.get(name)
+    assert e.verdict == "named", ins.summary()
+    assert e.value == pytest.approx(size, abs=tol)
+    assert {x.name for x in ins.named} <= {name, "accel_bias", "accel_scale"}
+
+
+def test_a_lag_on_every_channel_is_named_shared(model, truth):
+    # reference: one 0.4 s first-order filter on altitude and accelerometer alike in the independent
+    # simulator; named as the shared lag (not one channel's), its size within 35 % (the burnout edge
+    # against the motor file reads it 0.29 s: the file's tail-off is not the flown one exactly)
+    ins = _check(model, truth, Hidden(shared_lag_s=0.4))
+    assert ins.get("shared_lag_s").verdict == "named"
+    assert ins.get("shared_lag_s").value == pytest.approx(0.4, rel=0.35)
+    assert ins.get("height_lag_s").verdict != "named" and ins.get("accel_lag_s").verdict != "named"
+
+
+def test_barometric_gain_leaves_bias_and_scale_apart_undecided(model, truth):
+    # reference: kinematics (bias and scale enter pad and flight as bias + scale x g; apart only
+    # through the height's gain): with the +-5 K spread the 1 g error is named, bias alone is not
+    ins = _check(model, truth, Hidden(accel_scale=0.03), spread=5.0)
+    assert ins.get("accel_one_g_error").verdict == "named"
+    assert ins.get("accel_bias").verdict == "undecided"
+
+
+def test_a_single_channel_says_what_it_cannot_check(model, truth):
+    # reference: a barometer-only log has nothing to integrate against
+    from apogee_ctl.identify.instruments import check_instruments
+    cols, _ = make_log(Hidden(), BRAKE, seed=1, truth=truth, channels=("pressure",))
+    ins = check_instruments(model, to_flightlog(cols))
+    assert ins.estimates == ()
+    assert any("single channel (pressure)" in u and "bias, scale" in u for u in ins.unchecked)
+
+
+def test_identify_reports_instruments_first_and_honest_answers(model, truth):
+    # reference: the independent simulator's log with a 0.3 m/s^2 bias and a pad segment; the
+    # instruments stage leads the answer and the JSON; the verdict is one of the honest answers
+    from apogee_ctl.identify import identify
+    cols, _ = make_log(Hidden(accel_bias=0.3, pad_s=2.0), BRAKE, seed=1, truth=truth)
+    res = identify(model, to_flightlog(cols))
+    js = res.to_json()
+    assert "accel_one_g_error" in js["instruments"]["named"]
+    assert res.answer.startswith("instruments: accel_one_g_error")
+    assert res.verdict in ("none", "negligible", "undecided", "unexplained", "cause")
+    assert set(js["floor"]["sensitivity"]) >= {"half", "twice", "depends"} and js["floor"]["stands_for"]
+
+
+def test_window_open_ends_and_no_apogee_from_a_climbing_window(model, truth, tmp_path, capsys):
+    # reference: the log as written; '2:' and ':12' are windows (either end open); a window ending at
+    # 12 s (before apogee, 25 s) reports no measured apogee, no apogee error and no official reading
+    import numpy as np
+    cols, _ = make_log(Hidden(), BRAKE, seed=1, truth=truth)
+    path = tmp_path / "log.csv"
+    names = ["time", "altitude_agl", "accel_axial", "brake_angle"]
+    header = "time [s],altitude_agl [m],accel_axial [m/s^2],brake_angle [rad]"
+    np.savetxt(path, np.column_stack([cols[n] for n in names]), delimiter=",", header=header, comments="")
+    from apogee_ctl.logs.flightlog import parse_window, read_log
+    log = read_log(path)
+    assert log.window(*parse_window("2:"))["altitude_agl"].t[0] >= 2.0
+    w = log.window(*parse_window(":12"))
+    assert w["altitude_agl"].t[-1] <= 12.0
+    from apogee_ctl.identify.fit import prepare
+    d = prepare(model, w)
+    assert d.apogee_measured_m is None and any("still climbing" in n for n in d.notes)
+    from apogee_ctl.cli import main
+    rc = main(["identify", str(ROOT / "models" / "roro1_airbrakes.toml"), str(path), "--window", "2:", "--no-progress",
+               "--effects", "drag_scale"])
+    text = capsys.readouterr().out
+    assert rc == 0
+    assert "instruments" in text and "verdict" in text and "window 2 to the log's end" in text
