@@ -36,6 +36,7 @@ inside, *undecided* when it straddles (with what would decide).
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -59,6 +60,8 @@ DT_S = 0.02            #: step of the reconstruction [s]
 N_HEIGHT_MAX = 400     #: height samples in the generalised least-squares fit (evenly thinned) [-]
 EDGE_BEFORE_S, EDGE_AFTER_S = 1.2, 1.5  #: the burnout window [s]
 Z95 = 1.959963984540054
+CLOSURE_CHI2 = 1.5     #: the kinematic relation closes when the whitened height residual is at most this x its noise [-] ...
+CLOSURE_PULL = 3.0     #: ... and each nuisance within this many of its spreads [-]
 
 #: the kinematic parameters: name, unit, start, scale, bounds
 _KIN = (("accel_bias", "m/s^2", 0.0, 0.1, (-5.0, 5.0)),
@@ -453,6 +456,17 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
     se = np.sqrt(np.maximum(np.diag(cov), 0.0))
     rec, pred, tau_h = parts(x)
     t_ap_true = t_ap / (1 + x[2])
+    # does the kinematic relation close? The height residual at its noise (whitened chi-square per
+    # sample) and the nuisances inside their spreads; if not, the path is not the gravity turn the
+    # check assumes (a thrust misalignment, wind, a tumbling rocket) and nothing is named from it
+    pulls = {"height_scale": x[4] / prior_sd["height_scale"], "rail_angle_delta": x[6] / prior_sd["rail_angle_delta"]}
+    chi_h = float(r[:n_h] @ r[:n_h]) / max(n_h - len(x), 1)
+    closed = chi_h <= CLOSURE_CHI2 and all(abs(v) <= CLOSURE_PULL for v in pulls.values())
+    if not closed:
+        far = ", ".join(f"{k} {v:+.1f} of its spread" for k, v in pulls.items() if abs(v) > CLOSURE_PULL)
+        notes.append(f"the kinematic relation does not close (height residual {chi_h:.2f} x its noise"
+                     f"{'; ' + far if far else ''}): the path is not a gravity turn without angle of attack (a thrust "
+                     "misalignment, wind, a tumbling rocket; gyros would tell), so nothing is named from it")
     # what each quantity does to the flight computer's speed estimate by apogee (the accelerometer
     # integrated on the log's clock): the speed implied with it minus without it, at its largest
     band_lag = speed_band_mps / g0
@@ -501,6 +515,9 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
     else:
         unchecked.append("no burnout edge in the accelerometer: its total lag, and a lag shared by every channel, "
                          "are not checked")
+    if not closed:
+        estimates = [dataclasses.replace(e, verdict="undecided") if e.verdict == "named" and e.name not in
+                     ("shared_lag_s", "accel_lag_s") else e for e in estimates]
     res_rms = float(np.sqrt(np.mean((pred - hh) ** 2)))
     series = {"t": th, "height": hh, "reconstructed": pred, "channel": hc, "t_rec": rec["tau"] * (1 + x[2]),
               "v_rec": rec["v"]}
