@@ -33,7 +33,7 @@ def fly_rocketpy(hidden: Hidden = Hidden(), brake=BRAKE, rocket: Rocket = Rocket
                               temperature=[[z, rocket.pad_temperature_K - 0.0065 * (z - rocket.pad_elevation_m)] for z in hs],
                               wind_u=0.0, wind_v=0.0)
     tf, Ff, mp = read_eng(rocket.motor_file)
-    casing = 7.03 - mp
+    casing = _total_mass(rocket.motor_file) - mp
     r_out, r_in, length = 0.049, 0.02, 0.5
     rho_grain = mp / (math.pi * (r_out**2 - r_in**2) * length)
     thrust = np.column_stack([tf * h.burn_stretch, Ff * h.thrust_scale / h.burn_stretch])
@@ -125,3 +125,13 @@ def fly_rocketpy(hidden: Hidden = Hidden(), brake=BRAKE, rocket: Rocket = Rocket
     cmd = np.interp(t, ts, an)
     return {"t": t, "z": z, "accel_axial": acc, "brake_cmd": cmd, "apogee_m": float(fl.apogee - z_pad),
             "t_apogee_s": float(fl.apogee_time - t0), "t_liftoff_s": t0}
+
+
+def _total_mass(path) -> float:
+    """The loaded motor's mass from the .eng header [kg]."""
+    from pathlib import Path
+    for line in Path(path).read_text().splitlines():
+        t = line.strip()
+        if t and not t.startswith(";"):
+            return float(t.split()[5])
+    raise ValueError(f"{path}: no header line")

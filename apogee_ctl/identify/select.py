@@ -34,7 +34,7 @@ PAIR_MAX_EVAL = 30  #: and its model evaluations
 APOGEE_TOL_M = 1.0  #: a held-out apogee prediction this much worse still counts as "not worse" [m] ...
 APOGEE_FLOOR_FACTOR = 2.0  #: ... or this many altitude floors, if larger
 APOGEE_BAND_M = 3.0      #: an airframe effect that moves this flight's apogee less than this is negligible [m] ...
-APOGEE_BAND_SHARE = 1e-3  #: ... or this share of the apogee, if larger
+APOGEE_BAND_SHARE = 1.5e-3  #: ... or this share of the apogee, if larger (twice the independent codes' 0.08 % at apogee)
 #: what the built-in floor stands for (the source of the model's accuracy)
 FLOOR_STANDS_FOR = ("independent codes on the same rocket: our model against tests/independent_sim.py and RocketPy "
                     "differ by 0.08-0.17 % at apogee, 0.06 % RMS of altitude; no validation flight sets it")
@@ -710,8 +710,36 @@ def identify(model: FlightModel, log, effects=None, split_fractions=(0.5, 0.6, 0
         pairs, ranked = _pair_stage(nom, singles, cand_s, cols, max_pairs, pair_bases, bar)
         ho = _heldout_choice(nom, ranked, split_fractions, max_heldout, bar, list(zip(singles, cand_s)))
         bar.close()
-        res = _assemble(nom, cands, cand_s, pairs, ho, screen, pruned, floor, extend, t_start)
+        res = _assemble(nom, cands, cand_s, pairs, ho, screen, pruned, floor, extend, t_start,
+                        list(zip(singles, cand_s)))
         return _with_instruments(res, ins)
+
+
+def _near_equal(nom: _Nominal, ho: _Heldout, fits, ambiguity) -> list[dict]:
+    """Explanations the model's accuracy cannot tell from the chosen one, parallel or not: each
+    significant alternative whose predictions differ from the chosen one's by less than the floor
+    in every phase and channel (RMS)."""
+    fl = nom.floor
+    base = nom.pred_of(ho.fit)
+    have = {frozenset(a["effects"]) for a in ambiguity}
+    out = []
+    for f, c in fits:
+        if (not c.significant or c.name == ho.chosen.name or frozenset(c.effects) in have
+                or not f.status.startswith("converged")):
+            continue
+        pred = nom.pred_of(f)
+        worst = 0.0
+        for ph, masks in nom.phases.items():
+            for ch, m in masks.items():
+                if ch in fl and fl[ch] > 0 and m.any():
+                    d = pred[ch][0][m] - base[ch][0][m]
+                    worst = max(worst, float(np.sqrt(np.mean(d**2))) / localise.phase_floor(fl, ph, ch))
+        if worst < 1.0:
+            out.append({"effects": list(c.effects), "alias": [ho.chosen.name, c.name], "cos": float("nan"),
+                        "figures": {c.name: {"params": c.params, "ci95": c.ci95, "chi2": c.chi2}},
+                        "separated_by": f"nothing within the model's accuracy: the two predictions differ by "
+                                        f"{worst:.2f} x the floor at most (near-equal, not parallel)"})
+    return out
 
 
 def _relevance(nom: _Nominal, chosen: Candidate, apogee_after_m: float) -> dict:
@@ -790,11 +818,13 @@ def _named_with_aliases(name: str, ambiguity) -> str:
     if not alts:
         return name
     return name + "".join(f", or {alt} (the log cannot tell them apart, |cos| {a['cos']:.4f}; "
-                          f"{a['separated_by'].split(':')[0]} would)" for alt, a in alts)
+                          f"{a['separated_by'].split(':')[0]} would)" if a["cos"] == a["cos"] else
+                          f", or {alt} (near-equal: their predictions differ by less than the model's accuracy)"
+                          for alt, a in alts)
 
 
 def _assemble(nom: _Nominal, cands, cand_s, pairs, ho: _Heldout, screen, pruned, floor, extend: bool,
-              t_start: float) -> Identification:
+              t_start: float, singles=()) -> Identification:
     """The answer: the chosen explanation (or none), its checks, ambiguity, the extension beyond
     the library, the residuals before and after, and every candidate with its held-out figures."""
     data, fl, nominal_res = nom.data, nom.floor, nom.result
@@ -809,6 +839,8 @@ def _assemble(nom: _Nominal, cands, cand_s, pairs, ho: _Heldout, screen, pruned,
         ev, theta, after_res, pred1 = nom.ev, nom.tau0, nominal_res, nom.pred0
     meas = data.apogee_measured_m
     checks, ambiguity = _ambiguity(nom, ho, cands, cand_s)
+    if ho.fit is not None:
+        ambiguity = tuple(ambiguity) + tuple(_near_equal(nom, ho, list(singles) + list(pairs), ambiguity))
     notes = list(data.notes) + list(ho.notes) + checks
     ap0 = nominal_res.apogee_agl_m
     floor_info = {"rms": fl, "apogee_share": {c: v / ap0 for c, v in fl.items() if c == "altitude_agl"},
@@ -848,6 +880,7 @@ def _assemble(nom: _Nominal, cands, cand_s, pairs, ho: _Heldout, screen, pruned,
         notes[0] = answer
     else:
         verdict = "none"
+    floor_info["left_excess"] = left
     floor_info["sensitivity"] = _floor_sensitivity(nom, cand_s, chosen, left, verdict)
     if floor_info["sensitivity"].get("depends"):
         notes.append(floor_info["sensitivity"]["text"])

@@ -1,0 +1,295 @@
+"""A benchmark the identification cannot be tuned to: ``python tests/bench_identify_untunable.py``.
+
+A generator draws, from the stated ranges below and a seed, a rocket (dry mass, motor, site:
+elevation, air temperature, pad pressure, rail angle), a log (rate, channel set, pad segment,
+noise level, clock offset) and zero, one or two hidden effects with their sizes (small ones near the
+negligible bands included), and flies it on one of three truths that are not our model:
+
+- ``independent``: tests/independent_sim.py (its own equations, atmosphere, gravity, spline drag);
+- ``rocketpy``: tests/rocketpy_sim.py (RocketPy's 6-DoF; no barometer: pressure logs become altitude);
+- ``third``: tests/third_sim.py (3-DoF with pitch dynamics and weathercocking, linear drag, ISA via
+  ambiance, constant gravity, RK4), written for this benchmark and never used to set anything.
+
+The thresholds of the identification (the floor, the negligible bands, the instruments' closure
+test) were set on the independent simulator's logs before this benchmark was written; the other two
+truths are only scored. Each log is identified by :func:`apogee_ctl.identify.identify` and scored
+per class:
+
+- ``clean``: no hidden effect; right when nothing is named (``none`` or ``negligible``, no
+  instrument named);
+- ``airframe``: library effects of the flight; right when the named set is the hidden one, or an
+  ambiguity set holds it (a small effect may instead be ``negligible`` or ``undecided``);
+- ``instrument``: accelerometer bias or scale, a channel's lag, a lag shared by every channel, the
+  clock's rate; right when the instruments stage (or the airframe fit's own sensor effect) names it
+  and no airframe effect is named;
+- ``mixed``: one of each;
+- ``unexplained``: every log whose residual is above twice the floor with nothing accepted must say
+  ``unexplained`` (counted over all logs).
+
+Each new rocket costs about a minute of CasADi compilation on this machine, so the rockets are
+drawn from a pool of :data:`N_ROCKETS` variants per run (each drawn from the ranges); everything else
+is drawn per log. The rows are written as JSON after every log (``--json``), and a run resumes from
+its file. Slow (about 10 s a log after the pool is built): not part of the test run.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(HERE.parent))
+
+from independent_sim import BRAKE, NOISE, Hidden, Rocket, fly, make_log, to_flightlog  # noqa: E402
+
+ROOT = HERE.parent
+TRUTHS = ("independent", "rocketpy", "third")
+N_ROCKETS = 3
+#: the ranges the generator draws from
+RANGES = {
+    "dry_mass_kg": (16.5, 19.5),
+    "motor": ("AeroTech_M2100G.eng", "AeroTech_M2400T.eng", "Cesaroni_M1670.eng"),
+    "site_elevation_m": (0.0, 1500.0),
+    "site_temperature_C": (5.0, 38.0),
+    "pad_pressure_share": (0.985, 1.015),      # of the ISA pressure at the elevation
+    "rail_angle_deg": (80.0, 89.0),
+    "rate_hz": (10, 20, 50, 100),
+    "channels": (("altitude_agl", "accel_axial"), ("pressure", "accel_axial"), ("altitude_agl",), ("pressure",)),
+    "pad_s": (0.0, 0.0, 2.0, 5.0),
+    "noise_factor": (0.5, 2.0),
+    "clock_offset_s": (-0.1, 0.1),
+    "classes": {"clean": 0.25, "airframe": 0.35, "instrument": 0.3, "mixed": 0.1},
+}
+#: hidden effect -> (field of Hidden, size range of the departure, sign: +1, -1 or 0 for both, small below)
+AIRFRAME = {"drag_scale": ("drag_scale", (0.01, 0.12), 0, 0.02), "drag_mach": ("drag_mach_k", (0.1, 0.6), 1, 0.15),
+            "thrust_scale": ("thrust_scale", (0.01, 0.06), 0, 0.015), "mass": ("mass_scale", (0.02, 0.08), 0, 0.03),
+            "burn_time": ("burn_stretch", (0.03, 0.15), 1, 0.05),
+            "brake_cd0_scale": ("brake_cd0_scale", (0.05, 0.25), 0, 0.08),
+            "brake_lag": ("brake_lag_s", (0.1, 0.4), 1, 0.15)}
+INSTRUMENT = {"accel_bias": ("accel_bias", (0.05, 0.5), 0, 0.15), "accel_scale": ("accel_scale", (0.01, 0.05), 0, 0.02),
+              "altitude_lag": ("altitude_lag_s", (0.05, 0.4), 1, 0.12), "accel_lag": ("accel_lag_s", (0.05, 0.3), 1, 0.12),
+              "shared_lag": ("shared_lag_s", (0.1, 0.5), 1, 0.15), "clock_rate": ("clock_rate", (0.001, 0.006), 0, 0.002)}
+NEUTRAL_ONE = {"drag_scale", "thrust_scale", "mass_scale", "burn_stretch", "brake_cd0_scale"}
+#: what the identification may call each hidden instrument error (instruments stage, airframe sensor effect)
+INSTRUMENT_NAMES = {"accel_bias": {"accel_bias", "accel_one_g_error"}, "accel_scale": {"accel_scale", "accel_one_g_error"},
+                    "altitude_lag": {"height_lag_s", "altitude_lag", "altitude_average"},
+                    "accel_lag": {"accel_lag_s", "accel_lag", "accel_average"}, "shared_lag": {"shared_lag_s"},
+                    "clock_rate": {"clock_rate"}}
+SENSOR_SIDE = {"accel_bias", "altimeter_offset", "altimeter_scale", "altitude_lag", "accel_lag", "altitude_average",
+               "accel_average", "vz_scale"}
+
+
+def draw_rocket(rng) -> dict:
+    """One rocket and site from :data:`RANGES`."""
+    from ambiance import Atmosphere as ISA
+    r = RANGES
+    elev = float(rng.uniform(*r["site_elevation_m"]))
+    return {"dry_mass_kg": round(float(rng.uniform(*r["dry_mass_kg"])), 3), "motor": str(rng.choice(r["motor"])),
+            "site_elevation_m": round(elev, 1), "site_temperature_C": round(float(rng.uniform(*r["site_temperature_C"])), 2),
+            "pad_pressure_Pa": round(float(ISA(elev).pressure[0]) * float(rng.uniform(*r["pad_pressure_share"])), 1),
+            "rail_angle_deg": round(float(rng.uniform(*r["rail_angle_deg"])), 2)}
+
+
+def _hidden_value(rng, spec):
+    field, (lo, hi), sign, small = spec
+    size = float(rng.uniform(lo, hi))
+    s = sign if sign else float(rng.choice((-1.0, 1.0)))
+    val = (1.0 + s * size) if field in NEUTRAL_ONE else s * size
+    return field, val, size < small
+
+
+def draw_log(rng, truth: str) -> dict:
+    """One log's draw: its class, hidden effects and artefacts."""
+    r = RANGES
+    cls = str(rng.choice(list(r["classes"]), p=list(r["classes"].values())))
+    effects = []
+    if cls in ("airframe", "mixed"):
+        effects.append(str(rng.choice(list(AIRFRAME))))
+    if cls in ("instrument", "mixed"):
+        effects.append(str(rng.choice(list(INSTRUMENT))))
+    if cls == "airframe" and rng.uniform() < 0.2:
+        effects.append(str(rng.choice([e for e in AIRFRAME if e != effects[0]])))
+    hidden, small = {}, False
+    for e in effects:
+        f, v, sm = _hidden_value(rng, AIRFRAME.get(e) or INSTRUMENT[e])
+        hidden[f] = v
+        small |= sm
+    chans = r["channels"][int(rng.integers(len(r["channels"])))]
+    if any(e in INSTRUMENT for e in effects) and rng.uniform() < 0.8:
+        chans = r["channels"][int(rng.integers(2))]    # instrument errors mostly on two-channel logs
+    if truth == "rocketpy":
+        chans = tuple("altitude_agl" if c == "pressure" else c for c in chans)
+    hidden["pad_s"] = float(rng.choice(r["pad_s"]))
+    hidden["clock_offset_s"] = round(float(rng.uniform(*r["clock_offset_s"])), 3)
+    return {"class": cls, "effects": effects, "hidden": hidden, "small": bool(small), "channels": list(chans),
+            "rate_hz": int(rng.choice(r["rate_hz"])), "noise_factor": round(float(rng.uniform(*r["noise_factor"])), 3),
+            "seed": int(rng.integers(1 << 30))}
+
+
+def _toml(rocket: dict, folder: Path) -> Path:
+    text = (ROOT / "models" / "roro1_airbrakes.toml").read_text()
+    rep = {"mass_kg = 17.8": f"mass_kg = {rocket['dry_mass_kg']}",
+           'file = "motors/AeroTech_M2100G.eng"': f'file = "{ROOT / "models" / "motors" / rocket["motor"]}"',
+           "elevation_m = 1400.0": f"elevation_m = {rocket['site_elevation_m']}",
+           "temperature_C = 35.0": f"temperature_C = {rocket['site_temperature_C']}",
+           "pressure_Pa = 86000.0": f"pressure_Pa = {rocket['pad_pressure_Pa']}",
+           "rail_angle_deg = 84.0": f"rail_angle_deg = {rocket['rail_angle_deg']}"}
+    for a, b in rep.items():
+        assert a in text, a
+        text = text.replace(a, b)
+    key = "_".join(str(v) for v in rocket.values()).replace("/", "_").replace(" ", "")
+    path = folder / f"rocket_{abs(hash(key)) % 10**8}.toml"
+    path.write_text(text)
+    return path
+
+
+def _truth_rocket(rocket: dict) -> Rocket:
+    return Rocket(dry_mass_kg=rocket["dry_mass_kg"], rail_elevation_deg=rocket["rail_angle_deg"],
+                  pad_elevation_m=rocket["site_elevation_m"], pad_temperature_K=rocket["site_temperature_C"] + 273.15,
+                  pad_pressure_Pa=rocket["pad_pressure_Pa"], motor_file=ROOT / "models" / "motors" / rocket["motor"])
+
+
+def fly_truth(truth: str, hidden: Hidden, rocket: Rocket) -> dict:
+    """The truth's flight with the benchmark's brake command."""
+    sensor = {k: v for k, v in hidden.__dict__.items()}
+    flight = Hidden(**{k: v for k, v in sensor.items() if k not in (
+        "accel_bias", "altimeter_offset_m", "altimeter_scale", "altitude_lag_s", "accel_lag_s", "altitude_ma_s",
+        "altitude_lag2_s", "clock_offset_s", "accel_scale", "shared_lag_s", "clock_rate", "pad_s")})
+    if truth == "independent":
+        tr = fly(flight, BRAKE, rocket)
+    elif truth == "rocketpy":
+        from rocketpy_sim import fly_rocketpy
+        tr = fly_rocketpy(flight, BRAKE, rocket)
+    else:
+        from third_sim import fly_third
+        tr = fly_third(flight, BRAKE, rocket)
+    tr.setdefault("rail_elevation_deg", rocket.rail_elevation_deg)
+    return tr
+
+
+def score(draw: dict, res) -> dict:
+    """Whether the answer is right for the draw's class (see the module)."""
+    ins = res.instruments or {}
+    ins_named = set(ins.get("named", []))
+    air = [e for e in res.effects if e not in SENSOR_SIDE]
+    sensor = [e for e in res.effects if e in SENSOR_SIDE]
+    amb = [set(a["effects"]) for a in res.ambiguity]
+    exp_air = [e for e in draw["effects"] if e in AIRFRAME]
+    exp_ins = [e for e in draw["effects"] if e in INSTRUMENT]
+    soft = res.verdict in ("negligible", "undecided")
+
+    def air_ok():
+        if not exp_air:
+            return not air or (soft and draw["small"])
+        named = set(res.effects) - SENSOR_SIDE
+        if named == set(exp_air) or any(set(exp_air) <= s and named <= s for s in amb):
+            return True
+        return draw["small"] and (soft or not named)
+
+    def ins_ok():
+        if not exp_ins:
+            return not ins_named and not sensor
+        names = INSTRUMENT_NAMES[exp_ins[0]]
+        found = bool(names & (ins_named | set(sensor)))
+        return found or (draw["small"] and not ins_named)
+    ok = air_ok() and ins_ok()
+    if draw["class"] == "clean":
+        ok = res.verdict in ("none", "negligible") and not ins_named and not res.effects
+    left = res.floor.get("left_excess")
+    return {"ok": bool(ok), "air_named": air, "sensor_named": sensor, "instruments_named": sorted(ins_named),
+            "unexplained_required": left is not None and left > 2 and not res.significant
+            and not res.extension.get("accepted"), "left_excess": left}
+
+
+def run_one(truth: str, i: int, draw: dict, rocket: dict, model, say=print) -> dict:
+    from apogee_ctl.identify import identify
+    hidden = Hidden(**draw["hidden"])
+    tr = fly_truth(truth, hidden, _truth_rocket(rocket))
+    noise = {k: v * draw["noise_factor"] for k, v in NOISE.items()}
+    cols, _ = make_log(hidden, BRAKE, rate_hz=draw["rate_hz"], seed=draw["seed"], noise=noise, truth=tr,
+                       channels=tuple(draw["channels"]))
+    log = to_flightlog(cols, f"<{truth} {i}>")
+    t0 = time.perf_counter()
+    res = identify(model, log)
+    sec = time.perf_counter() - t0
+    row = {"truth": truth, "i": i, **draw, "rocket": rocket, "answer": res.answer, "verdict": res.verdict,
+           "effects_named": list(res.effects), "params": res.params, "seconds": sec,
+           "instruments_summary": (res.instruments or {}).get("summary"), **score(draw, res)}
+    say(f"{truth[:5]} {i:4d} {draw['class']:<10} {','.join(draw['effects']) or '-':<26} "
+        f"{'+'.join(draw['channels']):<22} {draw['rate_hz']:3d} Hz -> {res.verdict:<11} {res.answer[:70]:<70} "
+        f"{sec:5.1f} s {'OK' if row['ok'] else 'MISS'}", flush=True)
+    return row
+
+
+def summarise(rows, say=print):
+    """The table: per truth and class, right / logs (and the goals' figures)."""
+    classes = list(RANGES["classes"])
+    say(f"{'truth':<12}" + "".join(f"{c:>14}" for c in classes) + f"{'all':>14}")
+    for truth in TRUTHS:
+        rs = [r for r in rows if r["truth"] == truth]
+        if not rs:
+            continue
+        cells = []
+        for c in classes + ["all"]:
+            sub = [r for r in rs if c == "all" or r["class"] == c]
+            cells.append(f"{sum(r['ok'] for r in sub)}/{len(sub)}" + (f" {100 * sum(r['ok'] for r in sub) / len(sub):.0f}%"
+                                                                        if sub else ""))
+        say(f"{truth:<12}" + "".join(f"{c:>14}" for c in cells))
+    for truth in TRUTHS:
+        rs = [r for r in rows if r["truth"] == truth]
+        per = {}
+        for r in rs:
+            for e in r["effects"] or ["clean"]:
+                per.setdefault(e, []).append(r["ok"])
+        if per:
+            say(f"{truth}: " + ", ".join(f"{e} {sum(v)}/{len(v)}" for e, v in sorted(per.items())))
+    need = [r for r in rows if r.get("unexplained_required")]
+    say(f"unexplained where required (residual > 2 x floor, nothing accepted): "
+        f"{sum(r['verdict'] == 'unexplained' for r in need)}/{len(need)}")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--logs", type=int, default=200, help="logs per truth")
+    ap.add_argument("--truths", default=",".join(TRUTHS))
+    ap.add_argument("--seed", type=int, default=2026)
+    ap.add_argument("--json", default=str(HERE.parent / "bench_identify_untunable.json"))
+    a = ap.parse_args(argv)
+    from apogee_ctl.model.config import load_rocket
+    from apogee_ctl.model.dynamics import FlightModel
+    rng = np.random.default_rng(a.seed)
+    pool = [draw_rocket(rng) for _ in range(N_ROCKETS)]
+    truths = [t for t in a.truths.split(",") if t]
+    plan = []
+    for i in range(a.logs):
+        for t in truths:
+            plan.append((t, i, draw_log(rng, t), int(rng.integers(N_ROCKETS))))
+    path = Path(a.json)
+    rows = json.loads(path.read_text()) if path.exists() else []
+    done = {(r["truth"], r["i"]) for r in rows}
+    folder = path.parent / "bench_identify_untunable_rockets"
+    folder.mkdir(exist_ok=True)
+    models = {}
+    for truth, i, draw, k in plan:
+        if (truth, i) in done:
+            continue
+        if k not in models:
+            models[k] = FlightModel.from_config(load_rocket(_toml(pool[k], folder)))
+        try:
+            row = run_one(truth, i, draw, pool[k], models[k])
+        except Exception as exc:   # a truth that cannot fly a draw is recorded, not hidden
+            row = {"truth": truth, "i": i, **draw, "rocket": pool[k], "ok": None, "error": f"{type(exc).__name__}: {exc}"}
+            print(f"{truth} {i}: {row['error']}", flush=True)
+        rows.append(row)
+        path.write_text(json.dumps(rows, indent=1, default=float))
+    summarise([r for r in rows if r.get("ok") is not None])
+    return rows
+
+
+if __name__ == "__main__":
+    main()
