@@ -711,8 +711,26 @@ def identify(model: FlightModel, log, effects=None, split_fractions=(0.5, 0.6, 0
         ho = _heldout_choice(nom, ranked, split_fractions, max_heldout, bar, list(zip(singles, cand_s)))
         bar.close()
         res = _assemble(nom, cands, cand_s, pairs, ho, screen, pruned, floor, extend, t_start,
-                        list(zip(singles, cand_s)))
+                        list(zip(singles, cand_s)), temp_spread_K)
         return _with_instruments(res, ins)
+
+
+def _within_spread(nom: _Nominal, ho: _Heldout, cand_s, ambiguity, spread_K: float) -> list[dict]:
+    """On a barometer-only log, the day's air temperature inside its stated spread that explains
+    the log too (significant on its own): the answer leans on the assumed temperature, an
+    ambiguity set with that input named."""
+    data = nom.data
+    if "pressure" not in data.channels or "altitude_agl" in data.channels or ho.chosen.name == "air_temperature":
+        return []
+    c = next((c for c in cand_s if c.name == "air_temperature"), None)
+    if c is None or not c.significant or abs(c.params.get("air_temp_delta", math.inf)) > spread_K:
+        return []
+    if any("air_temperature" in a["effects"] for a in ambiguity):
+        return []
+    return [{"effects": ["air_temperature"], "alias": [ho.chosen.name, "air_temperature"], "cos": float("nan"),
+             "figures": {"air_temperature": {"params": c.params, "ci95": c.ci95, "chi2": c.chi2}},
+             "separated_by": f"a sounding of the day's air (the fitted {c.params['air_temp_delta']:+.1f} K lies within "
+                             f"the site temperature's +-{spread_K:g} K spread)"}]
 
 
 def _near_equal(nom: _Nominal, ho: _Heldout, fits, ambiguity) -> list[dict]:
@@ -824,7 +842,7 @@ def _named_with_aliases(name: str, ambiguity) -> str:
 
 
 def _assemble(nom: _Nominal, cands, cand_s, pairs, ho: _Heldout, screen, pruned, floor, extend: bool,
-              t_start: float, singles=()) -> Identification:
+              t_start: float, singles=(), temp_spread_K: float = 5.0) -> Identification:
     """The answer: the chosen explanation (or none), its checks, ambiguity, the extension beyond
     the library, the residuals before and after, and every candidate with its held-out figures."""
     data, fl, nominal_res = nom.data, nom.floor, nom.result
@@ -841,6 +859,7 @@ def _assemble(nom: _Nominal, cands, cand_s, pairs, ho: _Heldout, screen, pruned,
     checks, ambiguity = _ambiguity(nom, ho, cands, cand_s)
     if ho.fit is not None:
         ambiguity = tuple(ambiguity) + tuple(_near_equal(nom, ho, list(singles) + list(pairs), ambiguity))
+        ambiguity = tuple(ambiguity) + tuple(_within_spread(nom, ho, cand_s, ambiguity, temp_spread_K))
     notes = list(data.notes) + list(ho.notes) + checks
     ap0 = nominal_res.apogee_agl_m
     floor_info = {"rms": fl, "apogee_share": {c: v / ap0 for c, v in fl.items() if c == "altitude_agl"},
