@@ -709,10 +709,46 @@ def identify(model: FlightModel, log, effects=None, split_fractions=(0.5, 0.6, 0
         cand_s = [_judge(nom, f, nom.chi2_0, 0, len(cands)) for f in singles]
         pairs, ranked = _pair_stage(nom, singles, cand_s, cols, max_pairs, pair_bases, bar)
         ho = _heldout_choice(nom, ranked, split_fractions, max_heldout, bar, list(zip(singles, cand_s)))
+        ho = _simplest(nom, ho, list(zip(singles, cand_s)))
         bar.close()
         res = _assemble(nom, cands, cand_s, pairs, ho, screen, pruned, floor, extend, t_start,
                         list(zip(singles, cand_s)), temp_spread_K)
         return _with_instruments(res, ins)
+
+
+def _prediction_gap(nom: _Nominal, fa: Fit, fb: Fit) -> float:
+    """Largest RMS difference of two fits' predictions over phases and channels, in floors [-]."""
+    fl = nom.floor
+    pa, pb = nom.pred_of(fa), nom.pred_of(fb)
+    worst = 0.0
+    for ph, masks in nom.phases.items():
+        for ch, m in masks.items():
+            if ch in fl and fl[ch] > 0 and m.any():
+                d = pa[ch][0][m] - pb[ch][0][m]
+                worst = max(worst, float(np.sqrt(np.mean(d**2))) / localise.phase_floor(fl, ph, ch))
+    return worst
+
+
+def _simplest(nom: _Nominal, ho: _Heldout, singles) -> _Heldout:
+    """A pair whose predictions one of its own effects alone matches within the model's accuracy
+    everywhere is that effect (the second one explains less than the floor)."""
+    if ho.fit is None or len(ho.fit.effects) < 2:
+        return ho
+    best = None
+    for f, c in singles:
+        h = ho.table.get(c.name)
+        if (c.name in ho.chosen.effects and c.significant and f.status.startswith("converged")
+                and h is not None and "splits" in h):
+            gap = _prediction_gap(nom, ho.fit, f)
+            if gap < 1.0 and (best is None or gap < best[0]):
+                best = (gap, f, c, h)
+    if best is None:
+        return ho
+    gap, f, c, h = best
+    note = (f"{ho.chosen.name}: {c.name} alone predicts the log within {gap:.2f} x the model's accuracy of the pair "
+            f"everywhere: the second effect is not named")
+    return dataclasses.replace(ho, fit=f, chosen=Candidate(**{**c.__dict__, "heldout": h}),
+                               apogee_error_m=h.get("apogee_error_m"), notes=ho.notes + (note,))
 
 
 def _within_spread(nom: _Nominal, ho: _Heldout, cand_s, ambiguity, spread_K: float) -> list[dict]:
@@ -737,21 +773,13 @@ def _near_equal(nom: _Nominal, ho: _Heldout, fits, ambiguity) -> list[dict]:
     """Explanations the model's accuracy cannot tell from the chosen one, parallel or not: each
     significant alternative whose predictions differ from the chosen one's by less than the floor
     in every phase and channel (RMS)."""
-    fl = nom.floor
-    base = nom.pred_of(ho.fit)
     have = {frozenset(a["effects"]) for a in ambiguity}
     out = []
     for f, c in fits:
         if (not c.significant or c.name == ho.chosen.name or frozenset(c.effects) in have
                 or not f.status.startswith("converged")):
             continue
-        pred = nom.pred_of(f)
-        worst = 0.0
-        for ph, masks in nom.phases.items():
-            for ch, m in masks.items():
-                if ch in fl and fl[ch] > 0 and m.any():
-                    d = pred[ch][0][m] - base[ch][0][m]
-                    worst = max(worst, float(np.sqrt(np.mean(d**2))) / localise.phase_floor(fl, ph, ch))
+        worst = _prediction_gap(nom, ho.fit, f)
         if worst < 1.0:
             out.append({"effects": list(c.effects), "alias": [ho.chosen.name, c.name], "cos": float("nan"),
                         "figures": {c.name: {"params": c.params, "ci95": c.ci95, "chi2": c.chi2}},
