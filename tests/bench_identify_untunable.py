@@ -248,6 +248,25 @@ def summarise(rows, say=print):
                 per.setdefault(e, []).append(r["ok"])
         if per:
             say(f"{truth}: " + ", ".join(f"{e} {sum(v)}/{len(v)}" for e, v in sorted(per.items())))
+    # the instruments stage alone: each hidden instrument error named by it (or by the airframe fit's
+    # own sensor effect), whatever the airframe fit then says
+    say("instruments stage (hidden instrument error named, any airframe answer):")
+    for truth in TRUTHS:
+        cells = []
+        for e in INSTRUMENT:
+            sub = [r for r in rows if r["truth"] == truth and e in r["effects"]]
+            big = [r for r in sub if not r["small"]]
+            hit = [r for r in big if INSTRUMENT_NAMES[e] & set(r["instruments_named"] + r["sensor_named"])]
+            if big:
+                cells.append(f"{e} {len(hit)}/{len(big)}")
+        if cells:
+            say(f"  {truth}: " + ", ".join(cells) + " (sizes above the small limits)")
+    false = [r for r in rows if not any(e in INSTRUMENT for e in r["effects"])]
+    for truth in TRUTHS:
+        sub = [r for r in false if r["truth"] == truth]
+        if sub:
+            say(f"  {truth}: an instrument error named on a log without one: "
+                f"{sum(bool(r['instruments_named']) for r in sub)}/{len(sub)}")
     need = [r for r in rows if r.get("unexplained_required")]
     say(f"unexplained where required (residual > 2 x floor, nothing accepted): "
         f"{sum(r['verdict'] == 'unexplained' for r in need)}/{len(need)}")
@@ -259,7 +278,12 @@ def main(argv=None):
     ap.add_argument("--truths", default=",".join(TRUTHS))
     ap.add_argument("--seed", type=int, default=2026)
     ap.add_argument("--json", default=str(HERE.parent / "bench_identify_untunable.json"))
+    ap.add_argument("--summary", action="store_true", help="only the table of the rows in --json")
     a = ap.parse_args(argv)
+    if a.summary:
+        rows = json.loads(Path(a.json).read_text())
+        summarise([r for r in rows if r.get("ok") is not None])
+        return rows
     from apogee_ctl.model.config import load_rocket
     from apogee_ctl.model.dynamics import FlightModel
     rng = np.random.default_rng(a.seed)
