@@ -84,8 +84,10 @@ class EkfSettings:
         Random-walk rate of the static port's error coefficient [1/sqrt(s)] (it drifts with Mach
         and the brakes' wake).
     baro_brake_uncertainty_m_per_rad : float
-        Prior sigma of the barometer's height error per radian of brake [m/rad] (28.6 m/rad =
-        0.5 m/deg: a port in the plates' wake; 0 on a port far from them).
+        Prior sigma of the barometer's height error per radian of brake [m/rad] (5.7 m/rad =
+        0.1 m/deg: a wider prior learns a port in the plates' wake faster (0.5 m/deg: 1.0 m mean miss
+        at 1 m/deg, against 9.8 m here) but takes up the realistic preset's other barometer errors
+        (its closed-loop p95 13.4 m on 20 flights, against 4.7 m here and 2.8 m without the state)).
     baro_brake_q : float
         Its random-walk rate [m/rad/sqrt(s)].
     drag_mach_q : float
@@ -113,7 +115,7 @@ class EkfSettings:
     baro_port_cp_uncertainty: float = 0.005
     lag_q: float = 0.002
     port_q: float = 0.002
-    baro_brake_uncertainty_m_per_rad: float = 28.6
+    baro_brake_uncertainty_m_per_rad: float = 5.7
     baro_brake_q: float = 0.0
     drag_mach_q: float = 0.15
     brake_mach_q: float = 0.2
