@@ -158,3 +158,16 @@ def test_report_design_section_recommends_or_says_why():
     warnings, _, _ = evaluate(F, [sec], rules=[r for r in RULES if r.when == "design"])
     assert any(w.code == "design_short" and "{design_advice}" in w.text for w in warnings)
     assert F["design_advice"].startswith("Recommended: plates")
+
+
+def test_study_without_the_no_brakes_baseline_keeps_the_truths_band():
+    """Reference: each task's own unbraked flight on the truth. A closed-loop study under a preset
+    with gusts whose controllers leave out ``no_brakes`` takes the band's upper edge from the tasks
+    (it flew the gust-free model before and failed: "this flight model has no gust field")."""
+    from apogee_ctl.flight.presets import load_preset
+    from apogee_ctl.flight.study import StudyOptions, run_study
+    cfg = load_rocket(MODELS / "roro1_airbrakes.toml")
+    opts = StudyOptions(preset=load_preset("realistic"), controllers=("timer",))
+    one = run_study(cfg, 2, 0, opts, workers=1)
+    both = run_study(cfg, 2, 0, replace(opts, controllers=("timer", "no_brakes")), workers=1)
+    assert np.all(np.isfinite(one.unbraked_m)) and np.allclose(one.unbraked_m, both.unbraked_m, atol=1e-6)

@@ -163,6 +163,8 @@ def study_from_rows(rows, P, opts, seed: int, wall_s: float, errors=None, model=
     full = np.array([r["full_brakes"]["apogee_m"] for r in rows])
     if "no_brakes" in apogee:
         unbraked = apogee["no_brakes"]
+    elif rows and all("unbraked_m" in r for r in rows):     # flown on the truth by each task
+        unbraked = np.array([r["unbraked_m"] for r in rows], dtype=float)
     else:
         unbraked = np.array([simulate(model, p=p).apogee_agl_m for p in P])
     has = "mpc" in apogee

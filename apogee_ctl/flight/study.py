@@ -135,6 +135,7 @@ def fly_one(rocket, opts: StudyOptions, baselines: Baselines, seed: int, run_ind
         out["full_brakes"] = _record(simulate(truth, p=p, brake=full).apogee_agl_m)
     except (SolverError, ModelError) as exc:
         out["full_brakes"], unbraked = _record(float("nan"), error=str(exc)), float("nan")
+    out["unbraked_m"] = unbraked          # the band's upper edge, on the truth (its gusts included)
     accelerometer = None
     for name in opts.controllers:
         try:
