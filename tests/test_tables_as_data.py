@@ -107,3 +107,37 @@ def test_long_curve_flies_the_file_curves_apogee(tmp_path):
     assert len(FlightModel.from_config(cfg_long).motor.eng.time_s) >= 20_000
     assert abs(res.apogee_agl_m - ref.apogee_agl_m) < 1e-3
     assert abs(res.t_apogee_s - ref.t_apogee_s) < 1e-6
+
+
+def test_long_arrays_leave_the_c_source_and_give_the_same_numbers(tmp_path):
+    """Reference: the same generated function compiled from CasADi's own source. A 20,000-row
+    table's numbers move into binary files the assembler includes (the compiler never parses
+    them), and the library computes the same values bit for bit at 1001 points."""
+    import shutil
+    import subprocess
+    import sys
+
+    import casadi as ca
+    import numpy as np
+    import pytest
+
+    from apogee_ctl.numerics.compiled import tables_as_data
+    if not sys.platform.startswith("linux") or shutil.which("gcc") is None:
+        pytest.skip("needs gcc on an ELF platform")
+    x = ca.SX.sym("x")
+    xs = np.linspace(0.0, 1.0, 20000)
+    f = ca.interpolant("F", "linear", [xs.tolist()], np.sin(7.3 * xs).tolist())
+    g = ca.Function("g", [x], [f(x) * 2 + f(x * 0.5)])
+    cg = ca.CodeGenerator("g.c", {"with_header": False})
+    cg.add(g)
+    cg.generate(str(tmp_path) + "/")
+    shutil.copy(tmp_path / "g.c", tmp_path / "plain.c")
+    assert tables_as_data(tmp_path / "g.c") == 2
+    assert (tmp_path / "g.c").stat().st_size < 0.05 * (tmp_path / "plain.c").stat().st_size
+    libs = {}
+    for c in ("g.c", "plain.c"):
+        so = tmp_path / (c + ".so")
+        subprocess.run(["gcc", "-O2", "-fPIC", "-shared", str(tmp_path / c), "-o", str(so)], check=True, capture_output=True)
+        libs[c] = ca.external("g", str(so))
+    for t in np.linspace(-0.1, 1.1, 1001):
+        assert float(libs["g.c"](t)) == float(libs["plain.c"](t))

@@ -30,6 +30,7 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
+import re
 import shutil
 import signal
 import stat
@@ -238,6 +239,7 @@ def compiled(fn: ca.Function) -> ca.Function:
             os.close(fd)
             tmp_so = Path(tmp_name)
             try:
+                tables_as_data(Path(tmp, cname))
                 code, err = _compile(cc, Path(tmp, cname), tmp_so)
                 if code != 0:
                     print(f"apogee_ctl: compiling {fn.name()} failed, running interpreted: {err.strip()[:200]}",
@@ -255,6 +257,57 @@ def compiled(fn: ca.Function) -> ca.Function:
     _LIBRARIES[id(ext)] = (str(out), fn.name())
     COMPILE_LOG.append((fn.name(), time.perf_counter() - t0, hit))
     return ext
+
+
+#: constant arrays of at least this many numbers leave the generated C source for a binary file
+#: that the assembler copies in (``.incbin``): the compiler never parses a long table's numbers, so
+#: compile time does not grow with its rows (ELF platforms; elsewhere the source is left as written)
+DATA_MIN_VALUES = 2048
+_TABLE = re.compile(r"static const casadi_real (casadi_c\d+)\[(\d+)\] = \s*\{([^}]*)\};")
+
+
+def tables_as_data(source: Path) -> int:
+    """Move the long constant arrays of a generated C file into binary files beside it, read by
+    the assembler: the numbers are those CasADi printed with 17 significant digits (each reads
+    back to the same double), written as little-endian IEEE doubles.
+
+    Parameters
+    ----------
+    source : Path
+        A generated C file (rewritten in place).
+
+    Returns
+    -------
+    int
+        How many arrays were moved [-].
+    """
+    if not sys.platform.startswith("linux") or sys.byteorder != "little" or '"' in str(source.parent):
+        return 0
+    text = source.read_text()
+    moved = []
+
+    def out(m):
+        n = int(m.group(2))
+        if n < DATA_MIN_VALUES:
+            return m.group(0)
+        try:
+            vals = np.array(m.group(3).split(","), dtype=float).astype("<f8")
+        except ValueError:             # a symbol or macro among the numbers: left in the source
+            return m.group(0)
+        if vals.size != n:
+            return m.group(0)
+        name = f"apc_{hashlib.sha256(vals.tobytes()).hexdigest()[:16]}_{m.group(1)}"
+        path = source.parent / f"{name}.bin"
+        vals.tofile(path)
+        moved.append(name)
+        return (f'__asm__(".section .rodata\\n.balign 8\\n.type {name}, @object\\n.size {name}, {8 * n}\\n'
+                f'{name}:\\n.incbin \\"{path}\\"\\n.previous");\n'
+                f'extern const casadi_real {name}[{n}] __attribute__((visibility("hidden")));\n'
+                f"#undef {m.group(1)}\n#define {m.group(1)} {name}")
+    new = _TABLE.sub(out, text)
+    if moved:
+        source.write_text(new)
+    return len(moved)
 
 
 MANIFEST = "MANIFEST.sha256"   #: in a cached build folder: ``<sha256>  <library>`` per line
