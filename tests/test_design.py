@@ -171,3 +171,31 @@ def test_study_without_the_no_brakes_baseline_keeps_the_truths_band():
     one = run_study(cfg, 2, 0, opts, workers=1)
     both = run_study(cfg, 2, 0, replace(opts, controllers=("timer", "no_brakes")), workers=1)
     assert np.all(np.isfinite(one.unbraked_m)) and np.allclose(one.unbraked_m, both.unbraked_m, atol=1e-6)
+
+
+def test_motor_swap_and_plate_height_use_the_models_own_parts():
+    """References: the motors' files (lift-off mass = the file's minus the old motor's total mass
+    plus the new one's, to 1e-9 kg, the casing the [mass] table included swapped for the new one),
+    and the plate law of the model (eq. 45 through aero.brake_plate_cd): a plate made taller for
+    1.5 times the drag area has 1.5 times the file's height x coefficient, to 1e-9."""
+    import math as m
+
+    from apogee_ctl.design.search import _plates, with_motor
+    from apogee_ctl.model import aero
+    from apogee_ctl.model.dynamics import build_motor, mass_properties
+    cfg = load_rocket(MODELS / "roro1_airbrakes.toml")
+    old = build_motor(cfg)
+    new_cfg = with_motor(cfg, MODELS / "motors" / "AeroTech_M2400T.eng")
+    new = build_motor(new_cfg)
+    lift_old = float(mass_properties(cfg, old, 0.0).mass)
+    lift_new = float(mass_properties(new_cfg, new, 0.0).mass)
+    assert abs(lift_new - (lift_old - old.eng.total_mass_kg + new.eng.total_mass_kg)) < 1e-9
+    assert new.eng.name.startswith("M2400")
+    delta = 0.004
+    w, h = _plates(cfg, 1.5, ("plate_height",), delta)
+    ab = cfg.air_brakes
+
+    def area(x):
+        return x * float(aero.brake_plate_cd(1.0, 0.5 * m.pi, delta, x))
+    # the boundary layer takes a fixed strip off each plate: the added height is all in the flow
+    assert w == ab.width_m and abs(area(h) - 1.5 * area(ab.height_m)) < 1e-9 and h < 1.5 * ab.height_m

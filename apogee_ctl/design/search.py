@@ -31,11 +31,12 @@ from apogee_ctl.flight.study import dispersed_samples
 from apogee_ctl.model import aero
 from apogee_ctl.model.config import RocketConfig, load_rocket
 from apogee_ctl.model.rocketfile import absolute_paths, dumps_toml, toml_comment
-from apogee_ctl.model.dynamics import build_motor, mass_properties
+from apogee_ctl.model.dynamics import build_motor, casing_part, mass_properties
 from apogee_ctl.model.motor import motor_key
 from apogee_ctl.model.motorlib import library
 from apogee_ctl.model.signals import PARAMS
 from apogee_ctl.studies.runner import StudyRunner, worker_model
+from apogee_ctl.numerics.integrators import find_crossing
 from .envelope import K_RANGE, Margins, ballast_position_m, flight_envelope, flight_needs
 
 __all__ = ["VARIABLES", "DesignOptions", "Change", "DesignResult", "search", "share_of", "verify", "with_motor",
@@ -265,8 +266,8 @@ def describe(c: Change, now: Change) -> str:
 
 def with_motor(cfg: RocketConfig, motor_file, designation: str | None = None) -> RocketConfig:
     """``cfg`` on another motor: the airframe's mass keeps or drops the casing as the file says
-    (a file whose ``[mass]`` includes the empty casing swaps the old casing for the new one, each a
-    thin tube centred half its length ahead of the nozzle).
+    (a file whose ``[mass]`` includes the empty casing swaps the old casing for the new one, each
+    as the model places it: :func:`~apogee_ctl.model.dynamics.casing_part`).
 
     Parameters
     ----------
@@ -285,18 +286,12 @@ def with_motor(cfg: RocketConfig, motor_file, designation: str | None = None) ->
     out = cfg.with_changes(motor=motor)
     if not cfg.mass.includes_motor_casing:
         return out
-    old, new = build_motor(cfg), build_motor(out)
-    noz = cfg.motor.nozzle_position_m
-
-    def casing(m):
-        mc, L, r = m.casing_mass_kg, m.eng.length_m, m.eng.diameter_m / 2
-        return mc, noz - L / 2, mc * (r * r / 2 + L * L / 12)
-    (m0, x0, i0), (m1, x1, i1) = casing(old), casing(new)
+    (m0, x0, ixx_0, i0), (m1, x1, ixx_1, i1) = casing_part(cfg, build_motor(cfg)), casing_part(out, build_motor(out))
     ms = cfg.mass
     mass = ms.mass_kg - m0 + m1
     cm = (ms.mass_kg * ms.cm_m - m0 * x0 + m1 * x1) / mass
     iyy = ms.iyy_kg_m2 + ms.mass_kg * (ms.cm_m - cm) ** 2 - i0 - m0 * (x0 - cm) ** 2 + i1 + m1 * (x1 - cm) ** 2
-    ixx = ms.ixx_kg_m2 - m0 * (old.eng.diameter_m / 2) ** 2 + m1 * (new.eng.diameter_m / 2) ** 2
+    ixx = ms.ixx_kg_m2 - ixx_0 + ixx_1
     return out.with_changes(mass=replace(ms, mass_kg=mass, cm_m=cm, iyy_kg_m2=iyy, ixx_kg_m2=ixx))
 
 
@@ -486,14 +481,19 @@ def share_of(needs, ballast_kg: float, brake_scale: float) -> tuple[float, float
 
 def _plates(cfg, scale, vary, delta_m):
     """(width, height) of one plate giving ``scale`` times the drag area: the width when it may
-    change, else the height at the boundary layer ``delta_m`` [m] of the deployment."""
+    change, else the height whose area times the plate law's coefficient
+    (:func:`~apogee_ctl.model.aero.brake_plate_cd`, its boundary-layer term at ``delta_m`` [m])
+    is ``scale`` times the file's."""
     ab = cfg.air_brakes
     if scale == 1.0 or "plate_width" in vary or "plate_height" not in vary:
         return ab.width_m * scale, ab.height_m
-    h, w = ab.height_m, ab.width_m
-    goal = scale * h * (1 - 0.25 * delta_m / h)          # drag area per unit width of eq. 45's correction
-    # h' (1 - 0.25 delta / h') = h' - 0.25 delta: linear in h'
-    return w, goal + 0.25 * delta_m
+
+    def area(h):          # drag area per unit width, fully open [m]
+        return h * float(aero.brake_plate_cd(1.0, 0.5 * math.pi, delta_m, h))
+    goal = scale * area(ab.height_m)
+    lo, hi = (ab.height_m, 20.0 * ab.height_m) if scale > 1 else (0.5 * delta_m, ab.height_m)
+    h = find_crossing(lambda x: area(x) - goal, lo, hi, rising=True, ftol=1e-12, xtol=1e-9)
+    return ab.width_m, float(h)
 
 
 def _boundary_layer_m(needs) -> float:

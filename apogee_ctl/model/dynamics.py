@@ -35,7 +35,7 @@ from .signals import BRAKE_CORR_DEPLOY, DRAG_CORR_MACH, INPUTS, THRUST_CORR_BURN
 from .weather import atmosphere_from_site
 
 __all__ = ["CEILING_AGL_M", "EPS_SPEED", "quat_to_dcm", "quat_mul", "normalise_attitude", "quat_rate",
-           "rigid_body_rates", "launch_quaternion", "rail_direction", "MassProperties", "mass_properties",
+           "rigid_body_rates", "launch_quaternion", "rail_direction", "MassProperties", "casing_part", "mass_properties",
            "build_motor", "build_atmosphere", "day_scale", "day_air", "FlightModel", "wind_vector", "pitch_damping", "drag_parts",
            "static_stability", "TOTAL_TABLE_RAMP", "hat_basis", "correction_factor", "correction_knots", "correction",
            "CORRECTION_TABLES",
@@ -198,6 +198,33 @@ class MassProperties:
     iyy: object
 
 
+def casing_part(cfg: RocketConfig, motor: Motor) -> tuple:
+    """The empty motor casing as a part of the rocket: the file's ``[motor]`` casing entries, else
+    the motor file's casing mass, centred half its length ahead of the nozzle, a thin-walled tube
+    of the motor's diameter and length.
+
+    Parameters
+    ----------
+    cfg : RocketConfig
+        The rocket file.
+    motor : Motor
+        The motor.
+
+    Returns
+    -------
+    tuple
+        ``(mass [kg], centre of mass from the tip [m], axial and transverse inertia about its own
+        centre of mass [kg m^2])``.
+    """
+    mo, eng = cfg.motor, motor.eng
+    mc = mo.casing_mass_kg if mo.casing_mass_kg is not None else motor.casing_mass_kg
+    xc = mo.nozzle_position_m - (mo.casing_cm_from_nozzle_m if mo.casing_cm_from_nozzle_m is not None else eng.length_m / 2)
+    rc = eng.diameter_m / 2
+    ixx = mo.casing_ixx_kg_m2 if mo.casing_ixx_kg_m2 is not None else mc * rc * rc
+    iyy = mo.casing_iyy_kg_m2 if mo.casing_iyy_kg_m2 is not None else mc * (rc * rc / 2 + eng.length_m**2 / 12)
+    return mc, xc, ixx, iyy
+
+
 def mass_properties(cfg: RocketConfig, motor: Motor, t, dry_scale=1.0, ballast=None) -> MassProperties:
     """Rocket + motor casing + burning hollow-cylinder grain (section 4.2, eq. 49).
 
@@ -220,16 +247,11 @@ def mass_properties(cfg: RocketConfig, motor: Motor, t, dry_scale=1.0, ballast=N
     MassProperties
         Mass [kg], centre of mass from the tip [m], axial and transverse inertia [kg m^2].
     """
-    m, mo, eng = cfg.mass, cfg.motor, motor.eng
+    m, mo = cfg.mass, cfg.motor
     parts = [(m.mass_kg * dry_scale, m.cm_m, m.ixx_kg_m2 * dry_scale, m.iyy_kg_m2 * dry_scale)]
     noz = mo.nozzle_position_m
     if not m.includes_motor_casing:
-        mc = mo.casing_mass_kg if mo.casing_mass_kg is not None else motor.casing_mass_kg
-        xc = noz - (mo.casing_cm_from_nozzle_m if mo.casing_cm_from_nozzle_m is not None else eng.length_m / 2)
-        rc = eng.diameter_m / 2
-        ixx = mo.casing_ixx_kg_m2 if mo.casing_ixx_kg_m2 is not None else mc * rc * rc
-        iyy = mo.casing_iyy_kg_m2 if mo.casing_iyy_kg_m2 is not None else mc * (rc * rc / 2 + eng.length_m**2 / 12)
-        parts.append((mc, xc, ixx, iyy))
+        parts.append(casing_part(cfg, motor))
     mp = motor.propellant_mass(t)
     ia, it = motor.propellant_inertia(t)
     parts.append((mp, noz - motor.grain.center_from_nozzle_m, ia, it))
