@@ -16,22 +16,49 @@ import numpy as np
 from independent_sim import BRAKE, NOISE, ROOT, Atmosphere, Hidden, Rocket, read_eng  # noqa: F401
 
 
-def fly_rocketpy(hidden: Hidden = Hidden(), brake=BRAKE, rocket: Rocket = Rocket(), dt_out: float = 0.001):
-    """Fly with RocketPy; the truth as :func:`independent_sim.fly` returns it (z, accel_axial,
-    brake_cmd on a ``dt_out`` grid from lift-off)."""
-    from rocketpy import Environment, Flight, SolidMotor
-    from rocketpy import Rocket as RPRocket
-    h = hidden
-    unsupported = [k for k in ("air_temp_delta_K",) if getattr(h, k) != getattr(Hidden(), k)]
-    if unsupported:   # RocketPy's truth logs no pressure: a hidden effect it cannot show is an error, not ignored
-        raise ValueError(f"the RocketPy truth cannot fly {', '.join(unsupported)}")
-    atm = Atmosphere(rocket)
+def environment(rocket: Rocket = Rocket(), air_temp_delta_K: float = 0.0):
+    """RocketPy's ``Environment`` over the pad: a custom atmosphere tabulated every 100 m to 6 km
+    above the pad from :class:`independent_sim.Atmosphere` (the rocket file's pad temperature and
+    pressure, lapse 6.5 K/km, the day's air ``air_temp_delta_K`` [K] warmer), no wind; RocketPy
+    interpolates it and computes its own density and speed of sound from it."""
+    from rocketpy import Environment
+    atm = Atmosphere(rocket, air_temp_delta_K)
     env = Environment(latitude=32.99, longitude=-106.97, elevation=rocket.pad_elevation_m)
     hs = np.linspace(rocket.pad_elevation_m, rocket.pad_elevation_m + 6000, 61)
     env.set_atmospheric_model(type="custom_atmosphere",
                               pressure=[[z, atm.state(z - rocket.pad_elevation_m)[2]] for z in hs],
-                              temperature=[[z, rocket.pad_temperature_K - 0.0065 * (z - rocket.pad_elevation_m)] for z in hs],
+                              temperature=[[z, atm.T0 - 0.0065 * (z - rocket.pad_elevation_m)] for z in hs],
                               wind_u=0.0, wind_v=0.0)
+    return env
+
+
+def brake_curve(hidden: Hidden = Hidden(), rocket: Rocket = Rocket()) -> list:
+    """The brake plates as RocketPy's air-brake drag table: rows ``[deployment level, Mach, C_D]``
+    (31 levels x 13 Mach numbers), ``C_D = n A C_D0 f_bl sin^3(theta) / A_ref`` at theta = level x
+    theta_max (the rocket file's plates, the constant boundary-layer factor of
+    :mod:`independent_sim`) with the hidden brake effects inside it. RocketPy interpolates it."""
+    h = hidden
+    aref = math.pi * rocket.diameter_m**2 / 4
+    th_max = math.radians(rocket.brake_max_deg)
+
+    def brake_cd(level, mach):
+        th = th_max * min(max(level, 0.0), 1.0)
+        cd0 = rocket.brake_cd0 * h.brake_cd0_scale * (1 + h.brake_mach_k * mach**2) * (1 - h.brake_saturation * th / th_max)
+        if h.plate_stall_deg > 0:   # plates whose drag stops growing past the stall angle (as independent_sim)
+            th = th / (1 + (th / math.radians(h.plate_stall_deg)) ** 6) ** (1 / 6)
+        return rocket.brake_count * rocket.brake_area_m2 * cd0 * rocket.brake_bl_factor * math.sin(th) ** h.brake_exponent / aref
+
+    return [[lv, mc, brake_cd(lv, mc)] for lv in np.linspace(0, 1, 31) for mc in np.linspace(0, 1.2, 13)]
+
+
+def build_rocket(controller, sampling_rate: float, hidden: Hidden = Hidden(), rocket: Rocket = Rocket(), sensors=()):
+    """The air-brake rocket as a RocketPy ``Rocket`` (its motor, drag curves, nose, fins, rail
+    buttons; the brakes as :func:`brake_curve`) whose brakes ``controller`` (RocketPy's air-brake
+    controller function) drives at ``sampling_rate`` [Hz]; ``sensors``: ``(sensor, position [m])``
+    pairs added with ``Rocket.add_sensor``. Returns ``(rocket, air_brakes)``."""
+    from rocketpy import SolidMotor
+    from rocketpy import Rocket as RPRocket
+    h = hidden
     tf, Ff, mp = read_eng(rocket.motor_file)
     casing = _total_mass(rocket.motor_file) - mp
     r_out, r_in, length = 0.049, 0.02, 0.5
@@ -69,16 +96,29 @@ def fly_rocketpy(hidden: Hidden = Hidden(), brake=BRAKE, rocket: Rocket = Rocket
     rk.add_nose(length=0.61, kind="ogive", position=0.0)
     rk.add_trapezoidal_fins(n=3, root_chord=0.26, tip_chord=0.08, span=0.15, position=2.366, sweep_angle=45.0)
     rk.set_rail_buttons(upper_button_position=1.2, lower_button_position=2.5, angular_position=45)
-    aref = math.pi * rocket.diameter_m**2 / 4
+    for sensor, position in sensors:
+        rk.add_sensor(sensor, position)
+    air_brakes = rk.add_air_brakes(drag_coefficient_curve=brake_curve(h, rocket), controller_function=controller,
+                                   sampling_rate=sampling_rate, clamp=True,
+                                   reference_area=math.pi * rocket.diameter_m**2 / 4)
+    return rk, air_brakes
+
+
+def launch(rk, env, rocket: Rocket = Rocket()):
+    """RocketPy's ``Flight`` of ``rk`` from the rail to apogee (LSODA, rtol 1e-8)."""
+    from rocketpy import Flight
+    return Flight(rocket=rk, environment=env, rail_length=rocket.rail_length_m, inclination=rocket.rail_elevation_deg,
+                  heading=0.0, terminate_on_apogee=True, rtol=1e-8, time_overshoot=False)
+
+
+def fly_rocketpy(hidden: Hidden = Hidden(), brake=BRAKE, rocket: Rocket = Rocket(), dt_out: float = 0.001):
+    """Fly with RocketPy; the truth as :func:`independent_sim.fly` returns it (z, accel_axial,
+    brake_cmd on a ``dt_out`` grid from lift-off)."""
+    h = hidden
+    unsupported = [k for k in ("air_temp_delta_K",) if getattr(h, k) != getattr(Hidden(), k)]
+    if unsupported:   # RocketPy's truth logs no pressure: a hidden effect it cannot show is an error, not ignored
+        raise ValueError(f"the RocketPy truth cannot fly {', '.join(unsupported)}")
     th_max = math.radians(rocket.brake_max_deg)
-
-    def brake_cd(level, mach):
-        th = th_max * min(max(level, 0.0), 1.0)
-        cd0 = rocket.brake_cd0 * h.brake_cd0_scale * (1 + h.brake_mach_k * mach**2) * (1 - h.brake_saturation * th / th_max)
-        if h.plate_stall_deg > 0:   # plates whose drag stops growing past the stall angle (as independent_sim)
-            th = th / (1 + (th / math.radians(h.plate_stall_deg)) ** 6) ** (1 / 6)
-        return rocket.brake_count * rocket.brake_area_m2 * cd0 * rocket.brake_bl_factor * math.sin(th) ** h.brake_exponent / aref
-
     ts = np.array([b[0] for b in brake], float)
     an = np.radians([b[1] for b in brake])
     t_lo = [None]
@@ -99,13 +139,8 @@ def fly_rocketpy(hidden: Hidden = Hidden(), brake=BRAKE, rocket: Rocket = Rocket
         air_brakes.deployment_level = c
         return None
 
-    levels = np.linspace(0, 1, 31)
-    machs = np.linspace(0, 1.2, 13)
-    curve = [[lv, mc, brake_cd(lv, mc)] for lv in levels for mc in machs]
-    rk.add_air_brakes(drag_coefficient_curve=curve, controller_function=controller, sampling_rate=200,
-                      clamp=True, reference_area=aref)
-    fl = Flight(rocket=rk, environment=env, rail_length=rocket.rail_length_m, inclination=rocket.rail_elevation_deg,
-                heading=0.0, terminate_on_apogee=True, rtol=1e-8, time_overshoot=False)
+    rk, _ = build_rocket(controller, 200, h, rocket)
+    fl = launch(rk, environment(rocket), rocket)
     t_start = float(fl.out_of_rail_time) - 0.5
     # lift-off: the first time the rocket moves along the rail
     tt = np.linspace(0.0, max(t_start, 0.6), 601)
