@@ -4,8 +4,9 @@ Each case is flown at 20 Hz over noise seeds in RocketPy's 6-DoF (the flight com
 air-brake controller) and in the independent simulator (tests/rocketpy_fc_loop.py); the
 flight computer is ``apogee-ctl export-fc`` built with make and loaded with ctypes (one export
 per target). One row per case and loop: |miss| median / p95 / max [m] on the target's scale,
-command reversals per flight (mean, max), commanded servo travel per flight [deg] (mean), the
-largest ``apc_step`` (thread CPU time, pad and locked steps included) [ms], and the goal.
+the signed median miss, command reversals per flight (mean, max), commanded servo travel per
+flight [deg] (mean), the largest ``apc_step`` (thread CPU time, pad and locked steps included)
+[ms], and the goals met (p95 |miss|, step <= 2 ms, reversals <= 10 on every flight).
 
 Options: ``--scale geometric|altimeter`` (the target's scale), ``--seeds N`` (seeds 0..N-1, default 20), ``--cases a,b`` (case names or their
 numbers in ``--list``), ``--loops rocketpy,independent``, ``--json FILE`` (default
@@ -104,15 +105,17 @@ def row(name: str, loop: str, flights: list[dict], scale: str = "geometric") -> 
     """One printed line of the table; the miss on ``scale`` (``geometric``: the true height above
     the pad, ``altimeter``: a standard-atmosphere altimeter zeroed on the pad)."""
     _, _, target, goal = CASES[name]
-    e = np.abs([f["apogee_m" if scale == "geometric" else "apogee_altimeter_m"] - target for f in flights])
+    m = np.array([f["apogee_m" if scale == "geometric" else "apogee_altimeter_m"] - target for f in flights])
+    e = np.abs(m)
     rev = [f["reversals"] for f in flights]
     p95 = float(np.percentile(e, 95))
     step = max(f["step_ms_max"] for f in flights)
-    ok = (goal is None or p95 <= goal) and step <= GOAL_STEP_MS and max(rev) <= GOAL_REVERSALS
-    goal_s = f"p95<={goal:g}" if goal is not None else "(no miss goal)"
-    return (f"{name:30s} {loop:11s} n={len(flights):2d} |miss| med {np.median(e):7.1f} p95 {p95:7.1f} max {e.max():7.1f} m  "
-            f"rev {np.mean(rev):5.0f} (max {max(rev):3d})  travel {np.mean([f['travel_deg'] for f in flights]):6.0f} deg  "
-            f"step max {step:5.2f} ms  {goal_s:14s} {'meets' if ok else 'misses'}")
+    flags = [f"miss {'ok' if p95 <= goal else 'NO'}" if goal is not None else "miss -",
+             f"step {'ok' if step <= GOAL_STEP_MS else 'NO'}", f"rev {'ok' if max(rev) <= GOAL_REVERSALS else 'NO'}"]
+    return (f"{name:30s} {loop:11s} n={len(flights):2d} miss med {np.median(m):+7.1f} |miss| med {np.median(e):6.1f} "
+            f"p95 {p95:6.1f} max {e.max():6.1f} m  rev {np.mean(rev):4.0f} (max {max(rev):3d})  "
+            f"travel {np.mean([f['travel_deg'] for f in flights]):5.0f} deg  step max {step:5.2f} ms  "
+            f"[goal p95 {'-' if goal is None else f'{goal:g}'} m: {', '.join(flags)}]")
 
 
 def main(argv=None) -> int:

@@ -356,9 +356,11 @@ def fly_rocketpy_fc(fc: FlightComputerC, hidden: Hidden = Hidden(), instruments:
     """One flight of the C flight computer as RocketPy's air-brake controller.
 
     RocketPy calls the controller at ``rate_hz`` from ignition; the accelerometer is RocketPy's
-    (the specific force along the body axis: its gravity-free reading minus its
-    ``consider_gravity`` one gives ``a - g``, what a real accelerometer reads; RocketPy adds
-    gravity with the sign of an acceleration, reading -g on the pad), the barometer RocketPy's
+    (the specific force ``a - g`` along the body axis, what a real accelerometer reads: RocketPy
+    1.13's ``consider_gravity`` adds gravity with the sign of an acceleration and reads -g on the
+    pad, fixed upstream in RocketPy-Team/RocketPy#1175; so the gravity term, its reading with
+    gravity minus the one without, is oriented to read +g at rest on the rail at ignition, which
+    holds for either sign convention), the barometer RocketPy's
     (the pressure of its atmosphere at the sensor), the elevation the body axis of RocketPy's
     attitude quaternion, the brake feedback the deployment level RocketPy flies. ``trace``, when
     given, collects each :class:`Reading`.
@@ -379,10 +381,15 @@ def fly_rocketpy_fc(fc: FlightComputerC, hidden: Hidden = Hidden(), instruments:
     th_max = math.radians(ROCKET.brake_max_deg)
     z0 = ROCKET.pad_elevation_m
 
+    gravity_sign = []
+
     def controller(time_s, sampling_rate, state, state_history, observed_variables, air_brakes, sensors):
         a_free, a_grav, p = sensors[0].measurement, sensors[1].measurement, sensors[2].measurement
+        if not gravity_sign:   # at rest on the rail: the gravity term must read +g sin(elevation)
+            gravity_sign.append(math.copysign(1.0, a_grav[2] - a_free[2]))
         e1, e2 = state[7], state[8]
-        r = Reading(float(time_s), float(state[2] - z0), float(p), float(2 * a_free[2] - a_grav[2]),
+        f = a_free[2] + gravity_sign[0] * (a_grav[2] - a_free[2])
+        r = Reading(float(time_s), float(state[2] - z0), float(p), float(f),
                     math.asin(max(-1.0, min(1.0, 1 - 2 * (e1 * e1 + e2 * e2)))), air_brakes.deployment_level * th_max)
         if trace is not None:
             trace.append(r)
