@@ -5,8 +5,8 @@ air-brake controller) and in the independent simulator (tests/rocketpy_fc_loop.p
 flight computer is ``apogee-ctl export-fc`` built with make and loaded with ctypes (one export
 per target). One row per case and loop: |miss| median / p95 / max [m] on the target's scale,
 the signed median miss, command reversals per flight (mean, max), commanded servo travel per
-flight [deg] (mean), the largest ``apc_step`` (thread CPU time, pad and locked steps included)
-[ms], and the goals met (p95 |miss|, step <= 2 ms, reversals <= 10 on every flight).
+flight [deg] (mean), the median and the largest ``apc_step`` (thread CPU time, pad and locked
+steps included) [ms], and the goals met (p95 |miss|, step <= 2 ms, reversals <= 10 on every flight).
 
 Options: ``--scale geometric|altimeter`` (the target's scale), ``--seeds N`` (seeds 0..N-1, default 20), ``--cases a,b`` (case names or their
 numbers in ``--list``), ``--loops rocketpy,independent``, ``--json FILE`` (default
@@ -114,7 +114,8 @@ def row(name: str, loop: str, flights: list[dict], scale: str = "geometric") -> 
              f"step {'ok' if step <= GOAL_STEP_MS else 'NO'}", f"rev {'ok' if max(rev) <= GOAL_REVERSALS else 'NO'}"]
     return (f"{name:30s} {loop:11s} n={len(flights):2d} miss med {np.median(m):+7.1f} |miss| med {np.median(e):6.1f} "
             f"p95 {p95:6.1f} max {e.max():6.1f} m  rev {np.mean(rev):4.0f} (max {max(rev):3d})  "
-            f"travel {np.mean([f['travel_deg'] for f in flights]):5.0f} deg  step max {step:5.2f} ms  "
+            f"travel {np.mean([f['travel_deg'] for f in flights]):5.0f} deg  "
+            f"step med/max {np.median([f['step_ms_median'] for f in flights]):4.2f}/{step:5.2f} ms  "
             f"[goal p95 {'-' if goal is None else f'{goal:g}'} m: {', '.join(flags)}]")
 
 

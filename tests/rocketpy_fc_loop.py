@@ -267,6 +267,7 @@ class FcFlight:
     miss_m: float                 #: apogee - target on the target's scale [m]
     commands_rad: np.ndarray = field(repr=False)   #: the command of each flight step [rad]
     step_ms: np.ndarray = field(repr=False)        #: thread CPU time of every apc_step call, pad included [ms]
+    step_t_s: np.ndarray = field(repr=False)       #: the flight computer's clock at each call (0: power-up) [s]
     status: dict = field(repr=False)               #: apc_status() after the flight
 
     @property
@@ -284,6 +285,7 @@ class FcFlight:
         return {"apogee_m": self.apogee_m, "apogee_altimeter_m": self.apogee_altimeter_m, "miss_m": self.miss_m,
                 "reversals": self.reversals, "travel_deg": self.travel_deg,
                 "step_ms_max": float(self.step_ms.max()), "step_ms_median": float(np.median(self.step_ms)),
+                "step_max_at_s": float(self.step_t_s[np.argmax(self.step_ms)]),
                 "max_command_deg": math.degrees(float(self.commands_rad.max(initial=0.0))),
                 "phase": self.status.get("phase"), "mode": self.status.get("mode"),
                 "fallbacks": self.status.get("fallbacks")}
@@ -308,7 +310,7 @@ class _Loop:
         self.fc, self.board, self.dt = fc, board, 1.0 / rate_hz
         self.n_pad = int(round(board.ins.pad_s * rate_hz))
         self.offset = None
-        self.commands, self.step_ms = [], []
+        self.commands, self.step_ms, self.step_t = [], [], []
         fc.init()
 
     def step(self, r: Reading, rest: Reading | None = None) -> float:
@@ -320,8 +322,10 @@ class _Loop:
             for k in range(self.n_pad):
                 _, ms = self.fc.step(self.board.sample(rest or r, k * self.dt), self.dt)
                 self.step_ms.append(ms)
+                self.step_t.append(k * self.dt)
         cmd, ms = self.fc.step(self.board.sample(r, r.t_s + self.offset), self.dt)
         self.step_ms.append(ms)
+        self.step_t.append(r.t_s + self.offset)
         self.commands.append(cmd)
         return cmd
 
@@ -329,7 +333,8 @@ class _Loop:
         std = _standard()
         alt = float(std.height_from_pressure(p_apogee)) - float(std.height_from_pressure(p_pad))
         miss = (apogee_m if target_scale == "geometric" else alt) - target
-        return FcFlight(loop, apogee_m, alt, miss, np.array(self.commands), np.array(self.step_ms), self.fc.status())
+        return FcFlight(loop, apogee_m, alt, miss, np.array(self.commands), np.array(self.step_ms), np.array(self.step_t),
+                        self.fc.status())
 
 
 _NOT_FLOWN = ("brake_lag_s", "accel_bias", "altimeter_offset_m", "altimeter_scale", "altitude_lag_s",
