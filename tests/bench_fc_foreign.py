@@ -8,12 +8,14 @@ the signed median miss, command reversals per flight (mean, max), commanded serv
 flight [deg] (mean), the median and the largest ``apc_step`` (thread CPU time, pad and locked
 steps included) [ms], and the goals met (p95 |miss|, step <= 2 ms, reversals <= 10 on every flight).
 
-Options: ``--scale geometric|altimeter`` (the target's scale), ``--seeds N`` (seeds 0..N-1, default 20), ``--cases a,b`` (case names or their
+Options: ``--scale geometric|altimeter`` (the target's scale), ``--seeds N`` (seeds 0..N-1,
+default 20), ``--cases a,b`` (case names or their
 numbers in ``--list``), ``--loops rocketpy,independent``, ``--json FILE`` (default
 ``bench_fc_foreign.json`` in the working folder): every flight is written there as it lands,
 and a rerun with the same file flies only the flights it lacks, with the libraries exported
-next to it (``FILE.libs/``); ``--fresh`` forgets both (rerun after the flight computer changed:
-a library whose hash differs from the file's is refused). Slow (minutes): not part of the tests.
+next to it (``FILE.libs/``); ``--fresh`` forgets both. A file flown before apogee_ctl/ or models/
+changed (git) is refused unless ``--fresh`` or ``--keep``, and so is a library whose hash
+differs from the file's. Slow (minutes): not part of the tests.
 """
 from __future__ import annotations
 
@@ -63,6 +65,14 @@ def _commit() -> str:
         return head + ("+dirty" if dirty else "")
     except OSError:
         return "?"
+
+
+def _sources_changed(commit: str) -> bool:
+    """Whether apogee_ctl/ or models/ differ from ``commit`` (uncommitted changes included)."""
+    base = commit.replace("+dirty", "")
+    res = subprocess.run(["git", "diff", "--quiet", base, "--", "apogee_ctl", "models"], cwd=HERE.parent,
+                         capture_output=True)
+    return commit.endswith("+dirty") or res.returncode != 0
 
 
 def _select(spec: str | None) -> list[str]:
@@ -128,6 +138,7 @@ def main(argv=None) -> int:
     ap.add_argument("--scale", choices=("geometric", "altimeter"), default="geometric",
                     help="the target's scale the miss is measured on (default geometric)")
     ap.add_argument("--fresh", action="store_true", help="forget the JSON's flights and the exported libraries")
+    ap.add_argument("--keep", action="store_true", help="resume even if the flight computer's sources changed")
     ap.add_argument("--list", action="store_true", help="list the cases and stop")
     args = ap.parse_args(argv)
     if args.list:
@@ -140,8 +151,9 @@ def main(argv=None) -> int:
         raise SystemExit(f"--loops: unknown {', '.join(bad)} (expected {', '.join(LOOPS)})")
     path = Path(args.json)
     db = _load(path, args.fresh)
-    if db.get("commit") != _commit():
-        print(f"note: {path} was started at {db.get('commit')}, the tree is at {_commit()}", file=sys.stderr)
+    if db["flights"] and not args.keep and _sources_changed(db.get("commit", "")):
+        raise SystemExit(f"{path} was flown at {db.get('commit')}; the flight computer's sources (apogee_ctl/, "
+                         f"models/) have changed since (now {_commit()}): --fresh to fly it again, --keep to resume")
     libs = path.with_suffix(path.suffix + ".libs")
     fcs: dict = {}
     names = _select(args.cases)
