@@ -77,7 +77,10 @@ def export_library(folder, target: float = 3048.0, rate_hz: float = RATE_HZ, roc
     return so
 
 
-_DECL = re.compile(r"^\s*(?:const\s+)?(\w+)\s+(.+?)\s*;\s*$")
+_DECL = re.compile(r"^\s*(?:const\s+)?((?:unsigned\s+)?\w+)\s+(.+?)\s*;\s*$")
+_C_TYPES = {"int": ctypes.c_int, "unsigned": ctypes.c_uint, "unsigned int": ctypes.c_uint, "double": ctypes.c_double,
+            "float": ctypes.c_float, "int8_t": ctypes.c_int8, "uint8_t": ctypes.c_uint8, "int16_t": ctypes.c_int16,
+            "uint16_t": ctypes.c_uint16, "int32_t": ctypes.c_int32, "uint32_t": ctypes.c_uint32}
 
 
 def _c_structs(header: str, constants: str) -> tuple[dict, type]:
@@ -86,7 +89,7 @@ def _c_structs(header: str, constants: str) -> tuple[dict, type]:
     ``constants``."""
     real = {"double": ctypes.c_double, "float": ctypes.c_float}[re.search(r"typedef\s+(double|float)\s+apc_real", constants)[1]]
     macros = {m[1]: int(m[2]) for m in re.finditer(r"#define\s+(\w+)\s+(\d+)\b", constants)}
-    types = {"apc_real": real, "int": ctypes.c_int}
+    types = dict(_C_TYPES, apc_real=real)
     text = re.sub(r"/\*.*?\*/", "", header, flags=re.S)
     out = {}
     for m in re.finditer(r"typedef\s+struct\s*\{(.*?)\}\s*(\w+)\s*;", text, flags=re.S):
@@ -252,7 +255,7 @@ class Board:
             baro_m = self._height(p)
         accel = self._lag("a", r.accel_mps2, ins.accel_lag_s) + ins.accel_bias + ins.accel_sigma * n[1]
         fb = r.brake_rad + ins.brake_fb_sigma_rad * n[3] if ins.brake_feedback else float("nan")
-        return {"t_s": t_fc, "baro_m": baro_m, "pressure_Pa": p, "accel_mps2": accel,
+        return {"t_s": t_fc, "baro_m": baro_m, "pressure_pa": p, "accel_mps2": accel,
                 "elev_rad": r.elev_rad + ins.elev_bias_rad + ins.elev_sigma_rad * n[2], "brake_fb_rad": fb}
 
 
@@ -287,8 +290,7 @@ class FcFlight:
                 "step_ms_max": float(self.step_ms.max()), "step_ms_median": float(np.median(self.step_ms)),
                 "step_max_at_s": float(self.step_t_s[np.argmax(self.step_ms)]),
                 "max_command_deg": math.degrees(float(self.commands_rad.max(initial=0.0))),
-                "phase": self.status.get("phase"), "mode": self.status.get("mode"),
-                "fallbacks": self.status.get("fallbacks")}
+                "status": {k: v for k, v in self.status.items() if not isinstance(v, list)}}
 
 
 def reversals(commands) -> int:

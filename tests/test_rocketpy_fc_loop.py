@@ -61,10 +61,12 @@ def test_the_structs_read_from_the_header_are_the_compilers(fc, tmp_path):
 def test_a_sample_field_the_instruments_do_not_fill_is_named(fc):
     """Reference: the header declares the sample; a field added there (as a static pressure
     would be) is read from it, and stepping without a value for it is an error naming it."""
-    header = "typedef struct {\n apc_real t_s; /* s */\n apc_real baro_m, static_x_pa;\n int flags[2];\n} apc_sample;"
-    structs, real = _c_structs(header, "typedef float apc_real;\n")
-    assert [n for n, _ in structs["apc_sample"]] == ["t_s", "baro_m", "static_x_pa", "flags"]
+    header = ("typedef struct {\n apc_real t_s; /* s */\n apc_real baro_m, static_x_pa;\n int flags[APC_NF];\n"
+              " unsigned int code;\n} apc_sample;")
+    structs, real = _c_structs(header, "typedef float apc_real;\n#define APC_NF 2  /* flags */\n")
+    assert [n for n, _ in structs["apc_sample"]] == ["t_s", "baro_m", "static_x_pa", "flags", "code"]
     assert real is ctypes.c_float and structs["apc_sample"][3][1]._length_ == 2
+    assert structs["apc_sample"][4][1] is ctypes.c_uint
     probe = FlightComputerC.__new__(FlightComputerC)
     probe.sample_fields, probe._sample = fc.sample_fields + ("static_x_pa",), fc.Sample()
     with pytest.raises(KeyError, match="static_x_pa"):
@@ -145,7 +147,7 @@ def test_a_lagged_barometer_follows_a_step_as_a_first_order_filter():
     b.sample(Reading(0.0, 0.0, 86000.0, 0.0, 1.0, 0.0), 0.0)
     for k in range(4):
         s = b.sample(Reading(0.0, 0.0, 85900.0, 0.0, 1.0, 0.0), 0.05 * (k + 1))
-    assert abs((86000.0 - s["pressure_Pa"]) - 100.0 * (1 - math.exp(-1.0))) < 1e-9
+    assert abs((86000.0 - s["pressure_pa"]) - 100.0 * (1 - math.exp(-1.0))) < 1e-9
 
 
 def test_departures_a_loop_cannot_fly_are_refused():
