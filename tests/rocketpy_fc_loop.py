@@ -171,10 +171,11 @@ class Instruments:
     the pad); the pressure carries noise ``baro_sigma_Pa`` [Pa] and ``baro_bias_Pa`` [Pa];
     ``baro_lag_s``: a first-order lag on the barometer [s]. The accelerometer reads the axial
     specific force with ``accel_sigma`` [m/s^2] noise, ``accel_bias`` [m/s^2], ``accel_lag_s``
-    [s]; the attitude reference the body's elevation with ``elev_sigma_rad`` [rad] noise and
-    ``elev_bias_rad`` [rad]; the brake feedback (``brake_feedback``) the brakes' position with
-    ``brake_fb_sigma_rad`` [rad] noise (NaN without feedback). ``pad_s``: seconds of samples at
-    rest on the pad before ignition [s].
+    [s]; the attitude reference the body's elevation with ``elev_sigma_rad`` [rad] noise,
+    ``elev_bias_rad`` [rad], ``elev_lag_s`` [s]; the brake feedback (``brake_feedback``) the
+    brakes' position with ``brake_fb_sigma_rad`` [rad] noise, ``brake_fb_bias_rad`` [rad],
+    ``brake_fb_lag_s`` [s] (NaN without feedback). ``pad_s``: seconds of samples at rest on the
+    pad before ignition [s]. Lags are first order, sampled at the control rate.
     """
 
     baro: str = "geometric"
@@ -187,8 +188,11 @@ class Instruments:
     accel_lag_s: float = 0.0
     elev_sigma_rad: float = 0.0
     elev_bias_rad: float = 0.0
+    elev_lag_s: float = 0.0
     brake_feedback: bool = True
     brake_fb_sigma_rad: float = 0.0
+    brake_fb_bias_rad: float = 0.0
+    brake_fb_lag_s: float = 0.0
     pad_s: float = 2.0
 
     def __post_init__(self):
@@ -254,9 +258,10 @@ class Board:
         else:
             baro_m = self._height(p)
         accel = self._lag("a", r.accel_mps2, ins.accel_lag_s) + ins.accel_bias + ins.accel_sigma * n[1]
-        fb = r.brake_rad + ins.brake_fb_sigma_rad * n[3] if ins.brake_feedback else float("nan")
-        return {"t_s": t_fc, "baro_m": baro_m, "pressure_pa": p, "accel_mps2": accel,
-                "elev_rad": r.elev_rad + ins.elev_bias_rad + ins.elev_sigma_rad * n[2], "brake_fb_rad": fb}
+        elev = self._lag("e", r.elev_rad, ins.elev_lag_s) + ins.elev_bias_rad + ins.elev_sigma_rad * n[2]
+        fb = self._lag("b", r.brake_rad, ins.brake_fb_lag_s) + ins.brake_fb_bias_rad + ins.brake_fb_sigma_rad * n[3]
+        return {"t_s": t_fc, "baro_m": baro_m, "pressure_pa": p, "accel_mps2": accel, "elev_rad": elev,
+                "brake_fb_rad": fb if ins.brake_feedback else float("nan")}
 
 
 # --------------------------------------------------------------------------- one flight

@@ -79,7 +79,8 @@ def test_rocketpys_instruments_read_its_own_forces_and_the_pad(nominal):
     axial aerodynamic force) / mass within 0.1 m/s^2 + 0.2 % (its sensor and its post-processing
     evaluate the same equations at different points); at ignition, at rest on the rail, it reads
     g sin(84 deg) with g at the pad (9.7486 m/s^2, the normal gravity of latitude 33 deg and
-    RocketPy's differ by < 0.02 m/s^2), the pad pressure 86 kPa and the rail's 84 deg."""
+    RocketPy's differ by < 0.02 m/s^2), the pad pressure 86 kPa and the rail's 84 deg; RocketPy
+    calls the controller every 1/20 s from ignition (to 1e-9 s)."""
     import rocketpy_sim as rs
     _, trace = nominal
     r0 = trace[0]
@@ -88,6 +89,8 @@ def test_rocketpys_instruments_read_its_own_forces_and_the_pad(nominal):
     assert abs(r0.accel_mps2 - g_pad * math.sin(math.radians(84.0))) < 0.02
     assert abs(r0.pressure_Pa - 86000.0) < 50.0          # the sensor sits ~0.1 m above the rail's foot
     assert abs(math.degrees(r0.elev_rad) - 84.0) < 1e-6
+    t = np.array([r.t_s for r in trace])                  # RocketPy called its controller every 50 ms from ignition
+    assert np.allclose(t, 0.05 * np.arange(len(t)), atol=1e-9)
 
     def shut(time, sampling_rate, state, state_history, observed_variables, air_brakes):
         air_brakes.deployment_level = 0.0
