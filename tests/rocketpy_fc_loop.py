@@ -48,12 +48,47 @@ from independent_sim import Hidden  # noqa: E402
 from apogee_ctl import load_rocket  # noqa: E402
 from apogee_ctl.model.atmosphere import Atmosphere  # noqa: E402
 
-__all__ = ["ROCKET_FILE", "RATE_HZ", "export_library", "FlightComputerC", "Instruments", "Reading", "Board",
+__all__ = ["ROCKET_FILE", "RATE_HZ", "truth_rocket", "brake_table", "export_library", "FlightComputerC", "Instruments", "Reading", "Board",
            "FcFlight", "fly_rocketpy_fc", "fly_independent_fc", "reversals", "servo_travel_deg"]
 
 ROCKET_FILE = ROOT / "models" / "roro1_airbrakes.toml"
 RATE_HZ = 20.0
-ROCKET = isim.Rocket()   #: the air-brake rocket in the truths' terms (pad, rail, plates)
+
+
+def truth_rocket(rocket_file=ROCKET_FILE) -> isim.Rocket:
+    """The rocket file in the truths' terms (:class:`independent_sim.Rocket`: mass with the empty
+    casing, diameter, pad, rail, plates, motor file)."""
+    cfg = load_rocket(rocket_file)
+    ab, site = cfg.air_brakes, cfg.site
+    if ab is None or not cfg.mass.includes_motor_casing:
+        raise ValueError(f"{rocket_file}: the truths fly a rocket with [air_brakes] and its mass with the casing")
+    motor = Path(cfg.motor.file)
+    return isim.Rocket(dry_mass_kg=cfg.mass.mass_kg, diameter_m=cfg.body.diameter_m, rail_length_m=site.rail_length_m,
+                       rail_elevation_deg=site.rail_angle_deg, pad_elevation_m=site.elevation_m,
+                       pad_temperature_K=site.temperature_C + 273.15, pad_pressure_Pa=site.pressure_Pa,
+                       brake_count=ab.count, brake_area_m2=ab.width_m * ab.height_m, brake_cd0=ab.cd0,
+                       brake_max_deg=ab.max_angle_deg,
+                       motor_file=motor if motor.is_absolute() else Path(rocket_file).parent / motor)
+
+
+def brake_table(hidden: Hidden = Hidden(), rocket_file=ROCKET_FILE) -> list:
+    """The plates as the data RocketPy's air brakes read, rows ``[level, Mach, C_D]`` (C_D on the
+    body's cross-section): the rocket file's ``[aero] brake_drag_table`` (the drag the brakes add)
+    when it has one, its C_D scaled by ``hidden.brake_cd0_scale``; else the file's plate law
+    tabulated (:func:`rocketpy_sim.brake_curve`)."""
+    import rocketpy_sim as rs
+    cfg = load_rocket(rocket_file)
+    table = cfg.aero.brake_drag_table
+    if table is None:
+        return rs.brake_curve(hidden, truth_rocket(rocket_file))
+    if cfg.aero.brake_drag_mode != "increment":
+        raise ValueError(f"{rocket_file}: [aero] brake_drag_mode {cfg.aero.brake_drag_mode!r}: the RocketPy loop "
+                         "flies a table of the drag the brakes add ('increment')")
+    cols = [table.columns.index(c) for c in ("deployment_level", "mach", "cd")]
+    return [[row[cols[0]], row[cols[1]], row[cols[2]] * hidden.brake_cd0_scale] for row in table.rows]
+
+
+ROCKET = truth_rocket()   #: the air-brake rocket in the truths' terms (pad, rail, plates)
 
 
 # --------------------------------------------------------------------------- the library, as a user builds it
@@ -408,7 +443,8 @@ def fly_rocketpy_fc(fc: FlightComputerC, hidden: Hidden = Hidden(), instruments:
         air_brakes.deployment_level = min(max(loop.step(r) / th_max, 0.0), 1.0)
 
     # the sensors at the centre of mass of the loaded rocket (no lever arm)
-    rk, _ = rs.build_rocket(controller, rate_hz, hidden, ROCKET, sensors=[(acc_free, 1.55), (acc_grav, 1.55), (baro, 1.55)])
+    rk, _ = rs.build_rocket(controller, rate_hz, hidden, ROCKET, sensors=[(acc_free, 1.55), (acc_grav, 1.55), (baro, 1.55)],
+                            brake_table=brake_table(hidden))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
         fl = rs.launch(rk, env, ROCKET)
@@ -422,7 +458,8 @@ def fly_independent_fc(fc: FlightComputerC, hidden: Hidden = Hidden(), instrumen
     lift-off at ``rate_hz``; the pad segment ends one period before, so the samples stay evenly
     spaced). The barometer reads its atmosphere's pressure, the accelerometer its axial specific
     force, the elevation its flight path, the brake feedback the last command (its brakes move
-    as commanded)."""
+    as commanded; its plates are its own sin^3 law of the file's plates, whatever table the file
+    may give)."""
     _check_hidden(hidden, "independent")
     _check_scale(target_scale)
     atm = isim.Atmosphere(ROCKET, hidden.air_temp_delta_K)
@@ -437,5 +474,5 @@ def fly_independent_fc(fc: FlightComputerC, hidden: Hidden = Hidden(), instrumen
         last[0] = min(max(loop.step(Reading(t, z, atm.state(z)[2], accel, path, last[0]), rest), 0.0), th_max)
         return last[0]
 
-    r = isim.fly(hidden, controller=computer, rate_hz=rate_hz)
+    r = isim.fly(hidden, rocket=ROCKET, controller=computer, rate_hz=rate_hz)
     return loop.result("independent", float(r["apogee_m"]), atm.state(r["apogee_m"])[2], p_pad, target, target_scale)

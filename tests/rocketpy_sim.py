@@ -51,11 +51,13 @@ def brake_curve(hidden: Hidden = Hidden(), rocket: Rocket = Rocket()) -> list:
     return [[lv, mc, brake_cd(lv, mc)] for lv in np.linspace(0, 1, 31) for mc in np.linspace(0, 1.2, 13)]
 
 
-def build_rocket(controller, sampling_rate: float, hidden: Hidden = Hidden(), rocket: Rocket = Rocket(), sensors=()):
+def build_rocket(controller, sampling_rate: float, hidden: Hidden = Hidden(), rocket: Rocket = Rocket(), sensors=(),
+                 brake_table=None):
     """The air-brake rocket as a RocketPy ``Rocket`` (its motor, drag curves, nose, fins, rail
-    buttons; the brakes as :func:`brake_curve`) whose brakes ``controller`` (RocketPy's air-brake
-    controller function) drives at ``sampling_rate`` [Hz]; ``sensors``: ``(sensor, position [m])``
-    pairs added with ``Rocket.add_sensor``. Returns ``(rocket, air_brakes)``."""
+    buttons; the brakes as ``brake_table``, rows ``[level, Mach, C_D]`` the brakes add, default
+    :func:`brake_curve`) whose brakes ``controller`` (RocketPy's air-brake controller function)
+    drives at ``sampling_rate`` [Hz]; ``sensors``: ``(sensor, position [m])`` pairs added with
+    ``Rocket.add_sensor``. Returns ``(rocket, air_brakes)``."""
     from rocketpy import SolidMotor
     from rocketpy import Rocket as RPRocket
     h = hidden
@@ -98,7 +100,8 @@ def build_rocket(controller, sampling_rate: float, hidden: Hidden = Hidden(), ro
     rk.set_rail_buttons(upper_button_position=1.2, lower_button_position=2.5, angular_position=45)
     for sensor, position in sensors:
         rk.add_sensor(sensor, position)
-    air_brakes = rk.add_air_brakes(drag_coefficient_curve=brake_curve(h, rocket), controller_function=controller,
+    curve = brake_curve(h, rocket) if brake_table is None else brake_table
+    air_brakes = rk.add_air_brakes(drag_coefficient_curve=curve, controller_function=controller,
                                    sampling_rate=sampling_rate, clamp=True,
                                    reference_area=math.pi * rocket.diameter_m**2 / 4)
     return rk, air_brakes

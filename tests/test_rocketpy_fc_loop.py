@@ -20,8 +20,8 @@ pytest.importorskip("rocketpy")
 
 from independent_sim import Atmosphere as IndependentAir  # noqa: E402
 from independent_sim import Hidden, Rocket  # noqa: E402
-from rocketpy_fc_loop import (Board, FlightComputerC, Instruments, Reading, _c_structs, export_library,  # noqa: E402
-                              fly_independent_fc, fly_rocketpy_fc, reversals)
+from rocketpy_fc_loop import (ROCKET, ROCKET_FILE, Board, FlightComputerC, Instruments, Reading, _c_structs,  # noqa: E402
+                              brake_table, export_library, fly_independent_fc, fly_rocketpy_fc, reversals)
 
 TARGET = 3048.0
 
@@ -37,6 +37,50 @@ def nominal(fc):
     """One nominal RocketPy flight (seed 0) with the readings the instruments were made from."""
     trace = []
     return fly_rocketpy_fc(fc, seed=0, target=TARGET, trace=trace), trace
+
+
+def _no_brakes(time, sampling_rate, state, state_history, observed_variables, air_brakes):
+    air_brakes.deployment_level = 0.0
+
+
+def test_the_truths_rocket_is_the_rocket_files():
+    """Reference: models/roro1_airbrakes.toml: the truths' rocket read from it is the independent
+    simulator's own description, and RocketPy's rocket built from it has the file's radius, nose,
+    fins, motor position and plates (the brakes' reference area the body's cross-section)."""
+    import rocketpy_sim as rs
+    from apogee_ctl import load_rocket
+    cfg = load_rocket(ROCKET_FILE)
+    assert ROCKET == Rocket()
+    rk, ab = rs.build_rocket(_no_brakes, 20.0, rocket=ROCKET)
+    (nose, _), (fins, fins_at) = rk.aerodynamic_surfaces
+    assert rk.radius == pytest.approx(cfg.body.diameter_m / 2) and rk.motor_position == cfg.motor.nozzle_position_m
+    assert (nose.length, nose.kind) == (cfg.nose.length_m, cfg.nose.shape)
+    f = cfg.fins
+    assert (fins.n, fins.root_chord, fins.tip_chord, fins.span, fins.sweep_angle) == \
+        (f.count, f.root_chord_m, f.tip_chord_m, f.span_m, f.sweep_deg)
+    assert fins_at[2] == f.position_m
+    assert ab.reference_area == pytest.approx(math.pi * cfg.body.diameter_m ** 2 / 4)
+    b = cfg.air_brakes   # full deployment at low Mach: n A C_D0 f_bl / A_ref with f_bl = 0.90
+    assert ab.drag_coefficient(1.0, 0.3) == pytest.approx(
+        b.count * b.width_m * b.height_m * b.cd0 * 0.90 * math.sin(math.radians(b.max_angle_deg)) ** 3
+        / ab.reference_area, rel=1e-9)
+
+
+def test_a_files_brake_table_is_handed_to_rocketpy_as_data(tmp_path):
+    """Reference: the rocket file's ``[aero] brake_drag_table`` rows: RocketPy's air brakes read
+    them back at their points (its own interpolation of the data, to 1e-12), scaled by a hidden
+    C_D error x0.8."""
+    import rocketpy_sim as rs
+    rows = [(0.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.5, 0.0, 0.3), (0.5, 1.0, 0.4), (1.0, 0.0, 0.6), (1.0, 1.0, 0.7)]
+    text = ROCKET_FILE.read_text().replace('file = "motors/', f'file = "{ROCKET_FILE.parent}/motors/').replace(
+        "[aero]\n", "[aero]\nbrake_drag_table = " + str([list(r) for r in rows]) + "\n", 1)
+    path = tmp_path / "r.toml"
+    path.write_text(text)
+    table = brake_table(Hidden(brake_cd0_scale=0.8), path)
+    assert table == [[lv, m, 0.8 * cd] for lv, m, cd in rows]
+    _, ab = rs.build_rocket(_no_brakes, 20.0, brake_table=table)
+    for lv, m, cd in rows[2:]:
+        assert abs(ab.drag_coefficient(lv, m) - 0.8 * cd) < 1e-12
 
 
 def test_the_structs_read_from_the_header_are_the_compilers(fc, tmp_path):
@@ -92,9 +136,7 @@ def test_rocketpys_instruments_read_its_own_forces_and_the_pad(nominal):
     t = np.array([r.t_s for r in trace])                  # RocketPy called its controller every 50 ms from ignition
     assert np.allclose(t, 0.05 * np.arange(len(t)), atol=1e-9)
 
-    def shut(time, sampling_rate, state, state_history, observed_variables, air_brakes):
-        air_brakes.deployment_level = 0.0
-    rk, _ = rs.build_rocket(shut, 20.0)
+    rk, _ = rs.build_rocket(_no_brakes, 20.0)
     fl = rs.launch(rk, rs.environment())
     opened = next(k for k, r in enumerate(trace) if r.brake_rad > 0)
     assert trace[opened].t_s > 3.6                        # the plates open after burnout (locked in boost)
