@@ -20,13 +20,13 @@ import numpy as np
 
 from apogee_ctl.numerics.compiled import cached_build
 from apogee_ctl.constants import TARGET_APOGEE_AGL_M
-from apogee_ctl.model.dynamics import CEILING_AGL_M, FlightModel
+from apogee_ctl.model.dynamics import BURN_STRETCH_MAX, CEILING_AGL_M, FlightModel
 from apogee_ctl.errors import SolverError
 from apogee_ctl.flight.loop import ClosedLoopFlight
 from apogee_ctl.flight.sensors import Faults, SensorOptions, axial_accelerometer
-from apogee_ctl.flight.servo import ActuatorOptions
+from apogee_ctl.flight.servo import LOAD_REF_PA, ActuatorOptions, ServoOptions
 from apogee_ctl.control.mpc import MpcSettings
-from apogee_ctl.model.simulate import Stepper, stepper
+from apogee_ctl.model.simulate import Stepper, boost_span, stepper
 from .export import _template, build, export_flight_computer
 from .functions import _symbolic
 from .sources import source_key
@@ -42,7 +42,7 @@ class FlightOpts(ctypes.Structure):
     """``apc_flight_opts``: how the truth is stepped (apc_flight.h)."""
 
     _fields_ = [(n, ctypes.c_double) for n in ("dt_boost", "h_coast", "burn_s", "t_max_s", "ceiling_m", "period_s")] + \
-               [(n, ctypes.c_int) for n in ("n_boost", "per", "iz", "ivz", "nu")]
+               [(n, ctypes.c_int) for n in ("n_boost", "per", "iz", "ivz", "nu", "stretched")]
 
 
 class LoopOpts(ctypes.Structure):
@@ -51,7 +51,8 @@ class LoopOpts(ctypes.Structure):
     _fields_ = [("f", FlightOpts)] + [(n, ctypes.c_double) for n in (
         "baro_sigma", "baro_quantum", "baro_lag", "baro_wake_cp_per_deg", "static_port_cp_mach2", "accel_sigma",
         "accel_bias", "accel_lag", "latency", "att_sigma", "att_drift", "g0", "dropout_prob", "spike_prob", "spike_m",
-        "stuck_at_s", "baro_bias_per_deg", "baro_dead_at_s", "accel_dead_at_s", "rate_max", "servo_lag", "theta_max")]
+        "stuck_at_s", "baro_bias_per_deg", "baro_dead_at_s", "accel_dead_at_s", "rate_max", "servo_lag", "theta_max",
+        "servo_latency", "dead_band", "backlash", "load_rate_loss", "load_ref_pa")]
 
 
 class _Out(ctypes.Structure):
@@ -70,12 +71,18 @@ def coast_step(rate_hz: float, h: float = 0.04) -> tuple[float, int]:
 
 def truth_functions(model, h: float) -> list:
     """The truth's generated functions at the coast step ``h`` [s]: boost and coast RK4 steps, the
-    partial step, the axial specific force (all from the same model the Python simulator compiles)."""
+    partial step, the axial specific force, the air's density (the servo's load), and the boost step
+    on the grid of a stretched burn (:func:`~apogee_ctl.model.simulate.boost_span`); all from the
+    same model the Python simulator compiles, with its gust field when ``model`` has one."""
     with _symbolic():
-        sym = FlightModel.from_config(model.cfg)
+        sym = FlightModel.from_config(model.cfg, gusts=model.gusts)
         st = Stepper(sym, 0.01, False, h)
-        fns = [st.step(False), st.step(True), st.partial(), axial_accelerometer(sym)]
-    names = ("apc_truth_boost", "apc_truth_coast", "apc_truth_partial", "apc_truth_accel_axial")
+        long = Stepper(sym, 0.01, False, h, boost_s=sym.motor.burn_time_s * BURN_STRETCH_MAX)
+        z = ca.SX.sym("z")
+        density = ca.Function("density", [z], [sym.atmosphere.density(ca.fmax(z, 0.0))])
+        fns = [st.step(False), st.step(True), st.partial(), axial_accelerometer(sym), density, long.step(False)]
+    names = ("apc_truth_boost", "apc_truth_coast", "apc_truth_partial", "apc_truth_accel_axial", "apc_truth_density",
+             "apc_truth_boost_stretched")
     return [_renamed(f, n) for n, f in zip(names, fns)]
 
 
@@ -131,15 +138,19 @@ truth: libapc_truth.so
 
 
 def study_library_path(model, target=TARGET_APOGEE_AGL_M, rate_hz=20.0, precision="float64", sensors=None, actuator=None,
-                       mpc_settings: MpcSettings = MpcSettings()) -> Path:
-    """The built study library (flight computer + truth + loop), cached like the SIL library."""
+                       mpc_settings: MpcSettings = MpcSettings(), truth: FlightModel | None = None) -> Path:
+    """The built study library (flight computer + truth + loop), cached like the SIL library; the
+    flight computer is ``model``'s, the truth ``truth``'s (``model`` when omitted; a model with the
+    gust field flies the flight's gusts)."""
     sensors, actuator = sensors or SensorOptions(), actuator or ActuatorOptions()
+    truth = model if truth is None else truth
     key = source_key(model, target, rate_hz, precision, sensors, actuator, mpc_settings)
+    gusts = "_gusts" if truth.gusts else ""
 
     def write(folder):
         export_flight_computer(model, folder, target, rate_hz, precision, sensors, actuator, mpc_settings)
-        _write_truth(model, coast_step(rate_hz)[0], folder)
-    return _cached_build(f"fcloop_{precision}_{key}", "study", write) / "libapc_study.so"
+        _write_truth(truth, coast_step(rate_hz)[0], folder)
+    return _cached_build(f"fcloop_{precision}{gusts}_{key}", "study", write) / "libapc_study.so"
 
 
 def _cached_build(name: str, target: str, write) -> Path:
@@ -168,13 +179,18 @@ def _load(path):
     return _LIBS[str(path)]
 
 
-def flight_opts(model, h: float, t_max: float = 300.0, period_s: float = 0.0, per: int = 0) -> FlightOpts:
+def flight_opts(model, h: float, t_max: float = 300.0, period_s: float = 0.0, per: int = 0, p=None) -> FlightOpts:
     """How the truth is stepped: boost steps of :func:`~apogee_ctl.model.simulate.stepper` at 0.01 s,
-    coast steps of ``h`` [s]."""
-    st = stepper(model, 0.01, True, h)
-    return FlightOpts(dt_boost=st.dt_boost, h_coast=h, burn_s=model.motor.burn_time_s, t_max_s=t_max,
+    coast steps of ``h`` [s]; the full model's span is the burn time, or for parameters ``p`` whose
+    burn is stretched the span the simulator gives them (:func:`~apogee_ctl.model.simulate.boost_span`:
+    the motor still burns after its nominal burnout)."""
+    span = None if p is None else boost_span(model, p)
+    if span is not None and span != model.motor.burn_time_s * BURN_STRETCH_MAX:   # the one other grid generated
+        raise ValueError(f"a boost span of {span} s has no generated step (expected the burn time or its stretch)")
+    st = stepper(model, 0.01, True, h, boost_s=span)
+    return FlightOpts(dt_boost=st.dt_boost, h_coast=h, burn_s=st.t_boost, t_max_s=t_max,
                       ceiling_m=CEILING_AGL_M, period_s=period_s, n_boost=st.n_boost, per=per, iz=model.index("z"),
-                      ivz=model.index("vz"), nu=model.nu)
+                      ivz=model.index("vz"), nu=model.nu, stretched=int(span is not None))
 
 
 def draw_noise(seed, calls: int) -> tuple[np.ndarray, np.ndarray]:
@@ -189,19 +205,24 @@ def draw_noise(seed, calls: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def fly_loop(model, p_true, target, rate_hz=20.0, sensors=None, actuator=None, faults=None, seed=0,
-             precision="float64", mpc_settings: MpcSettings = MpcSettings(), t_max=300.0, true_sensors=None):
+             precision="float64", mpc_settings: MpcSettings = MpcSettings(), t_max=300.0, true_sensors=None,
+             servo: ServoOptions | None = None, truth: FlightModel | None = None):
     """One closed-loop flight, the whole loop in C (one call); a
     :class:`~apogee_ctl.flight.ClosedLoopFlight` whose ``step_ms`` are the C flight
     computer's unlocked steps and whose log holds ``t``, ``brake_angle_cmd_rad``, ``brake_angle_rad``, ``locked``.
-    ``sensors`` are the flight computer's (data sheet), ``true_sensors`` the flight's (``sensors`` when omitted)."""
-    ao, fa = actuator or ActuatorOptions(), faults or Faults()
-    lib = _load(study_library_path(model, target, rate_hz, precision, sensors or SensorOptions(), ao, mpc_settings))
+    ``sensors`` are the flight computer's (data sheet), ``true_sensors`` the flight's (``sensors`` when omitted);
+    ``servo`` the true servo's imperfections; ``truth`` the model flown as the truth (``model`` when
+    omitted; with the gust field for a flight with turbulence), as :func:`apogee_ctl.flight.fly` takes them."""
+    ao, fa, sv = actuator or ActuatorOptions(), faults or Faults(), servo or ServoOptions()
+    truth = model if truth is None else truth
+    lib = _load(study_library_path(model, target, rate_hz, precision, sensors or SensorOptions(), ao, mpc_settings, truth))
     so = true_sensors or sensors or SensorOptions()
     h, per = coast_step(rate_hz)
     rate = ao.rate_rad_s(model)
     def never(v):
         return float("nan") if v is None else v
-    o = LoopOpts(f=flight_opts(model, h, t_max, 1.0 / rate_hz, per), baro_sigma=so.baro_sigma_m,
+    p = np.ascontiguousarray(p_true, dtype=float)
+    o = LoopOpts(f=flight_opts(truth, h, t_max, 1.0 / rate_hz, per, p), baro_sigma=so.baro_sigma_m,
                  baro_quantum=so.baro_quantum_m, baro_lag=so.baro_lag_s, baro_wake_cp_per_deg=so.baro_wake_cp_per_deg,
                  static_port_cp_mach2=so.static_port_cp_mach2, accel_sigma=so.accel_sigma_mps2,
                  accel_bias=so.accel_bias_mps2, accel_lag=so.accel_lag_s, latency=so.latency_s,
@@ -209,9 +230,10 @@ def fly_loop(model, p_true, target, rate_hz=20.0, sensors=None, actuator=None, f
                  g0=float(model.atmosphere.gravity(0.0)), dropout_prob=fa.dropout_prob, spike_prob=fa.spike_prob,
                  spike_m=fa.spike_m, stuck_at_s=never(fa.stuck_at_s), baro_bias_per_deg=fa.baro_brake_bias_m_per_deg,
                  baro_dead_at_s=never(fa.baro_dead_at_s), accel_dead_at_s=never(fa.accel_dead_at_s), rate_max=rate,
-                 servo_lag=ao.lag_s, theta_max=model.brake_angle_max_rad)
-    p = np.ascontiguousarray(p_true, dtype=float)
-    x0 = np.ascontiguousarray(model.x0(p), dtype=float)
+                 servo_lag=ao.lag_s, theta_max=model.brake_angle_max_rad, servo_latency=sv.latency_s,
+                 dead_band=math.radians(sv.dead_band_deg), backlash=math.radians(sv.backlash_deg),
+                 load_rate_loss=sv.load_rate_loss, load_ref_pa=LOAD_REF_PA)
+    x0 = np.ascontiguousarray(truth.x0(p), dtype=float)
     key = (model.cfg.name, rate_hz)
     calls = int(1.25 * _CALLS[key]) + 20 if key in _CALLS else int(rate_hz * 40) + 200
     dp = ctypes.POINTER(ctypes.c_double)
@@ -240,9 +262,10 @@ def fly_loop(model, p_true, target, rate_hz=20.0, sensors=None, actuator=None, f
 # ------------------------------------------------------------------------------ open loop
 def truth_library_path(model, h: float = 0.04) -> Path:
     """The built truth-only library (``apc_fly_open``: pad to apogee in one call) of ``model``
-    at the coast step ``h`` [s] (the open-loop simulator's default), cached."""
+    at the coast step ``h`` [s] (the open-loop simulator's default), cached (its gust field when
+    ``model`` has one)."""
     key = source_key(model, 0.0, h, "truth", None, None, MpcSettings())
-    return _cached_build(f"truth_{key}", "truth", lambda folder: _write_truth(model, h, folder)) / "libapc_truth.so"
+    return _cached_build(f"truth{'_gusts' if model.gusts else ''}_{key}", "truth", lambda folder: _write_truth(model, h, folder)) / "libapc_truth.so"
 
 
 class OpenFlight:
@@ -256,7 +279,7 @@ class OpenFlight:
         dp = ctypes.POINTER(ctypes.c_double)
         self.lib.apc_fly_open.argtypes = [ctypes.POINTER(FlightOpts), dp, dp, ctypes.c_double, dp, dp]
         self.lib.apc_fly_open.restype = ctypes.c_int
-        self.model, self.opts = model, flight_opts(model, h, t_max)
+        self.model, self.h, self.t_max = model, h, t_max
         self._out = (ctypes.c_double * 2)()
 
     def __call__(self, p=None, brake_rad: float = 0.0):
@@ -264,7 +287,8 @@ class OpenFlight:
         x0 = np.ascontiguousarray(self.model.x0(p), dtype=float)
         dp = ctypes.POINTER(ctypes.c_double)
         a, t = ctypes.c_double(), ctypes.c_double()
-        rc = self.lib.apc_fly_open(ctypes.byref(self.opts), p.ctypes.data_as(dp), x0.ctypes.data_as(dp), brake_rad,
+        opts = flight_opts(self.model, self.h, self.t_max, p=p)
+        rc = self.lib.apc_fly_open(ctypes.byref(opts), p.ctypes.data_as(dp), x0.ctypes.data_as(dp), brake_rad,
                                    ctypes.byref(a), ctypes.byref(t))
         if rc != 0:
             raise SolverError(f"open-loop flight in C failed: {STATUS.get(rc, rc)} (rocket {self.model.cfg.name})")

@@ -147,7 +147,7 @@ def fly_one(rocket, opts: StudyOptions, baselines: Baselines, seed: int, run_ind
                 from apogee_ctl.fc_export.loop import fly_loop      # the C flight computer imports this package
                 fl = fly_loop(model, p, opts.target, opts.rate_hz, opts.sensors, opts.actuator, opts.faults,
                               seed=[int(seed), int(run_index)], precision=FC_PRECISION[opts.fc], mpc_settings=opts.mpc,
-                              true_sensors=true_sensors)
+                              true_sensors=true_sensors, servo=true_servo, truth=truth)
                 out[name] = _record(fl.apogee_agl_m, fl, keep_logs=opts.keep_logs)
             else:
                 accelerometer = accelerometer or axial_accelerometer(truth)
@@ -193,7 +193,8 @@ def run_study(rocket, runs: int, seed: int = 0, opts: StudyOptions = StudyOption
     opts = replace(opts, controllers=tuple(n for n in opts.controllers if n not in errors))
     if opts.fc != "python" and "mpc" in opts.controllers:      # build the C library once, before the workers
         from apogee_ctl.fc_export.loop import study_library_path   # the C flight computer imports this package
-        study_library_path(model, opts.target, opts.rate_hz, FC_PRECISION[opts.fc], opts.sensors, opts.actuator, opts.mpc)
+        study_library_path(model, opts.target, opts.rate_hz, FC_PRECISION[opts.fc], opts.sensors, opts.actuator, opts.mpc,
+                           worker_model(cfg, gusts=opts.preset.needs_gusts))
     t0 = time.perf_counter()
     rows = []
     with StudyRunner(1 if runs == 1 else workers, scheduler, "command line") as runner:

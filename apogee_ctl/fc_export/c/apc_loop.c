@@ -8,7 +8,8 @@
  * (apc_step) the sensors and the true servo of apogee_ctl.flight (Sensors, Servo): state
  * latency; barometer lag, the brakes' wake and the static port's error, brake bias, noise,
  * spikes, quantisation; accelerometer lag, noise and bias; attitude noise and drift; dropouts
- * and dead sensors; a stuck servo (whose position feedback the flight computer reads). The
+ * and dead sensors; the servo's latency, dead band, backlash and loaded opening rate, a stuck
+ * servo (whose position feedback, the horn's, the flight computer reads). The
  * noise comes drawn by the caller (the same stream the Python
  * flight computer draws), five normals and six uniforms per call.
  *
@@ -33,6 +34,9 @@ typedef struct {
     double dropout_prob, spike_prob, spike_m, stuck_at_s, baro_bias_per_deg, baro_dead_at_s, accel_dead_at_s;
     /* servo (truth) */
     double rate_max, servo_lag, theta_max;
+    /* the servo's imperfections (truth): command latency [s], dead band and backlash [rad], opening
+     * rate lost per load_ref_pa of dynamic pressure [-] */
+    double servo_latency, dead_band, backlash, load_rate_loss, load_ref_pa;
 } apc_loop_opts;
 
 typedef struct {
@@ -42,13 +46,51 @@ typedef struct {
 } apc_loop_out;
 
 
-static void servo(const apc_loop_opts *o, double *pos, double cmd, double dt, double *mean) {
-    double want, nw, lim = o->rate_max * dt;
-    cmd = cmd < 0 ? 0 : (cmd > o->theta_max ? o->theta_max : cmd);
-    want = o->servo_lag > 0 ? (cmd - *pos) * (1 - exp(-dt / o->servo_lag)) : cmd - *pos;
-    nw = *pos + (want > lim ? lim : (want < -lim ? -lim : want));
-    *mean = 0.5 * (*pos + nw);
-    *pos = nw;
+/* the true servo (apogee_ctl.flight.servo.Servo): the horn follows the command with its lag and
+ * rate limit (the opening rate lost under load), not within its dead band; the plates follow the
+ * horn within the backlash */
+typedef struct {
+    double horn, plates, cmd_prev;
+} apc_servo;
+
+static void servo_move(const apc_loop_opts *o, apc_servo *s, double cmd, double dt, double qdyn) {
+    double want, lim, rate = o->rate_max, half = 0.5 * o->backlash;
+    if (fabs(cmd - s->horn) <= o->dead_band) return;
+    if (cmd > s->horn && o->load_rate_loss > 0) {
+        double f = 1.0 - o->load_rate_loss * qdyn / o->load_ref_pa;
+        rate *= f > 0.2 ? f : 0.2;
+    }
+    lim = rate * dt;
+    want = o->servo_lag > 0 ? (cmd - s->horn) * (1 - exp(-dt / o->servo_lag)) : cmd - s->horn;
+    s->horn += want > lim ? lim : (want < -lim ? -lim : want);
+    s->plates = s->plates > s->horn - half ? s->plates : s->horn - half;
+    s->plates = s->plates < s->horn + half ? s->plates : s->horn + half;
+    s->plates = s->plates > 0 ? s->plates : 0;
+    s->plates = s->plates < o->theta_max ? s->plates : o->theta_max;
+}
+
+/* one control interval dt [s] towards cmd [rad] at dynamic pressure qdyn [Pa]: the last command
+ * still acts for the latency; the plates' mean angle over the interval */
+static double servo(const apc_loop_opts *o, apc_servo *s, double cmd, double dt, double qdyn) {
+    double pos = s->plates, lat = o->servo_latency > 0 ? o->servo_latency : 0;
+    cmd = cmd > 0 ? cmd : 0;
+    cmd = cmd < o->theta_max ? cmd : o->theta_max;
+    lat = lat < dt ? lat : dt;
+    if (lat > 0) servo_move(o, s, s->cmd_prev, lat, qdyn);
+    if (dt - lat > 0) servo_move(o, s, cmd, dt - lat, qdyn);
+    s->cmd_prev = cmd;
+    return 0.5 * (pos + s->plates);
+}
+
+static double density(double z) {
+    static int iw[APC_TRUTH_SZ_IW];
+    static double w[APC_TRUTH_SZ_W];
+    static const double *arg[APC_TRUTH_SZ_ARG];
+    static double *res[APC_TRUTH_SZ_RES];
+    double rho;
+    arg[0] = &z; res[0] = &rho;
+    apc_truth_density(arg, res, iw, w, 0);
+    return rho;
 }
 
 /* Fly one flight. p: the flight's parameters; x0: the state on the pad; normal[5 n], u01[6 n]:
@@ -58,9 +100,10 @@ static void servo(const apc_loop_opts *o, double *pos, double cmd, double dt, do
  * leaves the pad. */
 int apc_fly(const apc_loop_opts *o, const double *p, const double *x0, const double *normal, const double *u01,
             int n_noise, apc_loop_out *out, double *log, int log_cap) {
-    double x[TNX], X[TNX], u[2] = {0, 0}, theta_true = 0, applied_true = 0, zb = 0, z_prev = 0, drift = 0;
+    double x[TNX], X[TNX], u[2] = {0, 0}, applied_true = 0, qdyn = 0, zb = 0, z_prev = 0, drift = 0;
     double t_prev = NAN, period = o->f.period_s, x_prev[TNX], acc_lagged = 0, xs[TNX];
     int k = 0, next_call = 0, calls = 0, i, have_prev = 0, have_acc = 0;
+    apc_servo sv = {0, 0, 0};
     memcpy(x, x0, sizeof(x));
     memset(out, 0, sizeof(*out));
     apc_init();
@@ -96,6 +139,7 @@ int apc_fly(const apc_loop_opts *o, const double *p, const double *x0, const dou
                 double ut[2] = {applied_true, 0};
                 apc_truth_sense(xs, t, ut, p, sense);
             }
+            qdyn = 0.5 * density(xs[2]) * sense[1] * sense[1];
             dcp = o->baro_wake_cp_per_deg * deg + o->static_port_cp_mach2 * sense[2] * sense[2];
             baro = zb + dcp * (sense[1] * sense[1]) / (2 * o->g0) + o->baro_bias_per_deg * deg + o->baro_sigma * nz[0];
             if (uu[3] < o->spike_prob) baro += copysign(o->spike_m * (0.25 + 0.75 * uu[4]), uu[5] - 0.5);
@@ -112,7 +156,7 @@ int apc_fly(const apc_loop_opts *o, const double *p, const double *x0, const dou
             if (uu[1] < o->dropout_prob || t >= o->accel_dead_at_s) acc = NAN;
             if (uu[2] < o->dropout_prob) elev = NAN;
             s.t_s = (apc_real) t; s.baro_m = (apc_real) baro; s.accel_mps2 = (apc_real) acc; s.elev_rad = (apc_real) elev;
-            s.brake_fb_rad = (apc_real) theta_true;
+            s.brake_fb_rad = (apc_real) sv.horn;
             clock_gettime(CLOCK_MONOTONIC, &c0);
             cmd = (double) apc_step(&s, (apc_real) dt);
             clock_gettime(CLOCK_MONOTONIC, &c1);
@@ -121,8 +165,8 @@ int apc_fly(const apc_loop_opts *o, const double *p, const double *x0, const dou
                 out->step_s_sum += sec;
                 if (sec > out->step_s_max) out->step_s_max = sec;
             }
-            if (o->stuck_at_s == o->stuck_at_s && t >= o->stuck_at_s) applied_true = theta_true;
-            else servo(o, &theta_true, cmd, dt, &applied_true);
+            if (o->stuck_at_s == o->stuck_at_s && t >= o->stuck_at_s) applied_true = sv.plates;
+            else applied_true = servo(o, &sv, cmd, dt, qdyn);
             u[0] = applied_true;
             if (log && calls < log_cap) {
                 double *row = log + 5 * calls;
@@ -137,7 +181,7 @@ int apc_fly(const apc_loop_opts *o, const double *p, const double *x0, const dou
         for (i = 0; i < n; i++) {
             double ti = apc_time_of(&o->f, k + i);
             int j;
-            apc_truth_step(coast, x, ti, u, p, X);
+            apc_truth_step(apc_step_kind(&o->f, k + i), x, ti, u, p, X);
             for (j = 0; j < TNX; j++)
                 if (!(X[j] - X[j] == 0)) return out->status = 2;
             if (X[o->f.ivz] <= 0 && X[o->f.iz] > 0.5) {
