@@ -33,6 +33,7 @@ from apogee_ctl.numerics import compiled
 from .bench_batch import batch_figures, format_batch
 from .bench_curve import LONG_CURVE_ROWS, format_curve, long_curve_figures
 from .bench_fc import fc_figures, format_fc
+from .bench_study import format_study, study_figures
 from .bench_descent import descent_figures
 from apogee_ctl.model.config import AirBrakes, load_rocket
 from apogee_ctl.model.dispersion import TYPICAL_DISPERSION, parse_dispersion
@@ -374,6 +375,7 @@ def run_bench(quick: bool = False, rocket=None, log=print) -> dict:
         out["notes"].append("--quick: the C flight computer's figures (library builds, a 500-flight study) skipped")
     else:
         out["flight_computer"] = fc_figures(quick, main, rp_open, pair, log)
+    out["closed_loop_study"] = study_figures(quick, log=log)
 
     if quick:
         out["identify"] = None
@@ -438,6 +440,7 @@ def format_report(r: dict) -> str:
     lines += format_batch(r.get("batch"))
     lines += format_curve(r.get("long_curve"))
     lines += format_fc(r.get("flight_computer") or {})
+    lines += format_study(r.get("closed_loop_study"))
     hits = sum(c["cache_hit"] for c in r["compile"])
     lines.append(f"compile: {r['compile_s_total']:.2f} s for {len(r['compile'])} functions ({hits} from cache), apart from the medians")
     lines += [f"note: {n}" for n in r["notes"]]

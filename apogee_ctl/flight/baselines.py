@@ -14,6 +14,7 @@ import numpy as np
 
 from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.errors import ModelError, SolverError
+from apogee_ctl.numerics.compiled import PerModel
 from apogee_ctl.numerics.integrators import find_crossing
 from apogee_ctl.control.optimize import optimize_schedule
 from apogee_ctl.model.simulate import BrakeSchedule, simulate
@@ -24,6 +25,9 @@ __all__ = ["TIMER_ANGLE_DEG", "Baselines", "timer_schedule", "offline_schedule",
 
 #: The seed's timer opens the brakes to this angle [deg].
 TIMER_ANGLE_DEG = 50.0
+#: Samples past the settle time whose Mach number is asked first (a subsonic rocket opens among them).
+_FIRST_SAMPLES = 16
+_OUTPUTS = PerModel("baselines.outputs")
 
 
 @dataclass(frozen=True)
@@ -116,9 +120,19 @@ def deployment_time(model: FlightModel, unbraked, actuator: ActuatorOptions = Ac
     float
         Time since ignition [s].
     """
-    mach = unbraked.series("mach")
-    ok = (unbraked.t >= model.motor.burn_time_s + actuator.settle_s) & (mach <= actuator.mach_limit)
-    return float(unbraked.t[np.argmax(ok)]) if ok.any() else float(unbraked.t[-1])
+    r = unbraked
+    late = np.nonzero(r.t >= model.motor.burn_time_s + actuator.settle_s)[0]
+    if not late.size:
+        return float(r.t[-1])
+    # the Mach number where the brakes may open, the first samples there first (a subsonic rocket
+    # opens among them): the outputs of every sample cost more than the flight itself
+    i_mach = model.out_index("mach")
+    first = late[:_FIRST_SAMPLES]
+    y = _OUTPUTS.get(model, len(first), lambda: model.y.map(len(first)))
+    ok = np.array(y(r.t[first][None, :], r.x[first].T, r.u[first].T, r.p))[i_mach] <= actuator.mach_limit
+    if not ok.any():
+        first, ok = late, r.series("mach")[late] <= actuator.mach_limit
+    return float(r.t[first[np.argmax(ok)]]) if ok.any() else float(r.t[-1])
 
 
 def full_brake_ramp(model: FlightModel, t_open: float, actuator: ActuatorOptions = ActuatorOptions(),
