@@ -6,7 +6,8 @@
 - where a serial flight's time goes: the C loop's share (the MPC flight's one call) against the
   rest of the task (the open-loop baselines on the truth, the noise draws, the setup);
 - 1000 dispersed flights on two processes: the wall time against the 60 s goal, the load average
-  beside it.
+  beside it, and the CPU time of every process (this one and its workers): half of it is the wall
+  time two idle cores would need (on a shared machine the wall time is the other users' too).
 
 The study flies the MPC with its open-loop baselines (no brakes, the seed's timer, the offline
 schedule, and the band's full-brake edge on every flight); the PID baseline is a closed loop in
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import time
 
 import numpy as np
@@ -38,11 +40,18 @@ def _study(runs: int, workers: int, preset: str, seed: int, keep_logs: bool = Fa
     opts = StudyOptions(target=TARGET_APOGEE_AGL_M, controllers=STUDY_CONTROLLERS, preset=load_preset(preset), fc="c",
                         keep_logs=keep_logs)
     load = os.getloadavg()[0]
-    t0, c0 = time.perf_counter(), time.process_time()
+    t0, c0, k0 = time.perf_counter(), time.process_time(), _children_cpu_s()
     res = run_study(str(models_dir() / "roro1_airbrakes.toml"), runs, seed, opts, workers=workers)
+    cpu = time.process_time() - c0 + _children_cpu_s() - k0     # the worker processes' too, once they ended
     return res, {"runs": runs, "workers": workers, "total_s": time.perf_counter() - t0, "study_s": res.wall_s,
-                 "cpu_s_this_process": time.process_time() - c0, "flights_per_s": runs / res.wall_s,
-                 "load_average_start": load, "load_average_end": os.getloadavg()[0]}
+                 "cpu_s": cpu, "cpu_ms_per_flight": 1e3 * cpu / runs, "flights_per_s": runs / res.wall_s,
+                 "two_core_bound_s": cpu / 2, "load_average_start": load, "load_average_end": os.getloadavg()[0]}
+
+
+def _children_cpu_s() -> float:
+    """CPU time [s] of this process's ended children (the study's worker processes)."""
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
 
 
 def _same(a, b) -> tuple[bool, float]:
@@ -84,14 +93,16 @@ def format_study(r: dict | None) -> list[str]:
     lines = [f"closed-loop study, MPC in C ({r['preset']}; {', '.join(r['controllers'])}): {s['runs']} flights "
              f"in this process {s['flights_per_s']:.2f} flights/s (load {s['load_average_start']:.1f}), on 2 processes "
              f"{t['flights_per_s']:.2f} flights/s (load {t['load_average_start']:.1f}): x{r['two_processes_over_serial']:.2f}; "
-             f"apogees {'identical bit for bit' if r['identical_bit_for_bit'] else 'differ by up to %.3g m' % r['max_apogee_difference_m']}"]
+             f"apogees {'identical bit for bit' if r['identical_bit_for_bit'] else 'differ by up to %.3g m' % r['max_apogee_difference_m']}; "
+             f"CPU {s['cpu_ms_per_flight']:.0f} vs {t['cpu_ms_per_flight']:.0f} ms a flight"]
     if r.get("serial_c_loop_share") is not None:
         lines.append(f"  serial: the C loop {r['serial_c_loop_s']:.1f} s of {s['study_s']:.1f} s "
                      f"({100 * r['serial_c_loop_share']:.0f} %; the rest the baselines on the truth, noise draws, setup)")
     g = r.get("goal")
     if g:
         lines.append(f"  {g['runs']} flights on 2 processes: {g['study_s']:.1f} s ({g['total_s']:.1f} s with the setup; "
-                     f"goal {GOAL_S:.0f} s), load average {g['load_average_start']:.1f} -> {g['load_average_end']:.1f}")
+                     f"goal {GOAL_S:.0f} s), load average {g['load_average_start']:.1f} -> {g['load_average_end']:.1f}; "
+                     f"CPU {g['cpu_s']:.0f} s ({g['cpu_ms_per_flight']:.0f} ms a flight): {g['two_core_bound_s']:.0f} s on two idle cores")
     return lines
 
 
