@@ -38,7 +38,8 @@ from apogee_ctl.model.signals import PARAMS
 from apogee_ctl.model.simulate import simulate
 from apogee_ctl.numerics.integrators import find_crossing
 
-__all__ = ["K_RANGE", "Margins", "FlightNeeds", "FlightEnvelope", "design_params", "flight_needs", "flight_envelope",
+__all__ = ["K_RANGE", "Margins", "FlightNeeds", "FlightEnvelope", "FailureCause", "design_params", "flight_needs",
+           "flight_envelope", "failure_cause",
            "dry_mass_kg", "ballast_position_m"]
 
 _NAMES = [s.name for s in PARAMS]
@@ -112,12 +113,15 @@ class FlightEnvelope:
         Dynamic pressure when the brakes start to open [Pa].
     error : str
         Why the flight failed ("" if it did not).
+    delta_open_m : float
+        Boundary-layer thickness at the plates when they open [m].
     """
 
     unbraked_m: float
     full_brakes_m: float
     q_open_pa: float
     error: str = ""
+    delta_open_m: float = math.nan
 
     def reachable(self, target: float, margins: "Margins") -> bool:
         """Whether the target lies inside the envelope with the margins.
@@ -197,13 +201,13 @@ def ballast_position_m(model: FlightModel) -> float:
     return 0.5 * float(model.cfg.nose.length_m)
 
 
-def _unbraked(model, p, ballast, at):
-    return simulate(model, p=design_params(model, p, ballast, 1.0, at))
+def _unbraked(model, p, ballast, at, compile=True):
+    return simulate(model, p=design_params(model, p, ballast, 1.0, at), compile=compile)
 
 
-def _full(model, p, ballast, k, t_open, actuator, angle_deg, at):
+def _full(model, p, ballast, k, t_open, actuator, angle_deg, at, compile=True):
     return simulate(model, p=design_params(model, p, ballast, k, at),
-                    brake=full_brake_ramp(model, t_open, actuator, angle_deg)).apogee_agl_m
+                    brake=full_brake_ramp(model, t_open, actuator, angle_deg), compile=compile).apogee_agl_m
 
 
 def _opening(model, base, actuator):
@@ -318,7 +322,7 @@ def flight_needs(model: FlightModel, p, target: float, margins: Margins = Margin
 
 def flight_envelope(model: FlightModel, p, ballast_kg: float = 0.0, brake_scale: float = 1.0,
                     actuator: ActuatorOptions = ActuatorOptions(), angle_deg: float | None = None,
-                    ballast_at_m: float | None = None) -> FlightEnvelope:
+                    ballast_at_m: float | None = None, compile: bool = True) -> FlightEnvelope:
     """One dispersed flight flown with the brakes shut and fully open, for one design.
 
     Parameters
@@ -336,14 +340,121 @@ def flight_envelope(model: FlightModel, p, ballast_kg: float = 0.0, brake_scale:
         Full brake angle [deg] (default the rocket file's travel).
     ballast_at_m : float, optional
         Where the ballast goes, from the nose tip [m] (default :func:`ballast_position_m`).
+    compile : bool
+        Fly the compiled steps (False: CasADi's virtual machine, no compiler run for a new rocket).
 
     Returns
     -------
     FlightEnvelope
     """
     try:
-        base = _unbraked(model, p, ballast_kg, ballast_at_m)
-        t0, q_open, _ = _opening(model, base, actuator)
-        return FlightEnvelope(base.apogee_agl_m, _full(model, p, ballast_kg, brake_scale, t0, actuator, angle_deg, ballast_at_m), q_open)
+        base = _unbraked(model, p, ballast_kg, ballast_at_m, compile)
+        t0, q_open, delta = _opening(model, base, actuator)
+        full = _full(model, p, ballast_kg, brake_scale, t0, actuator, angle_deg, ballast_at_m, compile)
+        return FlightEnvelope(base.apogee_agl_m, full, q_open, delta_open_m=delta)
     except (SolverError, ModelError) as exc:
         return FlightEnvelope(math.nan, math.nan, math.nan, str(exc).splitlines()[0])
+
+
+@dataclass(frozen=True)
+class FailureCause:
+    """Why a dispersed flight failed: a tumble of a statically marginal airframe (physics) or the
+    integrator (numerics).
+
+    Attributes
+    ----------
+    static_margin_cal : float
+        Static margin at the rail's exit (the model's own centre of pressure and of mass) [cal].
+    v_rail_mps : float
+        Speed at the rail's exit [m/s].
+    wind_mps : float
+        The draw's wind at 10 m [m/s].
+    alpha_max_deg : float
+        Largest angle of attack in the first second after the rail (where the flow matters) [deg].
+    normal : str
+        The flight at the simulator's step: its error, or its apogee.
+    small : str
+        The same flight at a tenth of the step.
+    cause : str
+        ``tumble`` (the angle of attack leaves the aerodynamic model's range at both steps: the
+        airframe is unstable in that wind, a physical failure), ``numerical`` (the smaller step
+        flies it within range) or ``ok`` (it did not fail).
+    """
+
+    static_margin_cal: float
+    v_rail_mps: float
+    wind_mps: float
+    alpha_max_deg: float
+    normal: str
+    small: str
+    cause: str
+
+
+def _outcome(model, p, dt, dt_coast, compile):
+    try:
+        r = simulate(model, p=p, dt=dt, dt_coast=dt_coast, compile=compile)
+    except (SolverError, ModelError) as exc:
+        return False, str(exc).splitlines()[0], math.nan
+    a = np.where(r.series("mach") >= _alpha_mach(), np.degrees(r.series("alpha")), 0.0)
+    return True, f"apogee {r.apogee_agl_m:.0f} m", float(np.nanmax(a))
+
+
+def _alpha_mach():
+    from apogee_ctl.model.plausibility import ALPHA_CHECK_MACH
+    return ALPHA_CHECK_MACH
+
+
+def failure_cause(model: FlightModel, p, dt: float = 0.01, dt_coast: float = 0.04) -> FailureCause:
+    """Tell a physical failure from a numerical one for one dispersed flight (unbraked).
+
+    The boost is flown at the simulator's step up to 3 s (or burnout): the rail's exit (speed,
+    static margin) and the largest angle of attack in the second after it; then the whole flight
+    at ``dt`` and at ``dt / 10`` (uncompiled, so no compiler run).
+
+    Parameters
+    ----------
+    model : FlightModel
+    p : array_like
+        The flight's parameters [units of PARAMS].
+    dt, dt_coast : float
+        The simulator's boost and coast steps [s].
+
+    Returns
+    -------
+    FailureCause
+    """
+    from apogee_ctl.model.plausibility import ALPHA_VALID_DEG
+    from apogee_ctl.model.simulate import boost_span, rail_axis, rail_exit, stepper
+    p = np.asarray(p, dtype=float)
+    wind = float(np.linalg.norm(np.asarray(model.wind(10.0, p)).ravel()[:2]))
+    st = stepper(model, dt, True, dt_coast, boost_s=boost_span(model, p))
+    n = min(st.n_boost, int(math.ceil(3.0 / st.dt_boost)))
+    x0 = np.asarray(model.x0(p), dtype=float)
+    trow = st.time(np.arange(n))
+    U = np.zeros((model.nu, n))
+    X = st.chunk(False, n)(x0, trow, U, p).full().T
+    T = st.time(1 + np.arange(n))
+    fin = np.isfinite(X).all(axis=1) & (np.linalg.norm(X[:, 3:6], axis=1) < 5e3)
+    last = int(np.argmin(fin)) if not fin.all() else n
+    X, T, U = X[:last], T[:last], U[:, :last]
+    e = rail_axis(model, x0)
+    travel = X[:, 0:3] @ e
+    j = int(np.argmax(travel >= model.rail_length))
+    if last == 0 or travel[j] < model.rail_length:
+        return FailureCause(math.nan, math.nan, wind, math.nan, "", "", "numerical")
+    xi, ti = (x0, float(trow[0])) if j == 0 else (X[j - 1], float(T[j - 1]))
+    t_ex, v_ex = rail_exit(st, xi, ti, np.zeros(model.nu), p, e)
+    Y = np.array(model.y.map(len(T))(T[None, :], X.T, U, p)).T
+    mach = Y[:, model.out_index("mach")]
+    after = (T > t_ex) & (T <= t_ex + 1.0)
+    alpha = float(np.degrees(Y[after, model.out_index("alpha")]).max()) if after.any() else math.nan
+    sm = float(model.stability(t_ex, 1e-4, float(np.interp(t_ex, T, mach)), p)[0])
+    ok_n, normal, a_n = _outcome(model, p, dt, dt_coast, True)
+    ok_s, small, a_s = _outcome(model, p, dt / 10.0, dt_coast / 10.0, False)
+    if ok_n and a_n <= ALPHA_VALID_DEG:
+        cause = "ok"
+    elif ok_s and a_s <= ALPHA_VALID_DEG:
+        cause = "numerical"
+    else:
+        cause = "tumble"
+    return FailureCause(sm, v_ex, wind, alpha, normal, small, cause)

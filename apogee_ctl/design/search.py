@@ -40,10 +40,11 @@ from apogee_ctl.numerics.integrators import find_crossing
 from .envelope import K_RANGE, Margins, ballast_position_m, flight_envelope, flight_needs
 
 __all__ = ["VARIABLES", "DesignOptions", "Change", "DesignResult", "search", "share_of", "verify", "with_motor",
-           "changed_config", "write_rocket", "fitting_motors", "describe"]
+           "with_point_mass", "with_fins", "FIN_DENSITY_KG_M3", "changed_config", "write_rocket", "fitting_motors",
+           "describe"]
 
 #: what may change
-VARIABLES = ("plate_width", "plate_height", "max_angle", "ballast", "motor")
+VARIABLES = ("plate_width", "plate_height", "max_angle", "ballast", "motor", "fin_span")
 _NAMES = [s.name for s in PARAMS]
 
 
@@ -130,6 +131,16 @@ class Change:
         there: a bound) [N].
     stowed_drag : float
         Drag the stowed plates add (0: the plate law has none when shut) [-].
+    fin_span_m : float
+        Fin span [m] (NaN: the file's; the one-motor search does not change it).
+    fin_added_kg : float
+        Mass the larger fins add [kg].
+    stowed_ca_delta : float
+        Axial-force coefficient the fins add with the brakes shut, at Mach 0.5 [-].
+    verified : bool
+        The share was flown on every flight (False: predicted by the joint search's tables).
+    plate_added_kg : float
+        Mass the larger plates add, merged at the plates into the written rocket [kg].
     """
 
     motor: str
@@ -151,6 +162,11 @@ class Change:
     unbraked_margin_median_m: float
     plate_load_max_n: float
     stowed_drag: float = 0.0
+    fin_span_m: float = math.nan
+    fin_added_kg: float = 0.0
+    stowed_ca_delta: float = 0.0
+    verified: bool = True
+    plate_added_kg: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -173,6 +189,8 @@ class DesignResult:
     notes : tuple of str
     unbraked_m, full_brakes_m : tuple
         Each dispersed flight's envelope as designed [m] (NaN: failed).
+    failures : tuple
+        ``(flight index, FailureCause)`` of each flight that fails as designed (the joint search).
     """
 
     rocket: str
@@ -185,6 +203,7 @@ class DesignResult:
     notes: tuple = field(default_factory=tuple)
     unbraked_m: tuple = ()
     full_brakes_m: tuple = ()
+    failures: tuple = ()
 
     def plot(self, folder):
         """Write the design plot into ``folder`` (see :mod:`apogee_ctl.plotting.design`).
@@ -234,7 +253,8 @@ class DesignResult:
         return {"rocket": self.rocket, "options": asdict(o),
                 "now": asdict(self.now), "recommended": None if self.recommended is None else asdict(self.recommended),
                 "motors": [asdict(m) for m in self.motors], "share_curve": [list(c) for c in self.share_curve],
-                "answer": self.sentence(), "wall_s": self.wall_s, "notes": list(self.notes)}
+                "answer": self.sentence(), "wall_s": self.wall_s, "notes": list(self.notes),
+                "failures": [dict(flight=i, **asdict(c)) for i, c in self.failures]}
 
 
 def describe(c: Change, now: Change) -> str:
@@ -253,6 +273,8 @@ def describe(c: Change, now: Change) -> str:
     parts = []
     if c.motor != now.motor:
         parts.append(f"the {c.motor} motor")
+    if math.isfinite(c.fin_span_m) and math.isfinite(now.fin_span_m) and abs(c.fin_span_m - now.fin_span_m) > 1e-6:
+        parts.append(f"fins {1e3 * c.fin_span_m:.0f} mm in span (now {1e3 * now.fin_span_m:.0f})")
     if abs(c.plate_width_m - now.plate_width_m) > 1e-6:
         parts.append(f"plates {1e3 * c.plate_width_m:.0f} mm wide (now {1e3 * now.plate_width_m:.0f})")
     if abs(c.plate_height_m - now.plate_height_m) > 1e-6:
@@ -295,9 +317,65 @@ def with_motor(cfg: RocketConfig, motor_file, designation: str | None = None) ->
     return out.with_changes(mass=replace(ms, mass_kg=mass, cm_m=cm, iyy_kg_m2=iyy, ixx_kg_m2=ixx))
 
 
+def with_point_mass(ms, mass_kg: float, at_m: float):
+    """The airframe's ``[mass]`` with a point mass added (negative: removed) at ``at_m`` from the
+    tip: mass, centre of mass, and the transverse inertia by the parallel axes.
+
+    Parameters
+    ----------
+    ms : Mass
+        The rocket file's ``[mass]``.
+    mass_kg : float
+        Point mass [kg].
+    at_m : float
+        Its distance from the nose tip [m].
+
+    Returns
+    -------
+    Mass
+    """
+    if mass_kg == 0.0:
+        return ms
+    mass = ms.mass_kg + mass_kg
+    cm = (ms.mass_kg * ms.cm_m + mass_kg * at_m) / mass
+    iyy = ms.iyy_kg_m2 + ms.mass_kg * (ms.cm_m - cm) ** 2 + mass_kg * (at_m - cm) ** 2
+    return replace(ms, mass_kg=mass, cm_m=cm, iyy_kg_m2=iyy)
+
+
+#: glass-fibre laminate (G10/FR4) of larger fins [kg/m^3]
+FIN_DENSITY_KG_M3 = 1850.0
+
+
+def with_fins(cfg: RocketConfig, span_m: float) -> RocketConfig:
+    """``cfg`` with another fin span (the model's own geometry and aerodynamics take it from the
+    fins' table: normal force, centre of pressure, drag); the fins' added mass (their area change
+    times the file's thickness and :data:`FIN_DENSITY_KG_M3`) merged into ``[mass]`` at half the
+    root chord behind the fins' leading edge.
+
+    Parameters
+    ----------
+    cfg : RocketConfig
+    span_m : float
+        Fin span [m].
+
+    Returns
+    -------
+    RocketConfig
+    """
+    if abs(span_m - cfg.fins.span_m) < 1e-9:
+        return cfg
+    fins = replace(cfg.fins, span_m=float(span_m))
+
+    def area(f):
+        return 0.5 * (f.root_chord_m + f.tip_chord_m) * f.span_m
+    added = fins.count * (area(fins) - area(cfg.fins)) * fins.thickness_m * FIN_DENSITY_KG_M3
+    return cfg.with_changes(fins=fins, mass=with_point_mass(cfg.mass, added, fins.position_m + 0.5 * fins.root_chord_m))
+
+
 def changed_config(cfg: RocketConfig, c: Change) -> RocketConfig:
-    """The rocket file of a change: motor, plates, and the ballast as a point mass merged into the
-    airframe's ``[mass]`` (mass, centre of mass, and the transverse inertia by the parallel axes).
+    """The rocket file of a change: motor, fins (:func:`with_fins`), plates (their added mass
+    ``c.plate_added_kg`` at the plates), and the ballast, each a point mass merged into the
+    airframe's ``[mass]`` (:func:`with_point_mass`).
 
     Parameters
     ----------
@@ -308,12 +386,12 @@ def changed_config(cfg: RocketConfig, c: Change) -> RocketConfig:
     -------
     RocketConfig
     """
-    out = cfg if Path(c.motor_file).resolve() == cfg.motor_path().resolve() else with_motor(cfg, c.motor_file)
-    ms, b, xb = out.mass, c.ballast_kg, c.ballast_position_m
-    mass = ms.mass_kg + b
-    cm = (ms.mass_kg * ms.cm_m + b * xb) / mass
-    iyy = ms.iyy_kg_m2 + ms.mass_kg * (ms.cm_m - cm) ** 2 + b * (xb - cm) ** 2
-    return out.with_changes(mass=replace(ms, mass_kg=mass, cm_m=cm, iyy_kg_m2=iyy),
+    out = cfg if Path(c.motor_file).resolve() == cfg.motor_path().resolve() else with_motor(cfg, c.motor_file, c.motor)
+    if math.isfinite(c.fin_span_m):
+        out = with_fins(out, c.fin_span_m)
+    mass = with_point_mass(out.mass, c.plate_added_kg, out.air_brakes.position_m)
+    mass = with_point_mass(mass, c.ballast_kg, c.ballast_position_m)
+    return out.with_changes(mass=mass,
                             air_brakes=replace(out.air_brakes, width_m=c.plate_width_m, height_m=c.plate_height_m))
 
 
@@ -341,6 +419,7 @@ def write_rocket(cfg: RocketConfig, c: Change, out_path, note: str = "") -> Rock
     data["mass"].update(mass_kg=new.mass.mass_kg, cm_m=new.mass.cm_m, ixx_kg_m2=new.mass.ixx_kg_m2,
                         iyy_kg_m2=new.mass.iyy_kg_m2)
     data["air_brakes"].update(width_m=c.plate_width_m, height_m=c.plate_height_m)
+    data["fins"].update(span_m=new.fins.span_m)
     if new.motor.file != cfg.motor.file:
         data["motor"] = {k: v for k, v in data["motor"].items()
                          if k in ("nozzle_position_m",)} | {"file": new.motor.file}

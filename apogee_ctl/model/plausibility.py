@@ -21,7 +21,8 @@ from .aero import MACH_CAP
 from apogee_ctl.errors import ModelError
 
 __all__ = ["FIN_SPAN_MAX_CAL", "FINENESS_MIN", "BRAKE_AREA_MAX_AREF", "BRAKE_CD0_MAX", "DRAG_CD_MAX",
-           "BRAKE_TABLE_CD_MAX", "THRUST_WEIGHT_MAX", "WIND_MAX_MPS", "MACH_VALID", "ALPHA_VALID_DEG", "check_geometry", "worst_margin", "check_stability",
+           "BRAKE_TABLE_CD_MAX", "THRUST_WEIGHT_MAX", "WIND_MAX_MPS", "MACH_VALID", "ALPHA_VALID_DEG", "SPEED_DIVERGED_MPS", "RATE_DIVERGED_RAD_S",
+           "check_geometry", "worst_margin", "check_stability",
            "check_rocket", "validity_figures", "flight_warnings"]
 
 FIN_SPAN_MAX_CAL = 5.0       #: fin span at most 5 body diameters (real sets: 0.5-2)
@@ -38,6 +39,12 @@ WIND_MAX_MPS = 100.0         #: the strongest jet-stream winds; no launch happen
 MACH_VALID = MACH_CAP        #: Prandtl-Glauert held above this Mach: no transonic/supersonic model
 ALPHA_VALID_DEG = 10.0       #: small-angle normal-force laws (seed eqs. 8-14)
 ALPHA_CHECK_MACH = 0.15      #: angle of attack is judged where the flow matters (not at apogee)
+#: a flight whose speed passes this has diverged numerically, whatever apogee it returns: Mach 15
+#: at sea level, four times the six-fold motor of the hostile suite (Mach 4) [m/s]
+SPEED_DIVERGED_MPS = 5000.0
+#: nor does any rocket turn faster than this about any axis (a spin-stabilised sounding rocket
+#: rolls at 10-30 rev/s, 60-190 rad/s; a tumbling airframe pitches at a few rad/s) [rad/s]
+RATE_DIVERGED_RAD_S = 1000.0
 
 
 def check_geometry(model) -> None:

@@ -862,6 +862,9 @@ def simulate(model: FlightModel, p=None, brake: BrakeCommand = None, dt: float =
             raise SolverError(f"no apogee within t_max = {t_max} s (rocket {model.cfg.name})")
         coast = k >= n_boost
         if k == n_boost:   # burnout: the coast step is kept stable on the fastest mode (the roll rate's)
+            if k > 0:      # of a physical state only (a boost that diverged has no modes to keep)
+                Ub = np.vstack(u_parts)
+                _check_diverged(model, p, np.concatenate(t_parts), np.vstack(x_parts), np.vstack([Ub, Ub[-1:]]))
             u_b = u_hold if closed else np.r_[brake.angles(np.array([st.time(k)])) if brake is not None else [0.0],
                                               np.zeros(model.nu - 1)]
             subs = coast_substeps(model, x, float(st.time(k)), u_b, p, st.h_coast)
@@ -924,8 +927,26 @@ def simulate(model: FlightModel, p=None, brake: BrakeCommand = None, dt: float =
     Xa = np.vstack(x_parts + [x_ap[None, :]])
     Ua = np.vstack(u_parts)
     Ua = np.vstack([Ua, Ua[-1:], Ua[-1:]])[: len(T)]
+    _check_diverged(model, p, T, Xa, Ua)
     t_ex, v_ex = _rail_exit(model, boost, T, Xa, Ua, p)
     return FlightResult(model, p, T, Xa, Ua, t_ex, v_ex, float(t_ap), float(x_ap[iz]), calls)
+
+
+def _check_diverged(model, p, T, X, U):
+    """A flight whose state left every physical range on the way (a speed or a body rate no rocket
+    reaches: :data:`~apogee_ctl.model.plausibility.SPEED_DIVERGED_MPS`, ``RATE_DIVERGED_RAD_S``)
+    diverged numerically even when its state stayed finite and it came to an apogee: a failure,
+    with the angle of attack and static margin before it (a tumble), never a result."""
+    from .plausibility import RATE_DIVERGED_RAD_S, SPEED_DIVERGED_MPS
+    speed = np.linalg.norm(X[:, 3:6], axis=1)
+    rate = np.abs(X[:, 10:13]).max(axis=1)
+    bad = np.nonzero((speed > SPEED_DIVERGED_MPS) | (rate > RATE_DIVERGED_RAD_S))[0]
+    if not len(bad):
+        return
+    i = max(int(bad[0]), 1)
+    raise SolverError(f"the flight diverged numerically near t = {float(T[i]):.2f} s (speed {speed[i]:.3g} m/s, "
+                      f"body rate {rate[i]:.3g} rad/s; rocket {model.cfg.name})"
+                      + _divergence_hint(model, p, T[:-1], X[1:], U[:-1].T, i - 1, X[0]))
 
 
 def _divergence_hint(model, p, trow, X, U, n_fin, x_prev) -> str:
@@ -946,6 +967,12 @@ def _divergence_hint(model, p, trow, X, U, n_fin, x_prev) -> str:
                   for k, c in (("thrust", "thrust"), ("drag", "drag_force"))}
         # the thrust is an input, the drag follows the speed: an absurd thrust is named first
         name = next((k for k in ("thrust", "drag") if ratios[k].max() > THRUST_WEIGHT_MAX), None)
+        if name == "drag" and a[i] > ALPHA_VALID_DEG:
+            # a drag out of range only after the angle of attack left the model's range is the
+            # tumble's consequence: the tumble is named
+            first_alpha = int(np.argmax(a > ALPHA_VALID_DEG))
+            if first_alpha < int(np.argmax(ratios["drag"] > THRUST_WEIGHT_MAX)):
+                name = None
         if name is None and not a[i] > ALPHA_VALID_DEG:
             name = max(ratios, key=lambda k: ratios[k].max())
         if name is not None:   # the quantity out of range, not its consequence
