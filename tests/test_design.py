@@ -145,7 +145,7 @@ def test_report_design_section_recommends_or_says_why():
     cfg = load_rocket(MODELS / "roro1_airbrakes.toml")
     sec, F = design_section(cfg, TARGET, 0, "realistic", workers=1, runs=30, requested=0.99)
     assert sec.available and F["design_share_pct"] < 99.0
-    assert (F["design_recommendation"] == "none of the plates and ballast on this motor"
+    assert (F["design_recommendation"] == "none of the motor, fins, plates and ballast"
             or F["design_recommended_share_pct"] >= 99.0), F
     assert "short with the brakes shut" in F["design_answer"] and "above it with full brakes" in F["design_answer"]
     small = cfg.with_changes(air_brakes=replace(cfg.air_brakes, width_m=0.4 * cfg.air_brakes.width_m))
@@ -199,3 +199,123 @@ def test_motor_swap_and_plate_height_use_the_models_own_parts():
         return x * float(aero.brake_plate_cd(1.0, 0.5 * m.pi, delta, x))
     # the boundary layer takes a fixed strip off each plate: the added height is all in the flow
     assert w == ab.width_m and abs(area(h) - 1.5 * area(ab.height_m)) < 1e-9 and h < 1.5 * ab.height_m
+
+
+# ------------------------------------------------------------------------------ failures and the joint search
+@pytest.fixture(scope="module")
+def realistic_500(ab):
+    """The closed-loop study's 500 draws of seed 0 under the realistic preset (without gusts)."""
+    P = dispersed_samples(ab, 500, 0, "realistic")
+    P[:, _NAMES.index("turbulence")] = 0.0
+    return P
+
+
+def test_a_diverged_flight_is_a_failure_not_an_apogee(ab, realistic_500):
+    """Reference: physical bounds (no rocket flies at 5 km/s or turns at 1000 rad/s). Draw 119 of
+    the realistic preset (seed 0) came back with an apogee of 606 m and a dynamic pressure of
+    9e16 Pa (4e8 m/s); it is now a SolverError that names the tumble (angle of attack far beyond
+    the model's 10 deg), and a tenth of the step fails the same way (not the integrator)."""
+    from apogee_ctl.errors import SolverError
+    from apogee_ctl.model.simulate import simulate
+    with pytest.raises(SolverError, match="diverged numerically.*tumbles"):
+        simulate(ab, p=realistic_500[119])
+    assert simulate(ab, p=realistic_500[0]).apogee_agl_m > 3000.0
+
+
+def test_failed_draws_are_tumbles_of_a_marginal_airframe(ab, realistic_500):
+    """References: the model's own static margin (centre of pressure from Barrowman with body lift,
+    centre of mass from the mass table) and the aerodynamic model's range (10 deg). The draws that
+    fail on the shipped rocket leave the rail with less than 0.35 cal of margin (1.5 nominal: their
+    centre of pressure 10-15 % forward) and tumble at the simulator's step and at a tenth of it; a
+    draw that flies is "ok"."""
+    from apogee_ctl.design.envelope import failure_cause
+    for i in (87, 329, 463):           # in 7 m/s, 5 m/s of wind; 463 tumbles once the plates take fin force
+        c = failure_cause(ab, realistic_500[i])
+        assert c.cause == "tumble" and c.static_margin_cal < 0.35 and 25.0 < c.v_rail_mps < 40.0, (i, c)
+    assert failure_cause(ab, realistic_500[0]).cause == "ok"
+
+
+def _tables(n_ok=98, needs=(0.5, 1.0)):
+    """A needs table whose answer is known in closed form: ``n_ok`` flights clear the target by
+    100 + i m with brakes that drop them 400 m, and failed flights that need ``needs`` cal more
+    static margin; the nominal airframe gains 1 cal and loses 50 m per kg of ballast."""
+    from apogee_ctl.design.joint import _MotorTables, _Nominal
+    n = n_ok + len(needs)
+    U = np.r_[TARGET + 10.0 + 100.0 + np.arange(n_ok), np.full(len(needs), TARGET + 300.0)]
+    D = np.full(n, 400.0)
+    failed = np.r_[np.zeros(n_ok, bool), np.ones(len(needs), bool)]
+    need = np.r_[np.full(n_ok, -np.inf), needs]
+    sb = np.r_[np.full(n_ok, np.nan), np.asarray(needs)]
+    nom = _Nominal(0.15, np.array([0.0, 2.0]), np.array([3400.0, 3300.0]), np.array([1.0, 2.8]), np.array([400.0, 700.0]),
+                   np.array([400.0, 400.0]), np.array([1.5, 3.5]), 0.0, 0.5)
+    cfg = load_rocket(MODELS / "roro1_airbrakes.toml")
+    return _MotorTables(cfg, "M2100G", str(cfg.motor_path()), np.zeros((n, 1)), U, D, failed, need, sb, {0.15: nom}, nom,
+                        True, 0.003, 3e4, ())
+
+
+def test_joint_prediction_on_a_known_table():
+    """Closed form: 98 flights reachable, two that fail unless given 0.5 and 1.0 cal more margin
+    (1 cal per kg of forward ballast): 98 % as designed, 99 % from 0.5 kg (the first kept flying;
+    its envelope where it flew, moved by the nominal's 50 m/kg), 100 % from 1.0 kg; 0.45 kg is not
+    enough. The cheapest candidate the grid (0.1 kg steps) finds for 99 % is 0.5 kg, plates as they are."""
+    from apogee_ctl.design.joint import _candidates, predict
+    t = _tables()
+    opts = DesignOptions(reachable=0.99, vary=("ballast", "plate_width"))
+    at = 0.15
+    assert predict(t, 0.15, 0.0, at, 1.0, opts) == pytest.approx((0.98, 0.0, 0.0, 0.02))
+    assert predict(t, 0.15, 0.45, at, 1.0, opts)[0] == pytest.approx(0.98)
+    assert predict(t, 0.15, 0.5, at, 1.0, opts) == pytest.approx((0.99, 0.0, 0.0, 0.01))
+    assert predict(t, 0.15, 1.0, at, 1.0, opts)[0] == pytest.approx(1.0)
+    best = _candidates(t, opts, at)[0]
+    assert best.design.ballast_kg == pytest.approx(0.5) and best.design.brake_scale <= 1.0 and best.share >= 0.99
+
+
+def test_joint_prediction_weak_brakes_need_the_plate_scale():
+    """Closed form: the brakes' drop scales as the nominal's, 400 m at scale 1 and 700 m at 2.8,
+    linear in log k. Flights clearing target + 10 m by 100..197 m need a full-brake apogee 10 m
+    below: a drop of (U - target + 10); the largest (297 m + 20 m margin... all below 400 m) fit
+    as designed; raised 400 m higher (a motor's nominal +400 m) they need drops up to 717 m:
+    beyond the largest plates for the top flights, and the share is the count that fit."""
+    from apogee_ctl.design.joint import _Nominal, predict
+    t = _tables(n_ok=100, needs=())
+    opts = DesignOptions(reachable=0.99, vary=("plate_width",))
+    assert predict(t, 0.15, 0.0, 0.15, 1.0, opts)[0] == pytest.approx(1.0)
+    hi = _Nominal(0.15, np.array([0.0, 2.0]), np.array([3800.0, 3700.0]), np.array([1.0, 2.8]),
+                  np.array([400.0, 700.0]), np.array([400.0, 400.0]), np.array([1.5, 3.5]), 0.0, 0.5)
+    t.nominal[0.15] = hi
+    # flight i needs a drop of 400 + 120 + i + ... : U2 - (T - 10) = 400 + 120 + i; drop at k is 400 * D(k)/400
+    k = 2.8
+    share = predict(t, 0.15, 0.0, 0.15, k, opts)[0]
+    drops = 400.0 + 120.0 + np.arange(100)
+    assert share == pytest.approx(float(np.mean(drops <= 700.0)))
+    assert predict(t, 0.15, 0.0, 0.15, 1.0, opts)[2] == pytest.approx(1.0)     # all above with the old plates
+
+
+def test_joint_design_written_with_its_fins_plates_and_ballast(tmp_path):
+    """References: the motor file's masses and closed-form masses: a design on the M1845 with fins
+    15 % longer in span, plates 2.5 times the drag area and 0.3 kg of forward ballast is written
+    with the fins' span, the plates wider up to 80 % of the circumference then taller, and a lift-off
+    mass that is the file's, minus the M2100G's loaded mass, plus the M1845's, plus fins
+    (3 x area change x 6 mm x 1850 kg/m^3), plates (3 x area change x 8.1 kg/m^2) and ballast, to 1e-9 kg;
+    the fins' larger span moves the model's centre of pressure aft (more static margin)."""
+    from apogee_ctl.design.joint import Design, design_change
+    from apogee_ctl.design.search import write_rocket
+    from apogee_ctl.model.dynamics import build_motor, mass_properties
+    cfg = load_rocket(MODELS / "roro1_airbrakes.toml")
+    d = Design("M1845", str(MODELS / "motors" / "AeroTech_M1845NT.eng"), 1.15 * cfg.fins.span_m, 0.3, 0.1525, 2.5)
+    opts = DesignOptions()
+    c = design_change(cfg, d, opts, 0.004)
+    back = write_rocket(cfg, c, tmp_path / "joint.toml", "joint design")
+    ab, nb, f = cfg.air_brakes, back.air_brakes, cfg.fins
+    assert back.fins.span_m == pytest.approx(1.15 * f.span_m, abs=1e-12)
+    assert nb.width_m == pytest.approx(0.8 * math.pi * cfg.body.diameter_m / 3) and nb.height_m > ab.height_m
+    fins_kg = 3 * 0.5 * (f.root_chord_m + f.tip_chord_m) * 0.15 * f.span_m * f.thickness_m * 1850.0
+    plates_kg = 8.1 * 3 * (nb.width_m * nb.height_m - ab.width_m * ab.height_m)
+    old, new = build_motor(cfg), build_motor(back)
+    lift = lambda c_, m_: float(mass_properties(c_, m_, 0.0).mass)   # noqa: E731
+    expect = lift(cfg, old) - old.eng.total_mass_kg + new.eng.total_mass_kg + fins_kg + plates_kg + 0.3
+    assert abs(lift(back, new) - expect) < 1e-9
+    from apogee_ctl.design.search import with_fins
+    m0, m1 = FlightModel.from_config(cfg), FlightModel.from_config(with_fins(cfg, 1.15 * f.span_m))
+    sm = [float(m.stability(0.5, 1e-4, 0.1, m.p_default)[0]) for m in (m0, m1)]
+    assert sm[1] > sm[0] + 0.4

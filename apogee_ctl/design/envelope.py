@@ -390,13 +390,22 @@ class FailureCause:
     cause: str
 
 
-def _outcome(model, p, dt, dt_coast, compile):
+def _outcome(model, p, dt, dt_coast, compile, actuator):
+    """(flew, what happened, largest angle of attack [deg]) of the unbraked flight, and of the
+    full-brake flight when the unbraked one flies (a margin the plates' wake takes from the fins)."""
     try:
         r = simulate(model, p=p, dt=dt, dt_coast=dt_coast, compile=compile)
+        brake = full_brake_ramp(model, deployment_time(model, r, actuator), actuator)
+        what = f"apogee {r.apogee_agl_m:.0f} m"
+        a = float(np.nanmax(np.where(r.series("mach") >= _alpha_mach(), np.degrees(r.series("alpha")), 0.0)))
     except (SolverError, ModelError) as exc:
         return False, str(exc).splitlines()[0], math.nan
-    a = np.where(r.series("mach") >= _alpha_mach(), np.degrees(r.series("alpha")), 0.0)
-    return True, f"apogee {r.apogee_agl_m:.0f} m", float(np.nanmax(a))
+    try:
+        rb = simulate(model, p=p, brake=brake, dt=dt, dt_coast=dt_coast, compile=compile)
+    except (SolverError, ModelError) as exc:
+        return False, "with full brakes: " + str(exc).splitlines()[0], math.nan
+    ab = float(np.nanmax(np.where(rb.series("mach") >= _alpha_mach(), np.degrees(rb.series("alpha")), 0.0)))
+    return True, what + f", {rb.apogee_agl_m:.0f} m with full brakes", max(a, ab)
 
 
 def _alpha_mach():
@@ -404,12 +413,14 @@ def _alpha_mach():
     return ALPHA_CHECK_MACH
 
 
-def failure_cause(model: FlightModel, p, dt: float = 0.01, dt_coast: float = 0.04) -> FailureCause:
+def failure_cause(model: FlightModel, p, dt: float = 0.01, dt_coast: float = 0.04,
+                  actuator: ActuatorOptions = ActuatorOptions()) -> FailureCause:
     """Tell a physical failure from a numerical one for one dispersed flight (unbraked).
 
     The boost is flown at the simulator's step up to 3 s (or burnout): the rail's exit (speed,
-    static margin) and the largest angle of attack in the second after it; then the whole flight
-    at ``dt`` and at ``dt / 10`` (uncompiled, so no compiler run).
+    static margin) and the largest angle of attack in the second after it; then the whole flight,
+    brakes shut and fully open (as the envelope flies them), at ``dt`` and at ``dt / 10``
+    (uncompiled, so no compiler run).
 
     Parameters
     ----------
@@ -418,6 +429,8 @@ def failure_cause(model: FlightModel, p, dt: float = 0.01, dt_coast: float = 0.0
         The flight's parameters [units of PARAMS].
     dt, dt_coast : float
         The simulator's boost and coast steps [s].
+    actuator : ActuatorOptions
+        Lockout and servo of the full-brake flight.
 
     Returns
     -------
@@ -449,8 +462,8 @@ def failure_cause(model: FlightModel, p, dt: float = 0.01, dt_coast: float = 0.0
     after = (T > t_ex) & (T <= t_ex + 1.0)
     alpha = float(np.degrees(Y[after, model.out_index("alpha")]).max()) if after.any() else math.nan
     sm = float(model.stability(t_ex, 1e-4, float(np.interp(t_ex, T, mach)), p)[0])
-    ok_n, normal, a_n = _outcome(model, p, dt, dt_coast, True)
-    ok_s, small, a_s = _outcome(model, p, dt / 10.0, dt_coast / 10.0, False)
+    ok_n, normal, a_n = _outcome(model, p, dt, dt_coast, True, actuator)
+    ok_s, small, a_s = _outcome(model, p, dt / 10.0, dt_coast / 10.0, False, actuator)
     if ok_n and a_n <= ALPHA_VALID_DEG:
         cause = "ok"
     elif ok_s and a_s <= ALPHA_VALID_DEG:

@@ -61,7 +61,7 @@ __all__ = ["FIN_SPANS", "FIN_DENSITY_KG_M3", "PLATE_FILL", "Design", "Prediction
 
 _NAMES = [s.name for s in PARAMS]
 #: fin spans tried, as factors on the file's [-]
-FIN_SPANS = (1.0, 1.1, 1.2, 1.3)
+FIN_SPANS = (1.0, 1.15, 1.3)
 #: the plates cover at most this share of the body's circumference (hinges and gaps) [-]
 PLATE_FILL = 0.8
 #: predicted share above the request before a design is flown for verification [-] (none: the
@@ -278,11 +278,11 @@ def _run(runner, task, shared, items, cfg):
 
 def _rail_state(model: FlightModel, p):
     """The nominal flight's rail exit: its time [s] and Mach [-]."""
-    r = simulate_nominal(model, p)
+    r = _simulate_nominal(model, p)
     return r.t_rail_exit_s, r.v_rail_exit_mps / float(model.atmosphere.speed_of_sound(0.0))
 
 
-def simulate_nominal(model, p):
+def _simulate_nominal(model, p):
     from apogee_ctl.model.simulate import simulate
     return simulate(model, p=p, compile=False)
 
@@ -306,24 +306,43 @@ class _Nominal:
     ca_stowed: float           # the body's axial coefficient at Mach 0.5 [-]
 
 
-def _nominal(cfg_f: RocketConfig, ballasts, at, scales, opts, t_rail, mach_rail) -> _Nominal:
+def _nominal(cfg_f: RocketConfig, ballasts, at, scales, opts, base_cfg: RocketConfig) -> _Nominal:
+    """The airframe's nominal flight (uncompiled): unbraked and with full brakes at each ballast,
+    with full brakes at each plate scale; the static margin at the rail's exit per ballast."""
+    from apogee_ctl.flight.baselines import deployment_time, full_brake_ramp
+    from apogee_ctl.model.simulate import simulate
     model = FlightModel.from_config(cfg_f)
     p0 = model.p_default
-    U, D_b, SM = [], [], []
+    U, D_b, SM, opening = [], [], [], None
     for b in ballasts:
-        e = flight_envelope(model, p0, b, 1.0, opts.actuator, ballast_at_m=at, compile=False)
-        if e.error:
-            raise SolverError(f"the nominal flight with fins of {cfg_f.fins.span_m:g} m and {b:g} kg fails: {e.error}")
-        U.append(e.unbraked_m)
-        D_b.append(e.unbraked_m - e.full_brakes_m)
+        q = design_params(model, p0, b, 1.0, at)
+        try:
+            r = simulate(model, p=q, compile=False)
+            ramp = full_brake_ramp(model, deployment_time(model, r, opts.actuator), opts.actuator)
+            full = simulate(model, p=q, brake=ramp, compile=False).apogee_agl_m
+        except (SolverError, ModelError) as exc:
+            raise SolverError(f"the nominal flight with fins of {cfg_f.fins.span_m:g} m and {b:g} kg fails: "
+                              f"{str(exc).splitlines()[0]}") from exc
+        if b == 0.0:
+            opening = ramp
+            t_rail, mach_rail = r.t_rail_exit_s, r.v_rail_exit_mps / float(model.atmosphere.speed_of_sound(0.0))
+        U.append(r.apogee_agl_m)
+        D_b.append(r.apogee_agl_m - full)
+    for b in ballasts:
         SM.append(_margin(model, design_params(model, p0, b, 1.0, at), t_rail, mach_rail))
-    D = [D_b[list(ballasts).index(0.0)] if k == 1.0 else
-         U[list(ballasts).index(0.0)] - flight_envelope(model, p0, 0.0, k, opts.actuator, ballast_at_m=at,
-                                                        compile=False).full_brakes_m for k in scales]
+    i0 = list(ballasts).index(0.0)
+    D = [D_b[i0] if k == 1.0 else
+         U[i0] - simulate(model, p=design_params(model, p0, 0.0, k, at), brake=opening, compile=False).apogee_agl_m
+         for k in scales]
     y = model.y(0.0, _coast_state(model, p0), np.zeros(model.nu), p0)
     ca_stowed = float(np.asarray(y).ravel()[model.out_index("cd")])
+    added = float(cfg_f.mass.mass_kg - base_cfg.mass.mass_kg)
     return _Nominal(cfg_f.fins.span_m, np.asarray(ballasts, float), np.array(U), np.asarray(scales, float), np.array(D),
-                    np.array(D_b), np.array(SM), 0.0, ca_stowed)
+                    np.array(D_b), np.array(SM), added, ca_stowed)
+
+
+def _nominal_task(ballasts, at, scales, opts, chunk):
+    return [(key, _nominal(cf, ballasts, at, scales, opts, base)) for key, cf, base in chunk]
 
 
 def _coast_state(model, p):
@@ -351,6 +370,8 @@ class _MotorTables:
     margin_need: np.ndarray    # static margin the failed flight needs beyond the file's [cal] (inf: none found)
     stab_ballast: np.ndarray   # the forward ballast that kept it flying [kg] (NaN: none)
     nominal: dict              # span -> _Nominal
+    base: _Nominal             # the nominal the flights' envelopes belong to (file's motor and fins)
+    exact: bool                # the flights were flown on this motor (else moved from the file's motor's)
     delta_m: float
     q_open_max: float
     errors: tuple
@@ -382,7 +403,7 @@ def predict(t: _MotorTables, span_m: float, ballast_kg: float, at: float, k: flo
     tuple of float
         ``(share, short_unbraked, brakes_too_weak, failed)`` [-].
     """
-    base, nom = t.nominal[t.cfg.fins.span_m], t.nominal[span_m]
+    base, nom = t.base, t.nominal[span_m]
     bs = nom.ballasts
     m_eff = ballast_kg + plate_kg
     dU = _interp(m_eff, bs, nom.unbraked) - _interp(0.0, base.ballasts, base.unbraked)
@@ -409,16 +430,15 @@ def predict(t: _MotorTables, span_m: float, ballast_kg: float, at: float, k: flo
     return (float((ok & ~short & ~weak).sum() / n), float(short.sum() / n), float(weak.sum() / n), float(failed.sum() / n))
 
 
-def _tables(cfg_m, name, motor_file, P, opts, runner, spans, b_hi, at, log) -> _MotorTables:
-    t0 = time.perf_counter()
+def _flights(cfg_m, P, opts, runner, b_hi, at) -> dict:
+    """One motor's exact envelopes on every flight (file's fins, no ballast), and for each failed
+    flight the forward ballast that keeps it flying read as the static margin it needs."""
     idx = list(range(len(P)))
     env = _run(runner, _envelopes_task, (cfg_m, opts, 0.0, at, True), [(i, P[i]) for i in idx], cfg_m)
     env = [env[i] for i in idx]
     failed = np.array([bool(e.error) for e in env])
     U = np.array([e.unbraked_m for e in env])
     D = np.array([e.unbraked_m - e.full_brakes_m for e in env])
-    errors = tuple(e.error for e in env if e.error)
-    # each failed flight: the forward ballast that keeps it flying, read as the margin it needs
     bad = [i for i in idx if failed[i]]
     stab = _run(runner, _stabilise_task, (cfg_m, opts, at, b_hi), [(i, P[i]) for i in bad], cfg_m) if bad else {}
     model = worker_model(cfg_m)
@@ -434,21 +454,10 @@ def _tables(cfg_m, name, motor_file, P, opts, runner, spans, b_hi, at, log) -> _
         else:
             need[i] = math.inf
     ok = [e for e in env if not e.error]
-    delta = float(np.nanmedian([e.delta_open_m for e in ok])) if ok else 0.0
-    qmax = max((e.q_open_pa for e in ok), default=math.nan)
-    k_cap = plate_cap(cfg_m)
-    scales = (1.0, math.sqrt(k_cap), k_cap)
-    ballasts = (-b_hi, 0.0, b_hi) if opts.lighter else (0.0, b_hi)
-    nominal = {}
-    t1 = time.perf_counter()
-    for s in spans:
-        cf = airframe(cfg_m, span_m=s)
-        nom = _nominal(cf, sorted(set(ballasts)), at, scales, opts, t_rail, mach_rail)
-        nom.added_kg = float(cf.mass.mass_kg - cfg_m.mass.mass_kg)
-        nominal[s] = nom
-    log(f"{name}: {len(P)} flights flown ({100 * failed.mean():.1f} % failed, {len(bad)} asked their ballast) in "
-        f"{t1 - t0:.1f} s, nominal tables of {len(spans)} fin spans in {time.perf_counter() - t1:.1f} s")
-    return _MotorTables(cfg_m, name, str(motor_file), P, U, D, failed, need, sb, nominal, delta, qmax, errors)
+    return dict(unbraked=U, drop=D, failed=failed, margin_need=need, stab_ballast=sb,
+                delta_m=float(np.nanmedian([e.delta_open_m for e in ok])) if ok else 0.0,
+                q_open_max=max((e.q_open_pa for e in ok), default=math.nan),
+                errors=tuple(e.error for e in env if e.error))
 
 
 def _candidates(t: _MotorTables, opts: DesignOptions, at: float) -> list:
@@ -477,6 +486,9 @@ def _candidates(t: _MotorTables, opts: DesignOptions, at: float) -> list:
 def _verify(cfg, d: Design, P, opts, runner, delta_m) -> tuple:
     """Every flight flown again on the written design's rocket: (envelopes, share parts)."""
     new = design_config(cfg, d, opts, delta_m)
+    preset = load_preset(opts.preset) if isinstance(opts.preset, str) else opts.preset
+    P = dispersed_samples(FlightModel.from_config(new), len(P), opts.seed, preset)   # the same draws on its nominal
+    P[:, _NAMES.index("turbulence")] = 0.0
     env = _run(runner, _envelopes_task, (new, opts, 0.0, None, True), [(i, P[i]) for i in range(len(P))], new)
     env = [env[i] for i in range(len(P))]
     n, m, tg = len(env), opts.margins, opts.target
@@ -555,24 +567,53 @@ def joint_search(rocket: RocketConfig, opts: DesignOptions = DesignOptions(), wo
             except ModelError as exc:
                 notes.append(f"{lm.eng.name} ({lm.path.name}): {str(exc).splitlines()[0]}")
     tables, cands = [], []
+    k_cap = plate_cap(cfg)
+    scales = (1.0, k_cap)          # the apogee's drop is near linear in log k between (checked by the verification)
+    ballasts = (-b_hi, 0.0, b_hi) if opts.lighter else (0.0, b_hi)
     with StudyRunner(workers, None, "design") as runner:
-        for cfg_m, path in motors:
-            model = worker_model(cfg_m)
-            P = dispersed_samples(model, opts.runs, opts.seed, preset)
-            P[:, _NAMES.index("turbulence")] = 0.0
-            try:
-                t = _tables(cfg_m, model.motor.eng.name, path, P, opts, runner, spans, b_hi, at, log)
-            except (ModelError, SolverError) as exc:
-                notes.append(f"{model.motor.eng.name}: {str(exc).splitlines()[0]}")
-                continue
-            tables.append(t)
-            cands.append(_candidates(t, opts, at))
+        t0 = time.perf_counter()
+        # every airframe's nominal tables at once (uncompiled flights: no compiler run per airframe)
+        jobs = [((j, sp), airframe(cfg_m, span_m=sp), cfg_m) for j, (cfg_m, _) in enumerate(motors) for sp in spans]
+        try:
+            noms = _run(runner, _nominal_task, (ballasts, at, scales, opts), jobs, cfg)
+        except (ModelError, SolverError) as exc:
+            raise SolverError(f"a nominal flight of the design's airframes fails: {str(exc).splitlines()[0]}") from exc
+        log(f"nominal tables of {len(motors)} motors x {len(spans)} fin spans: {time.perf_counter() - t0:.1f} s")
+        flown = {}
+
+        def table(j, exact):
+            cfg_m, path = motors[j]
+            model = worker_model(cfg_m) if exact else FlightModel.from_config(cfg_m)
+            if exact and j not in flown:
+                t1 = time.perf_counter()
+                P = dispersed_samples(model, opts.runs, opts.seed, preset)
+                P[:, _NAMES.index("turbulence")] = 0.0
+                flown[j] = (P, _flights(cfg_m, P, opts, runner, b_hi, at))
+                f = flown[j][1]
+                log(f"{model.motor.eng.name}: {len(P)} flights flown ({100 * f['failed'].mean():.1f} % failed, "
+                    f"{int(f['failed'].sum())} asked their ballast) in {time.perf_counter() - t1:.1f} s")
+            P, f = flown[j] if exact else flown[0]
+            nominal = {sp: noms[(j, sp)] for sp in spans}
+            base = noms[(j if exact else 0, cfg.fins.span_m)]
+            return _MotorTables(cfg_m, model.motor.eng.name, str(path), P, f["unbraked"], f["drop"], f["failed"],
+                                f["margin_need"], f["stab_ballast"], nominal, base, exact, f["delta_m"], f["q_open_max"],
+                                f["errors"])
+        tables = [table(0, True)] + [table(j, opts.exact_motors) for j in range(1, len(motors))]
+        cands = [_candidates(t, opts, at) for t in tables]
+        # the motor whose prediction leads is flown on every flight before its design is verified
+        # (a motor's envelopes moved from another motor's are a screen, not an answer)
+        for _ in range(len(motors)):
+            lead = min(((c.size_kg, -c.share, j) for j, cs in enumerate(cands) for c in cs[:1]), default=None)
+            if lead is None or tables[lead[2]].exact:
+                break
+            j = lead[2]
+            tables[j] = table(j, True)
+            cands[j] = _candidates(tables[j], opts, at)
         if not tables:
             raise SolverError("no motor's nominal flight flies: " + "; ".join(notes))
         own = tables[0]
         now_parts = predict(own, cfg.fins.span_m, 0.0, at, 1.0, opts)
-        base = own.nominal[cfg.fins.span_m]
-        now_ca = base.ca_stowed
+        now_ca = own.base.ca_stowed
         now = Change(own.name, own.motor_file, 0.0, at, 1.0, cfg.air_brakes.width_m, cfg.air_brakes.height_m,
                      now_parts[0], now_parts[0], now_parts[1], now_parts[2], now_parts[3], 0.0, 0.0,
                      float(mass_properties(cfg, worker_model(cfg).motor, 0.0).mass),
@@ -582,14 +623,15 @@ def joint_search(rocket: RocketConfig, opts: DesignOptions = DesignOptions(), wo
                              cfg.air_brakes.cd0, worker_model(cfg).brake_angle_max_rad, own.delta_m,
                              cfg.air_brakes.height_m))), 0.0, fin_span_m=cfg.fins.span_m, fin_added_kg=0.0,
                      stowed_ca_delta=0.0, verified=True)
-        ranked = sorted(((c, t) for t, cs in zip(tables, cands) for c in cs), key=lambda ct: (ct[0].size_kg, -ct[0].share))
-        recommended, verified_rows, tried = None, {}, 0
-        for c, t in ranked:
-            if tried >= MAX_VERIFY:
+        recommended, verified_rows, ask = None, {}, opts.reachable
+        for _ in range(MAX_VERIFY):
+            # the cheapest design the exact tables predict; after a verification that fell short, one
+            # predicted higher by the shortfall
+            pool = [(c, t) for t, cs in zip(tables, cands) if t.exact
+                    for c in (cs if ask == opts.reachable else _candidates(t, replace(opts, reachable=ask), at))]
+            if not pool:
                 break
-            if any(c.design.motor == v for v in verified_rows) and verified_rows[c.design.motor].share >= opts.reachable:
-                continue
-            tried += 1
+            c, t = min(pool, key=lambda ct: (ct[0].size_kg, -ct[0].share))
             t1 = time.perf_counter()
             new, env, parts = _verify(cfg, c.design, t.P, opts, runner, t.delta_m)
             ch = _change(cfg, new, c.design, env, parts, c.share, opts, now_ca, t.nominal[c.design.fin_span_m])
@@ -599,6 +641,9 @@ def joint_search(rocket: RocketConfig, opts: DesignOptions = DesignOptions(), wo
                 verified_rows[c.design.motor] = ch
             if parts[0] >= opts.reachable:
                 recommended = ch
+                break
+            ask = min(1.0, ask + max(c.share - parts[0], 1.0 / len(env)))
+            if ask > 1.0 - 1e-12 and c.share >= 1.0:
                 break
     rows = []
     for t, cs in zip(tables, cands):

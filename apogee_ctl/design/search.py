@@ -76,6 +76,9 @@ class DesignOptions:
         Where the ballast goes, from the nose tip [m] (default half-way down the nose cone).
     actuator : ActuatorOptions
         Lockout and servo of the full-brake flight.
+    exact_motors : bool
+        The joint search flies every motor on every flight (default: the file's motor only, the
+        others' envelopes moved by their nominal flights, the recommended design verified).
     """
 
     target: float = TARGET_APOGEE_AGL_M
@@ -90,6 +93,7 @@ class DesignOptions:
     lighter: bool = False
     ballast_at_m: float | None = None
     actuator: ActuatorOptions = ActuatorOptions()
+    exact_motors: bool = False
 
 
 @dataclass(frozen=True)

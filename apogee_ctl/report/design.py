@@ -4,15 +4,20 @@ that reaches it (:func:`apogee_ctl.design.search.search`), in plain words."""
 from __future__ import annotations
 
 from apogee_ctl.design.envelope import Margins
+from dataclasses import replace
+
+from apogee_ctl.design.joint import joint_search
 from apogee_ctl.design.search import DesignOptions, describe, search
 from apogee_ctl.errors import ModelError, SolverError
 from .result import Plot, Section
 from .sections import reason
 
-__all__ = ["DESIGN_RUNS", "REQUESTED_SHARE", "design_section"]
+__all__ = ["DESIGN_RUNS", "REQUESTED_SHARE", "JOINT_VARY", "design_section"]
 
 DESIGN_RUNS = 200          #: dispersed flights of the report's design search
 REQUESTED_SHARE = 0.99     #: the share of reachable flights the report asks for
+#: what the joint search may change when the plates and ballast alone do not reach the share
+JOINT_VARY = ("motor", "fin_span", "ballast", "plate_width")
 
 _LABELS = {"design_share_pct": "reachable flights, brakes as designed [%]",
            "design_requested_pct": "requested [%]", "design_short_unbraked_pct": "short with the brakes shut [%]",
@@ -59,6 +64,9 @@ def design_section(cfg, target_m: float, seed: int, preset, workers=None, runs: 
                          runs=int(runs), seed=int(seed), margins=margins)
     try:
         res = search(cfg, opts, workers)
+        if res.now.share < requested and res.recommended is None:
+            # plates and ballast alone do not reach it: the motor, the fins and the ballast together
+            res = joint_search(cfg, replace(opts, vary=JOINT_VARY), workers)
     except (ModelError, SolverError) as exc:
         F["design_reason"] = reason(exc)
         return Section("design", "Design for reachability", False, ("design_runs",), _LABELS), F
@@ -68,10 +76,10 @@ def design_section(cfg, target_m: float, seed: int, preset, workers=None, runs: 
               "design_shortfall_pct": 100.0 * max(0.0, requested - n.share),
               "design_answer": res.sentence(),
               "design_recommendation": "none needed" if n.share >= requested else (
-                  describe(r, n) if r is not None else "none of the plates and ballast on this motor"),
+                  describe(r, n) if r is not None else "none of the motor, fins, plates and ballast"),
               "design_advice": (f"Recommended: {describe(r, n)} ({100 * r.share:.1f} % reachable with it, every flight "
                                 f"flown again)." if r is not None else
-                                f"No change of the plates and ballast on this motor reaches it: {100 * n.short_unbraked:.1f} % "
+                                f"No change of the motor, fins, plates and ballast reaches it: {100 * n.short_unbraked:.1f} % "
                                 f"of the flights fall short with the brakes shut and {100 * n.failed:.1f} % fail; it needs "
                                 "more impulse, less mass or more static margin."),
               "design_recommended_share_pct": 100.0 * r.share if r is not None else float("nan"),
