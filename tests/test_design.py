@@ -271,24 +271,20 @@ def test_joint_prediction_on_a_known_table():
 
 
 def test_joint_prediction_weak_brakes_need_the_plate_scale():
-    """Closed form: the brakes' drop scales as the nominal's, 400 m at scale 1 and 700 m at 2.8,
-    linear in log k. Flights clearing target + 10 m by 100..197 m need a full-brake apogee 10 m
-    below: a drop of (U - target + 10); the largest (297 m + 20 m margin... all below 400 m) fit
-    as designed; raised 400 m higher (a motor's nominal +400 m) they need drops up to 717 m:
-    beyond the largest plates for the top flights, and the share is the count that fit."""
+    """Closed form: 100 flights clearing target + 10 m by 100 + i m, brakes that drop each 400 m
+    (as the nominal's): all reachable. On an airframe whose nominal is 400 m higher, flight i needs
+    a drop of 520 + i m to get 10 m below the target; the nominal's drop is 400 m at plate scale 1
+    (all flights above with full brakes) and 700 m at 2.8, so at 2.8 exactly the flights with
+    520 + i <= 700 are reachable."""
     from apogee_ctl.design.joint import _Nominal, predict
     t = _tables(n_ok=100, needs=())
     opts = DesignOptions(reachable=0.99, vary=("plate_width",))
     assert predict(t, 0.15, 0.0, 0.15, 1.0, opts)[0] == pytest.approx(1.0)
-    hi = _Nominal(0.15, np.array([0.0, 2.0]), np.array([3800.0, 3700.0]), np.array([1.0, 2.8]),
-                  np.array([400.0, 700.0]), np.array([400.0, 400.0]), np.array([1.5, 3.5]), 0.0, 0.5)
-    t.nominal[0.15] = hi
-    # flight i needs a drop of 400 + 120 + i + ... : U2 - (T - 10) = 400 + 120 + i; drop at k is 400 * D(k)/400
-    k = 2.8
-    share = predict(t, 0.15, 0.0, 0.15, k, opts)[0]
-    drops = 400.0 + 120.0 + np.arange(100)
-    assert share == pytest.approx(float(np.mean(drops <= 700.0)))
-    assert predict(t, 0.15, 0.0, 0.15, 1.0, opts)[2] == pytest.approx(1.0)     # all above with the old plates
+    t.nominal[0.15] = _Nominal(0.15, np.array([0.0, 2.0]), np.array([3800.0, 3700.0]), np.array([1.0, 2.8]),
+                               np.array([400.0, 700.0]), np.array([400.0, 400.0]), np.array([1.5, 3.5]), 0.0, 0.5)
+    drops = 520.0 + np.arange(100)
+    assert predict(t, 0.15, 0.0, 0.15, 2.8, opts)[0] == pytest.approx(float(np.mean(drops <= 700.0)))
+    assert predict(t, 0.15, 0.0, 0.15, 1.0, opts)[2] == pytest.approx(1.0)
 
 
 def test_joint_design_written_with_its_fins_plates_and_ballast(tmp_path):

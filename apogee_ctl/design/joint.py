@@ -57,7 +57,7 @@ from .search import (FIN_DENSITY_KG_M3, Change, DesignOptions, DesignResult, _pl
                      with_fins, with_motor)
 
 __all__ = ["FIN_SPANS", "FIN_DENSITY_KG_M3", "PLATE_FILL", "Design", "Prediction", "airframe", "design_config",
-           "design_change", "forward_ballast_m", "plate_cap", "predict", "joint_search"]
+           "design_change", "forward_ballast_m", "aft_mass_m", "plate_cap", "predict", "joint_search"]
 
 _NAMES = [s.name for s in PARAMS]
 #: fin spans tried, as factors on the file's [-]
@@ -68,7 +68,7 @@ PLATE_FILL = 0.8
 #: verification decides, and the next candidate is flown when it falls short)
 HEADROOM = 0.0
 #: most candidates verified (flown again on every flight) before the search gives up [-]
-MAX_VERIFY = 3
+MAX_VERIFY = 4
 
 
 @dataclass(frozen=True)
@@ -131,6 +131,27 @@ def forward_ballast_m(cfg: RocketConfig) -> float:
         Distance from the nose tip [m].
     """
     return 0.25 * float(cfg.nose.length_m)
+
+
+def aft_mass_m(cfg: RocketConfig) -> float:
+    """Where mass comes out when the rocket may be lighter (``--lighter``): the fin can, 90 % down
+    the body from the tip [m] (mass taken from behind the centre of mass adds static margin).
+
+    Parameters
+    ----------
+    cfg : RocketConfig
+
+    Returns
+    -------
+    float
+        Distance from the nose tip [m].
+    """
+    return 0.9 * float(cfg.body.length_m)
+
+
+def _place(b, at, aft):
+    """The ballast's place: forward ballast at ``at``, mass taken out at ``aft``."""
+    return at if b >= 0.0 else aft
 
 
 def plate_cap(cfg: RocketConfig) -> float:
@@ -306,7 +327,7 @@ class _Nominal:
     ca_stowed: float           # the body's axial coefficient at Mach 0.5 [-]
 
 
-def _nominal(cfg_f: RocketConfig, ballasts, at, scales, opts, base_cfg: RocketConfig) -> _Nominal:
+def _nominal(cfg_f: RocketConfig, ballasts, at, scales, opts, base_cfg: RocketConfig, aft: float = math.nan) -> _Nominal:
     """The airframe's nominal flight (uncompiled): unbraked and with full brakes at each ballast,
     with full brakes at each plate scale; the static margin at the rail's exit per ballast."""
     from apogee_ctl.flight.baselines import deployment_time, full_brake_ramp
@@ -315,7 +336,7 @@ def _nominal(cfg_f: RocketConfig, ballasts, at, scales, opts, base_cfg: RocketCo
     p0 = model.p_default
     U, D_b, SM, opening = [], [], [], None
     for b in ballasts:
-        q = design_params(model, p0, b, 1.0, at)
+        q = design_params(model, p0, b, 1.0, _place(b, at, aft))
         try:
             r = simulate(model, p=q, compile=False)
             ramp = full_brake_ramp(model, deployment_time(model, r, opts.actuator), opts.actuator)
@@ -329,7 +350,7 @@ def _nominal(cfg_f: RocketConfig, ballasts, at, scales, opts, base_cfg: RocketCo
         U.append(r.apogee_agl_m)
         D_b.append(r.apogee_agl_m - full)
     for b in ballasts:
-        SM.append(_margin(model, design_params(model, p0, b, 1.0, at), t_rail, mach_rail))
+        SM.append(_margin(model, design_params(model, p0, b, 1.0, _place(b, at, aft)), t_rail, mach_rail))
     i0 = list(ballasts).index(0.0)
     D = [D_b[i0] if k == 1.0 else
          U[i0] - simulate(model, p=design_params(model, p0, 0.0, k, at), brake=opening, compile=False).apogee_agl_m
@@ -341,8 +362,8 @@ def _nominal(cfg_f: RocketConfig, ballasts, at, scales, opts, base_cfg: RocketCo
                     np.array(D_b), np.array(SM), added, ca_stowed)
 
 
-def _nominal_task(ballasts, at, scales, opts, chunk):
-    return [(key, _nominal(cf, ballasts, at, scales, opts, base)) for key, cf, base in chunk]
+def _nominal_task(ballasts, at, scales, opts, aft, chunk):
+    return [(key, _nominal(cf, ballasts, at, scales, opts, base, aft)) for key, cf, base in chunk]
 
 
 def _coast_state(model, p):
@@ -477,7 +498,7 @@ def _candidates(t: _MotorTables, opts: DesignOptions, at: float) -> list:
                 w, h, plate_kg = _plate_mass(t.cfg, k, opts, t.delta_m)
                 parts = predict(t, s, float(b), at, float(k), opts, plate_kg)
                 if parts[0] >= opts.reachable + HEADROOM:
-                    d = Design(t.name, t.motor_file, float(s), float(b), at, float(k))
+                    d = Design(t.name, t.motor_file, float(s), float(b), _place(b, at, aft_mass_m(t.cfg)), float(k))
                     out.append(Prediction(d, *parts, abs(float(b)) + abs(fin_kg) + abs(plate_kg)))
                     break          # larger plates on this (fins, ballast) only cost more
     return sorted(out, key=lambda c: (c.size_kg, -c.share))
@@ -575,7 +596,7 @@ def joint_search(rocket: RocketConfig, opts: DesignOptions = DesignOptions(), wo
         # every airframe's nominal tables at once (uncompiled flights: no compiler run per airframe)
         jobs = [((j, sp), airframe(cfg_m, span_m=sp), cfg_m) for j, (cfg_m, _) in enumerate(motors) for sp in spans]
         try:
-            noms = _run(runner, _nominal_task, (ballasts, at, scales, opts), jobs, cfg)
+            noms = _run(runner, _nominal_task, (ballasts, at, scales, opts, aft_mass_m(cfg)), jobs, cfg)
         except (ModelError, SolverError) as exc:
             raise SolverError(f"a nominal flight of the design's airframes fails: {str(exc).splitlines()[0]}") from exc
         log(f"nominal tables of {len(motors)} motors x {len(spans)} fin spans: {time.perf_counter() - t0:.1f} s")
@@ -623,15 +644,19 @@ def joint_search(rocket: RocketConfig, opts: DesignOptions = DesignOptions(), wo
                              cfg.air_brakes.cd0, worker_model(cfg).brake_angle_max_rad, own.delta_m,
                              cfg.air_brakes.height_m))), 0.0, fin_span_m=cfg.fins.span_m, fin_added_kg=0.0,
                      stowed_ca_delta=0.0, verified=True)
-        recommended, verified_rows, ask = None, {}, opts.reachable
+        recommended, verified_rows, ask, retry = None, {}, opts.reachable, None
         for _ in range(MAX_VERIFY):
-            # the cheapest design the exact tables predict; after a verification that fell short, one
+            # the cheapest design the exact tables predict; after a verification that fell short, the
+            # same with larger plates when flights stayed above the target with full brakes, else one
             # predicted higher by the shortfall
             pool = [(c, t) for t, cs in zip(tables, cands) if t.exact
                     for c in (cs if ask == opts.reachable else _candidates(t, replace(opts, reachable=ask), at))]
+            if retry is not None:
+                pool = [retry]
             if not pool:
                 break
             c, t = min(pool, key=lambda ct: (ct[0].size_kg, -ct[0].share))
+            retry = None
             t1 = time.perf_counter()
             new, env, parts = _verify(cfg, c.design, t.P, opts, runner, t.delta_m)
             ch = _change(cfg, new, c.design, env, parts, c.share, opts, now_ca, t.nominal[c.design.fin_span_m])
@@ -642,6 +667,10 @@ def joint_search(rocket: RocketConfig, opts: DesignOptions = DesignOptions(), wo
             if parts[0] >= opts.reachable:
                 recommended = ch
                 break
+            cap = plate_cap(t.cfg)
+            if parts[2] > 0.0 and c.design.brake_scale < cap - 1e-9:
+                retry = (replace(c, design=replace(c.design, brake_scale=min(cap, 1.3 * c.design.brake_scale))), t)
+                continue
             ask = min(1.0, ask + max(c.share - parts[0], 1.0 / len(env)))
             if ask > 1.0 - 1e-12 and c.share >= 1.0:
                 break
