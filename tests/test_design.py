@@ -315,3 +315,20 @@ def test_joint_design_written_with_its_fins_plates_and_ballast(tmp_path):
     m0, m1 = FlightModel.from_config(cfg), FlightModel.from_config(with_fins(cfg, 1.15 * f.span_m))
     sm = [float(m.stability(0.5, 1e-4, 0.1, m.p_default)[0]) for m in (m0, m1)]
     assert sm[1] > sm[0] + 0.4
+
+
+def test_joint_search_recommends_a_verified_design_for_small_plates():
+    """The joint search end to end on a rocket whose plates are 40 % as wide (20 flights, nominal
+    preset): plates alone are what it lacks, so the recommendation keeps the motor, has larger
+    plates, and its share, every flight flown again on the written rocket (fins, plates and their
+    masses merged), reaches the request; the motor table holds the file's motor, verified."""
+    from apogee_ctl.design.joint import joint_search
+    cfg = load_rocket(MODELS / "roro1_airbrakes.toml")
+    small = cfg.with_changes(air_brakes=replace(cfg.air_brakes, width_m=0.4 * cfg.air_brakes.width_m))
+    res = joint_search(small, DesignOptions(runs=20, reachable=0.9, preset="nominal",
+                                            vary=("fin_span", "ballast", "plate_width")), workers=1)
+    assert res.now.share < 0.9 and res.now.brakes_too_weak > 0.1
+    r = res.recommended
+    assert r is not None and r.verified and r.share >= 0.9 and r.motor == res.now.motor
+    assert r.plate_width_m * r.plate_height_m > 1.3 * small.air_brakes.width_m * small.air_brakes.height_m
+    assert "verified" in res.sentence() and res.motors[0].verified

@@ -16,7 +16,8 @@ __all__ = ["DESIGN_RUNS", "REQUESTED_SHARE", "JOINT_VARY", "design_section"]
 
 DESIGN_RUNS = 200          #: dispersed flights of the report's design search
 REQUESTED_SHARE = 0.99     #: the share of reachable flights the report asks for
-#: what the joint search may change when the plates and ballast alone do not reach the share
+#: what the joint search may change when the plates and ballast alone do not reach the share (mass
+#: may also come out of the fin can: ``lighter``)
 JOINT_VARY = ("motor", "fin_span", "ballast", "plate_width")
 
 _LABELS = {"design_share_pct": "reachable flights, brakes as designed [%]",
@@ -66,7 +67,7 @@ def design_section(cfg, target_m: float, seed: int, preset, workers=None, runs: 
         res = search(cfg, opts, workers)
         if res.now.share < requested and res.recommended is None:
             # plates and ballast alone do not reach it: the motor, the fins and the ballast together
-            res = joint_search(cfg, replace(opts, vary=JOINT_VARY), workers)
+            res = joint_search(cfg, replace(opts, vary=JOINT_VARY, lighter=True), workers)
     except (ModelError, SolverError) as exc:
         F["design_reason"] = reason(exc)
         return Section("design", "Design for reachability", False, ("design_runs",), _LABELS), F
