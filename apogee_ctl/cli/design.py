@@ -34,7 +34,8 @@ def add_parser(sub):
     p.add_argument("--seed", type=int, default=0, help="seed of the dispersions (default 0: the closed-loop study's)")
     p.add_argument("--margin", type=float, default=10.0,
                    help="the controller's headroom at each end of the envelope [m] (default 10)")
-    p.add_argument("--lighter", action="store_true", help="allow negative ballast (mass removed at the ballast's place)")
+    p.add_argument("--lighter", action="store_true", help="allow negative ballast (mass removed at the ballast's place; the joint search "
+                        "takes it out of the fin can, 90 %% down the body)")
     p.add_argument("--ballast-at", type=float, metavar="M",
                    help="where ballast goes, from the nose tip [m] (default half-way down the nose cone)")
     p.add_argument("--workers", type=int, help="local processes (default: number of CPUs; 1 = this process)")
