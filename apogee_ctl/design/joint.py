@@ -312,7 +312,7 @@ def _margin(model, p, t, mach) -> float:
     return float(model.stability(t, 1e-4, mach, p)[0])
 
 
-@dataclass
+@dataclass(frozen=True)
 class _Nominal:
     """The nominal flight of one airframe at the ballasts and plate scales of the tables."""
 
@@ -377,7 +377,7 @@ def _coast_state(model, p):
     return x
 
 
-@dataclass
+@dataclass(frozen=True)
 class _MotorTables:
     """One motor's exact envelopes, its failed flights' needs, and the nominal tables."""
 
