@@ -10,6 +10,17 @@ estimated climb rate below ``-DESCENT_VZ_MPS``: past apogee, for the rest of the
 ``send(t, command_rad, dt) -> command_rad`` applies the lockout and moves the computer's own model of the
 servo, which is where it believes the brakes are (it is not told of a jam).
 
+The barometer gives static pressure (``Sample.pressure_pa``) or, as a documented alternative, a
+height (``Sample.baro_m``: geometric, or a standard-atmosphere altimeter's reading zeroed on the
+pad, by ``baro_height``). A pressure is zeroed on the pad (the mean of the pad's samples, or
+``pad_pressure_pa``) and converted to height with the computer's own estimate of the day's air
+(:class:`~apogee_ctl.control.air.AirFilter`, from launch to apogee: the temperature offset from
+the rocket file's air, its prior the file's temperature and ``AirSettings.temperature_sigma_K``);
+an altimeter's reading is first turned back into the pressure ratio it stands for. The target is
+on ``target_scale``: a geometric height above the pad, or a standard-atmosphere altimeter's
+reading zeroed on the pad, which the estimate hands the controller as a geometric height in the
+estimated air (``Estimate.target_agl_m``).
+
 Sensor health (:class:`~apogee_ctl.control.health.SensorHealth`) judges every sample: implausible readings
 are not used, a sensor without usable samples is dead, and the mode follows (``full``,
 ``baro_only``, ``accel_only``, ``brakes_closed``); in ``brakes_closed`` (nothing left to trust,
@@ -24,7 +35,10 @@ from dataclasses import replace
 
 import numpy as np
 
+from apogee_ctl.errors import ModelError
+from apogee_ctl.model.atmosphere import site_air
 from apogee_ctl.model.dynamics import FlightModel
+from apogee_ctl.control.air import BARO_HEIGHTS, TARGET_SCALES, AirFilter, AirSettings, altimeter_air
 from apogee_ctl.control.estimator import BoostFilter, CoastEkf, EkfSettings, baro_variance, specific_thrust
 from apogee_ctl.control.health import HealthSettings, SensorHealth
 from .estimate import Estimate
@@ -50,10 +64,29 @@ class FlightComputer:
         is not an exact one to the reduced model).
     actuator : ActuatorOptions
         Its servo and lockout.
+    health : HealthSettings
+        Its sensor-health limits.
+    air : AirSettings
+        The air filter's prior and noise.
+    baro_height : str
+        What a height input ``baro_m`` is (:data:`~apogee_ctl.control.air.BARO_HEIGHTS`).
+    target_scale : str
+        The scale the target is stated on (:data:`~apogee_ctl.control.air.TARGET_SCALES`).
+    target_m : float, optional
+        The target on that scale [m] (needed for ``"standard_altimeter"``).
+    pad_pressure_pa : float, optional
+        The barometer's zero [Pa]; None: the mean of the pressure samples on the pad.
     """
 
     def __init__(self, model: FlightModel, sensors: SensorOptions = SensorOptions(),
-                 actuator: ActuatorOptions = ActuatorOptions(), health: HealthSettings = HealthSettings()):
+                 actuator: ActuatorOptions = ActuatorOptions(), health: HealthSettings = HealthSettings(),
+                 air: AirSettings = AirSettings(), baro_height: str = "geometric", target_scale: str = "geometric",
+                 target_m: float | None = None, pad_pressure_pa: float | None = None):
+        for name, v, allowed in (("baro_height", baro_height, BARO_HEIGHTS), ("target_scale", target_scale, TARGET_SCALES)):
+            if v not in allowed:
+                raise ModelError("flight computer", name, f"expected one of {', '.join(allowed)}, got {v!r}")
+        if target_scale != "geometric" and target_m is None:
+            raise ModelError("flight computer", "target_m", f"a target on the {target_scale} scale needs its value")
         self.model, self.ao = model, actuator
         self.g0 = float(model.atmosphere.gravity(0.0))
         self.burn = model.motor.burn_time_s
@@ -76,13 +109,63 @@ class FlightComputer:
         self.mode = "full"
         self.brake_mean = 0.0          # the brakes' mean angle over the last interval, as used [rad]
         self._fb_last = None
+        self.air = AirFilter(model, air, es.baro_sigma_m, es.baro_lag_s)
+        self.site = site_air(model.atmosphere)
+        self.baro_height, self.target_scale, self.target_m = baro_height, target_scale, target_m
+        self.pad_pressure_pa = pad_pressure_pa
+        self._pad_sum = [0.0, 0]         # the pad's pressure samples: sum [Pa], count
+        self._altimeter = altimeter_air(self.site)        # an altimeter input, zeroed at the file's pad pressure
+        self._target_ratio = None        # p/p_pad at the target on the altimeter's scale
+        self._air_prev = None            # the air filter's last drive: axial specific force [m/s^2], sin(elevation)
+
+    def _barometer(self, s: Sample) -> tuple:
+        """The barometer's geometric height above the pad in the estimated air [m] and its height
+        in the file's air [m] (the air filter's measurement; NaN for a geometric height input)."""
+        if np.isfinite(s.pressure_pa):
+            if self.phase == "pad" and self.pad_pressure_pa is None and s.pressure_pa > 0:
+                self._pad_sum = [self._pad_sum[0] + s.pressure_pa, self._pad_sum[1] + 1]
+            ratio = s.pressure_pa / self.pad_pressure_zero
+        elif np.isfinite(s.baro_m) and self.baro_height == "standard_altimeter":
+            ratio = float(self._altimeter.pressure_ratio(s.baro_m))
+        else:
+            return s.baro_m, float("nan")
+        if not ratio > 0:
+            return float("nan"), float("nan")
+        return self.air.height(ratio), float(self.site.height_of_pressure_ratio(ratio))
+
+    @property
+    def pad_pressure_zero(self) -> float:
+        """The barometer's zero [Pa]: given, the pad samples' mean, or the file's pad pressure."""
+        if self.pad_pressure_pa is not None:
+            return float(self.pad_pressure_pa)
+        if self._pad_sum[1]:
+            return self._pad_sum[0] / self._pad_sum[1]
+        return float(self.site.pressure(0.0))
+
+    def target_agl_m(self) -> float:
+        """The target as a geometric height above the pad [m] in the estimated air (NaN for a
+        geometric target: the controller's own)."""
+        if self.target_scale == "geometric":
+            return float("nan")
+        if self._target_ratio is None or self.phase == "pad":
+            self._target_ratio = float(altimeter_air(self.site, self.pad_pressure_zero).pressure_ratio(self.target_m))
+        return self.air.height(self._target_ratio)
+
+    def _air_step(self, accel, sin_elev, dt, h_ref):
+        """The air filter over one step, driven by the mean of the step's two ends."""
+        if not np.isfinite(accel):
+            accel = self._air_prev[0] if self._air_prev is not None else 0.0
+        a0, e0 = self._air_prev if self._air_prev is not None else (accel, sin_elev)
+        self._air_prev = (accel, sin_elev)
+        self.air.step(0.5 * (a0 + accel), 0.5 * (e0 + sin_elev), dt, h_ref)
 
     def make_step(self, s: Sample, brake_feedback_rad: float | None = None) -> Estimate:
         """Advance the phase and the filters with one sensor sample (and the servo's position
         feedback [rad], when it has one); the estimate after it."""
         self.locked = True
         h = self.health
-        raw = h.usable(s.baro_m, s.accel_mps2)
+        baro_geo, h_ref = self._barometer(s)
+        raw = h.usable(baro_geo, s.accel_mps2)
         # a dead sensor feeds no filter until it is back (judged on usable samples alone)
         baro, accel = (v if h.state[k] == "ok" else float("nan") for k, v in zip(("baro", "accel"), raw))
         s = replace(s, baro_m=baro, accel_mps2=accel)
@@ -105,12 +188,16 @@ class FlightComputer:
                 self.a_vert_last = accel * math.sin(self.elev_last) - self.g0
                 self.accel_meas = (accel, back)
                 self.boost.launch(self.a_vert_last, back)
+                self.air.launch(self.boost.x[0], self.boost.x[1], self.boost.P[0, 0], self.boost.P[1, 1])
+                self._air_prev = (accel, math.sin(self.elev_last))
             elif np.isfinite(accel) and accel < REST_G * self.g0:
                 self.t_rest = s.t_s
             self.boost.update(baro)
             used = {"baro": np.isfinite(baro), "accel": np.isfinite(accel)}
         elif self.phase == "boost":
             used = self._boost_step(s)
+            self._air_step(self._boost_acc, math.sin(self.elev_last), s.dt_s,
+                           h_ref if np.isfinite(baro) else float("nan"))
             P = self.boost.P
         else:
             # the speeds follow the accelerometer over the step (its two ends), the model without it
@@ -119,6 +206,10 @@ class FlightComputer:
             u = self.ekf.update(np.array([baro, accel, s.elevation_rad]), self.brake_mean)
             used = {"baro": u[0], "accel": u[1]}
             z, vh, vz = self.ekf.reduced_state
+            if self.phase == "coast":
+                if np.isfinite(s.elevation_rad):
+                    self.elev_last = s.elevation_rad
+                self._air_step(accel, math.sin(self.elev_last), s.dt_s, h_ref if np.isfinite(baro) else float("nan"))
             if vz < -DESCENT_VZ_MPS:
                 self.phase = "descent"          # past apogee: the brakes shut for the rest of the flight
             mach = math.hypot(vh, vz) / float(self.model.atmosphere.speed_of_sound(max(z, 0.0)))
@@ -150,6 +241,7 @@ class FlightComputer:
             # seen); once a sample reads negative the motor is taken to be out and it is held
             a0, t0 = self.accel_meas
             acc = a0 + float(self.thrust_accel(t_boost)) - float(self.thrust_accel(t0)) if a0 > 0 else a0
+        self._boost_acc = acc
         self.a_vert_last = acc * math.sin(self.elev_last) - self.g0
         self.boost.predict(self.a_vert_last, s.dt_s)
         baro_used = self.boost.update(s.baro_m)
@@ -171,9 +263,9 @@ class FlightComputer:
         if self.phase in ("coast", "descent"):
             x = self.ekf.x
             return Estimate(s.t_s, s.dt_s, self.phase, float(x[0]), float(x[2]), float(x[1]), float(x[4]), float(x[5]),
-                            self._brake_now(), self.locked)
+                            self._brake_now(), self.locked, self.target_agl_m())
         return Estimate(s.t_s, s.dt_s, self.phase, float(self.boost.x[0]), float(self.boost.x[1]),
-                        brake_angle_rad=self._brake_now(), brakes_locked=self.locked)
+                        brake_angle_rad=self._brake_now(), brakes_locked=self.locked, target_agl_m=self.target_agl_m())
 
     def _brake_now(self) -> float:
         """Where the brakes are [rad]: the position feedback when there is one, else the model."""

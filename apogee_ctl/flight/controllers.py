@@ -55,7 +55,10 @@ class MpcController:
         self._seeded = False
 
     def make_step(self, e: Estimate) -> float:
-        """One real-time iteration (or the first plan while locked)."""
+        """One real-time iteration (or the first plan while locked); the target follows the
+        flight computer's conversion when it gives one (``e.target_agl_m``)."""
+        if math.isfinite(e.target_agl_m):
+            self.nmpc.target = float(e.target_agl_m)
         if e.brakes_locked:
             if e.phase == "coast" and self.nmpc.plan is None and not self._seeded:
                 self._seeded = True

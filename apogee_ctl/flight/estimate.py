@@ -33,6 +33,10 @@ class Estimate:
     brakes_locked : bool
         The brakes must stay shut (pad, boost, above the Mach limit, settling after burnout);
         a command is ignored.
+    target_agl_m : float
+        The target as a geometric height above the pad [m], as the flight computer converts it
+        from the target's scale with its estimate of the day's air (NaN: the controller's own
+        target is geometric already).
     """
 
     t_s: float
@@ -45,6 +49,7 @@ class Estimate:
     brake_cd0_scale: float = math.nan
     brake_angle_rad: float = 0.0
     brakes_locked: bool = True
+    target_agl_m: float = math.nan
 
     @property
     def coast_state(self) -> np.ndarray:

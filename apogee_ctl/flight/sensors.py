@@ -20,7 +20,7 @@ import casadi as ca
 import numpy as np
 
 from apogee_ctl.numerics.compiled import compiled
-from apogee_ctl.model.dynamics import FlightModel
+from apogee_ctl.model.dynamics import FlightModel, day_air
 
 __all__ = ["SensorOptions", "Faults", "Sample", "axial_accelerometer", "Sensors"]
 
@@ -49,6 +49,10 @@ class SensorOptions:
     attitude_sigma_rad, attitude_drift_rad_s : float
         Elevation of the body axis from the attitude reference: noise [rad] and random-walk drift
         [rad/sqrt(s)].
+    barometer : str
+        What the barometer delivers: ``"height"`` (``baro_m``, the lagged geometric height with
+        its errors) or ``"pressure"`` (``pressure_pa``: the static pressure of the flight's own
+        air, ``air_temp_delta`` included, at that height; ``baro_m`` NaN).
     """
 
     baro_sigma_m: float = 1.0
@@ -63,6 +67,7 @@ class SensorOptions:
     gyro_sigma_rad_s: float = 0.005
     attitude_sigma_rad: float = math.radians(0.3)
     attitude_drift_rad_s: float = math.radians(0.05)
+    barometer: str = "height"
 
 
 @dataclass(frozen=True)
@@ -124,6 +129,10 @@ class Sample:
         Elevation of the body axis above the horizon [rad].
     gyro_rad_s : np.ndarray
         Body rates (p, q, r) [rad/s].
+    pressure_pa : float
+        Static pressure [Pa] (NaN: the barometer gives a height, ``baro_m``). When finite the
+        flight computer converts it to height with its own estimate of the day's air, and
+        ``baro_m`` is not read.
     """
 
     t_s: float
@@ -132,6 +141,7 @@ class Sample:
     accel_mps2: float
     elevation_rad: float
     gyro_rad_s: np.ndarray
+    pressure_pa: float = math.nan
 
 
 def axial_accelerometer(model: FlightModel) -> ca.Function:
@@ -178,6 +188,9 @@ class Sensors:
         self.x_prev = None          # the last true state (for the latency)
         self.g0 = float(model.atmosphere.gravity(0.0))
         self.atmosphere = model.atmosphere
+        self.air_temp_delta = float(self.p_true[model.param_names.index("air_temp_delta")])
+        if options.barometer not in ("height", "pressure"):
+            raise ValueError(f"SensorOptions.barometer: expected 'height' or 'pressure', got {options.barometer!r}")
         self.dynamic_pressure_pa = 0.0   #: the true dynamic pressure at the last sample [Pa] (the servo's load)
 
     def make_step(self, t: float, x, brake_angle_rad: float) -> Sample:
@@ -225,4 +238,8 @@ class Sensors:
             accel = float("nan")
         if u01[2] < fa.dropout_prob:
             elev = float("nan")
-        return Sample(t, dt, baro, accel, elev, gyro)
+        pressure = math.nan
+        if so.barometer == "pressure":
+            pressure = float(day_air(self.atmosphere, baro, self.air_temp_delta).pressure) if math.isfinite(baro) else math.nan
+            baro = math.nan
+        return Sample(t, dt, baro, accel, elev, gyro, pressure)

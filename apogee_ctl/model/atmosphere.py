@@ -17,7 +17,7 @@ from apogee_ctl.errors import ModelError
 __all__ = ["G0", "R_AIR", "R_EARTH", "GAMMA", "LAYER_BASE_H", "LAYER_LAPSE", "ELEVATION_RANGE", "geopotential",
            "geometric", "AirState", "sutherland_viscosity", "sound_speed", "gas_density", "inverse_square_gravity",
            "WGS84_A", "WGS84_F", "WGS84_M", "WGS84_GAMMA_E", "WGS84_K", "WGS84_E2", "normal_gravity", "AirLaws",
-           "Atmosphere"]
+           "Atmosphere", "site_air"]
 
 G0 = 9.80665
 """Standard gravity [m/s^2]."""
@@ -535,6 +535,59 @@ class Atmosphere(AirLaws):
         # held to the table, as the other properties (see _geopotential)
         return clip(as_real(h_agl) + self.elevation_m, Z_MIN, Z_MAX)
 
+    def _site_layer(self):
+        """(layer index, geopotential height [m'], temperature [K]) of the site."""
+        H = geopotential(self.elevation_m)
+        i = _layer_of(H)
+        return i, H, self._T_base[i] + LAYER_LAPSE[i] * (H - LAYER_BASE_H[i])
+
+    def pressure_ratio(self, h_agl):
+        """Static pressure over the site's [-] at ``h_agl`` [m] above the site: :meth:`pressure`
+        over the site pressure, by the hydrostatic law of the site's layer alone (the troposphere,
+        to 11 km geopotential, for a site below it), so that ``h_agl`` may be a CasADi symbol
+        without the layer selection.
+
+        Parameters
+        ----------
+        h_agl : float or casadi.SX/MX
+            Height above the site [m], inside the site's layer.
+
+        Returns
+        -------
+        float or casadi.SX/MX
+            ``p(h_agl) / p_site`` [-].
+        """
+        i, H_site, T = self._site_layer()
+        dH = geopotential(as_real(h_agl) + self.elevation_m) - H_site
+        lapse = LAYER_LAPSE[i]
+        if lapse == 0.0:
+            return _exp(-G0 * dH / (R_AIR * T))
+        return ((T + lapse * dH) / T) ** (-G0 / (R_AIR * lapse))
+
+    def height_of_pressure_ratio(self, ratio):
+        """Height above the site [m] where the pressure is ``ratio`` times the site's: the exact
+        inverse of :meth:`pressure_ratio` (CasADi symbols accepted; :meth:`height_from_pressure`
+        inverts every layer, NumPy only).
+
+        Parameters
+        ----------
+        ratio : float or casadi.SX/MX
+            Static pressure over the site pressure [-], > 0.
+
+        Returns
+        -------
+        float or casadi.SX/MX
+            Height above the site [m].
+        """
+        i, H_site, T = self._site_layer()
+        lapse = LAYER_LAPSE[i]
+        log = ca.log if is_symbolic(ratio) else np.log
+        if lapse == 0.0:
+            dH = -R_AIR * T / G0 * log(ratio)
+        else:
+            dH = T / lapse * (ratio ** (-R_AIR * lapse / G0) - 1.0)
+        return geometric(H_site + dH) - self.elevation_m
+
     def height_from_pressure(self, pressure_Pa):
         """Height above the site [m] at which the static pressure is ``pressure_Pa`` [Pa].
 
@@ -567,3 +620,24 @@ class Atmosphere(AirLaws):
                 H[sel] = LAYER_BASE_H[i] + (T - self._T_base[i]) / lapse
         h = geometric(H) - self.elevation_m
         return float(h) if h.ndim == 0 else h
+
+
+def site_air(atmosphere) -> Atmosphere:
+    """The :class:`Atmosphere` a flight computer converts pressures with: ``atmosphere`` itself
+    when it is one, else the offset standard through its pad temperature and pressure (a weather
+    profile's air at the pad).
+
+    Parameters
+    ----------
+    atmosphere : AirLaws
+        The model's atmosphere (``FlightModel.atmosphere``).
+
+    Returns
+    -------
+    Atmosphere
+        Heights measured from the same site.
+    """
+    if isinstance(atmosphere, Atmosphere):
+        return atmosphere
+    return Atmosphere(float(atmosphere.elevation_m), float(atmosphere.temperature(0.0)), float(atmosphere.pressure(0.0)),
+                      getattr(atmosphere, "latitude_deg", None))

@@ -26,7 +26,7 @@ from .tables import open_text
 
 __all__ = ["NOSE_SHAPES", "DRAG_BUILDUPS", "FIN_PROFILES", "BRAKE_DRAG_MODES", "Body", "Nose", "Boattail",
            "Transition", "Fins", "Mass", "GrainSpec", "MotorSpec", "LaunchLug", "AirBrakes", "Ailerons", "Aero",
-           "Site", "Wind", "Effects", "RocketConfig", "load_rocket", "rocket_from_dict", "check_brake_table",
+           "Site", "Wind", "Effects", "Control", "TARGET_SCALES", "RocketConfig", "load_rocket", "rocket_from_dict", "check_brake_table",
            "brake_table_decreases", "config_warnings", "validate", "EXTRA_SECTIONS"]
 
 NOSE_SHAPES = ("ogive", "tangent_ogive", "von_karman", "cone")
@@ -34,6 +34,8 @@ DRAG_BUILDUPS = ("component", "seed")
 FIN_PROFILES = ("square", "rounded", "airfoil")
 BRAKE_DRAG_MODES = ("increment", "total")
 """How ``[aero] brake_drag_table`` is read (see :class:`Aero`)."""
+TARGET_SCALES = ("geometric", "standard_altimeter")
+"""Scales a target apogee is stated on (``[control] target_scale``, see :class:`Control`)."""
 
 
 @dataclass(frozen=True)
@@ -293,6 +295,16 @@ class Identify:
 
 
 @dataclass(frozen=True)
+class Control:
+    """What the flight computer flies to. ``target_scale``: ``"geometric"`` (the target is the
+    geometric height above the pad) or ``"standard_altimeter"`` (the reading of a
+    standard-atmosphere altimeter zeroed on the pad, what competitions score: on a warm high site
+    it reads about 0.9 times the geometric height)."""
+
+    target_scale: str = "geometric"
+
+
+@dataclass(frozen=True)
 class RocketConfig:
     """A whole rocket description, as read from one TOML file."""
 
@@ -314,6 +326,7 @@ class RocketConfig:
     source: str = "<memory>"
     dispersion: Any = None  #: :class:`~apogee_ctl.model.dispersion.Dispersion` of the ``[dispersion]`` table
     effects: Effects = field(default_factory=Effects)  #: identified model departures (``[effects]``)
+    control: Control = field(default_factory=Control)  #: the target's scale (``[control]``)
     identify: Identify = field(default_factory=Identify)  #: the model's accuracy for identification
     recovery: tuple = ()  #: :class:`~apogee_ctl.model.recovery.RecoveryDevice` of each ``[[recovery]]``
     sections: tuple = ()  #: :class:`~apogee_ctl.model.recovery.Section` of each ``[[section]]``
@@ -348,7 +361,7 @@ _SECTIONS = {
     "body": Body, "nose": Nose, "boattail": Boattail, "transition": Transition, "fins": Fins, "mass": Mass,
     "motor": MotorSpec, "launch_lug": LaunchLug, "air_brakes": AirBrakes, "ailerons": Ailerons,
     "aero": Aero, "site": Site, "wind": Wind, "effects": Effects,
-    "identify": Identify,
+    "identify": Identify, "control": Control,
 }
 _REQUIRED_SECTIONS = ("body", "nose", "fins", "mass", "motor", "site")
 #: Sections read by their own modules rather than a dataclass of :data:`_SECTIONS`.
@@ -723,6 +736,9 @@ def validate(cfg: RocketConfig) -> None:
                 raise ModelError(t.source, f"aero.{key}", "expected Mach strictly increasing")
             if any(c < 0 for c in t.column("cd")):
                 raise ModelError(t.source, f"aero.{key}", "expected non-negative Cd")
+    if cfg.control.target_scale not in TARGET_SCALES:
+        raise ModelError(s, "control.target_scale", f"expected one of {', '.join(TARGET_SCALES)}, "
+                         f"got {cfg.control.target_scale!r}")
     if cfg.aero.brake_drag_mode not in BRAKE_DRAG_MODES:
         raise ModelError(s, "aero.brake_drag_mode", f"expected one of {', '.join(BRAKE_DRAG_MODES)}, "
                                                     f"found {cfg.aero.brake_drag_mode!r}")
