@@ -65,7 +65,7 @@ def altimeter_reading(p_pa: float, p_pad_pa: float) -> float:
 
 
 def one(hidden: Hidden, seed: int, baro: str = "pressure", target: float = 3048.0, accel_bias: float = 0.0,
-        baro_lag: float = 0.0, scale: str = "geometric", fc=None, noise: float = 1.0):
+        baro_lag: float = 0.0, scale: str = "geometric", fc=None, noise: float = 1.0, mpc_settings=None, record=None):
     """One flight: (miss on the target's scale [m], command reversals, largest step [ms], apogee
     geometric [m], apogee on a standard altimeter zeroed on the pad [m]).
 
@@ -73,12 +73,13 @@ def one(hidden: Hidden, seed: int, baro: str = "pressure", target: float = 3048.
     at the pad), ``"standard"`` a standard-atmosphere altimeter's reading of it zeroed on the pad,
     ``"geometric"`` the truth's height; with 1 m of noise, and a first-order lag ``baro_lag`` [s]
     of the sensor's own filter; ``noise`` scales every noise. ``fc``: a flight computer to fly
-    (else the Python one).
+    (else the Python one); ``mpc_settings`` the controller's; ``record``: a list that gets each
+    step's ``(sample, command)``.
     """
     if fc is None:
         fc = FlightComputer(MODEL, baro_height="standard_altimeter" if baro == "standard" else "geometric",
                             target_scale=scale, target_m=target)
-    ctrl = make_controller("mpc", MODEL, target, RATE_HZ)
+    ctrl = make_controller("mpc", MODEL, target, RATE_HZ, **({} if mpc_settings is None else {"mpc_settings": mpc_settings}))
     rng = np.random.default_rng(seed)
     atm = isim.Atmosphere(isim.Rocket(), hidden.air_temp_delta_K)
     p_pad = atm.state(0.0)[2]
@@ -92,7 +93,10 @@ def one(hidden: Hidden, seed: int, baro: str = "pressure", target: float = 3048.
         v += noise * rng.normal(0.0, 10.0 if baro == "pressure" else 1.0)
         h, p = (math.nan, v) if baro == "pressure" else (v, math.nan)
         s = Sample(t, 1.0 / RATE_HZ, h, accel + accel_bias + noise * rng.normal(0.0, 0.3), path, np.zeros(3), p)
-        return fc.send(t, ctrl.make_step(fc.make_step(s)), s.dt_s)
+        command = fc.send(t, ctrl.make_step(fc.make_step(s)), s.dt_s)
+        if record is not None:
+            record.append((s, command))
+        return command
 
     r = fly(hidden, controller=computer, rate_hz=RATE_HZ)
     d = np.diff(r["commands"])

@@ -40,8 +40,8 @@ from apogee_ctl.model.dynamics import FlightModel, day_scale
 from apogee_ctl.numerics.compiled import PerModel, compiled
 from apogee_ctl.numerics.integrators import rk4_step
 
-__all__ = ["AIR_STATE_NAMES", "NA", "TARGET_SCALES", "BARO_HEIGHTS", "AirSettings", "altimeter_air", "air_functions",
-           "air_function_set", "AirFilter"]
+__all__ = ["AIR_STATE_NAMES", "NA", "TARGET_SCALES", "BARO_HEIGHTS", "AirSettings", "altimeter_air", "altimeter_reading",
+           "altimeter_target_ratio", "air_functions", "air_function_set", "AirFilter"]
 
 AIR_STATE_NAMES = ("z", "v_z", "dT", "b_acc", "tau_baro")
 NA = len(AIR_STATE_NAMES)
@@ -77,7 +77,7 @@ class AirSettings:
     bias_mps2: float = 0.0
     bias_sigma_mps2: float = 0.3
     accel_q_mps2: float = 0.3
-    accel_q_rel: float = 0.01
+    accel_q_rel: float = 0.005
     baro_lag_sigma_s: float = 0.1
     gate_sigma: float = 5.0
 
@@ -101,6 +101,53 @@ def altimeter_air(site: Atmosphere, pad_pressure_pa: float | None = None) -> Atm
     """
     p = float(site.pressure(0.0)) if pad_pressure_pa is None else float(pad_pressure_pa)
     return Atmosphere.standard(float(Atmosphere.standard(0.0).height_from_pressure(p)))
+
+
+def altimeter_reading(atmosphere, h_agl, air_temp_delta_K=0.0):
+    """What a standard-atmosphere altimeter zeroed on the pad reads [m] at the geometric height
+    ``h_agl`` [m] on a day ``air_temp_delta_K`` [K] warmer than ``atmosphere`` (the model's
+    ``air_temp_delta``: :func:`~apogee_ctl.model.dynamics.day_scale`, the pad's pressure kept).
+
+    Parameters
+    ----------
+    atmosphere : AirLaws
+        The site's air as the rocket file gives it (``FlightModel.atmosphere``).
+    h_agl : float or array_like
+        Geometric height above the pad [m].
+    air_temp_delta_K : float or array_like
+        The day's air warmer than the file's [K].
+
+    Returns
+    -------
+    float or ndarray
+        The altimeter's reading [m].
+    """
+    site = site_air(atmosphere)
+    h = np.asarray(h_agl, float) * day_scale(site, np.asarray(air_temp_delta_K, float))
+    out = altimeter_air(site).height_of_pressure_ratio(site.pressure_ratio(h))
+    return float(out) if np.ndim(out) == 0 else np.asarray(out)
+
+
+def altimeter_target_ratio(pad_pressure_pa, target_m):
+    """``p / p_pad`` [-] where a standard-atmosphere altimeter zeroed at ``pad_pressure_pa`` [Pa]
+    reads ``target_m`` [m] (CasADi symbols accepted: the exported flight computer zeroes on the
+    pad's pressure it measures).
+
+    Parameters
+    ----------
+    pad_pressure_pa : float or casadi.SX
+        The pressure the altimeter was zeroed at [Pa].
+    target_m : float
+        Its reading [m].
+
+    Returns
+    -------
+    float or casadi.SX
+        The pressure ratio [-].
+    """
+    std = Atmosphere.standard(0.0)
+    h0 = std.height_of_pressure_ratio(pad_pressure_pa / float(std.pressure(0.0)))
+    return std.pressure_ratio(h0 + target_m) / std.pressure_ratio(h0)
 
 
 def air_functions(model: FlightModel, s: AirSettings, baro_sigma_m: float, baro_lag_s: float) -> dict:
@@ -133,7 +180,7 @@ def air_functions(model: FlightModel, s: AirSettings, baro_sigma_m: float, baro_
 
     xn = ca.vertcat(rk4_step(rhs, x[0:2], dt), x[2:])
     F = ca.jacobian(xn, x)
-    qv = (s.accel_q_mps2**2 + (s.accel_q_rel * acc) ** 2) * dt**2
+    qv = s.accel_q_mps2**2 + (s.accel_q_rel * acc) ** 2
     G = ca.vertcat(dt**2 / 2, dt, 0, 0, 0)
     predict = ca.Function("apc_air_predict", [x, P, acc, sel, dt], [xn, F @ P @ F.T + qv * (G @ G.T)],
                           ["x", "P", "accel", "sin_elev", "dt"], ["x_next", "P_next"])

@@ -29,6 +29,7 @@ from pathlib import Path
 import casadi as ca
 
 from apogee_ctl.constants import TARGET_APOGEE_AGL_M
+from apogee_ctl.control.air import NA
 from apogee_ctl.control.estimator import NX
 from apogee_ctl.flight.computer import DESCENT_VZ_MPS, LAUNCH_G, REST_G, FlightComputer
 from apogee_ctl.flight.sensors import SensorOptions
@@ -89,6 +90,11 @@ def _constants(fc, nmpc_settings: MpcSettings, target: float, rate_hz: float, pr
     real = "double" if precision == "float64" else "float"
     rows = [
         ("APC_NX", NX, "EKF states [-]"),
+        ("APC_NA", NA, "air filter states [-]"),
+        ("APC_BARO_HEIGHT_ALTIMETER", int(fc.baro_height == "standard_altimeter"),
+         "1: a height input baro_m is a standard altimeter's reading zeroed on the pad; 0: geometric [-]"),
+        ("APC_TARGET_ALTIMETER", int(fc.target_scale == "standard_altimeter"),
+         "1: APC_TARGET_AGL_M is a standard altimeter's reading zeroed on the pad; 0: geometric [-]"),
         ("APC_N_NODES", s.n_intervals, "brake-plan node angles [-]"),
         ("APC_SZ_ARG", work["arg"], "argument pointers of the generated functions [-]"),
         ("APC_SZ_RES", work["res"], "result pointers [-]"),
@@ -98,7 +104,13 @@ def _constants(fc, nmpc_settings: MpcSettings, target: float, rate_hz: float, pr
         ("APC_SQP_ITERATIONS", s.sqp_iterations, "SQP iterations per step [-]"),
     ]
     reals = [
-        ("APC_TARGET_AGL_M", target, "target apogee above the pad [m] (baked into apc_nmpc_rti)"),
+        ("APC_TARGET_AGL_M", target, "target apogee above the pad on the scale APC_TARGET_ALTIMETER says [m]"),
+        ("APC_PAD_PRESSURE_PA", float(fc.site.pressure(0.0)), "the rocket file's pad pressure [Pa] (the zero before a pad sample)"),
+        ("APC_AIR_BIAS0", fc.air.s.bias_mps2, "air filter: the accelerometer's bias from the pad calibration [m/s^2]"),
+        ("APC_AIR_TAU0", fc.air.baro_lag_s, "air filter: the barometer's lag, prior [s]"),
+        ("APC_AIR_VAR_T0", fc.air.s.temperature_sigma_K**2, "air filter: variance of the air's temperature offset, prior [K^2]"),
+        ("APC_AIR_VAR_BIAS0", fc.air.s.bias_sigma_mps2**2, "air filter: variance of the bias, prior [m^2/s^4]"),
+        ("APC_AIR_VAR_TAU0", fc.air.s.baro_lag_sigma_s**2, "air filter: variance of the lag, prior [s^2]"),
         ("APC_RATE_HZ", rate_hz, "control rate the plan was tuned for [Hz]"),
         ("APC_G0", fc.g0, "gravity at the pad [m/s^2]"),
         ("APC_BURN_S", fc.burn, "motor burn time [s]"),
@@ -294,7 +306,7 @@ def _install(staging: Path, folder: Path, names) -> dict:
 
 def export_flight_computer(model, out, target: float = TARGET_APOGEE_AGL_M, rate_hz: float = 20.0, precision: str = "float64",
                            sensors=None, actuator=None, mpc_settings: MpcSettings = MpcSettings(),
-                           force: bool = False) -> ExportInfo:
+                           force: bool = False, target_scale: str | None = None, baro_height: str = "geometric") -> ExportInfo:
     """Write the C flight computer of ``model`` into the folder ``out``.
 
     Parameters
@@ -314,6 +326,12 @@ def export_flight_computer(model, out, target: float = TARGET_APOGEE_AGL_M, rate
     mpc_settings : MpcSettings
     force : bool
         Replace an earlier export in ``out`` (its own files only).
+    target_scale : str, optional
+        The scale ``target`` is on (``geometric`` or ``standard_altimeter``); None: the rocket
+        file's ``[control] target_scale``.
+    baro_height : str
+        What a sample's height input ``baro_m`` is when it carries no pressure (``geometric`` or
+        ``standard_altimeter``).
 
     Returns
     -------
@@ -328,8 +346,9 @@ def export_flight_computer(model, out, target: float = TARGET_APOGEE_AGL_M, rate
         raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
     folder = Path(out)
     earlier = check_export_folder(folder, force)
-    fc = FlightComputer(model, sensors or SensorOptions(), actuator or ActuatorOptions())
-    fns = flight_computer_functions(model, fc.ekf.s, target, fc.servo.rate, mpc_settings, precision)
+    fc = FlightComputer(model, sensors or SensorOptions(), actuator or ActuatorOptions(), baro_height=baro_height,
+                        target_scale=target_scale, target_m=target)
+    fns = flight_computer_functions(model, fc.ekf.s, target, fc.servo.rate, mpc_settings, precision, fc.air.s)
     work = work_sizes(fns)
     with tempfile.TemporaryDirectory(prefix="apc_export_") as tmp:
         staging = Path(tmp)
@@ -348,7 +367,8 @@ def export_flight_computer(model, out, target: float = TARGET_APOGEE_AGL_M, rate
             (folder / name).unlink(missing_ok=True)
         files = _install(staging, folder, SOURCE_FILES)
     info = ExportInfo(folder, precision, work, h.hexdigest()[:20])
-    _write_manifest(folder, {"tool": _TOOL, "rocket": model.cfg.name, "target_m": target, "rate_hz": rate_hz,
+    _write_manifest(folder, {"tool": _TOOL, "rocket": model.cfg.name, "target_m": target, "target_scale": fc.target_scale,
+                             "baro_height": fc.baro_height, "rate_hz": rate_hz,
                              "precision": precision, "work": work, "digest": info.digest,
                              "mpc": asdict(mpc_settings), "files": files, "built": {}})
     return info

@@ -13,16 +13,26 @@ of sound), taken symbolic (uncompiled) so that CasADi can write them out as C:
     clamp, a sample marked invalid (a dropout) skipped; ``used`` per measurement;
 ``apc_baro_variance(v_z, speed) -> r``
     the boost filter's speed-dependent baro noise (:func:`apogee_ctl.control.estimator.baro_variance`);
-``apc_nmpc_rti(pv, theta_nodes, T) -> (theta_nodes, T, z_N, d)``
-    one Gauss-Newton SQP iteration of the shrinking-horizon plan: roll-out and Jacobian, the
-    QP's matrices, and the QP solved by ``qrqp`` generated as C too; the step ``d`` is returned
-    so the caller can reject a non-finite one;
+``apc_nmpc_rti(pv, theta_nodes, T, target) -> (theta_nodes, T, z_N, d)``
+    one Gauss-Newton SQP iteration of the shrinking-horizon plan to the geometric ``target``
+    [m] (the flight computer converts a target on the altimeter's scale in its estimated air):
+    roll-out and Jacobian, the QP's matrices, and the QP solved by ``qrqp`` generated as C too;
+    the step ``d`` is returned so the caller can reject a non-finite one;
 ``apc_roll(pv, theta_nodes, T) -> (z_N, v_z,N, jac)``
     the roll-out itself (the first plan's convergence test and the apogee predictor);
 ``apc_sound_speed(z) -> a``
     for the on-board Mach lockout;
 ``apc_specific_thrust(t) -> a``
-    the nominal motor's thrust over the rocket's mass (the boost through an accelerometer gap).
+    the nominal motor's thrust over the rocket's mass (the boost through an accelerometer gap);
+``apc_air_predict(x, P, accel, sin_elev, dt) -> (x, P)``, ``apc_air_update(x, P, h_ref, valid) -> (x, P, used)``
+    the air filter's two steps (:mod:`apogee_ctl.control.air`: the day's temperature offset from
+    the climb against the pressure fall);
+``apc_air_height(ratio, dT) -> h``, ``apc_site_height(ratio) -> h_ref``
+    a pressure ratio's geometric height in the estimated air and its height in the file's air;
+``apc_altimeter_ratio(h_alt) -> ratio``
+    the pressure ratio a standard altimeter zeroed at the file's pad pressure reads ``h_alt`` at;
+``apc_target_ratio(p_pad) -> ratio``
+    the pressure ratio of the target on a standard altimeter zeroed at ``p_pad``.
 """
 from __future__ import annotations
 
@@ -36,9 +46,11 @@ from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.control.estimator import (NX, TAU_RANGE_S, EkfSettings, accel_row, baro_variance, ekf_functions, process_noise,
                                           specific_thrust_function)
 from apogee_ctl.control.mpc import T_BOUNDS_S, MpcSettings, _ocp_functions
+from apogee_ctl.control.air import AirSettings, air_functions, altimeter_air, altimeter_target_ratio
+from apogee_ctl.model.atmosphere import site_air
 
-__all__ = ["QP_TOL", "ekf_predict_function", "ekf_update_function", "baro_variance_function", "nmpc_rti_function", "flight_computer_functions",
-           "work_sizes"]
+__all__ = ["QP_TOL", "ekf_predict_function", "ekf_update_function", "baro_variance_function", "nmpc_rti_function",
+           "air_conversion_functions", "flight_computer_functions", "work_sizes"]
 
 #: Tolerances of the QP solver in each precision (float32 cannot reach the float64 defaults).
 QP_TOL = {"float64": {"constr_viol_tol": 1e-8, "dual_inf_tol": 1e-8},
@@ -105,12 +117,13 @@ def baro_variance_function(es: EkfSettings) -> ca.Function:
     return ca.Function("apc_baro_variance", [vz, sp], [baro_variance(es, vz, sp)], ["v_z", "speed"], ["r"])
 
 
-def nmpc_rti_function(roll: ca.Function, residuals: ca.Function, N: int, target: float, problem,
+def nmpc_rti_function(roll: ca.Function, residuals: ca.Function, N: int, problem,
                       precision: str = "float64") -> ca.Function:
     """One Gauss-Newton SQP iteration of :meth:`apogee_ctl.control.mpc.Nmpc._rti` as one Function: the
     roll-out and the problem's residuals (the controller's own functions), the chain rule through
-    the apogee, the QP's matrices and the QP solved by ``qrqp`` (a conic CasADi writes out as C)."""
-    pv, th, T = ca.MX.sym("pv", 6), ca.MX.sym("theta", N), ca.MX.sym("T")
+    the apogee, the QP's matrices and the QP solved by ``qrqp`` (a conic CasADi writes out as C);
+    the target [m] is its fourth input."""
+    pv, th, T, target = ca.MX.sym("pv", 6), ca.MX.sym("theta", N), ca.MX.sym("T"), ca.MX.sym("target")
     theta0 = pv[3]
     zN, vzN, jac = roll(pv, th, T)
     jz, jv = jac[0, :N + 1].T, jac[0, N + 1:].T
@@ -145,13 +158,26 @@ def nmpc_rti_function(roll: ca.Function, residuals: ca.Function, N: int, target:
     th_new = ca.fmin(ca.fmax(th + d[:N], 0.0), problem.theta_max_rad)
     T_new = ca.fmin(ca.fmax(T + d[N], t_lo), t_hi)
     z_lin = zN + ca.dot(jz, d)
-    return ca.Function("apc_nmpc_rti", [pv, th, T], [th_new, T_new, z_lin, d],
-                       ["pv", "theta", "T"], ["theta_next", "T_next", "z_N", "d"])
+    return ca.Function("apc_nmpc_rti", [pv, th, T, target], [th_new, T_new, z_lin, d],
+                       ["pv", "theta", "T", "target"], ["theta_next", "T_next", "z_N", "d"])
+
+
+def air_conversion_functions(sym, air: AirSettings, es: EkfSettings, target_m: float) -> list:
+    """The air filter's steps and the barometer's and target's conversions (see the module docstring)."""
+    fns = air_functions(sym, air, es.baro_sigma_m, es.baro_lag_s)
+    site = site_air(sym.atmosphere)
+    r, h, p = ca.SX.sym("ratio"), ca.SX.sym("h_alt"), ca.SX.sym("p_pad")
+    return [fns["predict"], fns["update"], fns["height"],
+            ca.Function("apc_site_height", [r], [site.height_of_pressure_ratio(r)], ["ratio"], ["h_ref"]),
+            ca.Function("apc_altimeter_ratio", [h], [altimeter_air(site).pressure_ratio(h)], ["h_alt"], ["ratio"]),
+            ca.Function("apc_target_ratio", [p], [altimeter_target_ratio(p, target_m)], ["p_pad"], ["ratio"])]
 
 
 def flight_computer_functions(model, es: EkfSettings, target: float, rate_max: float,
-                              settings: MpcSettings = MpcSettings(), precision: str = "float64") -> list:
-    """Every Function the generated flight computer calls (see the module docstring)."""
+                              settings: MpcSettings = MpcSettings(), precision: str = "float64",
+                              air: AirSettings = AirSettings()) -> list:
+    """Every Function the generated flight computer calls (see the module docstring); ``target``
+    [m] on the rocket file's target scale."""
     with _symbolic():
         sym = FlightModel.from_config(model.cfg)          # a fresh model: its caches stay symbolic
         ekf = ekf_functions(sym)
@@ -165,8 +191,8 @@ def flight_computer_functions(model, es: EkfSettings, target: float, rate_max: f
     ins = roll.mx_in()
     roll_out = ca.Function("apc_roll", ins, roll.call(ins), ["pv", "theta", "T"], ["zN", "vzN", "jac"])
     return [ekf_predict_function(ekf["predict"], es, sym), ekf_update_function(ekf["measure"], es),
-            nmpc_rti_function(roll, ocp["residuals"], settings.n_intervals, target, problem, precision),
-            roll_out, sound, baro_variance_function(es), thrust]
+            nmpc_rti_function(roll, ocp["residuals"], settings.n_intervals, problem, precision),
+            roll_out, sound, baro_variance_function(es), thrust, *air_conversion_functions(sym, air, es, target)]
 
 
 def work_sizes(functions) -> dict:

@@ -21,7 +21,7 @@ import numpy as np
 from apogee_ctl.numerics.compiled import cached_build
 from apogee_ctl.constants import TARGET_APOGEE_AGL_M
 from apogee_ctl.model.dynamics import CEILING_AGL_M, FlightModel
-from apogee_ctl.errors import SolverError
+from apogee_ctl.errors import ModelError, SolverError
 from apogee_ctl.flight.loop import ClosedLoopFlight
 from apogee_ctl.flight.sensors import Faults, SensorOptions, axial_accelerometer
 from apogee_ctl.flight.servo import ActuatorOptions
@@ -197,6 +197,9 @@ def fly_loop(model, p_true, target, rate_hz=20.0, sensors=None, actuator=None, f
     ao, fa = actuator or ActuatorOptions(), faults or Faults()
     lib = _load(study_library_path(model, target, rate_hz, precision, sensors or SensorOptions(), ao, mpc_settings))
     so = true_sensors or sensors or SensorOptions()
+    if so.barometer != "height":
+        raise ModelError("closed loop in C", "sensors.barometer", "the C loop's barometer gives a height; "
+                         "fly a pressure barometer with the Python sensors (flight.fly, fc_export.sil.fly_c)")
     h, per = coast_step(rate_hz)
     rate = ao.rate_rad_s(model)
     def never(v):

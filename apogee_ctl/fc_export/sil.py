@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from apogee_ctl.control.air import NA
 from apogee_ctl.control.estimator import NX
 from apogee_ctl.control.health import MODES, SENSORS
 from apogee_ctl.constants import TARGET_APOGEE_AGL_M
@@ -53,11 +54,12 @@ class FlightComputerLibrary:
         fields += [(n, ctypes.c_int) for n in ("mode_changes", "untrusted_steps", "closed_steps", "brake_stuck")]
         fields += [("t_launch_s", real), ("t_coast_s", real), ("x", real * NX), ("boost_x", real * 3),
                    ("theta_cmd_rad", real), ("theta_belief_rad", real), ("applied_belief_rad", real),
-                   ("plan_apogee_m", real), ("plan_T_s", real), ("stuck_at_rad", real), ("brake_rad", real)]
+                   ("plan_apogee_m", real), ("plan_T_s", real), ("stuck_at_rad", real), ("brake_rad", real),
+                   ("air_x", real * NA), ("air_dT_sigma_K", real), ("pad_pressure_pa", real), ("target_agl_m", real)]
         self.Status = type("apc_status_t", (ctypes.Structure,), {"_fields_": fields})
         self.Sample = type("apc_sample", (ctypes.Structure,),
                            {"_fields_": [("t_s", real), ("baro_m", real), ("accel_mps2", real), ("elev_rad", real),
-                                         ("brake_fb_rad", real)]})
+                                         ("brake_fb_rad", real), ("pressure_pa", real)]})
         lib = ctypes.CDLL(str(path))
         lib.apc_init.restype = None
         lib.apc_step.restype = real
@@ -74,12 +76,12 @@ class FlightComputerLibrary:
         """``apc_init()``: a fresh flight computer on the pad."""
         self.lib.apc_init()
 
-    def step(self, t, baro, accel, elev, dt, brake_fb=float("nan")) -> float:
+    def step(self, t, baro, accel, elev, dt, brake_fb=float("nan"), pressure=float("nan")) -> float:
         """``apc_step``: one sample (time [s], baro height [m], axial specific force [m/s^2],
-        body elevation [rad], brake position feedback [rad]; NaN = missing) and its interval
-        ``dt`` [s]; the brake command [rad]."""
+        body elevation [rad], brake position feedback [rad], static pressure [Pa]; NaN = missing)
+        and its interval ``dt`` [s]; the brake command [rad]."""
         s = self._sample
-        s.t_s, s.baro_m, s.accel_mps2, s.elev_rad, s.brake_fb_rad = t, baro, accel, elev, brake_fb
+        s.t_s, s.baro_m, s.accel_mps2, s.elev_rad, s.brake_fb_rad, s.pressure_pa = t, baro, accel, elev, brake_fb, pressure
         return float(self.lib.apc_step(ctypes.byref(s), dt))
 
 
@@ -142,7 +144,7 @@ def fly_c(model, p_true, target, rate_hz=20.0, sensors=None, actuator=None, faul
     def step(t, x):
         s = probe.make_step(t, x, servo.mean_angle_rad)
         t0 = time.thread_time()
-        command = lib.step(s.t_s, s.baro_m, s.accel_mps2, s.elevation_rad, s.dt_s, servo.feedback())
+        command = lib.step(s.t_s, s.baro_m, s.accel_mps2, s.elevation_rad, s.dt_s, servo.feedback(), s.pressure_pa)
         ms = 1e3 * (time.thread_time() - t0)
         st = lib.status
         if not st.locked:

@@ -38,7 +38,7 @@ import numpy as np
 from apogee_ctl.errors import ModelError
 from apogee_ctl.model.atmosphere import site_air
 from apogee_ctl.model.dynamics import FlightModel
-from apogee_ctl.control.air import BARO_HEIGHTS, TARGET_SCALES, AirFilter, AirSettings, altimeter_air
+from apogee_ctl.control.air import BARO_HEIGHTS, TARGET_SCALES, AirFilter, AirSettings, altimeter_air, altimeter_target_ratio
 from apogee_ctl.control.estimator import BoostFilter, CoastEkf, EkfSettings, baro_variance, specific_thrust
 from apogee_ctl.control.health import HealthSettings, SensorHealth
 from .estimate import Estimate
@@ -70,8 +70,9 @@ class FlightComputer:
         The air filter's prior and noise.
     baro_height : str
         What a height input ``baro_m`` is (:data:`~apogee_ctl.control.air.BARO_HEIGHTS`).
-    target_scale : str
-        The scale the target is stated on (:data:`~apogee_ctl.control.air.TARGET_SCALES`).
+    target_scale : str, optional
+        The scale the target is stated on (:data:`~apogee_ctl.control.air.TARGET_SCALES`); None:
+        the rocket file's ``[control] target_scale``.
     target_m : float, optional
         The target on that scale [m] (needed for ``"standard_altimeter"``).
     pad_pressure_pa : float, optional
@@ -80,8 +81,9 @@ class FlightComputer:
 
     def __init__(self, model: FlightModel, sensors: SensorOptions = SensorOptions(),
                  actuator: ActuatorOptions = ActuatorOptions(), health: HealthSettings = HealthSettings(),
-                 air: AirSettings = AirSettings(), baro_height: str = "geometric", target_scale: str = "geometric",
+                 air: AirSettings = AirSettings(), baro_height: str = "geometric", target_scale: str | None = None,
                  target_m: float | None = None, pad_pressure_pa: float | None = None):
+        target_scale = model.cfg.control.target_scale if target_scale is None else target_scale
         for name, v, allowed in (("baro_height", baro_height, BARO_HEIGHTS), ("target_scale", target_scale, TARGET_SCALES)):
             if v not in allowed:
                 raise ModelError("flight computer", name, f"expected one of {', '.join(allowed)}, got {v!r}")
@@ -148,7 +150,7 @@ class FlightComputer:
         if self.target_scale == "geometric":
             return float("nan")
         if self._target_ratio is None or self.phase == "pad":
-            self._target_ratio = float(altimeter_air(self.site, self.pad_pressure_zero).pressure_ratio(self.target_m))
+            self._target_ratio = float(altimeter_target_ratio(self.pad_pressure_zero, self.target_m))
         return self.air.height(self._target_ratio)
 
     def _air_step(self, accel, sin_elev, dt, h_ref):

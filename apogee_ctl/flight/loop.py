@@ -144,7 +144,7 @@ def fly(model: FlightModel, p_true, controller: Controller | None, target: float
         return ClosedLoopFlight("no_brakes", res.apogee_agl_m, res.apogee_agl_m - target, np.zeros(0), np.zeros(0),
                                 0, time.perf_counter() - t0, {}, apogee_state=_apogee_state(res))
     probe = Sensors(truth, p_true, rate_hz, sensors, faults, seed, accelerometer)
-    fc = FlightComputer(model, sensors if computer_sensors is None else computer_sensors, actuator)
+    fc = FlightComputer(model, sensors if computer_sensors is None else computer_sensors, actuator, target_m=target)
     brakes = Servo(truth, actuator, stuck_at_s=faults.stuck_at_s, options=servo)
     log = FlightLog()
     t0 = time.perf_counter()

@@ -5,6 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from apogee_ctl.control.air import altimeter_reading
 from apogee_ctl.model.simulate import simulate
 from apogee_ctl.model.landing import landing_dispersion
 
@@ -42,6 +43,12 @@ class StudyResult:
         rate [m/s]) of its flights flown on to the ground (a rocket with recovery devices).
     range : Range or None
         The range's edge (:class:`~apogee_ctl.model.recovery.Range`).
+    altimeter : dict
+        Controller name -> each run's apogee as a standard-atmosphere altimeter zeroed on the pad
+        reads it in that run's air [m] (:func:`~apogee_ctl.control.air.altimeter_reading`); None
+        without the model.
+    target_scale : str
+        The scale the rocket file states the target on (``[control] target_scale``).
     """
 
     target: float
@@ -60,6 +67,8 @@ class StudyResult:
     accounts: dict = None
     landing: dict = None
     range: object = None
+    altimeter: dict = None
+    target_scale: str = "geometric"
 
     def landing_figures(self, name) -> dict:
         """The landing points of controller ``name``'s flights: ellipses, drift, distance to the
@@ -115,6 +124,10 @@ class StudyResult:
         d["faults"] = {k: account_summary(v) for k, v in (self.accounts or {}).items()}
         if self.landing:
             d["landing"] = {k: self.landing_figures(k) for k in self.landing}
+        d["target_scale"] = self.target_scale
+        d["apogee_by_scale"] = {k: {"geometric_m": self.apogee[k].tolist(),
+                                    "standard_altimeter_m": None if self.altimeter is None else self.altimeter[k].tolist()}
+                                for k in self.apogee}
         d["wall_s"] = self.wall_s
         return d
 
@@ -180,5 +193,10 @@ def study_from_rows(rows, P, opts, seed: int, wall_s: float, errors=None, model=
     landing = {n: np.array([r[n]["landing"] if r[n].get("landing") is not None else [np.nan] * 4 for r in rows], float)
                for n in names if any(r[n].get("landing") is not None for r in rows)}
     rng = model.cfg.range if model is not None else None
+    altimeter, scale = None, "geometric"
+    if model is not None:
+        dT = P[:, model.param_names.index("air_temp_delta")] if len(P) else np.zeros(0)
+        altimeter = {n: np.asarray(altimeter_reading(model.atmosphere, a, dT), float).reshape(-1) for n, a in apogee.items()}
+        scale = model.cfg.control.target_scale
     return StudyResult(opts.target, opts.rate_hz, seed, P, apogee, full, unbraked, step, seeds, fb, wall_s, errors,
-                       flights, accounts, landing or None, rng)
+                       flights, accounts, landing or None, rng, altimeter, scale)

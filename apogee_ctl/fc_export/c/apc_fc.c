@@ -21,6 +21,14 @@
  * the filters use its mean over the last period, the controller the feedback itself, and a
  * feedback away from the servo model and still for APC_STUCK_AFTER_S is a stuck brake.
  *
+ * The barometer gives static pressure (sample.pressure_pa) or, when that is NaN, a height
+ * (baro_m: geometric, or a standard altimeter's reading zeroed on the pad when
+ * APC_BARO_HEIGHT_ALTIMETER). A pressure is zeroed on the pad (the mean of the pad's samples)
+ * and converted to height with the flight computer's own estimate of the day's air: the air
+ * filter (generated: apc_air_predict, apc_air_update) runs from launch to apogee on the
+ * accelerometer's climb against the pressure fall (apogee_ctl.control.air). A target on the
+ * altimeter's scale (APC_TARGET_ALTIMETER) is converted to a geometric height in that air.
+ *
  * No allocation: everything lives in the static struct below.
  */
 #include "apc_fc.h"
@@ -42,6 +50,11 @@ typedef struct {
     apc_real theta_prev;           /* the brake angle of the EKF's last step */
     int has_theta_prev;
     int neg_accel;
+    /* air filter and the barometer's zero */
+    apc_real air_P[APC_NA * APC_NA];  /* column-major */
+    apc_real air_acc_prev, air_sel_prev, boost_acc, target_ratio;
+    int air_on, has_air_prev, has_target_ratio, pad_n;
+    double pad_sum;                /* the pad's pressure samples [Pa] */
     /* coast EKF */
     int ekf_on;
     apc_real P[NX * NX];           /* column-major, as CasADi stores it */
@@ -136,6 +149,82 @@ static apc_real specific_thrust(apc_real t) {
     fc.res[0] = &a;
     apc_specific_thrust(fc.arg, fc.res, fc.iw, fc.w, 0);
     return a;
+}
+
+/* ------------------------------------------------------------------ barometer and air filter */
+static apc_real call_1(int (*f)(const casadi_real **, casadi_real **, casadi_int *, casadi_real *, int),
+                       apc_real a, apc_real b) {
+    apc_real out;
+    fc.arg[0] = &a; fc.arg[1] = &b;
+    fc.res[0] = &out;
+    f(fc.arg, fc.res, fc.iw, fc.w, 0);
+    return out;
+}
+
+/* the barometer's zero [Pa]: the pad samples' mean, before one the file's pad pressure */
+static apc_real pad_zero(void) { return fc.pad_n ? (apc_real) (fc.pad_sum / fc.pad_n) : APC_PAD_PRESSURE_PA; }
+
+/* the barometer's geometric height in the estimated air [m]; *h_ref its height in the file's air
+ * (NaN for a geometric height input) */
+static apc_real baro_height(const apc_sample *s, apc_real *h_ref) {
+    apc_real ratio;
+    *h_ref = (apc_real) APC_NAN;
+    if (is_finite(s->pressure_pa)) {
+        if (fc.st.phase == APC_PAD && s->pressure_pa > 0) {
+            fc.pad_sum += s->pressure_pa;
+            fc.pad_n++;
+        }
+        ratio = s->pressure_pa / pad_zero();
+    } else if (is_finite(s->baro_m) && APC_BARO_HEIGHT_ALTIMETER) {
+        ratio = call_1(apc_altimeter_ratio, s->baro_m, 0);
+    } else {
+        return s->baro_m;
+    }
+    if (!(ratio > 0)) return (apc_real) APC_NAN;
+    *h_ref = call_1(apc_site_height, ratio, 0);
+    return call_1(apc_air_height, ratio, fc.st.air_x[2]);
+}
+
+static void air_launch(apc_real z, apc_real vz, apc_real var_z, apc_real var_vz) {
+    fc.st.air_x[0] = z;
+    fc.st.air_x[1] = vz;
+    fc.air_P[0] = 1 + var_z;
+    fc.air_P[APC_NA + 1] = (apc_real) 0.01 + var_vz;
+    fc.air_on = 1;
+}
+
+/* one step of the air filter, driven by the mean of the step's two ends */
+static void air_step(apc_real accel, apc_real sel, apc_real dt, apc_real h_ref) {
+    apc_real a0, e0, a, e, xn[APC_NA], Pn[APC_NA * APC_NA], valid = is_finite(h_ref) ? 1 : 0, y = valid ? h_ref : 0, used;
+    int i;
+    if (!is_finite(accel)) accel = fc.has_air_prev ? fc.air_acc_prev : 0;
+    a0 = fc.has_air_prev ? fc.air_acc_prev : accel;
+    e0 = fc.has_air_prev ? fc.air_sel_prev : sel;
+    fc.air_acc_prev = accel;
+    fc.air_sel_prev = sel;
+    fc.has_air_prev = 1;
+    a = (apc_real) 0.5 * (a0 + accel);
+    e = (apc_real) 0.5 * (e0 + sel);
+    fc.arg[0] = fc.st.air_x; fc.arg[1] = fc.air_P; fc.arg[2] = &a; fc.arg[3] = &e; fc.arg[4] = &dt;
+    fc.res[0] = xn; fc.res[1] = Pn;
+    if (apc_air_predict(fc.arg, fc.res, fc.iw, fc.w, 0)) return;
+    fc.arg[0] = xn; fc.arg[1] = Pn; fc.arg[2] = &y; fc.arg[3] = &valid;
+    fc.res[0] = fc.st.air_x; fc.res[1] = fc.air_P; fc.res[2] = &used;
+    if (apc_air_update(fc.arg, fc.res, fc.iw, fc.w, 0)) {
+        for (i = 0; i < APC_NA; i++) fc.st.air_x[i] = xn[i];
+        for (i = 0; i < APC_NA * APC_NA; i++) fc.air_P[i] = Pn[i];
+    }
+    fc.st.air_dT_sigma_K = APC_SQRT(maxr(fc.air_P[2 * APC_NA + 2], 0));
+}
+
+/* the target as a geometric height above the pad [m] in the estimated air */
+static apc_real target_height(void) {
+    if (!APC_TARGET_ALTIMETER) return APC_TARGET_AGL_M;
+    if (!fc.has_target_ratio || fc.st.phase == APC_PAD) {
+        fc.target_ratio = call_1(apc_target_ratio, pad_zero(), 0);
+        fc.has_target_ratio = 1;
+    }
+    return call_1(apc_air_height, fc.target_ratio, fc.st.air_x[2]);
 }
 
 /* ------------------------------------------------------------------ coast EKF */
@@ -247,8 +336,8 @@ static int rti(apc_real t, apc_real theta, int iterations, apc_real th[NN + 1], 
             if (roll(pv, th + 1, T, &z, &vz, jac)) return 1;
             /* every node at the travel with the apogee above the target, or at or below the warm
              * start's floor with it below (apogee_ctl.control.mpc.saturated): out of reach there */
-            if ((hi && z > APC_TARGET_AGL_M) || (lo && z < APC_TARGET_AGL_M)) {
-                apc_real bound = z > APC_TARGET_AGL_M ? APC_THETA_MAX : 0, dT = -vz / jac[2 * NN + 1], dz = 0;
+            if ((hi && z > fc.st.target_agl_m) || (lo && z < fc.st.target_agl_m)) {
+                apc_real bound = z > fc.st.target_agl_m ? APC_THETA_MAX : 0, dT = -vz / jac[2 * NN + 1], dz = 0;
                 for (i = 0; i < NN; i++) dz += jac[i] * (bound - th[i + 1]);
                 z = z + dz + jac[NN] * dT;
                 th[0] = theta;
@@ -257,7 +346,7 @@ static int rti(apc_real t, apc_real theta, int iterations, apc_real th[NN + 1], 
                 continue;
             }
         }
-        fc.arg[0] = pv; fc.arg[1] = th + 1; fc.arg[2] = &T;
+        fc.arg[0] = pv; fc.arg[1] = th + 1; fc.arg[2] = &T; fc.arg[3] = &fc.st.target_agl_m;
         fc.res[0] = thn; fc.res[1] = &Tn; fc.res[2] = &z; fc.res[3] = d;
         if (apc_nmpc_rti(fc.arg, fc.res, fc.iw, fc.w, 0)) return 1;
         for (i = 0; i <= NN; i++)
@@ -444,14 +533,31 @@ void apc_init(void) {
     for (i = 0; i < 2; i++) fc.bad_s[i] = fc.good_s[i] = 0;
     fc.frozen_s = fc.last_baro = fc.stuck_s = fc.fb_prev = fc.fb_last = 0;
     fc.has_last_baro = fc.frozen = fc.has_fb = 0;
+    {
+        apc_real d[APC_NA] = {1, (apc_real) 0.01, APC_AIR_VAR_T0, APC_AIR_VAR_BIAS0, APC_AIR_VAR_TAU0};
+        for (i = 0; i < APC_NA * APC_NA; i++) fc.air_P[i] = 0;
+        for (i = 0; i < APC_NA; i++) {
+            fc.air_P[i * APC_NA + i] = d[i];
+            fc.st.air_x[i] = 0;
+        }
+        fc.st.air_x[3] = APC_AIR_BIAS0;
+        fc.st.air_x[4] = APC_AIR_TAU0;
+    }
+    fc.st.air_dT_sigma_K = APC_SQRT(APC_AIR_VAR_T0);
+    fc.air_acc_prev = fc.air_sel_prev = fc.boost_acc = fc.target_ratio = 0;
+    fc.air_on = fc.has_air_prev = fc.has_target_ratio = fc.pad_n = 0;
+    fc.pad_sum = 0;
+    fc.st.target_agl_m = APC_TARGET_AGL_M;
+    fc.st.pad_pressure_pa = APC_PAD_PRESSURE_PA;
 }
 
 apc_real apc_step(const apc_sample *s, apc_real dt) {
-    apc_real t = s->t_s, cmd, raw[2], baro, accel, mean, climb, bP[9];
+    apc_real t = s->t_s, cmd, raw[2], baro, accel, mean, climb, bP[9], h_ref, baro_geo;
     const apc_real *P = 0;
     int locked = 1, used[2], k, n = 3, ivz = 1;
     fc.st.steps++;
-    raw[BARO] = usable(BARO, s->baro_m, APC_BARO_MIN_M, APC_BARO_MAX_M);
+    baro_geo = baro_height(s, &h_ref);
+    raw[BARO] = usable(BARO, baro_geo, APC_BARO_MIN_M, APC_BARO_MAX_M);
     raw[ACCEL] = usable(ACCEL, s->accel_mps2, APC_ACCEL_MIN, APC_ACCEL_MAX);
     /* a dead sensor feeds no filter until it is back */
     baro = fc.st.dead[BARO] ? (apc_real) APC_NAN : raw[BARO];
@@ -479,6 +585,10 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
             fc.acc_meas = accel;
             fc.t_acc_meas = back;
             boost_launch(fc.a_last, back);
+            air_launch(fc.st.boost_x[0], fc.st.boost_x[1], fc.bP[0][0], fc.bP[1][1]);
+            fc.air_acc_prev = accel;
+            fc.air_sel_prev = APC_SIN(fc.elev_last);
+            fc.has_air_prev = 1;
         } else if (is_finite(accel) && accel < APC_REST_G * APC_G0) {
             fc.t_rest = t;
         }
@@ -495,6 +605,7 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
         } else {   /* the last sample's drag held, the motor's thrust followed (held once negative) */
             acc = fc.acc_meas > 0 ? fc.acc_meas + specific_thrust(tb) - specific_thrust(fc.t_acc_meas) : fc.acc_meas;
         }
+        fc.boost_acc = acc;
         fc.a_last = acc * APC_SIN(fc.elev_last) - APC_G0;
         boost_predict(fc.a_last, dt);
         used[BARO] = boost_update(baro);
@@ -512,6 +623,7 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
             apc_baro_variance(fc.arg, fc.res, fc.iw, fc.w, 0);
             ekf_start(b[0], vh, b[1], b[2], fc.bP[0][0] + 4, 100, fc.bP[1][1] + 9, fc.bP[2][2] + 4 + r);
         }
+        air_step(fc.boost_acc, APC_SIN(fc.elev_last), dt, is_finite(baro) ? h_ref : (apc_real) APC_NAN);
         for (k = 0; k < 9; k++) bP[k] = fc.bP[k % 3][k / 3];
         P = bP;
     } else {
@@ -528,6 +640,10 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
             fc.res[0] = &a;
             apc_sound_speed(fc.arg, fc.res, fc.iw, fc.w, 0);
         }
+        if (fc.st.phase == APC_COAST) {
+            if (is_finite(s->elev_rad)) fc.elev_last = s->elev_rad;
+            air_step(accel, APC_SIN(fc.elev_last), dt, is_finite(baro) ? h_ref : (apc_real) APC_NAN);
+        }
         if (fc.st.x[2] < -APC_DESCENT_VZ) fc.st.phase = APC_DESCENT;   /* past apogee: shut for good */
         mach = APC_SQRT(fc.st.x[1] * fc.st.x[1] + fc.st.x[2] * fc.st.x[2]) / a;
         locked = fc.st.phase == APC_DESCENT || mach > APC_MACH_LIMIT || t < fc.st.t_coast_s + APC_SETTLE_S;
@@ -542,6 +658,8 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
     health_update(dt, used);
     baro_frozen(dt, raw[BARO], climb);
     locked = choose_mode(P, n, ivz) == APC_BRAKES_CLOSED || locked;
+    fc.st.target_agl_m = target_height();
+    fc.st.pad_pressure_pa = pad_zero();
     /* the controller starts from where the brakes are: the feedback, else the servo model */
     fc.st.brake_rad = fc.has_fb ? fc.fb_last : fc.st.theta_belief_rad;
     if (locked) {

@@ -20,13 +20,19 @@
 extern "C" {
 #endif
 
-/* One sensor sample. */
+/* One sensor sample. The field order is part of the API and stays: new fields are appended.
+ * The barometer gives pressure_pa (static pressure [Pa]): it is zeroed on the pad (the mean of the
+ * pad's samples) and converted to height with the flight computer's own estimate of the day's
+ * air. Alternatively (pressure_pa NaN) a height baro_m: geometric height above the pad, or, when
+ * the export was made with --baro-height standard_altimeter (APC_BARO_HEIGHT_ALTIMETER 1), the
+ * reading of a standard-atmosphere altimeter zeroed on the pad. */
 typedef struct {
     apc_real t_s;          /* time of the sample since power-up [s] (the flight computer's clock) */
-    apc_real baro_m;       /* barometric height above the pad [m], NaN if missing */
+    apc_real baro_m;       /* barometric height above the pad [m] (see above), NaN if missing or if pressure_pa is given */
     apc_real accel_mps2;   /* axial specific force [m/s^2], NaN if missing */
     apc_real elev_rad;     /* elevation of the body axis from the attitude reference [rad], NaN if missing */
     apc_real brake_fb_rad; /* brake servo position feedback [rad], NaN if the servo has none */
+    apc_real pressure_pa;  /* static pressure [Pa], NaN if missing or if the barometer gives a height */
 } apc_sample;
 
 enum apc_phase { APC_PAD = 0, APC_BOOST = 1, APC_COAST = 2, APC_DESCENT = 3 };  /* descent: past apogee, brakes shut */
@@ -59,6 +65,12 @@ typedef struct {
     apc_real plan_T_s;         /* time to apogee of the current plan [s] */
     apc_real stuck_at_rad;     /* feedback angle at which the brake was found stuck [rad] (NaN: not) */
     apc_real brake_rad;        /* where the flight computer takes the brakes to be: feedback, else model [rad] */
+    /* appended: the day's air (field order stable, new fields after these) */
+    apc_real air_x[APC_NA];    /* air filter: z [m], v_z [m/s], air temperature offset from the rocket
+                                  file's [K], accelerometer bias [m/s^2], barometer lag [s] */
+    apc_real air_dT_sigma_K;   /* standard deviation of the temperature offset [K] */
+    apc_real pad_pressure_pa;  /* the barometer's zero [Pa] */
+    apc_real target_agl_m;     /* the target as a geometric height above the pad in the estimated air [m] */
 } apc_status_t;
 
 void apc_init(void);

@@ -113,6 +113,7 @@ int apc_fly(const apc_loop_opts *o, const double *p, const double *x0, const dou
             if (uu[2] < o->dropout_prob) elev = NAN;
             s.t_s = (apc_real) t; s.baro_m = (apc_real) baro; s.accel_mps2 = (apc_real) acc; s.elev_rad = (apc_real) elev;
             s.brake_fb_rad = (apc_real) theta_true;
+            s.pressure_pa = (apc_real) NAN;
             clock_gettime(CLOCK_MONOTONIC, &c0);
             cmd = (double) apc_step(&s, (apc_real) dt);
             clock_gettime(CLOCK_MONOTONIC, &c1);
