@@ -5,6 +5,10 @@ unless ``--allow-unstable``; the unbraked flight's validity warnings are printed
 must lie in the rocket's envelope: between the apogee with full brakes from burnout and the
 apogee with the brakes shut (``--allow-unreachable`` exports it anyway, with a warning). The
 folder is the export's own (see :func:`apogee_ctl.fc_export.export.check_export_folder`).
+``--target-scale`` says what the target is (the rocket file's ``[control] target_scale`` by
+default): the geometric height above the pad or a standard-atmosphere altimeter's reading zeroed
+on the pad (checked against the envelope as the geometric height it is in the file's air);
+``--baro-height`` what a height input is when the board's barometer gives no pressure.
 """
 from __future__ import annotations
 
@@ -14,7 +18,9 @@ from pathlib import Path
 
 from apogee_ctl.bench.bench_fc import library_sizes
 from apogee_ctl.constants import TARGET_APOGEE_AGL_M
+from apogee_ctl.control.air import BARO_HEIGHTS, TARGET_SCALES, altimeter_target_ratio
 from apogee_ctl.control.optimize import burnout_state
+from apogee_ctl.model.atmosphere import site_air
 from apogee_ctl.errors import ModelError
 from apogee_ctl.fc_export.export import build, check_export_folder, export_flight_computer
 from apogee_ctl.model.plausibility import flight_warnings
@@ -37,6 +43,11 @@ def add_parser(sub):
                    help="replace an earlier export in --out (only the files its export.json lists, unchanged)")
     p.add_argument("--allow-unreachable", action="store_true",
                    help="export a target outside the rocket's envelope (full brakes .. brakes shut) with a warning")
+    p.add_argument("--target-scale", default=None,
+                   help=f"the target's scale: {' or '.join(TARGET_SCALES)} (default: the rocket file's [control] target_scale)")
+    p.add_argument("--baro-height", default="geometric",
+                   help=f"what the sample's height input baro_m is when no pressure is given: {' or '.join(BARO_HEIGHTS)} "
+                        "(default geometric)")
     add_unstable_option(p)
     p.add_argument("--no-build", action="store_true", help="only write the sources (default: also run make)")
     return p
@@ -57,23 +68,33 @@ def run(args) -> int:
         raise ModelError("command line", "--target", f"expected an apogee > 0 m, got {args.target}")
     if not (math.isfinite(args.rate) and 1.0 <= args.rate <= 1000.0):
         raise ModelError("command line", "--rate", f"expected a control rate in [1, 1000] Hz, got {args.rate:g}")
+    for opt, v, allowed in (("--target-scale", args.target_scale, TARGET_SCALES), ("--baro-height", args.baro_height, BARO_HEIGHTS)):
+        if v is not None and v not in allowed:
+            raise ModelError("command line", opt, f"expected one of {', '.join(allowed)}, got {v!r}")
     out = Path(args.out)
     check_export_folder(out, args.force)              # before the work: never after it
     model, warnings = checked_model(args)
     cfg = model.cfg
     if cfg.air_brakes is None:
         raise ModelError(args.model, "air_brakes", "the flight computer needs a rocket with [air_brakes]")
+    scale = args.target_scale or cfg.control.target_scale
     low, high, unbraked = apogee_span(model)
     warnings = warnings + flight_warnings(unbraked)
     print_warnings(warnings)
-    if not low <= args.target <= high:
-        what = (f"target {args.target:g} m is outside the rocket's envelope: {low:.0f} m with full brakes from "
+    geometric = args.target
+    if scale == "standard_altimeter":
+        site = site_air(model.atmosphere)
+        geometric = float(site.height_of_pressure_ratio(altimeter_target_ratio(float(site.pressure(0.0)), args.target)))
+    if not low <= geometric <= high:
+        on = "" if scale == "geometric" else f" ({geometric:.0f} m geometric in the file's air)"
+        what = (f"target {args.target:g} m{on} is outside the rocket's envelope: {low:.0f} m with full brakes from "
                 f"burnout to {high:.0f} m with the brakes shut")
         if not args.allow_unreachable:
             raise ModelError("command line", "--target", what + " (--allow-unreachable exports it anyway)")
         print_warnings([what + ": the flight computer cannot reach it"])
     info = export_flight_computer(model, out, args.target, args.rate, "float32" if args.float32 else "float64",
-                                  force=args.force)
+                                  force=args.force, target_scale=scale, baro_height=args.baro_height)
+    print(f"target {args.target:g} m on the {scale.replace('_', ' ')} scale; height input {args.baro_height.replace('_', ' ')}")
     print(f"wrote {info.precision} flight computer for {cfg.name} into {out} "
           f"(work arrays: {info.work['w']} reals, {info.work['iw']} ints)")
     if not args.no_build and shutil.which("make") and shutil.which("cc"):
