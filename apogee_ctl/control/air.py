@@ -11,7 +11,8 @@ geometric height: a day 10 K warmer than a 308 K rocket file reads 3.2 % low, 10
 target.
 
 :class:`AirFilter` estimates ``dT``, the day's temperature offset from the rocket file's air,
-from launch to apogee: an extended Kalman filter on ``(z, v_z, z_baro, dT, b_acc, tau_baro)``
+from launch until the brakes unlock (the flight computer then holds it: a plate that moves
+between two samples leaves their mean a wrong measure of the step's specific force): an extended Kalman filter on ``(z, v_z, z_baro, dT, b_acc, tau_baro)``
 (height above the pad [m], climb rate [m/s], the barometer's lagged height [m], the offset [K],
 the accelerometer's bias [m/s^2], the barometer's lag [s]) driven by the vertical specific force
 (the axial accelerometer along the attitude, less gravity ``model.atmosphere.gravity(z)``), with
@@ -166,24 +167,27 @@ def air_functions(model: FlightModel, s: AirSettings, baro_sigma_m: float, baro_
     Returns
     -------
     dict
-        ``predict(x, P, accel [m/s^2], sin_elev [-], dt [s]) -> (x, P)``;
+        ``predict(x, P, accel [m/s^2], accel_change [m/s^2], sin_elev [-], dt [s]) -> (x, P)``
+        (the specific force's mean over the step and its change across it);
         ``update(x, P, h_ref [m], valid) -> (x, P, used)`` (``h_ref``: the pressure ratio's height
         in the file's air); ``height(ratio, dT) -> h [m]``: the geometric height above the pad of
         a pressure ratio on a day ``dT`` [K] warmer than the file.
     """
     air = site_air(model.atmosphere)
     x, P = ca.SX.sym("x", NA), ca.SX.sym("P", NA, NA)
-    acc, sel, dt = ca.SX.sym("accel"), ca.SX.sym("sin_elev"), ca.SX.sym("dt")
+    acc, dacc, sel, dt = ca.SX.sym("accel"), ca.SX.sym("accel_change"), ca.SX.sym("sin_elev"), ca.SX.sym("dt")
 
     def rhs(_t, xx, _u):
         return ca.vertcat(xx[1], (acc - x[3]) * sel - model.atmosphere.gravity(xx[0]))
 
     xn = ca.vertcat(rk4_step(rhs, x[0:2], dt), x[2:])
     F = ca.jacobian(xn, x)
-    qv = s.accel_q_mps2**2 + (s.accel_q_rel * acc) ** 2
+    # the specific force between the samples is not known to be linear: a brake moving or the
+    # thrust rising within the step leaves up to half the change unaccounted for
+    qv = s.accel_q_mps2**2 + (s.accel_q_rel * acc) ** 2 + (0.5 * dacc) ** 2
     G = ca.vertcat(dt**2 / 2, dt, 0, 0, 0)
-    predict = ca.Function("apc_air_predict", [x, P, acc, sel, dt], [xn, F @ P @ F.T + qv * (G @ G.T)],
-                          ["x", "P", "accel", "sin_elev", "dt"], ["x_next", "P_next"])
+    predict = ca.Function("apc_air_predict", [x, P, acc, dacc, sel, dt], [xn, F @ P @ F.T + qv * (G @ G.T)],
+                          ["x", "P", "accel", "accel_change", "sin_elev", "dt"], ["x_next", "P_next"])
 
     y, valid = ca.SX.sym("h_ref"), ca.SX.sym("valid")
     yh = (x[0] - x[4] * x[1]) * day_scale(air, x[2])
@@ -242,12 +246,13 @@ class AirFilter:
         self.P[0, 0], self.P[1, 1] = 1.0 + var_z, 0.01 + var_vz
         self.running = True
 
-    def step(self, accel_mps2, sin_elev, dt, h_ref) -> bool:
+    def step(self, accel_mps2, accel_change, sin_elev, dt, h_ref) -> bool:
         """One step: the prediction over ``dt`` [s] driven by the axial specific force
-        ``accel_mps2`` [m/s^2] along an axis of elevation sine ``sin_elev`` (each the mean of the
-        step's two ends), then the update with the barometer's height in the file's air ``h_ref``
-        [m] (NaN: none); whether the barometer was used."""
-        x, P = self.fns["predict"](self.x, self.P, accel_mps2, sin_elev, dt)
+        ``accel_mps2`` [m/s^2] (the mean of the step's two ends; ``accel_change`` [m/s^2] from one
+        to the other) along an axis of elevation sine ``sin_elev`` (the ends' mean), then the
+        update with the barometer's height in the file's air ``h_ref`` [m] (NaN: none); whether
+        the barometer was used."""
+        x, P = self.fns["predict"](self.x, self.P, accel_mps2, accel_change, sin_elev, dt)
         has = bool(np.isfinite(h_ref))
         x, P, used = self.fns["update"](x, P, h_ref if has else 0.0, 1.0 if has else 0.0)
         self.x, self.P = np.array(x).ravel(), np.array(P)

@@ -14,7 +14,7 @@ The barometer gives static pressure (``Sample.pressure_pa``) or, as a documented
 height (``Sample.baro_m``: geometric, or a standard-atmosphere altimeter's reading zeroed on the
 pad, by ``baro_height``). A pressure is zeroed on the pad (the mean of the pad's samples, or
 ``pad_pressure_pa``) and converted to height with the computer's own estimate of the day's air
-(:class:`~apogee_ctl.control.air.AirFilter`, from launch to apogee: the temperature offset from
+(:class:`~apogee_ctl.control.air.AirFilter`, from launch until the brakes unlock: the temperature offset from
 the rocket file's air, its prior the file's temperature and ``AirSettings.temperature_sigma_K``);
 an altimeter's reading is first turned back into the pressure ratio it stands for. The target is
 on ``target_scale``: a geometric height above the pad, or a standard-atmosphere altimeter's
@@ -159,7 +159,7 @@ class FlightComputer:
             accel = self._air_prev[0] if self._air_prev is not None else 0.0
         a0, e0 = self._air_prev if self._air_prev is not None else (accel, sin_elev)
         self._air_prev = (accel, sin_elev)
-        self.air.step(0.5 * (a0 + accel), 0.5 * (e0 + sin_elev), dt, h_ref)
+        self.air.step(0.5 * (a0 + accel), accel - a0, 0.5 * (e0 + sin_elev), dt, h_ref)
 
     def make_step(self, s: Sample, brake_feedback_rad: float | None = None) -> Estimate:
         """Advance the phase and the filters with one sensor sample (and the servo's position
@@ -208,7 +208,7 @@ class FlightComputer:
             u = self.ekf.update(np.array([baro, accel, s.elevation_rad]), self.brake_mean)
             used = {"baro": u[0], "accel": u[1]}
             z, vh, vz = self.ekf.reduced_state
-            if self.phase == "coast":
+            if self.phase == "coast" and self.air.running:
                 if np.isfinite(s.elevation_rad):
                     self.elev_last = s.elevation_rad
                 self._air_step(accel, math.sin(self.elev_last), s.dt_s, h_ref if np.isfinite(baro) else float("nan"))
@@ -228,6 +228,11 @@ class FlightComputer:
         h.baro_frozen(s.t_s, s.dt_s, raw[0], climb)
         self.mode = h.choose_mode(s.t_s, s.dt_s, P, 0, ivz)
         self.locked = self.locked or self.mode == "brakes_closed"
+        if not self.locked:
+            # the brakes move from now on: the samples' specific force no longer tells the step's
+            # mean (a plate opening between two samples), and the air is known as well as the
+            # boost and the shut coast tell it: held from here
+            self.air.running = False
         return self.estimate(s)
 
     def _boost_step(self, s: Sample) -> dict:

@@ -25,8 +25,8 @@
  * (baro_m: geometric, or a standard altimeter's reading zeroed on the pad when
  * APC_BARO_HEIGHT_ALTIMETER). A pressure is zeroed on the pad (the mean of the pad's samples)
  * and converted to height with the flight computer's own estimate of the day's air: the air
- * filter (generated: apc_air_predict, apc_air_update) runs from launch to apogee on the
- * accelerometer's climb against the pressure fall (apogee_ctl.control.air). A target on the
+ * filter (generated: apc_air_predict, apc_air_update) runs from launch until the brakes unlock
+ * on the accelerometer's climb against the pressure fall (apogee_ctl.control.air), then holds. A target on the
  * altimeter's scale (APC_TARGET_ALTIMETER) is converted to a geometric height in that air.
  *
  * No allocation: everything lives in the static struct below.
@@ -195,7 +195,7 @@ static void air_launch(apc_real z, apc_real vz, apc_real var_z, apc_real var_vz)
 
 /* one step of the air filter, driven by the mean of the step's two ends */
 static void air_step(apc_real accel, apc_real sel, apc_real dt, apc_real h_ref) {
-    apc_real a0, e0, a, e, xn[APC_NA], Pn[APC_NA * APC_NA], valid = is_finite(h_ref) ? 1 : 0, y = valid ? h_ref : 0, used;
+    apc_real a0, e0, a, da, e, xn[APC_NA], Pn[APC_NA * APC_NA], valid = is_finite(h_ref) ? 1 : 0, y = valid ? h_ref : 0, used;
     int i;
     if (!is_finite(accel)) accel = fc.has_air_prev ? fc.air_acc_prev : 0;
     a0 = fc.has_air_prev ? fc.air_acc_prev : accel;
@@ -204,8 +204,9 @@ static void air_step(apc_real accel, apc_real sel, apc_real dt, apc_real h_ref) 
     fc.air_sel_prev = sel;
     fc.has_air_prev = 1;
     a = (apc_real) 0.5 * (a0 + accel);
+    da = accel - a0;
     e = (apc_real) 0.5 * (e0 + sel);
-    fc.arg[0] = fc.st.air_x; fc.arg[1] = fc.air_P; fc.arg[2] = &a; fc.arg[3] = &e; fc.arg[4] = &dt;
+    fc.arg[0] = fc.st.air_x; fc.arg[1] = fc.air_P; fc.arg[2] = &a; fc.arg[3] = &da; fc.arg[4] = &e; fc.arg[5] = &dt;
     fc.res[0] = xn; fc.res[1] = Pn;
     if (apc_air_predict(fc.arg, fc.res, fc.iw, fc.w, 0)) return;
     fc.arg[0] = xn; fc.arg[1] = Pn; fc.arg[2] = &y; fc.arg[3] = &valid;
@@ -640,7 +641,7 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
             fc.res[0] = &a;
             apc_sound_speed(fc.arg, fc.res, fc.iw, fc.w, 0);
         }
-        if (fc.st.phase == APC_COAST) {
+        if (fc.st.phase == APC_COAST && fc.air_on) {
             if (is_finite(s->elev_rad)) fc.elev_last = s->elev_rad;
             air_step(accel, APC_SIN(fc.elev_last), dt, is_finite(baro) ? h_ref : (apc_real) APC_NAN);
         }
@@ -672,6 +673,7 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
         cmd = nmpc_step(t, fc.st.brake_rad, dt);
     }
     fc.st.locked = locked;
+    if (!locked) fc.air_on = 0;    /* the brakes move from now on: the air estimate is held */
     fc.st.theta_cmd_rad = cmd;
     fc.st.plan_apogee_m = fc.st.has_plan ? fc.plan_z : (apc_real) APC_NAN;
     fc.st.plan_T_s = fc.st.has_plan ? fc.plan_T : (apc_real) APC_NAN;
