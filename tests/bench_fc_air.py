@@ -21,22 +21,17 @@ from pathlib import Path
 
 import numpy as np
 
-HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE))
-sys.path.insert(0, str(HERE.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import independent_sim as isim  # noqa: E402
-from independent_sim import Hidden, fly  # noqa: E402
+# the rocket, the rate and the standard atmosphere of the independent bench
+from bench_fc_independent import CASES as INDEPENDENT_CASES  # noqa: E402
+from bench_fc_independent import MODEL, RATE_HZ, STANDARD, Hidden, fly, isim  # noqa: E402
 
-from apogee_ctl import FlightModel, load_rocket  # noqa: E402
 from apogee_ctl.flight import make_controller  # noqa: E402
 from apogee_ctl.flight.computer import FlightComputer  # noqa: E402
 from apogee_ctl.flight.sensors import Sample  # noqa: E402
-from apogee_ctl.model.atmosphere import Atmosphere  # noqa: E402
 
-RATE_HZ = 20.0
-MODEL = FlightModel.from_config(load_rocket(HERE.parent / "models" / "roro1_airbrakes.toml"))
-STANDARD = Atmosphere.standard(MODEL.cfg.site.elevation_m)
+__all__ = ["MODEL", "CASES", "altimeter_reading", "one", "main"]
 
 #: case -> (the truth's departures, the sensors' and target's options); the barometer gives
 #: pressure unless the case says otherwise
@@ -48,15 +43,8 @@ CASES = {
     "standard-atmosphere altimeter": (Hidden(), {"baro": "standard"}),
     "target on the altimeter's scale (2762 m)": (Hidden(), {"target": 2762.0, "scale": "standard_altimeter"}),
     "  the same, air +10 K": (Hidden(air_temp_delta_K=10.0), {"target": 2762.0, "scale": "standard_altimeter"}),
-    "accel bias 0.3 m/s^2": (Hidden(), {"accel_bias": 0.3}),
-    "baro lag 0.2 s": (Hidden(), {"baro_lag": 0.2}),
-    "drag x1.08": (Hidden(drag_scale=1.08), {}),
-    "drag x0.92": (Hidden(drag_scale=0.92), {}),
-    "brake C_D x0.8": (Hidden(brake_cd0_scale=0.8), {}),
-    "thrust x0.96": (Hidden(thrust_scale=0.96), {}),
-    "mass x1.05": (Hidden(mass_scale=1.05), {}),
-    "unreachable (target 2000 m)": (Hidden(), {"target": 2000.0}),
-    "unreachable (target 3600 m)": (Hidden(), {"target": 3600.0}),
+    # the independent bench's instrument and airframe cases, on pressure here
+    **{k: v for k, v in INDEPENDENT_CASES.items() if k != "nominal" and not k.startswith(("air ", "standard"))},
 }
 
 
