@@ -188,3 +188,21 @@ def test_c_flight_computer_with_pressure_equals_python(tmp_path, baro, scale, ta
     if scale == "standard_altimeter":
         assert abs(lib.status.target_agl_m - fc.target_agl_m()) < 1e-6
         assert lib.status.target_agl_m > target * 1.05     # the altimeter reads low on a warm high site
+
+
+def test_our_own_loop_on_a_pressure_barometer(roro1_ab):
+    """Consistency in our own loop (the truth is our model, ``air_temp_delta`` 10 K): the sensors
+    give the static pressure of the flight's own air (:func:`~apogee_ctl.model.dynamics.day_air`),
+    and the flight computer reading it ends within 10 m of the target, where reading it in the
+    file's air would put it about 100 m high (the 3.2 % scale of the air filter's docstring)."""
+    from apogee_ctl.flight import SensorOptions, fly, make_controller
+    from apogee_ctl.flight.sensors import Sensors
+    p = np.array(roro1_ab.p_default, float)
+    p[roro1_ab.param_names.index("air_temp_delta")] = 10.0
+    so = SensorOptions(barometer="pressure")
+    s = Sensors(roro1_ab, p, 20.0, so).make_step(0.0, roro1_ab.x0(p), 0.0)
+    assert math.isnan(s.baro_m) and abs(s.pressure_pa - float(roro1_ab.atmosphere.pressure(0.0))) < 50.0
+    fl = fly(roro1_ab, p, make_controller("mpc", roro1_ab, 3048.0), 3048.0, 20.0, sensors=so, seed=1)
+    assert abs(fl.error_m) < 10.0
+    with pytest.raises(ValueError, match="barometer"):
+        Sensors(roro1_ab, p, 20.0, SensorOptions(barometer="pascal"))
