@@ -68,6 +68,10 @@ class AirSettings:
         Unmodelled vertical acceleration over a step (sampling of the thrust, attitude) [m/s^2].
     accel_q_rel : float
         Its part proportional to the specific force [-] (the thrust's change between samples).
+    accel_change_q : float
+        Its part proportional to the specific force's change across the step [-]: the samples'
+        mean is the step's only if the force is linear between them (a thrust rising within the
+        step is not).
     baro_lag_sigma_s : float
         Spread of the barometer's lag about the data sheet's [s].
     gate_sigma : float
@@ -79,6 +83,7 @@ class AirSettings:
     bias_sigma_mps2: float = 0.3
     accel_q_mps2: float = 0.3
     accel_q_rel: float = 0.005
+    accel_change_q: float = 0.5
     baro_lag_sigma_s: float = 0.1
     gate_sigma: float = 5.0
 
@@ -182,9 +187,9 @@ def air_functions(model: FlightModel, s: AirSettings, baro_sigma_m: float, baro_
 
     xn = ca.vertcat(rk4_step(rhs, x[0:2], dt), x[2:])
     F = ca.jacobian(xn, x)
-    # the specific force between the samples is not known to be linear: a brake moving or the
-    # thrust rising within the step leaves up to half the change unaccounted for
-    qv = s.accel_q_mps2**2 + (s.accel_q_rel * acc) ** 2 + (0.5 * dacc) ** 2
+    # the specific force between the samples is not known to be linear: the thrust rising within
+    # the step leaves a part of the change unaccounted for
+    qv = s.accel_q_mps2**2 + (s.accel_q_rel * acc) ** 2 + (s.accel_change_q * dacc) ** 2
     G = ca.vertcat(dt**2 / 2, dt, 0, 0, 0)
     predict = ca.Function("apc_air_predict", [x, P, acc, dacc, sel, dt], [xn, F @ P @ F.T + qv * (G @ G.T)],
                           ["x", "P", "accel", "accel_change", "sin_elev", "dt"], ["x_next", "P_next"])
