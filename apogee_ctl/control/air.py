@@ -174,8 +174,8 @@ def air_functions(model: FlightModel, s: AirSettings, baro_sigma_m: float, baro_
     dict
         ``predict(x, P, accel [m/s^2], accel_change [m/s^2], sin_elev [-], dt [s]) -> (x, P)``
         (the specific force's mean over the step and its change across it);
-        ``update(x, P, h_ref [m], valid) -> (x, P, used)`` (``h_ref``: the pressure ratio's height
-        in the file's air); ``height(ratio, dT) -> h [m]``: the geometric height above the pad of
+        ``update(x, P, h_ref [m], valid, accel, sin_elev) -> (x, P, used)`` (``h_ref``: the pressure
+        ratio's height in the file's air; the step's specific force for the lag's response); ``height(ratio, dT) -> h [m]``: the geometric height above the pad of
         a pressure ratio on a day ``dT`` [K] warmer than the file.
     """
     air = site_air(model.atmosphere)
@@ -195,7 +195,10 @@ def air_functions(model: FlightModel, s: AirSettings, baro_sigma_m: float, baro_
                           ["x", "P", "accel", "accel_change", "sin_elev", "dt"], ["x_next", "P_next"])
 
     y, valid = ca.SX.sym("h_ref"), ca.SX.sym("valid")
-    yh = (x[0] - x[4] * x[1]) * day_scale(air, x[2])
+    # a first-order lag of a climb accelerating at a_z reads z - tau v_z + tau^2 a_z (its response
+    # after a few lags; tau may come out negative: a sample stamped late)
+    a_z = (acc - x[3]) * sel - model.atmosphere.gravity(x[0])
+    yh = (x[0] - x[4] * x[1] + x[4] ** 2 * a_z) * day_scale(air, x[2])
     h = ca.jacobian(yh, x).T
     S = ca.dot(h, P @ h) + baro_sigma_m**2
     innov = y - yh
@@ -203,9 +206,9 @@ def air_functions(model: FlightModel, s: AirSettings, baro_sigma_m: float, baro_
     K = P @ h / S
     I_KH = ca.SX.eye(NA) - K @ h.T
     xk = x + K * innov
-    update = ca.Function("apc_air_update", [x, P, y, valid],
+    update = ca.Function("apc_air_update", [x, P, y, valid, acc, sel],
                          [ca.if_else(take, xk, x), ca.if_else(take, I_KH @ P @ I_KH.T + baro_sigma_m**2 * (K @ K.T), P), take],
-                         ["x", "P", "h_ref", "valid"], ["x_post", "P_post", "used"])
+                         ["x", "P", "h_ref", "valid", "accel", "sin_elev"], ["x_post", "P_post", "used"])
     r, d = ca.SX.sym("ratio"), ca.SX.sym("dT")
     height = ca.Function("apc_air_height", [r, d], [air.height_of_pressure_ratio(r) / day_scale(air, d)],
                          ["ratio", "dT"], ["h"])
@@ -259,7 +262,7 @@ class AirFilter:
         the barometer was used."""
         x, P = self.fns["predict"](self.x, self.P, accel_mps2, accel_change, sin_elev, dt)
         has = bool(np.isfinite(h_ref))
-        x, P, used = self.fns["update"](x, P, h_ref if has else 0.0, 1.0 if has else 0.0)
+        x, P, used = self.fns["update"](x, P, h_ref if has else 0.0, 1.0 if has else 0.0, accel_mps2, sin_elev)
         self.x, self.P = np.array(x).ravel(), np.array(P)
         return bool(float(used))
 

@@ -24,7 +24,7 @@ of sound), taken symbolic (uncompiled) so that CasADi can write them out as C:
     for the on-board Mach lockout;
 ``apc_specific_thrust(t) -> a``
     the nominal motor's thrust over the rocket's mass (the boost through an accelerometer gap);
-``apc_air_predict(x, P, accel, accel_change, sin_elev, dt) -> (x, P)``, ``apc_air_update(x, P, h_ref, valid) -> (x, P, used)``
+``apc_air_predict(x, P, accel, accel_change, sin_elev, dt) -> (x, P)``, ``apc_air_update(x, P, h_ref, valid, accel, sin_elev) -> (x, P, used)``
     the air filter's two steps (:mod:`apogee_ctl.control.air`: the day's temperature offset from
     the climb against the pressure fall);
 ``apc_air_height(ratio, dT) -> h``, ``apc_site_height(ratio) -> h_ref``

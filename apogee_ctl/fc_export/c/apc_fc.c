@@ -209,7 +209,7 @@ static void air_step(apc_real accel, apc_real sel, apc_real dt, apc_real h_ref) 
     fc.arg[0] = fc.st.air_x; fc.arg[1] = fc.air_P; fc.arg[2] = &a; fc.arg[3] = &da; fc.arg[4] = &e; fc.arg[5] = &dt;
     fc.res[0] = xn; fc.res[1] = Pn;
     if (apc_air_predict(fc.arg, fc.res, fc.iw, fc.w, 0)) return;
-    fc.arg[0] = xn; fc.arg[1] = Pn; fc.arg[2] = &y; fc.arg[3] = &valid;
+    fc.arg[0] = xn; fc.arg[1] = Pn; fc.arg[2] = &y; fc.arg[3] = &valid; fc.arg[4] = &a; fc.arg[5] = &e;
     fc.res[0] = fc.st.air_x; fc.res[1] = fc.air_P; fc.res[2] = &used;
     if (apc_air_update(fc.arg, fc.res, fc.iw, fc.w, 0)) {
         for (i = 0; i < APC_NA; i++) fc.st.air_x[i] = xn[i];
