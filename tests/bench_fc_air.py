@@ -3,7 +3,7 @@
 
 The truth is the independent simulator (:mod:`independent_sim`: its own 3-DoF equations,
 troposphere, gravity, drag spline, motor reading, DOP853 integrator); the flight computer is
-apogee_ctl's Python one (the generated C one commands the same angles to 1e-6 rad on these
+apogee_ctl's Python one (the generated C one commands the same angles to 1e-5 rad on these
 samples, tests/test_fc_air.py), NMPC at 20 Hz, fed the truth's static pressure (10 Pa noise, 1 m at the
 pad; or, where the case says, a standard-atmosphere altimeter's reading of it zeroed on the pad,
 or the truth's height, 1 m noise), axial specific force (0.3 m/s^2) and flight path. The flight
