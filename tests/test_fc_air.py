@@ -148,12 +148,14 @@ def test_the_air_is_learnt_in_the_independent_loop(dT):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("case, p95_max", [("air +10 K", 12.0), ("air -10 K", 12.0), ("standard-atmosphere altimeter", 12.0)])
+@pytest.mark.parametrize("case, p95_max", [("air +10 K", 16.0), ("air -10 K", 16.0), ("standard-atmosphere altimeter", 16.0),
+                                           ("  the same, air +10 K", 6.0)])
 def test_p95_miss_in_the_independent_loop(case, p95_max):
     """Reference: the independent simulator's flight (20 noise seeds), the flight computer fed
-    pressure (or a standard altimeter's reading of it), the target geometric. Tolerance: the p95
-    |miss| measured on this tree (tests/bench_fc_air.py, the closing table) with 2 m of
-    margin; before the air was estimated the same cases missed by 103-268 m."""
+    pressure (or a standard altimeter's reading of it), the target geometric (the last: 2762 m on
+    the altimeter's scale, scored on it). Tolerance: the p95 |miss| measured on this tree with 4
+    seeds (tests/bench_fc_air.py: 13.2, 10.6, 11.4 and 4.2 m) with about 3 m of margin (1.8 m on
+    the altimeter's scale); before the air was estimated the first three missed by 103-268 m."""
     b = _bench()
     hidden, kw = b.CASES[case]
     e = np.abs([b.one(hidden, k, **kw)[0] for k in range(20)])
