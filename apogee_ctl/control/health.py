@@ -87,7 +87,8 @@ class SensorHealth:
         self.events: list[tuple[float, str]] = []
         self.counts = {"baro_missing": 0, "accel_missing": 0, "baro_implausible": 0, "accel_implausible": 0,
                        "baro_rejected": 0, "accel_rejected": 0, "mode_changes": 0, "untrusted_estimate_steps": 0,
-                       "brakes_closed_steps": 0, "brake_stuck": 0}
+                       "brakes_closed_steps": 0, "brake_stuck": 0,
+                       "elevation_missing": 0}
 
     def usable(self, baro: float, accel: float) -> tuple[float, float]:
         """The samples the estimator may use: implausible ones become NaN (counted)."""

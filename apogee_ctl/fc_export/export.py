@@ -125,6 +125,20 @@ def _constants(fc, nmpc_settings: MpcSettings, target: float, rate_hz: float, pr
         ("APC_MACH_LIMIT", ao.mach_limit, "brakes locked above this Mach number [-]"),
         ("APC_SETTLE_S", ao.settle_s, "brakes locked this long after burnout [s]"),
     ]
+    ps = fc.pad.s
+    reals += [
+        ("APC_PERIOD_S", 1.0 / rate_hz, "control period the export is built for [s]"),
+        ("APC_PAD_WINDOW_S", ps.window_s, "time constant of the pad's means [s]"),
+        ("APC_PAD_MIN_S", ps.min_s, "pad samples needed for the checks and the calibration [s]"),
+        ("APC_PAD_ACCEL_TOL", ps.accel_tol_mps2, "largest accelerometer rest error accepted [m/s^2]"),
+        ("APC_PAD_BARO_TOL_M", ps.baro_tol_m, "largest barometer rest height accepted [m]"),
+        ("APC_PAD_ELEV_TOL", ps.elev_tol_rad, "largest elevation rest error from the rail's [rad]"),
+        ("APC_PAD_BRAKE_TOL", ps.brake_tol_rad, "brake feedback accepted this far outside its travel [rad]"),
+        ("APC_PAD_DT_LO", ps.dt_ratio[0], "lowest mean pad interval over the period [-]"),
+        ("APC_PAD_DT_HI", ps.dt_ratio[1], "highest mean pad interval over the period [-]"),
+        ("APC_PAD_BIAS_VAR0", ps.bias_sigma_mps2**2, "coast filter's variance of the calibrated bias [m^2/s^4]"),
+        ("APC_PAD_PRESSURE_REL_TOL", ps.pressure_rel_tol, "largest relative pad pressure error accepted [-]"),
+    ]
     hs = fc.health.s
     reals += [
         ("APC_DEAD_AFTER_S", hs.dead_after_s, "a sensor without usable samples this long is dead [s]"),
@@ -328,7 +342,7 @@ def export_flight_computer(model, out, target: float = TARGET_APOGEE_AGL_M, rate
         raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
     folder = Path(out)
     earlier = check_export_folder(folder, force)
-    fc = FlightComputer(model, sensors or SensorOptions(), actuator or ActuatorOptions())
+    fc = FlightComputer(model, sensors or SensorOptions(), actuator or ActuatorOptions(), rate_hz=rate_hz)
     fns = flight_computer_functions(model, fc.ekf.s, target, fc.servo.rate, mpc_settings, precision)
     work = work_sizes(fns)
     with tempfile.TemporaryDirectory(prefix="apc_export_") as tmp:

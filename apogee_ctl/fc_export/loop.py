@@ -22,7 +22,7 @@ from apogee_ctl.numerics.compiled import cached_build
 from apogee_ctl.constants import TARGET_APOGEE_AGL_M
 from apogee_ctl.model.dynamics import CEILING_AGL_M, FlightModel
 from apogee_ctl.errors import SolverError
-from apogee_ctl.flight.loop import ClosedLoopFlight
+from apogee_ctl.flight.loop import PAD_S, ClosedLoopFlight, pad_times
 from apogee_ctl.flight.sensors import Faults, SensorOptions, axial_accelerometer
 from apogee_ctl.flight.servo import ActuatorOptions
 from apogee_ctl.control.mpc import MpcSettings
@@ -51,7 +51,8 @@ class LoopOpts(ctypes.Structure):
     _fields_ = [("f", FlightOpts)] + [(n, ctypes.c_double) for n in (
         "baro_sigma", "baro_quantum", "baro_lag", "baro_wake_cp_per_deg", "static_port_cp_mach2", "accel_sigma",
         "accel_bias", "accel_lag", "latency", "att_sigma", "att_drift", "g0", "dropout_prob", "spike_prob", "spike_m",
-        "stuck_at_s", "baro_bias_per_deg", "baro_dead_at_s", "accel_dead_at_s", "rate_max", "servo_lag", "theta_max")]
+        "stuck_at_s", "baro_bias_per_deg", "baro_dead_at_s", "accel_dead_at_s", "rate_max", "servo_lag", "theta_max")] + \
+        [("n_pad", ctypes.c_int)]
 
 
 class _Out(ctypes.Structure):
@@ -189,11 +190,14 @@ def draw_noise(seed, calls: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def fly_loop(model, p_true, target, rate_hz=20.0, sensors=None, actuator=None, faults=None, seed=0,
-             precision="float64", mpc_settings: MpcSettings = MpcSettings(), t_max=300.0, true_sensors=None):
+             precision="float64", mpc_settings: MpcSettings = MpcSettings(), t_max=300.0, true_sensors=None,
+             pad_s: float = PAD_S):
     """One closed-loop flight, the whole loop in C (one call); a
     :class:`~apogee_ctl.flight.ClosedLoopFlight` whose ``step_ms`` are the C flight
     computer's unlocked steps and whose log holds ``t``, ``brake_angle_cmd_rad``, ``brake_angle_rad``, ``locked``.
-    ``sensors`` are the flight computer's (data sheet), ``true_sensors`` the flight's (``sensors`` when omitted)."""
+    ``sensors`` are the flight computer's (data sheet), ``true_sensors`` the flight's (``sensors`` when omitted).
+    The flight starts ``pad_s`` [s] at rest on the rail before the ignition (not in the log), as
+    :func:`apogee_ctl.flight.fly`."""
     ao, fa = actuator or ActuatorOptions(), faults or Faults()
     lib = _load(study_library_path(model, target, rate_hz, precision, sensors or SensorOptions(), ao, mpc_settings))
     so = true_sensors or sensors or SensorOptions()
@@ -209,11 +213,11 @@ def fly_loop(model, p_true, target, rate_hz=20.0, sensors=None, actuator=None, f
                  g0=float(model.atmosphere.gravity(0.0)), dropout_prob=fa.dropout_prob, spike_prob=fa.spike_prob,
                  spike_m=fa.spike_m, stuck_at_s=never(fa.stuck_at_s), baro_bias_per_deg=fa.baro_brake_bias_m_per_deg,
                  baro_dead_at_s=never(fa.baro_dead_at_s), accel_dead_at_s=never(fa.accel_dead_at_s), rate_max=rate,
-                 servo_lag=ao.lag_s, theta_max=model.brake_angle_max_rad)
+                 servo_lag=ao.lag_s, theta_max=model.brake_angle_max_rad, n_pad=len(pad_times(pad_s, rate_hz)))
     p = np.ascontiguousarray(p_true, dtype=float)
     x0 = np.ascontiguousarray(model.x0(p), dtype=float)
     key = (model.cfg.name, rate_hz)
-    calls = int(1.25 * _CALLS[key]) + 20 if key in _CALLS else int(rate_hz * 40) + 200
+    calls = (int(1.25 * _CALLS[key]) + 20 if key in _CALLS else int(rate_hz * 40) + 200) + o.n_pad
     dp = ctypes.POINTER(ctypes.c_double)
     t0 = time.perf_counter()
     while True:

@@ -21,7 +21,7 @@ from apogee_ctl.control.estimator import NX
 from apogee_ctl.control.health import MODES, SENSORS
 from apogee_ctl.constants import TARGET_APOGEE_AGL_M
 from apogee_ctl.flight.estimate import PHASES, Estimate
-from apogee_ctl.flight.loop import ClosedLoopFlight, FlightLog
+from apogee_ctl.flight.loop import PAD_S, ClosedLoopFlight, FlightLog, pad_times
 from apogee_ctl.flight.sensors import Faults, SensorOptions, Sensors
 from apogee_ctl.flight.servo import ActuatorOptions, Servo
 from apogee_ctl.control.mpc import MpcSettings
@@ -54,6 +54,8 @@ class FlightComputerLibrary:
         fields += [("t_launch_s", real), ("t_coast_s", real), ("x", real * NX), ("boost_x", real * 3),
                    ("theta_cmd_rad", real), ("theta_belief_rad", real), ("applied_belief_rad", real),
                    ("plan_apogee_m", real), ("plan_T_s", real), ("stuck_at_rad", real), ("brake_rad", real)]
+        fields += [(n, ctypes.c_int) for n in ("config_error", "pad_calibrated", "pad_samples", "elev_missing")]
+        fields += [(n, real) for n in ("accel_bias_mps2", "baro_zero_m", "pad_accel_sigma_mps2", "pad_baro_sigma_m")]
         self.Status = type("apc_status_t", (ctypes.Structure,), {"_fields_": fields})
         self.Sample = type("apc_sample", (ctypes.Structure,),
                            {"_fields_": [("t_s", real), ("baro_m", real), ("accel_mps2", real), ("elev_rad", real),
@@ -66,6 +68,10 @@ class FlightComputerLibrary:
         lib.apc_predict_apogee.restype = real
         lib.apc_predict_apogee.argtypes = [real]
         lib.apc_state_bytes.restype = ctypes.c_int
+        lib.apc_config_text.restype = ctypes.c_char_p
+        lib.apc_config_text.argtypes = [ctypes.c_int]
+        lib.apc_pad_pressure_error.restype = ctypes.c_int
+        lib.apc_pad_pressure_error.argtypes = [real, real]
         self.lib = lib
         self._sample = self.Sample()
         self.status = lib.apc_status().contents
@@ -73,6 +79,10 @@ class FlightComputerLibrary:
     def init(self):
         """``apc_init()``: a fresh flight computer on the pad."""
         self.lib.apc_init()
+
+    def config_text(self, code: int | None = None) -> str:
+        """``apc_config_text``: the configuration error ``code`` (default the status's) in words."""
+        return self.lib.apc_config_text(self.status.config_error if code is None else code).decode()
 
     def step(self, t, baro, accel, elev, dt, brake_fb=float("nan")) -> float:
         """``apc_step``: one sample (time [s], baro height [m], axial specific force [m/s^2],
@@ -100,7 +110,8 @@ def account_of(status) -> dict:
         counts[f"{k}_implausible"] = status.implausible[i]
         counts[f"{k}_rejected"] = status.rejected_by[i]
     counts.update(mode_changes=status.mode_changes, untrusted_estimate_steps=status.untrusted_steps,
-                  brakes_closed_steps=status.closed_steps, brake_stuck=status.brake_stuck)
+                  brakes_closed_steps=status.closed_steps, brake_stuck=status.brake_stuck,
+                  elevation_missing=status.elev_missing)
     return {"counts": counts, "sensors": {k: "dead" if status.dead[i] else "ok" for i, k in enumerate(SENSORS)},
             "brake_stuck_deg": math.degrees(status.stuck_at_rad) if status.brake_stuck else None}
 
@@ -128,9 +139,10 @@ class SilFlight:
 
 
 def fly_c(model, p_true, target, rate_hz=20.0, sensors=None, actuator=None, faults=None, seed=0,
-          precision="float64", mpc_settings: MpcSettings = MpcSettings()) -> SilFlight:
+          precision="float64", mpc_settings: MpcSettings = MpcSettings(), pad_s: float = PAD_S) -> SilFlight:
     """One closed-loop flight with the compiled C flight computer in the loop: the Python sensors
-    and servo of :mod:`apogee_ctl.flight` around it, one ctypes call per control step."""
+    and servo of :mod:`apogee_ctl.flight` around it, one ctypes call per control step, from
+    ``pad_s`` [s] at rest on the rail before the ignition (as :func:`apogee_ctl.flight.fly`)."""
     so, ao, fa = sensors or SensorOptions(), actuator or ActuatorOptions(), faults or Faults()
     lib = load_library(model, precision, target=target, rate_hz=rate_hz, sensors=so, actuator=ao,
                        mpc_settings=mpc_settings)
@@ -138,6 +150,11 @@ def fly_c(model, p_true, target, rate_hz=20.0, sensors=None, actuator=None, faul
     servo = Servo(model, ao, stuck_at_s=fa.stuck_at_s)
     log, step_ms, calls = FlightLog(), [], []
     lib.init()
+    x_rest = np.asarray(model.x0(p_true), float).ravel()
+    for t in pad_times(pad_s, rate_hz):
+        s = probe.make_step(t, x_rest, servo.mean_angle_rad)
+        command = lib.step(s.t_s, s.baro_m, s.accel_mps2, s.elevation_rad, s.dt_s, servo.feedback())
+        servo.make_step(t, command, s.dt_s)
 
     def step(t, x):
         s = probe.make_step(t, x, servo.mean_angle_rad)

@@ -1,7 +1,9 @@
 """The flight computer: phase detection, the estimators it owns, the lockout and its servo model.
 
-``make_step(sample) -> Estimate``: on the pad it waits for the launch (specific force above
-2 g); during the boost a linear Kalman filter (:class:`~apogee_ctl.control.estimator.BoostFilter`) runs
+``make_step(sample) -> Estimate``: on the pad it calibrates and checks the instruments
+(:class:`~apogee_ctl.control.pad.PadCalibration`: the accelerometer's bias, the barometer's zero,
+the units of every input; a configuration error keeps the brakes shut for the flight) and waits
+for the launch (specific force above 2 g, back-dated to the ignition); during the boost a linear Kalman filter (:class:`~apogee_ctl.control.estimator.BoostFilter`) runs
 on the baro height and the vertical specific force; at burnout (the accelerometer negative twice
 and the motor's burn time passed) it hands over to the coast EKF
 (:class:`~apogee_ctl.control.estimator.CoastEkf`). The brakes are locked out on the pad, in the boost,
@@ -27,6 +29,7 @@ import numpy as np
 from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.control.estimator import BoostFilter, CoastEkf, EkfSettings, baro_variance, specific_thrust
 from apogee_ctl.control.health import HealthSettings, SensorHealth
+from apogee_ctl.control.pad import PadCalibration, PadSettings
 from .estimate import Estimate
 from .sensors import Sample, SensorOptions
 from .servo import ActuatorOptions, Servo
@@ -50,10 +53,17 @@ class FlightComputer:
         is not an exact one to the reduced model).
     actuator : ActuatorOptions
         Its servo and lockout.
+    health : HealthSettings
+        Its sensor-health limits.
+    rate_hz : float
+        The control rate it is built for [Hz] (the pad's check of the sample interval).
+    pad : PadSettings
+        The pad calibration's limits.
     """
 
     def __init__(self, model: FlightModel, sensors: SensorOptions = SensorOptions(),
-                 actuator: ActuatorOptions = ActuatorOptions(), health: HealthSettings = HealthSettings()):
+                 actuator: ActuatorOptions = ActuatorOptions(), health: HealthSettings = HealthSettings(),
+                 rate_hz: float = 20.0, pad: PadSettings = PadSettings()):
         self.model, self.ao = model, actuator
         self.g0 = float(model.atmosphere.gravity(0.0))
         self.burn = model.motor.burn_time_s
@@ -76,6 +86,13 @@ class FlightComputer:
         self.mode = "full"
         self.brake_mean = 0.0          # the brakes' mean angle over the last interval, as used [rad]
         self._fb_last = None
+        self.pad = PadCalibration(self.g0, math.radians(model.cfg.site.rail_angle_deg), 1.0 / rate_hz,
+                                  model.brake_angle_max_rad, REST_G * self.g0, pad)
+
+    @property
+    def config_error(self) -> int:
+        """The configuration errors seen (:data:`~apogee_ctl.control.pad.CONFIG_ERRORS` bits; 0: none)."""
+        return self.pad.errors
 
     def make_step(self, s: Sample, brake_feedback_rad: float | None = None) -> Estimate:
         """Advance the phase and the filters with one sensor sample (and the servo's position
@@ -83,10 +100,15 @@ class FlightComputer:
         self.locked = True
         h = self.health
         raw = h.usable(s.baro_m, s.accel_mps2)
+        if self.pad.calibrated:           # the pad's zero and bias, from the launch on
+            raw = (raw[0] - self.pad.baro_zero_m, raw[1] - self.pad.bias_mps2)
+        if not np.isfinite(s.elevation_rad):
+            h.counts["elevation_missing"] += 1
         # a dead sensor feeds no filter until it is back (judged on usable samples alone)
         baro, accel = (v if h.state[k] == "ok" else float("nan") for k, v in zip(("baro", "accel"), raw))
         s = replace(s, baro_m=baro, accel_mps2=accel)
         if brake_feedback_rad is not None:
+            self.pad.brake_feedback(brake_feedback_rad)
             fb = h.brake_feedback(s.t_s, s.dt_s, self.servo.angle_rad, brake_feedback_rad)
             self.brake_mean = fb if self._fb_last is None else 0.5 * (self._fb_last + fb)
             self._fb_last = fb
@@ -102,11 +124,18 @@ class FlightComputer:
                 # back-dated to the middle of the gap since the last sample at rest
                 back = 0.5 * (s.t_s - self.t_rest)
                 self.phase, self.t_launch = "boost", s.t_s - back
+                self.pad.launch()
+                if self.pad.calibrated:     # the filter's pad height was the barometer's rest reading
+                    self.boost.x[2] -= self.pad.baro_zero_m
+                    accel -= self.pad.bias_mps2
+                    baro = baro - self.pad.baro_zero_m
                 self.a_vert_last = accel * math.sin(self.elev_last) - self.g0
                 self.accel_meas = (accel, back)
                 self.boost.launch(self.a_vert_last, back)
-            elif np.isfinite(accel) and accel < REST_G * self.g0:
-                self.t_rest = s.t_s
+            else:
+                self.pad.add(baro, accel, s.elevation_rad, s.dt_s)
+                if np.isfinite(accel) and accel < REST_G * self.g0:
+                    self.t_rest = s.t_s
             self.boost.update(baro)
             used = {"baro": np.isfinite(baro), "accel": np.isfinite(accel)}
         elif self.phase == "boost":
@@ -134,7 +163,7 @@ class FlightComputer:
         h.update(s.t_s, s.dt_s, used)
         h.baro_frozen(s.t_s, s.dt_s, raw[0], climb)
         self.mode = h.choose_mode(s.t_s, s.dt_s, P, 0, ivz)
-        self.locked = self.locked or self.mode == "brakes_closed"
+        self.locked = self.locked or self.mode == "brakes_closed" or self.pad.errors != 0
         return self.estimate(s)
 
     def _boost_step(self, s: Sample) -> dict:
@@ -164,6 +193,8 @@ class FlightComputer:
             vh = vz / math.tan(max(path, 0.2))
             self.ekf.start(z, vh, vz, zb, P[0, 0] + 4.0, 100.0, P[1, 1] + 9.0,
                            P[2, 2] + 4.0 + baro_variance(self.ekf.s, vz, math.hypot(vh, vz)))
+            if self.pad.calibrated:      # the bias left after the pad's: its drift since
+                self.ekf.P[6, 6] = self.pad.s.bias_sigma_mps2**2
         return {"baro": baro_used, "accel": bool(np.isfinite(s.accel_mps2))}
 
     def estimate(self, s: Sample) -> Estimate:

@@ -31,7 +31,19 @@ from .sensors import Faults, Sample, SensorOptions, Sensors
 from .servo import ActuatorOptions, Servo, ServoOptions
 from apogee_ctl.model.accept import flight_model
 
-__all__ = ["CONTROLLERS", "ClosedLoopFlight", "FlightLog", "fly", "make_controller"]
+__all__ = ["CONTROLLERS", "PAD_S", "ClosedLoopFlight", "FlightLog", "fly", "make_controller", "pad_times"]
+
+#: Every closed-loop flight starts with the rocket this long at rest on the rail before the
+#: ignition, its sensors sampled with their errors: the flight computer's pad calibration [s].
+PAD_S = 3.0
+
+
+def pad_times(pad_s: float, rate_hz: float) -> np.ndarray:
+    """The sample times of the pad segment, ``-n .. -1`` control periods before the ignition
+    (``n = round(pad_s rate_hz)``) [s]."""
+    n = int(round(pad_s * rate_hz))
+    return np.array([-(n - k) * (1.0 / rate_hz) for k in range(n)])
+
 
 #: The controllers and baselines of the closed-loop study.
 CONTROLLERS = ("mpc", "no_brakes", "timer", "offline", "pid")
@@ -110,7 +122,8 @@ class FlightLog:
 def fly(model: FlightModel, p_true, controller: Controller | None, target: float, rate_hz: float = 20.0,
         sensors: SensorOptions = SensorOptions(), actuator: ActuatorOptions = ActuatorOptions(),
         faults: Faults = Faults(), seed=0, accelerometer=None, servo: ServoOptions = ServoOptions(),
-        truth: FlightModel | None = None, computer_sensors: SensorOptions | None = None) -> ClosedLoopFlight:
+        truth: FlightModel | None = None, computer_sensors: SensorOptions | None = None,
+        pad_s: float = PAD_S) -> ClosedLoopFlight:
     """Fly one flight with ``controller`` in the loop (``None``: no brakes).
 
     Parameters
@@ -135,6 +148,9 @@ def fly(model: FlightModel, p_true, controller: Controller | None, target: float
         The model flown as the truth (e.g. built with the gust field); ``model`` when omitted.
     computer_sensors : SensorOptions, optional
         The sensors as the flight computer knows them (their data sheet); ``sensors`` when omitted.
+    pad_s : float
+        Time at rest on the rail before the ignition, sampled by the flight computer (its pad
+        calibration; :func:`pad_times`); not in the log [s].
     """
     model = flight_model(model)
     truth = model if truth is None else truth
@@ -144,10 +160,15 @@ def fly(model: FlightModel, p_true, controller: Controller | None, target: float
         return ClosedLoopFlight("no_brakes", res.apogee_agl_m, res.apogee_agl_m - target, np.zeros(0), np.zeros(0),
                                 0, time.perf_counter() - t0, {}, apogee_state=_apogee_state(res))
     probe = Sensors(truth, p_true, rate_hz, sensors, faults, seed, accelerometer)
-    fc = FlightComputer(model, sensors if computer_sensors is None else computer_sensors, actuator)
+    fc = FlightComputer(model, sensors if computer_sensors is None else computer_sensors, actuator, rate_hz=rate_hz)
     brakes = Servo(truth, actuator, stuck_at_s=faults.stuck_at_s, options=servo)
     log = FlightLog()
     t0 = time.perf_counter()
+    x_rest = np.asarray(truth.x0(p_true), float).ravel()
+    for t in pad_times(pad_s, rate_hz):                # at rest on the rail before the ignition
+        sample = probe.make_step(t, x_rest, brakes.mean_angle_rad)
+        command = fc.send(t, controller.make_step(fc.make_step(sample, brakes.feedback())), sample.dt_s)
+        brakes.make_step(t, command, sample.dt_s, 0.0)
 
     def step(t, x):                                   # the simulator calls this at rate_hz
         sample = probe.make_step(t, x, brakes.mean_angle_rad)
@@ -159,6 +180,7 @@ def fly(model: FlightModel, p_true, controller: Controller | None, target: float
 
     res = simulate(truth, p=p_true, brake=step, control_rate_hz=rate_hz)
     account = fc.health.report()
+    account["pad"] = fc.pad.report()
     account["faults_injected"] = list(faults.describe())
     account["counts"]["controller_fallbacks"] = int(controller.fallbacks)
     return ClosedLoopFlight(controller.name, res.apogee_agl_m, res.apogee_agl_m - target, np.array(controller.step_ms),

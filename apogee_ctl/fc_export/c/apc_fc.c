@@ -52,6 +52,9 @@ typedef struct {
     apc_real bad_s[2], good_s[2];
     apc_real frozen_s, last_baro, stuck_s, fb_prev, fb_last;
     int has_last_baro, frozen, has_fb;
+    /* the pad's exponentially weighted means and variances (apogee_ctl.control.pad) */
+    int pad_n[4];                  /* accel, baro, elev, dt */
+    apc_real pad_mean[4], pad_var[4];
     /* work of the generated functions */
     const casadi_real *arg[APC_SZ_ARG];
     casadi_real *res[APC_SZ_RES];
@@ -411,6 +414,81 @@ static int choose_mode(const apc_real *P, int n, int ivz) {
     return mode;
 }
 
+/* ------------------------------------------------------------------ pad */
+enum { PAD_ACCEL = 0, PAD_BARO = 1, PAD_ELEV = 2, PAD_DT = 3 };
+
+static void pad_add(int k, apc_real v, apc_real alpha) {
+    apc_real a, d;
+    fc.pad_n[k]++;
+    a = maxr((apc_real) 1 / (apc_real) fc.pad_n[k], alpha);
+    d = v - fc.pad_mean[k];
+    fc.pad_mean[k] += a * d;
+    fc.pad_var[k] = (1 - a) * (fc.pad_var[k] + a * d * d);
+}
+
+static int pad_enough(int k) { return (apc_real) fc.pad_n[k] * APC_PERIOD_S >= APC_PAD_MIN_S - (apc_real) 1e-9; }
+
+/* the elevation at rest: the pad's mean when it has one near the rail's, else the rail's */
+static apc_real pad_elevation(void) {
+    int ok = pad_enough(PAD_ELEV) && APC_FABS(fc.pad_mean[PAD_ELEV] - APC_RAIL_ELEV) <= APC_PAD_ELEV_TOL;
+    return ok ? fc.pad_mean[PAD_ELEV] : APC_RAIL_ELEV;
+}
+
+static int pad_errors(void) {
+    int err = 0;
+    apc_real dt = fc.pad_mean[PAD_DT];
+    if (pad_enough(PAD_ELEV) && APC_FABS(fc.pad_mean[PAD_ELEV] - APC_RAIL_ELEV) > APC_PAD_ELEV_TOL) err |= APC_CFG_ELEV_UNITS;
+    if (pad_enough(PAD_ACCEL) && APC_FABS(fc.pad_mean[PAD_ACCEL] - APC_G0 * APC_SIN(pad_elevation())) > APC_PAD_ACCEL_TOL)
+        err |= APC_CFG_ACCEL_UNITS;
+    if (pad_enough(PAD_BARO) && APC_FABS(fc.pad_mean[PAD_BARO]) > APC_PAD_BARO_TOL_M) err |= APC_CFG_BARO_ZERO;
+    if (pad_enough(PAD_DT) && !(APC_PAD_DT_LO * APC_PERIOD_S <= dt && dt <= APC_PAD_DT_HI * APC_PERIOD_S))
+        err |= APC_CFG_DT_UNITS;
+    return err;
+}
+
+/* one pad sample (NaN: missing), then the checks */
+static void pad_sample(apc_real baro, apc_real accel, apc_real elev, apc_real dt) {
+    apc_real alpha = minr(APC_PERIOD_S / APC_PAD_WINDOW_S, (apc_real) 1);
+    if (is_finite(dt)) pad_add(PAD_DT, dt, 0);
+    if (is_finite(accel) && accel < APC_REST_G * APC_G0) pad_add(PAD_ACCEL, accel, alpha);
+    if (is_finite(baro)) pad_add(PAD_BARO, baro, alpha);
+    if (is_finite(elev)) pad_add(PAD_ELEV, elev, alpha);
+    fc.st.config_error |= pad_errors();
+    fc.st.pad_samples = fc.pad_n[PAD_ACCEL];
+    fc.st.pad_accel_sigma_mps2 = APC_SQRT(fc.pad_var[PAD_ACCEL]);
+    fc.st.pad_baro_sigma_m = APC_SQRT(fc.pad_var[PAD_BARO]);
+}
+
+/* the launch freezes the calibration (none from too few rest samples, or with an error) */
+static void pad_launch(void) {
+    fc.st.pad_calibrated = pad_enough(PAD_ACCEL) && pad_enough(PAD_BARO) && !fc.st.config_error;
+    if (fc.st.pad_calibrated) {
+        fc.st.accel_bias_mps2 = fc.pad_mean[PAD_ACCEL] - APC_G0 * APC_SIN(pad_elevation());
+        fc.st.baro_zero_m = fc.pad_mean[PAD_BARO];
+    }
+}
+
+int apc_pad_pressure_error(apc_real mean_pa, apc_real pad_pa) {
+    if (!is_finite(mean_pa)) return 0;
+    return APC_FABS(mean_pa - pad_pa) <= APC_PAD_PRESSURE_REL_TOL * pad_pa ? 0 : APC_CFG_PRESSURE_PAD;
+}
+
+static const char *const config_texts[6] = {
+    "accelerometer at rest not near g along the rail (in g? gravity removed? mounted reversed?)",
+    "barometer at rest not near the pad's height (height above sea level instead of the pad?)",
+    "elevation at rest not near the rail's in radians (degrees?)",
+    "brake feedback outside the brakes' travel in radians (degrees?)",
+    "sample interval not near the export's period in seconds (milliseconds?)",
+    "static pressure at rest not near the rocket file's pad pressure (hPa? kPa? sea level?)"};
+
+const char *apc_config_text(int code) {
+    int i;
+    if (code == 0) return "ok";
+    for (i = 0; i < 6; i++)
+        if (code & (1 << i)) return config_texts[i];
+    return "unknown configuration error";
+}
+
 /* ------------------------------------------------------------------ API */
 void apc_init(void) {
     int i, j;
@@ -444,6 +522,10 @@ void apc_init(void) {
     for (i = 0; i < 2; i++) fc.bad_s[i] = fc.good_s[i] = 0;
     fc.frozen_s = fc.last_baro = fc.stuck_s = fc.fb_prev = fc.fb_last = 0;
     fc.has_last_baro = fc.frozen = fc.has_fb = 0;
+    for (i = 0; i < 4; i++) {
+        fc.pad_n[i] = 0;
+        fc.pad_mean[i] = fc.pad_var[i] = 0;
+    }
 }
 
 apc_real apc_step(const apc_sample *s, apc_real dt) {
@@ -453,10 +535,17 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
     fc.st.steps++;
     raw[BARO] = usable(BARO, s->baro_m, APC_BARO_MIN_M, APC_BARO_MAX_M);
     raw[ACCEL] = usable(ACCEL, s->accel_mps2, APC_ACCEL_MIN, APC_ACCEL_MAX);
+    if (fc.st.pad_calibrated) {        /* the pad's zero and bias, from the launch on */
+        raw[BARO] -= fc.st.baro_zero_m;
+        raw[ACCEL] -= fc.st.accel_bias_mps2;
+    }
+    if (!is_finite(s->elev_rad)) fc.st.elev_missing++;
     /* a dead sensor feeds no filter until it is back */
     baro = fc.st.dead[BARO] ? (apc_real) APC_NAN : raw[BARO];
     accel = fc.st.dead[ACCEL] ? (apc_real) APC_NAN : raw[ACCEL];
     if (is_finite(s->brake_fb_rad)) {
+        if (!(-APC_PAD_BRAKE_TOL <= s->brake_fb_rad && s->brake_fb_rad <= APC_THETA_MAX + APC_PAD_BRAKE_TOL))
+            fc.st.config_error |= APC_CFG_BRAKE_FB_RANGE;
         brake_feedback(dt, fc.st.theta_belief_rad, s->brake_fb_rad);
         mean = fc.has_fb ? (apc_real) 0.5 * (fc.fb_last + s->brake_fb_rad) : s->brake_fb_rad;
         fc.fb_last = s->brake_fb_rad;
@@ -475,12 +564,19 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
             apc_real back = (apc_real) 0.5 * (t - fc.t_rest);
             fc.st.phase = APC_BOOST;
             fc.st.t_launch_s = t - back;
+            pad_launch();
+            if (fc.st.pad_calibrated) {   /* the filter's pad height was the barometer's rest reading */
+                fc.st.boost_x[2] -= fc.st.baro_zero_m;
+                accel -= fc.st.accel_bias_mps2;
+                baro -= fc.st.baro_zero_m;
+            }
             fc.a_last = accel * APC_SIN(fc.elev_last) - APC_G0;
             fc.acc_meas = accel;
             fc.t_acc_meas = back;
             boost_launch(fc.a_last, back);
-        } else if (is_finite(accel) && accel < APC_REST_G * APC_G0) {
-            fc.t_rest = t;
+        } else {
+            pad_sample(baro, accel, s->elev_rad, dt);
+            if (is_finite(accel) && accel < APC_REST_G * APC_G0) fc.t_rest = t;
         }
         boost_update(baro);
         used[BARO] = is_finite(baro);
@@ -511,6 +607,7 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
             fc.res[0] = &r;
             apc_baro_variance(fc.arg, fc.res, fc.iw, fc.w, 0);
             ekf_start(b[0], vh, b[1], b[2], fc.bP[0][0] + 4, 100, fc.bP[1][1] + 9, fc.bP[2][2] + 4 + r);
+            if (fc.st.pad_calibrated) fc.P[6 * NX + 6] = APC_PAD_BIAS_VAR0;   /* the bias's drift since the pad */
         }
         for (k = 0; k < 9; k++) bP[k] = fc.bP[k % 3][k / 3];
         P = bP;
@@ -541,7 +638,7 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
     climb = fc.st.phase >= APC_COAST ? fc.st.x[2] : fc.st.boost_x[1];
     health_update(dt, used);
     baro_frozen(dt, raw[BARO], climb);
-    locked = choose_mode(P, n, ivz) == APC_BRAKES_CLOSED || locked;
+    locked = choose_mode(P, n, ivz) == APC_BRAKES_CLOSED || locked || fc.st.config_error != 0;
     /* the controller starts from where the brakes are: the feedback, else the servo model */
     fc.st.brake_rad = fc.has_fb ? fc.fb_last : fc.st.theta_belief_rad;
     if (locked) {

@@ -4,6 +4,15 @@
  *   apc_step(&sample, dt_s)         every control period: the brake command [rad];
  *   apc_status()                    what the flight computer believes (read-only).
  *
+ * The pad is a calibration: call apc_step from power-up, the rocket at rest on the rail, every
+ * control period (at least APC_PAD_MIN_S before ignition, APC_PAD_WINDOW_S is best). The rest
+ * samples give the accelerometer's bias (reading less g sin(elevation)) and the barometer's zero,
+ * and are checked for their units: an accelerometer in g or with gravity removed, a barometer
+ * above sea level, an elevation in degrees, a dt in ms, and (at any time) brake feedback in
+ * degrees each set a bit of apc_status()->config_error (enum apc_config_error, apc_config_text())
+ * and keep the brakes shut. Units: baro_m [m above the pad], accel_mps2 [m/s^2, at rest +g
+ * sin(elevation)], elev_rad [rad], brake_fb_rad [rad], dt_s [s].
+ *
  * All memory is static (one flight computer per program): the state and the work arrays of
  * the generated functions are fixed-size arrays whose sizes apc_constants.h states
  * (APC_SZ_W reals, APC_SZ_IW ints, APC_SZ_ARG / APC_SZ_RES pointers). Nothing is allocated,
@@ -59,11 +68,38 @@ typedef struct {
     apc_real plan_T_s;         /* time to apogee of the current plan [s] */
     apc_real stuck_at_rad;     /* feedback angle at which the brake was found stuck [rad] (NaN: not) */
     apc_real brake_rad;        /* where the flight computer takes the brakes to be: feedback, else model [rad] */
+    /* the pad (apogee_ctl.control.pad): configuration errors, calibration, the missing elevation */
+    int config_error;          /* 0, or a sum of enum apc_config_error bits: the brakes stay shut */
+    int pad_calibrated;        /* 1: the launch froze a calibration from enough rest samples */
+    int pad_samples;           /* rest samples of the accelerometer taken on the pad */
+    int elev_missing;          /* samples without an elevation (NaN) */
+    apc_real accel_bias_mps2;  /* the accelerometer's bias learnt on the pad [m/s^2] */
+    apc_real baro_zero_m;      /* the barometer's rest reading, subtracted from the launch on [m] */
+    apc_real pad_accel_sigma_mps2, pad_baro_sigma_m;  /* the rest noise of each [m/s^2], [m] */
 } apc_status_t;
+
+/* Configuration errors, found on the pad (and brake feedback at any time): each keeps the brakes
+ * shut for the flight; apc_config_text() says which in words. */
+enum apc_config_error {
+    APC_CFG_ACCEL_UNITS = 1,     /* accelerometer at rest not near g along the rail (in g? gravity removed?) */
+    APC_CFG_BARO_ZERO = 2,       /* barometer at rest not near the pad's height (above sea level?) */
+    APC_CFG_ELEV_UNITS = 4,      /* elevation at rest not near the rail's in radians (degrees?) */
+    APC_CFG_BRAKE_FB_RANGE = 8,  /* brake feedback outside the brakes' travel in radians (degrees?) */
+    APC_CFG_DT_UNITS = 16,       /* sample interval not near the export's period in seconds (ms?) */
+    APC_CFG_PRESSURE_PAD = 32    /* static pressure at rest not near the rocket file's pad pressure */
+};
 
 void apc_init(void);
 apc_real apc_step(const apc_sample *sample, apc_real dt_s);
 const apc_status_t *apc_status(void);
+
+/* The configuration errors of code (apc_status()->config_error) in words; "ok" for 0. One error's
+ * text for a single bit; for several, the first's (test the bits for the others). */
+const char *apc_config_text(int code);
+
+/* The pressure check of the pad (APC_CFG_PRESSURE_PAD when mean_pa [Pa] is not within
+ * APC_PAD_PRESSURE_REL_TOL of pad_pa [Pa], else 0; NaN: not checked). */
+int apc_pad_pressure_error(apc_real mean_pa, apc_real pad_pa);
 
 /* Apogee [m] predicted on board from the current estimate with the brakes held at theta_rad
  * (Newton on the time to apogee over the generated roll-out); NaN before burnout. */

@@ -10,7 +10,8 @@
  * spikes, quantisation; accelerometer lag, noise and bias; attitude noise and drift; dropouts
  * and dead sensors; a stuck servo (whose position feedback the flight computer reads). The
  * noise comes drawn by the caller (the same stream the Python
- * flight computer draws), five normals and six uniforms per call.
+ * flight computer draws), five normals and six uniforms per call. The first n_pad calls are the
+ * rocket at rest on the rail before the ignition (t = -n_pad .. -1 periods; not logged).
  *
  * The truth is double precision whatever the flight computer's precision.
  */
@@ -33,7 +34,15 @@ typedef struct {
     double dropout_prob, spike_prob, spike_m, stuck_at_s, baro_bias_per_deg, baro_dead_at_s, accel_dead_at_s;
     /* servo (truth) */
     double rate_max, servo_lag, theta_max;
+    /* calls at rest on the rail before the ignition (the flight computer's pad calibration) */
+    int n_pad;
 } apc_loop_opts;
+
+/* the sensors' own state between calls */
+typedef struct {
+    double x_prev[TNX], zb, z_prev, drift, acc_lagged, t_prev;
+    int have_prev, have_acc;
+} sensors_t;
 
 typedef struct {
     double apogee_m, t_apogee_s;
@@ -51,6 +60,63 @@ static void servo(const apc_loop_opts *o, double *pos, double cmd, double dt, do
     *pos = nw;
 }
 
+/* The sensors sample the true state x at t (the brakes' mean angle over the last interval
+ * applied_true, their servo at theta_true) with the noise nz[5], uu[6] (apogee_ctl.flight.Sensors);
+ * the flight computer steps on the sample; its command, the step's time in sec_out [s]. */
+static double sample_and_step(const apc_loop_opts *o, sensors_t *ss, const double *x, double t, const double *p,
+                              double applied_true, double theta_true, const double *nz, const double *uu,
+                              double *dt_out, double *sec_out) {
+    double dt = ss->t_prev != ss->t_prev ? o->f.period_s : t - ss->t_prev, baro, acc, elev, ex_z, cmd, sense[3], dcp;
+    double deg = applied_true * (180.0 / 3.14159265358979323846), xs[TNX];
+    apc_sample s;
+    struct timespec c0, c1;
+    int i;
+    ss->t_prev = t;
+    if (o->latency > 0 && ss->have_prev && dt > 0) {     /* the state latency ago */
+        double f = 1.0 - o->latency / dt;
+        f = f > 0 ? f : 0;
+        for (i = 0; i < TNX; i++) xs[i] = ss->x_prev[i] + (x[i] - ss->x_prev[i]) * f;
+    } else {
+        memcpy(xs, x, sizeof(xs));
+    }
+    memcpy(ss->x_prev, x, sizeof(ss->x_prev));
+    ss->have_prev = 1;
+    if (dt > 0 && o->baro_lag > 0) {
+        double a = exp(-dt / o->baro_lag), sl = (xs[2] - ss->z_prev) / dt;
+        ss->zb = xs[2] - sl * o->baro_lag + (ss->zb - ss->z_prev + sl * o->baro_lag) * a;
+    } else {
+        ss->zb = xs[2];
+    }
+    ss->z_prev = xs[2];
+    {
+        double ut[2] = {applied_true, 0};
+        apc_truth_sense(xs, t, ut, p, sense);
+    }
+    dcp = o->baro_wake_cp_per_deg * deg + o->static_port_cp_mach2 * sense[2] * sense[2];
+    baro = ss->zb + dcp * (sense[1] * sense[1]) / (2 * o->g0) + o->baro_bias_per_deg * deg + o->baro_sigma * nz[0];
+    if (uu[3] < o->spike_prob) baro += copysign(o->spike_m * (0.25 + 0.75 * uu[4]), uu[5] - 0.5);
+    if (o->baro_quantum > 0) baro = nearbyint(baro / o->baro_quantum) * o->baro_quantum;
+    acc = sense[0];
+    if (o->accel_lag > 0 && ss->have_acc) acc = ss->acc_lagged + (acc - ss->acc_lagged) * (1 - exp(-dt / o->accel_lag));
+    ss->acc_lagged = acc;
+    ss->have_acc = 1;
+    acc = acc + o->accel_bias + o->accel_sigma * nz[1];
+    ss->drift += o->att_drift * sqrt(dt > 0 ? dt : 0) * nz[2];
+    ex_z = 2 * (xs[7] * xs[9] - xs[6] * xs[8]);
+    elev = asin(ex_z < -1 ? -1 : (ex_z > 1 ? 1 : ex_z)) + ss->drift + o->att_sigma * nz[3];
+    if (uu[0] < o->dropout_prob || t >= o->baro_dead_at_s) baro = NAN;
+    if (uu[1] < o->dropout_prob || t >= o->accel_dead_at_s) acc = NAN;
+    if (uu[2] < o->dropout_prob) elev = NAN;
+    s.t_s = (apc_real) t; s.baro_m = (apc_real) baro; s.accel_mps2 = (apc_real) acc; s.elev_rad = (apc_real) elev;
+    s.brake_fb_rad = (apc_real) theta_true;
+    clock_gettime(CLOCK_MONOTONIC, &c0);
+    cmd = (double) apc_step(&s, (apc_real) dt);
+    clock_gettime(CLOCK_MONOTONIC, &c1);
+    *sec_out = (c1.tv_sec - c0.tv_sec) + 1e-9 * (c1.tv_nsec - c0.tv_nsec);
+    *dt_out = dt;
+    return cmd;
+}
+
 /* Fly one flight. p: the flight's parameters; x0: the state on the pad; normal[5 n], u01[6 n]:
  * the noise of n calls. log (optional): log_cap rows of t [s], command, applied angle [rad], step time
  * [s], locked. Returns 0, or
@@ -58,76 +124,38 @@ static void servo(const apc_loop_opts *o, double *pos, double cmd, double dt, do
  * leaves the pad. */
 int apc_fly(const apc_loop_opts *o, const double *p, const double *x0, const double *normal, const double *u01,
             int n_noise, apc_loop_out *out, double *log, int log_cap) {
-    double x[TNX], X[TNX], u[2] = {0, 0}, theta_true = 0, applied_true = 0, zb = 0, z_prev = 0, drift = 0;
-    double t_prev = NAN, period = o->f.period_s, x_prev[TNX], acc_lagged = 0, xs[TNX];
-    int k = 0, next_call = 0, calls = 0, i, have_prev = 0, have_acc = 0;
+    double x[TNX], X[TNX], u[2] = {0, 0}, theta_true = 0, applied_true = 0;
+    sensors_t ss;
+    int k = 0, next_call = 0, calls = 0, i;
     memcpy(x, x0, sizeof(x));
     memset(out, 0, sizeof(*out));
+    memset(&ss, 0, sizeof(ss));
+    ss.t_prev = NAN;
     apc_init();
+    for (i = 0; i < o->n_pad; i++) {     /* at rest on the rail before the ignition */
+        double t = -(double) (o->n_pad - i) * o->f.period_s, dt, cmd, sec;
+        if (i >= n_noise) return out->status = 1;
+        cmd = sample_and_step(o, &ss, x, t, p, applied_true, theta_true, normal + 5 * i, u01 + 6 * i, &dt, &sec);
+        servo(o, &theta_true, cmd, dt, &applied_true);
+    }
     for (;;) {
         double t = apc_time_of(&o->f, k);
         int coast = k >= o->f.n_boost, n;
         if (t > o->f.t_max_s) return out->status = 4;
         if (k == next_call) {
-            const double *nz = normal + 5 * calls, *uu = u01 + 6 * calls;
-            double dt = t_prev != t_prev ? period : t - t_prev, baro, acc, elev, ex_z, cmd, sense[3], dcp;
-            double deg = applied_true * (180.0 / 3.14159265358979323846);
-            apc_sample s;
-            struct timespec c0, c1;
-            if (calls >= n_noise) return out->status = 1;
-            t_prev = t;
-            if (o->latency > 0 && have_prev && dt > 0) {     /* the state latency ago */
-                double f = 1.0 - o->latency / dt;
-                f = f > 0 ? f : 0;
-                for (i = 0; i < TNX; i++) xs[i] = x_prev[i] + (x[i] - x_prev[i]) * f;
-            } else {
-                memcpy(xs, x, sizeof(xs));
-            }
-            memcpy(x_prev, x, sizeof(x_prev));
-            have_prev = 1;
-            if (dt > 0 && o->baro_lag > 0) {
-                double a = exp(-dt / o->baro_lag), sl = (xs[2] - z_prev) / dt;
-                zb = xs[2] - sl * o->baro_lag + (zb - z_prev + sl * o->baro_lag) * a;
-            } else {
-                zb = xs[2];
-            }
-            z_prev = xs[2];
-            {
-                double ut[2] = {applied_true, 0};
-                apc_truth_sense(xs, t, ut, p, sense);
-            }
-            dcp = o->baro_wake_cp_per_deg * deg + o->static_port_cp_mach2 * sense[2] * sense[2];
-            baro = zb + dcp * (sense[1] * sense[1]) / (2 * o->g0) + o->baro_bias_per_deg * deg + o->baro_sigma * nz[0];
-            if (uu[3] < o->spike_prob) baro += copysign(o->spike_m * (0.25 + 0.75 * uu[4]), uu[5] - 0.5);
-            if (o->baro_quantum > 0) baro = nearbyint(baro / o->baro_quantum) * o->baro_quantum;
-            acc = sense[0];
-            if (o->accel_lag > 0 && have_acc) acc = acc_lagged + (acc - acc_lagged) * (1 - exp(-dt / o->accel_lag));
-            acc_lagged = acc;
-            have_acc = 1;
-            acc = acc + o->accel_bias + o->accel_sigma * nz[1];
-            drift += o->att_drift * sqrt(dt > 0 ? dt : 0) * nz[2];
-            ex_z = 2 * (xs[7] * xs[9] - xs[6] * xs[8]);
-            elev = asin(ex_z < -1 ? -1 : (ex_z > 1 ? 1 : ex_z)) + drift + o->att_sigma * nz[3];
-            if (uu[0] < o->dropout_prob || t >= o->baro_dead_at_s) baro = NAN;
-            if (uu[1] < o->dropout_prob || t >= o->accel_dead_at_s) acc = NAN;
-            if (uu[2] < o->dropout_prob) elev = NAN;
-            s.t_s = (apc_real) t; s.baro_m = (apc_real) baro; s.accel_mps2 = (apc_real) acc; s.elev_rad = (apc_real) elev;
-            s.brake_fb_rad = (apc_real) theta_true;
-            clock_gettime(CLOCK_MONOTONIC, &c0);
-            cmd = (double) apc_step(&s, (apc_real) dt);
-            clock_gettime(CLOCK_MONOTONIC, &c1);
-            {
-                double sec = (c1.tv_sec - c0.tv_sec) + 1e-9 * (c1.tv_nsec - c0.tv_nsec);
-                out->step_s_sum += sec;
-                if (sec > out->step_s_max) out->step_s_max = sec;
-            }
+            const double *nz = normal + 5 * (o->n_pad + calls), *uu = u01 + 6 * (o->n_pad + calls);
+            double dt, cmd, sec;
+            if (o->n_pad + calls >= n_noise) return out->status = 1;
+            cmd = sample_and_step(o, &ss, x, t, p, applied_true, theta_true, nz, uu, &dt, &sec);
+            out->step_s_sum += sec;
+            if (sec > out->step_s_max) out->step_s_max = sec;
             if (o->stuck_at_s == o->stuck_at_s && t >= o->stuck_at_s) applied_true = theta_true;
             else servo(o, &theta_true, cmd, dt, &applied_true);
             u[0] = applied_true;
             if (log && calls < log_cap) {
                 double *row = log + 5 * calls;
                 row[0] = t; row[1] = cmd; row[2] = applied_true;
-                row[3] = (c1.tv_sec - c0.tv_sec) + 1e-9 * (c1.tv_nsec - c0.tv_nsec);
+                row[3] = sec;
                 row[4] = apc_status()->locked;
             }
             calls++;
