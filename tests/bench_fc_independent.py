@@ -3,7 +3,7 @@
 The truth is the independent simulator (:mod:`independent_sim`: its own 3-DoF equations,
 troposphere, gravity, drag spline, motor reading, DOP853 integrator); the flight computer is
 apogee_ctl's Python one (the generated C one commands the same angles to 1e-9 rad,
-tests/test_fc_export.py), NMPC at 20 Hz, fed the truth's height (or a barometer's reading of its
+tests/test_fc_export.py), NMPC at 20 Hz, from 3 s at rest on the rail (its pad calibration), fed the truth's height (or a barometer's reading of its
 pressure), axial specific force and flight path with noise (1 m, 0.3 m/s^2). One row per case over
 the noise seeds: |miss| median / p95 / max [m], command reversals per flight (any change of
 direction of the command), the largest step (the thread's CPU time) [ms]. The barometer cases
@@ -33,6 +33,7 @@ from apogee_ctl.flight.sensors import Sample  # noqa: E402
 from apogee_ctl.model.atmosphere import Atmosphere  # noqa: E402
 
 RATE_HZ = 20.0
+PAD_S = 3.0          #: the flight computer samples the rocket at rest on the rail this long first [s]
 MODEL = FlightModel.from_config(load_rocket(HERE.parent / "models" / "roro1_airbrakes.toml"))
 STANDARD = Atmosphere.standard(MODEL.cfg.site.elevation_m)
 
@@ -77,7 +78,7 @@ def one(hidden: Hidden, seed: int, baro: str = "geometric", target: float = 3048
         s = Sample(t, 1.0 / RATE_HZ, h + rng.normal(0.0, 1.0), accel + accel_bias + rng.normal(0.0, 0.3), path, np.zeros(3))
         return fc.send(t, ctrl.make_step(fc.make_step(s)), s.dt_s)
 
-    r = fly(hidden, controller=computer, rate_hz=RATE_HZ)
+    r = fly(hidden, controller=computer, rate_hz=RATE_HZ, pad_s=PAD_S)
     d = np.diff(r["commands"])
     sign = np.sign(d[np.abs(d) > 1e-7])
     return r["apogee_m"] - target, int(np.sum(sign[1:] != sign[:-1])), max(ctrl.step_ms, default=0.0)

@@ -137,7 +137,7 @@ def _schedule(brake):
 
 
 def fly(hidden: Hidden = Hidden(), brake=None, rocket: Rocket = Rocket(), dt_out: float = 0.001,
-        controller=None, rate_hz: float = 20.0):
+        controller=None, rate_hz: float = 20.0, pad_s: float = 0.0):
     """Fly from the pad to apogee.
 
     Parameters
@@ -155,6 +155,10 @@ def fly(hidden: Hidden = Hidden(), brake=None, rocket: Rocket = Rocket(), dt_out
         ``commands`` [rad] sent.
     rate_hz : float
         Rate of the controller's calls [Hz].
+    pad_s : float
+        The controller is first called for this long at rest on the rail, one period apart up to
+        one before the lift-off (height 0, the rail's elevation, the axial specific force
+        ``g(0) sin(elevation)`` the rail's reaction leaves) [s].
 
     Returns
     -------
@@ -246,6 +250,8 @@ def fly(hidden: Hidden = Hidden(), brake=None, rocket: Rocket = Rocket(), dt_out
 
     opt = dict(method="DOP853", rtol=1e-9, atol=1e-9, dense_output=True, max_step=0.01)
     if controller is not None:
+        for k in range(int(round(pad_s * rate_hz)), 0, -1):      # at rest on the rail
+            controller(t_lo - k / rate_hz, 0.0, elev, atm.gravity(0.0) * math.sin(elev))
         return _fly_in_loop(controller, rate_hz, rhs, forces, rail_exit, apogee, opt, t_lo, elev, hold)
     s1 = solve_ivp(rhs, (0.0, 5.0), [0, 0, 0, 0, 0.0], events=rail_exit, args=(True,), **opt)
     s2 = solve_ivp(rhs, (s1.t[-1], 200.0), s1.y[:, -1], events=apogee, args=(False,), **opt)

@@ -227,7 +227,8 @@ def test_past_apogee_the_descent_phase_shuts_the_brakes_in_python_and_c(roro1_ab
         mp.undo()
     sil = fly_c(roro1_ab, p, TARGET, 20.0, seed=[3, RUN], mpc_settings=SETTINGS)
     lib = load_library(roro1_ab, target=TARGET, rate_hz=20.0, mpc_settings=SETTINGS)
-    assert lib.status.steps == len(sil.t_s)                   # the library that flew the flight
+    from apogee_ctl.flight.loop import PAD_S, pad_times
+    assert lib.status.steps == len(sil.t_s) + len(pad_times(PAD_S, 20.0))   # the library that flew the flight
     fc, dt, g = made[-1], 0.05, 9.81
     t0, z0 = float(ref.log["t"][-1]), ref.apogee_agl_m
     phases_py, phases_c, cmd_py, cmd_c = [], [], [], []

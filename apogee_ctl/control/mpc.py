@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
@@ -34,9 +34,12 @@ from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.numerics.integrators import find_crossing
 from apogee_ctl.model.reduced import CORRECTED_PARAMS, corrected_params
 
-__all__ = ["CORRECTED_PARAMS", "MpcSettings", "MpcStep", "Nmpc", "predict_apogee", "saturated"]
+__all__ = ["CORRECTED_PARAMS", "MpcSettings", "MpcStep", "Nmpc", "command_play", "play_width", "predict_apogee",
+           "saturated"]
 
 T_BOUNDS_S = (0.1, 60.0)  #: the plan's time to apogee is kept in this range [s]
+PLAY_T_REF_S = 10.0   #: the play's apogee width is ``command_play_m`` this long or more before apogee [s]
+PLAY_FLOOR = 0.15     #: ... and shrinks in proportion to the time to apogee, to this fraction of it [-]
 
 
 @dataclass(frozen=True)
@@ -69,6 +72,12 @@ class MpcSettings:
     theta_guess_min_rad : float
         Floor on the warm-start angle: the brake drag goes as sin^3, so theta = 0 is a
         stationary point the solver cannot leave [rad].
+    command_play_m : float
+        Half-width of the play between the plan and the command, in apogee (:func:`play_width`,
+        :func:`command_play`): the command follows the plan's first node only where holding the
+        last command would move the plan's apogee by more than this, and reverses only when the
+        plan has moved back across the whole band. The first node of each plan carries the
+        estimate's noise from step to step; 0 sends it to the servo as it is [m].
     """
 
     n_intervals: int = 16
@@ -81,6 +90,7 @@ class MpcSettings:
     w_apogee: float = 1.0
     stop_vz_mps: float = 4.0
     theta_guess_min_rad: float = math.radians(3.0)
+    command_play_m: float = 2.0
 
     def problem(self, model: FlightModel, rate_rad_s: float | None = None) -> BrakeProblem:
         """The :class:`~apogee_ctl.control.brakeproblem.BrakeProblem` these settings state for ``model``
@@ -160,6 +170,8 @@ class Nmpc:
         self.solve_ms: list[float] = []
         self.seed_ms: list[float] = []
         self.plan = None          # (t0, node times [s], node angles [rad], T [s], apogee [m])
+        self.command_last = None  # the last command sent [rad] (the play's position)
+        self.dz_dtheta1 = 0.0     # the last roll-out's apogee sensitivity to the plan's first node [m/rad]
         N = settings.n_intervals
         fns = _ocp_functions(model, N, settings.substeps, self.problem)
         self._roll, self._residuals, self._ipopt = fns["roll"], fns["residuals"], fns["ipopt"]
@@ -304,6 +316,7 @@ class Nmpc:
             zN, vzN, J = (np.array(a).ravel() for a in self._roll(pv, th[1:], T))
             zN, vzN = float(zN[0]), float(vzN[0])
             jz, jv = J[:N + 1], J[N + 1:]
+            self.dz_dtheta1 = float(jz[0])     # the apogee's sensitivity to the first node [m/rad]
             if saturated(th[1:], zN, self.target, self.theta_max, s.theta_guess_min_rad):
                 # the target is out of reach on the side the plan's nodes already sit: the QP's
                 # answer is that bound; only the time to apogee is moved (v_z(T) = 0, Newton)
@@ -345,7 +358,36 @@ class Nmpc:
         return (th, T, zN), status
 
     def step(self, t, xr, brake_angle_rad, pcorr, dt_ctrl) -> MpcStep:
-        """Re-plan from an estimate and return the command for the next control period.
+        """Re-plan from an estimate and return the command for the next control period: the
+        plan's first node through the play of :func:`command_play` (``command_play_rad``).
+
+        Parameters
+        ----------
+        t : float
+            Time after ignition [s].
+        xr : array_like
+            Estimated reduced state ``(z, v_h, v_z)`` [m, m/s, m/s].
+        brake_angle_rad : float
+            Servo angle now [rad].
+        pcorr : array_like
+            Estimated :data:`~apogee_ctl.model.reduced.CORRECTED_PARAMS` [-].
+        dt_ctrl : float
+            Control period [s].
+
+        Returns
+        -------
+        MpcStep
+        """
+        st = self._plan_step(t, xr, brake_angle_rad, pcorr, dt_ctrl)
+        T = self.plan[3] if self.plan is not None else 0.0
+        play = play_width(self.s.command_play_m * min(max(T / PLAY_T_REF_S, PLAY_FLOOR), 1.0), self.dz_dtheta1,
+                          self.theta_max)
+        cmd = command_play(self.command_last, st.brake_angle_cmd_rad, play, self.theta_max)
+        self.command_last = cmd
+        return replace(st, brake_angle_cmd_rad=cmd)
+
+    def _plan_step(self, t, xr, brake_angle_rad, pcorr, dt_ctrl) -> MpcStep:
+        """The plan's step (before the play of :func:`command_play`).
 
         Parameters
         ----------
@@ -383,6 +425,44 @@ class Nmpc:
         self.fallbacks += 1
         why = st if res is None else f"over budget ({ms:.2f} ms)"
         return MpcStep(self.plan_next_node(t + dt_ctrl), ms, True, why, self.plan_apogee())
+
+
+def play_width(play_m, dz_dtheta1, theta_max_rad) -> float:
+    """The play's half-width in angle [rad]: ``play_m`` [m] of apogee over the plan's sensitivity
+    ``dz_dtheta1`` [m/rad] to its first node (at most the brakes' travel ``theta_max_rad`` [rad]):
+    wide near apogee, where an angle moves the apogee little; 0 for ``play_m`` 0."""
+    if play_m <= 0.0:
+        return 0.0
+    return float(min(play_m / max(abs(dz_dtheta1), play_m / theta_max_rad), theta_max_rad))
+
+
+def command_play(last_rad, plan_rad, play_rad, theta_max_rad) -> float:
+    """The command through a play (backlash) of half-width ``play_rad`` around the plan: the last
+    command kept while it lies within ``play_rad`` of the plan's first node, else moved to the
+    band's edge; a node at the brakes' travel (0 or ``theta_max_rad``: the plan asks for all the
+    authority there is) and the first command are sent as they are. A command then reverses only
+    when the plan has moved back by the band's whole width: the estimate's noise, which moves
+    the plan's first node back and forth from step to step, no longer moves the servo.
+
+    Parameters
+    ----------
+    last_rad : float or None
+        The last command [rad] (None: none yet).
+    plan_rad : float
+        The plan's first node [rad].
+    play_rad : float
+        Half-width of the play [rad] (0: the plan's node).
+    theta_max_rad : float
+        The brakes' travel [rad].
+
+    Returns
+    -------
+    float
+        The command [rad].
+    """
+    if last_rad is None or plan_rad <= 0.0 or plan_rad >= theta_max_rad:
+        return float(plan_rad)
+    return float(min(max(last_rad, plan_rad - play_rad), plan_rad + play_rad))
 
 
 def saturated(nodes, apogee_m, target_m, theta_max_rad, floor_rad) -> bool:

@@ -34,7 +34,7 @@ from apogee_ctl.flight.computer import DESCENT_VZ_MPS, LAUNCH_G, REST_G, FlightC
 from apogee_ctl.flight.sensors import SensorOptions
 from apogee_ctl.flight.servo import ActuatorOptions
 from apogee_ctl.control.health import STILL_RAD
-from apogee_ctl.control.mpc import T_BOUNDS_S, MpcSettings
+from apogee_ctl.control.mpc import PLAY_FLOOR, PLAY_T_REF_S, T_BOUNDS_S, MpcSettings
 from apogee_ctl.numerics.compiled import run_compiler
 from apogee_ctl.errors import ModelError
 from .ctext import c_comment, c_int, c_real, c_string
@@ -118,6 +118,9 @@ def _constants(fc, nmpc_settings: MpcSettings, target: float, rate_hz: float, pr
         ("APC_THETA_MAX", model.brake_angle_max_rad, "brake travel [rad]"),
         ("APC_THETA_GUESS_MIN", s.theta_guess_min_rad, "floor of the warm-start angle [rad]"),
         ("APC_STOP_VZ", s.stop_vz_mps, "below this climb rate the plan is held [m/s]"),
+        ("APC_COMMAND_PLAY_M", s.command_play_m, "half-width of the command's play, in apogee [m]"),
+        ("APC_PLAY_T_REF_S", PLAY_T_REF_S, "the play's full width this long or more before apogee [s]"),
+        ("APC_PLAY_FLOOR", PLAY_FLOOR, "the play's smallest fraction of its width, near apogee [-]"),
         ("APC_T_MIN_S", T_BOUNDS_S[0], "shortest time to apogee of a plan [s]"),
         ("APC_T_MAX_S", T_BOUNDS_S[1], "longest time to apogee of a plan [s]"),
         ("APC_RATE_MAX", fc.servo.rate, "servo rate limit [rad/s]"),

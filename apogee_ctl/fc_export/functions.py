@@ -13,10 +13,11 @@ of sound), taken symbolic (uncompiled) so that CasADi can write them out as C:
     clamp, a sample marked invalid (a dropout) skipped; ``used`` per measurement;
 ``apc_baro_variance(v_z, speed) -> r``
     the boost filter's speed-dependent baro noise (:func:`apogee_ctl.control.estimator.baro_variance`);
-``apc_nmpc_rti(pv, theta_nodes, T) -> (theta_nodes, T, z_N, d)``
+``apc_nmpc_rti(pv, theta_nodes, T) -> (theta_nodes, T, z_N, d, dz_dtheta1)``
     one Gauss-Newton SQP iteration of the shrinking-horizon plan: roll-out and Jacobian, the
     QP's matrices, and the QP solved by ``qrqp`` generated as C too; the step ``d`` is returned
-    so the caller can reject a non-finite one;
+    so the caller can reject a non-finite one, and the apogee's sensitivity to the first node
+    (the command's play, :func:`apogee_ctl.control.mpc.play_width`);
 ``apc_roll(pv, theta_nodes, T) -> (z_N, v_z,N, jac)``
     the roll-out itself (the first plan's convergence test and the apogee predictor);
 ``apc_sound_speed(z) -> a``
@@ -145,8 +146,8 @@ def nmpc_rti_function(roll: ca.Function, residuals: ca.Function, N: int, target:
     th_new = ca.fmin(ca.fmax(th + d[:N], 0.0), problem.theta_max_rad)
     T_new = ca.fmin(ca.fmax(T + d[N], t_lo), t_hi)
     z_lin = zN + ca.dot(jz, d)
-    return ca.Function("apc_nmpc_rti", [pv, th, T], [th_new, T_new, z_lin, d],
-                       ["pv", "theta", "T"], ["theta_next", "T_next", "z_N", "d"])
+    return ca.Function("apc_nmpc_rti", [pv, th, T], [th_new, T_new, z_lin, d, jz[0]],
+                       ["pv", "theta", "T"], ["theta_next", "T_next", "z_N", "d", "dz_dtheta1"])
 
 
 def flight_computer_functions(model, es: EkfSettings, target: float, rate_max: float,

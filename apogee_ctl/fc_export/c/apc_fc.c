@@ -48,6 +48,9 @@ typedef struct {
     /* controller */
     int seeded;
     apc_real plan_t0, plan_tn[NN + 1], plan_th[NN + 1], plan_T, plan_z;
+    apc_real dz_dth1;              /* the last roll-out's apogee sensitivity to the first node [m/rad] */
+    apc_real cmd_last;             /* the last command of the controller (the play's position) [rad] */
+    int has_cmd_last;
     /* sensor health: per sensor (baro, accel) */
     apc_real bad_s[2], good_s[2];
     apc_real frozen_s, last_baro, stuck_s, fb_prev, fb_last;
@@ -248,6 +251,7 @@ static int rti(apc_real t, apc_real theta, int iterations, apc_real th[NN + 1], 
         }
         if (hi || lo) {
             if (roll(pv, th + 1, T, &z, &vz, jac)) return 1;
+            fc.dz_dth1 = jac[0];
             /* every node at the travel with the apogee above the target, or at or below the warm
              * start's floor with it below (apogee_ctl.control.mpc.saturated): out of reach there */
             if ((hi && z > APC_TARGET_AGL_M) || (lo && z < APC_TARGET_AGL_M)) {
@@ -261,7 +265,7 @@ static int rti(apc_real t, apc_real theta, int iterations, apc_real th[NN + 1], 
             }
         }
         fc.arg[0] = pv; fc.arg[1] = th + 1; fc.arg[2] = &T;
-        fc.res[0] = thn; fc.res[1] = &Tn; fc.res[2] = &z; fc.res[3] = d;
+        fc.res[0] = thn; fc.res[1] = &Tn; fc.res[2] = &z; fc.res[3] = d; fc.res[4] = &fc.dz_dth1;
         if (apc_nmpc_rti(fc.arg, fc.res, fc.iw, fc.w, 0)) return 1;
         for (i = 0; i <= NN; i++)
             if (!is_finite(d[i])) return 2;
@@ -304,7 +308,29 @@ static int seed(apc_real t, apc_real theta) {
     return ok;
 }
 
+/* the command through the play around the plan (apogee_ctl.control.mpc.command_play): the last
+ * command kept within the play's half-width of the plan's first node, else moved to the band's
+ * edge; a node at the travel's ends, and the first command, sent as they are. The half-width is
+ * APC_COMMAND_PLAY_M of apogee (shrinking with the time to apogee) over the apogee's sensitivity
+ * to the first node (apogee_ctl.control.mpc.play_width). */
+static apc_real command_play(apc_real plan) {
+    apc_real play_m = APC_COMMAND_PLAY_M * minr(maxr(fc.plan_T / APC_PLAY_T_REF_S, APC_PLAY_FLOOR), (apc_real) 1), w = 0, c;
+    if (play_m > 0) w = minr(play_m / maxr(APC_FABS(fc.dz_dth1), play_m / APC_THETA_MAX), APC_THETA_MAX);
+    if (!fc.has_cmd_last || plan <= 0 || plan >= APC_THETA_MAX) c = plan;
+    else c = minr(maxr(fc.cmd_last, plan - w), plan + w);
+    fc.cmd_last = c;
+    fc.has_cmd_last = 1;
+    return c;
+}
+
+static apc_real nmpc_plan_step(apc_real t, apc_real theta, apc_real dt);
+
 static apc_real nmpc_step(apc_real t, apc_real theta, apc_real dt) {
+    apc_real plan = nmpc_plan_step(t, theta, dt);
+    return command_play(plan);
+}
+
+static apc_real nmpc_plan_step(apc_real t, apc_real theta, apc_real dt) {
     apc_real th[NN + 1], T, zN;
     if (!fc.st.has_plan && !seed(t, theta)) {
         fc.st.fallbacks++;
@@ -509,6 +535,9 @@ void apc_init(void) {
     fc.neg_accel = 0;
     fc.ekf_on = 0;
     fc.seeded = 0;
+    fc.dz_dth1 = 0;
+    fc.cmd_last = 0;
+    fc.has_cmd_last = 0;
     for (i = 0; i < NX; i++) fc.st.x[i] = (apc_real) APC_NAN;
     fc.st.plan_apogee_m = (apc_real) APC_NAN;
     fc.st.plan_T_s = (apc_real) APC_NAN;
