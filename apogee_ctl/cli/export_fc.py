@@ -4,6 +4,9 @@ The rocket passes the same plausibility checks as ``simulate`` (an unstable rock
 unless ``--allow-unstable``; the unbraked flight's validity warnings are printed), and the target
 must lie in the rocket's envelope: between the apogee with full brakes from burnout and the
 apogee with the brakes shut (``--allow-unreachable`` exports it anyway, with a warning). The
+control rate must be one the flight computer's problem supports
+(:func:`~apogee_ctl.fc_export.functions.rate_range_hz`): the export is built for that rate (its
+period is what the pad checks each sample's ``dt`` against) or refused, exit 2. The
 folder is the export's own (see :func:`apogee_ctl.fc_export.export.check_export_folder`).
 """
 from __future__ import annotations
@@ -17,11 +20,12 @@ from apogee_ctl.constants import TARGET_APOGEE_AGL_M
 from apogee_ctl.control.optimize import burnout_state
 from apogee_ctl.errors import ModelError
 from apogee_ctl.fc_export.export import build, check_export_folder, export_flight_computer
+from apogee_ctl.fc_export.functions import rate_range_hz
 from apogee_ctl.model.plausibility import flight_warnings
 from apogee_ctl.model.simulate import BrakeStep, simulate
 from .simulate import add_unstable_option, checked_model, print_warnings
 
-__all__ = ["add_parser", "apogee_span", "run"]
+__all__ = ["add_parser", "apogee_span", "check_rate", "run"]
 
 
 def add_parser(sub):
@@ -30,7 +34,9 @@ def add_parser(sub):
     p.add_argument("model", help="rocket TOML file (with [air_brakes])")
     p.add_argument("--target", type=float, default=TARGET_APOGEE_AGL_M,
                    help=f"target apogee AGL [m] (default {TARGET_APOGEE_AGL_M:g})")
-    p.add_argument("--rate", type=float, default=20.0, help="control rate [Hz] (default 20)")
+    lo, hi = rate_range_hz()
+    p.add_argument("--rate", type=float, default=20.0,
+                   help=f"control rate [Hz] (default 20; the flight computer supports {lo:.1f} to {hi:.0f})")
     p.add_argument("--float32", action="store_true", help="single precision (a Cortex-M4F's FPU)")
     p.add_argument("--out", required=True, help="folder to write: new, empty, or an earlier export's (with --force)")
     p.add_argument("--force", action="store_true",
@@ -51,12 +57,21 @@ def apogee_span(model):
     return full.apogee_agl_m, shut.apogee_agl_m, shut
 
 
+def check_rate(rate_hz: float, where: str = "command line") -> None:
+    """Refuse a control rate the flight computer's problem does not support
+    (:func:`~apogee_ctl.fc_export.functions.rate_range_hz`): a :class:`ModelError` naming the range."""
+    lo, hi = rate_range_hz()
+    if not (math.isfinite(rate_hz) and lo <= rate_hz <= hi):
+        raise ModelError(where, "--rate", f"expected a control rate in [{lo:.1f}, {hi:.0f}] Hz (below, the filter's "
+                         f"barometer-lag step is unstable and the brakes would never open; above, two worst-case "
+                         f"steps do not fit a period), got {rate_hz:g}")
+
+
 def run(args) -> int:
     """Run the sub-command."""
     if not (math.isfinite(args.target) and args.target > 0):
         raise ModelError("command line", "--target", f"expected an apogee > 0 m, got {args.target}")
-    if not (math.isfinite(args.rate) and 1.0 <= args.rate <= 1000.0):
-        raise ModelError("command line", "--rate", f"expected a control rate in [1, 1000] Hz, got {args.rate:g}")
+    check_rate(args.rate)
     out = Path(args.out)
     check_export_folder(out, args.force)              # before the work: never after it
     model, warnings = checked_model(args)

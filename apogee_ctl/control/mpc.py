@@ -29,17 +29,18 @@ import casadi as ca
 import numpy as np
 
 from .brakeproblem import BrakeProblem, brake_interval
+from apogee_ctl.model.aero import brake_plate_cd
 from apogee_ctl.numerics.compiled import PerModel, compiled
 from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.numerics.integrators import find_crossing
 from apogee_ctl.model.reduced import CORRECTED_PARAMS, corrected_params
 
-__all__ = ["CORRECTED_PARAMS", "MpcSettings", "MpcStep", "Nmpc", "command_play", "play_width", "predict_apogee",
-           "saturated"]
+__all__ = ["CORRECTED_PARAMS", "MpcSettings", "MpcStep", "Nmpc", "command_play", "plate_law_function",
+           "predict_apogee", "saturated"]
 
 T_BOUNDS_S = (0.1, 60.0)  #: the plan's time to apogee is kept in this range [s]
-PLAY_T_REF_S = 10.0   #: the play's apogee width is ``command_play_m`` this long or more before apogee [s]
-PLAY_FLOOR = 0.15     #: ... and shrinks in proportion to the time to apogee, to this fraction of it [-]
+PLATE_DU_FLOOR = 1e-6  #: floor of the plate law's slope in :func:`command_play` [1/rad]
+PLAY_NEWTON_ITERATIONS = 4  #: Newton steps to the play's edge on the plate law [-]
 
 
 @dataclass(frozen=True)
@@ -73,11 +74,17 @@ class MpcSettings:
         Floor on the warm-start angle: the brake drag goes as sin^3, so theta = 0 is a
         stationary point the solver cannot leave [rad].
     command_play_m : float
-        Half-width of the play between the plan and the command, in apogee (:func:`play_width`,
-        :func:`command_play`): the command follows the plan's first node only where holding the
-        last command would move the plan's apogee by more than this, and reverses only when the
-        plan has moved back across the whole band. The first node of each plan carries the
-        estimate's noise from step to step; 0 sends it to the servo as it is [m].
+        Half-width of the play between the plan and the command, in apogee (:func:`command_play`),
+        ``command_play_t_ref_s`` or more before apogee, less in proportion nearer (down to
+        ``command_play_floor`` of it): the first node of each plan carries the estimate's noise
+        from step to step; 0 sends it to the servo as it is [m].
+    command_play_t_ref_s : float
+        Time to apogee from which the play is its whole width [s].
+    command_play_floor : float
+        The play's smallest fraction of its width, near apogee [-].
+    command_play_nodes : int
+        The play counts the command's offset from the plan as held over this many of the plan's
+        first nodes (the apogee's sensitivity to them moved together) [-].
     """
 
     n_intervals: int = 16
@@ -91,6 +98,9 @@ class MpcSettings:
     stop_vz_mps: float = 4.0
     theta_guess_min_rad: float = math.radians(3.0)
     command_play_m: float = 2.0
+    command_play_t_ref_s: float = 10.0
+    command_play_floor: float = 0.15
+    command_play_nodes: int = 1
 
     def problem(self, model: FlightModel, rate_rad_s: float | None = None) -> BrakeProblem:
         """The :class:`~apogee_ctl.control.brakeproblem.BrakeProblem` these settings state for ``model``
@@ -171,7 +181,8 @@ class Nmpc:
         self.seed_ms: list[float] = []
         self.plan = None          # (t0, node times [s], node angles [rad], T [s], apogee [m])
         self.command_last = None  # the last command sent [rad] (the play's position)
-        self.dz_dtheta1 = 0.0     # the last roll-out's apogee sensitivity to the plan's first node [m/rad]
+        self.dz_dtheta1 = 0.0     # the last roll-out's apogee sensitivity to its first nodes moved together [m/rad]
+        self.theta1_lin = 0.0     # ... and its first node's angle [rad]
         N = settings.n_intervals
         fns = _ocp_functions(model, N, settings.substeps, self.problem)
         self._roll, self._residuals, self._ipopt = fns["roll"], fns["residuals"], fns["ipopt"]
@@ -316,7 +327,9 @@ class Nmpc:
             zN, vzN, J = (np.array(a).ravel() for a in self._roll(pv, th[1:], T))
             zN, vzN = float(zN[0]), float(vzN[0])
             jz, jv = J[:N + 1], J[N + 1:]
-            self.dz_dtheta1 = float(jz[0])     # the apogee's sensitivity to the first node [m/rad]
+            # the apogee's sensitivity to the first nodes moved together (the command's offset held
+            # over them) [m/rad], at the roll-out's first node [rad]
+            self.dz_dtheta1, self.theta1_lin = float(np.sum(jz[:s.command_play_nodes])), float(th[1])
             if saturated(th[1:], zN, self.target, self.theta_max, s.theta_guess_min_rad):
                 # the target is out of reach on the side the plan's nodes already sit: the QP's
                 # answer is that bound; only the time to apogee is moved (v_z(T) = 0, Newton)
@@ -359,7 +372,7 @@ class Nmpc:
 
     def step(self, t, xr, brake_angle_rad, pcorr, dt_ctrl) -> MpcStep:
         """Re-plan from an estimate and return the command for the next control period: the
-        plan's first node through the play of :func:`command_play` (``command_play_rad``).
+        plan's first node through the play of :func:`command_play` (``command_play_m``).
 
         Parameters
         ----------
@@ -379,10 +392,10 @@ class Nmpc:
         MpcStep
         """
         st = self._plan_step(t, xr, brake_angle_rad, pcorr, dt_ctrl)
-        T = self.plan[3] if self.plan is not None else 0.0
-        play = play_width(self.s.command_play_m * min(max(T / PLAY_T_REF_S, PLAY_FLOOR), 1.0), self.dz_dtheta1,
-                          self.theta_max)
-        cmd = command_play(self.command_last, st.brake_angle_cmd_rad, play, self.theta_max)
+        s = self.s
+        play_m = s.command_play_m * min(max(self.plan[3] / s.command_play_t_ref_s, s.command_play_floor), 1.0)
+        cmd = command_play(self.command_last, st.brake_angle_cmd_rad, self.dz_dtheta1, self.theta1_lin, play_m,
+                           self.theta_max)
         self.command_last = cmd
         return replace(st, brake_angle_cmd_rad=cmd)
 
@@ -427,22 +440,40 @@ class Nmpc:
         return MpcStep(self.plan_next_node(t + dt_ctrl), ms, True, why, self.plan_apogee())
 
 
-def play_width(play_m, dz_dtheta1, theta_max_rad) -> float:
-    """The play's half-width in angle [rad]: ``play_m`` [m] of apogee over the plan's sensitivity
-    ``dz_dtheta1`` [m/rad] to its first node (at most the brakes' travel ``theta_max_rad`` [rad]):
-    wide near apogee, where an angle moves the apogee little; 0 for ``play_m`` 0."""
-    if play_m <= 0.0:
-        return 0.0
-    return float(min(play_m / max(abs(dz_dtheta1), play_m / theta_max_rad), theta_max_rad))
+def plate_law_function() -> ca.Function:
+    """``plate_law(theta) -> (u, du)``: the plates' drag law per unit C_D0 without the boundary
+    layer, :func:`apogee_ctl.model.aero.brake_plate_cd` (the seed's sin^3) [-], and its derivative
+    [1/rad]: the apogee is close to linear in it, where it is anything but linear in the angle."""
+    th = ca.SX.sym("theta")
+    u = brake_plate_cd(1.0, th, 0.0, 1.0)
+    return ca.Function("plate_law", [th], [u, ca.jacobian(u, th)], ["theta"], ["u", "du"])
 
 
-def command_play(last_rad, plan_rad, play_rad, theta_max_rad) -> float:
-    """The command through a play (backlash) of half-width ``play_rad`` around the plan: the last
-    command kept while it lies within ``play_rad`` of the plan's first node, else moved to the
-    band's edge; a node at the brakes' travel (0 or ``theta_max_rad``: the plan asks for all the
-    authority there is) and the first command are sent as they are. A command then reverses only
-    when the plan has moved back by the band's whole width: the estimate's noise, which moves
-    the plan's first node back and forth from step to step, no longer moves the servo.
+_PLATE_LAW = []
+
+
+def _law():
+    if not _PLATE_LAW:
+        _PLATE_LAW.append(plate_law_function())
+    return _PLATE_LAW[0]
+
+
+def command_play(last_rad, plan_rad, dz_dtheta1, theta_lin, play_m, theta_max_rad) -> float:
+    """The command through a play around the plan, measured in apogee: the last command is kept
+    while holding it instead of the plan's first node moves the plan's apogee by no more than
+    ``play_m``, else it is moved to the band's edge (where it moves it by ``play_m``); so it
+    reverses only when the plan has moved back across the whole band. A node at the brakes'
+    travel (0 or ``theta_max_rad``: the plan asks for all the authority there is) and the first
+    command are sent as they are. The estimate's noise moves each plan's first node back and
+    forth from step to step; inside the play it no longer moves the servo.
+
+    The apogee's shift is the roll-out's sensitivity ``dz_dtheta1`` to its first nodes moved
+    together (``MpcSettings.command_play_nodes``: the command's offset from the plan held over
+    them), at its first node's angle
+    ``theta_lin``, carried to a secant in the plate law (:func:`plate_law_function`): the apogee is
+    close to linear in the plates' drag, and a tangent in the angle near a shut brake (drag as
+    sin^3) is nearly zero and says nothing of a command held far from it. The edge is found by
+    Newton's method on the plate law from the plan's node.
 
     Parameters
     ----------
@@ -450,8 +481,12 @@ def command_play(last_rad, plan_rad, play_rad, theta_max_rad) -> float:
         The last command [rad] (None: none yet).
     plan_rad : float
         The plan's first node [rad].
-    play_rad : float
-        Half-width of the play [rad] (0: the plan's node).
+    dz_dtheta1 : float
+        The roll-out's apogee sensitivity to its first nodes moved together [m/rad] ...
+    theta_lin : float
+        ... at this angle of its first node [rad].
+    play_m : float
+        The play's half-width in apogee [m] (0: the plan's node always).
     theta_max_rad : float
         The brakes' travel [rad].
 
@@ -460,9 +495,20 @@ def command_play(last_rad, plan_rad, play_rad, theta_max_rad) -> float:
     float
         The command [rad].
     """
-    if last_rad is None or plan_rad <= 0.0 or plan_rad >= theta_max_rad:
+    if last_rad is None or plan_rad <= 0.0 or plan_rad >= theta_max_rad or play_m <= 0.0:
         return float(plan_rad)
-    return float(min(max(last_rad, plan_rad - play_rad), plan_rad + play_rad))
+    law = _law()
+    dz_du = dz_dtheta1 / max(float(law(theta_lin)[1]), PLATE_DU_FLOOR)     # apogee per unit plate law [m]
+    u_plan = float(law(plan_rad)[0])
+    du = float(law(last_rad)[0]) - u_plan
+    band = play_m / max(abs(dz_du), 1e-9)                                    # the band's half-width in the law [-]
+    if abs(du) <= band:
+        return float(last_rad)
+    u_edge, th = u_plan + math.copysign(band, du), float(plan_rad)
+    for _ in range(PLAY_NEWTON_ITERATIONS):          # the law's inverse at the edge, from the plan's node
+        u, d = (float(v) for v in law(th))
+        th = min(max(th - (u - u_edge) / max(d, PLATE_DU_FLOOR), min(plan_rad, last_rad)), max(plan_rad, last_rad))
+    return th
 
 
 def saturated(nodes, apogee_m, target_m, theta_max_rad, floor_rad) -> bool:

@@ -33,8 +33,8 @@ __all__ = ["CONFIG_ERRORS", "PadSettings", "PadCalibration", "config_text", "pad
 CONFIG_ERRORS = {
     1: ("accel_units", "accelerometer at rest not near g along the rail (in g? gravity removed? mounted reversed?)"),
     2: ("baro_zero", "barometer at rest not near the pad's height (height above sea level instead of the pad?)"),
-    4: ("elevation_units", "elevation at rest not near the rail's in radians (degrees?)"),
-    8: ("brake_feedback_range", "brake feedback outside the brakes' travel in radians (degrees?)"),
+    4: ("elev_units", "elevation at rest not near the rail's in radians (degrees?)"),
+    8: ("brake_fb_range", "brake feedback outside the brakes' travel in radians (degrees?)"),
     16: ("dt_units", "sample interval not near the export's period in seconds (milliseconds?)"),
     32: ("pressure_pad", "static pressure at rest not near the rocket file's pad pressure (hPa? kPa? sea level?)"),
 }

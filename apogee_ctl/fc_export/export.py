@@ -34,11 +34,11 @@ from apogee_ctl.flight.computer import DESCENT_VZ_MPS, LAUNCH_G, REST_G, FlightC
 from apogee_ctl.flight.sensors import SensorOptions
 from apogee_ctl.flight.servo import ActuatorOptions
 from apogee_ctl.control.health import STILL_RAD
-from apogee_ctl.control.mpc import PLAY_FLOOR, PLAY_T_REF_S, T_BOUNDS_S, MpcSettings
+from apogee_ctl.control.mpc import PLATE_DU_FLOOR, PLAY_NEWTON_ITERATIONS, T_BOUNDS_S, MpcSettings
 from apogee_ctl.numerics.compiled import run_compiler
 from apogee_ctl.errors import ModelError
 from .ctext import c_comment, c_int, c_real, c_string
-from .functions import flight_computer_functions, work_sizes
+from .functions import flight_computer_functions, rate_range_hz, work_sizes
 
 __all__ = ["PRECISIONS", "TEMPLATE_FILES", "SOURCE_FILES", "BUILT_FILES", "MANIFEST", "ExportInfo",
            "check_export_folder", "read_manifest", "export_flight_computer", "build"]
@@ -96,6 +96,8 @@ def _constants(fc, nmpc_settings: MpcSettings, target: float, rate_hz: float, pr
         ("APC_SZ_W", work["w"], "real work [apc_real]"),
         ("APC_SEED_ITERATIONS", 12, "Gauss-Newton iterations of the first plan [-]"),
         ("APC_SQP_ITERATIONS", s.sqp_iterations, "SQP iterations per step [-]"),
+        ("APC_PLAY_NEWTON_ITERATIONS", PLAY_NEWTON_ITERATIONS, "Newton steps to the play's edge [-]"),
+        ("APC_PLAY_NODES", s.command_play_nodes, "the play's offset counted over this many first nodes [-]"),
     ]
     reals = [
         ("APC_TARGET_AGL_M", target, "target apogee above the pad [m] (baked into apc_nmpc_rti)"),
@@ -119,8 +121,9 @@ def _constants(fc, nmpc_settings: MpcSettings, target: float, rate_hz: float, pr
         ("APC_THETA_GUESS_MIN", s.theta_guess_min_rad, "floor of the warm-start angle [rad]"),
         ("APC_STOP_VZ", s.stop_vz_mps, "below this climb rate the plan is held [m/s]"),
         ("APC_COMMAND_PLAY_M", s.command_play_m, "half-width of the command's play, in apogee [m]"),
-        ("APC_PLAY_T_REF_S", PLAY_T_REF_S, "the play's full width this long or more before apogee [s]"),
-        ("APC_PLAY_FLOOR", PLAY_FLOOR, "the play's smallest fraction of its width, near apogee [-]"),
+        ("APC_PLAY_T_REF_S", s.command_play_t_ref_s, "the play's full width this long or more before apogee [s]"),
+        ("APC_PLAY_FLOOR", s.command_play_floor, "the play's smallest fraction of its width, near apogee [-]"),
+        ("APC_PLATE_DU_FLOOR", PLATE_DU_FLOOR, "floor of the plate law's slope [1/rad]"),
         ("APC_T_MIN_S", T_BOUNDS_S[0], "shortest time to apogee of a plan [s]"),
         ("APC_T_MAX_S", T_BOUNDS_S[1], "longest time to apogee of a plan [s]"),
         ("APC_RATE_MAX", fc.servo.rate, "servo rate limit [rad/s]"),
@@ -323,7 +326,8 @@ def export_flight_computer(model, out, target: float = TARGET_APOGEE_AGL_M, rate
     target : float
         Target apogee above the pad [m].
     rate_hz : float
-        Control rate [Hz] (recorded; each step is given its own dt).
+        Control rate [Hz], within :func:`~apogee_ctl.fc_export.functions.rate_range_hz` (its period
+        is what the pad checks the samples' dt against; each step is given its own dt).
     precision : {"float64", "float32"}
     sensors, actuator : SensorOptions, ActuatorOptions, optional
         The options the flight computer's filters and servo model are set from (defaults of
@@ -339,10 +343,14 @@ def export_flight_computer(model, out, target: float = TARGET_APOGEE_AGL_M, rate
     Raises
     ------
     ModelError
-        The folder holds files that are not this tool's, or an earlier export without ``force``.
+        The folder holds files that are not this tool's, or an earlier export without ``force``,
+        or a rate outside the supported range.
     """
     if precision not in PRECISIONS:
         raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
+    lo, hi = rate_range_hz()
+    if not (math.isfinite(rate_hz) and lo <= rate_hz <= hi):
+        raise ModelError("export", "rate_hz", f"expected a control rate in [{lo:.1f}, {hi:.0f}] Hz, got {rate_hz:g}")
     folder = Path(out)
     earlier = check_export_folder(folder, force)
     fc = FlightComputer(model, sensors or SensorOptions(), actuator or ActuatorOptions(), rate_hz=rate_hz)

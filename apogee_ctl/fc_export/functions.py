@@ -16,14 +16,16 @@ of sound), taken symbolic (uncompiled) so that CasADi can write them out as C:
 ``apc_nmpc_rti(pv, theta_nodes, T) -> (theta_nodes, T, z_N, d, dz_dtheta1)``
     one Gauss-Newton SQP iteration of the shrinking-horizon plan: roll-out and Jacobian, the
     QP's matrices, and the QP solved by ``qrqp`` generated as C too; the step ``d`` is returned
-    so the caller can reject a non-finite one, and the apogee's sensitivity to the first node
-    (the command's play, :func:`apogee_ctl.control.mpc.play_width`);
+    so the caller can reject a non-finite one, and the apogee's sensitivity to the first
+    ``command_play_nodes`` nodes moved together (the command's play, :func:`apogee_ctl.control.mpc.command_play`);
 ``apc_roll(pv, theta_nodes, T) -> (z_N, v_z,N, jac)``
     the roll-out itself (the first plan's convergence test and the apogee predictor);
 ``apc_sound_speed(z) -> a``
     for the on-board Mach lockout;
 ``apc_specific_thrust(t) -> a``
-    the nominal motor's thrust over the rocket's mass (the boost through an accelerometer gap).
+    the nominal motor's thrust over the rocket's mass (the boost through an accelerometer gap);
+``apc_plate_law(theta) -> (u, du)``
+    the plates' drag law and its slope (the command's play, :func:`apogee_ctl.control.mpc.command_play`).
 """
 from __future__ import annotations
 
@@ -36,9 +38,9 @@ import numpy as np
 from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.control.estimator import (NX, TAU_RANGE_S, EkfSettings, accel_row, baro_variance, ekf_functions, process_noise,
                                           specific_thrust_function)
-from apogee_ctl.control.mpc import T_BOUNDS_S, MpcSettings, _ocp_functions
+from apogee_ctl.control.mpc import T_BOUNDS_S, MpcSettings, _ocp_functions, plate_law_function
 
-__all__ = ["QP_TOL", "ekf_predict_function", "ekf_update_function", "baro_variance_function", "nmpc_rti_function", "flight_computer_functions",
+__all__ = ["QP_TOL", "WORST_STEP_S", "LAG_CONTRACTION", "rate_range_hz", "ekf_predict_function", "ekf_update_function", "baro_variance_function", "nmpc_rti_function", "flight_computer_functions",
            "work_sizes"]
 
 #: Tolerances of the QP solver in each precision (float32 cannot reach the float64 defaults).
@@ -107,7 +109,7 @@ def baro_variance_function(es: EkfSettings) -> ca.Function:
 
 
 def nmpc_rti_function(roll: ca.Function, residuals: ca.Function, N: int, target: float, problem,
-                      precision: str = "float64") -> ca.Function:
+                      precision: str = "float64", play_nodes: int = 1) -> ca.Function:
     """One Gauss-Newton SQP iteration of :meth:`apogee_ctl.control.mpc.Nmpc._rti` as one Function: the
     roll-out and the problem's residuals (the controller's own functions), the chain rule through
     the apogee, the QP's matrices and the QP solved by ``qrqp`` (a conic CasADi writes out as C)."""
@@ -146,7 +148,7 @@ def nmpc_rti_function(roll: ca.Function, residuals: ca.Function, N: int, target:
     th_new = ca.fmin(ca.fmax(th + d[:N], 0.0), problem.theta_max_rad)
     T_new = ca.fmin(ca.fmax(T + d[N], t_lo), t_hi)
     z_lin = zN + ca.dot(jz, d)
-    return ca.Function("apc_nmpc_rti", [pv, th, T], [th_new, T_new, z_lin, d, jz[0]],
+    return ca.Function("apc_nmpc_rti", [pv, th, T], [th_new, T_new, z_lin, d, ca.sum1(jz[:play_nodes])],
                        ["pv", "theta", "T"], ["theta_next", "T_next", "z_N", "d", "dz_dtheta1"])
 
 
@@ -165,9 +167,43 @@ def flight_computer_functions(model, es: EkfSettings, target: float, rate_max: f
     thrust = ca.Function("apc_specific_thrust", [t], [specific_thrust_function(sym)(t)], ["t"], ["a"])
     ins = roll.mx_in()
     roll_out = ca.Function("apc_roll", ins, roll.call(ins), ["pv", "theta", "T"], ["zN", "vzN", "jac"])
+    law = plate_law_function()
+    plate = ca.Function("apc_plate_law", law.sx_in(), law.call(law.sx_in()), ["theta"], ["u", "du"])
     return [ekf_predict_function(ekf["predict"], es, sym), ekf_update_function(ekf["measure"], es),
-            nmpc_rti_function(roll, ocp["residuals"], settings.n_intervals, target, problem, precision),
-            roll_out, sound, baro_variance_function(es), thrust]
+            nmpc_rti_function(roll, ocp["residuals"], settings.n_intervals, target, problem, precision,
+                              settings.command_play_nodes),
+            roll_out, sound, baro_variance_function(es), thrust, plate]
+
+
+#: The worst-case step the flight computer is held to (measured max over the closed-loop studies
+#: on this machine, well under it; tests/bench_fc_steps.py) [s]: a control period holds two.
+WORST_STEP_S = 2e-3
+#: The barometer lag's RK4 step must contract at least this much per step at the filter's
+#: shortest lag (TAU_RANGE_S[0]) [-]: |R(-dt/tau)| <= this, R the RK4 stability polynomial.
+LAG_CONTRACTION = 0.9
+
+
+def rate_range_hz() -> tuple[float, float]:
+    """The control rates the flight computer's problem supports, ``(low, high)`` [Hz].
+
+    Low: the coast filter's barometer-lag state, stepped by RK4 at the shortest lag it allows
+    (:data:`~apogee_ctl.control.estimator.TAU_RANGE_S`), must contract by
+    :data:`LAG_CONTRACTION` a step (slower, it is unstable: at 16 Hz the estimate's spread grows
+    until it is untrusted and the brakes never open). High: two worst-case steps
+    (:data:`WORST_STEP_S`) in a period.
+
+    Returns
+    -------
+    tuple of float
+        Lowest and highest control rate [Hz].
+    """
+    def gain(z):
+        return abs(1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24)
+    lo, hi = 0.0, 2.785                              # |R| on the real axis: 1 at 0, 1 again at -2.785
+    for _ in range(60):                              # the largest dt / tau with |R| <= LAG_CONTRACTION
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if gain(-mid) <= LAG_CONTRACTION or mid < 1.0 else (lo, mid)
+    return 1.0 / (lo * TAU_RANGE_S[0]), 0.5 / WORST_STEP_S
 
 
 def work_sizes(functions) -> dict:

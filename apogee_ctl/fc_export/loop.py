@@ -194,7 +194,8 @@ def fly_loop(model, p_true, target, rate_hz=20.0, sensors=None, actuator=None, f
              pad_s: float = PAD_S):
     """One closed-loop flight, the whole loop in C (one call); a
     :class:`~apogee_ctl.flight.ClosedLoopFlight` whose ``step_ms`` are the C flight
-    computer's unlocked steps and whose log holds ``t``, ``brake_angle_cmd_rad``, ``brake_angle_rad``, ``locked``.
+    computer's unlocked steps and whose log holds ``t``, ``brake_angle_cmd_rad``, ``brake_angle_rad``, ``locked``
+    and ``step_s`` (each call's thread CPU time [s]).
     ``sensors`` are the flight computer's (data sheet), ``true_sensors`` the flight's (``sensors`` when omitted).
     The flight starts ``pad_s`` [s] at rest on the rail before the ignition (not in the log), as
     :func:`apogee_ctl.flight.fly`."""
@@ -236,7 +237,8 @@ def fly_loop(model, p_true, target, rate_hz=20.0, sensors=None, actuator=None, f
         raise SolverError(f"closed-loop flight in C failed: {STATUS.get(rc, rc)} (rocket {model.cfg.name})")
     log = log[:out.calls]
     unlocked = log[:, 4] == 0
-    L = {"t": log[:, 0], "brake_angle_cmd_rad": log[:, 1], "brake_angle_rad": log[:, 2], "locked": log[:, 4]}
+    L = {"t": log[:, 0], "brake_angle_cmd_rad": log[:, 1], "brake_angle_rad": log[:, 2], "locked": log[:, 4],
+         "step_s": log[:, 3]}
     return ClosedLoopFlight("mpc", out.apogee_m, out.apogee_m - target, 1e3 * log[unlocked, 3], np.zeros(0),
                             int(out.fallbacks), wall, L)
 

@@ -48,7 +48,8 @@ typedef struct {
     /* controller */
     int seeded;
     apc_real plan_t0, plan_tn[NN + 1], plan_th[NN + 1], plan_T, plan_z;
-    apc_real dz_dth1;              /* the last roll-out's apogee sensitivity to the first node [m/rad] */
+    apc_real dz_dth1;              /* the last roll-out's apogee sensitivity to its first nodes moved together [m/rad] */
+    apc_real theta1_lin;           /* ... at this angle of its first node [rad] */
     apc_real cmd_last;             /* the last command of the controller (the play's position) [rad] */
     int has_cmd_last;
     /* sensor health: per sensor (baro, accel) */
@@ -251,7 +252,9 @@ static int rti(apc_real t, apc_real theta, int iterations, apc_real th[NN + 1], 
         }
         if (hi || lo) {
             if (roll(pv, th + 1, T, &z, &vz, jac)) return 1;
-            fc.dz_dth1 = jac[0];
+            fc.dz_dth1 = 0;
+            for (i = 0; i < APC_PLAY_NODES; i++) fc.dz_dth1 += jac[i];
+            fc.theta1_lin = th[1];
             /* every node at the travel with the apogee above the target, or at or below the warm
              * start's floor with it below (apogee_ctl.control.mpc.saturated): out of reach there */
             if ((hi && z > APC_TARGET_AGL_M) || (lo && z < APC_TARGET_AGL_M)) {
@@ -266,6 +269,7 @@ static int rti(apc_real t, apc_real theta, int iterations, apc_real th[NN + 1], 
         }
         fc.arg[0] = pv; fc.arg[1] = th + 1; fc.arg[2] = &T;
         fc.res[0] = thn; fc.res[1] = &Tn; fc.res[2] = &z; fc.res[3] = d; fc.res[4] = &fc.dz_dth1;
+        fc.theta1_lin = th[1];
         if (apc_nmpc_rti(fc.arg, fc.res, fc.iw, fc.w, 0)) return 1;
         for (i = 0; i <= NN; i++)
             if (!is_finite(d[i])) return 2;
@@ -308,16 +312,44 @@ static int seed(apc_real t, apc_real theta) {
     return ok;
 }
 
+/* the plates' drag law per unit C_D0 and its slope at theta (apogee_ctl.control.mpc.plate_law_function) */
+static void plate_law(apc_real theta, apc_real *u, apc_real *du) {
+    fc.arg[0] = &theta;
+    fc.res[0] = u; fc.res[1] = du;
+    apc_plate_law(fc.arg, fc.res, fc.iw, fc.w, 0);
+}
+
 /* the command through the play around the plan (apogee_ctl.control.mpc.command_play): the last
- * command kept within the play's half-width of the plan's first node, else moved to the band's
- * edge; a node at the travel's ends, and the first command, sent as they are. The half-width is
- * APC_COMMAND_PLAY_M of apogee (shrinking with the time to apogee) over the apogee's sensitivity
- * to the first node (apogee_ctl.control.mpc.play_width). */
+ * command kept while holding it instead of the plan's first node moves the plan's apogee by no
+ * more than the play (APC_COMMAND_PLAY_M, shrinking with the time to apogee), else moved to the
+ * band's edge; a node at the travel's ends, and the first command, sent as they are. The shift is
+ * the roll-out's sensitivity to its first APC_PLAY_NODES nodes moved together (the offset held
+ * over them) carried to a secant in the plate law. */
 static apc_real command_play(apc_real plan) {
-    apc_real play_m = APC_COMMAND_PLAY_M * minr(maxr(fc.plan_T / APC_PLAY_T_REF_S, APC_PLAY_FLOOR), (apc_real) 1), w = 0, c;
-    if (play_m > 0) w = minr(play_m / maxr(APC_FABS(fc.dz_dth1), play_m / APC_THETA_MAX), APC_THETA_MAX);
-    if (!fc.has_cmd_last || plan <= 0 || plan >= APC_THETA_MAX) c = plan;
-    else c = minr(maxr(fc.cmd_last, plan - w), plan + w);
+    apc_real play_m = APC_COMMAND_PLAY_M * minr(maxr(fc.plan_T / APC_PLAY_T_REF_S, APC_PLAY_FLOOR), (apc_real) 1);
+    apc_real c = plan;
+    if (fc.has_cmd_last && plan > 0 && plan < APC_THETA_MAX && play_m > 0) {
+        apc_real u_lin, du_lin, u_plan, d, u_last, dz_du, du, band, lo, hi;
+        int i;
+        plate_law(fc.theta1_lin, &u_lin, &du_lin);
+        dz_du = fc.dz_dth1 / maxr(du_lin, APC_PLATE_DU_FLOOR);
+        plate_law(plan, &u_plan, &d);
+        plate_law(fc.cmd_last, &u_last, &d);
+        du = u_last - u_plan;
+        band = play_m / maxr(APC_FABS(dz_du), (apc_real) 1e-9);
+        if (APC_FABS(du) <= band) {
+            c = fc.cmd_last;
+        } else {   /* the edge: Newton on the plate law from the plan's node */
+            apc_real u_edge = u_plan + (du > 0 ? band : -band), u;
+            lo = minr(plan, fc.cmd_last);
+            hi = maxr(plan, fc.cmd_last);
+            c = plan;
+            for (i = 0; i < APC_PLAY_NEWTON_ITERATIONS; i++) {
+                plate_law(c, &u, &d);
+                c = clampr(c - (u - u_edge) / maxr(d, APC_PLATE_DU_FLOOR), lo, hi);
+            }
+        }
+    }
     fc.cmd_last = c;
     fc.has_cmd_last = 1;
     return c;
@@ -536,6 +568,7 @@ void apc_init(void) {
     fc.ekf_on = 0;
     fc.seeded = 0;
     fc.dz_dth1 = 0;
+    fc.theta1_lin = 0;
     fc.cmd_last = 0;
     fc.has_cmd_last = 0;
     for (i = 0; i < NX; i++) fc.st.x[i] = (apc_real) APC_NAN;

@@ -109,9 +109,9 @@ static double sample_and_step(const apc_loop_opts *o, sensors_t *ss, const doubl
     if (uu[2] < o->dropout_prob) elev = NAN;
     s.t_s = (apc_real) t; s.baro_m = (apc_real) baro; s.accel_mps2 = (apc_real) acc; s.elev_rad = (apc_real) elev;
     s.brake_fb_rad = (apc_real) theta_true;
-    clock_gettime(CLOCK_MONOTONIC, &c0);
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &c0);
     cmd = (double) apc_step(&s, (apc_real) dt);
-    clock_gettime(CLOCK_MONOTONIC, &c1);
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &c1);
     *sec_out = (c1.tv_sec - c0.tv_sec) + 1e-9 * (c1.tv_nsec - c0.tv_nsec);
     *dt_out = dt;
     return cmd;
@@ -119,7 +119,7 @@ static double sample_and_step(const apc_loop_opts *o, sensors_t *ss, const doubl
 
 /* Fly one flight. p: the flight's parameters; x0: the state on the pad; normal[5 n], u01[6 n]:
  * the noise of n calls. log (optional): log_cap rows of t [s], command, applied angle [rad], step time
- * [s], locked. Returns 0, or
+ * [s] (the thread's CPU time: what a board running nothing else would spend), locked. Returns 0, or
  * 1 noise exhausted, 2 non-finite state, 3 above the ceiling, 4 no apogee by t_max, 5 never
  * leaves the pad. */
 int apc_fly(const apc_loop_opts *o, const double *p, const double *x0, const double *normal, const double *u01,
