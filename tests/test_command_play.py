@@ -56,7 +56,8 @@ def test_the_play_cuts_reversals_and_servo_travel_at_little_accuracy(roro1_ab):
     flight computer with the default play (2 m) and without it (0). Measured (40 flights):
     reversals 208 -> 12.5 a flight, servo travel 359 -> 95 deg, mean |miss| 0.88 -> 1.39 m.
     Tolerances: reversals <= 20 a flight on average (<= 10 % of the play-free count), servo
-    travel <= 40 % of the play-free, the mean |miss| at most 1 m worse and every miss within 6 m."""
+    travel <= 40 % of the play-free, the mean |miss| at most 1 m worse and each flight's at most
+    4 m worse (one of these eight flights is out of reach: 51 m either way)."""
     from apogee_ctl.fc_export.loop import fly_loop
     from apogee_ctl.flight import dispersed_samples
     samples = dispersed_samples(roro1_ab, 8, 5)
@@ -74,4 +75,5 @@ def test_the_play_cuts_reversals_and_servo_travel_at_little_accuracy(roro1_ab):
           f"{played[:, 2].mean():.0f} deg, mean |miss| {np.abs(free[:, 0]).mean():.2f} -> {np.abs(played[:, 0]).mean():.2f} m")
     assert played[:, 1].mean() <= 20 and played[:, 1].mean() <= 0.1 * free[:, 1].mean()
     assert played[:, 2].mean() <= 0.4 * free[:, 2].mean()
-    assert np.abs(played[:, 0]).mean() <= np.abs(free[:, 0]).mean() + 1.0 and np.abs(played[:, 0]).max() < 6.0
+    assert np.abs(played[:, 0]).mean() <= np.abs(free[:, 0]).mean() + 1.0
+    assert np.all(np.abs(played[:, 0]) <= np.abs(free[:, 0]) + 4.0)

@@ -140,7 +140,8 @@ def test_a_missing_elevation_is_counted_and_the_barometer_kept(roro1_ab):
         fl = fly(roro1_ab, p, make_controller("mpc", roro1_ab, 3048.0), 3048.0, 20.0, seed=[3, 1])
     finally:
         mp.undo()
-    calls = len(fl.log["t"]) + fl.account["pad"]["samples"]["dt"]
+    from apogee_ctl.flight.loop import PAD_S, pad_times
+    calls = len(fl.log["t"]) + len(pad_times(PAD_S, 20.0))
     assert fl.account["counts"]["elevation_missing"] == calls
     assert fl.account["sensors"]["baro"] == "ok" and not fl.account["faults_seen"]
     assert abs(fl.error_m) < 5.0
