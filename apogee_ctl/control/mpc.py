@@ -13,7 +13,9 @@ shifted to now (primal only); the roll-out, the residuals and their Jacobians ar
 function (``ca.jacobian``) compiled to C, the QP is solved by ``qrqp``. The first plan is made
 while the brakes are still locked out (the flight computer holds the lockout): Gauss-Newton
 iterations from a mid-angle guess, IPOPT on the same roll-out when they do not converge. A failed
-solve or a solve over the time budget falls back to the last feasible plan and is counted.
+solve or a solve over the time budget falls back to the last feasible plan and is counted. The
+command is the plan's first node through a play sized in apogee (:func:`command_play`): the
+estimate's noise, which moves the first node from step to step, does not move the servo.
 
 Deviation from CASADI-NOTES' prototype (``sqpmethod`` + ``qrqp``): measured here, ``sqpmethod``'s
 exact Hessian of the interpreted NLP took ~10 ms a step (5 ms Hessian, 2 ms Jacobians, 2.6 ms QP);

@@ -1,13 +1,16 @@
 /* apc_fc.c: the flight computer's state machine around the CasADi-generated numerics.
  *
- * Phases: on the pad the boost filter only tracks the barometer; launch is an axial specific
- * force above 2 g. In the boost a linear Kalman filter on (z, v_z, z_baro) is driven by the
+ * Phases: on the pad the boost filter only tracks the barometer and the pad's statistics
+ * calibrate and check the inputs (apogee_ctl.control.pad: the accelerometer's bias and the
+ * barometer's zero, subtracted from the launch on; a configuration error keeps the brakes shut);
+ * launch is an axial specific force above 2 g. In the boost a linear Kalman filter on (z, v_z, z_baro) is driven by the
  * vertical specific force; burnout is two negative axial samples after the motor's burn time
  * (or 1.5 burn times). In the coast the EKF (generated: apc_ekf_predict, apc_ekf_update) runs
  * every step; the brakes stay locked while the estimated Mach number is above the limit and
  * for a settling time after burnout. The first brake plan is made during the lockout
  * (Gauss-Newton iterations of apc_nmpc_rti from a mid-angle guess); after it, every unlocked
- * step is one real-time iteration from the last plan shifted to now. A failed or non-finite
+ * step is one real-time iteration from the last plan shifted to now, its first node sent through
+ * the command's play (command_play). A failed or non-finite
  * step falls back to the last feasible plan (counted). Past apogee (the estimated climb rate below
  * -APC_DESCENT_VZ) the descent phase keeps the brakes shut. A missing sample (NaN) is skipped by
  * the filter it feeds; the boost filter then coasts on the last vertical acceleration.
