@@ -402,25 +402,7 @@ class Nmpc:
         return replace(st, brake_angle_cmd_rad=cmd)
 
     def _plan_step(self, t, xr, brake_angle_rad, pcorr, dt_ctrl) -> MpcStep:
-        """The plan's step (before the play of :func:`command_play`).
-
-        Parameters
-        ----------
-        t : float
-            Time after ignition [s].
-        xr : array_like
-            Estimated reduced state ``(z, v_h, v_z)`` [m, m/s, m/s].
-        brake_angle_rad : float
-            Servo angle now [rad].
-        pcorr : array_like
-            Estimated :data:`~apogee_ctl.model.reduced.CORRECTED_PARAMS` [-].
-        dt_ctrl : float
-            Control period [s].
-
-        Returns
-        -------
-        MpcStep
-        """
+        """The plan's step, its arguments as :meth:`step`'s (before the play of :func:`command_play`)."""
         xr = np.asarray(xr, dtype=float)
         if self.plan is None and not self.seed(t, xr, brake_angle_rad, pcorr):
             self.fallbacks += 1
