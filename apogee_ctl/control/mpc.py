@@ -425,9 +425,16 @@ class Nmpc:
 
 
 def plate_law_function() -> ca.Function:
-    """``plate_law(theta) -> (u, du)``: the plates' drag law per unit C_D0 without the boundary
-    layer, :func:`apogee_ctl.model.aero.brake_plate_cd` (the seed's sin^3) [-], and its derivative
-    [1/rad]: the apogee is close to linear in it, where it is anything but linear in the angle."""
+    """The plates' drag law per unit C_D0 without the boundary layer and its slope.
+
+    :func:`apogee_ctl.model.aero.brake_plate_cd` (the seed's sin^3): the apogee is close to linear
+    in it, where it is anything but linear in the angle.
+
+    Returns
+    -------
+    casadi.Function
+        ``plate_law(theta [rad]) -> (u [-], du [1/rad])``.
+    """
     th = ca.SX.sym("theta")
     u = brake_plate_cd(1.0, th, 0.0, 1.0)
     return ca.Function("plate_law", [th], [u, ca.jacobian(u, th)], ["theta"], ["u", "du"])
