@@ -12,7 +12,8 @@ Gauss-Newton SQP iteration (real-time iteration) on the problem's least-squares 
 shifted to now (primal only); the roll-out, the residuals and their Jacobians are one CasADi
 function (``ca.jacobian``) compiled to C, the QP is solved by ``qrqp``. The first plan is made
 while the brakes are still locked out (the flight computer holds the lockout): Gauss-Newton
-iterations from a mid-angle guess, IPOPT on the same roll-out when they do not converge. A failed
+iterations from a mid-angle guess, one a control step (:meth:`Nmpc.seed_step`: no step costs
+more than one iteration), IPOPT on the same roll-out when they do not converge. A failed
 solve or a solve over the time budget falls back to the last feasible plan and is counted. The
 command is the plan's first node through a play sized in apogee (:func:`command_play`): the
 estimate's noise, which moves the first node from step to step, does not move the servo.
@@ -41,6 +42,7 @@ __all__ = ["CORRECTED_PARAMS", "MpcSettings", "MpcStep", "Nmpc", "command_play",
            "predict_apogee", "saturated"]
 
 T_BOUNDS_S = (0.1, 60.0)  #: the plan's time to apogee is kept in this range [s]
+SEED_ITERATIONS = 12  #: Gauss-Newton iterations of the first plan (one a control step) [-]
 PLATE_DU_FLOOR = 1e-6  #: floor of the plate law's slope in :func:`command_play` [1/rad]
 PLAY_NEWTON_ITERATIONS = 4  #: Newton steps to the play's edge on the plate law [-]
 
@@ -183,6 +185,8 @@ class Nmpc:
         self.seed_ms: list[float] = []
         self.plan = None          # (t0, node times [s], node angles [rad], T [s], apogee [m])
         self.command_last = None  # the last command sent [rad] (the play's position)
+        self.seeded = False       # the first plan is made (or failed: the brakes-shut plan)
+        self._seed_k, self._seed_T0, self._seed_ms = 0, 0.5, 0.0
         self.dz_dtheta1 = 0.0     # the last roll-out's apogee sensitivity to its first nodes moved together [m/rad]
         self.theta1_lin = 0.0     # ... and its first node's angle [rad]
         N = settings.n_intervals
@@ -255,10 +259,14 @@ class Nmpc:
         """
         return self.plan[4]
 
-    def seed(self, t, xr, brake_angle_rad, pcorr, iterations: int = 12) -> bool:
-        """The first plan (made while the brakes are locked out; its time is kept apart in
-        ``seed_ms``): Gauss-Newton SQP iterations from a mid-angle guess; IPOPT on the same
-        roll-out when they do not converge.
+    def seed_step(self, t, xr, brake_angle_rad, pcorr) -> bool | None:
+        """One iteration of the first plan (made while the brakes are locked out), a control step
+        each, so that no step costs more than one iteration: Gauss-Newton from a mid-angle
+        guess, each iteration from the last one's plan shifted to now; after
+        ``SEED_ITERATIONS`` (or an iteration that fails) the plan is kept if it meets
+        ``v_z(T) = 0``, else IPOPT is tried on the same roll-out, else the brakes shut and every
+        later step is one real-time iteration from there (the first plan is never made again on
+        the control path). The steps' time is summed into one entry of ``seed_ms``.
 
         Parameters
         ----------
@@ -270,31 +278,36 @@ class Nmpc:
             Servo angle now [rad].
         pcorr : array_like
             Estimated :data:`~apogee_ctl.model.reduced.CORRECTED_PARAMS` [-].
-        iterations : int
-            Gauss-Newton iterations before IPOPT is tried [-].
 
         Returns
         -------
-        bool
-            A plan was made.
+        bool or None
+            None while the plan is being made, then whether it was.
         """
         N = self._N
-        g0 = float(self.model.atmosphere.gravity(0.0))
-        T0 = min(max(float(xr[2]) / g0 * 0.8, 0.5), 50.0)
         t0 = time.thread_time()
-        self._store(t, np.r_[brake_angle_rad, np.full(N, 0.5 * self.theta_max)], T0, float("nan"))
-        res, _ = self._rti(t, xr, brake_angle_rad, pcorr, iterations=iterations)
-        ok = res is not None and abs(float(self._roll(self._pvec(xr, brake_angle_rad, pcorr), res[0][1:], res[1])[1])) < 1e-3
-        if ok:
+        xr = np.asarray(xr, dtype=float)
+        if self._seed_k == 0:
+            g0 = float(self.model.atmosphere.gravity(0.0))
+            self._seed_T0 = min(max(float(xr[2]) / g0 * 0.8, 0.5), 50.0)
+            self._store(t, np.r_[brake_angle_rad, np.full(N, 0.5 * self.theta_max)], self._seed_T0, float("nan"))
+        res, _ = self._rti(t, xr, brake_angle_rad, pcorr, iterations=1)
+        self._seed_k += 1
+        if res is not None:
             self._store(t, *res)
-        else:
-            ok = self._seed_ipopt(t, xr, brake_angle_rad, pcorr, T0)
-        self.seed_ms.append(1e3 * (time.thread_time() - t0))
-        if not ok:
-            # no first plan: the brakes shut, and every later step is one iteration from there
-            # (never the first plan's iterations again on the control path)
-            self._store(t, np.r_[brake_angle_rad, np.zeros(N)], T0, float("nan"))
-        return ok
+        done = None
+        if res is None or self._seed_k >= SEED_ITERATIONS:
+            pv = self._pvec(xr, brake_angle_rad, pcorr)
+            done = res is not None and abs(float(self._roll(pv, res[0][1:], res[1])[1])) < 1e-3
+            if not done:
+                done = self._seed_ipopt(t, xr, brake_angle_rad, pcorr, self._seed_T0)
+            if not done:        # no first plan: the brakes shut, one iteration a step from there
+                self._store(t, np.r_[brake_angle_rad, np.zeros(N)], self._seed_T0, float("nan"))
+            self.seeded = True
+        self._seed_ms += 1e3 * (time.thread_time() - t0)
+        if done is not None:
+            self.seed_ms.append(self._seed_ms)
+        return done
 
     def _seed_ipopt(self, t, xr, theta, pcorr, T0) -> bool:
         N = self._N
@@ -404,9 +417,14 @@ class Nmpc:
     def _plan_step(self, t, xr, brake_angle_rad, pcorr, dt_ctrl) -> MpcStep:
         """The plan's step, its arguments as :meth:`step`'s (before the play of :func:`command_play`)."""
         xr = np.asarray(xr, dtype=float)
-        if self.plan is None and not self.seed(t, xr, brake_angle_rad, pcorr):
-            self.fallbacks += 1
-            return MpcStep(self.plan_next_node(t + dt_ctrl), self.seed_ms[-1], True, "seed failed", float("nan"))
+        if not self.seeded:             # the first plan's iterations, one a step, the brakes shut meanwhile
+            done = self.seed_step(t, xr, brake_angle_rad, pcorr)
+            if done is None:
+                return MpcStep(0.0, 0.0, False, "seeding", float("nan"))
+            if not done:
+                self.fallbacks += 1
+                return MpcStep(self.plan_next_node(t + dt_ctrl), self.seed_ms[-1], True, "seed failed", float("nan"))
+            return MpcStep(self.plan_next_node(t + dt_ctrl), 0.0, False, "seeded", self.plan_apogee())
         if xr[2] < self.s.stop_vz_mps:
             return MpcStep(self.plan_next_node(t + dt_ctrl), 0.0, False, "hold", self.plan_apogee())
         t0 = time.thread_time()

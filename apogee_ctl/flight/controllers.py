@@ -45,21 +45,19 @@ class Controller(Protocol):
 
 class MpcController:
     """NMPC (:class:`~apogee_ctl.control.mpc.Nmpc`) on the estimate; the first plan is made while the
-    brakes are still locked out in the coast (off the control path)."""
+    brakes are still locked out in the coast, one iteration a step (off the control path)."""
 
     name = "mpc"
 
     def __init__(self, model: FlightModel, target: float, settings: MpcSettings = MpcSettings(), rate_max=None):
         self.nmpc = Nmpc(model, target, settings, rate_max)
         self.predicted = []
-        self._seeded = False
 
     def make_step(self, e: Estimate) -> float:
         """One real-time iteration (or the first plan while locked)."""
         if e.brakes_locked:
-            if e.phase == "coast" and self.nmpc.plan is None and not self._seeded:
-                self._seeded = True
-                self.nmpc.seed(e.t_s, e.coast_state, e.brake_angle_rad, e.drag_corrections)
+            if e.phase == "coast" and not self.nmpc.seeded:      # one iteration of the first plan a step
+                self.nmpc.seed_step(e.t_s, e.coast_state, e.brake_angle_rad, e.drag_corrections)
             return 0.0
         st = self.nmpc.step(e.t_s, e.coast_state, e.brake_angle_rad, e.drag_corrections, e.dt_s)
         self.predicted.append(st.predicted_apogee_m)

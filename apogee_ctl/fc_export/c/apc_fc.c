@@ -8,7 +8,7 @@
  * (or 1.5 burn times). In the coast the EKF (generated: apc_ekf_predict, apc_ekf_update) runs
  * every step; the brakes stay locked while the estimated Mach number is above the limit and
  * for a settling time after burnout. The first brake plan is made during the lockout
- * (Gauss-Newton iterations of apc_nmpc_rti from a mid-angle guess); after it, every unlocked
+ * (Gauss-Newton iterations of apc_nmpc_rti from a mid-angle guess, one a step); after it, every unlocked
  * step is one real-time iteration from the last plan shifted to now, its first node sent through
  * the command's play (command_play). A failed or non-finite
  * step falls back to the last feasible plan (counted). Past apogee (the estimated climb rate below
@@ -49,7 +49,9 @@ typedef struct {
     int ekf_on;
     apc_real P[NX * NX];           /* column-major, as CasADi stores it */
     /* controller */
-    int seeded;
+    int seeded;                    /* the first plan is made (or failed: the brakes-shut plan) */
+    int seed_k;                    /* its iterations so far */
+    apc_real seed_T0;              /* its first guess of the time to apogee [s] */
     apc_real plan_t0, plan_tn[NN + 1], plan_th[NN + 1], plan_T, plan_z;
     apc_real dz_dth1;              /* the last roll-out's apogee sensitivity to its first nodes moved together [m/rad] */
     apc_real theta1_lin;           /* ... at this angle of its first node [rad] */
@@ -292,27 +294,58 @@ static int roll(const apc_real pv[6], const apc_real th[NN], apc_real T, apc_rea
     return apc_roll(fc.arg, fc.res, fc.iw, fc.w, 0);
 }
 
-/* the first plan: Gauss-Newton from a mid-angle guess, accepted when it meets v_z(T) = 0 */
-static int seed(apc_real t, apc_real theta) {
+/* One iteration of the first plan a step (apogee_ctl.control.mpc.Nmpc.seed_step): Gauss-Newton
+ * from a mid-angle guess, each iteration from the last one's plan shifted to now; after
+ * APC_SEED_ITERATIONS (or an iteration that fails) accepted when it meets v_z(T) = 0, else the
+ * brakes shut and one iteration a step from there. 1 while seeding, 0 made, -1 failed. */
+static int seed_step(apc_real t, apc_real theta) {
     apc_real th[NN + 1], T, zN, pv[6], z, vz, jac[2 * NN + 2];
-    apc_real T0 = minr(maxr(fc.st.x[2] / APC_G0 * (apc_real) 0.8, (apc_real) 0.5), (apc_real) 50.0);
-    int i, ok;
-    th[0] = theta;
-    for (i = 1; i <= NN; i++) th[i] = (apc_real) 0.5 * APC_THETA_MAX;
-    store(t, th, T0, (apc_real) APC_NAN);
-    ok = rti(t, theta, APC_SEED_ITERATIONS, th, &T, &zN) == 0;
-    if (ok) {
+    int i, r, ok = 0;
+    if (fc.seed_k == 0) {
+        fc.seed_T0 = minr(maxr(fc.st.x[2] / APC_G0 * (apc_real) 0.8, (apc_real) 0.5), (apc_real) 50.0);
+        th[0] = theta;
+        for (i = 1; i <= NN; i++) th[i] = (apc_real) 0.5 * APC_THETA_MAX;
+        store(t, th, fc.seed_T0, (apc_real) APC_NAN);
+    }
+    r = rti(t, theta, 1, th, &T, &zN);
+    fc.seed_k++;
+    if (r == 0) store(t, th, T, zN);
+    fc.st.has_plan = 0;
+    if (r == 0 && fc.seed_k < APC_SEED_ITERATIONS) return 1;
+    if (r == 0) {
         pvec(pv, theta);
         ok = roll(pv, th + 1, T, &z, &vz, jac) == 0 && APC_FABS(vz) < (apc_real) 1e-3;
     }
-    if (ok) {
-        store(t, th, T, zN);
-    } else {   /* no first plan: the brakes shut, one iteration a step from there */
+    if (!ok) {   /* no first plan: the brakes shut, one iteration a step from there */
         for (i = 1; i <= NN; i++) th[i] = 0;
         th[0] = theta;
-        store(t, th, T0, (apc_real) APC_NAN);
+        store(t, th, fc.seed_T0, (apc_real) APC_NAN);
     }
-    return ok;
+    fc.seeded = 1;
+    fc.st.has_plan = 1;
+    return ok ? 0 : -1;
+}
+
+static apc_real nmpc_plan_step(apc_real t, apc_real theta, apc_real dt) {
+    apc_real th[NN + 1], T, zN;
+    if (!fc.seeded) {      /* the first plan's iterations, one a step, the brakes shut meanwhile */
+        int r = seed_step(t, theta);
+        if (r == 1) return 0;
+        if (r == -1) {
+            fc.st.fallbacks++;
+            fc.st.last_solve_ok = 0;
+        }
+        return plan_next_node(t + dt);
+    }
+    if (fc.st.x[2] < APC_STOP_VZ) return plan_next_node(t + dt);
+    if (rti(t, theta, APC_SQP_ITERATIONS, th, &T, &zN) == 0) {
+        store(t, th, T, zN);
+        fc.st.last_solve_ok = 1;
+        return th[1];
+    }
+    fc.st.fallbacks++;
+    fc.st.last_solve_ok = 0;
+    return plan_next_node(t + dt);
 }
 
 /* the plates' drag law per unit C_D0 and its slope at theta (apogee_ctl.control.mpc.plate_law_function) */
@@ -358,29 +391,9 @@ static apc_real command_play(apc_real plan) {
     return c;
 }
 
-static apc_real nmpc_plan_step(apc_real t, apc_real theta, apc_real dt);
-
 static apc_real nmpc_step(apc_real t, apc_real theta, apc_real dt) {
     apc_real plan = nmpc_plan_step(t, theta, dt);
     return command_play(plan);
-}
-
-static apc_real nmpc_plan_step(apc_real t, apc_real theta, apc_real dt) {
-    apc_real th[NN + 1], T, zN;
-    if (!fc.st.has_plan && !seed(t, theta)) {
-        fc.st.fallbacks++;
-        fc.st.last_solve_ok = 0;
-        return plan_next_node(t + dt);
-    }
-    if (fc.st.x[2] < APC_STOP_VZ) return plan_next_node(t + dt);
-    if (rti(t, theta, APC_SQP_ITERATIONS, th, &T, &zN) == 0) {
-        store(t, th, T, zN);
-        fc.st.last_solve_ok = 1;
-        return th[1];
-    }
-    fc.st.fallbacks++;
-    fc.st.last_solve_ok = 0;
-    return plan_next_node(t + dt);
 }
 
 /* ------------------------------------------------------------------ servo belief */
@@ -570,6 +583,8 @@ void apc_init(void) {
     fc.neg_accel = 0;
     fc.ekf_on = 0;
     fc.seeded = 0;
+    fc.seed_k = 0;
+    fc.seed_T0 = (apc_real) 0.5;
     fc.dz_dth1 = 0;
     fc.theta1_lin = 0;
     fc.cmd_last = 0;
@@ -707,10 +722,7 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
     /* the controller starts from where the brakes are: the feedback, else the servo model */
     fc.st.brake_rad = fc.has_fb ? fc.fb_last : fc.st.theta_belief_rad;
     if (locked) {
-        if (fc.st.phase == APC_COAST && !fc.st.has_plan && fc.ekf_on && !fc.seeded) {
-            fc.seeded = 1;
-            seed(t, fc.st.brake_rad);
-        }
+        if (fc.st.phase == APC_COAST && fc.ekf_on && !fc.seeded) seed_step(t, fc.st.brake_rad);
         cmd = 0;
     } else {
         cmd = nmpc_step(t, fc.st.brake_rad, dt);
