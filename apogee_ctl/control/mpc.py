@@ -43,6 +43,9 @@ __all__ = ["CORRECTED_PARAMS", "MpcSettings", "MpcStep", "Nmpc", "command_play",
 
 T_BOUNDS_S = (0.1, 60.0)  #: the plan's time to apogee is kept in this range [s]
 SEED_ITERATIONS = 12  #: Gauss-Newton iterations of the first plan (one a control step) [-]
+#: The first plan is kept when its climb rate at its apogee is within this [m/s] (each iteration
+#: starts from a new estimate: a plan of a moving state is never converged to 1e-3)
+SEED_VZ_TOL_MPS = 0.05
 PLATE_DU_FLOOR = 1e-6  #: floor of the plate law's slope in :func:`command_play` [1/rad]
 PLAY_NEWTON_ITERATIONS = 4  #: Newton steps to the play's edge on the plate law [-]
 
@@ -264,7 +267,7 @@ class Nmpc:
         each, so that no step costs more than one iteration: Gauss-Newton from a mid-angle
         guess, each iteration from the last one's plan shifted to now; after
         ``SEED_ITERATIONS`` (or an iteration that fails) the plan is kept if it meets
-        ``v_z(T) = 0``, else IPOPT is tried on the same roll-out, else the brakes shut and every
+        ``v_z(T) = 0`` (within ``SEED_VZ_TOL_MPS``), else IPOPT is tried on the same roll-out, else the brakes shut and every
         later step is one real-time iteration from there (the first plan is never made again on
         the control path). The steps' time is summed into one entry of ``seed_ms``.
 
@@ -298,7 +301,7 @@ class Nmpc:
         done = None
         if res is None or self._seed_k >= SEED_ITERATIONS:
             pv = self._pvec(xr, brake_angle_rad, pcorr)
-            done = res is not None and abs(float(self._roll(pv, res[0][1:], res[1])[1])) < 1e-3
+            done = res is not None and abs(float(self._roll(pv, res[0][1:], res[1])[1])) < SEED_VZ_TOL_MPS
             if not done:
                 done = self._seed_ipopt(t, xr, brake_angle_rad, pcorr, self._seed_T0)
             if not done:        # no first plan: the brakes shut, one iteration a step from there

@@ -34,7 +34,8 @@ from apogee_ctl.flight.computer import DESCENT_VZ_MPS, LAUNCH_G, REST_G, FlightC
 from apogee_ctl.flight.sensors import SensorOptions
 from apogee_ctl.flight.servo import ActuatorOptions
 from apogee_ctl.control.health import STILL_RAD
-from apogee_ctl.control.mpc import PLATE_DU_FLOOR, PLAY_NEWTON_ITERATIONS, T_BOUNDS_S, MpcSettings
+from apogee_ctl.control.mpc import (PLATE_DU_FLOOR, PLAY_NEWTON_ITERATIONS, SEED_ITERATIONS, SEED_VZ_TOL_MPS, T_BOUNDS_S,
+                                    MpcSettings)
 from apogee_ctl.numerics.compiled import run_compiler
 from apogee_ctl.errors import ModelError
 from .ctext import c_comment, c_int, c_real, c_string
@@ -94,7 +95,7 @@ def _constants(fc, nmpc_settings: MpcSettings, target: float, rate_hz: float, pr
         ("APC_SZ_RES", work["res"], "result pointers [-]"),
         ("APC_SZ_IW", work["iw"], "integer work [casadi_int]"),
         ("APC_SZ_W", work["w"], "real work [apc_real]"),
-        ("APC_SEED_ITERATIONS", 12, "Gauss-Newton iterations of the first plan [-]"),
+        ("APC_SEED_ITERATIONS", SEED_ITERATIONS, "Gauss-Newton iterations of the first plan, one a step [-]"),
         ("APC_SQP_ITERATIONS", s.sqp_iterations, "SQP iterations per step [-]"),
         ("APC_PLAY_NEWTON_ITERATIONS", PLAY_NEWTON_ITERATIONS, "Newton steps to the play's edge [-]"),
         ("APC_PLAY_NODES", s.command_play_nodes, "the play's offset counted over this many first nodes [-]"),
@@ -119,6 +120,7 @@ def _constants(fc, nmpc_settings: MpcSettings, target: float, rate_hz: float, pr
         ("APC_DESCENT_VZ", DESCENT_VZ_MPS, "past apogee below minus this climb rate: the brakes shut [m/s]"),
         ("APC_THETA_MAX", model.brake_angle_max_rad, "brake travel [rad]"),
         ("APC_THETA_GUESS_MIN", s.theta_guess_min_rad, "floor of the warm-start angle [rad]"),
+        ("APC_SEED_VZ_TOL", SEED_VZ_TOL_MPS, "the first plan's climb rate at apogee within this [m/s]"),
         ("APC_STOP_VZ", s.stop_vz_mps, "below this climb rate the plan is held [m/s]"),
         ("APC_COMMAND_PLAY_M", s.command_play_m, "half-width of the command's play, in apogee [m]"),
         ("APC_PLAY_T_REF_S", s.command_play_t_ref_s, "the play's full width this long or more before apogee [s]"),

@@ -314,7 +314,7 @@ static int seed_step(apc_real t, apc_real theta) {
     if (r == 0 && fc.seed_k < APC_SEED_ITERATIONS) return 1;
     if (r == 0) {
         pvec(pv, theta);
-        ok = roll(pv, th + 1, T, &z, &vz, jac) == 0 && APC_FABS(vz) < (apc_real) 1e-3;
+        ok = roll(pv, th + 1, T, &z, &vz, jac) == 0 && APC_FABS(vz) < APC_SEED_VZ_TOL;
     }
     if (!ok) {   /* no first plan: the brakes shut, one iteration a step from there */
         for (i = 1; i <= NN; i++) th[i] = 0;
