@@ -19,6 +19,7 @@ from apogee_ctl.control.mpc import MpcSettings, command_play, plate_law_function
 
 needs_cc = pytest.mark.skipif(shutil.which("make") is None or shutil.which("cc") is None, reason="needs make and cc")
 TH_MAX = math.radians(60.0)
+PLAY_M = 2.0          #: the play flown (MpcSettings.command_play_m; 0 by default, see the README) [m]
 
 
 def _shift(dz, lin, last, plan):
@@ -53,7 +54,7 @@ def _reversals(c):
 def test_the_play_cuts_reversals_and_servo_travel_at_little_accuracy(roro1_ab):
     """Reference: the 6-DoF truth (our own model: consistency; tests/bench_fc_independent.py flies
     the same computer on a truth that is not ours), 8 dispersed flights at 20 Hz flown by the C
-    flight computer with the default play (2 m) and without it (0). Measured (40 flights):
+    flight computer with a play of 2 m and without it (0, the default). Measured (40 flights):
     reversals 208 -> 12.5 a flight, servo travel 359 -> 95 deg, mean |miss| 0.88 -> 1.39 m.
     Tolerances: reversals <= 20 a flight on average (<= 10 % of the play-free count), servo
     travel <= 40 % of the play-free, the mean |miss| at most 1 m worse and each flight's at most
@@ -62,7 +63,7 @@ def test_the_play_cuts_reversals_and_servo_travel_at_little_accuracy(roro1_ab):
     from apogee_ctl.flight import dispersed_samples
     samples = dispersed_samples(roro1_ab, 8, 5)
     rows = {}
-    for play in (0.0, MpcSettings().command_play_m):
+    for play in (0.0, PLAY_M):
         st = MpcSettings(command_play_m=play)
         out = []
         for i, p in enumerate(samples):
@@ -70,7 +71,7 @@ def test_the_play_cuts_reversals_and_servo_travel_at_little_accuracy(roro1_ab):
             out.append((f.error_m, _reversals(f.log["brake_angle_cmd_rad"]),
                         math.degrees(np.sum(np.abs(np.diff(f.log["brake_angle_rad"]))))))
         rows[play] = np.array(out)
-    free, played = rows[0.0], rows[MpcSettings().command_play_m]
+    free, played = rows[0.0], rows[PLAY_M]
     print(f"reversals {free[:, 1].mean():.1f} -> {played[:, 1].mean():.1f}, servo travel {free[:, 2].mean():.0f} -> "
           f"{played[:, 2].mean():.0f} deg, mean |miss| {np.abs(free[:, 0]).mean():.2f} -> {np.abs(played[:, 0]).mean():.2f} m")
     assert played[:, 1].mean() <= 20 and played[:, 1].mean() <= 0.1 * free[:, 1].mean()

@@ -17,6 +17,7 @@ import pytest
 from apogee_ctl.flight import (ActuatorOptions, Faults, SensorOptions, Sensors, Servo, ServoOptions,
                                dispersed_samples, fly, make_controller)
 from apogee_ctl.control.health import MODES
+from apogee_ctl.flight.loop import PAD_S
 
 TARGET = 3048.0
 QUIET = SensorOptions(baro_sigma_m=0.0, baro_quantum_m=0.0, baro_lag_s=0.0, accel_sigma_mps2=0.0, accel_bias_mps2=0.0,
@@ -57,7 +58,7 @@ def test_one_sensor_dead_degrades_and_still_lands_near_the_target(roro1_ab, p_fl
     fl = _fly(roro1_ab, p_flight, Faults(**{f"{dead}_dead_at_s": 9.0}))
     a = fl.account
     assert set(a["modes_s"]) == {"full", mode}
-    assert abs(a["modes_s"]["full"] - 9.47) < 0.06
+    assert abs(a["modes_s"]["full"] - (9.47 + PAD_S)) < 0.06         # the pad's 3 s at rest, then to 9.47 s
     assert abs(fl.error_m) < 10.0, fl.error_m
 
 

@@ -104,7 +104,7 @@ class MpcSettings:
     w_apogee: float = 1.0
     stop_vz_mps: float = 4.0
     theta_guess_min_rad: float = math.radians(3.0)
-    command_play_m: float = 2.0
+    command_play_m: float = 0.0
     command_play_t_ref_s: float = 10.0
     command_play_floor: float = 0.15
     command_play_nodes: int = 1

@@ -68,8 +68,10 @@ class PadSettings:
     dt_ratio : tuple
         Mean pad sample interval accepted over the export's period, (low, high) [-].
     bias_sigma_mps2 : float
-        The calibrated bias's prior standard deviation in the coast filter (its drift from the pad
-        to the coast) [m/s^2].
+        The prior standard deviation of the bias left after the calibration in the coast filter
+        [m/s^2]. As wide as an uncalibrated one: at 0.05 m/s^2 the filter, no longer free to move
+        the bias, took a barometer in the brakes' wake (1 m/deg) and 50 % dropouts to 12.5 and
+        11.3 m mean misses (tests/test_faults.py, goal 10 m).
     pressure_rel_tol : float
         Largest relative error of the pad pressure from the rocket file's [-] (10 %: 1400 m of
         height; hPa or kPa are 100 and 1000 times off).
@@ -82,7 +84,7 @@ class PadSettings:
     elev_tol_rad: float = math.radians(10.0)
     brake_tol_rad: float = 0.1
     dt_ratio: tuple = (0.5, 2.0)
-    bias_sigma_mps2: float = 0.05
+    bias_sigma_mps2: float = 0.3
     pressure_rel_tol: float = 0.1
 
 
