@@ -12,8 +12,11 @@ Gauss-Newton SQP iteration (real-time iteration) on the problem's least-squares 
 shifted to now (primal only); the roll-out, the residuals and their Jacobians are one CasADi
 function (``ca.jacobian``) compiled to C, the QP is solved by ``qrqp``. The first plan is made
 while the brakes are still locked out (the flight computer holds the lockout): Gauss-Newton
-iterations from a mid-angle guess, IPOPT on the same roll-out when they do not converge. A failed
-solve or a solve over the time budget falls back to the last feasible plan and is counted.
+iterations from a mid-angle guess, one a control step (:meth:`Nmpc.seed_step`: no step costs
+more than one iteration), IPOPT on the same roll-out when they do not converge. A failed
+solve or a solve over the time budget falls back to the last feasible plan and is counted. The
+command is the plan's first node through a play sized in apogee (:func:`command_play`): the
+estimate's noise, which moves the first node from step to step, does not move the servo.
 
 Deviation from CASADI-NOTES' prototype (``sqpmethod`` + ``qrqp``): measured here, ``sqpmethod``'s
 exact Hessian of the interpreted NLP took ~10 ms a step (5 ms Hessian, 2 ms Jacobians, 2.6 ms QP);
@@ -23,20 +26,28 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
 
 from .brakeproblem import BrakeProblem, brake_interval
+from apogee_ctl.model.aero import brake_plate_cd
 from apogee_ctl.numerics.compiled import PerModel, compiled
 from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.numerics.integrators import find_crossing
 from apogee_ctl.model.reduced import CORRECTED_PARAMS, corrected_params
 
-__all__ = ["CORRECTED_PARAMS", "MpcSettings", "MpcStep", "Nmpc", "predict_apogee", "saturated"]
+__all__ = ["CORRECTED_PARAMS", "MpcSettings", "MpcStep", "Nmpc", "command_play", "plate_law_function",
+           "predict_apogee", "saturated"]
 
 T_BOUNDS_S = (0.1, 60.0)  #: the plan's time to apogee is kept in this range [s]
+SEED_ITERATIONS = 12  #: Gauss-Newton iterations of the first plan (one a control step) [-]
+#: The first plan is kept when its climb rate at its apogee is within this [m/s] (each iteration
+#: starts from a new estimate: a plan of a moving state is never converged to 1e-3)
+SEED_VZ_TOL_MPS = 0.05
+PLATE_DU_FLOOR = 1e-6  #: floor of the plate law's slope in :func:`command_play` [1/rad]
+PLAY_NEWTON_ITERATIONS = 4  #: Newton steps to the play's edge on the plate law [-]
 
 
 @dataclass(frozen=True)
@@ -69,6 +80,18 @@ class MpcSettings:
     theta_guess_min_rad : float
         Floor on the warm-start angle: the brake drag goes as sin^3, so theta = 0 is a
         stationary point the solver cannot leave [rad].
+    command_play_m : float
+        Half-width of the play between the plan and the command, in apogee (:func:`command_play`),
+        ``command_play_t_ref_s`` or more before apogee, less in proportion nearer (down to
+        ``command_play_floor`` of it): the first node of each plan carries the estimate's noise
+        from step to step; 0 sends it to the servo as it is [m].
+    command_play_t_ref_s : float
+        Time to apogee from which the play is its whole width [s].
+    command_play_floor : float
+        The play's smallest fraction of its width, near apogee [-].
+    command_play_nodes : int
+        The play counts the command's offset from the plan as held over this many of the plan's
+        first nodes (the apogee's sensitivity to them moved together) [-].
     """
 
     n_intervals: int = 16
@@ -81,6 +104,10 @@ class MpcSettings:
     w_apogee: float = 1.0
     stop_vz_mps: float = 4.0
     theta_guess_min_rad: float = math.radians(3.0)
+    command_play_m: float = 0.0
+    command_play_t_ref_s: float = 10.0
+    command_play_floor: float = 0.15
+    command_play_nodes: int = 1
 
     def problem(self, model: FlightModel, rate_rad_s: float | None = None) -> BrakeProblem:
         """The :class:`~apogee_ctl.control.brakeproblem.BrakeProblem` these settings state for ``model``
@@ -160,6 +187,11 @@ class Nmpc:
         self.solve_ms: list[float] = []
         self.seed_ms: list[float] = []
         self.plan = None          # (t0, node times [s], node angles [rad], T [s], apogee [m])
+        self.command_last = None  # the last command sent [rad] (the play's position)
+        self.seeded = False       # the first plan is made (or failed: the brakes-shut plan)
+        self._seed_k, self._seed_T0, self._seed_ms = 0, 0.5, 0.0
+        self.dz_dtheta1 = 0.0     # the last roll-out's apogee sensitivity to its first nodes moved together [m/rad]
+        self.theta1_lin = 0.0     # ... and its first node's angle [rad]
         N = settings.n_intervals
         fns = _ocp_functions(model, N, settings.substeps, self.problem)
         self._roll, self._residuals, self._ipopt = fns["roll"], fns["residuals"], fns["ipopt"]
@@ -230,10 +262,14 @@ class Nmpc:
         """
         return self.plan[4]
 
-    def seed(self, t, xr, brake_angle_rad, pcorr, iterations: int = 12) -> bool:
-        """The first plan (made while the brakes are locked out; its time is kept apart in
-        ``seed_ms``): Gauss-Newton SQP iterations from a mid-angle guess; IPOPT on the same
-        roll-out when they do not converge.
+    def seed_step(self, t, xr, brake_angle_rad, pcorr) -> bool | None:
+        """One iteration of the first plan (made while the brakes are locked out), a control step
+        each, so that no step costs more than one iteration: Gauss-Newton from a mid-angle
+        guess, each iteration from the last one's plan shifted to now; after
+        ``SEED_ITERATIONS`` (or an iteration that fails) the plan is kept if it meets
+        ``v_z(T) = 0`` (within ``SEED_VZ_TOL_MPS``), else IPOPT is tried on the same roll-out, else the brakes shut and every
+        later step is one real-time iteration from there (the first plan is never made again on
+        the control path). The steps' time is summed into one entry of ``seed_ms``.
 
         Parameters
         ----------
@@ -245,31 +281,36 @@ class Nmpc:
             Servo angle now [rad].
         pcorr : array_like
             Estimated :data:`~apogee_ctl.model.reduced.CORRECTED_PARAMS` [-].
-        iterations : int
-            Gauss-Newton iterations before IPOPT is tried [-].
 
         Returns
         -------
-        bool
-            A plan was made.
+        bool or None
+            None while the plan is being made, then whether it was.
         """
         N = self._N
-        g0 = float(self.model.atmosphere.gravity(0.0))
-        T0 = min(max(float(xr[2]) / g0 * 0.8, 0.5), 50.0)
         t0 = time.thread_time()
-        self._store(t, np.r_[brake_angle_rad, np.full(N, 0.5 * self.theta_max)], T0, float("nan"))
-        res, _ = self._rti(t, xr, brake_angle_rad, pcorr, iterations=iterations)
-        ok = res is not None and abs(float(self._roll(self._pvec(xr, brake_angle_rad, pcorr), res[0][1:], res[1])[1])) < 1e-3
-        if ok:
+        xr = np.asarray(xr, dtype=float)
+        if self._seed_k == 0:
+            g0 = float(self.model.atmosphere.gravity(0.0))
+            self._seed_T0 = min(max(float(xr[2]) / g0 * 0.8, 0.5), 50.0)
+            self._store(t, np.r_[brake_angle_rad, np.full(N, 0.5 * self.theta_max)], self._seed_T0, float("nan"))
+        res, _ = self._rti(t, xr, brake_angle_rad, pcorr, iterations=1)
+        self._seed_k += 1
+        if res is not None:
             self._store(t, *res)
-        else:
-            ok = self._seed_ipopt(t, xr, brake_angle_rad, pcorr, T0)
-        self.seed_ms.append(1e3 * (time.thread_time() - t0))
-        if not ok:
-            # no first plan: the brakes shut, and every later step is one iteration from there
-            # (never the first plan's iterations again on the control path)
-            self._store(t, np.r_[brake_angle_rad, np.zeros(N)], T0, float("nan"))
-        return ok
+        done = None
+        if res is None or self._seed_k >= SEED_ITERATIONS:
+            pv = self._pvec(xr, brake_angle_rad, pcorr)
+            done = res is not None and abs(float(self._roll(pv, res[0][1:], res[1])[1])) < SEED_VZ_TOL_MPS
+            if not done:
+                done = self._seed_ipopt(t, xr, brake_angle_rad, pcorr, self._seed_T0)
+            if not done:        # no first plan: the brakes shut, one iteration a step from there
+                self._store(t, np.r_[brake_angle_rad, np.zeros(N)], self._seed_T0, float("nan"))
+            self.seeded = True
+        self._seed_ms += 1e3 * (time.thread_time() - t0)
+        if done is not None:
+            self.seed_ms.append(self._seed_ms)
+        return done
 
     def _seed_ipopt(self, t, xr, theta, pcorr, T0) -> bool:
         N = self._N
@@ -304,6 +345,9 @@ class Nmpc:
             zN, vzN, J = (np.array(a).ravel() for a in self._roll(pv, th[1:], T))
             zN, vzN = float(zN[0]), float(vzN[0])
             jz, jv = J[:N + 1], J[N + 1:]
+            # the apogee's sensitivity to the first nodes moved together (the command's offset held
+            # over them) [m/rad], at the roll-out's first node [rad]
+            self.dz_dtheta1, self.theta1_lin = float(np.sum(jz[:s.command_play_nodes])), float(th[1])
             if saturated(th[1:], zN, self.target, self.theta_max, s.theta_guess_min_rad):
                 # the target is out of reach on the side the plan's nodes already sit: the QP's
                 # answer is that bound; only the time to apogee is moved (v_z(T) = 0, Newton)
@@ -345,7 +389,8 @@ class Nmpc:
         return (th, T, zN), status
 
     def step(self, t, xr, brake_angle_rad, pcorr, dt_ctrl) -> MpcStep:
-        """Re-plan from an estimate and return the command for the next control period.
+        """Re-plan from an estimate and return the command for the next control period: the
+        plan's first node through the play of :func:`command_play` (``command_play_m``).
 
         Parameters
         ----------
@@ -364,10 +409,25 @@ class Nmpc:
         -------
         MpcStep
         """
+        st = self._plan_step(t, xr, brake_angle_rad, pcorr, dt_ctrl)
+        s = self.s
+        play_m = s.command_play_m * min(max(self.plan[3] / s.command_play_t_ref_s, s.command_play_floor), 1.0)
+        cmd = command_play(self.command_last, st.brake_angle_cmd_rad, self.dz_dtheta1, self.theta1_lin, play_m,
+                           self.theta_max)
+        self.command_last = cmd
+        return replace(st, brake_angle_cmd_rad=cmd)
+
+    def _plan_step(self, t, xr, brake_angle_rad, pcorr, dt_ctrl) -> MpcStep:
+        """The plan's step, its arguments as :meth:`step`'s (before the play of :func:`command_play`)."""
         xr = np.asarray(xr, dtype=float)
-        if self.plan is None and not self.seed(t, xr, brake_angle_rad, pcorr):
-            self.fallbacks += 1
-            return MpcStep(self.plan_next_node(t + dt_ctrl), self.seed_ms[-1], True, "seed failed", float("nan"))
+        if not self.seeded:             # the first plan's iterations, one a step, the brakes shut meanwhile
+            done = self.seed_step(t, xr, brake_angle_rad, pcorr)
+            if done is None:
+                return MpcStep(0.0, 0.0, False, "seeding", float("nan"))
+            if not done:
+                self.fallbacks += 1
+                return MpcStep(self.plan_next_node(t + dt_ctrl), self.seed_ms[-1], True, "seed failed", float("nan"))
+            return MpcStep(self.plan_next_node(t + dt_ctrl), 0.0, False, "seeded", self.plan_apogee())
         if xr[2] < self.s.stop_vz_mps:
             return MpcStep(self.plan_next_node(t + dt_ctrl), 0.0, False, "hold", self.plan_apogee())
         t0 = time.thread_time()
@@ -383,6 +443,84 @@ class Nmpc:
         self.fallbacks += 1
         why = st if res is None else f"over budget ({ms:.2f} ms)"
         return MpcStep(self.plan_next_node(t + dt_ctrl), ms, True, why, self.plan_apogee())
+
+
+def plate_law_function() -> ca.Function:
+    """The plates' drag law per unit C_D0 without the boundary layer and its slope.
+
+    :func:`apogee_ctl.model.aero.brake_plate_cd` (the seed's sin^3): the apogee is close to linear
+    in it, where it is anything but linear in the angle.
+
+    Returns
+    -------
+    casadi.Function
+        ``plate_law(theta [rad]) -> (u [-], du [1/rad])``.
+    """
+    th = ca.SX.sym("theta")
+    u = brake_plate_cd(1.0, th, 0.0, 1.0)
+    return ca.Function("plate_law", [th], [u, ca.jacobian(u, th)], ["theta"], ["u", "du"])
+
+
+_PLATE_LAW = []
+
+
+def _law():
+    if not _PLATE_LAW:
+        _PLATE_LAW.append(plate_law_function())
+    return _PLATE_LAW[0]
+
+
+def command_play(last_rad, plan_rad, dz_dtheta1, theta_lin, play_m, theta_max_rad) -> float:
+    """The command through a play around the plan, measured in apogee: the last command is kept
+    while holding it instead of the plan's first node moves the plan's apogee by no more than
+    ``play_m``, else it is moved to the band's edge (where it moves it by ``play_m``); so it
+    reverses only when the plan has moved back across the whole band. A node at the brakes'
+    travel (0 or ``theta_max_rad``: the plan asks for all the authority there is) and the first
+    command are sent as they are. The estimate's noise moves each plan's first node back and
+    forth from step to step; inside the play it no longer moves the servo.
+
+    The apogee's shift is the roll-out's sensitivity ``dz_dtheta1`` to its first nodes moved
+    together (``MpcSettings.command_play_nodes``: the command's offset from the plan held over
+    them), at its first node's angle
+    ``theta_lin``, carried to a secant in the plate law (:func:`plate_law_function`): the apogee is
+    close to linear in the plates' drag, and a tangent in the angle near a shut brake (drag as
+    sin^3) is nearly zero and says nothing of a command held far from it. The edge is found by
+    Newton's method on the plate law from the plan's node.
+
+    Parameters
+    ----------
+    last_rad : float or None
+        The last command [rad] (None: none yet).
+    plan_rad : float
+        The plan's first node [rad].
+    dz_dtheta1 : float
+        The roll-out's apogee sensitivity to its first nodes moved together [m/rad] ...
+    theta_lin : float
+        ... at this angle of its first node [rad].
+    play_m : float
+        The play's half-width in apogee [m] (0: the plan's node always).
+    theta_max_rad : float
+        The brakes' travel [rad].
+
+    Returns
+    -------
+    float
+        The command [rad].
+    """
+    if last_rad is None or plan_rad <= 0.0 or plan_rad >= theta_max_rad or play_m <= 0.0:
+        return float(plan_rad)
+    law = _law()
+    dz_du = dz_dtheta1 / max(float(law(theta_lin)[1]), PLATE_DU_FLOOR)     # apogee per unit plate law [m]
+    u_plan = float(law(plan_rad)[0])
+    du = float(law(last_rad)[0]) - u_plan
+    band = play_m / max(abs(dz_du), 1e-9)                                    # the band's half-width in the law [-]
+    if abs(du) <= band:
+        return float(last_rad)
+    u_edge, th = u_plan + math.copysign(band, du), float(plan_rad)
+    for _ in range(PLAY_NEWTON_ITERATIONS):          # the law's inverse at the edge, from the plan's node
+        u, d = (float(v) for v in law(th))
+        th = min(max(th - (u - u_edge) / max(d, PLATE_DU_FLOOR), min(plan_rad, last_rad)), max(plan_rad, last_rad))
+    return th
 
 
 def saturated(nodes, apogee_m, target_m, theta_max_rad, floor_rad) -> bool:

@@ -35,11 +35,12 @@ from apogee_ctl.flight.computer import DESCENT_VZ_MPS, LAUNCH_G, REST_G, FlightC
 from apogee_ctl.flight.sensors import SensorOptions
 from apogee_ctl.flight.servo import ActuatorOptions
 from apogee_ctl.control.health import STILL_RAD
-from apogee_ctl.control.mpc import T_BOUNDS_S, MpcSettings
+from apogee_ctl.control.mpc import (PLATE_DU_FLOOR, PLAY_NEWTON_ITERATIONS, SEED_ITERATIONS, SEED_VZ_TOL_MPS, T_BOUNDS_S,
+                                    MpcSettings)
 from apogee_ctl.numerics.compiled import run_compiler
 from apogee_ctl.errors import ModelError
 from .ctext import c_comment, c_int, c_real, c_string
-from .functions import flight_computer_functions, work_sizes
+from .functions import flight_computer_functions, rate_range_hz, work_sizes
 
 __all__ = ["PRECISIONS", "TEMPLATE_FILES", "SOURCE_FILES", "BUILT_FILES", "MANIFEST", "ExportInfo",
            "check_export_folder", "read_manifest", "export_flight_computer", "build"]
@@ -100,8 +101,10 @@ def _constants(fc, nmpc_settings: MpcSettings, target: float, rate_hz: float, pr
         ("APC_SZ_RES", work["res"], "result pointers [-]"),
         ("APC_SZ_IW", work["iw"], "integer work [casadi_int]"),
         ("APC_SZ_W", work["w"], "real work [apc_real]"),
-        ("APC_SEED_ITERATIONS", 12, "Gauss-Newton iterations of the first plan [-]"),
+        ("APC_SEED_ITERATIONS", SEED_ITERATIONS, "Gauss-Newton iterations of the first plan, one a step [-]"),
         ("APC_SQP_ITERATIONS", s.sqp_iterations, "SQP iterations per step [-]"),
+        ("APC_PLAY_NEWTON_ITERATIONS", PLAY_NEWTON_ITERATIONS, "Newton steps to the play's edge [-]"),
+        ("APC_PLAY_NODES", s.command_play_nodes, "the play's offset counted over this many first nodes [-]"),
     ]
     reals = [
         ("APC_TARGET_AGL_M", target, "target apogee above the pad on the scale APC_TARGET_ALTIMETER says [m]"),
@@ -129,13 +132,32 @@ def _constants(fc, nmpc_settings: MpcSettings, target: float, rate_hz: float, pr
         ("APC_DESCENT_VZ", DESCENT_VZ_MPS, "past apogee below minus this climb rate: the brakes shut [m/s]"),
         ("APC_THETA_MAX", model.brake_angle_max_rad, "brake travel [rad]"),
         ("APC_THETA_GUESS_MIN", s.theta_guess_min_rad, "floor of the warm-start angle [rad]"),
+        ("APC_SEED_VZ_TOL", SEED_VZ_TOL_MPS, "the first plan's climb rate at apogee within this [m/s]"),
         ("APC_STOP_VZ", s.stop_vz_mps, "below this climb rate the plan is held [m/s]"),
+        ("APC_COMMAND_PLAY_M", s.command_play_m, "half-width of the command's play, in apogee [m]"),
+        ("APC_PLAY_T_REF_S", s.command_play_t_ref_s, "the play's full width this long or more before apogee [s]"),
+        ("APC_PLAY_FLOOR", s.command_play_floor, "the play's smallest fraction of its width, near apogee [-]"),
+        ("APC_PLATE_DU_FLOOR", PLATE_DU_FLOOR, "floor of the plate law's slope [1/rad]"),
         ("APC_T_MIN_S", T_BOUNDS_S[0], "shortest time to apogee of a plan [s]"),
         ("APC_T_MAX_S", T_BOUNDS_S[1], "longest time to apogee of a plan [s]"),
         ("APC_RATE_MAX", fc.servo.rate, "servo rate limit [rad/s]"),
         ("APC_SERVO_LAG_S", ao.lag_s, "servo first-order lag [s]"),
         ("APC_MACH_LIMIT", ao.mach_limit, "brakes locked above this Mach number [-]"),
         ("APC_SETTLE_S", ao.settle_s, "brakes locked this long after burnout [s]"),
+    ]
+    ps = fc.pad.s
+    reals += [
+        ("APC_PERIOD_S", 1.0 / rate_hz, "control period the export is built for [s]"),
+        ("APC_PAD_WINDOW_S", ps.window_s, "time constant of the pad's means [s]"),
+        ("APC_PAD_MIN_S", ps.min_s, "pad samples needed for the checks and the calibration [s]"),
+        ("APC_PAD_ACCEL_TOL", ps.accel_tol_mps2, "largest accelerometer rest error accepted [m/s^2]"),
+        ("APC_PAD_BARO_TOL_M", ps.baro_tol_m, "largest barometer rest height accepted [m]"),
+        ("APC_PAD_ELEV_TOL", ps.elev_tol_rad, "largest elevation rest error from the rail's [rad]"),
+        ("APC_PAD_BRAKE_TOL", ps.brake_tol_rad, "brake feedback accepted this far outside its travel [rad]"),
+        ("APC_PAD_DT_LO", ps.dt_ratio[0], "lowest mean pad interval over the period [-]"),
+        ("APC_PAD_DT_HI", ps.dt_ratio[1], "highest mean pad interval over the period [-]"),
+        ("APC_PAD_BIAS_VAR0", ps.bias_sigma_mps2**2, "coast filter's variance of the calibrated bias [m^2/s^4]"),
+        ("APC_PAD_PRESSURE_REL_TOL", ps.pressure_rel_tol, "largest relative pad pressure error accepted [-]"),
     ]
     hs = fc.health.s
     reals += [
@@ -318,7 +340,8 @@ def export_flight_computer(model, out, target: float = TARGET_APOGEE_AGL_M, rate
     target : float
         Target apogee above the pad [m].
     rate_hz : float
-        Control rate [Hz] (recorded; each step is given its own dt).
+        Control rate [Hz], within :func:`~apogee_ctl.fc_export.functions.rate_range_hz` (its period
+        is what the pad checks the samples' dt against; each step is given its own dt).
     precision : {"float64", "float32"}
     sensors, actuator : SensorOptions, ActuatorOptions, optional
         The options the flight computer's filters and servo model are set from (defaults of
@@ -340,14 +363,18 @@ def export_flight_computer(model, out, target: float = TARGET_APOGEE_AGL_M, rate
     Raises
     ------
     ModelError
-        The folder holds files that are not this tool's, or an earlier export without ``force``.
+        The folder holds files that are not this tool's, or an earlier export without ``force``,
+        or a rate outside the supported range.
     """
     if precision not in PRECISIONS:
         raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
+    lo, hi = rate_range_hz()
+    if not (math.isfinite(rate_hz) and lo <= rate_hz <= hi):
+        raise ModelError("export", "rate_hz", f"expected a control rate in [{lo:.1f}, {hi:.0f}] Hz, got {rate_hz:g}")
     folder = Path(out)
     earlier = check_export_folder(folder, force)
     fc = FlightComputer(model, sensors or SensorOptions(), actuator or ActuatorOptions(), baro_height=baro_height,
-                        target_scale=target_scale, target_m=target)
+                        target_scale=target_scale, target_m=target, rate_hz=rate_hz)
     fns = flight_computer_functions(model, fc.ekf.s, target, fc.servo.rate, mpc_settings, precision, fc.air.s)
     work = work_sizes(fns)
     with tempfile.TemporaryDirectory(prefix="apc_export_") as tmp:

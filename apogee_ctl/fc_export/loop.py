@@ -22,7 +22,7 @@ from apogee_ctl.numerics.compiled import cached_build
 from apogee_ctl.constants import TARGET_APOGEE_AGL_M
 from apogee_ctl.model.dynamics import BURN_STRETCH_MAX, CEILING_AGL_M, FlightModel
 from apogee_ctl.errors import ModelError, SolverError
-from apogee_ctl.flight.loop import ClosedLoopFlight
+from apogee_ctl.flight.loop import PAD_S, ClosedLoopFlight, pad_times
 from apogee_ctl.flight.sensors import Faults, SensorOptions, axial_accelerometer
 from apogee_ctl.flight.servo import LOAD_REF_PA, ActuatorOptions, ServoOptions
 from apogee_ctl.control.mpc import MpcSettings
@@ -52,7 +52,7 @@ class LoopOpts(ctypes.Structure):
         "baro_sigma", "baro_quantum", "baro_lag", "baro_wake_cp_per_deg", "static_port_cp_mach2", "accel_sigma",
         "accel_bias", "accel_lag", "latency", "att_sigma", "att_drift", "g0", "dropout_prob", "spike_prob", "spike_m",
         "stuck_at_s", "baro_bias_per_deg", "baro_dead_at_s", "accel_dead_at_s", "rate_max", "servo_lag", "theta_max",
-        "servo_latency", "dead_band", "backlash", "load_rate_loss", "load_ref_pa")]
+        "servo_latency", "dead_band", "backlash", "load_rate_loss", "load_ref_pa")] + [("n_pad", ctypes.c_int)]
 
 
 class _Out(ctypes.Structure):
@@ -206,13 +206,16 @@ def draw_noise(seed, calls: int) -> tuple[np.ndarray, np.ndarray]:
 
 def fly_loop(model, p_true, target, rate_hz=20.0, sensors=None, actuator=None, faults=None, seed=0,
              precision="float64", mpc_settings: MpcSettings = MpcSettings(), t_max=300.0, true_sensors=None,
-             servo: ServoOptions | None = None, truth: FlightModel | None = None):
+             servo: ServoOptions | None = None, truth: FlightModel | None = None, pad_s: float = PAD_S):
     """One closed-loop flight, the whole loop in C (one call); a
     :class:`~apogee_ctl.flight.ClosedLoopFlight` whose ``step_ms`` are the C flight
-    computer's unlocked steps and whose log holds ``t``, ``brake_angle_cmd_rad``, ``brake_angle_rad``, ``locked``.
+    computer's unlocked steps and whose log holds ``t``, ``brake_angle_cmd_rad``, ``brake_angle_rad``, ``locked``
+    and ``step_s`` (each call's thread CPU time [s]).
     ``sensors`` are the flight computer's (data sheet), ``true_sensors`` the flight's (``sensors`` when omitted);
     ``servo`` the true servo's imperfections; ``truth`` the model flown as the truth (``model`` when
-    omitted; with the gust field for a flight with turbulence), as :func:`apogee_ctl.flight.fly` takes them."""
+    omitted; with the gust field for a flight with turbulence), as :func:`apogee_ctl.flight.fly` takes them.
+    The flight starts ``pad_s`` [s] at rest on the rail before the ignition (not in the log), as
+    :func:`apogee_ctl.flight.fly`."""
     ao, fa, sv = actuator or ActuatorOptions(), faults or Faults(), servo or ServoOptions()
     truth = model if truth is None else truth
     lib = _load(study_library_path(model, target, rate_hz, precision, sensors or SensorOptions(), ao, mpc_settings, truth))
@@ -235,10 +238,10 @@ def fly_loop(model, p_true, target, rate_hz=20.0, sensors=None, actuator=None, f
                  baro_dead_at_s=never(fa.baro_dead_at_s), accel_dead_at_s=never(fa.accel_dead_at_s), rate_max=rate,
                  servo_lag=ao.lag_s, theta_max=model.brake_angle_max_rad, servo_latency=sv.latency_s,
                  dead_band=math.radians(sv.dead_band_deg), backlash=math.radians(sv.backlash_deg),
-                 load_rate_loss=sv.load_rate_loss, load_ref_pa=LOAD_REF_PA)
+                 load_rate_loss=sv.load_rate_loss, load_ref_pa=LOAD_REF_PA, n_pad=len(pad_times(pad_s, rate_hz)))
     x0 = np.ascontiguousarray(truth.x0(p), dtype=float)
     key = (model.cfg.name, rate_hz)
-    calls = int(1.25 * _CALLS[key]) + 20 if key in _CALLS else int(rate_hz * 40) + 200
+    calls = (int(1.25 * _CALLS[key]) + 20 if key in _CALLS else int(rate_hz * 40) + 200) + o.n_pad
     dp = ctypes.POINTER(ctypes.c_double)
     t0 = time.perf_counter()
     while True:
@@ -257,7 +260,8 @@ def fly_loop(model, p_true, target, rate_hz=20.0, sensors=None, actuator=None, f
         raise SolverError(f"closed-loop flight in C failed: {STATUS.get(rc, rc)} (rocket {model.cfg.name})")
     log = log[:out.calls]
     unlocked = log[:, 4] == 0
-    L = {"t": log[:, 0], "brake_angle_cmd_rad": log[:, 1], "brake_angle_rad": log[:, 2], "locked": log[:, 4]}
+    L = {"t": log[:, 0], "brake_angle_cmd_rad": log[:, 1], "brake_angle_rad": log[:, 2], "locked": log[:, 4],
+         "step_s": log[:, 3]}
     return ClosedLoopFlight("mpc", out.apogee_m, out.apogee_m - target, 1e3 * log[unlocked, 3], np.zeros(0),
                             int(out.fallbacks), wall, L)
 

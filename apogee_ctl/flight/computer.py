@@ -1,7 +1,9 @@
 """The flight computer: phase detection, the estimators it owns, the lockout and its servo model.
 
-``make_step(sample) -> Estimate``: on the pad it waits for the launch (specific force above
-2 g); during the boost a linear Kalman filter (:class:`~apogee_ctl.control.estimator.BoostFilter`) runs
+``make_step(sample) -> Estimate``: on the pad it calibrates and checks the instruments
+(:class:`~apogee_ctl.control.pad.PadCalibration`: the accelerometer's bias, the barometer's zero,
+the units of every input; a configuration error keeps the brakes shut for the flight) and waits
+for the launch (specific force above 2 g, back-dated to the ignition); during the boost a linear Kalman filter (:class:`~apogee_ctl.control.estimator.BoostFilter`) runs
 on the baro height and the vertical specific force; at burnout (the accelerometer negative twice
 and the motor's burn time passed) it hands over to the coast EKF
 (:class:`~apogee_ctl.control.estimator.CoastEkf`). The brakes are locked out on the pad, in the boost,
@@ -41,6 +43,7 @@ from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.control.air import BARO_HEIGHTS, TARGET_SCALES, AirFilter, AirSettings, altimeter_air, altimeter_target_ratio
 from apogee_ctl.control.estimator import BoostFilter, CoastEkf, EkfSettings, baro_variance, specific_thrust
 from apogee_ctl.control.health import HealthSettings, SensorHealth
+from apogee_ctl.control.pad import PadCalibration, PadSettings, pad_pressure_error
 from .estimate import Estimate
 from .sensors import Sample, SensorOptions
 from .servo import ActuatorOptions, Servo
@@ -77,12 +80,17 @@ class FlightComputer:
         The target on that scale [m] (needed for ``"standard_altimeter"``).
     pad_pressure_pa : float, optional
         The barometer's zero [Pa]; None: the mean of the pressure samples on the pad.
+    rate_hz : float
+        The control rate it is built for [Hz] (the pad's check of the sample interval).
+    pad : PadSettings
+        The pad calibration's limits.
     """
 
     def __init__(self, model: FlightModel, sensors: SensorOptions = SensorOptions(),
                  actuator: ActuatorOptions = ActuatorOptions(), health: HealthSettings = HealthSettings(),
                  air: AirSettings = AirSettings(), baro_height: str = "geometric", target_scale: str | None = None,
-                 target_m: float | None = None, pad_pressure_pa: float | None = None):
+                 target_m: float | None = None, pad_pressure_pa: float | None = None,
+                 rate_hz: float = 20.0, pad: PadSettings = PadSettings()):
         target_scale = model.cfg.control.target_scale if target_scale is None else target_scale
         for name, v, allowed in (("baro_height", baro_height, BARO_HEIGHTS), ("target_scale", target_scale, TARGET_SCALES)):
             if v not in allowed:
@@ -119,6 +127,8 @@ class FlightComputer:
         self._altimeter = altimeter_air(self.site)        # an altimeter input, zeroed at the file's pad pressure
         self._target_ratio = None        # p/p_pad at the target on the altimeter's scale
         self._air_prev = None            # the air filter's last drive: axial specific force [m/s^2], sin(elevation)
+        self.pad = PadCalibration(self.g0, math.radians(model.cfg.site.rail_angle_deg), 1.0 / rate_hz,
+                                  model.brake_angle_max_rad, REST_G * self.g0, pad)
 
     def _barometer(self, s: Sample) -> tuple:
         """The barometer's geometric height above the pad in the estimated air [m] and its height
@@ -161,6 +171,11 @@ class FlightComputer:
         self._air_prev = (accel, sin_elev)
         self.air.step(0.5 * (a0 + accel), accel - a0, 0.5 * (e0 + sin_elev), dt, h_ref)
 
+    @property
+    def config_error(self) -> int:
+        """The configuration errors seen (:data:`~apogee_ctl.control.pad.CONFIG_ERRORS` bits; 0: none)."""
+        return self.pad.errors
+
     def make_step(self, s: Sample, brake_feedback_rad: float | None = None) -> Estimate:
         """Advance the phase and the filters with one sensor sample (and the servo's position
         feedback [rad], when it has one); the estimate after it."""
@@ -168,10 +183,15 @@ class FlightComputer:
         h = self.health
         baro_geo, h_ref = self._barometer(s)
         raw = h.usable(baro_geo, s.accel_mps2)
+        if self.pad.calibrated:           # the pad's zero and bias, from the launch on
+            raw = (raw[0] - self.pad.baro_zero_m, raw[1] - self.pad.bias_mps2)
+        if not np.isfinite(s.elevation_rad):
+            h.counts["elevation_missing"] += 1
         # a dead sensor feeds no filter until it is back (judged on usable samples alone)
         baro, accel = (v if h.state[k] == "ok" else float("nan") for k, v in zip(("baro", "accel"), raw))
         s = replace(s, baro_m=baro, accel_mps2=accel)
         if brake_feedback_rad is not None:
+            self.pad.brake_feedback(brake_feedback_rad)
             fb = h.brake_feedback(s.t_s, s.dt_s, self.servo.angle_rad, brake_feedback_rad)
             self.brake_mean = fb if self._fb_last is None else 0.5 * (self._fb_last + fb)
             self._fb_last = fb
@@ -187,13 +207,23 @@ class FlightComputer:
                 # back-dated to the middle of the gap since the last sample at rest
                 back = 0.5 * (s.t_s - self.t_rest)
                 self.phase, self.t_launch = "boost", s.t_s - back
+                if self.pad_pressure_pa is None and self._pad_sum[1]:     # a pressure input: its units
+                    self.pad.errors |= pad_pressure_error(self.pad_pressure_zero, float(self.site.pressure(0.0)),
+                                                          self.pad.s)
+                self.pad.launch()
+                if self.pad.calibrated:     # the filter's pad height was the barometer's rest reading
+                    self.boost.x[2] -= self.pad.baro_zero_m
+                    accel -= self.pad.bias_mps2
+                    baro = baro - self.pad.baro_zero_m
                 self.a_vert_last = accel * math.sin(self.elev_last) - self.g0
                 self.accel_meas = (accel, back)
                 self.boost.launch(self.a_vert_last, back)
                 self.air.launch(self.boost.x[0], self.boost.x[1], self.boost.P[0, 0], self.boost.P[1, 1])
                 self._air_prev = (accel, math.sin(self.elev_last))
-            elif np.isfinite(accel) and accel < REST_G * self.g0:
-                self.t_rest = s.t_s
+            else:
+                self.pad.add(baro, accel, s.elevation_rad, s.dt_s)
+                if np.isfinite(accel) and accel < REST_G * self.g0:
+                    self.t_rest = s.t_s
             self.boost.update(baro)
             used = {"baro": np.isfinite(baro), "accel": np.isfinite(accel)}
         elif self.phase == "boost":
@@ -227,7 +257,7 @@ class FlightComputer:
         h.update(s.t_s, s.dt_s, used)
         h.baro_frozen(s.t_s, s.dt_s, raw[0], climb)
         self.mode = h.choose_mode(s.t_s, s.dt_s, P, 0, ivz)
-        self.locked = self.locked or self.mode == "brakes_closed"
+        self.locked = self.locked or self.mode == "brakes_closed" or self.pad.errors != 0
         if not self.locked:
             # the brakes move from now on: the samples' specific force no longer tells the step's
             # mean (a plate opening between two samples), and the air is known as well as the
@@ -263,6 +293,8 @@ class FlightComputer:
             vh = vz / math.tan(max(path, 0.2))
             self.ekf.start(z, vh, vz, zb, P[0, 0] + 4.0, 100.0, P[1, 1] + 9.0,
                            P[2, 2] + 4.0 + baro_variance(self.ekf.s, vz, math.hypot(vh, vz)))
+            if self.pad.calibrated:      # the bias left after the pad's: its drift since
+                self.ekf.P[6, 6] = self.pad.s.bias_sigma_mps2**2
         return {"baro": baro_used, "accel": bool(np.isfinite(s.accel_mps2))}
 
     def estimate(self, s: Sample) -> Estimate:

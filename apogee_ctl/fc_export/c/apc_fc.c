@@ -1,13 +1,16 @@
 /* apc_fc.c: the flight computer's state machine around the CasADi-generated numerics.
  *
- * Phases: on the pad the boost filter only tracks the barometer; launch is an axial specific
- * force above 2 g. In the boost a linear Kalman filter on (z, v_z, z_baro) is driven by the
+ * Phases: on the pad the boost filter only tracks the barometer and the pad's statistics
+ * calibrate and check the inputs (apogee_ctl.control.pad: the accelerometer's bias and the
+ * barometer's zero, subtracted from the launch on; a configuration error keeps the brakes shut);
+ * launch is an axial specific force above 2 g. In the boost a linear Kalman filter on (z, v_z, z_baro) is driven by the
  * vertical specific force; burnout is two negative axial samples after the motor's burn time
  * (or 1.5 burn times). In the coast the EKF (generated: apc_ekf_predict, apc_ekf_update) runs
  * every step; the brakes stay locked while the estimated Mach number is above the limit and
  * for a settling time after burnout. The first brake plan is made during the lockout
- * (Gauss-Newton iterations of apc_nmpc_rti from a mid-angle guess); after it, every unlocked
- * step is one real-time iteration from the last plan shifted to now. A failed or non-finite
+ * (Gauss-Newton iterations of apc_nmpc_rti from a mid-angle guess, one a step); after it, every unlocked
+ * step is one real-time iteration from the last plan shifted to now, its first node sent through
+ * the command's play (command_play). A failed or non-finite
  * step falls back to the last feasible plan (counted). Past apogee (the estimated climb rate below
  * -APC_DESCENT_VZ) the descent phase keeps the brakes shut. A missing sample (NaN) is skipped by
  * the filter it feeds; the boost filter then coasts on the last vertical acceleration.
@@ -53,18 +56,27 @@ typedef struct {
     /* air filter and the barometer's zero */
     apc_real air_P[APC_NA * APC_NA];  /* column-major */
     apc_real air_acc_prev, air_sel_prev, boost_acc, target_ratio;
-    int air_on, has_air_prev, has_target_ratio, pad_n;
-    double pad_sum;                /* the pad's pressure samples [Pa] */
+    int air_on, has_air_prev, has_target_ratio, pad_p_n;
+    double pad_p_sum;              /* the pad's pressure samples: their sum [Pa] */
     /* coast EKF */
     int ekf_on;
     apc_real P[NX * NX];           /* column-major, as CasADi stores it */
     /* controller */
-    int seeded;
+    int seeded;                    /* the first plan is made (or failed: the brakes-shut plan) */
+    int seed_k;                    /* its iterations so far */
+    apc_real seed_T0;              /* its first guess of the time to apogee [s] */
     apc_real plan_t0, plan_tn[NN + 1], plan_th[NN + 1], plan_T, plan_z;
+    apc_real dz_dth1;              /* the last roll-out's apogee sensitivity to its first nodes moved together [m/rad] */
+    apc_real theta1_lin;           /* ... at this angle of its first node [rad] */
+    apc_real cmd_last;             /* the last command of the controller (the play's position) [rad] */
+    int has_cmd_last;
     /* sensor health: per sensor (baro, accel) */
     apc_real bad_s[2], good_s[2];
     apc_real frozen_s, last_baro, stuck_s, fb_prev, fb_last;
     int has_last_baro, frozen, has_fb;
+    /* the pad's exponentially weighted means and variances (apogee_ctl.control.pad) */
+    int pad_n[4];                  /* accel, baro, elev, dt */
+    apc_real pad_mean[4], pad_var[4];
     /* work of the generated functions */
     const casadi_real *arg[APC_SZ_ARG];
     casadi_real *res[APC_SZ_RES];
@@ -162,7 +174,7 @@ static apc_real call_1(int (*f)(const casadi_real **, casadi_real **, casadi_int
 }
 
 /* the barometer's zero [Pa]: the pad samples' mean, before one the file's pad pressure */
-static apc_real pad_zero(void) { return fc.pad_n ? (apc_real) (fc.pad_sum / fc.pad_n) : APC_PAD_PRESSURE_PA; }
+static apc_real pad_zero(void) { return fc.pad_p_n ? (apc_real) (fc.pad_p_sum / fc.pad_p_n) : APC_PAD_PRESSURE_PA; }
 
 /* the barometer's geometric height in the estimated air [m]; *h_ref its height in the file's air
  * (NaN for a geometric height input) */
@@ -171,8 +183,8 @@ static apc_real baro_height(const apc_sample *s, apc_real *h_ref) {
     *h_ref = (apc_real) APC_NAN;
     if (is_finite(s->pressure_pa)) {
         if (fc.st.phase == APC_PAD && s->pressure_pa > 0) {
-            fc.pad_sum += s->pressure_pa;
-            fc.pad_n++;
+            fc.pad_p_sum += s->pressure_pa;
+            fc.pad_p_n++;
         }
         ratio = s->pressure_pa / pad_zero();
     } else if (is_finite(s->baro_m) && APC_BARO_HEIGHT_ALTIMETER) {
@@ -335,6 +347,9 @@ static int rti(apc_real t, apc_real theta, int iterations, apc_real th[NN + 1], 
         }
         if (hi || lo) {
             if (roll(pv, th + 1, T, &z, &vz, jac)) return 1;
+            fc.dz_dth1 = 0;
+            for (i = 0; i < APC_PLAY_NODES; i++) fc.dz_dth1 += jac[i];
+            fc.theta1_lin = th[1];
             /* every node at the travel with the apogee above the target, or at or below the warm
              * start's floor with it below (apogee_ctl.control.mpc.saturated): out of reach there */
             if ((hi && z > fc.st.target_agl_m) || (lo && z < fc.st.target_agl_m)) {
@@ -348,7 +363,8 @@ static int rti(apc_real t, apc_real theta, int iterations, apc_real th[NN + 1], 
             }
         }
         fc.arg[0] = pv; fc.arg[1] = th + 1; fc.arg[2] = &T; fc.arg[3] = &fc.st.target_agl_m;
-        fc.res[0] = thn; fc.res[1] = &Tn; fc.res[2] = &z; fc.res[3] = d;
+        fc.res[0] = thn; fc.res[1] = &Tn; fc.res[2] = &z; fc.res[3] = d; fc.res[4] = &fc.dz_dth1;
+        fc.theta1_lin = th[1];
         if (apc_nmpc_rti(fc.arg, fc.res, fc.iw, fc.w, 0)) return 1;
         for (i = 0; i <= NN; i++)
             if (!is_finite(d[i])) return 2;
@@ -368,34 +384,47 @@ static int roll(const apc_real pv[6], const apc_real th[NN], apc_real T, apc_rea
     return apc_roll(fc.arg, fc.res, fc.iw, fc.w, 0);
 }
 
-/* the first plan: Gauss-Newton from a mid-angle guess, accepted when it meets v_z(T) = 0 */
-static int seed(apc_real t, apc_real theta) {
+/* One iteration of the first plan a step (apogee_ctl.control.mpc.Nmpc.seed_step): Gauss-Newton
+ * from a mid-angle guess, each iteration from the last one's plan shifted to now; after
+ * APC_SEED_ITERATIONS (or an iteration that fails) accepted when it meets v_z(T) = 0, else the
+ * brakes shut and one iteration a step from there. 1 while seeding, 0 made, -1 failed. */
+static int seed_step(apc_real t, apc_real theta) {
     apc_real th[NN + 1], T, zN, pv[6], z, vz, jac[2 * NN + 2];
-    apc_real T0 = minr(maxr(fc.st.x[2] / APC_G0 * (apc_real) 0.8, (apc_real) 0.5), (apc_real) 50.0);
-    int i, ok;
-    th[0] = theta;
-    for (i = 1; i <= NN; i++) th[i] = (apc_real) 0.5 * APC_THETA_MAX;
-    store(t, th, T0, (apc_real) APC_NAN);
-    ok = rti(t, theta, APC_SEED_ITERATIONS, th, &T, &zN) == 0;
-    if (ok) {
-        pvec(pv, theta);
-        ok = roll(pv, th + 1, T, &z, &vz, jac) == 0 && APC_FABS(vz) < (apc_real) 1e-3;
+    int i, r, ok = 0;
+    if (fc.seed_k == 0) {
+        fc.seed_T0 = minr(maxr(fc.st.x[2] / APC_G0 * (apc_real) 0.8, (apc_real) 0.5), (apc_real) 50.0);
+        th[0] = theta;
+        for (i = 1; i <= NN; i++) th[i] = (apc_real) 0.5 * APC_THETA_MAX;
+        store(t, th, fc.seed_T0, (apc_real) APC_NAN);
     }
-    if (ok) {
-        store(t, th, T, zN);
-    } else {   /* no first plan: the brakes shut, one iteration a step from there */
+    r = rti(t, theta, 1, th, &T, &zN);
+    fc.seed_k++;
+    if (r == 0) store(t, th, T, zN);
+    fc.st.has_plan = 0;
+    if (r == 0 && fc.seed_k < APC_SEED_ITERATIONS) return 1;
+    if (r == 0) {
+        pvec(pv, theta);
+        ok = roll(pv, th + 1, T, &z, &vz, jac) == 0 && APC_FABS(vz) < APC_SEED_VZ_TOL;
+    }
+    if (!ok) {   /* no first plan: the brakes shut, one iteration a step from there */
         for (i = 1; i <= NN; i++) th[i] = 0;
         th[0] = theta;
-        store(t, th, T0, (apc_real) APC_NAN);
+        store(t, th, fc.seed_T0, (apc_real) APC_NAN);
     }
-    return ok;
+    fc.seeded = 1;
+    fc.st.has_plan = 1;
+    return ok ? 0 : -1;
 }
 
-static apc_real nmpc_step(apc_real t, apc_real theta, apc_real dt) {
+static apc_real nmpc_plan_step(apc_real t, apc_real theta, apc_real dt) {
     apc_real th[NN + 1], T, zN;
-    if (!fc.st.has_plan && !seed(t, theta)) {
-        fc.st.fallbacks++;
-        fc.st.last_solve_ok = 0;
+    if (!fc.seeded) {      /* the first plan's iterations, one a step, the brakes shut meanwhile */
+        int r = seed_step(t, theta);
+        if (r == 1) return 0;
+        if (r == -1) {
+            fc.st.fallbacks++;
+            fc.st.last_solve_ok = 0;
+        }
         return plan_next_node(t + dt);
     }
     if (fc.st.x[2] < APC_STOP_VZ) return plan_next_node(t + dt);
@@ -407,6 +436,54 @@ static apc_real nmpc_step(apc_real t, apc_real theta, apc_real dt) {
     fc.st.fallbacks++;
     fc.st.last_solve_ok = 0;
     return plan_next_node(t + dt);
+}
+
+/* the plates' drag law per unit C_D0 and its slope at theta (apogee_ctl.control.mpc.plate_law_function) */
+static void plate_law(apc_real theta, apc_real *u, apc_real *du) {
+    fc.arg[0] = &theta;
+    fc.res[0] = u; fc.res[1] = du;
+    apc_plate_law(fc.arg, fc.res, fc.iw, fc.w, 0);
+}
+
+/* the command through the play around the plan (apogee_ctl.control.mpc.command_play): the last
+ * command kept while holding it instead of the plan's first node moves the plan's apogee by no
+ * more than the play (APC_COMMAND_PLAY_M, shrinking with the time to apogee), else moved to the
+ * band's edge; a node at the travel's ends, and the first command, sent as they are. The shift is
+ * the roll-out's sensitivity to its first APC_PLAY_NODES nodes moved together (the offset held
+ * over them) carried to a secant in the plate law. */
+static apc_real command_play(apc_real plan) {
+    apc_real play_m = APC_COMMAND_PLAY_M * minr(maxr(fc.plan_T / APC_PLAY_T_REF_S, APC_PLAY_FLOOR), (apc_real) 1);
+    apc_real c = plan;
+    if (fc.has_cmd_last && plan > 0 && plan < APC_THETA_MAX && play_m > 0) {
+        apc_real u_lin, du_lin, u_plan, d, u_last, dz_du, du, band, lo, hi;
+        int i;
+        plate_law(fc.theta1_lin, &u_lin, &du_lin);
+        dz_du = fc.dz_dth1 / maxr(du_lin, APC_PLATE_DU_FLOOR);
+        plate_law(plan, &u_plan, &d);
+        plate_law(fc.cmd_last, &u_last, &d);
+        du = u_last - u_plan;
+        band = play_m / maxr(APC_FABS(dz_du), (apc_real) 1e-9);
+        if (APC_FABS(du) <= band) {
+            c = fc.cmd_last;
+        } else {   /* the edge: Newton on the plate law from the plan's node */
+            apc_real u_edge = u_plan + (du > 0 ? band : -band), u;
+            lo = minr(plan, fc.cmd_last);
+            hi = maxr(plan, fc.cmd_last);
+            c = plan;
+            for (i = 0; i < APC_PLAY_NEWTON_ITERATIONS; i++) {
+                plate_law(c, &u, &d);
+                c = clampr(c - (u - u_edge) / maxr(d, APC_PLATE_DU_FLOOR), lo, hi);
+            }
+        }
+    }
+    fc.cmd_last = c;
+    fc.has_cmd_last = 1;
+    return c;
+}
+
+static apc_real nmpc_step(apc_real t, apc_real theta, apc_real dt) {
+    apc_real plan = nmpc_plan_step(t, theta, dt);
+    return command_play(plan);
 }
 
 /* ------------------------------------------------------------------ servo belief */
@@ -501,6 +578,81 @@ static int choose_mode(const apc_real *P, int n, int ivz) {
     return mode;
 }
 
+/* ------------------------------------------------------------------ pad */
+enum { PAD_ACCEL = 0, PAD_BARO = 1, PAD_ELEV = 2, PAD_DT = 3 };
+
+static void pad_add(int k, apc_real v, apc_real alpha) {
+    apc_real a, d;
+    fc.pad_n[k]++;
+    a = maxr((apc_real) 1 / (apc_real) fc.pad_n[k], alpha);
+    d = v - fc.pad_mean[k];
+    fc.pad_mean[k] += a * d;
+    fc.pad_var[k] = (1 - a) * (fc.pad_var[k] + a * d * d);
+}
+
+static int pad_enough(int k) { return (apc_real) fc.pad_n[k] * APC_PERIOD_S >= APC_PAD_MIN_S - (apc_real) 1e-9; }
+
+/* the elevation at rest: the pad's mean when it has one near the rail's, else the rail's */
+static apc_real pad_elevation(void) {
+    int ok = pad_enough(PAD_ELEV) && APC_FABS(fc.pad_mean[PAD_ELEV] - APC_RAIL_ELEV) <= APC_PAD_ELEV_TOL;
+    return ok ? fc.pad_mean[PAD_ELEV] : APC_RAIL_ELEV;
+}
+
+static int pad_errors(void) {
+    int err = 0;
+    apc_real dt = fc.pad_mean[PAD_DT];
+    if (pad_enough(PAD_ELEV) && APC_FABS(fc.pad_mean[PAD_ELEV] - APC_RAIL_ELEV) > APC_PAD_ELEV_TOL) err |= APC_CFG_ELEV_UNITS;
+    if (pad_enough(PAD_ACCEL) && APC_FABS(fc.pad_mean[PAD_ACCEL] - APC_G0 * APC_SIN(pad_elevation())) > APC_PAD_ACCEL_TOL)
+        err |= APC_CFG_ACCEL_UNITS;
+    if (pad_enough(PAD_BARO) && APC_FABS(fc.pad_mean[PAD_BARO]) > APC_PAD_BARO_TOL_M) err |= APC_CFG_BARO_ZERO;
+    if (pad_enough(PAD_DT) && !(APC_PAD_DT_LO * APC_PERIOD_S <= dt && dt <= APC_PAD_DT_HI * APC_PERIOD_S))
+        err |= APC_CFG_DT_UNITS;
+    return err;
+}
+
+/* one pad sample (NaN: missing), then the checks */
+static void pad_sample(apc_real baro, apc_real accel, apc_real elev, apc_real dt) {
+    apc_real alpha = minr(APC_PERIOD_S / APC_PAD_WINDOW_S, (apc_real) 1);
+    if (is_finite(dt)) pad_add(PAD_DT, dt, 0);
+    if (is_finite(accel) && accel < APC_REST_G * APC_G0) pad_add(PAD_ACCEL, accel, alpha);
+    if (is_finite(baro)) pad_add(PAD_BARO, baro, alpha);
+    if (is_finite(elev)) pad_add(PAD_ELEV, elev, alpha);
+    fc.st.config_error |= pad_errors();
+    fc.st.pad_samples = fc.pad_n[PAD_ACCEL];
+    fc.st.pad_accel_sigma_mps2 = APC_SQRT(fc.pad_var[PAD_ACCEL]);
+    fc.st.pad_baro_sigma_m = APC_SQRT(fc.pad_var[PAD_BARO]);
+}
+
+/* the launch freezes the calibration (none from too few rest samples, or with an error) */
+static void pad_launch(void) {
+    fc.st.pad_calibrated = pad_enough(PAD_ACCEL) && pad_enough(PAD_BARO) && !fc.st.config_error;
+    if (fc.st.pad_calibrated) {
+        fc.st.accel_bias_mps2 = fc.pad_mean[PAD_ACCEL] - APC_G0 * APC_SIN(pad_elevation());
+        fc.st.baro_zero_m = fc.pad_mean[PAD_BARO];
+    }
+}
+
+int apc_pad_pressure_error(apc_real mean_pa, apc_real pad_pa) {
+    if (!is_finite(mean_pa)) return 0;
+    return APC_FABS(mean_pa - pad_pa) <= APC_PAD_PRESSURE_REL_TOL * pad_pa ? 0 : APC_CFG_PRESSURE_PAD;
+}
+
+static const char *const config_texts[6] = {
+    "accelerometer at rest not near g along the rail (in g? gravity removed? mounted reversed?)",
+    "barometer at rest not near the pad's height (height above sea level instead of the pad?)",
+    "elevation at rest not near the rail's in radians (degrees?)",
+    "brake feedback outside the brakes' travel in radians (degrees?)",
+    "sample interval not near the export's period in seconds (milliseconds?)",
+    "static pressure at rest not near the rocket file's pad pressure (hPa? kPa? sea level?)"};
+
+const char *apc_config_text(int code) {
+    int i;
+    if (code == 0) return "ok";
+    for (i = 0; i < 6; i++)
+        if (code & (1 << i)) return config_texts[i];
+    return "unknown configuration error";
+}
+
 /* ------------------------------------------------------------------ API */
 void apc_init(void) {
     int i, j;
@@ -521,6 +673,12 @@ void apc_init(void) {
     fc.neg_accel = 0;
     fc.ekf_on = 0;
     fc.seeded = 0;
+    fc.seed_k = 0;
+    fc.seed_T0 = (apc_real) 0.5;
+    fc.dz_dth1 = 0;
+    fc.theta1_lin = 0;
+    fc.cmd_last = 0;
+    fc.has_cmd_last = 0;
     for (i = 0; i < NX; i++) fc.st.x[i] = (apc_real) APC_NAN;
     fc.st.plan_apogee_m = (apc_real) APC_NAN;
     fc.st.plan_T_s = (apc_real) APC_NAN;
@@ -546,10 +704,14 @@ void apc_init(void) {
     }
     fc.st.air_dT_sigma_K = APC_SQRT(APC_AIR_VAR_T0);
     fc.air_acc_prev = fc.air_sel_prev = fc.boost_acc = fc.target_ratio = 0;
-    fc.air_on = fc.has_air_prev = fc.has_target_ratio = fc.pad_n = 0;
-    fc.pad_sum = 0;
+    fc.air_on = fc.has_air_prev = fc.has_target_ratio = fc.pad_p_n = 0;
+    fc.pad_p_sum = 0;
     fc.st.target_agl_m = APC_TARGET_AGL_M;
     fc.st.pad_pressure_pa = APC_PAD_PRESSURE_PA;
+    for (i = 0; i < 4; i++) {
+        fc.pad_n[i] = 0;
+        fc.pad_mean[i] = fc.pad_var[i] = 0;
+    }
 }
 
 apc_real apc_step(const apc_sample *s, apc_real dt) {
@@ -560,10 +722,17 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
     baro_geo = baro_height(s, &h_ref);
     raw[BARO] = usable(BARO, baro_geo, APC_BARO_MIN_M, APC_BARO_MAX_M);
     raw[ACCEL] = usable(ACCEL, s->accel_mps2, APC_ACCEL_MIN, APC_ACCEL_MAX);
+    if (fc.st.pad_calibrated) {        /* the pad's zero and bias, from the launch on */
+        raw[BARO] -= fc.st.baro_zero_m;
+        raw[ACCEL] -= fc.st.accel_bias_mps2;
+    }
+    if (!is_finite(s->elev_rad)) fc.st.elev_missing++;
     /* a dead sensor feeds no filter until it is back */
     baro = fc.st.dead[BARO] ? (apc_real) APC_NAN : raw[BARO];
     accel = fc.st.dead[ACCEL] ? (apc_real) APC_NAN : raw[ACCEL];
     if (is_finite(s->brake_fb_rad)) {
+        if (!(-APC_PAD_BRAKE_TOL <= s->brake_fb_rad && s->brake_fb_rad <= APC_THETA_MAX + APC_PAD_BRAKE_TOL))
+            fc.st.config_error |= APC_CFG_BRAKE_FB_RANGE;
         brake_feedback(dt, fc.st.theta_belief_rad, s->brake_fb_rad);
         mean = fc.has_fb ? (apc_real) 0.5 * (fc.fb_last + s->brake_fb_rad) : s->brake_fb_rad;
         fc.fb_last = s->brake_fb_rad;
@@ -582,6 +751,14 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
             apc_real back = (apc_real) 0.5 * (t - fc.t_rest);
             fc.st.phase = APC_BOOST;
             fc.st.t_launch_s = t - back;
+            if (fc.pad_p_n)       /* a pressure input: its units */
+                fc.st.config_error |= apc_pad_pressure_error(pad_zero(), APC_PAD_PRESSURE_PA);
+            pad_launch();
+            if (fc.st.pad_calibrated) {   /* the filter's pad height was the barometer's rest reading */
+                fc.st.boost_x[2] -= fc.st.baro_zero_m;
+                accel -= fc.st.accel_bias_mps2;
+                baro -= fc.st.baro_zero_m;
+            }
             fc.a_last = accel * APC_SIN(fc.elev_last) - APC_G0;
             fc.acc_meas = accel;
             fc.t_acc_meas = back;
@@ -590,8 +767,9 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
             fc.air_acc_prev = accel;
             fc.air_sel_prev = APC_SIN(fc.elev_last);
             fc.has_air_prev = 1;
-        } else if (is_finite(accel) && accel < APC_REST_G * APC_G0) {
-            fc.t_rest = t;
+        } else {
+            pad_sample(baro, accel, s->elev_rad, dt);
+            if (is_finite(accel) && accel < APC_REST_G * APC_G0) fc.t_rest = t;
         }
         boost_update(baro);
         used[BARO] = is_finite(baro);
@@ -623,6 +801,7 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
             fc.res[0] = &r;
             apc_baro_variance(fc.arg, fc.res, fc.iw, fc.w, 0);
             ekf_start(b[0], vh, b[1], b[2], fc.bP[0][0] + 4, 100, fc.bP[1][1] + 9, fc.bP[2][2] + 4 + r);
+            if (fc.st.pad_calibrated) fc.P[6 * NX + 6] = APC_PAD_BIAS_VAR0;   /* the bias's drift since the pad */
         }
         air_step(fc.boost_acc, APC_SIN(fc.elev_last), dt, is_finite(baro) ? h_ref : (apc_real) APC_NAN);
         for (k = 0; k < 9; k++) bP[k] = fc.bP[k % 3][k / 3];
@@ -658,16 +837,13 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
     climb = fc.st.phase >= APC_COAST ? fc.st.x[2] : fc.st.boost_x[1];
     health_update(dt, used);
     baro_frozen(dt, raw[BARO], climb);
-    locked = choose_mode(P, n, ivz) == APC_BRAKES_CLOSED || locked;
+    locked = choose_mode(P, n, ivz) == APC_BRAKES_CLOSED || locked || fc.st.config_error != 0;
     fc.st.target_agl_m = target_height();
     fc.st.pad_pressure_pa = pad_zero();
     /* the controller starts from where the brakes are: the feedback, else the servo model */
     fc.st.brake_rad = fc.has_fb ? fc.fb_last : fc.st.theta_belief_rad;
     if (locked) {
-        if (fc.st.phase == APC_COAST && !fc.st.has_plan && fc.ekf_on && !fc.seeded) {
-            fc.seeded = 1;
-            seed(t, fc.st.brake_rad);
-        }
+        if (fc.st.phase == APC_COAST && fc.ekf_on && !fc.seeded) seed_step(t, fc.st.brake_rad);
         cmd = 0;
     } else {
         cmd = nmpc_step(t, fc.st.brake_rad, dt);
