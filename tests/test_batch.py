@@ -13,7 +13,7 @@ import pytest
 
 from apogee_ctl.flight import dispersed_samples
 from apogee_ctl.model.batch import brake_envelope, fly_batch
-from apogee_ctl.model.simulate import simulate
+from apogee_ctl.model.simulate import open_loop_steps, simulate
 
 
 @pytest.fixture(scope="module")
@@ -23,7 +23,9 @@ def dispersed(roro1_ab):
 
 def _alone(model, p, angle):
     tb = model.motor.burn_time_s
-    return simulate(model, p=p, brake=lambda t, x: angle if t >= tb - 1e-9 else 0.0, control_rate_hz=25.0)
+    dt, hc = open_loop_steps(model)     # the batch's steps: the rocket's own, chosen from its error
+    return simulate(model, p=p, brake=lambda t, x: angle if t >= tb - 1e-9 else 0.0, dt=dt, dt_coast=hc,
+                    control_rate_hz=1.0 / hc)
 
 
 @pytest.mark.parametrize("threads", [1, 2])
@@ -71,6 +73,6 @@ def test_montecarlo_flies_its_flights_batched_as_one_by_one():
     cfg = load_rocket(MODELS / "calisto.toml")
     res = mc.run_montecarlo(cfg, runs=12, seed=5, workers=1, progress=False)
     model = worker_model(cfg)
-    alone = np.array([mc._fly(model, p, None, None, 0.01)[0] for p in res.P])
+    alone = np.array([mc._fly(model, p, None, None, None)[0] for p in res.P])
     assert set(res.errors) == {""}
     np.testing.assert_array_equal(res.out, alone)

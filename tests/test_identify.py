@@ -72,12 +72,14 @@ def test_effects_section_of_a_model_file(roro1_ab, tmp_path):
 
 
 def test_rollout_is_the_simulator_sample_for_sample(roro1_ab, clean):
-    """Reference: :func:`simulate` with the logged schedule; the sensitivity rollout must give
-    the same altitude and accelerometer at the log's samples (1e-4 m and 1e-3 m/s^2: round-off of
-    two compilations of the same expressions, 1e-8 relative over the flight; the accelerometer's
-    largest difference is one sample at the rail-exit switch)."""
+    """Reference: :func:`simulate` with the logged command as the rollout holds it over each step
+    of the grid (the log's 100 Hz samples read at the grid's times); the sensitivity rollout must
+    give the same altitude and accelerometer at the log's samples (1e-4 m and 1e-3 m/s^2:
+    round-off of two compilations of the same expressions, 1e-8 relative over the flight; the
+    accelerometer's largest difference is one sample at the rail-exit switch)."""
     log, data = clean
-    res = simulate(roro1_ab, brake=SCHEDULE, dt_coast=None)  # the rollout's 0.01 s grid
+    held = BrakeSchedule(tuple(data.t_grid[:-1]), tuple(np.degrees(data.u_cmd)))
+    res = simulate(roro1_ab, brake=held, dt_coast=None)  # the rollout's 0.01 s grid, the input held per step
     pred = Evaluator(data, (), clock=False).predict(np.zeros(0))
     t = data.t["altitude_agl"]
     sel = t <= res.t[-2]          # the simulator's last point is the apogee inside a step

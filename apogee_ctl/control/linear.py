@@ -282,7 +282,7 @@ def kick_response(model: FlightModel, result, t_s: float, dq_rad_s: float = 0.02
     coast = t_s >= tb
     if not coast and t_s + duration_s > tb:
         raise ModelError("kick_response", "t_s", f"window [{t_s}, {t_s + duration_s}] s straddles burnout at {tb:.3f} s")
-    h = st.dt if coast else st.dt_boost
+    h = st.dt       # equal steps from the kick (a window inside one phase)
     n = int(round(duration_s / h))
     op = OperatingPoint.from_flight(result, t_s)
     linearise(model, op)   # the same checks: in the air, off the rail
@@ -294,7 +294,7 @@ def kick_response(model: FlightModel, result, t_s: float, dq_rad_s: float = 0.02
     x1[iq] += dq_rad_s
 
     def fly(x0):
-        X = np.column_stack([x0, np.array(run(x0, trow, U, op.p))]).T
+        X = np.column_stack([x0, np.array(run(x0, trow, U, op.p, h))]).T
         alpha = np.empty(len(X))
         for i, xi in enumerate(X):
             R = np.array(ca.DM(quat_to_dcm(ca.DM(xi[6:10]))))

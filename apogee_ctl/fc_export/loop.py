@@ -26,7 +26,7 @@ from apogee_ctl.flight.loop import ClosedLoopFlight
 from apogee_ctl.flight.sensors import Faults, SensorOptions, axial_accelerometer
 from apogee_ctl.flight.servo import ActuatorOptions
 from apogee_ctl.control.mpc import MpcSettings
-from apogee_ctl.model.simulate import Stepper, stepper
+from apogee_ctl.model.simulate import DT_S, Stepper, open_loop_steps, stepper
 from .export import _template, build, export_flight_computer
 from .functions import _symbolic
 from .sources import source_key
@@ -42,7 +42,8 @@ class FlightOpts(ctypes.Structure):
     """``apc_flight_opts``: how the truth is stepped (apc_flight.h)."""
 
     _fields_ = [(n, ctypes.c_double) for n in ("dt_boost", "h_coast", "burn_s", "t_max_s", "ceiling_m", "period_s")] + \
-               [(n, ctypes.c_int) for n in ("n_boost", "per", "iz", "ivz", "nu")]
+               [(n, ctypes.c_int) for n in ("n_boost", "per", "iz", "ivz", "nu")] + \
+               [("t_grid", ctypes.POINTER(ctypes.c_double))]
 
 
 class LoopOpts(ctypes.Structure):
@@ -168,13 +169,18 @@ def _load(path):
     return _LIBS[str(path)]
 
 
-def flight_opts(model, h: float, t_max: float = 300.0, period_s: float = 0.0, per: int = 0) -> FlightOpts:
-    """How the truth is stepped: boost steps of :func:`~apogee_ctl.model.simulate.stepper` at 0.01 s,
-    coast steps of ``h`` [s]."""
-    st = stepper(model, 0.01, True, h)
-    return FlightOpts(dt_boost=st.dt_boost, h_coast=h, burn_s=model.motor.burn_time_s, t_max_s=t_max,
-                      ceiling_m=CEILING_AGL_M, period_s=period_s, n_boost=st.n_boost, per=per, iz=model.index("z"),
-                      ivz=model.index("vz"), nu=model.nu)
+def flight_opts(model, h: float, t_max: float = 300.0, period_s: float = 0.0, per: int = 0,
+                dt: float = DT_S) -> FlightOpts:
+    """How the truth is stepped: the boost on the grid of :func:`~apogee_ctl.model.simulate.stepper`
+    at ``dt`` (its boundaries, held by the cached stepper, are what ``t_grid`` points to), coast
+    steps of ``h`` [s]."""
+    st = stepper(model, dt, True, h)
+    g = st.grid
+    o = FlightOpts(dt_boost=float(g.boost_steps.max()), h_coast=h, burn_s=g.t_boost, t_max_s=t_max,
+                   ceiling_m=CEILING_AGL_M, period_s=period_s, n_boost=g.n_boost, per=per, iz=model.index("z"),
+                   ivz=model.index("vz"), nu=model.nu, t_grid=g.boost.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
+    o._grid = g.boost    # keep the boundaries alive with the options
+    return o
 
 
 def draw_noise(seed, calls: int) -> tuple[np.ndarray, np.ndarray]:
@@ -247,16 +253,21 @@ def truth_library_path(model, h: float = 0.04) -> Path:
 
 class OpenFlight:
     """``OpenFlight(model)(p, brake_rad) -> (apogee [m], t_apogee [s])``: the flight from the pad
-    to apogee in one compiled call (brakes held at ``brake_rad`` after burnout). ``library``: a
-    built library holding ``apc_fly_open`` at the coast step ``h`` (the study library does)."""
+    to apogee in one compiled call (brakes held at ``brake_rad`` after burnout), on the steps an
+    open-loop :func:`~apogee_ctl.model.simulate.simulate` flies (the rocket's own, chosen from its
+    error) or, given ``h``, with boost steps of at most 0.01 s and coast steps of ``h`` [s] (a
+    closed loop's). The C truth steps the coast without substeps. ``library``: a built library
+    holding ``apc_fly_open`` (the study library does)."""
 
-    def __init__(self, model, h: float = 0.04, t_max: float = 300.0, library=None):
+    def __init__(self, model, h: float | None = None, t_max: float = 300.0, library=None):
+        dt, h = open_loop_steps(model) if h is None else (DT_S, h)
         path = library or truth_library_path(model, h)
         self.lib = ctypes.CDLL(str(path))
         dp = ctypes.POINTER(ctypes.c_double)
         self.lib.apc_fly_open.argtypes = [ctypes.POINTER(FlightOpts), dp, dp, ctypes.c_double, dp, dp]
         self.lib.apc_fly_open.restype = ctypes.c_int
-        self.model, self.opts = model, flight_opts(model, h, t_max)
+        self.model, self.opts = model, flight_opts(model, h, t_max, dt=dt)
+        self.steps = (self.opts.n_boost, h)
         self._out = (ctypes.c_double * 2)()
 
     def __call__(self, p=None, brake_rad: float = 0.0):

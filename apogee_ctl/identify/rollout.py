@@ -4,8 +4,9 @@ One step maps ``(x, S)`` to ``(x+, S+)`` with ``S = dx/dtheta`` and
 ``S+ = dx+/dx S + dx+/du dU + dx+/dp dP`` (``ca.jtimes`` of the RK4 step of ``model.f``: forward
 AD, no finite differences), where ``dP = dp/dtheta`` and ``dU = du/dtheta`` come from the effects.
 The step is compiled once (:func:`apogee_ctl.numerics.compiled.compiled`, cached) and rolled out with
-``mapaccum`` on the simulator's own time grid (:class:`apogee_ctl.model.simulate.Stepper`: boost steps
-ending exactly at burnout, then ``dt``), so a rollout at nominal parameters is the simulator's
+``mapaccum`` on the simulator's own time grid (:class:`apogee_ctl.model.simulate.Stepper`, the
+grid of :mod:`apogee_ctl.model.stepgrid`: boost steps cut at the thrust curve's knots ending
+exactly at burnout, then ``dt``), so a rollout at nominal parameters is the simulator's
 flight sample for sample.
 
 A rollout depends only on its inputs ``(p, dP, U, dU)`` (the clock offset and the sensor-side
@@ -25,7 +26,7 @@ import numpy as np
 
 from apogee_ctl.numerics.compiled import PerModel, compiled
 from apogee_ctl.model.dynamics import BURN_STRETCH_MAX, FlightModel, day_scale
-from apogee_ctl.model.simulate import rk4, stepper
+from apogee_ctl.model.simulate import Stepper, rk4, stepper
 
 __all__ = ["NS", "NS_SIZES", "OBS", "Rollout", "SensitivityRollout", "sensitivity_rollout"]
 
@@ -73,12 +74,20 @@ class SensitivityRollout:
     def _build_step(self, coast):
         m = self.model
         f = m.f if coast in (False, "late") else m.f_coast
-        h = {False: self.grid.dt_boost, True: self.dt, "late": self.dt / LATE_SUBSTEPS}[coast]
-        x, t, u, p, xn = rk4(f, m.nx, m.nu, m.np_, h)
-        S, dU, dP = ca.SX.sym("S", m.nx, self.ns), ca.SX.sym("dU", m.nu, self.ns), ca.SX.sym("dP", m.np_, self.ns)
+        if coast is False:        # the simulator's boost step itself (split where it leaves the rail)
+            step = Stepper(m, self.dt, False).step(False)
+            x, t, u, p, h = step.mx_in()
+            xn = step(x, t, u, p, h)
+            S, dU, dP = ca.MX.sym("S", m.nx, self.ns), ca.MX.sym("dU", m.nu, self.ns), ca.MX.sym("dP", m.np_, self.ns)
+        else:
+            h = ca.SX.sym("h")    # the grid's step (stepgrid.StepGrid.step)
+            x, t, u, p, xn = rk4(f, m.nx, m.nu, m.np_, h)
+            S, dU, dP = ca.SX.sym("S", m.nx, self.ns), ca.SX.sym("dU", m.nu, self.ns), ca.SX.sym("dP", m.np_, self.ns)
         Sn = ca.jtimes(xn, ca.vertcat(x, u, p), ca.vertcat(S, dU, dP))
-        name = f"sens{self.ns}_" + {False: "boost", True: "coast", "late": "late_burn"}[coast]
-        return compiled(ca.Function(name, [x, S, t, u, dU, p, dP], [ca.cse(xn), ca.cse(Sn)]))
+        name = f"sens{self.ns}h_" + {False: "boost", True: "coast", "late": "late_burn"}[coast]
+        if coast is not False:
+            xn, Sn = ca.cse(xn), ca.cse(Sn)
+        return compiled(ca.Function(name, [x, S, t, u, dU, p, dP, h], [xn, Sn]))
 
     def _build_obs(self):
         m = self.model
@@ -106,10 +115,10 @@ class SensitivityRollout:
         int
             Steps.
         """
-        g = self.grid
-        if t_end <= self.model.motor.burn_time_s:
-            return int(np.ceil(t_end / g.dt_boost)) + 1
-        return g.n_boost + int(np.ceil((t_end - self.model.motor.burn_time_s) / self.dt)) + 1
+        g = self.grid.grid
+        if t_end <= g.t_boost:
+            return int(np.searchsorted(g.boost, t_end - 1e-12, side="left")) + 1
+        return g.n_boost + int(np.ceil((t_end - g.t_boost) / self.dt)) + 1
 
     def times(self, n_steps: int) -> np.ndarray:
         """Grid times [s]: the start of every step and the end of the last, (n_steps + 1,).
@@ -179,8 +188,9 @@ class SensitivityRollout:
             if key not in self._acc:
                 self._acc[key] = _Buffered(self._step[coast].mapaccum("acc", n, 2))
             tt = (g.time(np.repeat(np.arange(a, b), sub)) + np.tile(np.arange(sub), b - a) * (self.dt / sub))[None, :]
+            hh = np.repeat(g.h(np.arange(a, b)), sub)[None, :] / sub
             dUc = np.repeat(dU[a:b], sub, axis=0).transpose(1, 0, 2).reshape(m.nu, n * NS)
-            X, SS = self._acc[key](x, S, tt, np.repeat(U[:, a:b], sub, axis=1), dUc, p, dP)
+            X, SS = self._acc[key](x, S, tt, np.repeat(U[:, a:b], sub, axis=1), dUc, p, dP, hh)
             X, SS = np.asarray(X)[:, sub - 1::sub], np.asarray(SS).reshape(m.nx, n, NS)[:, sub - 1::sub, :]
             Xs.append(X.T)
             Ss.append(SS.transpose(1, 0, 2))

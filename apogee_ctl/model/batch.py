@@ -8,8 +8,10 @@ evaluated by a CasADi ``fold`` (a chunk of steps, returning only its last state)
 the flights with ``"thread"`` parallelism: one call per chunk for the whole batch, on every core.
 A flight's state freezes once it has passed apogee, keeping the state before the crossing.
 
-The apogees equal ``simulate(model, p, brake=lambda t, x: angle after burnout, control_rate_hz=1 /
-dt_coast)`` bit for bit (tests/test_batch.py), whatever the number of threads.
+The boost, on the grid every flight shares (:mod:`apogee_ctl.model.stepgrid`), is one function
+of its steps in a row; the coast a fold of equal steps. The apogees equal ``simulate(model, p,
+brake=lambda t, x: angle after burnout, dt=dt, dt_coast=h, control_rate_hz=1 / h)`` bit for bit
+(tests/test_batch.py), whatever the number of threads.
 
 :func:`brake_envelope` is the design search's question: the apogees with the brakes shut and
 fully open after burnout, for each of N dispersed flights.
@@ -24,7 +26,7 @@ import numpy as np
 
 from apogee_ctl.numerics.compiled import PerModel
 from .dynamics import CEILING_AGL_M, FlightModel
-from .simulate import Stepper, boost_span, coast_substeps_many, rail_axis, rail_exit, stepper
+from .simulate import AUTO, Stepper, boost_span, open_loop_steps, coast_substeps_many, rail_axis, rail_exit, stepper
 from .accept import flight_model
 
 __all__ = ["BATCH_CHUNK", "STATUS", "BatchFlights", "fly_batch", "brake_envelope"]
@@ -93,7 +95,7 @@ def _slices(m) -> dict:
 
 
 def _freeze_step(st: Stepper, coast: bool) -> ca.Function:
-    """``acc -> acc`` (:func:`_layout`): one step of the compiled RK4 from ``x`` at step ``k``
+    """``(acc, t [s], h [s]) -> acc`` (:func:`_layout`): one step of the compiled RK4 from ``x`` at step ``k``
     unless ``done``; ``done`` = 1 (and ``x_before`` the state at step ``k``) once the step has
     crossed apogee (``v_z <= 0`` above 0.5 m, as the simulator tests it), 2 when the state became
     non-finite, 3 above the model's ceiling. Along the way: the largest speed of the grid's
@@ -105,10 +107,8 @@ def _freeze_step(st: Stepper, coast: bool) -> ca.Function:
     iz, ivz = m.index("z"), m.index("vz")
     acc = ca.MX.sym("acc", sum(_layout(m).values()))
     x, k, done, u, p = acc[sl["x"]], acc[sl["k"]], acc[sl["done"]], acc[sl["u"]], acc[sl["p"]]
-    nb, tb = st.n_boost, st.t_boost
-    # the simulator's clock (Stepper.time): k * (tb / nb) in the boost, tb + (k - nb) h after it
-    t = tb + (k - nb) * st.h_coast if coast else k * (tb / nb)
-    xn = st.step(coast)(x, t, u, p)
+    t, h = ca.MX.sym("t"), ca.MX.sym("h")
+    xn = st.step(coast)(x, t, u, p, h)
     finite = ca.sum1(xn - xn) == 0          # NaN or inf anywhere makes the sum NaN
     down = ca.logic_and(xn[ivz] <= 0, xn[iz] > 0.5)
     verdict = ca.if_else(ca.logic_not(finite), 2, ca.if_else(down, 1, ca.if_else(xn[iz] > CEILING_AGL_M, 3, 0)))
@@ -121,15 +121,37 @@ def _freeze_step(st: Stepper, coast: bool) -> ca.Function:
                        ca.if_else(leaves, x, acc[sl["x_rail"]]), ca.if_else(leaves, k, acc[sl["k_rail"]]),
                        ca.if_else(leaves, 1, acc[sl["railed"]]), acc[sl["e_rail"]], u, p)
     out = ca.if_else(done > 0, acc, moved)
-    return ca.Function("batch_step_coast" if coast else "batch_step_boost", [acc], [out])
+    return ca.Function("batch_step_coast" if coast else "batch_step_boost", [acc, t, h], [out])
+
+
+def _coast_step(st: Stepper) -> ca.Function:
+    """``acc -> acc``: one coast step at the simulator's clock (:meth:`~apogee_ctl.model.stepgrid.StepGrid.time`:
+    ``t_boost + (k - n_boost) h_coast``)."""
+    m = st.model
+    acc = ca.MX.sym("acc", sum(_layout(m).values()))
+    k = acc[_slices(m)["k"]]
+    g = st.grid
+    return ca.Function("batch_coast", [acc], [_freeze_step(st, True)(acc, g.t_boost + (k - g.n_boost) * g.h_coast, g.h_coast)])
+
+
+def _boost_run(st: Stepper) -> ca.Function:
+    """``acc -> acc``: the whole boost, step ``k`` at the grid's ``t_k`` and ``h_k`` (constants of
+    the function: every flight of the batch shares the grid)."""
+    m = st.model
+    acc = ca.MX.sym("acc", sum(_layout(m).values()))
+    step, a = _freeze_step(st, False), acc
+    for t, h in zip(st.grid.boost[:-1], st.grid.boost_steps):
+        a = step(a, float(t), float(h))
+    return ca.Function("batch_boost", [acc], [a])
 
 
 def _mapped(st: Stepper, coast: bool, steps: int, n: int, threads: int) -> ca.Function:
-    """``steps`` freeze steps folded, mapped over ``n`` flights on ``threads`` threads."""
+    """The boost (``coast`` False) or ``steps`` coast steps folded, mapped over ``n`` flights on
+    ``threads`` threads."""
     key = ("map", st.dt, st.h_coast, st.coast_substeps, st.boost_s, coast, steps, n, threads)
 
     def build():
-        fold = _freeze_step(st, coast).fold(steps)
+        fold = _coast_step(st).fold(steps) if coast else _boost_run(st)
         return fold.map(n, "thread", threads) if threads > 1 else fold.map(n)
     return _FOLDS.get(st.model, key, build)
 
@@ -143,7 +165,7 @@ def _threads(threads: int | None) -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def fly_batch(model: FlightModel, P, brake_rad=0.0, dt: float = 0.01, dt_coast: float = 0.04, t_max: float = 300.0,
+def fly_batch(model: FlightModel, P, brake_rad=0.0, dt: float | None = None, dt_coast=AUTO, t_max: float = 300.0,
               threads: int | None = None) -> BatchFlights:
     """Fly N parameter vectors from the pad to apogee, the brakes held at ``brake_rad`` after burnout.
 
@@ -156,10 +178,11 @@ def fly_batch(model: FlightModel, P, brake_rad=0.0, dt: float = 0.01, dt_coast: 
         ``model.param_names``]; one vector flies one flight.
     brake_rad : float or array_like
         Brake angle after burnout [rad], one for all flights or one per flight (shut in the boost).
-    dt : float
-        Boost step [s] (as :func:`~apogee_ctl.model.simulate.simulate`).
-    dt_coast : float
-        Coast step [s].
+    dt : float, optional
+        Longest boost step [s] (as :func:`~apogee_ctl.model.simulate.simulate`).
+    dt_coast : float or "auto"
+        Coast step [s]; ``"auto"``: with ``dt`` the steps the rocket's error estimate chooses
+        (:func:`~apogee_ctl.model.simulate.open_loop_steps`).
     t_max : float
         A flight without apogee by then gets status 4 [s].
     threads : int, optional
@@ -175,6 +198,7 @@ def fly_batch(model: FlightModel, P, brake_rad=0.0, dt: float = 0.01, dt_coast: 
     if P.shape[1] != model.np_:
         raise ValueError(f"expected {model.np_} parameters per flight, got {P.shape[1]}")
     n = P.shape[0]
+    dt, dt_coast = open_loop_steps(model, dt, dt_coast)
     brakes = np.broadcast_to(np.asarray(brake_rad, dtype=float), (n,)).copy()
     threads = _threads(threads)
     out = {k: np.full(n, np.nan) for k in _OUTPUTS}

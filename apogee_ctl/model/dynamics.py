@@ -35,7 +35,7 @@ from .signals import BRAKE_CORR_DEPLOY, DRAG_CORR_MACH, INPUTS, THRUST_CORR_BURN
 from .weather import atmosphere_from_site
 
 __all__ = ["CEILING_AGL_M", "EPS_SPEED", "quat_to_dcm", "quat_mul", "normalise_attitude", "quat_rate",
-           "rigid_body_rates", "launch_quaternion", "rail_direction", "MassProperties", "casing_part", "mass_properties",
+           "rigid_body_rates", "launch_quaternion", "rail_direction", "site_rail_angles", "MassProperties", "casing_part", "mass_properties",
            "build_motor", "build_atmosphere", "day_scale", "day_air", "FlightModel", "wind_vector", "pitch_damping", "drag_parts",
            "static_stability", "TOTAL_TABLE_RAMP", "hat_basis", "correction_factor", "correction_knots", "correction",
            "CORRECTION_TABLES",
@@ -186,6 +186,25 @@ def rail_direction(elevation, heading):
         Unit vector east/north/up [-].
     """
     return ca.vertcat(ca.cos(elevation) * ca.sin(heading), ca.cos(elevation) * ca.cos(heading), ca.sin(elevation))
+
+
+def site_rail_angles(cfg, rail_angle_delta, heading_delta):
+    """The rail's elevation and heading of a flight: the site's, moved by the flight's parameters.
+
+    Parameters
+    ----------
+    cfg : RocketConfig
+        The rocket (its ``[site]``).
+    rail_angle_delta, heading_delta : float or casadi.SX/MX
+        The parameters ``rail_angle_delta`` and ``heading_delta`` [rad].
+
+    Returns
+    -------
+    tuple
+        ``(elevation [rad], heading [rad])`` (:func:`rail_direction` takes them).
+    """
+    return (math.radians(cfg.site.rail_angle_deg) + rail_angle_delta,
+            math.radians(cfg.site.heading_deg) + heading_delta)
 
 
 @dataclass(frozen=True)
@@ -815,8 +834,7 @@ def _equations(cfg, geo, motor, atm, t, x, u, p, gusts=False):
     # translational and rotational motion
     gvec = ca.vertcat(0, 0, -g)
     acc_free = R @ f_b / mass + gvec
-    elev = math.radians(cfg.site.rail_angle_deg) + P["rail_angle_delta"]
-    head = math.radians(cfg.site.heading_deg) + P["heading_delta"]
+    elev, head = site_rail_angles(cfg, P["rail_angle_delta"], P["heading_delta"])
     e_rail = rail_direction(elev, head)
     travel = ca.dot(pos, e_rail)
     on_rail = travel < cfg.site.rail_length_m

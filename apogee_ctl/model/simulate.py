@@ -1,17 +1,24 @@
 """The 6-DoF simulator: the one flight model rolled out with a fixed-step RK4, rail to apogee.
 
-RK4 at ``dt`` (default 0.01 s, the step the pitch mode needs) is compiled to C once and cached;
-the boost uses the full model, the coast the same equations with the motor burnt out, each coast
-step cut into substeps when the model's fastest decaying mode at burnout (the roll rate's) would
-leave RK4's stability region at that step (:func:`coast_substeps`). Rail exit
-and apogee are located inside their step by Newton iteration on a partial RK4 step (the exact
-crossing of the discrete solution, to 1e-9 s), not by the crude grid.
+The steps lie on the flight's grid (:mod:`apogee_ctl.model.stepgrid`, shared with the batch of
+flights, the generated C truth and identification's rollouts): the boost cut at the thrust
+curve's knots and ending at burnout, fine around the nominal liftoff and rail exit
+(:func:`launch_windows`), then equal coast steps. The step that leaves the rail is split where it
+leaves (:meth:`Stepper.step`), so no RK4 stage mixes the rail's motion with free flight. An
+open-loop flight's steps are the rocket's own, chosen once from its error against a tight
+reference (:func:`apogee_ctl.model.stepchoice.chosen_steps`); a closed loop steps the boost at
+:data:`DT_S` and divides the control period in the coast. Each step's size is an input of the
+compiled RK4 (compiled to C once and cached); the boost uses the full model, the coast the same
+equations with the motor burnt out, each coast step cut into substeps when the model's fastest
+decaying mode at burnout (the roll rate's) would leave RK4's stability region at that step
+(:func:`coast_substeps`). Rail exit and apogee are located inside their step by Newton iteration
+on a partial RK4 step (the exact crossing of the discrete solution, to 1e-9 s), not by the crude grid.
 """
 from __future__ import annotations
 
 import csv
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 from typing import Callable
@@ -24,14 +31,18 @@ from apogee_ctl.numerics.compiled import PerModel, compiled, native
 from .dynamics import CEILING_AGL_M, FlightModel, normalise_attitude
 from apogee_ctl.errors import ModelError, SolverError
 from apogee_ctl.numerics.integrators import find_crossing, rk4_step, rk4_substeps
+from .stepgrid import StepGrid, step_grid
 from .tables import open_text
 from .accept import flight_model
 
-__all__ = ["COAST_CHUNK", "BrakeStep", "SCHEDULE_HELP", "BrakeSchedule", "rk4", "Stepper", "stepper", "coast_substeps",
-           "coast_substeps_many", "rail_axis", "rail_exit",
+__all__ = ["COAST_CHUNK", "AUTO", "DT_S", "CLOSED_LOOP_DT_COAST_S", "open_loop_steps", "BrakeStep", "SCHEDULE_HELP", "BrakeSchedule", "rk4", "Stepper", "stepper", "coast_substeps",
+           "coast_substeps_many", "launch_windows", "LIFTOFF_MARGIN", "RAIL_EDGE_M", "RAIL_NEWTON", "LIFTOFF_STEP_S", "rail_axis", "rail_exit",
            "FlightResult", "simulate"]
 
 COAST_CHUNK = 128  #: steps per compiled coast call
+AUTO = "auto"      #: ``dt_coast`` of :func:`simulate`: the steps the rocket's error estimate chooses
+DT_S = 0.01        #: longest boost step when no step is chosen [s] (the step the pitch mode needs)
+CLOSED_LOOP_DT_COAST_S = 0.04  #: coast step of a closed loop before it divides the control period [s]
 
 
 # ------------------------------------------------------------------------------ brake commands
@@ -276,14 +287,15 @@ def rk4(f: ca.Function, nx: int, nu: int, npar: int, h, normalize_quat=True) -> 
 
 @dataclass
 class Stepper:
-    """Compiled RK4 functions of one model at one step size (built once; :func:`stepper` keeps
-    one per model and step size).
+    """The step grid of one model at one step size and its compiled RK4 functions (built once per
+    model and substeps, the step size an input; :func:`stepper` keeps one per model and step size).
 
     Attributes
     ----------
     model : FlightModel
     dt : float
-        Nominal boost step [s] (the burn is cut into equal steps ending at burnout).
+        Longest boost step [s] (the burn is cut at the thrust curve's knots, each knot interval
+        into equal steps, ending at burnout: :func:`apogee_ctl.model.stepgrid.step_grid`).
     compile : bool
         Compile the steps to C (:func:`apogee_ctl.numerics.compiled.compiled`).
     dt_coast : float or None
@@ -299,13 +311,26 @@ class Stepper:
     dt_coast: float | None = None  #: coast step [s]; None = ``dt``
     coast_substeps: int = 1
     boost_s: float | None = None   #: the full model's span from ignition [s]; None = the burn time
-    _cache: dict = field(default_factory=dict)
+    launch: bool = True            #: fine steps around the nominal liftoff (:func:`launch_windows`)
+
+    @property
+    def _cache(self) -> dict:
+        """The compiled functions, shared by every stepper of the model with the same substeps
+        (the step size is an input of each function, not a constant in it)."""
+        return _FUNCTIONS.get(self.model, (self.compile, self.coast_substeps), dict)
+
+    @cached_property
+    def grid(self) -> StepGrid:
+        """The flight's step grid (:func:`apogee_ctl.model.stepgrid.step_grid`): boost steps of at
+        most ``dt`` cut at the thrust curve's knots, then coast steps of ``h_coast``."""
+        return step_grid(self.model, self.dt, self.h_coast, self.boost_s,
+                         launch_windows(self.model) if self.launch else ())
 
     @property
     def t_boost(self) -> float:
         """Time the full model hands over to the coast model [s] (the burn time, or longer for a
         motor whose burn is stretched)."""
-        return self.model.motor.burn_time_s if self.boost_s is None else self.boost_s
+        return self.grid.t_boost
 
     @property
     def h_coast(self) -> float:
@@ -314,16 +339,11 @@ class Stepper:
 
     @property
     def n_boost(self) -> int:
-        """Boost steps: the burn is cut into equal steps ending exactly at burnout."""
-        return int(math.ceil(self.t_boost / self.dt - 1e-9))
-
-    @property
-    def dt_boost(self) -> float:
-        """Boost step [s] (<= ``dt``), so that no step straddles the thrust cut-off."""
-        return self.t_boost / self.n_boost
+        """Boost steps [-] (:attr:`grid`)."""
+        return self.grid.n_boost
 
     def time(self, k):
-        """Time of a step index.
+        """Time of a step index (:meth:`apogee_ctl.model.stepgrid.StepGrid.time`).
 
         Parameters
         ----------
@@ -335,12 +355,22 @@ class Stepper:
         float or ndarray
             Time after ignition [s].
         """
-        tb = self.t_boost
-        if isinstance(k, (int, np.integer)):  # the closed loop asks once per step: skip numpy
-            nb = self.n_boost
-            return k * (tb / nb) if k <= nb else tb + (k - nb) * self.h_coast
-        k = np.asarray(k)
-        return np.where(k <= self.n_boost, k * self.dt_boost, tb + (k - self.n_boost) * self.h_coast)
+        return self.grid.time(k)
+
+    def h(self, k):
+        """Length of step ``k`` [s] (:meth:`apogee_ctl.model.stepgrid.StepGrid.step`).
+
+        Parameters
+        ----------
+        k : int or array_like
+            Step index [-].
+
+        Returns
+        -------
+        float or ndarray
+            Step [s].
+        """
+        return self.grid.step(k)
 
     def _fn(self, key, build):
         if key not in self._cache:
@@ -358,7 +388,8 @@ class Stepper:
         return (lambda tt, xx, uu: f(tt, xx, uu, p)), x, t, u, p
 
     def step(self, coast: bool) -> ca.Function:
-        """``step(x, t [s], u, p) -> x_next``: one RK4 step of the boost or the coast model.
+        """``step(x, t [s], u, p, h [s]) -> x_next``: one RK4 step of size ``h`` of the boost or the
+        coast model (the grid's step, :meth:`h`).
 
         Parameters
         ----------
@@ -371,10 +402,41 @@ class Stepper:
         """
         def build():
             rhs, x, t, u, p = self._symbols(coast)
-            h = self.h_coast if coast else self.dt_boost
+            h = ca.SX.sym("h")
             xn = rk4_step(rhs, x, h, t=t, u=u, substeps=self._substeps(coast), projection=normalise_attitude)
-            return ca.Function("rk4_coast" if coast else "rk4_boost", [x, t, u, p], [ca.cse(xn)])
+            plain = ca.Function("rk4h_coast" if coast else "rk4h_plain", [x, t, u, p, h], [ca.cse(xn)])
+            return plain if coast else self._rail_split(plain)
         return self._fn(("step", coast), build)
+
+    def _rail_split(self, plain: ca.Function) -> ca.Function:
+        """The boost step, split where it leaves the rail: the step that carries the travel along
+        the rail past its length is flown to :data:`RAIL_EDGE_M` short of the end (Newton on the
+        partial step, :data:`RAIL_NEWTON` iterations from the secant), across the end in one
+        micro step, and on to the step's end, so that no RK4 stage mixes the rail's constrained
+        motion with free flight (the acceleration jumps there: RK4 would be first order)."""
+        m = self.model
+        x, t, u, p, h = (ca.MX.sym(n, plain.size1_in(i)) for i, n in enumerate(("x", "t", "u", "p", "h")))
+        i = m.param_names.index
+        e = dynamics.rail_direction(*dynamics.site_rail_angles(m.cfg, p[i("rail_angle_delta")], p[i("heading_delta")]))
+        target = m.rail_length - RAIL_EDGE_M
+
+        def travel(xx):
+            return ca.dot(xx[0:3], e)
+
+        def speed(xx):
+            return ca.fmax(ca.dot(xx[3:6], e), 1e-3)
+        x1 = plain(x, t, u, p, h)
+        s0, s1 = travel(x), travel(x1)
+        tau = h * ca.fmin(ca.fmax((target - s0) / ca.fmax(s1 - s0, 1e-12), 0), 1)
+        for _ in range(RAIL_NEWTON):
+            xt = plain(x, t, u, p, tau)
+            tau = ca.fmin(ca.fmax(tau - (travel(xt) - target) / speed(xt), 0), h)
+        xe = plain(x, t, u, p, tau)
+        eps = ca.fmin(2 * RAIL_EDGE_M / speed(xe), h - tau)
+        xm = plain(xe, t + tau, u, p, eps)
+        xs = plain(xm, t + tau + eps, u, p, h - tau - eps)
+        leaves = ca.logic_and(s0 < m.rail_length, s1 >= m.rail_length)
+        return ca.Function("rk4h_boost", [x, t, u, p, h], [ca.if_else(leaves, xs, x1, True)])
 
     def native(self, coast: bool):
         """The compiled step as a :class:`~apogee_ctl.numerics.compiled.NativeCall`.
@@ -395,7 +457,7 @@ class Stepper:
         return self._cache[key]
 
     def step_ramp(self, coast: bool) -> ca.Function:
-        """``step(x, t [s], u0, u1, p) -> x_next``: one RK4 step with the input linear from ``u0``
+        """``step(x, t [s], u0, u1, p, h [s]) -> x_next``: one RK4 step with the input linear from ``u0``
         to ``u1`` across the step (exact for a piecewise-linear schedule between its knots).
 
         Parameters
@@ -409,14 +471,13 @@ class Stepper:
         """
         def build():
             rhs, x, t, u0, p = self._symbols(coast)
-            u1 = ca.SX.sym("u1", self.model.nu)
-            h = self.h_coast if coast else self.dt_boost
+            u1, h = ca.SX.sym("u1", self.model.nu), ca.SX.sym("h")
             xn = rk4_step(rhs, x, h, t=t, u=u0, u_end=u1, substeps=self._substeps(coast), projection=normalise_attitude)
-            return ca.Function("rk4r_coast" if coast else "rk4r_boost", [x, t, u0, u1, p], [ca.cse(xn)])
+            return ca.Function("rk4hr_coast" if coast else "rk4hr_boost", [x, t, u0, u1, p, h], [ca.cse(xn)])
         return self._fn(("ramp", coast), build)
 
     def chunk_ramp(self, coast: bool, n: int) -> ca.Function:
-        """``n`` ramp steps: ``(x0, t_row [s], U0, U1, p) -> X[nx x n]``.
+        """``n`` ramp steps: ``(x0, t_row [s], U0, U1, p, h_row [s]) -> X[nx x n]``.
 
         Parameters
         ----------
@@ -436,7 +497,7 @@ class Stepper:
         return self._cache[key]
 
     def chunk(self, coast: bool, n: int) -> ca.Function:
-        """``n`` steps: ``chunk(x0, t_row[1 x n] [s], u[nu x n], p) -> X[nx x n]``.
+        """``n`` steps: ``chunk(x0, t_row[1 x n] [s], u[nu x n], p, h_row[1 x n] [s]) -> X[nx x n]``.
 
         Parameters
         ----------
@@ -534,13 +595,14 @@ class Stepper:
             v, dv = value(xt, dx)
             return v - target, dv
 
-        hi = self.h_coast if coast else self.dt_boost
+        hi = self.grid.step_at(t)
         tau = find_crossing(g, lo, hi, max_iter=40)
         xt, _ = part(x, t, u, p, tau)
         return float(tau), np.asarray(xt, dtype=float).ravel()
 
 
 _STEPPERS = PerModel("simulate.stepper")
+_FUNCTIONS = PerModel("simulate.step_functions")
 
 
 def stepper(model: FlightModel, dt: float = 0.01, compile: bool = True,
@@ -569,6 +631,54 @@ def stepper(model: FlightModel, dt: float = 0.01, compile: bool = True,
     """
     key = (dt, compile, dt_coast, coast_substeps) + (() if boost_s is None else (boost_s,))
     return _STEPPERS.get(model, key, lambda: Stepper(model, dt, compile, dt_coast, coast_substeps, boost_s))
+
+
+RAIL_EDGE_M = 1e-5        #: the step leaving the rail is split this short of the rail's end and as far past it [m]
+RAIL_NEWTON = 6           #: Newton iterations locating that point in the step [-]
+LIFTOFF_STEP_S = 0.001    #: longest step around the liftoff [s]
+RAIL_STEP_S = 0.01        #: longest step around the rail's end and just after it (a wind turns the rocket there) [s]
+RAIL_MARGIN = 0.1         #: that window starts this fraction of the nominal rail exit time before it [-]
+RAIL_AFTER_S = 0.05       #: and ends this long after its nominal time plus the margin [s]
+LIFTOFF_MARGIN = 0.3      #: the window reaches this fraction of the nominal liftoff time either side, and 5 ms more [-]
+_LAUNCH = PerModel("simulate.launch_windows")
+
+
+def launch_windows(model: FlightModel) -> tuple:
+    """Where the grid steps at most :data:`LIFTOFF_STEP_S`: around the nominal flight's liftoff
+    (the first step off the pad, where the thrust overcomes the weight: a kink of the
+    acceleration in time, which no knot of the grid marks), :data:`LIFTOFF_MARGIN` of its time
+    either side and 5 ms more (a dispersed flight's liftoff lies there). The rail's end, a jump,
+    is handled by splitting the step that crosses it (:meth:`Stepper.step`). From the boost flown
+    at fine equal steps between the knots (the same compiled step), once per model.
+
+    Parameters
+    ----------
+    model : FlightModel
+
+    Returns
+    -------
+    tuple
+        ``((t_start [s], t_end [s], h [s]),)``; empty when the rocket does not leave the pad in
+        its burn (the simulator then reports it).
+    """
+    def build():
+        st = Stepper(model, 0.0005, True, 0.01, launch=False)
+        n = st.n_boost
+        k = np.arange(n)
+        p = model.p_default
+        x0 = model.x0(p)
+        X = np.column_stack([x0, np.array(st.chunk(False, n)(x0, st.time(k), np.zeros((model.nu, n)), p, st.h(k)))]).T
+        travel = X[:, 0:3] @ rail_axis(model, x0)
+        if not np.isfinite(travel).all() or not (travel > 0.0).any():
+            return ()
+        t_lift = float(st.time(max(int(np.argmax(travel > 0.0)) - 1, 0)))
+        m = LIFTOFF_MARGIN
+        out = ((max(0.0, t_lift * (1 - m) - 0.005), t_lift * (1 + m) + 0.005, LIFTOFF_STEP_S),)
+        if (travel >= model.rail_length).any():
+            t_rail = float(st.time(int(np.argmax(travel >= model.rail_length))))
+            out += ((t_rail * (1 - RAIL_MARGIN), t_rail * (1 + RAIL_MARGIN) + RAIL_AFTER_S, RAIL_STEP_S),)
+        return out
+    return _LAUNCH.get(model, "windows", build)
 
 
 _COAST_JACOBIANS = PerModel("simulate.coast_jacobian")
@@ -799,9 +909,9 @@ def _units(which):
 BrakeCommand = BrakeStep | BrakeSchedule | Callable | None
 
 
-def simulate(model: FlightModel, p=None, brake: BrakeCommand = None, dt: float = 0.01,
+def simulate(model: FlightModel, p=None, brake: BrakeCommand = None, dt: float | None = None,
              t_max: float = 300.0, control_rate_hz: float = 100.0, compile: bool = True,
-             aileron: Callable | None = None, dt_coast: float | None = 0.04) -> FlightResult:
+             aileron: Callable | None = None, dt_coast: float | str | None = AUTO) -> FlightResult:
     """Fly ``model`` from the pad to apogee.
 
     Parameters
@@ -812,11 +922,16 @@ def simulate(model: FlightModel, p=None, brake: BrakeCommand = None, dt: float =
     brake : BrakeStep, BrakeSchedule or callable, optional
         Brake command. A callable ``brake(t, x) -> angle [rad]`` is called at
         ``control_rate_hz`` and held between calls (a flight computer).
-    dt : float
-        RK4 step of the boost [s] (the burn is cut into equal steps ending at burnout).
-    dt_coast : float or None
-        RK4 step after burnout [s] (None: ``dt``). The coast is smooth: 0.04 s gives the apogee of
-        0.01 s to 1 mm on RORO1 and Calisto (tests/test_simulate.py). A mode too fast for the step
+    dt : float, optional
+        Longest RK4 step of the boost [s]: the burn is cut at the thrust curve's knots, each knot
+        interval into equal steps, ending at burnout (:func:`apogee_ctl.model.stepgrid.step_grid`).
+        None: the rocket's own step (:func:`open_loop_steps`) with ``dt_coast="auto"``, else
+        :data:`DT_S`; a closed loop keeps :data:`DT_S` (its flight computer samples on the grid).
+    dt_coast : float, "auto" or None
+        RK4 step after burnout [s]. ``"auto"``: the step the rocket's own error estimate chooses
+        (:func:`apogee_ctl.model.stepchoice.chosen_steps`, the apogee within
+        :data:`~apogee_ctl.model.stepchoice.APOGEE_TOL_M` of a tight reference), or
+        :data:`CLOSED_LOOP_DT_COAST_S` in a closed loop; None: ``dt``. A mode too fast for the step
         (the roll rate of a light, fast rocket: ~-115 1/s at burnout on the imported RORO1-class
         design past Mach 1) is kept stable by substeps chosen at burnout (:func:`coast_substeps`);
         the output grid stays at ``dt_coast``. With a callable command the
@@ -842,10 +957,14 @@ def simulate(model: FlightModel, p=None, brake: BrakeCommand = None, dt: float =
     if table:
         brake.check(model)
     closed = (brake is not None and not table) or aileron is not None
+    ramp = dt_coast is not None
     if closed:
         period = 1.0 / control_rate_hz
-        h = dt if dt_coast is None else dt_coast
+        dt = DT_S if dt is None else dt
+        h = CLOSED_LOOP_DT_COAST_S if dt_coast == AUTO else (dt if dt_coast is None else dt_coast)
         dt_coast = period / max(1, math.ceil(period / h - 1e-9))
+    else:
+        dt, dt_coast = open_loop_steps(model, dt, dt_coast)
     span = boost_span(model, p)
     st = boost = stepper(model, dt, compile, dt_coast, boost_s=span)
     n_boost = st.n_boost
@@ -880,22 +999,23 @@ def simulate(model: FlightModel, p=None, brake: BrakeCommand = None, dt: float =
         if closed and n == 1 and st.native(coast) is not None:   # one step: skip CasADi's call overhead
             trow = np.array([st.time(k)])
             U = u_hold[:, None].copy()
-            X = st.native(coast)(x, trow[0], u_hold, p)[None, :]
+            X = st.native(coast)(x, trow[0], u_hold, p, st.h(k))[None, :]
         elif closed:
             trow = st.time(k + np.arange(n))
             U = np.repeat(u_hold[:, None], n, axis=1)
-            X = st.chunk(coast, n)(x, trow, U, p).full().T      # X[i] at t = trow[i] + h
+            X = st.chunk(coast, n)(x, trow, U, p, st.h(k + np.arange(n))).full().T      # X[i] at t = trow[i] + h
         else:
             trow = st.time(k + np.arange(n))
+            hrow = st.h(k + np.arange(n))
             U = np.zeros((model.nu, n))
             if brake is not None:
                 U[0] = brake.angles(trow)
-            if brake is not None and dt_coast is not None:
+            if brake is not None and ramp:
                 U1 = np.zeros((model.nu, n))
                 U1[0] = brake.angles(st.time(k + 1 + np.arange(n)))
-                X = st.chunk_ramp(coast, n)(x, trow, U, U1, p).full().T
+                X = st.chunk_ramp(coast, n)(x, trow, U, U1, p, hrow).full().T
             else:
-                X = st.chunk(coast, n)(x, trow, U, p).full().T
+                X = st.chunk(coast, n)(x, trow, U, p, hrow).full().T
         # only the steps up to apogee count: a chunk may run on past it (into the fall)
         n_fin = int(np.argmin(np.isfinite(X).all(axis=1))) if not np.all(np.isfinite(X)) else len(X)
         down = np.nonzero((X[:n_fin, ivz] <= 0) & (X[:n_fin, iz] > 0.5))[0]
@@ -926,6 +1046,31 @@ def simulate(model: FlightModel, p=None, brake: BrakeCommand = None, dt: float =
     Ua = np.vstack([Ua, Ua[-1:], Ua[-1:]])[: len(T)]
     t_ex, v_ex = _rail_exit(model, boost, T, Xa, Ua, p)
     return FlightResult(model, p, T, Xa, Ua, t_ex, v_ex, float(t_ap), float(x_ap[iz]), calls)
+
+
+def open_loop_steps(model: FlightModel, dt=None, dt_coast=AUTO) -> tuple:
+    """The boost and coast steps an open-loop flight of ``model`` flies with :func:`simulate`'s
+    ``dt`` and ``dt_coast``.
+
+    Parameters
+    ----------
+    model : FlightModel
+    dt : float or None
+        Longest boost step [s]; None: chosen (with ``dt_coast="auto"``) or :data:`DT_S`.
+    dt_coast : float, "auto" or None
+        Coast step [s]; ``"auto"``: chosen (:func:`apogee_ctl.model.stepchoice.chosen_steps`);
+        None: ``dt``.
+
+    Returns
+    -------
+    tuple
+        ``(dt [s], dt_coast [s] or None)``.
+    """
+    if dt_coast == AUTO:
+        from .stepchoice import chosen_steps
+        hb, hc = chosen_steps(model)
+        return (hb if dt is None else dt), hc
+    return (DT_S if dt is None else dt), dt_coast
 
 
 def _divergence_hint(model, p, trow, X, U, n_fin, x_prev) -> str:
@@ -1000,17 +1145,20 @@ def rail_axis(model: FlightModel, x0) -> np.ndarray:
     Parameters
     ----------
     model : FlightModel
-    x0 : ndarray
+    x0 : ndarray or casadi.SX/MX
         The pad state (13,) [state units].
 
     Returns
     -------
-    ndarray
+    ndarray or casadi.SX/MX
         Unit vector (3,) [-].
     """
-    e = np.asarray(x0, dtype=float)[6:10]
-    w, v = e[0], e[1:]
-    return np.array([1 - 2 * (v[1] ** 2 + v[2] ** 2), 2 * (v[0] * v[1] + w * v[2]), 2 * (v[0] * v[2] - w * v[1])])
+    if isinstance(x0, (ca.SX, ca.MX)):
+        w, v, cat = x0[6], x0[7:10], lambda c: ca.vertcat(*c)
+    else:
+        e = np.asarray(x0, dtype=float)[6:10]
+        w, v, cat = e[0], e[1:], np.array
+    return cat([1 - 2 * (v[1] ** 2 + v[2] ** 2), 2 * (v[0] * v[1] + w * v[2]), 2 * (v[0] * v[2] - w * v[1])])
 
 
 def rail_exit(st: Stepper, x, t: float, u, p, e_rail) -> tuple[float, float]:

@@ -251,7 +251,7 @@ def _check_options(runs, seed, brake, controller_factory):
 
 def run_montecarlo(rocket, dispersion: Dispersion | None = None, runs: int = 100, seed: int = 0,
                    workers: int | None = None, scheduler=None, brake: BrakeStep | BrakeSchedule | None = None,
-                   controller_factory: Callable | None = None, dt: float = 0.01, progress: bool = True,
+                   controller_factory: Callable | None = None, dt: float | None = None, progress: bool = True,
                    chunk_size: int | None = None, descent: bool = True) -> MonteCarloResult:
     """Fly ``runs`` dispersed flights of ``rocket`` to apogee, and on to the ground when it has
     recovery devices (``descent``).
@@ -278,8 +278,9 @@ def run_montecarlo(rocket, dispersion: Dispersion | None = None, runs: int = 100
         ``controller_factory(model, p) -> brake(t, x) -> angle [rad]``, called once per flight
         (a fresh controller each time); must be picklable (a module-level function or class)
         to run on processes.
-    dt : float
-        RK4 step [s].
+    dt : float, optional
+        Longest boost step [s]; None: the rocket's own steps, chosen from its error
+        (:func:`~apogee_ctl.model.simulate.open_loop_steps`; 0.01 s with a brake command or a controller).
     progress : bool
         Show a tqdm progress bar.
     chunk_size : int, optional

@@ -1,5 +1,6 @@
 /* apc_flight.c: the 6-DoF truth (generated RK4 steps of the one flight model) stepped to apogee
- * the way apogee_ctl.simulate does: equal boost steps ending at burnout, fixed coast steps, the
+ * the way apogee_ctl.simulate does: the boost's grid (cut at the thrust curve's knots, fine around
+ * the launch's events) ending at burnout, fixed coast steps, the
  * apogee located by bracketed Newton on a partial RK4 step. */
 #include <math.h>
 #include <string.h>
@@ -12,11 +13,15 @@ static const double *arg_t[APC_TRUTH_SZ_ARG];
 static double *res_t[APC_TRUTH_SZ_RES];
 
 double apc_time_of(const apc_flight_opts *o, int k) {
-    return k <= o->n_boost ? k * (o->burn_s / o->n_boost) : o->burn_s + (k - o->n_boost) * o->h_coast;
+    return k <= o->n_boost ? o->t_grid[k] : o->burn_s + (k - o->n_boost) * o->h_coast;
 }
 
-void apc_truth_step(int coast, const double *x, double t, const double *u, const double *p, double *xn) {
-    arg_t[0] = x; arg_t[1] = &t; arg_t[2] = u; arg_t[3] = p; res_t[0] = xn;
+double apc_step_of(const apc_flight_opts *o, int k) {
+    return k < o->n_boost ? o->t_grid[k + 1] - o->t_grid[k] : o->h_coast;
+}
+
+void apc_truth_step(int coast, const double *x, double t, double h, const double *u, const double *p, double *xn) {
+    arg_t[0] = x; arg_t[1] = &t; arg_t[2] = u; arg_t[3] = p; arg_t[4] = &h; res_t[0] = xn;
     if (coast) apc_truth_coast(arg_t, res_t, iw_t, w_t, 0);
     else apc_truth_boost(arg_t, res_t, iw_t, w_t, 0);
 }
@@ -31,9 +36,9 @@ static void partial(const double *x, double t, const double *u, const double *p,
     apc_truth_partial(arg_t, res_t, iw_t, w_t, 0);
 }
 
-double apc_truth_apogee_step(const apc_flight_opts *o, const double *x, double t, const double *u, const double *p,
+double apc_truth_apogee_step(const apc_flight_opts *o, int k, const double *x, const double *u, const double *p,
                              double *xa) {
-    double a = 0, b = t >= o->burn_s - 1e-12 ? o->h_coast : o->dt_boost, tau = 0.5 * (a + b), xt[APC_TNX], dx[APC_TNX];
+    double t = apc_time_of(o, k), a = 0, b = apc_step_of(o, k), tau = 0.5 * (a + b), xt[APC_TNX], dx[APC_TNX];
     int it;
     for (it = 0; it < 40; it++) {
         double g, dg, nw;
@@ -61,11 +66,11 @@ int apc_fly_open(const apc_flight_opts *o, const double *p, const double *x0, do
         int coast = k >= o->n_boost;
         if (t > o->t_max_s) return 4;
         u[0] = coast ? brake_rad : 0;
-        apc_truth_step(coast, x, t, u, p, X);
+        apc_truth_step(coast, x, t, apc_step_of(o, k), u, p, X);
         for (j = 0; j < APC_TNX; j++)
             if (!(X[j] - X[j] == 0)) return 2;
         if (X[o->ivz] <= 0 && X[o->iz] > 0.5) {
-            double xa[APC_TNX], tau = apc_truth_apogee_step(o, x, t, u, p, xa);
+            double xa[APC_TNX], tau = apc_truth_apogee_step(o, k, x, u, p, xa);
             *apogee_m = xa[o->iz];
             *t_apogee_s = t + tau;
             return 0;

@@ -7,16 +7,19 @@
 typedef struct {
     double dt_boost, h_coast, burn_s, t_max_s, ceiling_m, period_s;
     int n_boost, per, iz, ivz, nu;
+    const double *t_grid;   /* the boost's n_boost + 1 step boundaries [s] (apogee_ctl.model.stepgrid) */
 } apc_flight_opts;
 
-/* time of step k [s]: equal boost steps ending at burnout, then coast steps */
+/* time of step k [s]: the boost's grid (cut at the thrust curve's knots) ending at burnout, then coast steps */
 double apc_time_of(const apc_flight_opts *o, int k);
-/* one RK4 step of the boost or the coast model */
-void apc_truth_step(int coast, const double *x, double t, const double *u, const double *p, double *xn);
+/* length of step k [s] */
+double apc_step_of(const apc_flight_opts *o, int k);
+/* one RK4 step of size h of the boost or the coast model */
+void apc_truth_step(int coast, const double *x, double t, double h, const double *u, const double *p, double *xn);
 /* what the sensors sense: axial specific force [m/s^2], airspeed [m/s], Mach number [-] */
 void apc_truth_sense(const double *x, double t, const double *u, const double *p, double out[3]);
-/* the sub-step [s] from (x, t) where v_z = 0, and the state there */
-double apc_truth_apogee_step(const apc_flight_opts *o, const double *x, double t, const double *u, const double *p,
+/* the sub-step [s] of step k (from x) where v_z = 0, and the state there */
+double apc_truth_apogee_step(const apc_flight_opts *o, int k, const double *x, const double *u, const double *p,
                              double *xa);
 /* pad to apogee with the brakes at brake_rad, in one call: 0, or 2 non-finite, 3 above the ceiling,
  * 4 no apogee by t_max, 5 never leaves the pad */

@@ -137,11 +137,11 @@ int apc_fly(const apc_loop_opts *o, const double *p, const double *x0, const dou
         for (i = 0; i < n; i++) {
             double ti = apc_time_of(&o->f, k + i);
             int j;
-            apc_truth_step(coast, x, ti, u, p, X);
+            apc_truth_step(coast, x, ti, apc_step_of(&o->f, k + i), u, p, X);
             for (j = 0; j < TNX; j++)
                 if (!(X[j] - X[j] == 0)) return out->status = 2;
             if (X[o->f.ivz] <= 0 && X[o->f.iz] > 0.5) {
-                double xa[TNX], tau = apc_truth_apogee_step(&o->f, x, ti, u, p, xa);
+                double xa[TNX], tau = apc_truth_apogee_step(&o->f, k + i, x, u, p, xa);
                 out->apogee_m = xa[o->f.iz];
                 out->t_apogee_s = ti + tau;
                 out->calls = calls;
