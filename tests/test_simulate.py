@@ -150,8 +150,9 @@ def test_brake_schedule_and_callable_agree(roro1_ab):
 
 
 def test_coarse_coast_step_is_as_exact(roro1_ab, roro1):
-    """The default 0.04 s coast step against 0.01 s: apogee within 5 mm and 0.1 ms unbraked
-    (RORO1) and within 2 cm for a smooth braking schedule (linear ramps between its points)."""
+    """The default coast step (the rocket's chosen one unbraked, at most 0.04 s with a schedule)
+    against 0.01 s: apogee within 5 mm and 0.1 ms unbraked (RORO1) and within 2 cm for a smooth
+    braking schedule (linear ramps between its points)."""
     for m, brake in ((roro1, None), (roro1_ab, BrakeSchedule((0.0, 4.0, 6.0, 30.0), (0.0, 0.0, 40.0, 20.0)))):
         fine = simulate(m, brake=brake, dt_coast=0.01)
         coarse = simulate(m, brake=brake)

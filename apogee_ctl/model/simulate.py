@@ -35,7 +35,7 @@ from .stepgrid import StepGrid, step_grid
 from .tables import open_text
 from .accept import flight_model
 
-__all__ = ["COAST_CHUNK", "AUTO", "DT_S", "CLOSED_LOOP_DT_COAST_S", "open_loop_steps", "BrakeStep", "SCHEDULE_HELP", "BrakeSchedule", "rk4", "Stepper", "stepper", "coast_substeps",
+__all__ = ["COAST_CHUNK", "AUTO", "DT_S", "CLOSED_LOOP_DT_COAST_S", "SCHEDULE_DT_COAST_S", "open_loop_steps", "BrakeStep", "SCHEDULE_HELP", "BrakeSchedule", "rk4", "Stepper", "stepper", "coast_substeps",
            "coast_substeps_many", "launch_windows", "LIFTOFF_MARGIN", "RAIL_EDGE_M", "RAIL_NEWTON", "LIFTOFF_STEP_S", "rail_axis", "rail_exit",
            "FlightResult", "simulate"]
 
@@ -43,6 +43,7 @@ COAST_CHUNK = 128  #: steps per compiled coast call
 AUTO = "auto"      #: ``dt_coast`` of :func:`simulate`: the steps the rocket's error estimate chooses
 DT_S = 0.01        #: longest boost step when no step is chosen [s] (the step the pitch mode needs)
 CLOSED_LOOP_DT_COAST_S = 0.04  #: coast step of a closed loop before it divides the control period [s]
+SCHEDULE_DT_COAST_S = 0.04  #: longest coast step of a flight with a brake schedule (its points fall inside steps) [s]
 
 
 # ------------------------------------------------------------------------------ brake commands
@@ -408,35 +409,45 @@ class Stepper:
             return plain if coast else self._rail_split(plain)
         return self._fn(("step", coast), build)
 
-    def _rail_split(self, plain: ca.Function) -> ca.Function:
+    def _rail_split(self, plain: ca.Function, ramp: bool = False) -> ca.Function:
         """The boost step, split where it leaves the rail: the step that carries the travel along
         the rail past its length is flown to :data:`RAIL_EDGE_M` short of the end (Newton on the
         partial step, :data:`RAIL_NEWTON` iterations from the secant), across the end in one
         micro step, and on to the step's end, so that no RK4 stage mixes the rail's constrained
-        motion with free flight (the acceleration jumps there: RK4 would be first order)."""
+        motion with free flight (the acceleration jumps there: RK4 would be first order).
+        ``plain(x, t, u, p, h)``, or with ``ramp`` ``plain(x, t, u0, u1, p, h)`` (the input linear
+        across the step, each part reading it at its ends)."""
         m = self.model
-        x, t, u, p, h = (ca.MX.sym(n, plain.size1_in(i)) for i, n in enumerate(("x", "t", "u", "p", "h")))
+        names = ("x", "t", "u0", "u1", "p", "h") if ramp else ("x", "t", "u", "p", "h")
+        args = [ca.MX.sym(n, plain.size1_in(i)) for i, n in enumerate(names)]
+        x, t, p, h = args[0], args[1], args[-2], args[-1]
         i = m.param_names.index
         e = dynamics.rail_direction(*dynamics.site_rail_angles(m.cfg, p[i("rail_angle_delta")], p[i("heading_delta")]))
         target = m.rail_length - RAIL_EDGE_M
+
+        def part(xx, a, b):
+            """``plain`` from ``t + a`` to ``t + b`` (the input, if a ramp, read at both ends)."""
+            if not ramp:
+                return plain(xx, t + a, args[2], p, b - a)
+            u0, u1 = args[2], args[3]
+            return plain(xx, t + a, u0 + (u1 - u0) * (a / h), u0 + (u1 - u0) * (b / h), p, b - a)
 
         def travel(xx):
             return ca.dot(xx[0:3], e)
 
         def speed(xx):
             return ca.fmax(ca.dot(xx[3:6], e), 1e-3)
-        x1 = plain(x, t, u, p, h)
+        x1 = plain(*args)
         s0, s1 = travel(x), travel(x1)
         tau = h * ca.fmin(ca.fmax((target - s0) / ca.fmax(s1 - s0, 1e-12), 0), 1)
         for _ in range(RAIL_NEWTON):
-            xt = plain(x, t, u, p, tau)
+            xt = part(x, 0, tau)
             tau = ca.fmin(ca.fmax(tau - (travel(xt) - target) / speed(xt), 0), h)
-        xe = plain(x, t, u, p, tau)
+        xe = part(x, 0, tau)
         eps = ca.fmin(2 * RAIL_EDGE_M / speed(xe), h - tau)
-        xm = plain(xe, t + tau, u, p, eps)
-        xs = plain(xm, t + tau + eps, u, p, h - tau - eps)
+        xs = part(part(xe, tau, tau + eps), tau + eps, h)
         leaves = ca.logic_and(s0 < m.rail_length, s1 >= m.rail_length)
-        return ca.Function("rk4h_boost", [x, t, u, p, h], [ca.if_else(leaves, xs, x1, True)])
+        return ca.Function(plain.name().replace("_plain", "_boost"), args, [ca.if_else(leaves, xs, x1, True)])
 
     def native(self, coast: bool):
         """The compiled step as a :class:`~apogee_ctl.numerics.compiled.NativeCall`.
@@ -473,7 +484,8 @@ class Stepper:
             rhs, x, t, u0, p = self._symbols(coast)
             u1, h = ca.SX.sym("u1", self.model.nu), ca.SX.sym("h")
             xn = rk4_step(rhs, x, h, t=t, u=u0, u_end=u1, substeps=self._substeps(coast), projection=normalise_attitude)
-            return ca.Function("rk4hr_coast" if coast else "rk4hr_boost", [x, t, u0, u1, p, h], [ca.cse(xn)])
+            plain = ca.Function("rk4hr_coast" if coast else "rk4hr_plain", [x, t, u0, u1, p, h], [ca.cse(xn)])
+            return plain if coast else self._rail_split(plain, ramp=True)
         return self._fn(("ramp", coast), build)
 
     def chunk_ramp(self, coast: bool, n: int) -> ca.Function:
@@ -930,8 +942,9 @@ def simulate(model: FlightModel, p=None, brake: BrakeCommand = None, dt: float |
     dt_coast : float, "auto" or None
         RK4 step after burnout [s]. ``"auto"``: the step the rocket's own error estimate chooses
         (:func:`apogee_ctl.model.stepchoice.chosen_steps`, the apogee within
-        :data:`~apogee_ctl.model.stepchoice.APOGEE_TOL_M` of a tight reference), or
-        :data:`CLOSED_LOOP_DT_COAST_S` in a closed loop; None: ``dt``. A mode too fast for the step
+        :data:`~apogee_ctl.model.stepchoice.APOGEE_TOL_M` of a tight reference), at most
+        :data:`SCHEDULE_DT_COAST_S` with a brake schedule, or :data:`CLOSED_LOOP_DT_COAST_S` in a
+        closed loop; None: ``dt``. A mode too fast for the step
         (the roll rate of a light, fast rocket: ~-115 1/s at burnout on the imported RORO1-class
         design past Mach 1) is kept stable by substeps chosen at burnout (:func:`coast_substeps`);
         the output grid stays at ``dt_coast``. With a callable command the
@@ -964,7 +977,10 @@ def simulate(model: FlightModel, p=None, brake: BrakeCommand = None, dt: float |
         h = CLOSED_LOOP_DT_COAST_S if dt_coast == AUTO else (dt if dt_coast is None else dt_coast)
         dt_coast = period / max(1, math.ceil(period / h - 1e-9))
     else:
+        chosen = dt_coast == AUTO
         dt, dt_coast = open_loop_steps(model, dt, dt_coast)
+        if chosen and table:    # a schedule's points fall inside the coast's steps: keep them short
+            dt_coast = min(dt_coast, SCHEDULE_DT_COAST_S)
     span = boost_span(model, p)
     st = boost = stepper(model, dt, compile, dt_coast, boost_s=span)
     n_boost = st.n_boost
