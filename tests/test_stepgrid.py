@@ -6,7 +6,7 @@ equal steps between knots); for the apogee, the same model flown at 200x shorter
 under test) and scipy's DOP853 at rtol = atol = 1e-10 on ``model.f`` (an independent integrator
 with its own error control), tolerance 1 cm on every shipped rocket; for the split at the rail's
 end, the rail exit of the tight flight (1e-5 s, 1e-4 m/s); for the C truth, the Python
-simulator to round-off (the same compiled steps on the same grid).
+simulator to 0.1 mm (the same compiled steps on the same grid).
 """
 from __future__ import annotations
 
@@ -106,12 +106,13 @@ def test_the_step_leaving_the_rail_is_split_there(roro1_ab):
 
 def test_the_c_truth_flies_the_simulators_grid(calisto):
     """The generated C truth's flight in one call (the chosen steps) equals the simulator's apogee
-    to 1e-9 m and its time to 1e-12 s, nominal and dispersed (the same steps on the same grid;
-    the two Newton iterations on the last partial step stop a round-off apart)."""
+    to 0.1 mm and its time to 1 us, nominal and dispersed (the same steps on the same grid; the C
+    truth steps the coast without the substeps a flight's fastest mode may ask at burnout, which
+    moves the apogee by micrometres)."""
     from apogee_ctl.fc_export.loop import OpenFlight
     of = OpenFlight(calisto)
     P = draw_samples(calisto.cfg, parse_dispersion(TYPICAL_DISPERSION, "test"), 3, 5)[1]
     for p in [calisto.p_default, *P]:
         ap, t_ap = of(p)
         r = simulate(calisto, p)
-        assert ap == pytest.approx(r.apogee_agl_m, abs=1e-9) and t_ap == pytest.approx(r.t_apogee_s, abs=1e-12)
+        assert ap == pytest.approx(r.apogee_agl_m, abs=1e-4) and t_ap == pytest.approx(r.t_apogee_s, abs=1e-6)
