@@ -144,7 +144,7 @@ def test_damaged_study_library_is_rebuilt_and_flies_right(tmp_path):
 
 def test_damaged_truth_library_is_rebuilt_and_flies_right(tmp_path):
     """The truth library (pad to apogee in one C call) truncated, then swapped for another build
-    (the same rocket at another coast step, whose apogee differs): each time the next process
+    (another rocket's truth, whose apogee differs): each time the next process
     rebuilds it with a one-line note and flies the flight of the Python simulator (reference:
     :func:`apogee_ctl.model.simulate.simulate` with the same steps, brakes 0.3 rad after burnout,
     to 1 mm; a foreign or truncated library would crash or give another apogee)."""
@@ -162,8 +162,8 @@ def test_damaged_truth_library_is_rebuilt_and_flies_right(tmp_path):
     notes = [line for line in err.splitlines() if "rebuilding" in line]
     assert len(notes) == 1 and "does not match its stored SHA-256" in notes[0] and "libapc_truth.so" in notes[0]
     assert abs(apogee - ref.apogee_agl_m) < 1e-3
-    # another build: the truth at half the coast step (another library, another apogee)
-    other = _in_process(_FLY_OPEN.replace("OpenFlight(m, 0.04)", "OpenFlight(m, 0.02)"), _rocket(), cache)[0]
+    # another build: another rocket's truth (the step sizes are inputs of one library per rocket)
+    other = _in_process(_FLY_OPEN, _rocket().parent / "roro1.toml", cache)[0]
     assert abs(other - apogee) > 1e-6, "the swapped-in library must be a different build"
     (foreign,) = [f for f in cache.glob("truth_*") if f.is_dir() and f != lib.parent]
     lib.write_bytes((foreign / "libapc_truth.so").read_bytes())

@@ -8,6 +8,8 @@
   for RORO1 (the seed's rocket) and Calisto (the RocketPy peer);
 - a flight with a brake controller called at 100 Hz: ours against RocketPy's air brakes
   (``time_overshoot=False``) with the same control law on the same drag table;
+- one open-loop flight in one compiled call against ``simulate`` and RocketPy, its physical limit,
+  and every shipped rocket's chosen steps and their apogee error (:mod:`apogee_ctl.bench.bench_steps`);
 - 10,000 dispersed open-loop flights batched on one thread and on every core, against the same
   flights one by one, with the physical limit (:mod:`apogee_ctl.bench.bench_batch`);
 - a thrust curve of 100,000 rows against the shipped one (:mod:`apogee_ctl.bench.bench_curve`);
@@ -31,6 +33,7 @@ from scipy.integrate import solve_ivp
 
 from apogee_ctl.numerics import compiled
 from .bench_batch import batch_figures, format_batch
+from .bench_steps import format_steps, one_flight_figures, step_table
 from .bench_curve import LONG_CURVE_ROWS, format_curve, long_curve_figures
 from .bench_fc import fc_figures, format_fc
 from .bench_descent import descent_figures
@@ -301,6 +304,16 @@ def run_bench(quick: bool = False, rocket=None, log=print) -> dict:
     elif not _have_rocketpy():
         out["notes"].append("rocketpy not installed: RocketPy figures null (pip install 'apogee-ctl[rocketpy]')")
 
+    log(f"{cfg.name}: one open-loop flight in one compiled call, its steps and their error per rocket ...")
+    rp_one = None
+    if have_rp:
+        env1, rk1 = rocketpy_calisto(latitude_deg=cfg.site.latitude_deg, longitude_deg=cfg.site.longitude_deg)
+
+        def rp_one():
+            return rocketpy_flight(env1, rk1)
+    out["one_flight"] = one_flight_figures(main, pair, 10 if quick else 100, rp_one, 1 if quick else 5)
+    out["steps"] = step_table(None if not quick else (main_path.stem,))
+
     n_batch = 200 if quick else 10_000
     log(f"{cfg.name}: {n_batch} dispersed open-loop flights batched ...")
     out["batch"] = batch_figures(main, n_batch, 20 if quick else 100)
@@ -435,6 +448,7 @@ def format_report(r: dict) -> str:
                      f"({i['samples']} samples) {i['sweep_s']:.1f} s ({i['sweep_cpu_s']:.1f} s CPU) = "
                      f"{i['ratio']:.0f}x one simulation ({i['simulate_s'] * 1e3:.1f} ms); "
                      f"{i['per_log_second_s']:.2f} s per log second (goal: a 30 s log in < {i['goal_s']:.0f} s); cause {i['cause']}")
+    lines += format_steps(r.get("one_flight"), r.get("steps"))
     lines += format_batch(r.get("batch"))
     lines += format_curve(r.get("long_curve"))
     lines += format_fc(r.get("flight_computer") or {})

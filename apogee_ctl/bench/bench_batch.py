@@ -19,20 +19,25 @@ from apogee_ctl.model.batch import fly_batch
 from apogee_ctl.model.dispersion import TYPICAL_DISPERSION, draw_samples, parse_dispersion
 from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.model.simulate import simulate, stepper
+from apogee_ctl.model.stepchoice import step_choice
 
 __all__ = ["TIGHT_DT_S", "step_cost_us", "step_error", "batch_figures", "format_batch"]
 
-TIGHT_DT_S = (0.000625, 0.01)  #: boost and coast steps of the tight reference flight [s]
+TIGHT_DT_S = (0.0002, 0.005)  #: boost and coast steps of the tight reference flight [s]
 
 
-def step_cost_us(model: FlightModel, steps: int = 2000) -> float:
-    """CPU time of one compiled boost RK4 step [us], from a fold of ``steps`` steps in one call.
+def step_cost_us(model: FlightModel, steps: int = 2000, coast: bool = True) -> float:
+    """CPU time of one compiled RK4 step [us] (four right-hand sides), from a fold of ``steps``
+    steps in one call.
 
     Parameters
     ----------
     model : FlightModel
     steps : int
         Steps folded [-].
+    coast : bool
+        The coast step (the plain RK4 of the burnt-out rocket); else the boost's (the full model,
+        with the test for the rail's end around it).
 
     Returns
     -------
@@ -40,20 +45,20 @@ def step_cost_us(model: FlightModel, steps: int = 2000) -> float:
         Median CPU microseconds per step over 5 calls.
     """
     st = stepper(model, 0.01, True, 0.04)
-    fold = st.step(False).fold(steps)
+    fold = st.step(coast).fold(steps)
     x, p, u = model.x0(), model.p_default, np.zeros(model.nu)
-    t = np.full((1, steps), 0.5)
-    fold(x, t, u, p)
+    t = np.full((1, steps), 5.0 if coast else 0.5)
+    fold(x, t, u, p, 0.01)
     costs = []
     for _ in range(5):
         c = time.process_time()
-        fold(x, t, u, p)
+        fold(x, t, u, p, 0.01)
         costs.append((time.process_time() - c) / steps)
     return 1e6 * statistics.median(costs)
 
 
 def step_error(model: FlightModel) -> dict:
-    """The default steps' apogee error against a tight reference flight (boost and coast steps of
+    """The chosen steps' apogee error against a tight reference flight (boost and coast steps of
     :data:`TIGHT_DT_S`), and the steps of each phase.
 
     Parameters
@@ -63,13 +68,16 @@ def step_error(model: FlightModel) -> dict:
     Returns
     -------
     dict
-        ``apogee_error_m`` [m], ``boost_steps``, ``coast_steps`` [-] of the default flight.
+        ``apogee_error_m`` [m], ``boost_steps``, ``coast_steps``, ``coast_substeps`` [-] of the
+        nominal flight, ``dt_boost_s``, ``dt_coast_s`` [s] chosen.
     """
+    c = step_choice(model)
     ref = simulate(model, dt=TIGHT_DT_S[0], dt_coast=TIGHT_DT_S[1])
     res = simulate(model)
-    st = stepper(model, 0.01, True, 0.04)
-    return {"apogee_error_m": res.apogee_agl_m - ref.apogee_agl_m, "boost_steps": st.n_boost,
-            "coast_steps": len(res.t) - 2 - st.n_boost, "tight_steps_s": list(TIGHT_DT_S)}
+    return {"rocket": model.cfg.name, "apogee_error_m": res.apogee_agl_m - ref.apogee_agl_m,
+            "apogee_m": res.apogee_agl_m, "boost_steps": c.boost_steps, "coast_steps": len(res.t) - 2 - c.boost_steps,
+            "coast_substeps": c.coast_substeps, "dt_boost_s": c.dt_boost_s, "dt_coast_s": c.dt_coast_s,
+            "tight_steps_s": list(TIGHT_DT_S)}
 
 
 def batch_figures(model: FlightModel, n: int = 10_000, alone: int = 100, seed: int = 2026) -> dict:
@@ -114,7 +122,7 @@ def batch_figures(model: FlightModel, n: int = 10_000, alone: int = 100, seed: i
     out["batch_over_alone"] = out["serial_estimate_s"] / out["batch_all_cores_s"]
     out["all_cores_over_one_thread"] = out["batch_one_thread_s"] / out["batch_all_cores_s"]
     out["step_cost_us"] = step_cost_us(model)
-    out["limit_ms_per_flight"] = out["step_cost_us"] * b.steps / 1e3
+    out["limit_ms_per_flight"] = out["step_cost_us"] * b.steps / 1e3     # the longest flight's steps
     out["batch_cpu_ms_per_flight"] = 1e3 * out["batch_one_thread_cpu_s"] / n
     out["step_error"] = step_error(model)
     out["load_average_end"] = os.getloadavg()[0]
@@ -133,6 +141,7 @@ def format_batch(r: dict | None) -> list[str]:
             f"  physical limit: {r['steps']} RK4 steps x {r['step_cost_us']:.2f} us = {r['limit_ms_per_flight']:.3f} ms "
             f"a flight on one core; the batch spends {r['batch_cpu_ms_per_flight']:.3f} ms CPU a flight "
             f"({r['batch_cpu_ms_per_flight'] / r['limit_ms_per_flight']:.2f}x the limit)",
-            f"  steps: {r['step_error']['boost_steps']} boost + {r['step_error']['coast_steps']} coast; apogee "
+            f"  steps: {r['step_error']['boost_steps']} boost + {r['step_error']['coast_steps']} coast "
+            f"(chosen {r['step_error']['dt_boost_s']} / {r['step_error']['dt_coast_s']} s); apogee "
             f"{r['step_error']['apogee_error_m'] * 1e3:+.1f} mm from a flight at {r['step_error']['tight_steps_s'][0]} / "
             f"{r['step_error']['tight_steps_s'][1]} s steps (goal: within 10 mm)"]

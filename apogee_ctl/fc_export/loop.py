@@ -26,7 +26,7 @@ from apogee_ctl.flight.loop import ClosedLoopFlight
 from apogee_ctl.flight.sensors import Faults, SensorOptions, axial_accelerometer
 from apogee_ctl.flight.servo import ActuatorOptions
 from apogee_ctl.control.mpc import MpcSettings
-from apogee_ctl.model.simulate import DT_S, Stepper, open_loop_steps, stepper
+from apogee_ctl.model.simulate import DT_S, RAIL, Stepper, open_loop_steps, stepper
 from .export import _template, build, export_flight_computer
 from .functions import _symbolic
 from .sources import source_key
@@ -42,7 +42,7 @@ class FlightOpts(ctypes.Structure):
     """``apc_flight_opts``: how the truth is stepped (apc_flight.h)."""
 
     _fields_ = [(n, ctypes.c_double) for n in ("dt_boost", "h_coast", "burn_s", "t_max_s", "ceiling_m", "period_s")] + \
-               [(n, ctypes.c_int) for n in ("n_boost", "per", "iz", "ivz", "nu")] + \
+               [(n, ctypes.c_int) for n in ("n_boost", "per", "iz", "ivz", "nu", "k_rail0", "k_rail1")] + \
                [("t_grid", ctypes.POINTER(ctypes.c_double))]
 
 
@@ -75,8 +75,8 @@ def truth_functions(model, h: float) -> list:
     with _symbolic():
         sym = FlightModel.from_config(model.cfg)
         st = Stepper(sym, 0.01, False, h)
-        fns = [st.step(False), st.step(True), st.partial(), axial_accelerometer(sym)]
-    names = ("apc_truth_boost", "apc_truth_coast", "apc_truth_partial", "apc_truth_accel_axial")
+        fns = [st.step(False), st.step(True), st.step(RAIL), st.partial(), axial_accelerometer(sym)]
+    names = ("apc_truth_boost", "apc_truth_coast", "apc_truth_rail", "apc_truth_partial", "apc_truth_accel_axial")
     return [_renamed(f, n) for n, f in zip(names, fns)]
 
 
@@ -178,7 +178,8 @@ def flight_opts(model, h: float, t_max: float = 300.0, period_s: float = 0.0, pe
     g = st.grid
     o = FlightOpts(dt_boost=float(g.boost_steps.max()), h_coast=h, burn_s=g.t_boost, t_max_s=t_max,
                    ceiling_m=CEILING_AGL_M, period_s=period_s, n_boost=g.n_boost, per=per, iz=model.index("z"),
-                   ivz=model.index("vz"), nu=model.nu, t_grid=g.boost.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
+                   ivz=model.index("vz"), nu=model.nu, k_rail0=g.rail_steps[0], k_rail1=g.rail_steps[1],
+                   t_grid=g.boost.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
     o._grid = g.boost    # keep the boundaries alive with the options
     return o
 
@@ -245,9 +246,9 @@ def fly_loop(model, p_true, target, rate_hz=20.0, sensors=None, actuator=None, f
 
 # ------------------------------------------------------------------------------ open loop
 def truth_library_path(model, h: float = 0.04) -> Path:
-    """The built truth-only library (``apc_fly_open``: pad to apogee in one call) of ``model``
-    at the coast step ``h`` [s] (the open-loop simulator's default), cached."""
-    key = source_key(model, 0.0, h, "truth", None, None, MpcSettings())
+    """The built truth-only library (``apc_fly_open``: pad to apogee in one call) of ``model``,
+    cached; one for every coast step ``h`` [s] (the steps are inputs of its functions)."""
+    key = source_key(model, 0.0, 0.0, "truth", None, None, MpcSettings())   # the steps are inputs: one library for every h
     return _cached_build(f"truth_{key}", "truth", lambda folder: _write_truth(model, h, folder)) / "libapc_truth.so"
 
 

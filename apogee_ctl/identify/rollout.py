@@ -26,7 +26,7 @@ import numpy as np
 
 from apogee_ctl.numerics.compiled import PerModel, compiled
 from apogee_ctl.model.dynamics import BURN_STRETCH_MAX, FlightModel, day_scale
-from apogee_ctl.model.simulate import Stepper, rk4, stepper
+from apogee_ctl.model.simulate import RAIL, Stepper, rk4, stepper
 
 __all__ = ["NS", "NS_SIZES", "OBS", "Rollout", "SensitivityRollout", "sensitivity_rollout"]
 
@@ -75,7 +75,7 @@ class SensitivityRollout:
         m = self.model
         f = m.f if coast in (False, "late") else m.f_coast
         if coast is False:        # the simulator's boost step itself (split where it leaves the rail)
-            step = Stepper(m, self.dt, False).step(False)
+            step = Stepper(m, self.dt, False).step(RAIL)
             x, t, u, p, h = step.mx_in()
             xn = step(x, t, u, p, h)
             S, dU, dP = ca.MX.sym("S", m.nx, self.ns), ca.MX.sym("dU", m.nu, self.ns), ca.MX.sym("dP", m.np_, self.ns)

@@ -26,7 +26,7 @@ import numpy as np
 
 from apogee_ctl.numerics.compiled import PerModel
 from .dynamics import CEILING_AGL_M, FlightModel
-from .simulate import AUTO, Stepper, boost_span, open_loop_steps, coast_substeps_many, rail_axis, rail_exit, stepper
+from .simulate import AUTO, RAIL, Stepper, boost_span, open_loop_steps, coast_substeps_many, rail_axis, rail_exit, stepper
 from .accept import flight_model
 
 __all__ = ["BATCH_CHUNK", "STATUS", "BatchFlights", "fly_batch", "brake_envelope"]
@@ -121,7 +121,8 @@ def _freeze_step(st: Stepper, coast: bool) -> ca.Function:
                        ca.if_else(leaves, x, acc[sl["x_rail"]]), ca.if_else(leaves, k, acc[sl["k_rail"]]),
                        ca.if_else(leaves, 1, acc[sl["railed"]]), acc[sl["e_rail"]], u, p)
     out = ca.if_else(done > 0, acc, moved)
-    return ca.Function("batch_step_coast" if coast else "batch_step_boost", [acc, t, h], [out])
+    return ca.Function({True: "batch_step_coast", False: "batch_step_boost", RAIL: "batch_step_rail"}[coast],
+                       [acc, t, h], [out])
 
 
 def _coast_step(st: Stepper) -> ca.Function:
@@ -139,9 +140,9 @@ def _boost_run(st: Stepper) -> ca.Function:
     the function: every flight of the batch shares the grid)."""
     m = st.model
     acc = ca.MX.sym("acc", sum(_layout(m).values()))
-    step, a = _freeze_step(st, False), acc
-    for t, h in zip(st.grid.boost[:-1], st.grid.boost_steps):
-        a = step(a, float(t), float(h))
+    steps, a = {kind: _freeze_step(st, kind) for kind in (False, RAIL)}, acc
+    for k, (t, h) in enumerate(zip(st.grid.boost[:-1], st.grid.boost_steps)):
+        a = steps[st.kind(k)](a, float(t), float(h))
     return ca.Function("batch_boost", [acc], [a])
 
 

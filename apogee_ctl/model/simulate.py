@@ -35,12 +35,13 @@ from .stepgrid import StepGrid, step_grid
 from .tables import open_text
 from .accept import flight_model
 
-__all__ = ["COAST_CHUNK", "AUTO", "DT_S", "CLOSED_LOOP_DT_COAST_S", "SCHEDULE_DT_COAST_S", "open_loop_steps", "BrakeStep", "SCHEDULE_HELP", "BrakeSchedule", "rk4", "Stepper", "stepper", "coast_substeps",
+__all__ = ["COAST_CHUNK", "AUTO", "RAIL", "DT_S", "CLOSED_LOOP_DT_COAST_S", "SCHEDULE_DT_COAST_S", "open_loop_steps", "BrakeStep", "SCHEDULE_HELP", "BrakeSchedule", "rk4", "Stepper", "stepper", "coast_substeps",
            "coast_substeps_many", "launch_windows", "LIFTOFF_MARGIN", "RAIL_EDGE_M", "RAIL_NEWTON", "LIFTOFF_STEP_S", "rail_axis", "rail_exit",
            "FlightResult", "simulate"]
 
 COAST_CHUNK = 128  #: steps per compiled coast call
 AUTO = "auto"      #: ``dt_coast`` of :func:`simulate`: the steps the rocket's error estimate chooses
+RAIL = "rail"      #: the ``coast`` argument of :meth:`Stepper.step` for a boost step that may leave the rail
 DT_S = 0.01        #: longest boost step when no step is chosen [s] (the step the pitch mode needs)
 CLOSED_LOOP_DT_COAST_S = 0.04  #: coast step of a closed loop before it divides the control period [s]
 SCHEDULE_DT_COAST_S = 0.04  #: longest coast step of a flight with a brake schedule (its points fall inside steps) [s]
@@ -324,8 +325,8 @@ class Stepper:
     def grid(self) -> StepGrid:
         """The flight's step grid (:func:`apogee_ctl.model.stepgrid.step_grid`): boost steps of at
         most ``dt`` cut at the thrust curve's knots, then coast steps of ``h_coast``."""
-        return step_grid(self.model, self.dt, self.h_coast, self.boost_s,
-                         launch_windows(self.model) if self.launch else ())
+        w = launch_windows(self.model) if self.launch else {"windows": (), "rail": None}
+        return step_grid(self.model, self.dt, self.h_coast, self.boost_s, w["windows"], w["rail"])
 
     @property
     def t_boost(self) -> float:
@@ -379,35 +380,79 @@ class Stepper:
             self._cache[key] = compiled(fn) if self.compile else fn
         return self._cache[key]
 
-    def _substeps(self, coast: bool) -> int:
-        return self.coast_substeps if coast else 1
+    def _substeps(self, coast) -> int:
+        return self.coast_substeps if coast is True else 1
 
-    def _symbols(self, coast: bool):
+    def kind(self, k: int):
+        """What steps step ``k``: True the coast model, ``"rail"`` the boost step that may leave
+        the rail (split where it leaves: :attr:`StepGrid.rail_steps`), False the plain boost step.
+
+        Parameters
+        ----------
+        k : int
+            Step index [-].
+
+        Returns
+        -------
+        bool or str
+            The ``coast`` argument of :meth:`step` and :meth:`chunk`.
+        """
+        g = self.grid
+        if k >= g.n_boost:
+            return True
+        return RAIL if g.rail_steps[0] <= k < g.rail_steps[1] else False
+
+    def runs(self, k: int, end: int) -> list:
+        """Steps ``k`` to ``end`` (excluded) in runs of one :meth:`kind`: ``[(kind, k0, k1), ...]``.
+
+        Parameters
+        ----------
+        k, end : int
+            First step and the step after the last [-].
+
+        Returns
+        -------
+        list of tuple
+        """
+        g = self.grid
+        cuts = sorted({k, end, *[c for c in (g.rail_steps[0], g.rail_steps[1], g.n_boost) if k < c < end]})
+        return [(self.kind(a), a, b) for a, b in zip(cuts[:-1], cuts[1:])]
+
+    def _symbols(self, coast):
         m = self.model
-        f = m.f_coast if coast else m.f
+        f = m.f_coast if coast is True else m.f
         x, t, u, p = ca.SX.sym("x", m.nx), ca.SX.sym("t"), ca.SX.sym("u", m.nu), ca.SX.sym("p", m.np_)
         return (lambda tt, xx, uu: f(tt, xx, uu, p)), x, t, u, p
 
-    def step(self, coast: bool) -> ca.Function:
+    def step(self, coast) -> ca.Function:
         """``step(x, t [s], u, p, h [s]) -> x_next``: one RK4 step of size ``h`` of the boost or the
         coast model (the grid's step, :meth:`h`).
 
         Parameters
         ----------
-        coast : bool
-            The coast model (motor burnt out) and the coast step.
+        coast : bool or "rail"
+            True: the coast model (motor burnt out); False: the boost's; ``"rail"``: the boost's,
+            split where the step leaves the rail (:meth:`kind`).
 
         Returns
         -------
         casadi.Function
         """
-        def build():
-            rhs, x, t, u, p = self._symbols(coast)
-            h = ca.SX.sym("h")
-            xn = rk4_step(rhs, x, h, t=t, u=u, substeps=self._substeps(coast), projection=normalise_attitude)
-            plain = ca.Function("rk4h_coast" if coast else "rk4h_plain", [x, t, u, p, h], [ca.cse(xn)])
-            return plain if coast else self._rail_split(plain)
-        return self._fn(("step", coast), build)
+        if coast == RAIL:
+            return self._fn(("step", RAIL), lambda: self._rail_split(self._plain(False)))
+        return self._fn(("step", coast), lambda: self._plain(coast))
+
+    def _plain(self, coast) -> ca.Function:
+        rhs, x, t, u, p = self._symbols(coast)
+        h = ca.SX.sym("h")
+        xn = rk4_step(rhs, x, h, t=t, u=u, substeps=self._substeps(coast), projection=normalise_attitude)
+        return ca.Function("rk4h_coast" if coast is True else "rk4h_boost", [x, t, u, p, h], [ca.cse(xn)])
+
+    def _plain_ramp(self, coast) -> ca.Function:
+        rhs, x, t, u0, p = self._symbols(coast)
+        u1, h = ca.SX.sym("u1", self.model.nu), ca.SX.sym("h")
+        xn = rk4_step(rhs, x, h, t=t, u=u0, u_end=u1, substeps=self._substeps(coast), projection=normalise_attitude)
+        return ca.Function("rk4hr_coast" if coast is True else "rk4hr_boost", [x, t, u0, u1, p, h], [ca.cse(xn)])
 
     def _rail_split(self, plain: ca.Function, ramp: bool = False) -> ca.Function:
         """The boost step, split where it leaves the rail: the step that carries the travel along
@@ -447,7 +492,7 @@ class Stepper:
         eps = ca.fmin(2 * RAIL_EDGE_M / speed(xe), h - tau)
         xs = part(part(xe, tau, tau + eps), tau + eps, h)
         leaves = ca.logic_and(s0 < m.rail_length, s1 >= m.rail_length)
-        return ca.Function(plain.name().replace("_plain", "_boost"), args, [ca.if_else(leaves, xs, x1, True)])
+        return ca.Function(plain.name().replace("_boost", "_rail"), args, [ca.if_else(leaves, xs, x1, True)])
 
     def native(self, coast: bool):
         """The compiled step as a :class:`~apogee_ctl.numerics.compiled.NativeCall`.
@@ -480,13 +525,9 @@ class Stepper:
         -------
         casadi.Function
         """
-        def build():
-            rhs, x, t, u0, p = self._symbols(coast)
-            u1, h = ca.SX.sym("u1", self.model.nu), ca.SX.sym("h")
-            xn = rk4_step(rhs, x, h, t=t, u=u0, u_end=u1, substeps=self._substeps(coast), projection=normalise_attitude)
-            plain = ca.Function("rk4hr_coast" if coast else "rk4hr_plain", [x, t, u0, u1, p, h], [ca.cse(xn)])
-            return plain if coast else self._rail_split(plain, ramp=True)
-        return self._fn(("ramp", coast), build)
+        if coast == RAIL:
+            return self._fn(("ramp", RAIL), lambda: self._rail_split(self._plain_ramp(False), ramp=True))
+        return self._fn(("ramp", coast), lambda: self._plain_ramp(coast))
 
     def chunk_ramp(self, coast: bool, n: int) -> ca.Function:
         """``n`` ramp steps: ``(x0, t_row [s], U0, U1, p, h_row [s]) -> X[nx x n]``.
@@ -593,11 +634,11 @@ class Stepper:
             ``(tau [s], x_tau (13,))``.
         """
         coast = t >= self.model.motor.burn_time_s - 1e-12
-        fast = self.partial_native(self._substeps(coast))
+        fast = self.partial_native(self.coast_substeps if coast else 1)
         if fast is not None:
             part = fast.all
         else:
-            f = self.partial(self._substeps(coast))
+            f = self.partial(self.coast_substeps if coast else 1)
 
             def part(*args):
                 return [np.asarray(v.full()).ravel() for v in f(*args)]
@@ -669,9 +710,10 @@ def launch_windows(model: FlightModel) -> tuple:
 
     Returns
     -------
-    tuple
-        ``((t_start [s], t_end [s], h [s]),)``; empty when the rocket does not leave the pad in
-        its burn (the simulator then reports it).
+    dict
+        ``windows``: ``((t_start [s], t_end [s], h [s]), ...)``, empty when the rocket does not
+        leave the pad in its burn (the simulator then reports it); ``rail``: ``(t_start [s],
+        t_end [s])`` of the rail's window, where the steps that may leave the rail lie, or None.
     """
     def build():
         st = Stepper(model, 0.0005, True, 0.01, launch=False)
@@ -682,14 +724,15 @@ def launch_windows(model: FlightModel) -> tuple:
         X = np.column_stack([x0, np.array(st.chunk(False, n)(x0, st.time(k), np.zeros((model.nu, n)), p, st.h(k)))]).T
         travel = X[:, 0:3] @ rail_axis(model, x0)
         if not np.isfinite(travel).all() or not (travel > 0.0).any():
-            return ()
+            return {"windows": (), "rail": None}
         t_lift = float(st.time(max(int(np.argmax(travel > 0.0)) - 1, 0)))
         m = LIFTOFF_MARGIN
         out = ((max(0.0, t_lift * (1 - m) - 0.005), t_lift * (1 + m) + 0.005, LIFTOFF_STEP_S),)
-        if (travel >= model.rail_length).any():
-            t_rail = float(st.time(int(np.argmax(travel >= model.rail_length))))
-            out += ((t_rail * (1 - RAIL_MARGIN), t_rail * (1 + RAIL_MARGIN) + RAIL_AFTER_S, RAIL_STEP_S),)
-        return out
+        if not (travel >= model.rail_length).any():
+            return {"windows": out, "rail": None}
+        t_rail = float(st.time(int(np.argmax(travel >= model.rail_length))))
+        rail = (t_rail * (1 - RAIL_MARGIN), t_rail * (1 + RAIL_MARGIN) + RAIL_AFTER_S)
+        return {"windows": out + ((*rail, RAIL_STEP_S),), "rail": rail}
     return _LAUNCH.get(model, "windows", build)
 
 
@@ -1012,14 +1055,17 @@ def simulate(model: FlightModel, p=None, brake: BrakeCommand = None, dt: float |
             # coast: aim just short of the drag-free time to apogee, so one or two calls do
             # (a power of two: each chunk length is a compiled function, so keep their number small)
             n = n_boost - k if not coast else 1 << (max(16, int(0.9 * max(x[ivz], 0.0) / g0 / st.h_coast)).bit_length() - 1)
-        if closed and n == 1 and st.native(coast) is not None:   # one step: skip CasADi's call overhead
+        kind = st.kind(k)
+        if not coast:     # one kind of boost step per call (the steps that may leave the rail apart)
+            n = st.runs(k, k + n)[0][2] - k
+        if closed and n == 1 and st.native(kind) is not None:   # one step: skip CasADi's call overhead
             trow = np.array([st.time(k)])
             U = u_hold[:, None].copy()
-            X = st.native(coast)(x, trow[0], u_hold, p, st.h(k))[None, :]
+            X = st.native(kind)(x, trow[0], u_hold, p, st.h(k))[None, :]
         elif closed:
             trow = st.time(k + np.arange(n))
             U = np.repeat(u_hold[:, None], n, axis=1)
-            X = st.chunk(coast, n)(x, trow, U, p, st.h(k + np.arange(n))).full().T      # X[i] at t = trow[i] + h
+            X = st.chunk(kind, n)(x, trow, U, p, st.h(k + np.arange(n))).full().T      # X[i] at t = trow[i] + h
         else:
             trow = st.time(k + np.arange(n))
             hrow = st.h(k + np.arange(n))
@@ -1029,9 +1075,9 @@ def simulate(model: FlightModel, p=None, brake: BrakeCommand = None, dt: float |
             if brake is not None and ramp:
                 U1 = np.zeros((model.nu, n))
                 U1[0] = brake.angles(st.time(k + 1 + np.arange(n)))
-                X = st.chunk_ramp(coast, n)(x, trow, U, U1, p, hrow).full().T
+                X = st.chunk_ramp(kind, n)(x, trow, U, U1, p, hrow).full().T
             else:
-                X = st.chunk(coast, n)(x, trow, U, p, hrow).full().T
+                X = st.chunk(kind, n)(x, trow, U, p, hrow).full().T
         # only the steps up to apogee count: a chunk may run on past it (into the fall)
         n_fin = int(np.argmin(np.isfinite(X).all(axis=1))) if not np.all(np.isfinite(X)) else len(X)
         down = np.nonzero((X[:n_fin, ivz] <= 0) & (X[:n_fin, iz] > 0.5))[0]

@@ -90,10 +90,14 @@ class StepGrid:
         (:func:`knot_steps`).
     h_coast : float
         Coast step [s].
+    rail_steps : tuple
+        ``(k0, k1)``: the boost steps ``k0 <= k < k1`` may leave the rail (the simulator splits
+        such a step where it leaves); all of them when the rail's end was not located.
     """
 
     boost_times: tuple
     h_coast: float
+    rail_steps: tuple = (0, 2**31 - 1)
 
     @cached_property
     def boost(self) -> np.ndarray:
@@ -217,7 +221,8 @@ def refine(bounds, windows) -> np.ndarray:
     return np.asarray(out, dtype=float)
 
 
-def step_grid(model, h_boost: float, h_coast: float, boost_s: float | None = None, windows=()) -> StepGrid:
+def step_grid(model, h_boost: float, h_coast: float, boost_s: float | None = None, windows=(),
+              rail=None) -> StepGrid:
     """The step grid of ``model``: boost steps of at most ``h_boost`` through the thrust curve's
     knots (:func:`knot_steps`) up to burnout, or up to ``boost_s`` for a stretched burn, then
     coast steps of ``h_coast``.
@@ -235,6 +240,9 @@ def step_grid(model, h_boost: float, h_coast: float, boost_s: float | None = Non
     windows : sequence of tuple
         ``(t_start [s], t_end [s], h [s])``: spans of the boost stepped at most ``h`` (where an
         event falls whose time is the flight's own: the liftoff, the rail's end; :func:`refine`).
+    rail : tuple, optional
+        ``(t_start [s], t_end [s])`` where the flights leave the rail (:attr:`StepGrid.rail_steps`);
+        None: anywhere in the boost.
 
     Returns
     -------
@@ -249,4 +257,9 @@ def step_grid(model, h_boost: float, h_coast: float, boost_s: float | None = Non
         b = knot_steps(knots, end, h_boost)
     if windows:
         b = refine(b, [w for w in windows if w[2] < h_boost])
-    return StepGrid(tuple(float(v) for v in b), float(h_coast))
+    ks = (0, 2**31 - 1)
+    if rail is not None:
+        inside = np.nonzero((b[1:] > rail[0]) & (b[:-1] < rail[1]))[0]
+        if len(inside):
+            ks = (int(inside[0]), int(inside[-1]) + 1)
+    return StepGrid(tuple(float(v) for v in b), float(h_coast), ks)

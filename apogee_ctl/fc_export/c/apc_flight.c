@@ -20,9 +20,15 @@ double apc_step_of(const apc_flight_opts *o, int k) {
     return k < o->n_boost ? o->t_grid[k + 1] - o->t_grid[k] : o->h_coast;
 }
 
-void apc_truth_step(int coast, const double *x, double t, double h, const double *u, const double *p, double *xn) {
+int apc_step_kind(const apc_flight_opts *o, int k) {
+    if (k >= o->n_boost) return APC_COAST;
+    return k >= o->k_rail0 && k < o->k_rail1 ? APC_RAIL : APC_BOOST;
+}
+
+void apc_truth_step(int kind, const double *x, double t, double h, const double *u, const double *p, double *xn) {
     arg_t[0] = x; arg_t[1] = &t; arg_t[2] = u; arg_t[3] = p; arg_t[4] = &h; res_t[0] = xn;
-    if (coast) apc_truth_coast(arg_t, res_t, iw_t, w_t, 0);
+    if (kind == APC_COAST) apc_truth_coast(arg_t, res_t, iw_t, w_t, 0);
+    else if (kind == APC_RAIL) apc_truth_rail(arg_t, res_t, iw_t, w_t, 0);
     else apc_truth_boost(arg_t, res_t, iw_t, w_t, 0);
 }
 
@@ -66,7 +72,7 @@ int apc_fly_open(const apc_flight_opts *o, const double *p, const double *x0, do
         int coast = k >= o->n_boost;
         if (t > o->t_max_s) return 4;
         u[0] = coast ? brake_rad : 0;
-        apc_truth_step(coast, x, t, apc_step_of(o, k), u, p, X);
+        apc_truth_step(apc_step_kind(o, k), x, t, apc_step_of(o, k), u, p, X);
         for (j = 0; j < APC_TNX; j++)
             if (!(X[j] - X[j] == 0)) return 2;
         if (X[o->ivz] <= 0 && X[o->iz] > 0.5) {

@@ -7,6 +7,7 @@
 typedef struct {
     double dt_boost, h_coast, burn_s, t_max_s, ceiling_m, period_s;
     int n_boost, per, iz, ivz, nu;
+    int k_rail0, k_rail1;   /* boost steps k_rail0 <= k < k_rail1 may leave the rail (split where they leave) */
     const double *t_grid;   /* the boost's n_boost + 1 step boundaries [s] (apogee_ctl.model.stepgrid) */
 } apc_flight_opts;
 
@@ -14,8 +15,11 @@ typedef struct {
 double apc_time_of(const apc_flight_opts *o, int k);
 /* length of step k [s] */
 double apc_step_of(const apc_flight_opts *o, int k);
-/* one RK4 step of size h of the boost or the coast model */
-void apc_truth_step(int coast, const double *x, double t, double h, const double *u, const double *p, double *xn);
+/* what steps step k: APC_BOOST, APC_COAST, or APC_RAIL (the boost step split where it leaves the rail) */
+enum { APC_BOOST = 0, APC_COAST = 1, APC_RAIL = 2 };
+int apc_step_kind(const apc_flight_opts *o, int k);
+/* one RK4 step of size h of the boost or the coast model (kind: apc_step_kind) */
+void apc_truth_step(int kind, const double *x, double t, double h, const double *u, const double *p, double *xn);
 /* what the sensors sense: axial specific force [m/s^2], airspeed [m/s], Mach number [-] */
 void apc_truth_sense(const double *x, double t, const double *u, const double *p, double out[3]);
 /* the sub-step [s] of step k (from x) where v_z = 0, and the state there */

@@ -1,7 +1,7 @@
 /* apc_loop.c: one closed-loop flight in C, for studies (not part of the board's library).
  *
  * The truth is the 6-DoF model's RK4 step (generated from the same CasADi model as the Python
- * simulator: apc_truth_boost, apc_truth_coast, apc_truth_partial, apc_truth_accel), stepped the
+ * simulator: apc_truth_boost, apc_truth_coast, apc_truth_rail, apc_truth_partial, apc_truth_accel), stepped the
  * way apogee_ctl.simulate steps a flight with a flight computer in the loop: equal boost steps
  * ending at burnout, coast steps dividing the control period, the command held between calls,
  * the apogee found by Newton on a partial step. Around each call of the flight computer
@@ -137,7 +137,7 @@ int apc_fly(const apc_loop_opts *o, const double *p, const double *x0, const dou
         for (i = 0; i < n; i++) {
             double ti = apc_time_of(&o->f, k + i);
             int j;
-            apc_truth_step(coast, x, ti, apc_step_of(&o->f, k + i), u, p, X);
+            apc_truth_step(apc_step_kind(&o->f, k + i), x, ti, apc_step_of(&o->f, k + i), u, p, X);
             for (j = 0; j < TNX; j++)
                 if (!(X[j] - X[j] == 0)) return out->status = 2;
             if (X[o->f.ivz] <= 0 && X[o->f.iz] > 0.5) {
