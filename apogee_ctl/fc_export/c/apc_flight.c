@@ -21,14 +21,14 @@ double apc_step_of(const apc_flight_opts *o, int k) {
 }
 
 int apc_step_kind(const apc_flight_opts *o, int k) {
-    if (k >= o->n_boost) return APC_COAST;
-    return k >= o->k_rail0 && k < o->k_rail1 ? APC_RAIL : APC_BOOST;
+    if (k >= o->n_boost) return APC_STEP_COAST;
+    return k >= o->k_rail0 && k < o->k_rail1 ? APC_STEP_RAIL : APC_STEP_BOOST;
 }
 
 void apc_truth_step(int kind, const double *x, double t, double h, const double *u, const double *p, double *xn) {
     arg_t[0] = x; arg_t[1] = &t; arg_t[2] = u; arg_t[3] = p; arg_t[4] = &h; res_t[0] = xn;
-    if (kind == APC_COAST) apc_truth_coast(arg_t, res_t, iw_t, w_t, 0);
-    else if (kind == APC_RAIL) apc_truth_rail(arg_t, res_t, iw_t, w_t, 0);
+    if (kind == APC_STEP_COAST) apc_truth_coast(arg_t, res_t, iw_t, w_t, 0);
+    else if (kind == APC_STEP_RAIL) apc_truth_rail(arg_t, res_t, iw_t, w_t, 0);
     else apc_truth_boost(arg_t, res_t, iw_t, w_t, 0);
 }
 

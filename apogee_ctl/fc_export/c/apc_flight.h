@@ -15,8 +15,8 @@ typedef struct {
 double apc_time_of(const apc_flight_opts *o, int k);
 /* length of step k [s] */
 double apc_step_of(const apc_flight_opts *o, int k);
-/* what steps step k: APC_BOOST, APC_COAST, or APC_RAIL (the boost step split where it leaves the rail) */
-enum { APC_BOOST = 0, APC_COAST = 1, APC_RAIL = 2 };
+/* what steps step k: APC_STEP_BOOST, APC_STEP_COAST, or APC_STEP_RAIL (the boost step split where it leaves the rail) */
+enum { APC_STEP_BOOST = 0, APC_STEP_COAST = 1, APC_STEP_RAIL = 2 };
 int apc_step_kind(const apc_flight_opts *o, int k);
 /* one RK4 step of size h of the boost or the coast model (kind: apc_step_kind) */
 void apc_truth_step(int kind, const double *x, double t, double h, const double *u, const double *p, double *xn);
