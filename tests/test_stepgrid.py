@@ -17,8 +17,8 @@ from apogee_ctl.model.config import load_rocket
 from apogee_ctl.model.dispersion import TYPICAL_DISPERSION, draw_samples, parse_dispersion
 from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.model.shipped import shipped_rockets
-from apogee_ctl.model.simulate import open_loop_steps, simulate, stepper
-from apogee_ctl.model.stepchoice import APOGEE_TOL_M, step_choice
+from apogee_ctl.model.simulate import open_loop_steps, simulate, step_choice_of, stepper
+from apogee_ctl.model.stepchoice import APOGEE_TOL_M
 from apogee_ctl.model.stepgrid import knot_steps, refine
 
 TIGHT = (0.0002, 0.005)      #: boost and coast steps of the tight reference [s]
@@ -69,7 +69,7 @@ def test_apogee_within_a_centimetre_of_a_tight_reference(shipped_model):
     its tolerance; the steps per phase printed (``-s``)."""
     from apogee_ctl.bench.bench import solve_ivp_flight
     m = shipped_model
-    c = step_choice(m)
+    c = step_choice_of(m)
     res = simulate(m)
     ref = simulate(m, dt=TIGHT[0], dt_coast=TIGHT[1])
     ivp = solve_ivp_flight(m, rtol=1e-10, atol=1e-10, method="DOP853")

@@ -18,8 +18,8 @@ import numpy as np
 from apogee_ctl.model.batch import fly_batch
 from apogee_ctl.model.dispersion import TYPICAL_DISPERSION, draw_samples, parse_dispersion
 from apogee_ctl.model.dynamics import FlightModel
-from apogee_ctl.model.simulate import simulate, stepper
-from apogee_ctl.model.stepchoice import step_choice
+from apogee_ctl.model.simulate import simulate, step_choice_of, stepper
+
 
 __all__ = ["TIGHT_DT_S", "step_cost_us", "step_error", "batch_figures", "format_batch"]
 
@@ -71,7 +71,7 @@ def step_error(model: FlightModel) -> dict:
         ``apogee_error_m`` [m], ``boost_steps``, ``coast_steps``, ``coast_substeps`` [-] of the
         nominal flight, ``dt_boost_s``, ``dt_coast_s`` [s] chosen.
     """
-    c = step_choice(model)
+    c = step_choice_of(model)
     ref = simulate(model, dt=TIGHT_DT_S[0], dt_coast=TIGHT_DT_S[1])
     res = simulate(model)
     return {"rocket": model.cfg.name, "apogee_error_m": res.apogee_agl_m - ref.apogee_agl_m,

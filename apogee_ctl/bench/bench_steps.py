@@ -19,8 +19,8 @@ import time
 from apogee_ctl.model.config import load_rocket
 from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.model.shipped import shipped_rockets
-from apogee_ctl.model.simulate import simulate
-from apogee_ctl.model.stepchoice import step_choice
+from apogee_ctl.model.simulate import simulate, step_choice_of
+
 from .bench_batch import step_cost_us, step_error
 
 __all__ = ["GOAL_MS", "GOAL_OVER_ROCKETPY", "one_flight_figures", "step_table", "format_steps"]
@@ -58,7 +58,7 @@ def one_flight_figures(model: FlightModel, pair, reps: int = 50, rocketpy_flight
     of = OpenFlight(model)
     of()
     simulate(model)
-    c = step_choice(model)
+    c = step_choice_of(model)
     out = {"rocket": model.cfg.name, "load_average_start": os.getloadavg()[0],
            "dt_boost_s": c.dt_boost_s, "dt_coast_s": c.dt_coast_s, "boost_steps": c.boost_steps,
            "coast_steps": c.coast_steps, "coast_substeps": c.coast_substeps}

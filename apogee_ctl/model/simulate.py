@@ -6,7 +6,7 @@ curve's knots and ending at burnout, fine around the nominal liftoff and rail ex
 (:func:`launch_windows`), then equal coast steps. The step that leaves the rail is split where it
 leaves (:meth:`Stepper.step`), so no RK4 stage mixes the rail's motion with free flight. An
 open-loop flight's steps are the rocket's own, chosen once from its error against a tight
-reference (:func:`apogee_ctl.model.stepchoice.chosen_steps`); a closed loop steps the boost at
+reference (:func:`step_choice_of`); a closed loop steps the boost at
 :data:`DT_S` and divides the control period in the coast. Each step's size is an input of the
 compiled RK4 (compiled to C once and cached); the boost uses the full model, the coast the same
 equations with the motor burnt out, each coast step cut into substeps when the model's fastest
@@ -31,11 +31,12 @@ from apogee_ctl.numerics.compiled import PerModel, compiled, native
 from .dynamics import CEILING_AGL_M, FlightModel, normalise_attitude
 from apogee_ctl.errors import ModelError, SolverError
 from apogee_ctl.numerics.integrators import find_crossing, rk4_step, rk4_substeps
+from .stepchoice import StepChoice, step_choice
 from .stepgrid import StepGrid, step_grid
 from .tables import open_text
 from .accept import flight_model
 
-__all__ = ["COAST_CHUNK", "AUTO", "RAIL", "DT_S", "CLOSED_LOOP_DT_COAST_S", "SCHEDULE_DT_COAST_S", "open_loop_steps", "BrakeStep", "SCHEDULE_HELP", "BrakeSchedule", "rk4", "Stepper", "stepper", "coast_substeps",
+__all__ = ["COAST_CHUNK", "AUTO", "RAIL", "DT_S", "CLOSED_LOOP_DT_COAST_S", "SCHEDULE_DT_COAST_S", "open_loop_steps", "step_choice_of", "BrakeStep", "SCHEDULE_HELP", "BrakeSchedule", "rk4", "Stepper", "stepper", "coast_substeps",
            "coast_substeps_many", "launch_windows", "LIFTOFF_MARGIN", "RAIL_EDGE_M", "RAIL_NEWTON", "LIFTOFF_STEP_S", "rail_axis", "rail_exit",
            "FlightResult", "simulate"]
 
@@ -984,7 +985,7 @@ def simulate(model: FlightModel, p=None, brake: BrakeCommand = None, dt: float |
         :data:`DT_S`; a closed loop keeps :data:`DT_S` (its flight computer samples on the grid).
     dt_coast : float, "auto" or None
         RK4 step after burnout [s]. ``"auto"``: the step the rocket's own error estimate chooses
-        (:func:`apogee_ctl.model.stepchoice.chosen_steps`, the apogee within
+        (:func:`step_choice_of`, the apogee within
         :data:`~apogee_ctl.model.stepchoice.APOGEE_TOL_M` of a tight reference), at most
         :data:`SCHEDULE_DT_COAST_S` with a brake schedule, or :data:`CLOSED_LOOP_DT_COAST_S` in a
         closed loop; None: ``dt``. A mode too fast for the step
@@ -1120,7 +1121,7 @@ def open_loop_steps(model: FlightModel, dt=None, dt_coast=AUTO) -> tuple:
     dt : float or None
         Longest boost step [s]; None: chosen (with ``dt_coast="auto"``) or :data:`DT_S`.
     dt_coast : float, "auto" or None
-        Coast step [s]; ``"auto"``: chosen (:func:`apogee_ctl.model.stepchoice.chosen_steps`);
+        Coast step [s]; ``"auto"``: chosen (:func:`step_choice_of`);
         None: ``dt``.
 
     Returns
@@ -1129,10 +1130,41 @@ def open_loop_steps(model: FlightModel, dt=None, dt_coast=AUTO) -> tuple:
         ``(dt [s], dt_coast [s] or None)``.
     """
     if dt_coast == AUTO:
-        from .stepchoice import chosen_steps
-        hb, hc = chosen_steps(model)
-        return (hb if dt is None else dt), hc
+        c = step_choice_of(model)
+        return (c.dt_boost_s if dt is None else dt), c.dt_coast_s
     return (DT_S if dt is None else dt), dt_coast
+
+
+class _NominalFlights:
+    """What :mod:`apogee_ctl.model.stepchoice` flies to choose a rocket's steps: its nominal
+    flight at given steps, and the substeps a coast step needs at given states."""
+
+    def __init__(self, model: FlightModel):
+        self.model = model
+
+    def fly(self, dt: float, dt_coast: float) -> tuple:
+        r = simulate(self.model, dt=dt, dt_coast=dt_coast)
+        nb = stepper(self.model, dt, True, dt_coast).n_boost
+        return r, nb, len(r.t) - 2 - nb
+
+    def substeps(self, X, t: float, p, h: float) -> np.ndarray:
+        n = X.shape[1]
+        return coast_substeps_many(self.model, X, t, np.zeros((self.model.nu, n)), np.repeat(np.asarray(p)[:, None], n, axis=1), h)
+
+
+def step_choice_of(model: FlightModel) -> StepChoice:
+    """The steps chosen for ``model`` from its own error (:func:`apogee_ctl.model.stepchoice.step_choice`
+    on its nominal flights), made once per model.
+
+    Parameters
+    ----------
+    model : FlightModel
+
+    Returns
+    -------
+    StepChoice
+    """
+    return step_choice(model, _NominalFlights(model))
 
 
 def _divergence_hint(model, p, trow, X, U, n_fin, x_prev) -> str:

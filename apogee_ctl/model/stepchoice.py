@@ -27,7 +27,7 @@ from apogee_ctl.numerics.compiled import PerModel
 from .dynamics import FlightModel
 
 __all__ = ["APOGEE_TOL_M", "TIGHT_STEPS_S", "BOOST_LADDER_S", "COAST_LADDER_S", "StepChoice", "choose_steps",
-           "chosen_steps", "step_choice"]
+           "step_choice"]
 
 APOGEE_TOL_M = 0.004           #: the chosen steps' apogee error on the nominal flight, at most [m]
 TIGHT_STEPS_S = (0.0002, 0.005)  #: boost and coast steps of the reference flight [s]
@@ -66,31 +66,25 @@ class StepChoice:
     coast_substeps: int
 
 
-def _apogee(model, dt, dt_coast) -> tuple:
-    from .simulate import simulate, stepper
-    r = simulate(model, dt=dt, dt_coast=dt_coast)
-    nb = stepper(model, dt, True, dt_coast).n_boost
-    return r, nb, len(r.t) - 2 - nb
-
-
-def _boost_stable(model, ref, nb_ref: int, h: float) -> bool:
+def _boost_stable(flights, ref, nb_ref: int, h: float) -> bool:
     """Whether a boost step ``h`` keeps every decaying mode of the boost stable, on the burnt-out
     rocket's Jacobian at the reference boost's states (lighter than the burning rocket: its modes
     are the faster)."""
-    from .simulate import coast_substeps_many
     k = np.unique(np.linspace(1, nb_ref, 40).astype(int))
-    X, t = ref.x[k].T, float(ref.t[nb_ref])
-    n = X.shape[1]
-    subs = coast_substeps_many(model, X, t, np.zeros((model.nu, n)), np.repeat(ref.p[:, None], n, axis=1), h)
+    subs = flights.substeps(ref.x[k].T, float(ref.t[nb_ref]), ref.p, h)
     return bool(np.all(subs == 1))
 
 
-def choose_steps(model: FlightModel, tol_m: float = APOGEE_TOL_M) -> StepChoice:
+def choose_steps(model: FlightModel, flights, tol_m: float = APOGEE_TOL_M) -> StepChoice:
     """Choose the boost and coast steps of ``model`` from its nominal flight (the module docstring).
 
     Parameters
     ----------
     model : FlightModel
+    flights : object
+        What flies the nominal flight: ``flights.fly(dt, dt_coast) -> (FlightResult, boost steps,
+        coast steps)`` and ``flights.substeps(X, t, p, h) -> substeps per column`` (the
+        simulator's, :func:`apogee_ctl.model.simulate.step_choice_of`).
     tol_m : float
         Largest apogee error of the chosen pair against the reference [m].
 
@@ -103,31 +97,30 @@ def choose_steps(model: FlightModel, tol_m: float = APOGEE_TOL_M) -> StepChoice:
     SolverError
         Not even the shortest steps of the ladders are within the tolerance.
     """
-    from .simulate import coast_substeps
+    _apogee = flights.fly
     tb_ref, tc_ref = TIGHT_STEPS_S
-    ref, nb_ref, _ = _apogee(model, tb_ref, tc_ref)
+    ref, nb_ref, _ = _apogee(tb_ref, tc_ref)
     a_ref = ref.apogee_agl_m
     boost_err, coast_err = {}, {}
     hb = BOOST_LADDER_S[0]
     for h in BOOST_LADDER_S:
-        e = _apogee(model, h, tc_ref)[0].apogee_agl_m - a_ref
+        e = _apogee(h, tc_ref)[0].apogee_agl_m - a_ref
         boost_err[h] = e
-        if not (abs(e) <= tol_m / 2 and _boost_stable(model, ref, nb_ref, h)):
+        if not (abs(e) <= tol_m / 2 and _boost_stable(flights, ref, nb_ref, h)):
             break
         hb = h
-    u0 = np.zeros(model.nu)
     work = {}
     for h in COAST_LADDER_S:
-        r, nb, nc = _apogee(model, tb_ref, h)
+        r, nb, nc = _apogee(tb_ref, h)
         e = r.apogee_agl_m - a_ref
         coast_err[h] = e
         if not abs(e) <= tol_m / 2:
             break
-        work[h] = nc * coast_substeps(model, r.x[nb], float(r.t[nb]), u0, r.p, h)
+        work[h] = nc * int(flights.substeps(r.x[nb][:, None], float(r.t[nb]), r.p, h)[0])
     hc = min(work, key=lambda h: work[h]) if work else COAST_LADDER_S[0]   # a tie: the shorter step, no substeps
     ib, ic = BOOST_LADDER_S.index(hb), COAST_LADDER_S.index(hc)
     while True:
-        r, nb, nc = _apogee(model, BOOST_LADDER_S[ib], COAST_LADDER_S[ic])
+        r, nb, nc = _apogee(BOOST_LADDER_S[ib], COAST_LADDER_S[ic])
         e = r.apogee_agl_m - a_ref
         if abs(e) <= tol_m:
             break
@@ -140,39 +133,24 @@ def choose_steps(model: FlightModel, tol_m: float = APOGEE_TOL_M) -> StepChoice:
         else:
             ic -= 1
     hb, hc = BOOST_LADDER_S[ib], COAST_LADDER_S[ic]
-    subs = coast_substeps(model, r.x[nb], float(r.t[nb]), u0, r.p, hc)
+    subs = int(flights.substeps(r.x[nb][:, None], float(r.t[nb]), r.p, hc)[0])
     return StepChoice(hb, hc, float(e), float(a_ref), boost_err, coast_err, int(nb), int(nc), int(subs))
 
 
 _CHOICES = PerModel("stepchoice.choice")
 
 
-def chosen_steps(model: FlightModel) -> tuple[float, float]:
-    """The boost and coast steps of ``model`` (:func:`choose_steps`, made once per model).
-
-    Parameters
-    ----------
-    model : FlightModel
-
-    Returns
-    -------
-    tuple
-        ``(dt_boost [s], dt_coast [s])``.
-    """
-    c = step_choice(model)
-    return c.dt_boost_s, c.dt_coast_s
-
-
-def step_choice(model: FlightModel) -> StepChoice:
+def step_choice(model: FlightModel, flights) -> StepChoice:
     """:func:`choose_steps` of ``model`` at :data:`APOGEE_TOL_M`, made once per model and kept.
 
     Parameters
     ----------
     model : FlightModel
+    flights : object
+        As :func:`choose_steps` (used on the first call for the model only).
 
     Returns
     -------
     StepChoice
     """
-    return _CHOICES.get(model, "choice", lambda: choose_steps(model))
-
+    return _CHOICES.get(model, "choice", lambda: choose_steps(model, flights))
