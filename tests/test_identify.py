@@ -90,11 +90,13 @@ def test_rollout_is_the_simulator_sample_for_sample(roro1_ab, clean):
 
 def test_sensitivities_match_finite_differences(roro1_ab, clean):
     """Reference: central differences of the predictions (step 1e-5 of each parameter's scale);
-    the CasADi forward sensitivities agree to 1e-3 of the largest derivative."""
+    the CasADi forward sensitivities agree to 1e-3 of the largest derivative. (0.31 of the scale:
+    no sample shifted by the clock lands on a step boundary, where the interpolated prediction's
+    time derivative is one-sided; the grid's boundaries include the thrust curve's knots.)"""
     _, data = clean
     for name in ("drag_mach", "brake_lag", "wind"):
         ev = Evaluator(data, (REGISTRY[name],))
-        th = ev.theta0() + 0.3 * ev.scale()
+        th = ev.theta0() + 0.31 * ev.scale()
         r, J = ev.residuals(th)
         for j, h in enumerate(1e-5 * ev.scale()):
             d = np.zeros_like(th)
