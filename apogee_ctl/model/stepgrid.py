@@ -23,7 +23,7 @@ from functools import cached_property
 
 import numpy as np
 
-__all__ = ["KNOT_MERGE", "knot_steps", "refine", "StepGrid", "step_grid"]
+__all__ = ["KNOT_MERGE", "knot_steps", "kinks", "refine", "StepGrid", "step_grid"]
 
 
 #: knots closer than this fraction of the longest step to the last boundary are passed over (a
@@ -193,6 +193,34 @@ class StepGrid:
         return max(int(np.searchsorted(self.boost, t + 1e-12, side="right")) - 1, 0)
 
 
+def kinks(t, f, rtol: float = 1e-9) -> np.ndarray:
+    """The points of a piecewise-linear curve where its slope changes (a point on the line
+    through its neighbours is no kink: a curve resampled through its own points keeps its grid).
+
+    Parameters
+    ----------
+    t : array_like
+        Abscissae, increasing [s].
+    f : array_like
+        Values [unit of the curve].
+    rtol : float
+        A slope change below this fraction of the curve's largest slope is none [-].
+
+    Returns
+    -------
+    ndarray
+        The abscissae of the kinks [s], the ends included.
+    """
+    t, f = np.asarray(t, dtype=float), np.asarray(f, dtype=float)
+    if t.size < 3:
+        return t
+    dt = np.diff(t)
+    slope = np.diff(f) / np.where(dt > 0, dt, np.inf)
+    scale = max(float(np.max(np.abs(slope))), 1e-300)
+    keep = np.r_[True, np.abs(np.diff(slope)) > rtol * scale, True]
+    return t[keep]
+
+
 def refine(bounds, windows) -> np.ndarray:
     """``bounds`` with each step inside a window cut into equal steps of at most the window's step.
 
@@ -224,7 +252,7 @@ def refine(bounds, windows) -> np.ndarray:
 def step_grid(model, h_boost: float, h_coast: float, boost_s: float | None = None, windows=(),
               rail=None) -> StepGrid:
     """The step grid of ``model``: boost steps of at most ``h_boost`` through the thrust curve's
-    knots (:func:`knot_steps`) up to burnout, or up to ``boost_s`` for a stretched burn, then
+    kinks (:func:`kinks`, :func:`knot_steps`) up to burnout, or up to ``boost_s`` for a stretched burn, then
     coast steps of ``h_coast``.
 
     Parameters
@@ -250,7 +278,7 @@ def step_grid(model, h_boost: float, h_coast: float, boost_s: float | None = Non
     """
     tb = model.motor.burn_time_s
     end = tb if boost_s is None else float(boost_s)
-    knots = np.asarray(model.motor.eng.time_s, dtype=float)
+    knots = kinks(model.motor.eng.time_s, model.motor.eng.thrust_N)
     if end > tb:   # a stretched burn: the file's knots no longer lie where the thrust's do
         b = np.r_[knot_steps(knots, tb, h_boost), tb + knot_steps((), end - tb, h_boost)[1:]]
     else:
