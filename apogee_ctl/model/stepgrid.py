@@ -193,7 +193,7 @@ class StepGrid:
         return max(int(np.searchsorted(self.boost, t + 1e-12, side="right")) - 1, 0)
 
 
-def kinks(t, f, rtol: float = 1e-9) -> np.ndarray:
+def kinks(t, f, rtol: float = 1e-6) -> np.ndarray:
     """The points of a piecewise-linear curve where its slope changes (a point on the line
     through its neighbours is no kink: a curve resampled through its own points keeps its grid).
 
@@ -204,7 +204,8 @@ def kinks(t, f, rtol: float = 1e-9) -> np.ndarray:
     f : array_like
         Values [unit of the curve].
     rtol : float
-        A slope change below this fraction of the curve's largest slope is none [-].
+        A slope change below this fraction of the curve's largest slope is none [-] (a file's rounding;
+        such a kink inside a step costs RK4 nothing measurable).
 
     Returns
     -------
