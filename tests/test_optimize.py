@@ -85,10 +85,11 @@ def test_targets_reached_or_shortfall(roro1_ab, ocp, burnout, target):
 
 
 def test_below_full_brakes_reports_excess(roro1_ab, ocp):
-    """2500 m is below the full-brake flight: full brakes, excess = that flight's 6-DoF apogee - 2500."""
+    """2500 m is below the full-brake flight: full brakes, excess = that flight's 6-DoF apogee - 2500
+    (the flight at the optimiser's 0.01 s boost steps)."""
     res = optimize_schedule(roro1_ab, 2500.0, ocp=ocp)
     assert not res.feasible and res.solver_status == "not_solved:below_full_brakes"
-    full = simulate(roro1_ab, brake=res.schedule).apogee_agl_m
+    full = simulate(roro1_ab, brake=res.schedule, dt=0.01).apogee_agl_m
     assert res.excess_m == pytest.approx(full - 2500.0, abs=1e-6)
     assert max(res.schedule.angle_deg) == pytest.approx(TOML_MAX_DEG)
     assert full < 2900.0
