@@ -7,6 +7,7 @@
 typedef struct {
     double dt_boost, h_coast, burn_s, t_max_s, ceiling_m, period_s;
     int n_boost, per, iz, ivz, nu;
+    int stretched;   /* 1: the burn is stretched (apogee_ctl.simulate.boost_span): the grid runs to the stretch */
     int k_rail0, k_rail1;   /* boost steps k_rail0 <= k < k_rail1 may leave the rail (split where they leave) */
     const double *t_grid;   /* the boost's n_boost + 1 step boundaries [s] (apogee_ctl.model.stepgrid) */
 } apc_flight_opts;
