@@ -20,13 +20,13 @@ import numpy as np
 
 from apogee_ctl.numerics.compiled import cached_build
 from apogee_ctl.constants import TARGET_APOGEE_AGL_M
-from apogee_ctl.model.dynamics import BURN_STRETCH_MAX, CEILING_AGL_M, FlightModel
+from apogee_ctl.model.dynamics import CEILING_AGL_M, FlightModel
 from apogee_ctl.errors import ModelError, SolverError
 from apogee_ctl.flight.loop import PAD_S, ClosedLoopFlight, pad_times
 from apogee_ctl.flight.sensors import Faults, SensorOptions, axial_accelerometer
 from apogee_ctl.flight.servo import LOAD_REF_PA, ActuatorOptions, ServoOptions
 from apogee_ctl.control.mpc import MpcSettings
-from apogee_ctl.model.simulate import Stepper, boost_span, stepper
+from apogee_ctl.model.simulate import DT_S, RAIL, Stepper, boost_span, open_loop_steps, stepper
 from .export import _template, build, export_flight_computer
 from .functions import _symbolic
 from .sources import source_key
@@ -42,7 +42,8 @@ class FlightOpts(ctypes.Structure):
     """``apc_flight_opts``: how the truth is stepped (apc_flight.h)."""
 
     _fields_ = [(n, ctypes.c_double) for n in ("dt_boost", "h_coast", "burn_s", "t_max_s", "ceiling_m", "period_s")] + \
-               [(n, ctypes.c_int) for n in ("n_boost", "per", "iz", "ivz", "nu", "stretched")]
+               [(n, ctypes.c_int) for n in ("n_boost", "per", "iz", "ivz", "nu", "stretched", "k_rail0", "k_rail1")] + \
+               [("t_grid", ctypes.POINTER(ctypes.c_double))]
 
 
 class LoopOpts(ctypes.Structure):
@@ -70,19 +71,18 @@ def coast_step(rate_hz: float, h: float = 0.04) -> tuple[float, int]:
 
 
 def truth_functions(model, h: float) -> list:
-    """The truth's generated functions at the coast step ``h`` [s]: boost and coast RK4 steps, the
-    partial step, the axial specific force, the air's density (the servo's load), and the boost step
-    on the grid of a stretched burn (:func:`~apogee_ctl.model.simulate.boost_span`); all from the
-    same model the Python simulator compiles, with its gust field when ``model`` has one."""
+    """The truth's generated functions: boost and coast RK4 steps (their size an input: one boost
+    step for the burn's grid and a stretched burn's), the boost step split where it leaves the
+    rail, the partial step, the axial specific force, the air's density (the servo's load); all
+    from the same model the Python simulator compiles, with its gust field when ``model`` has one."""
     with _symbolic():
         sym = FlightModel.from_config(model.cfg, gusts=model.gusts)
         st = Stepper(sym, 0.01, False, h)
-        long = Stepper(sym, 0.01, False, h, boost_s=sym.motor.burn_time_s * BURN_STRETCH_MAX)
         z = ca.SX.sym("z")
         density = ca.Function("density", [z], [sym.atmosphere.density(ca.fmax(z, 0.0))])
-        fns = [st.step(False), st.step(True), st.partial(), axial_accelerometer(sym), density, long.step(False)]
-    names = ("apc_truth_boost", "apc_truth_coast", "apc_truth_partial", "apc_truth_accel_axial", "apc_truth_density",
-             "apc_truth_boost_stretched")
+        fns = [st.step(False), st.step(True), st.step(RAIL), st.partial(), axial_accelerometer(sym), density]
+    names = ("apc_truth_boost", "apc_truth_coast", "apc_truth_rail", "apc_truth_partial", "apc_truth_accel_axial",
+             "apc_truth_density")
     return [_renamed(f, n) for n, f in zip(names, fns)]
 
 
@@ -179,18 +179,22 @@ def _load(path):
     return _LIBS[str(path)]
 
 
-def flight_opts(model, h: float, t_max: float = 300.0, period_s: float = 0.0, per: int = 0, p=None) -> FlightOpts:
-    """How the truth is stepped: boost steps of :func:`~apogee_ctl.model.simulate.stepper` at 0.01 s,
-    coast steps of ``h`` [s]; the full model's span is the burn time, or for parameters ``p`` whose
-    burn is stretched the span the simulator gives them (:func:`~apogee_ctl.model.simulate.boost_span`:
-    the motor still burns after its nominal burnout)."""
+def flight_opts(model, h: float, t_max: float = 300.0, period_s: float = 0.0, per: int = 0, p=None,
+                dt: float = DT_S) -> FlightOpts:
+    """How the truth is stepped: the boost on the grid of :func:`~apogee_ctl.model.simulate.stepper`
+    at ``dt`` (its boundaries, held by the cached stepper, are what ``t_grid`` points to), coast
+    steps of ``h`` [s]; the full model's span is the burn time, or for parameters ``p`` whose burn
+    is stretched the span the simulator gives them (:func:`~apogee_ctl.model.simulate.boost_span`:
+    the motor still burns after its nominal burnout; the step size is an input of the boost's
+    step, so one generated step serves both grids)."""
     span = None if p is None else boost_span(model, p)
-    if span is not None and span != model.motor.burn_time_s * BURN_STRETCH_MAX:   # the one other grid generated
-        raise ValueError(f"a boost span of {span} s has no generated step (expected the burn time or its stretch)")
-    st = stepper(model, 0.01, True, h, boost_s=span)
-    return FlightOpts(dt_boost=st.dt_boost, h_coast=h, burn_s=st.t_boost, t_max_s=t_max,
-                      ceiling_m=CEILING_AGL_M, period_s=period_s, n_boost=st.n_boost, per=per, iz=model.index("z"),
-                      ivz=model.index("vz"), nu=model.nu, stretched=int(span is not None))
+    g = stepper(model, dt, True, h, boost_s=span).grid
+    o = FlightOpts(dt_boost=float(g.boost_steps.max()), h_coast=h, burn_s=g.t_boost, t_max_s=t_max,
+                   ceiling_m=CEILING_AGL_M, period_s=period_s, n_boost=g.n_boost, per=per, iz=model.index("z"),
+                   ivz=model.index("vz"), nu=model.nu, stretched=int(span is not None), k_rail0=g.rail_steps[0],
+                   k_rail1=g.rail_steps[1], t_grid=g.boost.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
+    o._grid = g.boost    # keep the boundaries alive with the options
+    return o
 
 
 def draw_noise(seed, calls: int) -> tuple[np.ndarray, np.ndarray]:
@@ -268,25 +272,31 @@ def fly_loop(model, p_true, target, rate_hz=20.0, sensors=None, actuator=None, f
 
 # ------------------------------------------------------------------------------ open loop
 def truth_library_path(model, h: float = 0.04) -> Path:
-    """The built truth-only library (``apc_fly_open``: pad to apogee in one call) of ``model``
-    at the coast step ``h`` [s] (the open-loop simulator's default), cached (its gust field when
-    ``model`` has one)."""
-    key = source_key(model, 0.0, h, "truth", None, None, MpcSettings())
+    """The built truth-only library (``apc_fly_open``: pad to apogee in one call) of ``model``,
+    cached (its gust field when ``model`` has one); one for every coast step ``h`` [s] (the steps
+    are inputs of its functions)."""
+    key = source_key(model, 0.0, 0.0, "truth", None, None, MpcSettings())   # the steps are inputs: one library for every h
     return _cached_build(f"truth{'_gusts' if model.gusts else ''}_{key}", "truth", lambda folder: _write_truth(model, h, folder)) / "libapc_truth.so"
 
 
 class OpenFlight:
     """``OpenFlight(model)(p, brake_rad) -> (apogee [m], t_apogee [s])``: the flight from the pad
-    to apogee in one compiled call (brakes held at ``brake_rad`` after burnout). ``library``: a
-    built library holding ``apc_fly_open`` at the coast step ``h`` (the study library does)."""
+    to apogee in one compiled call (brakes held at ``brake_rad`` after burnout), on the steps an
+    open-loop :func:`~apogee_ctl.model.simulate.simulate` flies (the rocket's own, chosen from its
+    error) or, given ``h``, with boost steps of at most 0.01 s and coast steps of ``h`` [s] (a
+    closed loop's). The C truth steps the coast without substeps. ``library``: a built library
+    holding ``apc_fly_open`` (the study library does)."""
 
-    def __init__(self, model, h: float = 0.04, t_max: float = 300.0, library=None):
+    def __init__(self, model, h: float | None = None, t_max: float = 300.0, library=None):
+        dt, h = open_loop_steps(model) if h is None else (DT_S, h)
         path = library or truth_library_path(model, h)
         self.lib = ctypes.CDLL(str(path))
         dp = ctypes.POINTER(ctypes.c_double)
         self.lib.apc_fly_open.argtypes = [ctypes.POINTER(FlightOpts), dp, dp, ctypes.c_double, dp, dp]
         self.lib.apc_fly_open.restype = ctypes.c_int
-        self.model, self.h, self.t_max = model, h, t_max
+        self.model, self.h, self.t_max, self.dt = model, h, t_max, dt
+        self._opts = {None: flight_opts(model, h, t_max, dt=dt)}     # per boost span (a stretched burn's grid)
+        self.steps = (self._opts[None].n_boost, h)
         self._out = (ctypes.c_double * 2)()
 
     def __call__(self, p=None, brake_rad: float = 0.0):
@@ -294,7 +304,10 @@ class OpenFlight:
         x0 = np.ascontiguousarray(self.model.x0(p), dtype=float)
         dp = ctypes.POINTER(ctypes.c_double)
         a, t = ctypes.c_double(), ctypes.c_double()
-        opts = flight_opts(self.model, self.h, self.t_max, p=p)
+        span = boost_span(self.model, p)
+        if span not in self._opts:
+            self._opts[span] = flight_opts(self.model, self.h, self.t_max, p=p, dt=self.dt)
+        opts = self._opts[span]
         rc = self.lib.apc_fly_open(ctypes.byref(opts), p.ctypes.data_as(dp), x0.ctypes.data_as(dp), brake_rad,
                                    ctypes.byref(a), ctypes.byref(t))
         if rc != 0:
