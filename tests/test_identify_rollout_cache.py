@@ -35,7 +35,7 @@ def test_a_repeated_rollout_is_the_same_and_read_only(roro1_ab):
     dU = rng.standard_normal((K, roro1_ab.nu, 2)) * 1e-3
     a = ro.run(p, dP, U, dU)
     assert ro.run(p.copy(), dP.copy(), U.copy(), dU.copy()) is a        # same inputs: kept
-    fresh = ro._run(p, dP, U, dU)                                       # the cache bypassed
+    fresh = ro._run([(p, dP, U, dU)], 1)[0]                             # the cache bypassed
     assert np.array_equal(a.y, fresh.y) and np.array_equal(a.dy, fresh.dy)
     assert not a.y.flags.writeable and not a.dy.flags.writeable
     b = ro.run(p, dP, U + 1e-3, dU)                                     # other inputs: computed

@@ -36,7 +36,8 @@ from .logs import liftoff_time
 from .rollout import NS, OBS, sensitivity_rollout
 
 __all__ = ["FIT_CHANNELS", "PHASES", "BRAKE_ON_RAD", "BRAKE_TOL_RAD", "CLOCK_MAX_S", "CLOCK_WIDE_S", "CLOCK", "noise_sigma", "Data",
-           "prepare", "Evaluator", "Fit", "fit_effects", "RHO_MAX", "correlation_inflation", "gauss_newton",
+           "prepare", "Evaluator", "Fit", "fit_effects", "fit_many", "fit_job", "evaluate_many", "run_jobs",
+           "gauss_newton_steps", "RHO_MAX", "correlation_inflation", "gauss_newton",
            "chi2_of"]
 
 FIT_CHANNELS = ("altitude_agl", "vz", "accel_axial", "pressure", "gyro_x", "gyro_y", "gyro_z")
@@ -444,7 +445,53 @@ class Evaluator:
         g, o, _, _ = self._sensor[channel](np.asarray(theta, float)[:self.k_eff])
         return scale * float(np.array(g).ravel()[0]), float(np.array(o).ravel()[0])
 
-    def predict(self, theta):
+    def rollout_inputs(self, theta) -> tuple:
+        """What the roll-out at ``theta`` takes: ``(p, dP, U, dU)`` of
+        :meth:`~apogee_ctl.identify.rollout.SensitivityRollout.run`.
+
+        Parameters
+        ----------
+        theta : array_like
+            Stacked effect parameters [each in its effect's unit], the clock offset [s] last when
+            fitted.
+
+        Returns
+        -------
+        tuple of ndarray
+            Model parameters [SI], their derivatives, the brake angle flown [rad] on the grid and its
+            derivatives.
+        """
+        d = self.data
+        te = np.asarray(theta, float)[:self.k_eff]
+        p, jp = self._p(te)
+        u, ju = self._u(te)
+        p, jp, u, ju = np.array(p).ravel(), np.array(jp), np.array(u).ravel(), np.array(ju)
+        ns = self.rollout.ns
+        dP = np.zeros((d.model.np_, ns))
+        dP[:, :self.k_eff] = jp
+        U = np.zeros((d.model.nu, d.K))
+        U[0] = u
+        dU = np.zeros((d.K, d.model.nu, ns))
+        dU[:, 0, :self.k_eff] = ju
+        return p, dP, U, dU
+
+    def cached(self, theta) -> bool:
+        """Whether the predictions at ``theta`` are at hand (the last ones asked for).
+
+        Parameters
+        ----------
+        theta : array_like
+            Stacked effect parameters [each in its effect's unit], the clock offset [s] last when
+            fitted.
+
+        Returns
+        -------
+        bool
+            True when :meth:`predict` needs no roll-out.
+        """
+        return self._cache[0] == np.asarray(theta, float).tobytes()
+
+    def predict(self, theta, rollout=None):
         """``{channel: (prediction (n,), d prediction / d theta (n, k))}`` at the log's samples.
 
         Parameters
@@ -452,6 +499,8 @@ class Evaluator:
         theta : array_like
             Stacked effect parameters [each in its effect's unit], the clock offset [s] last when
             fitted.
+        rollout : Rollout, optional
+            The roll-out at ``theta`` when already computed (:func:`evaluate_many`).
 
         Returns
         -------
@@ -464,17 +513,7 @@ class Evaluator:
         d = self.data
         theta = np.asarray(theta, float)
         te, tau = theta[:self.k_eff], (float(theta[-1]) if self.clock else 0.0)
-        p, jp = self._p(te)
-        u, ju = self._u(te)
-        p, jp, u, ju = np.array(p).ravel(), np.array(jp), np.array(u).ravel(), np.array(ju)
-        ns = self.rollout.ns
-        dP = np.zeros((d.model.np_, ns))
-        dP[:, :self.k_eff] = jp
-        U = np.zeros((d.model.nu, d.K))
-        U[0] = u
-        dU = np.zeros((d.K, d.model.nu, ns))
-        dU[:, 0, :self.k_eff] = ju
-        ro = self.rollout.run(p, dP, U, dU)
+        ro = self.rollout.run(*self.rollout_inputs(theta)) if rollout is None else rollout
         if not np.all(np.isfinite(ro.y)):
             raise SolverError(f"the model became non-finite at theta = {np.round(theta, 6).tolist()}")
         # (derivatives may be undefined at a singular point of an effect's mapping, e.g. the
@@ -505,7 +544,7 @@ class Evaluator:
         self._cache = (key, out)
         return out
 
-    def residuals(self, theta, mask=None):
+    def residuals(self, theta, mask=None, rollout=None):
         """Weighted residuals ``(model - log)/sigma`` stacked over channels, and their Jacobian.
 
         Parameters
@@ -515,13 +554,15 @@ class Evaluator:
             fitted.
         mask : dict, optional
             ``{channel: boolean mask}`` of the samples used; all when None.
+        rollout : Rollout, optional
+            The roll-out at ``theta`` when already computed.
 
         Returns
         -------
         tuple of ndarray
             ``(r, J)``: residuals over the noise sigma [-] and their Jacobian.
         """
-        pred = self.predict(theta)
+        pred = self.predict(theta, rollout)
         r, J = [], []
         for c in self.data.channels:
             y, dy = pred[c]
@@ -615,17 +656,69 @@ def fit_effects(data: Data, effects, mask=None, max_iter: int = 15, x0=None, clo
     Fit
         Parameters, covariance, chi-square and the solver's status.
     """
+    return run_jobs([fit_job(data, effects, mask, max_iter, x0, clock, max_eval)])[0]
+
+
+def fit_many(data: Data, specs, threads: int | None = None) -> list[Fit]:
+    """Several fits on one log together: their Levenberg-Marquardt iterations in step, each round's
+    roll-outs computed in one mapped call (:func:`evaluate_many`); each fit is the one
+    :func:`fit_effects` returns for it, bit for bit.
+
+    Parameters
+    ----------
+    data : Data
+        The log on the model's clock (:func:`~apogee_ctl.identify.fit.prepare`).
+    specs : sequence of dict
+        Keywords of :func:`fit_effects` per fit (``effects`` required).
+    threads : int, optional
+        Threads of the mapped roll-outs (default: the cores this process may use).
+
+    Returns
+    -------
+    list of Fit
+        In the order of ``specs``.
+    """
+    return run_jobs([fit_job(data, **sp) for sp in specs], threads)
+
+
+def fit_job(data: Data, effects, mask=None, max_iter: int = 15, x0=None, clock: bool = True, max_eval: int = 40):
+    """:func:`fit_effects` as a job of :func:`run_jobs`: a generator that yields its evaluations
+    ``(Evaluator, theta, mask)``, is sent their ``(r, J)`` (or thrown their :class:`SolverError`) and
+    returns the :class:`Fit`.
+
+    Parameters
+    ----------
+    data : Data
+        The log on the model's clock (:func:`~apogee_ctl.identify.fit.prepare`).
+    effects : sequence of Effect
+        The effects fitted together.
+    mask : dict, optional
+        ``{channel: boolean mask}`` of the samples used; all when None.
+    max_iter : int
+        Levenberg-Marquardt iterations at most.
+    x0 : array_like, optional
+        Start [each parameter's unit]; the effects' ``start`` when None.
+    clock : bool
+        Also fit the clock offset [s].
+    max_eval : int
+        Model evaluations (roll-outs) at most.
+
+    Returns
+    -------
+    generator
+        Yields ``(Evaluator, theta, mask)``; returns the :class:`Fit`.
+    """
     ev = Evaluator(data, tuple(effects), clock)
     name = "+".join(e.name for e in ev.effects) or "nominal"
     lo, hi = ev.bounds()
     scale = ev.scale()
     if len(scale) == 0:
-        r, _ = ev.residuals(np.zeros(0), mask)
+        r, _ = yield ev, np.zeros(0), mask
         return Fit(name, (), (), np.zeros(0), np.zeros((0, 0)), float(r @ r), len(r), 0, "nothing to fit", True)
     x0 = np.clip(ev.theta0() if x0 is None else np.asarray(x0, float), lo, hi)
     try:
-        theta, r, J, status, ok = gauss_newton(lambda th: ev.residuals(th, mask), x0, lo, hi, scale, max_iter,
-                                                     max_eval=max_eval)
+        theta, r, J, status, ok = yield from _asking(ev, mask, gauss_newton_steps(x0, lo, hi, scale, max_iter,
+                                                                                  max_eval=max_eval))
     except SolverError as exc:
         return Fit(name, ev.effects, tuple(ev.names()), x0, np.full((len(x0),) * 2, np.nan), float("inf"), 0, len(x0),
                    str(exc), False)
@@ -638,6 +731,90 @@ def fit_effects(data: Data, effects, mask=None, max_iter: int = 15, x0=None, clo
     except np.linalg.LinAlgError:
         cov = np.full((k, k), np.inf)
     return Fit(name, ev.effects, tuple(ev.names()), theta, cov, chi2, n, k, status, bool(np.isfinite(chi2)), infl)
+
+
+def _asking(ev, mask, steps, wrap=None):
+    """The thetas a :func:`gauss_newton_steps` run asks for, as evaluations of ``ev`` on ``mask``
+    (their ``(r, J)`` passed through ``wrap`` when given); returns what the run returns."""
+    try:
+        th = next(steps)
+        while True:
+            try:
+                res = yield ev, th, mask
+            except SolverError as exc:
+                th = steps.throw(exc)
+                continue
+            th = steps.send(res if wrap is None else wrap(th, *res))
+    except StopIteration as stop:
+        return stop.value
+
+
+def evaluate_many(requests, threads: int | None = None) -> list:
+    """Weighted residuals and Jacobians of several evaluations ``(Evaluator, theta, mask)``, the
+    roll-outs they need computed together: one mapped call per compiled roll-out
+    (:meth:`~apogee_ctl.identify.rollout.SensitivityRollout.run_many`).
+
+    Parameters
+    ----------
+    requests : sequence of tuple
+        ``(Evaluator, theta, mask)``.
+    threads : int, optional
+        Threads of the mapped roll-outs.
+
+    Returns
+    -------
+    list
+        ``(r, J)`` of each (:meth:`Evaluator.residuals`), or the :class:`SolverError` it raised.
+    """
+    out = [None] * len(requests)
+    need = {}
+    for i, (ev, th, _) in enumerate(requests):
+        if not ev.cached(th):
+            need.setdefault(id(ev.rollout), (ev.rollout, []))[1].append((i, ev.rollout_inputs(th)))
+    rolled = {}
+    for ro, items in need.values():
+        rolled.update(zip((i for i, _ in items), ro.run_many([a for _, a in items], threads)))
+    for i, (ev, th, mask) in enumerate(requests):
+        try:
+            out[i] = ev.residuals(th, mask, rolled.get(i))
+        except SolverError as exc:
+            out[i] = exc
+    return out
+
+
+def run_jobs(jobs, threads: int | None = None) -> list:
+    """Run generators that ask for evaluations (``yield (Evaluator, theta, mask)``, sent ``(r, J)``
+    or thrown the :class:`SolverError` of that evaluation) in step: each round's evaluations
+    together (:func:`evaluate_many`). Each job sees what it would see alone.
+
+    Parameters
+    ----------
+    jobs : sequence of generator
+        The jobs (:func:`fit_job`).
+    threads : int, optional
+        Threads of the mapped roll-outs.
+
+    Returns
+    -------
+    list
+        What each job returned, in their order.
+    """
+    jobs = list(jobs)
+    results, asked = [None] * len(jobs), {}
+    for i, job in enumerate(jobs):
+        try:
+            asked[i] = next(job)
+        except StopIteration as stop:
+            results[i] = stop.value
+    while asked:
+        order = list(asked)
+        for i, ans in zip(order, evaluate_many([asked[i] for i in order], threads)):
+            try:
+                asked[i] = jobs[i].throw(ans) if isinstance(ans, SolverError) else jobs[i].send(ans)
+            except StopIteration as stop:
+                results[i] = stop.value
+                del asked[i]
+    return results
 
 
 RHO_MAX = 0.99  #: largest lag-one autocorrelation used (the inflation is then at most 199)
@@ -715,8 +892,47 @@ def gauss_newton(fun, x0, lo, hi, scale, max_iter=30, tol=1e-3, max_eval=40):
     tuple
         ``(theta, r, J, status, converged)``.
     """
+    steps = gauss_newton_steps(x0, lo, hi, scale, max_iter, tol, max_eval)
+    try:
+        th = next(steps)
+        while True:
+            try:
+                res = fun(th)
+            except SolverError as exc:
+                th = steps.throw(exc)
+                continue
+            th = steps.send(res)
+    except StopIteration as stop:
+        return stop.value
+
+
+def gauss_newton_steps(x0, lo, hi, scale, max_iter=30, tol=1e-3, max_eval=40):
+    """:func:`gauss_newton` as a generator: yields each theta to evaluate and is sent its
+    ``(r, J)`` (or thrown the :class:`SolverError` of that evaluation); returns
+    ``(theta, r, J, status, converged)``.
+
+    Parameters
+    ----------
+    x0 : array_like
+        Start [each parameter's unit].
+    lo, hi : array_like
+        Box bounds [each parameter's unit].
+    scale : array_like
+        Typical parameter sizes [each parameter's unit].
+    max_iter : int
+        Iterations at most.
+    tol : float
+        Gauss-Newton decrement at convergence [-] (chi-square).
+    max_eval : int
+        Model evaluations at most.
+
+    Returns
+    -------
+    generator
+        Yields theta; returns ``(theta, r, J, status, converged)``.
+    """
     th = np.asarray(x0, float).copy()
-    r, J = fun(th)
+    r, J = yield th
     _finite_jac(J, th)
     cost = float(r @ r)
     lam = 0.0
@@ -756,7 +972,7 @@ def gauss_newton(fun, x0, lo, hi, scale, max_iter=30, tol=1e-3, max_eval=40):
                 continue
             cand = np.clip(th + step, lo, hi)
             try:
-                rc, Jc = fun(cand)
+                rc, Jc = yield cand
                 cc = float(rc @ rc)
             except SolverError:
                 cc = float("inf")

@@ -37,7 +37,7 @@ import math
 import numpy as np
 
 from apogee_ctl.errors import SolverError
-from .fit import BRAKE_ON_RAD, Data, Evaluator
+from .fit import BRAKE_ON_RAD, Data, Evaluator, evaluate_many
 
 __all__ = ["floors", "phases", "phase_floor", "phase_rms", "explained", "screen", "signatures", "floor_chi2", "floor_source", "excess", "FLOOR_KEYS", "FLOOR_ALTITUDE_SHARE", "FLOOR_MIN", "PRUNE_SHARE", "SIGNATURE", "MIN_PHASE_S", "BOOST_ACCEL_FACTOR"]
 
@@ -262,13 +262,11 @@ def screen(data: Data, effects, tau0, columns: dict | None = None) -> dict:
     r0, _ = nom.residuals(tau0)
     chi0 = float(r0 @ r0)
     out = {}
-    for e in effects:
-        ev = Evaluator(data, (e,))
-        th = np.concatenate([e.start, tau0])
-        try:
-            r, J = ev.residuals(th)
-        except SolverError:
+    asked = [(Evaluator(data, (e,)), np.concatenate([e.start, tau0]), None) for e in effects]
+    for e, res in zip(effects, evaluate_many(asked)):
+        if isinstance(res, SolverError):
             continue
+        r, J = res
         if not np.all(np.isfinite(J)):
             continue
         if columns is not None:

@@ -17,6 +17,7 @@ by their inputs' bytes, and returned as they were computed (read-only arrays).
 from __future__ import annotations
 
 import hashlib
+import os
 from collections import OrderedDict
 from dataclasses import dataclass
 
@@ -31,6 +32,7 @@ __all__ = ["NS", "NS_SIZES", "OBS", "Rollout", "SensitivityRollout", "sensitivit
 
 NS = 4  #: the most parameters fitted together
 NS_SIZES = (1, 2, 4)  #: compiled sensitivity widths (a fit uses the smallest that holds its parameters)
+BATCH_MAX = 8  #: roll-outs mapped in one call at most (each carries its parameters' derivatives at every step, ~5 MB)
 CACHED = 16  #: rollouts kept per compiled rollout (each a few hundred kB; the repeats come within a few fits: 16 or 200 kept compute 401 or 383 on NDRT)
 #: RK4 substeps of the full model beyond the file's burnout (a stretched burn): the thrust's
 #: tail-off then falls inside a step, and at one RK4 step per 0.01 s its impulse would be
@@ -67,7 +69,6 @@ class SensitivityRollout:
         x0 = model.x0_fn(p)
         self._x0 = ca.Function("x0_sens", [p], [x0, ca.jacobian(x0, p)])
         self._acc = {}
-        self._obs_map = {}
         self._done = OrderedDict()
 
     def _build_step(self, coast):
@@ -145,59 +146,121 @@ class SensitivityRollout:
         Rollout
             Grid times [s since ignition], observations (:data:`OBS`) and their derivatives with respect to theta.
         """
-        args = [np.ascontiguousarray(a, dtype=float) for a in (p, dP, U, dU)]
-        h = hashlib.blake2b(repr([a.shape for a in args]).encode(), digest_size=20)
-        for a in args:
-            h.update(a.tobytes())
-        key = h.digest()
-        if key in self._done:
-            self._done.move_to_end(key)
-            return self._done[key]
-        out = self._run(*args)
-        for a in (out.t, out.y, out.dy):
-            a.setflags(write=False)
-        self._done[key] = out
-        if len(self._done) > CACHED:
+        return self.run_many([(p, dP, U, dU)])[0]
+
+    def run_many(self, inputs, threads: int | None = None) -> list:
+        """Several roll-outs from the pad in one compiled call per phase: the steps ``map``-ped
+        over the roll-outs on ``threads`` threads (default: the cores this process may use), each
+        roll-out computed by the same compiled step as alone, so bit for bit the same.
+
+        Parameters
+        ----------
+        inputs : sequence of tuple
+            ``(p, dP, U, dU)`` of each roll-out, as :meth:`run` takes them.
+        threads : int, optional
+            Threads of the mapped calls.
+
+        Returns
+        -------
+        list of Rollout
+            In the order of ``inputs``.
+        """
+        out, todo = [None] * len(inputs), {}
+        for i, args in enumerate(inputs):
+            args = [np.ascontiguousarray(a, dtype=float) for a in args]
+            h = hashlib.blake2b(repr([a.shape for a in args]).encode(), digest_size=20)
+            for a in args:
+                h.update(a.tobytes())
+            key = h.digest()
+            if key in self._done:
+                self._done.move_to_end(key)
+                out[i] = self._done[key]
+            else:
+                todo.setdefault(key, (args, []))[1].append(i)
+        groups = {}
+        for key, (args, where) in todo.items():      # one batch per roll-out length
+            groups.setdefault(args[2].shape[1], []).append((key, args, where))
+        threads = _threads(threads)
+        for items in groups.values():
+            for c in range(0, len(items), BATCH_MAX):
+                chunk = items[c:c + BATCH_MAX]
+                for (key, _, where), ro in zip(chunk, self._run([a for _, a, _ in chunk], threads)):
+                    for a in (ro.t, ro.y, ro.dy):
+                        a.setflags(write=False)
+                    self._done[key] = ro
+                    for i in where:
+                        out[i] = ro
+        while len(self._done) > max(CACHED, len(inputs)):
             self._done.popitem(last=False)
         return out
 
-    def _run(self, p, dP, U, dU) -> Rollout:
+    def _mapped(self, what, n: int, N: int, threads: int):
+        """The compiled step ``what`` accumulated over ``n`` steps (or the observations mapped over
+        ``n`` grid points), mapped over ``N`` roll-outs."""
+        key = (what, n, N, threads if N > 1 else 1)
+        if key not in self._acc:
+            if what == "obs":
+                # the parameters and their derivatives are the same at every grid point
+                fn = self._obs.map("obs_map", "serial", n, [5, 6], [])
+            else:
+                fn = self._step[what].mapaccum("acc", n, 2)
+            if N > 1:
+                fn = fn.map(N, "thread", threads) if threads > 1 else fn.map(N)
+            self._acc[key] = _Buffered(fn)
+        return self._acc[key]
+
+    def _run(self, batch, threads: int) -> list:
         m, g, NS = self.model, self.grid, self.ns
-        K = U.shape[1]
+        N, K = len(batch), batch[0][2].shape[1]
         nb = min(g.n_boost, K)
-        x0, jx0 = self._x0(p)
-        x = np.array(x0).ravel()
-        S = np.array(jx0) @ dP
-        Xs, Ss = [x[None]], [S[None]]
+        P = np.column_stack([a[0] for a in batch])
+        dPs = [a[1] for a in batch]
+        Xs, Ss = [], []
+        for p, dP in zip(P.T, dPs):
+            x0, jx0 = self._x0(p)
+            Xs.append([np.array(x0).ravel()[None]])
+            Ss.append([(np.array(jx0) @ dP)[None]])
+        x = np.column_stack([X[0][0] for X in Xs])
+        S = np.hstack([s[0][0] for s in Ss])
         nl = min(nb + self.n_late, K)
+        dP_all = np.hstack(dPs)
         for coast, a, b in ((False, 0, nb), ("late", nb, nl), (True, nl, K)):
             sub = LATE_SUBSTEPS if coast == "late" else 1
             n = (b - a) * sub
             if n <= 0:
                 continue
-            key = (coast, n)
-            if key not in self._acc:
-                self._acc[key] = _Buffered(self._step[coast].mapaccum("acc", n, 2))
             tt = (g.time(np.repeat(np.arange(a, b), sub)) + np.tile(np.arange(sub), b - a) * (self.dt / sub))[None, :]
-            dUc = np.repeat(dU[a:b], sub, axis=0).transpose(1, 0, 2).reshape(m.nu, n * NS)
-            X, SS = self._acc[key](x, S, tt, np.repeat(U[:, a:b], sub, axis=1), dUc, p, dP)
-            X, SS = np.asarray(X)[:, sub - 1::sub], np.asarray(SS).reshape(m.nx, n, NS)[:, sub - 1::sub, :]
-            Xs.append(X.T)
-            Ss.append(SS.transpose(1, 0, 2))
-            x, S = X[:, -1], SS[:, -1, :]
-        X = np.concatenate(Xs)
-        Sx = np.concatenate(Ss)
+            Uc = np.hstack([np.repeat(U[:, a:b], sub, axis=1) for _, _, U, _ in batch])
+            dUc = np.hstack([np.repeat(dU[a:b], sub, axis=0).transpose(1, 0, 2).reshape(m.nu, n * NS)
+                             for _, _, _, dU in batch])
+            Pc = np.repeat(P, n, axis=1)
+            dPc = np.hstack([np.tile(dP, (1, n)) for dP in dPs])
+            X, SS = self._mapped(coast, n, N, threads)(x, S, tt, Uc, dUc, Pc, dPc)
+            X = np.asarray(X).reshape(m.nx, N, n)[:, :, sub - 1::sub]
+            SS = np.asarray(SS).reshape(m.nx, N, n, NS)[:, :, sub - 1::sub, :]
+            for j in range(N):
+                Xs[j].append(X[:, j].T)
+                Ss[j].append(SS[:, j].transpose(1, 0, 2))
+            x = X[:, :, -1]
+            S = SS[:, :, -1, :].reshape(m.nx, N * NS)
         t = self.times(K)
-        Ug = np.concatenate([U, U[:, -1:]], axis=1)
-        dUg = np.concatenate([dU, dU[-1:]], axis=0)
         n = len(t)
-        if n not in self._obs_map:
-            self._obs_map[n] = _Buffered(self._obs.map(n))
-        y, dy = self._obs_map[n](t[None, :], X.T, Sx.transpose(1, 0, 2).reshape(m.nx, n * NS), Ug,
-                                 dUg.transpose(1, 0, 2).reshape(m.nu, n * NS), p, dP)
-        y = np.ascontiguousarray(y.T)
-        dy = dy.reshape(len(OBS), n, NS).transpose(1, 0, 2)
-        return Rollout(t, y, dy)
+        Xg = np.hstack([np.concatenate(X).T for X in Xs])
+        Sg = np.hstack([np.concatenate(s).transpose(1, 0, 2).reshape(m.nx, n * NS) for s in Ss])
+        Ug = np.hstack([np.concatenate([U, U[:, -1:]], axis=1) for _, _, U, _ in batch])
+        dUg = np.hstack([np.concatenate([dU, dU[-1:]], axis=0).transpose(1, 0, 2).reshape(m.nu, n * NS)
+                         for _, _, _, dU in batch])
+        y, dy = self._mapped("obs", n, N, threads)(t[None, :], Xg, Sg, Ug, dUg, P, dP_all)
+        y = np.asarray(y).reshape(len(OBS), N, n)
+        dy = np.asarray(dy).reshape(len(OBS), N, n, NS)
+        return [Rollout(t, np.ascontiguousarray(y[:, j].T), dy[:, j].transpose(1, 0, 2)) for j in range(N)]
+
+
+def _threads(threads: int | None) -> int:
+    """Threads of a mapped call: as asked, else the cores this process may use."""
+    if threads is not None:
+        return max(1, int(threads))
+    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
 
 
 class _Buffered:

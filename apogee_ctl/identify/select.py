@@ -20,7 +20,7 @@ from apogee_ctl.model.simulate import simulate
 from .checks import ALIAS_COS, aliases, altimeter_scale_expected, drag_buildup, parallel, residual_oscillations
 from .effects import REGISTRY, Effect
 from .cut import truncated
-from .fit import BRAKE_ON_RAD, CLOCK_MAX_S, CLOCK_WIDE_S, Data, Evaluator, Fit, fit_effects, prepare
+from .fit import BRAKE_ON_RAD, CLOCK_MAX_S, CLOCK_WIDE_S, Data, Evaluator, Fit, evaluate_many, fit_effects, fit_many, prepare
 from . import localise
 from .rollout import NS
 
@@ -231,20 +231,21 @@ def _apogee(data: Data, ev: Evaluator, theta):
     return res
 
 
-def _better_start(data: Data, effects, starts):
-    """The start of ``starts`` with the lowest chi-square (the first if none can be evaluated)."""
-    ev = Evaluator(data, tuple(effects))
-    lo, hi = ev.bounds()
-    best, cost = starts[0], float("inf")
-    for x in starts:
-        x = np.clip(x, lo, hi)
-        try:
-            r, _ = ev.residuals(x)
-        except SolverError:
-            continue
-        if float(r @ r) < cost:
-            best, cost = x, float(r @ r)
-    return best
+def _better_starts(data: Data, tries) -> list:
+    """For each ``(effects, starts)`` of ``tries``, the start with the lowest chi-square (the first
+    if none can be evaluated), all evaluated together."""
+    reqs, where = [], []
+    for j, (effects, starts) in enumerate(tries):
+        ev = Evaluator(data, tuple(effects))
+        lo, hi = ev.bounds()
+        for x in starts:
+            reqs.append((ev, np.clip(x, lo, hi), None))
+            where.append(j)
+    best = [(starts[0], float("inf")) for _, starts in tries]
+    for j, (_, x, _), res in zip(where, reqs, evaluate_many(reqs)):
+        if not isinstance(res, SolverError) and float(res[0] @ res[0]) < best[j][1]:
+            best[j] = (x, float(res[0] @ res[0]))
+    return [b for b, _ in best]
 
 
 def _check_notes(data: Data, fit: Fit | None, cands, meas, nominal=None, found=None) -> list[str]:
@@ -332,10 +333,9 @@ def _order_candidates(nom: _Nominal, cands) -> tuple[list, dict, dict, list]:
 
 def _sweep_singles(nom: _Nominal, cands, bar) -> list[Fit]:
     """Each candidate fitted alone (with the clock), from its start and the nominal clock."""
-    singles = []
-    for e in cands:
-        singles.append(fit_effects(nom.data, (e,), x0=np.concatenate([e.start, nom.tau0]), **e.extra.get("fit", {})))
-        bar.update()
+    singles = fit_many(nom.data, [{"effects": (e,), "x0": np.concatenate([e.start, nom.tau0]), **e.extra.get("fit", {})}
+                                  for e in cands])
+    bar.update(len(singles))
     return singles
 
 
@@ -385,20 +385,23 @@ def _pair_plan(nom: _Nominal, singles, cand_s, order, sig_singles, cols, max_pai
     plan = list(combinations(bases[:pair_bases], 2))
     for bi in bases[:2]:
         best = singles[bi]
-        scores = {}
+        scores, asked = {}, {}
         for i in order:
             if i == bi:
                 continue
             e2 = singles[i].effects[0]
             if best.k - 1 + e2.k > NS:
                 continue
-            ev2 = Evaluator(data, best.effects + (e2,))
-            th = np.concatenate([best.theta[:-1], e2.start, best.theta[-1:]])
+            asked[i] = (Evaluator(data, best.effects + (e2,)), np.concatenate([best.theta[:-1], e2.start, best.theta[-1:]]),
+                        None)
+        for i, res in zip(asked, evaluate_many(list(asked.values()))):
+            if isinstance(res, SolverError):
+                continue
+            r, J = res
+            g = J.T @ r
             try:
-                r, J = ev2.residuals(th)
-                g = J.T @ r
                 scores[i] = float(r @ r) - float(g @ np.linalg.lstsq(J.T @ J, g, rcond=None)[0])
-            except (SolverError, np.linalg.LinAlgError):
+            except np.linalg.LinAlgError:
                 continue
             if not np.isfinite(scores[i]):
                 del scores[i]
@@ -429,7 +432,7 @@ def _pair_stage(nom: _Nominal, singles, cand_s, cols, max_pairs: int, pair_bases
     plan = _pair_plan(nom, singles, cand_s, order, sig_singles, cols, max_pairs, pair_bases)
     bar.total = bar.total - 2 * max_pairs + len(plan)
     bar.refresh()
-    pairs = []
+    tries = []
     for a, b in plan:
         if cand_s[b].bic_gain > cand_s[a].bic_gain:
             a, b = b, a
@@ -437,14 +440,14 @@ def _pair_stage(nom: _Nominal, singles, cand_s, cols, max_pairs: int, pair_bases
         # from the base's fitted values with the partner at its start or, if its own single
         # fit gained (converged, inside its bounds), at that fit, whichever fits better; with
         # the budget of a pair: an unconverged pair is reported as such, never named
-        effs = base.effects + singles[b].effects
         own = [singles[b].theta[:-1]] if cand_s[b].screened else []
-        x0 = _better_start(data, effs, [np.concatenate([base.theta[:-1], p, base.theta[-1:]])
-                                        for p in [singles[b].effects[0].start] + own])
-        f = fit_effects(data, effs, max_iter=PAIR_MAX_ITER, max_eval=PAIR_MAX_EVAL, x0=x0)
-        # judged against the best single of all (the lowest chi-square any single reached)
-        pairs.append((f, _judge(nom, f, best_single.chi2, best_single.k, len(plan), nom.pred_of(best_single))))
-        bar.update()
+        tries.append((base.effects + singles[b].effects, [np.concatenate([base.theta[:-1], p, base.theta[-1:]])
+                                                         for p in [singles[b].effects[0].start] + own]))
+    fits = fit_many(data, [{"effects": effs, "max_iter": PAIR_MAX_ITER, "max_eval": PAIR_MAX_EVAL, "x0": x0}
+                           for (effs, _), x0 in zip(tries, _better_starts(data, tries))])
+    # each judged against the best single of all (the lowest chi-square any single reached)
+    pairs = [(f, _judge(nom, f, best_single.chi2, best_single.k, len(plan), nom.pred_of(best_single))) for f in fits]
+    bar.update(len(pairs))
     ranked = sorted([(f, c) for f, c in pairs if c.significant], key=lambda fc: -fc[1].bic_gain)
     ranked += [(singles[i], cand_s[i]) for i in sig_singles if cand_s[i].significant]
     return pairs, ranked
@@ -480,8 +483,9 @@ def _heldout_choice(nom: _Nominal, ranked, split_fractions, max_heldout: int, ba
     meas = data.apogee_measured_m
     err0 = None if meas is None else nom.result.apogee_agl_m - meas
     chi2_late0 = []
-    for early, late in masks:
-        r0, _ = nom.ev.residuals(fit_effects(data, (), early, x0=nom.tau0).theta, late)
+    for (early, late), f0 in zip(masks, fit_many(data, [{"effects": (), "mask": early, "x0": nom.tau0}
+                                                        for early, _ in masks])):
+        r0, _ = nom.ev.residuals(f0.theta, late)
         chi2_late0.append(float(r0 @ r0))
     late_floor = sum(localise.floor_chi2(data, nom.floor, late) for _, late in masks)
     notes, heldout = [], {}
@@ -497,8 +501,8 @@ def _heldout_choice(nom: _Nominal, ranked, split_fractions, max_heldout: int, ba
             return heldout[f.name] if "splits" in heldout[f.name] else None
         ev = Evaluator(data, f.effects)
         per = []
-        for (early, late), ts, c0 in zip(masks, splits, chi2_late0):
-            fe = fit_effects(data, f.effects, early, x0=f.theta)
+        fits = fit_many(data, [{"effects": f.effects, "mask": early, "x0": f.theta} for early, _ in masks])
+        for (early, late), ts, c0, fe in zip(masks, splits, chi2_late0, fits):
             if not fe.success:
                 heldout[f.name] = {"status": fe.status}
                 return None
