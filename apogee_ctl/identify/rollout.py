@@ -32,7 +32,9 @@ __all__ = ["NS", "NS_SIZES", "OBS", "Rollout", "SensitivityRollout", "sensitivit
 
 NS = 4  #: the most parameters fitted together
 NS_SIZES = (1, 2, 4)  #: compiled sensitivity widths (a fit uses the smallest that holds its parameters)
-BATCH_MAX = 8  #: roll-outs mapped in one call at most (each carries its parameters' derivatives at every step, ~5 MB)
+BATCH_SIZES = (8, 4, 2, 1)  #: roll-outs mapped in one call (each carries its parameters' derivatives at every step of a chunk)
+BATCH_MAX = BATCH_SIZES[0]
+CHUNK = 128  #: steps of one compiled call (a log's roll-out takes as many calls as it needs)
 CACHED = 16  #: rollouts kept per compiled rollout (each a few hundred kB; the repeats come within a few fits: 16 or 200 kept compute 401 or 383 on NDRT)
 #: RK4 substeps of the full model beyond the file's burnout (a stretched burn): the thrust's
 #: tail-off then falls inside a step, and at one RK4 step per 0.01 s its impulse would be
@@ -182,8 +184,12 @@ class SensitivityRollout:
             groups.setdefault(args[2].shape[1], []).append((key, args, where))
         threads = _threads(threads)
         for items in groups.values():
-            for c in range(0, len(items), BATCH_MAX):
-                chunk = items[c:c + BATCH_MAX]
+            c = 0
+            while c < len(items):
+                # batches of 8, 4, 2 or 1 roll-outs: a mapped function is built once per size
+                size = next(b for b in BATCH_SIZES if b <= len(items) - c)
+                chunk = items[c:c + size]
+                c += size
                 for (key, _, where), ro in zip(chunk, self._run([a for _, a, _ in chunk], threads)):
                     for a in (ro.t, ro.y, ro.dy):
                         a.setflags(write=False)
@@ -194,16 +200,17 @@ class SensitivityRollout:
             self._done.popitem(last=False)
         return out
 
-    def _mapped(self, what, n: int, N: int, threads: int):
-        """The compiled step ``what`` accumulated over ``n`` steps (or the observations mapped over
-        ``n`` grid points), mapped over ``N`` roll-outs."""
-        key = (what, n, N, threads if N > 1 else 1)
+    def _mapped(self, what, N: int, threads: int):
+        """The compiled step ``what`` accumulated over :data:`CHUNK` steps (or the observations
+        mapped over :data:`CHUNK` grid points), mapped over ``N`` roll-outs: built once per model,
+        whatever the log's length."""
+        key = (what, N, threads if N > 1 else 1)
         if key not in self._acc:
             if what == "obs":
                 # the parameters and their derivatives are the same at every grid point
-                fn = self._obs.map("obs_map", "serial", n, [5, 6], [])
+                fn = self._obs.map("obs_map", "serial", CHUNK, [5, 6], [])
             else:
-                fn = self._step[what].mapaccum("acc", n, 2)
+                fn = self._step[what].mapaccum("acc", CHUNK, 2)
             if N > 1:
                 fn = fn.map(N, "thread", threads) if threads > 1 else fn.map(N)
             self._acc[key] = _Buffered(fn)
@@ -215,45 +222,65 @@ class SensitivityRollout:
         nb = min(g.n_boost, K)
         P = np.column_stack([a[0] for a in batch])
         dPs = [a[1] for a in batch]
-        Xs, Ss = [], []
+        X0, S0 = [], []
         for p, dP in zip(P.T, dPs):
             x0, jx0 = self._x0(p)
-            Xs.append([np.array(x0).ravel()[None]])
-            Ss.append([(np.array(jx0) @ dP)[None]])
-        x = np.column_stack([X[0][0] for X in Xs])
-        S = np.hstack([s[0][0] for s in Ss])
+            X0.append(np.array(x0).ravel())
+            S0.append(np.array(jx0) @ dP)
+        x, S = np.column_stack(X0), np.hstack(S0)
         nl = min(nb + self.n_late, K)
-        dP_all = np.hstack(dPs)
+        Pc = np.repeat(P, CHUNK, axis=1)
+        dPc = np.hstack([np.tile(dP, (1, CHUNK)) for dP in dPs])
+        Xs, Ss = [np.stack(X0, 1)[:, :, None]], [np.stack(S0, 1)[:, :, None, :]]   # (nx, N, steps[, NS])
         for coast, a, b in ((False, 0, nb), ("late", nb, nl), (True, nl, K)):
             sub = LATE_SUBSTEPS if coast == "late" else 1
             n = (b - a) * sub
             if n <= 0:
                 continue
-            tt = (g.time(np.repeat(np.arange(a, b), sub)) + np.tile(np.arange(sub), b - a) * (self.dt / sub))[None, :]
-            Uc = np.hstack([np.repeat(U[:, a:b], sub, axis=1) for _, _, U, _ in batch])
-            dUc = np.hstack([np.repeat(dU[a:b], sub, axis=0).transpose(1, 0, 2).reshape(m.nu, n * NS)
-                             for _, _, _, dU in batch])
-            Pc = np.repeat(P, n, axis=1)
-            dPc = np.hstack([np.tile(dP, (1, n)) for dP in dPs])
-            X, SS = self._mapped(coast, n, N, threads)(x, S, tt, Uc, dUc, Pc, dPc)
-            X = np.asarray(X).reshape(m.nx, N, n)[:, :, sub - 1::sub]
-            SS = np.asarray(SS).reshape(m.nx, N, n, NS)[:, :, sub - 1::sub, :]
-            for j in range(N):
-                Xs[j].append(X[:, j].T)
-                Ss[j].append(SS[:, j].transpose(1, 0, 2))
-            x = X[:, :, -1]
-            S = SS[:, :, -1, :].reshape(m.nx, N * NS)
+            fn = self._mapped(coast, N, threads)
+            # the phase's inputs padded to whole chunks (the steps beyond the phase are thrown away)
+            j = np.minimum(np.arange(-(-n // CHUNK) * CHUNK), n - 1)
+            k = a + j // sub
+            tt = (g.time(k) + (j % sub) * (self.dt / sub))[None, :]
+            Uc = np.stack([U[:, k] for _, _, U, _ in batch], 1)                     # (nu, N, steps)
+            dUc = np.stack([dU[k].transpose(1, 0, 2) for _, _, _, dU in batch], 1)  # (nu, N, steps, NS)
+            for c in range(0, n, CHUNK):
+                w = slice(c, c + CHUNK)
+                X, SS = fn(x, S, tt[:, w], Uc[:, :, w].reshape(m.nu, N * CHUNK),
+                           dUc[:, :, w].reshape(m.nu, N * CHUNK * NS), Pc, dPc)
+                real = min(CHUNK, n - c)
+                X = X.reshape(m.nx, N, CHUNK)[:, :, :real]
+                SS = SS.reshape(m.nx, N, CHUNK, NS)[:, :, :real, :]
+                x, S = X[:, :, -1], SS[:, :, -1, :].reshape(m.nx, N * NS)
+                # the grid's states: the end of each step (of its last substep)
+                if sub == 1:
+                    Xs.append(X)
+                    Ss.append(SS)
+                else:
+                    last = (np.arange(c, c + real) % sub) == sub - 1
+                    Xs.append(X[:, :, last])
+                    Ss.append(SS[:, :, last, :])
         t = self.times(K)
         n = len(t)
-        Xg = np.hstack([np.concatenate(X).T for X in Xs])
-        Sg = np.hstack([np.concatenate(s).transpose(1, 0, 2).reshape(m.nx, n * NS) for s in Ss])
-        Ug = np.hstack([np.concatenate([U, U[:, -1:]], axis=1) for _, _, U, _ in batch])
-        dUg = np.hstack([np.concatenate([dU, dU[-1:]], axis=0).transpose(1, 0, 2).reshape(m.nu, n * NS)
-                         for _, _, _, dU in batch])
-        y, dy = self._mapped("obs", n, N, threads)(t[None, :], Xg, Sg, Ug, dUg, P, dP_all)
-        y = np.asarray(y).reshape(len(OBS), N, n)
-        dy = np.asarray(dy).reshape(len(OBS), N, n, NS)
-        return [Rollout(t, np.ascontiguousarray(y[:, j].T), dy[:, j].transpose(1, 0, 2)) for j in range(N)]
+        j = np.minimum(np.arange(-(-n // CHUNK) * CHUNK), n - 1)
+        Xg, Sg = np.concatenate(Xs, axis=2)[:, :, j], np.concatenate(Ss, axis=2)[:, :, j]   # (nx, N, grid[, NS])
+        kk = np.minimum(j, K - 1)                       # the last grid point holds the last step's input
+        Ug = np.stack([U[:, kk] for _, _, U, _ in batch], 1)
+        dUg = np.stack([dU[kk].transpose(1, 0, 2) for _, _, _, dU in batch], 1)
+        obs = self._mapped("obs", N, threads)
+        ys, dys = [], []
+        dP_all = np.hstack(dPs)
+        for c in range(0, n, CHUNK):
+            w = slice(c, c + CHUNK)
+            y, dy = obs(t[j[w]][None, :], Xg[:, :, w].reshape(m.nx, N * CHUNK),
+                        Sg[:, :, w].reshape(m.nx, N * CHUNK * NS), Ug[:, :, w].reshape(m.nu, N * CHUNK),
+                        dUg[:, :, w].reshape(m.nu, N * CHUNK * NS), P, dP_all)
+            real = min(CHUNK, n - c)
+            ys.append(y.reshape(len(OBS), N, CHUNK)[:, :, :real])
+            dys.append(dy.reshape(len(OBS), N, CHUNK, NS)[:, :, :real, :])
+        y, dy = np.concatenate(ys, axis=2), np.concatenate(dys, axis=2)
+        return [Rollout(t, np.ascontiguousarray(y[:, i].T), np.ascontiguousarray(dy[:, i].transpose(1, 0, 2)))
+                for i in range(N)]
 
 
 def _threads(threads: int | None) -> int:
