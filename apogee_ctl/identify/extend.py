@@ -54,7 +54,7 @@ import numpy as np
 from apogee_ctl.model.dynamics import CORRECTION_TABLES, correction_knots, hat_basis
 from apogee_ctl.errors import SolverError
 from .effects import Effect
-from .fit import Data, Evaluator, correlation_inflation, gauss_newton
+from .fit import Data, Evaluator, correlation_inflation, gauss_newton_steps, lm_requests, run_jobs
 from . import localise, response
 
 __all__ = ["Correction", "CORRECTIONS", "correction_effect", "hat_matrix", "fit_correction", "choose",
@@ -198,6 +198,33 @@ def fit_correction(data: Data, effect: Effect, tau0, mask=None, x0=None, weights
         covariance, the solver's status, converged, the data's chi-square [-] and the fit's
         effective degrees of freedom [-] (the clock's included).
     """
+    return run_jobs([correction_job(data, effect, tau0, mask, x0, weights)])[0]
+
+
+def correction_job(data: Data, effect: Effect, tau0, mask=None, x0=None, weights=None):
+    """:func:`fit_correction` as a job of :func:`~apogee_ctl.identify.fit.run_jobs` (its roll-outs
+    computed with other fits').
+
+    Parameters
+    ----------
+    data : Data
+        The log on the model's clock (:func:`~apogee_ctl.identify.fit.prepare`).
+    effect : Effect
+        The correction (:func:`correction_effect`).
+    tau0 : array_like
+        Clock offset of the nominal fit [s], as a 1-vector.
+    mask : dict, optional
+        ``{channel: boolean mask}`` of the samples used; all when None.
+    x0 : array_like, optional
+        Start: weights [-] and clock [s]; no correction at the clock ``tau0`` when None.
+    weights : dict, optional
+        ``{channel: (n,) factor on the weighted residuals}`` (:func:`floor_weights`); 1 when None.
+
+    Returns
+    -------
+    generator
+        Yields ``(Evaluator, theta, mask)``; returns what :func:`fit_correction` returns.
+    """
     ev = Evaluator(data, (effect,))
     n = effect.k
     P = _prior_rows(n)
@@ -205,17 +232,17 @@ def fit_correction(data: Data, effect: Effect, tau0, mask=None, x0=None, weights
     wt = None if weights is None else np.concatenate([weights[c] if mask is None else weights[c][mask[c]]
                                                       for c in data.channels])
 
-    def fun(th):
-        r, J = ev.residuals(th, mask)
+    def wrap(th, r, J):
         if wt is not None:
             r, J = r * wt, J * wt[:, None]
         return np.concatenate([r, P @ th[:n]]), np.vstack([J, Jp])
     lo, hi = ev.bounds()
     x0 = np.concatenate([np.zeros(n), np.asarray(tau0, float)]) if x0 is None else np.asarray(x0, float)
-    theta, r, J, status, ok = gauss_newton(fun, x0, lo, hi, ev.scale(), MAX_ITER, max_eval=MAX_EVAL)
+    theta, r, J, status, ok = yield from lm_requests(ev, mask, gauss_newton_steps(x0, lo, hi, ev.scale(), MAX_ITER,
+                                                                                  max_eval=MAX_EVAL), wrap)
     m = len(r) - len(P)
     if wt is not None:   # the data's chi-square in noise units, as every other fit reports it
-        r, J = ev.residuals(theta, mask)
+        r, J = yield ev, theta, mask
         r, J = np.concatenate([r, P @ theta[:n]]), np.vstack([J, Jp])
     chi2 = float(r[:m] @ r[:m])
     s2 = chi2 / max(m - n - 1, 1)
@@ -304,6 +331,9 @@ class _ModelCandidate:
     def fit(self, mask=None, x0=None):
         return fit_correction(self.data, self.effect, self.tau0, mask, x0, self.wts)
 
+    def job(self, mask=None, x0=None):
+        return correction_job(self.data, self.effect, self.tau0, mask, x0, self.wts)
+
     def predict(self, theta):
         return self.ev.predict(theta)
 
@@ -331,6 +361,10 @@ class _ResponseCandidate:
         nom = Evaluator(data, ())
         self._r = {c: (pred0[c][0] - data.y[c]) / data.sigma[c] for c in data.channels}
         self._nom = nom
+
+    def job(self, mask=None, x0=None):
+        return self.fit(mask, x0)
+        yield   # a job that asks for no roll-out: solved at once
 
     def fit(self, mask=None, x0=None):
         w, cov, chi2_c, df, self._A = response.fit_response(self.data, self.channel, self.pred0, self.prior, mask, self.wts)
@@ -415,10 +449,9 @@ def extension(data: Data, tau0, pred0, ph, fl, masks, apogee_of, meas, err0, ref
         # the screen orders the variables; the regularised fits decide, each charged for its
         # effective degrees of freedom (one linearised step of any of them may remove most of a
         # large residual: the screen alone does not tell drag from thrust)
-        fits = {}
-        for c in sorted(cands, key=lambda c: -shares.get(cands[c].name, 0.0)):
-            f = cands[c].fit()
-            fits[c] = (f, f[4] + f[5] * math.log(data.n))   # chi-square + df ln N (BIC, noise units)
+        order = sorted(cands, key=lambda c: -shares.get(cands[c].name, 0.0))
+        # chi-square + df ln N (BIC, noise units)
+        fits = {c: (f, f[4] + f[5] * math.log(data.n)) for c, f in zip(order, run_jobs([cands[c].job() for c in order]))}
         chosen = min(fits, key=lambda c: fits[c][1])
         cand = cands[chosen]
         theta, cov, status, ok, chi2, df = fits[chosen][0]
@@ -441,9 +474,13 @@ def extension(data: Data, tau0, pred0, ph, fl, masks, apogee_of, meas, err0, ref
     band = 1.959964 * np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", H, C, H), 0.0))
     factor = cand.baseline + H @ theta[:n]
     per = []
-    for early, late in masks:
+    try:
+        early_fits = run_jobs([cand.job(early, theta) for early, _ in masks])
+    except SolverError as exc:
+        return {"status": f"held-out fit failed: {exc}", "variable": cand.name}
+    for (early, late), fe in zip(masks, early_fits):
         try:
-            th_e = cand.fit(early, theta)[0]
+            th_e = fe[0]
             r1 = cand.late_residuals(th_e, late)
             r0, _ = nom.residuals(tau0, late)
             ap = cand.apogee(th_e, apogee_of, nominal_apogee)

@@ -36,7 +36,7 @@ from .logs import liftoff_time
 from .rollout import NS, OBS, sensitivity_rollout
 
 __all__ = ["FIT_CHANNELS", "PHASES", "BRAKE_ON_RAD", "BRAKE_TOL_RAD", "CLOCK_MAX_S", "CLOCK_WIDE_S", "CLOCK", "noise_sigma", "Data",
-           "prepare", "Evaluator", "Fit", "fit_effects", "fit_many", "fit_job", "evaluate_many", "run_jobs",
+           "prepare", "Evaluator", "Fit", "fit_effects", "fit_many", "fit_job", "evaluate_many", "run_jobs", "lm_requests",
            "gauss_newton_steps", "RHO_MAX", "correlation_inflation", "gauss_newton",
            "chi2_of"]
 
@@ -717,7 +717,7 @@ def fit_job(data: Data, effects, mask=None, max_iter: int = 15, x0=None, clock: 
         return Fit(name, (), (), np.zeros(0), np.zeros((0, 0)), float(r @ r), len(r), 0, "nothing to fit", True)
     x0 = np.clip(ev.theta0() if x0 is None else np.asarray(x0, float), lo, hi)
     try:
-        theta, r, J, status, ok = yield from _asking(ev, mask, gauss_newton_steps(x0, lo, hi, scale, max_iter,
+        theta, r, J, status, ok = yield from lm_requests(ev, mask, gauss_newton_steps(x0, lo, hi, scale, max_iter,
                                                                                   max_eval=max_eval))
     except SolverError as exc:
         return Fit(name, ev.effects, tuple(ev.names()), x0, np.full((len(x0),) * 2, np.nan), float("inf"), 0, len(x0),
@@ -733,9 +733,26 @@ def fit_job(data: Data, effects, mask=None, max_iter: int = 15, x0=None, clock: 
     return Fit(name, ev.effects, tuple(ev.names()), theta, cov, chi2, n, k, status, bool(np.isfinite(chi2)), infl)
 
 
-def _asking(ev, mask, steps, wrap=None):
+def lm_requests(ev, mask, steps, wrap=None):
     """The thetas a :func:`gauss_newton_steps` run asks for, as evaluations of ``ev`` on ``mask``
-    (their ``(r, J)`` passed through ``wrap`` when given); returns what the run returns."""
+    (their ``(r, J)`` passed through ``wrap(theta, r, J)`` when given); returns what the run returns.
+
+    Parameters
+    ----------
+    ev : Evaluator
+        The combination evaluated.
+    mask : dict or None
+        ``{channel: boolean mask}`` of the samples used; all when None.
+    steps : generator
+        A :func:`gauss_newton_steps` run.
+    wrap : callable, optional
+        ``wrap(theta, r, J) -> (r, J)``: rows added to or weights put on the residuals.
+
+    Returns
+    -------
+    generator
+        Yields ``(Evaluator, theta, mask)``; returns ``(theta, r, J, status, converged)``.
+    """
     try:
         th = next(steps)
         while True:
