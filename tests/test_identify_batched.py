@@ -61,3 +61,20 @@ def test_fits_together_are_the_fits_alone(roro1_ab):
         assert np.array_equal(a.theta, b.theta) and a.chi2 == b.chi2 and a.status == b.status
         assert np.array_equal(a.cov, b.cov, equal_nan=True)
     assert together[0].param_dict()["drag_scale"] == pytest.approx(1.05, abs=0.02)
+
+
+def test_brake_lag_is_the_first_order_response():
+    # reference: the analytic step response of a first-order lag, 1 - exp(-(t - t0) / tau), exact at
+    # the grid's points for a command held over each step (the recursion's discretisation: the command
+    # of sample k acts from sample k - 1 on); 1e-12,
+    # on a grid of two step sizes (the boost's and the coast's), the lag symbolic and a number
+    import casadi as ca
+    from apogee_ctl.identify.effects import first_order_lag
+    t = np.concatenate([np.arange(0.0, 3.0, 0.0095), 3.0 + np.arange(1, 400) * 0.01])
+    u = (t >= 1.0).astype(float)
+    k0 = int(np.argmax(u))
+    want = np.where(t >= t[k0], 1 - np.exp(-(t - t[k0 - 1]) / 0.3), 0.0)
+    tau = ca.SX.sym("tau")
+    got = np.array(ca.Function("lag", [tau], [first_order_lag([tau], u, t)])(0.3)).ravel()
+    assert np.max(np.abs(got - want)) < 1e-12
+    assert np.max(np.abs(np.array(ca.DM(first_order_lag([0.3], u, t))).ravel() - want)) < 1e-12

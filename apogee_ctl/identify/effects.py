@@ -192,11 +192,17 @@ def first_order_lag(theta, u_cmd, t):
     """
     tau = ca.fmax(theta[0], 1e-9)
     u_cmd = np.asarray(u_cmd, dtype=float)
-    out = [ca.SX(u_cmd[0])]
-    for k in range(1, len(u_cmd)):
-        a = ca.exp(-(t[k] - t[k - 1]) / tau)
-        out.append(a * out[-1] + (1 - a) * u_cmd[k])
-    return ca.vertcat(*out)
+    if len(u_cmd) < 2:
+        return ca.SX(ca.DM(u_cmd))
+    # the recursion as one accumulated step, expanded by CasADi (the same expression as a loop
+    # written here, built in a fraction of the time)
+    u_prev, minus_dt, cmd, tau_s = ca.SX.sym("u_prev"), ca.SX.sym("minus_dt"), ca.SX.sym("cmd"), ca.SX.sym("tau")
+    a = ca.exp(minus_dt / tau_s)
+    step = ca.Function("brake_lag_step", [u_prev, minus_dt, cmd, tau_s], [a * u_prev + (1 - a) * cmd])
+    t = np.asarray(t, dtype=float)
+    out = step.mapaccum("brake_lag", len(u_cmd) - 1)(ca.SX(u_cmd[0]), ca.DM(-np.diff(t[:len(u_cmd)])).T,
+                                                      ca.DM(u_cmd[1:]).T, tau)
+    return ca.vertcat(ca.SX(u_cmd[0]), ca.SX(out).T)
 
 
 def channel_filter(kind: str, tau: float, t, y, dy):
