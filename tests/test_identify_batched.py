@@ -78,3 +78,32 @@ def test_brake_lag_is_the_first_order_response():
     got = np.array(ca.Function("lag", [tau], [first_order_lag([tau], u, t)])(0.3)).ravel()
     assert np.max(np.abs(got - want)) < 1e-12
     assert np.max(np.abs(np.array(ca.DM(first_order_lag([0.3], u, t))).ravel() - want)) < 1e-12
+
+
+def test_each_airframe_effect_of_a_pair_is_judged_against_the_band(roro1_ab):
+    # reference: the negligible band's rule (an effect is named only when its apogee interval lies
+    # outside the band), applied to each airframe effect of a pair alone: a drag rise of 6 % moves the
+    # apogee by tens of metres (a cause), a thrust 0.05 % high by well under the band (negligible);
+    # the consequences are our model's own apogees (the rule, not the physics, is under test)
+    from types import SimpleNamespace
+    from apogee_ctl.identify.effects import get
+    from apogee_ctl.identify.fit import Evaluator, Fit, prepare
+    from apogee_ctl.identify.select import Candidate, _apogee, _relevance
+    cols, _ = make_log(Hidden(), BRAKE, seed=1)
+    data = prepare(roro1_ab, to_flightlog(cols))
+    effs = (get("drag_scale"), get("thrust_scale"))
+    theta = np.array([1.06, 1.0005, 0.0])
+    params = {"drag_scale": 1.06, "thrust_scale": 1.0005}
+    ci = {"drag_scale": [1.055, 1.065], "thrust_scale": [1.0003, 1.0007]}
+    chosen = Candidate("drag_scale+thrust_scale", ("drag_scale", "thrust_scale"), params, ci, 0.0, 0.0, 0.0, 0.0, 0.0,
+                       True, "converged")
+    fit = Fit(chosen.name, effs, ("drag_scale", "thrust_scale", "clock_offset_s"), theta, np.eye(3), 0.0, 100, 3,
+              "converged", True)
+    ap0 = _apogee(data, Evaluator(data, ()), np.zeros(1)).apogee_agl_m        # the log's brake command flown
+    nom = SimpleNamespace(data=data, result=SimpleNamespace(apogee_agl_m=ap0))
+    after = _apogee(data, Evaluator(data, effs), theta).apogee_agl_m
+    rel = _relevance(nom, chosen, after, fit)
+    assert rel["verdict"] == "cause"
+    assert rel["members"]["drag_scale"]["verdict"] == "cause"
+    assert rel["members"]["thrust_scale"]["verdict"] == "negligible"
+    assert abs(rel["members"]["thrust_scale"]["apogee_change_m"]) < rel["band_m"]

@@ -792,29 +792,51 @@ def _near_equal(nom: _Nominal, ho: _Heldout, fits, ambiguity) -> list[dict]:
     return out
 
 
-def _relevance(nom: _Nominal, chosen: Candidate, apogee_after_m: float) -> dict:
-    """What the chosen explanation does at this flight: metres of apogee, with the interval its
-    parameters' 95 % intervals give (linearly), against the negligible band."""
-    ap0 = nom.result.apogee_agl_m
-    band = max(APOGEE_BAND_M, APOGEE_BAND_SHARE * ap0)
-    d = apogee_after_m - ap0
+def _is_sensor(name: str) -> bool:
+    eff = REGISTRY[name]
+    return eff.sensor is not None or "filter" in eff.extra
+
+
+def _consequence(chosen: Candidate, names, d: float, band: float) -> tuple:
+    """The apogee change ``d`` [m] of the effects ``names`` of ``chosen``, its interval from their
+    parameters' 95 % intervals (linearly) and its verdict against the band ``band`` [m]."""
     rel = 0.0
-    for e in chosen.effects:
+    for e in names:
         eff = REGISTRY[e]
         for pname, neutral in zip(eff.params, eff.neutral):
             v, (lo, hi) = chosen.params[pname], chosen.ci95[pname]
             if abs(v - neutral) > 1e-12:
                 rel = max(rel, (hi - lo) / 2 / abs(v - neutral))
     lo, hi = sorted((d * (1 - rel), d * (1 + rel)))
-    if (lo > band or hi < -band) or chosen.effects and all(REGISTRY[e].sensor is not None or "filter" in REGISTRY[e].extra
-                                                           for e in chosen.effects):
+    verdict = "cause" if (lo > band or hi < -band) else "negligible" if (-band <= lo and hi <= band) else "undecided"
+    return lo, hi, verdict
+
+
+def _relevance(nom: _Nominal, chosen: Candidate, apogee_after_m: float, fit: Fit | None = None) -> dict:
+    """What the chosen explanation does at this flight: metres of apogee, with the interval its
+    parameters' 95 % intervals give (linearly), against the negligible band; and the same for each
+    airframe effect of a pair alone (``members``: each effect named must lie outside the band on its
+    own, or it is negligible beside the other)."""
+    ap0 = nom.result.apogee_agl_m
+    band = max(APOGEE_BAND_M, APOGEE_BAND_SHARE * ap0)
+    d = apogee_after_m - ap0
+    lo, hi, verdict = _consequence(chosen, chosen.effects, d, band)
+    if chosen.effects and all(_is_sensor(e) for e in chosen.effects):
         verdict = "cause"     # a sensor's effect is judged by the instruments' band, not the apogee's
-    elif -band <= lo and hi <= band:
-        verdict = "negligible"
-    else:
-        verdict = "undecided"
+    members = {}
+    air = [e for e in chosen.effects if not _is_sensor(e)]
+    if fit is not None and len(air) >= 2:
+        data, i0 = nom.data, 0
+        for e in fit.effects:
+            if e.name in air:
+                ev1 = Evaluator(data, (e,))
+                d1 = _apogee(data, ev1, np.concatenate([fit.theta[i0:i0 + e.k], fit.theta[-1:]])).apogee_agl_m - ap0
+                lo1, hi1, v1 = _consequence(chosen, (e.name,), d1, band)
+                members[e.name] = {"apogee_change_m": d1, "apogee_change_ci95_m": [lo1, hi1], "verdict": v1}
+            i0 += e.k
     vals = ", ".join(f"{k} {v:.4g}" for k, v in chosen.params.items())
     return {"apogee_change_m": d, "apogee_change_ci95_m": [lo, hi], "band_m": band, "verdict": verdict,
+            "members": members,
             "text": f"{chosen.name} ({vals}): {d:+.1f} m at apogee [{lo:+.1f}, {hi:+.1f}] against a band of "
                     f"+-{band:.1f} m",
             "decide": "a longer flight, a second flight or a channel of another kind (an accelerometer beside a "
@@ -915,8 +937,23 @@ def _assemble(nom: _Nominal, cands, cand_s, pairs, ho: _Heldout, screen, pruned,
     if extension.get("accepted"):
         verdict = "cause"
     elif significant:
-        relevance = _relevance(nom, chosen, after_res.apogee_agl_m)
+        relevance = _relevance(nom, chosen, after_res.apogee_agl_m, ho.fit)
         verdict = relevance["verdict"]
+        small = [e for e, m in relevance["members"].items() if m["verdict"] == "negligible"]
+        if verdict == "cause" and small and any(m["verdict"] == "cause" for m in relevance["members"].values()):
+            # a pair's effect whose own consequence lies inside the band is negligible, not a cause
+            kept = tuple(e for e in chosen.effects if e not in small)
+            keep = {p for e in kept for p in REGISTRY[e].params}
+            notes.append("; ".join(f"{e} alone: {relevance['members'][e]['apogee_change_m']:+.1f} m at apogee "
+                                   f"[{relevance['members'][e]['apogee_change_ci95_m'][0]:+.1f}, "
+                                   f"{relevance['members'][e]['apogee_change_ci95_m'][1]:+.1f}] inside the band of "
+                                   f"+-{relevance['band_m']:.1f} m" for e in small)
+                         + f": negligible beside {'+'.join(kept)}, not named")
+            chosen = Candidate(**{**chosen.__dict__, "name": "+".join(kept), "effects": kept,
+                                  "params": {k: v for k, v in chosen.params.items() if k in keep},
+                                  "ci95": {k: v for k, v in chosen.ci95.items() if k in keep}})
+            relevance["negligible_members"] = small
+            answer = _named_with_aliases(chosen.name, ambiguity)
         if verdict == "negligible":
             answer = f"none: {relevance['text']} (negligible; {answer} is the largest effect)"
         elif verdict == "undecided":
