@@ -39,7 +39,8 @@ def test_independent_atmosphere_against_ambiance():
 
 def test_nominal_gap_within_the_floor(model):
     # reference: the independent simulator's nominal braked flight; our model may differ by the
-    # floor (0.06 % of apogee RMS in altitude) and 0.3 % in apogee, not more
+    # floor (FLOOR_ALTITUDE_SHARE of apogee RMS in altitude) and 0.3 % in apogee, not more (on this rocket
+    # the two codes differ by about 0.06 % RMS)
     from apogee_ctl.identify.logs import liftoff_time
     from apogee_ctl.identify.localise import FLOOR_ALTITUDE_SHARE
     from apogee_ctl.model.simulate import BrakeSchedule, simulate

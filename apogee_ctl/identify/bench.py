@@ -19,17 +19,18 @@ from apogee_ctl.model.config import load_rocket
 from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.model.simulate import BrakeSchedule, simulate
 from apogee_ctl.model.shipped import shipped
-from . import identify, synthetic_log
+from . import identify, rollout, synthetic_log
 
 __all__ = ["LOW_DRAG", "bench_sweep"]
 
 LOW_DRAG = 0.35  #: drag of the benchmark's airframe, as a share of the shipped rocket's (a 30 s ascent)
-GOAL_S = 60.0    #: identification of a 30 s, 100 Hz log must take less than this [s]
+GOAL_S = 5.0     #: identification of a 30 s, 100 Hz log must take less than this [s]
 
 
 def bench_sweep(model_path=None, progress: bool = True, say=print) -> dict:
     """Time the sweep; returns ``{"sweep_s", "sweep_cpu_s", "simulate_s", "ratio", "log_duration_s",
-    "samples", "per_log_second_s", "cause", "candidates", "goal_s", "load_average"}``.
+    "samples", "per_log_second_s", "cause", "candidates", "goal_s", "load_average", "one_thread_s",
+    "threads_gain"}``.
 
     Parameters
     ----------
@@ -47,7 +48,9 @@ def bench_sweep(model_path=None, progress: bool = True, say=print) -> dict:
         ``sweep_s`` [s] (wall), ``sweep_cpu_s`` [s] (this process), ``simulate_s`` [s],
         ``ratio`` [-] (sweep over one simulation, the median of 5, both wall), ``log_duration_s`` [s],
         ``samples``, ``per_log_second_s`` [s/s], ``cause``, ``candidates``, ``goal_s`` [s],
-        ``load_average`` [-] (1 min, at the end).
+        ``load_average`` [-] (1 min, at the end), ``one_thread_s`` [s] (the same sweep, its batched
+        roll-outs on one thread, run before in the same process) and ``threads_gain`` [-] (its ratio to
+        ``sweep_s``).
     """
     cfg = load_rocket(model_path or shipped("roro1_airbrakes.toml"))
     if model_path is None:
@@ -63,19 +66,30 @@ def bench_sweep(model_path=None, progress: bool = True, say=print) -> dict:
         simulate(model, brake=sched)
         sims.append(time.perf_counter() - t0)
     t_sim = float(np.median(sims))
+    # the baseline in the same process: the same sweep with its batched roll-outs on one thread
+    saved = rollout.THREADS
+    try:
+        rollout.THREADS = 1
+        t0 = time.perf_counter()
+        identify(model, log)
+        t_one = time.perf_counter() - t0
+    finally:
+        rollout.THREADS = saved
     t0, c0 = time.perf_counter(), time.process_time()
     res = identify(model, log, progress=progress)
     t_sweep, c_sweep = time.perf_counter() - t0, time.process_time() - c0
     n = sum(len(ch.t) for name, ch in log.channels.items() if name != "brake_angle")
     out = {"sweep_s": t_sweep, "sweep_cpu_s": c_sweep, "simulate_s": t_sim, "ratio": t_sweep / t_sim,
            "log_duration_s": float(log["altitude_agl"].t[-1]), "samples": n, "cause": res.cause,
-           "candidates": len(res.candidates), "goal_s": GOAL_S, "load_average": os.getloadavg()[0]}
+           "candidates": len(res.candidates), "goal_s": GOAL_S, "load_average": os.getloadavg()[0],
+           "one_thread_s": t_one, "threads_gain": t_one / t_sweep}
     # the ascent is all a log holds (identification stops at apogee)
     out["per_log_second_s"] = t_sweep / out["log_duration_s"]
     say(f"sweep of {out['candidates']} candidate fits on a {out['log_duration_s']:.1f} s 100 Hz log "
         f"({n} samples): {t_sweep:.1f} s wall ({c_sweep:.1f} s CPU, load {out['load_average']:.1f}) = "
         f"{out['ratio']:.0f} x one simulation ({t_sim * 1e3:.1f} ms); cause {res.cause}; "
-        f"{out['per_log_second_s']:.2f} s per second of log (goal: a 30 s log in < {GOAL_S:.0f} s)")
+        f"{out['per_log_second_s']:.2f} s per second of log (goal: a 30 s log in < {GOAL_S:.0f} s); "
+        f"on one thread {t_one:.1f} s ({out['threads_gain']:.2f} x)")
     return out
 
 

@@ -1,23 +1,31 @@
 """The model's own accuracy (the floor) and where a residual departs (localisation).
 
 **Floor.** No simulation matches an independent one, or a rocket, to the noise level. The floor
-is the smooth discrepancy the nominal model is allowed, per channel, as an RMS [SI]. It was set
-from comparisons with codes and flights that are not ours:
+is the smooth discrepancy the nominal model is allowed, per channel, as an RMS [SI]. It stands for
+the model's measured accuracy on rockets it was not compared against before
+(``tests/calibrate_floor.py``, its rows in ``tests/data/calibrate_floor.json``): ten rockets,
+motors and sites drawn from the untunable benchmark's ranges with a seed of their own, flown clean
+by our model and by the independent simulator (``tests/independent_sim.py``: its own atmosphere,
+gravity, drag spline and integrator), the clock aligned:
 
-- an independent point-mass simulator written for the tests (its own atmosphere, gravity, drag
-  spline and integrator; ``tests/independent_sim.py``) flies the air-brake rocket 0.08 % of
-  apogee from ours, 0.83 m altitude RMS, 0.57 m/s^2 accelerometer RMS (1.45 m/s^2 in the boost,
-  where the thrust curve's sampling and the rail differ);
-- another independent code on the same rocket differed by 0.15 % of apogee, 2.1 m RMS;
-- Calisto against RocketPy 1.13.0 (``tests/test_validation.py``) agrees to a few tenths of a
-  per cent of apogee.
+- altitude RMS in the worst phase of each flight (boost, coast, each brake step): 0.14-0.80 % of
+  apogee, median 0.43 %; over the whole ascent 0.07-0.54 %; apogee 0.04-1.16 %, median 0.65 %
+  (largest at low, cool sites: the gap is the two codes' drag against the air, not their
+  atmospheres, which agree to 1e-4);
+- axial specific force after burnout: 0.04-0.12 m/s^2 RMS;
+- on the rocket both codes were first compared on (the air-brake rocket at its own site): 0.06 %
+  RMS, 0.08 % of apogee; the shipped real flights (``models/logs``) differ from their rocket files
+  by 0.5 % (Bella Lui) and 1.3 % (NDRT 2020) of apogee, their own departures included (what identification is for).
 
-Hence the defaults: altitude 0.06 % of the nominal apogee (at least 1 m: 2.0 m on a 3.3 km
-flight), accelerometer 0.5 m/s^2 (three times that on the rail and in the boost, where a motor's
-thrust curve is itself good to a few per cent), vertical speed 0.5 m/s, pressure the altitude floor times the
-pad's rho g, gyros 0.003 rad/s. A rocket file's ``[identify]`` table (``floor_altitude_m``,
-``floor_accel_mps2``, ``floor_vz_mps``, ``floor_pressure_Pa``, ``floor_gyro_radps``) or the
-command line (``--floor altitude_agl=3,accel_axial=0.8``) overrides them.
+Hence the defaults: altitude 0.80 % of the nominal apogee (the largest worst-phase gap of the
+ten; at least 1 m), accelerometer 0.5 m/s^2 (three times that on the rail and in the boost, where a
+motor's thrust curve is itself good to a few per cent), vertical speed 0.5 m/s, pressure the
+altitude floor times the pad's rho g, gyros 0.003 rad/s. Only the independent simulator set them;
+RocketPy and the third truth of the benchmark only score them. A rocket whose model has been
+validated more closely (against its own flights or another code) states its floor in its file's
+``[identify]`` table (``floor_altitude_m``, ``floor_accel_mps2``, ``floor_vz_mps``,
+``floor_pressure_Pa``, ``floor_gyro_radps``), or the command line does
+(``--floor altitude_agl=3,accel_axial=0.8``); the answer says which.
 
 An effect is named only when, in some phase of the flight, it removes more than the floor's
 share of the residual: ``sqrt(ms_before - ms_after) > floor`` (mean squares over that phase's
@@ -44,7 +52,7 @@ __all__ = ["floors", "phases", "phase_floor", "phase_rms", "explained", "screen"
 FLOOR_KEYS = {"altitude_agl": "floor_altitude_m", "accel_axial": "floor_accel_mps2", "vz": "floor_vz_mps",
               "pressure": "floor_pressure_Pa", "gyro_x": "floor_gyro_radps", "gyro_y": "floor_gyro_radps",
               "gyro_z": "floor_gyro_radps"}
-FLOOR_ALTITUDE_SHARE = 6e-4   #: altitude floor as a share of the nominal apogee
+FLOOR_ALTITUDE_SHARE = 8.0e-3   #: altitude floor as a share of the nominal apogee (tests/calibrate_floor.py: the largest of ten other rockets' worst-phase gaps)
 FLOOR_MIN = {"altitude_agl": 1.0, "accel_axial": 0.5, "vz": 0.5, "gyro_x": 0.003, "gyro_y": 0.003, "gyro_z": 0.003}
 PRUNE_SHARE = 0.25  #: a candidate whose linearised step removes less than this share of the floor is not fitted
 
@@ -347,7 +355,8 @@ def floor_source(data: Data, overrides: dict | None) -> dict:
         elif file is not None and key and getattr(file, key, None) is not None:
             out[c] = f"rocket file [identify] {key}"
         else:
-            out[c] = ("default: 0.06 % of the nominal apogee (independent simulator 0.08 %, another code 0.15 %)"
+            out[c] = (f"default: {100 * FLOOR_ALTITUDE_SHARE:.2f} % of the nominal apogee, the model's accuracy on ten "
+                      "other rockets against the independent simulator (worst phase 0.14-0.80 %, median 0.43 %)"
                       if c == "altitude_agl" else "default: comparison with independent simulators")
     return out
 

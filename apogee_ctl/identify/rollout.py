@@ -283,8 +283,12 @@ class SensitivityRollout:
                 for i in range(N)]
 
 
+THREADS: int | None = None  #: threads of the mapped roll-outs when a call does not say (None: the cores this process may use)
+
+
 def _threads(threads: int | None) -> int:
-    """Threads of a mapped call: as asked, else the cores this process may use."""
+    """Threads of a mapped call: as asked, else :data:`THREADS`, else the cores this process may use."""
+    threads = THREADS if threads is None else threads
     if threads is not None:
         return max(1, int(threads))
     return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)

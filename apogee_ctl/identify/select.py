@@ -26,7 +26,7 @@ from .rollout import NS
 
 PRUNE = localise.PRUNE_SHARE
 
-__all__ = ["ALPHA", "APOGEE_BAND_M", "APOGEE_BAND_SHARE", "FLOOR_STANDS_FOR", "APOGEE_TOL_M", "Candidate", "Identification", "candidates_for", "identify"]
+__all__ = ["ALPHA", "APOGEE_BAND_M", "APOGEE_BAND_SHARE", "apogee_band", "FLOOR_STANDS_FOR", "APOGEE_TOL_M", "Candidate", "Identification", "candidates_for", "identify"]
 
 ALPHA = 1e-3  #: family-wise false-alarm probability of naming an effect in a clean log
 PAIR_MAX_ITER = 25  #: Gauss-Newton iterations of a pair fit (a single's 15 stop pairs of coupled effects early)
@@ -34,10 +34,12 @@ PAIR_MAX_EVAL = 30  #: and its model evaluations
 APOGEE_TOL_M = 1.0  #: a held-out apogee prediction this much worse still counts as "not worse" [m] ...
 APOGEE_FLOOR_FACTOR = 2.0  #: ... or this many altitude floors, if larger
 APOGEE_BAND_M = 3.0      #: an airframe effect that moves this flight's apogee less than this is negligible [m] ...
-APOGEE_BAND_SHARE = 1.5e-3  #: ... or this share of the apogee, if larger (twice the independent codes' 0.08 % at apogee)
+APOGEE_BAND_SHARE = 1.2e-2  #: ... or this share of the apogee, if larger (the model's apogee accuracy on ten other rockets: 0.04-1.16 %, tests/calibrate_floor.py)
 #: what the built-in floor stands for (the source of the model's accuracy)
-FLOOR_STANDS_FOR = ("independent codes on the same rocket: our model against tests/independent_sim.py and RocketPy "
-                    "differ by 0.08-0.17 % at apogee, 0.06 % RMS of altitude; no validation flight sets it")
+FLOOR_STANDS_FOR = ("the model's accuracy on other rockets: ten rockets, motors and sites against the independent "
+                    "simulator (tests/calibrate_floor.py) differ by 0.14-0.80 % of apogee RMS in their worst phase and "
+                    "0.04-1.16 % at apogee; on its first-compared rocket 0.06 % and 0.08 %; the real flights in models/logs "
+                    "differ from their files by 0.5 % and 1.3 % at apogee (their own departures included)")
 
 
 @dataclass(frozen=True)
@@ -491,7 +493,7 @@ def _heldout_choice(nom: _Nominal, ranked, split_fractions, max_heldout: int, ba
     notes, heldout = [], {}
     # "no worse" within the model's own accuracy at apogee (a correct effect may undo a nominal
     # error that happened to cancel the model-form gap): at one point, twice the altitude floor
-    # (an RMS over the flight: independent codes differ by 0.08-0.17 % at apogee, 0.06 % RMS)
+    # (an RMS over a phase: tests/calibrate_floor.py)
     tol = max(APOGEE_TOL_M, APOGEE_FLOOR_FACTOR * nom.floor.get(
         "altitude_agl", localise.FLOOR_ALTITUDE_SHARE * nom.result.apogee_agl_m))
 
@@ -792,6 +794,29 @@ def _near_equal(nom: _Nominal, ho: _Heldout, fits, ambiguity) -> list[dict]:
     return out
 
 
+def apogee_band(apogee_m: float, floor_altitude_m: float | None = None) -> float:
+    """The airframe's negligible band at this flight [m]: :data:`APOGEE_BAND_SHARE` of the apogee (the
+    model's apogee accuracy on other rockets), narrowed in proportion where the altitude floor is
+    stated below the default (a model validated more closely, :mod:`~apogee_ctl.identify.localise`),
+    and at least :data:`APOGEE_BAND_M`.
+
+    Parameters
+    ----------
+    apogee_m : float
+        Nominal apogee [m].
+    floor_altitude_m : float, optional
+        The altitude floor in use [m RMS]; the default's when None.
+
+    Returns
+    -------
+    float
+        Half-width of the band [m].
+    """
+    default = localise.FLOOR_ALTITUDE_SHARE * apogee_m
+    share = 1.0 if not floor_altitude_m or default <= 0 else min(1.0, floor_altitude_m / default)
+    return max(APOGEE_BAND_M, APOGEE_BAND_SHARE * apogee_m * share)
+
+
 def _is_sensor(name: str) -> bool:
     eff = REGISTRY[name]
     return eff.sensor is not None or "filter" in eff.extra
@@ -818,7 +843,7 @@ def _relevance(nom: _Nominal, chosen: Candidate, apogee_after_m: float, fit: Fit
     airframe effect of a pair alone (``members``: each effect named must lie outside the band on its
     own, or it is negligible beside the other)."""
     ap0 = nom.result.apogee_agl_m
-    band = max(APOGEE_BAND_M, APOGEE_BAND_SHARE * ap0)
+    band = apogee_band(ap0, getattr(nom, "floor", {}).get("altitude_agl"))
     d = apogee_after_m - ap0
     lo, hi, verdict = _consequence(chosen, chosen.effects, d, band)
     if chosen.effects and all(_is_sensor(e) for e in chosen.effects):
@@ -834,6 +859,13 @@ def _relevance(nom: _Nominal, chosen: Candidate, apogee_after_m: float, fit: Fit
                 lo1, hi1, v1 = _consequence(chosen, (e.name,), d1, band)
                 members[e.name] = {"apogee_change_m": d1, "apogee_change_ci95_m": [lo1, hi1], "verdict": v1}
             i0 += e.k
+        if members and len(members) == len(chosen.effects):
+            # the pair's interval from its members' (linearly, as independent): a well-determined
+            # effect's interval is not widened by its small partner's relative uncertainty
+            half = math.sqrt(sum(((m["apogee_change_ci95_m"][1] - m["apogee_change_ci95_m"][0]) / 2) ** 2
+                                 for m in members.values()))
+            lo, hi = d - half, d + half
+            verdict = "cause" if (lo > band or hi < -band) else "negligible" if (-band <= lo and hi <= band) else "undecided"
     vals = ", ".join(f"{k} {v:.4g}" for k, v in chosen.params.items())
     return {"apogee_change_m": d, "apogee_change_ci95_m": [lo, hi], "band_m": band, "verdict": verdict,
             "members": members,
