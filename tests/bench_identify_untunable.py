@@ -142,6 +142,8 @@ def _toml(rocket: dict, folder: Path) -> Path:
     for a, b in rep.items():
         assert a in text, a
         text = text.replace(a, b)
+    # a drawn rocket was never compared with another code: the shipped file's validated floor is not its own
+    text = text.split("\n# The model's accuracy identification allows")[0].split("\n[identify]")[0] + "\n"
     key = "_".join(str(v) for v in rocket.values()).replace("/", "_").replace(" ", "")
     path = folder / f"rocket_{abs(hash(key)) % 10**8}.toml"
     path.write_text(text)

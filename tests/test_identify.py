@@ -24,8 +24,6 @@ from apogee_ctl.model.simulate import BrakeSchedule, BrakeStep, simulate
 SCHEDULE = BrakeSchedule((0.0, 6.0, 6.5, 12.0, 12.5), (0.0, 0.0, 30.0, 30.0, 55.0))
 DEFAULT = ("drag_mach", "brake_lag", "thrust_misalignment")
 NOISE_SEED = 7  #: one noise realisation for every hidden-effect log (coverage: test_interval_coverage)
-VALIDATED_SHARE = 6e-4  #: the shipped rocket's altitude gap to the independent simulator, as a share of apogee
-APOGEE_M = 3300.0       #: about the air-brake rocket's apogee [m]
 
 
 def _rng(name):
@@ -117,10 +115,7 @@ def _hidden(model, name):
     chans = ("altitude_agl", "accel_axial", "gyro_x", "gyro_y", "gyro_z")
     chans += tuple(c for g in e.needs_any for c in g[:1] if not set(g) & set(chans))  # e.g. vz
     log, _ = synthetic_log(model, {name: theta}, brake=SCHEDULE, seed=NOISE_SEED, channels=chans)
-    # the log is our own model's: the floor is stated as for a rocket whose model is validated to the
-    # shipped rocket's 0.06 % of apogee RMS (against the independent simulator), not the default for
-    # a rocket never compared (0.8 %: tests/calibrate_floor.py)
-    return theta, log, identify(model, log, floor={"altitude_agl": VALIDATED_SHARE * APOGEE_M})
+    return theta, log, identify(model, log)
 
 
 #: one noise seed for some 25 effects: each true value is checked against the 99.9 % interval (the

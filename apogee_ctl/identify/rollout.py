@@ -200,17 +200,17 @@ class SensitivityRollout:
             self._done.popitem(last=False)
         return out
 
-    def _mapped(self, what, N: int, threads: int):
-        """The compiled step ``what`` accumulated over :data:`CHUNK` steps (or the observations
-        mapped over :data:`CHUNK` grid points), mapped over ``N`` roll-outs: built once per model,
-        whatever the log's length."""
-        key = (what, N, threads if N > 1 else 1)
+    def _mapped(self, what, N: int, threads: int, n: int = CHUNK):
+        """The compiled step ``what`` accumulated over ``n`` steps (or the observations mapped over
+        ``n`` grid points), mapped over ``N`` roll-outs: built once per model, whatever the log's
+        length (``n`` is :data:`CHUNK`, or the whole boost, whose length is the model's)."""
+        key = (what, N, threads if N > 1 else 1, n)
         if key not in self._acc:
             if what == "obs":
                 # the parameters and their derivatives are the same at every grid point
-                fn = self._obs.map("obs_map", "serial", CHUNK, [5, 6], [])
+                fn = self._obs.map("obs_map", "serial", n, [5, 6], [])
             else:
-                fn = self._step[what].mapaccum("acc", CHUNK, 2)
+                fn = self._step[what].mapaccum("acc", n, 2)
             if N > 1:
                 fn = fn.map(N, "thread", threads) if threads > 1 else fn.map(N)
             self._acc[key] = _Buffered(fn)
@@ -229,28 +229,34 @@ class SensitivityRollout:
             S0.append(np.array(jx0) @ dP)
         x, S = np.column_stack(X0), np.hstack(S0)
         nl = min(nb + self.n_late, K)
-        Pc = np.repeat(P, CHUNK, axis=1)
-        dPc = np.hstack([np.tile(dP, (1, CHUNK)) for dP in dPs])
+        P_at, dP_at = {}, {}
         Xs, Ss = [np.stack(X0, 1)[:, :, None]], [np.stack(S0, 1)[:, :, None, :]]   # (nx, N, steps[, NS])
         for coast, a, b in ((False, 0, nb), ("late", nb, nl), (True, nl, K)):
             sub = LATE_SUBSTEPS if coast == "late" else 1
             n = (b - a) * sub
             if n <= 0:
                 continue
-            fn = self._mapped(coast, N, threads)
+            # the whole boost (and a stretched burn's steps) in one call when the log holds it all,
+            # the coast in chunks
+            whole = coast is not True and b == {False: g.n_boost, "late": nb + self.n_late}[coast]
+            ch = n if whole else CHUNK
+            fn = self._mapped(coast, N, threads, ch)
+            if ch not in P_at:
+                P_at[ch] = np.repeat(P, ch, axis=1)
+                dP_at[ch] = np.hstack([np.tile(dP, (1, ch)) for dP in dPs])
             # the phase's inputs padded to whole chunks (the steps beyond the phase are thrown away)
-            j = np.minimum(np.arange(-(-n // CHUNK) * CHUNK), n - 1)
+            j = np.minimum(np.arange(-(-n // ch) * ch), n - 1)
             k = a + j // sub
             tt = (g.time(k) + (j % sub) * (self.dt / sub))[None, :]
             Uc = np.stack([U[:, k] for _, _, U, _ in batch], 1)                     # (nu, N, steps)
             dUc = np.stack([dU[k].transpose(1, 0, 2) for _, _, _, dU in batch], 1)  # (nu, N, steps, NS)
-            for c in range(0, n, CHUNK):
-                w = slice(c, c + CHUNK)
-                X, SS = fn(x, S, tt[:, w], Uc[:, :, w].reshape(m.nu, N * CHUNK),
-                           dUc[:, :, w].reshape(m.nu, N * CHUNK * NS), Pc, dPc)
-                real = min(CHUNK, n - c)
-                X = X.reshape(m.nx, N, CHUNK)[:, :, :real]
-                SS = SS.reshape(m.nx, N, CHUNK, NS)[:, :, :real, :]
+            for c in range(0, n, ch):
+                w = slice(c, c + ch)
+                X, SS = fn(x, S, tt[:, w], Uc[:, :, w].reshape(m.nu, N * ch),
+                           dUc[:, :, w].reshape(m.nu, N * ch * NS), P_at[ch], dP_at[ch])
+                real = min(ch, n - c)
+                X = X.reshape(m.nx, N, ch)[:, :, :real]
+                SS = SS.reshape(m.nx, N, ch, NS)[:, :, :real, :]
                 x, S = X[:, :, -1], SS[:, :, -1, :].reshape(m.nx, N * NS)
                 # the grid's states: the end of each step (of its last substep)
                 if sub == 1:

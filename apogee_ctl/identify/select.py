@@ -865,7 +865,10 @@ def _relevance(nom: _Nominal, chosen: Candidate, apogee_after_m: float, fit: Fit
             half = math.sqrt(sum(((m["apogee_change_ci95_m"][1] - m["apogee_change_ci95_m"][0]) / 2) ** 2
                                  for m in members.values()))
             lo, hi = d - half, d + half
-            verdict = "cause" if (lo > band or hi < -band) else "negligible" if (-band <= lo and hi <= band) else "undecided"
+            # and each effect judged on its own: two large effects whose apogees cancel are two
+            # causes (each matters to a controller), not a negligible pair
+            each = [m["verdict"] for m in members.values()]
+            verdict = "cause" if "cause" in each else "negligible" if all(v == "negligible" for v in each) else "undecided"
     vals = ", ".join(f"{k} {v:.4g}" for k, v in chosen.params.items())
     return {"apogee_change_m": d, "apogee_change_ci95_m": [lo, hi], "band_m": band, "verdict": verdict,
             "members": members,
