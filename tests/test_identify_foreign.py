@@ -77,7 +77,7 @@ def test_floor_from_rocket_file_and_command_line(tmp_path):
     from apogee_ctl.model.config import load_rocket
     from apogee_ctl.errors import ModelError
     text = (ROOT / "models" / "roro1_airbrakes.toml").read_text().replace(
-        'file = "motors/', f'file = "{ROOT}/models/motors/') + "\n[identify]\nfloor_altitude_m = 4.5\n"
+        'file = "motors/', f'file = "{ROOT}/models/motors/').replace("floor_altitude_m = 2.0", "floor_altitude_m = 4.5")
     (tmp_path / "r.toml").write_text(text)
     assert load_rocket(tmp_path / "r.toml").identify.floor_altitude_m == 4.5
     assert _floor_arg("altitude_agl=3,accel_axial=0.8") == {"altitude_agl": 3.0, "accel_axial": 0.8}
