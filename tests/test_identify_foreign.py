@@ -39,7 +39,8 @@ def test_independent_atmosphere_against_ambiance():
 
 def test_nominal_gap_within_the_floor(model):
     # reference: the independent simulator's nominal braked flight; our model may differ by the
-    # floor (0.06 % of apogee RMS in altitude) and 0.3 % in apogee, not more
+    # floor (FLOOR_ALTITUDE_SHARE of apogee RMS in altitude) and 0.3 % in apogee, not more (on this rocket
+    # the two codes differ by about 0.06 % RMS)
     from apogee_ctl.identify.logs import liftoff_time
     from apogee_ctl.identify.localise import FLOOR_ALTITUDE_SHARE
     from apogee_ctl.model.simulate import BrakeSchedule, simulate
@@ -76,7 +77,7 @@ def test_floor_from_rocket_file_and_command_line(tmp_path):
     from apogee_ctl.model.config import load_rocket
     from apogee_ctl.errors import ModelError
     text = (ROOT / "models" / "roro1_airbrakes.toml").read_text().replace(
-        'file = "motors/', f'file = "{ROOT}/models/motors/') + "\n[identify]\nfloor_altitude_m = 4.5\n"
+        'file = "motors/', f'file = "{ROOT}/models/motors/').replace("floor_altitude_m = 2.0", "floor_altitude_m = 4.5")
     (tmp_path / "r.toml").write_text(text)
     assert load_rocket(tmp_path / "r.toml").identify.floor_altitude_m == 4.5
     assert _floor_arg("altitude_agl=3,accel_axial=0.8") == {"altitude_agl": 3.0, "accel_axial": 0.8}

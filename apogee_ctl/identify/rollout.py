@@ -18,6 +18,7 @@ by their inputs' bytes, and returned as they were computed (read-only arrays).
 from __future__ import annotations
 
 import hashlib
+import os
 from collections import OrderedDict
 from dataclasses import dataclass
 
@@ -32,6 +33,9 @@ __all__ = ["NS", "NS_SIZES", "OBS", "Rollout", "SensitivityRollout", "sensitivit
 
 NS = 4  #: the most parameters fitted together
 NS_SIZES = (1, 2, 4)  #: compiled sensitivity widths (a fit uses the smallest that holds its parameters)
+BATCH_SIZES = (8, 4, 2, 1)  #: roll-outs mapped in one call (each carries its parameters' derivatives at every step of a chunk)
+BATCH_MAX = BATCH_SIZES[0]
+CHUNK = 128  #: steps of one compiled call (a log's roll-out takes as many calls as it needs)
 CACHED = 16  #: rollouts kept per compiled rollout (each a few hundred kB; the repeats come within a few fits: 16 or 200 kept compute 401 or 383 on NDRT)
 #: RK4 substeps of the full model beyond the file's burnout (a stretched burn): the thrust's
 #: tail-off then falls inside a step, and at one RK4 step per 0.01 s its impulse would be
@@ -68,7 +72,6 @@ class SensitivityRollout:
         x0 = model.x0_fn(p)
         self._x0 = ca.Function("x0_sens", [p], [x0, ca.jacobian(x0, p)])
         self._acc = {}
-        self._obs_map = {}
         self._done = OrderedDict()
 
     def _build_step(self, coast):
@@ -154,60 +157,157 @@ class SensitivityRollout:
         Rollout
             Grid times [s since ignition], observations (:data:`OBS`) and their derivatives with respect to theta.
         """
-        args = [np.ascontiguousarray(a, dtype=float) for a in (p, dP, U, dU)]
-        h = hashlib.blake2b(repr([a.shape for a in args]).encode(), digest_size=20)
-        for a in args:
-            h.update(a.tobytes())
-        key = h.digest()
-        if key in self._done:
-            self._done.move_to_end(key)
-            return self._done[key]
-        out = self._run(*args)
-        for a in (out.t, out.y, out.dy):
-            a.setflags(write=False)
-        self._done[key] = out
-        if len(self._done) > CACHED:
+        return self.run_many([(p, dP, U, dU)])[0]
+
+    def run_many(self, inputs, threads: int | None = None) -> list:
+        """Several roll-outs from the pad in one compiled call per phase: the steps ``map``-ped
+        over the roll-outs on ``threads`` threads (default: the cores this process may use), each
+        roll-out computed by the same compiled step as alone, so bit for bit the same.
+
+        Parameters
+        ----------
+        inputs : sequence of tuple
+            ``(p, dP, U, dU)`` of each roll-out, as :meth:`run` takes them.
+        threads : int, optional
+            Threads of the mapped calls.
+
+        Returns
+        -------
+        list of Rollout
+            In the order of ``inputs``.
+        """
+        out, todo = [None] * len(inputs), {}
+        for i, args in enumerate(inputs):
+            args = [np.ascontiguousarray(a, dtype=float) for a in args]
+            h = hashlib.blake2b(repr([a.shape for a in args]).encode(), digest_size=20)
+            for a in args:
+                h.update(a.tobytes())
+            key = h.digest()
+            if key in self._done:
+                self._done.move_to_end(key)
+                out[i] = self._done[key]
+            else:
+                todo.setdefault(key, (args, []))[1].append(i)
+        groups = {}
+        for key, (args, where) in todo.items():      # one batch per roll-out length
+            groups.setdefault(args[2].shape[1], []).append((key, args, where))
+        threads = _threads(threads)
+        for items in groups.values():
+            c = 0
+            while c < len(items):
+                # batches of 8, 4, 2 or 1 roll-outs: a mapped function is built once per size
+                size = next(b for b in BATCH_SIZES if b <= len(items) - c)
+                chunk = items[c:c + size]
+                c += size
+                for (key, _, where), ro in zip(chunk, self._run([a for _, a, _ in chunk], threads)):
+                    for a in (ro.t, ro.y, ro.dy):
+                        a.setflags(write=False)
+                    self._done[key] = ro
+                    for i in where:
+                        out[i] = ro
+        while len(self._done) > max(CACHED, len(inputs)):
             self._done.popitem(last=False)
         return out
 
-    def _run(self, p, dP, U, dU) -> Rollout:
+    def _mapped(self, what, N: int, threads: int, n: int = CHUNK):
+        """The compiled step ``what`` accumulated over ``n`` steps (or the observations mapped over
+        ``n`` grid points), mapped over ``N`` roll-outs: built once per model, whatever the log's
+        length (``n`` is :data:`CHUNK`, or the whole boost, whose length is the model's)."""
+        key = (what, N, threads if N > 1 else 1, n)
+        if key not in self._acc:
+            if what == "obs":
+                # the parameters and their derivatives are the same at every grid point
+                fn = self._obs.map("obs_map", "serial", n, [5, 6], [])
+            else:
+                fn = self._step[what].mapaccum("acc", n, 2)
+            if N > 1:
+                fn = fn.map(N, "thread", threads) if threads > 1 else fn.map(N)
+            self._acc[key] = _Buffered(fn)
+        return self._acc[key]
+
+    def _run(self, batch, threads: int) -> list:
         m, g, NS = self.model, self.grid, self.ns
-        K = U.shape[1]
+        N, K = len(batch), batch[0][2].shape[1]
         nb = min(g.n_boost, K)
-        x0, jx0 = self._x0(p)
-        x = np.array(x0).ravel()
-        S = np.array(jx0) @ dP
-        Xs, Ss = [x[None]], [S[None]]
+        P = np.column_stack([a[0] for a in batch])
+        dPs = [a[1] for a in batch]
+        X0, S0 = [], []
+        for p, dP in zip(P.T, dPs):
+            x0, jx0 = self._x0(p)
+            X0.append(np.array(x0).ravel())
+            S0.append(np.array(jx0) @ dP)
+        x, S = np.column_stack(X0), np.hstack(S0)
         nl = min(nb + self.n_late, K)
+        P_at, dP_at = {}, {}
+        Xs, Ss = [np.stack(X0, 1)[:, :, None]], [np.stack(S0, 1)[:, :, None, :]]   # (nx, N, steps[, NS])
         for coast, a, b in ((False, 0, nb), ("late", nb, nl), (True, nl, K)):
             sub = LATE_SUBSTEPS if coast == "late" else 1
             n = (b - a) * sub
             if n <= 0:
                 continue
-            key = (coast, n)
-            if key not in self._acc:
-                self._acc[key] = _Buffered(self._step[coast].mapaccum("acc", n, 2))
-            tt = (g.time(np.repeat(np.arange(a, b), sub)) + np.tile(np.arange(sub), b - a) * (self.dt / sub))[None, :]
-            hh = np.repeat(g.h(np.arange(a, b)), sub)[None, :] / sub
-            dUc = np.repeat(dU[a:b], sub, axis=0).transpose(1, 0, 2).reshape(m.nu, n * NS)
-            X, SS = self._acc[key](x, S, tt, np.repeat(U[:, a:b], sub, axis=1), dUc, p, dP, hh)
-            X, SS = np.asarray(X)[:, sub - 1::sub], np.asarray(SS).reshape(m.nx, n, NS)[:, sub - 1::sub, :]
-            Xs.append(X.T)
-            Ss.append(SS.transpose(1, 0, 2))
-            x, S = X[:, -1], SS[:, -1, :]
-        X = np.concatenate(Xs)
-        Sx = np.concatenate(Ss)
+            # the whole boost (and a stretched burn's steps) in one call when the log holds it all,
+            # the coast in chunks
+            whole = coast is not True and b == {False: g.n_boost, "late": nb + self.n_late}[coast]
+            ch = n if whole else CHUNK
+            fn = self._mapped(coast, N, threads, ch)
+            if ch not in P_at:
+                P_at[ch] = np.repeat(P, ch, axis=1)
+                dP_at[ch] = np.hstack([np.tile(dP, (1, ch)) for dP in dPs])
+            # the phase's inputs padded to whole chunks (the steps beyond the phase are thrown away)
+            j = np.minimum(np.arange(-(-n // ch) * ch), n - 1)
+            k = a + j // sub
+            tt = (g.time(k) + (j % sub) * (self.dt / sub))[None, :]
+            hh = (g.h(k) / sub)[None, :]                                           # the grid's step [s]
+            Uc = np.stack([U[:, k] for _, _, U, _ in batch], 1)                     # (nu, N, steps)
+            dUc = np.stack([dU[k].transpose(1, 0, 2) for _, _, _, dU in batch], 1)  # (nu, N, steps, NS)
+            for c in range(0, n, ch):
+                w = slice(c, c + ch)
+                X, SS = fn(x, S, tt[:, w], Uc[:, :, w].reshape(m.nu, N * ch),
+                           dUc[:, :, w].reshape(m.nu, N * ch * NS), P_at[ch], dP_at[ch], hh[:, w])
+                real = min(ch, n - c)
+                X = X.reshape(m.nx, N, ch)[:, :, :real]
+                SS = SS.reshape(m.nx, N, ch, NS)[:, :, :real, :]
+                x, S = X[:, :, -1], SS[:, :, -1, :].reshape(m.nx, N * NS)
+                # the grid's states: the end of each step (of its last substep)
+                if sub == 1:
+                    Xs.append(X)
+                    Ss.append(SS)
+                else:
+                    last = (np.arange(c, c + real) % sub) == sub - 1
+                    Xs.append(X[:, :, last])
+                    Ss.append(SS[:, :, last, :])
         t = self.times(K)
-        Ug = np.concatenate([U, U[:, -1:]], axis=1)
-        dUg = np.concatenate([dU, dU[-1:]], axis=0)
         n = len(t)
-        if n not in self._obs_map:
-            self._obs_map[n] = _Buffered(self._obs.map(n))
-        y, dy = self._obs_map[n](t[None, :], X.T, Sx.transpose(1, 0, 2).reshape(m.nx, n * NS), Ug,
-                                 dUg.transpose(1, 0, 2).reshape(m.nu, n * NS), p, dP)
-        y = np.ascontiguousarray(y.T)
-        dy = dy.reshape(len(OBS), n, NS).transpose(1, 0, 2)
-        return Rollout(t, y, dy)
+        j = np.minimum(np.arange(-(-n // CHUNK) * CHUNK), n - 1)
+        Xg, Sg = np.concatenate(Xs, axis=2)[:, :, j], np.concatenate(Ss, axis=2)[:, :, j]   # (nx, N, grid[, NS])
+        kk = np.minimum(j, K - 1)                       # the last grid point holds the last step's input
+        Ug = np.stack([U[:, kk] for _, _, U, _ in batch], 1)
+        dUg = np.stack([dU[kk].transpose(1, 0, 2) for _, _, _, dU in batch], 1)
+        obs = self._mapped("obs", N, threads)
+        ys, dys = [], []
+        dP_all = np.hstack(dPs)
+        for c in range(0, n, CHUNK):
+            w = slice(c, c + CHUNK)
+            y, dy = obs(t[j[w]][None, :], Xg[:, :, w].reshape(m.nx, N * CHUNK),
+                        Sg[:, :, w].reshape(m.nx, N * CHUNK * NS), Ug[:, :, w].reshape(m.nu, N * CHUNK),
+                        dUg[:, :, w].reshape(m.nu, N * CHUNK * NS), P, dP_all)
+            real = min(CHUNK, n - c)
+            ys.append(y.reshape(len(OBS), N, CHUNK)[:, :, :real])
+            dys.append(dy.reshape(len(OBS), N, CHUNK, NS)[:, :, :real, :])
+        y, dy = np.concatenate(ys, axis=2), np.concatenate(dys, axis=2)
+        return [Rollout(t, np.ascontiguousarray(y[:, i].T), np.ascontiguousarray(dy[:, i].transpose(1, 0, 2)))
+                for i in range(N)]
+
+
+THREADS: int | None = None  #: threads of the mapped roll-outs when a call does not say (None: the cores this process may use)
+
+
+def _threads(threads: int | None) -> int:
+    """Threads of a mapped call: as asked, else :data:`THREADS`, else the cores this process may use."""
+    threads = THREADS if threads is None else threads
+    if threads is not None:
+        return max(1, int(threads))
+    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
 
 
 class _Buffered:

@@ -20,13 +20,13 @@ from apogee_ctl.model.simulate import simulate
 from .checks import ALIAS_COS, aliases, altimeter_scale_expected, drag_buildup, parallel, residual_oscillations
 from .effects import REGISTRY, Effect
 from .cut import truncated
-from .fit import BRAKE_ON_RAD, CLOCK_MAX_S, CLOCK_WIDE_S, Data, Evaluator, Fit, fit_effects, prepare
+from .fit import BRAKE_ON_RAD, CLOCK_MAX_S, CLOCK_WIDE_S, Data, Evaluator, Fit, evaluate_many, fit_effects, fit_many, prepare
 from . import localise
 from .rollout import NS
 
 PRUNE = localise.PRUNE_SHARE
 
-__all__ = ["ALPHA", "APOGEE_BAND_M", "APOGEE_BAND_SHARE", "FLOOR_STANDS_FOR", "APOGEE_TOL_M", "Candidate", "Identification", "candidates_for", "identify"]
+__all__ = ["ALPHA", "APOGEE_BAND_M", "APOGEE_BAND_SHARE", "apogee_band", "FLOOR_STANDS_FOR", "APOGEE_TOL_M", "Candidate", "Identification", "candidates_for", "identify"]
 
 ALPHA = 1e-3  #: family-wise false-alarm probability of naming an effect in a clean log
 PAIR_MAX_ITER = 25  #: Gauss-Newton iterations of a pair fit (a single's 15 stop pairs of coupled effects early)
@@ -34,10 +34,12 @@ PAIR_MAX_EVAL = 30  #: and its model evaluations
 APOGEE_TOL_M = 1.0  #: a held-out apogee prediction this much worse still counts as "not worse" [m] ...
 APOGEE_FLOOR_FACTOR = 2.0  #: ... or this many altitude floors, if larger
 APOGEE_BAND_M = 3.0      #: an airframe effect that moves this flight's apogee less than this is negligible [m] ...
-APOGEE_BAND_SHARE = 1.5e-3  #: ... or this share of the apogee, if larger (twice the independent codes' 0.08 % at apogee)
+APOGEE_BAND_SHARE = 1.2e-2  #: ... or this share of the apogee, if larger (the model's apogee accuracy on ten other rockets: 0.04-1.16 %, tests/calibrate_floor.py)
 #: what the built-in floor stands for (the source of the model's accuracy)
-FLOOR_STANDS_FOR = ("independent codes on the same rocket: our model against tests/independent_sim.py and RocketPy "
-                    "differ by 0.08-0.17 % at apogee, 0.06 % RMS of altitude; no validation flight sets it")
+FLOOR_STANDS_FOR = ("the model's accuracy on other rockets: ten rockets, motors and sites against the independent "
+                    "simulator (tests/calibrate_floor.py) differ by 0.14-0.80 % of apogee RMS in their worst phase and "
+                    "0.04-1.16 % at apogee; on its first-compared rocket 0.06 % and 0.08 %; the real flights in models/logs "
+                    "differ from their files by 0.5 % and 1.3 % at apogee (their own departures included)")
 
 
 @dataclass(frozen=True)
@@ -231,20 +233,21 @@ def _apogee(data: Data, ev: Evaluator, theta):
     return res
 
 
-def _better_start(data: Data, effects, starts):
-    """The start of ``starts`` with the lowest chi-square (the first if none can be evaluated)."""
-    ev = Evaluator(data, tuple(effects))
-    lo, hi = ev.bounds()
-    best, cost = starts[0], float("inf")
-    for x in starts:
-        x = np.clip(x, lo, hi)
-        try:
-            r, _ = ev.residuals(x)
-        except SolverError:
-            continue
-        if float(r @ r) < cost:
-            best, cost = x, float(r @ r)
-    return best
+def _better_starts(data: Data, tries) -> list:
+    """For each ``(effects, starts)`` of ``tries``, the start with the lowest chi-square (the first
+    if none can be evaluated), all evaluated together."""
+    reqs, where = [], []
+    for j, (effects, starts) in enumerate(tries):
+        ev = Evaluator(data, tuple(effects))
+        lo, hi = ev.bounds()
+        for x in starts:
+            reqs.append((ev, np.clip(x, lo, hi), None))
+            where.append(j)
+    best = [(starts[0], float("inf")) for _, starts in tries]
+    for j, (_, x, _), res in zip(where, reqs, evaluate_many(reqs)):
+        if not isinstance(res, SolverError) and float(res[0] @ res[0]) < best[j][1]:
+            best[j] = (x, float(res[0] @ res[0]))
+    return [b for b, _ in best]
 
 
 def _check_notes(data: Data, fit: Fit | None, cands, meas, nominal=None, found=None) -> list[str]:
@@ -332,10 +335,9 @@ def _order_candidates(nom: _Nominal, cands) -> tuple[list, dict, dict, list]:
 
 def _sweep_singles(nom: _Nominal, cands, bar) -> list[Fit]:
     """Each candidate fitted alone (with the clock), from its start and the nominal clock."""
-    singles = []
-    for e in cands:
-        singles.append(fit_effects(nom.data, (e,), x0=np.concatenate([e.start, nom.tau0]), **e.extra.get("fit", {})))
-        bar.update()
+    singles = fit_many(nom.data, [{"effects": (e,), "x0": np.concatenate([e.start, nom.tau0]), **e.extra.get("fit", {})}
+                                  for e in cands])
+    bar.update(len(singles))
     return singles
 
 
@@ -385,20 +387,23 @@ def _pair_plan(nom: _Nominal, singles, cand_s, order, sig_singles, cols, max_pai
     plan = list(combinations(bases[:pair_bases], 2))
     for bi in bases[:2]:
         best = singles[bi]
-        scores = {}
+        scores, asked = {}, {}
         for i in order:
             if i == bi:
                 continue
             e2 = singles[i].effects[0]
             if best.k - 1 + e2.k > NS:
                 continue
-            ev2 = Evaluator(data, best.effects + (e2,))
-            th = np.concatenate([best.theta[:-1], e2.start, best.theta[-1:]])
+            asked[i] = (Evaluator(data, best.effects + (e2,)), np.concatenate([best.theta[:-1], e2.start, best.theta[-1:]]),
+                        None)
+        for i, res in zip(asked, evaluate_many(list(asked.values()))):
+            if isinstance(res, SolverError):
+                continue
+            r, J = res
+            g = J.T @ r
             try:
-                r, J = ev2.residuals(th)
-                g = J.T @ r
                 scores[i] = float(r @ r) - float(g @ np.linalg.lstsq(J.T @ J, g, rcond=None)[0])
-            except (SolverError, np.linalg.LinAlgError):
+            except np.linalg.LinAlgError:
                 continue
             if not np.isfinite(scores[i]):
                 del scores[i]
@@ -429,7 +434,7 @@ def _pair_stage(nom: _Nominal, singles, cand_s, cols, max_pairs: int, pair_bases
     plan = _pair_plan(nom, singles, cand_s, order, sig_singles, cols, max_pairs, pair_bases)
     bar.total = bar.total - 2 * max_pairs + len(plan)
     bar.refresh()
-    pairs = []
+    tries = []
     for a, b in plan:
         if cand_s[b].bic_gain > cand_s[a].bic_gain:
             a, b = b, a
@@ -437,14 +442,14 @@ def _pair_stage(nom: _Nominal, singles, cand_s, cols, max_pairs: int, pair_bases
         # from the base's fitted values with the partner at its start or, if its own single
         # fit gained (converged, inside its bounds), at that fit, whichever fits better; with
         # the budget of a pair: an unconverged pair is reported as such, never named
-        effs = base.effects + singles[b].effects
         own = [singles[b].theta[:-1]] if cand_s[b].screened else []
-        x0 = _better_start(data, effs, [np.concatenate([base.theta[:-1], p, base.theta[-1:]])
-                                        for p in [singles[b].effects[0].start] + own])
-        f = fit_effects(data, effs, max_iter=PAIR_MAX_ITER, max_eval=PAIR_MAX_EVAL, x0=x0)
-        # judged against the best single of all (the lowest chi-square any single reached)
-        pairs.append((f, _judge(nom, f, best_single.chi2, best_single.k, len(plan), nom.pred_of(best_single))))
-        bar.update()
+        tries.append((base.effects + singles[b].effects, [np.concatenate([base.theta[:-1], p, base.theta[-1:]])
+                                                         for p in [singles[b].effects[0].start] + own]))
+    fits = fit_many(data, [{"effects": effs, "max_iter": PAIR_MAX_ITER, "max_eval": PAIR_MAX_EVAL, "x0": x0}
+                           for (effs, _), x0 in zip(tries, _better_starts(data, tries))])
+    # each judged against the best single of all (the lowest chi-square any single reached)
+    pairs = [(f, _judge(nom, f, best_single.chi2, best_single.k, len(plan), nom.pred_of(best_single))) for f in fits]
+    bar.update(len(pairs))
     ranked = sorted([(f, c) for f, c in pairs if c.significant], key=lambda fc: -fc[1].bic_gain)
     ranked += [(singles[i], cand_s[i]) for i in sig_singles if cand_s[i].significant]
     return pairs, ranked
@@ -480,14 +485,15 @@ def _heldout_choice(nom: _Nominal, ranked, split_fractions, max_heldout: int, ba
     meas = data.apogee_measured_m
     err0 = None if meas is None else nom.result.apogee_agl_m - meas
     chi2_late0 = []
-    for early, late in masks:
-        r0, _ = nom.ev.residuals(fit_effects(data, (), early, x0=nom.tau0).theta, late)
+    for (early, late), f0 in zip(masks, fit_many(data, [{"effects": (), "mask": early, "x0": nom.tau0}
+                                                        for early, _ in masks])):
+        r0, _ = nom.ev.residuals(f0.theta, late)
         chi2_late0.append(float(r0 @ r0))
     late_floor = sum(localise.floor_chi2(data, nom.floor, late) for _, late in masks)
     notes, heldout = [], {}
     # "no worse" within the model's own accuracy at apogee (a correct effect may undo a nominal
     # error that happened to cancel the model-form gap): at one point, twice the altitude floor
-    # (an RMS over the flight: independent codes differ by 0.08-0.17 % at apogee, 0.06 % RMS)
+    # (an RMS over a phase: tests/calibrate_floor.py)
     tol = max(APOGEE_TOL_M, APOGEE_FLOOR_FACTOR * nom.floor.get(
         "altitude_agl", localise.FLOOR_ALTITUDE_SHARE * nom.result.apogee_agl_m))
 
@@ -497,8 +503,8 @@ def _heldout_choice(nom: _Nominal, ranked, split_fractions, max_heldout: int, ba
             return heldout[f.name] if "splits" in heldout[f.name] else None
         ev = Evaluator(data, f.effects)
         per = []
-        for (early, late), ts, c0 in zip(masks, splits, chi2_late0):
-            fe = fit_effects(data, f.effects, early, x0=f.theta)
+        fits = fit_many(data, [{"effects": f.effects, "mask": early, "x0": f.theta} for early, _ in masks])
+        for (early, late), ts, c0, fe in zip(masks, splits, chi2_late0, fits):
             if not fe.success:
                 heldout[f.name] = {"status": fe.status}
                 return None
@@ -788,29 +794,84 @@ def _near_equal(nom: _Nominal, ho: _Heldout, fits, ambiguity) -> list[dict]:
     return out
 
 
-def _relevance(nom: _Nominal, chosen: Candidate, apogee_after_m: float) -> dict:
-    """What the chosen explanation does at this flight: metres of apogee, with the interval its
-    parameters' 95 % intervals give (linearly), against the negligible band."""
-    ap0 = nom.result.apogee_agl_m
-    band = max(APOGEE_BAND_M, APOGEE_BAND_SHARE * ap0)
-    d = apogee_after_m - ap0
+def apogee_band(apogee_m: float, floor_altitude_m: float | None = None) -> float:
+    """The airframe's negligible band at this flight [m]: :data:`APOGEE_BAND_SHARE` of the apogee (the
+    model's apogee accuracy on other rockets), narrowed in proportion where the altitude floor is
+    stated below the default (a model validated more closely, :mod:`~apogee_ctl.identify.localise`),
+    and at least :data:`APOGEE_BAND_M`.
+
+    Parameters
+    ----------
+    apogee_m : float
+        Nominal apogee [m].
+    floor_altitude_m : float, optional
+        The altitude floor in use [m RMS]; the default's when None.
+
+    Returns
+    -------
+    float
+        Half-width of the band [m].
+    """
+    default = localise.FLOOR_ALTITUDE_SHARE * apogee_m
+    share = 1.0 if not floor_altitude_m or default <= 0 else min(1.0, floor_altitude_m / default)
+    return max(APOGEE_BAND_M, APOGEE_BAND_SHARE * apogee_m * share)
+
+
+def _is_sensor(name: str) -> bool:
+    eff = REGISTRY[name]
+    return eff.sensor is not None or "filter" in eff.extra
+
+
+def _consequence(chosen: Candidate, names, d: float, band: float) -> tuple:
+    """The apogee change ``d`` [m] of the effects ``names`` of ``chosen``, its interval from their
+    parameters' 95 % intervals (linearly) and its verdict against the band ``band`` [m]."""
     rel = 0.0
-    for e in chosen.effects:
+    for e in names:
         eff = REGISTRY[e]
         for pname, neutral in zip(eff.params, eff.neutral):
             v, (lo, hi) = chosen.params[pname], chosen.ci95[pname]
             if abs(v - neutral) > 1e-12:
                 rel = max(rel, (hi - lo) / 2 / abs(v - neutral))
     lo, hi = sorted((d * (1 - rel), d * (1 + rel)))
-    if (lo > band or hi < -band) or chosen.effects and all(REGISTRY[e].sensor is not None or "filter" in REGISTRY[e].extra
-                                                           for e in chosen.effects):
+    verdict = "cause" if (lo > band or hi < -band) else "negligible" if (-band <= lo and hi <= band) else "undecided"
+    return lo, hi, verdict
+
+
+def _relevance(nom: _Nominal, chosen: Candidate, apogee_after_m: float, fit: Fit | None = None) -> dict:
+    """What the chosen explanation does at this flight: metres of apogee, with the interval its
+    parameters' 95 % intervals give (linearly), against the negligible band; and the same for each
+    airframe effect of a pair alone (``members``: each effect named must lie outside the band on its
+    own, or it is negligible beside the other)."""
+    ap0 = nom.result.apogee_agl_m
+    band = apogee_band(ap0, getattr(nom, "floor", {}).get("altitude_agl"))
+    d = apogee_after_m - ap0
+    lo, hi, verdict = _consequence(chosen, chosen.effects, d, band)
+    if chosen.effects and all(_is_sensor(e) for e in chosen.effects):
         verdict = "cause"     # a sensor's effect is judged by the instruments' band, not the apogee's
-    elif -band <= lo and hi <= band:
-        verdict = "negligible"
-    else:
-        verdict = "undecided"
+    members = {}
+    air = [e for e in chosen.effects if not _is_sensor(e)]
+    if fit is not None and len(air) >= 2:
+        data, i0 = nom.data, 0
+        for e in fit.effects:
+            if e.name in air:
+                ev1 = Evaluator(data, (e,))
+                d1 = _apogee(data, ev1, np.concatenate([fit.theta[i0:i0 + e.k], fit.theta[-1:]])).apogee_agl_m - ap0
+                lo1, hi1, v1 = _consequence(chosen, (e.name,), d1, band)
+                members[e.name] = {"apogee_change_m": d1, "apogee_change_ci95_m": [lo1, hi1], "verdict": v1}
+            i0 += e.k
+        if members and len(members) == len(chosen.effects):
+            # the pair's interval from its members' (linearly, as independent): a well-determined
+            # effect's interval is not widened by its small partner's relative uncertainty
+            half = math.sqrt(sum(((m["apogee_change_ci95_m"][1] - m["apogee_change_ci95_m"][0]) / 2) ** 2
+                                 for m in members.values()))
+            lo, hi = d - half, d + half
+            # and each effect judged on its own: two large effects whose apogees cancel are two
+            # causes (each matters to a controller), not a negligible pair
+            each = [m["verdict"] for m in members.values()]
+            verdict = "cause" if "cause" in each else "negligible" if all(v == "negligible" for v in each) else "undecided"
     vals = ", ".join(f"{k} {v:.4g}" for k, v in chosen.params.items())
     return {"apogee_change_m": d, "apogee_change_ci95_m": [lo, hi], "band_m": band, "verdict": verdict,
+            "members": members,
             "text": f"{chosen.name} ({vals}): {d:+.1f} m at apogee [{lo:+.1f}, {hi:+.1f}] against a band of "
                     f"+-{band:.1f} m",
             "decide": "a longer flight, a second flight or a channel of another kind (an accelerometer beside a "
@@ -911,8 +972,23 @@ def _assemble(nom: _Nominal, cands, cand_s, pairs, ho: _Heldout, screen, pruned,
     if extension.get("accepted"):
         verdict = "cause"
     elif significant:
-        relevance = _relevance(nom, chosen, after_res.apogee_agl_m)
+        relevance = _relevance(nom, chosen, after_res.apogee_agl_m, ho.fit)
         verdict = relevance["verdict"]
+        small = [e for e, m in relevance["members"].items() if m["verdict"] == "negligible"]
+        if verdict == "cause" and small and any(m["verdict"] == "cause" for m in relevance["members"].values()):
+            # a pair's effect whose own consequence lies inside the band is negligible, not a cause
+            kept = tuple(e for e in chosen.effects if e not in small)
+            keep = {p for e in kept for p in REGISTRY[e].params}
+            notes.append("; ".join(f"{e} alone: {relevance['members'][e]['apogee_change_m']:+.1f} m at apogee "
+                                   f"[{relevance['members'][e]['apogee_change_ci95_m'][0]:+.1f}, "
+                                   f"{relevance['members'][e]['apogee_change_ci95_m'][1]:+.1f}] inside the band of "
+                                   f"+-{relevance['band_m']:.1f} m" for e in small)
+                         + f": negligible beside {'+'.join(kept)}, not named")
+            chosen = Candidate(**{**chosen.__dict__, "name": "+".join(kept), "effects": kept,
+                                  "params": {k: v for k, v in chosen.params.items() if k in keep},
+                                  "ci95": {k: v for k, v in chosen.ci95.items() if k in keep}})
+            relevance["negligible_members"] = small
+            answer = _named_with_aliases(chosen.name, ambiguity)
         if verdict == "negligible":
             answer = f"none: {relevance['text']} (negligible; {answer} is the largest effect)"
         elif verdict == "undecided":
