@@ -201,13 +201,20 @@ def ballast_position_m(model: FlightModel) -> float:
     return 0.5 * float(model.cfg.nose.length_m)
 
 
+#: The envelope's steps [s]: one grid for every design (the steps a rocket would choose for itself
+#: differ between two designs, and a brake ramp's instants fall inside them).
+ENVELOPE_DT_S, ENVELOPE_DT_COAST_S = 0.01, 0.04
+
+
 def _unbraked(model, p, ballast, at, compile=True):
-    return simulate(model, p=design_params(model, p, ballast, 1.0, at), compile=compile)
+    return simulate(model, p=design_params(model, p, ballast, 1.0, at), compile=compile, dt=ENVELOPE_DT_S,
+                    dt_coast=ENVELOPE_DT_COAST_S)
 
 
 def _full(model, p, ballast, k, t_open, actuator, angle_deg, at, compile=True):
     return simulate(model, p=design_params(model, p, ballast, k, at),
-                    brake=full_brake_ramp(model, t_open, actuator, angle_deg), compile=compile).apogee_agl_m
+                    brake=full_brake_ramp(model, t_open, actuator, angle_deg), compile=compile, dt=ENVELOPE_DT_S,
+                    dt_coast=ENVELOPE_DT_COAST_S).apogee_agl_m
 
 
 def _opening(model, base, actuator):
@@ -441,11 +448,11 @@ def failure_cause(model: FlightModel, p, dt: float = 0.01, dt_coast: float = 0.0
     p = np.asarray(p, dtype=float)
     wind = float(np.linalg.norm(np.asarray(model.wind(10.0, p)).ravel()[:2]))
     st = stepper(model, dt, True, dt_coast, boost_s=boost_span(model, p))
-    n = min(st.n_boost, int(math.ceil(3.0 / st.dt_boost)))
+    n = min(st.n_boost, int(np.searchsorted(st.grid.boost, 3.0, side="left")))     # the first 3 s
     x0 = np.asarray(model.x0(p), dtype=float)
     trow = st.time(np.arange(n))
     U = np.zeros((model.nu, n))
-    X = st.chunk(False, n)(x0, trow, U, p).full().T
+    X = st.chunk(False, n)(x0, trow, U, p, st.time(1 + np.arange(n))[None, :] - trow[None, :]).full().T
     T = st.time(1 + np.arange(n))
     fin = np.isfinite(X).all(axis=1) & (np.linalg.norm(X[:, 3:6], axis=1) < 5e3)
     last = int(np.argmin(fin)) if not fin.all() else n
