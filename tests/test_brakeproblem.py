@@ -17,6 +17,7 @@ import pytest
 from apogee_ctl.control.brakeproblem import BrakeProblem
 from apogee_ctl.errors import ModelError
 from apogee_ctl.control.mpc import CORRECTED_PARAMS, MpcSettings, Nmpc
+import apogee_ctl.control.mpc as mpc_module
 from apogee_ctl.control.ocp import BrakeOCP
 from apogee_ctl.control.optimize import burnout_state
 from apogee_ctl.model.reduced import PlanarCoast
@@ -24,7 +25,7 @@ from apogee_ctl.model.reduced import PlanarCoast
 TARGET_M = 3046.0
 
 
-def test_both_transcriptions_agree(roro1_ab):
+def test_both_transcriptions_agree(roro1_ab, monkeypatch):
     m = roro1_ab
     settings = MpcSettings()
     problem = settings.problem(m)
@@ -37,7 +38,11 @@ def test_both_transcriptions_agree(roro1_ab):
 
     nmpc = Nmpc(m, TARGET_M, settings, problem=problem)
     pcorr = np.array([m.p_default[m.param_names.index(n)] for n in CORRECTED_PARAMS])
-    assert nmpc.seed(tu, xu, 0.0, pcorr, iterations=40)
+    monkeypatch.setattr(mpc_module, "SEED_ITERATIONS", 40)     # the first plan converged, one iteration a step
+    done = None
+    while done is None:
+        done = nmpc.seed_step(tu, xu, 0.0, pcorr)
+    assert done
     _, t_nodes, th_nodes, T, _ = nmpc.plan
     z_end = float(nmpc._roll(np.r_[xu, 0.0, pcorr], th_nodes[1:], T)[0])
 

@@ -46,11 +46,12 @@ def _p(model, **kw):
                                         ("brake_correction = [[0.0, 0.8], [60.0, 0.8]]", {"brake_cd0_scale": 0.8})])
 def test_correction_tables_are_read_by_the_model(model, tmp_path, key, scale):
     # reference: a constant factor on thrust is thrust_scale, on the plates' C_D0 brake_cd0_scale
-    # (the same equations with the model's own parameter); apogee to 1e-6
+    # (the same equations with the model's own parameter); apogee to 1e-6 on the same steps (each
+    # rocket's own step choice may differ: two flights each within 4 mm of their own reference)
     from apogee_ctl.model.simulate import BrakeSchedule, simulate
     brake = BrakeSchedule((0.0, 6.0, 6.5), (0.0, 0.0, 40.0))
-    ra = simulate(model, _p(model, **scale), brake=brake, compile=False)
-    rb = simulate(_with_effects(tmp_path, key), brake=brake, compile=False)
+    ra = simulate(model, _p(model, **scale), brake=brake, compile=False, dt=0.01, dt_coast=0.05)
+    rb = simulate(_with_effects(tmp_path, key), brake=brake, compile=False, dt=0.01, dt_coast=0.05)
     assert rb.apogee_agl_m == pytest.approx(ra.apogee_agl_m, rel=1e-6)
 
 

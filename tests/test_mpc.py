@@ -142,8 +142,9 @@ def test_a_diverging_truth_is_a_failed_flight_not_a_crash(roro1_ab):
     """Reference: the open-loop simulator on the same parameters. Draw 87 of 500 (seed 0, the
     rocket file's spreads: CP 13 % forward, 6.6 m/s wind) diverges in the boost and ``simulate``
     stops with SolverError "the state became non-finite". Closed loop, the flight is recorded
-    as failed with that message and the study goes on: the sensors sample the last finite (but
-    runaway) state before the simulator sees the NaN, and their reading must not raise."""
+    as failed and the study goes on: the sensors sample the last finite (but runaway) state and
+    their reading must not raise; the truth stops at the state no rocket reaches ("diverged
+    numerically", with the tumble named) or at the NaN, whichever it meets first."""
     from apogee_ctl.errors import SolverError
     from apogee_ctl.flight.baselines import nominal_baselines
     from apogee_ctl.flight.study import fly_one
@@ -153,7 +154,8 @@ def test_a_diverging_truth_is_a_failed_flight_not_a_crash(roro1_ab):
         simulate(roro1_ab, p=p)
     baselines, _ = nominal_baselines(roro1_ab, TARGET, StudyOptions().actuator, [])
     row = fly_one(roro1_ab, StudyOptions(controllers=("pid",)), baselines, 0, 87, p)
-    assert math.isnan(row["pid"]["apogee_m"]) and "non-finite" in row["pid"]["error"]
+    assert math.isnan(row["pid"]["apogee_m"])
+    assert "non-finite" in row["pid"]["error"] or "diverged numerically" in row["pid"]["error"]
 
 
 @pytest.mark.slow

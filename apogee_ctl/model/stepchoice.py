@@ -95,16 +95,25 @@ def choose_steps(model: FlightModel, flights, tol_m: float = APOGEE_TOL_M) -> St
     Raises
     ------
     SolverError
-        Not even the shortest steps of the ladders are within the tolerance.
+        Not even the shortest steps of the ladders are within the tolerance (a ladder's step at
+        which the flight diverges counts as outside it), or the reference flight diverges.
     """
-    _apogee = flights.fly
+    def _apogee(dt, dt_coast):
+        """The nominal flight at these steps, or None when it diverges at them (a step too long
+        for the rocket's fastest mode: the ladder stops there)."""
+        try:
+            return flights.fly(dt, dt_coast)
+        except SolverError:
+            return None, None, None
+
     tb_ref, tc_ref = TIGHT_STEPS_S
-    ref, nb_ref, _ = _apogee(tb_ref, tc_ref)
+    ref, nb_ref, _ = flights.fly(tb_ref, tc_ref)
     a_ref = ref.apogee_agl_m
     boost_err, coast_err = {}, {}
     hb = BOOST_LADDER_S[0]
     for h in BOOST_LADDER_S:
-        e = _apogee(h, tc_ref)[0].apogee_agl_m - a_ref
+        r = _apogee(h, tc_ref)[0]
+        e = r.apogee_agl_m - a_ref if r is not None else float("inf")
         boost_err[h] = e
         if not (abs(e) <= tol_m / 2 and _boost_stable(flights, ref, nb_ref, h)):
             break
@@ -112,7 +121,7 @@ def choose_steps(model: FlightModel, flights, tol_m: float = APOGEE_TOL_M) -> St
     work = {}
     for h in COAST_LADDER_S:
         r, nb, nc = _apogee(tb_ref, h)
-        e = r.apogee_agl_m - a_ref
+        e = r.apogee_agl_m - a_ref if r is not None else float("inf")
         coast_err[h] = e
         if not abs(e) <= tol_m / 2:
             break
@@ -121,7 +130,7 @@ def choose_steps(model: FlightModel, flights, tol_m: float = APOGEE_TOL_M) -> St
     ib, ic = BOOST_LADDER_S.index(hb), COAST_LADDER_S.index(hc)
     while True:
         r, nb, nc = _apogee(BOOST_LADDER_S[ib], COAST_LADDER_S[ic])
-        e = r.apogee_agl_m - a_ref
+        e = r.apogee_agl_m - a_ref if r is not None else float("inf")
         if abs(e) <= tol_m:
             break
         if ib == 0 and ic == 0:

@@ -5,7 +5,13 @@ flights, the generated C truth, identification's rollouts): the boost is cut at 
 curve's knots, each knot interval into equal steps no longer than the boost step, so that no step
 straddles a kink of the thrust (RK4 sees a piecewise-linear thrust as smooth inside each step:
 its fourth order holds, where a knot inside a step costs it to second order); the boost ends
-exactly at burnout (or at the end of a stretched burn); the coast follows in equal steps.
+at burnout (or at the end of a stretched burn), in a micro step across it (below); the coast follows in equal steps.
+
+Burnout switches the drag (the power-on table or the base less the jet's area gives way to the
+power-off one): a jump in the right-hand side at the boost's end. A step ending exactly there
+would evaluate its last stage past the jump, a first-order error in the step (tens of millimetres
+at a 10 ms boost step on a build-up whose base drag jumps); the boost therefore ends in a micro
+step of :data:`BURNOUT_STRADDLE_S` either side of burnout, so no ordinary step sees the switch.
 
 Two events of the launch fall inside a step at a time that is the flight's own: the liftoff (the
 thrust overcomes the weight: a kink) and the rail's end (the rail's reaction vanishes: a jump in
@@ -23,12 +29,15 @@ from functools import cached_property
 
 import numpy as np
 
-__all__ = ["KNOT_MERGE", "knot_steps", "kinks", "refine", "StepGrid", "step_grid"]
+__all__ = ["BURNOUT_STRADDLE_S", "KNOT_MERGE", "knot_steps", "kinks", "refine", "StepGrid", "step_grid"]
 
 
 #: knots closer than this fraction of the longest step to the last boundary are passed over (a
 #: finely sampled curve's kinks are small; a 100,000-row curve must not make 100,000 steps)
 KNOT_MERGE = 0.05
+
+#: half-length of the micro step that straddles burnout, the boost's last [s]
+BURNOUT_STRADDLE_S = 1e-6
 
 
 def knot_steps(knots, t_end: float, h_max: float, h_min: float | None = None) -> np.ndarray:
@@ -286,6 +295,7 @@ def step_grid(model, h_boost: float, h_coast: float, boost_s: float | None = Non
         b = knot_steps(knots, end, h_boost)
     if windows:
         b = refine(b, [w for w in windows if w[2] < h_boost])
+    b = np.r_[b[:-1], b[-1] - BURNOUT_STRADDLE_S, b[-1] + BURNOUT_STRADDLE_S]
     ks = (0, 2**31 - 1)
     if rail is not None:
         inside = np.nonzero((b[1:] > rail[0]) & (b[:-1] < rail[1]))[0]
