@@ -74,6 +74,7 @@ def test_hostile_name_through_export_fc_and_the_study_cache(tmp_path, monkeypatc
     marker = tmp_path / "PWNED"
     rocket = _hostile_rocket(tmp_path, marker)
     monkeypatch.setenv("APOGEE_CTL_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("CFLAGS", "-O0")   # what is checked is the text the compiler reads, not its speed
     name = _hostile_name(marker)
     # 1. export-fc writes and builds the firmware library
     out = tmp_path / "fc"
