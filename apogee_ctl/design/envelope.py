@@ -222,13 +222,22 @@ def _opening(model, base, actuator):
     pressure [Pa] and the boundary layer at the plates [m]; a flight whose state is not physical
     there (a numerical blow-up that reached apogee) is a failed flight."""
     t0 = deployment_time(model, base, actuator)
-    q_open = float(np.interp(t0, base.t, base.series("dynamic_pressure")))
+    q_open, re_open = _outputs_at(model, base, t0, ("dynamic_pressure", "reynolds"))
     if not (math.isfinite(q_open) and q_open < Q_IMPLAUSIBLE_PA and math.isfinite(base.apogee_agl_m)):
         raise SolverError(f"implausible flight: dynamic pressure {q_open:.3g} Pa when the brakes open")
-    re_open = float(np.interp(t0, base.t, base.series("reynolds")))
     ab = model.cfg.air_brakes
     delta = float(aero.boundary_layer_thickness(ab.position_m, re_open * ab.position_m / model.cfg.body.length_m))
     return t0, q_open, delta
+
+
+def _outputs_at(model, r, t, names) -> tuple:
+    """Outputs of the flight ``r`` at ``t`` [s], linear between the two samples around it (the
+    values of ``np.interp`` on the whole series, from the model's outputs at those two samples
+    only: every sample's outputs cost more than the flight)."""
+    j = int(np.clip(np.searchsorted(r.t, t, side="right"), 1, len(r.t) - 1))
+    rows = [j - 1, j]
+    y = np.column_stack([np.asarray(model.y(r.t[i], r.x[i], r.u[i], r.p)).ravel() for i in rows])
+    return tuple(float(np.interp(t, r.t[rows], y[model.out_index(n)])) for n in names)
 
 
 def _ballast_root(model, p, target, margin, u0, dry, at):

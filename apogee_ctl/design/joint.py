@@ -52,9 +52,9 @@ from apogee_ctl.model.config import RocketConfig
 from apogee_ctl.model.dynamics import FlightModel, mass_properties
 from apogee_ctl.model.signals import PARAMS
 from apogee_ctl.studies.runner import StudyRunner, worker_model
-from .envelope import K_RANGE, design_params, failure_cause, flight_envelope
+from .envelope import ENVELOPE_DT_COAST_S, ENVELOPE_DT_S, K_RANGE, design_params, failure_cause, flight_envelope
 from .search import (FIN_DENSITY_KG_M3, Change, DesignOptions, DesignResult, _plates, changed_config, fitting_motors,
-                     with_fins, with_motor)
+                     primed, with_fins, with_motor)
 
 __all__ = ["FIN_SPANS", "FIN_DENSITY_KG_M3", "PLATE_FILL", "Design", "Prediction", "airframe", "design_config",
            "design_change", "forward_ballast_m", "aft_mass_m", "plate_cap", "predict", "joint_search"]
@@ -263,6 +263,11 @@ def _envelopes_task(cfg, opts, ballast, at, compile_, chunk):
             for i, p in chunk]
 
 
+def _failure_task(cfg, chunk):
+    model = worker_model(cfg)
+    return [(i, failure_cause(model, p)) for i, p in chunk]
+
+
 def _stabilise_task(cfg, opts, at, b_hi, chunk):
     """For each failed flight: the smallest ballast at ``at`` that keeps it flying (bisection,
     ``b_hi / 32`` resolution), and its envelope there; ``inf`` when ``b_hi`` does not."""
@@ -290,9 +295,11 @@ def _chunks(items, n):
     return [items[i:i + size] for i in range(0, len(items), size)]
 
 
-def _run(runner, task, shared, items, cfg):
+def _run(runner, task, shared, items, warm):
+    """``task`` over chunks of ``items`` on the runner's processes, which fly ``warm`` first (the
+    searched rocket, :func:`~apogee_ctl.design.search.primed`: its steps chosen in this process)."""
     rows = {}
-    for part in runner.map(task, shared, [(c,) for c in _chunks(items, 4 * runner.slots)], cfg):
+    for part in runner.map(task, shared, [(c,) for c in _chunks(items, 4 * runner.slots)], warm):
         rows.update(dict(part))
     return rows
 
@@ -305,7 +312,12 @@ def _rail_state(model: FlightModel, p):
 
 def _simulate_nominal(model, p):
     from apogee_ctl.model.simulate import simulate
-    return simulate(model, p=p, compile=False)
+    return simulate(model, p=p, compile=False, **_GRID)
+
+
+#: the nominal tables fly on the envelopes' grid (the shifts they give are applied to envelopes
+#: flown on it; the rocket's own step choice would fly a reference ladder per airframe)
+_GRID = dict(dt=ENVELOPE_DT_S, dt_coast=ENVELOPE_DT_COAST_S)
 
 
 def _margin(model, p, t, mach) -> float:
@@ -338,9 +350,9 @@ def _nominal(cfg_f: RocketConfig, ballasts, at, scales, opts, base_cfg: RocketCo
     for b in ballasts:
         q = design_params(model, p0, b, 1.0, _place(b, at, aft))
         try:
-            r = simulate(model, p=q, compile=False)
+            r = simulate(model, p=q, compile=False, **_GRID)
             ramp = full_brake_ramp(model, deployment_time(model, r, opts.actuator), opts.actuator)
-            full = simulate(model, p=q, brake=ramp, compile=False).apogee_agl_m
+            full = simulate(model, p=q, brake=ramp, compile=False, **_GRID).apogee_agl_m
         except (SolverError, ModelError) as exc:
             raise SolverError(f"the nominal flight with fins of {cfg_f.fins.span_m:g} m and {b:g} kg fails: "
                               f"{str(exc).splitlines()[0]}") from exc
@@ -353,7 +365,8 @@ def _nominal(cfg_f: RocketConfig, ballasts, at, scales, opts, base_cfg: RocketCo
         SM.append(_margin(model, design_params(model, p0, b, 1.0, _place(b, at, aft)), t_rail, mach_rail))
     i0 = list(ballasts).index(0.0)
     D = [D_b[i0] if k == 1.0 else
-         U[i0] - simulate(model, p=design_params(model, p0, 0.0, k, at), brake=opening, compile=False).apogee_agl_m
+         U[i0] - simulate(model, p=design_params(model, p0, 0.0, k, at), brake=opening, compile=False,
+                                   **_GRID).apogee_agl_m
          for k in scales]
     y = model.y(0.0, _coast_state(model, p0), np.zeros(model.nu), p0)
     ca_stowed = float(np.asarray(y).ravel()[model.out_index("cd")])
@@ -451,17 +464,17 @@ def predict(t: _MotorTables, span_m: float, ballast_kg: float, at: float, k: flo
     return (float((ok & ~short & ~weak).sum() / n), float(short.sum() / n), float(weak.sum() / n), float(failed.sum() / n))
 
 
-def _flights(cfg_m, P, opts, runner, b_hi, at) -> dict:
+def _flights(cfg_m, P, opts, runner, b_hi, at, warm) -> dict:
     """One motor's exact envelopes on every flight (file's fins, no ballast), and for each failed
     flight the forward ballast that keeps it flying read as the static margin it needs."""
     idx = list(range(len(P)))
-    env = _run(runner, _envelopes_task, (cfg_m, opts, 0.0, at, True), [(i, P[i]) for i in idx], cfg_m)
+    env = _run(runner, _envelopes_task, (cfg_m, opts, 0.0, at, True), [(i, P[i]) for i in idx], warm)
     env = [env[i] for i in idx]
     failed = np.array([bool(e.error) for e in env])
     U = np.array([e.unbraked_m for e in env])
     D = np.array([e.unbraked_m - e.full_brakes_m for e in env])
     bad = [i for i in idx if failed[i]]
-    stab = _run(runner, _stabilise_task, (cfg_m, opts, at, b_hi), [(i, P[i]) for i in bad], cfg_m) if bad else {}
+    stab = _run(runner, _stabilise_task, (cfg_m, opts, at, b_hi), [(i, P[i]) for i in bad], warm) if bad else {}
     model = worker_model(cfg_m)
     t_rail, mach_rail = _rail_state(model, model.p_default)
     sm0 = _margin(model, design_params(model, model.p_default, 0.0, 1.0, at), t_rail, mach_rail)
@@ -508,9 +521,9 @@ def _verify(cfg, d: Design, P, opts, runner, delta_m) -> tuple:
     """Every flight flown again on the written design's rocket: (envelopes, share parts)."""
     new = design_config(cfg, d, opts, delta_m)
     preset = load_preset(opts.preset) if isinstance(opts.preset, str) else opts.preset
-    P = dispersed_samples(FlightModel.from_config(new), len(P), opts.seed, preset)   # the same draws on its nominal
+    P = dispersed_samples(worker_model(new), len(P), opts.seed, preset)   # the same draws on its nominal
     P[:, _NAMES.index("turbulence")] = 0.0
-    env = _run(runner, _envelopes_task, (new, opts, 0.0, None, True), [(i, P[i]) for i in range(len(P))], new)
+    env = _run(runner, _envelopes_task, (new, opts, 0.0, None, True), [(i, P[i]) for i in range(len(P))], cfg)
     env = [env[i] for i in range(len(P))]
     n, m, tg = len(env), opts.margins, opts.target
     failed = sum(1 for e in env if e.error) / n
@@ -574,7 +587,7 @@ def joint_search(rocket: RocketConfig, opts: DesignOptions = DesignOptions(), wo
     """
     t_start = time.perf_counter()
     log = log or (lambda s: None)
-    cfg = rocket
+    cfg = primed(rocket)
     preset = load_preset(opts.preset) if isinstance(opts.preset, str) else opts.preset
     at = opts.ballast_at_m if opts.ballast_at_m is not None else forward_ballast_m(cfg)
     b_hi = 0.1 * cfg.mass.mass_kg
@@ -609,7 +622,7 @@ def joint_search(rocket: RocketConfig, opts: DesignOptions = DesignOptions(), wo
                 t1 = time.perf_counter()
                 P = dispersed_samples(model, opts.runs, opts.seed, preset)
                 P[:, _NAMES.index("turbulence")] = 0.0
-                flown[j] = (P, _flights(cfg_m, P, opts, runner, b_hi, at))
+                flown[j] = (P, _flights(cfg_m, P, opts, runner, b_hi, at, cfg))
                 f = flown[j][1]
                 log(f"{model.motor.eng.name}: {len(P)} flights flown ({100 * f['failed'].mean():.1f} % failed, "
                     f"{int(f['failed'].sum())} asked their ballast) in {time.perf_counter() - t1:.1f} s")
@@ -674,6 +687,10 @@ def joint_search(rocket: RocketConfig, opts: DesignOptions = DesignOptions(), wo
             ask = min(1.0, ask + max(c.share - parts[0], 1.0 / len(env)))
             if ask > 1.0 - 1e-12 and c.share >= 1.0:
                 break
+        # why each flight failed as designed: two flights of it at a tenth of the step, uncompiled
+        bad = [(int(i), own.P[i]) for i in np.nonzero(own.failed)[0]]
+        why = _run(runner, _failure_task, (cfg,), bad, cfg) if bad else {}
+        failures = tuple((i, why[i]) for i, _ in bad)
     rows = []
     for t, cs in zip(tables, cands):
         if t.name in verified_rows:
@@ -689,7 +706,6 @@ def joint_search(rocket: RocketConfig, opts: DesignOptions = DesignOptions(), wo
     rows.sort(key=lambda c: (c.share < opts.reachable, c.size_kg if c.share >= opts.reachable else -c.share))
     curve = tuple((float(k), float(predict(own, cfg.fins.span_m, 0.0, at, k, opts)[0]))
                   for k in (0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 2.5) if k <= plate_cap(cfg))
-    failures = tuple((int(i), failure_cause(worker_model(cfg), own.P[i])) for i in np.nonzero(own.failed)[0])
     return replace(DesignResult(cfg.name, opts, now, recommended, tuple(rows), curve, 0.0, tuple(notes),
                                 tuple(own.unbraked), tuple(own.unbraked - own.drop), failures),
                    wall_s=time.perf_counter() - t_start)

@@ -35,13 +35,14 @@ from apogee_ctl.model.dynamics import build_motor, casing_part, mass_properties
 from apogee_ctl.model.motor import motor_key
 from apogee_ctl.model.motorlib import library
 from apogee_ctl.model.signals import PARAMS
+from apogee_ctl.model.simulate import step_choice_of
 from apogee_ctl.studies.runner import StudyRunner, worker_model
 from apogee_ctl.numerics.integrators import find_crossing
 from .envelope import K_RANGE, Margins, ballast_position_m, flight_envelope, flight_needs
 
 __all__ = ["VARIABLES", "DesignOptions", "Change", "DesignResult", "search", "share_of", "verify", "with_motor",
            "with_point_mass", "with_fins", "FIN_DENSITY_KG_M3", "changed_config", "write_rocket", "fitting_motors",
-           "describe"]
+           "describe", "primed"]
 
 #: what may change
 VARIABLES = ("plate_width", "plate_height", "max_angle", "ballast", "motor", "fin_span")
@@ -487,20 +488,42 @@ def _envelope_task(cfg, ballast, k, actuator, ballast_at, index, p):
     return index, flight_envelope(worker_model(cfg), p, ballast, k, actuator, ballast_at_m=ballast_at)
 
 
-def _map(task, shared, cfg, P, workers):
+def primed(cfg: RocketConfig) -> RocketConfig:
+    """``cfg`` with its flight model built and its steps chosen in this process, for the worker
+    processes to start from (each inherits both; their first flight, the study runner's warm-up,
+    then costs one flight instead of the step choice's ladder of flights).
+
+    Parameters
+    ----------
+    cfg : RocketConfig
+
+    Returns
+    -------
+    RocketConfig
+        ``cfg`` itself.
+    """
+    try:
+        step_choice_of(worker_model(cfg))
+    except (SolverError, ModelError):     # a rocket whose nominal flight fails: each flight says why
+        pass
+    return cfg
+
+
+def _map(task, shared, cfg, P, workers, warm=None):
     rows = [None] * len(P)
     with StudyRunner(1 if len(P) == 1 else workers, None, "design") as runner:
-        for i, n in runner.map(task, shared, [(i, P[i]) for i in range(len(P))], cfg):
+        for i, n in runner.map(task, shared, [(i, P[i]) for i in range(len(P))], cfg if warm is None else warm):
             rows[i] = n
     return rows
 
 
-def _needs(cfg, P, opts, ballasts, workers):
+def _needs(cfg, P, opts, ballasts, workers, warm=None):
     return _map(_needs_task, (cfg, opts.target, opts.margins, tuple(ballasts), opts.actuator, opts.ballast_at_m), cfg, P,
-                workers)
+                workers, warm)
 
 
-def verify(cfg: RocketConfig, P, opts: DesignOptions, ballast_kg: float, brake_scale: float, workers=None):
+def verify(cfg: RocketConfig, P, opts: DesignOptions, ballast_kg: float, brake_scale: float, workers=None,
+           warm: RocketConfig | None = None):
     """Every flight flown again with the change: the envelopes and the verified share parts.
 
     Parameters
@@ -512,13 +535,15 @@ def verify(cfg: RocketConfig, P, opts: DesignOptions, ballast_kg: float, brake_s
     ballast_kg, brake_scale : float
         The change [kg], [-].
     workers : int, optional
+    warm : RocketConfig, optional
+        The rocket the worker processes fly first (default ``cfg``; a :func:`primed` one costs one flight).
 
     Returns
     -------
     tuple
         ``(envelopes, (share, short_unbraked, brakes_too_weak, failed))``.
     """
-    env = _map(_envelope_task, (cfg, ballast_kg, brake_scale, opts.actuator, opts.ballast_at_m), cfg, P, workers)
+    env = _map(_envelope_task, (cfg, ballast_kg, brake_scale, opts.actuator, opts.ballast_at_m), cfg, P, workers, warm)
     n, m, t = len(env), opts.margins, opts.target
     failed = sum(1 for e in env if e.error) / n
     short = sum(1 for e in env if not e.error and e.unbraked_m < t + m.top_m) / n
@@ -624,12 +649,12 @@ def _best(needs, opts, b_lo, b_hi):
     return best
 
 
-def _evaluate(cfg, P, opts, workers, motor_file):
+def _evaluate(cfg, P, opts, workers, motor_file, warm):
     """Needs table of one motor, the rocket as it is, and its best change verified (or None)."""
     model = worker_model(cfg)
     step = opts.ballast_step_kg if opts.ballast_step_kg is not None else 0.05 * cfg.mass.mass_kg
     ballasts = (0.0, step) if "ballast" in opts.vary else (0.0,)
-    needs = _needs(cfg, P, opts, ballasts, workers)
+    needs = _needs(cfg, P, opts, ballasts, workers, warm)
     ok = [x for x in needs if not x.error]
     finite_b = [x.ballast_max_kg for x in ok if np.isfinite(x.ballast_max_kg)]
     b_hi = max(step, float(np.percentile(finite_b, 50))) if finite_b else step
@@ -643,7 +668,7 @@ def _evaluate(cfg, P, opts, workers, motor_file):
         return needs, now, None
     b, k, _, predicted = best
     for _ in range(4):             # the table interpolates in the ballast: verified, widened until it holds
-        env, parts = verify(cfg, P, opts, b, k, workers)
+        env, parts = verify(cfg, P, opts, b, k, workers, warm)
         if parts[0] >= opts.reachable or k >= K_RANGE[1] or not ({"plate_width", "plate_height"} & set(opts.vary)):
             break
         k = min(k * 1.05, K_RANGE[1])
@@ -686,10 +711,10 @@ def search(rocket: RocketConfig, opts: DesignOptions = DesignOptions(), workers:
         raise ModelError("command line", "--vary", "max_angle: not searched (the servo's travel is the rocket's; "
                                                    "give a rocket file with another max_angle_deg to compare)")
     preset = load_preset(opts.preset) if isinstance(opts.preset, str) else opts.preset
-    model = worker_model(cfg)
+    model = worker_model(primed(cfg))
     P = dispersed_samples(model, opts.runs, opts.seed, preset)
     P[:, _NAMES.index("turbulence")] = 0.0     # no gust field in the search's flights: see design.envelope
-    needs, now, rec = _evaluate(cfg, P, opts, workers, cfg.motor_path())
+    needs, now, rec = _evaluate(cfg, P, opts, workers, cfg.motor_path(), cfg)
     curve = tuple((float(k), float(share_of(needs, 0.0, k)[0])) for k in (0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 3.0, 4.0))
     motors = []
     notes = []
@@ -701,7 +726,7 @@ def search(rocket: RocketConfig, opts: DesignOptions = DesignOptions(), workers:
                 mmodel = worker_model(mcfg)
                 Pm = dispersed_samples(mmodel, opts.runs, opts.seed, preset)
                 Pm[:, _NAMES.index("turbulence")] = 0.0
-                _, m_now, m_rec = _evaluate(mcfg, Pm, opts, workers, lm.path)
+                _, m_now, m_rec = _evaluate(mcfg, Pm, opts, workers, lm.path, cfg)
                 motors.append(m_rec or m_now)
             except (ModelError, SolverError) as exc:
                 notes.append(f"{lm.eng.name} ({lm.path.name}): {str(exc).splitlines()[0]}")
