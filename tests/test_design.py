@@ -332,3 +332,43 @@ def test_joint_search_recommends_a_verified_design_for_small_plates():
     assert r is not None and r.verified and r.share >= 0.9 and r.motor == res.now.motor
     assert r.plate_width_m * r.plate_height_m > 1.3 * small.air_brakes.width_m * small.air_brakes.height_m
     assert "verified" in res.sentence() and res.motors[0].verified
+
+
+# ------------------------------------------------------------------------------ the search's fast paths
+def test_opening_outputs_from_two_samples_equal_the_whole_series(ab, draws):
+    """Reference: ``np.interp`` over the whole output series of the flight (the model's outputs at
+    every sample). The dynamic pressure and Reynolds number at the brakes' opening, computed from
+    the outputs of the two samples around it only, are the same numbers (tolerance: exact)."""
+    from apogee_ctl.design.envelope import _outputs_at, _unbraked
+    from apogee_ctl.flight.baselines import deployment_time
+    for p in draws[:2]:
+        r = _unbraked(ab, p, 0.0, None)
+        t0 = deployment_time(ab, r)
+        for t in (t0, 0.5 * (r.t[40] + r.t[41])):          # on a sample and between two
+            want = tuple(float(np.interp(t, r.t, r.series(n))) for n in ("dynamic_pressure", "reynolds"))
+            assert _outputs_at(ab, r, t, ("dynamic_pressure", "reynolds")) == want
+
+
+def test_uncompiled_envelope_equals_the_compiled_one(ab, draws):
+    """Reference: the compiled steps (the C compiler's code of the same CasADi expressions). A new
+    airframe's envelopes are flown on CasADi's virtual machine: the same apogees within 1e-6 m and
+    the same opening's dynamic pressure within 1e-6 Pa."""
+    for p in draws[:1]:
+        c = flight_envelope(ab, p, 0.3, 1.4, compile=True)
+        v = flight_envelope(ab, p, 0.3, 1.4, compile=False)
+        assert not c.error and not v.error
+        assert abs(c.unbraked_m - v.unbraked_m) < 1e-6 and abs(c.full_brakes_m - v.full_brakes_m) < 1e-6
+        assert abs(c.q_open_pa - v.q_open_pa) < 1e-6
+
+
+def test_nominal_tables_fly_the_envelopes_grid(ab):
+    """Reference: the envelope of the nominal draw (:func:`flight_envelope`, the steps every
+    dispersed flight of the search flies). The joint search's nominal table of the same airframe
+    gives the same unbraked apogee and full-brake drop (tolerance: exact): the shifts it applies to
+    the dispersed envelopes are measured on their own grid."""
+    from apogee_ctl.design.joint import _nominal, forward_ballast_m
+    cfg = ab.cfg
+    at = forward_ballast_m(cfg)
+    nom = _nominal(cfg, (0.0,), at, (1.0,), DesignOptions(), cfg)
+    env = flight_envelope(ab, ab.p_default, 0.0, 1.0, ballast_at_m=at, compile=False)
+    assert nom.unbraked[0] == env.unbraked_m and nom.drop_b[0] == env.unbraked_m - env.full_brakes_m

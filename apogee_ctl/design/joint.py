@@ -268,26 +268,34 @@ def _failure_task(cfg, chunk):
     return [(i, failure_cause(model, p)) for i, p in chunk]
 
 
-def _stabilise_task(cfg, opts, at, b_hi, chunk):
+def _stabilise_task(cfg, opts, at, b_hi, compile_, chunk):
     """For each failed flight: the smallest ballast at ``at`` that keeps it flying (bisection,
     ``b_hi / 32`` resolution), and its envelope there; ``inf`` when ``b_hi`` does not."""
     model = worker_model(cfg)
     out = []
     for i, p in chunk:
-        env = flight_envelope(model, p, b_hi, 1.0, opts.actuator, ballast_at_m=at)
+        env = flight_envelope(model, p, b_hi, 1.0, opts.actuator, ballast_at_m=at, compile=compile_)
         if env.error:
             out.append((i, (math.inf, env)))
             continue
         lo, hi, best = 0.0, b_hi, env
         for _ in range(5):
             mid = 0.5 * (lo + hi)
-            e = flight_envelope(model, p, mid, 1.0, opts.actuator, ballast_at_m=at)
+            e = flight_envelope(model, p, mid, 1.0, opts.actuator, ballast_at_m=at, compile=compile_)
             if e.error:
                 lo = mid
             else:
                 hi, best = mid, e
         out.append((i, (hi, best)))
     return out
+
+
+def _compiles(cfg_m: RocketConfig, searched: RocketConfig) -> bool:
+    """Whether the flights of the airframe ``cfg_m`` are compiled: only the searched rocket's. A new
+    airframe (another motor, fins, plates or mass) is a new flight model, and compiling its steps
+    (~10 functions, each seconds of the C compiler, in every worker process) costs more than its
+    few hundred envelopes flown on CasADi's virtual machine (~2x a compiled flight)."""
+    return cfg_m is searched
 
 
 def _chunks(items, n):
@@ -466,15 +474,18 @@ def predict(t: _MotorTables, span_m: float, ballast_kg: float, at: float, k: flo
 
 def _flights(cfg_m, P, opts, runner, b_hi, at, warm) -> dict:
     """One motor's exact envelopes on every flight (file's fins, no ballast), and for each failed
-    flight the forward ballast that keeps it flying read as the static margin it needs."""
+    flight the forward ballast that keeps it flying read as the static margin it needs. The
+    searched rocket's flights are compiled (its functions are in the compile cache), another
+    motor's uncompiled (see :func:`_compiles`)."""
     idx = list(range(len(P)))
-    env = _run(runner, _envelopes_task, (cfg_m, opts, 0.0, at, True), [(i, P[i]) for i in idx], warm)
+    c = _compiles(cfg_m, warm)
+    env = _run(runner, _envelopes_task, (cfg_m, opts, 0.0, at, c), [(i, P[i]) for i in idx], warm)
     env = [env[i] for i in idx]
     failed = np.array([bool(e.error) for e in env])
     U = np.array([e.unbraked_m for e in env])
     D = np.array([e.unbraked_m - e.full_brakes_m for e in env])
     bad = [i for i in idx if failed[i]]
-    stab = _run(runner, _stabilise_task, (cfg_m, opts, at, b_hi), [(i, P[i]) for i in bad], warm) if bad else {}
+    stab = _run(runner, _stabilise_task, (cfg_m, opts, at, b_hi, c), [(i, P[i]) for i in bad], warm) if bad else {}
     model = worker_model(cfg_m)
     t_rail, mach_rail = _rail_state(model, model.p_default)
     sm0 = _margin(model, design_params(model, model.p_default, 0.0, 1.0, at), t_rail, mach_rail)
@@ -523,7 +534,8 @@ def _verify(cfg, d: Design, P, opts, runner, delta_m) -> tuple:
     preset = load_preset(opts.preset) if isinstance(opts.preset, str) else opts.preset
     P = dispersed_samples(worker_model(new), len(P), opts.seed, preset)   # the same draws on its nominal
     P[:, _NAMES.index("turbulence")] = 0.0
-    env = _run(runner, _envelopes_task, (new, opts, 0.0, None, True), [(i, P[i]) for i in range(len(P))], cfg)
+    env = _run(runner, _envelopes_task, (new, opts, 0.0, None, _compiles(new, cfg)), [(i, P[i]) for i in range(len(P))],
+               cfg)
     env = [env[i] for i in range(len(P))]
     n, m, tg = len(env), opts.margins, opts.target
     failed = sum(1 for e in env if e.error) / n
