@@ -13,7 +13,9 @@
 - 10,000 dispersed open-loop flights batched on one thread and on every core, against the same
   flights one by one, with the physical limit (:mod:`apogee_ctl.bench.bench_batch`);
 - a thrust curve of 100,000 rows against the shipped one (:mod:`apogee_ctl.bench.bench_curve`);
-- 1000 dispersed flights (Monte Carlo on local processes).
+- 1000 dispersed flights (Monte Carlo on local processes);
+- the design search of the shipped RORO1 with air brakes, plates and ballast and the joint search,
+  500 flights on two processes against the 60 s goal (:mod:`apogee_ctl.bench.bench_design`).
 
 Compile time (:data:`apogee_ctl.numerics.compiled.COMPILE_LOG`) and the first call are reported apart from
 the medians. Speed is reported, never asserted; the apogees of ours and ``solve_ivp`` must agree.
@@ -37,6 +39,7 @@ from .bench_steps import format_steps, one_flight_figures, step_table
 from .bench_curve import LONG_CURVE_ROWS, format_curve, long_curve_figures
 from .bench_fc import fc_figures, format_fc
 from .bench_study import format_study, study_figures
+from .bench_design import design_figures, format_design
 from .bench_descent import descent_figures
 from apogee_ctl.model.config import AirBrakes, load_rocket
 from apogee_ctl.model.dispersion import TYPICAL_DISPERSION, parse_dispersion
@@ -389,6 +392,7 @@ def run_bench(quick: bool = False, rocket=None, log=print) -> dict:
     else:
         out["flight_computer"] = fc_figures(quick, main, rp_open, pair, log)
     out["closed_loop_study"] = study_figures(quick, log=log)
+    out["design"] = design_figures(quick, log=log)
 
     if quick:
         out["identify"] = None
@@ -455,6 +459,7 @@ def format_report(r: dict) -> str:
     lines += format_curve(r.get("long_curve"))
     lines += format_fc(r.get("flight_computer") or {})
     lines += format_study(r.get("closed_loop_study"))
+    lines += format_design(r.get("design"))
     hits = sum(c["cache_hit"] for c in r["compile"])
     lines.append(f"compile: {r['compile_s_total']:.2f} s for {len(r['compile'])} functions ({hits} from cache), apart from the medians")
     lines += [f"note: {n}" for n in r["notes"]]

@@ -29,11 +29,23 @@ Cost of a design: the mass it adds, ``|ballast| + fins + plates`` [kg] (fins of
 density); also given: the stowed drag the fins add (the body's axial coefficient at Mach 0.5),
 the unbraked apogee's margin and the plates' largest load.
 
-The compiled batch (:func:`~apogee_ctl.model.batch.fly_batch`) is not used: it holds the brakes at
-one angle from burnout and returns apogees only, while the envelope's full-brake flight opens them
-after the lockout (burnout + settle time, below the Mach limit, read off the unbraked flight's
-Mach) at the servo's rate; its unbraked flights alone are 2x faster on one thread than the
-simulator's (measured on 490 flights), less than the processes give here.
+Where the time goes, and what was chosen. A new airframe (another motor, fin span, plate size or
+mass: each a new flight model) costs the C compiler ~10 functions of seconds each in every worker
+process before its first compiled flight, more than its few hundred envelopes flown on CasADi's
+virtual machine (about twice a compiled flight): so the searched rocket's flights are compiled
+(its functions are the ones every other command on it compiles and caches) and every other
+airframe's fly uncompiled (:func:`_compiles`). The nominal tables fly the envelopes' fixed steps,
+as the dispersed flights do (not the rocket's own step choice, a ladder of reference flights per
+airframe); the worker processes start from the searched rocket with its steps chosen once in this
+process (:func:`~apogee_ctl.design.search.primed`). Not used: the compiled batch
+(:func:`~apogee_ctl.model.batch.fly_batch`), which holds the brakes at one angle from burnout and
+returns apogees only, while the envelope's full-brake flight opens them after the lockout (burnout +
+settle time, below the Mach limit, read off the unbraked flight's Mach) at the servo's rate, and
+whose folds compile per airframe and per batch size (the cost avoided above); and CasADi's
+sensitivities of the envelope to the design: the predictions move each flight's envelope by the
+nominal airframe's, which the tables give at the few ballasts and plate scales the candidates lie
+between, and a forward sensitivity through a flight's steps is again a new compiled (or a slower
+uncompiled) function per airframe; the verification flies every flight exactly whatever predicted it.
 """
 from __future__ import annotations
 
