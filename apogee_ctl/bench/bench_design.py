@@ -13,7 +13,7 @@
 The compile cache is left as it is (a design's new airframes compile once, then load from the
 cache): the compile time of this process's functions is given apart. ``python -m
 apogee_ctl.bench.bench_design`` prints the figures alone; the file also runs as a script on another
-checkout (``PYTHONPATH=FOLDER python bench_design.py --json OUT``), which is how the baseline is
+checkout (``PYTHONPATH=FOLDER python bench_design.py --json OUT --quiet``), which is how the baseline is
 measured.
 """
 from __future__ import annotations
@@ -71,7 +71,7 @@ def _baseline(folder: str, kinds, runs: int, workers: int, log) -> dict | None:
         out = Path(tmp) / "baseline.json"
         env = {**os.environ, "PYTHONPATH": str(Path(folder).resolve())}
         cmd = [sys.executable, str(Path(__file__).resolve()), "--runs", str(runs), "--workers", str(workers),
-               "--kinds", ",".join(kinds), "--json", str(out)]
+               "--kinds", ",".join(kinds), "--json", str(out), "--quiet"]
         log(f"design search of the package in {folder} (baseline) ...")
         p = subprocess.run(cmd, env=env, cwd=tmp, capture_output=True, text=True)
         if p.returncode != 0 or not out.is_file():
@@ -155,16 +155,16 @@ def _main(argv=None) -> None:
     ap.add_argument("--baseline", metavar="FOLDER", help="another checkout of the package, measured the same way")
     ap.add_argument("--json", metavar="OUT", help="write the figures as JSON")
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--quiet", action="store_true", help="no printed lines (the JSON only)")
     a = ap.parse_args(argv)
     kinds = tuple(k for k in a.kinds.split(",") if k)
     bad = [k for k in kinds if k not in ("plain", "joint")]
     if bad:
         ap.error(f"--kinds: expected plain and/or joint, found {', '.join(bad)}")
-    quiet = a.json is not None and a.baseline is None
-    r = design_figures(a.quick, a.runs, a.workers, kinds, a.baseline, log=(lambda s: None) if quiet else print)
+    r = design_figures(a.quick, a.runs, a.workers, kinds, a.baseline, log=(lambda s: None) if a.quiet else print)
     if a.json:
         Path(a.json).write_text(json.dumps(r, indent=1))
-    if not quiet:
+    if not a.quiet:
         print("\n".join(format_design(r)))
 
 
