@@ -4,8 +4,8 @@
   --preset realistic``) and the joint search the readiness report falls back on (motor, fin span,
   ballast, plate width, ``--lighter``), each on two local processes: the wall time against the
   60 s goal, the load average beside it, the CPU time of every process (this one and its
-  workers: half of it is the wall time two idle cores would need, on a shared machine the wall
-  time is the other users' too), the answer and its verified share;
+  workers: this process's plus half the workers' is the wall time two idle cores would need, on
+  a shared machine the wall time is the other users' too), the answer and its verified share;
 - with ``--baseline FOLDER``: the same figures of another checkout of the package (e.g. the main
   branch before a change) measured in a child process in the same run, and the ratio of the
   wall and CPU times.
@@ -35,10 +35,10 @@ GOAL_S = 60.0         #: the goal's wall time of one rocket's design search [s]
 JOINT_VARY = ("motor", "fin_span", "ballast", "plate_width")   #: the report's joint search
 
 
-def _cpu_s() -> float:
+def _cpu_s() -> tuple[float, float]:
     """CPU time [s] of this process and of its ended children (the search's worker processes)."""
     me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
-    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+    return me.ru_utime + me.ru_stime, kids.ru_utime + kids.ru_stime
 
 
 def _one(kind: str, runs: int, workers: int) -> dict:
@@ -55,10 +55,12 @@ def _one(kind: str, runs: int, workers: int) -> dict:
         res = joint_search(cfg, replace(opts, vary=JOINT_VARY, lighter=True), workers)
     else:
         res = search(cfg, opts, workers)
-    wall, cpu = time.perf_counter() - t0, _cpu_s() - c0
+    wall, (here, kids) = time.perf_counter() - t0, (b - a for a, b in zip(c0, _cpu_s()))
+    cpu = here + kids
     r = res.recommended
     log = compiled.COMPILE_LOG[n0:]
-    return {"kind": kind, "runs": runs, "workers": workers, "wall_s": wall, "cpu_s": cpu, "two_core_bound_s": cpu / 2,
+    return {"kind": kind, "runs": runs, "workers": workers, "wall_s": wall, "cpu_s": cpu, "cpu_here_s": here, "cpu_workers_s": kids,
+            "two_core_bound_s": cpu / 2, "idle_estimate_s": here + kids / 2,
             "load_average_start": load, "load_average_end": os.getloadavg()[0],
             "now_share": res.now.share, "recommended": None if r is None else describe(r, res.now),
             "verified_share": None if r is None else r.share, "answer": res.sentence(),
@@ -125,7 +127,8 @@ def _line(f: dict, goal: float) -> str:
     rec = f["recommended"] or "none"
     share = "" if f["verified_share"] is None else f", {100 * f['verified_share']:.1f} % verified"
     return (f"{f['wall_s']:.1f} s wall (goal {goal:.0f} s), load average {f['load_average_start']:.1f} -> "
-            f"{f['load_average_end']:.1f}; CPU {f['cpu_s']:.0f} s: {f['two_core_bound_s']:.0f} s on two idle cores; "
+            f"{f['load_average_end']:.1f}; CPU {f['cpu_here_s']:.0f} s here + {f['cpu_workers_s']:.0f} s in the workers: "
+            f"~{f['idle_estimate_s']:.0f} s on two idle cores; "
             f"compiled {f['compiled']} functions in {f['compile_s']:.1f} s here; now {100 * f['now_share']:.1f} %, "
             f"recommended: {rec}{share}")
 
