@@ -490,8 +490,9 @@ def _envelope_task(cfg, ballast, k, actuator, ballast_at, index, p):
 
 def primed(cfg: RocketConfig) -> RocketConfig:
     """``cfg`` with its flight model built and its steps chosen in this process, for the worker
-    processes to start from (each inherits both; their first flight, the study runner's warm-up,
-    then costs one flight instead of the step choice's ladder of flights).
+    processes to start from (forked, each inherits both: their first flight, the study runner's
+    warm-up, then costs one flight instead of the step choice's ladder of reference flights; the
+    search's own flights fly the envelopes' fixed steps).
 
     Parameters
     ----------
