@@ -372,3 +372,40 @@ def test_nominal_tables_fly_the_envelopes_grid(ab):
     nom = _nominal(cfg, (0.0,), at, (1.0,), DesignOptions(), cfg)
     env = flight_envelope(ab, ab.p_default, 0.0, 1.0, ballast_at_m=at, compile=False)
     assert nom.unbraked[0] == env.unbraked_m and nom.drop_b[0] == env.unbraked_m - env.full_brakes_m
+
+
+def test_share_read_at_once_equals_each_flights_reading():
+    """Reference: the share's definition read flight by flight (a flight is short above its largest
+    ballast, too weak below its smallest brake scale, linear in the ballast between the table's two
+    ballasts, the other scale when one is out of reach). The table read for all brake scales at
+    once gives the same shares (tolerance: exact), and the cheapest design on the grid is the one a
+    scan of the grid finds."""
+    rng = np.random.default_rng(3)
+    needs = []
+    for i in range(300):
+        ks = tuple(float(v) if v < 2.4 else math.inf for v in rng.uniform(0.4, 2.6, 2))
+        needs.append(FlightNeeds(3300.0, 2900.0, float(rng.uniform(-0.5, 2.0)), ks, (0.0, 0.9), 3e4, 0.02))
+    needs += [FlightNeeds(math.nan, math.nan, -math.inf, (math.inf, math.inf), (0.0, 0.9), math.nan, math.nan, "x")] * 3
+
+    def by_flight(b, k):
+        ok = [x for x in needs if not x.error]
+        short = sum(1 for x in ok if b > x.ballast_max_kg)
+        weak = 0
+        for x in ok:
+            if b > x.ballast_max_kg:
+                continue
+            k0, k1 = x.brake_scale
+            if not (math.isfinite(k0) and math.isfinite(k1)):
+                ki = k0 if not math.isfinite(k0) else float(np.interp(b, x.ballasts_kg, [k0, k1]))
+            else:
+                ki = k0 + (k1 - k0) * (b - 0.0) / (0.9 - 0.0)
+            weak += k < ki
+        n = len(needs)
+        return 1.0 - 3 / n - short / n - weak / n, short / n, weak / n, 3 / n
+    for b in (-0.2, 0.0, 0.45, 1.3):
+        for k in (0.5, 1.0, 1.7, 2.5, 9.0):
+            assert share_of(needs, b, k) == by_flight(b, k)
+    opts = DesignOptions(reachable=0.6, vary=("plate_width", "ballast"))
+    best = _best(needs, opts, 0.0, 1.0)
+    assert best is not None and share_of(needs, best[0], best[1])[0] >= 0.6
+    assert share_of(needs, best[0], best[1] / 1.02)[0] < 0.6      # one grid step smaller falls short

@@ -569,23 +569,46 @@ def share_of(needs, ballast_kg: float, brake_scale: float) -> tuple[float, float
     tuple of float
         ``(share, short_unbraked, brakes_too_weak, failed)`` [-].
     """
-    n = len(needs)
-    failed = sum(1 for x in needs if x.error) / n
-    ok = [x for x in needs if not x.error]
-    short = sum(1 for x in ok if ballast_kg > x.ballast_max_kg) / n
-    weak = 0
-    for x in ok:
-        if ballast_kg > x.ballast_max_kg:
-            continue
-        ks = np.array(x.brake_scale)
-        if len(ks) == 1 or not np.all(np.isfinite(ks)):
-            k = float(ks[0]) if len(ks) == 1 or not np.isfinite(ks[0]) else float(np.interp(ballast_kg, x.ballasts_kg, ks))
-        else:
-            b0, b1 = x.ballasts_kg[0], x.ballasts_kg[-1]
-            k = float(ks[0] + (ks[-1] - ks[0]) * (ballast_kg - b0) / (b1 - b0))
-        if brake_scale < k:
-            weak += 1
-    return 1.0 - failed - short - weak / n, short, weak / n, failed
+    t = _NeedsTable(needs)
+    short, weak = t.counts(ballast_kg, np.array([brake_scale]))
+    n = t.n
+    return 1.0 - t.failed / n - short / n - int(weak[0]) / n, short / n, int(weak[0]) / n, t.failed / n
+
+
+class _NeedsTable:
+    """A needs table as arrays: per flight the largest ballast and the smallest brake scale at
+    any ballast (linear through the first and last of the table's ballasts where all are finite,
+    ``np.interp`` where some are not), counted for many brake scales at once."""
+
+    def __init__(self, needs):
+        self.n = len(needs)
+        self.failed = sum(1 for x in needs if x.error)
+        self.ok = [x for x in needs if not x.error]
+        self.b_max = np.array([x.ballast_max_kg for x in self.ok], dtype=float)
+
+    def scales(self, ballast_kg: float) -> np.ndarray:
+        """The smallest brake scale of each flight that is not short at ``ballast_kg`` [-]."""
+        out = []
+        for x in self.ok:
+            if ballast_kg > x.ballast_max_kg:
+                continue
+            ks = x.brake_scale
+            if len(ks) == 1 or not all(math.isfinite(k) for k in ks):
+                k = float(ks[0]) if len(ks) == 1 or not math.isfinite(ks[0]) else float(
+                    np.interp(ballast_kg, x.ballasts_kg, np.array(ks, dtype=float)))
+            else:
+                b0, b1 = x.ballasts_kg[0], x.ballasts_kg[-1]
+                k = float(ks[0] + (ks[-1] - ks[0]) * (ballast_kg - b0) / (b1 - b0))
+            out.append(k)
+        return np.array(out, dtype=float)
+
+    def counts(self, ballast_kg: float, brake_scales: np.ndarray) -> tuple:
+        """(flights short with the brakes shut, flights too weak at each of ``brake_scales``) [-]."""
+        short = int(np.sum(ballast_kg > self.b_max))
+        k = self.scales(ballast_kg)
+        k = np.sort(k[~np.isnan(k)])            # a NaN scale is never above the plates
+        weak = np.searchsorted(k, np.asarray(brake_scales, dtype=float), side="right")   # brake_scale < k_i
+        return short, len(k) - weak
 
 
 def _plates(cfg, scale, vary, delta_m):
@@ -637,11 +660,14 @@ def _best(needs, opts, b_lo, b_hi):
     plates = {"plate_width", "plate_height"} & set(opts.vary)
     if not plates:
         ks = np.array([1.0])
+    table = _NeedsTable(needs)
+    n = table.n
     for b in ballasts:
         if b < 0 and not opts.lighter:
             continue
-        for k in ks:
-            s = share_of(needs, b, k)[0]
+        short, weak = table.counts(b, ks)
+        for k, w in zip(ks, weak):
+            s = 1.0 - table.failed / n - short / n - int(w) / n
             if s >= opts.reachable:
                 size = abs(b) + abs(k - 1.0)          # ranked again on the mass of the change below
                 if best is None or size < best[2]:
