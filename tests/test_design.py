@@ -332,3 +332,80 @@ def test_joint_search_recommends_a_verified_design_for_small_plates():
     assert r is not None and r.verified and r.share >= 0.9 and r.motor == res.now.motor
     assert r.plate_width_m * r.plate_height_m > 1.3 * small.air_brakes.width_m * small.air_brakes.height_m
     assert "verified" in res.sentence() and res.motors[0].verified
+
+
+# ------------------------------------------------------------------------------ the search's fast paths
+def test_opening_outputs_from_two_samples_equal_the_whole_series(ab, draws):
+    """Reference: ``np.interp`` over the whole output series of the flight (the model's outputs at
+    every sample). The dynamic pressure and Reynolds number at the brakes' opening, computed from
+    the outputs of the two samples around it only, are the same numbers (tolerance: exact)."""
+    from apogee_ctl.design.envelope import _outputs_at, _unbraked
+    from apogee_ctl.flight.baselines import deployment_time
+    for p in draws[:2]:
+        r = _unbraked(ab, p, 0.0, None)
+        t0 = deployment_time(ab, r)
+        for t in (t0, 0.5 * (r.t[40] + r.t[41])):          # on a sample and between two
+            want = tuple(float(np.interp(t, r.t, r.series(n))) for n in ("dynamic_pressure", "reynolds"))
+            assert _outputs_at(ab, r, t, ("dynamic_pressure", "reynolds")) == want
+
+
+def test_uncompiled_envelope_equals_the_compiled_one(ab, draws):
+    """Reference: the compiled steps (the C compiler's code of the same CasADi expressions). A new
+    airframe's envelopes are flown on CasADi's virtual machine: the same apogees within 1e-6 m and
+    the same opening's dynamic pressure within 1e-6 Pa."""
+    for p in draws[:1]:
+        c = flight_envelope(ab, p, 0.3, 1.4, compile=True)
+        v = flight_envelope(ab, p, 0.3, 1.4, compile=False)
+        assert not c.error and not v.error
+        assert abs(c.unbraked_m - v.unbraked_m) < 1e-6 and abs(c.full_brakes_m - v.full_brakes_m) < 1e-6
+        assert abs(c.q_open_pa - v.q_open_pa) < 1e-6
+
+
+def test_nominal_tables_fly_the_envelopes_grid(ab):
+    """Reference: the envelope of the nominal draw (:func:`flight_envelope`, the steps every
+    dispersed flight of the search flies). The joint search's nominal table of the same airframe
+    gives the same unbraked apogee and full-brake drop (tolerance: exact): the shifts it applies to
+    the dispersed envelopes are measured on their own grid."""
+    from apogee_ctl.design.joint import _nominal, forward_ballast_m
+    cfg = ab.cfg
+    at = forward_ballast_m(cfg)
+    nom = _nominal(cfg, (0.0,), at, (1.0,), DesignOptions(), cfg)
+    env = flight_envelope(ab, ab.p_default, 0.0, 1.0, ballast_at_m=at, compile=False)
+    assert nom.unbraked[0] == env.unbraked_m and nom.drop_b[0] == env.unbraked_m - env.full_brakes_m
+
+
+def test_share_read_at_once_equals_each_flights_reading():
+    """Reference: the share's definition read flight by flight (a flight is short above its largest
+    ballast, too weak below its smallest brake scale, linear in the ballast between the table's two
+    ballasts, the other scale when one is out of reach). The table read for all brake scales at
+    once gives the same shares (tolerance: exact), and the cheapest design on the grid is the one a
+    scan of the grid finds."""
+    rng = np.random.default_rng(3)
+    needs = []
+    for i in range(300):
+        ks = tuple(float(v) if v < 2.4 else math.inf for v in rng.uniform(0.4, 2.6, 2))
+        needs.append(FlightNeeds(3300.0, 2900.0, float(rng.uniform(-0.5, 2.0)), ks, (0.0, 0.9), 3e4, 0.02))
+    needs += [FlightNeeds(math.nan, math.nan, -math.inf, (math.inf, math.inf), (0.0, 0.9), math.nan, math.nan, "x")] * 3
+
+    def by_flight(b, k):
+        ok = [x for x in needs if not x.error]
+        short = sum(1 for x in ok if b > x.ballast_max_kg)
+        weak = 0
+        for x in ok:
+            if b > x.ballast_max_kg:
+                continue
+            k0, k1 = x.brake_scale
+            if not (math.isfinite(k0) and math.isfinite(k1)):
+                ki = k0 if not math.isfinite(k0) else float(np.interp(b, x.ballasts_kg, [k0, k1]))
+            else:
+                ki = k0 + (k1 - k0) * (b - 0.0) / (0.9 - 0.0)
+            weak += k < ki
+        n = len(needs)
+        return 1.0 - 3 / n - short / n - weak / n, short / n, weak / n, 3 / n
+    for b in (-0.2, 0.0, 0.45, 1.3):
+        for k in (0.5, 1.0, 1.7, 2.5, 9.0):
+            assert share_of(needs, b, k) == by_flight(b, k)
+    opts = DesignOptions(reachable=0.6, vary=("plate_width", "ballast"))
+    best = _best(needs, opts, 0.0, 1.0)
+    assert best is not None and share_of(needs, best[0], best[1])[0] >= 0.6
+    assert share_of(needs, best[0], best[1] / 1.02)[0] < 0.6      # one grid step smaller falls short

@@ -35,13 +35,14 @@ from apogee_ctl.model.dynamics import build_motor, casing_part, mass_properties
 from apogee_ctl.model.motor import motor_key
 from apogee_ctl.model.motorlib import library
 from apogee_ctl.model.signals import PARAMS
+from apogee_ctl.model.simulate import step_choice_of
 from apogee_ctl.studies.runner import StudyRunner, worker_model
 from apogee_ctl.numerics.integrators import find_crossing
 from .envelope import K_RANGE, Margins, ballast_position_m, flight_envelope, flight_needs
 
 __all__ = ["VARIABLES", "DesignOptions", "Change", "DesignResult", "search", "share_of", "verify", "with_motor",
            "with_point_mass", "with_fins", "FIN_DENSITY_KG_M3", "changed_config", "write_rocket", "fitting_motors",
-           "describe"]
+           "describe", "primed"]
 
 #: what may change
 VARIABLES = ("plate_width", "plate_height", "max_angle", "ballast", "motor", "fin_span")
@@ -487,20 +488,43 @@ def _envelope_task(cfg, ballast, k, actuator, ballast_at, index, p):
     return index, flight_envelope(worker_model(cfg), p, ballast, k, actuator, ballast_at_m=ballast_at)
 
 
-def _map(task, shared, cfg, P, workers):
+def primed(cfg: RocketConfig) -> RocketConfig:
+    """``cfg`` with its flight model built and its steps chosen in this process, for the worker
+    processes to start from (forked, each inherits both: their first flight, the study runner's
+    warm-up, then costs one flight instead of the step choice's ladder of reference flights; the
+    search's own flights fly the envelopes' fixed steps).
+
+    Parameters
+    ----------
+    cfg : RocketConfig
+
+    Returns
+    -------
+    RocketConfig
+        ``cfg`` itself.
+    """
+    try:
+        step_choice_of(worker_model(cfg))
+    except (SolverError, ModelError):     # a rocket whose nominal flight fails: each flight says why
+        pass
+    return cfg
+
+
+def _map(task, shared, cfg, P, workers, warm=None):
     rows = [None] * len(P)
     with StudyRunner(1 if len(P) == 1 else workers, None, "design") as runner:
-        for i, n in runner.map(task, shared, [(i, P[i]) for i in range(len(P))], cfg):
+        for i, n in runner.map(task, shared, [(i, P[i]) for i in range(len(P))], cfg if warm is None else warm):
             rows[i] = n
     return rows
 
 
-def _needs(cfg, P, opts, ballasts, workers):
+def _needs(cfg, P, opts, ballasts, workers, warm=None):
     return _map(_needs_task, (cfg, opts.target, opts.margins, tuple(ballasts), opts.actuator, opts.ballast_at_m), cfg, P,
-                workers)
+                workers, warm)
 
 
-def verify(cfg: RocketConfig, P, opts: DesignOptions, ballast_kg: float, brake_scale: float, workers=None):
+def verify(cfg: RocketConfig, P, opts: DesignOptions, ballast_kg: float, brake_scale: float, workers=None,
+           warm: RocketConfig | None = None):
     """Every flight flown again with the change: the envelopes and the verified share parts.
 
     Parameters
@@ -512,13 +536,15 @@ def verify(cfg: RocketConfig, P, opts: DesignOptions, ballast_kg: float, brake_s
     ballast_kg, brake_scale : float
         The change [kg], [-].
     workers : int, optional
+    warm : RocketConfig, optional
+        The rocket the worker processes fly first (default ``cfg``; a :func:`primed` one costs one flight).
 
     Returns
     -------
     tuple
         ``(envelopes, (share, short_unbraked, brakes_too_weak, failed))``.
     """
-    env = _map(_envelope_task, (cfg, ballast_kg, brake_scale, opts.actuator, opts.ballast_at_m), cfg, P, workers)
+    env = _map(_envelope_task, (cfg, ballast_kg, brake_scale, opts.actuator, opts.ballast_at_m), cfg, P, workers, warm)
     n, m, t = len(env), opts.margins, opts.target
     failed = sum(1 for e in env if e.error) / n
     short = sum(1 for e in env if not e.error and e.unbraked_m < t + m.top_m) / n
@@ -543,23 +569,46 @@ def share_of(needs, ballast_kg: float, brake_scale: float) -> tuple[float, float
     tuple of float
         ``(share, short_unbraked, brakes_too_weak, failed)`` [-].
     """
-    n = len(needs)
-    failed = sum(1 for x in needs if x.error) / n
-    ok = [x for x in needs if not x.error]
-    short = sum(1 for x in ok if ballast_kg > x.ballast_max_kg) / n
-    weak = 0
-    for x in ok:
-        if ballast_kg > x.ballast_max_kg:
-            continue
-        ks = np.array(x.brake_scale)
-        if len(ks) == 1 or not np.all(np.isfinite(ks)):
-            k = float(ks[0]) if len(ks) == 1 or not np.isfinite(ks[0]) else float(np.interp(ballast_kg, x.ballasts_kg, ks))
-        else:
-            b0, b1 = x.ballasts_kg[0], x.ballasts_kg[-1]
-            k = float(ks[0] + (ks[-1] - ks[0]) * (ballast_kg - b0) / (b1 - b0))
-        if brake_scale < k:
-            weak += 1
-    return 1.0 - failed - short - weak / n, short, weak / n, failed
+    t = _NeedsTable(needs)
+    short, weak = t.counts(ballast_kg, np.array([brake_scale]))
+    n = t.n
+    return 1.0 - t.failed / n - short / n - int(weak[0]) / n, short / n, int(weak[0]) / n, t.failed / n
+
+
+class _NeedsTable:
+    """A needs table as arrays: per flight the largest ballast and the smallest brake scale at
+    any ballast (linear through the first and last of the table's ballasts where all are finite,
+    ``np.interp`` where some are not), counted for many brake scales at once."""
+
+    def __init__(self, needs):
+        self.n = len(needs)
+        self.failed = sum(1 for x in needs if x.error)
+        self.ok = [x for x in needs if not x.error]
+        self.b_max = np.array([x.ballast_max_kg for x in self.ok], dtype=float)
+
+    def scales(self, ballast_kg: float) -> np.ndarray:
+        """The smallest brake scale of each flight that is not short at ``ballast_kg`` [-]."""
+        out = []
+        for x in self.ok:
+            if ballast_kg > x.ballast_max_kg:
+                continue
+            ks = x.brake_scale
+            if len(ks) == 1 or not all(math.isfinite(k) for k in ks):
+                k = float(ks[0]) if len(ks) == 1 or not math.isfinite(ks[0]) else float(
+                    np.interp(ballast_kg, x.ballasts_kg, np.array(ks, dtype=float)))
+            else:
+                b0, b1 = x.ballasts_kg[0], x.ballasts_kg[-1]
+                k = float(ks[0] + (ks[-1] - ks[0]) * (ballast_kg - b0) / (b1 - b0))
+            out.append(k)
+        return np.array(out, dtype=float)
+
+    def counts(self, ballast_kg: float, brake_scales: np.ndarray) -> tuple:
+        """(flights short with the brakes shut, flights too weak at each of ``brake_scales``) [-]."""
+        short = int(np.sum(ballast_kg > self.b_max))
+        k = self.scales(ballast_kg)
+        k = np.sort(k[~np.isnan(k)])            # a NaN scale is never above the plates
+        weak = np.searchsorted(k, np.asarray(brake_scales, dtype=float), side="right")   # brake_scale < k_i
+        return short, len(k) - weak
 
 
 def _plates(cfg, scale, vary, delta_m):
@@ -611,11 +660,14 @@ def _best(needs, opts, b_lo, b_hi):
     plates = {"plate_width", "plate_height"} & set(opts.vary)
     if not plates:
         ks = np.array([1.0])
+    table = _NeedsTable(needs)
+    n = table.n
     for b in ballasts:
         if b < 0 and not opts.lighter:
             continue
-        for k in ks:
-            s = share_of(needs, b, k)[0]
+        short, weak = table.counts(b, ks)
+        for k, w in zip(ks, weak):
+            s = 1.0 - table.failed / n - short / n - int(w) / n
             if s >= opts.reachable:
                 size = abs(b) + abs(k - 1.0)          # ranked again on the mass of the change below
                 if best is None or size < best[2]:
@@ -624,12 +676,12 @@ def _best(needs, opts, b_lo, b_hi):
     return best
 
 
-def _evaluate(cfg, P, opts, workers, motor_file):
+def _evaluate(cfg, P, opts, workers, motor_file, warm):
     """Needs table of one motor, the rocket as it is, and its best change verified (or None)."""
     model = worker_model(cfg)
     step = opts.ballast_step_kg if opts.ballast_step_kg is not None else 0.05 * cfg.mass.mass_kg
     ballasts = (0.0, step) if "ballast" in opts.vary else (0.0,)
-    needs = _needs(cfg, P, opts, ballasts, workers)
+    needs = _needs(cfg, P, opts, ballasts, workers, warm)
     ok = [x for x in needs if not x.error]
     finite_b = [x.ballast_max_kg for x in ok if np.isfinite(x.ballast_max_kg)]
     b_hi = max(step, float(np.percentile(finite_b, 50))) if finite_b else step
@@ -643,7 +695,7 @@ def _evaluate(cfg, P, opts, workers, motor_file):
         return needs, now, None
     b, k, _, predicted = best
     for _ in range(4):             # the table interpolates in the ballast: verified, widened until it holds
-        env, parts = verify(cfg, P, opts, b, k, workers)
+        env, parts = verify(cfg, P, opts, b, k, workers, warm)
         if parts[0] >= opts.reachable or k >= K_RANGE[1] or not ({"plate_width", "plate_height"} & set(opts.vary)):
             break
         k = min(k * 1.05, K_RANGE[1])
@@ -686,10 +738,10 @@ def search(rocket: RocketConfig, opts: DesignOptions = DesignOptions(), workers:
         raise ModelError("command line", "--vary", "max_angle: not searched (the servo's travel is the rocket's; "
                                                    "give a rocket file with another max_angle_deg to compare)")
     preset = load_preset(opts.preset) if isinstance(opts.preset, str) else opts.preset
-    model = worker_model(cfg)
+    model = worker_model(primed(cfg))
     P = dispersed_samples(model, opts.runs, opts.seed, preset)
     P[:, _NAMES.index("turbulence")] = 0.0     # no gust field in the search's flights: see design.envelope
-    needs, now, rec = _evaluate(cfg, P, opts, workers, cfg.motor_path())
+    needs, now, rec = _evaluate(cfg, P, opts, workers, cfg.motor_path(), cfg)
     curve = tuple((float(k), float(share_of(needs, 0.0, k)[0])) for k in (0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 3.0, 4.0))
     motors = []
     notes = []
@@ -701,7 +753,7 @@ def search(rocket: RocketConfig, opts: DesignOptions = DesignOptions(), workers:
                 mmodel = worker_model(mcfg)
                 Pm = dispersed_samples(mmodel, opts.runs, opts.seed, preset)
                 Pm[:, _NAMES.index("turbulence")] = 0.0
-                _, m_now, m_rec = _evaluate(mcfg, Pm, opts, workers, lm.path)
+                _, m_now, m_rec = _evaluate(mcfg, Pm, opts, workers, lm.path, cfg)
                 motors.append(m_rec or m_now)
             except (ModelError, SolverError) as exc:
                 notes.append(f"{lm.eng.name} ({lm.path.name}): {str(exc).splitlines()[0]}")
