@@ -1,9 +1,16 @@
 """Shared fixtures: models built once per session (building is cheap; compiling is cached)."""
+import os
 from pathlib import Path
 
 import pytest
 
 from apogee_ctl import FlightModel, load_rocket
+
+# The tests check what the compiled flight functions compute, not how fast they run: built at -O0
+# they compile in about a third of -O3's time (a clean clone compiles every rocket the tests fly)
+# and compute the same to the last bits but for the fused multiply-adds -march=native allows.
+# The benchmarks (``apogee-ctl bench``) run at the package's default flags.
+os.environ.setdefault("APOGEE_CTL_CFLAGS", "-O0")
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ROOT / "models"

@@ -9,11 +9,14 @@ import math
 import subprocess
 import sys
 
+import pytest
+
 KEYS = ("flight_ms_median", "solve_ivp_ms_median", "rocketpy_ms_median", "controlled_flight_100hz_ms_median",
         "rocketpy_controlled_100hz_ms_median", "montecarlo_1000_s", "compile_s_total",
         "roro1_flight_ms_median", "roro1_solve_ivp_ms_median")
 
 
+@pytest.mark.slow
 def test_quick_bench_json_and_apogee_agreement(tmp_path):
     out = tmp_path / "bench.json"
     r = subprocess.run([sys.executable, "-m", "apogee_ctl.cli", "bench", "--quick", "--json", str(out)],

@@ -50,6 +50,7 @@ def _reversals(c):
     return int(np.sum(s[1:] != s[:-1]))
 
 
+@pytest.mark.slow
 @needs_cc
 def test_the_play_cuts_reversals_and_servo_travel_at_little_accuracy(roro1_ab):
     """Reference: the 6-DoF truth (our own model: consistency; tests/bench_fc_independent.py flies

@@ -160,6 +160,7 @@ def test_report_design_section_recommends_or_says_why():
     assert F["design_advice"].startswith("Recommended: plates")
 
 
+@pytest.mark.slow
 def test_study_without_the_no_brakes_baseline_keeps_the_truths_band():
     """Reference: each task's own unbraked flight on the truth. A closed-loop study under a preset
     with gusts whose controllers leave out ``no_brakes`` takes the band's upper edge from the tasks
@@ -317,6 +318,7 @@ def test_joint_design_written_with_its_fins_plates_and_ballast(tmp_path):
     assert sm[1] > sm[0] + 0.4
 
 
+@pytest.mark.slow
 def test_joint_search_recommends_a_verified_design_for_small_plates():
     """The joint search end to end on a rocket whose plates are 40 % as wide (20 flights, nominal
     preset): plates alone are what it lacks, so the recommendation keeps the motor, has larger

@@ -131,6 +131,7 @@ def test_study_account_is_the_union_of_its_flights():
     assert s["modes_flown"] == {"full": 2, "accel_only": 1} and s["counts"] == {"baro_missing": 15}
 
 
+@pytest.mark.slow
 def test_cli_fault_options_and_their_report(tmp_path, capsys):
     """The fault options reach every closed-loop flight and the JSON says what each controller's
     computer saw; a bad --sensor-death is a one-line error, exit 2."""

@@ -165,6 +165,7 @@ def test_p95_miss_in_the_independent_loop(case, p95_max):
 @needs_cc
 @pytest.mark.parametrize("baro, scale, target", [("pressure", "geometric", 3048.0),
                                                  ("standard", "standard_altimeter", 2762.0)])
+@pytest.mark.slow
 def test_c_flight_computer_with_pressure_equals_python(tmp_path, baro, scale, target):
     """The exported C flight computer fed the samples the Python one flew on (independent loop,
     a day 10 K warmer; pressure, or a standard altimeter's height with the target on its scale)

@@ -79,6 +79,7 @@ def test_c_sensor_health_equals_python(roro1_ab, flight):
     assert abs(sil.account["brake_stuck_deg"] - ref.account["brake_stuck_deg"]) < 1e-9
 
 
+@pytest.mark.slow
 @needs_cc
 def test_float32_flight_computer_apogee_within_half_a_metre(roro1_ab, flight):
     p, ref = flight
@@ -135,6 +136,7 @@ def test_float32_flight_computer_on_an_emulated_cortex_m4f(roro1_ab, flight, tmp
     assert np.max(np.abs(board.astype(float) - host)) < np.radians(0.5)
 
 
+@pytest.mark.slow
 @needs_cc
 @pytest.mark.parametrize("target", [2500.0, 3800.0], ids=["below full brakes", "above no brakes"])
 def test_unreachable_target_is_held_at_its_bound_in_python_and_c(roro1_ab, flight, target):

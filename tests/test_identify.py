@@ -192,6 +192,7 @@ def test_clean_log_gives_none(roro1_ab, clean):
     assert r.series["accel_axial"]["unit"] == "m/s^2"
 
 
+@pytest.mark.slow
 def test_two_effects_are_both_found(roro1_ab):
     """Reference: a log with two hidden effects (drag 8 % high and a 0.25 s brake lag); both
     are named, both true values inside their 95 % intervals."""
@@ -252,6 +253,7 @@ def test_tunnel_without_trend_names_nothing(roro1_ab):
 
 
 # ------------------------------------------------------------------------------ command line
+@pytest.mark.slow
 def test_cli_identify_json_plots_and_model_that_simulates(roro1_ab, tmp_path):
     """Reference: the log's true effect (thrust 6 % high) and the written model simulated
     independently with the logged schedule: the JSON has its documented keys, the cause is named,
@@ -373,6 +375,7 @@ def test_a_new_effect_plugs_in_without_touching_the_fitting_code(roro1_ab):
         del REGISTRY["gyro_y_bias"]
 
 
+@pytest.mark.slow
 def test_a_pressure_log_is_fitted_once(roro1_ab, tmp_path):
     """Reference: the drag hidden in a barometer log (pressure, noise 5 Pa, and the
     accelerometer), written to CSV and read back. The reader adds an altitude computed from the
@@ -429,6 +432,7 @@ def test_parallel_sensitivities_by_their_angle():
     assert parallel(np.zeros((3, 1)), v) == 0.0
 
 
+@pytest.mark.slow
 def test_wind_and_rail_angle_are_an_ambiguity_answer(roro1_ab, capsys):
     """Reference: a log made with a 5 m/s head wind along the rail's heading (hidden), logged as
     altitude and axial acceleration only: a wind and a rail elevation change the vertical

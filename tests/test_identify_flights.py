@@ -22,6 +22,8 @@ from apogee_ctl.identify import identify
 from apogee_ctl.identify.checks import altimeter_scale_expected
 from apogee_ctl.identify.fit import correlation_inflation
 
+pytestmark = pytest.mark.slow     # long: flown in full with `-m slow`
+
 MODELS = Path(__file__).resolve().parents[1] / "models"
 
 

@@ -201,6 +201,7 @@ def test_roll_design_needs_ailerons(rocket):
 
 
 # ------------------------------------------------------------------------------ CLI
+@pytest.mark.slow
 def test_cli_stability_json(tmp_path):
     """Reference: the documented JSON fields, per instant; margins null without ailerons."""
     out = tmp_path / "s.json"

@@ -20,6 +20,8 @@ from apogee_ctl.flight.sensors import Sample
 from conftest import MODELS
 from independent_sim import Hidden, fly
 
+pytestmark = pytest.mark.slow     # long: flown in full with `-m slow`
+
 RATE_HZ = 20.0
 TRUTH = Hidden(drag_scale=1.05, brake_lag_s=0.1)
 

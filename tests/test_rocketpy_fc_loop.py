@@ -23,6 +23,8 @@ from independent_sim import Hidden, Rocket  # noqa: E402
 from rocketpy_fc_loop import (ROCKET, ROCKET_FILE, Board, FlightComputerC, Instruments, Reading, _c_structs,  # noqa: E402
                               brake_table, export_library, fly_independent_fc, fly_rocketpy_fc, reversals)
 
+pytestmark = pytest.mark.slow     # long: flown in full with `-m slow`
+
 TARGET = 3048.0
 
 

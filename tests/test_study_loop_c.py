@@ -47,6 +47,7 @@ def realistic(roro1_ab):
     return p, replace(opts.sensors, **draws["sensors"]), replace(ServoOptions(), **draws["servo"]), opts
 
 
+@pytest.mark.slow
 @needs_cc
 def test_c_loop_flies_the_realistic_truth(roro1_ab, realistic):
     p, sensors, servo, opts = realistic
