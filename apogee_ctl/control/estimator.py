@@ -43,7 +43,8 @@ from apogee_ctl.numerics.integrators import rk4_step
 from apogee_ctl.model.reduced import CORRECTED_PARAMS, corrected_params, planar_coast
 
 __all__ = ["STATE_NAMES", "NX", "MEAS_NAMES", "ACCEL_ROW_MASK", "EkfSettings", "accel_row", "ekf_functions", "process_noise",
-           "specific_thrust_function", "specific_thrust", "CoastEkf", "BoostFilter"]
+           "specific_thrust_function", "specific_thrust", "RISE_SPREAD", "ignition_function", "ignition", "CoastEkf",
+           "BoostFilter"]
 
 STATE_NAMES = ("z", "v_h", "v_z", "z_baro", "drag_scale", "brake_cd0_scale", "b_acc", "tau_baro", "dcp_port", "baro_brake")
 NX = len(STATE_NAMES)
@@ -52,6 +53,10 @@ G_PORT = 9.80665  #: g in the static port's height error dCp V^2 / (2 g) [m/s^2]
 #: is unstable on the lag's own dynamics (dt/tau < 2.78), above 1 s no barometer is that slow.
 TAU_RANGE_S = (0.02, 1.0)
 MEAS_NAMES = ("baro_m", "accel_axial_mps2", "flight_path_rad")
+#: A motor's thrust rise departs from the nominal curve's by this fraction, 1-sigma [-] (motor to
+#: motor and the rocket's mass: the dispersions' thrust scales are 2-5 %): the ignition dated on
+#: the curve carries it as a time error of this times the specific force over the curve's slope.
+RISE_SPREAD = 0.03
 
 
 @dataclass(frozen=True)
@@ -152,6 +157,78 @@ def specific_thrust_function(model: FlightModel) -> ca.Function:
 def specific_thrust(model: FlightModel) -> ca.Function:
     """:func:`specific_thrust_function`, compiled and kept per model."""
     return _EKF_FUNCTIONS.get(model, "specific_thrust", lambda: compiled(specific_thrust_function(model)))
+
+
+def _rise_end_s(model: FlightModel, thrust: ca.Function) -> float:
+    """The end of the nominal specific thrust's rise [s]: its first fall on a 1 ms grid (a
+    specific force read on the rise dates the ignition; past it a reading has two times)."""
+    grid = np.arange(0.0, model.motor.burn_time_s, 1e-3)
+    a = np.array(thrust.map(len(grid))(grid.reshape(1, -1))).ravel()
+    falls = np.nonzero(np.diff(a) < 0)[0]
+    return float(grid[falls[0]] if len(falls) else grid[-1])
+
+
+def ignition_function(model: FlightModel, iterations: int = 40, substeps: int = 48) -> ca.Function:
+    """``ignition(accel, accel_rest, gap, sin_elev, accel_sigma) -> (tau, z, v_z, var_z, var_vz)``:
+    the launch sample's time since the ignition and the climb since, from its axial specific force.
+
+    The sample's specific force ``accel`` [m/s^2] is read on the rise of the nominal specific
+    thrust (:func:`specific_thrust_function`; drag is negligible at a few metres per second): the
+    time ``tau`` [s] at which the curve reaches it, by bisection on ``[0, min(rise end, gap +
+    tau_rest)]``, ``tau_rest`` the curve's time at ``accel_rest`` [m/s^2] (the last sample at rest,
+    ``gap`` [s] before, read below it, so the ignition is at most that long before it). The rocket
+    is held on the rail until the thrust exceeds its weight along it, then climbs along it: its
+    height ``z`` [m] and climb rate ``v_z`` [m/s] at ``tau`` are the integral (RK4, ``substeps``
+    steps) of ``max(a_T(t) - g sin(elev), 0)`` along the rail, times ``sin_elev`` [-]. Their
+    variances [m^2, m^2/s^2] are those of a time error of ``hypot(accel_sigma, RISE_SPREAD
+    accel)`` over the curve's slope (at most a time uniform over the ``gap``).
+
+    Parameters
+    ----------
+    model : FlightModel
+        Its nominal motor and mass, and gravity on the pad.
+    iterations : int
+        Bisection steps [-] (40: below 1e-12 s on a rise of a fraction of a second).
+    substeps : int
+        RK4 steps of the climb [-].
+
+    Returns
+    -------
+    casadi.Function
+        Symbolic (SX).
+    """
+    thrust = specific_thrust_function(model)
+    rise = _rise_end_s(model, thrust)
+    g = float(model.atmosphere.gravity(0.0))
+    a, a_rest, gap, sin_e, sig_a = (ca.SX.sym(n) for n in ("accel", "accel_rest", "gap", "sin_elev", "accel_sigma"))
+
+    def invert(level, hi):
+        lo = ca.SX(0.0)
+        for _ in range(iterations):
+            mid = 0.5 * (lo + hi)
+            above = thrust(mid) >= level
+            lo, hi = ca.if_else(above, lo, mid), ca.if_else(above, mid, hi)
+        return 0.5 * (lo + hi)
+
+    hi = ca.fmin(rise, gap + invert(a_rest, rise))
+    tau = invert(a, hi)
+
+    def rhs(t, x, _u):
+        return ca.vertcat(x[1], ca.fmax(thrust(t) - g * sin_e, 0.0))
+
+    s, v = ca.vertsplit(rk4_step(rhs, ca.vertcat(0.0, 0.0), tau, substeps=substeps))
+    tt = ca.SX.sym("t")
+    slope = ca.Function("slope", [tt], [ca.jacobian(thrust(tt), tt)])(tau)
+    a_vert = ca.fmax(a - g * sin_e, 0.0) * sin_e
+    var_t = ca.fmin((sig_a**2 + (RISE_SPREAD * a) ** 2) / ca.fmax(slope, 1e-6) ** 2, gap**2 / 12)
+    return ca.Function("ignition", [a, a_rest, gap, sin_e, sig_a],
+                       [tau, s * sin_e, v * sin_e, (v * sin_e) ** 2 * var_t, a_vert**2 * var_t],
+                       ["accel", "accel_rest", "gap", "sin_elev", "accel_sigma"], ["tau", "z", "v_z", "var_z", "var_vz"])
+
+
+def ignition(model: FlightModel) -> ca.Function:
+    """:func:`ignition_function`, compiled and kept per model."""
+    return _EKF_FUNCTIONS.get(model, "ignition", lambda: compiled(ignition_function(model)))
 
 
 def _build_ekf_functions(model: FlightModel) -> dict:
@@ -408,24 +485,19 @@ class BoostFilter:
         self.gate = gate_sigma
         self.rejected = 0
 
-    def launch(self, a_vert, back_s):
-        """Start the boost at a launch detected ``back_s`` after the ignition's best estimate.
-
-        The ignition lies somewhere between the last sample at rest and the first above the
-        launch threshold (a gap of ``2 back_s``, longer when samples were lost): taken at its
-        middle, with the vertical acceleration of the detecting sample since, and the spread of
-        a time uniform over the gap in the speed's and height's variances.
+    def launch(self, z, v_z, var_z, var_vz):
+        """Start the boost at the launch sample with the climb since the ignition (the rail's
+        travel on the nominal thrust rise, :func:`ignition_function`) and its uncertainty.
 
         Parameters
         ----------
-        a_vert : float
-            Vertical acceleration at the detecting sample [m/s^2].
-        back_s : float
-            Time from the estimated ignition to the detecting sample [s].
+        z, v_z : float
+            Height [m] and climb rate [m/s] gained since the ignition.
+        var_z, var_vz : float
+            Their variances from the ignition's dating [m^2, m^2/s^2].
         """
-        v, z = a_vert * back_s, 0.5 * a_vert * back_s**2
-        self.x = np.array([self.x[0] + z, v, self.x[2]])
-        self.P = self.P + np.diag([z**2 / 3, v**2 / 3, 0.0])
+        self.x = np.array([self.x[0] + z, v_z, self.x[2]])
+        self.P = self.P + np.diag([var_z, var_vz, 0.0])
 
     def predict(self, a_vert, dt):
         """Propagate over one step.

@@ -3,9 +3,12 @@
 ``make_step(sample) -> Estimate``: on the pad it calibrates and checks the instruments
 (:class:`~apogee_ctl.control.pad.PadCalibration`: the accelerometer's bias, the barometer's zero,
 the units of every input; a configuration error keeps the brakes shut for the flight) and waits
-for the launch (specific force above 2 g, back-dated to the ignition); during the boost a linear Kalman filter (:class:`~apogee_ctl.control.estimator.BoostFilter`) runs
-on the baro height and the vertical specific force; at burnout (the accelerometer negative twice
-and the motor's burn time passed) it hands over to the coast EKF
+for the launch (specific force above 2 g; the ignition dated from it on the nominal thrust
+curve's rise, :func:`~apogee_ctl.control.estimator.ignition_function`); during the boost a linear Kalman filter (:class:`~apogee_ctl.control.estimator.BoostFilter`) runs
+on the baro height and the vertical specific force (through a gap in the accelerometer's samples,
+the last sample's drag held and the nominal thrust followed, both on the clock of the dated
+ignition); at burnout (the motor's burn time passed and the accelerometer negative twice, or in a
+gap the prediction negative) it hands over to the coast EKF
 (:class:`~apogee_ctl.control.estimator.CoastEkf`). The brakes are locked out on the pad, in the boost,
 for a settling time after burnout, above a Mach limit estimated on board and in the descent (the
 estimated climb rate below ``-DESCENT_VZ_MPS``: past apogee, for the rest of the flight).
@@ -41,7 +44,7 @@ from apogee_ctl.errors import ModelError
 from apogee_ctl.model.atmosphere import site_air
 from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.control.air import BARO_HEIGHTS, TARGET_SCALES, AirFilter, AirSettings, altimeter_air, altimeter_target_ratio
-from apogee_ctl.control.estimator import BoostFilter, CoastEkf, EkfSettings, baro_variance, specific_thrust
+from apogee_ctl.control.estimator import BoostFilter, CoastEkf, EkfSettings, baro_variance, ignition, specific_thrust
 from apogee_ctl.control.health import HealthSettings, SensorHealth
 from apogee_ctl.control.pad import PadCalibration, PadSettings, pad_pressure_error
 from .estimate import Estimate
@@ -106,11 +109,13 @@ class FlightComputer:
         self.boost = BoostFilter(es.baro_sigma_m, es.accel_sigma_mps2, es.baro_lag_s, settings=es)
         self.servo = Servo(model, actuator)        # where the computer believes the brakes are
         self.phase = "pad"
-        self.t_launch = self.t_coast = None
+        self.t_launch = self.t_coast = None   # the dated ignition and the burnout [s]
         self.t_rest = None               # the last accelerometer sample at rest on the pad [s]
         self.a_vert_last = 0.0
         self.thrust_accel = specific_thrust(model)
-        self.accel_meas = None           # the last axial sample of the boost and its motor time (a, t [s])
+        self.ignition = ignition(model)
+        self.accel_sigma = es.accel_sigma_mps2
+        self.accel_meas = None           # the last axial sample of the boost and its time since the ignition (a, t [s])
         self.elev_last = math.radians(model.cfg.site.rail_angle_deg)   # the last elevation [rad] (the rail's before one)
         self.accel_last = float("nan")   # the last usable axial specific force [m/s^2]
         self.neg_accel = 0
@@ -204,9 +209,7 @@ class FlightComputer:
             if self.t_rest is None:
                 self.t_rest = s.t_s
             if np.isfinite(accel) and accel > LAUNCH_G * self.g0:
-                # back-dated to the middle of the gap since the last sample at rest
-                back = 0.5 * (s.t_s - self.t_rest)
-                self.phase, self.t_launch = "boost", s.t_s - back
+                self.phase = "boost"
                 if self.pad_pressure_pa is None and self._pad_sum[1]:     # a pressure input: its units
                     self.pad.errors |= pad_pressure_error(self.pad_pressure_zero, float(self.site.pressure(0.0)),
                                                           self.pad.s)
@@ -215,9 +218,14 @@ class FlightComputer:
                     self.boost.x[2] -= self.pad.baro_zero_m
                     accel -= self.pad.bias_mps2
                     baro = baro - self.pad.baro_zero_m
-                self.a_vert_last = accel * math.sin(self.elev_last) - self.g0
-                self.accel_meas = (accel, back)
-                self.boost.launch(self.a_vert_last, back)
+                # the ignition dated on the nominal thrust's rise, the climb on the rail since
+                sin_e = math.sin(self.elev_last)
+                tau, z, vz, var_z, var_vz = (float(v) for v in self.ignition(
+                    accel, REST_G * self.g0, s.t_s - self.t_rest, sin_e, self.accel_sigma))
+                self.t_launch = s.t_s - tau
+                self.a_vert_last = accel * sin_e - self.g0
+                self.accel_meas = (accel, tau)
+                self.boost.launch(z, vz, var_z, var_vz)
                 self.air.launch(self.boost.x[0], self.boost.x[1], self.boost.P[0, 0], self.boost.P[1, 1])
                 self._air_prev = (accel, math.sin(self.elev_last))
             else:
@@ -268,24 +276,26 @@ class FlightComputer:
     def _boost_step(self, s: Sample) -> dict:
         # through a gap the attitude, which changes slowly, is its last sample (the rail's before
         # the first): a missing elevation alone does not stop the accelerometer driving the filter
-        t_boost = s.t_s - self.t_launch
+        t_boost = s.t_s - self.t_launch          # since the dated ignition: the thrust curve's clock
         if np.isfinite(s.elevation_rad):
             self.elev_last = s.elevation_rad
         if np.isfinite(s.accel_mps2):
             self.accel_meas = (s.accel_mps2, t_boost)
             acc = s.accel_mps2
-        else:   # the last sample's drag held, the motor's thrust followed (a burnout in the gap is
-            # seen); once a sample reads negative the motor is taken to be out and it is held
+        else:   # the last sample's drag held, the motor's thrust followed on the curve's clock
+            # (both times since the dated ignition): a burnout in the gap is seen
             a0, t0 = self.accel_meas
-            acc = a0 + float(self.thrust_accel(t_boost)) - float(self.thrust_accel(t0)) if a0 > 0 else a0
+            acc = a0 + float(self.thrust_accel(t_boost)) - float(self.thrust_accel(t0))
         self._boost_acc = acc
         self.a_vert_last = acc * math.sin(self.elev_last) - self.g0
         self.boost.predict(self.a_vert_last, s.dt_s)
         baro_used = self.boost.update(s.baro_m)
         if np.isfinite(s.accel_mps2):        # a gap does not break a run of negative samples
             self.neg_accel = self.neg_accel + 1 if s.accel_mps2 < 0 else 0
-        # the thrust tails off before the motor's burn time: wait for both
-        if (self.neg_accel >= 2 and t_boost >= self.burn) or t_boost > 1.5 * self.burn:
+        # the thrust tails off before the motor's burn time: wait for both; in a gap past the burn
+        # time the prediction's sign (the curve's thrust gone, the last drag held) tells it
+        out = self.neg_accel >= 2 or (not np.isfinite(s.accel_mps2) and acc < 0)
+        if (out and t_boost >= self.burn) or t_boost > 1.5 * self.burn:
             self.phase, self.t_coast = "coast", s.t_s
             z, vz, zb = self.boost.x
             path = s.elevation_rad if np.isfinite(s.elevation_rad) else math.radians(self.model.cfg.site.rail_angle_deg)
