@@ -51,6 +51,8 @@ def test_c_flight_computer_in_the_loop_equals_python(roro1_ab, flight):
     assert np.max(cmd_py) > 0.1                      # the brakes did move
     assert abs(sil.apogee_agl_m - ref.apogee_agl_m) < 1e-3
     assert np.nanmax(np.abs(sil.log["z_est"] - ref.log["z_est"])) < 1e-6
+    # the ignition dated on the thrust's rise and the boost through the baro's gaps alike
+    assert np.nanmax(np.abs(sil.log["vz_est"] - ref.log["vz_est"])) < 1e-6
     # the whole loop in C (truth, sensors, servo too) flies the same flight
     loop = fly_loop(roro1_ab, p, TARGET, 20.0, faults=FAULTS, seed=[3, RUN], mpc_settings=SETTINGS)
     assert np.array_equal(loop.log["t"], ref.log["t"])

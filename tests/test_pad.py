@@ -171,3 +171,63 @@ def test_the_c_flight_computer_refuses_each_trap_as_python_does(roro1_ab, trap):
             assert abs(lib.status.accel_bias_mps2 - fc.pad.bias_mps2) < 1e-9
             assert abs(lib.status.baro_zero_m - fc.pad.baro_zero_m) < 1e-9
     assert lib.lib.apc_pad_pressure_error(860.0, 86000.0) == 32 == pad_pressure_error(860.0, 86000.0)
+
+
+def _launch_stream(model, phase_s, gap_lost=0):
+    """A clean pad (as :func:`_pad_stream`), then samples of the nominal specific thrust from an
+    ignition ``phase_s`` after the last pad sample's time plus ``gap_lost`` lost periods (the
+    first ``gap_lost`` samples after the pad missing), the rail's weight holding it below."""
+    from apogee_ctl.control.estimator import specific_thrust
+    thrust = specific_thrust(model)
+    g0, rail, rest = _rest(model)
+    pad = _pad_stream(model, bias=0.0)[:PAD_N]
+    t_ign = pad[-1][0] + phase_s
+    out = list(pad)
+    for k in range(1, 21):
+        t = pad[-1][0] + k * DT
+        a = max(float(thrust(t - t_ign)), rest) if t > t_ign else rest
+        out.append((t, 0.0, a if k > gap_lost else math.nan, rail, DT))
+    return out, t_ign
+
+
+@pytest.mark.parametrize("phase_s, gap_lost", [(0.002, 0), (0.03, 0), (0.049, 0), (0.03, 2)])
+def test_the_ignition_is_dated_on_the_thrust_rise(roro1_ab, phase_s, gap_lost):
+    """Reference: samples of the nominal specific thrust (the motor file's curve over the
+    rocket's mass, held by the rail at g sin(84 deg) until it exceeds it) from a known ignition;
+    the first sample above 2 g dates it to 1 ms (the curve inverted; the noiseless pad's
+    calibration) whether the ignition is early or late in the period or samples were lost after
+    it, and the boost filter starts from the climb on the rail since: within 5 % of the
+    trapezoid of (a_T - g sin(e)) sin(e) on a 0.1 ms grid."""
+    from apogee_ctl.control.estimator import specific_thrust
+    stream, t_ign = _launch_stream(roro1_ab, phase_s, gap_lost)
+    fc = FlightComputer(roro1_ab)
+    g0, rail, rest = _rest(roro1_ab)
+    for t, b, a, e, dt in stream:
+        fc.make_step(Sample(t, dt, b, a, e, np.zeros(3)))
+        if fc.phase == "boost":
+            t_launch_sample = t
+            break
+    assert abs(fc.t_launch - t_ign) < 1e-3, (fc.t_launch, t_ign)
+    thrust = specific_thrust(roro1_ab)
+    tt = np.arange(0.0, t_launch_sample - t_ign, 1e-4)
+    acc = np.maximum(np.array([float(thrust(x)) for x in tt]) - rest, 0.0) * math.sin(rail)
+    v = float(np.sum(0.5 * (acc[1:] + acc[:-1]) * np.diff(tt)))
+    assert abs(fc.boost.x[1] - v) < 0.05 * v + 0.01, (fc.boost.x[1], v)
+
+
+@needs_cc
+@pytest.mark.parametrize("phase_s, gap_lost", [(0.002, 0), (0.03, 2)])
+def test_the_c_flight_computer_dates_the_ignition_as_python_does(roro1_ab, phase_s, gap_lost):
+    """Reference: the Python flight computer on the same samples (the nominal thrust's rise after
+    a clean pad, samples lost after the ignition): the same dated ignition and the same boost
+    filter's state at every step to 1e-9."""
+    from apogee_ctl.fc_export.sil import load_library
+    lib = load_library(roro1_ab)
+    stream, _ = _launch_stream(roro1_ab, phase_s, gap_lost)
+    fc = FlightComputer(roro1_ab)
+    lib.init()
+    for t, b, a, e, dt in stream:
+        fc.make_step(Sample(t, dt, b, a, e, np.zeros(3)))
+        lib.step(t, b, a, e, dt)
+        assert np.max(np.abs(np.array(lib.status.boost_x[:]) - fc.boost.x)) < 1e-9, t
+    assert fc.phase == "boost" and abs(lib.status.t_launch_s - fc.t_launch) < 1e-9

@@ -499,21 +499,27 @@ class BoostFilter:
         self.x = np.array([self.x[0] + z, v_z, self.x[2]])
         self.P = self.P + np.diag([var_z, var_vz, 0.0])
 
-    def predict(self, a_vert, dt):
-        """Propagate over one step.
+    def predict(self, a_vert, dt, a_vert_start=None):
+        """Propagate over one step, the vertical acceleration linear across it.
 
         Parameters
         ----------
         a_vert : float
-            Vertical acceleration [m/s^2] (specific force along the attitude, less gravity).
+            Vertical acceleration at the step's end [m/s^2] (specific force along the attitude,
+            less gravity).
         dt : float
             Step [s].
+        a_vert_start : float, optional
+            At its start [m/s^2] (None: ``a_vert`` held). A sample held over the step before it
+            is a lag of half a step: ``(a_end - a_start) dt / 2`` of climb rate over the boost,
+            some 3 m/s at 20 Hz from the launch's 9 g to the coast's -3 g.
         """
+        a0 = a_vert if a_vert_start is None else a_vert_start
         # exact lag for a height linear over the step (slope v + a dt / 2)
         a, tau = math.exp(-dt / self.tau), self.tau
         F = np.array([[1, dt, 0], [0, 1, 0], [1 - a, dt - tau * (1 - a), a]])
         B = np.array([dt**2 / 2, dt, dt**2 / 2 - dt * tau * (1 - a) / 2])
-        self.x = F @ self.x + B * a_vert
+        self.x = F @ self.x + B * (0.5 * (a0 + a_vert)) + np.array([dt**2 * (a0 - a_vert) / 12, 0.0, 0.0])
         G = np.array([dt**2 / 2, dt, 0])
         self.P = F @ self.P @ F.T + self.qa * np.outer(G, G)
 

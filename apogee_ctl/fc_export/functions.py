@@ -26,6 +26,10 @@ of sound), taken symbolic (uncompiled) so that CasADi can write them out as C:
     for the on-board Mach lockout;
 ``apc_specific_thrust(t) -> a``
     the nominal motor's thrust over the rocket's mass (the boost through an accelerometer gap);
+``apc_ignition(accel, accel_rest, gap, sin_elev) -> (tau, z, v_z, var_z, var_vz)``
+    the launch sample's time since the ignition, dated on the nominal thrust's rise, and the climb
+    on the rail since (:func:`apogee_ctl.control.estimator.ignition_function`, the accelerometer's
+    noise of the filters' settings);
 ``apc_air_predict(x, P, accel, accel_change, sin_elev, dt) -> (x, P)``, ``apc_air_update(x, P, h_ref, valid, accel, sin_elev) -> (x, P, used)``
     the air filter's two steps (:mod:`apogee_ctl.control.air`: the day's temperature offset from
     the climb against the pressure fall);
@@ -47,8 +51,8 @@ import casadi as ca
 import numpy as np
 
 from apogee_ctl.model.dynamics import FlightModel
-from apogee_ctl.control.estimator import (NX, TAU_RANGE_S, EkfSettings, accel_row, baro_variance, ekf_functions, process_noise,
-                                          specific_thrust_function)
+from apogee_ctl.control.estimator import (NX, TAU_RANGE_S, EkfSettings, accel_row, baro_variance, ekf_functions,
+                                          ignition_function, process_noise, specific_thrust_function)
 from apogee_ctl.control.mpc import T_BOUNDS_S, MpcSettings, _ocp_functions, plate_law_function
 from apogee_ctl.control.air import AirSettings, air_functions, altimeter_air, altimeter_target_ratio
 from apogee_ctl.model.atmosphere import site_air
@@ -193,6 +197,9 @@ def flight_computer_functions(model, es: EkfSettings, target: float, rate_max: f
     sound = ca.Function("apc_sound_speed", [z], [sym.atmosphere.speed_of_sound(z)], ["z"], ["a"])
     t = ca.SX.sym("t")
     thrust = ca.Function("apc_specific_thrust", [t], [specific_thrust_function(sym)(t)], ["t"], ["a"])
+    ign = ignition_function(sym)
+    ign_in = ign.sx_in()[:4]
+    ignition = ca.Function("apc_ignition", ign_in, ign(*ign_in, es.accel_sigma_mps2), ign.name_in()[:4], ign.name_out())
     ins = roll.mx_in()
     roll_out = ca.Function("apc_roll", ins, roll.call(ins), ["pv", "theta", "T"], ["zN", "vzN", "jac"])
     law = plate_law_function()
@@ -200,7 +207,7 @@ def flight_computer_functions(model, es: EkfSettings, target: float, rate_max: f
     return [ekf_predict_function(ekf["predict"], es, sym), ekf_update_function(ekf["measure"], es),
             nmpc_rti_function(roll, ocp["residuals"], settings.n_intervals, problem, precision,
                               settings.command_play_nodes),
-            roll_out, sound, baro_variance_function(es), thrust, plate, *air_conversion_functions(sym, air, es, target)]
+            roll_out, sound, baro_variance_function(es), thrust, ignition, plate, *air_conversion_functions(sym, air, es, target)]
 
 
 #: The worst-case step the flight computer is held to (measured max over the closed-loop studies

@@ -287,8 +287,9 @@ class FlightComputer:
             a0, t0 = self.accel_meas
             acc = a0 + float(self.thrust_accel(t_boost)) - float(self.thrust_accel(t0))
         self._boost_acc = acc
-        self.a_vert_last = acc * math.sin(self.elev_last) - self.g0
-        self.boost.predict(self.a_vert_last, s.dt_s)
+        a_vert = acc * math.sin(self.elev_last) - self.g0
+        self.boost.predict(a_vert, s.dt_s, self.a_vert_last)     # linear from the last sample's
+        self.a_vert_last = a_vert
         baro_used = self.boost.update(s.baro_m)
         if np.isfinite(s.accel_mps2):        # a gap does not break a run of negative samples
             self.neg_accel = self.neg_accel + 1 if s.accel_mps2 < 0 else 0

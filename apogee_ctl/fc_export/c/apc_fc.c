@@ -3,9 +3,11 @@
  * Phases: on the pad the boost filter only tracks the barometer and the pad's statistics
  * calibrate and check the inputs (apogee_ctl.control.pad: the accelerometer's bias and the
  * barometer's zero, subtracted from the launch on; a configuration error keeps the brakes shut);
- * launch is an axial specific force above 2 g. In the boost a linear Kalman filter on (z, v_z, z_baro) is driven by the
- * vertical specific force; burnout is two negative axial samples after the motor's burn time
- * (or 1.5 burn times). In the coast the EKF (generated: apc_ekf_predict, apc_ekf_update) runs
+ * launch is an axial specific force above 2 g, the ignition dated from it on the nominal thrust's
+ * rise and the climb on the rail since integrated (apc_ignition). In the boost a linear Kalman filter on (z, v_z, z_baro) is driven by the
+ * vertical specific force (through a gap: the last sample's drag held, the nominal thrust followed,
+ * both on the dated ignition's clock); burnout is two negative axial samples after the motor's
+ * burn time, or a negative prediction in a gap after it (or 1.5 burn times). In the coast the EKF (generated: apc_ekf_predict, apc_ekf_update) runs
  * every step; the brakes stay locked while the estimated Mach number is above the limit and
  * for a settling time after burnout. The first brake plan is made during the lockout
  * (Gauss-Newton iterations of apc_nmpc_rti from a mid-angle guess, one a step); after it, every unlocked
@@ -13,7 +15,7 @@
  * the command's play (command_play). A failed or non-finite
  * step falls back to the last feasible plan (counted). Past apogee (the estimated climb rate below
  * -APC_DESCENT_VZ) the descent phase keeps the brakes shut. A missing sample (NaN) is skipped by
- * the filter it feeds; the boost filter then coasts on the last vertical acceleration.
+ * the filter it feeds.
  *
  * Sensor health (apogee_ctl.health.SensorHealth, the same rules and the limits of its
  * HealthSettings in apc_constants.h): implausible readings are missing; a sensor without a
@@ -94,8 +96,9 @@ static apc_real minr(apc_real a, apc_real b) { return a < b ? a : b; }
 static int is_finite(apc_real v) { return v == v && v - v == 0; }
 
 /* ------------------------------------------------------------------ boost filter */
-static void boost_predict(apc_real a_vert, apc_real dt) {
-    apc_real tau = APC_BARO_LAG_S, a = APC_EXP(-dt / tau);
+/* one step, the vertical acceleration linear from a0 at its start to a1 at its end [m/s^2] */
+static void boost_predict(apc_real a0, apc_real a1, apc_real dt) {
+    apc_real tau = APC_BARO_LAG_S, a = APC_EXP(-dt / tau), a_vert = (apc_real) 0.5 * (a0 + a1);
     apc_real F[3][3] = {{1, dt, 0}, {0, 1, 0}, {1 - a, dt - tau * (1 - a), a}};
     apc_real B[3] = {dt * dt / 2, dt, dt * dt / 2 - dt * tau * (1 - a) / 2};
     apc_real G[3] = {dt * dt / 2, dt, 0};
@@ -106,6 +109,7 @@ static void boost_predict(apc_real a_vert, apc_real dt) {
         for (k = 0; k < 3; k++) xn[i] += F[i][k] * x[k];
         xn[i] += B[i] * a_vert;
     }
+    xn[0] += dt * dt * (a0 - a1) / 12;
     for (i = 0; i < 3; i++) x[i] = xn[i];
     for (i = 0; i < 3; i++)
         for (j = 0; j < 3; j++) {
@@ -145,13 +149,20 @@ static int boost_update(apc_real baro) {
     return 1;
 }
 
-/* the launch detected back_s after the ignition's estimate: the climb since, and its spread */
-static void boost_launch(apc_real a_vert, apc_real back_s) {
-    apc_real v = a_vert * back_s, z = (apc_real) 0.5 * a_vert * back_s * back_s;
-    fc.st.boost_x[0] += z;
-    fc.st.boost_x[1] = v;
-    fc.bP[0][0] += z * z / 3;
-    fc.bP[1][1] += v * v / 3;
+/* the launch sample gap [s] after the last at rest: the ignition dated on the nominal thrust's rise
+ * (apc_ignition), the climb on the rail since it and its spread; returns the time since the ignition */
+static apc_real boost_launch(apc_real accel, apc_real gap, apc_real sin_elev) {
+    apc_real in[4], out[5];
+    int i;
+    in[0] = accel; in[1] = APC_REST_G * APC_G0; in[2] = gap; in[3] = sin_elev;
+    for (i = 0; i < 4; i++) fc.arg[i] = &in[i];
+    for (i = 0; i < 5; i++) fc.res[i] = &out[i];
+    apc_ignition(fc.arg, fc.res, fc.iw, fc.w, 0);
+    fc.st.boost_x[0] += out[1];
+    fc.st.boost_x[1] = out[2];
+    fc.bP[0][0] += out[3];
+    fc.bP[1][1] += out[4];
+    return out[0];
 }
 
 /* the nominal motor's thrust over the rocket's mass at t [s] after ignition [m/s^2] */
@@ -747,10 +758,8 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
             fc.has_rest = 1;
         }
         if (is_finite(accel) && accel > APC_LAUNCH_G * APC_G0) {
-            /* back-dated to the middle of the gap since the last sample at rest */
-            apc_real back = (apc_real) 0.5 * (t - fc.t_rest);
+            apc_real tau;
             fc.st.phase = APC_BOOST;
-            fc.st.t_launch_s = t - back;
             if (fc.pad_p_n)       /* a pressure input: its units */
                 fc.st.config_error |= apc_pad_pressure_error(pad_zero(), APC_PAD_PRESSURE_PA);
             pad_launch();
@@ -759,10 +768,12 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
                 accel -= fc.st.accel_bias_mps2;
                 baro -= fc.st.baro_zero_m;
             }
+            /* the ignition dated on the nominal thrust's rise, the climb on the rail since */
+            tau = boost_launch(accel, t - fc.t_rest, APC_SIN(fc.elev_last));
+            fc.st.t_launch_s = t - tau;
             fc.a_last = accel * APC_SIN(fc.elev_last) - APC_G0;
             fc.acc_meas = accel;
-            fc.t_acc_meas = back;
-            boost_launch(fc.a_last, back);
+            fc.t_acc_meas = tau;
             air_launch(fc.st.boost_x[0], fc.st.boost_x[1], fc.bP[0][0], fc.bP[1][1]);
             fc.air_acc_prev = accel;
             fc.air_sel_prev = APC_SIN(fc.elev_last);
@@ -775,22 +786,28 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
         used[BARO] = is_finite(baro);
         used[ACCEL] = is_finite(accel);
     } else if (fc.st.phase == APC_BOOST) {
-        apc_real tb = t - fc.st.t_launch_s, acc;
+        apc_real tb = t - fc.st.t_launch_s, acc;   /* since the dated ignition: the thrust curve's clock */
+        int out;
         if (is_finite(s->elev_rad)) fc.elev_last = s->elev_rad;
         if (is_finite(accel)) {
             fc.acc_meas = accel;
             fc.t_acc_meas = tb;
             acc = accel;
-        } else {   /* the last sample's drag held, the motor's thrust followed (held once negative) */
-            acc = fc.acc_meas > 0 ? fc.acc_meas + specific_thrust(tb) - specific_thrust(fc.t_acc_meas) : fc.acc_meas;
+        } else {   /* the last sample's drag held, the motor's thrust followed on the curve's clock */
+            acc = fc.acc_meas + specific_thrust(tb) - specific_thrust(fc.t_acc_meas);
         }
         fc.boost_acc = acc;
-        fc.a_last = acc * APC_SIN(fc.elev_last) - APC_G0;
-        boost_predict(fc.a_last, dt);
+        {   /* linear from the last sample's */
+            apc_real a_vert = acc * APC_SIN(fc.elev_last) - APC_G0;
+            boost_predict(fc.a_last, a_vert, dt);
+            fc.a_last = a_vert;
+        }
         used[BARO] = boost_update(baro);
         used[ACCEL] = is_finite(accel);
         if (is_finite(accel)) fc.neg_accel = accel < 0 ? fc.neg_accel + 1 : 0;   /* a gap does not break the run */
-        if ((fc.neg_accel >= 2 && tb >= APC_BURN_S) || tb > (apc_real) 1.5 * APC_BURN_S) {
+        /* past the burn time: two negative samples, or in a gap the prediction negative */
+        out = fc.neg_accel >= 2 || (!is_finite(accel) && acc < 0);
+        if ((out && tb >= APC_BURN_S) || tb > (apc_real) 1.5 * APC_BURN_S) {
             apc_real *b = fc.st.boost_x;
             apc_real path = is_finite(s->elev_rad) ? s->elev_rad : APC_RAIL_ELEV;
             apc_real vh = b[1] / APC_TAN(maxr(path, (apc_real) 0.2)), sp = APC_SQRT(vh * vh + b[1] * b[1]), r;

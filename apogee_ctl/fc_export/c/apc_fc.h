@@ -62,7 +62,7 @@ typedef struct {
     int mode_changes, untrusted_steps, closed_steps; /* mode changes; steps the estimate was untrusted;
                                                         steps in brakes_closed */
     int brake_stuck;           /* 1: the brake's feedback stayed away from the servo model (stuck) */
-    apc_real t_launch_s, t_coast_s;       /* detected launch and burnout times [s] */
+    apc_real t_launch_s, t_coast_s;       /* the dated ignition and the detected burnout [s] */
     apc_real x[APC_NX];        /* coast EKF state: z [m], v_h, v_z [m/s], z_baro [m], drag_scale,
                                   brake_cd0_scale [-], accel bias [m/s^2], baro lag [s],
                                   static-port coefficient [-], baro error per brake angle [m/rad] */
