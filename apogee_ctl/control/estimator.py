@@ -266,28 +266,26 @@ def _build_ekf_functions(model: FlightModel) -> dict:
 
 _EKF_FUNCTIONS = PerModel("estimator.ekf_functions")
 
-#: The columns of the accelerometer's measurement row kept while the barometer is alive: the
-#: drag corrections, the bias (and the baro states, on which it does not depend), not the height
-#: and speeds.
+#: The columns of the accelerometer's measurement row kept while the barometer gives a sample:
+#: the drag corrections, the bias (and the baro states, on which it does not depend), not the
+#: height and speeds.
 ACCEL_ROW_MASK = np.array([0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
 
 
 def accel_row(h, baro_valid):
     """The accelerometer's measurement row as the update uses it (floats or CasADi alike).
 
-    With a live barometer (``baro_valid`` 1: a sample, or a gap in a barometer judged alive) the
-    accelerometer observes the drag corrections and its bias only: the speeds already follow it,
-    and read through a drag law of uncertain shape it would give a speed as wrong as the shape
-    (one lost barometer sample as the brakes open moved the climb rate 2 m/s and the apogee 20 m
-    at 10 % dropouts). With a dead barometer the drag law is the only witness of the speed, and
-    the whole row is used.
+    With a barometer sample (``baro_valid`` 1) the accelerometer observes the drag corrections
+    and its bias only: the speeds already follow it, and read through a drag law of uncertain
+    shape it would give a speed as wrong as the shape. Without one (a dropout, a dead barometer)
+    the drag law is the only witness of the speed, and the whole row is used.
 
     Parameters
     ----------
     h : array_like or casadi.MX
         The row ``d accel / d x`` (``NX``).
     baro_valid : float or casadi.MX
-        1 while the barometer is alive or gave this step's sample, else 0.
+        1 when this step has a barometer sample, else 0.
 
     Returns
     -------
@@ -410,7 +408,7 @@ class CoastEkf:
         self.x = xn
         self.P = F @ self.P @ F.T + Q
 
-    def update(self, y, brake_angle_rad, speed_for_path=None, baro_alive=True) -> tuple:
+    def update(self, y, brake_angle_rad, speed_for_path=None) -> tuple:
         """Measurement update, one channel at a time; NaN entries (dropouts) are skipped and
         innovations beyond the gate rejected (counted in ``rejected``).
 
@@ -422,9 +420,6 @@ class CoastEkf:
             Brake angle [rad].
         speed_for_path : float, optional
             Unused; kept for callers of the earlier signature.
-        baro_alive : bool
-            Whether the barometer is alive (a sample missing from a live barometer is a gap, and
-            the accelerometer's row stays masked through it, :func:`accel_row`).
 
         Returns
         -------
@@ -441,7 +436,7 @@ class CoastEkf:
         for i in range(3):
             if not np.isfinite(y[i]):
                 continue
-            h = accel_row(H[i], float(np.isfinite(y[0]) or baro_alive)) if i == 1 else H[i]
+            h = accel_row(H[i], float(np.isfinite(y[0]))) if i == 1 else H[i]
             innov = y[i] - yh[i]
             S = h @ self.P @ h + r[i]
             if innov**2 > s.gate_sigma**2 * S:
