@@ -243,8 +243,7 @@ class FlightComputer:
             # the speeds follow the accelerometer over the step (its two ends), the model without it
             a_step = accel if not np.isfinite(self.accel_last) else 0.5 * (self.accel_last + accel)
             self.ekf.predict(self.brake_mean, s.dt_s, a_step, baro_alive=h.state["baro"] == "ok")
-            # the samples are of this instant: the brakes where they are now, not the step's mean
-            u = self.ekf.update(np.array([baro, accel, s.elevation_rad]), self._brake_now())
+            u = self.ekf.update(np.array([baro, accel, s.elevation_rad]), self.brake_mean)
             used = {"baro": u[0], "accel": u[1]}
             z, vh, vz = self.ekf.reduced_state
             if self.phase == "coast" and self.air.running:

@@ -828,8 +828,7 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
         y[0] = baro; y[1] = accel; y[2] = s->elev_rad;
         /* the speeds follow the accelerometer over the step (its two ends), the model without it */
         ekf_predict(mean, dt, is_finite(fc.accel_prev) ? (apc_real) 0.5 * (fc.accel_prev + accel) : accel);
-        /* the samples are of this instant: the brakes where they are now, not the step's mean */
-        ekf_update(y, fc.has_fb ? fc.fb_last : fc.st.theta_belief_rad, u);
+        ekf_update(y, mean, u);
         used[BARO] = u[0] != 0;
         used[ACCEL] = u[1] != 0;
         {
