@@ -275,17 +275,19 @@ ACCEL_ROW_MASK = np.array([0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
 def accel_row(h, baro_valid):
     """The accelerometer's measurement row as the update uses it (floats or CasADi alike).
 
-    With a barometer sample (``baro_valid`` 1) the accelerometer observes the drag corrections
-    and its bias only: the speeds already follow it, and read through a drag law of uncertain
-    shape it would give a speed as wrong as the shape. Without one (a dropout, a dead barometer)
-    the drag law is the only witness of the speed, and the whole row is used.
+    With a barometer sample or one a moment ago (``baro_valid`` 1: a short gap) the
+    accelerometer observes the drag corrections and its bias only: the speeds already follow it,
+    and read through a drag law of uncertain shape it would give a speed as wrong as the shape
+    (one lost barometer sample as the plates opened read the law's error as 2 m/s of climb rate,
+    -20 m at apogee). Through a longer gap or a dead barometer the drag law is the only witness
+    of the speed, and the whole row is used.
 
     Parameters
     ----------
     h : array_like or casadi.MX
         The row ``d accel / d x`` (``NX``).
     baro_valid : float or casadi.MX
-        1 when this step has a barometer sample, else 0.
+        1 when this step has a barometer sample or the barometer's gap is short, else 0.
 
     Returns
     -------
@@ -408,7 +410,7 @@ class CoastEkf:
         self.x = xn
         self.P = F @ self.P @ F.T + Q
 
-    def update(self, y, brake_angle_rad, speed_for_path=None) -> tuple:
+    def update(self, y, brake_angle_rad, speed_for_path=None, baro_recent=False) -> tuple:
         """Measurement update, one channel at a time; NaN entries (dropouts) are skipped and
         innovations beyond the gate rejected (counted in ``rejected``).
 
@@ -420,6 +422,9 @@ class CoastEkf:
             Brake angle [rad].
         speed_for_path : float, optional
             Unused; kept for callers of the earlier signature.
+        baro_recent : bool
+            The barometer gave a usable sample a moment ago (a short gap): the accelerometer's
+            row stays masked through it (:func:`accel_row`).
 
         Returns
         -------
@@ -436,7 +441,7 @@ class CoastEkf:
         for i in range(3):
             if not np.isfinite(y[i]):
                 continue
-            h = accel_row(H[i], float(np.isfinite(y[0]))) if i == 1 else H[i]
+            h = accel_row(H[i], float(np.isfinite(y[0]) or baro_recent)) if i == 1 else H[i]
             innov = y[i] - yh[i]
             S = h @ self.P @ h + r[i]
             if innov**2 > s.gate_sigma**2 * S:

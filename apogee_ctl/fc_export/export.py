@@ -31,7 +31,7 @@ import casadi as ca
 from apogee_ctl.constants import TARGET_APOGEE_AGL_M
 from apogee_ctl.control.air import NA
 from apogee_ctl.control.estimator import NX
-from apogee_ctl.flight.computer import DESCENT_VZ_MPS, LAUNCH_G, REST_G, FlightComputer
+from apogee_ctl.flight.computer import BARO_GAP_S, DESCENT_VZ_MPS, LAUNCH_G, REST_G, FlightComputer
 from apogee_ctl.flight.sensors import SensorOptions
 from apogee_ctl.flight.servo import ActuatorOptions
 from apogee_ctl.control.health import STILL_RAD
@@ -129,6 +129,7 @@ def _constants(fc, nmpc_settings: MpcSettings, target: float, rate_hz: float, pr
         ("APC_VAR_BARO_BRAKE0", es.baro_brake_uncertainty_m_per_rad**2, "initial variance of the baro error per brake angle [m^2/rad^2]"),
         ("APC_LAUNCH_G", LAUNCH_G, "launch: axial specific force above this many g [-]"),
         ("APC_REST_G", REST_G, "a pad sample below this many g is at rest [-]"),
+        ("APC_BARO_GAP_S", BARO_GAP_S, "a barometer silent for less than this is in a short gap [s]"),
         ("APC_DESCENT_VZ", DESCENT_VZ_MPS, "past apogee below minus this climb rate: the brakes shut [m/s]"),
         ("APC_THETA_MAX", model.brake_angle_max_rad, "brake travel [rad]"),
         ("APC_THETA_GUESS_MIN", s.theta_guess_min_rad, "floor of the warm-start angle [rad]"),

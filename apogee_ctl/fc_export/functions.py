@@ -10,7 +10,8 @@ of sound), taken symbolic (uncompiled) so that CasADi can write them out as C:
     Mach number and brake angle the step moved through);
 ``apc_ekf_update(x, P, theta, y, valid) -> (x, P, rejected, used)``
     the three scalar measurement updates (Joseph form) with the innovation gate and the lag's
-    clamp, a sample marked invalid (a dropout) skipped; ``used`` per measurement;
+    clamp, a sample marked invalid (a dropout) skipped; ``used`` per measurement; ``valid[3]`` 1
+    with a barometer sample or a short gap in it (the accelerometer's row masked);
 ``apc_baro_variance(v_z, speed) -> r``
     the boost filter's speed-dependent baro noise (:func:`apogee_ctl.control.estimator.baro_variance`);
 ``apc_nmpc_rti(pv, theta_nodes, T, target) -> (theta_nodes, T, z_N, d, dz_dtheta1)``
@@ -93,15 +94,16 @@ def ekf_predict_function(predict: ca.Function, es: EkfSettings, model: FlightMod
 
 def ekf_update_function(measure: ca.Function, es: EkfSettings) -> ca.Function:
     """``(x, P, theta, y, valid) -> (x, P, rejected, used)``: the sequential scalar updates of
-    :meth:`apogee_ctl.control.estimator.CoastEkf.update` (the measurement re-linearised after each)."""
+    :meth:`apogee_ctl.control.estimator.CoastEkf.update` (the measurement re-linearised after each);
+    ``valid``: the three samples' and, fourth, a barometer sample or a short gap (:func:`accel_row`)."""
     x0, P0 = ca.MX.sym("x", NX), ca.MX.sym("P", NX, NX)
-    th, y, valid = ca.MX.sym("theta"), ca.MX.sym("y", 3), ca.MX.sym("valid", 3)
+    th, y, valid = ca.MX.sym("theta"), ca.MX.sym("y", 3), ca.MX.sym("valid", 4)
     v = ca.sqrt(x0[1] ** 2 + x0[2] ** 2)
     r = [baro_variance(es, 0.0, v), es.accel_sigma_mps2**2, es.path_sigma_rad**2 + (8.0 / ca.fmax(v, 10.0)) ** 2]
     x, P, rejected, used = x0, P0, 0, []
     yh, H = measure(x, th)
     for i in range(3):
-        h = accel_row(H[i, :].T, valid[0]) if i == 1 else H[i, :].T
+        h = accel_row(H[i, :].T, valid[3]) if i == 1 else H[i, :].T
         innov = y[i] - yh[i]
         S = ca.dot(h, P @ h) + r[i]
         gated = innov**2 > es.gate_sigma**2 * S

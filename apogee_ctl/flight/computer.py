@@ -51,11 +51,14 @@ from .estimate import Estimate
 from .sensors import Sample, SensorOptions
 from .servo import ActuatorOptions, Servo
 
-__all__ = ["LAUNCH_G", "REST_G", "DESCENT_VZ_MPS", "FlightComputer"]
+__all__ = ["LAUNCH_G", "REST_G", "DESCENT_VZ_MPS", "BARO_GAP_S", "FlightComputer"]
 
 LAUNCH_G = 2.0   #: launch: an axial specific force above this many g [-]
 DESCENT_VZ_MPS = 2.0   #: past apogee: the estimated climb rate below minus this [m/s]; the brakes shut
 REST_G = 1.2     #: a pad sample below this many g is at rest (the ignition is after it) [-]
+#: A barometer silent for less than this is in a short gap: the coast EKF's accelerometer row
+#: stays masked (two samples at 20 Hz; longer, the drag law is the speed's witness) [s]
+BARO_GAP_S = 0.1
 
 
 class FlightComputer:
@@ -119,6 +122,7 @@ class FlightComputer:
         self.elev_last = math.radians(model.cfg.site.rail_angle_deg)   # the last elevation [rad] (the rail's before one)
         self.accel_last = float("nan")   # the last usable axial specific force [m/s^2]
         self.neg_accel = 0
+        self._baro_silent_s = 0.0        # since the barometer's last used sample [s]
         self.locked = True
         self.health = SensorHealth(health)
         self.mode = "full"
@@ -243,7 +247,8 @@ class FlightComputer:
             # the speeds follow the accelerometer over the step (its two ends), the model without it
             a_step = accel if not np.isfinite(self.accel_last) else 0.5 * (self.accel_last + accel)
             self.ekf.predict(self.brake_mean, s.dt_s, a_step, baro_alive=h.state["baro"] == "ok")
-            u = self.ekf.update(np.array([baro, accel, s.elevation_rad]), self.brake_mean)
+            u = self.ekf.update(np.array([baro, accel, s.elevation_rad]), self.brake_mean,
+                                baro_recent=self._baro_silent_s < BARO_GAP_S - 1e-9)
             used = {"baro": u[0], "accel": u[1]}
             z, vh, vz = self.ekf.reduced_state
             if self.phase == "coast" and self.air.running:
@@ -263,6 +268,7 @@ class FlightComputer:
                 h.counts[f"{k}_rejected"] += 1          # the filter's gate turned it down
         climb = self.estimate(s).vertical_speed_mps
         h.update(s.t_s, s.dt_s, used)
+        self._baro_silent_s = 0.0 if used["baro"] else self._baro_silent_s + s.dt_s
         h.baro_frozen(s.t_s, s.dt_s, raw[0], climb)
         self.mode = h.choose_mode(s.t_s, s.dt_s, P, 0, ivz)
         self.locked = self.locked or self.mode == "brakes_closed" or self.pad.errors != 0

@@ -284,12 +284,15 @@ static int ekf_predict(apc_real theta, apc_real dt, apc_real accel) {
 }
 
 static int ekf_update(const apc_real y[3], apc_real theta, apc_real used[3]) {
-    apc_real yy[3], valid[3], xn[NX], Pn[NX * NX], rej;
+    apc_real yy[3], valid[4], xn[NX], Pn[NX * NX], rej;
     int i;
     for (i = 0; i < 3; i++) {
         valid[i] = is_finite(y[i]) ? 1 : 0;
         yy[i] = valid[i] ? y[i] : 0;
     }
+    /* a short gap in the barometer keeps the accelerometer's row masked (its speed read through
+     * the drag law only through a longer one) */
+    valid[3] = (valid[0] != 0 || fc.bad_s[BARO] < APC_BARO_GAP_S - (apc_real) 1e-9) ? 1 : 0;
     fc.arg[0] = fc.st.x; fc.arg[1] = fc.P; fc.arg[2] = &theta; fc.arg[3] = yy; fc.arg[4] = valid;
     fc.res[0] = xn; fc.res[1] = Pn; fc.res[2] = &rej; fc.res[3] = used;
     for (i = 0; i < 3; i++) used[i] = 0;
