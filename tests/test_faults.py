@@ -176,8 +176,8 @@ def test_degraded_sensors_keep_the_miss_small(roro1_ab, faults, goal_m):
     1 m high per degree of brake (a port in the plates' wake); goal: mean miss below 10 m each
     (before: 74 m and 44 m on the fault table's eight). The boost predicts through its gaps (the
     last attitude, the motor's thrust change on the clock of the ignition dated on the thrust's
-    rise; a burnout in a gap seen by the prediction's sign), the coast EKF reads each sample at the
-    brakes' angle of its instant (dropouts 50 %: mean 21.8 -> 5.7 m), and it estimates the barometer's error per brake angle (its state ``baro_brake``, prior
+    rise; a burnout in a gap seen by the prediction's sign), a short gap in the barometer keeps
+    the coast EKF's accelerometer row masked (dropouts 50 %: mean 21.8 -> 1.0 m), and it estimates the barometer's error per brake angle (its state ``baro_brake``, prior
     0 +- 0.1 m/deg): between 0.3 and 1.3 m/deg of the injected 1 m/deg at apogee."""
     import apogee_ctl.flight.loop as loop
     from apogee_ctl.flight import dispersed_samples
