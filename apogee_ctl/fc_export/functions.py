@@ -10,7 +10,8 @@ of sound), taken symbolic (uncompiled) so that CasADi can write them out as C:
     Mach number and brake angle the step moved through);
 ``apc_ekf_update(x, P, theta, y, valid) -> (x, P, rejected, used)``
     the three scalar measurement updates (Joseph form) with the innovation gate and the lag's
-    clamp, a sample marked invalid (a dropout) skipped; ``used`` per measurement;
+    clamp, a sample marked invalid (a dropout) skipped; ``used`` per measurement; ``valid[3]`` 1
+    with a barometer sample or a short gap in it (the accelerometer's row masked);
 ``apc_baro_variance(v_z, speed) -> r``
     the boost filter's speed-dependent baro noise (:func:`apogee_ctl.control.estimator.baro_variance`);
 ``apc_nmpc_rti(pv, theta_nodes, T, target) -> (theta_nodes, T, z_N, d, dz_dtheta1)``
@@ -26,6 +27,10 @@ of sound), taken symbolic (uncompiled) so that CasADi can write them out as C:
     for the on-board Mach lockout;
 ``apc_specific_thrust(t) -> a``
     the nominal motor's thrust over the rocket's mass (the boost through an accelerometer gap);
+``apc_ignition(accel, accel_rest, gap, sin_elev) -> (tau, z, v_z, var_z, var_vz)``
+    the launch sample's time since the ignition, dated on the nominal thrust's rise, and the climb
+    on the rail since (:func:`apogee_ctl.control.estimator.ignition_function`, the accelerometer's
+    noise of the filters' settings);
 ``apc_air_predict(x, P, accel, accel_change, sin_elev, dt) -> (x, P)``, ``apc_air_update(x, P, h_ref, valid, accel, sin_elev) -> (x, P, used)``
     the air filter's two steps (:mod:`apogee_ctl.control.air`: the day's temperature offset from
     the climb against the pressure fall);
@@ -47,8 +52,8 @@ import casadi as ca
 import numpy as np
 
 from apogee_ctl.model.dynamics import FlightModel
-from apogee_ctl.control.estimator import (NX, TAU_RANGE_S, EkfSettings, accel_row, baro_variance, ekf_functions, process_noise,
-                                          specific_thrust_function)
+from apogee_ctl.control.estimator import (NX, TAU_RANGE_S, EkfSettings, accel_row, baro_variance, ekf_functions,
+                                          ignition_function, process_noise, specific_thrust_function)
 from apogee_ctl.control.mpc import T_BOUNDS_S, MpcSettings, _ocp_functions, plate_law_function
 from apogee_ctl.control.air import AirSettings, air_functions, altimeter_air, altimeter_target_ratio
 from apogee_ctl.model.atmosphere import site_air
@@ -89,15 +94,16 @@ def ekf_predict_function(predict: ca.Function, es: EkfSettings, model: FlightMod
 
 def ekf_update_function(measure: ca.Function, es: EkfSettings) -> ca.Function:
     """``(x, P, theta, y, valid) -> (x, P, rejected, used)``: the sequential scalar updates of
-    :meth:`apogee_ctl.control.estimator.CoastEkf.update` (the measurement re-linearised after each)."""
+    :meth:`apogee_ctl.control.estimator.CoastEkf.update` (the measurement re-linearised after each);
+    ``valid``: the three samples' and, fourth, a barometer sample or a short gap (:func:`accel_row`)."""
     x0, P0 = ca.MX.sym("x", NX), ca.MX.sym("P", NX, NX)
-    th, y, valid = ca.MX.sym("theta"), ca.MX.sym("y", 3), ca.MX.sym("valid", 3)
+    th, y, valid = ca.MX.sym("theta"), ca.MX.sym("y", 3), ca.MX.sym("valid", 4)
     v = ca.sqrt(x0[1] ** 2 + x0[2] ** 2)
     r = [baro_variance(es, 0.0, v), es.accel_sigma_mps2**2, es.path_sigma_rad**2 + (8.0 / ca.fmax(v, 10.0)) ** 2]
     x, P, rejected, used = x0, P0, 0, []
     yh, H = measure(x, th)
     for i in range(3):
-        h = accel_row(H[i, :].T, valid[0]) if i == 1 else H[i, :].T
+        h = accel_row(H[i, :].T, valid[3]) if i == 1 else H[i, :].T
         innov = y[i] - yh[i]
         S = ca.dot(h, P @ h) + r[i]
         gated = innov**2 > es.gate_sigma**2 * S
@@ -193,6 +199,9 @@ def flight_computer_functions(model, es: EkfSettings, target: float, rate_max: f
     sound = ca.Function("apc_sound_speed", [z], [sym.atmosphere.speed_of_sound(z)], ["z"], ["a"])
     t = ca.SX.sym("t")
     thrust = ca.Function("apc_specific_thrust", [t], [specific_thrust_function(sym)(t)], ["t"], ["a"])
+    ign = ignition_function(sym)
+    ign_in = ign.sx_in()[:4]
+    ignition = ca.Function("apc_ignition", ign_in, ign(*ign_in, es.accel_sigma_mps2), ign.name_in()[:4], ign.name_out())
     ins = roll.mx_in()
     roll_out = ca.Function("apc_roll", ins, roll.call(ins), ["pv", "theta", "T"], ["zN", "vzN", "jac"])
     law = plate_law_function()
@@ -200,7 +209,7 @@ def flight_computer_functions(model, es: EkfSettings, target: float, rate_max: f
     return [ekf_predict_function(ekf["predict"], es, sym), ekf_update_function(ekf["measure"], es),
             nmpc_rti_function(roll, ocp["residuals"], settings.n_intervals, problem, precision,
                               settings.command_play_nodes),
-            roll_out, sound, baro_variance_function(es), thrust, plate, *air_conversion_functions(sym, air, es, target)]
+            roll_out, sound, baro_variance_function(es), thrust, ignition, plate, *air_conversion_functions(sym, air, es, target)]
 
 
 #: The worst-case step the flight computer is held to (measured max over the closed-loop studies
