@@ -116,3 +116,27 @@ def test_the_c_truth_flies_the_simulators_grid(calisto):
         ap, t_ap = of(p)
         r = simulate(calisto, p)
         assert ap == pytest.approx(r.apogee_agl_m, abs=1e-4) and t_ap == pytest.approx(r.t_apogee_s, abs=1e-6)
+
+
+def test_the_c_loop_over_flights_equals_flight_by_flight(calisto):
+    """Flights flown together in the C truth's loop (``OpenFlight.many``) are the one-call flights
+    of the same rows, bit for bit, on one thread and on two (each thread its own work arrays), a
+    stretched burn among them (its own grid); one of them against the simulator to 0.1 mm (as the
+    one-call flight above); a flight that cannot leave the pad is a NaN with its cause, the others
+    unharmed; a row of the wrong width is refused."""
+    from apogee_ctl.errors import ModelError
+    from apogee_ctl.fc_export.loop import OpenFlight
+    of = OpenFlight(calisto)
+    P = draw_samples(calisto.cfg, parse_dispersion(TYPICAL_DISPERSION, "test"), 12, 8)[1]
+    names = list(calisto.param_names)
+    P[3, names.index("burn_time_scale")] = 1.04
+    P[7, names.index("thrust_scale")] = 0.01                 # never leaves the pad
+    one = [of(p)[0] if i != 7 else np.nan for i, p in enumerate(P)]
+    r1, r2 = of.many(P, threads=1), of.many(P, threads=2)
+    np.testing.assert_array_equal(r1.apogee_agl_m, one)
+    np.testing.assert_array_equal(r2.apogee_agl_m, one)
+    np.testing.assert_array_equal(r1.t_apogee_s, r2.t_apogee_s)
+    assert r1.failures() == {7: "the rocket does not leave the pad"}
+    assert r1.apogee_agl_m[3] == pytest.approx(simulate(calisto, P[3]).apogee_agl_m, abs=1e-4)
+    with pytest.raises(ModelError, match="parameters a row"):
+        of.many(P[:, :-1])

@@ -21,7 +21,7 @@ from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.model.simulate import simulate, step_choice_of, stepper
 
 
-__all__ = ["TIGHT_DT_S", "step_cost_us", "step_error", "batch_figures", "format_batch"]
+__all__ = ["TIGHT_DT_S", "step_cost_us", "step_error", "batch_figures", "c_loop_figures", "format_batch"]
 
 TIGHT_DT_S = (0.0002, 0.005)  #: boost and coast steps of the tight reference flight [s]
 
@@ -124,8 +124,45 @@ def batch_figures(model: FlightModel, n: int = 10_000, alone: int = 100, seed: i
     out["step_cost_us"] = step_cost_us(model)
     out["limit_ms_per_flight"] = out["step_cost_us"] * b.steps / 1e3     # the longest flight's steps
     out["batch_cpu_ms_per_flight"] = 1e3 * out["batch_one_thread_cpu_s"] / n
+    out.update(c_loop_figures(model, P, b.apogee_agl_m, cores))
+    out["batch_over_c"] = out["batch_all_cores_s"] / out["c_all_cores_s"]
     out["step_error"] = step_error(model)
     out["load_average_end"] = os.getloadavg()[0]
+    return out
+
+
+def c_loop_figures(model: FlightModel, P, batch_apogees, cores: int) -> dict:
+    """The same flights in the generated C truth's loop over flights
+    (:meth:`~apogee_ctl.fc_export.loop.OpenFlight.many`), on one thread and on every core, beside
+    the batch.
+
+    Parameters
+    ----------
+    model : FlightModel
+    P : ndarray
+        The flights' parameters, ``(n, n_params)``.
+    batch_apogees : ndarray
+        The batch's apogees of the same flights [m].
+    cores : int
+        Threads of the all-core run [-].
+
+    Returns
+    -------
+    dict
+        Wall and CPU seconds, the failures, and the largest apogee difference to the batch [m].
+    """
+    from apogee_ctl.fc_export.loop import OpenFlight
+    of = OpenFlight(model)
+    of.many(P[:4], threads=cores)
+    out = {"c_load_average": os.getloadavg()[0]}
+    for key, th in (("one_thread", 1), ("all_cores", cores)):
+        w, c = time.perf_counter(), time.process_time()
+        r = of.many(P, threads=th)
+        out[f"c_{key}_s"], out[f"c_{key}_cpu_s"] = time.perf_counter() - w, time.process_time() - c
+        out[f"c_{key}_failed"] = len(r.failures())
+    ok = np.isfinite(r.apogee_agl_m) & np.isfinite(batch_apogees)
+    out["c_max_abs_diff_to_batch_m"] = float(np.max(np.abs(r.apogee_agl_m[ok] - np.asarray(batch_apogees)[ok])))
+    out["c_cpu_ms_per_flight"] = 1e3 * out["c_one_thread_cpu_s"] / len(P)
     return out
 
 
@@ -138,6 +175,11 @@ def format_batch(r: dict | None) -> list[str]:
             f"thread = {r['all_cores_over_one_thread']:.2f}x from the cores; one by one (simulate) "
             f"{r['alone_ms_per_flight']:.2f} ms a flight = {r['batch_over_alone']:.1f}x slower; apogees equal: "
             f"{r['alone_equal_to_batch']}; load average {r['load_average_start']:.1f} -> {r['load_average_end']:.1f}",
+            f"  the same flights in the C truth's loop over flights: {r['c_all_cores_s']:.2f} s on {r['cores']} "
+            f"threads (goal 10,000 <= 5 s), {r['c_one_thread_s']:.2f} s on one ({r['c_cpu_ms_per_flight']:.3f} ms CPU a "
+            f"flight) = {r['batch_over_c']:.2f}x faster than the batch; failed {r['c_all_cores_failed']}; apogees within "
+            f"{r['c_max_abs_diff_to_batch_m'] * 1e3:.1f} mm of the batch's (the C truth coasts without substeps); "
+            f"load average {r['c_load_average']:.1f}",
             f"  physical limit: {r['steps']} RK4 steps x {r['step_cost_us']:.2f} us = {r['limit_ms_per_flight']:.3f} ms "
             f"a flight on one core; the batch spends {r['batch_cpu_ms_per_flight']:.3f} ms CPU a flight "
             f"({r['batch_cpu_ms_per_flight'] / r['limit_ms_per_flight']:.2f}x the limit)",

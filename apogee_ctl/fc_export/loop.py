@@ -12,7 +12,9 @@ from __future__ import annotations
 
 import ctypes
 import math
+import os
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import casadi as ca
@@ -32,7 +34,7 @@ from .functions import _symbolic
 from .sources import source_key
 
 __all__ = ["STATUS", "FlightOpts", "LoopOpts", "coast_step", "truth_functions", "TRUTH_MAKE", "study_library_path",
-           "flight_opts", "draw_noise", "fly_loop", "truth_library_path", "OpenFlight"]
+           "flight_opts", "draw_noise", "fly_loop", "truth_library_path", "OpenFlight", "OpenFlights"]
 
 #: Status codes of ``apc_fly``.
 STATUS = {0: "ok", 1: "noise exhausted", 2: "the state became non-finite", 3: "the flight leaves the model's atmosphere",
@@ -279,6 +281,29 @@ def truth_library_path(model, h: float = 0.04) -> Path:
     return _cached_build(f"truth{'_gusts' if model.gusts else ''}_{key}", "truth", lambda folder: _write_truth(model, h, folder)) / "libapc_truth.so"
 
 
+@dataclass(frozen=True)
+class OpenFlights:
+    """Open-loop flights flown together (:meth:`OpenFlight.many`).
+
+    Attributes
+    ----------
+    apogee_agl_m : ndarray
+        Apogee of each flight [m above the pad]; NaN where it failed.
+    t_apogee_s : ndarray
+        Its time [s after ignition]; NaN where it failed.
+    status : ndarray
+        0, or the C truth's failure (:data:`STATUS`) of each flight [-].
+    """
+
+    apogee_agl_m: np.ndarray
+    t_apogee_s: np.ndarray
+    status: np.ndarray
+
+    def failures(self) -> dict:
+        """Flight index -> what failed (:data:`STATUS`), for the flights that did not reach apogee."""
+        return {int(i): STATUS.get(int(c), int(c)) for i, c in enumerate(self.status) if c}
+
+
 class OpenFlight:
     """``OpenFlight(model)(p, brake_rad) -> (apogee [m], t_apogee [s])``: the flight from the pad
     to apogee in one compiled call (brakes held at ``brake_rad`` after burnout), on the steps an
@@ -313,3 +338,58 @@ class OpenFlight:
         if rc != 0:
             raise SolverError(f"open-loop flight in C failed: {STATUS.get(rc, rc)} (rocket {self.model.cfg.name})")
         return a.value, t.value
+
+    def many(self, P, brake_rad: float = 0.0, threads: int | None = None) -> OpenFlights:
+        """Every row of ``P`` flown from the pad to apogee, each group of flights of one boost span
+        (a stretched burn's grid) in one call of the C loop ``apc_fly_open_many``, split over
+        ``threads`` threads (the C truth's work arrays are per thread; the call releases the
+        interpreter's lock). The apogees are those of :meth:`__call__` on each row, bit for bit,
+        whatever the threads.
+
+        Parameters
+        ----------
+        P : array_like
+            Parameters of each flight, ``(n, n_params)`` [SI units of the model's ``param_names``].
+        brake_rad : float
+            Brake angle held after burnout [rad].
+        threads : int, optional
+            Threads [-]; default the machine's cores.
+
+        Returns
+        -------
+        OpenFlights
+            Apogees, their times and each flight's status (a failed flight's apogee is NaN).
+        """
+        from concurrent.futures import ThreadPoolExecutor
+        P = np.ascontiguousarray(np.atleast_2d(np.asarray(P, dtype=float)))
+        n, npar = P.shape
+        if npar != len(self.model.p_default):
+            raise ModelError("flights", "P", f"expected {len(self.model.p_default)} parameters a row, got {npar}")
+        X0 = np.ascontiguousarray(np.array(self.model.x0_fn.map(n)(P.T)).T.reshape(n, -1))
+        spans = [boost_span(self.model, P[i]) for i in range(n)] if n else []
+        apogee, t_ap = np.full(n, np.nan), np.full(n, np.nan)
+        status = np.zeros(n, dtype=np.intc)
+        threads = max(1, min(threads or os.cpu_count() or 1, max(n, 1)))
+        dp, ip = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int)
+        fly = self.lib.apc_fly_open_many
+        fly.argtypes = [ctypes.POINTER(FlightOpts), ctypes.c_int, ctypes.c_int, dp, dp, ctypes.c_double, dp, dp, ip]
+        fly.restype = ctypes.c_int
+        jobs = []
+        for span in dict.fromkeys(spans):
+            rows = np.array([i for i in range(n) if spans[i] == span])
+            if span not in self._opts:
+                self._opts[span] = flight_opts(self.model, self.h, self.t_max, p=P[rows[0]], dt=self.dt)
+            for part in np.array_split(rows, min(threads, len(rows))):
+                jobs.append((self._opts[span], part))
+
+        def run(job):
+            opts, rows = job
+            Pi, Xi = np.ascontiguousarray(P[rows]), np.ascontiguousarray(X0[rows])
+            a, t, st = np.empty(len(rows)), np.empty(len(rows)), np.empty(len(rows), dtype=np.intc)
+            fly(ctypes.byref(opts), len(rows), npar, Pi.ctypes.data_as(dp), Xi.ctypes.data_as(dp), float(brake_rad),
+                a.ctypes.data_as(dp), t.ctypes.data_as(dp), st.ctypes.data_as(ip))
+            apogee[rows], t_ap[rows], status[rows] = a, t, st
+
+        with ThreadPoolExecutor(threads) as pool:
+            list(pool.map(run, jobs))
+        return OpenFlights(apogee, t_ap, status)

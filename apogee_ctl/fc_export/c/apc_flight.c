@@ -7,10 +7,11 @@
 #include "apc_truth.h"
 #include "apc_flight.h"
 
-static int iw_t[APC_TRUTH_SZ_IW];
-static double w_t[APC_TRUTH_SZ_W];
-static const double *arg_t[APC_TRUTH_SZ_ARG];
-static double *res_t[APC_TRUTH_SZ_RES];
+/* the generated functions' work arrays, one set per thread (flights fly on several threads at once) */
+static _Thread_local int iw_t[APC_TRUTH_SZ_IW];
+static _Thread_local double w_t[APC_TRUTH_SZ_W];
+static _Thread_local const double *arg_t[APC_TRUTH_SZ_ARG];
+static _Thread_local double *res_t[APC_TRUTH_SZ_RES];
 
 double apc_time_of(const apc_flight_opts *o, int k) {
     return k <= o->n_boost ? o->t_grid[k] : o->burn_s + (k - o->n_boost) * o->h_coast;
@@ -85,4 +86,17 @@ int apc_fly_open(const apc_flight_opts *o, const double *p, const double *x0, do
         if (k > o->n_boost + 100 && X[o->iz] < 0.5) return 5;
         memcpy(x, X, sizeof(x));
     }
+}
+
+int apc_fly_open_many(const apc_flight_opts *o, int n, int np, const double *P, const double *X0, double brake_rad,
+                      double *apogee_m, double *t_apogee_s, int *status) {
+    int i, failed = 0;
+    for (i = 0; i < n; i++) {
+        status[i] = apc_fly_open(o, P + (long)i * np, X0 + (long)i * APC_TNX, brake_rad, apogee_m + i, t_apogee_s + i);
+        if (status[i]) {
+            apogee_m[i] = t_apogee_s[i] = NAN;
+            failed++;
+        }
+    }
+    return failed;
 }

@@ -30,5 +30,10 @@ double apc_truth_apogee_step(const apc_flight_opts *o, int k, const double *x, c
  * 4 no apogee by t_max, 5 never leaves the pad */
 int apc_fly_open(const apc_flight_opts *o, const double *p, const double *x0, double brake_rad, double *apogee_m,
                  double *t_apogee_s);
+/* n flights, one after another: row i of P (np parameters) from row i of X0 (the pad state); status[i] as
+ * apc_fly_open's (apogee and time NaN where it is not 0); returns how many failed. Reentrant: the work
+ * arrays are per thread, so threads may fly disjoint rows at once */
+int apc_fly_open_many(const apc_flight_opts *o, int n, int np, const double *P, const double *X0, double brake_rad,
+                      double *apogee_m, double *t_apogee_s, int *status);
 
 #endif
