@@ -108,6 +108,7 @@ def test_small_plates_get_a_recommendation_that_holds(tmp_path):
     assert "wide" in res.sentence() and "verified" in res.sentence()
 
 
+@pytest.mark.slow
 def test_cli_design_writes_json_and_a_rocket_that_flies(tmp_path, capsys):
     out = tmp_path / "d.json"
     rocket = tmp_path / "rec.toml"

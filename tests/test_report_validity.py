@@ -48,7 +48,7 @@ def test_supersonic_flight_is_warned_in_the_report(hot_rocket, tmp_path):
     a = float(Atmosphere(max(h_asl, 0.0)).speed_of_sound[0])
     assert res.series("speed")[i] / a > 0.9                         # independent: it is supersonic
     assert any("Mach" in w for w in flight_warnings(res))          # simulate warns
-    rep = build_report(hot_rocket, runs=0, out_dir=tmp_path)
+    rep = build_report(hot_rocket, runs=0, out_dir=tmp_path, design=False)   # the Mach warning, not the design
     html, js = write_report(rep, tmp_path)
     data = json.loads(Path(js).read_text())
     mach = [w for w in data["warnings"] if w["code"] == "mach_beyond_model"]

@@ -9,6 +9,7 @@ from scipy.integrate import solve_ivp
 
 from apogee_ctl import FlightModel, load_rocket
 from apogee_ctl.model.dynamics import quat_rate, rigid_body_rates
+from apogee_ctl.model.stepgrid import BURNOUT_STRADDLE_S
 from apogee_ctl.model.simulate import BrakeSchedule, BrakeStep, rk4, simulate
 
 from conftest import MODELS
@@ -48,8 +49,8 @@ def test_vacuum_ballistic_apogee(roro1):
     p = roro1.params(drag_scale=0.0, cn_scale=0.0, rail_angle_delta=math.radians(6.0))
     res = simulate(roro1, p=p)
     tb = roro1.motor.burn_time_s
-    i = int(np.argmin(abs(res.t - tb)))
-    assert abs(res.t[i] - tb) < 1e-9
+    i = int(np.searchsorted(res.t, tb))              # the boost's end: a micro step past burnout
+    assert 0 <= res.t[i] - tb <= 1.01 * BURNOUT_STRADDLE_S
     g0 = float(roro1.atmosphere.gravity(-roro1.cfg.site.elevation_m))
     r_e = 6356766.0  # gravity model radius of the 1976 standard
     mu = g0 * r_e**2

@@ -74,6 +74,7 @@ def test_c_loop_without_the_gust_field_refuses_turbulence(roro1_ab, realistic):
         fly_loop(roro1_ab, p, TARGET, 20.0, opts.sensors, seed=[0, RUN], mpc_settings=SETTINGS, true_sensors=sensors)
 
 
+@pytest.mark.slow
 @needs_cc
 def test_study_on_two_processes_equals_one(roro1_ab):
     opts = StudyOptions(target=TARGET, controllers=("mpc", "no_brakes", "timer"), preset=load_preset("realistic"), fc="c")

@@ -26,6 +26,8 @@ from apogee_ctl.model.simulate import coast_substeps, simulate
 
 from conftest import MODELS
 
+pytestmark = pytest.mark.slow     # long: an imported design compiled and flown three ways (`-m slow`)
+
 
 @pytest.fixture(scope="module")
 def imported(tmp_path_factory):

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -1007,7 +1008,36 @@ def simulate(model: FlightModel, p=None, brake: BrakeCommand = None, dt: float |
     Returns
     -------
     FlightResult
+
+    Raises
+    ------
+    SolverError
+        The flight diverged or left the pad's physics. On the rocket's own steps (``dt`` None,
+        ``dt_coast="auto"``) a flight that diverges is flown again on the shortest steps the step
+        choice tries (a draw far from the nominal, e.g. four times the thrust, may have a mode too
+        fast for the nominal's boost step); the error is raised only when it diverges there too.
     """
+    chosen = dt is None and dt_coast == AUTO and not ((brake is not None and not isinstance(brake, (BrakeStep, BrakeSchedule)))
+                                                      or aileron is not None)
+    try:
+        return _simulate(model, p, brake, dt, t_max, control_rate_hz, compile, aileron, dt_coast)
+    except SolverError as exc:
+        if not (chosen and _DIVERGED.search(str(exc))):
+            raise
+        from .stepchoice import BOOST_LADDER_S, COAST_LADDER_S
+        try:
+            return _simulate(model, p, brake, BOOST_LADDER_S[0], t_max, control_rate_hz, compile, aileron,
+                             COAST_LADDER_S[0])
+        except SolverError:
+            raise exc from None
+
+
+#: what a flight that diverged numerically says (:func:`_check_diverged`, the non-finite state)
+_DIVERGED = re.compile(r"diverged numerically|became non-finite")
+
+
+def _simulate(model, p, brake, dt, t_max, control_rate_hz, compile, aileron, dt_coast) -> FlightResult:
+    """:func:`simulate` on the given steps."""
     model = flight_model(model)
     p = model.p_default if p is None else np.asarray(p, dtype=float)
     table = isinstance(brake, (BrakeStep, BrakeSchedule))
