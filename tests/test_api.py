@@ -32,6 +32,7 @@ def test_readme_python_example_runs(tmp_path, monkeypatch):
     assert list((tmp_path / "plots").glob("*.png"))
 
 
+@pytest.mark.slow
 def test_every_form_of_the_rocket_flies_the_same_flight():
     ref = simulate(FlightModel.from_config(load_rocket("roro1"))).apogee_agl_m
     for rocket in ("roro1", MODELS / "roro1.toml", str(MODELS / "roro1.toml"), load_rocket("roro1")):

@@ -99,6 +99,7 @@ def test_error_names_stay_on_one_line(tmp_path):
     assert "recovery[0] (dro gue).kind" in str(e.value) and "\n" not in str(e.value)
 
 
+@pytest.mark.slow
 def test_gusts_move_the_landing_point():
     """The descent flies the model's Dryden gusts (a truth model built with them): light turbulence
     moves Calisto's landing point by metres to tens of metres (not 0, not kilometres), and the same

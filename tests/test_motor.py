@@ -267,6 +267,7 @@ def _roro1_with_motor(tmp_path, motor_lines, name="r.toml"):
     return p
 
 
+@pytest.mark.slow
 def test_csv_motor_equals_the_eng_it_was_made_from(tmp_path):
     """The M2400T written as a CSV (t, F) with its masses and size in the rocket file flies the
     same flight as the .eng: apogee within 0.1 m (the curve and masses are the same numbers)."""
