@@ -117,6 +117,34 @@ def test_open_loop_flight_in_one_call_equals_the_simulator(roro1_ab, flight):
         assert abs(apogee - ref.apogee_agl_m) < 1e-3 and abs(t_apogee - ref.t_apogee_s) < 1e-6
 
 
+@needs_cc
+def test_brake_tables_in_one_call_equal_the_simulator(roro1_ab):
+    """The closed-loop study's band edges and baselines flown in C (``OpenFlight.unbraked`` and
+    ``.schedule``: the coast's substeps at burnout, the angle linear across each coast step, the
+    first sample the brakes may open at) against :func:`~apogee_ctl.model.simulate.simulate` and
+    :func:`~apogee_ctl.flight.baselines.deployment_time` on dispersed flights. Reference: the
+    simulator (the same model stepped by its own code: consistency); tolerance 5e-5 m of apogee
+    (measured <= 1.6e-5 m: the two builds' compiler flags; the coast without its substeps 6e-5 to 1e-4 m off) and
+    the same opening instant. A table that
+    moves the brakes in the boost is flown by the simulator itself: the same number."""
+    from apogee_ctl.fc_export.loop import OpenFlight
+    from apogee_ctl.flight.baselines import deployment_time, full_brake_ramp
+    from apogee_ctl.flight.servo import ActuatorOptions
+    from apogee_ctl.model.simulate import BrakeSchedule, BrakeStep, simulate
+    ao = ActuatorOptions()
+    of = OpenFlight(roro1_ab, library=library_path(roro1_ab, TARGET, 20.0, "float64", mpc_settings=SETTINGS))
+    burn = roro1_ab.motor.burn_time_s
+    tables = (BrakeSchedule((0.0, 9.0, 10.5, 14.0), (0.0, 0.0, 35.0, 20.0)), BrakeStep(40.0, 12.3),
+              BrakeSchedule((0.0, burn - 0.5, burn + 2.0), (0.0, 10.0, 0.0)))       # the last opens in the boost
+    for p in dispersed_samples(roro1_ab, 4, 11):
+        ref = simulate(roro1_ab, p=p)
+        apogee, t_open = of.unbraked(p, ao)
+        assert abs(apogee - ref.apogee_agl_m) < 5e-5 and t_open == deployment_time(roro1_ab, ref, ao)
+        for table in (full_brake_ramp(roro1_ab, t_open, ao),) + tables:
+            assert abs(of.schedule(p, table) - simulate(roro1_ab, p=p, brake=table).apogee_agl_m) < 5e-5
+    assert of.schedule(p, tables[-1]) == simulate(roro1_ab, p=p, brake=tables[-1]).apogee_agl_m
+
+
 def test_export_fc_needs_air_brakes(tmp_path, capsys):
     assert main(["export-fc", str(MODELS / "roro1.toml"), "--out", str(tmp_path / "fc"), "--no-build"]) == 2
     assert "air_brakes" in capsys.readouterr().err

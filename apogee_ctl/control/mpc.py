@@ -39,9 +39,33 @@ from apogee_ctl.numerics.integrators import find_crossing
 from apogee_ctl.model.reduced import CORRECTED_PARAMS, corrected_params
 
 __all__ = ["CORRECTED_PARAMS", "MpcSettings", "MpcStep", "Nmpc", "command_play", "plate_law_function",
-           "predict_apogee", "saturated"]
+           "predict_apogee", "qp_constraint_sparsity", "saturated"]
 
 T_BOUNDS_S = (0.1, 60.0)  #: the plan's time to apogee is kept in this range [s]
+
+
+def qp_constraint_sparsity(N: int, hard_terminal: bool) -> ca.Sparsity:
+    """The structure of the real-time iteration's QP constraint rows over ``(dtheta_1..N, dT)``:
+    the apogee's ``v_z = 0`` (dense), the rate rows ``+-(theta_k - theta_k-1) - rate dT / N`` (two
+    angles and the time each), the hard terminal's ``z_N = target`` (dense). ``qrqp`` factorises
+    its KKT system with this structure (a dense one costs it about a tenth more of each control step).
+
+    Parameters
+    ----------
+    N : int
+        Intervals of the plan [-].
+    hard_terminal : bool
+        Whether the apogee is a constraint (a row more).
+
+    Returns
+    -------
+    casadi.Sparsity
+        ``(2 N + 1 + hard_terminal) x (N + 1)``.
+    """
+    D = np.eye(N) - np.eye(N, k=-1)
+    rate = np.hstack([D, np.ones((N, 1))]) != 0
+    rows = [np.ones((1, N + 1), bool), rate, rate] + ([np.ones((1, N + 1), bool)] if hard_terminal else [])
+    return ca.sparsify(ca.DM(np.vstack(rows).astype(float))).sparsity()
 SEED_ITERATIONS = 12  #: Gauss-Newton iterations of the first plan (one a control step) [-]
 #: The first plan is kept when its climb rate at its apogee is within this [m/s] (each iteration
 #: starts from a new estimate: a plan of a moving state is never converged to 1e-3)
@@ -197,8 +221,8 @@ class Nmpc:
         self._roll, self._residuals, self._ipopt = fns["roll"], fns["residuals"], fns["ipopt"]
         self._N = N
         hard = self.problem.hard_terminal
-        nv, nc = N + 1, 2 * N + 1 + hard
-        self._qp = ca.conic("nmpc_qp", "qrqp", {"h": ca.Sparsity.dense(nv, nv), "a": ca.Sparsity.dense(nc, nv)},
+        nv = N + 1
+        self._qp = ca.conic("nmpc_qp", "qrqp", {"h": ca.Sparsity.dense(nv, nv), "a": qp_constraint_sparsity(N, hard)},
                             {"print_iter": False, "print_header": False, "error_on_fail": False})
         # rate rows: +-(theta_k+1 - theta_k) - rate T / N <= 0 (theta_0 enters through the bound)
         D = np.zeros((N, N + 1))

@@ -54,7 +54,7 @@ import numpy as np
 from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.control.estimator import (NX, TAU_RANGE_S, EkfSettings, accel_row, baro_variance, ekf_functions,
                                           ignition_function, process_noise, specific_thrust_function)
-from apogee_ctl.control.mpc import T_BOUNDS_S, MpcSettings, _ocp_functions, plate_law_function
+from apogee_ctl.control.mpc import T_BOUNDS_S, MpcSettings, _ocp_functions, plate_law_function, qp_constraint_sparsity
 from apogee_ctl.control.air import AirSettings, air_functions, altimeter_air, altimeter_target_ratio
 from apogee_ctl.model.atmosphere import site_air
 
@@ -147,14 +147,15 @@ def nmpc_rti_function(roll: ca.Function, residuals: ca.Function, N: int, problem
     rate_lim = rate * T / N
     D = np.eye(N) - np.eye(N, k=-1)
     col = ca.DM.ones(N, 1) * (-rate / N)
-    rows = [jv.T, ca.horzcat(ca.DM(D), col), ca.horzcat(ca.DM(-D), col)]
+    Ds = ca.sparsify(ca.DM(D))           # the rate rows' structure (qp_constraint_sparsity)
+    rows = [jv.T, ca.horzcat(Ds, col), ca.horzcat(-Ds, col)]
     lba = [-vzN, -ca.DM.ones(2 * N, 1) * ca.inf]
     uba = [-vzN, -(dth - rate_lim), -(-dth - rate_lim)]
     if problem.hard_terminal:
         rows.append(jz.T)
         lba.append(target - zN)
         uba.append(target - zN)
-    A = ca.densify(ca.vertcat(*rows))
+    A = ca.vertcat(*rows)
     t_lo, t_hi = T_BOUNDS_S
     lbx = ca.vertcat(-th, t_lo - T)
     ubx = ca.vertcat(problem.theta_max_rad - th, t_hi - T)
@@ -163,7 +164,7 @@ def nmpc_rti_function(roll: ca.Function, residuals: ca.Function, N: int, problem
         # tolerance on gradients of 1e5 (the float64 build keeps the Python controller's QP)
         sc = 1.0 / (Hm[0, 0] + 1.0)
         Hm, g = sc * Hm, sc * g
-    qp = ca.conic("apc_qp", "qrqp", {"h": ca.Sparsity.dense(N + 1, N + 1), "a": ca.Sparsity.dense(*A.shape)},
+    qp = ca.conic("apc_qp", "qrqp", {"h": ca.Sparsity.dense(N + 1, N + 1), "a": qp_constraint_sparsity(N, problem.hard_terminal)},
                   {"print_iter": False, "print_header": False, "error_on_fail": False, **QP_TOL[precision]})
     d = qp(h=Hm, g=g, a=A, lba=ca.vertcat(*lba), uba=ca.vertcat(*uba), lbx=lbx, ubx=ubx)["x"]
     th_new = ca.fmin(ca.fmax(th + d[:N], 0.0), problem.theta_max_rad)

@@ -24,11 +24,14 @@ from apogee_ctl.numerics.compiled import cached_build
 from apogee_ctl.constants import TARGET_APOGEE_AGL_M
 from apogee_ctl.model.dynamics import CEILING_AGL_M, FlightModel
 from apogee_ctl.errors import ModelError, SolverError
+from apogee_ctl.flight.baselines import deployment_time
 from apogee_ctl.flight.loop import PAD_S, ClosedLoopFlight, pad_times
 from apogee_ctl.flight.sensors import Faults, SensorOptions, axial_accelerometer
 from apogee_ctl.flight.servo import LOAD_REF_PA, ActuatorOptions, ServoOptions
 from apogee_ctl.control.mpc import MpcSettings
-from apogee_ctl.model.simulate import DT_S, RAIL, Stepper, boost_span, open_loop_steps, stepper
+from apogee_ctl.model.plausibility import RATE_DIVERGED_RAD_S, SPEED_DIVERGED_MPS
+from apogee_ctl.model.simulate import (DT_S, RAIL, BrakeStep, Stepper, boost_span, coast_substeps, open_loop_steps, schedule_steps,
+                                     simulate, stepper)
 from .export import _template, build, export_flight_computer
 from .functions import _symbolic
 from .sources import source_key
@@ -38,7 +41,7 @@ __all__ = ["STATUS", "FlightOpts", "LoopOpts", "coast_step", "truth_functions", 
 
 #: Status codes of ``apc_fly``.
 STATUS = {0: "ok", 1: "noise exhausted", 2: "the state became non-finite", 3: "the flight leaves the model's atmosphere",
-          4: "no apogee within t_max", 5: "the rocket does not leave the pad"}
+          4: "no apogee within t_max", 5: "the rocket does not leave the pad", 6: "the flight diverged numerically"}
 
 class FlightOpts(ctypes.Structure):
     """``apc_flight_opts``: how the truth is stepped (apc_flight.h)."""
@@ -75,16 +78,18 @@ def coast_step(rate_hz: float, h: float = 0.04) -> tuple[float, int]:
 def truth_functions(model, h: float) -> list:
     """The truth's generated functions: boost and coast RK4 steps (their size an input: one boost
     step for the burn's grid and a stretched burn's), the boost step split where it leaves the
-    rail, the partial step, the axial specific force, the air's density (the servo's load); all
+    rail, the partial step, the axial specific force, the air's density (the servo's load), the
+    coast step with the brakes' angle linear across it (a brake schedule's flight); all
     from the same model the Python simulator compiles, with its gust field when ``model`` has one."""
     with _symbolic():
         sym = FlightModel.from_config(model.cfg, gusts=model.gusts)
         st = Stepper(sym, 0.01, False, h)
         z = ca.SX.sym("z")
         density = ca.Function("density", [z], [sym.atmosphere.density(ca.fmax(z, 0.0))])
-        fns = [st.step(False), st.step(True), st.step(RAIL), st.partial(), axial_accelerometer(sym), density]
+        fns = [st.step(False), st.step(True), st.step(RAIL), st.partial(), axial_accelerometer(sym), density,
+               st.step_ramp(True)]
     names = ("apc_truth_boost", "apc_truth_coast", "apc_truth_rail", "apc_truth_partial", "apc_truth_accel_axial",
-             "apc_truth_density")
+             "apc_truth_density", "apc_truth_coast_ramp")
     return [_renamed(f, n) for n, f in zip(names, fns)]
 
 
@@ -338,6 +343,92 @@ class OpenFlight:
         if rc != 0:
             raise SolverError(f"open-loop flight in C failed: {STATUS.get(rc, rc)} (rocket {self.model.cfg.name})")
         return a.value, t.value
+
+    def schedule(self, p, brake) -> float:
+        """The apogee [m above the pad] of the flight on a brake table (``BrakeSchedule`` or
+        ``BrakeStep``), the number :func:`~apogee_ctl.model.simulate.simulate` gives it: on its
+        steps (:func:`~apogee_ctl.model.simulate.schedule_steps`), the table's angles at the steps'
+        ends (to the table's last point, held after it) and linear across each coast step, in one
+        call of ``apc_fly_ramp``. A table that moves the brakes in the boost, a coast step that
+        needs substeps at burnout (:func:`~apogee_ctl.model.simulate.coast_substeps`) or a flight
+        the C truth does not bring to apogee is flown by ``simulate`` itself (its error raised as
+        it raises it).
+
+        Parameters
+        ----------
+        p : array_like
+            The flight's parameters [SI units of the model's ``param_names``].
+        brake : BrakeSchedule or BrakeStep
+            The table.
+
+        Returns
+        -------
+        float
+            Apogee [m above the pad].
+        """
+        out = self._ramp(p, brake, schedule_steps(self.model))
+        return simulate(self.model, p=p, brake=brake).apogee_agl_m if out is None else out[0]
+
+    def unbraked(self, p, actuator: ActuatorOptions = ActuatorOptions()) -> tuple[float, float]:
+        """The flight with the brakes shut on the rocket's own steps, as :func:`~apogee_ctl.model.simulate.simulate`
+        flies it, and the first instant it lets the brakes open
+        (:func:`apogee_ctl.flight.baselines.deployment_time`: the first sample past burnout and the
+        settle time whose Mach number is within the lockout's), in one call; flown by ``simulate``
+        where :meth:`schedule` would be.
+
+        Parameters
+        ----------
+        p : array_like
+            The flight's parameters [SI units of the model's ``param_names``].
+        actuator : ActuatorOptions
+            The lockout (settle time, Mach limit).
+
+        Returns
+        -------
+        tuple
+            ``(apogee [m above the pad], the instant [s after ignition]; the apogee's when none)``.
+        """
+        t_from = self.model.motor.burn_time_s + actuator.settle_s
+        out = self._ramp(p, None, (self.dt, self.h), t_from, actuator.mach_limit)
+        if out is not None:
+            return float(out[0]), float(out[2])
+        r = simulate(self.model, p=p)
+        return r.apogee_agl_m, deployment_time(self.model, r, actuator)
+
+    def _ramp(self, p, brake, steps, t_from: float = math.inf, mach_limit: float = 0.0):
+        """``apc_fly_ramp`` on ``steps`` (``(dt, h)``) with ``brake``'s angles (None: shut); None
+        where :meth:`schedule` says ``simulate`` flies it."""
+        p = np.ascontiguousarray(p, dtype=float)
+        dt, h = steps
+        key = (dt, h, boost_span(self.model, p))
+        if key not in self._opts:
+            self._opts[key] = flight_opts(self.model, h, self.t_max, p=p, dt=dt)
+        o = self._opts[key]
+        nb = o.n_boost
+        if brake is None:
+            angle = np.zeros(1)
+        else:
+            t_last = float(brake.t_on_s if isinstance(brake, BrakeStep) else brake.t_s[-1])   # held from there on
+            k_last = max(int(math.ceil((t_last - o.burn_s) / h)), 0) + 2
+            angle = np.ascontiguousarray(brake.angles(np.concatenate([o._grid, o.burn_s + np.arange(1, k_last) * h])))
+            if np.any(angle[:nb + 1] != 0.0):
+                return None
+        dp = ctypes.POINTER(ctypes.c_double)
+        fly = self.lib.apc_fly_ramp
+        fly.argtypes = [ctypes.POINTER(FlightOpts), dp, dp, ctypes.c_int, ctypes.c_int, dp, ctypes.c_int, dp, dp, dp]
+        fly.restype = ctypes.c_int
+        x0 = np.ascontiguousarray(self.model.x0(p), dtype=float)
+        limits = np.array([SPEED_DIVERGED_MPS, RATE_DIVERGED_RAD_S, t_from, mach_limit])
+        out, xb = np.array([np.nan, np.nan, np.nan]), np.zeros(len(x0))
+        args = (angle.ctypes.data_as(dp), len(angle), limits.ctypes.data_as(dp), out.ctypes.data_as(dp), xb.ctypes.data_as(dp))
+        if fly(ctypes.byref(o), p.ctypes.data_as(dp), x0.ctypes.data_as(dp), 0, 0, *args) != 8:
+            return None             # the boost failed: simulate says how
+        # the coast kept stable on its fastest mode at burnout, as simulate keeps it
+        subs = coast_substeps(self.model, xb, o.burn_s, np.r_[angle[min(nb, len(angle) - 1)], np.zeros(self.model.nu - 1)], p, h)
+        x1 = xb.copy()
+        if fly(ctypes.byref(o), p.ctypes.data_as(dp), x1.ctypes.data_as(dp), nb, subs, *args) != 0:
+            return None
+        return out
 
     def many(self, P, brake_rad: float = 0.0, threads: int | None = None) -> OpenFlights:
         """Every row of ``P`` flown from the pad to apogee, each group of flights of one boost span

@@ -29,7 +29,7 @@ from .presets import Preset, load_preset
 from apogee_ctl.studies.runner import StudyRunner, worker_model
 from apogee_ctl.model.simulate import simulate
 from apogee_ctl.model.descent import descend
-from .baselines import Baselines, full_brake_schedule, nominal_baselines
+from .baselines import Baselines, full_brake_ramp, full_brake_schedule, nominal_baselines
 from .loop import CONTROLLERS, fly, make_controller
 from .results import StudyResult, study_from_rows
 from .sensors import Faults, SensorOptions, axial_accelerometer
@@ -113,6 +113,26 @@ def _record(apogee, fl=None, error="", keep_logs=False, landing=None) -> dict:
     return d
 
 
+_OPEN: dict = {}     #: the study library's open-loop flights of a truth, per process
+
+
+def _open_flights(model: FlightModel, truth: FlightModel, opts: "StudyOptions"):
+    """The open-loop flights of the band's edges and the baselines in C
+    (:class:`~apogee_ctl.fc_export.loop.OpenFlight` on the study library the C loop has built: the
+    apogees of :func:`~apogee_ctl.model.simulate.simulate`, to its rounding) when the study flies the
+    MPC in C; None for a study in Python (``simulate`` flies them)."""
+    if opts.fc == "python" or "mpc" not in opts.controllers:
+        return None
+    from apogee_ctl.fc_export.loop import OpenFlight, study_library_path     # the C flight computer imports this package
+    path = study_library_path(model, opts.target, opts.rate_hz, FC_PRECISION[opts.fc], opts.sensors, opts.actuator,
+                              opts.mpc, truth)
+    key = (str(path), id(truth))
+    if key not in _OPEN:
+        _OPEN.clear()
+        _OPEN[key] = (OpenFlight(truth, library=path), truth)    # the model held: its id stays its own
+    return _OPEN[key][0]
+
+
 def fly_one(rocket, opts: StudyOptions, baselines: Baselines, seed: int, run_index: int, p,
             sensor_errors: dict | None = None, servo_errors: dict | None = None) -> dict:
     """All controllers on one dispersed flight (same sensor noise for the closed loops): a
@@ -130,9 +150,16 @@ def fly_one(rocket, opts: StudyOptions, baselines: Baselines, seed: int, run_ind
     true_sensors = replace(opts.sensors, **(sensor_errors or {}))
     true_servo = replace(opts.servo, **(servo_errors or {}))
     out = {"run": run_index}
+    open_c = _open_flights(model, truth, opts)
+    def table(brake):
+        return simulate(truth, p=p, brake=brake).apogee_agl_m if open_c is None else open_c.schedule(p, brake)
     try:
-        full, unbraked = full_brake_schedule(truth, p, opts.actuator)
-        out["full_brakes"] = _record(simulate(truth, p=p, brake=full).apogee_agl_m)
+        if open_c is None:
+            full, unbraked = full_brake_schedule(truth, p, opts.actuator)
+        else:
+            unbraked, t_open = open_c.unbraked(p, opts.actuator)
+            full = full_brake_ramp(truth, t_open, opts.actuator)
+        out["full_brakes"] = _record(table(full))
     except (SolverError, ModelError) as exc:
         out["full_brakes"], unbraked = _record(float("nan"), error=str(exc)), float("nan")
     out["unbraked_m"] = unbraked          # the band's upper edge, on the truth (its gusts included)
@@ -142,7 +169,7 @@ def fly_one(rocket, opts: StudyOptions, baselines: Baselines, seed: int, run_ind
             if name == "no_brakes":
                 out[name] = _record(unbraked)
             elif name in ("timer", "offline"):
-                out[name] = _record(simulate(truth, p=p, brake=baselines.schedule(name)).apogee_agl_m)
+                out[name] = _record(table(baselines.schedule(name)))
             elif name == "mpc" and opts.fc != "python":
                 from apogee_ctl.fc_export.loop import fly_loop      # the C flight computer imports this package
                 fl = fly_loop(model, p, opts.target, opts.rate_hz, opts.sensors, opts.actuator, opts.faults,

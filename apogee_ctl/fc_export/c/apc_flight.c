@@ -88,6 +88,65 @@ int apc_fly_open(const apc_flight_opts *o, const double *p, const double *x0, do
     }
 }
 
+static void ramp_step(const double *x, double t, double h, const double *u0, const double *u1, const double *p,
+                      double *xn) {
+    arg_t[0] = x; arg_t[1] = &t; arg_t[2] = u0; arg_t[3] = u1; arg_t[4] = p; arg_t[5] = &h; res_t[0] = xn;
+    apc_truth_coast_ramp(arg_t, res_t, iw_t, w_t, 0);
+}
+
+int apc_fly_ramp(const apc_flight_opts *o, const double *p, const double *x0, int k0, int subs, const double *angle,
+                 int n_angle, const double limits[4], double out[3], double *x_burnout) {
+    double x[APC_TNX], X[APC_TNX], u0[2] = {0, 0}, u1[2] = {0, 0}, sense[3];
+    int k, j, found = out[2] == out[2];
+    memcpy(x, x0, sizeof(x));
+    for (k = k0;; k++) {
+        double t = apc_time_of(o, k), speed2 = 0, rate = 0;
+        int coast = k >= o->n_boost;
+        if (t > o->t_max_s) return 4;
+        if (k == o->n_boost) {
+            memcpy(x_burnout, x, sizeof(x));
+            if (subs < 1) return 8;
+        }
+        u0[0] = coast ? angle[k < n_angle ? k : n_angle - 1] : 0;
+        u1[0] = coast ? angle[k + 1 < n_angle ? k + 1 : n_angle - 1] : 0;
+        if (!found && t >= limits[2]) {      /* the first sample past limits[2] whose Mach is within limits[3] */
+            apc_truth_sense(x, t, u0, p, sense);
+            if (sense[2] <= limits[3]) {
+                out[2] = t;
+                found = 1;
+            }
+        }
+        if (coast) {      /* subs equal RK4 steps, the angle linear across them (rk4_step's substeps) */
+            double h = apc_step_of(o, k), hs = subs == 1 ? h : h / subs, xs[APC_TNX], ua[2] = {0, 0}, ub[2] = {0, 0};
+            int i;
+            memcpy(xs, x, sizeof(xs));
+            for (i = 0; i < subs; i++) {
+                ua[0] = i == 0 ? u0[0] : u0[0] + (u1[0] - u0[0]) * ((double) i / subs);
+                ub[0] = i == subs - 1 ? u1[0] : u0[0] + (u1[0] - u0[0]) * ((double) (i + 1) / subs);
+                ramp_step(xs, i == 0 ? t : t + i * hs, hs, ua, ub, p, X);
+                memcpy(xs, X, sizeof(xs));
+            }
+        } else {
+            apc_truth_step(apc_step_kind(o, k), x, t, apc_step_of(o, k), u0, p, X);
+        }
+        for (j = 0; j < APC_TNX; j++)
+            if (!(X[j] - X[j] == 0)) return 2;
+        for (j = 3; j < 6; j++) speed2 += X[j] * X[j];
+        for (j = 10; j < 13; j++) rate = fabs(X[j]) > rate ? fabs(X[j]) : rate;
+        if (speed2 > limits[0] * limits[0] || rate > limits[1]) return 6;
+        if (X[o->ivz] <= 0 && X[o->iz] > 0.5) {
+            double xa[APC_TNX], tau = apc_truth_apogee_step(o, k, x, u0, p, xa);
+            out[0] = xa[o->iz];
+            out[1] = t + tau;
+            if (!found) out[2] = out[1];
+            return 0;
+        }
+        if (X[o->iz] > o->ceiling_m) return 3;
+        if (k > o->n_boost + 100 && X[o->iz] < 0.5) return 5;
+        memcpy(x, X, sizeof(x));
+    }
+}
+
 int apc_fly_open_many(const apc_flight_opts *o, int n, int np, const double *P, const double *X0, double brake_rad,
                       double *apogee_m, double *t_apogee_s, int *status) {
     int i, failed = 0;

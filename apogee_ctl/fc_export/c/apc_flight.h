@@ -30,6 +30,16 @@ double apc_truth_apogee_step(const apc_flight_opts *o, int k, const double *x, c
  * 4 no apogee by t_max, 5 never leaves the pad */
 int apc_fly_open(const apc_flight_opts *o, const double *p, const double *x0, double brake_rad, double *apogee_m,
                  double *t_apogee_s);
+/* from step k0 at state x0 to apogee on a brake schedule: angle[k] [rad] at the start of step k
+ * (apc_time_of), the last held beyond n_angle - 1, linear across each coast step, each coast step cut
+ * into subs equal RK4 steps (the boost's angles zero: the caller checks). subs 0: stop at burnout
+ * (status 8, its state in x_burnout; a caller asks the coast's substeps there and goes on from it).
+ * out: the apogee [m], its time [s], and the first step start at or after limits[2] [s] whose Mach
+ * number is at most limits[3] (where the brakes may first open; the apogee's time if none; out[2]
+ * not NaN on entry: found before). A speed beyond limits[0] [m/s] or a body rate beyond limits[1]
+ * [rad/s] is status 6 (diverged); else the status as apc_fly_open's */
+int apc_fly_ramp(const apc_flight_opts *o, const double *p, const double *x0, int k0, int subs, const double *angle,
+                 int n_angle, const double limits[4], double out[3], double *x_burnout);
 /* n flights, one after another: row i of P (np parameters) from row i of X0 (the pad state); status[i] as
  * apc_fly_open's (apogee and time NaN where it is not 0); returns how many failed. Reentrant: the work
  * arrays are per thread, so threads may fly disjoint rows at once */
