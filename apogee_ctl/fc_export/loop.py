@@ -209,9 +209,10 @@ def draw_noise(seed, calls: int) -> tuple[np.ndarray, np.ndarray]:
     them (one ``standard_normal(5)`` and one ``uniform(size=6)`` per call, from ``default_rng(seed)``)."""
     rng = np.random.default_rng(seed)
     nrm, uni = np.empty((calls, 5)), np.empty((calls, 6))
+    normal, uniform = rng.standard_normal, rng.random     # uniform(size=6) on [0, 1) is random(6), bit for bit
     for i in range(calls):
-        nrm[i] = rng.standard_normal(5)
-        uni[i] = rng.uniform(size=6)
+        normal(out=nrm[i])
+        uniform(out=uni[i])
     return nrm, uni
 
 
