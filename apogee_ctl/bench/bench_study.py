@@ -10,7 +10,8 @@
   time two idle cores would need (on a shared machine the wall time is the other users' too).
 
 The study flies the MPC with its open-loop baselines (no brakes, the seed's timer, the offline
-schedule, and the band's full-brake edge on every flight); the PID baseline is a closed loop in
+schedule, and the band's full-brake edge on every flight; these in the study library's C truth,
+:meth:`apogee_ctl.fc_export.loop.OpenFlight.schedule`); the PID baseline is a closed loop in
 Python and is left out (its own figure is the Python loop's). ``python -m apogee_ctl.bench.bench_study``
 prints the figures alone.
 """
