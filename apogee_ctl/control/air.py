@@ -21,8 +21,9 @@ height scale and an accelerometer bias are told apart by the sign of the acceler
 boost a scale error reads as a bias of ``k * 70 m/s^2``, in the coast as one of ``-k * 11 m/s^2``
 (from the pad, where height and speed are known to be zero, both phases are in one covariance);
 a barometer's lag reads as ``-dtau v_z``. The prior of ``dT`` is the rocket file's temperature
-with the spread :attr:`AirSettings.temperature_sigma_K`; the bias's is the pad calibration's
-(:attr:`AirSettings.bias_mps2`, 0 unless the pad phase measured it).
+with the spread :attr:`AirSettings.temperature_sigma_K`; the bias's is 0 (what the pad calibration
+leaves) with the spread of the pad's mean and a drift (:meth:`AirFilter.calibrated`), or
+:attr:`AirSettings.bias_sigma_mps2` without a calibration.
 
 Both steps are CasADi Functions (``ca.jacobian`` for the measurement's row), compiled for the
 Python flight computer and generated as C for the exported one: one definition.
@@ -62,8 +63,12 @@ class AirSettings:
         Spread of the day's air temperature about the rocket file's [K] (the prior of ``dT``):
         10 K covers a forecast's error and an inversion aloft.
     bias_mps2, bias_sigma_mps2 : float
-        The accelerometer's bias from the pad calibration [m/s^2] and its spread [m/s^2] (0 and
-        0.3 m/s^2 without a calibration).
+        The accelerometer's bias [m/s^2] and its spread [m/s^2] without a pad calibration (0 and
+        0.3 m/s^2).
+    bias_drift_sigma_mps2 : float
+        After a pad calibration the bias's spread is the pad mean's (its rest noise over the
+        samples it weighs, :meth:`~apogee_ctl.control.pad.PadCalibration.bias_variance`) and
+        this, the drift from the pad to the flight the mean cannot see [m/s^2].
     accel_q_mps2 : float
         Unmodelled vertical acceleration over a step (sampling of the thrust, attitude) [m/s^2].
     accel_q_rel : float
@@ -81,6 +86,7 @@ class AirSettings:
     temperature_sigma_K: float = 10.0
     bias_mps2: float = 0.0
     bias_sigma_mps2: float = 0.3
+    bias_drift_sigma_mps2: float = 0.02
     accel_q_mps2: float = 0.3
     accel_q_rel: float = 0.005
     accel_change_q: float = 0.5
@@ -246,6 +252,12 @@ class AirFilter:
                           settings.baro_lag_sigma_s**2])
         self.running = False
         self._acc = self._sel = None
+
+    def calibrated(self, bias_var):
+        """The pad's calibration made: the bias's prior is the pad mean's variance ``bias_var``
+        [m^2/s^4] and the drift's (:attr:`AirSettings.bias_drift_sigma_mps2`)."""
+        self.P[3, :] = self.P[:, 3] = 0.0
+        self.P[3, 3] = bias_var + self.s.bias_drift_sigma_mps2**2
 
     def launch(self, z, v_z, var_z, var_vz):
         """Start at the detected launch with the boost filter's height and climb rate [m, m/s] and

@@ -159,6 +159,13 @@ class PadCalibration:
         ok = self._enough(self.elev) and abs(self.elev.mean - self.rail) <= self.s.elev_tol_rad
         return self.elev.mean if ok else self.rail
 
+    def bias_variance(self) -> float:
+        """The variance of the calibrated bias as the pad's rest noise leaves it [m^2/s^4]: the
+        accelerometer's rest variance over the samples its mean weighs (``n`` while a running
+        mean, ``(2 - alpha) / alpha`` once exponentially weighted)."""
+        alpha = min(self.period / self.s.window_s, 1.0)
+        return self.accel.var * max(1.0 / max(self.accel.n, 1), alpha / (2.0 - alpha))
+
     def pad_errors(self) -> int:
         """The configuration errors the pad's statistics show now (0 before ``min_s`` of samples)."""
         s, err = self.s, 0

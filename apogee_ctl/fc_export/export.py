@@ -113,6 +113,8 @@ def _constants(fc, nmpc_settings: MpcSettings, target: float, rate_hz: float, pr
         ("APC_AIR_TAU0", fc.air.baro_lag_s, "air filter: the barometer's lag, prior [s]"),
         ("APC_AIR_VAR_T0", fc.air.s.temperature_sigma_K**2, "air filter: variance of the air's temperature offset, prior [K^2]"),
         ("APC_AIR_VAR_BIAS0", fc.air.s.bias_sigma_mps2**2, "air filter: variance of the bias, prior [m^2/s^4]"),
+        ("APC_AIR_VAR_DRIFT", fc.air.s.bias_drift_sigma_mps2**2,
+         "air filter: variance of the bias's drift from the pad to the flight [m^2/s^4]"),
         ("APC_AIR_VAR_TAU0", fc.air.s.baro_lag_sigma_s**2, "air filter: variance of the lag, prior [s^2]"),
         ("APC_RATE_HZ", rate_hz, "control rate the plan was tuned for [Hz]"),
         ("APC_G0", fc.g0, "gravity at the pad [m/s^2]"),

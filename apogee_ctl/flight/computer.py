@@ -230,6 +230,8 @@ class FlightComputer:
                 self.a_vert_last = accel * sin_e - self.g0
                 self.accel_meas = (accel, tau)
                 self.boost.launch(z, vz, var_z, var_vz)
+                if self.pad.calibrated:     # the bias known as well as the pad's mean measured it
+                    self.air.calibrated(self.pad.bias_variance())
                 self.air.launch(self.boost.x[0], self.boost.x[1], self.boost.P[0, 0], self.boost.P[1, 1])
                 self._air_prev = (accel, math.sin(self.elev_last))
             else:

@@ -637,6 +637,13 @@ static void pad_sample(apc_real baro, apc_real accel, apc_real elev, apc_real dt
     fc.st.pad_baro_sigma_m = APC_SQRT(fc.pad_var[PAD_BARO]);
 }
 
+/* the variance of the calibrated bias as the pad's rest noise leaves it (control.pad's bias_variance) */
+static apc_real pad_bias_variance(void) {
+    apc_real alpha = minr(APC_PERIOD_S / APC_PAD_WINDOW_S, (apc_real) 1);
+    apc_real n = (apc_real) (fc.pad_n[PAD_ACCEL] > 1 ? fc.pad_n[PAD_ACCEL] : 1);
+    return fc.pad_var[PAD_ACCEL] * maxr((apc_real) 1 / n, alpha / (2 - alpha));
+}
+
 /* the launch freezes the calibration (none from too few rest samples, or with an error) */
 static void pad_launch(void) {
     fc.st.pad_calibrated = pad_enough(PAD_ACCEL) && pad_enough(PAD_BARO) && !fc.st.config_error;
@@ -777,6 +784,10 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
             fc.a_last = accel * APC_SIN(fc.elev_last) - APC_G0;
             fc.acc_meas = accel;
             fc.t_acc_meas = tau;
+            if (fc.st.pad_calibrated) {   /* the bias known as well as the pad's mean measured it */
+                for (k = 0; k < APC_NA; k++) fc.air_P[3 * APC_NA + k] = fc.air_P[k * APC_NA + 3] = 0;
+                fc.air_P[3 * APC_NA + 3] = pad_bias_variance() + APC_AIR_VAR_DRIFT;
+            }
             air_launch(fc.st.boost_x[0], fc.st.boost_x[1], fc.bP[0][0], fc.bP[1][1]);
             fc.air_acc_prev = accel;
             fc.air_sel_prev = APC_SIN(fc.elev_last);
