@@ -211,3 +211,46 @@ def test_our_own_loop_on_a_pressure_barometer(roro1_ab):
     assert abs(fl.error_m) < 10.0
     with pytest.raises(ValueError, match="barometer"):
         Sensors(roro1_ab, p, 20.0, SensorOptions(barometer="pascal"))
+
+
+def _unlock_air(seed: int):
+    """The Python flight computer in the independent simulator's flight (2 s at rest on the rail,
+    then lift-off; pressure with 10 Pa of noise, specific force with 0.3 m/s^2; the brakes kept
+    shut, which changes nothing before the unlock): its air estimate at the unlock (dT [K], its
+    sigma [K], the bias prior's sigma at launch [m/s^2])."""
+    from apogee_ctl.flight.computer import FlightComputer
+    from apogee_ctl.flight.sensors import Sample
+    b = _bench()
+    fc = FlightComputer(b.MODEL)
+    rng = np.random.default_rng(seed)
+    atm = isim.Atmosphere(isim.Rocket(), 0.0)
+    out = {}
+
+    def computer(t, z, path, accel):
+        s = Sample(t, 0.05, math.nan, accel + rng.normal(0.0, 0.3), path, np.zeros(3), atm.state(z)[2] + rng.normal(0.0, 10.0))
+        phase = fc.phase
+        fc.make_step(s)
+        if phase == "pad" and fc.phase == "boost":
+            out["bias_sigma"] = math.sqrt(fc.air.P[3, 3])
+        if "dT" not in out and fc.phase == "coast" and not fc.locked:
+            out["dT"], out["sigma"] = fc.air.dT_K, fc.air.dT_sigma_K
+        return fc.send(t, 0.0, s.dt_s)
+
+    isim.fly(controller=computer, rate_hz=20.0, pad_s=2.0)
+    return out
+
+
+def test_the_pad_calibration_tightens_the_air_filter():
+    """Reference: the independent simulator's flight on the rocket file's day (dT = 0), 2 s at
+    rest on the rail first. The pad's 40 rest samples (0.3 m/s^2 noise) measure the
+    accelerometer's bias to 0.3 / sqrt(40) = 0.047 m/s^2: the air filter starts the boost with
+    that spread and the drift's (0.02 m/s^2), sqrt(0.047^2 + 0.02^2) = 0.052 to 15 % (the pad's
+    measured variance of 40 samples spreads by 22 %; measured 0.050, 0.045), not the
+    uncalibrated 0.3 m/s^2 (which left dT uncertain by 1.24-1.27 K at the unlock, the launch's
+    climb rate, dated within a 50 ms sample gap, the rest). Tolerance: the stated sigma at the
+    unlock below 1.1 K (measured 1.00 K) and the truth's dT (0) within 3 sigma of the estimate."""
+    for seed in (0, 1):
+        a = _unlock_air(seed)
+        assert abs(a["bias_sigma"] - 0.052) < 0.15 * 0.052
+        assert a["sigma"] < 1.1
+        assert abs(a["dT"]) < 3.0 * a["sigma"]
