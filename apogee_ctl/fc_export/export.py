@@ -30,7 +30,7 @@ import casadi as ca
 
 from apogee_ctl.constants import TARGET_APOGEE_AGL_M
 from apogee_ctl.control.air import NA
-from apogee_ctl.control.estimator import NX
+from apogee_ctl.control.estimator import NX, TAU_RANGE_S
 from apogee_ctl.flight.computer import BARO_GAP_S, DESCENT_VZ_MPS, LAUNCH_G, REST_G, FlightComputer
 from apogee_ctl.flight.sensors import SensorOptions
 from apogee_ctl.flight.servo import ActuatorOptions
@@ -113,6 +113,8 @@ def _constants(fc, nmpc_settings: MpcSettings, target: float, rate_hz: float, pr
         ("APC_AIR_TAU0", fc.air.baro_lag_s, "air filter: the barometer's lag, prior [s]"),
         ("APC_AIR_VAR_T0", fc.air.s.temperature_sigma_K**2, "air filter: variance of the air's temperature offset, prior [K^2]"),
         ("APC_AIR_VAR_BIAS0", fc.air.s.bias_sigma_mps2**2, "air filter: variance of the bias, prior [m^2/s^4]"),
+        ("APC_EKF_TAU_MIN", TAU_RANGE_S[0], "coast filter: the barometer lag's shortest [s]"),
+        ("APC_EKF_TAU_MAX", TAU_RANGE_S[1], "coast filter: the barometer lag's longest [s]"),
         ("APC_AIR_VAR_DRIFT", fc.air.s.bias_drift_sigma_mps2**2,
          "air filter: variance of the bias's drift from the pad to the flight [m^2/s^4]"),
         ("APC_AIR_VAR_TAU0", fc.air.s.baro_lag_sigma_s**2, "air filter: variance of the lag, prior [s^2]"),

@@ -44,7 +44,8 @@ from apogee_ctl.errors import ModelError
 from apogee_ctl.model.atmosphere import site_air
 from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.control.air import BARO_HEIGHTS, TARGET_SCALES, AirFilter, AirSettings, altimeter_air, altimeter_target_ratio
-from apogee_ctl.control.estimator import BoostFilter, CoastEkf, EkfSettings, baro_variance, ignition, specific_thrust
+from apogee_ctl.control.estimator import (TAU_RANGE_S, BoostFilter, CoastEkf, EkfSettings, baro_variance, ignition,
+                                          specific_thrust)
 from apogee_ctl.control.health import HealthSettings, SensorHealth
 from apogee_ctl.control.pad import PadCalibration, PadSettings, pad_pressure_error
 from .estimate import Estimate
@@ -244,6 +245,8 @@ class FlightComputer:
             used = self._boost_step(s)
             self._air_step(self._boost_acc, math.sin(self.elev_last), s.dt_s,
                            h_ref if np.isfinite(baro) else float("nan"))
+            if self.phase == "coast":
+                self._start_coast(s)
             P = self.boost.P
         else:
             # the speeds follow the accelerometer over the step (its two ends), the model without it
@@ -306,15 +309,22 @@ class FlightComputer:
         out = self.neg_accel >= 2 or (not np.isfinite(s.accel_mps2) and acc < 0)
         if (out and t_boost >= self.burn) or t_boost > 1.5 * self.burn:
             self.phase, self.t_coast = "coast", s.t_s
-            z, vz, zb = self.boost.x
-            path = s.elevation_rad if np.isfinite(s.elevation_rad) else math.radians(self.model.cfg.site.rail_angle_deg)
-            P = self.boost.P
-            vh = vz / math.tan(max(path, 0.2))
-            self.ekf.start(z, vh, vz, zb, P[0, 0] + 4.0, 100.0, P[1, 1] + 9.0,
-                           P[2, 2] + 4.0 + baro_variance(self.ekf.s, vz, math.hypot(vh, vz)))
-            if self.pad.calibrated:      # the bias left after the pad's: its drift since
-                self.ekf.P[6, 6] = self.pad.s.bias_sigma_mps2**2
         return {"baro": baro_used, "accel": bool(np.isfinite(s.accel_mps2))}
+
+    def _start_coast(self, s: Sample):
+        """The coast EKF at burnout, from the air filter's height and climb rate (its bias and the
+        barometer's lag learnt with the day's air; the boost filter assumes the data sheet's lag)
+        and its lag (within the EKF's range), the boost filter's lagged height's spread."""
+        z, vz = (float(v) for v in self.air.x[0:2])
+        tau = min(max(float(self.air.x[4]), TAU_RANGE_S[0]), TAU_RANGE_S[1])
+        path = s.elevation_rad if np.isfinite(s.elevation_rad) else math.radians(self.model.cfg.site.rail_angle_deg)
+        P, Pa = self.boost.P, self.air.P
+        vh = vz / math.tan(max(path, 0.2))
+        self.ekf.start(z, vh, vz, z - tau * vz, Pa[0, 0] + 4.0, 100.0, Pa[1, 1] + 9.0,
+                       P[2, 2] + 4.0 + baro_variance(self.ekf.s, vz, math.hypot(vh, vz)))
+        self.ekf.x[7] = tau
+        if self.pad.calibrated:      # the bias left after the pad's: its drift since
+            self.ekf.P[6, 6] = self.pad.s.bias_sigma_mps2**2
 
     def estimate(self, s: Sample) -> Estimate:
         """The current estimate, stamped with the sample's time."""

@@ -822,19 +822,25 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
         /* past the burn time: two negative samples, or in a gap the prediction negative */
         out = fc.neg_accel >= 2 || (!is_finite(accel) && acc < 0);
         if ((out && tb >= APC_BURN_S) || tb > (apc_real) 1.5 * APC_BURN_S) {
-            apc_real *b = fc.st.boost_x;
-            apc_real path = is_finite(s->elev_rad) ? s->elev_rad : APC_RAIL_ELEV;
-            apc_real vh = b[1] / APC_TAN(maxr(path, (apc_real) 0.2)), sp = APC_SQRT(vh * vh + b[1] * b[1]), r;
             fc.st.phase = APC_COAST;
             fc.st.t_coast_s = t;
-            /* the lagged baro height carries the barometer's unknown lag and port error at this speed */
-            fc.arg[0] = &b[1]; fc.arg[1] = &sp;
-            fc.res[0] = &r;
-            apc_baro_variance(fc.arg, fc.res, fc.iw, fc.w, 0);
-            ekf_start(b[0], vh, b[1], b[2], fc.bP[0][0] + 4, 100, fc.bP[1][1] + 9, fc.bP[2][2] + 4 + r);
-            if (fc.st.pad_calibrated) fc.P[6 * NX + 6] = APC_PAD_BIAS_VAR0;   /* the bias's drift since the pad */
         }
         air_step(fc.boost_acc, APC_SIN(fc.elev_last), dt, is_finite(baro) ? h_ref : (apc_real) APC_NAN);
+        if (fc.st.phase == APC_COAST) {
+            /* the coast EKF from the air filter's height and climb rate (its bias and the barometer's
+               lag learnt with the day's air) and its lag, within the EKF's range */
+            apc_real z = fc.st.air_x[0], vz = fc.st.air_x[1];
+            apc_real tau = minr(maxr(fc.st.air_x[4], APC_EKF_TAU_MIN), APC_EKF_TAU_MAX);
+            apc_real path = is_finite(s->elev_rad) ? s->elev_rad : APC_RAIL_ELEV;
+            apc_real vh = vz / APC_TAN(maxr(path, (apc_real) 0.2)), sp = APC_SQRT(vh * vh + vz * vz), r;
+            /* the lagged baro height carries the barometer's unknown lag and port error at this speed */
+            fc.arg[0] = &vz; fc.arg[1] = &sp;
+            fc.res[0] = &r;
+            apc_baro_variance(fc.arg, fc.res, fc.iw, fc.w, 0);
+            ekf_start(z, vh, vz, z - tau * vz, fc.air_P[0] + 4, 100, fc.air_P[APC_NA + 1] + 9, fc.bP[2][2] + 4 + r);
+            fc.st.x[7] = tau;
+            if (fc.st.pad_calibrated) fc.P[6 * NX + 6] = APC_PAD_BIAS_VAR0;   /* the bias's drift since the pad */
+        }
         for (k = 0; k < 9; k++) bP[k] = fc.bP[k % 3][k / 3];
         P = bP;
     } else {
