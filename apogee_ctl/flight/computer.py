@@ -9,7 +9,8 @@ on the baro height and the vertical specific force (through a gap in the acceler
 the last sample's drag held and the nominal thrust followed, both on the clock of the dated
 ignition); at burnout (the motor's burn time passed and the accelerometer negative twice, or in a
 gap the prediction negative) it hands over to the coast EKF
-(:class:`~apogee_ctl.control.estimator.CoastEkf`). The brakes are locked out on the pad, in the boost,
+(:class:`~apogee_ctl.control.estimator.CoastEkf`), started from the air filter's height, climb rate
+and barometer lag (learnt with the day's air; the boost filter assumes the data sheet's lag). The brakes are locked out on the pad, in the boost,
 for a settling time after burnout, above a Mach limit estimated on board and in the descent (the
 estimated climb rate below ``-DESCENT_VZ_MPS``: past apogee, for the rest of the flight).
 ``send(t, command_rad, dt) -> command_rad`` applies the lockout and moves the computer's own model of the

@@ -7,7 +7,8 @@
  * rise and the climb on the rail since integrated (apc_ignition). In the boost a linear Kalman filter on (z, v_z, z_baro) is driven by the
  * vertical specific force (through a gap: the last sample's drag held, the nominal thrust followed,
  * both on the dated ignition's clock); burnout is two negative axial samples after the motor's
- * burn time, or a negative prediction in a gap after it (or 1.5 burn times). In the coast the EKF (generated: apc_ekf_predict, apc_ekf_update) runs
+ * burn time, or a negative prediction in a gap after it (or 1.5 burn times). In the coast the EKF (generated: apc_ekf_predict, apc_ekf_update),
+ * started from the air filter's height, climb rate and barometer lag, runs
  * every step; the brakes stay locked while the estimated Mach number is above the limit and
  * for a settling time after burnout. The first brake plan is made during the lockout
  * (Gauss-Newton iterations of apc_nmpc_rti from a mid-angle guess, one a step); after it, every unlocked
