@@ -224,19 +224,24 @@ def _unlock_air(seed: int):
     fc = FlightComputer(b.MODEL)
     rng = np.random.default_rng(seed)
     atm = isim.Atmosphere(isim.Rocket(), 0.0)
-    out = {}
+    out, truth = {}, []
 
     def computer(t, z, path, accel):
         s = Sample(t, 0.05, math.nan, accel + rng.normal(0.0, 0.3), path, np.zeros(3), atm.state(z)[2] + rng.normal(0.0, 10.0))
         phase = fc.phase
         fc.make_step(s)
+        truth.append(z)
         if phase == "pad" and fc.phase == "boost":
             out["bias_sigma"] = math.sqrt(fc.air.P[3, 3])
         if "dT" not in out and fc.phase == "coast" and not fc.locked:
             out["dT"], out["sigma"] = fc.air.dT_K, fc.air.dT_sigma_K
+            out["k"], out["ekf"] = len(truth) - 1, (float(fc.ekf.x[0]), float(fc.ekf.x[2]))
         return fc.send(t, 0.0, s.dt_s)
 
     isim.fly(controller=computer, rate_hz=20.0, pad_s=2.0)
+    k = out["k"]
+    out["ekf_dz"] = out["ekf"][0] - truth[k]
+    out["ekf_dv"] = out["ekf"][1] - (truth[k + 1] - truth[k - 1]) / 0.1
     return out
 
 
@@ -254,3 +259,16 @@ def test_the_pad_calibration_tightens_the_air_filter():
         assert abs(a["bias_sigma"] - 0.052) < 0.15 * 0.052
         assert a["sigma"] < 1.1
         assert abs(a["dT"]) < 3.0 * a["sigma"]
+
+
+def test_the_coast_filter_starts_from_the_air_filter():
+    """Reference: the independent simulator's flight (as above; its barometer has no lag, the
+    rocket file's data sheet says 0.05 s). At the unlock the coast EKF's height and climb rate
+    are within 5 m and 1.2 m/s of the truth's (measured, seeds 0-1: -2.0 / +1.5 m, -0.3 / +0.5
+    m/s; the climb rate a central difference of the truth's heights). Started from the boost
+    filter, which assumes the data sheet's lag (0.05 s at 250 m/s reads 12 m), they were +9.8 /
+    +8.6 m and +2.0 / +1.8 m/s high."""
+    for seed in (0, 1):
+        a = _unlock_air(seed)
+        assert abs(a["ekf_dz"]) < 5.0
+        assert abs(a["ekf_dv"]) < 1.2
