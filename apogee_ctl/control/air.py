@@ -180,8 +180,9 @@ def air_functions(model: FlightModel, s: AirSettings, baro_sigma_m: float, baro_
     dict
         ``predict(x, P, accel [m/s^2], accel_change [m/s^2], sin_elev [-], dt [s]) -> (x, P)``
         (the specific force's mean over the step and its change across it);
-        ``update(x, P, h_ref [m], valid, accel, sin_elev) -> (x, P, used)`` (``h_ref``: the pressure
-        ratio's height in the file's air; the step's specific force for the lag's response); ``height(ratio, dT) -> h [m]``: the geometric height above the pad of
+        ``update(x, P, h_ref [m], valid, accel, sin_elev, t_s [s]) -> (x, P, used)`` (``h_ref``: the
+        pressure ratio's height in the file's air; the step's specific force and the time since
+        the ignition for the lag's response); ``height(ratio, dT) -> h [m]``: the geometric height above the pad of
         a pressure ratio on a day ``dT`` [K] warmer than the file.
     """
     air = site_air(model.atmosphere)
@@ -200,11 +201,16 @@ def air_functions(model: FlightModel, s: AirSettings, baro_sigma_m: float, baro_
     predict = ca.Function("apc_air_predict", [x, P, acc, dacc, sel, dt], [xn, F @ P @ F.T + qv * (G @ G.T)],
                           ["x", "P", "accel", "accel_change", "sin_elev", "dt"], ["x_next", "P_next"])
 
-    y, valid = ca.SX.sym("h_ref"), ca.SX.sym("valid")
-    # a first-order lag of a climb accelerating at a_z reads z - tau v_z + tau^2 a_z (its response
-    # after a few lags; tau may come out negative: a sample stamped late)
+    y, valid, t = ca.SX.sym("h_ref"), ca.SX.sym("valid"), ca.SX.sym("t_s")
+    # a first-order lag of a climb accelerating at a_z from rest ``t`` ago reads z - tau v_z +
+    # tau^2 a_z (1 - exp(-t / tau)): a lag does not show before the climb has lasted a few lags
+    # (without the factor a reading a metre high in the first tenths of a second, where v_z is
+    # small and tau^2 a_z not, is fitted by a longer lag and each one lengthens it: 0.05 -> 0.56 s
+    # in 0.7 s of one noise seed, the day's air -68 K); tau may come out negative (a sample
+    # stamped late)
     a_z = (acc - x[3]) * sel - model.atmosphere.gravity(x[0])
-    yh = (x[0] - x[4] * x[1] + x[4] ** 2 * a_z) * day_scale(air, x[2])
+    settled = 1 - ca.exp(-t / ca.fmax(x[4], 1e-3))
+    yh = (x[0] - x[4] * x[1] + x[4] ** 2 * a_z * settled) * day_scale(air, x[2])
     h = ca.jacobian(yh, x).T
     S = ca.dot(h, P @ h) + baro_sigma_m**2
     innov = y - yh
@@ -212,9 +218,9 @@ def air_functions(model: FlightModel, s: AirSettings, baro_sigma_m: float, baro_
     K = P @ h / S
     I_KH = ca.SX.eye(NA) - K @ h.T
     xk = x + K * innov
-    update = ca.Function("apc_air_update", [x, P, y, valid, acc, sel],
+    update = ca.Function("apc_air_update", [x, P, y, valid, acc, sel, t],
                          [ca.if_else(take, xk, x), ca.if_else(take, I_KH @ P @ I_KH.T + baro_sigma_m**2 * (K @ K.T), P), take],
-                         ["x", "P", "h_ref", "valid", "accel", "sin_elev"], ["x_post", "P_post", "used"])
+                         ["x", "P", "h_ref", "valid", "accel", "sin_elev", "t_s"], ["x_post", "P_post", "used"])
     r, d = ca.SX.sym("ratio"), ca.SX.sym("dT")
     height = ca.Function("apc_air_height", [r, d], [air.height_of_pressure_ratio(r) / day_scale(air, d)],
                          ["ratio", "dT"], ["h"])
@@ -251,6 +257,7 @@ class AirFilter:
         self.P = np.diag([1.0, 0.01, settings.temperature_sigma_K**2, settings.bias_sigma_mps2**2,
                           settings.baro_lag_sigma_s**2])
         self.running = False
+        self.t_s = 0.0          # since the dated ignition [s]
         self._acc = self._sel = None
 
     def calibrated(self, bias_var):
@@ -259,10 +266,11 @@ class AirFilter:
         self.P[3, :] = self.P[:, 3] = 0.0
         self.P[3, 3] = bias_var + self.s.bias_drift_sigma_mps2**2
 
-    def launch(self, z, v_z, var_z, var_vz):
-        """Start at the detected launch with the boost filter's height and climb rate [m, m/s] and
-        their variances [m^2, m^2/s^2]."""
+    def launch(self, z, v_z, var_z, var_vz, t_s=0.0):
+        """Start at the detected launch with the boost filter's height and climb rate [m, m/s],
+        their variances [m^2, m^2/s^2] and the launch sample's time since the ignition [s]."""
         self.x[0:2] = (z, v_z)
+        self.t_s = float(t_s)
         self.P[0, 0], self.P[1, 1] = 1.0 + var_z, 0.01 + var_vz
         self.running = True
 
@@ -273,8 +281,9 @@ class AirFilter:
         update with the barometer's height in the file's air ``h_ref`` [m] (NaN: none); whether
         the barometer was used."""
         x, P = self.fns["predict"](self.x, self.P, accel_mps2, accel_change, sin_elev, dt)
+        self.t_s += dt
         has = bool(np.isfinite(h_ref))
-        x, P, used = self.fns["update"](x, P, h_ref if has else 0.0, 1.0 if has else 0.0, accel_mps2, sin_elev)
+        x, P, used = self.fns["update"](x, P, h_ref if has else 0.0, 1.0 if has else 0.0, accel_mps2, sin_elev, self.t_s)
         self.x, self.P = np.array(x).ravel(), np.array(P)
         return bool(float(used))
 

@@ -31,7 +31,7 @@ of sound), taken symbolic (uncompiled) so that CasADi can write them out as C:
     the launch sample's time since the ignition, dated on the nominal thrust's rise, and the climb
     on the rail since (:func:`apogee_ctl.control.estimator.ignition_function`, the accelerometer's
     noise of the filters' settings);
-``apc_air_predict(x, P, accel, accel_change, sin_elev, dt) -> (x, P)``, ``apc_air_update(x, P, h_ref, valid, accel, sin_elev) -> (x, P, used)``
+``apc_air_predict(x, P, accel, accel_change, sin_elev, dt) -> (x, P)``, ``apc_air_update(x, P, h_ref, valid, accel, sin_elev, t_s) -> (x, P, used)``
     the air filter's two steps (:mod:`apogee_ctl.control.air`: the day's temperature offset from
     the climb against the pressure fall);
 ``apc_air_height(ratio, dT) -> h``, ``apc_site_height(ratio) -> h_ref``

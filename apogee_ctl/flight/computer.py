@@ -234,7 +234,7 @@ class FlightComputer:
                 self.boost.launch(z, vz, var_z, var_vz)
                 if self.pad.calibrated:     # the bias known as well as the pad's mean measured it
                     self.air.calibrated(self.pad.bias_variance())
-                self.air.launch(self.boost.x[0], self.boost.x[1], self.boost.P[0, 0], self.boost.P[1, 1])
+                self.air.launch(self.boost.x[0], self.boost.x[1], self.boost.P[0, 0], self.boost.P[1, 1], tau)
                 self._air_prev = (accel, math.sin(self.elev_last))
             else:
                 self.pad.add(baro, accel, s.elevation_rad, s.dt_s)

@@ -58,7 +58,7 @@ typedef struct {
     int neg_accel;
     /* air filter and the barometer's zero */
     apc_real air_P[APC_NA * APC_NA];  /* column-major */
-    apc_real air_acc_prev, air_sel_prev, boost_acc, target_ratio;
+    apc_real air_acc_prev, air_sel_prev, boost_acc, target_ratio, air_t;  /* air_t: since the dated ignition [s] */
     int air_on, has_air_prev, has_target_ratio, pad_p_n;
     double pad_p_sum;              /* the pad's pressure samples: their sum [Pa] */
     /* coast EKF */
@@ -209,7 +209,8 @@ static apc_real baro_height(const apc_sample *s, apc_real *h_ref) {
     return call_1(apc_air_height, ratio, fc.st.air_x[2]);
 }
 
-static void air_launch(apc_real z, apc_real vz, apc_real var_z, apc_real var_vz) {
+static void air_launch(apc_real z, apc_real vz, apc_real var_z, apc_real var_vz, apc_real t_s) {
+    fc.air_t = t_s;
     fc.st.air_x[0] = z;
     fc.st.air_x[1] = vz;
     fc.air_P[0] = 1 + var_z;
@@ -233,7 +234,8 @@ static void air_step(apc_real accel, apc_real sel, apc_real dt, apc_real h_ref) 
     fc.arg[0] = fc.st.air_x; fc.arg[1] = fc.air_P; fc.arg[2] = &a; fc.arg[3] = &da; fc.arg[4] = &e; fc.arg[5] = &dt;
     fc.res[0] = xn; fc.res[1] = Pn;
     if (apc_air_predict(fc.arg, fc.res, fc.iw, fc.w, 0)) return;
-    fc.arg[0] = xn; fc.arg[1] = Pn; fc.arg[2] = &y; fc.arg[3] = &valid; fc.arg[4] = &a; fc.arg[5] = &e;
+    fc.air_t += dt;
+    fc.arg[0] = xn; fc.arg[1] = Pn; fc.arg[2] = &y; fc.arg[3] = &valid; fc.arg[4] = &a; fc.arg[5] = &e; fc.arg[6] = &fc.air_t;
     fc.res[0] = fc.st.air_x; fc.res[1] = fc.air_P; fc.res[2] = &used;
     if (apc_air_update(fc.arg, fc.res, fc.iw, fc.w, 0)) {
         for (i = 0; i < APC_NA; i++) fc.st.air_x[i] = xn[i];
@@ -725,7 +727,7 @@ void apc_init(void) {
         fc.st.air_x[4] = APC_AIR_TAU0;
     }
     fc.st.air_dT_sigma_K = APC_SQRT(APC_AIR_VAR_T0);
-    fc.air_acc_prev = fc.air_sel_prev = fc.boost_acc = fc.target_ratio = 0;
+    fc.air_acc_prev = fc.air_sel_prev = fc.boost_acc = fc.target_ratio = fc.air_t = 0;
     fc.air_on = fc.has_air_prev = fc.has_target_ratio = fc.pad_p_n = 0;
     fc.pad_p_sum = 0;
     fc.st.target_agl_m = APC_TARGET_AGL_M;
@@ -789,7 +791,7 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
                 for (k = 0; k < APC_NA; k++) fc.air_P[3 * APC_NA + k] = fc.air_P[k * APC_NA + 3] = 0;
                 fc.air_P[3 * APC_NA + 3] = pad_bias_variance() + APC_AIR_VAR_DRIFT;
             }
-            air_launch(fc.st.boost_x[0], fc.st.boost_x[1], fc.bP[0][0], fc.bP[1][1]);
+            air_launch(fc.st.boost_x[0], fc.st.boost_x[1], fc.bP[0][0], fc.bP[1][1], tau);
             fc.air_acc_prev = accel;
             fc.air_sel_prev = APC_SIN(fc.elev_last);
             fc.has_air_prev = 1;
