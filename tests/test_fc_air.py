@@ -272,3 +272,45 @@ def test_the_coast_filter_starts_from_the_air_filter():
         a = _unlock_air(seed)
         assert abs(a["ekf_dz"]) < 5.0
         assert abs(a["ekf_dv"]) < 1.2
+
+
+class _PythonBoard:
+    """The Python flight computer behind the exported library's interface (init, step, status),
+    the brakes kept shut: what tests/rocketpy_fc_loop.py's loops fly, for the air estimate alone."""
+
+    def __init__(self):
+        from apogee_ctl.flight.computer import FlightComputer
+        self.make = lambda: FlightComputer(_bench().MODEL)
+        self.fc, self.at_unlock = None, None
+
+    def init(self):
+        self.fc, self.at_unlock = self.make(), None
+
+    def step(self, v, dt):
+        from apogee_ctl.flight.sensors import Sample
+        fc = self.fc
+        fc.make_step(Sample(v["t_s"], dt, math.nan, v["accel_mps2"], v["elev_rad"], np.zeros(3), v["pressure_pa"]))
+        if self.at_unlock is None and fc.phase == "coast" and not fc.locked:
+            self.at_unlock = (fc.air.dT_K, fc.air.dT_sigma_K, float(fc.air.x[4]))
+        return fc.send(v["t_s"], 0.0, dt), 0.0
+
+    def status(self):
+        return {}
+
+
+@pytest.mark.parametrize("seed", [10])
+def test_the_barometer_lag_does_not_run_away_early_in_the_boost(seed):
+    """Reference: the independent simulator's flight with tests/rocketpy_fc_loop.py's instruments
+    (2 s on the pad; 10 Pa, 0.3 m/s^2; no lag: the data sheet's 0.05 s is the prior) on its
+    noise seed 10, the one of twenty where the air filter's lag ran to 0.48 s and the day's air
+    to -68 K before the unlock (the lag's tau^2 a_z term applied from the first samples, where
+    the climb is slow and the acceleration 100 m/s^2; the flight missed by 185-260 m in both
+    loops; the Python flight computer the same: -68.2 K, 0.477 s). Tolerance: at the unlock dT
+    within 3 sigma of the truth's 0 (measured +0.09 K, sigma 0.99 K) and the lag within 0.05 s of
+    the truth's 0 (measured 0.004 s)."""
+    import rocketpy_fc_loop as L
+    board = _PythonBoard()
+    L.fly_independent_fc(board, seed=seed)
+    dT, sigma, tau = board.at_unlock
+    assert abs(dT) < 3.0 * sigma
+    assert abs(tau) < 0.05
