@@ -12,9 +12,9 @@ target.
 
 :class:`AirFilter` estimates ``dT``, the day's temperature offset from the rocket file's air,
 from launch until the brakes unlock (the flight computer then holds it: a plate that moves
-between two samples leaves their mean a wrong measure of the step's specific force): an extended Kalman filter on ``(z, v_z, z_baro, dT, b_acc, tau_baro)``
-(height above the pad [m], climb rate [m/s], the barometer's lagged height [m], the offset [K],
-the accelerometer's bias [m/s^2], the barometer's lag [s]) driven by the vertical specific force
+between two samples leaves their mean a wrong measure of the step's specific force): an extended Kalman filter on ``(z, v_z, dT, b_acc, tau_baro)``
+(height above the pad [m], climb rate [m/s], the offset [K], the accelerometer's bias [m/s^2],
+the barometer's lag [s]; the lagged reading is modelled, not a state) driven by the vertical specific force
 (the axial accelerometer along the attitude, less gravity ``model.atmosphere.gravity(z)``), with
 the barometer's pressure ratio, as the height it reads in the file's air, as its measurement. The
 height scale and an accelerometer bias are told apart by the sign of the acceleration: in the
