@@ -211,3 +211,106 @@ def test_our_own_loop_on_a_pressure_barometer(roro1_ab):
     assert abs(fl.error_m) < 10.0
     with pytest.raises(ValueError, match="barometer"):
         Sensors(roro1_ab, p, 20.0, SensorOptions(barometer="pascal"))
+
+
+def _unlock_air(seed: int):
+    """The Python flight computer in the independent simulator's flight (2 s at rest on the rail,
+    then lift-off; pressure with 10 Pa of noise, specific force with 0.3 m/s^2; the brakes kept
+    shut, which changes nothing before the unlock): its air estimate at the unlock (dT [K], its
+    sigma [K], the bias prior's sigma at launch [m/s^2])."""
+    from apogee_ctl.flight.computer import FlightComputer
+    from apogee_ctl.flight.sensors import Sample
+    b = _bench()
+    fc = FlightComputer(b.MODEL)
+    rng = np.random.default_rng(seed)
+    atm = isim.Atmosphere(isim.Rocket(), 0.0)
+    out, truth = {}, []
+
+    def computer(t, z, path, accel):
+        s = Sample(t, 0.05, math.nan, accel + rng.normal(0.0, 0.3), path, np.zeros(3), atm.state(z)[2] + rng.normal(0.0, 10.0))
+        phase = fc.phase
+        fc.make_step(s)
+        truth.append(z)
+        if phase == "pad" and fc.phase == "boost":
+            out["bias_sigma"] = math.sqrt(fc.air.P[3, 3])
+        if "dT" not in out and fc.phase == "coast" and not fc.locked:
+            out["dT"], out["sigma"] = fc.air.dT_K, fc.air.dT_sigma_K
+            out["k"], out["ekf"] = len(truth) - 1, (float(fc.ekf.x[0]), float(fc.ekf.x[2]))
+        return fc.send(t, 0.0, s.dt_s)
+
+    isim.fly(controller=computer, rate_hz=20.0, pad_s=2.0)
+    k = out["k"]
+    out["ekf_dz"] = out["ekf"][0] - truth[k]
+    out["ekf_dv"] = out["ekf"][1] - (truth[k + 1] - truth[k - 1]) / 0.1
+    return out
+
+
+def test_the_pad_calibration_tightens_the_air_filter():
+    """Reference: the independent simulator's flight on the rocket file's day (dT = 0), 2 s at
+    rest on the rail first. The pad's 40 rest samples (0.3 m/s^2 noise) measure the
+    accelerometer's bias to 0.3 / sqrt(40) = 0.047 m/s^2: the air filter starts the boost with
+    that spread and the drift's (0.02 m/s^2), sqrt(0.047^2 + 0.02^2) = 0.052 to 15 % (the pad's
+    measured variance of 40 samples spreads by 22 %; measured 0.050, 0.045), not the
+    uncalibrated 0.3 m/s^2 (which left dT uncertain by 1.24-1.27 K at the unlock, the launch's
+    climb rate, dated within a 50 ms sample gap, the rest). Tolerance: the stated sigma at the
+    unlock below 1.1 K (measured 1.00 K) and the truth's dT (0) within 3 sigma of the estimate."""
+    for seed in (0, 1):
+        a = _unlock_air(seed)
+        assert abs(a["bias_sigma"] - 0.052) < 0.15 * 0.052
+        assert a["sigma"] < 1.1
+        assert abs(a["dT"]) < 3.0 * a["sigma"]
+
+
+def test_the_coast_filter_starts_from_the_air_filter():
+    """Reference: the independent simulator's flight (as above; its barometer has no lag, the
+    rocket file's data sheet says 0.05 s). At the unlock the coast EKF's height and climb rate
+    are within 5 m and 1.2 m/s of the truth's (measured, seeds 0-1: -2.0 / +1.5 m, -0.3 / +0.5
+    m/s; the climb rate a central difference of the truth's heights). Started from the boost
+    filter, which assumes the data sheet's lag (0.05 s at 250 m/s reads 12 m), they were +9.8 /
+    +8.6 m and +2.0 / +1.8 m/s high."""
+    for seed in (0, 1):
+        a = _unlock_air(seed)
+        assert abs(a["ekf_dz"]) < 5.0
+        assert abs(a["ekf_dv"]) < 1.2
+
+
+class _PythonBoard:
+    """The Python flight computer behind the exported library's interface (init, step, status),
+    the brakes kept shut: what tests/rocketpy_fc_loop.py's loops fly, for the air estimate alone."""
+
+    def __init__(self):
+        from apogee_ctl.flight.computer import FlightComputer
+        self.make = lambda: FlightComputer(_bench().MODEL)
+        self.fc, self.at_unlock = None, None
+
+    def init(self):
+        self.fc, self.at_unlock = self.make(), None
+
+    def step(self, v, dt):
+        from apogee_ctl.flight.sensors import Sample
+        fc = self.fc
+        fc.make_step(Sample(v["t_s"], dt, math.nan, v["accel_mps2"], v["elev_rad"], np.zeros(3), v["pressure_pa"]))
+        if self.at_unlock is None and fc.phase == "coast" and not fc.locked:
+            self.at_unlock = (fc.air.dT_K, fc.air.dT_sigma_K, float(fc.air.x[4]))
+        return fc.send(v["t_s"], 0.0, dt), 0.0
+
+    def status(self):
+        return {}
+
+
+@pytest.mark.parametrize("seed", [10])
+def test_the_barometer_lag_does_not_run_away_early_in_the_boost(seed):
+    """Reference: the independent simulator's flight with tests/rocketpy_fc_loop.py's instruments
+    (2 s on the pad; 10 Pa, 0.3 m/s^2; no lag: the data sheet's 0.05 s is the prior) on its
+    noise seed 10, the one of twenty where the air filter's lag ran to 0.48 s and the day's air
+    to -68 K before the unlock (the lag's tau^2 a_z term applied from the first samples, where
+    the climb is slow and the acceleration 100 m/s^2; the flight missed by 185-260 m in both
+    loops; the Python flight computer the same: -68.2 K, 0.477 s). Tolerance: at the unlock dT
+    within 3 sigma of the truth's 0 (measured +0.09 K, sigma 0.99 K) and the lag within 0.05 s of
+    the truth's 0 (measured 0.004 s)."""
+    import rocketpy_fc_loop as L
+    board = _PythonBoard()
+    L.fly_independent_fc(board, seed=seed)
+    dT, sigma, tau = board.at_unlock
+    assert abs(dT) < 3.0 * sigma
+    assert abs(tau) < 0.05

@@ -7,7 +7,8 @@
  * rise and the climb on the rail since integrated (apc_ignition). In the boost a linear Kalman filter on (z, v_z, z_baro) is driven by the
  * vertical specific force (through a gap: the last sample's drag held, the nominal thrust followed,
  * both on the dated ignition's clock); burnout is two negative axial samples after the motor's
- * burn time, or a negative prediction in a gap after it (or 1.5 burn times). In the coast the EKF (generated: apc_ekf_predict, apc_ekf_update) runs
+ * burn time, or a negative prediction in a gap after it (or 1.5 burn times). In the coast the EKF (generated: apc_ekf_predict, apc_ekf_update),
+ * started from the air filter's height, climb rate and barometer lag, runs
  * every step; the brakes stay locked while the estimated Mach number is above the limit and
  * for a settling time after burnout. The first brake plan is made during the lockout
  * (Gauss-Newton iterations of apc_nmpc_rti from a mid-angle guess, one a step); after it, every unlocked
@@ -57,7 +58,7 @@ typedef struct {
     int neg_accel;
     /* air filter and the barometer's zero */
     apc_real air_P[APC_NA * APC_NA];  /* column-major */
-    apc_real air_acc_prev, air_sel_prev, boost_acc, target_ratio;
+    apc_real air_acc_prev, air_sel_prev, boost_acc, target_ratio, air_t;  /* air_t: since the dated ignition [s] */
     int air_on, has_air_prev, has_target_ratio, pad_p_n;
     double pad_p_sum;              /* the pad's pressure samples: their sum [Pa] */
     /* coast EKF */
@@ -208,7 +209,8 @@ static apc_real baro_height(const apc_sample *s, apc_real *h_ref) {
     return call_1(apc_air_height, ratio, fc.st.air_x[2]);
 }
 
-static void air_launch(apc_real z, apc_real vz, apc_real var_z, apc_real var_vz) {
+static void air_launch(apc_real z, apc_real vz, apc_real var_z, apc_real var_vz, apc_real t_s) {
+    fc.air_t = t_s;
     fc.st.air_x[0] = z;
     fc.st.air_x[1] = vz;
     fc.air_P[0] = 1 + var_z;
@@ -232,7 +234,8 @@ static void air_step(apc_real accel, apc_real sel, apc_real dt, apc_real h_ref) 
     fc.arg[0] = fc.st.air_x; fc.arg[1] = fc.air_P; fc.arg[2] = &a; fc.arg[3] = &da; fc.arg[4] = &e; fc.arg[5] = &dt;
     fc.res[0] = xn; fc.res[1] = Pn;
     if (apc_air_predict(fc.arg, fc.res, fc.iw, fc.w, 0)) return;
-    fc.arg[0] = xn; fc.arg[1] = Pn; fc.arg[2] = &y; fc.arg[3] = &valid; fc.arg[4] = &a; fc.arg[5] = &e;
+    fc.air_t += dt;
+    fc.arg[0] = xn; fc.arg[1] = Pn; fc.arg[2] = &y; fc.arg[3] = &valid; fc.arg[4] = &a; fc.arg[5] = &e; fc.arg[6] = &fc.air_t;
     fc.res[0] = fc.st.air_x; fc.res[1] = fc.air_P; fc.res[2] = &used;
     if (apc_air_update(fc.arg, fc.res, fc.iw, fc.w, 0)) {
         for (i = 0; i < APC_NA; i++) fc.st.air_x[i] = xn[i];
@@ -637,6 +640,13 @@ static void pad_sample(apc_real baro, apc_real accel, apc_real elev, apc_real dt
     fc.st.pad_baro_sigma_m = APC_SQRT(fc.pad_var[PAD_BARO]);
 }
 
+/* the variance of the calibrated bias as the pad's rest noise leaves it (control.pad's bias_variance) */
+static apc_real pad_bias_variance(void) {
+    apc_real alpha = minr(APC_PERIOD_S / APC_PAD_WINDOW_S, (apc_real) 1);
+    apc_real n = (apc_real) (fc.pad_n[PAD_ACCEL] > 1 ? fc.pad_n[PAD_ACCEL] : 1);
+    return fc.pad_var[PAD_ACCEL] * maxr((apc_real) 1 / n, alpha / (2 - alpha));
+}
+
 /* the launch freezes the calibration (none from too few rest samples, or with an error) */
 static void pad_launch(void) {
     fc.st.pad_calibrated = pad_enough(PAD_ACCEL) && pad_enough(PAD_BARO) && !fc.st.config_error;
@@ -717,7 +727,7 @@ void apc_init(void) {
         fc.st.air_x[4] = APC_AIR_TAU0;
     }
     fc.st.air_dT_sigma_K = APC_SQRT(APC_AIR_VAR_T0);
-    fc.air_acc_prev = fc.air_sel_prev = fc.boost_acc = fc.target_ratio = 0;
+    fc.air_acc_prev = fc.air_sel_prev = fc.boost_acc = fc.target_ratio = fc.air_t = 0;
     fc.air_on = fc.has_air_prev = fc.has_target_ratio = fc.pad_p_n = 0;
     fc.pad_p_sum = 0;
     fc.st.target_agl_m = APC_TARGET_AGL_M;
@@ -777,7 +787,11 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
             fc.a_last = accel * APC_SIN(fc.elev_last) - APC_G0;
             fc.acc_meas = accel;
             fc.t_acc_meas = tau;
-            air_launch(fc.st.boost_x[0], fc.st.boost_x[1], fc.bP[0][0], fc.bP[1][1]);
+            if (fc.st.pad_calibrated) {   /* the bias known as well as the pad's mean measured it */
+                for (k = 0; k < APC_NA; k++) fc.air_P[3 * APC_NA + k] = fc.air_P[k * APC_NA + 3] = 0;
+                fc.air_P[3 * APC_NA + 3] = pad_bias_variance() + APC_AIR_VAR_DRIFT;
+            }
+            air_launch(fc.st.boost_x[0], fc.st.boost_x[1], fc.bP[0][0], fc.bP[1][1], tau);
             fc.air_acc_prev = accel;
             fc.air_sel_prev = APC_SIN(fc.elev_last);
             fc.has_air_prev = 1;
@@ -811,19 +825,25 @@ apc_real apc_step(const apc_sample *s, apc_real dt) {
         /* past the burn time: two negative samples, or in a gap the prediction negative */
         out = fc.neg_accel >= 2 || (!is_finite(accel) && acc < 0);
         if ((out && tb >= APC_BURN_S) || tb > (apc_real) 1.5 * APC_BURN_S) {
-            apc_real *b = fc.st.boost_x;
-            apc_real path = is_finite(s->elev_rad) ? s->elev_rad : APC_RAIL_ELEV;
-            apc_real vh = b[1] / APC_TAN(maxr(path, (apc_real) 0.2)), sp = APC_SQRT(vh * vh + b[1] * b[1]), r;
             fc.st.phase = APC_COAST;
             fc.st.t_coast_s = t;
-            /* the lagged baro height carries the barometer's unknown lag and port error at this speed */
-            fc.arg[0] = &b[1]; fc.arg[1] = &sp;
-            fc.res[0] = &r;
-            apc_baro_variance(fc.arg, fc.res, fc.iw, fc.w, 0);
-            ekf_start(b[0], vh, b[1], b[2], fc.bP[0][0] + 4, 100, fc.bP[1][1] + 9, fc.bP[2][2] + 4 + r);
-            if (fc.st.pad_calibrated) fc.P[6 * NX + 6] = APC_PAD_BIAS_VAR0;   /* the bias's drift since the pad */
         }
         air_step(fc.boost_acc, APC_SIN(fc.elev_last), dt, is_finite(baro) ? h_ref : (apc_real) APC_NAN);
+        if (fc.st.phase == APC_COAST) {
+            /* the coast EKF from the air filter's height and climb rate (its bias and the barometer's
+               lag learnt with the day's air) and its lag, within the EKF's range */
+            apc_real z = fc.st.air_x[0], vz = fc.st.air_x[1];
+            apc_real tau = minr(maxr(fc.st.air_x[4], APC_EKF_TAU_MIN), APC_EKF_TAU_MAX);
+            apc_real path = is_finite(s->elev_rad) ? s->elev_rad : APC_RAIL_ELEV;
+            apc_real vh = vz / APC_TAN(maxr(path, (apc_real) 0.2)), sp = APC_SQRT(vh * vh + vz * vz), r;
+            /* the lagged baro height carries the barometer's unknown lag and port error at this speed */
+            fc.arg[0] = &vz; fc.arg[1] = &sp;
+            fc.res[0] = &r;
+            apc_baro_variance(fc.arg, fc.res, fc.iw, fc.w, 0);
+            ekf_start(z, vh, vz, z - tau * vz, fc.air_P[0] + 4, 100, fc.air_P[APC_NA + 1] + 9, fc.bP[2][2] + 4 + r);
+            fc.st.x[7] = tau;
+            if (fc.st.pad_calibrated) fc.P[6 * NX + 6] = APC_PAD_BIAS_VAR0;   /* the bias's drift since the pad */
+        }
         for (k = 0; k < 9; k++) bP[k] = fc.bP[k % 3][k / 3];
         P = bP;
     } else {
