@@ -157,7 +157,7 @@ def test_p95_miss_in_the_independent_loop(case, p95_max):
     about 3 m of margin (air +-10 K: 17.7 and 18.3 m, the held air estimate's scatter: the ignition
     dated to its sample gap, README; first set on 4 seeds to 16 m, which the 20 seeds exceeded
     before the air filter's fixes too, 18.5 and 20.0 m), the altimeter cases as first measured
-    (13.2-ish and 4.2 m with 3 m / 1.8 m of margin); before the air was estimated the first three
+    (13.2 m and 4.2 m on 4 seeds, with 3 m and 1.8 m of margin); before the air was estimated the first three
     missed by 103-268 m. A regression guard: the goal (5 m) is not met."""
     b = _bench()
     hidden, kw = b.CASES[case]
