@@ -36,6 +36,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -274,6 +275,96 @@ def summarise(rows, say=print):
         f"{sum(r['verdict'] == 'unexplained' for r in need)}/{len(need)}")
 
 
+#: the instruments stage alone (``--instruments N``): the classes it scores, each hidden alone on a
+#: clean flight
+INSTRUMENT_CLASSES = ("clean",) + tuple(INSTRUMENT)
+#: what the stage may name beside the hidden error without being wrong (bias and scale are one reading at 1 g)
+INSTRUMENT_ALSO = {"accel_bias": {"accel_scale"}, "accel_scale": {"accel_bias"}}
+
+
+def draw_instrument_log(rng, truth: str, cls: str) -> dict:
+    """One log's draw for the instruments stage alone: one hidden instrument error of class ``cls``
+    (or none) from :data:`INSTRUMENT`'s ranges, a two-channel log (height or pressure with the
+    accelerometer; RocketPy's logs have no pressure), rate, pad segment, noise and clock offset from
+    :data:`RANGES`."""
+    r = RANGES
+    hidden, small = {}, False
+    if cls != "clean":
+        f, v, small = _hidden_value(rng, INSTRUMENT[cls])
+        hidden[f] = v
+    chans = r["channels"][int(rng.integers(2))]
+    if truth == "rocketpy":
+        chans = tuple("altitude_agl" if c == "pressure" else c for c in chans)
+    hidden["pad_s"] = float(rng.choice(r["pad_s"]))
+    hidden["clock_offset_s"] = round(float(rng.uniform(*r["clock_offset_s"])), 3)
+    return {"class": cls, "effects": [] if cls == "clean" else [cls], "hidden": hidden, "small": bool(small),
+            "channels": list(chans), "rate_hz": int(rng.choice(r["rate_hz"])),
+            "noise_factor": round(float(rng.uniform(*r["noise_factor"])), 3), "seed": int(rng.integers(1 << 30))}
+
+
+def score_instruments(draw: dict, named: set) -> dict:
+    """The instruments stage's answer for the draw: ``found`` (the hidden error named), ``alone``
+    (named and nothing else but its equivalents), ``ok`` (alone, or nothing named for an error below
+    its small limit, or nothing named on a clean log)."""
+    cls = draw["class"]
+    if cls == "clean":
+        return {"found": False, "alone": False, "ok": not named}
+    names = INSTRUMENT_NAMES[cls]
+    found = bool(names & named)
+    alone = found and named <= names | INSTRUMENT_ALSO.get(cls, set())
+    return {"found": found, "alone": alone, "ok": alone or (draw["small"] and not named)}
+
+
+def instruments_only(n_per_class: int, truths, seed: int = 2026, n_rockets: int = 6, say=print) -> list:
+    """The instruments stage alone (:func:`apogee_ctl.identify.instruments.check_instruments`, no
+    airframe fit) on ``n_per_class`` logs per class of :data:`INSTRUMENT_CLASSES` per truth: each
+    truth flies each of ``n_rockets`` rockets once, clean (instrument errors do not change the
+    flight), and each log draws its rocket, error, rate, channels and noise. Returns the rows."""
+    from apogee_ctl.identify.instruments import check_instruments
+    from apogee_ctl.model.config import load_rocket
+    from apogee_ctl.model.dynamics import FlightModel
+    rng = np.random.default_rng(seed)
+    pool = [draw_rocket(rng) for _ in range(n_rockets)]
+    folder = Path(tempfile.mkdtemp(prefix="bench_instruments_"))
+    models = [FlightModel.from_config(load_rocket(_toml(rk, folder))) for rk in pool]
+    rows = []
+    for truth in truths:
+        flights = [fly_truth(truth, Hidden(), _truth_rocket(rk)) for rk in pool]
+        for cls in INSTRUMENT_CLASSES:
+            for i in range(n_per_class):
+                draw = draw_instrument_log(rng, truth, cls)
+                k = int(rng.integers(n_rockets))
+                noise = {c: v * draw["noise_factor"] for c, v in NOISE.items()}
+                cols, _ = make_log(Hidden(**draw["hidden"]), BRAKE, rate_hz=draw["rate_hz"], seed=draw["seed"],
+                                   noise=noise, truth=flights[k], channels=tuple(draw["channels"]))
+                ins = check_instruments(models[k], to_flightlog(cols, f"<{truth} {cls} {i}>"))
+                named = {e.name for e in ins.named}
+                vals = {e.name: round(e.value, 4) for e in ins.estimates if e.name.endswith("_s") or e.name.startswith("accel")}
+                rows.append({"truth": truth, "rocket": k, **draw, "named": sorted(named), "values": vals,
+                             **score_instruments(draw, named)})
+    summarise_instruments(rows, say)
+    return rows
+
+
+def summarise_instruments(rows, say=print):
+    """Per truth and class: the hidden error named / logs above its small limit (named alone in
+    brackets), all logs right, and clean logs with an instrument named."""
+    for truth in TRUTHS:
+        rs = [r for r in rows if r["truth"] == truth]
+        if not rs:
+            continue
+        cells = []
+        for cls in INSTRUMENT_CLASSES:
+            sub = [r for r in rs if r["class"] == cls]
+            if cls == "clean":
+                cells.append(f"clean: named on {sum(not r['ok'] for r in sub)}/{len(sub)}")
+                continue
+            big = [r for r in sub if not r["small"]]
+            cells.append(f"{cls} {sum(r['found'] for r in big)}/{len(big)} ({sum(r['alone'] for r in big)} alone; "
+                         f"all sizes ok {sum(r['ok'] for r in sub)}/{len(sub)})")
+        say(f"{truth}: " + "; ".join(cells))
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--logs", type=int, default=200, help="logs per truth")
@@ -281,7 +372,13 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=2026)
     ap.add_argument("--json", default=str(HERE.parent / "bench_identify_untunable.json"))
     ap.add_argument("--summary", action="store_true", help="only the table of the rows in --json")
+    ap.add_argument("--instruments", type=int, default=0, metavar="N",
+                    help="the instruments stage alone: N logs per instrument class per truth (no airframe fit)")
     a = ap.parse_args(argv)
+    if a.instruments:
+        rows = instruments_only(a.instruments, [t for t in a.truths.split(",") if t], a.seed)
+        Path(a.json).write_text(json.dumps(rows, indent=1, default=float))
+        return rows
     if a.summary:
         rows = json.loads(Path(a.json).read_text())
         summarise([r for r in rows if r.get("ok") is not None])

@@ -59,6 +59,8 @@ RAIL_SPREAD_DEG = 1.0  #: spread of the rail's elevation [deg]
 DT_S = 0.02            #: step of the reconstruction [s]
 N_HEIGHT_MAX = 400     #: height samples in the generalised least-squares fit (evenly thinned) [-]
 EDGE_BEFORE_S, EDGE_AFTER_S = 1.2, 1.5  #: the burnout window [s]
+EDGE_RISE_BEFORE_S, EDGE_RISE_AFTER_S = 0.3, 1.2  #: the ignition window round the reconstructed lift-off [s]
+EDGE_DT_S = 0.005      #: step of the boost's template (the file's thrust rises within tens of ms) [s]
 Z95 = 1.959963984540054
 CLOSURE_CHI2 = 1.5     #: the kinematic relation closes when the whitened height residual is at most this x its noise [-] ...
 CLOSURE_PULL = 3.0     #: ... and each nuisance within this many of its spreads [-]
@@ -275,14 +277,14 @@ def reconstruct(model: FlightModel, t_a, a_m, theta, tau_end: float, sigma_a: fl
     return {"tau": tau, "h": h, "vz": vz, "v": vv, "t_lift": float(tau[i0]), "f": f, "i_start": i0}
 
 
-def _first_order(x, lag):
-    """``x`` on the :data:`DT_S` grid through a first-order filter of time constant ``lag`` [s],
+def _first_order(x, lag, dt: float = DT_S):
+    """``x`` on a grid of step ``dt`` (:data:`DT_S`) through a first-order filter of time constant ``lag`` [s],
     exact for an input linear between samples (smooth in ``lag`` down to 0, where it is ``x``),
     started at rest on ``x[0]``."""
     if lag <= 0.0:
         return np.asarray(x, float)
-    a = math.exp(-DT_S / lag)
-    b0 = 1.0 - lag * (1.0 - a) / DT_S
+    a = math.exp(-dt / lag)
+    b0 = 1.0 - lag * (1.0 - a) / dt
     b = [b0, (1.0 - a) - b0]
     return lfilter(b, [1.0, -a], x, zi=lfilter_zi(b, [1.0, -a]) * x[0])[0]
 
@@ -509,7 +511,7 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
     estimates.append(Estimate("clock_offset_s", float(rec["t_lift"] * (1 + x[2])), _interval(rec["t_lift"], dt_a),
                               "s", float("nan"), float("nan"), (float("nan"), float("nan")), "nuisance",
                               "the accelerometer's lift-off on the log's clock (the log's zero is the reader's)"))
-    edge = _edge_lag(model, ta, (aa - x[0]) / (1 + x[1]), speed_band_mps, t_scale=1 + x[2])
+    edge = _edge_lag(model, ta, (aa - x[0]) / (1 + x[1]), speed_band_mps, t_scale=1 + x[2], rec=rec)
     if edge is not None:
         estimates += _split_lags(edge, estimates[3], band_lag, speed_band_mps, g0)
     else:
@@ -550,25 +552,45 @@ def _speed_fc(ta, aa, x, t_end, which: str) -> float:
     return float(d[i])
 
 
-def _edge_lag(model: FlightModel, ta, aa, speed_band_mps, t_scale: float = 1.0):
-    """The accelerometer's total lag from its burnout edge against the motor's thrust over mass."""
-    g0, _ = _gravity_line(model)
+def _boost_template(model: FlightModel):
+    """The motor file's thrust over mass on a fine grid of file time: ``(tm [s], T/m [m/s^2],
+    mass [kg], file time where the rise ends: half the peak thrust [s], file time of burnout: the
+    fastest fall of T/m after its peak [s])``."""
     motor, cfg = model.motor, model.cfg
-    tb = motor.burn_time_s
-    tm = np.linspace(0.0, tb * 1.3, 400)
+    tm = np.arange(0.0, motor.burn_time_s * 1.3, EDGE_DT_S)
     thrust = np.array([float(motor.thrust(t)) for t in tm])
-    mass = np.array([float(mass_properties(cfg, motor, t).mass) for t in tm[::20]])
-    mass = np.interp(tm, tm[::20], mass)
+    coarse = tm[::40]
+    mass = np.interp(tm, coarse, [float(mass_properties(cfg, motor, t).mass) for t in coarse])
     tpl = thrust / mass
-    ip = int(np.argmax(tpl))
-    # the motor's burnout: the template's fastest fall after its peak; the log's: the accel's
-    k_tb = ip + int(np.argmin(np.diff(tpl[ip:])))
-    t_tb = float(tm[k_tb])
+    ip = int(np.argmax(thrust > 0.5 * thrust.max()))     # the rise is over once half the peak is reached
+    k_tb = int(np.argmax(tpl)) + int(np.argmin(np.diff(tpl[int(np.argmax(tpl)):])))
+    return tm, tpl, mass, float(tm[ip]), float(tm[k_tb])
+
+
+def _edge_lag(model: FlightModel, ta, aa, speed_band_mps, t_scale: float = 1.0, rec=None):
+    """The accelerometer's total lag from both edges of the boost: the ignition's rise and the
+    burnout's fall against the motor file's thrust over mass, through a first-order filter.
+
+    The specific force the accelerometer would read with no lag is, on true time ``t``: at rest on
+    the rail ``g sin(elevation)`` until the file's thrust over mass (``gain`` x, on the file's clock
+    ``tsc (t - t_ign)``) exceeds it, then thrust over mass minus the drag over mass
+    (``c0 exp(c1 (v / v_max - 1)) v^2 rho / (rho0 m)``, c0 [kg/m]: a drag coefficient that is positive and
+    grows or falls with the speed along the accelerometer's own reconstructed
+    path ``rec``, read ``lag`` later). Its first-order filter of time constant ``lag`` is fitted to the accelerometer in
+    a window round lift-off and one round burnout. The lag rounds both edges alike; the ignition
+    (a rise of some 10 g within tens of milliseconds in the file) fixes the time shift, and the time
+    between the edges the file's time scale, so the tail-off's stretch does not pass for a lag.
+    Returns None when the log has no such edges."""
+    g0, _ = _gravity_line(model)
+    ge = g0 * math.sin(math.radians(model.cfg.site.rail_angle_deg))
+    tm, tpl, mass, t_rise, t_tb = _boost_template(model)
     tau = np.asarray(ta, float) / t_scale
     a = np.asarray(aa, float)
     if len(a) < 20:
         return None
-    # smoothed accel's steepest fall after its peak
+    if rec is None:
+        rec = reconstruct(model, ta, aa, np.zeros(len(_KIN)), float(tau[-1]), noise_sigma(a))
+    t_lift = rec["t_lift"]
     w = max(1, int(round(0.1 / max(np.median(np.diff(tau)), 1e-3))))
     sm = np.convolve(a, np.ones(w) / w, mode="same")
     jp = int(np.argmax(sm))
@@ -576,43 +598,59 @@ def _edge_lag(model: FlightModel, ta, aa, speed_band_mps, t_scale: float = 1.0):
         return None
     jb = jp + int(np.argmin(np.diff(sm[jp:])))
     t_b = float(tau[jb])
-    win = (tau >= t_b - EDGE_BEFORE_S) & (tau <= t_b + EDGE_AFTER_S)
-    if win.sum() < 15 or tau[0] > t_b - EDGE_BEFORE_S - 0.2:
+    win = (((tau >= t_lift - EDGE_RISE_BEFORE_S) & (tau <= t_lift + EDGE_RISE_AFTER_S))
+           | ((tau >= t_b - EDGE_BEFORE_S) & (tau <= t_b + EDGE_AFTER_S)))
+    if win.sum() < 15 or tau[-1] < t_b + 0.5 * EDGE_AFTER_S or t_b - t_lift < 0.5:
         return None
-    grid = np.arange(t_b - EDGE_BEFORE_S - 1.5, t_b + EDGE_AFTER_S, DT_S)
+    grid = np.arange(min(t_lift - 1.0, float(tau[0])), t_b + EDGE_AFTER_S + EDGE_DT_S, EDGE_DT_S)
     tw, aw = tau[win], a[win]
     sig = noise_sigma(a)
+    # the drag's speed: the accelerometer's path is its lagged speed integrated, so it runs ``lag``
+    # late; it is read that much later (drag is slow next to the edges)
+    ext = np.arange(grid[0], grid[-1] + 1.6, EDGE_DT_S)
+    v = np.interp(ext, rec["tau"], rec["v"], left=0.0)
+    rho = np.asarray(model.atmosphere.density(np.interp(ext, rec["tau"], rec["h"], left=0.0)), float).ravel()
+    k_lo = int(np.argmax(tpl > ge))
+    t_ign0 = t_lift - float(tm[k_lo])
+    tsc0 = float(np.clip((t_tb - float(tm[k_lo])) / max(t_b - t_lift, 0.1), 0.75, 1.25))
+    m = np.interp(tsc0 * (ext - t_ign0), tm, mass)
+    qn_ext = v**2 * rho / float(model.atmosphere.density(0.0)) / m
+    vrel_ext = v / max(float(v.max()), 1.0) - 1.0
 
-    def model_edge(p):
-        lag, shift, gain, tsc, c0, c1 = p
-        tt = t_tb + (grid - t_b - shift) * tsc
-        x = gain * np.interp(tt, tm, tpl, left=tpl[0], right=0.0) + c0 + c1 * (grid - t_b)
-        return np.interp(tw, grid, _first_order(x, lag))
+    def model_acc(p):
+        lag, t_ign, gain, tsc, c0, c1 = p
+        qn, vrel = np.interp(grid + lag, ext, qn_ext), np.interp(grid + lag, ext, vrel_ext)
+        ft = tsc * (grid - t_ign)
+        f = gain * np.interp(ft, tm, tpl, left=0.0, right=0.0)
+        f = np.where(ft < t_rise, np.maximum(f, ge), f) - c0 * np.exp(c1 * vrel) * qn
+        return np.interp(tw, grid, _first_order(f, lag, EDGE_DT_S))
 
     def resid(p):
-        return (model_edge(p) - aw) / sig
+        return (model_acc(p) - aw) / sig
 
-    lvl = float(np.median(aw[tw < t_b - 0.3])) if (tw < t_b - 0.3).any() else float(aw[0])
-    gain0 = max(lvl, 1.0) / max(float(np.interp(t_tb - 0.5, tm, tpl)), 1.0)
-    p0 = np.array([0.05, 0.0, gain0, 1.0, float(np.median(aw[tw > t_b + 0.5])) if (tw > t_b + 0.5).any() else 0.0, 0.0])
-    lo = np.array([0.0, -0.5, 0.3, 0.6, -50.0, -30.0])
-    hi = np.array([1.5, 0.5, 3.0, 1.6, 50.0, 30.0])
+    lvl = float(np.median(aw[(tw > t_b - 0.8) & (tw < t_b - 0.3)])) if ((tw > t_b - 0.8) & (tw < t_b - 0.3)).any() else ge
+    gain0 = float(np.clip(max(lvl, 1.0) / max(float(np.interp(t_tb - 0.5, tm, tpl)), 1.0), 0.6, 1.4))
+    after = aw[tw > t_b + 0.5]
+    q_b = float(np.interp(t_b + 0.5, ext, qn_ext))
+    c00 = float(np.clip(-np.median(after) / max(q_b, 1.0), 0.0, 0.05)) if len(after) else 0.0
+    sc = np.array([0.05, 0.02, 0.05, 0.05, 1e-4, 0.1])
+    lo = np.array([0.0, t_ign0 - 0.6, 0.5, 0.7, 0.0, -2.0])
+    hi = np.array([1.5, t_ign0 + 0.3, 1.5, 1.3, 0.05, 5.0])
     best = None
-    sc = np.array([0.05, 0.02, 0.05, 0.05, 0.5, 0.5])
     for lag0 in (0.02, 0.2, 0.5):
-        p0[0] = lag0
-        s = least_squares(lambda z: resid(z * sc), np.clip(p0, lo, hi) / sc, bounds=(lo / sc, hi / sc),
-                          diff_step=1e-3, max_nfev=80)
+        p0 = np.clip(np.array([lag0, t_ign0 - 0.5 * lag0, gain0, tsc0, c00, 0.0]), lo, hi)
+        s = least_squares(lambda z: resid(z * sc), p0 / sc, bounds=(lo / sc, hi / sc), diff_step=1e-3, max_nfev=100)
         s.x, s.jac = s.x * sc, s.jac / sc
         if best is None or s.cost < best.cost:
             best = s
     r = best.fun
-    dof = max(len(r) - 6, 1)
+    dof = max(len(r) - len(best.x), 1)
     s2 = max(float(r @ r) / dof, 1.0)
     infl = correlation_inflation(r, [len(r)])
     cov = np.linalg.pinv(best.jac.T @ best.jac) * s2 * infl
     se = math.sqrt(max(cov[0, 0], 0.0))
-    return {"lag": float(best.x[0]), "se": se, "shift": float(best.x[1]), "time_scale": float(best.x[3])}
+    return {"lag": float(best.x[0]), "se": se, "shift": float(best.x[1] - t_ign0), "time_scale": float(best.x[3]),
+            "chi2": float(r @ r) / dof}
 
 
 def _split_lags(edge, rel: Estimate, band_lag, speed_band_mps, g0):
