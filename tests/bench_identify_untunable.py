@@ -285,7 +285,7 @@ INSTRUMENT_ALSO = {"accel_bias": {"accel_scale"}, "accel_scale": {"accel_bias"}}
 def draw_instrument_log(rng, truth: str, cls: str) -> dict:
     """One log's draw for the instruments stage alone: one hidden instrument error of class ``cls``
     (or none) from :data:`INSTRUMENT`'s ranges, a two-channel log (height or pressure with the
-    accelerometer; RocketPy's logs have no pressure), rate, pad segment, noise and clock offset from
+    accelerometer; RocketPy's logs have no pressure, and an altitude lag is on the altitude channel), rate, pad segment, noise and clock offset from
     :data:`RANGES`."""
     r = RANGES
     hidden, small = {}, False
@@ -293,7 +293,7 @@ def draw_instrument_log(rng, truth: str, cls: str) -> dict:
         f, v, small = _hidden_value(rng, INSTRUMENT[cls])
         hidden[f] = v
     chans = r["channels"][int(rng.integers(2))]
-    if truth == "rocketpy":
+    if truth == "rocketpy" or cls == "altitude_lag":   # the simulators lag the altitude channel, not the pressure
         chans = tuple("altitude_agl" if c == "pressure" else c for c in chans)
     hidden["pad_s"] = float(rng.choice(r["pad_s"]))
     hidden["clock_offset_s"] = round(float(rng.uniform(*r["clock_offset_s"])), 3)
@@ -313,6 +313,22 @@ def score_instruments(draw: dict, named: set) -> dict:
     found = bool(names & named)
     alone = found and named <= names | INSTRUMENT_ALSO.get(cls, set())
     return {"found": found, "alone": alone, "ok": alone or (draw["small"] and not named)}
+
+
+def _log_from_liftoff(draw: dict, noise: dict, truth: dict) -> dict:
+    """The draw's log columns; one without a pad segment is the flight computer's log from lift-off
+    of filters that ran on the pad (a truth whose first point is past the rise, RocketPy's, would
+    otherwise start its filters at rest mid-rise)."""
+    hid = dict(draw["hidden"])
+    cut = hid["pad_s"] <= 0.0
+    if cut:
+        hid["pad_s"] = 1.0
+    cols, _ = make_log(Hidden(**hid), BRAKE, rate_hz=draw["rate_hz"], seed=draw["seed"], noise=noise, truth=truth,
+                       channels=tuple(draw["channels"]))
+    if cut:
+        keep = cols["time"] >= hid["clock_offset_s"] - 1e-6    # the first sample at lift-off
+        cols = {c: v[keep] for c, v in cols.items()}
+    return cols
 
 
 def instruments_only(n_per_class: int, truths, seed: int = 2026, n_rockets: int = 6, say=print) -> list:
@@ -335,8 +351,7 @@ def instruments_only(n_per_class: int, truths, seed: int = 2026, n_rockets: int 
                 draw = draw_instrument_log(rng, truth, cls)
                 k = int(rng.integers(n_rockets))
                 noise = {c: v * draw["noise_factor"] for c, v in NOISE.items()}
-                cols, _ = make_log(Hidden(**draw["hidden"]), BRAKE, rate_hz=draw["rate_hz"], seed=draw["seed"],
-                                   noise=noise, truth=flights[k], channels=tuple(draw["channels"]))
+                cols = _log_from_liftoff(draw, noise, flights[k])
                 ins = check_instruments(models[k], to_flightlog(cols, f"<{truth} {cls} {i}>"))
                 named = {e.name for e in ins.named}
                 vals = {e.name: round(e.value, 4) for e in ins.estimates if e.name.endswith("_s") or e.name.startswith("accel")}

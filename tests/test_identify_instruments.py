@@ -65,12 +65,60 @@ def test_hidden_instrument_error_is_found_named_and_sized(model, truth, hidden, 
 
 def test_a_lag_on_every_channel_is_named_shared(model, truth):
     # reference: one 0.4 s first-order filter on altitude and accelerometer alike in the independent
-    # simulator; named as the shared lag (not one channel's), its size within 35 % (the burnout edge
-    # against the motor file reads it 0.29 s: the file's tail-off is not the flown one exactly)
+    # simulator; named as the shared lag (not one channel's), its size within 10 % (both edges of the
+    # boost against the motor file read it 0.39 s)
     ins = _check(model, truth, Hidden(shared_lag_s=0.4))
     assert ins.get("shared_lag_s").verdict == "named"
-    assert ins.get("shared_lag_s").value == pytest.approx(0.4, rel=0.35)
+    assert ins.get("shared_lag_s").value == pytest.approx(0.4, rel=0.1)
     assert ins.get("height_lag_s").verdict != "named" and ins.get("accel_lag_s").verdict != "named"
+
+
+#: a drawn rocket of the untunable benchmark's ranges whose motor (Cesaroni M1670: a long, sloping
+#: tail-off) the burnout edge alone read a shared lag of 0.25 s as about half of it
+DRAWN = {"dry_mass_kg": 18.2, "motor": "Cesaroni_M1670.eng", "site_elevation_m": 600.0, "site_temperature_C": 20.0,
+         "pad_pressure_Pa": 94300.0, "rail_angle_deg": 86.0}
+
+
+@pytest.fixture(scope="module")
+def drawn(tmp_path_factory):
+    from bench_identify_untunable import _toml, _truth_rocket
+    from apogee_ctl.model.config import load_rocket
+    from apogee_ctl.model.dynamics import FlightModel
+    m = FlightModel.from_config(load_rocket(_toml(DRAWN, tmp_path_factory.mktemp("drawn"))))
+    return m, _truth_rocket(DRAWN), {}
+
+
+def _drawn_log(truth, hidden, rate_hz, channels=("altitude_agl", "accel_axial")):
+    cols, _ = make_log(hidden, BRAKE, rate_hz=rate_hz, seed=7, truth=truth, channels=channels)
+    return to_flightlog(cols)
+
+
+@pytest.mark.parametrize("sim", ["independent", "rocketpy"])
+@pytest.mark.parametrize("hidden, name, others", [
+    (Hidden(shared_lag_s=0.25, pad_s=2.0), "shared_lag_s", ("accel_lag_s", "height_lag_s")),
+    (Hidden(accel_lag_s=0.25, pad_s=2.0), "accel_lag_s", ("shared_lag_s", "height_lag_s")),
+])
+def test_shared_lag_told_from_the_accelerometers_own_on_a_drawn_rocket(drawn, sim, hidden, name, others):
+    # reference: a 0.25 s first-order filter on every channel, or on the accelerometer alone, hidden
+    # in a 20 Hz log of the independent simulator or RocketPy (their own equations; the motor file
+    # flown as written); the stage names that lag and no other, its size within 0.03 s (12 %: RocketPy's
+    # mass flow and thrust interpolation round the edges a little differently from the file)
+    from apogee_ctl.identify.instruments import check_instruments
+    model, rocket, flights = drawn
+    if sim not in flights:
+        if sim == "rocketpy":
+            pytest.importorskip("rocketpy")
+            from rocketpy_sim import fly_rocketpy
+            flights[sim] = fly_rocketpy(Hidden(), BRAKE, rocket)
+        else:
+            flights[sim] = fly(Hidden(), BRAKE, rocket)
+        flights[sim].setdefault("rail_elevation_deg", rocket.rail_elevation_deg)
+    truth = flights[sim]
+    ins = check_instruments(model, _drawn_log(truth, hidden, 20))
+    e = ins.get(name)
+    assert e.verdict == "named", ins.summary()
+    assert e.value == pytest.approx(0.25, abs=0.03)
+    assert all(ins.get(o).verdict != "named" for o in others), ins.summary()
 
 
 def test_barometric_gain_leaves_bias_and_scale_apart_undecided(model, truth):
