@@ -354,7 +354,8 @@ def instruments_only(n_per_class: int, truths, seed: int = 2026, n_rockets: int 
                 cols = _log_from_liftoff(draw, noise, flights[k])
                 ins = check_instruments(models[k], to_flightlog(cols, f"<{truth} {cls} {i}>"))
                 named = {e.name for e in ins.named}
-                vals = {e.name: round(e.value, 4) for e in ins.estimates if e.name.endswith("_s") or e.name.startswith("accel")}
+                vals = {e.name: [round(e.value, 4), round(e.ci95[0], 4), round(e.ci95[1], 4)] for e in ins.estimates
+                        if e.name.endswith("_s") or e.name.startswith("accel") or e.name == "clock_rate"}
                 rows.append({"truth": truth, "rocket": k, **draw, "named": sorted(named), "values": vals,
                              **score_instruments(draw, named)})
     summarise_instruments(rows, say)

@@ -61,6 +61,10 @@ N_HEIGHT_MAX = 400     #: height samples in the generalised least-squares fit (e
 EDGE_BEFORE_S, EDGE_AFTER_S = 1.2, 1.5  #: the burnout window [s]
 EDGE_RISE_BEFORE_S, EDGE_RISE_AFTER_S = 0.3, 1.2  #: the ignition window round the reconstructed lift-off [s]
 EDGE_DT_S = 0.005      #: step of the boost's template (the file's thrust rises within tens of ms) [s]
+#: the edges' model-form error: one standard error of this share of the lag joins its interval (set on
+#: the independent simulator's logs, whose lags the edges read 1.5-2 % low in median, 8 % at worst) [-]
+EDGE_FORM_REL = 0.03
+EDGE_PROFILE_S = 0.02  #: step of the lag's profile (a fifth of the negligible band's lag) [s]
 Z95 = 1.959963984540054
 CLOSURE_CHI2 = 1.5     #: the kinematic relation closes when the whitened height residual is at most this x its noise [-] ...
 CLOSURE_PULL = 3.0     #: ... and each nuisance within this many of its spreads [-]
@@ -590,8 +594,14 @@ def _edge_lag(model: FlightModel, ta, aa, speed_band_mps, t_scale: float = 1.0, 
         return None
     if rec is None:
         rec = reconstruct(model, ta, aa, np.zeros(len(_KIN)), float(tau[-1]), noise_sigma(a))
-    t_lift = rec["t_lift"]
-    w = max(1, int(round(0.1 / max(np.median(np.diff(tau)), 1e-3))))
+    dt_a = float(np.median(np.diff(tau)))
+    # the rise: the first sample past half the climb from the rail's reading to the boost's (the
+    # step lies between it and the sample before); the file's rise at the same half
+    k_up = np.flatnonzero(a > ge + 0.5 * (np.percentile(a, 95) - ge))
+    if not len(k_up):
+        return None
+    t_lift = float(tau[k_up[0]]) - 0.5 * dt_a if k_up[0] > 0 else float(tau[0])   # else: a log from lift-off
+    w = max(1, int(round(0.1 / max(dt_a, 1e-3))))
     sm = np.convolve(a, np.ones(w) / w, mode="same")
     jp = int(np.argmax(sm))
     if jp >= len(sm) - 5:
@@ -610,7 +620,7 @@ def _edge_lag(model: FlightModel, ta, aa, speed_band_mps, t_scale: float = 1.0, 
     ext = np.arange(grid[0], grid[-1] + 1.6, EDGE_DT_S)
     v = np.interp(ext, rec["tau"], rec["v"], left=0.0)
     rho = np.asarray(model.atmosphere.density(np.interp(ext, rec["tau"], rec["h"], left=0.0)), float).ravel()
-    k_lo = int(np.argmax(tpl > ge))
+    k_lo = int(np.argmax(tpl > ge + 0.5 * (np.percentile(tpl[tpl > 0], 95) - ge)))
     t_ign0 = t_lift - float(tm[k_lo])
     tsc0 = float(np.clip((t_tb - float(tm[k_lo])) / max(t_b - t_lift, 0.1), 0.75, 1.25))
     m = np.interp(tsc0 * (ext - t_ign0), tm, mass)
@@ -638,7 +648,10 @@ def _edge_lag(model: FlightModel, ta, aa, speed_band_mps, t_scale: float = 1.0, 
     hi = np.array([1.5, t_ign0 + 0.3, 1.5, 1.3, 0.05, 5.0])
     best = None
     for lag0 in (0.02, 0.2, 0.5):
-        p0 = np.clip(np.array([lag0, t_ign0 - 0.5 * lag0, gain0, tsc0, c00, 0.0]), lo, hi)
+        # the ignition's time for this lag first by a scan (between samples the cost is flat in it)
+        scan = np.arange(t_ign0 - 0.3, t_ign0 + 0.1, 0.25 * min(dt_a, 0.04))
+        costs = [float(np.sum(resid(np.array([lag0, ti, gain0, tsc0, c00, 0.0])) ** 2)) for ti in scan]
+        p0 = np.clip(np.array([lag0, scan[int(np.argmin(costs))], gain0, tsc0, c00, 0.0]), lo, hi)
         s = least_squares(lambda z: resid(z * sc), p0 / sc, bounds=(lo / sc, hi / sc), diff_step=1e-3, max_nfev=100)
         s.x, s.jac = s.x * sc, s.jac / sc
         if best is None or s.cost < best.cost:
@@ -647,10 +660,28 @@ def _edge_lag(model: FlightModel, ta, aa, speed_band_mps, t_scale: float = 1.0, 
     dof = max(len(r) - len(best.x), 1)
     s2 = max(float(r @ r) / dof, 1.0)
     infl = correlation_inflation(r, [len(r)])
-    cov = np.linalg.pinv(best.jac.T @ best.jac) * s2 * infl
-    se = math.sqrt(max(cov[0, 0], 0.0))
-    return {"lag": float(best.x[0]), "se": se, "shift": float(best.x[1] - t_ign0), "time_scale": float(best.x[3]),
-            "chi2": float(r @ r) / dof}
+    # the lag's standard error from its profile: the lag moved by EDGE_PROFILE_S, the rest refitted
+    # (at a lag near zero the filter's slope vanishes and a linearised covariance says nothing)
+    lag_p = float(best.x[0]) + EDGE_PROFILE_S
+
+    def profile(z):
+        return resid(np.concatenate([[lag_p], z * sc[1:]]))
+    sp = least_squares(profile, best.x[1:] / sc[1:], bounds=(lo[1:] / sc[1:], hi[1:] / sc[1:]), diff_step=1e-3,
+                       max_nfev=40)
+    d_chi2 = 2.0 * max(sp.cost - best.cost, 0.0) / (s2 * infl)
+    se_fit = EDGE_PROFILE_S / math.sqrt(max(d_chi2, 1e-12))
+    # the template's own error: each edge alone (the rest held) reads the lag; were the file's edges
+    # the flown ones they would agree, so half their difference joins the interval, with the
+    # model-form share EDGE_FORM_REL
+    each = []
+    for mask in (tw <= t_lift + EDGE_RISE_AFTER_S, tw >= t_b - EDGE_BEFORE_S):
+        def one(z, mask=mask):
+            return resid(np.concatenate([[z[0] * sc[0]], best.x[1:]]))[mask]
+        s1 = least_squares(one, [best.x[0] / sc[0]], bounds=([0.0], [hi[0] / sc[0]]), diff_step=1e-3, max_nfev=40)
+        each.append(float(s1.x[0] * sc[0]))
+    se = math.sqrt(se_fit**2 + (0.5 * (each[0] - each[1]))**2 + (EDGE_FORM_REL * float(best.x[0]))**2)
+    return {"lag": float(best.x[0]), "se": se, "se_fit": se_fit, "rise_lag": each[0], "burnout_lag": each[1],
+            "shift": float(best.x[1] - t_ign0), "time_scale": float(best.x[3]), "chi2": float(r @ r) / dof}
 
 
 def _split_lags(edge, rel: Estimate, band_lag, speed_band_mps, g0):
