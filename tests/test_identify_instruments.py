@@ -74,7 +74,8 @@ def test_a_lag_on_every_channel_is_named_shared(model, truth):
 
 
 #: a drawn rocket of the untunable benchmark's ranges whose motor (Cesaroni M1670: a long, sloping
-#: tail-off) the burnout edge alone read a shared lag of 0.25 s as about half of it
+#: tail-off) the burnout edge alone, its time scale free, read as a lag of 0.7-1.0 s, undecided, for a
+#: 0.25 s lag on every channel or on the accelerometer alone
 DRAWN = {"dry_mass_kg": 18.2, "motor": "Cesaroni_M1670.eng", "site_elevation_m": 600.0, "site_temperature_C": 20.0,
          "pad_pressure_Pa": 94300.0, "rail_angle_deg": 86.0}
 
