@@ -139,6 +139,19 @@ def test_a_single_channel_says_what_it_cannot_check(model, truth):
     assert any("single channel (pressure)" in u and "bias, scale" in u for u in ins.unchecked)
 
 
+def test_an_accelerometer_alone_names_its_total_lag(model, truth):
+    # reference: a 0.3 s filter on every channel of the independent simulator, the log holding only
+    # the accelerometer (20 Hz): its total lag is named from the boost's edges within 0.03 s, and the
+    # log says it cannot tell a shared lag from the accelerometer's own
+    from apogee_ctl.identify.instruments import check_instruments
+    cols, _ = make_log(Hidden(shared_lag_s=0.3), BRAKE, seed=1, truth=truth, channels=("accel_axial",), rate_hz=20)
+    ins = check_instruments(model, to_flightlog(cols))
+    e = ins.get("accel_lag_s")
+    assert e.verdict == "named" and e.value == pytest.approx(0.3, abs=0.03)
+    assert any("cannot be told from the accelerometer's own" in u for u in ins.unchecked)
+    assert ins.to_json()["named"] == ["accel_lag_s"]
+
+
 def test_identify_reports_instruments_first_and_honest_answers(model, truth):
     # reference: the independent simulator's log with a 0.3 m/s^2 bias and a pad segment; the
     # instruments stage leads the answer and the JSON; the verdict is one of the honest answers

@@ -389,9 +389,14 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
         unchecked.append(f"a single channel ({one}): the accelerometer cannot be integrated against a height, so its "
                          "bias, scale, the lag between channels and the clock's rate are not checked")
         if has_a:
-            est = _edge_lag(model, t_a, a_m, speed_band_mps)
-            if est is not None:
-                estimates.append(est)
+            edge = _edge_lag(model, t_a, a_m, speed_band_mps)
+            if edge is not None:
+                band_lag = speed_band_mps / g0
+                ci = _interval(edge["lag"], edge["se"])
+                estimates.append(Estimate("accel_lag_s", edge["lag"], ci, "s", band_lag, edge["lag"] * g0,
+                                          (ci[0] * g0, ci[1] * g0), _verdict(edge["lag"], ci[0], ci[1], band_lag),
+                                          "the accelerometer's total lag (its own and any shared by every channel: "
+                                          "one channel cannot tell them), from the boost's edges"))
             unchecked.append("a lag shared by every channel cannot be told from the accelerometer's own")
         return Instruments(chans, tuple(estimates), tuple(unchecked), pad, None, tuple(notes))
     sig_h = noise_sigma(h_m[t_h >= 0])
