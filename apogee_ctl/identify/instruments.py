@@ -59,6 +59,12 @@ RAIL_SPREAD_DEG = 1.0  #: spread of the rail's elevation [deg]
 DT_S = 0.02            #: step of the reconstruction [s]
 N_HEIGHT_MAX = 400     #: height samples in the generalised least-squares fit (evenly thinned) [-]
 EDGE_BEFORE_S, EDGE_AFTER_S = 1.2, 1.5  #: the burnout window [s]
+EDGE_RISE_BEFORE_S, EDGE_RISE_AFTER_S = 0.3, 1.2  #: the ignition window round the reconstructed lift-off [s]
+EDGE_DT_S = 0.005      #: step of the boost's template (the file's thrust rises within tens of ms) [s]
+#: the edges' model-form error: one standard error of this share of the lag joins its interval (set on
+#: the independent simulator's logs, whose lags the edges read 1.5-2 % low in median, 8 % at worst) [-]
+EDGE_FORM_REL = 0.03
+EDGE_PROFILE_S = 0.02  #: step of the lag's profile (a fifth of the negligible band's lag) [s]
 Z95 = 1.959963984540054
 CLOSURE_CHI2 = 1.5     #: the kinematic relation closes when the whitened height residual is at most this x its noise [-] ...
 CLOSURE_PULL = 3.0     #: ... and each nuisance within this many of its spreads [-]
@@ -275,14 +281,14 @@ def reconstruct(model: FlightModel, t_a, a_m, theta, tau_end: float, sigma_a: fl
     return {"tau": tau, "h": h, "vz": vz, "v": vv, "t_lift": float(tau[i0]), "f": f, "i_start": i0}
 
 
-def _first_order(x, lag):
-    """``x`` on the :data:`DT_S` grid through a first-order filter of time constant ``lag`` [s],
+def _first_order(x, lag, dt: float = DT_S):
+    """``x`` on a grid of step ``dt`` (:data:`DT_S`) through a first-order filter of time constant ``lag`` [s],
     exact for an input linear between samples (smooth in ``lag`` down to 0, where it is ``x``),
     started at rest on ``x[0]``."""
     if lag <= 0.0:
         return np.asarray(x, float)
-    a = math.exp(-DT_S / lag)
-    b0 = 1.0 - lag * (1.0 - a) / DT_S
+    a = math.exp(-dt / lag)
+    b0 = 1.0 - lag * (1.0 - a) / dt
     b = [b0, (1.0 - a) - b0]
     return lfilter(b, [1.0, -a], x, zi=lfilter_zi(b, [1.0, -a]) * x[0])[0]
 
@@ -383,9 +389,14 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
         unchecked.append(f"a single channel ({one}): the accelerometer cannot be integrated against a height, so its "
                          "bias, scale, the lag between channels and the clock's rate are not checked")
         if has_a:
-            est = _edge_lag(model, t_a, a_m, speed_band_mps)
-            if est is not None:
-                estimates.append(est)
+            edge = _edge_lag(model, t_a, a_m, speed_band_mps)
+            if edge is not None:
+                band_lag = speed_band_mps / g0
+                ci = _interval(edge["lag"], edge["se"])
+                estimates.append(Estimate("accel_lag_s", edge["lag"], ci, "s", band_lag, edge["lag"] * g0,
+                                          (ci[0] * g0, ci[1] * g0), _verdict(edge["lag"], ci[0], ci[1], band_lag),
+                                          "the accelerometer's total lag (its own and any shared by every channel: "
+                                          "one channel cannot tell them), from the boost's edges"))
             unchecked.append("a lag shared by every channel cannot be told from the accelerometer's own")
         return Instruments(chans, tuple(estimates), tuple(unchecked), pad, None, tuple(notes))
     sig_h = noise_sigma(h_m[t_h >= 0])
@@ -509,7 +520,7 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
     estimates.append(Estimate("clock_offset_s", float(rec["t_lift"] * (1 + x[2])), _interval(rec["t_lift"], dt_a),
                               "s", float("nan"), float("nan"), (float("nan"), float("nan")), "nuisance",
                               "the accelerometer's lift-off on the log's clock (the log's zero is the reader's)"))
-    edge = _edge_lag(model, ta, (aa - x[0]) / (1 + x[1]), speed_band_mps, t_scale=1 + x[2])
+    edge = _edge_lag(model, ta, (aa - x[0]) / (1 + x[1]), speed_band_mps, t_scale=1 + x[2], rec=rec)
     if edge is not None:
         estimates += _split_lags(edge, estimates[3], band_lag, speed_band_mps, g0)
     else:
@@ -550,69 +561,132 @@ def _speed_fc(ta, aa, x, t_end, which: str) -> float:
     return float(d[i])
 
 
-def _edge_lag(model: FlightModel, ta, aa, speed_band_mps, t_scale: float = 1.0):
-    """The accelerometer's total lag from its burnout edge against the motor's thrust over mass."""
-    g0, _ = _gravity_line(model)
+def _boost_template(model: FlightModel):
+    """The motor file's thrust over mass on a fine grid of file time: ``(tm [s], T/m [m/s^2],
+    mass [kg], file time where the rise ends: half the peak thrust [s], file time of burnout: the
+    fastest fall of T/m after its peak [s])``."""
     motor, cfg = model.motor, model.cfg
-    tb = motor.burn_time_s
-    tm = np.linspace(0.0, tb * 1.3, 400)
+    tm = np.arange(0.0, motor.burn_time_s * 1.3, EDGE_DT_S)
     thrust = np.array([float(motor.thrust(t)) for t in tm])
-    mass = np.array([float(mass_properties(cfg, motor, t).mass) for t in tm[::20]])
-    mass = np.interp(tm, tm[::20], mass)
+    coarse = tm[::40]
+    mass = np.interp(tm, coarse, [float(mass_properties(cfg, motor, t).mass) for t in coarse])
     tpl = thrust / mass
-    ip = int(np.argmax(tpl))
-    # the motor's burnout: the template's fastest fall after its peak; the log's: the accel's
-    k_tb = ip + int(np.argmin(np.diff(tpl[ip:])))
-    t_tb = float(tm[k_tb])
+    ip = int(np.argmax(thrust > 0.5 * thrust.max()))     # the rise is over once half the peak is reached
+    k_tb = int(np.argmax(tpl)) + int(np.argmin(np.diff(tpl[int(np.argmax(tpl)):])))
+    return tm, tpl, mass, float(tm[ip]), float(tm[k_tb])
+
+
+def _edge_lag(model: FlightModel, ta, aa, speed_band_mps, t_scale: float = 1.0, rec=None):
+    """The accelerometer's total lag from both edges of the boost: the ignition's rise and the
+    burnout's fall against the motor file's thrust over mass, through a first-order filter.
+
+    The specific force the accelerometer would read with no lag is, on true time ``t``: at rest on
+    the rail ``g sin(elevation)`` until the file's thrust over mass (``gain`` x, on the file's clock
+    ``tsc (t - t_ign)``) exceeds it, then thrust over mass minus the drag over mass
+    (``c0 exp(c1 (v / v_max - 1)) v^2 rho / (rho0 m)``, c0 [kg/m]: a drag coefficient that is positive and
+    grows or falls with the speed along the accelerometer's own reconstructed
+    path ``rec``, read ``lag`` later). Its first-order filter of time constant ``lag`` is fitted to the accelerometer in
+    a window round lift-off and one round burnout. The lag rounds both edges alike; the ignition
+    (a rise of some 10 g within tens of milliseconds in the file) fixes the time shift, and the time
+    between the edges the file's time scale, so the tail-off's stretch does not pass for a lag.
+    Returns None when the log has no such edges."""
+    g0, _ = _gravity_line(model)
+    ge = g0 * math.sin(math.radians(model.cfg.site.rail_angle_deg))
+    tm, tpl, mass, t_rise, t_tb = _boost_template(model)
     tau = np.asarray(ta, float) / t_scale
     a = np.asarray(aa, float)
     if len(a) < 20:
         return None
-    # smoothed accel's steepest fall after its peak
-    w = max(1, int(round(0.1 / max(np.median(np.diff(tau)), 1e-3))))
+    if rec is None:
+        rec = reconstruct(model, ta, aa, np.zeros(len(_KIN)), float(tau[-1]), noise_sigma(a))
+    dt_a = float(np.median(np.diff(tau)))
+    # the rise: the first sample past half the climb from the rail's reading to the boost's (the
+    # step lies between it and the sample before); the file's rise at the same half
+    k_up = np.flatnonzero(a > ge + 0.5 * (np.percentile(a, 95) - ge))
+    if not len(k_up):
+        return None
+    t_lift = float(tau[k_up[0]]) - 0.5 * dt_a if k_up[0] > 0 else float(tau[0])   # else: a log from lift-off
+    w = max(1, int(round(0.1 / max(dt_a, 1e-3))))
     sm = np.convolve(a, np.ones(w) / w, mode="same")
     jp = int(np.argmax(sm))
     if jp >= len(sm) - 5:
         return None
     jb = jp + int(np.argmin(np.diff(sm[jp:])))
     t_b = float(tau[jb])
-    win = (tau >= t_b - EDGE_BEFORE_S) & (tau <= t_b + EDGE_AFTER_S)
-    if win.sum() < 15 or tau[0] > t_b - EDGE_BEFORE_S - 0.2:
+    win = (((tau >= t_lift - EDGE_RISE_BEFORE_S) & (tau <= t_lift + EDGE_RISE_AFTER_S))
+           | ((tau >= t_b - EDGE_BEFORE_S) & (tau <= t_b + EDGE_AFTER_S)))
+    if win.sum() < 15 or tau[-1] < t_b + 0.5 * EDGE_AFTER_S or t_b - t_lift < 0.5:
         return None
-    grid = np.arange(t_b - EDGE_BEFORE_S - 1.5, t_b + EDGE_AFTER_S, DT_S)
+    grid = np.arange(min(t_lift - 1.0, float(tau[0])), t_b + EDGE_AFTER_S + EDGE_DT_S, EDGE_DT_S)
     tw, aw = tau[win], a[win]
     sig = noise_sigma(a)
+    # the drag's speed: the accelerometer's path is its lagged speed integrated, so it runs ``lag``
+    # late; it is read that much later (drag is slow next to the edges)
+    ext = np.arange(grid[0], grid[-1] + 1.6, EDGE_DT_S)
+    v = np.interp(ext, rec["tau"], rec["v"], left=0.0)
+    rho = np.asarray(model.atmosphere.density(np.interp(ext, rec["tau"], rec["h"], left=0.0)), float).ravel()
+    k_lo = int(np.argmax(tpl > ge + 0.5 * (np.percentile(tpl[tpl > 0], 95) - ge)))
+    t_ign0 = t_lift - float(tm[k_lo])
+    tsc0 = float(np.clip((t_tb - float(tm[k_lo])) / max(t_b - t_lift, 0.1), 0.75, 1.25))
+    m = np.interp(tsc0 * (ext - t_ign0), tm, mass)
+    qn_ext = v**2 * rho / float(model.atmosphere.density(0.0)) / m
+    vrel_ext = v / max(float(v.max()), 1.0) - 1.0
 
-    def model_edge(p):
-        lag, shift, gain, tsc, c0, c1 = p
-        tt = t_tb + (grid - t_b - shift) * tsc
-        x = gain * np.interp(tt, tm, tpl, left=tpl[0], right=0.0) + c0 + c1 * (grid - t_b)
-        return np.interp(tw, grid, _first_order(x, lag))
+    def model_acc(p):
+        lag, t_ign, gain, tsc, c0, c1 = p
+        qn, vrel = np.interp(grid + lag, ext, qn_ext), np.interp(grid + lag, ext, vrel_ext)
+        ft = tsc * (grid - t_ign)
+        f = gain * np.interp(ft, tm, tpl, left=0.0, right=0.0)
+        f = np.where(ft < t_rise, np.maximum(f, ge), f) - c0 * np.exp(c1 * vrel) * qn
+        return np.interp(tw, grid, _first_order(f, lag, EDGE_DT_S))
 
     def resid(p):
-        return (model_edge(p) - aw) / sig
+        return (model_acc(p) - aw) / sig
 
-    lvl = float(np.median(aw[tw < t_b - 0.3])) if (tw < t_b - 0.3).any() else float(aw[0])
-    gain0 = max(lvl, 1.0) / max(float(np.interp(t_tb - 0.5, tm, tpl)), 1.0)
-    p0 = np.array([0.05, 0.0, gain0, 1.0, float(np.median(aw[tw > t_b + 0.5])) if (tw > t_b + 0.5).any() else 0.0, 0.0])
-    lo = np.array([0.0, -0.5, 0.3, 0.6, -50.0, -30.0])
-    hi = np.array([1.5, 0.5, 3.0, 1.6, 50.0, 30.0])
+    lvl = float(np.median(aw[(tw > t_b - 0.8) & (tw < t_b - 0.3)])) if ((tw > t_b - 0.8) & (tw < t_b - 0.3)).any() else ge
+    gain0 = float(np.clip(max(lvl, 1.0) / max(float(np.interp(t_tb - 0.5, tm, tpl)), 1.0), 0.6, 1.4))
+    after = aw[tw > t_b + 0.5]
+    q_b = float(np.interp(t_b + 0.5, ext, qn_ext))
+    c00 = float(np.clip(-np.median(after) / max(q_b, 1.0), 0.0, 0.05)) if len(after) else 0.0
+    sc = np.array([0.05, 0.02, 0.05, 0.05, 1e-4, 0.1])
+    lo = np.array([0.0, t_ign0 - 0.6, 0.5, 0.7, 0.0, -2.0])
+    hi = np.array([1.5, t_ign0 + 0.3, 1.5, 1.3, 0.05, 5.0])
     best = None
-    sc = np.array([0.05, 0.02, 0.05, 0.05, 0.5, 0.5])
     for lag0 in (0.02, 0.2, 0.5):
-        p0[0] = lag0
-        s = least_squares(lambda z: resid(z * sc), np.clip(p0, lo, hi) / sc, bounds=(lo / sc, hi / sc),
-                          diff_step=1e-3, max_nfev=80)
+        # the ignition's time for this lag first by a scan (between samples the cost is flat in it)
+        scan = np.arange(t_ign0 - 0.3, t_ign0 + 0.1, 0.25 * min(dt_a, 0.04))
+        costs = [float(np.sum(resid(np.array([lag0, ti, gain0, tsc0, c00, 0.0])) ** 2)) for ti in scan]
+        p0 = np.clip(np.array([lag0, scan[int(np.argmin(costs))], gain0, tsc0, c00, 0.0]), lo, hi)
+        s = least_squares(lambda z: resid(z * sc), p0 / sc, bounds=(lo / sc, hi / sc), diff_step=1e-3, max_nfev=100)
         s.x, s.jac = s.x * sc, s.jac / sc
         if best is None or s.cost < best.cost:
             best = s
     r = best.fun
-    dof = max(len(r) - 6, 1)
+    dof = max(len(r) - len(best.x), 1)
     s2 = max(float(r @ r) / dof, 1.0)
     infl = correlation_inflation(r, [len(r)])
-    cov = np.linalg.pinv(best.jac.T @ best.jac) * s2 * infl
-    se = math.sqrt(max(cov[0, 0], 0.0))
-    return {"lag": float(best.x[0]), "se": se, "shift": float(best.x[1]), "time_scale": float(best.x[3])}
+    # the lag's standard error from its profile: the lag moved by EDGE_PROFILE_S, the rest refitted
+    # (at a lag near zero the filter's slope vanishes and a linearised covariance says nothing)
+    lag_p = float(best.x[0]) + EDGE_PROFILE_S
+
+    def profile(z):
+        return resid(np.concatenate([[lag_p], z * sc[1:]]))
+    sp = least_squares(profile, best.x[1:] / sc[1:], bounds=(lo[1:] / sc[1:], hi[1:] / sc[1:]), diff_step=1e-3,
+                       max_nfev=40)
+    d_chi2 = 2.0 * max(sp.cost - best.cost, 0.0) / (s2 * infl)
+    se_fit = EDGE_PROFILE_S / math.sqrt(max(d_chi2, 1e-12))
+    # the template's own error: each edge alone (the rest held) reads the lag; were the file's edges
+    # the flown ones they would agree, so half their difference joins the interval, with the
+    # model-form share EDGE_FORM_REL
+    each = []
+    for mask in (tw <= t_lift + EDGE_RISE_AFTER_S, tw >= t_b - EDGE_BEFORE_S):
+        def one(z, mask=mask):
+            return resid(np.concatenate([[z[0] * sc[0]], best.x[1:]]))[mask]
+        s1 = least_squares(one, [best.x[0] / sc[0]], bounds=([0.0], [hi[0] / sc[0]]), diff_step=1e-3, max_nfev=40)
+        each.append(float(s1.x[0] * sc[0]))
+    se = math.sqrt(se_fit**2 + (0.5 * (each[0] - each[1]))**2 + (EDGE_FORM_REL * float(best.x[0]))**2)
+    return {"lag": float(best.x[0]), "se": se, "se_fit": se_fit, "rise_lag": each[0], "burnout_lag": each[1],
+            "shift": float(best.x[1] - t_ign0), "time_scale": float(best.x[3]), "chi2": float(r @ r) / dof}
 
 
 def _split_lags(edge, rel: Estimate, band_lag, speed_band_mps, g0):
