@@ -2,7 +2,7 @@
 
 References: the play's rule worked by hand on the plate law (a command held inside the band, moved
 to the edge where holding it would shift the plan's apogee by exactly the play, a node at the
-brakes' travel passed through), and the 6-DoF truth of dispersed flights flown by the generated C
+brakes' travel too), and the 6-DoF truth of dispersed flights flown by the generated C
 flight computer in the C loop with the play and without it (the same flights, the same noise):
 command reversals (any change of direction of the command) and servo travel (the sum of the
 brake's moves) per flight, and the true apogee's miss.
@@ -19,7 +19,7 @@ from apogee_ctl.control.mpc import MpcSettings, command_play, plate_law_function
 
 needs_cc = pytest.mark.skipif(shutil.which("make") is None or shutil.which("cc") is None, reason="needs make and cc")
 TH_MAX = math.radians(60.0)
-PLAY_M = 2.0          #: the play flown (MpcSettings.command_play_m; 0 by default, see the README) [m]
+PLAY_M = 10.0         #: the play flown (MpcSettings.command_play_m; 0 by default, see the README) [m]
 
 
 def _shift(dz, lin, last, plan):
@@ -30,7 +30,9 @@ def _shift(dz, lin, last, plan):
 def test_the_play_holds_inside_its_band_and_stops_at_its_edge():
     """Reference: the plate law (aero.brake_plate_cd, sin^3): a held command moves the apogee by
     dz/du (u(last) - u(plan)); inside 2 m it is kept, beyond it lands where the shift is 2 m (to
-    1e-6 m, Newton on the law); a plan at 0 or at the travel and a first command pass through."""
+    1e-6 m, Newton on the law from the last command), also for a plan's node at 0 (where the
+    law's slope vanishes) or at the travel: a node there is not sent through (a plan touching 0
+    on its noise was then held shut); a first command and a play of 0 pass the node."""
     dz, lin, plan = -800.0, math.radians(25.0), math.radians(25.0)
     near = plan + math.radians(0.05)
     assert abs(_shift(dz, lin, near, plan)) < 2.0
@@ -38,10 +40,21 @@ def test_the_play_holds_inside_its_band_and_stops_at_its_edge():
     far = plan + math.radians(5.0)
     c = command_play(far, plan, dz, lin, 2.0, TH_MAX)
     assert plan < c < far and abs(abs(_shift(dz, lin, c, plan)) - 2.0) < 1e-6
-    assert command_play(far, 0.0, dz, lin, 2.0, TH_MAX) == 0.0
-    assert command_play(far, TH_MAX, dz, lin, 2.0, TH_MAX) == TH_MAX
+    for end, last in ((0.0, far), (TH_MAX, plan)):
+        c = command_play(last, end, dz, lin, 2.0, TH_MAX)
+        assert min(end, last) < c < max(end, last) and abs(abs(_shift(dz, lin, c, end)) - 2.0) < 1e-6
+    shut = math.radians(0.5)           # within the play of a node at 0: held
+    assert command_play(shut, 0.0, dz, lin, 2.0, TH_MAX) == shut
     assert command_play(None, plan, dz, lin, 2.0, TH_MAX) == plan
     assert command_play(far, plan, dz, lin, 0.0, TH_MAX) == plan
+
+
+def test_the_play_counts_the_offset_held_to_apogee_by_default():
+    """Reference: MpcSettings' statement: 0 nodes (the default) counts the command's offset as held
+    over every node of the plan (to apogee), a count within the plan is kept, more is the plan."""
+    assert MpcSettings().play_nodes() == MpcSettings().n_intervals == 16
+    assert MpcSettings(command_play_nodes=1).play_nodes() == 1
+    assert MpcSettings(command_play_nodes=40).play_nodes() == 16
 
 
 def _reversals(c):
@@ -52,31 +65,37 @@ def _reversals(c):
 
 @pytest.mark.slow
 @needs_cc
-def test_the_play_cuts_reversals_and_servo_travel_at_little_accuracy(roro1_ab):
-    """Reference: the 6-DoF truth (our own model: consistency; tests/bench_fc_independent.py flies
-    the same computer on a truth that is not ours), 8 dispersed flights at 20 Hz flown by the C
-    flight computer with a play of 2 m and without it (0, the default). Measured on these eight:
-    reversals 174 -> 7.9 a flight, servo travel 324 -> 73 deg; the mean |miss| 6.9 -> 8.7 m (one
-    flight out of reach, 51 m either way; the other seven 0.6 -> 2.6 m: the play costs about 2 m
-    of accuracy with the coast filter's bias prior at 0.3 m/s^2, 0.5 m at 0.05). Tolerances:
-    reversals <= 20 a flight on average (<= 10 % of the play-free count), servo travel <= 40 % of
-    the play-free, the mean |miss| at most 2.5 m worse and each flight's at most 6 m worse."""
+def test_the_play_cuts_reversals_and_servo_travel_at_no_cost_in_accuracy(roro1_ab):
+    """Reference: the 6-DoF truth (our own model: consistency; tests/bench_fc_foreign.py flies the
+    same computer on the independent simulator), 8 dispersed flights (seed 0) at 20 Hz flown by
+    the C flight computer in the C loop without a play (the default, 0) and with a play of 10 m
+    held to apogee (0.5 m a second of time to apogee, 0.4 m at the floor); and with the play of
+    2 m over the plan's first node (one interval, which shortens as apogee nears: a command held
+    ever further from the plan), which costs accuracy. Measured on these eight (README, 40
+    flights: 201.6 -> 9.4 reversals, 353 -> 88 deg, mean |miss| 0.85 -> 0.85 m, p95 2.35 -> 1.97 m):
+    see the printed line. Tolerances: reversals <= 10 % of the play-free count and <= 12 a flight on
+    average, servo travel <= 35 % of the play-free, the mean |miss| at most 0.3 m worse (the
+    issue's budget) and the p95 at most 0.3 m worse; the first-node play of 2 m fails the mean."""
     from apogee_ctl.fc_export.loop import fly_loop
     from apogee_ctl.flight import dispersed_samples
-    samples = dispersed_samples(roro1_ab, 8, 5)
+    samples = dispersed_samples(roro1_ab, 8, 0)
+    plays = {"free": MpcSettings(), "held to apogee": MpcSettings(command_play_m=PLAY_M),
+             "first node": MpcSettings(command_play_m=2.0, command_play_nodes=1, command_play_t_ref_s=10.0,
+                                       command_play_floor=0.15)}
     rows = {}
-    for play in (0.0, PLAY_M):
-        st = MpcSettings(command_play_m=play)
+    for name, st in plays.items():
         out = []
         for i, p in enumerate(samples):
-            f = fly_loop(roro1_ab, p, 3048.0, 20.0, seed=[5, i], mpc_settings=st)
+            f = fly_loop(roro1_ab, p, 3048.0, 20.0, seed=[0, i], mpc_settings=st)
             out.append((f.error_m, _reversals(f.log["brake_angle_cmd_rad"]),
                         math.degrees(np.sum(np.abs(np.diff(f.log["brake_angle_rad"]))))))
-        rows[play] = np.array(out)
-    free, played = rows[0.0], rows[PLAY_M]
-    print(f"reversals {free[:, 1].mean():.1f} -> {played[:, 1].mean():.1f}, servo travel {free[:, 2].mean():.0f} -> "
-          f"{played[:, 2].mean():.0f} deg, mean |miss| {np.abs(free[:, 0]).mean():.2f} -> {np.abs(played[:, 0]).mean():.2f} m")
-    assert played[:, 1].mean() <= 20 and played[:, 1].mean() <= 0.1 * free[:, 1].mean()
-    assert played[:, 2].mean() <= 0.4 * free[:, 2].mean()
-    assert np.abs(played[:, 0]).mean() <= np.abs(free[:, 0]).mean() + 2.5
-    assert np.all(np.abs(played[:, 0]) <= np.abs(free[:, 0]) + 6.0)
+        rows[name] = np.array(out)
+    free, played, first = rows["free"], rows["held to apogee"], rows["first node"]
+    for name, r in rows.items():
+        print(f"{name}: reversals {r[:, 1].mean():.1f} (max {r[:, 1].max():.0f}), servo travel {r[:, 2].mean():.0f} deg, "
+              f"|miss| mean {np.abs(r[:, 0]).mean():.2f} m, p95 {np.percentile(np.abs(r[:, 0]), 95):.2f} m")
+    assert played[:, 1].mean() <= 12 and played[:, 1].mean() <= 0.1 * free[:, 1].mean()
+    assert played[:, 2].mean() <= 0.35 * free[:, 2].mean()
+    assert np.abs(played[:, 0]).mean() <= np.abs(free[:, 0]).mean() + 0.3
+    assert np.percentile(np.abs(played[:, 0]), 95) <= np.percentile(np.abs(free[:, 0]), 95) + 0.3
+    assert np.abs(first[:, 0]).mean() > np.abs(free[:, 0]).mean() + 0.3         # the accuracy a first-node play costs

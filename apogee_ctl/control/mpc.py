@@ -71,7 +71,7 @@ SEED_ITERATIONS = 12  #: Gauss-Newton iterations of the first plan (one a contro
 #: starts from a new estimate: a plan of a moving state is never converged to 1e-3)
 SEED_VZ_TOL_MPS = 0.05
 PLATE_DU_FLOOR = 1e-6  #: floor of the plate law's slope in :func:`command_play` [1/rad]
-PLAY_NEWTON_ITERATIONS = 4  #: Newton steps to the play's edge on the plate law [-]
+PLAY_NEWTON_ITERATIONS = 8  #: Newton steps to the play's edge on the plate law, from the last command (60 deg to a node at 0: 1e-8 m) [-]
 
 
 @dataclass(frozen=True)
@@ -108,14 +108,19 @@ class MpcSettings:
         Half-width of the play between the plan and the command, in apogee (:func:`command_play`),
         ``command_play_t_ref_s`` or more before apogee, less in proportion nearer (down to
         ``command_play_floor`` of it): the first node of each plan carries the estimate's noise
-        from step to step; 0 sends it to the servo as it is [m].
+        from step to step; 0 sends it to the servo as it is [m]. With the offset counted as held
+        to apogee (``command_play_nodes = 0``) the play is what a command never moved again would
+        cost at most, so it narrows to ``command_play_floor`` of it as apogee nears.
     command_play_t_ref_s : float
         Time to apogee from which the play is its whole width [s].
     command_play_floor : float
         The play's smallest fraction of its width, near apogee [-].
     command_play_nodes : int
         The play counts the command's offset from the plan as held over this many of the plan's
-        first nodes (the apogee's sensitivity to them moved together) [-].
+        first nodes (the apogee's sensitivity to them moved together); 0: every node, the offset
+        held to apogee. Over one node only, whose interval shortens as apogee nears, a command
+        was held ever further from the plan for the same play (brakes shut for the last 7 s of a
+        plan at 30 deg) [-].
     """
 
     n_intervals: int = 16
@@ -129,9 +134,20 @@ class MpcSettings:
     stop_vz_mps: float = 4.0
     theta_guess_min_rad: float = math.radians(3.0)
     command_play_m: float = 0.0
-    command_play_t_ref_s: float = 10.0
-    command_play_floor: float = 0.15
-    command_play_nodes: int = 1
+    command_play_t_ref_s: float = 20.0
+    command_play_floor: float = 0.04
+    command_play_nodes: int = 0
+
+    def play_nodes(self) -> int:
+        """The plan's first nodes the command's play counts its offset as held over
+        (``command_play_nodes``, 0 or more than the plan has: every node) [-].
+
+        Returns
+        -------
+        int
+        """
+        k = int(self.command_play_nodes)
+        return self.n_intervals if k <= 0 or k > self.n_intervals else k
 
     def problem(self, model: FlightModel, rate_rad_s: float | None = None) -> BrakeProblem:
         """The :class:`~apogee_ctl.control.brakeproblem.BrakeProblem` these settings state for ``model``
@@ -371,7 +387,7 @@ class Nmpc:
             jz, jv = J[:N + 1], J[N + 1:]
             # the apogee's sensitivity to the first nodes moved together (the command's offset held
             # over them) [m/rad], at the roll-out's first node [rad]
-            self.dz_dtheta1, self.theta1_lin = float(np.sum(jz[:s.command_play_nodes])), float(th[1])
+            self.dz_dtheta1, self.theta1_lin = float(np.sum(jz[:s.play_nodes()])), float(th[1])
             if saturated(th[1:], zN, self.target, self.theta_max, s.theta_guess_min_rad):
                 # the target is out of reach on the side the plan's nodes already sit: the QP's
                 # answer is that bound; only the time to apogee is moved (v_z(T) = 0, Newton)
@@ -498,10 +514,10 @@ def command_play(last_rad, plan_rad, dz_dtheta1, theta_lin, play_m, theta_max_ra
     """The command through a play around the plan, measured in apogee: the last command is kept
     while holding it instead of the plan's first node moves the plan's apogee by no more than
     ``play_m``, else it is moved to the band's edge (where it moves it by ``play_m``); so it
-    reverses only when the plan has moved back across the whole band. A node at the brakes'
-    travel (0 or ``theta_max_rad``: the plan asks for all the authority there is) and the first
-    command are sent as they are. The estimate's noise moves each plan's first node back and
-    forth from step to step; inside the play it no longer moves the servo.
+    reverses only when the plan has moved back across the whole band. The first command is sent
+    as it is; a node at the brakes' travel is not (a plan touching 0 once on its noise, sent
+    through, was then held shut inside the play). The estimate's noise moves each plan's first
+    node back and forth from step to step; inside the play it no longer moves the servo.
 
     The apogee's shift is the roll-out's sensitivity ``dz_dtheta1`` to its first nodes moved
     together (``MpcSettings.command_play_nodes``: the command's offset from the plan held over
@@ -509,7 +525,8 @@ def command_play(last_rad, plan_rad, dz_dtheta1, theta_lin, play_m, theta_max_ra
     ``theta_lin``, carried to a secant in the plate law (:func:`plate_law_function`): the apogee is
     close to linear in the plates' drag, and a tangent in the angle near a shut brake (drag as
     sin^3) is nearly zero and says nothing of a command held far from it. The edge is found by
-    Newton's method on the plate law from the plan's node.
+    Newton's method on the plate law from the last command (the law's slope vanishes at a plan's
+    node at 0).
 
     Parameters
     ----------
@@ -531,7 +548,7 @@ def command_play(last_rad, plan_rad, dz_dtheta1, theta_lin, play_m, theta_max_ra
     float
         The command [rad].
     """
-    if last_rad is None or plan_rad <= 0.0 or plan_rad >= theta_max_rad or play_m <= 0.0:
+    if last_rad is None or play_m <= 0.0:
         return float(plan_rad)
     law = _law()
     dz_du = dz_dtheta1 / max(float(law(theta_lin)[1]), PLATE_DU_FLOOR)     # apogee per unit plate law [m]
@@ -540,8 +557,8 @@ def command_play(last_rad, plan_rad, dz_dtheta1, theta_lin, play_m, theta_max_ra
     band = play_m / max(abs(dz_du), 1e-9)                                    # the band's half-width in the law [-]
     if abs(du) <= band:
         return float(last_rad)
-    u_edge, th = u_plan + math.copysign(band, du), float(plan_rad)
-    for _ in range(PLAY_NEWTON_ITERATIONS):          # the law's inverse at the edge, from the plan's node
+    u_edge, th = u_plan + math.copysign(band, du), float(last_rad)
+    for _ in range(PLAY_NEWTON_ITERATIONS):          # the law's inverse at the edge, from the last command
         u, d = (float(v) for v in law(th))
         th = min(max(th - (u - u_edge) / max(d, PLATE_DU_FLOOR), min(plan_rad, last_rad)), max(plan_rad, last_rad))
     return th

@@ -104,7 +104,7 @@ def _constants(fc, nmpc_settings: MpcSettings, target: float, rate_hz: float, pr
         ("APC_SEED_ITERATIONS", SEED_ITERATIONS, "Gauss-Newton iterations of the first plan, one a step [-]"),
         ("APC_SQP_ITERATIONS", s.sqp_iterations, "SQP iterations per step [-]"),
         ("APC_PLAY_NEWTON_ITERATIONS", PLAY_NEWTON_ITERATIONS, "Newton steps to the play's edge [-]"),
-        ("APC_PLAY_NODES", s.command_play_nodes, "the play's offset counted over this many first nodes [-]"),
+        ("APC_PLAY_NODES", s.play_nodes(), "the play's offset counted over this many first nodes [-]"),
     ]
     reals = [
         ("APC_TARGET_AGL_M", target, "target apogee above the pad on the scale APC_TARGET_ALTIMETER says [m]"),

@@ -19,7 +19,7 @@ of sound), taken symbolic (uncompiled) so that CasADi can write them out as C:
     [m] (the flight computer converts a target on the altimeter's scale in its estimated air):
     roll-out and Jacobian, the QP's matrices, and the QP solved by ``qrqp`` generated as C too;
     the step ``d`` is returned so the caller can reject a non-finite one, and the apogee's
-    sensitivity to the first ``command_play_nodes`` nodes moved together (the command's play,
+    sensitivity to the first ``MpcSettings.play_nodes()`` nodes moved together (the command's play,
     :func:`apogee_ctl.control.mpc.command_play`);
 ``apc_roll(pv, theta_nodes, T) -> (z_N, v_z,N, jac)``
     the roll-out itself (the first plan's convergence test and the apogee predictor);
@@ -209,7 +209,7 @@ def flight_computer_functions(model, es: EkfSettings, target: float, rate_max: f
     plate = ca.Function("apc_plate_law", law.sx_in(), law.call(law.sx_in()), ["theta"], ["u", "du"])
     return [ekf_predict_function(ekf["predict"], es, sym), ekf_update_function(ekf["measure"], es),
             nmpc_rti_function(roll, ocp["residuals"], settings.n_intervals, problem, precision,
-                              settings.command_play_nodes),
+                              settings.play_nodes()),
             roll_out, sound, baro_variance_function(es), thrust, ignition, plate, *air_conversion_functions(sym, air, es, target)]
 
 

@@ -462,13 +462,13 @@ static void plate_law(apc_real theta, apc_real *u, apc_real *du) {
 /* the command through the play around the plan (apogee_ctl.control.mpc.command_play): the last
  * command kept while holding it instead of the plan's first node moves the plan's apogee by no
  * more than the play (APC_COMMAND_PLAY_M, shrinking with the time to apogee), else moved to the
- * band's edge; a node at the travel's ends, and the first command, sent as they are. The shift is
+ * band's edge; the first command sent as it is. The shift is
  * the roll-out's sensitivity to its first APC_PLAY_NODES nodes moved together (the offset held
  * over them) carried to a secant in the plate law. */
 static apc_real command_play(apc_real plan) {
     apc_real play_m = APC_COMMAND_PLAY_M * minr(maxr(fc.plan_T / APC_PLAY_T_REF_S, APC_PLAY_FLOOR), (apc_real) 1);
     apc_real c = plan;
-    if (fc.has_cmd_last && plan > 0 && plan < APC_THETA_MAX && play_m > 0) {
+    if (fc.has_cmd_last && play_m > 0) {
         apc_real u_lin, du_lin, u_plan, d, u_last, dz_du, du, band, lo, hi;
         int i;
         plate_law(fc.theta1_lin, &u_lin, &du_lin);
@@ -479,11 +479,11 @@ static apc_real command_play(apc_real plan) {
         band = play_m / maxr(APC_FABS(dz_du), (apc_real) 1e-9);
         if (APC_FABS(du) <= band) {
             c = fc.cmd_last;
-        } else {   /* the edge: Newton on the plate law from the plan's node */
+        } else {   /* the edge: Newton on the plate law from the last command */
             apc_real u_edge = u_plan + (du > 0 ? band : -band), u;
             lo = minr(plan, fc.cmd_last);
             hi = maxr(plan, fc.cmd_last);
-            c = plan;
+            c = fc.cmd_last;
             for (i = 0; i < APC_PLAY_NEWTON_ITERATIONS; i++) {
                 plate_law(c, &u, &d);
                 c = clampr(c - (u - u_edge) / maxr(d, APC_PLATE_DU_FLOOR), lo, hi);
