@@ -73,7 +73,8 @@ def test_the_play_cuts_reversals_and_servo_travel_at_no_cost_in_accuracy(roro1_a
     2 m over the plan's first node (one interval, which shortens as apogee nears: a command held
     ever further from the plan), which costs accuracy. Measured on these eight (README, 40
     flights: 201.6 -> 9.4 reversals, 353 -> 88 deg, mean |miss| 0.85 -> 0.85 m, p95 2.35 -> 1.97 m):
-    see the printed line. Tolerances: reversals <= 10 % of the play-free count and <= 12 a flight on
+    reversals 215.0 -> 11.9 a flight (max 17; the first-node play 11.6), servo travel 368 -> 98 deg,
+    mean |miss| 0.66 -> 0.66 m, p95 2.08 -> 1.28 m (the first-node play 1.08 / 1.94 m). Tolerances: reversals <= 10 % of the play-free count and <= 12 a flight on
     average, servo travel <= 35 % of the play-free, the mean |miss| at most 0.3 m worse (the
     issue's budget) and the p95 at most 0.3 m worse; the first-node play of 2 m fails the mean."""
     from apogee_ctl.fc_export.loop import fly_loop
@@ -99,3 +100,26 @@ def test_the_play_cuts_reversals_and_servo_travel_at_no_cost_in_accuracy(roro1_a
     assert np.abs(played[:, 0]).mean() <= np.abs(free[:, 0]).mean() + 0.3
     assert np.percentile(np.abs(played[:, 0]), 95) <= np.percentile(np.abs(free[:, 0]), 95) + 0.3
     assert np.abs(first[:, 0]).mean() > np.abs(free[:, 0]).mean() + 0.3         # the accuracy a first-node play costs
+
+
+@pytest.mark.slow
+@needs_cc
+def test_the_c_flight_computer_plays_the_command_as_the_python_one(roro1_ab):
+    """Reference: the Python closed loop (flight.fly, the Python flight computer and Nmpc) on one
+    dispersed flight with the 10 m play held to apogee: the C loop (the generated C flight
+    computer, command_play in apc_fc.c) sends the same commands to 1e-8 rad at every call and
+    reaches the same apogee to 1e-6 m (consistency of the two implementations by design), and the
+    play held the command (at most 20 reversals; about 200 without it)."""
+    from apogee_ctl.fc_export.loop import fly_loop
+    from apogee_ctl.flight import dispersed_samples, fly, make_controller
+    from apogee_ctl.flight.sensors import axial_accelerometer
+    st = MpcSettings(command_play_m=PLAY_M, time_budget_s=10.0)
+    p = dispersed_samples(roro1_ab, 2, 0)[1]
+    ref = fly(roro1_ab, p, make_controller("mpc", roro1_ab, 3048.0, mpc_settings=st), 3048.0, 20.0, seed=[0, 1],
+              accelerometer=axial_accelerometer(roro1_ab))
+    loop = fly_loop(roro1_ab, p, 3048.0, 20.0, seed=[0, 1], mpc_settings=st)
+    c = ref.log["brake_angle_cmd_rad"]
+    assert np.array_equal(loop.log["t"], ref.log["t"]) and np.max(c) > 0.1
+    assert np.max(np.abs(loop.log["brake_angle_cmd_rad"] - c)) < 1e-8
+    assert abs(loop.apogee_agl_m - ref.apogee_agl_m) < 1e-6
+    assert _reversals(c) <= 20, _reversals(c)
