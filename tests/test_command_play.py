@@ -36,17 +36,17 @@ def test_the_play_holds_inside_its_band_and_stops_at_its_edge():
     dz, lin, plan = -800.0, math.radians(25.0), math.radians(25.0)
     near = plan + math.radians(0.05)
     assert abs(_shift(dz, lin, near, plan)) < 2.0
-    assert command_play(near, plan, dz, lin, 2.0, TH_MAX) == near
+    assert command_play(near, plan, dz, lin, 2.0) == near
     far = plan + math.radians(5.0)
-    c = command_play(far, plan, dz, lin, 2.0, TH_MAX)
+    c = command_play(far, plan, dz, lin, 2.0)
     assert plan < c < far and abs(abs(_shift(dz, lin, c, plan)) - 2.0) < 1e-6
     for end, last in ((0.0, far), (TH_MAX, plan)):
-        c = command_play(last, end, dz, lin, 2.0, TH_MAX)
+        c = command_play(last, end, dz, lin, 2.0)
         assert min(end, last) < c < max(end, last) and abs(abs(_shift(dz, lin, c, end)) - 2.0) < 1e-6
     shut = math.radians(0.5)           # within the play of a node at 0: held
-    assert command_play(shut, 0.0, dz, lin, 2.0, TH_MAX) == shut
-    assert command_play(None, plan, dz, lin, 2.0, TH_MAX) == plan
-    assert command_play(far, plan, dz, lin, 0.0, TH_MAX) == plan
+    assert command_play(shut, 0.0, dz, lin, 2.0) == shut
+    assert command_play(None, plan, dz, lin, 2.0) == plan
+    assert command_play(far, plan, dz, lin, 0.0) == plan
 
 
 def test_the_play_counts_the_offset_held_to_apogee_by_default():

@@ -452,8 +452,7 @@ class Nmpc:
         st = self._plan_step(t, xr, brake_angle_rad, pcorr, dt_ctrl)
         s = self.s
         play_m = s.command_play_m * min(max(self.plan[3] / s.command_play_t_ref_s, s.command_play_floor), 1.0)
-        cmd = command_play(self.command_last, st.brake_angle_cmd_rad, self.dz_dtheta1, self.theta1_lin, play_m,
-                           self.theta_max)
+        cmd = command_play(self.command_last, st.brake_angle_cmd_rad, self.dz_dtheta1, self.theta1_lin, play_m)
         self.command_last = cmd
         return replace(st, brake_angle_cmd_rad=cmd)
 
@@ -510,7 +509,7 @@ def _law():
     return _PLATE_LAW[0]
 
 
-def command_play(last_rad, plan_rad, dz_dtheta1, theta_lin, play_m, theta_max_rad) -> float:
+def command_play(last_rad, plan_rad, dz_dtheta1, theta_lin, play_m) -> float:
     """The command through a play around the plan, measured in apogee: the last command is kept
     while holding it instead of the plan's first node moves the plan's apogee by no more than
     ``play_m``, else it is moved to the band's edge (where it moves it by ``play_m``); so it
@@ -540,8 +539,6 @@ def command_play(last_rad, plan_rad, dz_dtheta1, theta_lin, play_m, theta_max_ra
         ... at this angle of its first node [rad].
     play_m : float
         The play's half-width in apogee [m] (0: the plan's node always).
-    theta_max_rad : float
-        The brakes' travel [rad].
 
     Returns
     -------
