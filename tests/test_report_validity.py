@@ -38,6 +38,7 @@ def hot_rocket(tmp_path_factory):
     return p
 
 
+@pytest.mark.slow     # 75 s with a cold cache: a new rocket's compiled functions and its report
 def test_supersonic_flight_is_warned_in_the_report(hot_rocket, tmp_path):
     """A motor six times the shipped one: the page and report.json say the flight leaves the
     model's Mach range, as simulate does."""
