@@ -30,7 +30,7 @@ from apogee_ctl.flight.sensors import Faults, SensorOptions, axial_accelerometer
 from apogee_ctl.flight.servo import LOAD_REF_PA, ActuatorOptions, ServoOptions
 from apogee_ctl.control.mpc import MpcSettings
 from apogee_ctl.model.plausibility import RATE_DIVERGED_RAD_S, SPEED_DIVERGED_MPS
-from apogee_ctl.model.simulate import (DT_S, RAIL, BrakeStep, Stepper, boost_span, coast_substeps, open_loop_steps, schedule_steps,
+from apogee_ctl.model.simulate import (DT_S, RAIL, BrakeStep, Stepper, boost_span, coast_substeps, open_loop_steps,
                                      simulate, stepper)
 from .export import _template, build, export_flight_computer
 from .functions import _symbolic
@@ -348,7 +348,7 @@ class OpenFlight:
     def schedule(self, p, brake) -> float:
         """The apogee [m above the pad] of the flight on a brake table (``BrakeSchedule`` or
         ``BrakeStep``), the number :func:`~apogee_ctl.model.simulate.simulate` gives it: on its
-        steps (:func:`~apogee_ctl.model.simulate.schedule_steps`), the table's angles at the steps'
+        steps (:func:`~apogee_ctl.model.simulate.open_loop_steps` of a schedule), the table's angles at the steps'
         ends (to the table's last point, held after it) and linear across each coast step, in one
         call of ``apc_fly_ramp``. A table that moves the brakes in the boost, a coast step that
         needs substeps at burnout (:func:`~apogee_ctl.model.simulate.coast_substeps`) or a flight
@@ -367,7 +367,7 @@ class OpenFlight:
         float
             Apogee [m above the pad].
         """
-        out = self._ramp(p, brake, schedule_steps(self.model))
+        out = self._ramp(p, brake, open_loop_steps(self.model, schedule=True))
         return simulate(self.model, p=p, brake=brake).apogee_agl_m if out is None else out[0]
 
     def unbraked(self, p, actuator: ActuatorOptions = ActuatorOptions()) -> tuple[float, float]:

@@ -37,7 +37,7 @@ from .stepgrid import StepGrid, step_grid
 from .tables import open_text
 from .accept import flight_model
 
-__all__ = ["COAST_CHUNK", "AUTO", "RAIL", "DT_S", "CLOSED_LOOP_DT_COAST_S", "SCHEDULE_DT_COAST_S", "open_loop_steps", "schedule_steps", "step_choice_of", "BrakeStep", "SCHEDULE_HELP", "BrakeSchedule", "rk4", "Stepper", "stepper", "coast_substeps",
+__all__ = ["COAST_CHUNK", "AUTO", "RAIL", "DT_S", "CLOSED_LOOP_DT_COAST_S", "SCHEDULE_DT_COAST_S", "open_loop_steps", "step_choice_of", "BrakeStep", "SCHEDULE_HELP", "BrakeSchedule", "rk4", "Stepper", "stepper", "coast_substeps",
            "coast_substeps_many", "launch_windows", "LIFTOFF_MARGIN", "RAIL_EDGE_M", "RAIL_NEWTON", "LIFTOFF_STEP_S", "rail_axis", "rail_exit",
            "FlightResult", "simulate"]
 
@@ -1050,10 +1050,8 @@ def _simulate(model, p, brake, dt, t_max, control_rate_hz, compile, aileron, dt_
         dt = DT_S if dt is None else dt
         h = CLOSED_LOOP_DT_COAST_S if dt_coast == AUTO else (dt if dt_coast is None else dt_coast)
         dt_coast = period / max(1, math.ceil(period / h - 1e-9))
-    elif table:
-        dt, dt_coast = schedule_steps(model, dt, dt_coast)
     else:
-        dt, dt_coast = open_loop_steps(model, dt, dt_coast)
+        dt, dt_coast = open_loop_steps(model, dt, dt_coast, schedule=table)
     span = boost_span(model, p)
     st = boost = stepper(model, dt, compile, dt_coast, boost_s=span)
     n_boost = st.n_boost
@@ -1144,7 +1142,7 @@ def _simulate(model, p, brake, dt, t_max, control_rate_hz, compile, aileron, dt_
     return FlightResult(model, p, T, Xa, Ua, t_ex, v_ex, float(t_ap), float(x_ap[iz]), calls)
 
 
-def open_loop_steps(model: FlightModel, dt=None, dt_coast=AUTO) -> tuple:
+def open_loop_steps(model: FlightModel, dt=None, dt_coast=AUTO, schedule: bool = False) -> tuple:
     """The boost and coast steps an open-loop flight of ``model`` flies with :func:`simulate`'s
     ``dt`` and ``dt_coast``.
 
@@ -1156,6 +1154,10 @@ def open_loop_steps(model: FlightModel, dt=None, dt_coast=AUTO) -> tuple:
     dt_coast : float, "auto" or None
         Coast step [s]; ``"auto"``: chosen (:func:`step_choice_of`);
         None: ``dt``.
+    schedule : bool
+        A flight on a brake table (:class:`BrakeStep`, :class:`BrakeSchedule`): a chosen coast
+        step is at most :data:`SCHEDULE_DT_COAST_S` (the table's points fall inside the coast's
+        steps: keep them short).
 
     Returns
     -------
@@ -1164,32 +1166,9 @@ def open_loop_steps(model: FlightModel, dt=None, dt_coast=AUTO) -> tuple:
     """
     if dt_coast == AUTO:
         c = step_choice_of(model)
-        return (c.dt_boost_s if dt is None else dt), c.dt_coast_s
+        h = min(c.dt_coast_s, SCHEDULE_DT_COAST_S) if schedule else c.dt_coast_s
+        return (c.dt_boost_s if dt is None else dt), h
     return (DT_S if dt is None else dt), dt_coast
-
-
-def schedule_steps(model: FlightModel, dt=None, dt_coast=AUTO) -> tuple:
-    """The boost and coast steps a flight of ``model`` on a brake table (:class:`BrakeStep`,
-    :class:`BrakeSchedule`) flies with :func:`simulate`'s ``dt`` and ``dt_coast``: the open-loop
-    steps (:func:`open_loop_steps`), the chosen coast step at most :data:`SCHEDULE_DT_COAST_S` (a
-    schedule's points fall inside the coast's steps: keep them short).
-
-    Parameters
-    ----------
-    model : FlightModel
-    dt : float or None
-        Longest boost step [s]; None: chosen (with ``dt_coast="auto"``) or :data:`DT_S`.
-    dt_coast : float, "auto" or None
-        Coast step [s]; ``"auto"``: chosen; None: ``dt``.
-
-    Returns
-    -------
-    tuple
-        ``(dt [s], dt_coast [s] or None)``.
-    """
-    chosen = dt_coast == AUTO
-    dt, dt_coast = open_loop_steps(model, dt, dt_coast)
-    return dt, (min(dt_coast, SCHEDULE_DT_COAST_S) if chosen else dt_coast)
 
 
 class _NominalFlights:
