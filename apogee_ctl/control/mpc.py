@@ -607,19 +607,31 @@ def _roll_function(model: FlightModel, N: int, ns: int):
     Written this way the generated C holds the interval (and its derivatives) once instead of
     N * ns unrolled copies: it compiles in seconds instead of minutes, for the same numbers.
     """
-    interval = brake_interval(model, ns, "nmpc_interval")
+    interval = _planning_interval(model, ns)
     pv = ca.MX.sym("pv", 4 + len(CORRECTED_PARAMS))       # z, v_h, v_z, theta_0, corrections
     th, T = ca.MX.sym("theta", N), ca.MX.sym("T")
-    ps = ca.SX.sym("pc", len(CORRECTED_PARAMS))
-    p = ca.Function("pfull", [ps], [corrected_params(model, ps)])(pv[4:])
     nodes = ca.vertcat(pv[3], th)
     x = pv[0:3]
     for k in range(N):
-        x = interval(x, nodes[k], nodes[k + 1], T / N, p)
+        x = interval(x, nodes[k], nodes[k + 1], T / N, pv[4:])
     jac = ca.jacobian(ca.vertcat(x[0], x[2]), ca.vertcat(th, T))
     roll = ca.Function("nmpc_roll", [pv, th, T], [x[0], x[2], ca.vec(jac.T).T], ["pv", "theta", "T"],
                        ["zN", "vzN", "jac"])
     return roll, (pv, th, T, nodes, x)
+
+
+def _planning_interval(model: FlightModel, ns: int) -> ca.Function:
+    """:func:`~apogee_ctl.control.brakeproblem.brake_interval` at the parameters the flight computer
+    plans with (:func:`~apogee_ctl.model.reduced.corrected_params`: the nominal model, its
+    corrections as inputs), the nominal ones folded in as constants: the same expression less the
+    terms of parameters that are neutral in the nominal model (a third of the operations, every
+    ``pow`` of a parameter's exponent)."""
+    interval = brake_interval(model, ns)
+    x, a0, a1, h = ca.SX.sym("x", 3), ca.SX.sym("theta_start"), ca.SX.sym("theta_end"), ca.SX.sym("h")
+    ps = ca.SX.sym("pc", len(CORRECTED_PARAMS))
+    xn = interval(x, a0, a1, h, corrected_params(model, ps))
+    return ca.Function("nmpc_interval", [x, a0, a1, h, ps], [ca.cse(xn)],
+                       ["x", "theta_start", "theta_end", "h", "corrections"], ["x_end"])
 
 
 def _plan_functions(model: FlightModel, N: int, ns: int, problem: BrakeProblem) -> dict:
