@@ -136,7 +136,8 @@ def altimeter_reading(atmosphere, h_agl, air_temp_delta_K=0.0):
     """
     site = site_air(atmosphere)
     h = np.asarray(h_agl, float) * day_scale(site, np.asarray(air_temp_delta_K, float))
-    out = altimeter_air(site).height_of_pressure_ratio(site.pressure_ratio(h))
+    with np.errstate(invalid="ignore"):          # a failed flight's apogee (NaN) reads NaN
+        out = altimeter_air(site).height_of_pressure_ratio(site.pressure_ratio(h))
     return float(out) if np.ndim(out) == 0 else np.asarray(out)
 
 

@@ -1209,7 +1209,8 @@ def _check_diverged(model, p, T, X, U):
     diverged numerically even when its state stayed finite and it came to an apogee: a failure,
     with the angle of attack and static margin before it (a tumble), never a result."""
     from .plausibility import RATE_DIVERGED_RAD_S, SPEED_DIVERGED_MPS
-    speed = np.linalg.norm(X[:, 3:6], axis=1)
+    with np.errstate(over="ignore"):            # an overflowing speed is infinite: diverged
+        speed = np.linalg.norm(X[:, 3:6], axis=1)
     rate = np.abs(X[:, 10:13]).max(axis=1)
     bad = np.nonzero((speed > SPEED_DIVERGED_MPS) | (rate > RATE_DIVERGED_RAD_S))[0]
     if not len(bad):
