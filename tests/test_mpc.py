@@ -188,3 +188,29 @@ def test_benchmark_step_times_and_50hz_flight(roro1_ab):
     print(f"NMPC step at 20 Hz: median {np.median(steps):.2f} ms, max {steps.max():.2f} ms over {steps.size} steps")
     print(f"50 Hz closed-loop flight: {fl.wall_s:.2f} s wall = {fl.wall_s / t_open:.1f} x one open-loop flight "
           f"({t_open * 1e3:.0f} ms); error {fl.error_m:+.2f} m, fallbacks {fl.fallbacks}")
+
+
+def test_planning_interval_is_the_brake_interval_at_the_corrected_parameters(roro1_ab):
+    """Reference: :func:`~apogee_ctl.control.brakeproblem.brake_interval` (the generic interval,
+    every parameter an input) at :func:`~apogee_ctl.model.reduced.corrected_params`; the MPC's
+    interval folds the nominal parameters in as constants. Tolerance 1e-12 relative on 30 random
+    coast states, angles, steps and corrections (the same expression less its neutral terms: only
+    rounding may differ). It must also be smaller: fewer operations and no ``pow`` left."""
+    from apogee_ctl.control.brakeproblem import brake_interval
+    from apogee_ctl.control.mpc import _planning_interval
+    from apogee_ctl.model.reduced import corrected_params
+    ns = MpcSettings().substeps
+    generic, folded = brake_interval(roro1_ab, ns), _planning_interval(roro1_ab, ns)
+    rng = np.random.default_rng(4)
+    for _ in range(30):
+        x = [rng.uniform(300, 2500), rng.uniform(2, 40), rng.uniform(20, 250)]
+        a0, a1, h = rng.uniform(0, 0.7), rng.uniform(0, 0.7), rng.uniform(0.1, 1.5)
+        pc = rng.uniform(0.8, 1.2, len(CORRECTED_PARAMS))
+        ref = np.asarray(generic(x, a0, a1, h, ca.evalf(corrected_params(roro1_ab, pc)))).ravel()
+        got = np.asarray(folded(x, a0, a1, h, pc)).ravel()
+        np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-9)
+
+    def count(f, op=None):
+        return sum(1 for k in range(f.n_instructions()) if op is None or f.instruction_id(k) == op)
+    assert count(folded) < 0.8 * count(generic)
+    assert count(folded, ca.OP_POW) == 0 < count(generic, ca.OP_POW)
