@@ -27,7 +27,7 @@ import numpy as np
 
 from apogee_ctl.numerics.compiled import PerModel, compiled
 from apogee_ctl.model.dynamics import BURN_STRETCH_MAX, FlightModel, day_scale
-from apogee_ctl.model.simulate import RAIL, Stepper, rk4, stepper
+from apogee_ctl.model.simulate import RAIL, Stepper, rk4, step_choice_of, stepper
 
 __all__ = ["NS", "NS_SIZES", "OBS", "Rollout", "SensitivityRollout", "sensitivity_rollout"]
 
@@ -68,6 +68,8 @@ class SensitivityRollout:
         if self.n_late:
             self._step["late"] = self._build_step("late")
         self._obs = self._build_obs()
+        self._rates = self._build_rates()
+        self.coast_max = coast_steps_max(model, dt)
         p = ca.SX.sym("p", model.np_)
         x0 = model.x0_fn(p)
         self._x0 = ca.Function("x0_sens", [p], [x0, ca.jacobian(x0, p)])
@@ -104,6 +106,46 @@ class SensitivityRollout:
                          x[10], x[11], x[12], u[0])
         dobs = ca.jtimes(obs, ca.vertcat(x, u, p), ca.vertcat(S, dU, dP))
         return compiled(ca.Function(f"obs_sens{self.ns}", [t, x, S, u, dU, p, dP], [ca.cse(obs), ca.cse(dobs)]))
+
+    def _build_rates(self):
+        """The coast's state derivative and that of its sensitivities, ``S' = df/dx S + df/du dU +
+        df/dp dP`` (``ca.jtimes`` of ``model.f_coast``): the slopes of the cubic Hermite
+        interpolation between the ends of a long coast step."""
+        m = self.model
+        t, x, u, p = ca.SX.sym("t"), ca.SX.sym("x", m.nx), ca.SX.sym("u", m.nu), ca.SX.sym("p", m.np_)
+        S, dU, dP = ca.SX.sym("S", m.nx, self.ns), ca.SX.sym("dU", m.nu, self.ns), ca.SX.sym("dP", m.np_, self.ns)
+        xd = m.f_coast(t, x, u, p)
+        Sd = ca.jtimes(xd, ca.vertcat(x, u, p), ca.vertcat(S, dU, dP))
+        return compiled(ca.Function(f"rates_sens{self.ns}", [t, x, S, u, dU, p, dP], [ca.cse(xd), ca.cse(Sd)]))
+
+    def coast_plan(self, U, dU, start: int, K: int) -> tuple:
+        """The coast's steps of one roll-out: runs of grid steps whose input and its derivatives
+        stay the same (``U``, ``dU`` equal to the bit) joined into steps of at most
+        :attr:`coast_max` grid steps; a step where the input changes stays one grid step.
+
+        Parameters
+        ----------
+        U : ndarray
+            Inputs held over each grid step (nu, K) [rad, rad/s].
+        dU : ndarray
+            Their derivatives (K, nu, ns) [input unit per theta unit].
+        start, K : int
+            The coast's first grid step and the grid's steps [-].
+
+        Returns
+        -------
+        tuple of ndarray
+            ``(first, length)``: each step's first grid step and its grid steps [-].
+        """
+        k = np.arange(start, K)
+        if len(k) == 0:
+            return k, k
+        new_run = np.ones(len(k), bool)
+        new_run[1:] = (np.any(U[:, k[1:]] != U[:, k[:-1]], axis=0)
+                       | np.any((dU[k[1:]] != dU[k[:-1]]).reshape(len(k) - 1, -1), axis=1))
+        run_first = k[new_run][np.cumsum(new_run) - 1]
+        first = k[new_run | ((k - run_first) % self.coast_max == 0)]
+        return first, np.diff(np.append(first, K))
 
     def n_steps(self, t_end: float) -> int:
         """Steps needed to reach ``t_end`` [s since ignition] and one step beyond.
@@ -192,14 +234,20 @@ class SensitivityRollout:
         for key, (args, where) in todo.items():      # one batch per roll-out length
             groups.setdefault(args[2].shape[1], []).append((key, args, where))
         threads = _threads(threads)
-        for items in groups.values():
+        for K, items in groups.items():
+            # batched with those of as many coast steps (a shorter one's are padded to the longest)
+            start = min(self.grid.grid.n_boost + self.n_late, K)
+            plans = [self.coast_plan(a[2], a[3], start, K) for _, a, _ in items]
+            order = sorted(range(len(items)), key=lambda i: len(plans[i][0]))
+            items, plans = [items[i] for i in order], [plans[i] for i in order]
             c = 0
             while c < len(items):
                 # batches of 8, 4, 2 or 1 roll-outs: a mapped function is built once per size
                 size = next(b for b in BATCH_SIZES if b <= len(items) - c)
                 chunk = items[c:c + size]
+                runs = self._run([a for _, a, _ in chunk], threads, plans[c:c + size])
                 c += size
-                for (key, _, where), ro in zip(chunk, self._run([a for _, a, _ in chunk], threads)):
+                for (key, _, where), ro in zip(chunk, runs):
                     for a in (ro.t, ro.y, ro.dy):
                         a.setflags(write=False)
                     self._done[key] = ro
@@ -215,9 +263,9 @@ class SensitivityRollout:
         length (``n`` is :data:`CHUNK`, or the whole boost, whose length is the model's)."""
         key = (what, N, threads if N > 1 else 1, n)
         if key not in self._acc:
-            if what == "obs":
+            if what in ("obs", "rates"):
                 # the parameters and their derivatives are the same at every grid point
-                fn = self._obs.map("obs_map", "serial", n, [5, 6], [])
+                fn = {"obs": self._obs, "rates": self._rates}[what].map(f"{what}_map", "serial", n, [5, 6], [])
             else:
                 fn = self._step[what].mapaccum("acc", n, 2)
             if N > 1:
@@ -225,7 +273,7 @@ class SensitivityRollout:
             self._acc[key] = _Buffered(fn)
         return self._acc[key]
 
-    def _run(self, batch, threads: int) -> list:
+    def _run(self, batch, threads: int, plans=None) -> list:
         m, g, NS = self.model, self.grid, self.ns
         N, K = len(batch), batch[0][2].shape[1]
         nb = min(g.n_boost, K)
@@ -238,21 +286,18 @@ class SensitivityRollout:
             S0.append(np.array(jx0) @ dP)
         x, S = np.column_stack(X0), np.hstack(S0)
         nl = min(nb + self.n_late, K)
-        P_at, dP_at = {}, {}
         Xs, Ss = [np.stack(X0, 1)[:, :, None]], [np.stack(S0, 1)[:, :, None, :]]   # (nx, N, steps[, NS])
-        for coast, a, b in ((False, 0, nb), ("late", nb, nl), (True, nl, K)):
+        for coast, a, b in ((False, 0, nb), ("late", nb, nl)):
             sub = LATE_SUBSTEPS if coast == "late" else 1
             n = (b - a) * sub
             if n <= 0:
                 continue
             # the whole boost (and a stretched burn's steps) in one call when the log holds it all,
-            # the coast in chunks
-            whole = coast is not True and b == {False: g.n_boost, "late": nb + self.n_late}[coast]
+            # else in chunks
+            whole = b == {False: g.n_boost, "late": nb + self.n_late}[coast]
             ch = n if whole else CHUNK
             fn = self._mapped(coast, N, threads, ch)
-            if ch not in P_at:
-                P_at[ch] = np.repeat(P, ch, axis=1)
-                dP_at[ch] = np.hstack([np.tile(dP, (1, ch)) for dP in dPs])
+            P_at, dP_at = self._constant_inputs(P, dPs, ch)
             # the phase's inputs padded to whole chunks (the steps beyond the phase are thrown away)
             j = np.minimum(np.arange(-(-n // ch) * ch), n - 1)
             k = a + j // sub
@@ -263,7 +308,7 @@ class SensitivityRollout:
             for c in range(0, n, ch):
                 w = slice(c, c + ch)
                 X, SS = fn(x, S, tt[:, w], Uc[:, :, w].reshape(m.nu, N * ch),
-                           dUc[:, :, w].reshape(m.nu, N * ch * NS), P_at[ch], dP_at[ch], hh[:, w])
+                           dUc[:, :, w].reshape(m.nu, N * ch * NS), P_at, dP_at, hh[:, w])
                 real = min(ch, n - c)
                 X = X.reshape(m.nx, N, ch)[:, :, :real]
                 SS = SS.reshape(m.nx, N, ch, NS)[:, :, :real, :]
@@ -276,10 +321,16 @@ class SensitivityRollout:
                     last = (np.arange(c, c + real) % sub) == sub - 1
                     Xs.append(X[:, :, last])
                     Ss.append(SS[:, :, last, :])
+        Xg, Sg = np.empty((m.nx, N, K + 1)), np.empty((m.nx, N, K + 1, NS))   # (nx, N, grid[, NS])
+        Xg[:, :, :nl + 1], Sg[:, :, :nl + 1] = np.concatenate(Xs, axis=2), np.concatenate(Ss, axis=2)
+        if K > nl:
+            if plans is None:
+                plans = [self.coast_plan(U, dU, nl, K) for _, _, U, dU in batch]
+            self._coast(batch, plans, x, S, P, dPs, threads, Xg, Sg)
         t = self.times(K)
         n = len(t)
         j = np.minimum(np.arange(-(-n // CHUNK) * CHUNK), n - 1)
-        Xg, Sg = np.concatenate(Xs, axis=2)[:, :, j], np.concatenate(Ss, axis=2)[:, :, j]   # (nx, N, grid[, NS])
+        Xg, Sg = Xg[:, :, j], Sg[:, :, j]
         kk = np.minimum(j, K - 1)                       # the last grid point holds the last step's input
         Ug = np.stack([U[:, kk] for _, _, U, _ in batch], 1)
         dUg = np.stack([dU[kk].transpose(1, 0, 2) for _, _, _, dU in batch], 1)
@@ -297,6 +348,109 @@ class SensitivityRollout:
         y, dy = np.concatenate(ys, axis=2), np.concatenate(dys, axis=2)
         return [Rollout(t, np.ascontiguousarray(y[:, i].T), np.ascontiguousarray(dy[:, i].transpose(1, 0, 2)))
                 for i in range(N)]
+
+    def _constant_inputs(self, P, dPs, n: int) -> tuple:
+        """The parameters and their derivatives of a batch as a mapped accumulation of ``n`` steps takes them."""
+        return np.repeat(P, n, axis=1), np.hstack([np.tile(dP, (1, n)) for dP in dPs])
+
+    def _coast(self, batch, plans, x, S, P, dPs, threads: int, Xg, Sg) -> None:
+        """The coast of a batch on each roll-out's :meth:`coast_plan`, from ``(x, S)`` at its first
+        grid point; the grid's states ``Xg``, ``Sg`` filled in place: the steps' ends as computed,
+        the grid points inside a long step by the cubic Hermite interpolation of the state and its
+        sensitivities between its ends (slopes from :meth:`_build_rates`; error O(h^4))."""
+        m, g, NS, N = self.model, self.grid, self.ns, len(batch)
+        n = max(len(first) for first, _ in plans)
+        ch = CHUNK
+        n_pad = -(-n // ch) * ch
+        # each roll-out's steps padded to whole chunks by steps of zero length (thrown away)
+        pad = [np.minimum(np.arange(n_pad), len(first) - 1) for first, _ in plans]
+        first = np.stack([f[i] for (f, _), i in zip(plans, pad)])                   # (N, steps)
+        length = np.stack([L[i] for (_, L), i in zip(plans, pad)])
+        tt = g.time(first)
+        hh = np.where(length == 1, g.h(first), g.time(first + length) - tt)
+        for r, (f, _) in enumerate(plans):
+            hh[r, len(f):] = 0.0
+        Uc = np.stack([U[:, k] for (_, _, U, _), k in zip(batch, first)], 1)                       # (nu, N, steps)
+        dUc = np.stack([dU[k].transpose(1, 0, 2) for (_, _, _, dU), k in zip(batch, first)], 1)    # (nu, N, steps, NS)
+        fn = self._mapped(True, N, threads, ch)
+        P_at, dP_at = self._constant_inputs(P, dPs, ch)
+        Xn, Sn = np.empty((m.nx, N, n_pad)), np.empty((m.nx, N, n_pad, NS))
+        for c in range(0, n_pad, ch):
+            w = slice(c, c + ch)
+            X, SS = fn(x, S, tt[:, w].reshape(1, -1), Uc[:, :, w].reshape(m.nu, N * ch),
+                       dUc[:, :, w].reshape(m.nu, N * ch * NS), P_at, dP_at, hh[:, w].reshape(1, -1))
+            Xn[:, :, w], Sn[:, :, w] = X.reshape(m.nx, N, ch), SS.reshape(m.nx, N, ch, NS)
+            x, S = Xn[:, :, c + ch - 1], Sn[:, :, c + ch - 1, :].reshape(m.nx, N * NS)
+        longs = []
+        for r, (f, L) in enumerate(plans):
+            Xg[:, r, f + L], Sg[:, r, f + L] = Xn[:, r, :len(f)], Sn[:, r, :len(f)]
+            longs.append(np.nonzero(L > 1)[0])
+        n_long = max(len(q) for q in longs)
+        if n_long == 0:
+            return
+        # the slopes at both ends of each long step, with the step's input
+        n_pts = -(-2 * n_long // ch) * ch
+        sel = [q[np.minimum(np.arange(n_pts) // 2, len(q) - 1)] if len(q) else np.zeros(n_pts, int) for q in longs]
+        end = np.arange(n_pts) % 2
+        gp = np.stack([f[q] + end * L[q] for (f, L), q in zip(plans, sel)])          # (N, points): grid point
+        kq = np.stack([f[q] for (f, _), q in zip(plans, sel)])                        # the step's grid step
+        Xq = np.stack([Xg[:, r, gp[r]] for r in range(N)], 1)
+        Sq = np.stack([Sg[:, r, gp[r]] for r in range(N)], 1)
+        Uq = np.stack([U[:, k] for (_, _, U, _), k in zip(batch, kq)], 1)
+        dUq = np.stack([dU[k].transpose(1, 0, 2) for (_, _, _, dU), k in zip(batch, kq)], 1)
+        tq = g.time(gp)
+        rates = self._mapped("rates", N, threads)
+        F, SD = np.empty((m.nx, N, n_pts)), np.empty((m.nx, N, n_pts, NS))
+        dP_all = np.hstack(dPs)
+        for c in range(0, n_pts, ch):
+            w = slice(c, c + ch)
+            a, b = rates(tq[:, w].reshape(1, -1), Xq[:, :, w].reshape(m.nx, N * ch),
+                         Sq[:, :, w].reshape(m.nx, N * ch * NS), Uq[:, :, w].reshape(m.nu, N * ch),
+                         dUq[:, :, w].reshape(m.nu, N * ch * NS), P, dP_all)
+            F[:, :, w], SD[:, :, w] = a.reshape(m.nx, N, ch), b.reshape(m.nx, N, ch, NS)
+        for r, ((f, L), q) in enumerate(zip(plans, longs)):
+            if not len(q):
+                continue
+            inner = L[q] - 1
+            at = np.repeat(np.arange(len(q)), inner)                                   # the long step of each inner point
+            k = f[q][at] + 1 + np.arange(len(at)) - np.repeat(np.cumsum(inner) - inner, inner)
+            t0, t1 = g.time(f[q]), g.time(f[q] + L[q])
+            h = (t1 - t0)[at]
+            s = (g.time(k) - t0[at]) / h
+            w00, w10, w01, w11 = (1 + 2 * s) * (1 - s) ** 2, s * (1 - s) ** 2 * h, s * s * (3 - 2 * s), s * s * (s - 1) * h
+            i0, i1 = 2 * at, 2 * at + 1
+            Xg[:, r, k] = w00 * Xq[:, r, i0] + w10 * F[:, r, i0] + w01 * Xq[:, r, i1] + w11 * F[:, r, i1]
+            Sg[:, r, k] = (w00[:, None] * Sq[:, r, i0] + w10[:, None] * SD[:, r, i0]
+                           + w01[:, None] * Sq[:, r, i1] + w11[:, None] * SD[:, r, i1])
+
+
+COAST_STEP_S: float | None = None  #: longest coast step [s] (None: the rocket's own RK4 coast step, :func:`coast_steps_max`)
+
+
+def coast_steps_max(model: FlightModel, dt: float) -> int:
+    """Grid steps of the longest coast step: :data:`COAST_STEP_S`, else the RK4 step the simulator
+    flies the rocket's coast with (its chosen coast step over its substeps,
+    :func:`~apogee_ctl.model.simulate.step_choice_of`: the apogee within 1 cm and every mode stable
+    at burnout, the roll rate's the fastest), in whole grid steps of ``dt``.
+
+    Parameters
+    ----------
+    model : FlightModel
+        The rocket.
+    dt : float
+        The grid's coast step [s].
+
+    Returns
+    -------
+    int
+        Grid steps [-], at least 1.
+    """
+    if COAST_STEP_S is None:
+        c = step_choice_of(model)
+        h = c.dt_coast_s / c.coast_substeps
+    else:
+        h = COAST_STEP_S
+    return max(1, int(np.floor(h / dt + 1e-9)))
 
 
 THREADS: int | None = None  #: threads of the mapped roll-outs when a call does not say (None: the cores this process may use)
