@@ -107,3 +107,74 @@ def test_each_airframe_effect_of_a_pair_is_judged_against_the_band(roro1_ab):
     assert rel["members"]["drag_scale"]["verdict"] == "cause"
     assert rel["members"]["thrust_scale"]["verdict"] == "negligible"
     assert abs(rel["members"]["thrust_scale"]["apogee_change_m"]) < rel["band_m"]
+
+
+def _coast_inputs(model, ro, K, ns):
+    """The shipped rocket's inputs with a brake step at 8 s and a ramp at 12-12.5 s, one theta
+    (drag_scale) in the first sensitivity column."""
+    p = np.asarray(model.p_default, float).copy()
+    dP = np.zeros((model.np_, ns))
+    dP[model.param_names.index("drag_scale"), 0] = 1.0
+    t = ro.times(K)[:-1]
+    U = np.zeros((model.nu, K))
+    U[0] = np.where(t >= 8.0, 0.3, 0.0) + np.clip((t - 12.0) / 0.5, 0.0, 1.0) * 0.2
+    return p, dP, U, np.zeros((K, model.nu, ns))
+
+
+def test_long_coast_steps_are_the_grid_steps(roro1_ab, monkeypatch):
+    # reference: the same roll-out with every coast step one grid step of 0.01 s (the simulator's
+    # flight sample for sample); tolerance: 1 mm in altitude, 1e-3 m/s^2 in axial specific force,
+    # 1e-4 rad/s in the body rates (a tenth or less of the shipped logs' noise), 1e-3 relative on the
+    # sensitivity of altitude and specific force to the drag
+    from apogee_ctl.identify import rollout
+    from apogee_ctl.identify.rollout import OBS, SensitivityRollout
+    long = SensitivityRollout(roro1_ab, 0.01, 1)
+    monkeypatch.setattr(rollout, "COAST_STEP_S", 0.01)
+    grid = SensitivityRollout(roro1_ab, 0.01, 1)
+    assert long.coast_max > 1 and grid.coast_max == 1
+    K = long.n_steps(16.0)
+    a = _coast_inputs(roro1_ab, long, K, 1)
+    first, length = long.coast_plan(a[2], a[3], long.grid.grid.n_boost, K)
+    assert length.max() == long.coast_max and np.sum(length == 1) >= 50     # single steps on the ramp
+    got, ref = long.run(*a), grid.run(*a)
+    for c, tol in (("altitude_agl", 1e-3), ("accel_axial", 1e-3), ("gyro_x", 1e-4), ("gyro_y", 1e-4),
+                   ("gyro_z", 1e-4)):
+        j = OBS.index(c)
+        assert np.max(np.abs(got.y[:, j] - ref.y[:, j])) < tol, c
+    for c in ("altitude_agl", "accel_axial"):
+        j = OBS.index(c)
+        assert np.max(np.abs(got.dy[:, j, 0] - ref.dy[:, j, 0])) < 1e-3 * np.max(np.abs(ref.dy[:, j, 0])), c
+
+
+def test_long_coast_steps_never_span_an_input_change(roro1_ab):
+    # reference: the inputs themselves; tolerance: exact (a step holds one input and its derivative)
+    from apogee_ctl.identify.rollout import SensitivityRollout
+    ro = SensitivityRollout(roro1_ab, 0.01, 1)
+    K = ro.n_steps(16.0)
+    _, _, U, dU = _coast_inputs(roro1_ab, ro, K, 1)
+    dU[900:905, 0, 0] = 1.0
+    first, length = ro.coast_plan(U, dU, ro.grid.grid.n_boost, K)
+    assert first[0] == ro.grid.grid.n_boost and first[-1] + length[-1] == K and np.all(first[1:] == first[:-1] + length[:-1])
+    for f, n in zip(first, length):
+        assert np.all(U[:, f:f + n] == U[:, f:f + 1]) and np.all(dU[f:f + n] == dU[f])
+
+
+def test_long_coast_sensitivities_are_the_derivative_of_the_observations(roro1_ab):
+    # reference: central finite differences of the interpolated roll-out itself in drag_scale
+    # (+-1e-5); tolerance 1e-4 relative to the largest sensitivity: the Hermite interpolation of
+    # the sensitivities is the derivative of that of the states
+    from apogee_ctl.identify.rollout import OBS, SensitivityRollout
+    ro = SensitivityRollout(roro1_ab, 0.01, 1)
+    K = ro.n_steps(16.0)
+    p, dP, U, dU = _coast_inputs(roro1_ab, ro, K, 1)
+    i = roro1_ab.param_names.index("drag_scale")
+    base = ro.run(p, dP, U, dU)
+    ys = []
+    for e in (1e-5, -1e-5):
+        q = p.copy()
+        q[i] += e
+        ys.append(ro.run(q, dP, U, dU).y)
+    fd = (ys[0] - ys[1]) / 2e-5
+    for c in ("altitude_agl", "accel_axial", "vz"):
+        j = OBS.index(c)
+        assert np.max(np.abs(base.dy[:, j, 0] - fd[:, j])) < 1e-4 * np.max(np.abs(fd[:, j])), c

@@ -6,8 +6,13 @@ AD, no finite differences), where ``dP = dp/dtheta`` and ``dU = du/dtheta`` come
 The step is compiled once (:func:`apogee_ctl.numerics.compiled.compiled`, cached) and rolled out with
 ``mapaccum`` on the simulator's own time grid (:class:`apogee_ctl.model.simulate.Stepper`, the
 grid of :mod:`apogee_ctl.model.stepgrid`: boost steps cut at the thrust curve's knots ending
-exactly at burnout, then ``dt``), so a rollout at nominal parameters is the simulator's
-flight sample for sample.
+exactly at burnout, then ``dt``). The coast is stepped in the simulator's own RK4 coast step
+(:func:`coast_steps_max`: its apogee within 1 cm, every mode stable) wherever the brake input and
+its derivatives hold over the grid's steps, in grid steps where they change (the input of a
+step is held over it, as on the grid); the grid's states and sensitivities between the ends of a
+long step are their cubic Hermite interpolation (slopes from ``model.f_coast`` and its
+``ca.jtimes``, exact to O(h^4)), so the observations stay on the grid at every sample: on the
+shipped rocket within 0.4 mm of altitude of the roll-out stepped at every grid point.
 
 A rollout depends only on its inputs ``(p, dP, U, dU)`` (the clock offset and the sensor-side
 effects act after it), and the sweep asks for the same one many times (a fit's start is the
