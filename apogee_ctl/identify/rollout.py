@@ -95,9 +95,19 @@ class SensitivityRollout:
             S, dU, dP = ca.SX.sym("S", m.nx, self.ns), ca.SX.sym("dU", m.nu, self.ns), ca.SX.sym("dP", m.np_, self.ns)
         Sn = ca.jtimes(xn, ca.vertcat(x, u, p), ca.vertcat(S, dU, dP))
         name = f"sens{self.ns}h_" + {False: "boost", True: "coast", "late": "late_burn"}[coast]
+        if coast is True:         # and the slopes at the step's start (its first RK4 stage, shared)
+            out = ca.cse([xn, Sn, *self._slopes(t, x, S, u, dU, p, dP)])
+            return compiled(ca.Function(name + "_slopes", [x, S, t, u, dU, p, dP, h], out))
         if coast is not False:
             xn, Sn = ca.cse(xn), ca.cse(Sn)
         return compiled(ca.Function(name, [x, S, t, u, dU, p, dP, h], [xn, Sn]))
+
+    def _slopes(self, t, x, S, u, dU, p, dP) -> tuple:
+        """The coast's state derivative and that of its sensitivities, ``S' = df/dx S + df/du dU +
+        df/dp dP`` (``ca.jtimes`` of ``model.f_coast``): the slopes of the cubic Hermite
+        interpolation between the ends of a long coast step."""
+        xd = self.model.f_coast(t, x, u, p)
+        return xd, ca.jtimes(xd, ca.vertcat(x, u, p), ca.vertcat(S, dU, dP))
 
     def _build_obs(self):
         m = self.model
@@ -113,14 +123,11 @@ class SensitivityRollout:
         return compiled(ca.Function(f"obs_sens{self.ns}", [t, x, S, u, dU, p, dP], [ca.cse(obs), ca.cse(dobs)]))
 
     def _build_rates(self):
-        """The coast's state derivative and that of its sensitivities, ``S' = df/dx S + df/du dU +
-        df/dp dP`` (``ca.jtimes`` of ``model.f_coast``): the slopes of the cubic Hermite
-        interpolation between the ends of a long coast step."""
+        """:meth:`_slopes` alone: at the end of a long coast step whose next step holds another input."""
         m = self.model
         t, x, u, p = ca.SX.sym("t"), ca.SX.sym("x", m.nx), ca.SX.sym("u", m.nu), ca.SX.sym("p", m.np_)
         S, dU, dP = ca.SX.sym("S", m.nx, self.ns), ca.SX.sym("dU", m.nu, self.ns), ca.SX.sym("dP", m.np_, self.ns)
-        xd = m.f_coast(t, x, u, p)
-        Sd = ca.jtimes(xd, ca.vertcat(x, u, p), ca.vertcat(S, dU, dP))
+        xd, Sd = self._slopes(t, x, S, u, dU, p, dP)
         return compiled(ca.Function(f"rates_sens{self.ns}", [t, x, S, u, dU, p, dP], [ca.cse(xd), ca.cse(Sd)]))
 
     def coast_plan(self, U, dU, start: int, K: int) -> tuple:
@@ -147,7 +154,7 @@ class SensitivityRollout:
             return k, k
         new_run = np.ones(len(k), bool)
         new_run[1:] = (np.any(U[:, k[1:]] != U[:, k[:-1]], axis=0)
-                       | np.any((dU[k[1:]] != dU[k[:-1]]).reshape(len(k) - 1, -1), axis=1))
+                       | np.any((dU[k[1:]] != dU[k[:-1]]).reshape(len(k) - 1, dU[0].size), axis=1))
         run_first = k[new_run][np.cumsum(new_run) - 1]
         first = k[new_run | ((k - run_first) % self.coast_max == 0)]
         return first, np.diff(np.append(first, K))
@@ -362,7 +369,7 @@ class SensitivityRollout:
         """The coast of a batch on each roll-out's :meth:`coast_plan`, from ``(x, S)`` at its first
         grid point; the grid's states ``Xg``, ``Sg`` filled in place: the steps' ends as computed,
         the grid points inside a long step by the cubic Hermite interpolation of the state and its
-        sensitivities between its ends (slopes from :meth:`_build_rates`; error O(h^4))."""
+        sensitivities between its ends (slopes: each step's first RK4 stage, :meth:`_slopes`; error O(h^4))."""
         m, g, NS, N = self.model, self.grid, self.ns, len(batch)
         n = max(len(first) for first, _ in plans)
         ch = CHUNK
@@ -380,42 +387,56 @@ class SensitivityRollout:
         fn = self._mapped(True, N, threads, ch)
         P_at, dP_at = self._constant_inputs(P, dPs, ch)
         Xn, Sn = np.empty((m.nx, N, n_pad)), np.empty((m.nx, N, n_pad, NS))
+        F, SD = np.empty((m.nx, N, n_pad)), np.empty((m.nx, N, n_pad, NS))          # the slopes at each step's start
         for c in range(0, n_pad, ch):
             w = slice(c, c + ch)
-            X, SS = fn(x, S, tt[:, w].reshape(1, -1), Uc[:, :, w].reshape(m.nu, N * ch),
-                       dUc[:, :, w].reshape(m.nu, N * ch * NS), P_at, dP_at, hh[:, w].reshape(1, -1))
+            X, SS, a, b = fn(x, S, tt[:, w].reshape(1, -1), Uc[:, :, w].reshape(m.nu, N * ch),
+                             dUc[:, :, w].reshape(m.nu, N * ch * NS), P_at, dP_at, hh[:, w].reshape(1, -1))
             Xn[:, :, w], Sn[:, :, w] = X.reshape(m.nx, N, ch), SS.reshape(m.nx, N, ch, NS)
-            x, S = Xn[:, :, c + ch - 1], Sn[:, :, c + ch - 1, :].reshape(m.nx, N * NS)
-        longs = []
-        for r, (f, L) in enumerate(plans):
-            Xg[:, r, f + L], Sg[:, r, f + L] = Xn[:, r, :len(f)], Sn[:, r, :len(f)]
-            longs.append(np.nonzero(L > 1)[0])
-        n_long = max(len(q) for q in longs)
-        if n_long == 0:
-            return
-        # the slopes at both ends of each long step, with the step's input
-        n_pts = -(-2 * n_long // ch) * ch
-        sel = [q[np.minimum(np.arange(n_pts) // 2, len(q) - 1)] if len(q) else np.zeros(n_pts, int) for q in longs]
-        end = np.arange(n_pts) % 2
-        gp = np.stack([f[q] + end * L[q] for (f, L), q in zip(plans, sel)])          # (N, points): grid point
-        kq = np.stack([f[q] for (f, _), q in zip(plans, sel)])                        # the step's grid step
-        Xq = np.stack([Xg[:, r, gp[r]] for r in range(N)], 1)
-        Sq = np.stack([Sg[:, r, gp[r]] for r in range(N)], 1)
-        Uq = np.stack([U[:, k] for (_, _, U, _), k in zip(batch, kq)], 1)
-        dUq = np.stack([dU[k].transpose(1, 0, 2) for (_, _, _, dU), k in zip(batch, kq)], 1)
-        tq = g.time(gp)
-        rates = self._mapped("rates", N, threads)
-        F, SD = np.empty((m.nx, N, n_pts)), np.empty((m.nx, N, n_pts, NS))
-        dP_all = np.hstack(dPs)
-        for c in range(0, n_pts, ch):
-            w = slice(c, c + ch)
-            a, b = rates(tq[:, w].reshape(1, -1), Xq[:, :, w].reshape(m.nx, N * ch),
-                         Sq[:, :, w].reshape(m.nx, N * ch * NS), Uq[:, :, w].reshape(m.nu, N * ch),
-                         dUq[:, :, w].reshape(m.nu, N * ch * NS), P, dP_all)
             F[:, :, w], SD[:, :, w] = a.reshape(m.nx, N, ch), b.reshape(m.nx, N, ch, NS)
-        for r, ((f, L), q) in enumerate(zip(plans, longs)):
+            x, S = Xn[:, :, c + ch - 1], Sn[:, :, c + ch - 1, :].reshape(m.nx, N * NS)
+        longs, alone = [], []
+        for r, ((f, L), (_, _, U, dU)) in enumerate(zip(plans, batch)):
+            Xg[:, r, f + L], Sg[:, r, f + L] = Xn[:, r, :len(f)], Sn[:, r, :len(f)]
+            q = np.nonzero(L > 1)[0]
+            # the slope at a long step's end is the next step's at its start when that holds the same input
+            nxt = np.minimum(q + 1, len(f) - 1)
+            same = (q + 1 < len(f)) & np.all(U[:, f[q]] == U[:, f[nxt]], axis=0) & np.all(
+                (dU[f[q]] == dU[f[nxt]]).reshape(len(q), m.nu * NS), axis=1)
+            longs.append((q, same))
+            alone.append(q[~same])
+        n_alone = max(len(q) for q in alone)
+        if not any(len(q) for q, _ in longs):
+            return
+        if n_alone:
+            rc, nr = RATES_CHUNK, -(-n_alone // RATES_CHUNK) * RATES_CHUNK
+            sel = [q[np.minimum(np.arange(nr), len(q) - 1)] if len(q) else np.zeros(nr, int) for q in alone]
+            gp = np.stack([f[q] + L[q] for (f, L), q in zip(plans, sel)])               # (N, points): the ends' grid points
+            kq = np.stack([f[q] for (f, _), q in zip(plans, sel)])                       # their step's grid step
+            Xq = np.stack([Xg[:, r, gp[r]] for r in range(N)], 1)
+            Sq = np.stack([Sg[:, r, gp[r]] for r in range(N)], 1)
+            Uq = np.stack([U[:, k] for (_, _, U, _), k in zip(batch, kq)], 1)
+            dUq = np.stack([dU[k].transpose(1, 0, 2) for (_, _, _, dU), k in zip(batch, kq)], 1)
+            tq = g.time(gp)
+            rates = self._mapped("rates", N, threads, rc)
+            Fe, SDe = np.empty((m.nx, N, nr)), np.empty((m.nx, N, nr, NS))
+            dP_all = np.hstack(dPs)
+            for c in range(0, nr, rc):
+                w = slice(c, c + rc)
+                a, b = rates(tq[:, w].reshape(1, -1), Xq[:, :, w].reshape(m.nx, N * rc),
+                             Sq[:, :, w].reshape(m.nx, N * rc * NS), Uq[:, :, w].reshape(m.nu, N * rc),
+                             dUq[:, :, w].reshape(m.nu, N * rc * NS), P, dP_all)
+                Fe[:, :, w], SDe[:, :, w] = a.reshape(m.nx, N, rc), b.reshape(m.nx, N, rc, NS)
+        for r, ((f, L), (q, same)) in enumerate(zip(plans, longs)):
             if not len(q):
                 continue
+            # slopes at both ends of each long step
+            f0, s0 = F[:, r, q], SD[:, r, q]
+            f1, s1 = F[:, r, np.minimum(q + 1, n_pad - 1)], SD[:, r, np.minimum(q + 1, n_pad - 1)]
+            if not same.all():
+                f1[:, ~same], s1[:, ~same] = Fe[:, r, :np.count_nonzero(~same)], SDe[:, r, :np.count_nonzero(~same)]
+            x0, S0 = Xg[:, r, f[q]], Sg[:, r, f[q]]
+            x1, S1 = Xg[:, r, f[q] + L[q]], Sg[:, r, f[q] + L[q]]
             inner = L[q] - 1
             at = np.repeat(np.arange(len(q)), inner)                                   # the long step of each inner point
             k = f[q][at] + 1 + np.arange(len(at)) - np.repeat(np.cumsum(inner) - inner, inner)
@@ -423,10 +444,12 @@ class SensitivityRollout:
             h = (t1 - t0)[at]
             s = (g.time(k) - t0[at]) / h
             w00, w10, w01, w11 = (1 + 2 * s) * (1 - s) ** 2, s * (1 - s) ** 2 * h, s * s * (3 - 2 * s), s * s * (s - 1) * h
-            i0, i1 = 2 * at, 2 * at + 1
-            Xg[:, r, k] = w00 * Xq[:, r, i0] + w10 * F[:, r, i0] + w01 * Xq[:, r, i1] + w11 * F[:, r, i1]
-            Sg[:, r, k] = (w00[:, None] * Sq[:, r, i0] + w10[:, None] * SD[:, r, i0]
-                           + w01[:, None] * Sq[:, r, i1] + w11[:, None] * SD[:, r, i1])
+            Xg[:, r, k] = w00 * x0[:, at] + w10 * f0[:, at] + w01 * x1[:, at] + w11 * f1[:, at]
+            Sg[:, r, k] = (w00[:, None] * S0[:, at] + w10[:, None] * s0[:, at]
+                           + w01[:, None] * S1[:, at] + w11[:, None] * s1[:, at])
+
+
+RATES_CHUNK = 16  #: long coast steps' ends of one compiled call of the slopes alone
 
 
 COAST_STEP_S: float | None = None  #: longest coast step [s] (None: the rocket's own RK4 coast step, :func:`coast_steps_max`)
