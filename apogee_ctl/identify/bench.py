@@ -70,11 +70,13 @@ def bench_sweep(model_path=None, progress: bool = True, say=print) -> dict:
     saved = rollout.THREADS
     try:
         rollout.THREADS = 1
+        rollout.forget_rollouts(model)                    # each sweep computes its own roll-outs
         t0 = time.perf_counter()
         identify(model, log)
         t_one = time.perf_counter() - t0
     finally:
         rollout.THREADS = saved
+    rollout.forget_rollouts(model)
     t0, c0 = time.perf_counter(), time.process_time()
     res = identify(model, log, progress=progress)
     t_sweep, c_sweep = time.perf_counter() - t0, time.process_time() - c0

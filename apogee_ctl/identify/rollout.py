@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import weakref
 from collections import OrderedDict
 from dataclasses import dataclass
 
@@ -34,14 +35,15 @@ from apogee_ctl.numerics.compiled import PerModel, compiled
 from apogee_ctl.model.dynamics import BURN_STRETCH_MAX, FlightModel, day_scale
 from apogee_ctl.model.simulate import RAIL, Stepper, rk4, step_choice_of, stepper
 
-__all__ = ["NS", "NS_SIZES", "OBS", "Rollout", "SensitivityRollout", "sensitivity_rollout"]
+__all__ = ["NS", "NS_SIZES", "OBS", "Rollout", "SensitivityRollout", "sensitivity_rollout", "coast_steps_max",
+           "forget_rollouts"]
 
 NS = 4  #: the most parameters fitted together
 NS_SIZES = (1, 2, 4)  #: compiled sensitivity widths (a fit uses the smallest that holds its parameters)
 BATCH_SIZES = (8, 4, 2, 1)  #: roll-outs mapped in one call (each carries its parameters' derivatives at every step of a chunk)
 BATCH_MAX = BATCH_SIZES[0]
 CHUNK = 128  #: steps of one compiled call (a log's roll-out takes as many calls as it needs)
-CACHED = 16  #: rollouts kept per compiled rollout (each a few hundred kB; the repeats come within a few fits: 16 or 200 kept compute 401 or 383 on NDRT)
+CACHED = 64  #: rollouts kept per compiled rollout (each 0.2-0.8 MB on a 30 s log; the repeats come within a few fits: on the bench log 16, 32 or 64 kept compute 416, 405 or 394)
 #: RK4 substeps of the full model beyond the file's burnout (a stretched burn): the thrust's
 #: tail-off then falls inside a step, and at one RK4 step per 0.01 s its impulse would be
 #: integrated with an error that jumps as the burn time moves (a rough cost for the fit)
@@ -80,6 +82,7 @@ class SensitivityRollout:
         self._x0 = ca.Function("x0_sens", [p], [x0, ca.jacobian(x0, p)])
         self._acc = {}
         self._done = OrderedDict()
+        _ALL.add(self)
 
     def _build_step(self, coast):
         m = self.model
@@ -521,6 +524,21 @@ class _Buffered:
 
 
 _ROLLOUTS = PerModel("identify.sensitivity_rollout")
+_ALL: weakref.WeakSet = weakref.WeakSet()   #: every compiled rollout alive (their kept roll-outs)
+
+
+def forget_rollouts(model: FlightModel) -> None:
+    """Drop the roll-outs kept by every compiled rollout of ``model`` (a benchmark's sweep then
+    computes its own, none left from the sweep before it).
+
+    Parameters
+    ----------
+    model : FlightModel
+        The rocket.
+    """
+    for ro in list(_ALL):
+        if ro.model is model:
+            ro._done.clear()
 
 
 def sensitivity_rollout(model: FlightModel, dt: float = 0.01, k: int = NS, long_burn: bool = False) -> SensitivityRollout:
