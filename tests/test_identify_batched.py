@@ -178,3 +178,32 @@ def test_long_coast_sensitivities_are_the_derivative_of_the_observations(roro1_a
     for c in ("altitude_agl", "accel_axial", "vz"):
         j = OBS.index(c)
         assert np.max(np.abs(base.dy[:, j, 0] - fd[:, j])) < 1e-4 * np.max(np.abs(fd[:, j])), c
+
+
+@pytest.mark.parametrize("thrust_scale,outside", [(1.0, False), (0.6, True), (1.5, True)])
+def test_boost_in_the_simulators_runs(roro1_ab, monkeypatch, thrust_scale, outside):
+    # reference: the boost stepped all through with the step split where it leaves the rail (the
+    # simulator's step at the rail's end, there and everywhere else its plain step's value);
+    # tolerance: bit for bit for a roll-out leaving the rail outside the rail's window (stepped
+    # again that way), 1e-9 of each observation's range within it
+    from apogee_ctl.identify.rollout import SensitivityRollout
+    ro = SensitivityRollout(roro1_ab, 0.01, 1)
+    K = ro.n_steps(6.0)
+    p = np.asarray(roro1_ab.p_default, float).copy()
+    p[roro1_ab.param_names.index("thrust_scale")] = thrust_scale
+    dP = np.zeros((roro1_ab.np_, 1))
+    dP[roro1_ab.param_names.index("thrust_scale"), 0] = 1.0
+    a = (p, dP, np.zeros((roro1_ab.nu, K)), np.zeros((K, roro1_ab.nu, 1)))
+    x0 = np.array(ro._x0(p)[0]).ravel()
+    got = ro._run([a], 1)[0]
+    Xb = ro._steps([a], ro._boost_runs(ro.grid.grid.n_boost), x0[:, None], np.array(ro._x0(p)[1]) @ dP, p[:, None],
+                   [dP], 1)[0]
+    assert bool(ro._off_the_window([x0], Xb, ro.grid.grid.n_boost)[0]) is outside
+    monkeypatch.setattr(SensitivityRollout, "_boost_runs", lambda self, nb: [(False, 0, nb, self.grid.grid.n_boost)])
+    ref = ro._run([a], 1)[0]
+    if outside:
+        assert np.array_equal(got.y, ref.y) and np.array_equal(got.dy, ref.dy)
+    else:
+        span = np.ptp(ref.y, axis=0) + 1e-300
+        assert np.all(np.max(np.abs(got.y - ref.y), axis=0) <= 1e-9 * span)
+        assert np.all(np.max(np.abs(got.dy - ref.dy), axis=0) <= 1e-9 * (np.ptp(ref.dy, axis=0) + 1e-300))

@@ -33,7 +33,7 @@ import numpy as np
 
 from apogee_ctl.numerics.compiled import PerModel, compiled
 from apogee_ctl.model.dynamics import BURN_STRETCH_MAX, FlightModel, day_scale
-from apogee_ctl.model.simulate import RAIL, Stepper, rk4, step_choice_of, stepper
+from apogee_ctl.model.simulate import RAIL, Stepper, rail_axis, rk4, step_choice_of, stepper
 
 __all__ = ["NS", "NS_SIZES", "OBS", "Rollout", "SensitivityRollout", "sensitivity_rollout", "coast_steps_max",
            "forget_rollouts"]
@@ -71,7 +71,7 @@ class SensitivityRollout:
         # the longest stretch the model allows (the coast model has no thrust)
         tb = model.motor.burn_time_s
         self.n_late = int(np.ceil(tb * (BURN_STRETCH_MAX - 1.0) / dt)) + 1 if long_burn else 0
-        self._step = {c: self._build_step(c) for c in (False, True)}
+        self._step = {c: self._build_step(c) for c in (False, "boost", True)}
         if self.n_late:
             self._step["late"] = self._build_step("late")
         self._obs = self._build_obs()
@@ -92,12 +92,16 @@ class SensitivityRollout:
             x, t, u, p, h = step.mx_in()
             xn = step(x, t, u, p, h)
             S, dU, dP = ca.MX.sym("S", m.nx, self.ns), ca.MX.sym("dU", m.nu, self.ns), ca.MX.sym("dP", m.np_, self.ns)
+        elif coast == "boost":    # the simulator's plain boost step (the steps off the rail's window)
+            x, t, u, p, h = ca.SX.sym("x", m.nx), ca.SX.sym("t"), ca.SX.sym("u", m.nu), ca.SX.sym("p", m.np_), ca.SX.sym("h")
+            xn = Stepper(m, self.dt, False).step(False)(x, t, u, p, h)
+            S, dU, dP = ca.SX.sym("S", m.nx, self.ns), ca.SX.sym("dU", m.nu, self.ns), ca.SX.sym("dP", m.np_, self.ns)
         else:
             h = ca.SX.sym("h")    # the grid's step (stepgrid.StepGrid.step)
             x, t, u, p, xn = rk4(f, m.nx, m.nu, m.np_, h)
             S, dU, dP = ca.SX.sym("S", m.nx, self.ns), ca.SX.sym("dU", m.nu, self.ns), ca.SX.sym("dP", m.np_, self.ns)
         Sn = ca.jtimes(xn, ca.vertcat(x, u, p), ca.vertcat(S, dU, dP))
-        name = f"sens{self.ns}h_" + {False: "boost", True: "coast", "late": "late_burn"}[coast]
+        name = f"sens{self.ns}h_" + {False: "boost", "boost": "boost_plain", True: "coast", "late": "late_burn"}[coast]
         if coast is True:         # and the slopes at the step's start (its first RK4 stage, shared)
             out = ca.cse([xn, Sn, *self._slopes(t, x, S, u, dU, p, dP)])
             return compiled(ca.Function(name + "_slopes", [x, S, t, u, dU, p, dP, h], out))
@@ -301,43 +305,21 @@ class SensitivityRollout:
             S0.append(np.array(jx0) @ dP)
         x, S = np.column_stack(X0), np.hstack(S0)
         nl = min(nb + self.n_late, K)
-        Xs, Ss = [np.stack(X0, 1)[:, :, None]], [np.stack(S0, 1)[:, :, None, :]]   # (nx, N, steps[, NS])
-        for coast, a, b in ((False, 0, nb), ("late", nb, nl)):
-            sub = LATE_SUBSTEPS if coast == "late" else 1
-            n = (b - a) * sub
-            if n <= 0:
-                continue
-            # the whole boost (and a stretched burn's steps) in one call when the log holds it all,
-            # else in chunks
-            whole = b == {False: g.n_boost, "late": nb + self.n_late}[coast]
-            ch = n if whole else CHUNK
-            fn = self._mapped(coast, N, threads, ch)
-            P_at, dP_at = self._constant_inputs(P, dPs, ch)
-            # the phase's inputs padded to whole chunks (the steps beyond the phase are thrown away)
-            j = np.minimum(np.arange(-(-n // ch) * ch), n - 1)
-            k = a + j // sub
-            tt = (g.time(k) + (j % sub) * (self.dt / sub))[None, :]
-            hh = (g.h(k) / sub)[None, :]                                           # the grid's step [s]
-            Uc = np.stack([U[:, k] for _, _, U, _ in batch], 1)                     # (nu, N, steps)
-            dUc = np.stack([dU[k].transpose(1, 0, 2) for _, _, _, dU in batch], 1)  # (nu, N, steps, NS)
-            for c in range(0, n, ch):
-                w = slice(c, c + ch)
-                X, SS = fn(x, S, tt[:, w], Uc[:, :, w].reshape(m.nu, N * ch),
-                           dUc[:, :, w].reshape(m.nu, N * ch * NS), P_at, dP_at, hh[:, w])
-                real = min(ch, n - c)
-                X = X.reshape(m.nx, N, ch)[:, :, :real]
-                SS = SS.reshape(m.nx, N, ch, NS)[:, :, :real, :]
-                x, S = X[:, :, -1], SS[:, :, -1, :].reshape(m.nx, N * NS)
-                # the grid's states: the end of each step (of its last substep)
-                if sub == 1:
-                    Xs.append(X)
-                    Ss.append(SS)
-                else:
-                    last = (np.arange(c, c + real) % sub) == sub - 1
-                    Xs.append(X[:, :, last])
-                    Ss.append(SS[:, :, last, :])
+        late = [("late", nb, nl, nb + self.n_late)] if nl > nb else []
+        Xb, Sb, x, S = self._steps(batch, self._boost_runs(nb) + late, x, S, P, dPs, threads)
+        bad = self._off_the_window(X0, Xb, nb)
+        if bad.any():             # left the rail outside the rail's window: the split step all through the boost
+            sub = np.nonzero(bad)[0]
+            Xr, Sr, xr, Sr_ = self._steps([batch[i] for i in sub], [(False, 0, nb, g.n_boost)] + late,
+                                          np.stack(X0, 1)[:, sub], np.hstack([S0[i] for i in sub]),
+                                          P[:, sub], [dPs[i] for i in sub], threads)
+            Xb[:, sub], Sb[:, sub], x[:, sub] = Xr, Sr, xr
+            S = S.reshape(m.nx, N, NS)
+            S[:, sub] = Sr_.reshape(m.nx, len(sub), NS)
+            S = S.reshape(m.nx, N * NS)
         Xg, Sg = np.empty((m.nx, N, K + 1)), np.empty((m.nx, N, K + 1, NS))   # (nx, N, grid[, NS])
-        Xg[:, :, :nl + 1], Sg[:, :, :nl + 1] = np.concatenate(Xs, axis=2), np.concatenate(Ss, axis=2)
+        Xg[:, :, 0], Sg[:, :, 0] = np.stack(X0, 1), np.stack(S0, 1)
+        Xg[:, :, 1:nl + 1], Sg[:, :, 1:nl + 1] = Xb, Sb
         if K > nl:
             if plans is None:
                 plans = [self.coast_plan(U, dU, nl, K) for _, _, U, dU in batch]
@@ -363,6 +345,69 @@ class SensitivityRollout:
         y, dy = np.concatenate(ys, axis=2), np.concatenate(dys, axis=2)
         return [Rollout(t, np.ascontiguousarray(y[:, i].T), np.ascontiguousarray(dy[:, i].transpose(1, 0, 2)))
                 for i in range(N)]
+
+    def _boost_runs(self, nb: int) -> list:
+        """The boost's runs of one step function, as the simulator flies them (:meth:`Stepper.runs`):
+        the step split where it leaves the rail in the rail's window, the plain step elsewhere;
+        ``[(kind, first, end, its end in a full log), ...]``."""
+        g = self.grid.grid
+        k0, k1 = g.rail_steps
+        cuts = [(0, min(k0, nb), "boost", k0), (min(k0, nb), min(k1, nb), False, min(k1, g.n_boost)),
+                (min(k1, nb), nb, "boost", g.n_boost)]
+        return [(kind, a, b, end) for a, b, kind, end in cuts if a < b]
+
+    def _off_the_window(self, X0, Xb, nb: int) -> np.ndarray:
+        """Which roll-outs of a batch left the rail outside the rail's window (on it no longer at
+        the window's start, or still on it at its end): their boost is stepped again with the split step."""
+        k0, k1 = self.grid.grid.rail_steps
+        rail = self.model.rail_length
+        bad = np.zeros(len(X0), bool)
+        for r, x0 in enumerate(X0):
+            e = rail_axis(self.model, x0)
+            X = np.column_stack([x0, Xb[:, r, :nb]])
+            if k0 > 0:
+                bad[r] |= not X[0:3, min(k0, nb)] @ e < rail
+            if k1 <= nb:
+                bad[r] |= not X[0:3, k1] @ e >= rail
+        return bad
+
+    def _steps(self, batch, phases, x, S, P, dPs, threads: int) -> tuple:
+        """The grid steps of ``phases`` (``[(kind, first, end, its end in a full log), ...]``) from
+        ``(x, S)``: the states at each step's end ``(nx, N, steps)``, their sensitivities
+        ``(nx, N, steps, NS)`` and the last ``(x, S)``."""
+        m, g, NS, N = self.model, self.grid, self.ns, len(batch)
+        Xs, Ss = [], []
+        for coast, a, b, end in phases:
+            sub = LATE_SUBSTEPS if coast == "late" else 1
+            n = (b - a) * sub
+            # a run in one call when the log holds it all, else in chunks
+            ch = n if b == end else CHUNK
+            fn = self._mapped(coast, N, threads, ch)
+            P_at, dP_at = self._constant_inputs(P, dPs, ch)
+            # the phase's inputs padded to whole chunks (the steps beyond the phase are thrown away)
+            j = np.minimum(np.arange(-(-n // ch) * ch), n - 1)
+            k = a + j // sub
+            tt = (g.time(k) + (j % sub) * (self.dt / sub))[None, :]
+            hh = (g.h(k) / sub)[None, :]                                           # the grid's step [s]
+            Uc = np.stack([U[:, k] for _, _, U, _ in batch], 1)                     # (nu, N, steps)
+            dUc = np.stack([dU[k].transpose(1, 0, 2) for _, _, _, dU in batch], 1)  # (nu, N, steps, NS)
+            for c in range(0, n, ch):
+                w = slice(c, c + ch)
+                X, SS = fn(x, S, tt[:, w], Uc[:, :, w].reshape(m.nu, N * ch),
+                           dUc[:, :, w].reshape(m.nu, N * ch * NS), P_at, dP_at, hh[:, w])
+                real = min(ch, n - c)
+                X = X.reshape(m.nx, N, ch)[:, :, :real]
+                SS = SS.reshape(m.nx, N, ch, NS)[:, :, :real, :]
+                x, S = X[:, :, -1], SS[:, :, -1, :].reshape(m.nx, N * NS)
+                # the grid's states: the end of each step (of its last substep)
+                if sub == 1:
+                    Xs.append(X)
+                    Ss.append(SS)
+                else:
+                    last = (np.arange(c, c + real) % sub) == sub - 1
+                    Xs.append(X[:, :, last])
+                    Ss.append(SS[:, :, last, :])
+        return np.concatenate(Xs, axis=2), np.concatenate(Ss, axis=2), x, S
 
     def _constant_inputs(self, P, dPs, n: int) -> tuple:
         """The parameters and their derivatives of a batch as a mapped accumulation of ``n`` steps takes them."""
