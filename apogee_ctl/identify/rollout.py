@@ -70,7 +70,8 @@ class SensitivityRollout:
         # a burn stretched beyond the file's: the full model, in coast steps on the same grid, up to
         # the longest stretch the model allows (the coast model has no thrust)
         tb = model.motor.burn_time_s
-        self.n_late = int(np.ceil(tb * (BURN_STRETCH_MAX - 1.0) / dt)) + 1 if long_burn else 0
+        self.n_stretch = int(np.ceil(tb * (BURN_STRETCH_MAX - 1.0) / dt)) + 1
+        self.n_late = self.n_stretch if long_burn else 0
         self._step = {c: self._build_step(c) for c in (False, "boost", True)}
         if self.n_late:
             self._step["late"] = self._build_step("late")
@@ -138,9 +139,13 @@ class SensitivityRollout:
         return compiled(ca.Function(f"rates_sens{self.ns}", [t, x, S, u, dU, p, dP], [ca.cse(xd), ca.cse(Sd)]))
 
     def coast_plan(self, U, dU, start: int, K: int) -> tuple:
-        """The coast's steps of one roll-out: runs of grid steps whose input and its derivatives
-        stay the same (``U``, ``dU`` equal to the bit) joined into steps of at most
-        :attr:`coast_max` grid steps; a step where the input changes stays one grid step.
+        """The coast's steps of one roll-out, the same for every theta of a fit: runs of grid steps
+        whose input stays the same (``U`` equal to the bit) and does not depend on theta (``dU``
+        zero) joined into steps of at most :attr:`coast_max` grid steps, counted from the end of
+        the longest stretched burn (:data:`~apogee_ctl.model.dynamics.BURN_STRETCH_MAX`), before
+        which every step is one grid step (as a stretched burn's are: at neutral it is the nominal
+        flight). From the first grid step whose input depends on theta (a brake lag's tail, which
+        ends where its rounding does, at a step that moves with theta) every step is one grid step.
 
         Parameters
         ----------
@@ -159,11 +164,16 @@ class SensitivityRollout:
         k = np.arange(start, K)
         if len(k) == 0:
             return k, k
+        single = k < self.grid.grid.n_boost + self.n_stretch
+        driven = np.any(dU[k].reshape(len(k), -1) != 0, axis=1)
+        if driven.any():
+            single |= k >= k[np.argmax(driven)]
         new_run = np.ones(len(k), bool)
-        new_run[1:] = (np.any(U[:, k[1:]] != U[:, k[:-1]], axis=0)
-                       | np.any((dU[k[1:]] != dU[k[:-1]]).reshape(len(k) - 1, dU[0].size), axis=1))
-        run_first = k[new_run][np.cumsum(new_run) - 1]
-        first = k[new_run | ((k - run_first) % self.coast_max == 0)]
+        new_run[1:] = np.any(U[:, k[1:]] != U[:, k[:-1]], axis=0)
+        new_run |= single
+        new_run[1:] |= single[:-1]
+        aligned = (k - (self.grid.grid.n_boost + self.n_stretch)) % self.coast_max == 0
+        first = k[new_run | aligned | single]
         return first, np.diff(np.append(first, K))
 
     def n_steps(self, t_end: float) -> int:
