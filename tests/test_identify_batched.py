@@ -207,3 +207,22 @@ def test_boost_in_the_simulators_runs(roro1_ab, monkeypatch, thrust_scale, outsi
         span = np.ptp(ref.y, axis=0) + 1e-300
         assert np.all(np.max(np.abs(got.y - ref.y), axis=0) <= 1e-9 * span)
         assert np.all(np.max(np.abs(got.dy - ref.dy), axis=0) <= 1e-9 * (np.ptp(ref.dy, axis=0) + 1e-300))
+
+
+def test_long_coast_steps_do_not_move_with_theta(roro1_ab):
+    # reference: the plan at the brake lag's start; tolerance: exact (the same steps at a lag 1e-6 s
+    # longer or shorter, so that the predictions are smooth in theta), on a log of the independent
+    # simulator; and long steps before the first brake command
+    from apogee_ctl.identify.effects import get
+    from apogee_ctl.identify.fit import Evaluator, prepare
+    cols, _ = make_log(Hidden(brake_lag_s=0.2), BRAKE, seed=4)
+    data = prepare(roro1_ab, to_flightlog(cols))
+    ev = Evaluator(data, (get("brake_lag"),))
+    th = ev.theta0()
+    plans = []
+    for d in (0.0, 1e-6, -1e-6):
+        _, _, U, dU = ev.rollout_inputs(th + np.r_[d, 0.0])
+        plans.append(ev.rollout.coast_plan(U, dU, ev.rollout.grid.grid.n_boost, data.K))
+    for f, n in plans[1:]:
+        assert np.array_equal(f, plans[0][0]) and np.array_equal(n, plans[0][1])
+    assert plans[0][1].max() == ev.rollout.coast_max
