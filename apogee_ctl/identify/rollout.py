@@ -43,7 +43,7 @@ NS_SIZES = (1, 2, 4)  #: compiled sensitivity widths (a fit uses the smallest th
 BATCH_SIZES = (8, 4, 2, 1)  #: roll-outs mapped in one call (each carries its parameters' derivatives at every step of a chunk)
 BATCH_MAX = BATCH_SIZES[0]
 CHUNK = 128  #: steps of one compiled call (a log's roll-out takes as many calls as it needs)
-CACHED = 64  #: rollouts kept per compiled rollout (each 0.2-0.8 MB on a 30 s log; the repeats come within a few fits: on the bench log 16, 32 or 64 kept compute 416, 405 or 394)
+CACHED = 64  #: rollouts kept per compiled rollout (each 0.25-1 MB on a 30 s log, with 1-4 sensitivities; the repeats come within a few fits: on the bench log 16, 32 or 64 kept compute 416, 405 or 394)
 #: RK4 substeps of the full model beyond the file's burnout (a stretched burn): the thrust's
 #: tail-off then falls inside a step, and at one RK4 step per 0.01 s its impulse would be
 #: integrated with an error that jumps as the burn time moves (a rough cost for the fit)
