@@ -6,8 +6,13 @@ AD, no finite differences), where ``dP = dp/dtheta`` and ``dU = du/dtheta`` come
 The step is compiled once (:func:`apogee_ctl.numerics.compiled.compiled`, cached) and rolled out with
 ``mapaccum`` on the simulator's own time grid (:class:`apogee_ctl.model.simulate.Stepper`, the
 grid of :mod:`apogee_ctl.model.stepgrid`: boost steps cut at the thrust curve's knots ending
-exactly at burnout, then ``dt``), so a rollout at nominal parameters is the simulator's
-flight sample for sample.
+exactly at burnout, then ``dt``). The coast is stepped in the simulator's own RK4 coast step
+(:func:`coast_steps_max`: its apogee within 1 cm, every mode stable) wherever the brake input and
+its derivatives hold over the grid's steps, in grid steps where they change (the input of a
+step is held over it, as on the grid); the grid's states and sensitivities between the ends of a
+long step are their cubic Hermite interpolation (slopes from ``model.f_coast`` and its
+``ca.jtimes``, exact to O(h^4)), so the observations stay on the grid at every sample: on the
+shipped rocket within 0.4 mm of altitude of the roll-out stepped at every grid point.
 
 A rollout depends only on its inputs ``(p, dP, U, dU)`` (the clock offset and the sensor-side
 effects act after it), and the sweep asks for the same one many times (a fit's start is the
@@ -19,6 +24,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import weakref
 from collections import OrderedDict
 from dataclasses import dataclass
 
@@ -27,16 +33,17 @@ import numpy as np
 
 from apogee_ctl.numerics.compiled import PerModel, compiled
 from apogee_ctl.model.dynamics import BURN_STRETCH_MAX, FlightModel, day_scale
-from apogee_ctl.model.simulate import RAIL, Stepper, rk4, stepper
+from apogee_ctl.model.simulate import RAIL, Stepper, rail_axis, rk4, step_choice_of, stepper
 
-__all__ = ["NS", "NS_SIZES", "OBS", "Rollout", "SensitivityRollout", "sensitivity_rollout"]
+__all__ = ["NS", "NS_SIZES", "OBS", "Rollout", "SensitivityRollout", "sensitivity_rollout", "coast_steps_max",
+           "forget_rollouts"]
 
 NS = 4  #: the most parameters fitted together
 NS_SIZES = (1, 2, 4)  #: compiled sensitivity widths (a fit uses the smallest that holds its parameters)
 BATCH_SIZES = (8, 4, 2, 1)  #: roll-outs mapped in one call (each carries its parameters' derivatives at every step of a chunk)
 BATCH_MAX = BATCH_SIZES[0]
 CHUNK = 128  #: steps of one compiled call (a log's roll-out takes as many calls as it needs)
-CACHED = 16  #: rollouts kept per compiled rollout (each a few hundred kB; the repeats come within a few fits: 16 or 200 kept compute 401 or 383 on NDRT)
+CACHED = 64  #: rollouts kept per compiled rollout (each 0.25-1 MB on a 30 s log, with 1-4 sensitivities; the repeats come within a few fits: on the bench log 16, 32 or 64 kept compute 416, 405 or 394)
 #: RK4 substeps of the full model beyond the file's burnout (a stretched burn): the thrust's
 #: tail-off then falls inside a step, and at one RK4 step per 0.01 s its impulse would be
 #: integrated with an error that jumps as the burn time moves (a rough cost for the fit)
@@ -63,16 +70,20 @@ class SensitivityRollout:
         # a burn stretched beyond the file's: the full model, in coast steps on the same grid, up to
         # the longest stretch the model allows (the coast model has no thrust)
         tb = model.motor.burn_time_s
-        self.n_late = int(np.ceil(tb * (BURN_STRETCH_MAX - 1.0) / dt)) + 1 if long_burn else 0
-        self._step = {c: self._build_step(c) for c in (False, True)}
+        self.n_stretch = int(np.ceil(tb * (BURN_STRETCH_MAX - 1.0) / dt)) + 1
+        self.n_late = self.n_stretch if long_burn else 0
+        self._step = {c: self._build_step(c) for c in (False, "boost", True)}
         if self.n_late:
             self._step["late"] = self._build_step("late")
         self._obs = self._build_obs()
+        self._rates = self._build_rates()
+        self.coast_max = coast_steps_max(model, dt)
         p = ca.SX.sym("p", model.np_)
         x0 = model.x0_fn(p)
         self._x0 = ca.Function("x0_sens", [p], [x0, ca.jacobian(x0, p)])
         self._acc = {}
         self._done = OrderedDict()
+        _ALL.add(self)
 
     def _build_step(self, coast):
         m = self.model
@@ -82,15 +93,29 @@ class SensitivityRollout:
             x, t, u, p, h = step.mx_in()
             xn = step(x, t, u, p, h)
             S, dU, dP = ca.MX.sym("S", m.nx, self.ns), ca.MX.sym("dU", m.nu, self.ns), ca.MX.sym("dP", m.np_, self.ns)
+        elif coast == "boost":    # the simulator's plain boost step (the steps off the rail's window)
+            x, t, u, p, h = ca.SX.sym("x", m.nx), ca.SX.sym("t"), ca.SX.sym("u", m.nu), ca.SX.sym("p", m.np_), ca.SX.sym("h")
+            xn = Stepper(m, self.dt, False).step(False)(x, t, u, p, h)
+            S, dU, dP = ca.SX.sym("S", m.nx, self.ns), ca.SX.sym("dU", m.nu, self.ns), ca.SX.sym("dP", m.np_, self.ns)
         else:
             h = ca.SX.sym("h")    # the grid's step (stepgrid.StepGrid.step)
             x, t, u, p, xn = rk4(f, m.nx, m.nu, m.np_, h)
             S, dU, dP = ca.SX.sym("S", m.nx, self.ns), ca.SX.sym("dU", m.nu, self.ns), ca.SX.sym("dP", m.np_, self.ns)
         Sn = ca.jtimes(xn, ca.vertcat(x, u, p), ca.vertcat(S, dU, dP))
-        name = f"sens{self.ns}h_" + {False: "boost", True: "coast", "late": "late_burn"}[coast]
+        name = f"sens{self.ns}h_" + {False: "boost", "boost": "boost_plain", True: "coast", "late": "late_burn"}[coast]
+        if coast is True:         # and the slopes at the step's start (its first RK4 stage, shared)
+            out = ca.cse([xn, Sn, *self._slopes(t, x, S, u, dU, p, dP)])
+            return compiled(ca.Function(name + "_slopes", [x, S, t, u, dU, p, dP, h], out))
         if coast is not False:
             xn, Sn = ca.cse(xn), ca.cse(Sn)
         return compiled(ca.Function(name, [x, S, t, u, dU, p, dP, h], [xn, Sn]))
+
+    def _slopes(self, t, x, S, u, dU, p, dP) -> tuple:
+        """The coast's state derivative and that of its sensitivities, ``S' = df/dx S + df/du dU +
+        df/dp dP`` (``ca.jtimes`` of ``model.f_coast``): the slopes of the cubic Hermite
+        interpolation between the ends of a long coast step."""
+        xd = self.model.f_coast(t, x, u, p)
+        return xd, ca.jtimes(xd, ca.vertcat(x, u, p), ca.vertcat(S, dU, dP))
 
     def _build_obs(self):
         m = self.model
@@ -104,6 +129,52 @@ class SensitivityRollout:
                          x[10], x[11], x[12], u[0])
         dobs = ca.jtimes(obs, ca.vertcat(x, u, p), ca.vertcat(S, dU, dP))
         return compiled(ca.Function(f"obs_sens{self.ns}", [t, x, S, u, dU, p, dP], [ca.cse(obs), ca.cse(dobs)]))
+
+    def _build_rates(self):
+        """:meth:`_slopes` alone: at the end of a long coast step whose next step holds another input."""
+        m = self.model
+        t, x, u, p = ca.SX.sym("t"), ca.SX.sym("x", m.nx), ca.SX.sym("u", m.nu), ca.SX.sym("p", m.np_)
+        S, dU, dP = ca.SX.sym("S", m.nx, self.ns), ca.SX.sym("dU", m.nu, self.ns), ca.SX.sym("dP", m.np_, self.ns)
+        xd, Sd = self._slopes(t, x, S, u, dU, p, dP)
+        return compiled(ca.Function(f"rates_sens{self.ns}", [t, x, S, u, dU, p, dP], [ca.cse(xd), ca.cse(Sd)]))
+
+    def coast_plan(self, U, dU, start: int, K: int) -> tuple:
+        """The coast's steps of one roll-out, the same for every theta of a fit: runs of grid steps
+        whose input stays the same (``U`` equal to the bit) and does not depend on theta (``dU``
+        zero) joined into steps of at most :attr:`coast_max` grid steps, counted from the end of
+        the longest stretched burn (:data:`~apogee_ctl.model.dynamics.BURN_STRETCH_MAX`), before
+        which every step is one grid step (as a stretched burn's are: at neutral it is the nominal
+        flight). From the first grid step whose input depends on theta (a brake lag's tail, which
+        ends where its rounding does, at a step that moves with theta) every step is one grid step.
+
+        Parameters
+        ----------
+        U : ndarray
+            Inputs held over each grid step (nu, K) [rad, rad/s].
+        dU : ndarray
+            Their derivatives (K, nu, ns) [input unit per theta unit].
+        start, K : int
+            The coast's first grid step and the grid's steps [-].
+
+        Returns
+        -------
+        tuple of ndarray
+            ``(first, length)``: each step's first grid step and its grid steps [-].
+        """
+        k = np.arange(start, K)
+        if len(k) == 0:
+            return k, k
+        single = k < self.grid.grid.n_boost + self.n_stretch
+        driven = np.any(dU[k].reshape(len(k), -1) != 0, axis=1)
+        if driven.any():
+            single |= k >= k[np.argmax(driven)]
+        new_run = np.ones(len(k), bool)
+        new_run[1:] = np.any(U[:, k[1:]] != U[:, k[:-1]], axis=0)
+        new_run |= single
+        new_run[1:] |= single[:-1]
+        aligned = (k - (self.grid.grid.n_boost + self.n_stretch)) % self.coast_max == 0
+        first = k[new_run | aligned | single]
+        return first, np.diff(np.append(first, K))
 
     def n_steps(self, t_end: float) -> int:
         """Steps needed to reach ``t_end`` [s since ignition] and one step beyond.
@@ -192,14 +263,20 @@ class SensitivityRollout:
         for key, (args, where) in todo.items():      # one batch per roll-out length
             groups.setdefault(args[2].shape[1], []).append((key, args, where))
         threads = _threads(threads)
-        for items in groups.values():
+        for K, items in groups.items():
+            # batched with those of as many coast steps (a shorter one's are padded to the longest)
+            start = min(self.grid.grid.n_boost + self.n_late, K)
+            plans = [self.coast_plan(a[2], a[3], start, K) for _, a, _ in items]
+            order = sorted(range(len(items)), key=lambda i: len(plans[i][0]))
+            items, plans = [items[i] for i in order], [plans[i] for i in order]
             c = 0
             while c < len(items):
                 # batches of 8, 4, 2 or 1 roll-outs: a mapped function is built once per size
                 size = next(b for b in BATCH_SIZES if b <= len(items) - c)
                 chunk = items[c:c + size]
+                runs = self._run([a for _, a, _ in chunk], threads, plans[c:c + size])
                 c += size
-                for (key, _, where), ro in zip(chunk, self._run([a for _, a, _ in chunk], threads)):
+                for (key, _, where), ro in zip(chunk, runs):
                     for a in (ro.t, ro.y, ro.dy):
                         a.setflags(write=False)
                     self._done[key] = ro
@@ -215,9 +292,9 @@ class SensitivityRollout:
         length (``n`` is :data:`CHUNK`, or the whole boost, whose length is the model's)."""
         key = (what, N, threads if N > 1 else 1, n)
         if key not in self._acc:
-            if what == "obs":
+            if what in ("obs", "rates"):
                 # the parameters and their derivatives are the same at every grid point
-                fn = self._obs.map("obs_map", "serial", n, [5, 6], [])
+                fn = {"obs": self._obs, "rates": self._rates}[what].map(f"{what}_map", "serial", n, [5, 6], [])
             else:
                 fn = self._step[what].mapaccum("acc", n, 2)
             if N > 1:
@@ -225,7 +302,7 @@ class SensitivityRollout:
             self._acc[key] = _Buffered(fn)
         return self._acc[key]
 
-    def _run(self, batch, threads: int) -> list:
+    def _run(self, batch, threads: int, plans=None) -> list:
         m, g, NS = self.model, self.grid, self.ns
         N, K = len(batch), batch[0][2].shape[1]
         nb = min(g.n_boost, K)
@@ -238,48 +315,29 @@ class SensitivityRollout:
             S0.append(np.array(jx0) @ dP)
         x, S = np.column_stack(X0), np.hstack(S0)
         nl = min(nb + self.n_late, K)
-        P_at, dP_at = {}, {}
-        Xs, Ss = [np.stack(X0, 1)[:, :, None]], [np.stack(S0, 1)[:, :, None, :]]   # (nx, N, steps[, NS])
-        for coast, a, b in ((False, 0, nb), ("late", nb, nl), (True, nl, K)):
-            sub = LATE_SUBSTEPS if coast == "late" else 1
-            n = (b - a) * sub
-            if n <= 0:
-                continue
-            # the whole boost (and a stretched burn's steps) in one call when the log holds it all,
-            # the coast in chunks
-            whole = coast is not True and b == {False: g.n_boost, "late": nb + self.n_late}[coast]
-            ch = n if whole else CHUNK
-            fn = self._mapped(coast, N, threads, ch)
-            if ch not in P_at:
-                P_at[ch] = np.repeat(P, ch, axis=1)
-                dP_at[ch] = np.hstack([np.tile(dP, (1, ch)) for dP in dPs])
-            # the phase's inputs padded to whole chunks (the steps beyond the phase are thrown away)
-            j = np.minimum(np.arange(-(-n // ch) * ch), n - 1)
-            k = a + j // sub
-            tt = (g.time(k) + (j % sub) * (self.dt / sub))[None, :]
-            hh = (g.h(k) / sub)[None, :]                                           # the grid's step [s]
-            Uc = np.stack([U[:, k] for _, _, U, _ in batch], 1)                     # (nu, N, steps)
-            dUc = np.stack([dU[k].transpose(1, 0, 2) for _, _, _, dU in batch], 1)  # (nu, N, steps, NS)
-            for c in range(0, n, ch):
-                w = slice(c, c + ch)
-                X, SS = fn(x, S, tt[:, w], Uc[:, :, w].reshape(m.nu, N * ch),
-                           dUc[:, :, w].reshape(m.nu, N * ch * NS), P_at[ch], dP_at[ch], hh[:, w])
-                real = min(ch, n - c)
-                X = X.reshape(m.nx, N, ch)[:, :, :real]
-                SS = SS.reshape(m.nx, N, ch, NS)[:, :, :real, :]
-                x, S = X[:, :, -1], SS[:, :, -1, :].reshape(m.nx, N * NS)
-                # the grid's states: the end of each step (of its last substep)
-                if sub == 1:
-                    Xs.append(X)
-                    Ss.append(SS)
-                else:
-                    last = (np.arange(c, c + real) % sub) == sub - 1
-                    Xs.append(X[:, :, last])
-                    Ss.append(SS[:, :, last, :])
+        late = [("late", nb, nl, nb + self.n_late)] if nl > nb else []
+        Xb, Sb, x, S = self._steps(batch, self._boost_runs(nb) + late, x, S, P, dPs, threads)
+        bad = self._off_the_window(X0, Xb, nb)
+        if bad.any():             # left the rail outside the rail's window: the split step all through the boost
+            sub = np.nonzero(bad)[0]
+            Xr, Sr, xr, Sr_ = self._steps([batch[i] for i in sub], [(False, 0, nb, g.n_boost)] + late,
+                                          np.stack(X0, 1)[:, sub], np.hstack([S0[i] for i in sub]),
+                                          P[:, sub], [dPs[i] for i in sub], threads)
+            Xb[:, sub], Sb[:, sub], x[:, sub] = Xr, Sr, xr
+            S = S.reshape(m.nx, N, NS)
+            S[:, sub] = Sr_.reshape(m.nx, len(sub), NS)
+            S = S.reshape(m.nx, N * NS)
+        Xg, Sg = np.empty((m.nx, N, K + 1)), np.empty((m.nx, N, K + 1, NS))   # (nx, N, grid[, NS])
+        Xg[:, :, 0], Sg[:, :, 0] = np.stack(X0, 1), np.stack(S0, 1)
+        Xg[:, :, 1:nl + 1], Sg[:, :, 1:nl + 1] = Xb, Sb
+        if K > nl:
+            if plans is None:
+                plans = [self.coast_plan(U, dU, nl, K) for _, _, U, dU in batch]
+            self._coast(batch, plans, x, S, P, dPs, threads, Xg, Sg)
         t = self.times(K)
         n = len(t)
         j = np.minimum(np.arange(-(-n // CHUNK) * CHUNK), n - 1)
-        Xg, Sg = np.concatenate(Xs, axis=2)[:, :, j], np.concatenate(Ss, axis=2)[:, :, j]   # (nx, N, grid[, NS])
+        Xg, Sg = Xg[:, :, j], Sg[:, :, j]
         kk = np.minimum(j, K - 1)                       # the last grid point holds the last step's input
         Ug = np.stack([U[:, kk] for _, _, U, _ in batch], 1)
         dUg = np.stack([dU[kk].transpose(1, 0, 2) for _, _, _, dU in batch], 1)
@@ -297,6 +355,188 @@ class SensitivityRollout:
         y, dy = np.concatenate(ys, axis=2), np.concatenate(dys, axis=2)
         return [Rollout(t, np.ascontiguousarray(y[:, i].T), np.ascontiguousarray(dy[:, i].transpose(1, 0, 2)))
                 for i in range(N)]
+
+    def _boost_runs(self, nb: int) -> list:
+        """The boost's runs of one step function, as the simulator flies them (:meth:`Stepper.runs`):
+        the step split where it leaves the rail in the rail's window, the plain step elsewhere;
+        ``[(kind, first, end, its end in a full log), ...]``."""
+        g = self.grid.grid
+        k0, k1 = g.rail_steps
+        cuts = [(0, min(k0, nb), "boost", k0), (min(k0, nb), min(k1, nb), False, min(k1, g.n_boost)),
+                (min(k1, nb), nb, "boost", g.n_boost)]
+        return [(kind, a, b, end) for a, b, kind, end in cuts if a < b]
+
+    def _off_the_window(self, X0, Xb, nb: int) -> np.ndarray:
+        """Which roll-outs of a batch left the rail outside the rail's window (on it no longer at
+        the window's start, or still on it at its end): their boost is stepped again with the split step."""
+        k0, k1 = self.grid.grid.rail_steps
+        rail = self.model.rail_length
+        bad = np.zeros(len(X0), bool)
+        for r, x0 in enumerate(X0):
+            e = rail_axis(self.model, x0)
+            X = np.column_stack([x0, Xb[:, r, :nb]])
+            if k0 > 0:
+                bad[r] |= not X[0:3, min(k0, nb)] @ e < rail
+            if k1 <= nb:
+                bad[r] |= not X[0:3, k1] @ e >= rail
+        return bad
+
+    def _steps(self, batch, phases, x, S, P, dPs, threads: int) -> tuple:
+        """The grid steps of ``phases`` (``[(kind, first, end, its end in a full log), ...]``) from
+        ``(x, S)``: the states at each step's end ``(nx, N, steps)``, their sensitivities
+        ``(nx, N, steps, NS)`` and the last ``(x, S)``."""
+        m, g, NS, N = self.model, self.grid, self.ns, len(batch)
+        Xs, Ss = [], []
+        for coast, a, b, end in phases:
+            sub = LATE_SUBSTEPS if coast == "late" else 1
+            n = (b - a) * sub
+            # a run in one call when the log holds it all, else in chunks
+            ch = n if b == end else CHUNK
+            fn = self._mapped(coast, N, threads, ch)
+            P_at, dP_at = self._constant_inputs(P, dPs, ch)
+            # the phase's inputs padded to whole chunks (the steps beyond the phase are thrown away)
+            j = np.minimum(np.arange(-(-n // ch) * ch), n - 1)
+            k = a + j // sub
+            tt = (g.time(k) + (j % sub) * (self.dt / sub))[None, :]
+            hh = (g.h(k) / sub)[None, :]                                           # the grid's step [s]
+            Uc = np.stack([U[:, k] for _, _, U, _ in batch], 1)                     # (nu, N, steps)
+            dUc = np.stack([dU[k].transpose(1, 0, 2) for _, _, _, dU in batch], 1)  # (nu, N, steps, NS)
+            for c in range(0, n, ch):
+                w = slice(c, c + ch)
+                X, SS = fn(x, S, tt[:, w], Uc[:, :, w].reshape(m.nu, N * ch),
+                           dUc[:, :, w].reshape(m.nu, N * ch * NS), P_at, dP_at, hh[:, w])
+                real = min(ch, n - c)
+                X = X.reshape(m.nx, N, ch)[:, :, :real]
+                SS = SS.reshape(m.nx, N, ch, NS)[:, :, :real, :]
+                x, S = X[:, :, -1], SS[:, :, -1, :].reshape(m.nx, N * NS)
+                # the grid's states: the end of each step (of its last substep)
+                if sub == 1:
+                    Xs.append(X)
+                    Ss.append(SS)
+                else:
+                    last = (np.arange(c, c + real) % sub) == sub - 1
+                    Xs.append(X[:, :, last])
+                    Ss.append(SS[:, :, last, :])
+        return np.concatenate(Xs, axis=2), np.concatenate(Ss, axis=2), x, S
+
+    def _constant_inputs(self, P, dPs, n: int) -> tuple:
+        """The parameters and their derivatives of a batch as a mapped accumulation of ``n`` steps takes them."""
+        return np.repeat(P, n, axis=1), np.hstack([np.tile(dP, (1, n)) for dP in dPs])
+
+    def _coast(self, batch, plans, x, S, P, dPs, threads: int, Xg, Sg) -> None:
+        """The coast of a batch on each roll-out's :meth:`coast_plan`, from ``(x, S)`` at its first
+        grid point; the grid's states ``Xg``, ``Sg`` filled in place: the steps' ends as computed,
+        the grid points inside a long step by the cubic Hermite interpolation of the state and its
+        sensitivities between its ends (slopes: each step's first RK4 stage, :meth:`_slopes`; error O(h^4))."""
+        m, g, NS, N = self.model, self.grid, self.ns, len(batch)
+        n = max(len(first) for first, _ in plans)
+        ch = CHUNK
+        n_pad = -(-n // ch) * ch
+        # each roll-out's steps padded to whole chunks by steps of zero length (thrown away)
+        pad = [np.minimum(np.arange(n_pad), len(first) - 1) for first, _ in plans]
+        first = np.stack([f[i] for (f, _), i in zip(plans, pad)])                   # (N, steps)
+        length = np.stack([L[i] for (_, L), i in zip(plans, pad)])
+        tt = g.time(first)
+        hh = np.where(length == 1, g.h(first), g.time(first + length) - tt)
+        for r, (f, _) in enumerate(plans):
+            hh[r, len(f):] = 0.0
+        Uc = np.stack([U[:, k] for (_, _, U, _), k in zip(batch, first)], 1)                       # (nu, N, steps)
+        dUc = np.stack([dU[k].transpose(1, 0, 2) for (_, _, _, dU), k in zip(batch, first)], 1)    # (nu, N, steps, NS)
+        fn = self._mapped(True, N, threads, ch)
+        P_at, dP_at = self._constant_inputs(P, dPs, ch)
+        Xn, Sn = np.empty((m.nx, N, n_pad)), np.empty((m.nx, N, n_pad, NS))
+        F, SD = np.empty((m.nx, N, n_pad)), np.empty((m.nx, N, n_pad, NS))          # the slopes at each step's start
+        for c in range(0, n_pad, ch):
+            w = slice(c, c + ch)
+            X, SS, a, b = fn(x, S, tt[:, w].reshape(1, -1), Uc[:, :, w].reshape(m.nu, N * ch),
+                             dUc[:, :, w].reshape(m.nu, N * ch * NS), P_at, dP_at, hh[:, w].reshape(1, -1))
+            Xn[:, :, w], Sn[:, :, w] = X.reshape(m.nx, N, ch), SS.reshape(m.nx, N, ch, NS)
+            F[:, :, w], SD[:, :, w] = a.reshape(m.nx, N, ch), b.reshape(m.nx, N, ch, NS)
+            x, S = Xn[:, :, c + ch - 1], Sn[:, :, c + ch - 1, :].reshape(m.nx, N * NS)
+        longs, alone = [], []
+        for r, ((f, L), (_, _, U, dU)) in enumerate(zip(plans, batch)):
+            Xg[:, r, f + L], Sg[:, r, f + L] = Xn[:, r, :len(f)], Sn[:, r, :len(f)]
+            q = np.nonzero(L > 1)[0]
+            # the slope at a long step's end is the next step's at its start when that holds the same input
+            nxt = np.minimum(q + 1, len(f) - 1)
+            same = (q + 1 < len(f)) & np.all(U[:, f[q]] == U[:, f[nxt]], axis=0) & np.all(
+                (dU[f[q]] == dU[f[nxt]]).reshape(len(q), m.nu * NS), axis=1)
+            longs.append((q, same))
+            alone.append(q[~same])
+        n_alone = max(len(q) for q in alone)
+        if not any(len(q) for q, _ in longs):
+            return
+        if n_alone:
+            rc, nr = RATES_CHUNK, -(-n_alone // RATES_CHUNK) * RATES_CHUNK
+            sel = [q[np.minimum(np.arange(nr), len(q) - 1)] if len(q) else np.zeros(nr, int) for q in alone]
+            gp = np.stack([f[q] + L[q] for (f, L), q in zip(plans, sel)])               # (N, points): the ends' grid points
+            kq = np.stack([f[q] for (f, _), q in zip(plans, sel)])                       # their step's grid step
+            Xq = np.stack([Xg[:, r, gp[r]] for r in range(N)], 1)
+            Sq = np.stack([Sg[:, r, gp[r]] for r in range(N)], 1)
+            Uq = np.stack([U[:, k] for (_, _, U, _), k in zip(batch, kq)], 1)
+            dUq = np.stack([dU[k].transpose(1, 0, 2) for (_, _, _, dU), k in zip(batch, kq)], 1)
+            tq = g.time(gp)
+            rates = self._mapped("rates", N, threads, rc)
+            Fe, SDe = np.empty((m.nx, N, nr)), np.empty((m.nx, N, nr, NS))
+            dP_all = np.hstack(dPs)
+            for c in range(0, nr, rc):
+                w = slice(c, c + rc)
+                a, b = rates(tq[:, w].reshape(1, -1), Xq[:, :, w].reshape(m.nx, N * rc),
+                             Sq[:, :, w].reshape(m.nx, N * rc * NS), Uq[:, :, w].reshape(m.nu, N * rc),
+                             dUq[:, :, w].reshape(m.nu, N * rc * NS), P, dP_all)
+                Fe[:, :, w], SDe[:, :, w] = a.reshape(m.nx, N, rc), b.reshape(m.nx, N, rc, NS)
+        for r, ((f, L), (q, same)) in enumerate(zip(plans, longs)):
+            if not len(q):
+                continue
+            # slopes at both ends of each long step
+            f0, s0 = F[:, r, q], SD[:, r, q]
+            f1, s1 = F[:, r, np.minimum(q + 1, n_pad - 1)], SD[:, r, np.minimum(q + 1, n_pad - 1)]
+            if not same.all():
+                f1[:, ~same], s1[:, ~same] = Fe[:, r, :np.count_nonzero(~same)], SDe[:, r, :np.count_nonzero(~same)]
+            x0, S0 = Xg[:, r, f[q]], Sg[:, r, f[q]]
+            x1, S1 = Xg[:, r, f[q] + L[q]], Sg[:, r, f[q] + L[q]]
+            inner = L[q] - 1
+            at = np.repeat(np.arange(len(q)), inner)                                   # the long step of each inner point
+            k = f[q][at] + 1 + np.arange(len(at)) - np.repeat(np.cumsum(inner) - inner, inner)
+            t0, t1 = g.time(f[q]), g.time(f[q] + L[q])
+            h = (t1 - t0)[at]
+            s = (g.time(k) - t0[at]) / h
+            w00, w10, w01, w11 = (1 + 2 * s) * (1 - s) ** 2, s * (1 - s) ** 2 * h, s * s * (3 - 2 * s), s * s * (s - 1) * h
+            Xg[:, r, k] = w00 * x0[:, at] + w10 * f0[:, at] + w01 * x1[:, at] + w11 * f1[:, at]
+            Sg[:, r, k] = (w00[:, None] * S0[:, at] + w10[:, None] * s0[:, at]
+                           + w01[:, None] * S1[:, at] + w11[:, None] * s1[:, at])
+
+
+RATES_CHUNK = 16  #: long coast steps' ends of one compiled call of the slopes alone
+
+
+COAST_STEP_S: float | None = None  #: longest coast step [s] (None: the rocket's own RK4 coast step, :func:`coast_steps_max`)
+
+
+def coast_steps_max(model: FlightModel, dt: float) -> int:
+    """Grid steps of the longest coast step: :data:`COAST_STEP_S`, else the RK4 step the simulator
+    flies the rocket's coast with (its chosen coast step over its substeps,
+    :func:`~apogee_ctl.model.simulate.step_choice_of`: the apogee within 1 cm and every mode stable
+    at burnout, the roll rate's the fastest), in whole grid steps of ``dt``.
+
+    Parameters
+    ----------
+    model : FlightModel
+        The rocket.
+    dt : float
+        The grid's coast step [s].
+
+    Returns
+    -------
+    int
+        Grid steps [-], at least 1.
+    """
+    if COAST_STEP_S is None:
+        c = step_choice_of(model)
+        h = c.dt_coast_s / c.coast_substeps
+    else:
+        h = COAST_STEP_S
+    return max(1, int(np.floor(h / dt + 1e-9)))
 
 
 THREADS: int | None = None  #: threads of the mapped roll-outs when a call does not say (None: the cores this process may use)
@@ -339,6 +579,21 @@ class _Buffered:
 
 
 _ROLLOUTS = PerModel("identify.sensitivity_rollout")
+_ALL: weakref.WeakSet = weakref.WeakSet()   #: every compiled rollout alive (their kept roll-outs)
+
+
+def forget_rollouts(model: FlightModel) -> None:
+    """Drop the roll-outs kept by every compiled rollout of ``model`` (a benchmark's sweep then
+    computes its own, none left from the sweep before it).
+
+    Parameters
+    ----------
+    model : FlightModel
+        The rocket.
+    """
+    for ro in list(_ALL):
+        if ro.model is model:
+            ro._done.clear()
 
 
 def sensitivity_rollout(model: FlightModel, dt: float = 0.01, k: int = NS, long_burn: bool = False) -> SensitivityRollout:
