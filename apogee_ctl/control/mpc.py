@@ -39,7 +39,8 @@ from apogee_ctl.numerics.integrators import find_crossing
 from apogee_ctl.model.reduced import CORRECTED_PARAMS, corrected_params
 
 __all__ = ["CORRECTED_PARAMS", "MpcSettings", "MpcStep", "Nmpc", "command_play", "plate_law_function",
-           "predict_apogee", "qp_constraint_sparsity", "saturated"]
+           "predict_apogee", "qp_constraint_sparsity", "saturated", "shift_multipliers",
+           "warm_active_set_function", "QP_MAX_ITER", "WARM_ACTIVE_TOL"]
 
 T_BOUNDS_S = (0.1, 60.0)  #: the plan's time to apogee is kept in this range [s]
 
@@ -71,6 +72,11 @@ SEED_ITERATIONS = 12  #: Gauss-Newton iterations of the first plan (one a contro
 #: starts from a new estimate: a plan of a moving state is never converged to 1e-3)
 SEED_VZ_TOL_MPS = 0.05
 PLATE_DU_FLOOR = 1e-6  #: floor of the plate law's slope in :func:`command_play` [1/rad]
+#: Most QP iterations a step (``MpcSettings.qp_max_iter``): warm-started, 1000 flights' steps took at
+#: most QP_MAX_ITER_SEEN (tests/bench_fc_steps.py) [-]
+QP_MAX_ITER = 12
+#: A bound or row is active at the QP's start when its slack there is below this (:func:`warm_active_set_function`) [rad]
+WARM_ACTIVE_TOL = 1e-6
 PLAY_NEWTON_ITERATIONS = 8  #: Newton steps to the play's edge on the plate law, from the last command (60 deg to a node at 0: 1e-8 m) [-]
 
 
@@ -121,6 +127,12 @@ class MpcSettings:
         held to apogee. Over one node only, whose interval shortens as apogee nears, a command
         was held ever further from the plan for the same play (brakes shut for the last 7 s of a
         plan at 30 deg) [-].
+    qp_warm_start : bool
+        Start each QP's active set from the last QP's multipliers shifted to the new nodes
+        (:func:`shift_multipliers`); False: every QP starts cold (no bound active).
+    qp_max_iter : int
+        Most ``qrqp`` iterations of one QP (each one factorisation of its KKT system): a QP that
+        has not converged by then falls back like a failed one and the next starts cold [-].
     """
 
     n_intervals: int = 16
@@ -137,6 +149,8 @@ class MpcSettings:
     command_play_t_ref_s: float = 20.0
     command_play_floor: float = 0.04
     command_play_nodes: int = 0
+    qp_warm_start: bool = True
+    qp_max_iter: int = QP_MAX_ITER
 
     def play_nodes(self) -> int:
         """The plan's first nodes the command's play counts its offset as held over
@@ -239,7 +253,12 @@ class Nmpc:
         hard = self.problem.hard_terminal
         nv = N + 1
         self._qp = ca.conic("nmpc_qp", "qrqp", {"h": ca.Sparsity.dense(nv, nv), "a": qp_constraint_sparsity(N, hard)},
-                            {"print_iter": False, "print_header": False, "error_on_fail": False})
+                            {"print_iter": False, "print_header": False, "error_on_fail": False,
+                             "max_iter": int(settings.qp_max_iter)})
+        self.qp_iters: list[int] = []  # each QP's qrqp iterations [-]
+        self.qp_capped = 0               # QPs stopped at qp_max_iter (each a fallback) [-]
+        self._lam = None                 # the last QP's (node times [s], lam_x, lam_a), None: the next QP starts cold
+        self._warm = warm_active_set_function(nv + qp_constraint_sparsity(N, hard).size1())
         # rate rows: +-(theta_k+1 - theta_k) - rate T / N <= 0 (theta_0 enters through the bound)
         D = np.zeros((N, N + 1))
         for k in range(N):
@@ -331,6 +350,7 @@ class Nmpc:
         t0 = time.thread_time()
         xr = np.asarray(xr, dtype=float)
         if self._seed_k == 0:
+            self._lam = None
             g0 = float(self.model.atmosphere.gravity(0.0))
             self._seed_T0 = min(max(float(xr[2]) / g0 * 0.8, 0.5), 50.0)
             self._store(t, np.r_[brake_angle_rad, np.full(N, 0.5 * self.theta_max)], self._seed_T0, float("nan"))
@@ -397,6 +417,7 @@ class Nmpc:
                 th = np.r_[theta, np.full(N, bound)]
                 T = float(np.clip(T + dT, t_lo, t_hi))
                 status = "saturated"
+                self._lam = None
                 continue
             status = "ok"
             r, dr, dr_dz = (np.array(a) for a in self._residuals(theta, th[1:], T, zN, self.target))
@@ -414,15 +435,30 @@ class Nmpc:
                 rows.append(jz[None, :])
                 lba.append([self.target - zN])
                 uba.append([self.target - zN])
-            sol = self._qp(h=H, g=g, a=np.vstack(rows), lba=np.concatenate(lba), uba=np.concatenate(uba),
-                           lbx=np.r_[-th[1:], t_lo - T], ubx=np.r_[self.theta_max - th[1:], t_hi - T])
-            if not self._qp.stats()["success"]:
-                return None, self._qp.stats()["return_status"]
+            lbx, ubx = np.r_[-th[1:], t_lo - T], np.r_[self.theta_max - th[1:], t_hi - T]
+            lba, uba = np.concatenate(lba), np.concatenate(uba)
+            warm = {}
+            if s.qp_warm_start and self._lam is not None:
+                lam = np.concatenate(shift_multipliers(self._lam[0], t + np.linspace(0, T, N + 1), *self._lam[1:]))
+                lam = np.array(self._warm(lam, np.r_[lbx, lba], np.r_[ubx, uba])).ravel()
+                warm = {"lam_x0": lam[:N + 1], "lam_a0": lam[N + 1:]}
+            sol = self._qp(h=H, g=g, a=np.vstack(rows), lba=lba, uba=uba, lbx=lbx, ubx=ubx, **warm)
+            stats = self._qp.stats()
+            self.qp_iters.append(int(stats["iter_count"]))
+            if not stats["success"]:
+                self._lam = None
+                if stats["iter_count"] >= s.qp_max_iter:
+                    self.qp_capped += 1
+                    return None, f"QP at its iteration cap ({s.qp_max_iter})"
+                return None, stats["return_status"]
             d = np.array(sol["x"]).ravel()
             if not np.all(np.isfinite(d)):
+                self._lam = None
                 return None, "non-finite step"
             th = np.r_[theta, np.clip(th[1:] + d[:N], 0, self.theta_max)]
             T = float(np.clip(T + d[N], t_lo, t_hi))
+            # the multipliers belong to the new plan's nodes (the next QP's warm start)
+            self._lam = (t + np.linspace(0, T, N + 1), np.array(sol["lam_x"]).ravel(), np.array(sol["lam_a"]).ravel())
             zN = zN + float(jz @ d)          # the plan's apogee, linearised (no extra roll-out)
         if not np.isfinite(zN):
             return None, "non-finite roll-out"
@@ -559,6 +595,61 @@ def command_play(last_rad, plan_rad, dz_dtheta1, theta_lin, play_m) -> float:
         u, d = (float(v) for v in law(th))
         th = min(max(th - (u - u_edge) / max(d, PLATE_DU_FLOOR), min(plan_rad, last_rad)), max(plan_rad, last_rad))
     return th
+
+
+def shift_multipliers(t_old, t_new, lam_x, lam_a):
+    """The last QP's multipliers carried to a new plan's nodes, as the plan is (the warm start
+    of the next QP's active set: ``qrqp`` starts with each bound or row whose multiplier is
+    nonzero active, at its upper side when positive): each new node takes the multipliers of
+    the old node nearest in time (its bound and its two rate rows), the time to apogee's bound
+    and the apogee's rows theirs.
+
+    Parameters
+    ----------
+    t_old, t_new : array_like
+        The old and the new plan's node times ``t_0..t_N``, each on a uniform grid [s].
+    lam_x : array_like
+        The old QP's bound multipliers, nodes ``1..N`` then ``T`` [-].
+    lam_a : array_like
+        Its row multipliers: ``v_z(T) = 0``, the ``N`` rising then ``N`` falling rate rows, the
+        hard terminal's if any [-].
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(lam_x, lam_a)`` on the new nodes.
+    """
+    t_old, t_new = np.asarray(t_old, float), np.asarray(t_new, float)
+    lam_x, lam_a = np.asarray(lam_x, float), np.asarray(lam_a, float)
+    N = len(t_old) - 1
+    h = (t_old[-1] - t_old[0]) / N
+    j = np.clip(np.floor((t_new[1:] - t_old[0]) / h + 0.5).astype(int), 1, N) - 1   # old node of each new one
+    lx = np.r_[lam_x[j], lam_x[N]]
+    la = np.r_[lam_a[0], lam_a[1 + j], lam_a[1 + N + j], lam_a[1 + 2 * N:]]
+    return lx, la
+
+
+def warm_active_set_function(nz: int) -> ca.Function:
+    """The warm start's active set: of the multipliers carried over (:func:`shift_multipliers`)
+    only those whose bound or row the QP's start (``d = 0``, the shifted plan) meets on the
+    multiplier's side (within :data:`WARM_ACTIVE_TOL`) are kept, and the equality rows'. A
+    bound carried over that the shifted plan no longer touches cost ``qrqp`` more iterations to
+    drop (and a QP cycled to its cap) than the cold start's to find.
+
+    Parameters
+    ----------
+    nz : int
+        The QP's bounds and rows [-].
+
+    Returns
+    -------
+    casadi.Function
+        ``warm_active_set(lam, lbz, ubz) -> lam0``, over the bounds then the rows [-].
+    """
+    lam, lb, ub = (ca.SX.sym(n, nz) for n in ("lam", "lbz", "ubz"))
+    keep = ca.logic_or(lb == ub, ca.logic_or(ca.logic_and(lam > 0, ub < WARM_ACTIVE_TOL),
+                                             ca.logic_and(lam < 0, -lb < WARM_ACTIVE_TOL)))
+    return ca.Function("warm_active_set", [lam, lb, ub], [lam * keep], ["lam", "lbz", "ubz"], ["lam0"])
 
 
 def saturated(nodes, apogee_m, target_m, theta_max_rad, floor_rad) -> bool:
