@@ -9,8 +9,11 @@ single shooting over ``N`` node angles on a uniform grid (linear in between, eac
 kept hard; the servo's angle and rate limits are bounds and linear constraints. Each step is one
 Gauss-Newton SQP iteration (real-time iteration) on the problem's least-squares residuals
 (:meth:`~apogee_ctl.control.brakeproblem.BrakeProblem.residuals`), warm-started from the last plan
-shifted to now (primal only); the roll-out, the residuals and their Jacobians are one CasADi
-function (``ca.jacobian``) compiled to C, the QP is solved by ``qrqp``. The first plan is made
+shifted to now; the roll-out, the residuals and their Jacobians are one CasADi
+function (``ca.jacobian``) compiled to C, the QP is solved by ``qrqp``, its active set started
+from the last QP's multipliers shifted with the plan (those whose bound the shifted plan still
+touches: :func:`warm_active_set_function`) and its iterations capped (``MpcSettings.qp_max_iter``:
+a QP stopped there falls back like a failed one, counted in ``Nmpc.qp_capped``). The first plan is made
 while the brakes are still locked out (the flight computer holds the lockout): Gauss-Newton
 iterations from a mid-angle guess, one a control step (:meth:`Nmpc.seed_step`: no step costs
 more than one iteration), IPOPT on the same roll-out when they do not converge. A failed
@@ -72,9 +75,13 @@ SEED_ITERATIONS = 12  #: Gauss-Newton iterations of the first plan (one a contro
 #: starts from a new estimate: a plan of a moving state is never converged to 1e-3)
 SEED_VZ_TOL_MPS = 0.05
 PLATE_DU_FLOOR = 1e-6  #: floor of the plate law's slope in :func:`command_play` [1/rad]
-#: Most QP iterations a step (``MpcSettings.qp_max_iter``): warm-started, 1000 flights' steps took at
-#: most QP_MAX_ITER_SEEN (tests/bench_fc_steps.py) [-]
-QP_MAX_ITER = 12
+#: Most QP iterations a step (``MpcSettings.qp_max_iter``). Warm-started, 24 dispersed flights' 8687
+#: QPs took 1 iteration at the median, 12 at the 99th percentile and 17 at most (a target fallen
+#: out of reach below the shut brakes with a node of the plan still open: the QP moves the nodes
+#: the warm start's floor lifted back to 0 one an iteration). A cap under a flight's need makes
+#: each of its steps fall back to a plan ever staler (the brakes then opened at 29 deg on a
+#: stale node and the apogee fell 10 m further), so the cap sits above that need [-].
+QP_MAX_ITER = 20
 #: A bound or row is active at the QP's start when its slack there is below this (:func:`warm_active_set_function`) [rad]
 WARM_ACTIVE_TOL = 1e-6
 PLAY_NEWTON_ITERATIONS = 8  #: Newton steps to the play's edge on the plate law, from the last command (60 deg to a node at 0: 1e-8 m) [-]
@@ -632,19 +639,21 @@ def shift_multipliers(t_old, t_new, lam_x, lam_a):
 def warm_active_set_function(nz: int) -> ca.Function:
     """The warm start's active set: of the multipliers carried over (:func:`shift_multipliers`)
     only those whose bound or row the QP's start (``d = 0``, the shifted plan) meets on the
-    multiplier's side (within :data:`WARM_ACTIVE_TOL`) are kept, and the equality rows'. A
-    bound carried over that the shifted plan no longer touches cost ``qrqp`` more iterations to
-    drop (and a QP cycled to its cap) than the cold start's to find.
+    multiplier's side (a slack within :data:`WARM_ACTIVE_TOL`) are kept, and the equality rows'.
+    Measured (tests/bench_fc_steps.py): a bound carried over that the shifted plan no longer
+    touches (a node lifted to the warm start's floor among them) cost ``qrqp`` more iterations
+    to drop than the cold start's to find, and some QPs failed (no search direction) or cycled.
 
     Parameters
     ----------
     nz : int
-        The QP's bounds and rows [-].
+        The QP's bounds then rows [-].
 
     Returns
     -------
     casadi.Function
-        ``warm_active_set(lam, lbz, ubz) -> lam0``, over the bounds then the rows [-].
+        ``warm_active_set(lam, lbz, ubz) -> lam0``, over the bounds (nodes ``1..N``, ``T``)
+        then the rows [-].
     """
     lam, lb, ub = (ca.SX.sym(n, nz) for n in ("lam", "lbz", "ubz"))
     keep = ca.logic_or(lb == ub, ca.logic_or(ca.logic_and(lam > 0, ub < WARM_ACTIVE_TOL),

@@ -14,13 +14,17 @@ of sound), taken symbolic (uncompiled) so that CasADi can write them out as C:
     with a barometer sample or a short gap in it (the accelerometer's row masked);
 ``apc_baro_variance(v_z, speed) -> r``
     the boost filter's speed-dependent baro noise (:func:`apogee_ctl.control.estimator.baro_variance`);
-``apc_nmpc_rti(pv, theta_nodes, T, target) -> (theta_nodes, T, z_N, d, dz_dtheta1)``
+``apc_nmpc_rti(pv, theta_nodes, T, target, lam_x0, lam_a0) -> (theta_nodes, T, z_N, d, dz_dtheta1, lam_x, lam_a)``
     one Gauss-Newton SQP iteration of the shrinking-horizon plan to the geometric ``target``
     [m] (the flight computer converts a target on the altimeter's scale in its estimated air):
-    roll-out and Jacobian, the QP's matrices, and the QP solved by ``qrqp`` generated as C too;
+    roll-out and Jacobian, the QP's matrices, and the QP solved by ``qrqp`` generated as C too
+    (at most ``MpcSettings.qp_max_iter`` iterations: a QP stopped there returns nonzero, like
+    one that fails), its active set warm-started from the last QP's multipliers the caller
+    shifted to the new nodes (:func:`apogee_ctl.control.mpc.shift_multipliers`, kept where the
+    shifted plan touches their bound: :func:`apogee_ctl.control.mpc.warm_active_set_function`);
     the step ``d`` is returned so the caller can reject a non-finite one, and the apogee's
     sensitivity to the first ``MpcSettings.play_nodes()`` nodes moved together (the command's play,
-    :func:`apogee_ctl.control.mpc.command_play`);
+    :func:`apogee_ctl.control.mpc.command_play`), and the QP's multipliers (the next step's warm start);
 ``apc_roll(pv, theta_nodes, T) -> (z_N, v_z,N, jac)``
     the roll-out itself (the first plan's convergence test and the apogee predictor);
 ``apc_sound_speed(z) -> a``
@@ -54,7 +58,8 @@ import numpy as np
 from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.control.estimator import (NX, TAU_RANGE_S, EkfSettings, accel_row, baro_variance, ekf_functions,
                                           ignition_function, process_noise, specific_thrust_function)
-from apogee_ctl.control.mpc import T_BOUNDS_S, MpcSettings, _ocp_functions, plate_law_function, qp_constraint_sparsity
+from apogee_ctl.control.mpc import (QP_MAX_ITER, T_BOUNDS_S, MpcSettings, _ocp_functions, plate_law_function,
+                                    qp_constraint_sparsity, warm_active_set_function)
 from apogee_ctl.control.air import AirSettings, air_functions, altimeter_air, altimeter_target_ratio
 from apogee_ctl.model.atmosphere import site_air
 
@@ -129,12 +134,17 @@ def baro_variance_function(es: EkfSettings) -> ca.Function:
 
 
 def nmpc_rti_function(roll: ca.Function, residuals: ca.Function, N: int, problem,
-                      precision: str = "float64", play_nodes: int = 1) -> ca.Function:
+                      precision: str = "float64", play_nodes: int = 1, max_iter: int = QP_MAX_ITER,
+                      warm_start: bool = True) -> ca.Function:
     """One Gauss-Newton SQP iteration of :meth:`apogee_ctl.control.mpc.Nmpc._rti` as one Function: the
     roll-out and the problem's residuals (the controller's own functions), the chain rule through
-    the apogee, the QP's matrices and the QP solved by ``qrqp`` (a conic CasADi writes out as C);
-    the target [m] is its fourth input."""
+    the apogee, the QP's matrices and the QP solved by ``qrqp`` (a conic CasADi writes out as C,
+    at most ``max_iter`` iterations in float64; float32's own cap in :data:`QP_TOL`);
+    the target [m] is its fourth input, the shifted multipliers of the last QP its fifth and
+    sixth (ignored without ``warm_start``: every QP cold)."""
     pv, th, T, target = ca.MX.sym("pv", 6), ca.MX.sym("theta", N), ca.MX.sym("T"), ca.MX.sym("target")
+    na = qp_constraint_sparsity(N, problem.hard_terminal).size1()
+    lam_x0, lam_a0 = ca.MX.sym("lam_x0", N + 1), ca.MX.sym("lam_a0", na)
     theta0 = pv[3]
     zN, vzN, jac = roll(pv, th, T)
     jz, jv = jac[0, :N + 1].T, jac[0, N + 1:].T
@@ -165,13 +175,22 @@ def nmpc_rti_function(roll: ca.Function, residuals: ca.Function, N: int, problem
         sc = 1.0 / (Hm[0, 0] + 1.0)
         Hm, g = sc * Hm, sc * g
     qp = ca.conic("apc_qp", "qrqp", {"h": ca.Sparsity.dense(N + 1, N + 1), "a": qp_constraint_sparsity(N, problem.hard_terminal)},
-                  {"print_iter": False, "print_header": False, "error_on_fail": False, **QP_TOL[precision]})
-    d = qp(h=Hm, g=g, a=A, lba=ca.vertcat(*lba), uba=ca.vertcat(*uba), lbx=lbx, ubx=ubx)["x"]
+                  {"print_iter": False, "print_header": False, "error_on_fail": False, "max_iter": int(max_iter),
+                   **QP_TOL[precision]})
+    lba, uba = ca.vertcat(*lba), ca.vertcat(*uba)
+    warm = {}
+    if warm_start:
+        lam0 = warm_active_set_function(N + 1 + na)(ca.vertcat(lam_x0, lam_a0), ca.vertcat(lbx, lba), ca.vertcat(ubx, uba))
+        warm = {"lam_x0": lam0[:N + 1], "lam_a0": lam0[N + 1:]}
+    sol = qp(h=Hm, g=g, a=A, lba=lba, uba=uba, lbx=lbx, ubx=ubx, **warm)
+    d = sol["x"]
     th_new = ca.fmin(ca.fmax(th + d[:N], 0.0), problem.theta_max_rad)
     T_new = ca.fmin(ca.fmax(T + d[N], t_lo), t_hi)
     z_lin = zN + ca.dot(jz, d)
-    return ca.Function("apc_nmpc_rti", [pv, th, T, target], [th_new, T_new, z_lin, d, ca.sum1(jz[:play_nodes])],
-                       ["pv", "theta", "T", "target"], ["theta_next", "T_next", "z_N", "d", "dz_dtheta1"])
+    return ca.Function("apc_nmpc_rti", [pv, th, T, target, lam_x0, lam_a0],
+                       [th_new, T_new, z_lin, d, ca.sum1(jz[:play_nodes]), sol["lam_x"], sol["lam_a"]],
+                       ["pv", "theta", "T", "target", "lam_x0", "lam_a0"],
+                       ["theta_next", "T_next", "z_N", "d", "dz_dtheta1", "lam_x", "lam_a"])
 
 
 def air_conversion_functions(sym, air: AirSettings, es: EkfSettings, target_m: float) -> list:
@@ -209,7 +228,7 @@ def flight_computer_functions(model, es: EkfSettings, target: float, rate_max: f
     plate = ca.Function("apc_plate_law", law.sx_in(), law.call(law.sx_in()), ["theta"], ["u", "du"])
     return [ekf_predict_function(ekf["predict"], es, sym), ekf_update_function(ekf["measure"], es),
             nmpc_rti_function(roll, ocp["residuals"], settings.n_intervals, problem, precision,
-                              settings.play_nodes()),
+                              settings.play_nodes(), settings.qp_max_iter, settings.qp_warm_start),
             roll_out, sound, baro_variance_function(es), thrust, ignition, plate, *air_conversion_functions(sym, air, es, target)]
 
 

@@ -69,6 +69,11 @@ typedef struct {
     int seed_k;                    /* its iterations so far */
     apc_real seed_T0;              /* its first guess of the time to apogee [s] */
     apc_real plan_t0, plan_tn[NN + 1], plan_th[NN + 1], plan_T, plan_z;
+    /* the last QP's multipliers (the next QP's warm start: apogee_ctl.control.mpc.shift_multipliers),
+     * on the nodes of the plan it made (lam_t0 + i lam_T / NN); the rows: v_z(T) = 0, NN rising,
+     * NN falling rate rows, the hard terminal's if the problem has one */
+    apc_real lam_x[NN + 1], lam_a[2 * NN + 2], lam_t0, lam_T;
+    int has_lam;                   /* 0: the next QP starts cold */
     apc_real dz_dth1;              /* the last roll-out's apogee sensitivity to its first nodes moved together [m/rad] */
     apc_real theta1_lin;           /* ... at this angle of its first node [rad] */
     apc_real cmd_last;             /* the last command of the controller (the play's position) [rad] */
@@ -343,10 +348,36 @@ static apc_real plan_next_node(apc_real t) {
 
 static int roll(const apc_real pv[6], const apc_real th[NN], apc_real T, apc_real *zN, apc_real *vzN, apc_real jac[2 * NN + 2]);
 
+/* the last QP's multipliers carried to the nodes t + i T / NN (apogee_ctl.control.mpc.shift_multipliers):
+ * each new node takes the old node's nearest in time, T's bound and the apogee's rows their own; all
+ * zero (a cold start) without a last QP */
+static void shift_multipliers(apc_real t, apc_real T, apc_real lx[NN + 1], apc_real la[2 * NN + 2]) {
+    int i;
+    if (!fc.has_lam) {
+        for (i = 0; i <= NN; i++) lx[i] = 0;
+        for (i = 0; i < 2 * NN + 2; i++) la[i] = 0;
+        return;
+    }
+    for (i = 1; i <= NN; i++) {
+        apc_real ti = i < NN ? t + i * (T / NN) : t + T;
+        int j = (int) (clampr((ti - fc.lam_t0) / (fc.lam_T / NN), 0, NN) + (apc_real) 0.5);
+        j = j < 1 ? 1 : (j > NN ? NN : j);
+        lx[i - 1] = fc.lam_x[j - 1];
+        la[i] = fc.lam_a[j];
+        la[NN + i] = fc.lam_a[NN + j];
+    }
+    lx[NN] = fc.lam_x[NN];
+    la[0] = fc.lam_a[0];
+    la[2 * NN + 1] = fc.lam_a[2 * NN + 1];
+}
+
 /* Gauss-Newton iterations from the shifted plan; 0 and (th, T, zN) on success. A plan at the
- * bound its miss asks for skips the QP: the nodes stay at the bound, T takes a Newton step. */
+ * bound its miss asks for skips the QP: the nodes stay at the bound, T takes a Newton step.
+ * A QP that fails or stops at its iteration cap (apc_nmpc_rti nonzero) returns 1 and the next
+ * QP starts cold. */
 static int rti(apc_real t, apc_real theta, int iterations, apc_real th[NN + 1], apc_real *T_out, apc_real *zN) {
     apc_real pv[6], T, Tn, z, d[NN + 1], thn[NN], vz, jac[2 * NN + 2];
+    apc_real lx0[NN + 1], la0[2 * NN + 2], lx[NN + 1], la[2 * NN + 2];
     int i, it;
     T = maxr(fc.plan_tn[NN] - t, (apc_real) 0.1);
     {
@@ -376,18 +407,30 @@ static int rti(apc_real t, apc_real theta, int iterations, apc_real th[NN + 1], 
                 th[0] = theta;
                 for (i = 1; i <= NN; i++) th[i] = bound;
                 T = clampr(T + dT, APC_T_MIN_S, APC_T_MAX_S);
+                fc.has_lam = 0;
                 continue;
             }
         }
+        shift_multipliers(t, T, lx0, la0);
         fc.arg[0] = pv; fc.arg[1] = th + 1; fc.arg[2] = &T; fc.arg[3] = &fc.st.target_agl_m;
+        fc.arg[4] = lx0; fc.arg[5] = la0;
         fc.res[0] = thn; fc.res[1] = &Tn; fc.res[2] = &z; fc.res[3] = d; fc.res[4] = &fc.dz_dth1;
+        fc.res[5] = lx; fc.res[6] = la;
         fc.theta1_lin = th[1];
+        la[2 * NN + 1] = 0;        /* written only with a hard terminal */
+        fc.has_lam = 0;
         if (apc_nmpc_rti(fc.arg, fc.res, fc.iw, fc.w, 0)) return 1;
         for (i = 0; i <= NN; i++)
             if (!is_finite(d[i])) return 2;
         th[0] = theta;
         for (i = 0; i < NN; i++) th[i + 1] = thn[i];
         T = Tn;
+        /* the multipliers belong to the new plan's nodes */
+        for (i = 0; i <= NN; i++) fc.lam_x[i] = lx[i];
+        for (i = 0; i < 2 * NN + 2; i++) fc.lam_a[i] = la[i];
+        fc.lam_t0 = t;
+        fc.lam_T = T;
+        fc.has_lam = 1;
     }
     if (!is_finite(z)) return 3;
     *T_out = T;
@@ -409,6 +452,7 @@ static int seed_step(apc_real t, apc_real theta) {
     apc_real th[NN + 1], T, zN, pv[6], z, vz, jac[2 * NN + 2];
     int i, r, ok = 0;
     if (fc.seed_k == 0) {
+        fc.has_lam = 0;
         fc.seed_T0 = minr(maxr(fc.st.x[2] / APC_G0 * (apc_real) 0.8, (apc_real) 0.5), (apc_real) 50.0);
         th[0] = theta;
         for (i = 1; i <= NN; i++) th[i] = (apc_real) 0.5 * APC_THETA_MAX;
@@ -698,6 +742,7 @@ void apc_init(void) {
     fc.ekf_on = 0;
     fc.seeded = 0;
     fc.seed_k = 0;
+    fc.has_lam = 0;
     fc.seed_T0 = (apc_real) 0.5;
     fc.dz_dth1 = 0;
     fc.theta1_lin = 0;
