@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import shutil
 import subprocess
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -58,6 +59,30 @@ def test_c_flight_computer_in_the_loop_equals_python(roro1_ab, flight):
     assert np.array_equal(loop.log["t"], ref.log["t"])
     assert np.max(np.abs(loop.log["brake_angle_cmd_rad"] - cmd_py)) < 1e-9
     assert abs(loop.apogee_agl_m - ref.apogee_agl_m) < 1e-3
+
+
+@needs_cc
+def test_c_qp_cap_and_warm_start_equal_python(roro1_ab, flight):
+    """Reference: the Python flight computer with its QP capped at 3 iterations (control.mpc:
+    a QP stopped there falls back to the last plan, counted, the next QP cold) and warm-started
+    from the last QP's shifted multipliers. Which QPs reach the cap depends on the active set each
+    starts from (measured: 10 capped warm, 14 cold), so the C flight computer
+    commanding the same angles to 1e-9 rad with the same fallbacks has the same cap, fallback and
+    warm start. The step times are printed (thread CPU time), not asserted."""
+    p, _ = flight
+    capped = MpcSettings(time_budget_s=10.0, qp_max_iter=3)
+    fl = {}
+    for warm in (True, False):
+        ctrl = make_controller("mpc", roro1_ab, TARGET, mpc_settings=replace(capped, qp_warm_start=warm))
+        fl[warm] = fly(roro1_ab, p, ctrl, TARGET, 20.0, faults=FAULTS, seed=[3, RUN]), ctrl.nmpc.qp_capped
+    (ref, n_capped), (cold, n_cold) = fl[True], fl[False]
+    assert ref.fallbacks == n_capped > 5 and n_cold != n_capped
+    assert np.max(np.abs(cold.log["brake_angle_cmd_rad"] - ref.log["brake_angle_cmd_rad"])) > 1e-6
+    loop = fly_loop(roro1_ab, p, TARGET, 20.0, faults=FAULTS, seed=[3, RUN], mpc_settings=capped)
+    assert loop.fallbacks == ref.fallbacks
+    assert np.max(np.abs(loop.log["brake_angle_cmd_rad"] - ref.log["brake_angle_cmd_rad"])) < 1e-9
+    print(f"QP capped at 3: {n_capped} fallbacks warm ({n_cold} cold); C step median "
+          f"{np.median(loop.step_ms):.3f} ms, max {loop.step_ms.max():.3f} ms")
 
 
 @needs_cc

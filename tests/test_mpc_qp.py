@@ -1,0 +1,89 @@
+"""The real-time iteration's QP: its warm start and its iteration cap.
+
+Truth is the full 6-DoF simulator flown with a dispersed flight's parameters (the flight
+computer never sees them), the NMPC (:class:`apogee_ctl.control.mpc.Nmpc`) in Python.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from apogee_ctl.control.mpc import MpcSettings, Nmpc, shift_multipliers
+from apogee_ctl.flight import dispersed_samples, fly, make_controller
+
+TARGET = 3048.0
+RUN = 1                       #: a dispersed flight of seed 3 well inside the reachable band
+#: no time budget: a loaded test machine must not make a step fall back
+SETTINGS = MpcSettings(time_budget_s=10.0)
+
+
+@pytest.fixture(scope="module")
+def sample(roro1_ab):
+    return dispersed_samples(roro1_ab, 8, 3)[RUN]
+
+
+def _fly(model, p, settings):
+    ctrl = make_controller("mpc", model, TARGET, mpc_settings=settings)
+    return fly(model, p, ctrl, TARGET, 20.0, seed=[3, RUN]), ctrl.nmpc
+
+
+def test_shift_multipliers_takes_the_nearest_old_node():
+    """Reference: hand-worked grids. Old nodes at 0, 1, 2, 3, 4 s (N = 4); new nodes at
+    0.6 + 0.6 k s: the nearest old nodes of new nodes 1..4 (1.2, 1.8, 2.4, 3.0 s) are 1, 2, 2, 3;
+    T's bound and the apogee's rows (first and last, here a hard terminal) keep their own."""
+    lam_x = np.array([10.0, 20.0, 30.0, 40.0, -5.0])
+    lam_a = np.r_[7.0, 1.0, 2.0, 3.0, 4.0, -1.0, -2.0, -3.0, -4.0, 9.0]
+    lx, la = shift_multipliers(np.linspace(0, 4, 5), 0.6 + np.linspace(0, 2.4, 5), lam_x, lam_a)
+    np.testing.assert_array_equal(lx, [10.0, 20.0, 20.0, 30.0, -5.0])
+    np.testing.assert_array_equal(la, [7.0, 1.0, 2.0, 2.0, 3.0, -1.0, -2.0, -2.0, -3.0, 9.0])
+
+
+def test_warm_started_qp_takes_fewer_iterations_for_the_same_commands(roro1_ab, sample):
+    """Reference: the QP is strictly convex (a Gauss-Newton Hessian with a ridge), so its
+    minimiser does not depend on the active set it starts from: the cold QPs' flight is the
+    truth of the warm-started one's commands (to 1e-6 rad, qrqp's tolerances 1e-8 carried
+    through a closed loop) and apogee (1 mm). The warm start must save QP iterations over the
+    flight (measured 1.13 against 1.23 a QP over 4 flights, max 8 against 10)."""
+    cold, n_cold = _fly(roro1_ab, sample, MpcSettings(time_budget_s=10.0, qp_warm_start=False))
+    warm, n_warm = _fly(roro1_ab, sample, SETTINGS)
+    assert len(n_warm.qp_iters) == len(n_cold.qp_iters) > 100
+    print(f"QP iterations: cold {sum(n_cold.qp_iters)} (max {max(n_cold.qp_iters)}), "
+          f"warm {sum(n_warm.qp_iters)} (max {max(n_warm.qp_iters)})")
+    assert sum(n_warm.qp_iters) < sum(n_cold.qp_iters)
+    assert n_warm.fallbacks == n_cold.fallbacks == 0
+    assert np.max(np.abs(warm.log["brake_angle_cmd_rad"] - cold.log["brake_angle_cmd_rad"])) < 1e-6
+    assert abs(warm.apogee_agl_m - cold.apogee_agl_m) < 1e-3
+
+
+def test_a_qp_at_its_cap_falls_back_to_the_last_plan_shifted(roro1_ab, sample):
+    """Reference: the fallback rule. With the cap at 2 iterations the QPs that need more stop
+    there; each such step commands the last feasible plan at the next period
+    (``plan_next_node(t + dt)``) and leaves that plan as it was, is counted in ``qp_capped`` and
+    ``fallbacks``, and the next QP starts cold; the commands stay within the brakes' travel and
+    the flight still ends within 10 m of the target (the true 6-DoF apogee)."""
+    ctrl = make_controller("mpc", roro1_ab, TARGET, mpc_settings=MpcSettings(time_budget_s=10.0, qp_max_iter=2))
+    nm = ctrl.nmpc
+    seen = []
+    step = Nmpc._plan_step
+
+    def recorded(self, t, xr, theta, pcorr, dt):
+        plan, want = self.plan, (self.plan_next_node(t + dt) if self.plan is not None else None)
+        st = step(self, t, xr, theta, pcorr, dt)
+        seen.append((st, plan, self.plan, want, self._lam))
+        return st
+    mp = pytest.MonkeyPatch()
+    mp.setattr(Nmpc, "_plan_step", recorded)
+    try:
+        fl = fly(roro1_ab, sample, ctrl, TARGET, 20.0, seed=[3, RUN])
+    finally:
+        mp.undo()
+    capped = [s for s in seen if s[0].status.startswith("QP at its iteration cap")]
+    assert len(capped) == nm.qp_capped == nm.fallbacks > 5
+    for st, before, after, want, lam in capped:
+        assert st.fell_back and after is before and st.brake_angle_cmd_rad == want and lam is None
+    cmd = fl.log["brake_angle_cmd_rad"]
+    assert np.all((cmd >= 0) & (cmd <= roro1_ab.brake_angle_max_rad))
+    print(f"{nm.qp_capped} QPs capped of {len(nm.qp_iters)}; miss {fl.error_m:.2f} m")
+    assert math.isfinite(fl.apogee_agl_m) and abs(fl.error_m) < 10.0
