@@ -624,7 +624,7 @@ def shift_multipliers(t_old, t_new, lam_x, lam_a):
     Returns
     -------
     tuple of numpy.ndarray
-        ``(lam_x, lam_a)`` on the new nodes.
+        ``(lam_x, lam_a)`` on the new nodes [-].
     """
     t_old, t_new = np.asarray(t_old, float), np.asarray(t_new, float)
     lam_x, lam_a = np.asarray(lam_x, float), np.asarray(lam_a, float)
