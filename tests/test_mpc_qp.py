@@ -57,7 +57,7 @@ def test_warm_started_qp_takes_fewer_iterations_for_the_same_commands(roro1_ab, 
     assert abs(warm.apogee_agl_m - cold.apogee_agl_m) < 1e-3
 
 
-def test_a_qp_at_its_cap_falls_back_to_the_last_plan_shifted(roro1_ab, sample):
+def test_a_qp_at_its_cap_falls_back_to_the_last_plan_shifted(roro1_ab, sample, monkeypatch):
     """Reference: the fallback rule. With the cap at 2 iterations the QPs that need more stop
     there; each such step commands the last feasible plan at the next period
     (``plan_next_node(t + dt)``) and leaves that plan as it was, is counted in ``qp_capped`` and
@@ -73,12 +73,8 @@ def test_a_qp_at_its_cap_falls_back_to_the_last_plan_shifted(roro1_ab, sample):
         st = step(self, t, xr, theta, pcorr, dt)
         seen.append((st, plan, self.plan, want, self._lam))
         return st
-    mp = pytest.MonkeyPatch()
-    mp.setattr(Nmpc, "_plan_step", recorded)
-    try:
-        fl = fly(roro1_ab, sample, ctrl, TARGET, 20.0, seed=[3, RUN])
-    finally:
-        mp.undo()
+    monkeypatch.setattr(Nmpc, "_plan_step", recorded)
+    fl = fly(roro1_ab, sample, ctrl, TARGET, 20.0, seed=[3, RUN])
     capped = [s for s in seen if s[0].status.startswith("QP at its iteration cap")]
     assert len(capped) == nm.qp_capped == nm.fallbacks > 5
     for st, before, after, want, lam in capped:
