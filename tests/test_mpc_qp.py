@@ -83,3 +83,29 @@ def test_a_qp_at_its_cap_falls_back_to_the_last_plan_shifted(roro1_ab, sample, m
     assert np.all((cmd >= 0) & (cmd <= roro1_ab.brake_angle_max_rad))
     print(f"{nm.qp_capped} QPs capped of {len(nm.qp_iters)}; miss {fl.error_m:.2f} m")
     assert math.isfinite(fl.apogee_agl_m) and abs(fl.error_m) < 10.0
+
+
+def test_a_warm_started_plan_at_the_travel_still_skips_the_qp(roro1_ab, sample):
+    """Reference: the truth's apogee with the brakes fully open from burnout
+    (``full_brake_schedule`` flown by the 6-DoF simulator) is above a 2000 m target, so it is out of
+    reach: once a QP has put every node at the brakes' travel the plan sits exactly there (a node
+    at its active bound is the bound, not a rounding under it) and every later step skips the QP
+    (status ``saturated``), as the cold-started controller's did: at most the first plan's
+    iterations and one QP on the control path."""
+    from apogee_ctl.flight.baselines import full_brake_schedule
+    from apogee_ctl.model.simulate import simulate
+    full, _ = full_brake_schedule(roro1_ab, sample)
+    assert simulate(roro1_ab, p=sample, brake=full).apogee_agl_m > 2000.0
+    ctrl = make_controller("mpc", roro1_ab, 2000.0, mpc_settings=SETTINGS)
+    statuses = []
+    step = ctrl.nmpc._plan_step
+
+    def kept(*a, **k):
+        st = step(*a, **k)
+        statuses.append(st.status)
+        return st
+    ctrl.nmpc._plan_step = kept
+    fly(roro1_ab, sample, ctrl, 2000.0, 20.0, seed=[3, RUN])
+    control = [s for s in statuses if s not in ("seeding", "seeded", "hold")]
+    assert len(control) > 100 and control.count("ok") <= 1 and set(control) <= {"ok", "saturated"}
+    assert np.all(ctrl.nmpc.plan[2][1:] == roro1_ab.brake_angle_max_rad)

@@ -41,7 +41,7 @@ from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.numerics.integrators import find_crossing
 from apogee_ctl.model.reduced import CORRECTED_PARAMS, corrected_params
 
-__all__ = ["CORRECTED_PARAMS", "MpcSettings", "MpcStep", "Nmpc", "command_play", "plate_law_function",
+__all__ = ["CORRECTED_PARAMS", "MpcSettings", "MpcStep", "Nmpc", "at_active_bounds", "command_play", "plate_law_function",
            "predict_apogee", "qp_constraint_sparsity", "saturated", "shift_multipliers",
            "warm_active_set_function", "QP_MAX_ITER", "WARM_ACTIVE_TOL"]
 
@@ -462,10 +462,11 @@ class Nmpc:
             if not np.all(np.isfinite(d)):
                 self._lam = None
                 return None, "non-finite step"
-            th = np.r_[theta, np.clip(th[1:] + d[:N], 0, self.theta_max)]
+            lam_x = np.array(sol["lam_x"]).ravel()
+            th = np.r_[theta, at_active_bounds(th[1:] + d[:N], lam_x[:N], self.theta_max)]
             T = float(np.clip(T + d[N], t_lo, t_hi))
             # the multipliers belong to the new plan's nodes (the next QP's warm start)
-            self._lam = (t + np.linspace(0, T, N + 1), np.array(sol["lam_x"]).ravel(), np.array(sol["lam_a"]).ravel())
+            self._lam = (t + np.linspace(0, T, N + 1), lam_x, np.array(sol["lam_a"]).ravel())
             zN = zN + float(jz @ d)          # the plan's apogee, linearised (no extra roll-out)
         if not np.isfinite(zN):
             return None, "non-finite roll-out"
@@ -659,6 +660,33 @@ def warm_active_set_function(nz: int) -> ca.Function:
     keep = ca.logic_or(lb == ub, ca.logic_or(ca.logic_and(lam > 0, ub < WARM_ACTIVE_TOL),
                                              ca.logic_and(lam < 0, -lb < WARM_ACTIVE_TOL)))
     return ca.Function("warm_active_set", [lam, lb, ub], [lam * keep], ["lam", "lbz", "ubz"], ["lam0"])
+
+
+def at_active_bounds(nodes, lam_nodes, theta_max_rad):
+    """The QP's new node angles within the brakes' travel, a node whose bound is active (its
+    multiplier nonzero: positive the travel's end, negative 0) exactly at it: ``theta + d`` with
+    ``d`` the bound's distance ``theta_max - theta`` misses it by a rounding, and a plan a
+    rounding under the travel is not seen at it (:func:`saturated`: the QP each step).
+
+    Parameters
+    ----------
+    nodes : array_like or casadi.MX
+        ``theta + d``, the QP's step taken [rad].
+    lam_nodes : array_like or casadi.MX
+        The QP's multipliers of the nodes' bounds [-].
+    theta_max_rad : float
+        The brakes' travel [rad].
+
+    Returns
+    -------
+    numpy.ndarray or casadi.MX
+        The node angles [rad].
+    """
+    if isinstance(nodes, (ca.MX, ca.SX)):
+        up, lo = lam_nodes > 0, lam_nodes < 0
+        return up * theta_max_rad + (1 - up) * (1 - lo) * ca.fmin(ca.fmax(nodes, 0.0), theta_max_rad)
+    lam = np.asarray(lam_nodes, float)
+    return np.where(lam > 0, theta_max_rad, np.where(lam < 0, 0.0, np.clip(np.asarray(nodes, float), 0.0, theta_max_rad)))
 
 
 def saturated(nodes, apogee_m, target_m, theta_max_rad, floor_rad) -> bool:

@@ -58,8 +58,8 @@ import numpy as np
 from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.control.estimator import (NX, TAU_RANGE_S, EkfSettings, accel_row, baro_variance, ekf_functions,
                                           ignition_function, process_noise, specific_thrust_function)
-from apogee_ctl.control.mpc import (QP_MAX_ITER, T_BOUNDS_S, MpcSettings, _ocp_functions, plate_law_function,
-                                    qp_constraint_sparsity, warm_active_set_function)
+from apogee_ctl.control.mpc import (QP_MAX_ITER, T_BOUNDS_S, MpcSettings, _ocp_functions, at_active_bounds,
+                                    plate_law_function, qp_constraint_sparsity, warm_active_set_function)
 from apogee_ctl.control.air import AirSettings, air_functions, altimeter_air, altimeter_target_ratio
 from apogee_ctl.model.atmosphere import site_air
 
@@ -184,7 +184,7 @@ def nmpc_rti_function(roll: ca.Function, residuals: ca.Function, N: int, problem
         warm = {"lam_x0": lam0[:N + 1], "lam_a0": lam0[N + 1:]}
     sol = qp(h=Hm, g=g, a=A, lba=lba, uba=uba, lbx=lbx, ubx=ubx, **warm)
     d = sol["x"]
-    th_new = ca.fmin(ca.fmax(th + d[:N], 0.0), problem.theta_max_rad)
+    th_new = at_active_bounds(th + d[:N], sol["lam_x"][:N], problem.theta_max_rad)
     T_new = ca.fmin(ca.fmax(T + d[N], t_lo), t_hi)
     z_lin = zN + ca.dot(jz, d)
     return ca.Function("apc_nmpc_rti", [pv, th, T, target, lam_x0, lam_a0],
