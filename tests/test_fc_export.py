@@ -70,7 +70,7 @@ def test_c_qp_cap_and_warm_start_equal_python(roro1_ab, flight):
     commanding the same angles to 1e-9 rad with the same fallbacks has the same cap, fallback and
     warm start. The step times are printed (thread CPU time), not asserted."""
     p, _ = flight
-    capped = MpcSettings(time_budget_s=10.0, qp_max_iter=3)
+    capped = MpcSettings(time_budget_s=10.0, qp_max_iter=3, qp_warm_start=True)
     fl = {}
     for warm in (True, False):
         ctrl = make_controller("mpc", roro1_ab, TARGET, mpc_settings=replace(capped, qp_warm_start=warm))

@@ -46,8 +46,8 @@ def test_warm_started_qp_takes_fewer_iterations_for_the_same_commands(roro1_ab, 
     truth of the warm-started one's commands (to 1e-6 rad, qrqp's tolerances 1e-8 carried
     through a closed loop) and apogee (1 mm). The warm start must save QP iterations over the
     flight (measured 1.13 against 1.23 a QP over 4 flights, max 8 against 10)."""
-    cold, n_cold = _fly(roro1_ab, sample, MpcSettings(time_budget_s=10.0, qp_warm_start=False))
-    warm, n_warm = _fly(roro1_ab, sample, SETTINGS)
+    cold, n_cold = _fly(roro1_ab, sample, SETTINGS)
+    warm, n_warm = _fly(roro1_ab, sample, MpcSettings(time_budget_s=10.0, qp_warm_start=True))
     assert len(n_warm.qp_iters) == len(n_cold.qp_iters) > 100
     print(f"QP iterations: cold {sum(n_cold.qp_iters)} (max {max(n_cold.qp_iters)}), "
           f"warm {sum(n_warm.qp_iters)} (max {max(n_warm.qp_iters)})")
@@ -96,7 +96,7 @@ def test_a_warm_started_plan_at_the_travel_still_skips_the_qp(roro1_ab, sample):
     from apogee_ctl.model.simulate import simulate
     full, _ = full_brake_schedule(roro1_ab, sample)
     assert simulate(roro1_ab, p=sample, brake=full).apogee_agl_m > 2000.0
-    ctrl = make_controller("mpc", roro1_ab, 2000.0, mpc_settings=SETTINGS)
+    ctrl = make_controller("mpc", roro1_ab, 2000.0, mpc_settings=MpcSettings(time_budget_s=10.0, qp_warm_start=True))
     statuses = []
     step = ctrl.nmpc._plan_step
 

@@ -10,10 +10,11 @@ kept hard; the servo's angle and rate limits are bounds and linear constraints. 
 Gauss-Newton SQP iteration (real-time iteration) on the problem's least-squares residuals
 (:meth:`~apogee_ctl.control.brakeproblem.BrakeProblem.residuals`), warm-started from the last plan
 shifted to now; the roll-out, the residuals and their Jacobians are one CasADi
-function (``ca.jacobian``) compiled to C, the QP is solved by ``qrqp``, its active set started
-from the last QP's multipliers shifted with the plan (those whose bound the shifted plan still
-touches: :func:`warm_active_set_function`) and its iterations capped (``MpcSettings.qp_max_iter``:
-a QP stopped there falls back like a failed one, counted in ``Nmpc.qp_capped``). The first plan is made
+function (``ca.jacobian``) compiled to C, the QP is solved by ``qrqp``, its iterations capped
+(``MpcSettings.qp_max_iter``: a QP stopped there falls back like a failed one, counted in
+``Nmpc.qp_capped``), its active set started cold or, with ``MpcSettings.qp_warm_start``, from
+the last QP's multipliers shifted with the plan (those whose bound the shifted plan still
+touches: :func:`warm_active_set_function`). The first plan is made
 while the brakes are still locked out (the flight computer holds the lockout): Gauss-Newton
 iterations from a mid-angle guess, one a control step (:meth:`Nmpc.seed_step`: no step costs
 more than one iteration), IPOPT on the same roll-out when they do not converge. A failed
@@ -75,7 +76,7 @@ SEED_ITERATIONS = 12  #: Gauss-Newton iterations of the first plan (one a contro
 #: starts from a new estimate: a plan of a moving state is never converged to 1e-3)
 SEED_VZ_TOL_MPS = 0.05
 PLATE_DU_FLOOR = 1e-6  #: floor of the plate law's slope in :func:`command_play` [1/rad]
-#: Most QP iterations a step (``MpcSettings.qp_max_iter``). Warm-started, 24 dispersed flights' 8687
+#: Most QP iterations a step (``MpcSettings.qp_max_iter``). Cold or warm-started, 24 dispersed flights' 8687
 #: QPs took 1 iteration at the median, 12 at the 99th percentile and 17 at most (a target fallen
 #: out of reach below the shut brakes with a node of the plan still open: the QP moves the nodes
 #: the warm start's floor lifted back to 0 one an iteration). A cap under a flight's need makes
@@ -136,7 +137,10 @@ class MpcSettings:
         plan at 30 deg) [-].
     qp_warm_start : bool
         Start each QP's active set from the last QP's multipliers shifted to the new nodes
-        (:func:`shift_multipliers`); False: every QP starts cold (no bound active).
+        (:func:`shift_multipliers`, :func:`warm_active_set_function`); False: every QP starts cold
+        (no bound active). Off: measured over 24 dispersed flights it saved 4 % of the QP
+        iterations (most QPs take one) and none of the largest, and over 300 it made 9 more QPs
+        fail (no search direction, or the cap) than cold starts did [-].
     qp_max_iter : int
         Most ``qrqp`` iterations of one QP (each one factorisation of its KKT system): a QP that
         has not converged by then falls back like a failed one and the next starts cold [-].
@@ -156,7 +160,7 @@ class MpcSettings:
     command_play_t_ref_s: float = 20.0
     command_play_floor: float = 0.04
     command_play_nodes: int = 0
-    qp_warm_start: bool = True
+    qp_warm_start: bool = False
     qp_max_iter: int = QP_MAX_ITER
 
     def play_nodes(self) -> int:

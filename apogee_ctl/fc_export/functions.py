@@ -19,8 +19,8 @@ of sound), taken symbolic (uncompiled) so that CasADi can write them out as C:
     [m] (the flight computer converts a target on the altimeter's scale in its estimated air):
     roll-out and Jacobian, the QP's matrices, and the QP solved by ``qrqp`` generated as C too
     (at most ``MpcSettings.qp_max_iter`` iterations: a QP stopped there returns nonzero, like
-    one that fails), its active set warm-started from the last QP's multipliers the caller
-    shifted to the new nodes (:func:`apogee_ctl.control.mpc.shift_multipliers`, kept where the
+    one that fails), its active set (with ``MpcSettings.qp_warm_start``) warm-started from the
+    last QP's multipliers the caller shifted to the new nodes (:func:`apogee_ctl.control.mpc.shift_multipliers`, kept where the
     shifted plan touches their bound: :func:`apogee_ctl.control.mpc.warm_active_set_function`);
     the step ``d`` is returned so the caller can reject a non-finite one, and the apogee's
     sensitivity to the first ``MpcSettings.play_nodes()`` nodes moved together (the command's play,
@@ -135,7 +135,7 @@ def baro_variance_function(es: EkfSettings) -> ca.Function:
 
 def nmpc_rti_function(roll: ca.Function, residuals: ca.Function, N: int, problem,
                       precision: str = "float64", play_nodes: int = 1, max_iter: int = QP_MAX_ITER,
-                      warm_start: bool = True) -> ca.Function:
+                      warm_start: bool = False) -> ca.Function:
     """One Gauss-Newton SQP iteration of :meth:`apogee_ctl.control.mpc.Nmpc._rti` as one Function: the
     roll-out and the problem's residuals (the controller's own functions), the chain rule through
     the apogee, the QP's matrices and the QP solved by ``qrqp`` (a conic CasADi writes out as C,
