@@ -68,7 +68,7 @@ def test_c_qp_cap_and_warm_start_equal_python(roro1_ab, flight):
     from the last QP's shifted multipliers. Which QPs reach the cap depends on the active set each
     starts from (measured: 10 capped warm, 14 cold), so the C flight computer
     commanding the same angles to 1e-9 rad with the same fallbacks has the same cap, fallback and
-    warm start. The step times are printed (thread CPU time), not asserted."""
+    warm start; cold-started (the default) too. The step times are printed (thread CPU time), not asserted."""
     p, _ = flight
     capped = MpcSettings(time_budget_s=10.0, qp_max_iter=3, qp_warm_start=True)
     fl = {}
@@ -81,6 +81,11 @@ def test_c_qp_cap_and_warm_start_equal_python(roro1_ab, flight):
     loop = fly_loop(roro1_ab, p, TARGET, 20.0, faults=FAULTS, seed=[3, RUN], mpc_settings=capped)
     assert loop.fallbacks == ref.fallbacks
     assert np.max(np.abs(loop.log["brake_angle_cmd_rad"] - ref.log["brake_angle_cmd_rad"])) < 1e-9
+    # and cold-started (the default), the cap's fallback alone
+    loop_cold = fly_loop(roro1_ab, p, TARGET, 20.0, faults=FAULTS, seed=[3, RUN],
+                         mpc_settings=replace(capped, qp_warm_start=False))
+    assert loop_cold.fallbacks == cold.fallbacks == n_cold
+    assert np.max(np.abs(loop_cold.log["brake_angle_cmd_rad"] - cold.log["brake_angle_cmd_rad"])) < 1e-9
     print(f"QP capped at 3: {n_capped} fallbacks warm ({n_cold} cold); C step median "
           f"{np.median(loop.step_ms):.3f} ms, max {loop.step_ms.max():.3f} ms")
 
