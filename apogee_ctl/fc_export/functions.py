@@ -232,8 +232,11 @@ def flight_computer_functions(model, es: EkfSettings, target: float, rate_max: f
             roll_out, sound, baro_variance_function(es), thrust, ignition, plate, *air_conversion_functions(sym, air, es, target)]
 
 
-#: The worst-case step the flight computer is held to (measured max over the closed-loop studies
-#: on this machine, well under it; tests/bench_fc_steps.py) [s]: a control period holds two.
+#: The worst-case step the flight computer is held to [s]: a control period holds two. A step is
+#: at most one roll-out with its Jacobian and ``MpcSettings.qp_max_iter`` QP iterations; measured
+#: (thread CPU time on this shared 2-core machine): 0.7-1.6 ms at most over tests/bench_fc_steps.py's
+#: cases, 0.95 ms at the 99.9th percentile of 300 closed-loop flights and 3.6 ms at most with the
+#: load at 5.
 WORST_STEP_S = 2e-3
 #: The barometer lag's RK4 step must contract at least this much per step at the filter's
 #: shortest lag (TAU_RANGE_S[0]) [-]: |R(-dt/tau)| <= this, R the RK4 stability polynomial.
