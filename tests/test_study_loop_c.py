@@ -85,3 +85,29 @@ def test_study_on_two_processes_equals_one(roro1_ab):
         assert np.array_equal(one.apogee[name], two.apogee[name], equal_nan=True), name
     assert np.array_equal(one.full_brakes_m, two.full_brakes_m, equal_nan=True)
     assert one.step_ms.size == two.step_ms.size
+
+
+def test_a_tumbling_flight_fails_in_the_c_loop_instead_of_reaching_an_apogee(roro1_ab):
+    """Reference: the simulator's own verdict on the same dispersed parameters (the rocket file's
+    spreads, seed 0, draw 87: the centre of pressure 13 % forward, 7 m/s of wind): the flight
+    tumbles in the boost and ``simulate`` refuses it. The closed loop in C, its open-loop flights
+    and the batched flights must fail the same way with the divergence named, never report an
+    apogee (a tumbling state's speed grows without becoming non-finite: before, the loop returned
+    3.8e49 m and the batch "no apogee within t_max")."""
+    from apogee_ctl.errors import SolverError
+    from apogee_ctl.fc_export.loop import OpenFlight
+    from apogee_ctl.model.simulate import simulate
+    p = dispersed_samples(roro1_ab, 88, 0, load_preset("nominal"))[87]
+    with pytest.raises(SolverError, match="non-finite|diverged"):
+        simulate(roro1_ab, p=p)
+    with pytest.raises(SolverError, match="diverged numerically"):
+        fly_loop(roro1_ab, p, 3048.0, 20.0, seed=[0, 87])
+    flight = OpenFlight(roro1_ab)
+    with pytest.raises(SolverError, match="diverged numerically|non-finite"):
+        flight(p, 0.0)
+    with pytest.raises(SolverError, match="non-finite|diverged"):
+        flight.unbraked(p)
+    from apogee_ctl.model.batch import STATUS, fly_batch
+    batch = fly_batch(roro1_ab, np.vstack([p, roro1_ab.p_default]), np.zeros(2))
+    assert "diverged" in STATUS[int(batch.status[0])] and np.isnan(batch.apogee_agl_m[0])
+    assert batch.status[1] == 0 and np.isfinite(batch.apogee_agl_m[1])

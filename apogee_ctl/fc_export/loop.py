@@ -46,7 +46,8 @@ STATUS = {0: "ok", 1: "noise exhausted", 2: "the state became non-finite", 3: "t
 class FlightOpts(ctypes.Structure):
     """``apc_flight_opts``: how the truth is stepped (apc_flight.h)."""
 
-    _fields_ = [(n, ctypes.c_double) for n in ("dt_boost", "h_coast", "burn_s", "t_max_s", "ceiling_m", "period_s")] + \
+    _fields_ = [(n, ctypes.c_double) for n in ("dt_boost", "h_coast", "burn_s", "t_max_s", "ceiling_m", "period_s",
+                                                 "speed_diverged", "rate_diverged")] + \
                [(n, ctypes.c_int) for n in ("n_boost", "per", "iz", "ivz", "nu", "stretched", "k_rail0", "k_rail1")] + \
                [("t_grid", ctypes.POINTER(ctypes.c_double))]
 
@@ -197,7 +198,8 @@ def flight_opts(model, h: float, t_max: float = 300.0, period_s: float = 0.0, pe
     span = None if p is None else boost_span(model, p)
     g = stepper(model, dt, True, h, boost_s=span).grid
     o = FlightOpts(dt_boost=float(g.boost_steps.max()), h_coast=h, burn_s=g.t_boost, t_max_s=t_max,
-                   ceiling_m=CEILING_AGL_M, period_s=period_s, n_boost=g.n_boost, per=per, iz=model.index("z"),
+                   ceiling_m=CEILING_AGL_M, period_s=period_s, speed_diverged=SPEED_DIVERGED_MPS,
+                   rate_diverged=RATE_DIVERGED_RAD_S, n_boost=g.n_boost, per=per, iz=model.index("z"),
                    ivz=model.index("vz"), nu=model.nu, stretched=int(span is not None), k_rail0=g.rail_steps[0],
                    k_rail1=g.rail_steps[1], t_grid=g.boost.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
     o._grid = g.boost    # keep the boundaries alive with the options
@@ -419,7 +421,7 @@ class OpenFlight:
         fly.argtypes = [ctypes.POINTER(FlightOpts), dp, dp, ctypes.c_int, ctypes.c_int, dp, ctypes.c_int, dp, dp, dp]
         fly.restype = ctypes.c_int
         x0 = np.ascontiguousarray(self.model.x0(p), dtype=float)
-        limits = np.array([SPEED_DIVERGED_MPS, RATE_DIVERGED_RAD_S, t_from, mach_limit])
+        limits = np.array([t_from, mach_limit])
         out, xb = np.array([np.nan, np.nan, np.nan]), np.zeros(len(x0))
         args = (angle.ctypes.data_as(dp), len(angle), limits.ctypes.data_as(dp), out.ctypes.data_as(dp), xb.ctypes.data_as(dp))
         if fly(ctypes.byref(o), p.ctypes.data_as(dp), x0.ctypes.data_as(dp), 0, 0, *args) != 8:

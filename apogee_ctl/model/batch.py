@@ -28,6 +28,7 @@ from apogee_ctl.numerics.compiled import PerModel
 from .dynamics import CEILING_AGL_M, FlightModel
 from .simulate import AUTO, RAIL, Stepper, boost_span, open_loop_steps, coast_substeps_many, rail_axis, rail_exit, stepper
 from .accept import flight_model
+from .plausibility import RATE_DIVERGED_RAD_S, SPEED_DIVERGED_MPS
 
 __all__ = ["BATCH_CHUNK", "STATUS", "BatchFlights", "fly_batch", "brake_envelope"]
 
@@ -35,7 +36,8 @@ BATCH_CHUNK = 64   #: coast steps per compiled call of the whole batch [-]
 
 #: per-flight status codes of :class:`BatchFlights`
 STATUS = {0: "ok", 2: "the state became non-finite", 3: "the flight leaves the model's atmosphere",
-          4: "no apogee within t_max", 5: "the rocket never leaves the rail"}
+          4: "no apogee within t_max", 5: "the rocket never leaves the rail",
+          6: "the flight diverged numerically (a speed or body rate no rocket reaches)"}
 
 
 @dataclass(frozen=True)
@@ -98,7 +100,8 @@ def _freeze_step(st: Stepper, coast: bool) -> ca.Function:
     """``(acc, t [s], h [s]) -> acc`` (:func:`_layout`): one step of the compiled RK4 from ``x`` at step ``k``
     unless ``done``; ``done`` = 1 (and ``x_before`` the state at step ``k``) once the step has
     crossed apogee (``v_z <= 0`` above 0.5 m, as the simulator tests it), 2 when the state became
-    non-finite, 3 above the model's ceiling. Along the way: the largest speed of the grid's
+    non-finite, 3 above the model's ceiling, 6 at a speed or body rate no rocket reaches
+    (:mod:`~apogee_ctl.model.plausibility`). Along the way: the largest speed of the grid's
     states, and the last state before the rail's end (``x_rail`` at step ``k_rail``, travel along
     ``e_rail``). The input ``u`` and the parameters ``p`` ride along (a fold maps only its
     accumulator)."""
@@ -111,9 +114,12 @@ def _freeze_step(st: Stepper, coast: bool) -> ca.Function:
     xn = st.step(coast)(x, t, u, p, h)
     finite = ca.sum1(xn - xn) == 0          # NaN or inf anywhere makes the sum NaN
     down = ca.logic_and(xn[ivz] <= 0, xn[iz] > 0.5)
-    verdict = ca.if_else(ca.logic_not(finite), 2, ca.if_else(down, 1, ca.if_else(xn[iz] > CEILING_AGL_M, 3, 0)))
-    kept = verdict == 0                      # xn is a state of the flight's grid
     speed = ca.sqrt(xn[3] * xn[3] + xn[4] * xn[4] + xn[5] * xn[5])
+    # a tumble's state grows without turning non-finite: diverged, never an apogee
+    diverged = ca.logic_or(speed > SPEED_DIVERGED_MPS, ca.mmax(ca.fabs(xn[10:13])) > RATE_DIVERGED_RAD_S)
+    verdict = ca.if_else(ca.logic_not(finite), 2, ca.if_else(diverged, 6, ca.if_else(
+        down, 1, ca.if_else(xn[iz] > CEILING_AGL_M, 3, 0))))
+    kept = verdict == 0                      # xn is a state of the flight's grid
     leaves = ca.logic_and(ca.logic_and(kept, acc[sl["railed"]] == 0),
                           ca.dot(xn[0:3], acc[sl["e_rail"]]) >= m.rail_length)
     moved = ca.vertcat(x, ca.if_else(finite, xn, x), ca.if_else(kept, k + 1, k), verdict,
@@ -230,8 +236,11 @@ def _fly_group(model, P, brakes, rows, span, dt, dt_coast, t_max, threads, out, 
     acc = np.array(_mapped(st, False, st.n_boost, n, threads)(acc))
     # burnout: the coast steppers (substeps against the fastest mode, as the simulator chooses them)
     t_b = float(st.time(st.n_boost))
-    subs = coast_substeps_many(model, acc[sl["x"]], t_b, np.zeros((model.nu, n)), P.T, st.h_coast, threads)
-    subs[acc[sl["done"]][0] != 0] = 1
+    subs = np.ones(n, dtype=int)             # a flight done in the boost (failed, or its apogee) coasts no more
+    live = np.nonzero(acc[sl["done"]][0] == 0)[0]
+    if len(live):
+        subs[live] = coast_substeps_many(model, acc[sl["x"]][:, live], t_b, np.zeros((model.nu, len(live))),
+                                         P.T[:, live], st.h_coast, threads)
     acc[sl["u"].start] = brakes
     steps = st.n_boost
     for sub in sorted(set(subs)):

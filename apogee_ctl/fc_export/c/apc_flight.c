@@ -63,6 +63,14 @@ double apc_truth_apogee_step(const apc_flight_opts *o, int k, const double *x, c
     return tau;
 }
 
+int apc_diverged(const apc_flight_opts *o, const double *x) {
+    double speed2 = 0, rate = 0;
+    int j;
+    for (j = 3; j < 6; j++) speed2 += x[j] * x[j];
+    for (j = 10; j < 13; j++) rate = fabs(x[j]) > rate ? fabs(x[j]) : rate;
+    return speed2 > o->speed_diverged * o->speed_diverged || rate > o->rate_diverged;
+}
+
 int apc_fly_open(const apc_flight_opts *o, const double *p, const double *x0, double brake_rad, double *apogee_m,
                  double *t_apogee_s) {
     double x[APC_TNX], X[APC_TNX], u[2] = {0, 0};
@@ -76,6 +84,7 @@ int apc_fly_open(const apc_flight_opts *o, const double *p, const double *x0, do
         apc_truth_step(apc_step_kind(o, k), x, t, apc_step_of(o, k), u, p, X);
         for (j = 0; j < APC_TNX; j++)
             if (!(X[j] - X[j] == 0)) return 2;
+        if (apc_diverged(o, X)) return 6;
         if (X[o->ivz] <= 0 && X[o->iz] > 0.5) {
             double xa[APC_TNX], tau = apc_truth_apogee_step(o, k, x, u, p, xa);
             *apogee_m = xa[o->iz];
@@ -95,12 +104,12 @@ static void ramp_step(const double *x, double t, double h, const double *u0, con
 }
 
 int apc_fly_ramp(const apc_flight_opts *o, const double *p, const double *x0, int k0, int subs, const double *angle,
-                 int n_angle, const double limits[4], double out[3], double *x_burnout) {
+                 int n_angle, const double limits[2], double out[3], double *x_burnout) {
     double x[APC_TNX], X[APC_TNX], u0[2] = {0, 0}, u1[2] = {0, 0}, sense[3];
     int k, j, found = out[2] == out[2];
     memcpy(x, x0, sizeof(x));
     for (k = k0;; k++) {
-        double t = apc_time_of(o, k), speed2 = 0, rate = 0;
+        double t = apc_time_of(o, k);
         int coast = k >= o->n_boost;
         if (t > o->t_max_s) return 4;
         if (k == o->n_boost) {
@@ -109,9 +118,9 @@ int apc_fly_ramp(const apc_flight_opts *o, const double *p, const double *x0, in
         }
         u0[0] = coast ? angle[k < n_angle ? k : n_angle - 1] : 0;
         u1[0] = coast ? angle[k + 1 < n_angle ? k + 1 : n_angle - 1] : 0;
-        if (!found && t >= limits[2]) {      /* the first sample past limits[2] whose Mach is within limits[3] */
+        if (!found && t >= limits[0]) {      /* the first sample past limits[0] whose Mach is within limits[1] */
             apc_truth_sense(x, t, u0, p, sense);
-            if (sense[2] <= limits[3]) {
+            if (sense[2] <= limits[1]) {
                 out[2] = t;
                 found = 1;
             }
@@ -131,9 +140,7 @@ int apc_fly_ramp(const apc_flight_opts *o, const double *p, const double *x0, in
         }
         for (j = 0; j < APC_TNX; j++)
             if (!(X[j] - X[j] == 0)) return 2;
-        for (j = 3; j < 6; j++) speed2 += X[j] * X[j];
-        for (j = 10; j < 13; j++) rate = fabs(X[j]) > rate ? fabs(X[j]) : rate;
-        if (speed2 > limits[0] * limits[0] || rate > limits[1]) return 6;
+        if (apc_diverged(o, X)) return 6;
         if (X[o->ivz] <= 0 && X[o->iz] > 0.5) {
             double xa[APC_TNX], tau = apc_truth_apogee_step(o, k, x, u0, p, xa);
             out[0] = xa[o->iz];

@@ -166,7 +166,7 @@ static double sample_and_step(const apc_loop_opts *o, sensors_t *ss, const doubl
  * the noise of n calls. log (optional): log_cap rows of t [s], command, applied angle [rad], step time
  * [s] (the thread's CPU time: what a board running nothing else would spend), locked. Returns 0, or
  * 1 noise exhausted, 2 non-finite state, 3 above the ceiling, 4 no apogee by t_max, 5 never
- * leaves the pad. */
+ * leaves the pad, 6 diverged numerically (apc_diverged: a tumble's speed or body rate no rocket reaches). */
 int apc_fly(const apc_loop_opts *o, const double *p, const double *x0, const double *normal, const double *u01,
             int n_noise, apc_loop_out *out, double *log, int log_cap) {
     double x[TNX], X[TNX], u[2] = {0, 0}, applied_true = 0, qdyn = 0;
@@ -214,6 +214,7 @@ int apc_fly(const apc_loop_opts *o, const double *p, const double *x0, const dou
             apc_truth_step(apc_step_kind(&o->f, k + i), x, ti, apc_step_of(&o->f, k + i), u, p, X);
             for (j = 0; j < TNX; j++)
                 if (!(X[j] - X[j] == 0)) return out->status = 2;
+            if (apc_diverged(&o->f, X)) return out->status = 6;
             if (X[o->f.ivz] <= 0 && X[o->f.iz] > 0.5) {
                 double xa[TNX], tau = apc_truth_apogee_step(&o->f, k + i, x, u, p, xa);
                 out->apogee_m = xa[o->f.iz];
