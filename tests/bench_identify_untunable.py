@@ -123,7 +123,9 @@ def draw_log(rng, truth: str) -> dict:
     chans = r["channels"][int(rng.integers(len(r["channels"])))]
     if any(e in INSTRUMENT for e in effects) and rng.uniform() < 0.8:
         chans = r["channels"][int(rng.integers(2))]    # instrument errors mostly on two-channel logs
-    if truth == "rocketpy":
+    if truth == "rocketpy" or "altitude_lag" in effects:
+        # the simulators lag the altitude channel, not the pressure: an altitude lag hidden in a
+        # pressure log would be no departure at all (the log is moved to the altitude channel; no draw)
         chans = tuple("altitude_agl" if c == "pressure" else c for c in chans)
     hidden["pad_s"] = float(rng.choice(r["pad_s"]))
     hidden["clock_offset_s"] = round(float(rng.uniform(*r["clock_offset_s"])), 3)
@@ -185,10 +187,12 @@ def score(draw: dict, res) -> dict:
     exp_air = [e for e in draw["effects"] if e in AIRFRAME]
     exp_ins = [e for e in draw["effects"] if e in INSTRUMENT]
     soft = res.verdict in ("negligible", "undecided")
+    # a negligible answer names nothing of the airframe ("none: <largest effect> ... (negligible)")
+    air_silent = not air or res.verdict == "negligible"
 
     def air_ok():
         if not exp_air:
-            return not air or (soft and draw["small"])
+            return air_silent or (soft and draw["small"])
         named = set(res.effects) - SENSOR_SIDE
         if named == set(exp_air) or any(set(exp_air) <= s and named <= s for s in amb):
             return True
@@ -202,7 +206,7 @@ def score(draw: dict, res) -> dict:
         return found or (draw["small"] and not ins_named)
     ok = air_ok() and ins_ok()
     if draw["class"] == "clean":
-        ok = res.verdict in ("none", "negligible") and not ins_named and not res.effects
+        ok = res.verdict in ("none", "negligible") and not ins_named and (not res.effects or res.verdict == "negligible")
     left = res.floor.get("left_excess")
     return {"ok": bool(ok), "air_named": air, "sensor_named": sensor, "instruments_named": sorted(ins_named),
             "unexplained_required": left is not None and left > 2 and not res.significant
