@@ -175,6 +175,11 @@ class Instruments:
             The corrected log (the same log when nothing is named), with a note per correction.
         """
         names = {e.name: e.value for e in self.named}
+        if "accel_one_g_error" in names and not {"accel_bias", "accel_scale"} & set(names):
+            # the error at 1 g is measured, its split into bias and scale is not: the kinematic
+            # fit's own split (its best estimate) is removed, so the reading at 1 g is the measured one
+            # and the boost's gain the fit's
+            names.update({n: self.get(n).value for n in ("accel_bias", "accel_scale") if self.get(n) is not None})
         if not set(names) & {"accel_bias", "accel_scale", "clock_rate"}:
             return log
         b, k, r = names.get("accel_bias", 0.0), names.get("accel_scale", 0.0), names.get("clock_rate", 0.0)

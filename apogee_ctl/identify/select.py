@@ -26,13 +26,14 @@ from .rollout import NS
 
 PRUNE = localise.PRUNE_SHARE
 
-__all__ = ["ALPHA", "APOGEE_BAND_M", "APOGEE_BAND_SHARE", "apogee_band", "FLOOR_STANDS_FOR", "APOGEE_TOL_M", "Candidate", "Identification", "candidates_for", "identify"]
+__all__ = ["ALPHA", "HELDOUT_WORSE_SHARE", "APOGEE_BAND_M", "APOGEE_BAND_SHARE", "apogee_band", "FLOOR_STANDS_FOR", "APOGEE_TOL_M", "Candidate", "Identification", "candidates_for", "identify"]
 
 ALPHA = 1e-3  #: family-wise false-alarm probability of naming an effect in a clean log
 PAIR_MAX_ITER = 25  #: Gauss-Newton iterations of a pair fit (a single's 15 stop pairs of coupled effects early)
 PAIR_MAX_EVAL = 30  #: and its model evaluations
 APOGEE_TOL_M = 1.0  #: a held-out apogee prediction this much worse still counts as "not worse" [m] ...
 APOGEE_FLOOR_FACTOR = 2.0  #: ... or this many altitude floors, if larger
+HELDOUT_WORSE_SHARE = 0.25  #: the held-out part predicted worse than by the nominal model by less than this share of the floor's chi-square there (half the floor, RMS) still counts as "not worse" [-] (half the floor's RMS, the apogee test's own tolerance in kind; on the independent simulator's logs a burn 9 % longer, an effect of the boost alone, predicted the coast worse than the nominal by 0.007 of it: the model-form gap and the noise, not the effect)
 APOGEE_BAND_M = 3.0      #: an airframe effect that moves this flight's apogee less than this is negligible [m] ...
 APOGEE_BAND_SHARE = 1.2e-2  #: ... or this share of the apogee, if larger (the model's apogee accuracy on ten other rockets: 0.04-1.16 %, tests/calibrate_floor.py)
 #: what the built-in floor stands for (the source of the model's accuracy)
@@ -472,8 +473,9 @@ class _Heldout:
 def _heldout_choice(nom: _Nominal, ranked, split_fractions, max_heldout: int, bar, singles=()) -> _Heldout:
     """Held-out prediction, from several origins (rolling-origin validation: one split alone is
     a coin toss on a real flight): fit on the early part, predict the rest and the apogee; the
-    first ranked explanation whose late residuals are smaller in sum and whose apogee error is
-    on average no larger is the cause. A pair must also beat each of its effects alone that is an
+    first ranked explanation whose late residuals are in sum no larger (within
+    :data:`HELDOUT_WORSE_SHARE` of the floor's chi-square there) and whose apogee error is on
+    average no larger (within the apogee tolerance) is the cause. A pair must also beat each of its effects alone that is an
     answer of its own (``singles``: ``(Fit, Candidate)`` of the single fits; significant, and passing
     the held-out test) on the held-out part by more than the model's accuracy (late chi-square lower
     by more than a floor-sized discrepancy would leave there); where it does not, that single effect
@@ -525,7 +527,10 @@ def _heldout_choice(nom: _Nominal, ranked, split_fractions, max_heldout: int, ba
         return h
 
     def passes(h) -> bool:
-        better = h["chi2_late_after"] < h["chi2_late_before"]
+        # no worse on the held-out part within the model's accuracy: an effect acting in the boost
+        # only (a longer burn, a thrust shape) predicts the coast as the nominal model does, and
+        # the two differ there by the model-form gap and the noise, not by the effect
+        better = h["chi2_late_after"] < h["chi2_late_before"] + HELDOUT_WORSE_SHARE * late_floor
         return better and (err0 is None or h["apogee_abs_error_m"] <= abs(err0) + tol)
 
     def chosen(f, c, h):

@@ -1,0 +1,67 @@
+"""Identification's answers on a drawn rocket flown by a simulator that is not ours.
+
+Reference: tests/independent_sim.py (its own equations, atmosphere, gravity, drag spline and
+filters) flying a rocket drawn from the untunable benchmark's ranges (tests/bench_identify_untunable.py:
+the AeroTech M2400T, a site at 1380 m), each log with its hidden effects in the simulator's own
+terms and the benchmark's noise. The rocket file states no floor of its own (the default: 0.8 % of
+apogee), as for any rocket never compared with another code.
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from independent_sim import BRAKE, NOISE, Hidden, fly, make_log, to_flightlog  # noqa: E402
+
+#: the rocket and site (one of the benchmark's pool, seed 2026)
+DRAWN = {"dry_mass_kg": 18.408, "motor": "AeroTech_M2400T.eng", "site_elevation_m": 1379.8,
+         "site_temperature_C": 22.0, "pad_pressure_Pa": 86653.1, "rail_angle_deg": 84.04}
+
+
+@pytest.fixture(scope="module")
+def drawn(tmp_path_factory):
+    from bench_identify_untunable import _toml, _truth_rocket
+    from apogee_ctl.model.config import load_rocket
+    from apogee_ctl.model.dynamics import FlightModel
+    model = FlightModel.from_config(load_rocket(_toml(DRAWN, tmp_path_factory.mktemp("answers"))))
+    return model, _truth_rocket(DRAWN)
+
+
+def _identify(drawn, hidden, rate_hz, channels, seed, noise_factor):
+    from apogee_ctl.identify import identify
+    model, rocket = drawn
+    flight = Hidden(**{k: v for k, v in hidden.__dict__.items() if k in ("burn_stretch", "thrust_scale")})
+    truth = fly(flight, BRAKE, rocket)
+    truth.setdefault("rail_elevation_deg", rocket.rail_elevation_deg)
+    cols, _ = make_log(hidden, BRAKE, rate_hz=rate_hz, seed=seed, truth=truth, channels=channels,
+                       noise={c: v * noise_factor for c, v in NOISE.items()})
+    return identify(model, to_flightlog(cols))
+
+
+@pytest.mark.slow
+def test_a_longer_burn_is_named_though_the_coast_shows_nothing_of_it(drawn):
+    # reference: the burn stretched by 9.4 % at the same impulse in the independent simulator
+    # (pressure and accelerometer at 20 Hz); burn_time named, its scale within 0.02 of 1.094 (the two
+    # codes' base drag over the longer burn differs). The coast after it is the nominal's: the held-out
+    # part must not reject the effect for a model-form gap far inside the floor there
+    res = _identify(drawn, Hidden(burn_stretch=1.094, pad_s=5.0, clock_offset_s=-0.038), 20,
+                    ("pressure", "accel_axial"), 113394240, 1.362)
+    assert "burn_time" in res.effects, res.answer
+    assert res.params["burn_time_scale"] == pytest.approx(1.094, abs=0.02)
+    assert res.verdict != "unexplained"
+
+
+@pytest.mark.slow
+def test_thrust_named_beside_an_accelerometer_gain_error_measured_at_one_g(drawn):
+    # reference: thrust 1.6 % low and the accelerometer reading 2.5 % high in the independent simulator
+    # (altitude and accelerometer at 10 Hz, a 5 s pad segment); the instruments stage measures the
+    # error at 1 g (bias + scale x g), the airframe fit runs on the accelerometer corrected for it and
+    # names thrust_scale within 0.01 of 0.984 (or an ambiguity set holding it), nothing else of the airframe
+    res = _identify(drawn, Hidden(thrust_scale=0.9843, accel_scale=0.0247, pad_s=5.0, clock_offset_s=-0.036), 10,
+                    ("altitude_agl", "accel_axial"), 629094076, 0.858)
+    assert "accel_one_g_error" in res.instruments["named"], res.answer
+    assert res.cause == "thrust_scale", res.answer
+    assert res.params["thrust_scale"] == pytest.approx(0.9843, abs=0.01)
