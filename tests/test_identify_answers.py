@@ -65,3 +65,34 @@ def test_thrust_named_beside_an_accelerometer_gain_error_measured_at_one_g(drawn
     assert "accel_one_g_error" in res.instruments["named"], res.answer
     assert res.cause == "thrust_scale", res.answer
     assert res.params["thrust_scale"] == pytest.approx(0.9843, abs=0.01)
+
+
+#: the pool's rocket at a low, cool site (the same motor)
+DRAWN_LOW = {"dry_mass_kg": 18.42, "motor": "AeroTech_M2400T.eng", "site_elevation_m": 268.4,
+             "site_temperature_C": 17.23, "pad_pressure_Pa": 97714.9, "rail_angle_deg": 87.11}
+
+
+@pytest.fixture(scope="module")
+def drawn_low(tmp_path_factory):
+    from bench_identify_untunable import _toml, _truth_rocket
+    from apogee_ctl.model.config import load_rocket
+    from apogee_ctl.model.dynamics import FlightModel
+    model = FlightModel.from_config(load_rocket(_toml(DRAWN_LOW, tmp_path_factory.mktemp("answers_low"))))
+    return model, _truth_rocket(DRAWN_LOW)
+
+
+@pytest.mark.slow
+def test_the_apogee_interval_of_an_answer_is_a_flight_not_a_linear_blow_up(drawn_low):
+    # reference: thrust 4.9 % low and a 0.14 s accelerometer lag hidden in the independent simulator
+    # (pressure and accelerometer at 20 Hz, no pad; the benchmark's draw); the answer's 95 % interval
+    # of the apogee change must lie within +-the nominal apogee (a change of apogee beyond the apogee
+    # itself is no flight), and hold the answer's own change. The explanation chosen on this log
+    # (wind, a crosswind component fitted near zero with a wide interval) once scaled the whole
+    # change by that component's relative interval: -135 m [-90 180, +89 910]
+    res = _identify(drawn_low, Hidden(thrust_scale=0.9512765613512261, accel_lag_s=0.13831391515414704,
+                                      clock_offset_s=0.049), 20, ("pressure", "accel_axial"), 66525860, 1.246)
+    rel = res.relevance
+    assert rel, res.answer
+    lo, hi = rel["apogee_change_ci95_m"]
+    assert lo <= rel["apogee_change_m"] <= hi
+    assert -res.apogee_before_m < lo and hi < res.apogee_before_m, rel["text"]

@@ -827,17 +827,46 @@ def _is_sensor(name: str) -> bool:
     return eff.sensor is not None or "filter" in eff.extra
 
 
-def _consequence(chosen: Candidate, names, d: float, band: float) -> tuple:
-    """The apogee change ``d`` [m] of the effects ``names`` of ``chosen``, its interval from their
-    parameters' 95 % intervals (linearly) and its verdict against the band ``band`` [m]."""
-    rel = 0.0
-    for e in names:
-        eff = REGISTRY[e]
-        for pname, neutral in zip(eff.params, eff.neutral):
-            v, (lo, hi) = chosen.params[pname], chosen.ci95[pname]
-            if abs(v - neutral) > 1e-12:
-                rel = max(rel, (hi - lo) / 2 / abs(v - neutral))
-    lo, hi = sorted((d * (1 - rel), d * (1 + rel)))
+def _apogee_half_width(nom: _Nominal, chosen: Candidate, effects, theta, apogee_m: float) -> float | None:
+    """Half-width [m] of the apogee's 95 % interval from the parameters of ``effects`` (each
+    :class:`Effect` with its values in ``theta``, the clock last): the apogee flown with each
+    parameter at the ends of its 95 % interval (inside its bounds), the others at their fit, the
+    larger change of each, added in quadrature. None when a flight at an end fails."""
+    data, i0, total = nom.data, 0, 0.0
+    ev = Evaluator(data, tuple(effects))
+    for e in effects:
+        for j, pname in enumerate(e.params):
+            lo_b, hi_b = e.bounds[j]
+            worst = 0.0
+            for end in chosen.ci95.get(pname, (theta[i0 + j], theta[i0 + j])):
+                th = np.array(theta, float)
+                th[i0 + j] = min(max(float(end), lo_b), hi_b)
+                try:
+                    worst = max(worst, abs(_apogee(data, ev, th).apogee_agl_m - apogee_m))
+                except SolverError:
+                    return None
+            total += worst**2
+        i0 += e.k
+    return math.sqrt(total)
+
+
+def _consequence(chosen: Candidate, names, d: float, band: float, half: float | None = None) -> tuple:
+    """The apogee change ``d`` [m] of the effects ``names`` of ``chosen``, its interval and its
+    verdict against the band ``band`` [m]. The interval is ``d +- half`` (the apogee flown at the
+    parameters' 95 % ends, :func:`_apogee_half_width`) or, without it, scaled linearly from the
+    parameters' relative intervals (a parameter at its neutral value, one of wind's two
+    components, then widens it without bound: hence the flights)."""
+    if half is not None:
+        lo, hi = d - half, d + half
+    else:
+        rel = 0.0
+        for e in names:
+            eff = REGISTRY[e]
+            for pname, neutral in zip(eff.params, eff.neutral):
+                v, (lo, hi) = chosen.params[pname], chosen.ci95[pname]
+                if abs(v - neutral) > 1e-12:
+                    rel = max(rel, (hi - lo) / 2 / abs(v - neutral))
+        lo, hi = sorted((d * (1 - rel), d * (1 + rel)))
     verdict = "cause" if (lo > band or hi < -band) else "negligible" if (-band <= lo and hi <= band) else "undecided"
     return lo, hi, verdict
 
@@ -850,7 +879,8 @@ def _relevance(nom: _Nominal, chosen: Candidate, apogee_after_m: float, fit: Fit
     ap0 = nom.result.apogee_agl_m
     band = apogee_band(ap0, getattr(nom, "floor", {}).get("altitude_agl"))
     d = apogee_after_m - ap0
-    lo, hi, verdict = _consequence(chosen, chosen.effects, d, band)
+    half = None if fit is None else _apogee_half_width(nom, chosen, fit.effects, fit.theta, apogee_after_m)
+    lo, hi, verdict = _consequence(chosen, chosen.effects, d, band, half)
     if chosen.effects and all(_is_sensor(e) for e in chosen.effects):
         verdict = "cause"     # a sensor's effect is judged by the instruments' band, not the apogee's
     members = {}
@@ -860,8 +890,10 @@ def _relevance(nom: _Nominal, chosen: Candidate, apogee_after_m: float, fit: Fit
         for e in fit.effects:
             if e.name in air:
                 ev1 = Evaluator(data, (e,))
-                d1 = _apogee(data, ev1, np.concatenate([fit.theta[i0:i0 + e.k], fit.theta[-1:]])).apogee_agl_m - ap0
-                lo1, hi1, v1 = _consequence(chosen, (e.name,), d1, band)
+                th1 = np.concatenate([fit.theta[i0:i0 + e.k], fit.theta[-1:]])
+                d1 = _apogee(data, ev1, th1).apogee_agl_m - ap0
+                half1 = _apogee_half_width(nom, chosen, (e,), th1, ap0 + d1)
+                lo1, hi1, v1 = _consequence(chosen, (e.name,), d1, band, half1)
                 members[e.name] = {"apogee_change_m": d1, "apogee_change_ci95_m": [lo1, hi1], "verdict": v1}
             i0 += e.k
         if members and len(members) == len(chosen.effects):
