@@ -226,6 +226,7 @@ def run_one(truth: str, i: int, draw: dict, rocket: dict, model, say=print) -> d
     sec = time.perf_counter() - t0
     row = {"truth": truth, "i": i, **draw, "rocket": rocket, "answer": res.answer, "verdict": res.verdict,
            "effects_named": list(res.effects), "params": res.params, "seconds": sec,
+           "ambiguity": [list(a["effects"]) for a in res.ambiguity],
            "instruments_summary": (res.instruments or {}).get("summary"), **score(draw, res)}
     say(f"{truth[:5]} {i:4d} {draw['class']:<10} {','.join(draw['effects']) or '-':<26} "
         f"{'+'.join(draw['channels']):<22} {draw['rate_hz']:3d} Hz -> {res.verdict:<11} {res.answer[:70]:<70} "
