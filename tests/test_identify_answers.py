@@ -21,13 +21,16 @@ DRAWN = {"dry_mass_kg": 18.408, "motor": "AeroTech_M2400T.eng", "site_elevation_
          "site_temperature_C": 22.0, "pad_pressure_Pa": 86653.1, "rail_angle_deg": 84.04}
 
 
-@pytest.fixture(scope="module")
-def drawn(tmp_path_factory):
+def _model_and_truth(rocket: dict, folder):
     from bench_identify_untunable import _toml, _truth_rocket
     from apogee_ctl.model.config import load_rocket
     from apogee_ctl.model.dynamics import FlightModel
-    model = FlightModel.from_config(load_rocket(_toml(DRAWN, tmp_path_factory.mktemp("answers"))))
-    return model, _truth_rocket(DRAWN)
+    return FlightModel.from_config(load_rocket(_toml(rocket, folder))), _truth_rocket(rocket)
+
+
+@pytest.fixture(scope="module")
+def drawn(tmp_path_factory):
+    return _model_and_truth(DRAWN, tmp_path_factory.mktemp("answers"))
 
 
 def _identify(drawn, hidden, rate_hz, channels, seed, noise_factor):
@@ -74,11 +77,7 @@ DRAWN_LOW = {"dry_mass_kg": 18.42, "motor": "AeroTech_M2400T.eng", "site_elevati
 
 @pytest.fixture(scope="module")
 def drawn_low(tmp_path_factory):
-    from bench_identify_untunable import _toml, _truth_rocket
-    from apogee_ctl.model.config import load_rocket
-    from apogee_ctl.model.dynamics import FlightModel
-    model = FlightModel.from_config(load_rocket(_toml(DRAWN_LOW, tmp_path_factory.mktemp("answers_low"))))
-    return model, _truth_rocket(DRAWN_LOW)
+    return _model_and_truth(DRAWN_LOW, tmp_path_factory.mktemp("answers_low"))
 
 
 @pytest.mark.slow
