@@ -62,6 +62,11 @@ def describe(h: Hidden) -> str:
 _TRUTH = {}
 
 
+#: what the instruments stage calls each sensor effect of the library it may name first
+INSTRUMENT_ALIASES = {"accel_bias": {"accel_bias", "accel_one_g_error"}, "altitude_lag": {"height_lag_s", "altitude_lag"},
+                      "accel_lag": {"accel_lag_s", "accel_lag"}}
+
+
 def run_case(model, name, seed, say=print, truth="independent"):
     from apogee_ctl.identify import identify
     hidden, expect = CASES[name][:2]
@@ -80,7 +85,9 @@ def run_case(model, name, seed, say=print, truth="independent"):
     t0 = time.perf_counter()
     res = identify(model, log)
     sec = time.perf_counter() - t0
-    named = set(res.effects)
+    # the instruments stage names the sensors' errors before the airframe fit: its names count
+    ins_named = set((getattr(res, "instruments", None) or {}).get("named", []))
+    named = set(res.effects) | {e for e, aliases in INSTRUMENT_ALIASES.items() if aliases & ins_named}
     amb = [set(a["effects"]) for a in getattr(res, "ambiguity", []) or []]
     if expect is None:
         ok = None

@@ -146,8 +146,9 @@ def test_foreign_hidden_effect_over_seeds(model, case):
     # reference: the independent simulator's hidden effect (tests/bench_identify_foreign.py's
     # cases: a front-loaded burn at the same impulse, a 15 % longer burn, a day 10 K warmer on a
     # barometer-only log, a log whose zero is 0.5 s before lift-off, ...); the exact cause (or an
-    # ambiguity set holding it; for the clock, the offset found within 0.05 s and nothing named) in
-    # at least 4 of 5 noise seeds; `none` in every clean seed
+    # ambiguity set holding it; for the clock, the offset found within 0.05 s and nothing named; a
+    # sensor error named by the instruments stage, which runs first, counts) in at least 4 of 5
+    # noise seeds; `none` in every clean seed (nothing named by either stage)
     from bench_identify_foreign import run_case
     rows = [run_case(model, case, s) for s in range(5)]
     need = 5 if case.startswith("clean") else 4
