@@ -32,7 +32,7 @@ import pytest
 import apogee_ctl.identify
 
 MODULES = ["model.dynamics", "model.aero", "model.geometry", "model.atmosphere", "model.motor", "model.simulate",
-           "numerics.integrators", "control.brakeproblem", "control.ocp", "control.optimize", "control.mpc", "model.reduced",
+           "numerics.integrators", "control.brakeproblem", "control.ocp", "control.optimize", "control.mpc", "control.qp", "model.reduced",
            "model.accept", "model.batch", "model.rocketfile", "design.envelope", "design.search"]
 MODULES += ["model.descent", "model.recovery", "model.landing"]
 MODULES = [f"apogee_ctl.{m}" for m in MODULES] + ["apogee_ctl.identify"] + [

@@ -20,8 +20,8 @@ of sound), taken symbolic (uncompiled) so that CasADi can write them out as C:
     roll-out and Jacobian, the QP's matrices, and the QP solved by ``qrqp`` generated as C too
     (at most ``MpcSettings.qp_max_iter`` iterations: a QP stopped there returns nonzero, like
     one that fails), its active set (with ``MpcSettings.qp_warm_start``) warm-started from the
-    last QP's multipliers the caller shifted to the new nodes (:func:`apogee_ctl.control.mpc.shift_multipliers`, kept where the
-    shifted plan touches their bound: :func:`apogee_ctl.control.mpc.warm_active_set_function`);
+    last QP's multipliers the caller shifted to the new nodes (:func:`apogee_ctl.control.qp.shift_multipliers`, kept where the
+    shifted plan touches their bound: :func:`apogee_ctl.control.qp.warm_active_set_function`);
     the step ``d`` is returned so the caller can reject a non-finite one, and the apogee's
     sensitivity to the first ``MpcSettings.play_nodes()`` nodes moved together (the command's play,
     :func:`apogee_ctl.control.mpc.command_play`), and the QP's multipliers (the next step's warm start);
@@ -58,8 +58,8 @@ import numpy as np
 from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.control.estimator import (NX, TAU_RANGE_S, EkfSettings, accel_row, baro_variance, ekf_functions,
                                           ignition_function, process_noise, specific_thrust_function)
-from apogee_ctl.control.mpc import (QP_MAX_ITER, T_BOUNDS_S, MpcSettings, _ocp_functions, at_active_bounds,
-                                    plate_law_function, qp_constraint_sparsity, warm_active_set_function)
+from apogee_ctl.control.mpc import T_BOUNDS_S, MpcSettings, _ocp_functions, plate_law_function
+from apogee_ctl.control.qp import QP_MAX_ITER, at_active_bounds, qp_constraint_sparsity, warm_active_set_function
 from apogee_ctl.control.air import AirSettings, air_functions, altimeter_air, altimeter_target_ratio
 from apogee_ctl.model.atmosphere import site_air
 

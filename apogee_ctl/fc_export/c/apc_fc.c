@@ -69,7 +69,7 @@ typedef struct {
     int seed_k;                    /* its iterations so far */
     apc_real seed_T0;              /* its first guess of the time to apogee [s] */
     apc_real plan_t0, plan_tn[NN + 1], plan_th[NN + 1], plan_T, plan_z;
-    /* the last QP's multipliers (the next QP's warm start: apogee_ctl.control.mpc.shift_multipliers),
+    /* the last QP's multipliers (the next QP's warm start: apogee_ctl.control.qp.shift_multipliers),
      * on the nodes of the plan it made (lam_t0 + i lam_T / NN); the rows: v_z(T) = 0, NN rising,
      * NN falling rate rows, the hard terminal's if the problem has one */
     apc_real lam_x[NN + 1], lam_a[2 * NN + 2], lam_t0, lam_T;
@@ -348,7 +348,7 @@ static apc_real plan_next_node(apc_real t) {
 
 static int roll(const apc_real pv[6], const apc_real th[NN], apc_real T, apc_real *zN, apc_real *vzN, apc_real jac[2 * NN + 2]);
 
-/* the last QP's multipliers carried to the nodes t + i T / NN (apogee_ctl.control.mpc.shift_multipliers):
+/* the last QP's multipliers carried to the nodes t + i T / NN (apogee_ctl.control.qp.shift_multipliers):
  * each new node takes the old node's nearest in time, T's bound and the apogee's rows their own; all
  * zero (a cold start) without a last QP */
 static void shift_multipliers(apc_real t, apc_real T, apc_real lx[NN + 1], apc_real la[2 * NN + 2]) {
@@ -399,7 +399,7 @@ static int rti(apc_real t, apc_real theta, int iterations, apc_real th[NN + 1], 
             for (i = 0; i < APC_PLAY_NODES; i++) fc.dz_dth1 += jac[i];
             fc.theta1_lin = th[1];
             /* every node at the travel with the apogee above the target, or at or below the warm
-             * start's floor with it below (apogee_ctl.control.mpc.saturated): out of reach there */
+             * start's floor with it below (apogee_ctl.control.qp.saturated): out of reach there */
             if ((hi && z > fc.st.target_agl_m) || (lo && z < fc.st.target_agl_m)) {
                 apc_real bound = z > fc.st.target_agl_m ? APC_THETA_MAX : 0, dT = -vz / jac[2 * NN + 1], dz = 0;
                 for (i = 0; i < NN; i++) dz += jac[i] * (bound - th[i + 1]);

@@ -1,0 +1,154 @@
+"""The real-time iteration's QP (:mod:`apogee_ctl.control.mpc`): the structure of its constraint
+rows, its iteration cap, the warm start of its active set from the last QP's multipliers, the
+node angles at their active bounds, and the test that a plan at its bound needs no QP.
+
+The Python controller (:class:`apogee_ctl.control.mpc.Nmpc`) and the generated C
+(:func:`apogee_ctl.fc_export.functions.nmpc_rti_function`) use these same functions.
+"""
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+__all__ = ["QP_MAX_ITER", "WARM_ACTIVE_TOL", "at_active_bounds", "qp_constraint_sparsity", "saturated",
+           "shift_multipliers", "warm_active_set_function"]
+
+#: Most QP iterations a step (``MpcSettings.qp_max_iter``). Cold or warm-started, 24 dispersed flights' 8687
+#: QPs took 1 iteration at the median, 12 at the 99th percentile and 17 at most (a target fallen
+#: out of reach below the shut brakes with a node of the plan still open: the QP moves the nodes
+#: the warm start's floor lifted back to 0 one an iteration). A cap under a flight's need makes
+#: each of its steps fall back to a plan ever staler (the brakes then opened at 29 deg on a
+#: stale node and the apogee fell 10 m further), so the cap sits above that need [-].
+QP_MAX_ITER = 20
+#: A bound or row is active at the QP's start when its slack there is below this (:func:`warm_active_set_function`) [rad]
+WARM_ACTIVE_TOL = 1e-6
+
+
+def qp_constraint_sparsity(N: int, hard_terminal: bool) -> ca.Sparsity:
+    """The structure of the real-time iteration's QP constraint rows over ``(dtheta_1..N, dT)``:
+    the apogee's ``v_z = 0`` (dense), the rate rows ``+-(theta_k - theta_k-1) - rate dT / N`` (two
+    angles and the time each), the hard terminal's ``z_N = target`` (dense). ``qrqp`` factorises
+    its KKT system with this structure (a dense one costs it about a tenth more of each control step).
+
+    Parameters
+    ----------
+    N : int
+        Intervals of the plan [-].
+    hard_terminal : bool
+        Whether the apogee is a constraint (a row more).
+
+    Returns
+    -------
+    casadi.Sparsity
+        ``(2 N + 1 + hard_terminal) x (N + 1)``.
+    """
+    D = np.eye(N) - np.eye(N, k=-1)
+    rate = np.hstack([D, np.ones((N, 1))]) != 0
+    rows = [np.ones((1, N + 1), bool), rate, rate] + ([np.ones((1, N + 1), bool)] if hard_terminal else [])
+    return ca.sparsify(ca.DM(np.vstack(rows).astype(float))).sparsity()
+
+
+def shift_multipliers(t_old, t_new, lam_x, lam_a):
+    """The last QP's multipliers carried to a new plan's nodes, as the plan is (the warm start
+    of the next QP's active set: ``qrqp`` starts with each bound or row whose multiplier is
+    nonzero active, at its upper side when positive): each new node takes the multipliers of
+    the old node nearest in time (its bound and its two rate rows), the time to apogee's bound
+    and the apogee's rows theirs.
+
+    Parameters
+    ----------
+    t_old, t_new : array_like
+        The old and the new plan's node times ``t_0..t_N``, each on a uniform grid [s].
+    lam_x : array_like
+        The old QP's bound multipliers, nodes ``1..N`` then ``T`` [-].
+    lam_a : array_like
+        Its row multipliers: ``v_z(T) = 0``, the ``N`` rising then ``N`` falling rate rows, the
+        hard terminal's if any [-].
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(lam_x, lam_a)`` on the new nodes [-].
+    """
+    t_old, t_new = np.asarray(t_old, float), np.asarray(t_new, float)
+    lam_x, lam_a = np.asarray(lam_x, float), np.asarray(lam_a, float)
+    N = len(t_old) - 1
+    h = (t_old[-1] - t_old[0]) / N
+    j = np.clip(np.floor((t_new[1:] - t_old[0]) / h + 0.5).astype(int), 1, N) - 1   # old node of each new one
+    lx = np.r_[lam_x[j], lam_x[N]]
+    la = np.r_[lam_a[0], lam_a[1 + j], lam_a[1 + N + j], lam_a[1 + 2 * N:]]
+    return lx, la
+
+
+def warm_active_set_function(nz: int) -> ca.Function:
+    """The warm start's active set: of the multipliers carried over (:func:`shift_multipliers`)
+    only those whose bound or row the QP's start (``d = 0``, the shifted plan) meets on the
+    multiplier's side (a slack within :data:`WARM_ACTIVE_TOL`) are kept, and the equality rows'.
+    Measured (tests/bench_fc_steps.py): a bound carried over that the shifted plan no longer
+    touches (a node lifted to the warm start's floor among them) cost ``qrqp`` more iterations
+    to drop than the cold start's to find, and some QPs failed (no search direction) or cycled.
+
+    Parameters
+    ----------
+    nz : int
+        The QP's bounds then rows [-].
+
+    Returns
+    -------
+    casadi.Function
+        ``warm_active_set(lam, lbz, ubz) -> lam0``, over the bounds (nodes ``1..N``, ``T``)
+        then the rows [-].
+    """
+    lam, lb, ub = (ca.SX.sym(n, nz) for n in ("lam", "lbz", "ubz"))
+    keep = ca.logic_or(lb == ub, ca.logic_or(ca.logic_and(lam > 0, ub < WARM_ACTIVE_TOL),
+                                             ca.logic_and(lam < 0, -lb < WARM_ACTIVE_TOL)))
+    return ca.Function("warm_active_set", [lam, lb, ub], [lam * keep], ["lam", "lbz", "ubz"], ["lam0"])
+
+
+def at_active_bounds(nodes, lam_nodes, theta_max_rad):
+    """The QP's new node angles within the brakes' travel, a node whose bound is active (its
+    multiplier nonzero: positive the travel's end, negative 0) exactly at it: ``theta + d`` with
+    ``d`` the bound's distance ``theta_max - theta`` misses it by a rounding, and a plan a
+    rounding under the travel is not seen at it (:func:`saturated`: the QP each step).
+
+    Parameters
+    ----------
+    nodes : array_like or casadi.MX
+        ``theta + d``, the QP's step taken [rad].
+    lam_nodes : array_like or casadi.MX
+        The QP's multipliers of the nodes' bounds [-].
+    theta_max_rad : float
+        The brakes' travel [rad].
+
+    Returns
+    -------
+    numpy.ndarray or casadi.MX
+        The node angles [rad].
+    """
+    if isinstance(nodes, (ca.MX, ca.SX)):
+        up, lo = lam_nodes > 0, lam_nodes < 0
+        return up * theta_max_rad + (1 - up) * (1 - lo) * ca.fmin(ca.fmax(nodes, 0.0), theta_max_rad)
+    lam = np.asarray(lam_nodes, float)
+    return np.where(lam > 0, theta_max_rad, np.where(lam < 0, 0.0, np.clip(np.asarray(nodes, float), 0.0, theta_max_rad)))
+
+
+def saturated(nodes, apogee_m, target_m, theta_max_rad, floor_rad) -> bool:
+    """Whether a warm-started plan is at the bound its miss asks for: every node at the brakes'
+    travel with the apogee still above the target, or every node at or below the warm start's
+    floor with the apogee below it (an unreachable target: no QP needed).
+
+    Parameters
+    ----------
+    nodes : array_like
+        The plan's node angles after the first [rad].
+    apogee_m, target_m : float
+        The plan's apogee and the target [m].
+    theta_max_rad, floor_rad : float
+        The brakes' travel and the warm start's floor [rad].
+
+    Returns
+    -------
+    bool
+    """
+    nodes = np.asarray(nodes, float)
+    return bool((np.all(nodes >= theta_max_rad) and apogee_m > target_m) or (np.all(nodes <= floor_rad) and apogee_m < target_m))
