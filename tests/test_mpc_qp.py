@@ -109,3 +109,11 @@ def test_a_warm_started_plan_at_the_travel_still_skips_the_qp(roro1_ab, sample):
     control = [s for s in statuses if s not in ("seeding", "seeded", "hold")]
     assert len(control) > 100 and control.count("ok") <= 1 and set(control) <= {"ok", "saturated"}
     assert np.all(ctrl.nmpc.plan[2][1:] == roro1_ab.brake_angle_max_rad)
+
+
+@pytest.mark.parametrize("bad", [0, -3, 2.5, True])
+def test_a_qp_cap_that_is_not_a_whole_positive_count_is_refused(bad):
+    """Reference: the cap's meaning (at least one QP iteration a step); a bad value is refused
+    with the field named, never clamped."""
+    with pytest.raises(ValueError, match="qp_max_iter"):
+        MpcSettings(qp_max_iter=bad)

@@ -134,6 +134,10 @@ class MpcSettings:
     qp_warm_start: bool = False
     qp_max_iter: int = QP_MAX_ITER
 
+    def __post_init__(self):
+        if isinstance(self.qp_max_iter, bool) or not isinstance(self.qp_max_iter, (int, np.integer)) or self.qp_max_iter < 1:
+            raise ValueError(f"MpcSettings.qp_max_iter: expected a whole number of QP iterations >= 1, got {self.qp_max_iter!r}")
+
     def play_nodes(self) -> int:
         """The plan's first nodes the command's play counts its offset as held over
         (``command_play_nodes``, 0 or more than the plan has: every node) [-].
