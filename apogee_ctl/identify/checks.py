@@ -7,7 +7,6 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.signal import lombscargle
 
 from apogee_ctl.model.atmosphere import Atmosphere
 from apogee_ctl.model.dynamics import FlightModel
@@ -19,7 +18,7 @@ from .fit import Data, Evaluator, Fit
 from .rollout import NS
 
 __all__ = ["ALIAS_COS", "altimeter_scale_expected", "drag_buildup", "aliases", "OSC_WINDOW_S", "OSC_POWER",
-           "OSC_AMPLITUDE", "OSC_BAND_HZ", "MODE_TOL", "Oscillation", "residual_oscillations"]
+           "OSC_AMPLITUDE", "OSC_BAND_HZ", "MODE_TOL", "Oscillation", "lomb_scargle", "residual_oscillations"]
 
 ALIAS_COS = 0.999  #: sensitivities this parallel (|cos|) make two effects indistinguishable in a log
 
@@ -214,15 +213,52 @@ class Oscillation:
         return {**self.__dict__, "aliases_hz": list(self.aliases_hz())}
 
 
-def _peak(t, r, fmax):
-    """Detrended (cubic) residual window -> (frequency [Hz], share of variance, amplitude)."""
+def _frequencies(fmax: float) -> np.ndarray:
+    """The frequencies searched for an oscillation, up to ``fmax`` [Hz]: 600 from the band's lower end."""
+    return np.linspace(OSC_BAND_HZ[0], fmax, 600)
+
+
+def _trig_tables(t, f) -> tuple:
+    """``cos(2 pi f t)`` and ``sin(2 pi f t)``, (frequencies, samples): a channel's once for all its windows."""
+    arg = np.outer(2 * np.pi * f, t)
+    return np.cos(arg), np.sin(arg)
+
+
+def lomb_scargle(C, S, d) -> np.ndarray:
+    """Normalised Lomb-Scargle power of ``d`` at the frequencies of the tables ``C``, ``S`` (the
+    window's ``cos`` and ``sin`` of ``2 pi f t``, :func:`_trig_tables`): the share of ``d . d``
+    that the least-squares sinusoid at each frequency (no offset) explains,
+    ``b^T G^-1 b / d . d`` with ``b = (C d, S d)`` and ``G`` the Gram matrix of the window's
+    cosine and sine. This is what ``scipy.signal.lombscargle(t, d, 2 pi f, normalize=True)``
+    computes (its phase ``tau`` makes ``G`` diagonal), and it does not change when the times are
+    shifted, so the tables of a whole channel serve every window of it.
+
+    Parameters
+    ----------
+    C, S : ndarray
+        ``cos(2 pi f t)`` and ``sin(2 pi f t)`` at the window's samples (n_f, n) [-].
+    d : ndarray
+        The window's detrended residual (n,) [its unit].
+
+    Returns
+    -------
+    ndarray
+        Normalised power (n_f,) [-], in [0, 1].
+    """
+    yc, ys = C @ d, S @ d
+    cc, ss, cs = np.einsum("ij,ij->i", C, C), np.einsum("ij,ij->i", S, S), np.einsum("ij,ij->i", C, S)
+    return (ss * yc * yc - 2.0 * cs * yc * ys + cc * ys * ys) / (cc * ss - cs * cs) / float(d @ d)
+
+
+def _peak(t, r, f, tables):
+    """Detrended (cubic) residual window -> (frequency [Hz], share of variance, amplitude);
+    ``tables``: the window's columns of its channel's :func:`_trig_tables` at the frequencies ``f``."""
     tc = t - t.mean()
     d = r - np.polyval(np.polyfit(tc, r, 3), tc)
     var = float(np.var(d))
     if var <= 0:
         return float("nan"), 0.0, 0.0
-    f = np.linspace(OSC_BAND_HZ[0], fmax, 600)
-    P = lombscargle(tc, d, 2 * np.pi * f, normalize=True)
+    P = lomb_scargle(*tables, d)
     k = int(np.argmax(P))
     # amplitude of the least-squares sinusoid at the peak
     w = 2 * np.pi * f[k]
@@ -259,7 +295,7 @@ def residual_oscillations(data: Data, pred: dict, result) -> list[Oscillation]:
     """
     model = data.model
     t_b = model.motor.burn_time_s
-    out = []
+    out, tables = [], {}
     for c in data.channels:
         t, r = data.t[c], pred[c][0] - data.y[c]
         if len(t) < 16:
@@ -270,10 +306,17 @@ def residual_oscillations(data: Data, pred: dict, result) -> list[Oscillation]:
             continue
         found = []
         t0 = t_b
+        freqs = _frequencies(fmax)
+        after = np.flatnonzero(t >= t_b)
+        key = (t[after].tobytes(), fmax)
+        if key not in tables:       # channels on the same clock share them
+            tables[key] = _trig_tables(t[after], freqs)
+        C, S = tables[key]
         while t0 + OSC_WINDOW_S <= t[-1]:
             sel = (t >= t0) & (t < t0 + OSC_WINDOW_S)
             if sel.sum() >= 16:
-                f, share, amp = _peak(t[sel], r[sel], fmax)
+                cols = np.flatnonzero(sel[after])
+                f, share, amp = _peak(t[sel], r[sel], freqs, (C[:, cols], S[:, cols]))
                 if share >= OSC_POWER and amp >= OSC_AMPLITUDE * data.sigma[c]:
                     found.append((t0, f, amp))
             t0 += OSC_WINDOW_S / 2
