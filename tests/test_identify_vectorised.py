@@ -37,3 +37,34 @@ def test_lomb_scargle_tables_are_scipys_periodogram():
             assert np.argmax(got) == np.argmax(want)
             windows += 1
     assert windows >= 20
+
+
+def test_observations_from_the_steps_are_the_observations_alone(roro1_ab, monkeypatch):
+    # reference: every grid point's observations and sensitivities by the compiled observations
+    # alone on the grid's states (rollout.FUSED_OBS False, the path the steps' own observations
+    # replace at each step's start); roll-outs from the pad through the boost, the rail's window,
+    # long and single coast steps and a brake step, one and two at a time, with 1 and 2
+    # sensitivities; 1e-12 of each channel's largest value (the compiled code may contract
+    # multiply-adds differently in the two functions: a few ulp)
+    from apogee_ctl.identify import rollout
+    rng = np.random.default_rng(5)
+    for ns in (1, 2):
+        ro = rollout.sensitivity_rollout(roro1_ab, 0.01, ns)
+        K = ro.n_steps(12.0)
+        ins = []
+        for i in range(2):
+            p = np.asarray(roro1_ab.p_default, float).copy()
+            p[roro1_ab.param_names.index("drag_scale")] *= 1 + 0.02 * rng.standard_normal()
+            U = np.zeros((roro1_ab.nu, K))
+            U[0, 700 + 50 * i:] = 0.3
+            dU = np.zeros((K, roro1_ab.nu, ns))
+            dU[900:, 0, 0] = 1e-3 * rng.standard_normal(K - 900)     # single steps from here on
+            ins.append((p, rng.standard_normal((roro1_ab.np_, ns)) * 1e-3, U, dU))
+        monkeypatch.setattr(rollout, "FUSED_OBS", False)
+        want = ro._run(ins, 1)
+        monkeypatch.setattr(rollout, "FUSED_OBS", True)
+        for got in (ro._run(ins, 1), [ro._run([a], 1)[0] for a in ins]):
+            for w, g in zip(want, got):
+                assert np.array_equal(w.t, g.t)
+                assert np.all(np.abs(g.y - w.y) <= 1e-12 * np.max(np.abs(w.y), axis=0))
+                assert np.all(np.abs(g.dy - w.dy) <= 1e-12 * np.max(np.abs(w.dy), axis=(0, 2))[None, :, None])

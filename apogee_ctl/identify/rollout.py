@@ -12,7 +12,11 @@ its derivatives hold over the grid's steps, in grid steps where they change (the
 step is held over it, as on the grid); the grid's states and sensitivities between the ends of a
 long step are their cubic Hermite interpolation (slopes from ``model.f_coast`` and its
 ``ca.jtimes``, exact to O(h^4)), so the observations stay on the grid at every sample: on the
-shipped rocket within 0.4 mm of altitude of the roll-out stepped at every grid point.
+shipped rocket within 0.4 mm of altitude of the roll-out stepped at every grid point. The
+observations at a step's start come out of the compiled step itself (the plain boost step's and
+the coast step's: they share the first RK4 stage's forces, so cost a fraction of their own
+evaluation); the other grid points' (inside a long step, in the rail's window, the last) are
+evaluated alone, from the same expressions.
 
 A rollout depends only on its inputs ``(p, dP, U, dU)`` (the clock offset and the sensor-side
 effects act after it), and the sweep asks for the same one many times (a fit's start is the
@@ -104,8 +108,12 @@ class SensitivityRollout:
         Sn = ca.jtimes(xn, ca.vertcat(x, u, p), ca.vertcat(S, dU, dP))
         name = f"sens{self.ns}h_" + {False: "boost", "boost": "boost_plain", True: "coast", "late": "late_burn"}[coast]
         if coast is True:         # and the slopes at the step's start (its first RK4 stage, shared)
-            out = ca.cse([xn, Sn, *self._slopes(t, x, S, u, dU, p, dP)])
-            return compiled(ca.Function(name + "_slopes", [x, S, t, u, dU, p, dP, h], out))
+            # and the observations there (they share the first stage's aerodynamics)
+            out = ca.cse([xn, Sn, *self._slopes(t, x, S, u, dU, p, dP), *self._observations(t, x, S, u, dU, p, dP)])
+            return compiled(ca.Function(name + "_slopes_obs", [x, S, t, u, dU, p, dP, h], out))
+        if coast == "boost":      # and the observations at the step's start (its first stage's forces)
+            out = ca.cse([xn, Sn, *self._observations(t, x, S, u, dU, p, dP)])
+            return compiled(ca.Function(name + "_obs", [x, S, t, u, dU, p, dP, h], out))
         if coast is not False:
             xn, Sn = ca.cse(xn), ca.cse(Sn)
         return compiled(ca.Function(name, [x, S, t, u, dU, p, dP, h], [xn, Sn]))
@@ -117,17 +125,25 @@ class SensitivityRollout:
         xd = self.model.f_coast(t, x, u, p)
         return xd, ca.jtimes(xd, ca.vertcat(x, u, p), ca.vertcat(S, dU, dP))
 
-    def _build_obs(self):
+    def _observations(self, t, x, S, u, dU, p, dP) -> tuple:
+        """The logged quantities of :data:`OBS` at ``(t, x, u, p)`` from ``model.y`` and the day's
+        barometer, and their derivatives ``dobs/dx S + dobs/du dU + dobs/dp dP`` (``ca.jtimes``)."""
         m = self.model
-        t, x, u, p = ca.SX.sym("t"), ca.SX.sym("x", m.nx), ca.SX.sym("u", m.nu), ca.SX.sym("p", m.np_)
-        S, dU, dP = ca.SX.sym("S", m.nx, self.ns), ca.SX.sym("dU", m.nu, self.ns), ca.SX.sym("dP", m.np_, self.ns)
         y = m.y(t, x, u, p)
         h = x[m.index("z")]
         # the barometer reads the day's air (its temperature a model parameter)
         p_static = m.atmosphere.pressure(h * day_scale(m.atmosphere, p[m.param_names.index("air_temp_delta")]))
         obs = ca.vertcat(h, x[m.index("vz")], y[m.out_index("accel_axial")], p_static,
                          x[10], x[11], x[12], u[0])
-        dobs = ca.jtimes(obs, ca.vertcat(x, u, p), ca.vertcat(S, dU, dP))
+        return obs, ca.jtimes(obs, ca.vertcat(x, u, p), ca.vertcat(S, dU, dP))
+
+    def _build_obs(self):
+        """:meth:`_observations` alone: at the grid points no step starts at (inside a long coast
+        step, in the rail's window, in a stretched burn's substeps, the last)."""
+        m = self.model
+        t, x, u, p = ca.SX.sym("t"), ca.SX.sym("x", m.nx), ca.SX.sym("u", m.nu), ca.SX.sym("p", m.np_)
+        S, dU, dP = ca.SX.sym("S", m.nx, self.ns), ca.SX.sym("dU", m.nu, self.ns), ca.SX.sym("dP", m.np_, self.ns)
+        obs, dobs = self._observations(t, x, S, u, dU, p, dP)
         return compiled(ca.Function(f"obs_sens{self.ns}", [t, x, S, u, dU, p, dP], [ca.cse(obs), ca.cse(dobs)]))
 
     def _build_rates(self):
@@ -316,7 +332,11 @@ class SensitivityRollout:
         x, S = np.column_stack(X0), np.hstack(S0)
         nl = min(nb + self.n_late, K)
         late = [("late", nb, nl, nb + self.n_late)] if nl > nb else []
-        Xb, Sb, x, S = self._steps(batch, self._boost_runs(nb) + late, x, S, P, dPs, threads)
+        # the grid's states and observations (nx or n_obs, N, grid[, NS]); which observations are known
+        Xg, Sg = np.empty((m.nx, N, K + 1)), np.empty((m.nx, N, K + 1, NS))
+        Yg, dYg = np.empty((len(OBS), N, K + 1)), np.empty((len(OBS), N, K + 1, NS))
+        have = np.zeros((N, K + 1), bool)
+        Xb, Sb, x, S = self._steps(batch, self._boost_runs(nb) + late, x, S, P, dPs, threads, Yg, dYg, have)
         bad = self._off_the_window(X0, Xb, nb)
         if bad.any():             # left the rail outside the rail's window: the split step all through the boost
             sub = np.nonzero(bad)[0]
@@ -324,37 +344,50 @@ class SensitivityRollout:
                                           np.stack(X0, 1)[:, sub], np.hstack([S0[i] for i in sub]),
                                           P[:, sub], [dPs[i] for i in sub], threads)
             Xb[:, sub], Sb[:, sub], x[:, sub] = Xr, Sr, xr
+            have[sub] = False     # (observed on the plain step's states)
             S = S.reshape(m.nx, N, NS)
             S[:, sub] = Sr_.reshape(m.nx, len(sub), NS)
             S = S.reshape(m.nx, N * NS)
-        Xg, Sg = np.empty((m.nx, N, K + 1)), np.empty((m.nx, N, K + 1, NS))   # (nx, N, grid[, NS])
         Xg[:, :, 0], Sg[:, :, 0] = np.stack(X0, 1), np.stack(S0, 1)
         Xg[:, :, 1:nl + 1], Sg[:, :, 1:nl + 1] = Xb, Sb
         if K > nl:
             if plans is None:
                 plans = [self.coast_plan(U, dU, nl, K) for _, _, U, dU in batch]
-            self._coast(batch, plans, x, S, P, dPs, threads, Xg, Sg)
+            self._coast(batch, plans, x, S, P, dPs, threads, Xg, Sg, Yg, dYg, have)
         t = self.times(K)
-        n = len(t)
-        j = np.minimum(np.arange(-(-n // CHUNK) * CHUNK), n - 1)
-        Xg, Sg = Xg[:, :, j], Sg[:, :, j]
-        kk = np.minimum(j, K - 1)                       # the last grid point holds the last step's input
-        Ug = np.stack([U[:, kk] for _, _, U, _ in batch], 1)
-        dUg = np.stack([dU[kk].transpose(1, 0, 2) for _, _, _, dU in batch], 1)
-        obs = self._mapped("obs", N, threads)
-        ys, dys = [], []
-        dP_all = np.hstack(dPs)
-        for c in range(0, n, CHUNK):
-            w = slice(c, c + CHUNK)
-            y, dy = obs(t[j[w]][None, :], Xg[:, :, w].reshape(m.nx, N * CHUNK),
-                        Sg[:, :, w].reshape(m.nx, N * CHUNK * NS), Ug[:, :, w].reshape(m.nu, N * CHUNK),
-                        dUg[:, :, w].reshape(m.nu, N * CHUNK * NS), P, dP_all)
-            real = min(CHUNK, n - c)
-            ys.append(y.reshape(len(OBS), N, CHUNK)[:, :, :real])
-            dys.append(dy.reshape(len(OBS), N, CHUNK, NS)[:, :, :real, :])
-        y, dy = np.concatenate(ys, axis=2), np.concatenate(dys, axis=2)
-        return [Rollout(t, np.ascontiguousarray(y[:, i].T), np.ascontiguousarray(dy[:, i].transpose(1, 0, 2)))
+        if not FUSED_OBS:
+            have[:] = False
+        self._observe_rest(batch, t, Xg, Sg, P, np.hstack(dPs), threads, Yg, dYg, have)
+        return [Rollout(t, np.ascontiguousarray(Yg[:, i].T), np.ascontiguousarray(dYg[:, i].transpose(1, 0, 2)))
                 for i in range(N)]
+
+    def _observe_rest(self, batch, t, Xg, Sg, P, dP_all, threads: int, Yg, dYg, have) -> None:
+        """The observations at the grid points where no step's own came (``have`` false), by the
+        observations alone (:meth:`_build_obs`) on the grid's states, into ``Yg``, ``dYg``."""
+        m, NS, N, K = self.model, self.ns, len(batch), len(t) - 1
+        miss = [np.flatnonzero(~h) for h in have]
+        n = max(len(q) for q in miss)
+        if n == 0:
+            return
+        n_pad = -(-n // CHUNK) * CHUNK
+        # each roll-out's points padded to whole chunks (the padding's observations are thrown away)
+        sel = np.stack([q[np.minimum(np.arange(n_pad), len(q) - 1)] if len(q) else np.zeros(n_pad, int) for q in miss])
+        kk = np.minimum(sel, K - 1)                     # the last grid point holds the last step's input
+        Xq = np.stack([Xg[:, r, sel[r]] for r in range(N)], 1)
+        Sq = np.stack([Sg[:, r, sel[r]] for r in range(N)], 1)
+        Uq = np.stack([U[:, k] for (_, _, U, _), k in zip(batch, kk)], 1)
+        dUq = np.stack([dU[k].transpose(1, 0, 2) for (_, _, _, dU), k in zip(batch, kk)], 1)
+        tq = t[sel]
+        obs = self._mapped("obs", N, threads)
+        for c in range(0, n_pad, CHUNK):
+            w = slice(c, c + CHUNK)
+            y, dy = obs(tq[:, w].reshape(1, -1), Xq[:, :, w].reshape(m.nx, N * CHUNK),
+                        Sq[:, :, w].reshape(m.nx, N * CHUNK * NS), Uq[:, :, w].reshape(m.nu, N * CHUNK),
+                        dUq[:, :, w].reshape(m.nu, N * CHUNK * NS), P, dP_all)
+            y, dy = y.reshape(len(OBS), N, CHUNK), dy.reshape(len(OBS), N, CHUNK, NS)
+            for r, q in enumerate(miss):
+                pts = q[c:c + CHUNK]
+                Yg[:, r, pts], dYg[:, r, pts] = y[:, r, :len(pts)], dy[:, r, :len(pts)]
 
     def _boost_runs(self, nb: int) -> list:
         """The boost's runs of one step function, as the simulator flies them (:meth:`Stepper.runs`):
@@ -381,10 +414,12 @@ class SensitivityRollout:
                 bad[r] |= not X[0:3, k1] @ e >= rail
         return bad
 
-    def _steps(self, batch, phases, x, S, P, dPs, threads: int) -> tuple:
+    def _steps(self, batch, phases, x, S, P, dPs, threads: int, Yg=None, dYg=None, have=None) -> tuple:
         """The grid steps of ``phases`` (``[(kind, first, end, its end in a full log), ...]``) from
         ``(x, S)``: the states at each step's end ``(nx, N, steps)``, their sensitivities
-        ``(nx, N, steps, NS)`` and the last ``(x, S)``."""
+        ``(nx, N, steps, NS)`` and the last ``(x, S)``; the observations the plain boost step
+        makes at its start written into ``Yg``, ``dYg`` (``(n_obs, N, grid[, NS])``) and marked in
+        ``have`` ``(N, grid)`` when given."""
         m, g, NS, N = self.model, self.grid, self.ns, len(batch)
         Xs, Ss = [], []
         for coast, a, b, end in phases:
@@ -403,9 +438,14 @@ class SensitivityRollout:
             dUc = np.stack([dU[k].transpose(1, 0, 2) for _, _, _, dU in batch], 1)  # (nu, N, steps, NS)
             for c in range(0, n, ch):
                 w = slice(c, c + ch)
-                X, SS = fn(x, S, tt[:, w], Uc[:, :, w].reshape(m.nu, N * ch),
-                           dUc[:, :, w].reshape(m.nu, N * ch * NS), P_at, dP_at, hh[:, w])
+                X, SS, *obs = fn(x, S, tt[:, w], Uc[:, :, w].reshape(m.nu, N * ch),
+                                 dUc[:, :, w].reshape(m.nu, N * ch * NS), P_at, dP_at, hh[:, w])
                 real = min(ch, n - c)
+                if obs and Yg is not None:        # at each step's start: grid points a + c, ...
+                    pts = np.arange(a + c, a + c + real)
+                    Yg[:, :, pts] = obs[0].reshape(len(OBS), N, ch)[:, :, :real]
+                    dYg[:, :, pts] = obs[1].reshape(len(OBS), N, ch, NS)[:, :, :real, :]
+                    have[:, pts] = True
                 X = X.reshape(m.nx, N, ch)[:, :, :real]
                 SS = SS.reshape(m.nx, N, ch, NS)[:, :, :real, :]
                 x, S = X[:, :, -1], SS[:, :, -1, :].reshape(m.nx, N * NS)
@@ -423,11 +463,12 @@ class SensitivityRollout:
         """The parameters and their derivatives of a batch as a mapped accumulation of ``n`` steps takes them."""
         return np.repeat(P, n, axis=1), np.hstack([np.tile(dP, (1, n)) for dP in dPs])
 
-    def _coast(self, batch, plans, x, S, P, dPs, threads: int, Xg, Sg) -> None:
+    def _coast(self, batch, plans, x, S, P, dPs, threads: int, Xg, Sg, Yg, dYg, have) -> None:
         """The coast of a batch on each roll-out's :meth:`coast_plan`, from ``(x, S)`` at its first
         grid point; the grid's states ``Xg``, ``Sg`` filled in place: the steps' ends as computed,
         the grid points inside a long step by the cubic Hermite interpolation of the state and its
-        sensitivities between its ends (slopes: each step's first RK4 stage, :meth:`_slopes`; error O(h^4))."""
+        sensitivities between its ends (slopes: each step's first RK4 stage, :meth:`_slopes`; error O(h^4));
+        the observations at each step's start into ``Yg``, ``dYg``, marked in ``have``."""
         m, g, NS, N = self.model, self.grid, self.ns, len(batch)
         n = max(len(first) for first, _ in plans)
         ch = CHUNK
@@ -446,16 +487,20 @@ class SensitivityRollout:
         P_at, dP_at = self._constant_inputs(P, dPs, ch)
         Xn, Sn = np.empty((m.nx, N, n_pad)), np.empty((m.nx, N, n_pad, NS))
         F, SD = np.empty((m.nx, N, n_pad)), np.empty((m.nx, N, n_pad, NS))          # the slopes at each step's start
+        Yn, dYn = np.empty((len(OBS), N, n_pad)), np.empty((len(OBS), N, n_pad, NS))  # the observations there
         for c in range(0, n_pad, ch):
             w = slice(c, c + ch)
-            X, SS, a, b = fn(x, S, tt[:, w].reshape(1, -1), Uc[:, :, w].reshape(m.nu, N * ch),
-                             dUc[:, :, w].reshape(m.nu, N * ch * NS), P_at, dP_at, hh[:, w].reshape(1, -1))
+            X, SS, a, b, yo, dyo = fn(x, S, tt[:, w].reshape(1, -1), Uc[:, :, w].reshape(m.nu, N * ch),
+                                      dUc[:, :, w].reshape(m.nu, N * ch * NS), P_at, dP_at, hh[:, w].reshape(1, -1))
             Xn[:, :, w], Sn[:, :, w] = X.reshape(m.nx, N, ch), SS.reshape(m.nx, N, ch, NS)
             F[:, :, w], SD[:, :, w] = a.reshape(m.nx, N, ch), b.reshape(m.nx, N, ch, NS)
+            Yn[:, :, w], dYn[:, :, w] = yo.reshape(len(OBS), N, ch), dyo.reshape(len(OBS), N, ch, NS)
             x, S = Xn[:, :, c + ch - 1], Sn[:, :, c + ch - 1, :].reshape(m.nx, N * NS)
         longs, alone = [], []
         for r, ((f, L), (_, _, U, dU)) in enumerate(zip(plans, batch)):
             Xg[:, r, f + L], Sg[:, r, f + L] = Xn[:, r, :len(f)], Sn[:, r, :len(f)]
+            Yg[:, r, f], dYg[:, r, f] = Yn[:, r, :len(f)], dYn[:, r, :len(f)]
+            have[r, f] = True
             q = np.nonzero(L > 1)[0]
             # the slope at a long step's end is the next step's at its start when that holds the same input
             nxt = np.minimum(q + 1, len(f) - 1)
@@ -508,6 +553,9 @@ class SensitivityRollout:
 
 
 RATES_CHUNK = 16  #: long coast steps' ends of one compiled call of the slopes alone
+#: the observations at a step's start from the step itself (they share its first stage's forces);
+#: False: every grid point's by the observations alone (the same expressions, evaluated apart)
+FUSED_OBS = True
 
 
 COAST_STEP_S: float | None = None  #: longest coast step [s] (None: the rocket's own RK4 coast step, :func:`coast_steps_max`)
