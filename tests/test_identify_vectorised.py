@@ -43,13 +43,13 @@ def test_observations_from_the_steps_are_the_observations_alone(roro1_ab, monkey
     # reference: every grid point's observations and sensitivities by the compiled observations
     # alone on the grid's states (rollout.FUSED_OBS False, the path the steps' own observations
     # replace at each step's start); roll-outs from the pad through the boost, the rail's window,
-    # long and single coast steps and a brake step, one and two at a time, with 1 and 2
-    # sensitivities; 1e-12 of each channel's largest value (the compiled code may contract
+    # long and single coast steps and a brake step, one and two at a time, with 1 sensitivity and
+    # with 2 and a burn stretched beyond the file's (its substeps); 1e-12 of each channel's largest value (the compiled code may contract
     # multiply-adds differently in the two functions: a few ulp)
     from apogee_ctl.identify import rollout
     rng = np.random.default_rng(5)
-    for ns in (1, 2):
-        ro = rollout.sensitivity_rollout(roro1_ab, 0.01, ns)
+    for ns, long_burn in ((1, False), (2, True)):
+        ro = rollout.sensitivity_rollout(roro1_ab, 0.01, ns, long_burn)
         K = ro.n_steps(12.0)
         ins = []
         for i in range(2):

@@ -13,8 +13,8 @@ step is held over it, as on the grid); the grid's states and sensitivities betwe
 long step are their cubic Hermite interpolation (slopes from ``model.f_coast`` and its
 ``ca.jtimes``, exact to O(h^4)), so the observations stay on the grid at every sample: on the
 shipped rocket within 0.4 mm of altitude of the roll-out stepped at every grid point. The
-observations at a step's start come out of the compiled step itself (the plain boost step's and
-the coast step's: they share the first RK4 stage's forces, so cost a fraction of their own
+observations at a step's start come out of the compiled step itself (the plain boost step's, a
+stretched burn's and the coast step's: they share the first RK4 stage's forces, so cost a fraction of their own
 evaluation); the other grid points' (inside a long step, in the rail's window, the last) are
 evaluated alone, from the same expressions.
 
@@ -111,7 +111,7 @@ class SensitivityRollout:
             # and the observations there (they share the first stage's aerodynamics)
             out = ca.cse([xn, Sn, *self._slopes(t, x, S, u, dU, p, dP), *self._observations(t, x, S, u, dU, p, dP)])
             return compiled(ca.Function(name + "_slopes_obs", [x, S, t, u, dU, p, dP, h], out))
-        if coast == "boost":      # and the observations at the step's start (its first stage's forces)
+        if coast in ("boost", "late"):  # and the observations at the step's start (its first stage's forces)
             out = ca.cse([xn, Sn, *self._observations(t, x, S, u, dU, p, dP)])
             return compiled(ca.Function(name + "_obs", [x, S, t, u, dU, p, dP, h], out))
         if coast is not False:
@@ -418,7 +418,7 @@ class SensitivityRollout:
         """The grid steps of ``phases`` (``[(kind, first, end, its end in a full log), ...]``) from
         ``(x, S)``: the states at each step's end ``(nx, N, steps)``, their sensitivities
         ``(nx, N, steps, NS)`` and the last ``(x, S)``; the observations the plain boost step
-        makes at its start written into ``Yg``, ``dYg`` (``(n_obs, N, grid[, NS])``) and marked in
+        and a stretched burn's step make at their start written into ``Yg``, ``dYg`` (``(n_obs, N, grid[, NS])``) and marked in
         ``have`` ``(N, grid)`` when given."""
         m, g, NS, N = self.model, self.grid, self.ns, len(batch)
         Xs, Ss = [], []
@@ -441,10 +441,11 @@ class SensitivityRollout:
                 X, SS, *obs = fn(x, S, tt[:, w], Uc[:, :, w].reshape(m.nu, N * ch),
                                  dUc[:, :, w].reshape(m.nu, N * ch * NS), P_at, dP_at, hh[:, w])
                 real = min(ch, n - c)
-                if obs and Yg is not None:        # at each step's start: grid points a + c, ...
-                    pts = np.arange(a + c, a + c + real)
-                    Yg[:, :, pts] = obs[0].reshape(len(OBS), N, ch)[:, :, :real]
-                    dYg[:, :, pts] = obs[1].reshape(len(OBS), N, ch, NS)[:, :, :real, :]
+                if obs and Yg is not None:        # at each step's start on the grid (a substep's first)
+                    on = np.flatnonzero(np.arange(c, c + real) % sub == 0)
+                    pts = a + (c + on) // sub
+                    Yg[:, :, pts] = obs[0].reshape(len(OBS), N, ch)[:, :, on]
+                    dYg[:, :, pts] = obs[1].reshape(len(OBS), N, ch, NS)[:, :, on, :]
                     have[:, pts] = True
                 X = X.reshape(m.nx, N, ch)[:, :, :real]
                 SS = SS.reshape(m.nx, N, ch, NS)[:, :, :real, :]
