@@ -68,3 +68,62 @@ def test_observations_from_the_steps_are_the_observations_alone(roro1_ab, monkey
                 assert np.array_equal(w.t, g.t)
                 assert np.all(np.abs(g.y - w.y) <= 1e-12 * np.max(np.abs(w.y), axis=0))
                 assert np.all(np.abs(g.dy - w.dy) <= 1e-12 * np.max(np.abs(w.dy), axis=(0, 2))[None, :, None])
+
+
+def _heun_loop(f, i0, elev, g0, dg, rail, dt):
+    """The accelerometer's flight path as a loop over the samples (the reference)."""
+    import math
+    n = len(f)
+    h, vz, vv = np.zeros(n), np.zeros(n), np.zeros(n)
+    s, v, gam, z = 0.0, 0.0, elev, 0.0
+    on_rail = True
+    sg = math.sin(elev)
+    for i in range(i0, n - 1):
+        if on_rail:
+            a1 = max(f[i] - (g0 + dg * z) * sg, 0.0)
+            v2 = v + a1 * dt
+            a2 = max(f[i + 1] - (g0 + dg * (s + v2 * dt) * sg) * sg, 0.0)
+            v2 = v + 0.5 * (a1 + a2) * dt
+            s += 0.5 * (v + v2) * dt
+            v = v2
+            z = s * sg
+            if s >= rail:
+                on_rail = False
+        else:
+            g = g0 + dg * z
+            sgm, cgm = math.sin(gam), math.cos(gam)
+            a1, w1, z1 = f[i] - g * sgm, -g * cgm / max(v, 1.0), v * sgm
+            vp, gp = v + a1 * dt, gam + w1 * dt
+            zp = z + z1 * dt
+            g2 = g0 + dg * zp
+            sgp, cgp = math.sin(gp), math.cos(gp)
+            a2, w2, z2 = f[i + 1] - g2 * sgp, -g2 * cgp / max(vp, 1.0), vp * sgp
+            v += 0.5 * (a1 + a2) * dt
+            gam += 0.5 * (w1 + w2) * dt
+            z += 0.5 * (z1 + z2) * dt
+        h[i + 1], vz[i + 1], vv[i + 1] = z, v * math.sin(gam), v
+    return h, vz, vv
+
+
+def test_accelerometer_path_is_the_loop_over_samples():
+    # reference: Heun's method stepped sample by sample in Python (the loop the accumulated CasADi
+    # step replaces), on NDRT 2020's accelerometer (a real flight, 400 Hz through the boost) with
+    # its rocket's rail, at the neutral instruments and at a biased, scaled, slower-clocked one
+    # from a given lift-off step; 1e-12 of the largest height and speed
+    import math
+
+    from apogee_ctl.identify.instruments import DT_S, _gravity_line, reconstruct
+    from apogee_ctl.logs.flightlog import read_log
+    from apogee_ctl.model.config import load_rocket
+    from apogee_ctl.model.dynamics import FlightModel
+    model = FlightModel.from_config(load_rocket(shipped("ndrt_2020.toml")))
+    acc = read_log(shipped("logs/ndrt_2020_flight_data.csv"))["accel_axial"]
+    t, a = np.asarray(acc.t, float), np.asarray(acc.values, float)
+    g0, dg = _gravity_line(model)
+    for theta, i_start in ((np.zeros(7), None), (np.array([0.3, 0.02, 1e-3, 0.0, 0.0, 0.0, 0.01]), 40)):
+        rec = reconstruct(model, t, a, theta, float(t[-1]), 0.3, i_start)
+        elev = math.radians(model.cfg.site.rail_angle_deg) + theta[6]
+        want = _heun_loop(rec["f"], rec["i_start"], elev, g0, dg, model.cfg.site.rail_length_m, DT_S)
+        assert np.max(rec["h"]) > 100.0
+        for got, w in zip((rec["h"], rec["vz"], rec["v"]), want):
+            assert np.max(np.abs(got - w)) <= 1e-12 * np.max(np.abs(w))

@@ -40,6 +40,7 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 
+import casadi as ca
 import numpy as np
 from scipy import linalg
 from scipy.optimize import least_squares
@@ -256,34 +257,67 @@ def reconstruct(model: FlightModel, t_a, a_m, theta, tau_end: float, sigma_a: fl
         i0 = min(int(i_start), len(f) - 1)
     n = len(tau)
     h, vz, vv = np.zeros(n), np.zeros(n), np.zeros(n)
-    s, v, gam, z = 0.0, 0.0, elev, 0.0
-    on_rail = True
-    sg = math.sin(elev)
-    for i in range(i0, n - 1):      # Heun's method, the specific force at both ends of the step
-        if on_rail:
-            a1 = max(f[i] - (g0 + dg * z) * sg, 0.0)
-            v2 = v + a1 * DT_S
-            a2 = max(f[i + 1] - (g0 + dg * (s + v2 * DT_S) * sg) * sg, 0.0)
-            v2 = v + 0.5 * (a1 + a2) * DT_S
-            s += 0.5 * (v + v2) * DT_S
-            v = v2
-            z = s * sg
-            if s >= rail:
-                on_rail = False
-        else:
-            g = g0 + dg * z
-            sgm, cgm = math.sin(gam), math.cos(gam)
-            a1, w1, z1 = f[i] - g * sgm, -g * cgm / max(v, 1.0), v * sgm
-            vp, gp = v + a1 * DT_S, gam + w1 * DT_S
-            zp = z + z1 * DT_S
-            g2 = g0 + dg * zp
-            sgp, cgp = math.sin(gp), math.cos(gp)
-            a2, w2, z2 = f[i + 1] - g2 * sgp, -g2 * cgp / max(vp, 1.0), vp * sgp
-            v += 0.5 * (a1 + a2) * DT_S
-            gam += 0.5 * (w1 + w2) * DT_S
-            z += 0.5 * (z1 + z2) * DT_S
-        h[i + 1], vz[i + 1], vv[i + 1] = z, v * math.sin(gam), v
+    if n - 1 > i0:
+        h[i0 + 1:], vz[i0 + 1:], vv[i0 + 1:] = _heun_path(f[i0:], elev, g0, dg, rail)
     return {"tau": tau, "h": h, "vz": vz, "v": vv, "t_lift": float(tau[i0]), "f": f, "i_start": i0}
+
+
+REC_CHUNK = 256  #: steps of the reconstruction in one call of its accumulated step
+
+
+def _heun_step() -> ca.Function:
+    """One step of :data:`DT_S` of the accelerometer's flight path, Heun's method with the specific
+    force at both ends of the step: along the rail (the path's angle held, no drop below rest) until
+    the distance run reaches the rail's length, then in the vertical plane under gravity
+    ``g0 + dg z``; ``(state, f0, f1, [g0, dg, sin elev, rail]) -> (state, [z, vz, v])`` with the
+    state ``[s, v, gamma, z, on the rail]``, accumulated over :data:`REC_CHUNK` steps."""
+    X, f0, f1, c = ca.SX.sym("x", 5), ca.SX.sym("f0"), ca.SX.sym("f1"), ca.SX.sym("c", 4)
+    s, v, gam, z, on = X[0], X[1], X[2], X[3], X[4]
+    g0, dg, sg, rail = c[0], c[1], c[2], c[3]
+    # on the rail
+    a1 = ca.fmax(f0 - (g0 + dg * z) * sg, 0.0)
+    v2 = v + a1 * DT_S
+    a2 = ca.fmax(f1 - (g0 + dg * (s + v2 * DT_S) * sg) * sg, 0.0)
+    v2 = v + 0.5 * (a1 + a2) * DT_S
+    s_r = s + 0.5 * (v + v2) * DT_S
+    on_rail = ca.vertcat(s_r, v2, gam, s_r * sg, ca.if_else(s_r >= rail, 0.0, 1.0))
+    # off it
+    g = g0 + dg * z
+    sgm, cgm = ca.sin(gam), ca.cos(gam)
+    a1, w1, z1 = f0 - g * sgm, -g * cgm / ca.fmax(v, 1.0), v * sgm
+    vp, gp = v + a1 * DT_S, gam + w1 * DT_S
+    zp = z + z1 * DT_S
+    g2 = g0 + dg * zp
+    sgp, cgp = ca.sin(gp), ca.cos(gp)
+    a2, w2, z2 = f1 - g2 * sgp, -g2 * cgp / ca.fmax(vp, 1.0), vp * sgp
+    free = ca.vertcat(s, v + 0.5 * (a1 + a2) * DT_S, gam + 0.5 * (w1 + w2) * DT_S, z + 0.5 * (z1 + z2) * DT_S, 0.0)
+    Xn = ca.if_else(on > 0.5, on_rail, free)
+    out = ca.vertcat(Xn[3], Xn[1] * ca.sin(Xn[2]), Xn[1])
+    return ca.Function("heun_path_step", [X, f0, f1, c], [Xn, out]).mapaccum("heun_path", REC_CHUNK, 1)
+
+
+_HEUN: list = []
+
+
+def _heun_path(f, elev: float, g0: float, dg: float, rail: float) -> tuple:
+    """The path from rest at the rail's foot under the specific force ``f`` [m/s^2] on the grid of
+    :data:`DT_S` (:func:`_heun_step`): height [m], vertical and path speed [m/s] at the end of
+    each step, ``(len(f) - 1,)`` each."""
+    if not _HEUN:
+        _HEUN.append(_heun_step())
+    step = _HEUN[0]
+    n = len(f) - 1
+    n_pad = -(-n // REC_CHUNK) * REC_CHUNK
+    fp = np.asarray(f, float)[np.minimum(np.arange(n_pad + 1), n)]   # padded by the last force (thrown away)
+    x = ca.DM([0.0, 0.0, elev, 0.0, 1.0])
+    c = ca.DM([g0, dg, math.sin(elev), rail])
+    outs = []
+    for k in range(0, n_pad, REC_CHUNK):
+        X, out = step(x, fp[k:k + REC_CHUNK][None, :], fp[k + 1:k + REC_CHUNK + 1][None, :], c)
+        x = X[:, -1]
+        outs.append(np.array(out))
+    out = np.hstack(outs)[:, :n]
+    return out[0], out[1], out[2]
 
 
 def _first_order(x, lag, dt: float = DT_S):
