@@ -30,7 +30,7 @@ GOAL_S = 5.0     #: identification of a 30 s, 100 Hz log must take less than thi
 def bench_sweep(model_path=None, progress: bool = True, say=print) -> dict:
     """Time the sweep; returns ``{"sweep_s", "sweep_cpu_s", "simulate_s", "ratio", "log_duration_s",
     "samples", "per_log_second_s", "cause", "candidates", "goal_s", "load_average", "one_thread_s",
-    "threads_gain"}``.
+    "threads_gain", "rollouts", "rollout_cpu_ms"}``.
 
     Parameters
     ----------
@@ -49,8 +49,9 @@ def bench_sweep(model_path=None, progress: bool = True, say=print) -> dict:
         ``ratio`` [-] (sweep over one simulation, the median of 5, both wall), ``log_duration_s`` [s],
         ``samples``, ``per_log_second_s`` [s/s], ``cause``, ``candidates``, ``goal_s`` [s],
         ``load_average`` [-] (1 min, at the end), ``one_thread_s`` [s] (the same sweep, its batched
-        roll-outs on one thread, run before in the same process) and ``threads_gain`` [-] (its ratio to
-        ``sweep_s``).
+        roll-outs on one thread, run before in the same process), ``threads_gain`` [-] (its ratio to
+        ``sweep_s``), ``rollouts`` [-] (roll-outs the sweep computed: its work, whatever the load) and
+        ``rollout_cpu_ms`` [ms] (the sweep's CPU over them).
     """
     cfg = load_rocket(model_path or shipped("roro1_airbrakes.toml"))
     if model_path is None:
@@ -77,19 +78,22 @@ def bench_sweep(model_path=None, progress: bool = True, say=print) -> dict:
     finally:
         rollout.THREADS = saved
     rollout.forget_rollouts(model)
-    t0, c0 = time.perf_counter(), time.process_time()
+    r0, t0, c0 = rollout.rollouts_computed(model), time.perf_counter(), time.process_time()
     res = identify(model, log, progress=progress)
     t_sweep, c_sweep = time.perf_counter() - t0, time.process_time() - c0
+    n_rollouts = rollout.rollouts_computed(model) - r0
     n = sum(len(ch.t) for name, ch in log.channels.items() if name != "brake_angle")
     out = {"sweep_s": t_sweep, "sweep_cpu_s": c_sweep, "simulate_s": t_sim, "ratio": t_sweep / t_sim,
            "log_duration_s": float(log["altitude_agl"].t[-1]), "samples": n, "cause": res.cause,
            "candidates": len(res.candidates), "goal_s": GOAL_S, "load_average": os.getloadavg()[0],
-           "one_thread_s": t_one, "threads_gain": t_one / t_sweep}
+           "one_thread_s": t_one, "threads_gain": t_one / t_sweep, "rollouts": n_rollouts,
+           "rollout_cpu_ms": c_sweep / max(n_rollouts, 1) * 1e3}
     # the ascent is all a log holds (identification stops at apogee)
     out["per_log_second_s"] = t_sweep / out["log_duration_s"]
     say(f"sweep of {out['candidates']} candidate fits on a {out['log_duration_s']:.1f} s 100 Hz log "
         f"({n} samples): {t_sweep:.1f} s wall ({c_sweep:.1f} s CPU, load {out['load_average']:.1f}) = "
-        f"{out['ratio']:.0f} x one simulation ({t_sim * 1e3:.1f} ms); cause {res.cause}; "
+        f"{out['ratio']:.0f} x one simulation ({t_sim * 1e3:.1f} ms); {n_rollouts} roll-outs "
+        f"({out['rollout_cpu_ms']:.1f} ms CPU of the sweep each); cause {res.cause}; "
         f"{out['per_log_second_s']:.2f} s per second of log (goal: a 30 s log in < {GOAL_S:.0f} s); "
         f"on one thread {t_one:.1f} s ({out['threads_gain']:.2f} x)")
     return out

@@ -40,7 +40,7 @@ from apogee_ctl.model.dynamics import BURN_STRETCH_MAX, FlightModel, day_scale
 from apogee_ctl.model.simulate import RAIL, Stepper, rail_axis, rk4, step_choice_of, stepper
 
 __all__ = ["NS", "NS_SIZES", "OBS", "Rollout", "SensitivityRollout", "sensitivity_rollout", "coast_steps_max",
-           "forget_rollouts"]
+           "forget_rollouts", "rollouts_computed"]
 
 NS = 4  #: the most parameters fitted together
 NS_SIZES = (1, 2, 4)  #: compiled sensitivity widths (a fit uses the smallest that holds its parameters)
@@ -87,6 +87,7 @@ class SensitivityRollout:
         self._x0 = ca.Function("x0_sens", [p], [x0, ca.jacobian(x0, p)])
         self._acc = {}
         self._done = OrderedDict()
+        self.computed = 0         #: roll-outs computed (not found among the kept ones) [-]
         _ALL.add(self)
 
     def _build_step(self, coast):
@@ -291,6 +292,7 @@ class SensitivityRollout:
                 size = next(b for b in BATCH_SIZES if b <= len(items) - c)
                 chunk = items[c:c + size]
                 runs = self._run([a for _, a, _ in chunk], threads, plans[c:c + size])
+                self.computed += size
                 c += size
                 for (key, _, where), ro in zip(chunk, runs):
                     for a in (ro.t, ro.y, ro.dy):
@@ -629,6 +631,23 @@ class _Buffered:
 
 _ROLLOUTS = PerModel("identify.sensitivity_rollout")
 _ALL: weakref.WeakSet = weakref.WeakSet()   #: every compiled rollout alive (their kept roll-outs)
+
+
+def rollouts_computed(model: FlightModel) -> int:
+    """Roll-outs computed so far by every compiled rollout of ``model`` (a sweep's count is the
+    difference before and after it: the work of a sweep, whatever the machine's load).
+
+    Parameters
+    ----------
+    model : FlightModel
+        The rocket.
+
+    Returns
+    -------
+    int
+        Roll-outs [-].
+    """
+    return sum(ro.computed for ro in list(_ALL) if ro.model is model)
 
 
 def forget_rollouts(model: FlightModel) -> None:
