@@ -127,3 +127,34 @@ def test_accelerometer_path_is_the_loop_over_samples():
         assert np.max(rec["h"]) > 100.0
         for got, w in zip((rec["h"], rec["vz"], rec["v"]), want):
             assert np.max(np.abs(got - w)) <= 1e-12 * np.max(np.abs(w))
+
+
+def test_predictions_are_each_channels_own_interpolation(roro1_ab):
+    # reference: numpy.interp of the roll-out's observations on the grid at each channel's own
+    # sample times (shifted by the clock offset), the channel's derivative likewise, and the clock
+    # column the slope of the grid interval; channels on one clock share their grid intervals, one
+    # channel moved to another clock (3 ms later) has its own; 1e-12 of each channel's largest value
+    import dataclasses
+
+    from apogee_ctl.identify import synthetic_log
+    from apogee_ctl.identify.effects import get
+    from apogee_ctl.identify.fit import Evaluator, prepare
+    from apogee_ctl.identify.rollout import OBS
+    log, _ = synthetic_log(roro1_ab, {}, seed=2)
+    data = prepare(roro1_ab, log)
+    t = dict(data.t)
+    t["gyro_y"] = t["gyro_y"] + 0.003
+    data = dataclasses.replace(data, t=t)
+    ev = Evaluator(data, (get("drag_scale"),))
+    theta = np.array([1.02, 0.0123])
+    pred = ev.predict(theta)
+    ro = ev.rollout.run(*ev.rollout_inputs(theta))
+    tg = data.t_grid
+    for c in data.channels:
+        y, dy = pred[c]
+        tm = data.t[c] + theta[-1]
+        Y, dY = ro.y[:, OBS.index(c)], ro.dy[:, OBS.index(c), 0]
+        i = np.searchsorted(tg, tm, side="right") - 1
+        want = (np.interp(tm, tg, Y), np.interp(tm, tg, dY), (Y[i + 1] - Y[i]) / (tg[i + 1] - tg[i]))
+        for got, w in zip((y, dy[:, 0], dy[:, 1]), want):
+            assert np.max(np.abs(got - w)) <= 1e-12 * np.max(np.abs(w))

@@ -520,13 +520,16 @@ class Evaluator:
         # azimuth of a zero thrust tilt: the fit's Jacobian check below refuses those)
         out = {}
         tg = d.t_grid
+        at = None               # the grid interval of each sample (channels on one clock share it)
         for c in d.channels:
             j = OBS.index(c)
             Y, dY = ro.y[:, j], ro.dy[:, j, :self.k_eff]
-            tm = d.t[c] + tau
-            i = np.clip(np.searchsorted(tg, tm, side="right") - 1, 0, len(tg) - 2)
-            h = tg[i + 1] - tg[i]
-            w = (tm - tg[i]) / h
+            if at is None or not np.array_equal(at[0], d.t[c]):
+                tm = d.t[c] + tau
+                i = np.clip(np.searchsorted(tg, tm, side="right") - 1, 0, len(tg) - 2)
+                h = tg[i + 1] - tg[i]
+                at = (d.t[c], i, h, (tm - tg[i]) / h)
+            _, i, h, w = at
             y = Y[i] * (1 - w) + Y[i + 1] * w
             dy = dY[i] * (1 - w)[:, None] + dY[i + 1] * w[:, None]
             if c in self._sensor:
