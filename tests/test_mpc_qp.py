@@ -32,12 +32,13 @@ def _fly(model, p, settings):
 def test_shift_multipliers_takes_the_nearest_old_node():
     """Reference: hand-worked grids. Old nodes at 0, 1, 2, 3, 4 s (N = 4); new nodes at
     0.6 + 0.6 k s: the nearest old nodes of new nodes 1..4 (1.2, 1.8, 2.4, 3.0 s) are 1, 2, 2, 3;
-    T's bound and the apogee's rows (first and last, here a hard terminal) keep their own."""
+    each node's bound and rate row go with it; T's bound and the apogee's rows (first and last,
+    here a hard terminal) keep their own."""
     lam_x = np.array([10.0, 20.0, 30.0, 40.0, -5.0])
-    lam_a = np.r_[7.0, 1.0, 2.0, 3.0, 4.0, -1.0, -2.0, -3.0, -4.0, 9.0]
+    lam_a = np.r_[7.0, 1.0, -2.0, 3.0, -4.0, 9.0]
     lx, la = shift_multipliers(np.linspace(0, 4, 5), 0.6 + np.linspace(0, 2.4, 5), lam_x, lam_a)
     np.testing.assert_array_equal(lx, [10.0, 20.0, 20.0, 30.0, -5.0])
-    np.testing.assert_array_equal(la, [7.0, 1.0, 2.0, 2.0, 3.0, -1.0, -2.0, -2.0, -3.0, 9.0])
+    np.testing.assert_array_equal(la, [7.0, 1.0, -2.0, -2.0, 3.0, 9.0])
 
 
 def test_warm_started_qp_takes_fewer_iterations_for_the_same_commands(roro1_ab, sample):

@@ -6,7 +6,8 @@ made SQP fail near the end, CASADI-NOTES) on the planar coast reduction
 :class:`~apogee_ctl.model.reduced.PlanarCoast`. Each step re-plans over the remaining coast to apogee:
 single shooting over ``N`` node angles on a uniform grid (linear in between, each interval
 :func:`~apogee_ctl.control.brakeproblem.brake_interval`), free time to apogee ``T`` with ``v_z(T) = 0``
-kept hard; the servo's angle and rate limits are bounds and linear constraints. Each step is one
+kept hard; the servo's angle and rate limits are bounds and linear constraints (in each QP the
+rate limit at the plan's time to apogee before the step: one row a node, :func:`~apogee_ctl.control.qp.qp_constraint_sparsity`). Each step is one
 Gauss-Newton SQP iteration (real-time iteration) on the problem's least-squares residuals
 (:meth:`~apogee_ctl.control.brakeproblem.BrakeProblem.residuals`), warm-started from the last plan
 shifted to now; the roll-out, the residuals and their Jacobians are one CasADi
@@ -41,8 +42,8 @@ from apogee_ctl.numerics.compiled import PerModel, compiled
 from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.numerics.integrators import find_crossing
 from apogee_ctl.model.reduced import CORRECTED_PARAMS, corrected_params
-from .qp import (QP_MAX_ITER, WARM_ACTIVE_TOL, at_active_bounds, qp_constraint_sparsity, saturated, shift_multipliers,
-                 warm_active_set_function)
+from .qp import (QP_MAX_ITER, WARM_ACTIVE_TOL, at_active_bounds, qp_constraint_sparsity, rate_differences, rate_row_bounds,
+                 saturated, shift_multipliers, warm_active_set_function)
 
 __all__ = ["CORRECTED_PARAMS", "MpcSettings", "MpcStep", "Nmpc", "at_active_bounds", "command_play", "plate_law_function",
            "predict_apogee", "qp_constraint_sparsity", "saturated", "shift_multipliers",
@@ -245,13 +246,8 @@ class Nmpc:
         self.qp_capped = 0               # QPs stopped at qp_max_iter (each a fallback) [-]
         self._lam = None                 # the last QP's (node times [s], lam_x, lam_a), None: the next QP starts cold
         self._warm = warm_active_set_function(nv + qp_constraint_sparsity(N, hard).size1())
-        # rate rows: +-(theta_k+1 - theta_k) - rate T / N <= 0 (theta_0 enters through the bound)
-        D = np.zeros((N, N + 1))
-        for k in range(N):
-            D[k, k] = 1.0
-            if k > 0:
-                D[k, k - 1] = -1.0
-        self._D = D                                          # differences of (theta_1..N) (+theta_0 apart)
+        # rate rows: |theta_k - theta_k-1| <= rate T / N (theta_0 enters through the rows' bounds)
+        self._D = np.hstack([rate_differences(N), np.zeros((N, 1))])
         lo, hi = T_BOUNDS_S
         self._ipopt_lbx = np.r_[np.zeros(N), lo]
         self._ipopt_ubx = np.r_[np.full(N, self.theta_max), hi]
@@ -385,7 +381,7 @@ class Nmpc:
         pv = self._pvec(xr, theta, pcorr)
         t_lo, t_hi = T_BOUNDS_S
         hard = self.problem.hard_terminal
-        Dv = np.hstack([self._D[:, :N], np.zeros((N, 1))])
+        Dv = self._D
         status = "ok"
         for _ in range(iterations or s.sqp_iterations):
             zN, vzN, J = (np.array(a).ravel() for a in self._roll(pv, th[1:], T))
@@ -411,12 +407,10 @@ class Nmpc:
             # Gauss-Newton model of the problem's least-squares cost (a small ridge keeps H > 0)
             H = 2 * Jr.T @ Jr + 1e-6 * np.eye(N + 1)
             g = 2 * Jr.T @ r
-            dth = np.r_[th[1] - theta, np.diff(th[1:])]
-            rate_lim = self.rate_max * T / N
-            rows = [jv[None, :], np.hstack([Dv[:, :N], np.full((N, 1), -self.rate_max / N)]),
-                    np.hstack([-Dv[:, :N], np.full((N, 1), -self.rate_max / N)])]
-            lba = [[-vzN], np.full(2 * N, -np.inf)]
-            uba = [[-vzN], -(dth - rate_lim), -(-dth - rate_lim)]
+            rate_lo, rate_hi = rate_row_bounds(theta, th[1:], T, self.rate_max, N)
+            rows = [jv[None, :], Dv]
+            lba = [[-vzN], rate_lo]
+            uba = [[-vzN], rate_hi]
             if hard:
                 rows.append(jz[None, :])
                 lba.append([self.target - zN])

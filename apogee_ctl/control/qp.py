@@ -10,8 +10,8 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-__all__ = ["QP_MAX_ITER", "WARM_ACTIVE_TOL", "at_active_bounds", "qp_constraint_sparsity", "saturated",
-           "shift_multipliers", "warm_active_set_function"]
+__all__ = ["QP_MAX_ITER", "WARM_ACTIVE_TOL", "at_active_bounds", "qp_constraint_sparsity", "rate_differences",
+           "rate_row_bounds", "saturated", "shift_multipliers", "warm_active_set_function"]
 
 #: Most QP iterations a step (``MpcSettings.qp_max_iter``). Cold or warm-started, 24 dispersed flights' 8687
 #: QPs took 1 iteration at the median, 12 at the 99th percentile and 17 at most (a target fallen
@@ -26,9 +26,12 @@ WARM_ACTIVE_TOL = 1e-6
 
 def qp_constraint_sparsity(N: int, hard_terminal: bool) -> ca.Sparsity:
     """The structure of the real-time iteration's QP constraint rows over ``(dtheta_1..N, dT)``:
-    the apogee's ``v_z = 0`` (dense), the rate rows ``+-(theta_k - theta_k-1) - rate dT / N`` (two
-    angles and the time each), the hard terminal's ``z_N = target`` (dense). ``qrqp`` factorises
-    its KKT system with this structure (a dense one costs it about a tenth more of each control step).
+    the apogee's ``v_z = 0`` (dense), the rate rows ``-rate T / N <= theta_k - theta_k-1 <= rate T / N``
+    (two angles; one row with both sides, the limit at the plan's time to apogee ``T`` before the
+    step, so the row does not hold ``dT``), the hard terminal's ``z_N = target`` (dense). ``qrqp``
+    factorises its KKT system (bounds and rows) each iteration: with the rate limit at the new
+    ``T + dT`` each side was a row of its own (``+-(theta_k - theta_k-1) - rate dT / N``), 2 N + 1
+    rows instead of N + 1, and an iteration cost about 3x as much (tests/bench_fc_steps.py).
 
     Parameters
     ----------
@@ -40,19 +43,66 @@ def qp_constraint_sparsity(N: int, hard_terminal: bool) -> ca.Sparsity:
     Returns
     -------
     casadi.Sparsity
-        ``(2 N + 1 + hard_terminal) x (N + 1)``.
+        ``(N + 1 + hard_terminal) x (N + 1)``.
     """
-    D = np.eye(N) - np.eye(N, k=-1)
-    rate = np.hstack([D, np.ones((N, 1))]) != 0
-    rows = [np.ones((1, N + 1), bool), rate, rate] + ([np.ones((1, N + 1), bool)] if hard_terminal else [])
+    rate = np.hstack([rate_differences(N), np.zeros((N, 1))]) != 0
+    rows = [np.ones((1, N + 1), bool), rate] + ([np.ones((1, N + 1), bool)] if hard_terminal else [])
     return ca.sparsify(ca.DM(np.vstack(rows).astype(float))).sparsity()
+
+
+def rate_differences(N: int) -> np.ndarray:
+    """The rate rows' matrix over the plan's nodes ``theta_1..N``: row ``k`` is ``theta_k - theta_k-1``
+    (``theta_0``, the servo's angle now, enters through the row's bounds).
+
+    Parameters
+    ----------
+    N : int
+        Intervals of the plan [-].
+
+    Returns
+    -------
+    numpy.ndarray
+        ``N x N`` [-].
+    """
+    return np.eye(N) - np.eye(N, k=-1)
+
+
+def rate_row_bounds(theta0, nodes, T, rate_rad_s, N: int):
+    """The rate rows' bounds on the step ``d`` of the nodes: ``-rate T / N - dth <= D d <= rate T / N - dth``
+    with ``dth`` the plan's own differences (``theta_1 - theta_0``, ``theta_k - theta_k-1``).
+
+    Parameters
+    ----------
+    theta0 : float or casadi.MX
+        The servo's angle now [rad].
+    nodes : array_like or casadi.MX
+        The plan's node angles ``theta_1..N`` [rad].
+    T : float or casadi.MX
+        The plan's time to apogee [s].
+    rate_rad_s : float
+        The servo's rate limit [rad/s].
+    N : int
+        Intervals of the plan [-].
+
+    Returns
+    -------
+    tuple
+        ``(lower, upper)``, each ``N`` [rad].
+    """
+    if isinstance(nodes, (ca.MX, ca.SX)):
+        dth = ca.vertcat(nodes[0] - theta0, nodes[1:] - nodes[:-1])
+    else:
+        nodes = np.asarray(nodes, float)
+        dth = np.r_[nodes[0] - theta0, np.diff(nodes)]
+    lim = rate_rad_s * T / N
+    return -lim - dth, lim - dth
 
 
 def shift_multipliers(t_old, t_new, lam_x, lam_a):
     """The last QP's multipliers carried to a new plan's nodes, as the plan is (the warm start
     of the next QP's active set: ``qrqp`` starts with each bound or row whose multiplier is
     nonzero active, at its upper side when positive): each new node takes the multipliers of
-    the old node nearest in time (its bound and its two rate rows), the time to apogee's bound
+    the old node nearest in time (its bound and its rate row), the time to apogee's bound
     and the apogee's rows theirs.
 
     Parameters
@@ -62,8 +112,7 @@ def shift_multipliers(t_old, t_new, lam_x, lam_a):
     lam_x : array_like
         The old QP's bound multipliers, nodes ``1..N`` then ``T`` [-].
     lam_a : array_like
-        Its row multipliers: ``v_z(T) = 0``, the ``N`` rising then ``N`` falling rate rows, the
-        hard terminal's if any [-].
+        Its row multipliers: ``v_z(T) = 0``, the ``N`` rate rows, the hard terminal's if any [-].
 
     Returns
     -------
@@ -76,7 +125,7 @@ def shift_multipliers(t_old, t_new, lam_x, lam_a):
     h = (t_old[-1] - t_old[0]) / N
     j = np.clip(np.floor((t_new[1:] - t_old[0]) / h + 0.5).astype(int), 1, N) - 1   # old node of each new one
     lx = np.r_[lam_x[j], lam_x[N]]
-    la = np.r_[lam_a[0], lam_a[1 + j], lam_a[1 + N + j], lam_a[1 + 2 * N:]]
+    la = np.r_[lam_a[0], lam_a[1 + j], lam_a[1 + N:]]
     return lx, la
 
 

@@ -53,13 +53,13 @@ import os
 from contextlib import contextmanager
 
 import casadi as ca
-import numpy as np
 
 from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.control.estimator import (NX, TAU_RANGE_S, EkfSettings, accel_row, baro_variance, ekf_functions,
                                           ignition_function, process_noise, specific_thrust_function)
 from apogee_ctl.control.mpc import T_BOUNDS_S, MpcSettings, _ocp_functions, plate_law_function
-from apogee_ctl.control.qp import QP_MAX_ITER, at_active_bounds, qp_constraint_sparsity, warm_active_set_function
+from apogee_ctl.control.qp import (QP_MAX_ITER, at_active_bounds, qp_constraint_sparsity, rate_differences, rate_row_bounds,
+                                   warm_active_set_function)
 from apogee_ctl.control.air import AirSettings, air_functions, altimeter_air, altimeter_target_ratio
 from apogee_ctl.model.atmosphere import site_air
 
@@ -152,15 +152,11 @@ def nmpc_rti_function(roll: ca.Function, residuals: ca.Function, N: int, problem
     Jr = dr + dr_dz @ jz.T
     Hm = 2 * Jr.T @ Jr + 1e-6 * ca.DM.eye(N + 1)
     g = 2 * Jr.T @ r
-    dth = ca.vertcat(th[0] - theta0, th[1:] - th[:-1])
-    rate = problem.rate_rad_s
-    rate_lim = rate * T / N
-    D = np.eye(N) - np.eye(N, k=-1)
-    col = ca.DM.ones(N, 1) * (-rate / N)
-    Ds = ca.sparsify(ca.DM(D))           # the rate rows' structure (qp_constraint_sparsity)
-    rows = [jv.T, ca.horzcat(Ds, col), ca.horzcat(-Ds, col)]
-    lba = [-vzN, -ca.DM.ones(2 * N, 1) * ca.inf]
-    uba = [-vzN, -(dth - rate_lim), -(-dth - rate_lim)]
+    rate_lo, rate_hi = rate_row_bounds(theta0, th, T, problem.rate_rad_s, N)
+    Ds = ca.sparsify(ca.DM(rate_differences(N)))           # the rate rows' structure (qp_constraint_sparsity)
+    rows = [jv.T, ca.horzcat(Ds, ca.DM(N, 1))]
+    lba = [-vzN, rate_lo]
+    uba = [-vzN, rate_hi]
     if problem.hard_terminal:
         rows.append(jz.T)
         lba.append(target - zN)

@@ -59,7 +59,8 @@ class LoopOpts(ctypes.Structure):
         "baro_sigma", "baro_quantum", "baro_lag", "baro_wake_cp_per_deg", "static_port_cp_mach2", "accel_sigma",
         "accel_bias", "accel_lag", "latency", "att_sigma", "att_drift", "g0", "dropout_prob", "spike_prob", "spike_m",
         "stuck_at_s", "baro_bias_per_deg", "baro_dead_at_s", "accel_dead_at_s", "rate_max", "servo_lag", "theta_max",
-        "servo_latency", "dead_band", "backlash", "load_rate_loss", "load_ref_pa")] + [("n_pad", ctypes.c_int)]
+        "servo_latency", "dead_band", "backlash", "load_rate_loss", "load_ref_pa")] + [("n_pad", ctypes.c_int),
+                                                                                     ("replays", ctypes.c_int)]
 
 
 class _Out(ctypes.Structure):
@@ -220,7 +221,8 @@ def draw_noise(seed, calls: int) -> tuple[np.ndarray, np.ndarray]:
 
 def fly_loop(model, p_true, target, rate_hz=20.0, sensors=None, actuator=None, faults=None, seed=0,
              precision="float64", mpc_settings: MpcSettings = MpcSettings(), t_max=300.0, true_sensors=None,
-             servo: ServoOptions | None = None, truth: FlightModel | None = None, pad_s: float = PAD_S):
+             servo: ServoOptions | None = None, truth: FlightModel | None = None, pad_s: float = PAD_S,
+             replays: int = 1):
     """One closed-loop flight, the whole loop in C (one call); a
     :class:`~apogee_ctl.flight.ClosedLoopFlight` whose ``step_ms`` are the C flight
     computer's unlocked steps and whose log holds ``t``, ``brake_angle_cmd_rad``, ``brake_angle_rad``, ``locked``
@@ -229,7 +231,9 @@ def fly_loop(model, p_true, target, rate_hz=20.0, sensors=None, actuator=None, f
     ``servo`` the true servo's imperfections; ``truth`` the model flown as the truth (``model`` when
     omitted; with the gust field for a flight with turbulence), as :func:`apogee_ctl.flight.fly` takes them.
     The flight starts ``pad_s`` [s] at rest on the rail before the ignition (not in the log), as
-    :func:`apogee_ctl.flight.fly`."""
+    :func:`apogee_ctl.flight.fly`. ``replays`` > 1 runs each call of ``apc_step`` that many times from
+    the same state (``apc_state_save``/``apc_state_load``) and logs the least of their times: the
+    step's own cost, without the preemptions of a shared host."""
     ao, fa, sv = actuator or ActuatorOptions(), faults or Faults(), servo or ServoOptions()
     truth = model if truth is None else truth
     lib = _load(study_library_path(model, target, rate_hz, precision, sensors or SensorOptions(), ao, mpc_settings, truth))
@@ -252,7 +256,8 @@ def fly_loop(model, p_true, target, rate_hz=20.0, sensors=None, actuator=None, f
                  baro_dead_at_s=never(fa.baro_dead_at_s), accel_dead_at_s=never(fa.accel_dead_at_s), rate_max=rate,
                  servo_lag=ao.lag_s, theta_max=model.brake_angle_max_rad, servo_latency=sv.latency_s,
                  dead_band=math.radians(sv.dead_band_deg), backlash=math.radians(sv.backlash_deg),
-                 load_rate_loss=sv.load_rate_loss, load_ref_pa=LOAD_REF_PA, n_pad=len(pad_times(pad_s, rate_hz)))
+                 load_rate_loss=sv.load_rate_loss, load_ref_pa=LOAD_REF_PA, n_pad=len(pad_times(pad_s, rate_hz)),
+                 replays=int(replays))
     x0 = np.ascontiguousarray(truth.x0(p), dtype=float)
     key = (model.cfg.name, rate_hz)
     calls = (int(1.25 * _CALLS[key]) + 20 if key in _CALLS else int(rate_hz * 40) + 200) + o.n_pad

@@ -37,6 +37,7 @@
  *
  * No allocation: everything lives in the static struct below.
  */
+#include <string.h>
 #include "apc_fc.h"
 #include "apc_casadi.h"
 
@@ -70,9 +71,9 @@ typedef struct {
     apc_real seed_T0;              /* its first guess of the time to apogee [s] */
     apc_real plan_t0, plan_tn[NN + 1], plan_th[NN + 1], plan_T, plan_z;
     /* the last QP's multipliers (the next QP's warm start: apogee_ctl.control.qp.shift_multipliers),
-     * on the nodes of the plan it made (lam_t0 + i lam_T / NN); the rows: v_z(T) = 0, NN rising,
-     * NN falling rate rows, the hard terminal's if the problem has one */
-    apc_real lam_x[NN + 1], lam_a[2 * NN + 2], lam_t0, lam_T;
+     * on the nodes of the plan it made (lam_t0 + i lam_T / NN); the rows: v_z(T) = 0, NN rate rows,
+     * the hard terminal's if the problem has one */
+    apc_real lam_x[NN + 1], lam_a[NN + 2], lam_t0, lam_T;
     int has_lam;                   /* 0: the next QP starts cold */
     apc_real dz_dth1;              /* the last roll-out's apogee sensitivity to its first nodes moved together [m/rad] */
     apc_real theta1_lin;           /* ... at this angle of its first node [rad] */
@@ -95,6 +96,8 @@ typedef struct {
 static apc_fc_t fc;
 
 int apc_state_bytes(void) { return (int) sizeof(fc); }
+void apc_state_save(void *dst) { memcpy(dst, &fc, sizeof(fc)); }
+void apc_state_load(const void *src) { memcpy(&fc, src, sizeof(fc)); }
 
 static apc_real clampr(apc_real v, apc_real lo, apc_real hi) { return v < lo ? lo : (v > hi ? hi : v); }
 static apc_real maxr(apc_real a, apc_real b) { return a > b ? a : b; }
@@ -351,11 +354,11 @@ static int roll(const apc_real pv[6], const apc_real th[NN], apc_real T, apc_rea
 /* the last QP's multipliers carried to the nodes t + i T / NN (apogee_ctl.control.qp.shift_multipliers):
  * each new node takes the old node's nearest in time, T's bound and the apogee's rows their own; all
  * zero (a cold start) without a last QP */
-static void shift_multipliers(apc_real t, apc_real T, apc_real lx[NN + 1], apc_real la[2 * NN + 2]) {
+static void shift_multipliers(apc_real t, apc_real T, apc_real lx[NN + 1], apc_real la[NN + 2]) {
     int i;
     if (!fc.has_lam) {
         for (i = 0; i <= NN; i++) lx[i] = 0;
-        for (i = 0; i < 2 * NN + 2; i++) la[i] = 0;
+        for (i = 0; i < NN + 2; i++) la[i] = 0;
         return;
     }
     for (i = 1; i <= NN; i++) {
@@ -364,11 +367,10 @@ static void shift_multipliers(apc_real t, apc_real T, apc_real lx[NN + 1], apc_r
         j = j < 1 ? 1 : (j > NN ? NN : j);
         lx[i - 1] = fc.lam_x[j - 1];
         la[i] = fc.lam_a[j];
-        la[NN + i] = fc.lam_a[NN + j];
     }
     lx[NN] = fc.lam_x[NN];
     la[0] = fc.lam_a[0];
-    la[2 * NN + 1] = fc.lam_a[2 * NN + 1];
+    la[NN + 1] = fc.lam_a[NN + 1];
 }
 
 /* Gauss-Newton iterations from the shifted plan; 0 and (th, T, zN) on success. A plan at the
@@ -377,7 +379,7 @@ static void shift_multipliers(apc_real t, apc_real T, apc_real lx[NN + 1], apc_r
  * QP starts cold. */
 static int rti(apc_real t, apc_real theta, int iterations, apc_real th[NN + 1], apc_real *T_out, apc_real *zN) {
     apc_real pv[6], T, Tn, z, d[NN + 1], thn[NN], vz, jac[2 * NN + 2];
-    apc_real lx0[NN + 1], la0[2 * NN + 2], lx[NN + 1], la[2 * NN + 2];
+    apc_real lx0[NN + 1], la0[NN + 2], lx[NN + 1], la[NN + 2];
     int i, it;
     T = maxr(fc.plan_tn[NN] - t, (apc_real) 0.1);
     {
@@ -417,7 +419,7 @@ static int rti(apc_real t, apc_real theta, int iterations, apc_real th[NN + 1], 
         fc.res[0] = thn; fc.res[1] = &Tn; fc.res[2] = &z; fc.res[3] = d; fc.res[4] = &fc.dz_dth1;
         fc.res[5] = lx; fc.res[6] = la;
         fc.theta1_lin = th[1];
-        la[2 * NN + 1] = 0;        /* written only with a hard terminal */
+        la[NN + 1] = 0;            /* written only with a hard terminal */
         fc.has_lam = 0;
         if (apc_nmpc_rti(fc.arg, fc.res, fc.iw, fc.w, 0)) return 1;
         for (i = 0; i <= NN; i++)
@@ -427,7 +429,7 @@ static int rti(apc_real t, apc_real theta, int iterations, apc_real th[NN + 1], 
         T = Tn;
         /* the multipliers belong to the new plan's nodes */
         for (i = 0; i <= NN; i++) fc.lam_x[i] = lx[i];
-        for (i = 0; i < 2 * NN + 2; i++) fc.lam_a[i] = la[i];
+        for (i = 0; i < NN + 2; i++) fc.lam_a[i] = la[i];
         fc.lam_t0 = t;
         fc.lam_T = T;
         fc.has_lam = 1;

@@ -120,6 +120,11 @@ apc_real apc_predict_apogee(apc_real theta_rad);
 /* Sizes of what the library holds, for the linker map of a board (bytes). */
 int apc_state_bytes(void);
 
+/* The whole state copied out to dst (apc_state_bytes() bytes) and back in from src: a step run
+ * again from the same state gives the same command (a benchmark replays steps to time them). */
+void apc_state_save(void *dst);
+void apc_state_load(const void *src);
+
 static inline int apc_is_missing(apc_real v) { return v != v; }
 
 #ifdef __cplusplus

@@ -18,6 +18,7 @@
  */
 #define _POSIX_C_SOURCE 200809L
 #include <math.h>
+#include <stdlib.h>
 #include <string.h>
 #include <time.h>
 #include "apc_fc.h"
@@ -40,12 +41,16 @@ typedef struct {
     double servo_latency, dead_band, backlash, load_rate_loss, load_ref_pa;
     /* calls at rest on the rail before the ignition (the flight computer's pad calibration) */
     int n_pad;
+    /* each call of apc_step run this many times from the same state (apc_state_save/apc_state_load),
+     * its time the least of them: a step's own cost without the host's preemptions (0 or 1: once) */
+    int replays;
 } apc_loop_opts;
 
 /* the sensors' own state between calls */
 typedef struct {
     double x_prev[TNX], zb, z_prev, drift, acc_lagged, t_prev;
     int have_prev, have_acc;
+    void *saved;                  /* the flight computer's state before a replayed step (apc_loop_opts.replays) */
 } sensors_t;
 
 typedef struct {
@@ -154,10 +159,19 @@ static double sample_and_step(const apc_loop_opts *o, sensors_t *ss, const doubl
     s.t_s = (apc_real) t; s.baro_m = (apc_real) baro; s.accel_mps2 = (apc_real) acc; s.elev_rad = (apc_real) elev;
     s.brake_fb_rad = (apc_real) theta_true;
     s.pressure_pa = (apc_real) NAN;
-    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &c0);
-    cmd = (double) apc_step(&s, (apc_real) dt);
-    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &c1);
-    *sec_out = (c1.tv_sec - c0.tv_sec) + 1e-9 * (c1.tv_nsec - c0.tv_nsec);
+    *sec_out = INFINITY;
+    for (i = 0; i < (o->replays > 1 ? o->replays : 1); i++) {
+        double sec;
+        if (o->replays > 1) {
+            if (i == 0) apc_state_save(ss->saved);
+            else apc_state_load(ss->saved);
+        }
+        clock_gettime(CLOCK_THREAD_CPUTIME_ID, &c0);
+        cmd = (double) apc_step(&s, (apc_real) dt);
+        clock_gettime(CLOCK_THREAD_CPUTIME_ID, &c1);
+        sec = (c1.tv_sec - c0.tv_sec) + 1e-9 * (c1.tv_nsec - c0.tv_nsec);
+        if (sec < *sec_out) *sec_out = sec;
+    }
     *dt_out = dt;
     return cmd;
 }
@@ -167,8 +181,8 @@ static double sample_and_step(const apc_loop_opts *o, sensors_t *ss, const doubl
  * [s] (the thread's CPU time: what a board running nothing else would spend), locked. Returns 0, or
  * 1 noise exhausted, 2 non-finite state, 3 above the ceiling, 4 no apogee by t_max, 5 never
  * leaves the pad, 6 diverged numerically (apc_diverged: a tumble's speed or body rate no rocket reaches). */
-int apc_fly(const apc_loop_opts *o, const double *p, const double *x0, const double *normal, const double *u01,
-            int n_noise, apc_loop_out *out, double *log, int log_cap) {
+static int fly(const apc_loop_opts *o, const double *p, const double *x0, const double *normal, const double *u01,
+               int n_noise, apc_loop_out *out, double *log, int log_cap, void *saved) {
     double x[TNX], X[TNX], u[2] = {0, 0}, applied_true = 0, qdyn = 0;
     sensors_t ss;
     int k = 0, next_call = 0, calls = 0, i;
@@ -176,6 +190,7 @@ int apc_fly(const apc_loop_opts *o, const double *p, const double *x0, const dou
     memcpy(x, x0, sizeof(x));
     memset(out, 0, sizeof(*out));
     memset(&ss, 0, sizeof(ss));
+    ss.saved = saved;
     ss.t_prev = NAN;
     apc_init();
     for (i = 0; i < o->n_pad; i++) {     /* at rest on the rail before the ignition */
@@ -230,4 +245,14 @@ int apc_fly(const apc_loop_opts *o, const double *p, const double *x0, const dou
         if (k > o->f.n_boost && x[o->f.iz] < 0.5) return out->status = 5;
         k += n;
     }
+}
+
+int apc_fly(const apc_loop_opts *o, const double *p, const double *x0, const double *normal, const double *u01,
+            int n_noise, apc_loop_out *out, double *log, int log_cap) {
+    void *saved = o->replays > 1 ? malloc((size_t) apc_state_bytes()) : NULL;
+    int rc;
+    if (o->replays > 1 && !saved) return out->status = 1;
+    rc = fly(o, p, x0, normal, u01, n_noise, out, log, log_cap, saved);
+    free(saved);
+    return rc;
 }
