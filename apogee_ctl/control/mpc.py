@@ -42,12 +42,12 @@ from apogee_ctl.numerics.compiled import PerModel, compiled
 from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.numerics.integrators import find_crossing
 from apogee_ctl.model.reduced import CORRECTED_PARAMS, corrected_params
-from .qp import (QP_MAX_ITER, WARM_ACTIVE_TOL, at_active_bounds, qp_constraint_sparsity, rate_differences, rate_row_bounds,
+from .qp import (QP_MAX_ITER, QP_STEP_ITER, WARM_ACTIVE_TOL, at_active_bounds, qp_constraint_sparsity, rate_differences, rate_row_bounds,
                  saturated, shift_multipliers, warm_active_set_function)
 
 __all__ = ["CORRECTED_PARAMS", "MpcSettings", "MpcStep", "Nmpc", "at_active_bounds", "command_play", "plate_law_function",
            "predict_apogee", "qp_constraint_sparsity", "saturated", "shift_multipliers",
-           "warm_active_set_function", "QP_MAX_ITER", "WARM_ACTIVE_TOL"]
+           "warm_active_set_function", "QP_MAX_ITER", "QP_STEP_ITER", "WARM_ACTIVE_TOL"]
 
 T_BOUNDS_S = (0.1, 60.0)  #: the plan's time to apogee is kept in this range [s]
 
@@ -114,8 +114,16 @@ class MpcSettings:
         iterations (most QPs take one) and none of the largest, and over 300 it made 9 more QPs
         fail (no search direction, or the cap) than cold starts did [-].
     qp_max_iter : int
-        Most ``qrqp`` iterations of one QP (each one factorisation of its KKT system): a QP that
-        has not converged by then falls back like a failed one and the next starts cold [-].
+        Most ``qrqp`` iterations of one QP over the steps it is spread over (each one
+        factorisation of its KKT system), in whole ``qp_step_iter`` a step: a QP that has not
+        converged by then falls back like a failed one and the next starts cold [-].
+    qp_step_iter : int
+        Most ``qrqp`` iterations in one control step: a QP that needs more holds the last plan
+        for the step (a fallback, counted in ``Nmpc.qp_resumed`` too) and the next step goes on
+        with the same QP from its iterate and active set, so no step costs more than one
+        roll-out and this many iterations; the plan it makes starts at the step that posed it.
+        The median step's QP takes one iteration and a roll-out with its Jacobian costs about 8
+        (tests/bench_fc_steps.py): at 6 the largest step stays within 2x the median [-].
     """
 
     n_intervals: int = 16
@@ -134,10 +142,31 @@ class MpcSettings:
     command_play_nodes: int = 0
     qp_warm_start: bool = False
     qp_max_iter: int = QP_MAX_ITER
+    qp_step_iter: int = QP_STEP_ITER
 
     def __post_init__(self):
-        if isinstance(self.qp_max_iter, bool) or not isinstance(self.qp_max_iter, (int, np.integer)) or self.qp_max_iter < 1:
-            raise ValueError(f"MpcSettings.qp_max_iter: expected a whole number of QP iterations >= 1, got {self.qp_max_iter!r}")
+        for name in ("qp_max_iter", "qp_step_iter"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+                raise ValueError(f"MpcSettings.{name}: expected a whole number of QP iterations >= 1, got {v!r}")
+
+    def qp_step_cap(self) -> int:
+        """The QP iterations a step may take: ``qp_step_iter``, at most ``qp_max_iter`` [-].
+
+        Returns
+        -------
+        int
+        """
+        return min(int(self.qp_step_iter), int(self.qp_max_iter))
+
+    def qp_step_calls(self) -> int:
+        """The steps one QP may be spread over: ``qp_max_iter`` in whole :meth:`qp_step_cap` [-].
+
+        Returns
+        -------
+        int
+        """
+        return -(-int(self.qp_max_iter) // self.qp_step_cap())
 
     def play_nodes(self) -> int:
         """The plan's first nodes the command's play counts its offset as held over
@@ -241,9 +270,11 @@ class Nmpc:
         nv = N + 1
         self._qp = ca.conic("nmpc_qp", "qrqp", {"h": ca.Sparsity.dense(nv, nv), "a": qp_constraint_sparsity(N, hard)},
                             {"print_iter": False, "print_header": False, "error_on_fail": False,
-                             "max_iter": int(settings.qp_max_iter)})
-        self.qp_iters: list[int] = []  # each QP's qrqp iterations [-]
+                             "max_iter": settings.qp_step_cap()})
+        self.qp_iters: list[int] = []  # each QP call's qrqp iterations (a step's) [-]
         self.qp_capped = 0               # QPs stopped at qp_max_iter (each a fallback) [-]
+        self.qp_resumed = 0              # steps whose QP went on the next step (each a fallback) [-]
+        self._resume = None              # the QP a step stopped at qp_step_iter iterations (inputs, iterate, multipliers)
         self._lam = None                 # the last QP's (node times [s], lam_x, lam_a), None: the next QP starts cold
         self._warm = warm_active_set_function(nv + qp_constraint_sparsity(N, hard).size1())
         # rate rows: |theta_k - theta_k-1| <= rate T / N (theta_0 enters through the rows' bounds)
@@ -331,19 +362,22 @@ class Nmpc:
         N = self._N
         t0 = time.thread_time()
         xr = np.asarray(xr, dtype=float)
-        if self._seed_k == 0:
+        if self._seed_k == 0 and self._resume is None:
             self._lam = None
             g0 = float(self.model.atmosphere.gravity(0.0))
             self._seed_T0 = min(max(float(xr[2]) / g0 * 0.8, 0.5), 50.0)
             self._store(t, np.r_[brake_angle_rad, np.full(N, 0.5 * self.theta_max)], self._seed_T0, float("nan"))
         res, _ = self._rti(t, xr, brake_angle_rad, pcorr, iterations=1)
+        if res is None and self._resume is not None:     # its QP goes on the next step
+            self._seed_ms += 1e3 * (time.thread_time() - t0)
+            return None
         self._seed_k += 1
         if res is not None:
-            self._store(t, *res)
+            self._store(*res)
         done = None
         if res is None or self._seed_k >= SEED_ITERATIONS:
             pv = self._pvec(xr, brake_angle_rad, pcorr)
-            done = res is not None and abs(float(self._roll(pv, res[0][1:], res[1])[1])) < SEED_VZ_TOL_MPS
+            done = res is not None and abs(float(self._roll(pv, res[1][1:], res[2])[1])) < SEED_VZ_TOL_MPS
             if not done:
                 done = self._seed_ipopt(t, xr, brake_angle_rad, pcorr, self._seed_T0)
             if not done:        # no first plan: the brakes shut, one iteration a step from there
@@ -370,80 +404,109 @@ class Nmpc:
         return True
 
     def _rti(self, t, xr, theta, pcorr, iterations=None):
-        """Gauss-Newton SQP iteration(s) from the shifted last plan; ((angles, T, z_N), status)
-        or (None, status)."""
+        """Gauss-Newton SQP iteration(s) from the shifted last plan; ((plan's start [s], angles, T, z_N),
+        status) or (None, status). A QP stopped at the step's iteration cap (``qp_step_iter``)
+        is continued by the next call instead, from where it stopped (:meth:`_gauss_newton`), the
+        plan it makes starting at the step that posed it."""
         N, s = self._N, self.s
+        if self._resume is not None:
+            r = self._resume
+            res, status = self._gauss_newton(r["pv"], r["th"], r["T"], r)
+            if res is not None and not np.isfinite(res[2]):
+                return None, "non-finite roll-out"
+            return (None if res is None else (r["t"], *res)), status
         _, tn, thn, T_old, _ = self.plan
         T = max(tn[-1] - t, 0.1)
         tk = t + np.linspace(0, T, N + 1)
         th = np.interp(tk, tn, thn)
         th[1:] = np.clip(np.maximum(th[1:], s.theta_guess_min_rad), 0, self.theta_max)
         pv = self._pvec(xr, theta, pcorr)
-        t_lo, t_hi = T_BOUNDS_S
-        hard = self.problem.hard_terminal
-        Dv = self._D
-        status = "ok"
+        status, zN = "ok", float("nan")
         for _ in range(iterations or s.sqp_iterations):
-            zN, vzN, J = (np.array(a).ravel() for a in self._roll(pv, th[1:], T))
-            zN, vzN = float(zN[0]), float(vzN[0])
-            jz, jv = J[:N + 1], J[N + 1:]
-            # the apogee's sensitivity to the first nodes moved together (the command's offset held
-            # over them) [m/rad], at the roll-out's first node [rad]
-            self.dz_dtheta1, self.theta1_lin = float(np.sum(jz[:s.play_nodes()])), float(th[1])
-            if saturated(th[1:], zN, self.target, self.theta_max, s.theta_guess_min_rad):
-                # the target is out of reach on the side the plan's nodes already sit: the QP's
-                # answer is that bound; only the time to apogee is moved (v_z(T) = 0, Newton)
-                bound = self.theta_max if zN > self.target else 0.0
-                dT = -vzN / jv[N]
-                zN = zN + float(jz[:N] @ (bound - th[1:])) + float(jz[N]) * dT
-                th = np.r_[theta, np.full(N, bound)]
-                T = float(np.clip(T + dT, t_lo, t_hi))
-                status = "saturated"
-                self._lam = None
-                continue
-            status = "ok"
-            r, dr, dr_dz = (np.array(a) for a in self._residuals(theta, th[1:], T, zN, self.target))
-            r, Jr = r.ravel(), dr + dr_dz @ jz[None, :]      # chain rule through the apogee
-            # Gauss-Newton model of the problem's least-squares cost (a small ridge keeps H > 0)
-            H = 2 * Jr.T @ Jr + 1e-6 * np.eye(N + 1)
-            g = 2 * Jr.T @ r
-            rate_lo, rate_hi = rate_row_bounds(theta, th[1:], T, self.rate_max, N)
-            rows = [jv[None, :], Dv]
-            lba = [[-vzN], rate_lo]
-            uba = [[-vzN], rate_hi]
-            if hard:
-                rows.append(jz[None, :])
-                lba.append([self.target - zN])
-                uba.append([self.target - zN])
-            lbx, ubx = np.r_[-th[1:], t_lo - T], np.r_[self.theta_max - th[1:], t_hi - T]
-            lba, uba = np.concatenate(lba), np.concatenate(uba)
-            warm = {}
-            if s.qp_warm_start and self._lam is not None:
-                lam = np.concatenate(shift_multipliers(self._lam[0], t + np.linspace(0, T, N + 1), *self._lam[1:]))
-                lam = np.array(self._warm(lam, np.r_[lbx, lba], np.r_[ubx, uba])).ravel()
-                warm = {"lam_x0": lam[:N + 1], "lam_a0": lam[N + 1:]}
-            sol = self._qp(h=H, g=g, a=np.vstack(rows), lba=lba, uba=uba, lbx=lbx, ubx=ubx, **warm)
-            stats = self._qp.stats()
-            self.qp_iters.append(int(stats["iter_count"]))
-            if not stats["success"]:
-                self._lam = None
-                if stats["iter_count"] >= s.qp_max_iter:
-                    self.qp_capped += 1
-                    return None, f"QP at its iteration cap ({s.qp_max_iter})"
-                return None, stats["return_status"]
-            d = np.array(sol["x"]).ravel()
-            if not np.all(np.isfinite(d)):
-                self._lam = None
-                return None, "non-finite step"
-            lam_x = np.array(sol["lam_x"]).ravel()
-            th = np.r_[theta, at_active_bounds(th[1:] + d[:N], lam_x[:N], self.theta_max)]
-            T = float(np.clip(T + d[N], t_lo, t_hi))
-            # the multipliers belong to the new plan's nodes (the next QP's warm start)
-            self._lam = (t + np.linspace(0, T, N + 1), lam_x, np.array(sol["lam_a"]).ravel())
-            zN = zN + float(jz @ d)          # the plan's apogee, linearised (no extra roll-out)
+            res, status = self._gauss_newton(pv, th, T, None, t)
+            if res is None:
+                return None, status
+            th, T, zN = res
         if not np.isfinite(zN):
             return None, "non-finite roll-out"
-        return (th, T, zN), status
+        return (t, th, T, zN), status
+
+    def _gauss_newton(self, pv, th, T, resume=None, t=None):
+        """One Gauss-Newton iteration from the plan ``th`` (``theta_0..N`` [rad]), ``T`` [s] at
+        ``pv``; ``resume``: the QP a step stopped at ``qp_step_iter`` iterations, continued from
+        its iterate and active set (the same inputs, so the same QP). A QP not done within
+        the step's cap is kept in ``_resume`` (at most ``qp_max_iter`` iterations over the steps).
+        ((angles, T, z_N), status) or (None, status)."""
+        N, s = self._N, self.s
+        t_lo, t_hi = T_BOUNDS_S
+        hard = self.problem.hard_terminal
+        theta = float(pv[3])
+        zN, vzN, J = (np.array(a).ravel() for a in self._roll(pv, th[1:], T))
+        zN, vzN = float(zN[0]), float(vzN[0])
+        jz, jv = J[:N + 1], J[N + 1:]
+        # the apogee's sensitivity to the first nodes moved together (the command's offset held
+        # over them) [m/rad], at the roll-out's first node [rad]
+        self.dz_dtheta1, self.theta1_lin = float(np.sum(jz[:s.play_nodes()])), float(th[1])
+        if resume is None and saturated(th[1:], zN, self.target, self.theta_max, s.theta_guess_min_rad):
+            # the target is out of reach on the side the plan's nodes already sit: the QP's
+            # answer is that bound; only the time to apogee is moved (v_z(T) = 0, Newton)
+            bound = self.theta_max if zN > self.target else 0.0
+            dT = -vzN / jv[N]
+            zN = zN + float(jz[:N] @ (bound - th[1:])) + float(jz[N]) * dT
+            self._lam = None
+            return (np.r_[theta, np.full(N, bound)], float(np.clip(T + dT, t_lo, t_hi)), zN), "saturated"
+        r, dr, dr_dz = (np.array(a) for a in self._residuals(theta, th[1:], T, zN, self.target))
+        r, Jr = r.ravel(), dr + dr_dz @ jz[None, :]      # chain rule through the apogee
+        # Gauss-Newton model of the problem's least-squares cost (a small ridge keeps H > 0)
+        H = 2 * Jr.T @ Jr + 1e-6 * np.eye(N + 1)
+        g = 2 * Jr.T @ r
+        rate_lo, rate_hi = rate_row_bounds(theta, th[1:], T, self.rate_max, N)
+        rows = [jv[None, :], self._D]
+        lba = [[-vzN], rate_lo]
+        uba = [[-vzN], rate_hi]
+        if hard:
+            rows.append(jz[None, :])
+            lba.append([self.target - zN])
+            uba.append([self.target - zN])
+        lbx, ubx = np.r_[-th[1:], t_lo - T], np.r_[self.theta_max - th[1:], t_hi - T]
+        lba, uba = np.concatenate(lba), np.concatenate(uba)
+        warm = {}
+        if resume is not None:
+            warm = {"x0": resume["d"], "lam_x0": resume["lam_x"], "lam_a0": resume["lam_a"]}
+        elif s.qp_warm_start and self._lam is not None:
+            lam = np.concatenate(shift_multipliers(self._lam[0], t + np.linspace(0, T, N + 1), *self._lam[1:]))
+            lam = np.array(self._warm(lam, np.r_[lbx, lba], np.r_[ubx, uba])).ravel()
+            warm = {"lam_x0": lam[:N + 1], "lam_a0": lam[N + 1:]}
+        sol = self._qp(h=H, g=g, a=np.vstack(rows), lba=lba, uba=uba, lbx=lbx, ubx=ubx, **warm)
+        stats = self._qp.stats()
+        self.qp_iters.append(int(stats["iter_count"]))
+        self._lam = None
+        d = np.array(sol["x"]).ravel()
+        lam_x = np.array(sol["lam_x"]).ravel()
+        if not stats["success"]:
+            calls = 1 if resume is None else resume["calls"] + 1
+            if calls < s.qp_step_calls():
+                # the QP needs more iterations than a step allows: the plan is held (a fallback)
+                # and the next step goes on with this QP from its iterate and active set
+                self._resume = {"t": t if resume is None else resume["t"], "pv": pv, "th": th, "T": T, "d": d,
+                                "lam_x": lam_x, "lam_a": np.array(sol["lam_a"]).ravel(), "calls": calls}
+                self.qp_resumed += 1
+                return None, "QP continued next step"
+            self._resume = None
+            if stats["iter_count"] >= s.qp_step_cap():
+                self.qp_capped += 1
+                return None, f"QP at its iteration cap ({s.qp_max_iter})"
+            return None, stats["return_status"]
+        self._resume = None
+        if not np.all(np.isfinite(d)):
+            return None, "non-finite step"
+        th = np.r_[theta, at_active_bounds(th[1:] + d[:N], lam_x[:N], self.theta_max)]
+        T = float(np.clip(T + d[N], t_lo, t_hi))
+        # the multipliers belong to the new plan's nodes (the next QP's warm start)
+        t_plan = t if resume is None else resume["t"]
+        self._lam = (t_plan + np.linspace(0, T, N + 1), lam_x, np.array(sol["lam_a"]).ravel())
+        zN = zN + float(jz @ d)          # the plan's apogee, linearised (no extra roll-out)
+        return (th, T, zN), "ok"
 
     def step(self, t, xr, brake_angle_rad, pcorr, dt_ctrl) -> MpcStep:
         """Re-plan from an estimate and return the command for the next control period: the
@@ -491,11 +554,13 @@ class Nmpc:
         ms = 1e3 * (time.thread_time() - t0)
         self.solve_ms.append(ms)
         if res is not None and ms <= 1e3 * self.s.time_budget_s:
-            th, T, zN = res
-            self._store(t, th, T, zN)
+            t_plan, th, T, zN = res
+            self._store(t_plan, th, T, zN)
             # the plan is linear over its first interval (T/N, ~1 s at first): command its first
             # node and let the servo get there at its own rate; the next plan starts from there
-            return MpcStep(float(th[1]), ms, False, st, zN)
+            # (a QP spread over steps: its plan's first node after the next period)
+            cmd = float(th[1]) if t_plan == t else self.plan_next_node(t + dt_ctrl)
+            return MpcStep(cmd, ms, False, st, zN)
         self.fallbacks += 1
         why = st if res is None else f"over budget ({ms:.2f} ms)"
         return MpcStep(self.plan_next_node(t + dt_ctrl), ms, True, why, self.plan_apogee())

@@ -10,16 +10,22 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-__all__ = ["QP_MAX_ITER", "WARM_ACTIVE_TOL", "at_active_bounds", "qp_constraint_sparsity", "rate_differences",
+__all__ = ["QP_MAX_ITER", "QP_STEP_ITER", "WARM_ACTIVE_TOL", "at_active_bounds", "qp_constraint_sparsity", "rate_differences",
            "rate_row_bounds", "saturated", "shift_multipliers", "warm_active_set_function"]
 
-#: Most QP iterations a step (``MpcSettings.qp_max_iter``). Cold or warm-started, 24 dispersed flights' 8687
+#: Most QP iterations of one QP, over the steps it is spread over (``MpcSettings.qp_max_iter``). Cold or warm-started, 24 dispersed flights' 8687
 #: QPs took 1 iteration at the median, 12 at the 99th percentile and 17 at most (a target fallen
 #: out of reach below the shut brakes with a node of the plan still open: the QP moves the nodes
 #: the warm start's floor lifted back to 0 one an iteration). A cap under a flight's need makes
 #: each of its steps fall back to a plan ever staler (the brakes then opened at 29 deg on a
 #: stale node and the apogee fell 10 m further), so the cap sits above that need [-].
 QP_MAX_ITER = 20
+#: Most QP iterations in one control step (``MpcSettings.qp_step_iter``): a QP that needs more
+#: goes on the next step from where it stopped, the plan held meanwhile. A step of one QP
+#: iteration (the median's) costs about 8 iterations' worth more (the roll-out with its
+#: Jacobian, the filter), and a step with no QP (a target out of reach) 7: at 6 a step's largest
+#: cost stays within twice the median's (tests/bench_fc_steps.py) [-].
+QP_STEP_ITER = 6
 #: A bound or row is active at the QP's start when its slack there is below this (:func:`warm_active_set_function`) [rad]
 WARM_ACTIVE_TOL = 1e-6
 

@@ -14,17 +14,19 @@ of sound), taken symbolic (uncompiled) so that CasADi can write them out as C:
     with a barometer sample or a short gap in it (the accelerometer's row masked);
 ``apc_baro_variance(v_z, speed) -> r``
     the boost filter's speed-dependent baro noise (:func:`apogee_ctl.control.estimator.baro_variance`);
-``apc_nmpc_rti(pv, theta_nodes, T, target, lam_x0, lam_a0) -> (theta_nodes, T, z_N, d, dz_dtheta1, lam_x, lam_a)``
+``apc_nmpc_qp``, ``apc_qp``, ``apc_nmpc_step``
     one Gauss-Newton SQP iteration of the shrinking-horizon plan to the geometric ``target``
-    [m] (the flight computer converts a target on the altimeter's scale in its estimated air):
-    roll-out and Jacobian, the QP's matrices, and the QP solved by ``qrqp`` generated as C too
-    (at most ``MpcSettings.qp_max_iter`` iterations: a QP stopped there returns nonzero, like
-    one that fails), its active set (with ``MpcSettings.qp_warm_start``) warm-started from the
-    last QP's multipliers the caller shifted to the new nodes (:func:`apogee_ctl.control.qp.shift_multipliers`, kept where the
+    [m] (the flight computer converts a target on the altimeter's scale in its estimated air),
+    in three calls (:func:`nmpc_rti_functions`): roll-out and Jacobian and the QP's matrices;
+    the QP solved by ``qrqp`` generated as C too, at most ``MpcSettings.qp_step_iter``
+    iterations a step (a QP not done by then returns nonzero with its iterate and multipliers,
+    and the next step goes on from them, up to ``MpcSettings.qp_max_iter`` in all), its active
+    set (with ``MpcSettings.qp_warm_start``) warm-started from the last QP's multipliers the
+    caller shifted to the new nodes (:func:`apogee_ctl.control.qp.shift_multipliers`, kept where the
     shifted plan touches their bound: :func:`apogee_ctl.control.qp.warm_active_set_function`);
-    the step ``d`` is returned so the caller can reject a non-finite one, and the apogee's
-    sensitivity to the first ``MpcSettings.play_nodes()`` nodes moved together (the command's play,
-    :func:`apogee_ctl.control.mpc.command_play`), and the QP's multipliers (the next step's warm start);
+    and the step taken (the caller rejects a non-finite one); the apogee's sensitivity to the
+    first ``MpcSettings.play_nodes()`` nodes moved together (the command's play,
+    :func:`apogee_ctl.control.mpc.command_play`);
 ``apc_roll(pv, theta_nodes, T) -> (z_N, v_z,N, jac)``
     the roll-out itself (the first plan's convergence test and the apogee predictor);
 ``apc_sound_speed(z) -> a``
@@ -58,13 +60,13 @@ from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.control.estimator import (NX, TAU_RANGE_S, EkfSettings, accel_row, baro_variance, ekf_functions,
                                           ignition_function, process_noise, specific_thrust_function)
 from apogee_ctl.control.mpc import T_BOUNDS_S, MpcSettings, _ocp_functions, plate_law_function
-from apogee_ctl.control.qp import (QP_MAX_ITER, at_active_bounds, qp_constraint_sparsity, rate_differences, rate_row_bounds,
+from apogee_ctl.control.qp import (QP_STEP_ITER, at_active_bounds, qp_constraint_sparsity, rate_differences, rate_row_bounds,
                                    warm_active_set_function)
 from apogee_ctl.control.air import AirSettings, air_functions, altimeter_air, altimeter_target_ratio
 from apogee_ctl.model.atmosphere import site_air
 
 __all__ = ["QP_TOL", "WORST_STEP_S", "LAG_CONTRACTION", "rate_range_hz", "ekf_predict_function", "ekf_update_function",
-           "baro_variance_function", "nmpc_rti_function", "air_conversion_functions", "flight_computer_functions",
+           "baro_variance_function", "nmpc_rti_functions", "air_conversion_functions", "flight_computer_functions",
            "work_sizes"]
 
 #: Tolerances of the QP solver in each precision (float32 cannot reach the float64 defaults).
@@ -133,17 +135,29 @@ def baro_variance_function(es: EkfSettings) -> ca.Function:
     return ca.Function("apc_baro_variance", [vz, sp], [baro_variance(es, vz, sp)], ["v_z", "speed"], ["r"])
 
 
-def nmpc_rti_function(roll: ca.Function, residuals: ca.Function, N: int, problem,
-                      precision: str = "float64", play_nodes: int = 1, max_iter: int = QP_MAX_ITER,
-                      warm_start: bool = False) -> ca.Function:
-    """One Gauss-Newton SQP iteration of :meth:`apogee_ctl.control.mpc.Nmpc._rti` as one Function: the
-    roll-out and the problem's residuals (the controller's own functions), the chain rule through
-    the apogee, the QP's matrices and the QP solved by ``qrqp`` (a conic CasADi writes out as C,
-    at most ``max_iter`` iterations in float64; float32's own cap in :data:`QP_TOL`);
-    the target [m] is its fourth input, the shifted multipliers of the last QP its fifth and
-    sixth (ignored without ``warm_start``: every QP cold)."""
+def nmpc_rti_functions(roll: ca.Function, residuals: ca.Function, N: int, problem,
+                       precision: str = "float64", play_nodes: int = 1, max_iter: int = QP_STEP_ITER,
+                       warm_start: bool = False) -> list:
+    """One Gauss-Newton SQP iteration of :meth:`apogee_ctl.control.mpc.Nmpc._gauss_newton` as three
+    Functions the flight computer calls in turn:
+
+    ``apc_nmpc_qp(pv, theta, T, target, lam_x0, lam_a0) -> (h, g, a, lba, uba, lbx, ubx, lam_x_warm, lam_a_warm, z_N, jz, dz_dtheta1)``
+        the roll-out and the problem's residuals (the controller's own functions), the chain rule
+        through the apogee and the QP's matrices; the shifted multipliers of the last QP as the
+        warm start, kept where the shifted plan touches their bound (with ``warm_start``; else
+        zeros: every QP cold);
+    ``apc_qp(h, g, a, lba, uba, lbx, ubx, x0, lam_x0, lam_a0, q, p) -> (x, cost, lam_a, lam_x)``
+        the QP solved by ``qrqp`` (the conic itself written out as C), at most ``max_iter``
+        iterations (``MpcSettings.qp_step_iter``) in float64 (float32's own cap in
+        :data:`QP_TOL`); nonzero when it has not converged, its iterate and multipliers written
+        all the same (the next step goes on from them: ``x0``, ``lam_x0``, ``lam_a0``);
+    ``apc_nmpc_step(theta, T, z_N, jz, d, lam_x) -> (theta_next, T_next, z_next)``
+        the step taken: the nodes at their active bounds exactly, ``T`` in its range, the apogee
+        linearised.
+    """
     pv, th, T, target = ca.MX.sym("pv", 6), ca.MX.sym("theta", N), ca.MX.sym("T"), ca.MX.sym("target")
-    na = qp_constraint_sparsity(N, problem.hard_terminal).size1()
+    sp_a = qp_constraint_sparsity(N, problem.hard_terminal)
+    na = sp_a.size1()
     lam_x0, lam_a0 = ca.MX.sym("lam_x0", N + 1), ca.MX.sym("lam_a0", na)
     theta0 = pv[3]
     zN, vzN, jac = roll(pv, th, T)
@@ -161,7 +175,7 @@ def nmpc_rti_function(roll: ca.Function, residuals: ca.Function, N: int, problem
         rows.append(jz.T)
         lba.append(target - zN)
         uba.append(target - zN)
-    A = ca.vertcat(*rows)
+    A = ca.project(ca.vertcat(*rows), sp_a)
     t_lo, t_hi = T_BOUNDS_S
     lbx = ca.vertcat(-th, t_lo - T)
     ubx = ca.vertcat(problem.theta_max_rad - th, t_hi - T)
@@ -170,23 +184,26 @@ def nmpc_rti_function(roll: ca.Function, residuals: ca.Function, N: int, problem
         # tolerance on gradients of 1e5 (the float64 build keeps the Python controller's QP)
         sc = 1.0 / (Hm[0, 0] + 1.0)
         Hm, g = sc * Hm, sc * g
-    qp = ca.conic("apc_qp", "qrqp", {"h": ca.Sparsity.dense(N + 1, N + 1), "a": qp_constraint_sparsity(N, problem.hard_terminal)},
-                  {"print_iter": False, "print_header": False, "error_on_fail": False, "max_iter": int(max_iter),
-                   **QP_TOL[precision]})
+    Hm = ca.densify(Hm)
     lba, uba = ca.vertcat(*lba), ca.vertcat(*uba)
-    warm = {}
     if warm_start:
         lam0 = warm_active_set_function(N + 1 + na)(ca.vertcat(lam_x0, lam_a0), ca.vertcat(lbx, lba), ca.vertcat(ubx, uba))
-        warm = {"lam_x0": lam0[:N + 1], "lam_a0": lam0[N + 1:]}
-    sol = qp(h=Hm, g=g, a=A, lba=lba, uba=uba, lbx=lbx, ubx=ubx, **warm)
-    d = sol["x"]
-    th_new = at_active_bounds(th + d[:N], sol["lam_x"][:N], problem.theta_max_rad)
-    T_new = ca.fmin(ca.fmax(T + d[N], t_lo), t_hi)
-    z_lin = zN + ca.dot(jz, d)
-    return ca.Function("apc_nmpc_rti", [pv, th, T, target, lam_x0, lam_a0],
-                       [th_new, T_new, z_lin, d, ca.sum1(jz[:play_nodes]), sol["lam_x"], sol["lam_a"]],
+    else:                                   # every QP cold: no bound or row active at its start
+        lam0 = ca.MX.zeros(N + 1 + na)
+    data = ca.Function("apc_nmpc_qp", [pv, th, T, target, lam_x0, lam_a0],
+                       [Hm, g, A, lba, uba, lbx, ubx, lam0[:N + 1], lam0[N + 1:], zN, jz, ca.sum1(jz[:play_nodes])],
                        ["pv", "theta", "T", "target", "lam_x0", "lam_a0"],
-                       ["theta_next", "T_next", "z_N", "d", "dz_dtheta1", "lam_x", "lam_a"])
+                       ["h", "g", "a", "lba", "uba", "lbx", "ubx", "lam_x_warm", "lam_a_warm", "z_N", "jz", "dz_dtheta1"])
+    qp = ca.conic("apc_qp", "qrqp", {"h": ca.Sparsity.dense(N + 1, N + 1), "a": sp_a},
+                  {"print_iter": False, "print_header": False, "error_on_fail": False, "max_iter": int(max_iter),
+                   **QP_TOL[precision]})
+    th_s, T_s, z_s, jz_s = ca.MX.sym("theta", N), ca.MX.sym("T"), ca.MX.sym("z_N"), ca.MX.sym("jz", N + 1)
+    d_s, lx_s = ca.MX.sym("d", N + 1), ca.MX.sym("lam_x", N + 1)
+    step = ca.Function("apc_nmpc_step", [th_s, T_s, z_s, jz_s, d_s, lx_s],
+                       [at_active_bounds(th_s + d_s[:N], lx_s[:N], problem.theta_max_rad),
+                        ca.fmin(ca.fmax(T_s + d_s[N], t_lo), t_hi), z_s + ca.dot(jz_s, d_s)],
+                       ["theta", "T", "z_N", "jz", "d", "lam_x"], ["theta_next", "T_next", "z_next"])
+    return [data, qp, step]
 
 
 def air_conversion_functions(sym, air: AirSettings, es: EkfSettings, target_m: float) -> list:
@@ -223,8 +240,8 @@ def flight_computer_functions(model, es: EkfSettings, target: float, rate_max: f
     law = plate_law_function()
     plate = ca.Function("apc_plate_law", law.sx_in(), law.call(law.sx_in()), ["theta"], ["u", "du"])
     return [ekf_predict_function(ekf["predict"], es, sym), ekf_update_function(ekf["measure"], es),
-            nmpc_rti_function(roll, ocp["residuals"], settings.n_intervals, problem, precision,
-                              settings.play_nodes(), settings.qp_max_iter, settings.qp_warm_start),
+            *nmpc_rti_functions(roll, ocp["residuals"], settings.n_intervals, problem, precision,
+                                settings.play_nodes(), settings.qp_step_cap(), settings.qp_warm_start),
             roll_out, sound, baro_variance_function(es), thrust, ignition, plate, *air_conversion_functions(sym, air, es, target)]
 
 

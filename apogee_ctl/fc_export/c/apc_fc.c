@@ -11,7 +11,7 @@
  * started from the air filter's height, climb rate and barometer lag, runs
  * every step; the brakes stay locked while the estimated Mach number is above the limit and
  * for a settling time after burnout. The first brake plan is made during the lockout
- * (Gauss-Newton iterations of apc_nmpc_rti from a mid-angle guess, one a step); after it, every unlocked
+ * (Gauss-Newton iterations from a mid-angle guess, one a step); after it, every unlocked
  * step is one real-time iteration from the last plan shifted to now, its first node sent through
  * the command's play (command_play). A failed or non-finite
  * step falls back to the last feasible plan (counted). Past apogee (the estimated climb rate below
@@ -75,6 +75,13 @@ typedef struct {
      * the hard terminal's if the problem has one */
     apc_real lam_x[NN + 1], lam_a[NN + 2], lam_t0, lam_T;
     int has_lam;                   /* 0: the next QP starts cold */
+    /* a QP stopped at a step's iteration cap (APC_QP_STEP_ITER), gone on with the next step from its
+     * iterate and multipliers: the inputs that posed it (so the same QP again) and the steps it has taken */
+    int resume;                    /* 0: none */
+    apc_real resume_t, resume_pv[6], resume_th[NN + 1], resume_T, resume_d[NN + 1], resume_lx[NN + 1], resume_la[NN + 2];
+    /* the QP (apc_nmpc_qp's outputs: H dense, A on its rows' structure, at most (NN + 2) x (NN + 1)) */
+    apc_real qp_h[(NN + 1) * (NN + 1)], qp_g[NN + 1], qp_a[(NN + 2) * (NN + 1)], qp_lba[NN + 2], qp_uba[NN + 2];
+    apc_real qp_lbx[NN + 1], qp_ubx[NN + 1], qp_jz[NN + 1];
     apc_real dz_dth1;              /* the last roll-out's apogee sensitivity to its first nodes moved together [m/rad] */
     apc_real theta1_lin;           /* ... at this angle of its first node [rad] */
     apc_real cmd_last;             /* the last command of the controller (the play's position) [rad] */
@@ -373,14 +380,114 @@ static void shift_multipliers(apc_real t, apc_real T, apc_real lx[NN + 1], apc_r
     la[NN + 1] = fc.lam_a[NN + 1];
 }
 
-/* Gauss-Newton iterations from the shifted plan; 0 and (th, T, zN) on success. A plan at the
- * bound its miss asks for skips the QP: the nodes stay at the bound, T takes a Newton step.
- * A QP that fails or stops at its iteration cap (apc_nmpc_rti nonzero) returns 1 and the next
- * QP starts cold. */
-static int rti(apc_real t, apc_real theta, int iterations, apc_real th[NN + 1], apc_real *T_out, apc_real *zN) {
-    apc_real pv[6], T, Tn, z, d[NN + 1], thn[NN], vz, jac[2 * NN + 2];
-    apc_real lx0[NN + 1], la0[NN + 2], lx[NN + 1], la[NN + 2];
-    int i, it;
+/* One Gauss-Newton iteration from the plan th (theta_0..NN), T at pv (apogee_ctl.control.mpc.Nmpc._gauss_newton):
+ * 0 and the new plan in th, T, z; 1 the QP failed or stopped at its cap after APC_QP_STEP_CALLS steps (the
+ * next QP starts cold); 2 a non-finite step; 4 the QP stopped at the step's cap (APC_QP_STEP_ITER) and
+ * goes on the next step (fc.resume). resume: this is that QP again, from its iterate and multipliers.
+ * A plan at the bound its miss asks for skips the QP: the nodes stay at the bound, T takes a Newton step. */
+static int gauss_newton(apc_real t, const apc_real pv[6], apc_real th[NN + 1], apc_real *T, apc_real *z, int resume) {
+    apc_real Tn, d[NN + 1], thn[NN], vz, jac[2 * NN + 2], cost;
+    apc_real lx0[NN + 1], la0[NN + 2], lx[NN + 1], la[NN + 2], lxw[NN + 1], law[NN + 2];
+    int i, hi = 1, lo = 1, calls;
+    for (i = 1; i <= NN; i++) {
+        hi = hi && th[i] >= APC_THETA_MAX;
+        lo = lo && th[i] <= APC_THETA_GUESS_MIN;
+    }
+    if (!resume && (hi || lo)) {
+        if (roll(pv, th + 1, *T, z, &vz, jac)) return 1;
+        fc.dz_dth1 = 0;
+        for (i = 0; i < APC_PLAY_NODES; i++) fc.dz_dth1 += jac[i];
+        fc.theta1_lin = th[1];
+        /* every node at the travel with the apogee above the target, or at or below the warm
+         * start's floor with it below (apogee_ctl.control.qp.saturated): out of reach there */
+        if ((hi && *z > fc.st.target_agl_m) || (lo && *z < fc.st.target_agl_m)) {
+            apc_real bound = *z > fc.st.target_agl_m ? APC_THETA_MAX : 0, dT = -vz / jac[2 * NN + 1], dz = 0;
+            for (i = 0; i < NN; i++) dz += jac[i] * (bound - th[i + 1]);
+            *z = *z + dz + jac[NN] * dT;
+            th[0] = pv[3];
+            for (i = 1; i <= NN; i++) th[i] = bound;
+            *T = clampr(*T + dT, APC_T_MIN_S, APC_T_MAX_S);
+            fc.has_lam = 0;
+            return 0;
+        }
+    }
+    if (resume) {
+        for (i = 0; i <= NN; i++) lx0[i] = 0;
+        for (i = 0; i < NN + 2; i++) la0[i] = 0;
+    } else {
+        shift_multipliers(t, *T, lx0, la0);
+    }
+    fc.arg[0] = pv; fc.arg[1] = th + 1; fc.arg[2] = T; fc.arg[3] = &fc.st.target_agl_m;
+    fc.arg[4] = lx0; fc.arg[5] = la0;
+    fc.res[0] = fc.qp_h; fc.res[1] = fc.qp_g; fc.res[2] = fc.qp_a; fc.res[3] = fc.qp_lba; fc.res[4] = fc.qp_uba;
+    fc.res[5] = fc.qp_lbx; fc.res[6] = fc.qp_ubx; fc.res[7] = lxw; fc.res[8] = law; fc.res[9] = z;
+    fc.res[10] = fc.qp_jz; fc.res[11] = &fc.dz_dth1;
+    fc.theta1_lin = th[1];
+    if (apc_nmpc_qp(fc.arg, fc.res, fc.iw, fc.w, 0)) return 1;
+    fc.has_lam = 0;
+    for (i = 0; i <= NN; i++) d[i] = resume ? fc.resume_d[i] : 0;
+    fc.arg[0] = fc.qp_h; fc.arg[1] = fc.qp_g; fc.arg[2] = fc.qp_a; fc.arg[3] = fc.qp_lba; fc.arg[4] = fc.qp_uba;
+    fc.arg[5] = fc.qp_lbx; fc.arg[6] = fc.qp_ubx; fc.arg[7] = d;
+    fc.arg[8] = resume ? fc.resume_lx : lxw; fc.arg[9] = resume ? fc.resume_la : law; fc.arg[10] = 0; fc.arg[11] = 0;
+    la[NN + 1] = 0;            /* written only with a hard terminal */
+    fc.res[0] = d; fc.res[1] = &cost; fc.res[2] = la; fc.res[3] = lx;
+    if (apc_qp(fc.arg, fc.res, fc.iw, fc.w, 0)) {
+        calls = resume ? fc.resume + 1 : 1;
+        if (calls < APC_QP_STEP_CALLS) {
+            /* more iterations than a step allows: the plan is held and the next step goes on from here */
+            if (!resume) {
+                fc.resume_t = t;
+                for (i = 0; i < 6; i++) fc.resume_pv[i] = pv[i];
+                for (i = 0; i <= NN; i++) fc.resume_th[i] = th[i];
+                fc.resume_T = *T;
+            }
+            for (i = 0; i <= NN; i++) fc.resume_d[i] = d[i];
+            for (i = 0; i <= NN; i++) fc.resume_lx[i] = lx[i];
+            for (i = 0; i < NN + 2; i++) fc.resume_la[i] = la[i];
+            fc.resume = calls;
+            return 4;
+        }
+        fc.resume = 0;
+        return 1;
+    }
+    fc.resume = 0;
+    for (i = 0; i <= NN; i++)
+        if (!is_finite(d[i])) return 2;
+    fc.arg[0] = th + 1; fc.arg[1] = T; fc.arg[2] = z; fc.arg[3] = fc.qp_jz; fc.arg[4] = d; fc.arg[5] = lx;
+    fc.res[0] = thn; fc.res[1] = &Tn; fc.res[2] = z;
+    if (apc_nmpc_step(fc.arg, fc.res, fc.iw, fc.w, 0)) return 1;
+    th[0] = pv[3];
+    for (i = 0; i < NN; i++) th[i + 1] = thn[i];
+    *T = Tn;
+    /* the multipliers belong to the new plan's nodes */
+    for (i = 0; i <= NN; i++) fc.lam_x[i] = lx[i];
+    for (i = 0; i < NN + 2; i++) fc.lam_a[i] = la[i];
+    fc.lam_t0 = resume ? fc.resume_t : t;
+    fc.lam_T = *T;
+    fc.has_lam = 1;
+    return 0;
+}
+
+/* Gauss-Newton iterations from the shifted plan; 0 and (th, T, zN) on success, the plan starting at
+ * *t_plan (t, or the step that posed a QP spread over steps). A QP that fails or stops at its
+ * iteration cap returns 1 and the next QP starts cold; one stopped at a step's cap 4 (the plan held,
+ * the QP gone on with the next call). */
+static int rti(apc_real t, apc_real theta, int iterations, apc_real th[NN + 1], apc_real *T_out, apc_real *zN,
+               apc_real *t_plan) {
+    apc_real pv[6], T, z = 0;
+    int i, it, r;
+    *t_plan = t;
+    if (fc.resume) {          /* the QP a step stopped at its cap: the same QP, from where it stopped */
+        for (i = 0; i <= NN; i++) th[i] = fc.resume_th[i];
+        T = fc.resume_T;
+        *t_plan = fc.resume_t;
+        r = gauss_newton(fc.resume_t, fc.resume_pv, th, &T, &z, 1);
+        if (r) return r;
+        if (!is_finite(z)) return 3;
+        *T_out = T;
+        *zN = z;
+        return 0;
+    }
     T = maxr(fc.plan_tn[NN] - t, (apc_real) 0.1);
     {
         apc_real step = T / NN;
@@ -388,51 +495,9 @@ static int rti(apc_real t, apc_real theta, int iterations, apc_real th[NN + 1], 
     }
     for (i = 1; i <= NN; i++) th[i] = clampr(maxr(th[i], APC_THETA_GUESS_MIN), 0, APC_THETA_MAX);
     pvec(pv, theta);
-    z = 0;
     for (it = 0; it < iterations; it++) {
-        int hi = 1, lo = 1;
-        for (i = 1; i <= NN; i++) {
-            hi = hi && th[i] >= APC_THETA_MAX;
-            lo = lo && th[i] <= APC_THETA_GUESS_MIN;
-        }
-        if (hi || lo) {
-            if (roll(pv, th + 1, T, &z, &vz, jac)) return 1;
-            fc.dz_dth1 = 0;
-            for (i = 0; i < APC_PLAY_NODES; i++) fc.dz_dth1 += jac[i];
-            fc.theta1_lin = th[1];
-            /* every node at the travel with the apogee above the target, or at or below the warm
-             * start's floor with it below (apogee_ctl.control.qp.saturated): out of reach there */
-            if ((hi && z > fc.st.target_agl_m) || (lo && z < fc.st.target_agl_m)) {
-                apc_real bound = z > fc.st.target_agl_m ? APC_THETA_MAX : 0, dT = -vz / jac[2 * NN + 1], dz = 0;
-                for (i = 0; i < NN; i++) dz += jac[i] * (bound - th[i + 1]);
-                z = z + dz + jac[NN] * dT;
-                th[0] = theta;
-                for (i = 1; i <= NN; i++) th[i] = bound;
-                T = clampr(T + dT, APC_T_MIN_S, APC_T_MAX_S);
-                fc.has_lam = 0;
-                continue;
-            }
-        }
-        shift_multipliers(t, T, lx0, la0);
-        fc.arg[0] = pv; fc.arg[1] = th + 1; fc.arg[2] = &T; fc.arg[3] = &fc.st.target_agl_m;
-        fc.arg[4] = lx0; fc.arg[5] = la0;
-        fc.res[0] = thn; fc.res[1] = &Tn; fc.res[2] = &z; fc.res[3] = d; fc.res[4] = &fc.dz_dth1;
-        fc.res[5] = lx; fc.res[6] = la;
-        fc.theta1_lin = th[1];
-        la[NN + 1] = 0;            /* written only with a hard terminal */
-        fc.has_lam = 0;
-        if (apc_nmpc_rti(fc.arg, fc.res, fc.iw, fc.w, 0)) return 1;
-        for (i = 0; i <= NN; i++)
-            if (!is_finite(d[i])) return 2;
-        th[0] = theta;
-        for (i = 0; i < NN; i++) th[i + 1] = thn[i];
-        T = Tn;
-        /* the multipliers belong to the new plan's nodes */
-        for (i = 0; i <= NN; i++) fc.lam_x[i] = lx[i];
-        for (i = 0; i < NN + 2; i++) fc.lam_a[i] = la[i];
-        fc.lam_t0 = t;
-        fc.lam_T = T;
-        fc.has_lam = 1;
+        r = gauss_newton(t, pv, th, &T, &z, 0);
+        if (r) return r;
     }
     if (!is_finite(z)) return 3;
     *T_out = T;
@@ -451,18 +516,19 @@ static int roll(const apc_real pv[6], const apc_real th[NN], apc_real T, apc_rea
  * APC_SEED_ITERATIONS (or an iteration that fails) accepted when it meets v_z(T) = 0, else the
  * brakes shut and one iteration a step from there. 1 while seeding, 0 made, -1 failed. */
 static int seed_step(apc_real t, apc_real theta) {
-    apc_real th[NN + 1], T, zN, pv[6], z, vz, jac[2 * NN + 2];
+    apc_real th[NN + 1], T, zN, pv[6], z, vz, jac[2 * NN + 2], t_plan;
     int i, r, ok = 0;
-    if (fc.seed_k == 0) {
+    if (fc.seed_k == 0 && !fc.resume) {
         fc.has_lam = 0;
         fc.seed_T0 = minr(maxr(fc.st.x[2] / APC_G0 * (apc_real) 0.8, (apc_real) 0.5), (apc_real) 50.0);
         th[0] = theta;
         for (i = 1; i <= NN; i++) th[i] = (apc_real) 0.5 * APC_THETA_MAX;
         store(t, th, fc.seed_T0, (apc_real) APC_NAN);
     }
-    r = rti(t, theta, 1, th, &T, &zN);
+    r = rti(t, theta, 1, th, &T, &zN, &t_plan);
+    if (r == 4) return 1;      /* its QP goes on the next step */
     fc.seed_k++;
-    if (r == 0) store(t, th, T, zN);
+    if (r == 0) store(t_plan, th, T, zN);
     fc.st.has_plan = 0;
     if (r == 0 && fc.seed_k < APC_SEED_ITERATIONS) return 1;
     if (r == 0) {
@@ -480,7 +546,7 @@ static int seed_step(apc_real t, apc_real theta) {
 }
 
 static apc_real nmpc_plan_step(apc_real t, apc_real theta, apc_real dt) {
-    apc_real th[NN + 1], T, zN;
+    apc_real th[NN + 1], T, zN, t_plan;
     if (!fc.seeded) {      /* the first plan's iterations, one a step, the brakes shut meanwhile */
         int r = seed_step(t, theta);
         if (r == 1) return 0;
@@ -491,10 +557,11 @@ static apc_real nmpc_plan_step(apc_real t, apc_real theta, apc_real dt) {
         return plan_next_node(t + dt);
     }
     if (fc.st.x[2] < APC_STOP_VZ) return plan_next_node(t + dt);
-    if (rti(t, theta, APC_SQP_ITERATIONS, th, &T, &zN) == 0) {
-        store(t, th, T, zN);
+    if (rti(t, theta, APC_SQP_ITERATIONS, th, &T, &zN, &t_plan) == 0) {
+        store(t_plan, th, T, zN);
         fc.st.last_solve_ok = 1;
-        return th[1];
+        /* a QP spread over steps: its plan's first node after the next period */
+        return t_plan == t ? th[1] : plan_next_node(t + dt);
     }
     fc.st.fallbacks++;
     fc.st.last_solve_ok = 0;
@@ -745,6 +812,7 @@ void apc_init(void) {
     fc.seeded = 0;
     fc.seed_k = 0;
     fc.has_lam = 0;
+    fc.resume = 0;
     fc.seed_T0 = (apc_real) 0.5;
     fc.dz_dth1 = 0;
     fc.theta1_lin = 0;
