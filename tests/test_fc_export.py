@@ -91,6 +91,25 @@ def test_c_qp_cap_and_warm_start_equal_python(roro1_ab, flight):
 
 
 @needs_cc
+def test_c_spreads_a_qp_over_steps_as_python(roro1_ab, flight):
+    """Reference: the Python flight computer with at most 2 QP iterations a step (control.mpc: a
+    QP that needs more holds the plan for the step, counted as a fallback, and the next step goes
+    on with the same QP from its iterate and multipliers). The C flight computer commanding the
+    same angles to 1e-9 rad with the same fallbacks spreads the same QPs over the same steps
+    (the iterate and the multipliers of a stopped QP reach its state)."""
+    p, _ = flight
+    spread = MpcSettings(time_budget_s=10.0, qp_step_iter=2)
+    ctrl = make_controller("mpc", roro1_ab, TARGET, mpc_settings=spread)
+    ref = fly(roro1_ab, p, ctrl, TARGET, 20.0, faults=FAULTS, seed=[3, RUN])
+    nm = ctrl.nmpc
+    assert nm.qp_resumed > 5 and ref.fallbacks == nm.qp_resumed + nm.qp_capped and max(nm.qp_iters) <= 2
+    loop = fly_loop(roro1_ab, p, TARGET, 20.0, faults=FAULTS, seed=[3, RUN], mpc_settings=spread)
+    assert loop.fallbacks == ref.fallbacks
+    assert np.max(np.abs(loop.log["brake_angle_cmd_rad"] - ref.log["brake_angle_cmd_rad"])) < 1e-9
+    print(f"at most 2 QP iterations a step: {nm.qp_resumed} steps held for a QP gone on, {nm.qp_capped} at the cap")
+
+
+@needs_cc
 def test_c_sensor_health_equals_python(roro1_ab, flight):
     """Reference: the Python flight computer's sensor health (apogee_ctl.control.health) on one flight
     whose brake jams, whose barometer then dies (accelerometer only) and whose accelerometer

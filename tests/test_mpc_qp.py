@@ -1,4 +1,4 @@
-"""The real-time iteration's QP: its warm start and its iteration cap.
+"""The real-time iteration's QP: its warm start, its iteration caps and a QP spread over steps.
 
 Truth is the full 6-DoF simulator flown with a dispersed flight's parameters (the flight
 computer never sees them), the NMPC (:class:`apogee_ctl.control.mpc.Nmpc`) in Python.
@@ -7,10 +7,12 @@ from __future__ import annotations
 
 import math
 
+import casadi as ca
 import numpy as np
 import pytest
 
 from apogee_ctl.control.mpc import MpcSettings, Nmpc, shift_multipliers
+from apogee_ctl.control.qp import iteration_operations, qp_constraint_sparsity
 from apogee_ctl.flight import dispersed_samples, fly, make_controller
 
 TARGET = 3048.0
@@ -118,3 +120,63 @@ def test_a_qp_cap_that_is_not_a_whole_positive_count_is_refused(bad):
     with the field named, never clamped."""
     with pytest.raises(ValueError, match="qp_max_iter"):
         MpcSettings(qp_max_iter=bad)
+
+
+def test_a_qp_spread_over_steps_reaches_the_minimiser_of_the_same_qp_solved_at_once(roro1_ab, sample):
+    """Reference: the QP is strictly convex (a Gauss-Newton Hessian with a ridge), so its minimiser
+    is unique: a QP stopped at a step's cap (2 iterations here) and gone on with over the next
+    steps from its iterate and multipliers must end where the same QP (the same inputs) solved
+    in one call with no step cap ends, to 1e-9 rad and 1e-9 s (qrqp's tolerances 1e-8 on a
+    well-scaled problem). Each held step is a fallback (the last plan commanded) and no call
+    takes more than 2 iterations; the flight still ends within 10 m of the target (the true
+    6-DoF apogee)."""
+    ctrl = make_controller("mpc", roro1_ab, TARGET, mpc_settings=MpcSettings(time_budget_s=10.0, qp_step_iter=2))
+    nm = ctrl.nmpc
+    whole = Nmpc(roro1_ab, TARGET, MpcSettings(time_budget_s=10.0, qp_step_iter=40, qp_max_iter=40))
+    done = []
+    gn = Nmpc._gauss_newton
+
+    def recorded(self, pv, th, T, resume=None, t=None):
+        out = gn(self, pv, th, T, resume, t)
+        if self is nm and resume is not None and out[0] is not None:
+            done.append((out[0], gn(whole, pv, th, T, None, resume["t"])[0], resume["calls"]))
+        return out
+    mp = pytest.MonkeyPatch()
+    mp.setattr(Nmpc, "_gauss_newton", recorded)
+    try:
+        fl = fly(roro1_ab, sample, ctrl, TARGET, 20.0, seed=[3, RUN])
+    finally:
+        mp.undo()
+    assert len(done) > 5 and max(nm.qp_iters) <= 2 and nm.fallbacks == nm.qp_resumed + nm.qp_capped
+    for (th, T, _), (th_ref, T_ref, _), _ in done:
+        assert np.max(np.abs(th - th_ref)) < 1e-9 and abs(T - T_ref) < 1e-9
+    print(f"{len(done)} QPs spread over up to {1 + max(c for *_, c in done)} steps; {nm.qp_resumed} steps held; "
+          f"miss {fl.error_m:.2f} m")
+    assert abs(fl.error_m) < 10.0
+
+
+def test_the_worst_step_counts_at_most_twice_the_operations_of_a_step_without_a_qp(roro1_ab, monkeypatch):
+    """Reference: operation counts, the same on any host (not timings): the roll-out with its
+    Jacobian as CasADi's instructions of the expanded function (every planning step computes it;
+    a step of a target out of reach, which skips the QP, computes nothing else: the cheapest
+    planning step), the residuals with their Jacobian likewise, one ``qrqp`` iteration as the
+    operations of its KKT matrix's sparse QR and solves (control.qp.iteration_operations). The
+    worst step is the roll-out, the residuals and the step's cap of QP iterations: at most twice
+    the cheapest planning step (measured 1.76x: 199.6k + 0.6k + 6 x 25.2k against 199.6k). Before,
+    with a QP's whole cap of 20 in one step and a row for each side of each rate limit (33 rows:
+    146k operations an iteration), the worst step counted 15.7x."""
+    from apogee_ctl.control.mpc import _plan_functions, _roll_function
+    s = MpcSettings()
+    monkeypatch.setenv("APOGEE_CTL_NO_COMPILE", "1")
+    roll = _roll_function(roro1_ab, s.n_intervals, s.substeps)[0].expand().n_instructions()
+    res = _plan_functions(roro1_ab, s.n_intervals, s.substeps, s.problem(roro1_ab))["residuals"].n_instructions()
+    it = iteration_operations(qp_constraint_sparsity(s.n_intervals, False))
+    worst = roll + res + s.qp_step_cap() * it
+    print(f"roll-out with its Jacobian {roll}, residuals {res}, a QP iteration {it} operations: worst step "
+          f"{worst / roll:.2f}x a step without a QP")
+    assert worst <= 2 * roll
+    # the old rows (each side of each rate limit a row, with the time to apogee's step) and cap
+    N = s.n_intervals
+    rate = np.hstack([np.eye(N) - np.eye(N, k=-1), np.ones((N, 1))]) != 0
+    old = ca.sparsify(ca.DM(np.vstack([np.ones((1, N + 1), bool), rate, rate]).astype(float))).sparsity()
+    assert roll + res + 20 * iteration_operations(old) > 10 * roll

@@ -10,7 +10,8 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-__all__ = ["QP_MAX_ITER", "QP_STEP_ITER", "WARM_ACTIVE_TOL", "at_active_bounds", "qp_constraint_sparsity", "rate_differences",
+__all__ = ["QP_MAX_ITER", "QP_STEP_ITER", "WARM_ACTIVE_TOL", "at_active_bounds", "iteration_operations", "kkt_sparsity",
+           "qp_constraint_sparsity", "rate_differences",
            "rate_row_bounds", "saturated", "shift_multipliers", "warm_active_set_function"]
 
 #: Most QP iterations of one QP, over the steps it is spread over (``MpcSettings.qp_max_iter``). Cold or warm-started, 24 dispersed flights' 8687
@@ -54,6 +55,55 @@ def qp_constraint_sparsity(N: int, hard_terminal: bool) -> ca.Sparsity:
     rate = np.hstack([rate_differences(N), np.zeros((N, 1))]) != 0
     rows = [np.ones((1, N + 1), bool), rate] + ([np.ones((1, N + 1), bool)] if hard_terminal else [])
     return ca.sparsify(ca.DM(np.vstack(rows).astype(float))).sparsity()
+
+
+def kkt_sparsity(sp_a: ca.Sparsity) -> ca.Sparsity:
+    """The structure of the KKT matrix ``qrqp`` factorises each iteration: the dense Hessian, the
+    constraint rows and their transpose, and the diagonal (a bound or row held active).
+
+    Parameters
+    ----------
+    sp_a : casadi.Sparsity
+        The constraint rows' structure (:func:`qp_constraint_sparsity`).
+
+    Returns
+    -------
+    casadi.Sparsity
+        ``(nx + na) x (nx + na)``.
+    """
+    nx, na = sp_a.size2(), sp_a.size1()
+    A = np.array(ca.DM(sp_a, 1))
+    K = np.block([[np.ones((nx, nx)), A.T], [A, np.zeros((na, na))]]) + np.eye(nx + na)
+    return ca.sparsify(ca.DM(K)).sparsity()
+
+
+def iteration_operations(sp_a: ca.Sparsity) -> int:
+    """Floating-point operations of one ``qrqp`` iteration on these constraint rows, counted from
+    the structure of its sparse QR factorisation (CasADi's own, ``Sparsity.qr_sparse``): each
+    column's Householder reflections (4 operations a nonzero of each reflector its column of R
+    meets) and its own reflector (3 a nonzero), two solves with the factors (4 a nonzero of V,
+    2 of R) and the KKT matrix's assembly (1 a nonzero). An operation count, not a timing: the
+    same on any host.
+
+    Parameters
+    ----------
+    sp_a : casadi.Sparsity
+        The constraint rows' structure (:func:`qp_constraint_sparsity`).
+
+    Returns
+    -------
+    int
+        Operations [-].
+    """
+    K = kkt_sparsity(sp_a)
+    v, r, _, _ = K.qr_sparse()
+    nv = np.diff(np.asarray(v.colind()))
+    rows, cols = np.asarray(r.row()), np.asarray(r.colind())
+    ops = 0
+    for j in range(K.size2()):
+        ks = rows[cols[j]:cols[j + 1]]
+        ops += 4 * int(nv[ks[ks < j]].sum()) + 3 * int(nv[j])
+    return int(ops + 2 * (4 * v.nnz() + 2 * r.nnz()) + K.nnz())
 
 
 def rate_differences(N: int) -> np.ndarray:
