@@ -156,27 +156,34 @@ def test_a_qp_spread_over_steps_reaches_the_minimiser_of_the_same_qp_solved_at_o
 
 
 def test_the_worst_step_counts_at_most_twice_the_operations_of_a_step_without_a_qp(roro1_ab, monkeypatch):
-    """Reference: operation counts, the same on any host (not timings): the roll-out with its
-    Jacobian as CasADi's instructions of the expanded function (every planning step computes it;
-    a step of a target out of reach, which skips the QP, computes nothing else: the cheapest
-    planning step), the residuals with their Jacobian likewise, one ``qrqp`` iteration as the
-    operations of its KKT matrix's sparse QR and solves (control.qp.iteration_operations). The
-    worst step is the roll-out, the residuals and the step's cap of QP iterations: at most twice
-    the cheapest planning step (measured 1.76x: 199.6k + 0.6k + 6 x 25.2k against 199.6k). Before,
-    with a QP's whole cap of 20 in one step and a row for each side of each rate limit (33 rows:
-    146k operations an iteration), the worst step counted 15.7x."""
+    """Reference: operation counts, the same on any host (not timings): CasADi's instructions of
+    the expanded functions a planning step computes (the coast filter's predict and update, the
+    roll-out with its Jacobian; a step of a target out of reach, which skips the QP, computes
+    nothing else: the cheapest planning step), the residuals with their Jacobian, and one ``qrqp``
+    iteration as the operations of its KKT matrix's sparse QR and solves
+    (control.qp.iteration_operations). The worst step is all of these and the step's cap of QP
+    iterations: at most twice the cheapest planning step (measured 1.86x: 34.3k + 199.6k + 0.6k +
+    8 x 25.2k against 34.3k + 199.6k). Before, with a QP's whole cap of 20 in one step and a row
+    for each side of each rate limit (33 rows: 146k operations an iteration), it counted 13.5x."""
+    from apogee_ctl.control.estimator import EkfSettings, ekf_functions
     from apogee_ctl.control.mpc import _plan_functions, _roll_function
+    from apogee_ctl.fc_export.functions import ekf_predict_function, ekf_update_function
+    from apogee_ctl.model.dynamics import FlightModel
     s = MpcSettings()
     monkeypatch.setenv("APOGEE_CTL_NO_COMPILE", "1")
-    roll = _roll_function(roro1_ab, s.n_intervals, s.substeps)[0].expand().n_instructions()
-    res = _plan_functions(roro1_ab, s.n_intervals, s.substeps, s.problem(roro1_ab))["residuals"].n_instructions()
+    sym = FlightModel.from_config(roro1_ab.cfg)          # a fresh model: its functions symbolic
+    ekf = ekf_functions(sym)
+    filt = (ekf_predict_function(ekf["predict"], EkfSettings(), sym).expand().n_instructions()
+            + ekf_update_function(ekf["measure"], EkfSettings()).expand().n_instructions())
+    roll = _roll_function(sym, s.n_intervals, s.substeps)[0].expand().n_instructions()
+    res = _plan_functions(sym, s.n_intervals, s.substeps, s.problem(sym))["residuals"].n_instructions()
     it = iteration_operations(qp_constraint_sparsity(s.n_intervals, False))
-    worst = roll + res + s.qp_step_cap() * it
-    print(f"roll-out with its Jacobian {roll}, residuals {res}, a QP iteration {it} operations: worst step "
-          f"{worst / roll:.2f}x a step without a QP")
-    assert worst <= 2 * roll
+    least, worst = filt + roll, filt + roll + res + s.qp_step_cap() * it
+    print(f"filter {filt}, roll-out with its Jacobian {roll}, residuals {res}, a QP iteration {it} operations: "
+          f"worst step {worst / least:.2f}x a step without a QP")
+    assert worst <= 2 * least
     # the old rows (each side of each rate limit a row, with the time to apogee's step) and cap
     N = s.n_intervals
     rate = np.hstack([np.eye(N) - np.eye(N, k=-1), np.ones((N, 1))]) != 0
     old = ca.sparsify(ca.DM(np.vstack([np.ones((1, N + 1), bool), rate, rate]).astype(float))).sparsity()
-    assert roll + res + 20 * iteration_operations(old) > 10 * roll
+    assert filt + roll + res + 20 * iteration_operations(old) > 10 * least

@@ -11,9 +11,11 @@ rate limit at the plan's time to apogee before the step: one row a node, :func:`
 Gauss-Newton SQP iteration (real-time iteration) on the problem's least-squares residuals
 (:meth:`~apogee_ctl.control.brakeproblem.BrakeProblem.residuals`), warm-started from the last plan
 shifted to now; the roll-out, the residuals and their Jacobians are one CasADi
-function (``ca.jacobian``) compiled to C, the QP is solved by ``qrqp``, its iterations capped
-(``MpcSettings.qp_max_iter``: a QP stopped there falls back like a failed one, counted in
-``Nmpc.qp_capped``), its active set started cold or, with ``MpcSettings.qp_warm_start``, from
+function (``ca.jacobian``) compiled to C, the QP is solved by ``qrqp``, at most
+``MpcSettings.qp_step_iter`` iterations a step (a QP that needs more holds the plan for the step,
+counted as a fallback and in ``Nmpc.qp_resumed``, and goes on with the next step from its iterate
+and multipliers) and ``MpcSettings.qp_max_iter`` in all (a QP stopped there falls back like a
+failed one, counted in ``Nmpc.qp_capped``), its active set started cold or, with ``MpcSettings.qp_warm_start``, from
 the last QP's multipliers shifted with the plan (those whose bound the shifted plan still
 touches: :func:`apogee_ctl.control.qp.warm_active_set_function`). The first plan is made
 while the brakes are still locked out (the flight computer holds the lockout): Gauss-Newton
@@ -122,8 +124,9 @@ class MpcSettings:
         for the step (a fallback, counted in ``Nmpc.qp_resumed`` too) and the next step goes on
         with the same QP from its iterate and active set, so no step costs more than one
         roll-out and this many iterations; the plan it makes starts at the step that posed it.
-        The median step's QP takes one iteration and a roll-out with its Jacobian costs about 8
-        (tests/bench_fc_steps.py): at 6 the largest step stays within 2x the median [-].
+        A step without a QP (the filter, the roll-out with its Jacobian) counts as many operations
+        as 9.3 QP iterations: at 8 no step counts more than 1.86x that
+        (:data:`~apogee_ctl.control.qp.QP_STEP_ITER`) [-].
     """
 
     n_intervals: int = 16

@@ -22,11 +22,13 @@ __all__ = ["QP_MAX_ITER", "QP_STEP_ITER", "WARM_ACTIVE_TOL", "at_active_bounds",
 #: stale node and the apogee fell 10 m further), so the cap sits above that need [-].
 QP_MAX_ITER = 20
 #: Most QP iterations in one control step (``MpcSettings.qp_step_iter``): a QP that needs more
-#: goes on the next step from where it stopped, the plan held meanwhile. A step of one QP
-#: iteration (the median's) costs about 8 iterations' worth more (the roll-out with its
-#: Jacobian, the filter), and a step with no QP (a target out of reach) 7: at 6 a step's largest
-#: cost stays within twice the median's (tests/bench_fc_steps.py) [-].
-QP_STEP_ITER = 6
+#: goes on the next step from where it stopped, the plan held meanwhile. Counted in operations
+#: (tests/test_mpc_qp.py), a step without a QP (the filter, the roll-out with its Jacobian:
+#: 34.3k + 199.6k) costs 9.3 QP iterations (25.2k each, :func:`iteration_operations`): at 8 the
+#: largest step counts 1.86x the cheapest planning step. At 6, one realistic flight out of reach
+#: (the model's brakes stronger than the truth's) spread every QP over three steps from a cold
+#: start and its apogee rose 14.7 m; at 8 and 9 every one of 40 flew as with no step cap to 0.25 m [-].
+QP_STEP_ITER = 8
 #: A bound or row is active at the QP's start when its slack there is below this (:func:`warm_active_set_function`) [rad]
 WARM_ACTIVE_TOL = 1e-6
 
