@@ -246,10 +246,11 @@ def flight_computer_functions(model, es: EkfSettings, target: float, rate_max: f
 
 
 #: The worst-case step the flight computer is held to [s]: a control period holds two. A step is
-#: at most one roll-out with its Jacobian and ``MpcSettings.qp_max_iter`` QP iterations; measured
-#: (thread CPU time on this shared 2-core machine): 0.7-1.6 ms at most over tests/bench_fc_steps.py's
-#: cases, 0.95 ms at the 99.9th percentile of 300 closed-loop flights and 3.6 ms at most with the
-#: load at 5.
+#: at most the coast filter, one roll-out with its Jacobian and ``MpcSettings.qp_step_iter`` QP
+#: iterations (a QP that needs more goes on the next step): counted in operations 1.86x a step
+#: without a QP (tests/test_mpc_qp.py); measured (each step the least thread CPU time of 7 runs
+#: from its state, tests/bench_fc_steps.py, this shared 2-core machine at a load of 3-5): 0.5-0.7 ms
+#: at most over its cases (1.1-1.7 ms before the step's cap and the 17-row QP).
 WORST_STEP_S = 2e-3
 #: The barometer lag's RK4 step must contract at least this much per step at the filter's
 #: shortest lag (TAU_RANGE_S[0]) [-]: |R(-dt/tau)| <= this, R the RK4 stability polynomial.
