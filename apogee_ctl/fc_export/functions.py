@@ -24,9 +24,7 @@ of sound), taken symbolic (uncompiled) so that CasADi can write them out as C:
     set (with ``MpcSettings.qp_warm_start``) warm-started from the last QP's multipliers the
     caller shifted to the new nodes (:func:`apogee_ctl.control.qp.shift_multipliers`, kept where the
     shifted plan touches their bound: :func:`apogee_ctl.control.qp.warm_active_set_function`);
-    and the step taken (the caller rejects a non-finite one); the apogee's sensitivity to the
-    first ``MpcSettings.play_nodes()`` nodes moved together (the command's play,
-    :func:`apogee_ctl.control.mpc.command_play`);
+    and the step taken (the caller rejects a non-finite one);
 ``apc_roll(pv, theta_nodes, T) -> (z_N, v_z,N, jac)``
     the roll-out itself (the first plan's convergence test and the apogee predictor);
 ``apc_sound_speed(z) -> a``
@@ -135,15 +133,16 @@ def baro_variance_function(es: EkfSettings) -> ca.Function:
     return ca.Function("apc_baro_variance", [vz, sp], [baro_variance(es, vz, sp)], ["v_z", "speed"], ["r"])
 
 
-def nmpc_rti_functions(roll: ca.Function, residuals: ca.Function, N: int, problem,
-                       precision: str = "float64", play_nodes: int = 1, max_iter: int = QP_STEP_ITER,
+def nmpc_rti_functions(residuals: ca.Function, N: int, problem,
+                       precision: str = "float64", max_iter: int = QP_STEP_ITER,
                        warm_start: bool = False) -> list:
     """One Gauss-Newton SQP iteration of :meth:`apogee_ctl.control.mpc.Nmpc._gauss_newton` as three
     Functions the flight computer calls in turn:
 
-    ``apc_nmpc_qp(pv, theta, T, target, lam_x0, lam_a0) -> (h, g, a, lba, uba, lbx, ubx, lam_x_warm, lam_a_warm, z_N, jz, dz_dtheta1)``
-        the roll-out and the problem's residuals (the controller's own functions), the chain rule
-        through the apogee and the QP's matrices; the shifted multipliers of the last QP as the
+    ``apc_nmpc_qp(pv, theta, T, target, lam_x0, lam_a0, z_N, vz_N, jac) -> (h, g, a, lba, uba, lbx, ubx, lam_x_warm, lam_a_warm)``
+        from the roll-out the caller made (``apc_roll``'s outputs: one roll-out a step, whether
+        the step then needs a QP or not), the problem's residuals (the controller's own
+        function), the chain rule through the apogee and the QP's matrices; the shifted multipliers of the last QP as the
         warm start, kept where the shifted plan touches their bound (with ``warm_start``; else
         zeros: every QP cold);
     ``apc_qp(h, g, a, lba, uba, lbx, ubx, x0, lam_x0, lam_a0, q, p) -> (x, cost, lam_a, lam_x)``
@@ -159,8 +158,8 @@ def nmpc_rti_functions(roll: ca.Function, residuals: ca.Function, N: int, proble
     sp_a = qp_constraint_sparsity(N, problem.hard_terminal)
     na = sp_a.size1()
     lam_x0, lam_a0 = ca.MX.sym("lam_x0", N + 1), ca.MX.sym("lam_a0", na)
+    zN, vzN, jac = ca.MX.sym("z_N"), ca.MX.sym("vz_N"), ca.MX.sym("jac", 1, 2 * N + 2)
     theta0 = pv[3]
-    zN, vzN, jac = roll(pv, th, T)
     jz, jv = jac[0, :N + 1].T, jac[0, N + 1:].T
     r, dr, dr_dz = residuals(theta0, th, T, zN, target)
     Jr = dr + dr_dz @ jz.T
@@ -190,10 +189,10 @@ def nmpc_rti_functions(roll: ca.Function, residuals: ca.Function, N: int, proble
         lam0 = warm_active_set_function(N + 1 + na)(ca.vertcat(lam_x0, lam_a0), ca.vertcat(lbx, lba), ca.vertcat(ubx, uba))
     else:                                   # every QP cold: no bound or row active at its start
         lam0 = ca.MX.zeros(N + 1 + na)
-    data = ca.Function("apc_nmpc_qp", [pv, th, T, target, lam_x0, lam_a0],
-                       [Hm, g, A, lba, uba, lbx, ubx, lam0[:N + 1], lam0[N + 1:], zN, jz, ca.sum1(jz[:play_nodes])],
-                       ["pv", "theta", "T", "target", "lam_x0", "lam_a0"],
-                       ["h", "g", "a", "lba", "uba", "lbx", "ubx", "lam_x_warm", "lam_a_warm", "z_N", "jz", "dz_dtheta1"])
+    data = ca.Function("apc_nmpc_qp", [pv, th, T, target, lam_x0, lam_a0, zN, vzN, jac],
+                       [Hm, g, A, lba, uba, lbx, ubx, lam0[:N + 1], lam0[N + 1:]],
+                       ["pv", "theta", "T", "target", "lam_x0", "lam_a0", "z_N", "vz_N", "jac"],
+                       ["h", "g", "a", "lba", "uba", "lbx", "ubx", "lam_x_warm", "lam_a_warm"])
     qp = ca.conic("apc_qp", "qrqp", {"h": ca.Sparsity.dense(N + 1, N + 1), "a": sp_a},
                   {"print_iter": False, "print_header": False, "error_on_fail": False, "max_iter": int(max_iter),
                    **QP_TOL[precision]})
@@ -240,8 +239,8 @@ def flight_computer_functions(model, es: EkfSettings, target: float, rate_max: f
     law = plate_law_function()
     plate = ca.Function("apc_plate_law", law.sx_in(), law.call(law.sx_in()), ["theta"], ["u", "du"])
     return [ekf_predict_function(ekf["predict"], es, sym), ekf_update_function(ekf["measure"], es),
-            *nmpc_rti_functions(roll, ocp["residuals"], settings.n_intervals, problem, precision,
-                                settings.play_nodes(), settings.qp_step_cap(), settings.qp_warm_start),
+            *nmpc_rti_functions(ocp["residuals"], settings.n_intervals, problem, precision,
+                                settings.qp_step_cap(), settings.qp_warm_start),
             roll_out, sound, baro_variance_function(es), thrust, ignition, plate, *air_conversion_functions(sym, air, es, target)]
 
 

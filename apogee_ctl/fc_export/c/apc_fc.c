@@ -81,7 +81,7 @@ typedef struct {
     apc_real resume_t, resume_pv[6], resume_th[NN + 1], resume_T, resume_d[NN + 1], resume_lx[NN + 1], resume_la[NN + 2];
     /* the QP (apc_nmpc_qp's outputs: H dense, A on its rows' structure, at most (NN + 2) x (NN + 1)) */
     apc_real qp_h[(NN + 1) * (NN + 1)], qp_g[NN + 1], qp_a[(NN + 2) * (NN + 1)], qp_lba[NN + 2], qp_uba[NN + 2];
-    apc_real qp_lbx[NN + 1], qp_ubx[NN + 1], qp_jz[NN + 1];
+    apc_real qp_lbx[NN + 1], qp_ubx[NN + 1];
     apc_real dz_dth1;              /* the last roll-out's apogee sensitivity to its first nodes moved together [m/rad] */
     apc_real theta1_lin;           /* ... at this angle of its first node [rad] */
     apc_real cmd_last;             /* the last command of the controller (the play's position) [rad] */
@@ -393,11 +393,12 @@ static int gauss_newton(apc_real t, const apc_real pv[6], apc_real th[NN + 1], a
         hi = hi && th[i] >= APC_THETA_MAX;
         lo = lo && th[i] <= APC_THETA_GUESS_MIN;
     }
+    /* one roll-out with its Jacobian a step: the QP's data are made from it */
+    if (roll(pv, th + 1, *T, z, &vz, jac)) return 1;
+    fc.dz_dth1 = 0;
+    for (i = 0; i < APC_PLAY_NODES; i++) fc.dz_dth1 += jac[i];
+    fc.theta1_lin = th[1];
     if (!resume && (hi || lo)) {
-        if (roll(pv, th + 1, *T, z, &vz, jac)) return 1;
-        fc.dz_dth1 = 0;
-        for (i = 0; i < APC_PLAY_NODES; i++) fc.dz_dth1 += jac[i];
-        fc.theta1_lin = th[1];
         /* every node at the travel with the apogee above the target, or at or below the warm
          * start's floor with it below (apogee_ctl.control.qp.saturated): out of reach there */
         if ((hi && *z > fc.st.target_agl_m) || (lo && *z < fc.st.target_agl_m)) {
@@ -418,11 +419,9 @@ static int gauss_newton(apc_real t, const apc_real pv[6], apc_real th[NN + 1], a
         shift_multipliers(t, *T, lx0, la0);
     }
     fc.arg[0] = pv; fc.arg[1] = th + 1; fc.arg[2] = T; fc.arg[3] = &fc.st.target_agl_m;
-    fc.arg[4] = lx0; fc.arg[5] = la0;
+    fc.arg[4] = lx0; fc.arg[5] = la0; fc.arg[6] = z; fc.arg[7] = &vz; fc.arg[8] = jac;
     fc.res[0] = fc.qp_h; fc.res[1] = fc.qp_g; fc.res[2] = fc.qp_a; fc.res[3] = fc.qp_lba; fc.res[4] = fc.qp_uba;
-    fc.res[5] = fc.qp_lbx; fc.res[6] = fc.qp_ubx; fc.res[7] = lxw; fc.res[8] = law; fc.res[9] = z;
-    fc.res[10] = fc.qp_jz; fc.res[11] = &fc.dz_dth1;
-    fc.theta1_lin = th[1];
+    fc.res[5] = fc.qp_lbx; fc.res[6] = fc.qp_ubx; fc.res[7] = lxw; fc.res[8] = law;
     if (apc_nmpc_qp(fc.arg, fc.res, fc.iw, fc.w, 0)) return 1;
     fc.has_lam = 0;
     for (i = 0; i <= NN; i++) d[i] = resume ? fc.resume_d[i] : 0;
@@ -453,7 +452,7 @@ static int gauss_newton(apc_real t, const apc_real pv[6], apc_real th[NN + 1], a
     fc.resume = 0;
     for (i = 0; i <= NN; i++)
         if (!is_finite(d[i])) return 2;
-    fc.arg[0] = th + 1; fc.arg[1] = T; fc.arg[2] = z; fc.arg[3] = fc.qp_jz; fc.arg[4] = d; fc.arg[5] = lx;
+    fc.arg[0] = th + 1; fc.arg[1] = T; fc.arg[2] = z; fc.arg[3] = jac; fc.arg[4] = d; fc.arg[5] = lx;
     fc.res[0] = thn; fc.res[1] = &Tn; fc.res[2] = z;
     if (apc_nmpc_step(fc.arg, fc.res, fc.iw, fc.w, 0)) return 1;
     th[0] = pv[3];
