@@ -263,6 +263,7 @@ class Nmpc:
         self.command_last = None  # the last command sent [rad] (the play's position)
         self.seeded = False       # the first plan is made (or failed: the brakes-shut plan)
         self._seed_k, self._seed_T0, self._seed_ms = 0, 0.5, 0.0
+        self._seed_pv = None      # the estimate of the step that made the first plan's last iteration
         self.dz_dtheta1 = 0.0     # the last roll-out's apogee sensitivity to its first nodes moved together [m/rad]
         self.theta1_lin = 0.0     # ... and its first node's angle [rad]
         N = settings.n_intervals
@@ -341,7 +342,7 @@ class Nmpc:
         """One iteration of the first plan (made while the brakes are locked out), a control step
         each, so that no step costs more than one iteration: Gauss-Newton from a mid-angle
         guess, each iteration from the last one's plan shifted to now; after
-        ``SEED_ITERATIONS`` (or an iteration that fails) the plan is kept if it meets
+        ``SEED_ITERATIONS`` (checked the step after, a roll-out alone) or an iteration that fails, the plan is kept if it meets
         ``v_z(T) = 0`` (within ``SEED_VZ_TOL_MPS``), else IPOPT is tried on the same roll-out, else the brakes shut and every
         later step is one real-time iteration from there (the first plan is never made again on
         the control path). The steps' time is summed into one entry of ``seed_ms``.
@@ -365,22 +366,28 @@ class Nmpc:
         N = self._N
         t0 = time.thread_time()
         xr = np.asarray(xr, dtype=float)
-        if self._seed_k == 0 and self._resume is None:
-            self._lam = None
-            g0 = float(self.model.atmosphere.gravity(0.0))
-            self._seed_T0 = min(max(float(xr[2]) / g0 * 0.8, 0.5), 50.0)
-            self._store(t, np.r_[brake_angle_rad, np.full(N, 0.5 * self.theta_max)], self._seed_T0, float("nan"))
-        res, _ = self._rti(t, xr, brake_angle_rad, pcorr, iterations=1)
-        if res is None and self._resume is not None:     # its QP goes on the next step
-            self._seed_ms += 1e3 * (time.thread_time() - t0)
-            return None
-        self._seed_k += 1
-        if res is not None:
-            self._store(*res)
         done = None
-        if res is None or self._seed_k >= SEED_ITERATIONS:
-            pv = self._pvec(xr, brake_angle_rad, pcorr)
-            done = res is not None and abs(float(self._roll(pv, res[1][1:], res[2])[1])) < SEED_VZ_TOL_MPS
+        if self._seed_k >= SEED_ITERATIONS:
+            # the last iteration's plan checked in a step of its own (one roll-out: a step never
+            # holds an iteration and a check), from the estimate of the step that made it
+            done = abs(float(self._roll(self._seed_pv, self.plan[2][1:], self.plan[3])[1])) < SEED_VZ_TOL_MPS
+        else:
+            if self._seed_k == 0 and self._resume is None:
+                self._lam = None
+                g0 = float(self.model.atmosphere.gravity(0.0))
+                self._seed_T0 = min(max(float(xr[2]) / g0 * 0.8, 0.5), 50.0)
+                self._store(t, np.r_[brake_angle_rad, np.full(N, 0.5 * self.theta_max)], self._seed_T0, float("nan"))
+            res, _ = self._rti(t, xr, brake_angle_rad, pcorr, iterations=1)
+            if res is None and self._resume is not None:     # its QP goes on the next step
+                self._seed_ms += 1e3 * (time.thread_time() - t0)
+                return None
+            self._seed_k += 1
+            if res is not None:
+                self._store(*res)
+                self._seed_pv = self._pvec(xr, brake_angle_rad, pcorr)
+            else:
+                done = False
+        if done is not None:
             if not done:
                 done = self._seed_ipopt(t, xr, brake_angle_rad, pcorr, self._seed_T0)
             if not done:        # no first plan: the brakes shut, one iteration a step from there

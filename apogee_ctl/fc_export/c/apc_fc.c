@@ -69,6 +69,7 @@ typedef struct {
     int seeded;                    /* the first plan is made (or failed: the brakes-shut plan) */
     int seed_k;                    /* its iterations so far */
     apc_real seed_T0;              /* its first guess of the time to apogee [s] */
+    apc_real seed_pv[6];           /* the estimate of the step that made its last iteration */
     apc_real plan_t0, plan_tn[NN + 1], plan_th[NN + 1], plan_T, plan_z;
     /* the last QP's multipliers (the next QP's warm start: apogee_ctl.control.qp.shift_multipliers),
      * on the nodes of the plan it made (lam_t0 + i lam_T / NN); the rows: v_z(T) = 0, NN rate rows,
@@ -512,27 +513,32 @@ static int roll(const apc_real pv[6], const apc_real th[NN], apc_real T, apc_rea
 
 /* One iteration of the first plan a step (apogee_ctl.control.mpc.Nmpc.seed_step): Gauss-Newton
  * from a mid-angle guess, each iteration from the last one's plan shifted to now; after
- * APC_SEED_ITERATIONS (or an iteration that fails) accepted when it meets v_z(T) = 0, else the
+ * APC_SEED_ITERATIONS (checked the step after, one roll-out) or an iteration that fails accepted when it meets v_z(T) = 0, else the
  * brakes shut and one iteration a step from there. 1 while seeding, 0 made, -1 failed. */
 static int seed_step(apc_real t, apc_real theta) {
-    apc_real th[NN + 1], T, zN, pv[6], z, vz, jac[2 * NN + 2], t_plan;
+    apc_real th[NN + 1], T, zN, z, vz, jac[2 * NN + 2], t_plan;
     int i, r, ok = 0;
-    if (fc.seed_k == 0 && !fc.resume) {
-        fc.has_lam = 0;
-        fc.seed_T0 = minr(maxr(fc.st.x[2] / APC_G0 * (apc_real) 0.8, (apc_real) 0.5), (apc_real) 50.0);
-        th[0] = theta;
-        for (i = 1; i <= NN; i++) th[i] = (apc_real) 0.5 * APC_THETA_MAX;
-        store(t, th, fc.seed_T0, (apc_real) APC_NAN);
-    }
-    r = rti(t, theta, 1, th, &T, &zN, &t_plan);
-    if (r == 4) return 1;      /* its QP goes on the next step */
-    fc.seed_k++;
-    if (r == 0) store(t_plan, th, T, zN);
-    fc.st.has_plan = 0;
-    if (r == 0 && fc.seed_k < APC_SEED_ITERATIONS) return 1;
-    if (r == 0) {
-        pvec(pv, theta);
-        ok = roll(pv, th + 1, T, &z, &vz, jac) == 0 && APC_FABS(vz) < APC_SEED_VZ_TOL;
+    if (fc.seed_k >= APC_SEED_ITERATIONS) {
+        /* the last iteration's plan checked in a step of its own (one roll-out), from the estimate
+         * of the step that made it */
+        ok = roll(fc.seed_pv, fc.plan_th + 1, fc.plan_T, &z, &vz, jac) == 0 && APC_FABS(vz) < APC_SEED_VZ_TOL;
+    } else {
+        if (fc.seed_k == 0 && !fc.resume) {
+            fc.has_lam = 0;
+            fc.seed_T0 = minr(maxr(fc.st.x[2] / APC_G0 * (apc_real) 0.8, (apc_real) 0.5), (apc_real) 50.0);
+            th[0] = theta;
+            for (i = 1; i <= NN; i++) th[i] = (apc_real) 0.5 * APC_THETA_MAX;
+            store(t, th, fc.seed_T0, (apc_real) APC_NAN);
+        }
+        r = rti(t, theta, 1, th, &T, &zN, &t_plan);
+        if (r == 4) return 1;      /* its QP goes on the next step */
+        fc.seed_k++;
+        if (r == 0) {
+            store(t_plan, th, T, zN);
+            pvec(fc.seed_pv, theta);
+            fc.st.has_plan = 0;
+            return 1;              /* the next step iterates again or checks this plan */
+        }
     }
     if (!ok) {   /* no first plan: the brakes shut, one iteration a step from there */
         for (i = 1; i <= NN; i++) th[i] = 0;
