@@ -164,7 +164,11 @@ def test_the_worst_step_counts_at_most_twice_the_operations_of_a_step_without_a_
     (control.qp.iteration_operations). The worst step is all of these and the step's cap of QP
     iterations: at most twice the cheapest planning step (measured 1.86x: 34.3k + 199.6k + 0.6k +
     8 x 25.2k against 34.3k + 199.6k). Before, with a QP's whole cap of 20 in one step and a row
-    for each side of each rate limit (33 rows: 146k operations an iteration), it counted 13.5x."""
+    for each side of each rate limit (33 rows: 146k operations an iteration), it counted 13.5x.
+    What the count leaves out is ``qrqp``'s bookkeeping (its residuals, line search and active-set
+    checks each iteration, its set-up each solve): timed (tests/bench_fc_steps.py) a C iteration
+    costs about 1.5x its count's share and a solve about 0.06 ms more, so the timed worst step
+    (8 iterations against a step without a QP) is 2.6x, not 1.86x."""
     from apogee_ctl.control.estimator import EkfSettings, ekf_functions
     from apogee_ctl.control.mpc import _plan_functions, _roll_function
     from apogee_ctl.fc_export.functions import ekf_predict_function, ekf_update_function

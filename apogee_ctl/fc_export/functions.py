@@ -247,9 +247,9 @@ def flight_computer_functions(model, es: EkfSettings, target: float, rate_max: f
 #: The worst-case step the flight computer is held to [s]: a control period holds two. A step is
 #: at most the coast filter, one roll-out with its Jacobian and ``MpcSettings.qp_step_iter`` QP
 #: iterations (a QP that needs more goes on the next step): counted in operations 1.86x a step
-#: without a QP (tests/test_mpc_qp.py); measured (each step the least thread CPU time of 7 runs
-#: from its state, tests/bench_fc_steps.py, this shared 2-core machine at a load of 3-5): 0.5-0.7 ms
-#: at most over its cases (1.1-1.7 ms before the step's cap and the 17-row QP).
+#: without a QP (tests/test_mpc_qp.py); measured (each step the least thread CPU time of 15 runs
+#: from its state, tests/bench_fc_steps.py, this shared 2-core machine at a load of 1.3): 0.44 ms
+#: at most over its cases (1.36 ms before the step's cap and the 17-row QP).
 WORST_STEP_S = 2e-3
 #: The barometer lag's RK4 step must contract at least this much per step at the filter's
 #: shortest lag (TAU_RANGE_S[0]) [-]: |R(-dt/tau)| <= this, R the RK4 stability polynomial.
