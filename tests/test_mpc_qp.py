@@ -1,4 +1,4 @@
-"""The real-time iteration's QP: its warm start and its iteration cap.
+"""The real-time iteration's QP: its warm start, its iteration caps and a QP spread over steps.
 
 Truth is the full 6-DoF simulator flown with a dispersed flight's parameters (the flight
 computer never sees them), the NMPC (:class:`apogee_ctl.control.mpc.Nmpc`) in Python.
@@ -7,10 +7,12 @@ from __future__ import annotations
 
 import math
 
+import casadi as ca
 import numpy as np
 import pytest
 
 from apogee_ctl.control.mpc import MpcSettings, Nmpc, shift_multipliers
+from apogee_ctl.control.qp import iteration_operations, qp_constraint_sparsity
 from apogee_ctl.flight import dispersed_samples, fly, make_controller
 
 TARGET = 3048.0
@@ -32,12 +34,13 @@ def _fly(model, p, settings):
 def test_shift_multipliers_takes_the_nearest_old_node():
     """Reference: hand-worked grids. Old nodes at 0, 1, 2, 3, 4 s (N = 4); new nodes at
     0.6 + 0.6 k s: the nearest old nodes of new nodes 1..4 (1.2, 1.8, 2.4, 3.0 s) are 1, 2, 2, 3;
-    T's bound and the apogee's rows (first and last, here a hard terminal) keep their own."""
+    each node's bound and rate row go with it; T's bound and the apogee's rows (first and last,
+    here a hard terminal) keep their own."""
     lam_x = np.array([10.0, 20.0, 30.0, 40.0, -5.0])
-    lam_a = np.r_[7.0, 1.0, 2.0, 3.0, 4.0, -1.0, -2.0, -3.0, -4.0, 9.0]
+    lam_a = np.r_[7.0, 1.0, -2.0, 3.0, -4.0, 9.0]
     lx, la = shift_multipliers(np.linspace(0, 4, 5), 0.6 + np.linspace(0, 2.4, 5), lam_x, lam_a)
     np.testing.assert_array_equal(lx, [10.0, 20.0, 20.0, 30.0, -5.0])
-    np.testing.assert_array_equal(la, [7.0, 1.0, 2.0, 2.0, 3.0, -1.0, -2.0, -2.0, -3.0, 9.0])
+    np.testing.assert_array_equal(la, [7.0, 1.0, -2.0, -2.0, 3.0, 9.0])
 
 
 def test_warm_started_qp_takes_fewer_iterations_for_the_same_commands(roro1_ab, sample):
@@ -117,3 +120,74 @@ def test_a_qp_cap_that_is_not_a_whole_positive_count_is_refused(bad):
     with the field named, never clamped."""
     with pytest.raises(ValueError, match="qp_max_iter"):
         MpcSettings(qp_max_iter=bad)
+
+
+def test_a_qp_spread_over_steps_reaches_the_minimiser_of_the_same_qp_solved_at_once(roro1_ab, sample):
+    """Reference: the QP is strictly convex (a Gauss-Newton Hessian with a ridge), so its minimiser
+    is unique: a QP stopped at a step's cap (2 iterations here) and gone on with over the next
+    steps from its iterate and multipliers must end where the same QP (the same inputs) solved
+    in one call with no step cap ends, to 1e-9 rad and 1e-9 s (qrqp's tolerances 1e-8 on a
+    well-scaled problem). Each held step is a fallback (the last plan commanded) and no call
+    takes more than 2 iterations; the flight still ends within 10 m of the target (the true
+    6-DoF apogee)."""
+    ctrl = make_controller("mpc", roro1_ab, TARGET, mpc_settings=MpcSettings(time_budget_s=10.0, qp_step_iter=2))
+    nm = ctrl.nmpc
+    whole = Nmpc(roro1_ab, TARGET, MpcSettings(time_budget_s=10.0, qp_step_iter=40, qp_max_iter=40))
+    done = []
+    gn = Nmpc._gauss_newton
+
+    def recorded(self, pv, th, T, resume=None, t=None):
+        out = gn(self, pv, th, T, resume, t)
+        if self is nm and resume is not None and out[0] is not None:
+            done.append((out[0], gn(whole, pv, th, T, None, resume["t"])[0], resume["calls"]))
+        return out
+    mp = pytest.MonkeyPatch()
+    mp.setattr(Nmpc, "_gauss_newton", recorded)
+    try:
+        fl = fly(roro1_ab, sample, ctrl, TARGET, 20.0, seed=[3, RUN])
+    finally:
+        mp.undo()
+    assert len(done) > 5 and max(nm.qp_iters) <= 2 and nm.fallbacks == nm.qp_resumed + nm.qp_capped
+    for (th, T, _), (th_ref, T_ref, _), _ in done:
+        assert np.max(np.abs(th - th_ref)) < 1e-9 and abs(T - T_ref) < 1e-9
+    print(f"{len(done)} QPs spread over up to {1 + max(c for *_, c in done)} steps; {nm.qp_resumed} steps held; "
+          f"miss {fl.error_m:.2f} m")
+    assert abs(fl.error_m) < 10.0
+
+
+def test_the_worst_step_counts_at_most_twice_the_operations_of_a_step_without_a_qp(roro1_ab, monkeypatch):
+    """Reference: operation counts, the same on any host (not timings): CasADi's instructions of
+    the expanded functions a planning step computes (the coast filter's predict and update, the
+    roll-out with its Jacobian; a step of a target out of reach, which skips the QP, computes
+    nothing else: the cheapest planning step), the residuals with their Jacobian, and one ``qrqp``
+    iteration as the operations of its KKT matrix's sparse QR and solves
+    (control.qp.iteration_operations). The worst step is all of these and the step's cap of QP
+    iterations: at most twice the cheapest planning step (measured 1.86x: 34.3k + 199.6k + 0.6k +
+    8 x 25.2k against 34.3k + 199.6k). Before, with a QP's whole cap of 20 in one step and a row
+    for each side of each rate limit (33 rows: 146k operations an iteration), it counted 13.5x.
+    What the count leaves out is ``qrqp``'s bookkeeping (its residuals, line search and active-set
+    checks each iteration, its set-up each solve): timed (tests/bench_fc_steps.py) a C iteration
+    costs about 1.5x its count's share and a solve about 0.06 ms more, so the timed worst step
+    (8 iterations against a step without a QP) is 2.6x, not 1.86x."""
+    from apogee_ctl.control.estimator import EkfSettings, ekf_functions
+    from apogee_ctl.control.mpc import _plan_functions, _roll_function
+    from apogee_ctl.fc_export.functions import ekf_predict_function, ekf_update_function
+    from apogee_ctl.model.dynamics import FlightModel
+    s = MpcSettings()
+    monkeypatch.setenv("APOGEE_CTL_NO_COMPILE", "1")
+    sym = FlightModel.from_config(roro1_ab.cfg)          # a fresh model: its functions symbolic
+    ekf = ekf_functions(sym)
+    filt = (ekf_predict_function(ekf["predict"], EkfSettings(), sym).expand().n_instructions()
+            + ekf_update_function(ekf["measure"], EkfSettings()).expand().n_instructions())
+    roll = _roll_function(sym, s.n_intervals, s.substeps)[0].expand().n_instructions()
+    res = _plan_functions(sym, s.n_intervals, s.substeps, s.problem(sym))["residuals"].n_instructions()
+    it = iteration_operations(qp_constraint_sparsity(s.n_intervals, False))
+    least, worst = filt + roll, filt + roll + res + s.qp_step_cap() * it
+    print(f"filter {filt}, roll-out with its Jacobian {roll}, residuals {res}, a QP iteration {it} operations: "
+          f"worst step {worst / least:.2f}x a step without a QP")
+    assert worst <= 2 * least
+    # the old rows (each side of each rate limit a row, with the time to apogee's step) and cap
+    N = s.n_intervals
+    rate = np.hstack([np.eye(N) - np.eye(N, k=-1), np.ones((N, 1))]) != 0
+    old = ca.sparsify(ca.DM(np.vstack([np.ones((1, N + 1), bool), rate, rate]).astype(float))).sparsity()
+    assert filt + roll + res + 20 * iteration_operations(old) > 10 * least
