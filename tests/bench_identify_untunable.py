@@ -409,10 +409,17 @@ def main(argv=None):
     rng = np.random.default_rng(a.seed)
     pool = [draw_rocket(rng) for _ in range(N_ROCKETS)]
     truths = [t for t in a.truths.split(",") if t]
+    unknown = sorted(set(truths) - set(TRUTHS))
+    if unknown:
+        ap.error(f"--truths: unknown {', '.join(unknown)} (expected some of {', '.join(TRUTHS)})")
+    # the draws are made for every truth whichever are flown, so that a log is the same draw
+    # (seed, index, truth) in a run of one truth as in a run of all three
     plan = []
     for i in range(a.logs):
-        for t in truths:
-            plan.append((t, i, draw_log(rng, t), int(rng.integers(N_ROCKETS))))
+        for t in TRUTHS:
+            draw, k = draw_log(rng, t), int(rng.integers(N_ROCKETS))
+            if t in truths:
+                plan.append((t, i, draw, k))
     path = Path(a.json)
     rows = json.loads(path.read_text()) if path.exists() else []
     done = {(r["truth"], r["i"]) for r in rows}
