@@ -80,7 +80,11 @@ def build_rocket(controller, sampling_rate: float, hidden: Hidden = Hidden(), ro
     if h.thrust_tilt:
         tb = thrust[-1, 0]
         thrust[:, 1] *= 1 + h.thrust_tilt * (thrust[:, 0] / tb - 0.5)
-    motor = SolidMotor(thrust_source=thrust[1:] if thrust[0, 0] == 0 and thrust[0, 1] == 0 else thrust,
+    # the curve with its (0, 0) point, as RocketPy's own .eng reader (Motor.import_eng) and our motor
+    # read it: RocketPy's thrust is zero outside the points, so a curve handed over without it would
+    # start its burn at the file's first point with a step (the M2400T's 2.4 kN at 0.07 s: 85 N s,
+    # 1.3 % of its impulse, lost and the burn 0.07 s late)
+    motor = SolidMotor(thrust_source=thrust,
                        dry_mass=casing, dry_inertia=(0.3, 0.3, 0.005), nozzle_radius=0.035, grain_number=1,
                        grain_density=rho_grain, grain_outer_radius=r_out, grain_initial_inner_radius=r_in,
                        grain_initial_height=length, grain_separation=0.0, grains_center_of_mass_position=0.3,
