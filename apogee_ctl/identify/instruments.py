@@ -27,7 +27,9 @@ Here, with no aerodynamic model at all:
 
 A lag shared by all channels cannot be seen kinematically (the relations between filtered
 signals are those between the true ones); the edge is what shows it. A log with a single channel
-says which of these checks it cannot make.
+says which of these checks it cannot make. Nor can the log's clock rate be judged: a clock fast by
+``r`` reads, to first order, as an accelerometer of scale ``2r`` and bias ``-2 r g`` (no error at
+1 g), so the rate is fitted as a nuisance and a true clock (GPS time) decides it.
 
 Each estimate has a 95 % interval and a negligible band stated in what it does: metres per second
 of the flight computer's speed estimate (the accelerometer integrated, or the height
@@ -494,10 +496,16 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
             per = dv / val if abs(val) > 1e-12 else 0.0
             band = speed_band_mps / abs(per) if per else float("inf")
             sp_ci = tuple(sorted((ci[0] * per, ci[1] * per)))
-            verdict = _verdict(val, ci[0], ci[1], band)
+            # a clock fast by r stretches both channels alike: on the log's clock the height obeys
+            # h'' = (1 - 2r)(a - g) to first order, the reading of an accelerometer of scale 2r and
+            # bias -2 r g (no error at 1 g: the pad cannot tell them either); only second-order terms
+            # (the gravity turn, the rail) part them, and the fit's local slope along it is the
+            # accelerometer noise's under the sliding time grid: the rate is fitted, never judged
+            verdict = "nuisance" if name == "clock_rate" else _verdict(val, ci[0], ci[1], band)
             meaning = {"accel_bias": "the accelerometer's zero (a pad segment, or a longer one, decides it)",
                        "accel_scale": "the accelerometer's gain (the boost's specific force against the height)",
-                       "clock_rate": "the log's clock against gravity's pull in the coast"}[name]
+                       "clock_rate": "the log's clock: the kinematics read a rate r as the accelerometer's scale 2r with "
+                                     "bias -2 r g (no error at 1 g); a true clock (GPS time, a second timer) decides"}[name]
             estimates.append(Estimate(name, val, ci, unit, band, dv, sp_ci, verdict, meaning))
         elif name == "relative_lag_s":
             estimates.append(Estimate(name, val, ci, unit, band_lag, val * g0, (ci[0] * g0, ci[1] * g0), "nuisance",
