@@ -10,6 +10,12 @@ negligible bands included), and flies it on one of three truths that are not our
 - ``third``: tests/third_sim.py (3-DoF with pitch dynamics and weathercocking, linear drag, ISA via
   ambiance, constant gravity, RK4), written for this benchmark and never used to set anything.
 
+The independent simulator and RocketPy fly the same drag table (tests/data/roro1_ab_cd_mach.csv,
+made along the shipped rocket's flight at its 1400 m, 35 C site) at every drawn site, while our
+build-up's skin friction falls with the Reynolds number: at a low, cool site (268 m, 17 C: Reynolds
+numbers 23 % higher) our C_D is 1.6-2.2 % below the table, 20-23 m of apogee (0.7 %) that a clean log
+there shows as a negligible ``drag_scale`` of about 1.02 (tests/test_rocketpy_truth.py measures it).
+
 The thresholds of the identification (the floor, the negligible bands, the instruments' closure
 test) were set on the independent simulator's logs before this benchmark was written; the other two
 truths are only scored. Each log is identified by :func:`apogee_ctl.identify.identify` and scored
