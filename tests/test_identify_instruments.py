@@ -160,7 +160,7 @@ def test_identify_reports_instruments_first_and_honest_answers(model, truth):
     res = identify(model, to_flightlog(cols))
     js = res.to_json()
     assert "accel_one_g_error" in js["instruments"]["named"]
-    assert res.answer.startswith("instruments: accel_one_g_error")
+    assert res.answer.startswith("instruments: ") and "accel_one_g_error" in res.answer.split(";")[0]
     assert res.verdict in ("none", "negligible", "undecided", "unexplained", "cause")
     assert set(js["floor"]["sensitivity"]) >= {"half", "twice", "depends"} and js["floor"]["stands_for"]
 

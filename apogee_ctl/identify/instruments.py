@@ -28,8 +28,12 @@ Here, with no aerodynamic model at all:
 A lag shared by all channels cannot be seen kinematically (the relations between filtered
 signals are those between the true ones); the edge is what shows it. A log with a single channel
 says which of these checks it cannot make. Nor can the log's clock rate be judged: a clock fast by
-``r`` reads, to first order, as an accelerometer of scale ``2r`` and bias ``-2 r g`` (no error at
-1 g), so the rate is fitted as a nuisance and a true clock (GPS time) decides it.
+``r`` stretches both channels alike, and on the log's clock the height then obeys ``h'' = (1 - 2r)
+(a - g)`` to first order, the reading of an accelerometer of scale ``2r`` and bias ``-2 r g`` (no
+error at 1 g, so the pad cannot tell them either); only second-order terms (the gravity turn, the
+rail) part them, too weakly for the fit's local slope, which along that line is the accelerometer
+noise's under the sliding time grid. The clock is held true (a nuisance reported at zero), and a
+true clock (GPS time) decides it.
 
 Each estimate has a 95 % interval and a negligible band stated in what it does: metres per second
 of the flight computer's speed estimate (the accelerometer integrated, or the height
@@ -457,20 +461,30 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
         return np.concatenate(out)
 
     # fitted in units of each parameter's typical size (finite-difference steps of 1e-3 of it)
-    sol = least_squares(lambda z: resid(z * x_scale), np.clip(x0, lo, hi) / x_scale, bounds=(lo / x_scale, hi / x_scale),
+    # the clock is held true: a rate r reads as the accelerometer's scale 2r with bias -2 r g (see
+    # the module), so fitted it would only let bias and scale wander along that line
+    free = np.array([n != "clock_rate" for n in names])
+
+    def full(z):
+        out = np.zeros(len(names))
+        out[free] = z * x_scale[free]
+        return out
+    sol = least_squares(lambda z: resid(full(z)), np.clip(x0, lo, hi)[free] / x_scale[free],
+                        bounds=(lo[free] / x_scale[free], hi[free] / x_scale[free]),
                         diff_step=1e-3, max_nfev=60, method="trf", x_scale=1.0)
-    x = sol.x * x_scale
+    x = full(sol.x)
     r = resid(x)
-    J = sol.jac / x_scale
+    J = sol.jac / x_scale[free]
     n_h = len(th)
-    dof = max(len(r) - len(x), 1)
+    dof = max(len(r) - int(free.sum()), 1)
     s2 = max(float(r @ r) / dof, 1.0)
     infl = correlation_inflation(r[:n_h], [n_h])
     notes.append(f"kinematic fit: chi2/dof {s2:.2f}, inflation {infl:.1f}, {sol.nfev} evaluations, {sol.message}")
+    cov = np.zeros((len(x), len(x)))
     try:
-        cov = np.linalg.pinv(J.T @ J) * s2 * infl
+        cov[np.ix_(free, free)] = np.linalg.pinv(J.T @ J) * s2 * infl
     except np.linalg.LinAlgError:
-        cov = np.full((len(x), len(x)), np.inf)
+        cov[np.ix_(free, free)] = np.inf
     se = np.sqrt(np.maximum(np.diag(cov), 0.0))
     rec, pred, tau_h = parts(x)
     t_ap_true = t_ap / (1 + x[2])
@@ -496,16 +510,11 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
             per = dv / val if abs(val) > 1e-12 else 0.0
             band = speed_band_mps / abs(per) if per else float("inf")
             sp_ci = tuple(sorted((ci[0] * per, ci[1] * per)))
-            # a clock fast by r stretches both channels alike: on the log's clock the height obeys
-            # h'' = (1 - 2r)(a - g) to first order, the reading of an accelerometer of scale 2r and
-            # bias -2 r g (no error at 1 g: the pad cannot tell them either); only second-order terms
-            # (the gravity turn, the rail) part them, and the fit's local slope along it is the
-            # accelerometer noise's under the sliding time grid: the rate is fitted, never judged
             verdict = "nuisance" if name == "clock_rate" else _verdict(val, ci[0], ci[1], band)
             meaning = {"accel_bias": "the accelerometer's zero (a pad segment, or a longer one, decides it)",
                        "accel_scale": "the accelerometer's gain (the boost's specific force against the height)",
-                       "clock_rate": "the log's clock: the kinematics read a rate r as the accelerometer's scale 2r with "
-                                     "bias -2 r g (no error at 1 g); a true clock (GPS time, a second timer) decides"}[name]
+                       "clock_rate": "the log's clock, held true: the kinematics read a rate r as the accelerometer's "
+                                     "scale 2r with bias -2 r g (no error at 1 g); a true clock (GPS time) decides"}[name]
             estimates.append(Estimate(name, val, ci, unit, band, dv, sp_ci, verdict, meaning))
         elif name == "relative_lag_s":
             estimates.append(Estimate(name, val, ci, unit, band_lag, val * g0, (ci[0] * g0, ci[1] * g0), "nuisance",
