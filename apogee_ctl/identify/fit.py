@@ -966,7 +966,10 @@ def gauss_newton_steps(x0, lo, hi, scale, max_iter=30, tol=1e-3, max_eval=40):
         g = Js.T @ r
         # parameters held at a bound by the gradient take no part in the step
         free = ~(((th <= lo) & (g > 0)) | ((th >= hi) & (g < 0)))
-        H = Js.T @ Js
+        H = _curvature(Js)
+        if H is None:  # only at the start: a step to such a point is refused below
+            raise SolverError(f"the Gauss-Newton curvature overflows at theta = {np.round(th, 8).tolist()} "
+                              f"(sensitivities up to {np.abs(Js).max():.1e})")
         gf, Hf = g[free], H[np.ix_(free, free)]
         try:
             dec = float(gf @ np.linalg.lstsq(Hf, gf, rcond=None)[0]) if free.any() else 0.0
@@ -996,8 +999,7 @@ def gauss_newton_steps(x0, lo, hi, scale, max_iter=30, tol=1e-3, max_eval=40):
                 cc = float(rc @ rc)
             except SolverError:
                 cc = float("inf")
-            if cc < cost:
-                _finite_jac(Jc, cand)
+            if cc < cost and _curvature(_finite_jac(Jc, cand) * scale) is not None:
                 th, r, J, cost = cand, rc, Jc, cc
                 lam = 0.0 if lam <= 1e-3 else lam / 10
                 break
@@ -1007,6 +1009,14 @@ def gauss_newton_steps(x0, lo, hi, scale, max_iter=30, tol=1e-3, max_eval=40):
     if dec < unit:  # less than one unit of chi-square left: statistically nothing more to fit
         return th, r, J, f"converged: Gauss-Newton decrement {dec:.1e} < {unit:.3g} after {max_iter} iterations", True
     return th, r, J, f"stopped after {max_iter} iterations (decrement {dec:.1e})", False
+
+
+def _curvature(Js):
+    # the Gauss-Newton curvature, or None where a finite Jacobian's overflows: the roll-out's
+    # sensitivities have run away there (a drag law driven negative), no point to step from
+    with np.errstate(over="ignore", invalid="ignore"):
+        H = Js.T @ Js
+    return H if np.all(np.isfinite(H)) else None
 
 
 def _finite_jac(J, th):
