@@ -67,9 +67,10 @@ __all__ = ["QP_TOL", "WORST_STEP_S", "LAG_CONTRACTION", "rate_range_hz", "ekf_pr
            "baro_variance_function", "nmpc_rti_functions", "air_conversion_functions", "flight_computer_functions",
            "work_sizes"]
 
-#: Tolerances of the QP solver in each precision (float32 cannot reach the float64 defaults).
+#: Tolerances of the QP solver in each precision (float32 cannot reach the float64 defaults); the
+#: iteration caps are the controller's (``MpcSettings``), the same in both.
 QP_TOL = {"float64": {"constr_viol_tol": 1e-8, "dual_inf_tol": 1e-8},
-          "float32": {"constr_viol_tol": 1e-3, "dual_inf_tol": 1e-3, "max_iter": 200}}
+          "float32": {"constr_viol_tol": 1e-3, "dual_inf_tol": 1e-3}}
 
 
 @contextmanager
@@ -147,7 +148,7 @@ def nmpc_rti_functions(residuals: ca.Function, N: int, problem,
         zeros: every QP cold);
     ``apc_qp(h, g, a, lba, uba, lbx, ubx, x0, lam_x0, lam_a0, q, p) -> (x, cost, lam_a, lam_x)``
         the QP solved by ``qrqp`` (the conic itself written out as C), at most ``max_iter``
-        iterations (``MpcSettings.qp_step_iter``) in float64 (float32's own cap in
+        iterations (``MpcSettings.qp_step_iter``) in either precision (its tolerances
         :data:`QP_TOL`); nonzero when it has not converged, its iterate and multipliers written
         all the same (the next step goes on from them: ``x0``, ``lam_x0``, ``lam_a0``);
     ``apc_nmpc_step(theta, T, z_N, jz, d, lam_x) -> (theta_next, T_next, z_next)``
@@ -194,8 +195,8 @@ def nmpc_rti_functions(residuals: ca.Function, N: int, problem,
                        ["pv", "theta", "T", "target", "lam_x0", "lam_a0", "z_N", "vz_N", "jac"],
                        ["h", "g", "a", "lba", "uba", "lbx", "ubx", "lam_x_warm", "lam_a_warm"])
     qp = ca.conic("apc_qp", "qrqp", {"h": ca.Sparsity.dense(N + 1, N + 1), "a": sp_a},
-                  {"print_iter": False, "print_header": False, "error_on_fail": False, "max_iter": int(max_iter),
-                   **QP_TOL[precision]})
+                  {"print_iter": False, "print_header": False, "error_on_fail": False,
+                   **QP_TOL[precision], "max_iter": int(max_iter)})
     th_s, T_s, z_s, jz_s = ca.MX.sym("theta", N), ca.MX.sym("T"), ca.MX.sym("z_N"), ca.MX.sym("jz", N + 1)
     d_s, lx_s = ca.MX.sym("d", N + 1), ca.MX.sym("lam_x", N + 1)
     step = ca.Function("apc_nmpc_step", [th_s, T_s, z_s, jz_s, d_s, lx_s],
