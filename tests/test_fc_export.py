@@ -110,6 +110,25 @@ def test_c_spreads_a_qp_over_steps_as_python(roro1_ab, flight):
 
 
 @needs_cc
+def test_c_spreads_the_first_plans_qps_over_locked_steps_as_python(roro1_ab, flight):
+    """Reference: the Python flight computer with at most 1 QP iteration a step of the first
+    plan (``MpcSettings.qp_seed_step_iter``; made while the brakes are locked out, each QP that
+    needs more gone on with the next step). The C flight computer spreads the same QPs over the
+    same steps: the same commands to 1e-9 rad and the same fallbacks, its first plan made as
+    many steps later than with the default cap."""
+    p, _ = flight
+    spread = MpcSettings(time_budget_s=10.0, qp_seed_step_iter=1)
+    ctrl = make_controller("mpc", roro1_ab, TARGET, mpc_settings=spread)
+    ref = fly(roro1_ab, p, ctrl, TARGET, 20.0, faults=FAULTS, seed=[3, RUN])
+    nm = ctrl.nmpc
+    assert nm.qp_resumed >= 1             # (measured: 1; the first plan's QPs are mostly 1 iteration)
+    loop = fly_loop(roro1_ab, p, TARGET, 20.0, faults=FAULTS, seed=[3, RUN], mpc_settings=spread)
+    assert loop.fallbacks == ref.fallbacks
+    assert np.max(np.abs(loop.log["brake_angle_cmd_rad"] - ref.log["brake_angle_cmd_rad"])) < 1e-9
+    print(f"at most 1 QP iteration a step of the first plan: {nm.qp_resumed} steps held for a QP gone on")
+
+
+@needs_cc
 def test_float32_c_holds_the_same_qp_iteration_caps_as_float64(roro1_ab, flight):
     """Reference: the float64 C flight computer at most 2 QP iterations a step (itself equal to
     the Python one, the test above). The float32 build must cap its QP the same (the cap is the

@@ -44,12 +44,13 @@ from apogee_ctl.numerics.compiled import PerModel, compiled
 from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.numerics.integrators import find_crossing
 from apogee_ctl.model.reduced import CORRECTED_PARAMS, corrected_params
-from .qp import (QP_MAX_ITER, QP_STEP_ITER, WARM_ACTIVE_TOL, at_active_bounds, qp_constraint_sparsity, rate_differences, rate_row_bounds,
+from .qp import (QP_MAX_ITER, QP_SEED_STEP_ITER, QP_STEP_ITER, WARM_ACTIVE_TOL, at_active_bounds, qp_constraint_sparsity, rate_differences, rate_row_bounds,
                  saturated, shift_multipliers, warm_active_set_function)
 
 __all__ = ["CORRECTED_PARAMS", "MpcSettings", "MpcStep", "Nmpc", "at_active_bounds", "command_play", "plate_law_function",
            "predict_apogee", "qp_constraint_sparsity", "saturated", "shift_multipliers",
-           "warm_active_set_function", "QP_MAX_ITER", "QP_STEP_ITER", "WARM_ACTIVE_TOL"]
+           "warm_active_set_function", "QP_MAX_ITER", "QP_SEED_STEP_ITER", "QP_STEP_ITER",
+           "WARM_ACTIVE_TOL"]
 
 T_BOUNDS_S = (0.1, 60.0)  #: the plan's time to apogee is kept in this range [s]
 
@@ -127,6 +128,12 @@ class MpcSettings:
         A step without a QP (the filter, the roll-out with its Jacobian) counts as many operations
         as 9.3 QP iterations: at 8 no step counts more than 1.86x that
         (:data:`~apogee_ctl.control.qp.QP_STEP_ITER`) [-].
+    qp_seed_step_iter : int
+        Most ``qrqp`` iterations in one step of the first plan (:meth:`Nmpc.seed_step`, made
+        while the brakes are locked out and shut anyway), spread over steps the same way up to
+        ``qp_max_iter`` in all: a lower cap there costs at most a later first plan, and holds
+        the locked steps near a step without a QP (the median step of a target out of reach)
+        (:data:`~apogee_ctl.control.qp.QP_SEED_STEP_ITER`) [-].
     """
 
     n_intervals: int = 16
@@ -146,30 +153,42 @@ class MpcSettings:
     qp_warm_start: bool = False
     qp_max_iter: int = QP_MAX_ITER
     qp_step_iter: int = QP_STEP_ITER
+    qp_seed_step_iter: int = QP_SEED_STEP_ITER
 
     def __post_init__(self):
-        for name in ("qp_max_iter", "qp_step_iter"):
+        for name in ("qp_max_iter", "qp_step_iter", "qp_seed_step_iter"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
                 raise ValueError(f"MpcSettings.{name}: expected a whole number of QP iterations >= 1, got {v!r}")
 
-    def qp_step_cap(self) -> int:
-        """The QP iterations a step may take: ``qp_step_iter``, at most ``qp_max_iter`` [-].
+    def qp_step_cap(self, seeding: bool = False) -> int:
+        """The QP iterations a step may take: ``qp_step_iter`` (``qp_seed_step_iter`` in a step
+        of the first plan, ``seeding``), at most ``qp_max_iter`` [-].
+
+        Parameters
+        ----------
+        seeding : bool
+            A step of the first plan.
 
         Returns
         -------
         int
         """
-        return min(int(self.qp_step_iter), int(self.qp_max_iter))
+        return min(int(self.qp_seed_step_iter if seeding else self.qp_step_iter), int(self.qp_max_iter))
 
-    def qp_step_calls(self) -> int:
+    def qp_step_calls(self, seeding: bool = False) -> int:
         """The steps one QP may be spread over: ``qp_max_iter`` in whole :meth:`qp_step_cap` [-].
 
+        Parameters
+        ----------
+        seeding : bool
+            A QP of the first plan.
+
         Returns
         -------
         int
         """
-        return -(-int(self.qp_max_iter) // self.qp_step_cap())
+        return -(-int(self.qp_max_iter) // self.qp_step_cap(seeding))
 
     def play_nodes(self) -> int:
         """The plan's first nodes the command's play counts its offset as held over
@@ -272,9 +291,11 @@ class Nmpc:
         self._N = N
         hard = self.problem.hard_terminal
         nv = N + 1
-        self._qp = ca.conic("nmpc_qp", "qrqp", {"h": ca.Sparsity.dense(nv, nv), "a": qp_constraint_sparsity(N, hard)},
-                            {"print_iter": False, "print_header": False, "error_on_fail": False,
-                             "max_iter": settings.qp_step_cap()})
+        qp_sp = {"h": ca.Sparsity.dense(nv, nv), "a": qp_constraint_sparsity(N, hard)}
+        qp_opts = {"print_iter": False, "print_header": False, "error_on_fail": False}
+        self._qp = ca.conic("nmpc_qp", "qrqp", qp_sp, {**qp_opts, "max_iter": settings.qp_step_cap()})
+        # the first plan's QP: the same QP, fewer iterations a step (the brakes are locked out)
+        self._qp_seed = ca.conic("nmpc_qp_seed", "qrqp", qp_sp, {**qp_opts, "max_iter": settings.qp_step_cap(True)})
         self.qp_iters: list[int] = []  # each QP call's qrqp iterations (a step's) [-]
         self.qp_capped = 0               # QPs stopped at qp_max_iter (each a fallback) [-]
         self.qp_resumed = 0              # steps whose QP went on the next step (each a fallback) [-]
@@ -487,15 +508,17 @@ class Nmpc:
             lam = np.concatenate(shift_multipliers(self._lam[0], t + np.linspace(0, T, N + 1), *self._lam[1:]))
             lam = np.array(self._warm(lam, np.r_[lbx, lba], np.r_[ubx, uba])).ravel()
             warm = {"lam_x0": lam[:N + 1], "lam_a0": lam[N + 1:]}
-        sol = self._qp(h=H, g=g, a=np.vstack(rows), lba=lba, uba=uba, lbx=lbx, ubx=ubx, **warm)
-        stats = self._qp.stats()
+        seeding = not self.seeded
+        qp = self._qp_seed if seeding else self._qp
+        sol = qp(h=H, g=g, a=np.vstack(rows), lba=lba, uba=uba, lbx=lbx, ubx=ubx, **warm)
+        stats = qp.stats()
         self.qp_iters.append(int(stats["iter_count"]))
         self._lam = None
         d = np.array(sol["x"]).ravel()
         lam_x = np.array(sol["lam_x"]).ravel()
         if not stats["success"]:
             calls = 1 if resume is None else resume["calls"] + 1
-            if calls < s.qp_step_calls():
+            if calls < s.qp_step_calls(seeding):
                 # the QP needs more iterations than a step allows: the plan is held (a fallback)
                 # and the next step goes on with this QP from its iterate and active set
                 self._resume = {"t": t if resume is None else resume["t"], "pv": pv, "th": th, "T": T, "d": d,
@@ -503,7 +526,7 @@ class Nmpc:
                 self.qp_resumed += 1
                 return None, "QP continued next step"
             self._resume = None
-            if stats["iter_count"] >= s.qp_step_cap():
+            if stats["iter_count"] >= s.qp_step_cap(seeding):
                 self.qp_capped += 1
                 return None, f"QP at its iteration cap ({s.qp_max_iter})"
             return None, stats["return_status"]

@@ -10,7 +10,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-__all__ = ["QP_MAX_ITER", "QP_STEP_ITER", "WARM_ACTIVE_TOL", "at_active_bounds", "iteration_operations", "kkt_sparsity",
+__all__ = ["QP_MAX_ITER", "QP_SEED_STEP_ITER", "QP_STEP_ITER", "WARM_ACTIVE_TOL", "at_active_bounds", "iteration_operations", "kkt_sparsity",
            "qp_constraint_sparsity", "rate_differences",
            "rate_row_bounds", "saturated", "shift_multipliers", "warm_active_set_function"]
 
@@ -29,6 +29,11 @@ QP_MAX_ITER = 20
 #: (the model's brakes stronger than the truth's) spread every QP over three steps from a cold
 #: start and its apogee rose 14.7 m; at 8 and 9 every one of 40 flew as with no step cap to 0.25 m [-].
 QP_STEP_ITER = 8
+#: Most QP iterations in one step of the first plan (``MpcSettings.qp_seed_step_iter``), made while
+#: the brakes are locked out: a step there that takes the first plan's QP at 8 iterations was
+#: timed at 2.6x the median step of a target out of reach (no QP: the filter and the roll-out),
+#: since ``qrqp``'s bookkeeping adds about half again to an iteration's operation count; at 4 [-].
+QP_SEED_STEP_ITER = 4
 #: A bound or row is active at the QP's start when its slack there is below this (:func:`warm_active_set_function`) [rad]
 WARM_ACTIVE_TOL = 1e-6
 

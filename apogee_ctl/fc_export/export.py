@@ -104,6 +104,8 @@ def _constants(fc, nmpc_settings: MpcSettings, target: float, rate_hz: float, pr
         ("APC_SEED_ITERATIONS", SEED_ITERATIONS, "Gauss-Newton iterations of the first plan, one a step [-]"),
         ("APC_SQP_ITERATIONS", s.sqp_iterations, "SQP iterations per step [-]"),
         ("APC_QP_STEP_CALLS", s.qp_step_calls(), "steps one QP may be spread over (MpcSettings.qp_step_iter iterations each) [-]"),
+        ("APC_QP_SEED_STEP_CALLS", s.qp_step_calls(True),
+         "steps one QP of the first plan may be spread over (MpcSettings.qp_seed_step_iter iterations each) [-]"),
         ("APC_PLAY_NEWTON_ITERATIONS", PLAY_NEWTON_ITERATIONS, "Newton steps to the play's edge [-]"),
         ("APC_PLAY_NODES", s.play_nodes(), "the play's offset counted over this many first nodes [-]"),
     ]

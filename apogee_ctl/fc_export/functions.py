@@ -14,12 +14,13 @@ of sound), taken symbolic (uncompiled) so that CasADi can write them out as C:
     with a barometer sample or a short gap in it (the accelerometer's row masked);
 ``apc_baro_variance(v_z, speed) -> r``
     the boost filter's speed-dependent baro noise (:func:`apogee_ctl.control.estimator.baro_variance`);
-``apc_nmpc_qp``, ``apc_qp``, ``apc_nmpc_step``
+``apc_nmpc_qp``, ``apc_qp`` (``apc_qp_seed``), ``apc_nmpc_step``
     one Gauss-Newton SQP iteration of the shrinking-horizon plan to the geometric ``target``
     [m] (the flight computer converts a target on the altimeter's scale in its estimated air),
     in three calls (:func:`nmpc_rti_functions`): roll-out and Jacobian and the QP's matrices;
     the QP solved by ``qrqp`` generated as C too, at most ``MpcSettings.qp_step_iter``
-    iterations a step (a QP not done by then returns nonzero with its iterate and multipliers,
+    iterations a step (``qp_seed_step_iter`` in a step of the first plan: the same QP as
+    ``apc_qp_seed``) (a QP not done by then returns nonzero with its iterate and multipliers,
     and the next step goes on from them, up to ``MpcSettings.qp_max_iter`` in all), its active
     set (with ``MpcSettings.qp_warm_start``) warm-started from the last QP's multipliers the
     caller shifted to the new nodes (:func:`apogee_ctl.control.qp.shift_multipliers`, kept where the
@@ -58,7 +59,7 @@ from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.control.estimator import (NX, TAU_RANGE_S, EkfSettings, accel_row, baro_variance, ekf_functions,
                                           ignition_function, process_noise, specific_thrust_function)
 from apogee_ctl.control.mpc import T_BOUNDS_S, MpcSettings, _ocp_functions, plate_law_function
-from apogee_ctl.control.qp import (QP_STEP_ITER, at_active_bounds, qp_constraint_sparsity, rate_differences, rate_row_bounds,
+from apogee_ctl.control.qp import (QP_SEED_STEP_ITER, QP_STEP_ITER, at_active_bounds, qp_constraint_sparsity, rate_differences, rate_row_bounds,
                                    warm_active_set_function)
 from apogee_ctl.control.air import AirSettings, air_functions, altimeter_air, altimeter_target_ratio
 from apogee_ctl.model.atmosphere import site_air
@@ -136,7 +137,7 @@ def baro_variance_function(es: EkfSettings) -> ca.Function:
 
 def nmpc_rti_functions(residuals: ca.Function, N: int, problem,
                        precision: str = "float64", max_iter: int = QP_STEP_ITER,
-                       warm_start: bool = False) -> list:
+                       warm_start: bool = False, seed_max_iter: int = QP_SEED_STEP_ITER) -> list:
     """One Gauss-Newton SQP iteration of :meth:`apogee_ctl.control.mpc.Nmpc._gauss_newton` as three
     Functions the flight computer calls in turn:
 
@@ -151,6 +152,9 @@ def nmpc_rti_functions(residuals: ca.Function, N: int, problem,
         iterations (``MpcSettings.qp_step_iter``) in either precision (its tolerances
         :data:`QP_TOL`); nonzero when it has not converged, its iterate and multipliers written
         all the same (the next step goes on from them: ``x0``, ``lam_x0``, ``lam_a0``);
+    ``apc_qp_seed``, the same arguments
+        the same QP at most ``seed_max_iter`` iterations (``MpcSettings.qp_seed_step_iter``: a
+        step of the first plan);
     ``apc_nmpc_step(theta, T, z_N, jz, d, lam_x) -> (theta_next, T_next, z_next)``
         the step taken: the nodes at their active bounds exactly, ``T`` in its range, the apogee
         linearised.
@@ -194,16 +198,17 @@ def nmpc_rti_functions(residuals: ca.Function, N: int, problem,
                        [Hm, g, A, lba, uba, lbx, ubx, lam0[:N + 1], lam0[N + 1:]],
                        ["pv", "theta", "T", "target", "lam_x0", "lam_a0", "z_N", "vz_N", "jac"],
                        ["h", "g", "a", "lba", "uba", "lbx", "ubx", "lam_x_warm", "lam_a_warm"])
-    qp = ca.conic("apc_qp", "qrqp", {"h": ca.Sparsity.dense(N + 1, N + 1), "a": sp_a},
-                  {"print_iter": False, "print_header": False, "error_on_fail": False,
-                   **QP_TOL[precision], "max_iter": int(max_iter)})
+    qp_sp = {"h": ca.Sparsity.dense(N + 1, N + 1), "a": sp_a}
+    qp_opts = {"print_iter": False, "print_header": False, "error_on_fail": False, **QP_TOL[precision]}
+    qp = ca.conic("apc_qp", "qrqp", qp_sp, {**qp_opts, "max_iter": int(max_iter)})
+    qp_seed = ca.conic("apc_qp_seed", "qrqp", qp_sp, {**qp_opts, "max_iter": int(seed_max_iter)})
     th_s, T_s, z_s, jz_s = ca.MX.sym("theta", N), ca.MX.sym("T"), ca.MX.sym("z_N"), ca.MX.sym("jz", N + 1)
     d_s, lx_s = ca.MX.sym("d", N + 1), ca.MX.sym("lam_x", N + 1)
     step = ca.Function("apc_nmpc_step", [th_s, T_s, z_s, jz_s, d_s, lx_s],
                        [at_active_bounds(th_s + d_s[:N], lx_s[:N], problem.theta_max_rad),
                         ca.fmin(ca.fmax(T_s + d_s[N], t_lo), t_hi), z_s + ca.dot(jz_s, d_s)],
                        ["theta", "T", "z_N", "jz", "d", "lam_x"], ["theta_next", "T_next", "z_next"])
-    return [data, qp, step]
+    return [data, qp, qp_seed, step]
 
 
 def air_conversion_functions(sym, air: AirSettings, es: EkfSettings, target_m: float) -> list:
@@ -241,7 +246,7 @@ def flight_computer_functions(model, es: EkfSettings, target: float, rate_max: f
     plate = ca.Function("apc_plate_law", law.sx_in(), law.call(law.sx_in()), ["theta"], ["u", "du"])
     return [ekf_predict_function(ekf["predict"], es, sym), ekf_update_function(ekf["measure"], es),
             *nmpc_rti_functions(ocp["residuals"], settings.n_intervals, problem, precision,
-                                settings.qp_step_cap(), settings.qp_warm_start),
+                                settings.qp_step_cap(), settings.qp_warm_start, settings.qp_step_cap(True)),
             roll_out, sound, baro_variance_function(es), thrust, ignition, plate, *air_conversion_functions(sym, air, es, target)]
 
 

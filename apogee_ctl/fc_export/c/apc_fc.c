@@ -383,7 +383,8 @@ static void shift_multipliers(apc_real t, apc_real T, apc_real lx[NN + 1], apc_r
 
 /* One Gauss-Newton iteration from the plan th (theta_0..NN), T at pv (apogee_ctl.control.mpc.Nmpc._gauss_newton):
  * 0 and the new plan in th, T, z; 1 the QP failed or stopped at its cap after APC_QP_STEP_CALLS steps (the
- * next QP starts cold); 2 a non-finite step; 4 the QP stopped at the step's cap (APC_QP_STEP_ITER) and
+ * next QP starts cold); 2 a non-finite step; 4 the QP stopped at the step's cap (MpcSettings.qp_step_iter,
+ * qp_seed_step_iter before the first plan is made) and
  * goes on the next step (fc.resume). resume: this is that QP again, from its iterate and multipliers.
  * A plan at the bound its miss asks for skips the QP: the nodes stay at the bound, T takes a Newton step. */
 static int gauss_newton(apc_real t, const apc_real pv[6], apc_real th[NN + 1], apc_real *T, apc_real *z, int resume) {
@@ -431,9 +432,10 @@ static int gauss_newton(apc_real t, const apc_real pv[6], apc_real th[NN + 1], a
     fc.arg[8] = resume ? fc.resume_lx : lxw; fc.arg[9] = resume ? fc.resume_la : law; fc.arg[10] = 0; fc.arg[11] = 0;
     la[NN + 1] = 0;            /* written only with a hard terminal */
     fc.res[0] = d; fc.res[1] = &cost; fc.res[2] = la; fc.res[3] = lx;
-    if (apc_qp(fc.arg, fc.res, fc.iw, fc.w, 0)) {
+    /* the first plan's QP (the brakes locked out): fewer iterations a step, APC_QP_SEED_STEP_CALLS steps */
+    if (fc.seeded ? apc_qp(fc.arg, fc.res, fc.iw, fc.w, 0) : apc_qp_seed(fc.arg, fc.res, fc.iw, fc.w, 0)) {
         calls = resume ? fc.resume + 1 : 1;
-        if (calls < APC_QP_STEP_CALLS) {
+        if (calls < (fc.seeded ? APC_QP_STEP_CALLS : APC_QP_SEED_STEP_CALLS)) {
             /* more iterations than a step allows: the plan is held and the next step goes on from here */
             if (!resume) {
                 fc.resume_t = t;
