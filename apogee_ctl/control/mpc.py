@@ -131,8 +131,9 @@ class MpcSettings:
     qp_seed_step_iter : int
         Most ``qrqp`` iterations in one step of the first plan (:meth:`Nmpc.seed_step`, made
         while the brakes are locked out and shut anyway), spread over steps the same way up to
-        ``qp_max_iter`` in all: a lower cap there costs at most a later first plan, and holds
-        the locked steps near a step without a QP (the median step of a target out of reach)
+        ``qp_max_iter`` in all: a lower cap holds the locked steps nearer a step without a QP
+        (the median step of a target out of reach) but makes the first plan later, after the
+        unlock on a flight that needs the brakes open from it
         (:data:`~apogee_ctl.control.qp.QP_SEED_STEP_ITER`) [-].
     """
 
