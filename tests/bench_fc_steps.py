@@ -103,7 +103,8 @@ def main(flights: int = 20, replays: int = 7):
     samples = dispersed_samples(MODEL, flights + 2, 11)
     s = MpcSettings()
     worst, ratios, record = 0.0, {}, []
-    print(f"load average {os.getloadavg()[0]:.1f}; QP iterations at most {s.qp_step_cap()} a step, {s.qp_max_iter} a QP; "
+    print(f"load average {os.getloadavg()[0]:.1f}; QP iterations at most {s.qp_step_cap()} a step ({s.qp_step_cap(True)} a step of the "
+          f"first plan), {s.qp_max_iter} a QP; "
           f"warm start {s.qp_warm_start}; each step the least of {replays} runs from its state", flush=True)
     for name, target in TARGETS.items():
         unlocked, locked, iters, resumed, capped = [], [], [], 0, 0
