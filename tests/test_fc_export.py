@@ -114,8 +114,7 @@ def test_c_spreads_the_first_plans_qps_over_locked_steps_as_python(roro1_ab, fli
     """Reference: the Python flight computer with at most 1 QP iteration a step of the first
     plan (``MpcSettings.qp_seed_step_iter``; made while the brakes are locked out, each QP that
     needs more gone on with the next step). The C flight computer spreads the same QPs over the
-    same steps: the same commands to 1e-9 rad and the same fallbacks, its first plan made as
-    many steps later than with the default cap."""
+    same steps: the same commands to 1e-9 rad and the same fallbacks."""
     p, _ = flight
     spread = MpcSettings(time_budget_s=10.0, qp_seed_step_iter=1)
     ctrl = make_controller("mpc", roro1_ab, TARGET, mpc_settings=spread)
