@@ -10,7 +10,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-__all__ = ["QP_MAX_ITER", "QP_STEP_ITER", "WARM_ACTIVE_TOL", "at_active_bounds", "iteration_operations", "kkt_sparsity",
+__all__ = ["QP_MAX_ITER", "QP_SEED_STEP_ITER", "QP_STEP_ITER", "WARM_ACTIVE_TOL", "at_active_bounds", "iteration_operations", "kkt_sparsity",
            "qp_constraint_sparsity", "rate_differences",
            "rate_row_bounds", "saturated", "shift_multipliers", "warm_active_set_function"]
 
@@ -29,6 +29,13 @@ QP_MAX_ITER = 20
 #: (the model's brakes stronger than the truth's) spread every QP over three steps from a cold
 #: start and its apogee rose 14.7 m; at 8 and 9 every one of 40 flew as with no step cap to 0.25 m [-].
 QP_STEP_ITER = 8
+#: Most QP iterations in one step of the first plan (``MpcSettings.qp_seed_step_iter``), made while
+#: the brakes are locked out: as many as an unlocked step's. At 4, the locked steps' largest over
+#: the unlocked median (tests/bench_fc_steps.py 6 15, the same hour) fell 2.64x -> 1.90x (2000 m)
+#: and 2.68x -> 2.15x (3600 m), but a first plan whose QPs need many iterations (a flight that
+#: needs the brakes open from the unlock) was made later, after the unlock: of 40 C-loop flights
+#: (seed 0) two nominal ones rose 7.2 and 5.7 m and one realistic one 14.7 m [-].
+QP_SEED_STEP_ITER = 8
 #: A bound or row is active at the QP's start when its slack there is below this (:func:`warm_active_set_function`) [rad]
 WARM_ACTIVE_TOL = 1e-6
 
