@@ -61,6 +61,7 @@ def test_c_flight_computer_in_the_loop_equals_python(roro1_ab, flight):
     assert abs(loop.apogee_agl_m - ref.apogee_agl_m) < 1e-3
 
 
+@pytest.mark.slow  # a C build of its own for settings off by default (the per-step cap is checked by the spread test)
 @needs_cc
 def test_c_qp_cap_and_warm_start_equal_python(roro1_ab, flight):
     """Reference: the Python flight computer with its QP capped at 3 iterations (control.mpc:
@@ -109,6 +110,7 @@ def test_c_spreads_a_qp_over_steps_as_python(roro1_ab, flight):
     print(f"at most 2 QP iterations a step: {nm.qp_resumed} steps held for a QP gone on, {nm.qp_capped} at the cap")
 
 
+@pytest.mark.slow  # a C build of its own for settings off by default (the per-step cap is checked by the spread test)
 @needs_cc
 def test_c_spreads_the_first_plans_qps_over_locked_steps_as_python(roro1_ab, flight):
     """Reference: the Python flight computer with at most 1 QP iteration a step of the first

@@ -43,6 +43,7 @@ def test_shift_multipliers_takes_the_nearest_old_node():
     np.testing.assert_array_equal(la, [7.0, 1.0, -2.0, -2.0, 3.0, 9.0])
 
 
+@pytest.mark.slow  # the warm start is off by default
 def test_warm_started_qp_takes_fewer_iterations_for_the_same_commands(roro1_ab, sample):
     """Reference: the QP is strictly convex (a Gauss-Newton Hessian with a ridge), so its
     minimiser does not depend on the active set it starts from: the cold QPs' flight is the
@@ -88,6 +89,7 @@ def test_a_qp_at_its_cap_falls_back_to_the_last_plan_shifted(roro1_ab, sample, m
     assert math.isfinite(fl.apogee_agl_m) and abs(fl.error_m) < 10.0
 
 
+@pytest.mark.slow  # the warm start is off by default
 def test_a_warm_started_plan_at_the_travel_still_skips_the_qp(roro1_ab, sample):
     """Reference: the truth's apogee with the brakes fully open from burnout
     (``full_brake_schedule`` flown by the 6-DoF simulator) is above a 2000 m target, so it is out of
