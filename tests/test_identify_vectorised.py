@@ -6,6 +6,7 @@ tolerance.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from apogee_ctl.model.shipped import shipped
 
@@ -158,3 +159,36 @@ def test_predictions_are_each_channels_own_interpolation(roro1_ab):
         want = (np.interp(tm, tg, Y), np.interp(tm, tg, dY), (Y[i + 1] - Y[i]) / (tg[i + 1] - tg[i]))
         for got, w in zip((y, dy[:, 0], dy[:, 1]), want):
             assert np.max(np.abs(got - w)) <= 1e-12 * np.max(np.abs(w))
+
+
+def _first_order_loop(t, y, dy, tau):
+    """The first-order channel filter stepped sample by sample in Python (the loop the accumulated
+    CasADi recursion replaces): ``y_f``, its derivatives and ``dy_f / dtau``."""
+    a = np.exp(-np.diff(t) / tau)
+    da = a * np.diff(t) / tau**2
+    yf, dyf, z = np.empty_like(y), np.empty_like(dy), np.zeros_like(y)
+    yf[0], dyf[0] = y[0], dy[0]
+    for k in range(1, len(y)):
+        yf[k] = a[k - 1] * yf[k - 1] + (1 - a[k - 1]) * y[k]
+        dyf[k] = a[k - 1] * dyf[k - 1] + (1 - a[k - 1]) * dy[k]
+        z[k] = a[k - 1] * z[k - 1] + da[k - 1] * (yf[k - 1] - y[k])
+    return yf, dyf, z
+
+
+@pytest.mark.parametrize("m", [0, 1, 3])
+def test_first_order_channel_filter_is_the_loop_over_samples(m):
+    # reference: the sample-by-sample loop it replaces (_first_order_loop), on uneven sample times
+    # (a real log's clock jitter) with 0, 1 and 3 derivative columns; 1e-12 of the largest value;
+    # and a single sample, the channel itself
+    from apogee_ctl.identify.effects import channel_filter
+    rng = np.random.default_rng(7)
+    t = np.cumsum(rng.uniform(0.005, 0.015, 3000))
+    y = np.cumsum(rng.normal(size=t.size))
+    dy = rng.normal(size=(t.size, m))
+    got = channel_filter("first_order", 0.3, t, y, dy)
+    want = _first_order_loop(t, y, dy, 0.3)
+    for g, w in zip(got, want):
+        assert g.shape == w.shape
+        assert np.max(np.abs(g - w), initial=0.0) <= 1e-12 * np.max(np.abs(w), initial=1.0)
+    one = channel_filter("first_order", 0.3, t[:1], y[:1], dy[:1])
+    assert one[0].tolist() == y[:1].tolist() and one[1].shape == (1, m) and one[2].tolist() == [0.0]

@@ -205,6 +205,24 @@ def first_order_lag(theta, u_cmd, t):
     return ca.vertcat(ca.SX(u_cmd[0]), ca.SX(out).T)
 
 
+_FIRST_ORDER: dict = {}   #: (derivative columns, steps) -> the first-order filter's accumulated recursion
+
+
+def _first_order_run(m: int, n: int) -> ca.Function:
+    """The first-order filter's recursion over ``n`` samples, with ``m`` derivative columns and the
+    derivative with respect to the time constant: one step of the state ``(y_f, dy_f/dtau, dy_f)``,
+    ``y_f+ = a y_f + (1 - a) y``, ``z+ = a z + da/dtau (y_f - y)``, ``dy_f+ = a dy_f + (1 - a) dy``,
+    accumulated by CasADi (``mapaccum``: the loop evaluated in compiled code, built once a size)."""
+    key = (m, n)
+    if key not in _FIRST_ORDER:
+        s, a, da = ca.SX.sym("s", 2 + m), ca.SX.sym("a"), ca.SX.sym("da")
+        yk, dyk = ca.SX.sym("y"), ca.SX.sym("dy", m)
+        nxt = ca.vertcat(a * s[0] + (1 - a) * yk, a * s[1] + da * (s[0] - yk), a * s[2:] + (1 - a) * dyk)
+        step = ca.Function("first_order_step", [s, a, da, yk, dyk], [nxt])
+        _FIRST_ORDER[key] = step.mapaccum("first_order", n)
+    return _FIRST_ORDER[key]
+
+
 def channel_filter(kind: str, tau: float, t, y, dy):
     """An on-board filter on one logged channel, with derivatives.
 
@@ -228,12 +246,13 @@ def channel_filter(kind: str, tau: float, t, y, dy):
     if kind == "first_order":
         a = np.exp(-np.diff(t) / tau)
         da = a * np.diff(t) / tau**2
-        yf, dyf, z = np.empty_like(y), np.empty_like(dy), np.zeros_like(y)
-        yf[0], dyf[0] = y[0], dy[0]
-        for k in range(1, len(y)):
-            yf[k] = a[k - 1] * yf[k - 1] + (1 - a[k - 1]) * y[k]
-            dyf[k] = a[k - 1] * dyf[k - 1] + (1 - a[k - 1]) * dy[k]
-            z[k] = a[k - 1] * z[k - 1] + da[k - 1] * (yf[k - 1] - y[k])
+        if len(y) < 2:
+            return y.copy(), dy.copy(), np.zeros_like(y)
+        m = dy.shape[1]
+        out = np.asarray(_first_order_run(m, len(y) - 1)(ca.DM(np.concatenate([[y[0], 0.0], dy[0]])), ca.DM(a).T,
+                                                          ca.DM(da).T, ca.DM(y[1:]).T, ca.DM(dy[1:].T)))
+        yf, z = np.concatenate([y[:1], out[0]]), np.concatenate([[0.0], out[1]])
+        dyf = np.concatenate([dy[:1], out[2:].T]) if m else dy.copy()
         return yf, dyf, z
     if kind == "moving_average":
         def window(v):

@@ -37,7 +37,7 @@ from .rollout import NS, OBS, sensitivity_rollout
 
 __all__ = ["FIT_CHANNELS", "PHASES", "BRAKE_ON_RAD", "BRAKE_TOL_RAD", "CLOCK_MAX_S", "CLOCK_WIDE_S", "CLOCK", "noise_sigma", "Data",
            "prepare", "Evaluator", "Fit", "fit_effects", "fit_many", "fit_job", "evaluate_many", "run_jobs", "lm_requests",
-           "gauss_newton_steps", "RHO_MAX", "correlation_inflation", "gauss_newton",
+           "gauss_newton_steps", "stalled", "STALL_CHI2_SHARE", "STALL_SIGMA_SHARE", "RHO_MAX", "correlation_inflation", "gauss_newton",
            "chi2_of"]
 
 FIT_CHANNELS = ("altitude_agl", "vz", "accel_axial", "pressure", "gyro_x", "gyro_y", "gyro_z")
@@ -887,7 +887,13 @@ def gauss_newton(fun, x0, lo, hi, scale, max_iter=30, tol=1e-3, max_eval=40):
     step would still remove) is below ``tol``: the statistically relevant test, unlike a relative
     cost change, which stops early where the cost is large. When the iterations or the steps run
     out, a decrement below one unit of chi-square in the fit's residual variance
-    (``max(1, chi2 / (n - k))`` times :func:`correlation_inflation`) also counts as converged. Returns
+    (``max(1, chi2 / (n - k))`` times :func:`correlation_inflation`) also counts as converged. A
+    fit that has stalled stops at once (:func:`stalled`): were its last accepted step repeated for
+    the whole budget left, it would remove less than :data:`STALL_CHI2_SHARE` of that unit and move
+    no parameter by :data:`STALL_SIGMA_SHARE` of its own 1-sigma interval. It is then unconverged
+    where its evaluations would run out before its iterations even at one an iteration (the status
+    at the evaluations' end), converged where the decrement is below the unit (as at the
+    iterations' end), and otherwise goes on. Returns
     ``(theta, r, J, status, converged)``.
 
     Parameters
@@ -957,6 +963,7 @@ def gauss_newton_steps(x0, lo, hi, scale, max_iter=30, tol=1e-3, max_eval=40):
     cost = float(r @ r)
     lam = 0.0
     evals = 1
+    last = None   # the last accepted step: (chi-square it removed, its step in scaled parameters)
     for it in range(1, max_iter + 1):
         # one unit of chi-square in the fit's own residual variance, its correlated residuals counted
         # as fewer samples (> 1 where the model's accuracy, not the noise, sets the residual): a
@@ -977,6 +984,16 @@ def gauss_newton_steps(x0, lo, hi, scale, max_iter=30, tol=1e-3, max_eval=40):
             raise SolverError(f"the Gauss-Newton system is singular at theta = {np.round(th, 8).tolist()}: {exc}") from None
         if dec < tol:
             return th, r, J, f"converged: Gauss-Newton decrement {dec:.1e} after {it - 1} iterations", True
+        iters_left, evals_left = max_iter - it + 1, max_eval - evals
+        if last is not None and stalled(last[0], last[1][free], Hf, unit, min(iters_left, evals_left)):
+            # ended as its budget would have ended it: unconverged where the evaluations run out
+            # before the iterations even at one an iteration (a pair's short budget); else converged
+            # where the decrement is below the unit (as at the iterations' end); else it goes on
+            if evals_left < iters_left:
+                return th, r, J, f"stopped: stalled before its {max_eval} model evaluations (decrement {dec:.1e})", dec < unit
+            if dec < unit:
+                return th, r, J, (f"converged: stalled, Gauss-Newton decrement {dec:.1e} < {unit:.3g} after {it - 1} "
+                                  "iterations"), True
         for _ in range(12):
             if evals >= max_eval:
                 return th, r, J, f"stopped: {max_eval} model evaluations (decrement {dec:.1e})", dec < unit
@@ -1000,6 +1017,7 @@ def gauss_newton_steps(x0, lo, hi, scale, max_iter=30, tol=1e-3, max_eval=40):
             except SolverError:
                 cc = float("inf")
             if cc < cost and _curvature(_finite_jac(Jc, cand) * scale) is not None:
+                last = (cost - cc, (cand - th) / scale)
                 th, r, J, cost = cand, rc, Jc, cc
                 lam = 0.0 if lam <= 1e-3 else lam / 10
                 break
@@ -1009,6 +1027,42 @@ def gauss_newton_steps(x0, lo, hi, scale, max_iter=30, tol=1e-3, max_eval=40):
     if dec < unit:  # less than one unit of chi-square left: statistically nothing more to fit
         return th, r, J, f"converged: Gauss-Newton decrement {dec:.1e} < {unit:.3g} after {max_iter} iterations", True
     return th, r, J, f"stopped after {max_iter} iterations (decrement {dec:.1e})", False
+
+
+STALL_CHI2_SHARE = 0.05  #: a stalled fit's last step, over the budget left, removes less than this share of one unit of chi-square [-]
+STALL_SIGMA_SHARE = 0.04  #: and moves no parameter by this share of its 1-sigma interval (1 % of its 95 % interval) [-]
+
+
+def stalled(gain: float, step: np.ndarray, H: np.ndarray, unit: float, left: int) -> bool:
+    """Whether a Levenberg-Marquardt fit has stalled: its last accepted step, repeated for each of
+    the ``left`` iterations of its budget, would remove less than :data:`STALL_CHI2_SHARE` of one
+    unit of chi-square (below anything the likelihood-ratio and held-out tests resolve) and move
+    every parameter by less than :data:`STALL_SIGMA_SHARE` of its own 1-sigma interval (the
+    Gauss-Newton covariance ``unit H^-1``): what is left of the budget cannot change the fit's
+    figures by more than that.
+
+    Parameters
+    ----------
+    gain : float
+        Chi-square the last accepted step removed [-].
+    step : ndarray
+        That step in the scaled parameters of ``H`` (the free ones) [-].
+    H : ndarray
+        Gauss-Newton curvature ``J^T J`` of the scaled free parameters [-].
+    unit : float
+        One unit of chi-square in the fit's residual variance [-].
+    left : int
+        Iterations (model evaluations) the budget has left [-].
+
+    Returns
+    -------
+    bool
+        True when the fit has stalled.
+    """
+    if left * gain >= STALL_CHI2_SHARE * unit:
+        return False
+    sigma = np.sqrt(np.maximum(np.diag(np.linalg.pinv(H)), 0.0) * unit)
+    return bool(np.all(left * np.abs(step) < STALL_SIGMA_SHARE * sigma))
 
 
 def _curvature(Js):
