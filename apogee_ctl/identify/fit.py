@@ -94,6 +94,7 @@ class Data:
     dt: float = 0.01        #: RK4 step of the rollout [s]
     clock_max_s: float = 0.3  #: bound of the fitted clock offset [s] (:data:`CLOCK_MAX_S`, or wider for a first alignment)
     clock_shift_s: float = 0.0  #: added to the log's times before fitting (the log's zero was not lift-off) [s]
+    known_lags: tuple = ()  #: ``(channel, time constant [s])`` of on-board first-order filters measured before the fit (the instruments stage): every prediction of the channel goes through them
 
     @property
     def n(self) -> int:
@@ -524,6 +525,9 @@ class Evaluator:
         for c in d.channels:
             j = OBS.index(c)
             Y, dY = ro.y[:, j], ro.dy[:, j, :self.k_eff]
+            for c_lag, lag_s in d.known_lags:   # a measured on-board filter, run from the pad on the grid
+                if c_lag == c:
+                    Y, dY, _ = channel_filter("first_order", lag_s, tg[:len(Y)], Y, dY)
             if at is None or not np.array_equal(at[0], d.t[c]):
                 tm = d.t[c] + tau
                 i = np.clip(np.searchsorted(tg, tm, side="right") - 1, 0, len(tg) - 2)

@@ -168,8 +168,8 @@ class Instruments:
 
     def correct(self, log: FlightLog) -> FlightLog:
         """``log`` with the named accelerometer bias and scale and clock rate removed (the
-        channels the airframe fit then reads); lags are not undone (a deconvolution amplifies the
-        noise): they stay for the airframe fit's own lag effects.
+        channels the airframe fit then reads); lags are not undone in the log (a deconvolution
+        amplifies the noise): the airframe fit lags its predictions by them instead (:meth:`lags`).
 
         Parameters
         ----------
@@ -201,6 +201,27 @@ class Instruments:
                 ", ".join(f"{n} {names[n]:.4g}" for n in ("accel_bias", "accel_scale", "clock_rate") if n in names))
         return FlightLog(log.source, out, log.liftoff_time_s, log.dropped_nan_rows, log.notes + (note,))
 
+    def lags(self) -> tuple:
+        """The named lags handed to the airframe fit: ``(channel, time constant [s])`` per channel
+        with a named lag, the sum of the lags named on it (one shared by every channel, and the
+        channel's own). The airframe fit's predictions of that channel go through that filter
+        (:attr:`~apogee_ctl.identify.fit.Data.known_lags`), so a lag is named once, here, and not
+        again by the airframe fit's lag effects.
+
+        Returns
+        -------
+        tuple of (str, float)
+            ``(channel, lag [s])``, channels without a named lag absent.
+        """
+        named = {e.name: e.value for e in self.named if e.name in ("shared_lag_s", "accel_lag_s", "height_lag_s")}
+        out = []
+        for c in self.channels:
+            own = named.get("accel_lag_s" if c == "accel_axial" else "height_lag_s", 0.0)
+            lag = max(named.get("shared_lag_s", 0.0) + own, 0.0)
+            if ("shared_lag_s" in named or own) and lag > 0.0:
+                out.append((c, float(lag)))
+        return tuple(out)
+
     def to_json(self) -> dict:
         """The ``instruments`` section of ``apogee-ctl identify --json``.
 
@@ -211,6 +232,7 @@ class Instruments:
         """
         return json_safe({"channels": list(self.channels), "estimates": [e.to_json() for e in self.estimates],
                           "named": [e.name for e in self.named], "summary": self.summary(),
+                          "lags_handed_over": [list(x) for x in self.lags()],
                           "unchecked": list(self.unchecked), "pad": self.pad,
                           "residual_rms_m": self.residual_rms_m, "notes": list(self.notes)})
 

@@ -685,10 +685,14 @@ def identify(model: FlightModel, log, effects=None, split_fractions=(0.5, 0.6, 0
             except (ValueError, np.linalg.LinAlgError, SolverError) as exc:
                 ins = None
                 log = dataclasses.replace(log, notes=tuple(log.notes) + (f"instruments: the kinematic check failed ({exc})",))
-        data = prepare(model, log, dt, channels)
+        lags = ins.lags() if ins is not None else ()
+
+        def prep(**kw):
+            return _handed_over(prepare(model, log, dt, channels, **kw), lags)
+        data = prep()
         if fit_until is not None:
             data = truncated(data, fit_until)
-        cands = candidates_for(data, effects)
+        cands = _without_measured_lags(candidates_for(data, effects), data)
         bar = tqdm(total=len(cands) + 2 * max_pairs + max_heldout + 1, desc="identify", disable=not progress,
                    leave=False)
         nom = _align_nominal(data, floor)
@@ -697,9 +701,9 @@ def identify(model: FlightModel, log, effects=None, split_fractions=(0.5, 0.6, 0
             # whole log (brake command too) moved by that offset; kept when the nominal model then
             # follows the log within its accuracy everywhere (the offset alone explains it), else the
             # clock stays at its bound (a faster or slower flight, not the log's zero) and is flagged
-            wide = _align_nominal(prepare(model, log, dt, channels, clock_max_s=CLOCK_WIDE_S), floor)
+            wide = _align_nominal(prep(clock_max_s=CLOCK_WIDE_S), floor)
             shift = float(wide.tau0[-1])
-            moved = prepare(model, log, dt, channels, clock_shift_s=shift)
+            moved = prep(clock_shift_s=shift)
             if fit_until is not None:
                 moved = truncated(moved, fit_until)
             nom_moved = _align_nominal(moved, floor)
@@ -725,6 +729,26 @@ def identify(model: FlightModel, log, effects=None, split_fractions=(0.5, 0.6, 0
         res = _assemble(nom, cands, cand_s, pairs, ho, screen, pruned, floor, extend, t_start,
                         list(zip(singles, cand_s)), temp_spread_K)
         return _with_instruments(res, ins)
+
+
+def _handed_over(data: Data, lags) -> Data:
+    """``data`` whose predictions go through the lags the instruments stage named
+    (:meth:`~apogee_ctl.identify.instruments.Instruments.lags`): the airframe fit runs on the
+    channels as the instruments read them, the lags corrections like the accelerometer's bias
+    and scale."""
+    known = tuple((c, lag) for c, lag in lags if c in data.channels)
+    if not known:
+        return data
+    note = ("instruments: the airframe fit's predictions lagged by what the instruments stage named: " +
+            ", ".join(f"{c} {lag:.3g} s" for c, lag in known))
+    return dataclasses.replace(data, known_lags=known, notes=data.notes + (note,))
+
+
+def _without_measured_lags(cands, data: Data) -> list:
+    """The candidates without the on-board filters of a channel whose lag the instruments stage
+    named and handed over (a lag is named once: a second filter of it would be its remainder)."""
+    measured = {c for c, _ in data.known_lags}
+    return [e for e in cands if e.extra.get("filter", (None,))[0] not in measured]
 
 
 def _prediction_gap(nom: _Nominal, fa: Fit, fb: Fit) -> float:

@@ -1,0 +1,73 @@
+"""The instruments stage's lags handed to the airframe fit, on logs of a simulator that is not ours.
+
+Reference: tests/independent_sim.py (its own equations, atmosphere, gravity and first-order
+filters of the logged channels), each log with a lag hidden in its own terms, alone or beside an
+airframe effect. The instruments stage measures the lag from kinematics and the boost's edges; the
+airframe fit then lags its predictions of that channel by it (``Data.known_lags``) and no longer
+fits a lag of its own there. Before, the airframe fit named the lag a second time (``accel_lag+
+altitude_lag``), or leaned on another effect beside it (a 5 % thrust deficit with a lagged
+accelerometer answered ``undecided: wind``).
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from independent_sim import BRAKE, Hidden, fly, make_log, to_flightlog  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+LAG_NAMES = {"altitude_lag", "accel_lag", "altitude_average", "accel_average"}
+
+
+@pytest.fixture(scope="module")
+def model():
+    from apogee_ctl.model.config import load_rocket
+    from apogee_ctl.model.dynamics import FlightModel
+    return FlightModel.from_config(load_rocket(ROOT / "models" / "roro1_airbrakes.toml"))
+
+
+def _identify(model, hidden, channels, rate_hz):
+    from apogee_ctl.identify import identify
+    cols, _ = make_log(hidden, BRAKE, rate_hz=rate_hz, seed=3, truth=fly(hidden, BRAKE), channels=channels)
+    return identify(model, to_flightlog(cols, "<independent>"))
+
+
+def test_a_shared_lag_is_named_once_by_the_instruments(model):
+    # reference: one 0.3 s first-order filter on the altitude and the accelerometer alike (20 Hz,
+    # 2 s of pad) in the independent simulator, no airframe effect. The instruments stage names
+    # the shared lag (within 0.03 s) and hands it over on both channels; the airframe answer names
+    # nothing (the code before answered accel_lag+altitude_lag beside it)
+    res = _identify(model, Hidden(shared_lag_s=0.3, pad_s=2.0), ("altitude_agl", "accel_axial"), 20)
+    ins = res.instruments
+    assert ins["named"] == ["shared_lag_s"], ins["summary"]
+    handed = dict(ins["lags_handed_over"])
+    assert set(handed) == {"altitude_agl", "accel_axial"}
+    assert all(v == pytest.approx(0.3, abs=0.03) for v in handed.values())
+    assert res.verdict in ("none", "negligible"), res.answer
+    assert not set(res.effects) & LAG_NAMES
+    assert any("predictions lagged by what the instruments stage named" in n for n in res.notes)
+
+
+@pytest.mark.parametrize("hidden, channels, rate_hz, cause, name, value, tol", [
+    # a 5 % thrust deficit with a 0.14 s accelerometer filter, barometer and accelerometer at 20 Hz
+    # (the code before: `undecided: wind` on a drawn rocket, `rail_angle` on this one once the lag
+    # was handed over without its pad state); thrust_scale within 0.01
+    (Hidden(thrust_scale=0.95, accel_lag_s=0.14), ("pressure", "accel_axial"), 20, "thrust_scale", "thrust_scale",
+     0.95, 0.01),
+    # 8 % more drag with a 0.3 s filter on every channel, 50 Hz; drag_scale within 0.02
+    (Hidden(drag_scale=1.08, shared_lag_s=0.3, pad_s=2.0), ("altitude_agl", "accel_axial"), 50, "drag_scale",
+     "drag_scale", 1.08, 0.02),
+])
+def test_an_airframe_effect_beside_a_measured_lag_is_the_one_named(model, hidden, channels, rate_hz, cause, name,
+                                                                    value, tol):
+    # reference: the independent simulator's flight with the airframe effect and the lag hidden
+    # (sizes as given); the instruments stage names a lag, the airframe fit names the hidden
+    # effect alone, sized within the tolerance, and no lag of its own
+    res = _identify(model, hidden, channels, rate_hz)
+    assert any(n.endswith("lag_s") for n in res.instruments["named"]), res.instruments["summary"]
+    assert res.instruments["lags_handed_over"]
+    assert tuple(res.effects) == (cause,), res.answer
+    assert res.params[name] == pytest.approx(value, abs=tol)
