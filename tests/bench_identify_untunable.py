@@ -183,26 +183,57 @@ def fly_truth(truth: str, hidden: Hidden, rocket: Rocket) -> dict:
     return tr
 
 
-def score(draw: dict, res) -> dict:
+def apogee_consequence(draw: dict, rocket: dict, clean_apogees: dict | None = None) -> dict:
+    """The hidden airframe effects' change of this flight's apogee, flown on the independent
+    simulator (the same rocket and brake command, clean and with them), and the airframe's
+    negligible band there (:func:`apogee_ctl.identify.select.apogee_band` of the clean apogee).
+    ``below_band``: the effects move the apogee less than the band, so ``none`` or ``negligible``
+    is a right answer whatever their size in their own terms. Empty for a draw without one."""
+    from apogee_ctl.identify.select import apogee_band
+    if not any(e in AIRFRAME for e in draw["effects"]):
+        return {}
+    rk = _truth_rocket(rocket)
+    key = json.dumps(rocket, sort_keys=True)
+    cache = {} if clean_apogees is None else clean_apogees
+    if key not in cache:
+        cache[key] = float(fly_truth("independent", Hidden(), rk)["apogee_m"])
+    with_effects = float(fly_truth("independent", Hidden(**draw["hidden"]), rk)["apogee_m"])
+    band = float(apogee_band(cache[key]))
+    d = with_effects - cache[key]
+    return {"apogee_effect_m": d, "band_m": band, "below_band": bool(abs(d) < band)}
+
+
+def score(draw: dict, res, below_band: bool = False) -> dict:
     """Whether the answer is right for the draw's class (see the module)."""
     ins = res.instruments or {}
-    ins_named = set(ins.get("named", []))
-    air = [e for e in res.effects if e not in SENSOR_SIDE]
-    sensor = [e for e in res.effects if e in SENSOR_SIDE]
-    amb = [set(a["effects"]) for a in res.ambiguity]
+    return score_answer(draw, res.verdict, list(res.effects), [list(a["effects"]) for a in res.ambiguity],
+                        ins.get("named", []), res.floor.get("left_excess"), bool(res.significant),
+                        bool(res.extension.get("accepted")), below_band)
+
+
+def score_answer(draw: dict, verdict: str, effects, ambiguity, instruments_named, left_excess=None,
+                 significant=False, extended=False, below_band: bool = False) -> dict:
+    """:func:`score` from an answer's plain fields (a row's ``verdict``, ``effects_named``,
+    ``ambiguity``, ``instruments_named``): ``ok`` by the rule with ``below_band`` (an airframe
+    effect under the band at its flight may be answered ``none``), ``ok_size_rule`` by the size
+    limits alone."""
+    ins_named = set(instruments_named)
+    air = [e for e in effects if e not in SENSOR_SIDE]
+    sensor = [e for e in effects if e in SENSOR_SIDE]
+    amb = [set(a) for a in ambiguity]
     exp_air = [e for e in draw["effects"] if e in AIRFRAME]
     exp_ins = [e for e in draw["effects"] if e in INSTRUMENT]
-    soft = res.verdict in ("negligible", "undecided")
+    soft = verdict in ("negligible", "undecided")
     # a negligible answer names nothing of the airframe ("none: <largest effect> ... (negligible)")
-    air_silent = not air or res.verdict == "negligible"
+    air_silent = not air or verdict == "negligible"
 
-    def air_ok():
+    def air_ok(small):
         if not exp_air:
-            return air_silent or (soft and draw["small"])
-        named = set(res.effects) - SENSOR_SIDE
+            return air_silent or (soft and small)
+        named = set(effects) - SENSOR_SIDE
         if named == set(exp_air) or any(set(exp_air) <= s and named <= s for s in amb):
             return True
-        return draw["small"] and (soft or not named)
+        return small and (soft or not named)
 
     def ins_ok():
         if not exp_ins:
@@ -210,16 +241,18 @@ def score(draw: dict, res) -> dict:
         names = INSTRUMENT_NAMES[exp_ins[0]]
         found = bool(names & (ins_named | set(sensor)))
         return found or (draw["small"] and not ins_named)
-    ok = air_ok() and ins_ok()
+    ok_size = air_ok(draw["small"]) and ins_ok()
+    ok = air_ok(draw["small"] or below_band) and ins_ok()
     if draw["class"] == "clean":
-        ok = res.verdict in ("none", "negligible") and not ins_named and (not res.effects or res.verdict == "negligible")
-    left = res.floor.get("left_excess")
-    return {"ok": bool(ok), "air_named": air, "sensor_named": sensor, "instruments_named": sorted(ins_named),
-            "unexplained_required": left is not None and left > 2 and not res.significant
-            and not res.extension.get("accepted"), "left_excess": left}
+        ok = ok_size = verdict in ("none", "negligible") and not ins_named and (not effects or verdict == "negligible")
+    left = left_excess
+    return {"ok": bool(ok), "ok_size_rule": bool(ok_size), "air_named": air, "sensor_named": sensor,
+            "instruments_named": sorted(ins_named),
+            "unexplained_required": left is not None and left > 2 and not significant and not extended,
+            "left_excess": left}
 
 
-def run_one(truth: str, i: int, draw: dict, rocket: dict, model, say=print) -> dict:
+def run_one(truth: str, i: int, draw: dict, rocket: dict, model, say=print, clean_apogees: dict | None = None) -> dict:
     from apogee_ctl.identify import identify
     hidden = Hidden(**draw["hidden"])
     tr = fly_truth(truth, hidden, _truth_rocket(rocket))
@@ -230,14 +263,33 @@ def run_one(truth: str, i: int, draw: dict, rocket: dict, model, say=print) -> d
     t0 = time.perf_counter()
     res = identify(model, log)
     sec = time.perf_counter() - t0
+    cons = apogee_consequence(draw, rocket, clean_apogees)
     row = {"truth": truth, "i": i, **draw, "rocket": rocket, "answer": res.answer, "verdict": res.verdict,
            "effects_named": list(res.effects), "params": res.params, "seconds": sec,
            "ambiguity": [list(a["effects"]) for a in res.ambiguity],
-           "instruments_summary": (res.instruments or {}).get("summary"), **score(draw, res)}
+           "instruments_summary": (res.instruments or {}).get("summary"), **cons,
+           **score(draw, res, cons.get("below_band", False))}
     say(f"{truth[:5]} {i:4d} {draw['class']:<10} {','.join(draw['effects']) or '-':<26} "
         f"{'+'.join(draw['channels']):<22} {draw['rate_hz']:3d} Hz -> {res.verdict:<11} {res.answer[:70]:<70} "
         f"{sec:5.1f} s {'OK' if row['ok'] else 'MISS'}", flush=True)
     return row
+
+
+def rescore(rows) -> list:
+    """The rows of a run scored again by :func:`score_answer` from their answers' fields, the
+    hidden airframe effects' apogee consequence flown where a row has none (rows of an older run)."""
+    clean, out = {}, []
+    for r in rows:
+        if r.get("ok") is None:
+            out.append(r)
+            continue
+        cons = {k: r[k] for k in ("apogee_effect_m", "band_m", "below_band") if k in r} or \
+            apogee_consequence(r, r["rocket"], clean)
+        sc = score_answer(r, r["verdict"], r["effects_named"], r["ambiguity"], r["instruments_named"],
+                          r.get("left_excess"), False, False, cons.get("below_band", False))
+        sc["unexplained_required"] = r.get("unexplained_required", sc["unexplained_required"])
+        out.append({**r, **cons, **sc})
+    return out
 
 
 def summarise(rows, say=print):
@@ -254,6 +306,13 @@ def summarise(rows, say=print):
             cells.append(f"{sum(r['ok'] for r in sub)}/{len(sub)}" + (f" {100 * sum(r['ok'] for r in sub) / len(sub):.0f}%"
                                                                         if sub else ""))
         say(f"{truth:<12}" + "".join(f"{c:>14}" for c in cells))
+    for truth in TRUTHS:
+        rs = [r for r in rows if r["truth"] == truth and "ok_size_rule" in r]
+        below = [r for r in rs if r.get("below_band")]
+        if rs:
+            say(f"{truth}: by the size limits alone {sum(r['ok_size_rule'] for r in rs)}/{len(rs)}; hidden airframe "
+                f"effects below the band at their flight: {len(below)} ("
+                + ", ".join(f"{'+'.join(r['effects'])} {r['apogee_effect_m']:+.1f} m of +-{r['band_m']:.1f}" for r in below) + ")")
     for truth in TRUTHS:
         rs = [r for r in rows if r["truth"] == truth]
         per = {}
@@ -399,12 +458,19 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=2026)
     ap.add_argument("--json", default=str(HERE.parent / "bench_identify_untunable.json"))
     ap.add_argument("--summary", action="store_true", help="only the table of the rows in --json")
+    ap.add_argument("--rescore", action="store_true",
+                    help="score the rows in --json again (the apogee consequence flown where missing) and print the table")
     ap.add_argument("--instruments", type=int, default=0, metavar="N",
                     help="the instruments stage alone: N logs per instrument class per truth (no airframe fit)")
     a = ap.parse_args(argv)
     if a.instruments:
         rows = instruments_only(a.instruments, [t for t in a.truths.split(",") if t], a.seed)
         Path(a.json).write_text(json.dumps(rows, indent=1, default=float))
+        return rows
+    if a.rescore:
+        rows = rescore(json.loads(Path(a.json).read_text()))
+        Path(a.json).write_text(json.dumps(rows, indent=1, default=float))
+        summarise([r for r in rows if r.get("ok") is not None])
         return rows
     if a.summary:
         rows = json.loads(Path(a.json).read_text())
@@ -431,14 +497,14 @@ def main(argv=None):
     done = {(r["truth"], r["i"]) for r in rows}
     folder = path.parent / "bench_identify_untunable_rockets"
     folder.mkdir(exist_ok=True)
-    models = {}
+    models, clean = {}, {}
     for truth, i, draw, k in plan:
         if (truth, i) in done:
             continue
         if k not in models:
             models[k] = FlightModel.from_config(load_rocket(_toml(pool[k], folder)))
         try:
-            row = run_one(truth, i, draw, pool[k], models[k])
+            row = run_one(truth, i, draw, pool[k], models[k], clean_apogees=clean)
         except Exception as exc:   # a truth that cannot fly a draw is recorded, not hidden
             row = {"truth": truth, "i": i, **draw, "rocket": pool[k], "ok": None, "error": f"{type(exc).__name__}: {exc}"}
             print(f"{truth} {i}: {row['error']}", flush=True)
