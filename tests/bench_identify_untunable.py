@@ -283,6 +283,10 @@ def rescore(rows) -> list:
         if r.get("ok") is None:
             out.append(r)
             continue
+        missing = [k for k in ("verdict", "effects_named", "ambiguity", "instruments_named", "rocket") if k not in r]
+        if missing:
+            raise ValueError(f"row {r.get('truth')} {r.get('i')}: no {', '.join(missing)} (a run that did not record "
+                             "them): it cannot be scored again")
         cons = {k: r[k] for k in ("apogee_effect_m", "band_m", "below_band") if k in r} or \
             apogee_consequence(r, r["rocket"], clean)
         sc = score_answer(r, r["verdict"], r["effects_named"], r["ambiguity"], r["instruments_named"],
@@ -468,7 +472,10 @@ def main(argv=None):
         Path(a.json).write_text(json.dumps(rows, indent=1, default=float))
         return rows
     if a.rescore:
-        rows = rescore(json.loads(Path(a.json).read_text()))
+        try:
+            rows = rescore(json.loads(Path(a.json).read_text()))
+        except ValueError as exc:
+            ap.error(f"--rescore {a.json}: {exc}")
         Path(a.json).write_text(json.dumps(rows, indent=1, default=float))
         summarise([r for r in rows if r.get("ok") is not None])
         return rows
