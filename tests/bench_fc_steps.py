@@ -7,7 +7,8 @@ the full-brake apogee and above the unbraked one, where each step skips the QP).
 least of their thread CPU times: the step's own cost, not the preemptions of a shared host (the
 commands are those of a flight flown once). Per case: the median, 99th percentile and largest
 step, unlocked (the controller's real-time iterations) and locked (the pad, the boost and the
-settling after burnout, where the first plan is made), and the largest over the unlocked median.
+settling after burnout, where the first plan is made), the largest over the unlocked median, and
+how long before the unlock the first plan was made.
 The QP's iterations a step (``qrqp``'s, at most ``MpcSettings.qp_step_iter``) are counted by the
 Python flight computer flown on the same flights (the same QP as the C one: its commands agree
 to 1e-9 rad, tests/test_fc_export.py), with the steps held for a QP gone on with the next step.
@@ -61,6 +62,15 @@ def qp_iterations(p, target, seed, settings=MpcSettings(), record=None):
     return np.asarray(ctrl.nmpc.qp_iters, int), ctrl.nmpc.qp_resumed, ctrl.nmpc.qp_capped
 
 
+def first_plan_before_unlock_s(log) -> float:
+    """How long before the brakes unlock the C flight computer made its first plan (negative:
+    after), from a :func:`~apogee_ctl.fc_export.loop.fly_loop` log: the unlock is the first
+    unlocked step after the launch, the plan's the first step with ``has_plan`` [s]."""
+    t, unlocked = log["t"], log["locked"] < 0.5
+    t_unlock = t[np.nonzero(unlocked & (t > 0.0))[0][0]]
+    return float(t_unlock - t[np.nonzero(log["has_plan"] > 0.5)[0][0]])
+
+
 def least_time_ms(f, k: int = 200) -> float:
     """The least thread CPU time of ``k`` calls of ``f`` [ms]."""
     best = float("inf")
@@ -107,7 +117,7 @@ def main(flights: int = 20, replays: int = 7):
           f"first plan), {s.qp_max_iter} a QP; "
           f"warm start {s.qp_warm_start}; each step the least of {replays} runs from its state", flush=True)
     for name, target in TARGETS.items():
-        unlocked, locked, iters, resumed, capped = [], [], [], 0, 0
+        unlocked, locked, iters, resumed, capped, before = [], [], [], 0, 0, []
         for i, p in enumerate(samples):
             try:
                 f = fly_loop(MODEL, p, target, 20.0, seed=[11, i], replays=replays)
@@ -115,6 +125,7 @@ def main(flights: int = 20, replays: int = 7):
             except Exception:          # a dispersed flight the truth cannot fly (no brakes either)
                 continue
             lk = f.log["locked"] > 0.5
+            before.append(first_plan_before_unlock_s(f.log))
             unlocked.append(f.step_ms)
             locked.append(1e3 * f.log["step_s"][lk])
             iters.append(it)
@@ -129,7 +140,8 @@ def main(flights: int = 20, replays: int = 7):
                if len(it) else "no QP")
         print(f"{name:22s} unlocked steps: median {med:.3f} ms, p99 {np.percentile(u, 99):.3f} ms, max {u.max():.3f} ms "
               f"({u.max() / med:.2f}x the median); locked: max {lo.max(initial=0.0):.3f} ms ({lo.max(initial=0.0) / med:.2f}x)"
-              f"  [{len(unlocked)} flights]; {its}", flush=True)
+              f"  [{len(unlocked)} flights]; {its}; the first plan made {np.min(before):.2f}-{np.max(before):.2f} s "
+              f"before the unlock", flush=True)
     print(f"worst-case step over the cases: {worst:.3f} ms; the largest step over its case's unlocked median "
           f"{max(ratios.values()):.2f}x ({', '.join(f'{k}: {v:.2f}x' for k, v in ratios.items())})", flush=True)
     costs_in_isolation(record)

@@ -39,6 +39,7 @@ def test_both_transcriptions_agree(roro1_ab, monkeypatch):
     nmpc = Nmpc(m, TARGET_M, settings, problem=problem)
     pcorr = np.array([m.p_default[m.param_names.index(n)] for n in CORRECTED_PARAMS])
     monkeypatch.setattr(mpc_module, "SEED_ITERATIONS", 40)     # the first plan converged, one iteration a step
+    monkeypatch.setattr(mpc_module, "SEED_MIN_ITERATIONS", 40)  # (its check only after the last)
     done = None
     while done is None:
         done = nmpc.seed_step(tu, xu, 0.0, pcorr)

@@ -20,7 +20,8 @@ the last QP's multipliers shifted with the plan (those whose bound the shifted p
 touches: :func:`apogee_ctl.control.qp.warm_active_set_function`). The first plan is made
 while the brakes are still locked out (the flight computer holds the lockout): Gauss-Newton
 iterations from a mid-angle guess, one a control step (:meth:`Nmpc.seed_step`: no step costs
-more than one iteration), IPOPT on the same roll-out when they do not converge. A failed
+more than one iteration), each plan from the third on checked in the step after it and kept when
+it meets its apogee's ``v_z = 0``, IPOPT on the same roll-out when they do not converge. A failed
 solve or a solve over the time budget falls back to the last feasible plan and is counted. The
 command is the plan's first node through a play sized in apogee (:func:`command_play`): the
 estimate's noise, which moves the first node from step to step, does not move the servo.
@@ -55,7 +56,14 @@ __all__ = ["CORRECTED_PARAMS", "MpcSettings", "MpcStep", "Nmpc", "at_active_boun
 T_BOUNDS_S = (0.1, 60.0)  #: the plan's time to apogee is kept in this range [s]
 
 
-SEED_ITERATIONS = 12  #: Gauss-Newton iterations of the first plan (one a control step) [-]
+#: The first plan's steps at most, one a control step: its Gauss-Newton iterations and the checks
+#: of their plans that failed (a QP spread over steps counts once) [-]
+SEED_ITERATIONS = 12
+#: From this iteration on each iteration's plan is checked in the step after it (a roll-out alone)
+#: and kept when it meets the check: the first two move the time to apogee by seconds from its
+#: guess, from the third the plan's climb rate at its apogee is within 0.01 m/s of 0 and its
+#: apogee within 0.2 m of the target (6 dispersed flights, the iteration's own estimate) [-]
+SEED_MIN_ITERATIONS = 3
 #: The first plan is kept when its climb rate at its apogee is within this [m/s] (each iteration
 #: starts from a new estimate: a plan of a moving state is never converged to 1e-3)
 SEED_VZ_TOL_MPS = 0.05
@@ -283,7 +291,9 @@ class Nmpc:
         self.command_last = None  # the last command sent [rad] (the play's position)
         self.seeded = False       # the first plan is made (or failed: the brakes-shut plan)
         self._seed_k, self._seed_T0, self._seed_ms = 0, 0.5, 0.0
-        self._seed_pv = None      # the estimate of the step that made the first plan's last iteration
+        self._seed_pv = None      # the estimate the first plan's last iteration was posed at
+        self._seed_check = False  # the next step checks the last iteration's plan
+        self._seed_failed = 0     # the checks that failed
         self.dz_dtheta1 = 0.0     # the last roll-out's apogee sensitivity to its first nodes moved together [m/rad]
         self.theta1_lin = 0.0     # ... and its first node's angle [rad]
         N = settings.n_intervals
@@ -363,11 +373,15 @@ class Nmpc:
     def seed_step(self, t, xr, brake_angle_rad, pcorr) -> bool | None:
         """One iteration of the first plan (made while the brakes are locked out), a control step
         each, so that no step costs more than one iteration: Gauss-Newton from a mid-angle
-        guess, each iteration from the last one's plan shifted to now; after
-        ``SEED_ITERATIONS`` (checked the step after, a roll-out alone) or an iteration that fails, the plan is kept if it meets
-        ``v_z(T) = 0`` (within ``SEED_VZ_TOL_MPS``), else IPOPT is tried on the same roll-out, else the brakes shut and every
-        later step is one real-time iteration from there (the first plan is never made again on
-        the control path). The steps' time is summed into one entry of ``seed_ms``.
+        guess, each iteration from the last one's plan shifted to now. From the
+        ``SEED_MIN_ITERATIONS``-th on, each iteration's plan is checked in the step after it (a
+        roll-out alone, from the estimate the iteration was posed at): it is kept if it meets
+        ``v_z(T) = 0`` (within ``SEED_VZ_TOL_MPS``), else the iterations go on, each failed check
+        counted with them. After ``SEED_ITERATIONS`` iterations and failed checks, or an
+        iteration that fails, IPOPT is tried on
+        the same roll-out, else the brakes shut and every later step is one real-time iteration
+        from there (the first plan is never made again on the control path). The steps' time is
+        summed into one entry of ``seed_ms``.
 
         Parameters
         ----------
@@ -389,16 +403,23 @@ class Nmpc:
         t0 = time.thread_time()
         xr = np.asarray(xr, dtype=float)
         done = None
-        if self._seed_k >= SEED_ITERATIONS:
+        if self._seed_check:
             # the last iteration's plan checked in a step of its own (one roll-out: a step never
-            # holds an iteration and a check), from the estimate of the step that made it
-            done = abs(float(self._roll(self._seed_pv, self.plan[2][1:], self.plan[3])[1])) < SEED_VZ_TOL_MPS
+            # holds an iteration and a check), from the estimate that iteration was posed at
+            self._seed_check = False
+            if abs(float(self._roll(self._seed_pv, self.plan[2][1:], self.plan[3])[1])) < SEED_VZ_TOL_MPS:
+                done = True
+            else:
+                self._seed_failed += 1
+                if self._seed_k + self._seed_failed >= SEED_ITERATIONS:
+                    done = False
         else:
             if self._seed_k == 0 and self._resume is None:
                 self._lam = None
                 g0 = float(self.model.atmosphere.gravity(0.0))
                 self._seed_T0 = min(max(float(xr[2]) / g0 * 0.8, 0.5), 50.0)
                 self._store(t, np.r_[brake_angle_rad, np.full(N, 0.5 * self.theta_max)], self._seed_T0, float("nan"))
+            resumed = self._resume
             res, _ = self._rti(t, xr, brake_angle_rad, pcorr, iterations=1)
             if res is None and self._resume is not None:     # its QP goes on the next step
                 self._seed_ms += 1e3 * (time.thread_time() - t0)
@@ -406,7 +427,9 @@ class Nmpc:
             self._seed_k += 1
             if res is not None:
                 self._store(*res)
-                self._seed_pv = self._pvec(xr, brake_angle_rad, pcorr)
+                # a QP spread over steps was posed at the estimate of its first step
+                self._seed_pv = self._pvec(xr, brake_angle_rad, pcorr) if resumed is None else resumed["pv"]
+                self._seed_check = self._seed_k >= min(SEED_MIN_ITERATIONS, SEED_ITERATIONS)
             else:
                 done = False
         if done is not None:

@@ -35,7 +35,7 @@ from apogee_ctl.flight.computer import BARO_GAP_S, DESCENT_VZ_MPS, LAUNCH_G, RES
 from apogee_ctl.flight.sensors import SensorOptions
 from apogee_ctl.flight.servo import ActuatorOptions
 from apogee_ctl.control.health import STILL_RAD
-from apogee_ctl.control.mpc import (PLATE_DU_FLOOR, PLAY_NEWTON_ITERATIONS, SEED_ITERATIONS, SEED_VZ_TOL_MPS, T_BOUNDS_S,
+from apogee_ctl.control.mpc import (PLATE_DU_FLOOR, PLAY_NEWTON_ITERATIONS, SEED_ITERATIONS, SEED_MIN_ITERATIONS, SEED_VZ_TOL_MPS, T_BOUNDS_S,
                                     MpcSettings)
 from apogee_ctl.numerics.compiled import run_compiler
 from apogee_ctl.errors import ModelError
@@ -101,7 +101,9 @@ def _constants(fc, nmpc_settings: MpcSettings, target: float, rate_hz: float, pr
         ("APC_SZ_RES", work["res"], "result pointers [-]"),
         ("APC_SZ_IW", work["iw"], "integer work [casadi_int]"),
         ("APC_SZ_W", work["w"], "real work [apc_real]"),
-        ("APC_SEED_ITERATIONS", SEED_ITERATIONS, "Gauss-Newton iterations of the first plan, one a step [-]"),
+        ("APC_SEED_ITERATIONS", SEED_ITERATIONS, "the first plan's steps at most: its iterations and failed checks [-]"),
+        ("APC_SEED_MIN_ITERATIONS", SEED_MIN_ITERATIONS,
+         "from this iteration of the first plan on, each plan checked in the step after it [-]"),
         ("APC_SQP_ITERATIONS", s.sqp_iterations, "SQP iterations per step [-]"),
         ("APC_QP_STEP_CALLS", s.qp_step_calls(), "steps one QP may be spread over (MpcSettings.qp_step_iter iterations each) [-]"),
         ("APC_QP_SEED_STEP_CALLS", s.qp_step_calls(True),

@@ -225,8 +225,8 @@ def fly_loop(model, p_true, target, rate_hz=20.0, sensors=None, actuator=None, f
              replays: int = 1):
     """One closed-loop flight, the whole loop in C (one call); a
     :class:`~apogee_ctl.flight.ClosedLoopFlight` whose ``step_ms`` are the C flight
-    computer's unlocked steps and whose log holds ``t``, ``brake_angle_cmd_rad``, ``brake_angle_rad``, ``locked``
-    and ``step_s`` (each call's thread CPU time [s]).
+    computer's unlocked steps and whose log holds ``t``, ``brake_angle_cmd_rad``, ``brake_angle_rad``, ``locked``,
+    ``step_s`` (each call's thread CPU time [s]) and ``has_plan`` (1 from the step the first plan is made).
     ``sensors`` are the flight computer's (data sheet), ``true_sensors`` the flight's (``sensors`` when omitted);
     ``servo`` the true servo's imperfections; ``truth`` the model flown as the truth (``model`` when
     omitted; with the gust field for a flight with turbulence), as :func:`apogee_ctl.flight.fly` takes them.
@@ -265,7 +265,7 @@ def fly_loop(model, p_true, target, rate_hz=20.0, sensors=None, actuator=None, f
     t0 = time.perf_counter()
     while True:
         nrm, uni = draw_noise(seed, calls)
-        log = np.zeros((calls, 5))
+        log = np.zeros((calls, 6))
         out = _Out()
         rc = lib.apc_fly(ctypes.byref(o), p.ctypes.data_as(dp), x0.ctypes.data_as(dp), nrm.ctypes.data_as(dp),
                          uni.ctypes.data_as(dp), calls, ctypes.byref(out), log.ctypes.data_as(dp), calls)
@@ -280,7 +280,7 @@ def fly_loop(model, p_true, target, rate_hz=20.0, sensors=None, actuator=None, f
     log = log[:out.calls]
     unlocked = log[:, 4] == 0
     L = {"t": log[:, 0], "brake_angle_cmd_rad": log[:, 1], "brake_angle_rad": log[:, 2], "locked": log[:, 4],
-         "step_s": log[:, 3]}
+         "step_s": log[:, 3], "has_plan": log[:, 5]}
     return ClosedLoopFlight("mpc", out.apogee_m, out.apogee_m - target, 1e3 * log[unlocked, 3], np.zeros(0),
                             int(out.fallbacks), wall, L)
 

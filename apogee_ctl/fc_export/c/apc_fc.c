@@ -11,7 +11,8 @@
  * started from the air filter's height, climb rate and barometer lag, runs
  * every step; the brakes stay locked while the estimated Mach number is above the limit and
  * for a settling time after burnout. The first brake plan is made during the lockout
- * (Gauss-Newton iterations from a mid-angle guess, one a step); after it, every unlocked
+ * (Gauss-Newton iterations from a mid-angle guess, one a step, each plan from the third on
+ * checked in the step after it); after it, every unlocked
  * step is one real-time iteration from the last plan shifted to now, its first node sent through
  * the command's play (command_play). A failed or non-finite
  * step falls back to the last feasible plan (counted). Past apogee (the estimated climb rate below
@@ -68,8 +69,10 @@ typedef struct {
     /* controller */
     int seeded;                    /* the first plan is made (or failed: the brakes-shut plan) */
     int seed_k;                    /* its iterations so far */
+    int seed_check;                /* 1: the next step checks the last iteration's plan */
+    int seed_failed;               /* the checks that failed */
     apc_real seed_T0;              /* its first guess of the time to apogee [s] */
-    apc_real seed_pv[6];           /* the estimate of the step that made its last iteration */
+    apc_real seed_pv[6];           /* the estimate its last iteration was posed at */
     apc_real plan_t0, plan_tn[NN + 1], plan_th[NN + 1], plan_T, plan_z;
     /* the last QP's multipliers (the next QP's warm start: apogee_ctl.control.qp.shift_multipliers),
      * on the nodes of the plan it made (lam_t0 + i lam_T / NN); the rows: v_z(T) = 0, NN rate rows,
@@ -514,16 +517,24 @@ static int roll(const apc_real pv[6], const apc_real th[NN], apc_real T, apc_rea
 }
 
 /* One iteration of the first plan a step (apogee_ctl.control.mpc.Nmpc.seed_step): Gauss-Newton
- * from a mid-angle guess, each iteration from the last one's plan shifted to now; after
- * APC_SEED_ITERATIONS (checked the step after, one roll-out) or an iteration that fails accepted when it meets v_z(T) = 0, else the
- * brakes shut and one iteration a step from there. 1 while seeding, 0 made, -1 failed. */
+ * from a mid-angle guess, each iteration from the last one's plan shifted to now. From the
+ * APC_SEED_MIN_ITERATIONS-th on each iteration's plan is checked in the step after it (one roll-out,
+ * from the estimate the iteration was posed at) and accepted when it meets v_z(T) = 0, else the
+ * iterations go on, each failed check counted with them; after APC_SEED_ITERATIONS iterations and
+ * failed checks, or an iteration that fails, the brakes shut and one iteration a step from there.
+ * 1 while seeding, 0 made, -1 failed. */
 static int seed_step(apc_real t, apc_real theta) {
     apc_real th[NN + 1], T, zN, z, vz, jac[2 * NN + 2], t_plan;
-    int i, r, ok = 0;
-    if (fc.seed_k >= APC_SEED_ITERATIONS) {
-        /* the last iteration's plan checked in a step of its own (one roll-out), from the estimate
-         * of the step that made it */
+    int i, r, ok = 0, resumed;
+    if (fc.seed_check) {
+        /* the last iteration's plan checked in a step of its own (one roll-out) */
+        fc.seed_check = 0;
+    fc.seed_failed = 0;
         ok = roll(fc.seed_pv, fc.plan_th + 1, fc.plan_T, &z, &vz, jac) == 0 && APC_FABS(vz) < APC_SEED_VZ_TOL;
+        if (!ok) {
+            fc.seed_failed++;
+            if (fc.seed_k + fc.seed_failed < APC_SEED_ITERATIONS) return 1;   /* the iterations go on */
+        }
     } else {
         if (fc.seed_k == 0 && !fc.resume) {
             fc.has_lam = 0;
@@ -532,12 +543,17 @@ static int seed_step(apc_real t, apc_real theta) {
             for (i = 1; i <= NN; i++) th[i] = (apc_real) 0.5 * APC_THETA_MAX;
             store(t, th, fc.seed_T0, (apc_real) APC_NAN);
         }
+        resumed = fc.resume;
         r = rti(t, theta, 1, th, &T, &zN, &t_plan);
         if (r == 4) return 1;      /* its QP goes on the next step */
         fc.seed_k++;
         if (r == 0) {
             store(t_plan, th, T, zN);
-            pvec(fc.seed_pv, theta);
+            /* a QP spread over steps was posed at the estimate of its first step */
+            if (resumed) for (i = 0; i < 6; i++) fc.seed_pv[i] = fc.resume_pv[i];
+            else pvec(fc.seed_pv, theta);
+            fc.seed_check = fc.seed_k >= (APC_SEED_MIN_ITERATIONS < APC_SEED_ITERATIONS ? APC_SEED_MIN_ITERATIONS
+                                                                                       : APC_SEED_ITERATIONS);
             fc.st.has_plan = 0;
             return 1;              /* the next step iterates again or checks this plan */
         }
@@ -818,6 +834,8 @@ void apc_init(void) {
     fc.ekf_on = 0;
     fc.seeded = 0;
     fc.seed_k = 0;
+    fc.seed_check = 0;
+    fc.seed_failed = 0;
     fc.has_lam = 0;
     fc.resume = 0;
     fc.seed_T0 = (apc_real) 0.5;

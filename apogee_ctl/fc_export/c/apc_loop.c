@@ -26,6 +26,7 @@
 #include "apc_flight.h"
 
 #define TNX APC_TNX
+#define APC_LOG_COLUMNS 6   /* t, command, applied angle, step time, locked, has a plan */
 
 typedef struct {
     apc_flight_opts f;
@@ -178,7 +179,8 @@ static double sample_and_step(const apc_loop_opts *o, sensors_t *ss, const doubl
 
 /* Fly one flight. p: the flight's parameters; x0: the state on the pad; normal[5 n], u01[6 n]:
  * the noise of n calls. log (optional): log_cap rows of t [s], command, applied angle [rad], step time
- * [s] (the thread's CPU time: what a board running nothing else would spend), locked. Returns 0, or
+ * [s] (the thread's CPU time: what a board running nothing else would spend), locked, has a plan
+ * (the first plan made). Returns 0, or
  * 1 noise exhausted, 2 non-finite state, 3 above the ceiling, 4 no apogee by t_max, 5 never
  * leaves the pad, 6 diverged numerically (apc_diverged: a tumble's speed or body rate no rocket reaches). */
 static int fly(const apc_loop_opts *o, const double *p, const double *x0, const double *normal, const double *u01,
@@ -214,10 +216,11 @@ static int fly(const apc_loop_opts *o, const double *p, const double *x0, const 
             else applied_true = servo(o, &sv, cmd, dt, qdyn);
             u[0] = applied_true;
             if (log && calls < log_cap) {
-                double *row = log + 5 * calls;
+                double *row = log + APC_LOG_COLUMNS * calls;
                 row[0] = t; row[1] = cmd; row[2] = applied_true;
                 row[3] = sec;
                 row[4] = apc_status()->locked;
+                row[5] = apc_status()->has_plan;
             }
             calls++;
             next_call += o->f.per;
