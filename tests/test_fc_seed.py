@@ -19,7 +19,7 @@ from apogee_ctl.flight import dispersed_samples, fly, make_controller
 
 TARGET = 3048.0
 #: of 40 dispersed flights of seed 0 (nominal), the one that needs the brakes open from the unlock
-#: (unbraked 3991 m, fully braked from burnout just below the target): its first plan's QPs need
+#: (unbraked 3991 m, fully braked from the unlock 8 m above the target): its first plan's QPs need
 #: 3-4 iterations each, so they are spread over steps at the default cap
 FULL_RUN = 24
 TYPICAL_RUN = 0            #: a flight of the same 40 inside the reachable band, unlocked 1.25 s after burnout
@@ -79,8 +79,9 @@ def test_the_first_plan_stops_at_its_check_near_the_offline_optimum(roro1_ab, mo
 @needs_cc
 def test_a_flight_needing_the_brakes_from_the_unlock_has_its_first_plan_well_before_it(roro1_ab, samples, monkeypatch):
     """Reference: the Python flight computer for the C one (the same commands to 1e-9 rad), the
-    6-DoF truth for the flight. The flight needs the brakes fully open from the unlock (its
-    truth's apogee fully braked from the unlock is below the target, unbraked far above it): its
+    6-DoF truth for the flight. The flight needs the brakes fully open from the unlock (the
+    truth's apogee with the brakes opened at their rate from its nominal unlock is within 10 m of
+    the target, 3056 m; unbraked 3991 m): its
     first plan's QPs are spread over steps at the default cap and its last one is checked from
     the estimate it was posed at, so the check keeps it (Python needs no IPOPT; the C, which has
     none, does not shut the brakes), the first plan is made at least 1 s before the unlock
@@ -92,7 +93,8 @@ def test_a_flight_needing_the_brakes_from_the_unlock_has_its_first_plan_well_bef
     from apogee_ctl.model.simulate import simulate
     p = samples[FULL_RUN]
     full, unbraked = full_brake_schedule(roro1_ab, p)
-    assert simulate(roro1_ab, p=p, brake=full).apogee_agl_m < TARGET + 5.0 and unbraked > TARGET + 500.0
+    lowest = simulate(roro1_ab, p=p, brake=full).apogee_agl_m
+    assert abs(lowest - TARGET) < 10.0 and unbraked > TARGET + 500.0
     ipopt = []
     seed_ipopt = Nmpc._seed_ipopt
     monkeypatch.setattr(Nmpc, "_seed_ipopt", lambda self, *a: ipopt.append(1) or seed_ipopt(self, *a))

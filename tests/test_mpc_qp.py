@@ -167,13 +167,16 @@ def test_the_worst_step_counts_at_most_twice_the_operations_of_a_step_without_a_
     iterations: at most twice the cheapest planning step (measured 1.86x: 34.3k + 199.6k + 0.6k +
     8 x 25.2k against 34.3k + 199.6k). Before, with a QP's whole cap of 20 in one step and a row
     for each side of each rate limit (33 rows: 146k operations an iteration), it counted 13.5x.
+    A step of the first plan (locked: the air filter's predict and update besides) takes at most
+    ``qp_seed_step_iter`` = 2 iterations: it counts less than the worst step (1.22x).
     What the count leaves out is ``qrqp``'s bookkeeping (its residuals, line search and active-set
     checks each iteration, its set-up each solve): timed (tests/bench_fc_steps.py) a C iteration
-    costs about 1.5x its count's share and a solve about 0.06 ms more, so the timed worst step
-    (8 iterations against a step without a QP) is 2.6x, not 1.86x."""
+    costs about 1.5x its count's share and a solve about 0.06 ms more, so a first plan's step at 8
+    iterations against a step without a QP timed 2.6x, not the 1.86x it counts."""
     from apogee_ctl.control.estimator import EkfSettings, ekf_functions
     from apogee_ctl.control.mpc import _plan_functions, _roll_function
-    from apogee_ctl.fc_export.functions import ekf_predict_function, ekf_update_function
+    from apogee_ctl.control.air import AirSettings
+    from apogee_ctl.fc_export.functions import air_conversion_functions, ekf_predict_function, ekf_update_function
     from apogee_ctl.model.dynamics import FlightModel
     s = MpcSettings()
     monkeypatch.setenv("APOGEE_CTL_NO_COMPILE", "1")
@@ -184,10 +187,15 @@ def test_the_worst_step_counts_at_most_twice_the_operations_of_a_step_without_a_
     roll = _roll_function(sym, s.n_intervals, s.substeps)[0].expand().n_instructions()
     res = _plan_functions(sym, s.n_intervals, s.substeps, s.problem(sym))["residuals"].n_instructions()
     it = iteration_operations(qp_constraint_sparsity(s.n_intervals, False))
+    air = sum(f.expand().n_instructions() for f in air_conversion_functions(sym, AirSettings(), EkfSettings(), TARGET)
+              if f.name() in ("apc_air_predict", "apc_air_update"))
     least, worst = filt + roll, filt + roll + res + s.qp_step_cap() * it
+    seed = filt + air + roll + res + s.qp_step_cap(seeding=True) * it
     print(f"filter {filt}, roll-out with its Jacobian {roll}, residuals {res}, a QP iteration {it} operations: "
-          f"worst step {worst / least:.2f}x a step without a QP")
+          f"worst step {worst / least:.2f}x a step without a QP; a step of the first plan (air filter {air}) "
+          f"{seed / least:.2f}x")
     assert worst <= 2 * least
+    assert seed < worst
     # the old rows (each side of each rate limit a row, with the time to apogee's step) and cap
     N = s.n_intervals
     rate = np.hstack([np.eye(N) - np.eye(N, k=-1), np.ones((N, 1))]) != 0

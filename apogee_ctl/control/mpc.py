@@ -58,7 +58,7 @@ T_BOUNDS_S = (0.1, 60.0)  #: the plan's time to apogee is kept in this range [s]
 
 #: The first plan's steps at most, one a control step: its Gauss-Newton iterations and the checks
 #: of their plans that failed (a QP spread over steps counts once) [-]
-SEED_ITERATIONS = 12
+SEED_ITERATIONS = 8
 #: From this iteration on each iteration's plan is checked in the step after it (a roll-out alone)
 #: and kept when it meets the check: the first two move the time to apogee by seconds from its
 #: guess, from the third the plan's climb rate at its apogee is within 0.01 m/s of 0 and its
@@ -67,6 +67,12 @@ SEED_MIN_ITERATIONS = 3
 #: The first plan is kept when its climb rate at its apogee is within this [m/s] (each iteration
 #: starts from a new estimate: a plan of a moving state is never converged to 1e-3)
 SEED_VZ_TOL_MPS = 0.05
+#: ... and its apogee within this of the target, unless the plan sits at the bound its miss asks
+#: for (:func:`~apogee_ctl.control.qp.saturated`): a plan on its way to a bound (a target out of
+#: reach; the drag's slope vanishes at a shut plate, so its last nodes move slowly) is not kept,
+#: its unlocked steps would start with a QP of many iterations. Converged plans inside the band
+#: meet the target to 0.2 m [m]
+SEED_APOGEE_TOL_M = 2.0
 PLATE_DU_FLOOR = 1e-6  #: floor of the plate law's slope in :func:`command_play` [1/rad]
 PLAY_NEWTON_ITERATIONS = 8  #: Newton steps to the play's edge on the plate law, from the last command (60 deg to a node at 0: 1e-8 m) [-]
 
@@ -140,9 +146,8 @@ class MpcSettings:
         Most ``qrqp`` iterations in one step of the first plan (:meth:`Nmpc.seed_step`, made
         while the brakes are locked out and shut anyway), spread over steps the same way up to
         ``qp_max_iter`` in all: a lower cap holds the locked steps nearer a step without a QP
-        (the median step of a target out of reach) but makes the first plan later, after the
-        unlock on a flight that needs the brakes open from it
-        (:data:`~apogee_ctl.control.qp.QP_SEED_STEP_ITER`) [-].
+        (the median step of a target out of reach) but spreads the first plan's QPs over more
+        steps (:data:`~apogee_ctl.control.qp.QP_SEED_STEP_ITER`) [-].
     """
 
     n_intervals: int = 16
@@ -294,6 +299,7 @@ class Nmpc:
         self._seed_pv = None      # the estimate the first plan's last iteration was posed at
         self._seed_check = False  # the next step checks the last iteration's plan
         self._seed_failed = 0     # the checks that failed
+        self._seed_kept = False   # the first plan is made; its iterations go on until the unlock
         self.dz_dtheta1 = 0.0     # the last roll-out's apogee sensitivity to its first nodes moved together [m/rad]
         self.theta1_lin = 0.0     # ... and its first node's angle [rad]
         N = settings.n_intervals
@@ -376,12 +382,15 @@ class Nmpc:
         guess, each iteration from the last one's plan shifted to now. From the
         ``SEED_MIN_ITERATIONS``-th on, each iteration's plan is checked in the step after it (a
         roll-out alone, from the estimate the iteration was posed at): it is kept if it meets
-        ``v_z(T) = 0`` (within ``SEED_VZ_TOL_MPS``), else the iterations go on, each failed check
+        ``v_z(T) = 0`` (within ``SEED_VZ_TOL_MPS``) and the target (within ``SEED_APOGEE_TOL_M``,
+        or it sits at the bound its miss asks for), else the iterations go on, each failed check
         counted with them. After ``SEED_ITERATIONS`` iterations and failed checks, or an
         iteration that fails, IPOPT is tried on
         the same roll-out, else the brakes shut and every later step is one real-time iteration
         from there (the first plan is never made again on the control path). The steps' time is
-        summed into one entry of ``seed_ms``.
+        summed into one entry of ``seed_ms``. Once made, each further call (the brakes still
+        locked) is one real-time iteration from the plan, its QP capped as the first plan's, until
+        the first unlocked step (:meth:`step`) ends them.
 
         Parameters
         ----------
@@ -397,17 +406,27 @@ class Nmpc:
         Returns
         -------
         bool or None
-            None while the plan is being made, then whether it was.
+            None while the plan is being made, then whether it was (True on each call after it).
         """
         N = self._N
-        t0 = time.thread_time()
         xr = np.asarray(xr, dtype=float)
+        if self._seed_kept:
+            # the first plan made: one real-time iteration a locked step until the unlock (a
+            # plan made early goes stale otherwise), its QP capped as the first plan's
+            res, _ = self._rti(t, xr, brake_angle_rad, pcorr, iterations=1)
+            if res is not None:
+                self._store(*res)
+            return True
+        t0 = time.thread_time()
         done = None
         if self._seed_check:
             # the last iteration's plan checked in a step of its own (one roll-out: a step never
             # holds an iteration and a check), from the estimate that iteration was posed at
             self._seed_check = False
-            if abs(float(self._roll(self._seed_pv, self.plan[2][1:], self.plan[3])[1])) < SEED_VZ_TOL_MPS:
+            z, vz, _ = self._roll(self._seed_pv, self.plan[2][1:], self.plan[3])
+            z, vz = float(z), float(vz)
+            at_bound = saturated(self.plan[2][1:], z, self.target, self.theta_max, self.s.theta_guess_min_rad)
+            if abs(vz) < SEED_VZ_TOL_MPS and (abs(z - self.target) < SEED_APOGEE_TOL_M or at_bound):
                 done = True
             else:
                 self._seed_failed += 1
@@ -437,7 +456,8 @@ class Nmpc:
                 done = self._seed_ipopt(t, xr, brake_angle_rad, pcorr, self._seed_T0)
             if not done:        # no first plan: the brakes shut, one iteration a step from there
                 self._store(t, np.r_[brake_angle_rad, np.zeros(N)], self._seed_T0, float("nan"))
-            self.seeded = True
+                self.seeded = True
+            self._seed_kept = done
         self._seed_ms += 1e3 * (time.thread_time() - t0)
         if done is not None:
             self.seed_ms.append(self._seed_ms)
@@ -596,10 +616,15 @@ class Nmpc:
     def _plan_step(self, t, xr, brake_angle_rad, pcorr, dt_ctrl) -> MpcStep:
         """The plan's step, its arguments as :meth:`step`'s (before the play of :func:`command_play`)."""
         xr = np.asarray(xr, dtype=float)
+        if self._seed_kept and not self.seeded:
+            # unlocked: the first plan's locked iterations end (a QP they left spread over steps
+            # with them), this step is a real-time iteration from their plan
+            self.seeded, self._resume = True, None
         if not self.seeded:             # the first plan's iterations, one a step, the brakes shut meanwhile
             done = self.seed_step(t, xr, brake_angle_rad, pcorr)
             if done is None:
                 return MpcStep(0.0, 0.0, False, "seeding", float("nan"))
+            self.seeded = True
             if not done:
                 self.fallbacks += 1
                 return MpcStep(self.plan_next_node(t + dt_ctrl), self.seed_ms[-1], True, "seed failed", float("nan"))

@@ -30,12 +30,13 @@ QP_MAX_ITER = 20
 #: start and its apogee rose 14.7 m; at 8 and 9 every one of 40 flew as with no step cap to 0.25 m [-].
 QP_STEP_ITER = 8
 #: Most QP iterations in one step of the first plan (``MpcSettings.qp_seed_step_iter``), made while
-#: the brakes are locked out: as many as an unlocked step's. At 4, the locked steps' largest over
-#: the unlocked median (tests/bench_fc_steps.py 6 15, the same hour) fell 2.64x -> 1.90x (2000 m)
-#: and 2.68x -> 2.15x (3600 m), but a first plan whose QPs need many iterations (a flight that
-#: needs the brakes open from the unlock) was made later, after the unlock: of 40 C-loop flights
-#: (seed 0) two nominal ones rose 7.2 and 5.7 m and one realistic one 14.7 m [-].
-QP_SEED_STEP_ITER = 8
+#: the brakes are locked out. At 8 (an unlocked step's) the locked steps' largest was 2.6-2.7x the
+#: unlocked median of a target out of reach (a step with no QP); at 2 each QP of the first plan
+#: (1-4 iterations) is spread over up to two steps, and with its plans checked from the third
+#: iteration on the first plan is still made 0.45-2.2 s before the unlock on 79 of 80 C-loop
+#: flights (seed 0, nominal and realistic), 0.10 s on the one whose iterations do not converge
+#: (tests/bench_fc_steps.py for the ratio) [-].
+QP_SEED_STEP_ITER = 2
 #: A bound or row is active at the QP's start when its slack there is below this (:func:`warm_active_set_function`) [rad]
 WARM_ACTIVE_TOL = 1e-6
 

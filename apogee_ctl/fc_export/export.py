@@ -35,8 +35,8 @@ from apogee_ctl.flight.computer import BARO_GAP_S, DESCENT_VZ_MPS, LAUNCH_G, RES
 from apogee_ctl.flight.sensors import SensorOptions
 from apogee_ctl.flight.servo import ActuatorOptions
 from apogee_ctl.control.health import STILL_RAD
-from apogee_ctl.control.mpc import (PLATE_DU_FLOOR, PLAY_NEWTON_ITERATIONS, SEED_ITERATIONS, SEED_MIN_ITERATIONS, SEED_VZ_TOL_MPS, T_BOUNDS_S,
-                                    MpcSettings)
+from apogee_ctl.control.mpc import (PLATE_DU_FLOOR, PLAY_NEWTON_ITERATIONS, SEED_APOGEE_TOL_M, SEED_ITERATIONS,
+                                    SEED_MIN_ITERATIONS, SEED_VZ_TOL_MPS, T_BOUNDS_S, MpcSettings)
 from apogee_ctl.numerics.compiled import run_compiler
 from apogee_ctl.errors import ModelError
 from .ctext import c_comment, c_int, c_real, c_string
@@ -143,6 +143,8 @@ def _constants(fc, nmpc_settings: MpcSettings, target: float, rate_hz: float, pr
         ("APC_THETA_MAX", model.brake_angle_max_rad, "brake travel [rad]"),
         ("APC_THETA_GUESS_MIN", s.theta_guess_min_rad, "floor of the warm-start angle [rad]"),
         ("APC_SEED_VZ_TOL", SEED_VZ_TOL_MPS, "the first plan's climb rate at apogee within this [m/s]"),
+        ("APC_SEED_APOGEE_TOL", SEED_APOGEE_TOL_M,
+         "... and its apogee within this of the target, unless at the bound its miss asks for [m]"),
         ("APC_STOP_VZ", s.stop_vz_mps, "below this climb rate the plan is held [m/s]"),
         ("APC_COMMAND_PLAY_M", s.command_play_m, "half-width of the command's play, in apogee [m]"),
         ("APC_PLAY_T_REF_S", s.command_play_t_ref_s, "the play's full width this long or more before apogee [s]"),

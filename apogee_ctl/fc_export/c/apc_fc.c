@@ -71,6 +71,7 @@ typedef struct {
     int seed_k;                    /* its iterations so far */
     int seed_check;                /* 1: the next step checks the last iteration's plan */
     int seed_failed;               /* the checks that failed */
+    int seed_kept;                 /* 1: the first plan is made; its iterations go on until the unlock */
     apc_real seed_T0;              /* its first guess of the time to apogee [s] */
     apc_real seed_pv[6];           /* the estimate its last iteration was posed at */
     apc_real plan_t0, plan_tn[NN + 1], plan_th[NN + 1], plan_T, plan_z;
@@ -390,23 +391,29 @@ static void shift_multipliers(apc_real t, apc_real T, apc_real lx[NN + 1], apc_r
  * qp_seed_step_iter before the first plan is made) and
  * goes on the next step (fc.resume). resume: this is that QP again, from its iterate and multipliers.
  * A plan at the bound its miss asks for skips the QP: the nodes stay at the bound, T takes a Newton step. */
-static int gauss_newton(apc_real t, const apc_real pv[6], apc_real th[NN + 1], apc_real *T, apc_real *z, int resume) {
-    apc_real Tn, d[NN + 1], thn[NN], vz, jac[2 * NN + 2], cost;
-    apc_real lx0[NN + 1], la0[NN + 2], lx[NN + 1], la[NN + 2], lxw[NN + 1], law[NN + 2];
-    int i, hi = 1, lo = 1, calls;
-    for (i = 1; i <= NN; i++) {
+/* Every node (th[0..NN-1], after the first) at the travel with the apogee z above the target, or
+ * at or below the warm start's floor with it below: out of reach there (apogee_ctl.control.qp.saturated). */
+static int saturated(const apc_real th[NN], apc_real z) {
+    int i, hi = 1, lo = 1;
+    for (i = 0; i < NN; i++) {
         hi = hi && th[i] >= APC_THETA_MAX;
         lo = lo && th[i] <= APC_THETA_GUESS_MIN;
     }
+    return (hi && z > fc.st.target_agl_m) || (lo && z < fc.st.target_agl_m);
+}
+
+static int gauss_newton(apc_real t, const apc_real pv[6], apc_real th[NN + 1], apc_real *T, apc_real *z, int resume) {
+    apc_real Tn, d[NN + 1], thn[NN], vz, jac[2 * NN + 2], cost;
+    apc_real lx0[NN + 1], la0[NN + 2], lx[NN + 1], la[NN + 2], lxw[NN + 1], law[NN + 2];
+    int i, calls;
     /* one roll-out with its Jacobian a step: the QP's data are made from it */
     if (roll(pv, th + 1, *T, z, &vz, jac)) return 1;
     fc.dz_dth1 = 0;
     for (i = 0; i < APC_PLAY_NODES; i++) fc.dz_dth1 += jac[i];
     fc.theta1_lin = th[1];
-    if (!resume && (hi || lo)) {
-        /* every node at the travel with the apogee above the target, or at or below the warm
-         * start's floor with it below (apogee_ctl.control.qp.saturated): out of reach there */
-        if ((hi && *z > fc.st.target_agl_m) || (lo && *z < fc.st.target_agl_m)) {
+    if (!resume) {
+        /* the target out of reach on the side the plan's nodes already sit */
+        if (saturated(th + 1, *z)) {
             apc_real bound = *z > fc.st.target_agl_m ? APC_THETA_MAX : 0, dT = -vz / jac[2 * NN + 1], dz = 0;
             for (i = 0; i < NN; i++) dz += jac[i] * (bound - th[i + 1]);
             *z = *z + dz + jac[NN] * dT;
@@ -519,18 +526,28 @@ static int roll(const apc_real pv[6], const apc_real th[NN], apc_real T, apc_rea
 /* One iteration of the first plan a step (apogee_ctl.control.mpc.Nmpc.seed_step): Gauss-Newton
  * from a mid-angle guess, each iteration from the last one's plan shifted to now. From the
  * APC_SEED_MIN_ITERATIONS-th on each iteration's plan is checked in the step after it (one roll-out,
- * from the estimate the iteration was posed at) and accepted when it meets v_z(T) = 0, else the
+ * from the estimate the iteration was posed at) and accepted when it meets v_z(T) = 0 and the
+ * target (or sits at the bound its miss asks for), else the
  * iterations go on, each failed check counted with them; after APC_SEED_ITERATIONS iterations and
  * failed checks, or an iteration that fails, the brakes shut and one iteration a step from there.
- * 1 while seeding, 0 made, -1 failed. */
+ * Once made, each further call (the brakes still locked) is one real-time iteration from the plan
+ * until the first unlocked step ends them. 1 while seeding, 0 made, -1 failed. */
 static int seed_step(apc_real t, apc_real theta) {
     apc_real th[NN + 1], T, zN, z, vz, jac[2 * NN + 2], t_plan;
     int i, r, ok = 0, resumed;
+    if (fc.seed_kept) {
+        /* the first plan made: one real-time iteration a locked step until the unlock, its QP
+         * capped as the first plan's */
+        if (rti(t, theta, 1, th, &T, &zN, &t_plan) == 0) store(t_plan, th, T, zN);
+        return 0;
+    }
     if (fc.seed_check) {
         /* the last iteration's plan checked in a step of its own (one roll-out) */
         fc.seed_check = 0;
     fc.seed_failed = 0;
-        ok = roll(fc.seed_pv, fc.plan_th + 1, fc.plan_T, &z, &vz, jac) == 0 && APC_FABS(vz) < APC_SEED_VZ_TOL;
+    fc.seed_kept = 0;
+        ok = roll(fc.seed_pv, fc.plan_th + 1, fc.plan_T, &z, &vz, jac) == 0 && APC_FABS(vz) < APC_SEED_VZ_TOL
+             && (APC_FABS(z - fc.st.target_agl_m) < APC_SEED_APOGEE_TOL || saturated(fc.plan_th + 1, z));
         if (!ok) {
             fc.seed_failed++;
             if (fc.seed_k + fc.seed_failed < APC_SEED_ITERATIONS) return 1;   /* the iterations go on */
@@ -562,17 +579,25 @@ static int seed_step(apc_real t, apc_real theta) {
         for (i = 1; i <= NN; i++) th[i] = 0;
         th[0] = theta;
         store(t, th, fc.seed_T0, (apc_real) APC_NAN);
+        fc.seeded = 1;
     }
-    fc.seeded = 1;
+    fc.seed_kept = ok;
     fc.st.has_plan = 1;
     return ok ? 0 : -1;
 }
 
 static apc_real nmpc_plan_step(apc_real t, apc_real theta, apc_real dt) {
     apc_real th[NN + 1], T, zN, t_plan;
+    if (fc.seed_kept && !fc.seeded) {
+        /* unlocked: the first plan's locked iterations end (a QP they left spread over steps with
+         * them), this step is a real-time iteration from their plan */
+        fc.seeded = 1;
+        fc.resume = 0;
+    }
     if (!fc.seeded) {      /* the first plan's iterations, one a step, the brakes shut meanwhile */
         int r = seed_step(t, theta);
         if (r == 1) return 0;
+        fc.seeded = 1;
         if (r == -1) {
             fc.st.fallbacks++;
             fc.st.last_solve_ok = 0;
@@ -836,6 +861,7 @@ void apc_init(void) {
     fc.seed_k = 0;
     fc.seed_check = 0;
     fc.seed_failed = 0;
+    fc.seed_kept = 0;
     fc.has_lam = 0;
     fc.resume = 0;
     fc.seed_T0 = (apc_real) 0.5;
