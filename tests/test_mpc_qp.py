@@ -134,7 +134,7 @@ def test_a_qp_spread_over_steps_reaches_the_minimiser_of_the_same_qp_solved_at_o
     6-DoF apogee)."""
     ctrl = make_controller("mpc", roro1_ab, TARGET, mpc_settings=MpcSettings(time_budget_s=10.0, qp_step_iter=2))
     nm = ctrl.nmpc
-    whole = Nmpc(roro1_ab, TARGET, MpcSettings(time_budget_s=10.0, qp_step_iter=40, qp_max_iter=40))
+    whole = Nmpc(roro1_ab, TARGET, MpcSettings(time_budget_s=10.0, qp_step_iter=40, qp_max_iter=40, qp_seed_step_iter=40))
     done = []
     gn = Nmpc._gauss_newton
 
