@@ -85,8 +85,9 @@ def test_a_flight_needing_the_brakes_from_the_unlock_has_its_first_plan_well_bef
     first plan's QPs are spread over steps at the default cap and its last one is checked from
     the estimate it was posed at, so the check keeps it (Python needs no IPOPT; the C, which has
     none, does not shut the brakes), the first plan is made at least 1 s before the unlock
-    (measured 1.95 s; 1.25 s at 8 QP iterations a step) and the first unlocked command is the
-    travel's end. Its true apogee is within 3 m of the target (measured 1.1 m; 8.3 m when the
+    (measured 1.95 s; 1.25 s at 8 QP iterations a step), its iterations go on while locked (the
+    first unlocked step starts from a plan posed at most two steps before it) and the first
+    unlocked command is the travel's end. Its true apogee is within 3 m of the target (measured 1.1 m; 8.3 m when the
     check took the estimate of the step the QP ended on, the brakes then opening a step late)."""
     from apogee_ctl.fc_export.loop import fly_loop
     from apogee_ctl.flight.baselines import full_brake_schedule
@@ -98,10 +99,20 @@ def test_a_flight_needing_the_brakes_from_the_unlock_has_its_first_plan_well_bef
     ipopt = []
     seed_ipopt = Nmpc._seed_ipopt
     monkeypatch.setattr(Nmpc, "_seed_ipopt", lambda self, *a: ipopt.append(1) or seed_ipopt(self, *a))
+    unlock = []
+    plan_step = Nmpc._plan_step
+
+    def first_unlocked(self, t, *a):
+        if not unlock:
+            unlock.append((t, self.plan[0]))
+        return plan_step(self, t, *a)
+    monkeypatch.setattr(Nmpc, "_plan_step", first_unlocked)
     s = MpcSettings(time_budget_s=10.0)
     ctrl = make_controller("mpc", roro1_ab, TARGET, mpc_settings=s)
     ref = fly(roro1_ab, p, ctrl, TARGET, 20.0, seed=[0, FULL_RUN])
     assert not ipopt and ctrl.nmpc.qp_resumed > 0
+    # the kept plan's iterations went on while locked: the unlock starts from a plan of its last steps
+    assert unlock[0][0] - unlock[0][1] <= 0.1 + 1e-9
     loop = fly_loop(roro1_ab, p, TARGET, 20.0, seed=[0, FULL_RUN], mpc_settings=s)
     assert np.max(np.abs(loop.log["brake_angle_cmd_rad"] - ref.log["brake_angle_cmd_rad"])) < 1e-9
     before = _before_unlock_s(loop.log)
