@@ -138,3 +138,28 @@ def test_a_typical_flight_has_its_first_plan_well_before_the_unlock(roro1_ab, sa
     assert before >= 0.6
     assert abs(loop.error_m) < 3.0
 
+
+
+@needs_cc
+def test_a_first_plan_whose_checks_keep_failing_ends_within_its_steps_as_python(roro1_ab, monkeypatch):
+    """Reference: the Python flight computer for the C one, IPOPT refused in Python (the C has
+    none), and the rule's count. A target at the edge of the band (3600 m, one of
+    tests/bench_fc_steps.py's flights, seed 11: its plan's last nodes near a shut plate move
+    slowly, so its checks fail on the target) stops after ``SEED_ITERATIONS`` iterations and failed
+    checks together, failed checks among them; the brakes then shut and the C commands the same
+    angles to 1e-9 rad, its first plan's steps over before the unlock (measured 1.20 s)."""
+    from apogee_ctl.control.mpc import SEED_ITERATIONS
+    from apogee_ctl.fc_export.loop import fly_loop
+    target, p = 3600.0, dispersed_samples(roro1_ab, 8, 11)[2]
+    monkeypatch.setattr(Nmpc, "_seed_ipopt", lambda self, *a: False)
+    s = MpcSettings(time_budget_s=10.0)
+    ctrl = make_controller("mpc", roro1_ab, target, mpc_settings=s)
+    ref = fly(roro1_ab, p, ctrl, target, 20.0, seed=[11, 2])
+    nm = ctrl.nmpc
+    print(f"{nm._seed_k} iterations and {nm._seed_failed} failed checks; fallbacks {nm.fallbacks}")
+    assert nm._seed_failed > 0 and nm._seed_k + nm._seed_failed == SEED_ITERATIONS and not nm._seed_kept
+    loop = fly_loop(roro1_ab, p, target, 20.0, seed=[11, 2], mpc_settings=s)
+    assert np.max(np.abs(loop.log["brake_angle_cmd_rad"] - ref.log["brake_angle_cmd_rad"])) < 1e-9
+    before = _before_unlock_s(loop.log)
+    print(f"the first plan's steps over {before:.2f} s before the unlock")
+    assert before > 0.0

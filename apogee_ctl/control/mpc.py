@@ -21,7 +21,8 @@ touches: :func:`apogee_ctl.control.qp.warm_active_set_function`). The first plan
 while the brakes are still locked out (the flight computer holds the lockout): Gauss-Newton
 iterations from a mid-angle guess, one a control step (:meth:`Nmpc.seed_step`: no step costs
 more than one iteration), each plan from the third on checked in the step after it and kept when
-it meets its apogee's ``v_z = 0``, IPOPT on the same roll-out when they do not converge. A failed
+it meets its apogee's ``v_z = 0`` and the target, then iterated on while the brakes stay locked;
+IPOPT on the same roll-out when they do not converge. A failed
 solve or a solve over the time budget falls back to the last feasible plan and is counted. The
 command is the plan's first node through a play sized in apogee (:func:`command_play`): the
 estimate's noise, which moves the first node from step to step, does not move the servo.
@@ -57,7 +58,8 @@ T_BOUNDS_S = (0.1, 60.0)  #: the plan's time to apogee is kept in this range [s]
 
 
 #: The first plan's steps at most, one a control step: its Gauss-Newton iterations and the checks
-#: of their plans that failed (a QP spread over steps counts once) [-]
+#: of their plans that failed (a QP spread over steps counts once). On 80 dispersed flights (seed
+#: 0, nominal and realistic) a plan that was kept took at most 5 iterations and 2 failed checks [-]
 SEED_ITERATIONS = 8
 #: From this iteration on each iteration's plan is checked in the step after it (a roll-out alone)
 #: and kept when it meets the check: the first two move the time to apogee by seconds from its
@@ -294,7 +296,7 @@ class Nmpc:
         self.seed_ms: list[float] = []
         self.plan = None          # (t0, node times [s], node angles [rad], T [s], apogee [m])
         self.command_last = None  # the last command sent [rad] (the play's position)
-        self.seeded = False       # the first plan is made (or failed: the brakes-shut plan)
+        self.seeded = False       # the first plan's steps are over (unlocked after it was made, or it failed: the brakes-shut plan)
         self._seed_k, self._seed_T0, self._seed_ms = 0, 0.5, 0.0
         self._seed_pv = None      # the estimate the first plan's last iteration was posed at
         self._seed_check = False  # the next step checks the last iteration's plan
@@ -385,9 +387,8 @@ class Nmpc:
         ``v_z(T) = 0`` (within ``SEED_VZ_TOL_MPS``) and the target (within ``SEED_APOGEE_TOL_M``,
         or it sits at the bound its miss asks for), else the iterations go on, each failed check
         counted with them. After ``SEED_ITERATIONS`` iterations and failed checks, or an
-        iteration that fails, IPOPT is tried on
-        the same roll-out, else the brakes shut and every later step is one real-time iteration
-        from there (the first plan is never made again on the control path). The steps' time is
+        iteration that fails, IPOPT is tried on the same roll-out, else the brakes shut and every
+        later step is one real-time iteration from there (the first plan is never made again on the control path). The steps' time is
         summed into one entry of ``seed_ms``. Once made, each further call (the brakes still
         locked) is one real-time iteration from the plan, its QP capped as the first plan's, until
         the first unlocked step (:meth:`step`) ends them.

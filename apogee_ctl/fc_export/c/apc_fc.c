@@ -67,7 +67,7 @@ typedef struct {
     int ekf_on;
     apc_real P[NX * NX];           /* column-major, as CasADi stores it */
     /* controller */
-    int seeded;                    /* the first plan is made (or failed: the brakes-shut plan) */
+    int seeded;                    /* the first plan's steps are over (unlocked after it, or it failed) */
     int seed_k;                    /* its iterations so far */
     int seed_check;                /* 1: the next step checks the last iteration's plan */
     int seed_failed;               /* the checks that failed */
@@ -544,8 +544,6 @@ static int seed_step(apc_real t, apc_real theta) {
     if (fc.seed_check) {
         /* the last iteration's plan checked in a step of its own (one roll-out) */
         fc.seed_check = 0;
-    fc.seed_failed = 0;
-    fc.seed_kept = 0;
         ok = roll(fc.seed_pv, fc.plan_th + 1, fc.plan_T, &z, &vz, jac) == 0 && APC_FABS(vz) < APC_SEED_VZ_TOL
              && (APC_FABS(z - fc.st.target_agl_m) < APC_SEED_APOGEE_TOL || saturated(fc.plan_th + 1, z));
         if (!ok) {
