@@ -33,9 +33,9 @@ QP_STEP_ITER = 8
 #: the brakes are locked out. At 8 (an unlocked step's) the locked steps' largest was 2.6-2.7x the
 #: unlocked median of a target out of reach (a step with no QP); at 2 each QP of the first plan
 #: (1-4 iterations) is spread over up to two steps, and with its plans checked from the third
-#: iteration on the first plan is still made 0.45-2.2 s before the unlock on 79 of 80 C-loop
-#: flights (seed 0, nominal and realistic), 0.10 s on the one whose iterations do not converge
-#: (tests/bench_fc_steps.py for the ratio) [-].
+#: iteration on the first plan is still made 0.35-2.2 s before the unlock on 80 C-loop flights
+#: (seed 0, nominal and realistic; 0.65 s or more but on the one whose iterations do not converge,
+#: 0.30 s before at 8; tests/bench_fc_steps.py for the ratio) [-].
 QP_SEED_STEP_ITER = 2
 #: A bound or row is active at the QP's start when its slack there is below this (:func:`warm_active_set_function`) [rad]
 WARM_ACTIVE_TOL = 1e-6
