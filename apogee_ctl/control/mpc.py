@@ -20,7 +20,9 @@ the last QP's multipliers shifted with the plan (those whose bound the shifted p
 touches: :func:`apogee_ctl.control.qp.warm_active_set_function`). The first plan is made
 while the brakes are still locked out (the flight computer holds the lockout): Gauss-Newton
 iterations from a mid-angle guess, one a control step (:meth:`Nmpc.seed_step`: no step costs
-more than one iteration), IPOPT on the same roll-out when they do not converge. A failed
+more than one iteration), each plan from the third on checked in the step after it and kept when
+it meets its apogee's ``v_z = 0`` and the target, then iterated on while the brakes stay locked;
+IPOPT on the same roll-out when they do not converge. A failed
 solve or a solve over the time budget falls back to the last feasible plan and is counted. The
 command is the plan's first node through a play sized in apogee (:func:`command_play`): the
 estimate's noise, which moves the first node from step to step, does not move the servo.
@@ -55,10 +57,24 @@ __all__ = ["CORRECTED_PARAMS", "MpcSettings", "MpcStep", "Nmpc", "at_active_boun
 T_BOUNDS_S = (0.1, 60.0)  #: the plan's time to apogee is kept in this range [s]
 
 
-SEED_ITERATIONS = 12  #: Gauss-Newton iterations of the first plan (one a control step) [-]
+#: The first plan's steps at most, one a control step: its Gauss-Newton iterations and the checks
+#: of their plans that failed (a QP spread over steps counts once). On 80 dispersed flights (seed
+#: 0, nominal and realistic) a plan that was kept took at most 5 iterations and 2 failed checks [-]
+SEED_ITERATIONS = 8
+#: From this iteration on each iteration's plan is checked in the step after it (a roll-out alone)
+#: and kept when it meets the check: the first two move the time to apogee by seconds from its
+#: guess, from the third the plan's climb rate at its apogee is within 0.01 m/s of 0 and its
+#: apogee within 0.2 m of the target (6 dispersed flights, the iteration's own estimate) [-]
+SEED_MIN_ITERATIONS = 3
 #: The first plan is kept when its climb rate at its apogee is within this [m/s] (each iteration
 #: starts from a new estimate: a plan of a moving state is never converged to 1e-3)
 SEED_VZ_TOL_MPS = 0.05
+#: ... and its apogee within this of the target, unless the plan sits at the bound its miss asks
+#: for (:func:`~apogee_ctl.control.qp.saturated`): a plan on its way to a bound (a target out of
+#: reach; the drag's slope vanishes at a shut plate, so its last nodes move slowly) is not kept,
+#: its unlocked steps would start with a QP of many iterations. Converged plans inside the band
+#: meet the target to 0.2 m [m]
+SEED_APOGEE_TOL_M = 2.0
 PLATE_DU_FLOOR = 1e-6  #: floor of the plate law's slope in :func:`command_play` [1/rad]
 PLAY_NEWTON_ITERATIONS = 8  #: Newton steps to the play's edge on the plate law, from the last command (60 deg to a node at 0: 1e-8 m) [-]
 
@@ -132,9 +148,8 @@ class MpcSettings:
         Most ``qrqp`` iterations in one step of the first plan (:meth:`Nmpc.seed_step`, made
         while the brakes are locked out and shut anyway), spread over steps the same way up to
         ``qp_max_iter`` in all: a lower cap holds the locked steps nearer a step without a QP
-        (the median step of a target out of reach) but makes the first plan later, after the
-        unlock on a flight that needs the brakes open from it
-        (:data:`~apogee_ctl.control.qp.QP_SEED_STEP_ITER`) [-].
+        (the median step of a target out of reach) but spreads the first plan's QPs over more
+        steps (:data:`~apogee_ctl.control.qp.QP_SEED_STEP_ITER`) [-].
     """
 
     n_intervals: int = 16
@@ -281,9 +296,12 @@ class Nmpc:
         self.seed_ms: list[float] = []
         self.plan = None          # (t0, node times [s], node angles [rad], T [s], apogee [m])
         self.command_last = None  # the last command sent [rad] (the play's position)
-        self.seeded = False       # the first plan is made (or failed: the brakes-shut plan)
+        self.seeded = False       # the first plan's steps are over (unlocked after it was made, or it failed: the brakes-shut plan)
         self._seed_k, self._seed_T0, self._seed_ms = 0, 0.5, 0.0
-        self._seed_pv = None      # the estimate of the step that made the first plan's last iteration
+        self._seed_pv = None      # the estimate the first plan's last iteration was posed at
+        self._seed_check = False  # the next step checks the last iteration's plan
+        self._seed_failed = 0     # the checks that failed
+        self._seed_kept = False   # the first plan is made; its iterations go on until the unlock
         self.dz_dtheta1 = 0.0     # the last roll-out's apogee sensitivity to its first nodes moved together [m/rad]
         self.theta1_lin = 0.0     # ... and its first node's angle [rad]
         N = settings.n_intervals
@@ -363,11 +381,17 @@ class Nmpc:
     def seed_step(self, t, xr, brake_angle_rad, pcorr) -> bool | None:
         """One iteration of the first plan (made while the brakes are locked out), a control step
         each, so that no step costs more than one iteration: Gauss-Newton from a mid-angle
-        guess, each iteration from the last one's plan shifted to now; after
-        ``SEED_ITERATIONS`` (checked the step after, a roll-out alone) or an iteration that fails, the plan is kept if it meets
-        ``v_z(T) = 0`` (within ``SEED_VZ_TOL_MPS``), else IPOPT is tried on the same roll-out, else the brakes shut and every
-        later step is one real-time iteration from there (the first plan is never made again on
-        the control path). The steps' time is summed into one entry of ``seed_ms``.
+        guess, each iteration from the last one's plan shifted to now. From the
+        ``SEED_MIN_ITERATIONS``-th on, each iteration's plan is checked in the step after it (a
+        roll-out alone, from the estimate the iteration was posed at): it is kept if it meets
+        ``v_z(T) = 0`` (within ``SEED_VZ_TOL_MPS``) and the target (within ``SEED_APOGEE_TOL_M``,
+        or it sits at the bound its miss asks for), else the iterations go on, each failed check
+        counted with them. After ``SEED_ITERATIONS`` iterations and failed checks, or an
+        iteration that fails, IPOPT is tried on the same roll-out, else the brakes shut and every
+        later step is one real-time iteration from there (the first plan is never made again on the control path). The steps' time is
+        summed into one entry of ``seed_ms``. Once made, each further call (the brakes still
+        locked) is one real-time iteration from the plan, its QP capped as the first plan's, until
+        the first unlocked step (:meth:`step`) ends them.
 
         Parameters
         ----------
@@ -383,22 +407,39 @@ class Nmpc:
         Returns
         -------
         bool or None
-            None while the plan is being made, then whether it was.
+            None while the plan is being made, then whether it was (True on each call after it).
         """
         N = self._N
-        t0 = time.thread_time()
         xr = np.asarray(xr, dtype=float)
+        if self._seed_kept:
+            # the first plan made: one real-time iteration a locked step until the unlock (a
+            # plan made early goes stale otherwise), its QP capped as the first plan's
+            res, _ = self._rti(t, xr, brake_angle_rad, pcorr, iterations=1)
+            if res is not None:
+                self._store(*res)
+            return True
+        t0 = time.thread_time()
         done = None
-        if self._seed_k >= SEED_ITERATIONS:
+        if self._seed_check:
             # the last iteration's plan checked in a step of its own (one roll-out: a step never
-            # holds an iteration and a check), from the estimate of the step that made it
-            done = abs(float(self._roll(self._seed_pv, self.plan[2][1:], self.plan[3])[1])) < SEED_VZ_TOL_MPS
+            # holds an iteration and a check), from the estimate that iteration was posed at
+            self._seed_check = False
+            z, vz, _ = self._roll(self._seed_pv, self.plan[2][1:], self.plan[3])
+            z, vz = float(z), float(vz)
+            at_bound = saturated(self.plan[2][1:], z, self.target, self.theta_max, self.s.theta_guess_min_rad)
+            if abs(vz) < SEED_VZ_TOL_MPS and (abs(z - self.target) < SEED_APOGEE_TOL_M or at_bound):
+                done = True
+            else:
+                self._seed_failed += 1
+                if self._seed_k + self._seed_failed >= SEED_ITERATIONS:
+                    done = False
         else:
             if self._seed_k == 0 and self._resume is None:
                 self._lam = None
                 g0 = float(self.model.atmosphere.gravity(0.0))
                 self._seed_T0 = min(max(float(xr[2]) / g0 * 0.8, 0.5), 50.0)
                 self._store(t, np.r_[brake_angle_rad, np.full(N, 0.5 * self.theta_max)], self._seed_T0, float("nan"))
+            resumed = self._resume
             res, _ = self._rti(t, xr, brake_angle_rad, pcorr, iterations=1)
             if res is None and self._resume is not None:     # its QP goes on the next step
                 self._seed_ms += 1e3 * (time.thread_time() - t0)
@@ -406,7 +447,9 @@ class Nmpc:
             self._seed_k += 1
             if res is not None:
                 self._store(*res)
-                self._seed_pv = self._pvec(xr, brake_angle_rad, pcorr)
+                # a QP spread over steps was posed at the estimate of its first step
+                self._seed_pv = self._pvec(xr, brake_angle_rad, pcorr) if resumed is None else resumed["pv"]
+                self._seed_check = self._seed_k >= min(SEED_MIN_ITERATIONS, SEED_ITERATIONS)
             else:
                 done = False
         if done is not None:
@@ -414,7 +457,8 @@ class Nmpc:
                 done = self._seed_ipopt(t, xr, brake_angle_rad, pcorr, self._seed_T0)
             if not done:        # no first plan: the brakes shut, one iteration a step from there
                 self._store(t, np.r_[brake_angle_rad, np.zeros(N)], self._seed_T0, float("nan"))
-            self.seeded = True
+                self.seeded = True
+            self._seed_kept = done
         self._seed_ms += 1e3 * (time.thread_time() - t0)
         if done is not None:
             self.seed_ms.append(self._seed_ms)
@@ -573,10 +617,15 @@ class Nmpc:
     def _plan_step(self, t, xr, brake_angle_rad, pcorr, dt_ctrl) -> MpcStep:
         """The plan's step, its arguments as :meth:`step`'s (before the play of :func:`command_play`)."""
         xr = np.asarray(xr, dtype=float)
+        if self._seed_kept and not self.seeded:
+            # unlocked: the first plan's locked iterations end (a QP they left spread over steps
+            # with them), this step is a real-time iteration from their plan
+            self.seeded, self._resume = True, None
         if not self.seeded:             # the first plan's iterations, one a step, the brakes shut meanwhile
             done = self.seed_step(t, xr, brake_angle_rad, pcorr)
             if done is None:
                 return MpcStep(0.0, 0.0, False, "seeding", float("nan"))
+            self.seeded = True
             if not done:
                 self.fallbacks += 1
                 return MpcStep(self.plan_next_node(t + dt_ctrl), self.seed_ms[-1], True, "seed failed", float("nan"))
