@@ -389,22 +389,6 @@ def score_instruments(draw: dict, named: set) -> dict:
     return {"found": found, "alone": alone, "ok": alone or (draw["small"] and not named)}
 
 
-def _log_from_liftoff(draw: dict, noise: dict, truth: dict) -> dict:
-    """The draw's log columns; one without a pad segment is the flight computer's log from lift-off
-    of filters that ran on the pad (a truth whose first point is past the rise, RocketPy's, would
-    otherwise start its filters at rest mid-rise)."""
-    hid = dict(draw["hidden"])
-    cut = hid["pad_s"] <= 0.0
-    if cut:
-        hid["pad_s"] = 1.0
-    cols, _ = make_log(Hidden(**hid), BRAKE, rate_hz=draw["rate_hz"], seed=draw["seed"], noise=noise, truth=truth,
-                       channels=tuple(draw["channels"]))
-    if cut:
-        keep = cols["time"] >= hid["clock_offset_s"] - 1e-6    # the first sample at lift-off
-        cols = {c: v[keep] for c, v in cols.items()}
-    return cols
-
-
 def instruments_only(n_per_class: int, truths, seed: int = 2026, n_rockets: int = 6, say=print) -> list:
     """The instruments stage alone (:func:`apogee_ctl.identify.instruments.check_instruments`, no
     airframe fit) on ``n_per_class`` logs per class of :data:`INSTRUMENT_CLASSES` per truth: each
@@ -425,7 +409,8 @@ def instruments_only(n_per_class: int, truths, seed: int = 2026, n_rockets: int 
                 draw = draw_instrument_log(rng, truth, cls)
                 k = int(rng.integers(n_rockets))
                 noise = {c: v * draw["noise_factor"] for c, v in NOISE.items()}
-                cols = _log_from_liftoff(draw, noise, flights[k])
+                cols, _ = make_log(Hidden(**draw["hidden"]), BRAKE, rate_hz=draw["rate_hz"], seed=draw["seed"],
+                                   noise=noise, truth=flights[k], channels=tuple(draw["channels"]))
                 ins = check_instruments(models[k], to_flightlog(cols, f"<{truth} {cls} {i}>"))
                 named = {e.name for e in ins.named}
                 vals = {e.name: [round(e.value, 4), round(e.ci95[0], 4), round(e.ci95[1], 4)] for e in ins.estimates

@@ -327,22 +327,25 @@ def make_log(hidden: Hidden = Hidden(), brake=None, rate_hz: float = 50.0, seed:
     rng = np.random.default_rng(seed)
     t_fine, z, a_true = tr["t"], tr["z"], tr["accel_axial"]
     p_true = tr.get("pressure")
-    if h.pad_s > 0:             # at rest on the rail before lift-off: g along the rail, the pad's height
-        dt = float(t_fine[1] - t_fine[0])
-        t_pad = np.arange(-h.pad_s, 0.0, dt)
-        g_rail = G0 * (R_EARTH / (R_EARTH + Rocket().pad_elevation_m)) ** 2 * math.sin(math.radians(
-            tr.get("rail_elevation_deg", Rocket().rail_elevation_deg)))
-        t_fine = np.concatenate([t_pad, t_fine])
-        z = np.concatenate([np.zeros(len(t_pad)), z])
-        a_true = np.concatenate([np.full(len(t_pad), g_rail), a_true])
-        if p_true is not None:
-            p_true = np.concatenate([np.full(len(t_pad), p_true[0]), p_true])
+    t_first = -h.pad_s if h.pad_s > 0 else float(t_fine[0])    # the log's first sample
+    # at rest on the rail before lift-off (g along the rail, the pad's height): the filters run
+    # from the pad whatever part of it the log keeps (a truth whose first point is past the rise,
+    # RocketPy's, would otherwise start them at rest mid-rise)
+    dt = float(t_fine[1] - t_fine[0])
+    t_pad = np.arange(-max(h.pad_s, h.altitude_ma_s, dt), 0.0, dt)    # at least the averaging window
+    g_rail = G0 * (R_EARTH / (R_EARTH + Rocket().pad_elevation_m)) ** 2 * math.sin(math.radians(
+        tr.get("rail_elevation_deg", Rocket().rail_elevation_deg)))
+    t_fine = np.concatenate([t_pad, t_fine])
+    z = np.concatenate([np.zeros(len(t_pad)), z])
+    a_true = np.concatenate([np.full(len(t_pad), g_rail), a_true])
+    if p_true is not None:
+        p_true = np.concatenate([np.full(len(t_pad), p_true[0]), p_true])
     alt = z * (1 + h.altimeter_scale) + h.altimeter_offset_m
     alt = _moving_average(t_fine, _first_order(t_fine, alt, h.altitude_lag_s), h.altitude_ma_s)
     alt = _first_order(t_fine, _first_order(t_fine, alt, h.altitude_lag2_s), h.altitude_lag2_s)
     acc = _first_order(t_fine, a_true * (1 + h.accel_scale), h.accel_lag_s) + h.accel_bias
     alt, acc = _first_order(t_fine, alt, h.shared_lag_s), _first_order(t_fine, acc, h.shared_lag_s)
-    t_log = np.arange(t_fine[0], t_fine[-1], 1.0 / rate_hz)
+    t_log = np.arange(t_first, t_fine[-1], 1.0 / rate_hz)
     cols = {"time": t_log * (1 + h.clock_rate) + h.clock_offset_s}
     series = {"altitude_agl": alt, "accel_axial": acc}
     if p_true is not None:      # a truth without a barometer (RocketPy's) logs no pressure channel
