@@ -71,3 +71,55 @@ def test_an_airframe_effect_beside_a_measured_lag_is_the_one_named(model, hidden
     assert res.instruments["lags_handed_over"]
     assert tuple(res.effects) == (cause,), res.answer
     assert res.params[name] == pytest.approx(value, abs=tol)
+
+
+def test_an_altitude_lag_without_a_pad_is_the_instruments_and_nothing_else(model):
+    # reference: a 0.16 s first-order filter on the independent simulator's altitude alone, 100 Hz
+    # altitude and accelerometer, no pad segment (the log from lift-off of filters that ran on the
+    # pad), the log's zero 0.092 s after lift-off. The instruments stage names the height's lag
+    # (within 0.01 s) and hands it over; the airframe answer is not `unexplained` and names no
+    # lag of its own (the fit's lag effects of that channel withdrawn). Without the hand-over the
+    # lagged altitude stays in the residual or is named a second time
+    hidden = Hidden(altitude_lag_s=0.16, pad_s=0.0, clock_offset_s=0.092)
+    res = _identify(model, hidden, ("altitude_agl", "accel_axial"), 100)
+    ins = res.instruments
+    assert "height_lag_s" in ins["named"], ins["summary"]
+    handed = dict(ins["lags_handed_over"])
+    assert set(handed) == {"altitude_agl"}
+    assert handed["altitude_agl"] == pytest.approx(0.16, abs=0.01)
+    assert res.verdict != "unexplained", res.answer
+    assert res.verdict in ("none", "negligible"), res.answer
+    assert not set(res.effects) & LAG_NAMES
+
+
+#: the benchmark's drawn rocket of seed 2026, log 2 (AeroTech M2400T, 17.03 kg, a 1358 m, 26.5 C site,
+#: 88.7 deg rail), where a 0.16 s altitude lag handed over answered `unexplained` at 1.03 x the floor
+DRAWN = {"dry_mass_kg": 17.032, "motor": "AeroTech_M2400T.eng", "site_elevation_m": 1357.7, "site_temperature_C": 26.54,
+         "pad_pressure_Pa": 85525.2, "rail_angle_deg": 88.7}
+
+
+@pytest.mark.slow
+def test_the_residual_left_beside_a_handed_over_lag_is_the_models_on_that_rocket(tmp_path):
+    # reference: the independent simulator flying the drawn rocket, the same log (100 Hz altitude
+    # and accelerometer, no pad, clock 0.092 s, noise x1) with the 0.16 s altitude lag and without
+    # it. The residual left with the lag handed over is the one the same log leaves without any lag
+    # (within 0.05 of the floor: the nominal model's gap to that truth, 1.02 x on the benchmark's
+    # noise draw, not the lag's remainder); no lag is named by the airframe fit
+    sys.path.insert(0, str(ROOT / "tests"))
+    import bench_identify_untunable as bench
+    from apogee_ctl.identify import identify
+    from apogee_ctl.model.config import load_rocket
+    from apogee_ctl.model.dynamics import FlightModel
+    model = FlightModel.from_config(load_rocket(bench._toml(DRAWN, tmp_path)))
+    truth = bench.fly_truth("independent", Hidden(), bench._truth_rocket(DRAWN))
+
+    def left(**hid):
+        cols, _ = make_log(Hidden(clock_offset_s=0.092, **hid), BRAKE, rate_hz=100, seed=3, truth=truth,
+                           channels=("altitude_agl", "accel_axial"))
+        res = identify(model, to_flightlog(cols, "<independent, drawn rocket>"))
+        return res, float(res.floor["left_excess"])
+    lagged, l_lag = left(altitude_lag_s=0.16)
+    _, l_clean = left()
+    assert dict(lagged.instruments["lags_handed_over"])["altitude_agl"] == pytest.approx(0.16, abs=0.01)
+    assert l_lag == pytest.approx(l_clean, abs=0.05), (l_lag, l_clean)
+    assert not set(lagged.effects) & LAG_NAMES
