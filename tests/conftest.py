@@ -11,6 +11,10 @@ from apogee_ctl import FlightModel, load_rocket
 # and compute the same to the last bits but for the fused multiply-adds -march=native allows.
 # The benchmarks (``apogee-ctl bench``) run at the package's default flags.
 os.environ.setdefault("APOGEE_CTL_CFLAGS", "-O0")
+# The same for the C flight computer and the closed loop's libraries (make reads $CFLAGS over the
+# Makefiles' -O2; the cache keys name the flags): a study library builds in 12 s instead of 30 s,
+# and a C-loop flight lands on the same apogee to the last digit (0.30 s of CPU instead of 0.08 s)
+os.environ.setdefault("CFLAGS", "-O0")
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ROOT / "models"
