@@ -25,7 +25,7 @@ import numpy as np
 from apogee_ctl.model.dispersion import compose
 from apogee_ctl.model.dynamics import BURN_STRETCH_MAX
 
-__all__ = ["GYRO", "Effect", "REGISTRY", "register", "get", "first_order_lag", "sensor_maps", "model_param_vector",
+__all__ = ["GYRO", "Effect", "REGISTRY", "register", "get", "first_order_lag", "first_order_step", "sensor_maps", "model_param_vector",
            "split_theta", "same_impulse_scale"]
 
 GYRO = ("gyro_x", "gyro_y", "gyro_z")
@@ -171,6 +171,28 @@ def _scalar(name, model_param, doc, unit, neutral, scale, bounds, lo, hi, signed
                   model_params=(lambda th, mp=model_param: {mp: th[0]}), **kw)
 
 
+def first_order_step(prev, a, x):
+    """One step of a first-order lag held over the step: ``a prev + (1 - a) x`` with
+    ``a = exp(-dt / tau)`` (the brake's lag and a logged channel's on-board filter alike; floats,
+    arrays or CasADi symbols).
+
+    Parameters
+    ----------
+    prev : float, array_like or casadi.SX
+        The filter's output at the step's start [the signal's unit].
+    a : float or casadi.SX
+        ``exp(-dt / tau)`` of the step [-].
+    x : float, array_like or casadi.SX
+        The input over the step [the signal's unit].
+
+    Returns
+    -------
+    float, array_like or casadi.SX
+        The output at the step's end [the signal's unit].
+    """
+    return a * prev + (1 - a) * x
+
+
 def first_order_lag(theta, u_cmd, t):
     """Brake angle flown after a first-order lag of time constant ``theta[0]`` [s]:
     ``u[k] = a u[k-1] + (1 - a) u_cmd[k]``, ``a = exp(-(t[k] - t[k-1]) / tau)``; tau = 0 is the
@@ -197,8 +219,8 @@ def first_order_lag(theta, u_cmd, t):
     # the recursion as one accumulated step, expanded by CasADi (the same expression as a loop
     # written here, built in a fraction of the time)
     u_prev, minus_dt, cmd, tau_s = ca.SX.sym("u_prev"), ca.SX.sym("minus_dt"), ca.SX.sym("cmd"), ca.SX.sym("tau")
-    a = ca.exp(minus_dt / tau_s)
-    step = ca.Function("brake_lag_step", [u_prev, minus_dt, cmd, tau_s], [a * u_prev + (1 - a) * cmd])
+    step = ca.Function("brake_lag_step", [u_prev, minus_dt, cmd, tau_s],
+                       [first_order_step(u_prev, ca.exp(minus_dt / tau_s), cmd)])
     t = np.asarray(t, dtype=float)
     out = step.mapaccum("brake_lag", len(u_cmd) - 1)(ca.SX(u_cmd[0]), ca.DM(-np.diff(t[:len(u_cmd)])).T,
                                                       ca.DM(u_cmd[1:]).T, tau)
@@ -217,7 +239,7 @@ def _first_order_run(m: int, n: int) -> ca.Function:
     if key not in _FIRST_ORDER:
         s, a, da = ca.SX.sym("s", 2 + m), ca.SX.sym("a"), ca.SX.sym("da")
         yk, dyk = ca.SX.sym("y"), ca.SX.sym("dy", m)
-        nxt = ca.vertcat(a * s[0] + (1 - a) * yk, a * s[1] + da * (s[0] - yk), a * s[2:] + (1 - a) * dyk)
+        nxt = ca.vertcat(first_order_step(s[0], a, yk), a * s[1] + da * (s[0] - yk), first_order_step(s[2:], a, dyk))
         step = ca.Function("first_order_step", [s, a, da, yk, dyk], [nxt])
         _FIRST_ORDER[key] = step.mapaccum("first_order", n)
     return _FIRST_ORDER[key]
