@@ -226,3 +226,22 @@ def test_long_coast_steps_do_not_move_with_theta(roro1_ab):
     for f, n in plans[1:]:
         assert np.array_equal(f, plans[0][0]) and np.array_equal(n, plans[0][1])
     assert plans[0][1].max() == ev.rollout.coast_max
+
+
+@pytest.mark.parametrize("ns,long_burn", [(1, False), (4, True)])
+def test_calls_of_any_length_are_the_same_rollouts(roro1_ab, monkeypatch, ns, long_burn):
+    # reference: the same roll-outs in compiled calls of CHUNK (128) steps each, the fixed chunk
+    # it replaces (the padding of a run's last call thrown away as there); tolerance: bit for bit
+    # (``array_equal``): the calls' lengths change the Python around the steps, never a step
+    from apogee_ctl.identify import rollout
+    from apogee_ctl.identify.rollout import chunks, sensitivity_rollout
+    assert chunks(1) == [(0, 64)] and chunks(1500) == [(0, 1024), (1024, 256), (1280, 128), (1408, 64), (1472, 64)]
+    ro = sensitivity_rollout(roro1_ab, 0.01, ns, long_burn)
+    K = ro.n_steps(30.0)
+    ins = _inputs(roro1_ab, ro, K, np.random.default_rng(5), 2)
+    ins.append(_coast_inputs(roro1_ab, ro, K, ns))
+    new = [ro._run([a], 1)[0] for a in ins] + ro._run(ins[:2], 2)
+    monkeypatch.setattr(rollout, "CHUNK_SIZES", None)
+    old = [ro._run([a], 1)[0] for a in ins] + ro._run(ins[:2], 2)
+    for a, b in zip(old, new):
+        assert np.array_equal(a.y, b.y) and np.array_equal(a.dy, b.dy) and np.array_equal(a.t, b.t)

@@ -47,6 +47,9 @@ NS_SIZES = (1, 2, 4)  #: compiled sensitivity widths (a fit uses the smallest th
 BATCH_SIZES = (8, 4, 2, 1)  #: roll-outs mapped in one call (each carries its parameters' derivatives at every step of a chunk)
 BATCH_MAX = BATCH_SIZES[0]
 CHUNK = 128  #: steps of one compiled call (a log's roll-out takes as many calls as it needs)
+#: steps of one compiled call, longest first (:func:`chunks`: a run takes the longest that it fills,
+#: its rest the shortest that holds it); None: every call :data:`CHUNK` steps
+CHUNK_SIZES: tuple | None = (1024, 512, 256, 128, 64)
 CACHED = 64  #: rollouts kept per compiled rollout (each 0.25-1 MB on a 30 s log, with 1-4 sensitivities; the repeats come within a few fits: on the bench log 16, 32 or 64 kept compute 416, 405 or 394)
 #: RK4 substeps of the full model beyond the file's burnout (a stretched burn): the thrust's
 #: tail-off then falls inside a step, and at one RK4 step per 0.01 s its impulse would be
@@ -304,10 +307,10 @@ class SensitivityRollout:
             self._done.popitem(last=False)
         return out
 
-    def _mapped(self, what, N: int, threads: int, n: int = CHUNK):
+    def _mapped(self, what, N: int, threads: int, n: int):
         """The compiled step ``what`` accumulated over ``n`` steps (or the observations mapped over
         ``n`` grid points), mapped over ``N`` roll-outs: built once per model, whatever the log's
-        length (``n`` is :data:`CHUNK`, or the whole boost, whose length is the model's)."""
+        length (``n`` is one of :func:`chunks`' lengths, or the whole boost, whose length is the model's)."""
         key = (what, N, threads if N > 1 else 1, n)
         if key not in self._acc:
             if what in ("obs", "rates"):
@@ -371,7 +374,8 @@ class SensitivityRollout:
         n = max(len(q) for q in miss)
         if n == 0:
             return
-        n_pad = -(-n // CHUNK) * CHUNK
+        calls = chunks(n)
+        n_pad = calls[-1][0] + calls[-1][1]
         # each roll-out's points padded to whole chunks (the padding's observations are thrown away)
         sel = np.stack([q[np.minimum(np.arange(n_pad), len(q) - 1)] if len(q) else np.zeros(n_pad, int) for q in miss])
         kk = np.minimum(sel, K - 1)                     # the last grid point holds the last step's input
@@ -380,15 +384,15 @@ class SensitivityRollout:
         Uq = np.stack([U[:, k] for (_, _, U, _), k in zip(batch, kk)], 1)
         dUq = np.stack([dU[k].transpose(1, 0, 2) for (_, _, _, dU), k in zip(batch, kk)], 1)
         tq = t[sel]
-        obs = self._mapped("obs", N, threads)
-        for c in range(0, n_pad, CHUNK):
-            w = slice(c, c + CHUNK)
-            y, dy = obs(tq[:, w].reshape(1, -1), Xq[:, :, w].reshape(m.nx, N * CHUNK),
-                        Sq[:, :, w].reshape(m.nx, N * CHUNK * NS), Uq[:, :, w].reshape(m.nu, N * CHUNK),
-                        dUq[:, :, w].reshape(m.nu, N * CHUNK * NS), P, dP_all)
-            y, dy = y.reshape(len(OBS), N, CHUNK), dy.reshape(len(OBS), N, CHUNK, NS)
+        for c, ch in calls:
+            obs = self._mapped("obs", N, threads, ch)
+            w = slice(c, c + ch)
+            y, dy = obs(tq[:, w].reshape(1, -1), Xq[:, :, w].reshape(m.nx, N * ch),
+                        Sq[:, :, w].reshape(m.nx, N * ch * NS), Uq[:, :, w].reshape(m.nu, N * ch),
+                        dUq[:, :, w].reshape(m.nu, N * ch * NS), P, dP_all)
+            y, dy = y.reshape(len(OBS), N, ch), dy.reshape(len(OBS), N, ch, NS)
             for r, q in enumerate(miss):
-                pts = q[c:c + CHUNK]
+                pts = q[c:c + ch]
                 Yg[:, r, pts], dYg[:, r, pts] = y[:, r, :len(pts)], dy[:, r, :len(pts)]
 
     def _boost_runs(self, nb: int) -> list:
@@ -428,17 +432,17 @@ class SensitivityRollout:
             sub = LATE_SUBSTEPS if coast == "late" else 1
             n = (b - a) * sub
             # a run in one call when the log holds it all, else in chunks
-            ch = n if b == end else CHUNK
-            fn = self._mapped(coast, N, threads, ch)
-            P_at, dP_at = self._constant_inputs(P, dPs, ch)
+            calls = [(0, n)] if b == end else chunks(n)
             # the phase's inputs padded to whole chunks (the steps beyond the phase are thrown away)
-            j = np.minimum(np.arange(-(-n // ch) * ch), n - 1)
+            j = np.minimum(np.arange(calls[-1][0] + calls[-1][1]), n - 1)
             k = a + j // sub
             tt = (g.time(k) + (j % sub) * (self.dt / sub))[None, :]
             hh = (g.h(k) / sub)[None, :]                                           # the grid's step [s]
             Uc = np.stack([U[:, k] for _, _, U, _ in batch], 1)                     # (nu, N, steps)
             dUc = np.stack([dU[k].transpose(1, 0, 2) for _, _, _, dU in batch], 1)  # (nu, N, steps, NS)
-            for c in range(0, n, ch):
+            for c, ch in calls:
+                fn = self._mapped(coast, N, threads, ch)
+                P_at, dP_at = self._constant_inputs(P, dPs, ch)
                 w = slice(c, c + ch)
                 X, SS, *obs = fn(x, S, tt[:, w], Uc[:, :, w].reshape(m.nu, N * ch),
                                  dUc[:, :, w].reshape(m.nu, N * ch * NS), P_at, dP_at, hh[:, w])
@@ -474,8 +478,8 @@ class SensitivityRollout:
         the observations at each step's start into ``Yg``, ``dYg``, marked in ``have``."""
         m, g, NS, N = self.model, self.grid, self.ns, len(batch)
         n = max(len(first) for first, _ in plans)
-        ch = CHUNK
-        n_pad = -(-n // ch) * ch
+        calls = chunks(n)
+        n_pad = calls[-1][0] + calls[-1][1]
         # each roll-out's steps padded to whole chunks by steps of zero length (thrown away)
         pad = [np.minimum(np.arange(n_pad), len(first) - 1) for first, _ in plans]
         first = np.stack([f[i] for (f, _), i in zip(plans, pad)])                   # (N, steps)
@@ -486,12 +490,12 @@ class SensitivityRollout:
             hh[r, len(f):] = 0.0
         Uc = np.stack([U[:, k] for (_, _, U, _), k in zip(batch, first)], 1)                       # (nu, N, steps)
         dUc = np.stack([dU[k].transpose(1, 0, 2) for (_, _, _, dU), k in zip(batch, first)], 1)    # (nu, N, steps, NS)
-        fn = self._mapped(True, N, threads, ch)
-        P_at, dP_at = self._constant_inputs(P, dPs, ch)
         Xn, Sn = np.empty((m.nx, N, n_pad)), np.empty((m.nx, N, n_pad, NS))
         F, SD = np.empty((m.nx, N, n_pad)), np.empty((m.nx, N, n_pad, NS))          # the slopes at each step's start
         Yn, dYn = np.empty((len(OBS), N, n_pad)), np.empty((len(OBS), N, n_pad, NS))  # the observations there
-        for c in range(0, n_pad, ch):
+        for c, ch in calls:
+            fn = self._mapped(True, N, threads, ch)
+            P_at, dP_at = self._constant_inputs(P, dPs, ch)
             w = slice(c, c + ch)
             X, SS, a, b, yo, dyo = fn(x, S, tt[:, w].reshape(1, -1), Uc[:, :, w].reshape(m.nu, N * ch),
                                       dUc[:, :, w].reshape(m.nu, N * ch * NS), P_at, dP_at, hh[:, w].reshape(1, -1))
@@ -556,6 +560,32 @@ class SensitivityRollout:
 
 
 RATES_CHUNK = 16  #: long coast steps' ends of one compiled call of the slopes alone
+
+
+def chunks(n: int) -> list:
+    """The compiled calls of a run of ``n`` steps (or grid points): ``[(first, length), ...]``
+    covering ``0 .. n`` in calls of :data:`CHUNK_SIZES` (the longest the rest fills, the last
+    the shortest that holds what is left, its steps beyond ``n`` thrown away by the caller), or
+    of :data:`CHUNK` steps each when that is None. The arithmetic of each step is the same
+    whatever the calls: only the Python and the calls' own overhead change with them.
+
+    Parameters
+    ----------
+    n : int
+        Steps [-].
+
+    Returns
+    -------
+    list of tuple
+        Each call's first step and its steps [-]; their lengths sum to ``n`` or beyond.
+    """
+    sizes = (CHUNK,) if CHUNK_SIZES is None else CHUNK_SIZES
+    out, c = [], 0
+    while c < n:
+        size = next((s for s in sizes if s <= n - c), sizes[-1])
+        out.append((c, size))
+        c += size
+    return out
 #: the observations at a step's start from the step itself (they share its first stage's forces);
 #: False: every grid point's by the observations alone (the same expressions, evaluated apart)
 FUSED_OBS = True
