@@ -30,7 +30,7 @@ GOAL_S = 5.0     #: identification of a 30 s, 100 Hz log must take less than thi
 def bench_sweep(model_path=None, progress: bool = True, say=print) -> dict:
     """Time the sweep; returns ``{"sweep_s", "sweep_cpu_s", "simulate_s", "ratio", "log_duration_s",
     "samples", "per_log_second_s", "cause", "candidates", "goal_s", "load_average", "one_thread_s",
-    "threads_gain", "rollouts", "rollout_cpu_ms"}``.
+    "threads_gain", "rollouts", "rollout_cpu_ms", "compiled_calls", "rollouts_cpu_s", "two_cores_s"}``.
 
     Parameters
     ----------
@@ -51,7 +51,10 @@ def bench_sweep(model_path=None, progress: bool = True, say=print) -> dict:
         ``load_average`` [-] (1 min, at the end), ``one_thread_s`` [s] (the same sweep, its batched
         roll-outs on one thread, run before in the same process), ``threads_gain`` [-] (its ratio to
         ``sweep_s``), ``rollouts`` [-] (roll-outs the sweep computed: its work, whatever the load) and
-        ``rollout_cpu_ms`` [ms] (the sweep's CPU over them).
+        ``rollout_cpu_ms`` [ms] (the sweep's CPU over them), ``compiled_calls`` [-] (the calls of
+        the compiled steps they took), ``rollouts_cpu_s`` [s] (the sweep's CPU in them) and
+        ``two_cores_s`` [s] (the sweep's CPU with each batch of roll-outs counted at its time on
+        two free cores: what an idle two-core machine would take, the Python on one core).
     """
     cfg = load_rocket(model_path or shipped("roro1_airbrakes.toml"))
     if model_path is None:
@@ -78,16 +81,18 @@ def bench_sweep(model_path=None, progress: bool = True, say=print) -> dict:
     finally:
         rollout.THREADS = saved
     rollout.forget_rollouts(model)
-    r0, t0, c0 = rollout.rollouts_computed(model), time.perf_counter(), time.process_time()
+    w0, t0, c0 = rollout.rollout_work(model), time.perf_counter(), time.process_time()
     res = identify(model, log, progress=progress)
     t_sweep, c_sweep = time.perf_counter() - t0, time.process_time() - c0
-    n_rollouts = rollout.rollouts_computed(model) - r0
+    work = {k: v - w0[k] for k, v in rollout.rollout_work(model).items()}
+    n_rollouts = work["rollouts"]
     n = sum(len(ch.t) for name, ch in log.channels.items() if name != "brake_angle")
     out = {"sweep_s": t_sweep, "sweep_cpu_s": c_sweep, "simulate_s": t_sim, "ratio": t_sweep / t_sim,
            "log_duration_s": float(log["altitude_agl"].t[-1]), "samples": n, "cause": res.cause,
            "candidates": len(res.candidates), "goal_s": GOAL_S, "load_average": os.getloadavg()[0],
            "one_thread_s": t_one, "threads_gain": t_one / t_sweep, "rollouts": n_rollouts,
-           "rollout_cpu_ms": c_sweep / max(n_rollouts, 1) * 1e3}
+           "rollout_cpu_ms": c_sweep / max(n_rollouts, 1) * 1e3, "compiled_calls": work["compiled_calls"],
+           "rollouts_cpu_s": work["cpu_s"], "two_cores_s": c_sweep - work["cpu_s"] + work["critical_s"]}
     # the ascent is all a log holds (identification stops at apogee)
     out["per_log_second_s"] = t_sweep / out["log_duration_s"]
     say(f"sweep of {out['candidates']} candidate fits on a {out['log_duration_s']:.1f} s 100 Hz log "
@@ -95,7 +100,8 @@ def bench_sweep(model_path=None, progress: bool = True, say=print) -> dict:
         f"{out['ratio']:.0f} x one simulation ({t_sim * 1e3:.1f} ms); {n_rollouts} roll-outs "
         f"({out['rollout_cpu_ms']:.1f} ms CPU of the sweep each); cause {res.cause}; "
         f"{out['per_log_second_s']:.2f} s per second of log (goal: a 30 s log in < {GOAL_S:.0f} s); "
-        f"on one thread {t_one:.1f} s ({out['threads_gain']:.2f} x)")
+        f"on one thread {t_one:.1f} s ({out['threads_gain']:.2f} x); {work['compiled_calls']} compiled calls, "
+        f"{work['cpu_s']:.1f} s CPU in the roll-outs; on two free cores about {out['two_cores_s']:.1f} s")
     return out
 
 

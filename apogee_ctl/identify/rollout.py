@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import time
 import weakref
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -40,7 +41,7 @@ from apogee_ctl.model.dynamics import BURN_STRETCH_MAX, FlightModel, day_scale
 from apogee_ctl.model.simulate import RAIL, Stepper, rail_axis, rk4, step_choice_of, stepper
 
 __all__ = ["NS", "NS_SIZES", "OBS", "Rollout", "SensitivityRollout", "sensitivity_rollout", "coast_steps_max",
-           "forget_rollouts", "rollouts_computed"]
+           "chunks", "forget_rollouts", "rollouts_computed", "rollout_work"]
 
 NS = 4  #: the most parameters fitted together
 NS_SIZES = (1, 2, 4)  #: compiled sensitivity widths (a fit uses the smallest that holds its parameters)
@@ -91,6 +92,10 @@ class SensitivityRollout:
         self._acc = {}
         self._done = OrderedDict()
         self.computed = 0         #: roll-outs computed (not found among the kept ones) [-]
+        self.cpu_s = 0.0          #: this process's CPU in the batches of roll-outs [s]
+        #: the batches' time on two free cores: each batch's CPU over its roll-outs times the
+        #: roll-outs one thread of two computes (a batch alone on one core: all of it) [s]
+        self.critical_s = 0.0
         _ALL.add(self)
 
     def _build_step(self, coast):
@@ -294,8 +299,12 @@ class SensitivityRollout:
                 # batches of 8, 4, 2 or 1 roll-outs: a mapped function is built once per size
                 size = next(b for b in BATCH_SIZES if b <= len(items) - c)
                 chunk = items[c:c + size]
+                c0 = time.process_time()
                 runs = self._run([a for _, a, _ in chunk], threads, plans[c:c + size])
+                cpu = time.process_time() - c0
                 self.computed += size
+                self.cpu_s += cpu
+                self.critical_s += cpu * -(-size // min(threads, 2)) / size
                 c += size
                 for (key, _, where), ro in zip(chunk, runs):
                     for a in (ro.t, ro.y, ro.dy):
@@ -640,6 +649,7 @@ class _Buffered:
     def __init__(self, fn: ca.Function):
         self.fn = fn
         self.buf, self.eval = fn.buffer()
+        self.calls = 0            #: calls so far [-]
         self.shape_in = [(fn.size1_in(i), fn.size2_in(i)) for i in range(fn.n_in())]
         self.shape_out = [(fn.size1_out(i), fn.size2_out(i)) for i in range(fn.n_out())]
 
@@ -656,6 +666,7 @@ class _Buffered:
         for i, o in enumerate(outs):
             self.buf.set_res(i, memoryview(o))
         self.eval()
+        self.calls += 1
         return [o.T for o in outs]
 
 
@@ -678,6 +689,29 @@ def rollouts_computed(model: FlightModel) -> int:
         Roll-outs [-].
     """
     return sum(ro.computed for ro in list(_ALL) if ro.model is model)
+
+
+def rollout_work(model: FlightModel) -> dict:
+    """The work of every compiled rollout of ``model`` so far (a sweep's is the difference before
+    and after it): ``rollouts`` [-], ``compiled_calls`` [-] (calls of the mapped compiled steps and
+    observations), ``cpu_s`` [s] (this process's CPU in the batches of roll-outs, their Python
+    included) and ``critical_s`` [s] (the batches on two free cores: a batch of one roll-out on
+    one core, a batch of N on two, N/2 roll-out times each).
+
+    Parameters
+    ----------
+    model : FlightModel
+        The rocket.
+
+    Returns
+    -------
+    dict
+        The four figures.
+    """
+    ros = [ro for ro in list(_ALL) if ro.model is model]
+    return {"rollouts": sum(ro.computed for ro in ros),
+            "compiled_calls": sum(fn.calls for ro in ros for fn in ro._acc.values()),
+            "cpu_s": sum(ro.cpu_s for ro in ros), "critical_s": sum(ro.critical_s for ro in ros)}
 
 
 def forget_rollouts(model: FlightModel) -> None:
