@@ -75,12 +75,11 @@ def test_an_airframe_effect_beside_a_measured_lag_is_the_one_named(model, hidden
 
 @pytest.mark.parametrize("clock_offset_s", [
     0.0,
-    # the log's zero 0.092 s after lift-off: the fitted clock offset moves the channels' samples on
-    # the model's grid but not the logged brake command, so the model's plates open 0.092 s late
-    # (fit.prepare puts the command on the log's time); the residual of that timing, 1.2 x the
-    # floor here with or without the lag, is answered with an airframe effect
-    pytest.param(0.092, marks=pytest.mark.xfail(strict=True, reason="the brake command is not moved by the "
-                                                 "fitted clock offset")),
+    # the log's zero 0.092 s after lift-off: the fitted clock offset moves the logged brake command
+    # with the channels' samples (before, the command stayed on the log's time, the model's plates
+    # opened 0.092 s late and the residual of that timing, 1.2 x the floor, was answered with an
+    # airframe effect)
+    0.092,
 ])
 def test_an_altitude_lag_without_a_pad_is_the_instruments_and_nothing_else(model, clock_offset_s):
     # reference: a 0.16 s first-order filter on the independent simulator's altitude alone, 100 Hz

@@ -14,8 +14,7 @@ from apogee_ctl.errors import SolverError
 from apogee_ctl.control.linear import OperatingPoint, linearise
 from apogee_ctl.model.signals import CHANNELS
 from .effects import Effect
-from .fit import Data, Evaluator, Fit
-from .rollout import NS
+from .fit import Data, Evaluator, Fit, effects_max
 
 __all__ = ["ALIAS_COS", "altimeter_scale_expected", "drag_buildup", "aliases", "OSC_WINDOW_S", "OSC_POWER",
            "OSC_AMPLITUDE", "OSC_BAND_HZ", "MODE_TOL", "Oscillation", "lomb_scargle", "residual_oscillations"]
@@ -124,7 +123,7 @@ def aliases(data: Data, fit: Fit, candidates, threshold: float = ALIAS_COS) -> l
         i += e.k
     for c in candidates:
         c: Effect
-        if c.name in chosen or fit.k - 1 + c.k > NS:
+        if c.name in chosen or fit.k - 1 + c.k > effects_max(data):
             continue
         ev = Evaluator(data, fit.effects + (c,))
         try:

@@ -57,7 +57,8 @@ class Effect:
         ``theta (list of ca.SX) -> dict[str, ca.SX]``: model parameter values (``(theta, model)``
         when ``extra["of_model"]``: values that depend on the rocket, e.g. its motor's curve).
     brake_filter : callable, optional
-        ``(theta, u_cmd [rad] (ca.DM, N), t [s] (N,)) -> u_flown (ca.SX, N)``.
+        ``(theta, u_cmd [rad] (numbers or ca.SX, N), t [s] (N,)) -> u_flown (ca.SX, N)``: the
+        command may be a symbol (it moves with the fitted clock offset).
     sensor : callable, optional
         ``theta -> {channel: (gain, offset)}`` (``ca.SX`` or numbers): what the instrument logs
         is ``gain * model output + offset`` in the channel's SI unit.
@@ -202,8 +203,8 @@ def first_order_lag(theta, u_cmd, t):
     ----------
     theta : sequence
         ``(tau,)``, the time constant [s] (float or CasADi symbol).
-    u_cmd : array_like
-        Commanded brake angle on the grid [rad].
+    u_cmd : array_like or casadi.SX
+        Commanded brake angle on the grid [rad] (numbers, or a symbol: the command on a fitted clock).
     t : array_like
         Grid times [s].
 
@@ -213,18 +214,18 @@ def first_order_lag(theta, u_cmd, t):
         Brake angle flown on the grid [rad].
     """
     tau = ca.fmax(theta[0], 1e-9)
-    u_cmd = np.asarray(u_cmd, dtype=float)
-    if len(u_cmd) < 2:
-        return ca.SX(ca.DM(u_cmd))
+    u_cmd = ca.SX(u_cmd) if isinstance(u_cmd, ca.SX) else ca.SX(ca.DM(np.asarray(u_cmd, dtype=float)))
+    if u_cmd.numel() < 2:
+        return u_cmd
     # the recursion as one accumulated step, expanded by CasADi (the same expression as a loop
     # written here, built in a fraction of the time)
     u_prev, minus_dt, cmd, tau_s = ca.SX.sym("u_prev"), ca.SX.sym("minus_dt"), ca.SX.sym("cmd"), ca.SX.sym("tau")
     step = ca.Function("brake_lag_step", [u_prev, minus_dt, cmd, tau_s],
                        [first_order_step(u_prev, ca.exp(minus_dt / tau_s), cmd)])
     t = np.asarray(t, dtype=float)
-    out = step.mapaccum("brake_lag", len(u_cmd) - 1)(ca.SX(u_cmd[0]), ca.DM(-np.diff(t[:len(u_cmd)])).T,
-                                                      ca.DM(u_cmd[1:]).T, tau)
-    return ca.vertcat(ca.SX(u_cmd[0]), ca.SX(out).T)
+    n = u_cmd.numel()
+    out = step.mapaccum("brake_lag", n - 1)(u_cmd[0], ca.DM(-np.diff(t[:n])).T, u_cmd[1:].T, tau)
+    return ca.vertcat(u_cmd[0], ca.SX(out).T)
 
 
 _FIRST_ORDER: dict = {}   #: (derivative columns, steps) -> the first-order filter's accumulated recursion

@@ -38,7 +38,7 @@ from .rollout import NS, OBS, sensitivity_rollout
 __all__ = ["FIT_CHANNELS", "PHASES", "BRAKE_ON_RAD", "BRAKE_TOL_RAD", "CLOCK_MAX_S", "CLOCK_WIDE_S", "CLOCK", "noise_sigma", "Data",
            "prepare", "Evaluator", "Fit", "fit_effects", "fit_many", "fit_job", "evaluate_many", "run_jobs", "lm_requests",
            "gauss_newton_steps", "stalled", "STALL_CHI2_SHARE", "STALL_SIGMA_SHARE", "RHO_MAX", "correlation_inflation", "gauss_newton",
-           "chi2_of"]
+           "chi2_of", "command_moves", "effects_max", "brake_command"]
 
 FIT_CHANNELS = ("altitude_agl", "vz", "accel_axial", "pressure", "gyro_x", "gyro_y", "gyro_z")
 PHASES = ("rail", "boost", "coast", "braking")
@@ -95,6 +95,8 @@ class Data:
     clock_max_s: float = 0.3  #: bound of the fitted clock offset [s] (:data:`CLOCK_MAX_S`, or wider for a first alignment)
     clock_shift_s: float = 0.0  #: added to the log's times before fitting (the log's zero was not lift-off) [s]
     known_lags: tuple = ()  #: ``(channel, time constant [s])`` of on-board first-order filters measured before the fit (the instruments stage): every prediction of the channel goes through them
+    brake_t: np.ndarray | None = None  #: the logged brake command's times, ``clock_shift_s`` added [s since the log's zero]; None without one
+    brake_v: np.ndarray | None = None  #: its angles as logged (clipped to the brakes' travel once on the grid) [rad]
 
     @property
     def n(self) -> int:
@@ -262,11 +264,106 @@ def prepare(model: FlightModel, log, dt: float = 0.01, channels=None, clock_shif
             raise ModelError(src, "brake_angle", f"angle {math.degrees(bv[bad][0]):.2f} deg outside [0, {math.degrees(model.brake_angle_max_rad):.1f}] deg")
         if np.any((bv < 0) | (bv > model.brake_angle_max_rad)):
             notes.append("brake_angle: readings within 0.5 deg outside the range were clipped to it")
-        u_cmd = np.clip(np.interp(tg[:-1] - t_lo, np.asarray(b.t, float) + clock_shift_s, bv), 0.0,
-                        model.brake_angle_max_rad)
+        brake_t, brake_v = np.asarray(b.t, float) + clock_shift_s, bv
+        u_cmd = np.clip(np.interp(tg[:-1] - t_lo, brake_t, brake_v), 0.0, model.brake_angle_max_rad)
         used = bool(np.any(u_cmd > BRAKE_ON_RAD))
+    else:
+        brake_t = brake_v = None
     return Data(model, src, tuple(chans), t_d, y_d, sig, t_lo, K, tg, u_cmd, used,
-                ap_h, None if ap_t is None else ap_t + t_lo, tuple(notes), dt, clock_max_s, clock_shift_s)
+                ap_h, None if ap_t is None else ap_t + t_lo, tuple(notes), dt, clock_max_s, clock_shift_s,
+                brake_t=brake_t, brake_v=brake_v)
+
+
+def command_moves(data: Data) -> bool:
+    """Whether the logged brake command changes, so that the fitted clock offset moves it on the
+    model's grid (:func:`brake_command`): its derivative is then one more sensitivity of the
+    roll-out, and a fit has one parameter fewer for its effects (:func:`effects_max`).
+
+    Parameters
+    ----------
+    data : Data
+        The log on the model's clock.
+
+    Returns
+    -------
+    bool
+        True when the log's brake command is not one constant.
+    """
+    return data.brake_v is not None and len(data.brake_v) > 1 and bool(np.ptp(data.brake_v) > 0)
+
+
+def effects_max(data: Data) -> int:
+    """The most effect parameters fitted together on ``data`` with the clock offset: the roll-out's
+    :data:`~apogee_ctl.identify.rollout.NS` sensitivities, less the clock offset's own where it moves
+    the brake command (:func:`command_moves`).
+
+    Parameters
+    ----------
+    data : Data
+        The log on the model's clock.
+
+    Returns
+    -------
+    int
+        Effect parameters [-].
+    """
+    return NS - int(command_moves(data))
+
+
+_COMMANDS: OrderedDict = OrderedDict()
+
+
+def brake_command(data: Data) -> ca.Function:
+    """The logged brake command on the model's grid as a function of the clock offset ``tau`` [s],
+    ``tau -> (U (K,) [rad], dU/dtau (K,) [rad/s])``: the command the board logged at its time
+    ``t`` acts at model time ``t + t_offset + tau``, the same clock the fitted samples are on
+    (:meth:`Evaluator.predict`); linear between the logged samples, held beyond them, and held over
+    each grid step from its start (as ``Data.u_cmd``, its value at ``tau = 0``). ``U`` and its
+    derivative come from this one expression (CasADi's linear interpolant and its Jacobian). Built
+    once per log and kept for the last :data:`MAPS_CACHED` logs.
+
+    Parameters
+    ----------
+    data : Data
+        The log on the model's clock, with a brake command (``brake_t``).
+
+    Returns
+    -------
+    casadi.Function
+        ``tau [s] -> (U [rad], dU/dtau [rad/s])``, both ``(K, 1)``.
+    """
+    hit = _COMMANDS.get(id(data))
+    if hit is not None and hit[0] is data:
+        _COMMANDS.move_to_end(id(data))
+        return hit[1]
+    bt, bv = np.asarray(data.brake_t, float), np.asarray(data.brake_v, float)
+    tau = ca.MX.sym("tau")
+    q = ca.DM(data.t_grid[:data.K] - data.t_offset).T - tau               # the log's time of each step's start
+    q = ca.fmin(ca.fmax(q, bt[0]), bt[-1])                                # held beyond the logged samples
+    if len(bt) > 1:
+        lin = ca.interpolant("brake_command", "linear", [bt], bv)
+        u = lin.map(data.K)(q).T
+    else:
+        u = ca.MX(ca.DM.ones(data.K, 1) * bv[0]) + 0 * tau
+    u = ca.fmin(ca.fmax(u, 0.0), data.model.brake_angle_max_rad)
+    fn = ca.Function("brake_command_of_clock", [tau], [u, ca.jacobian(u, tau)])
+    _COMMANDS[id(data)] = (data, fn)
+    if len(_COMMANDS) > MAPS_CACHED:
+        _COMMANDS.popitem(last=False)
+    return fn
+
+
+def _first_moving_step(data: Data) -> int:
+    """The first grid step whose brake command may differ from the log's first for some clock offset
+    of the fit's interval (``+-clock_max_s``): from there on the coast is stepped in grid steps
+    (:meth:`~apogee_ctl.identify.rollout.SensitivityRollout.coast_plan`), before it the command is
+    the same at every offset."""
+    bt, bv = np.asarray(data.brake_t, float), np.asarray(data.brake_v, float)
+    moved = np.flatnonzero(bv != bv[0])
+    if not len(moved):
+        return data.K
+    t_change = bt[max(int(moved[0]) - 1, 0)] + data.t_offset - data.clock_max_s   # model time, earliest offset
+    return max(int(np.searchsorted(data.t_grid[:data.K], t_change, side="right")) - 2, 0)
 
 
 MAPS_CACHED = 64  #: effect combinations whose parameter, brake and sensor maps are kept
@@ -274,8 +371,8 @@ _MAPS: OrderedDict = OrderedDict()
 
 
 def _maps(data: Data, effects: tuple, k_eff: int) -> tuple:
-    """The CasADi maps of ``effects`` on ``data``: model parameters, brake angle flown and sensor
-    gains and offsets as functions of theta, with their Jacobians.
+    """The CasADi maps of ``effects`` on ``data``: model parameters, brake angle flown (from the
+    command on the fit's clock) and sensor gains and offsets as functions of theta, with their Jacobians.
 
     Built once per log and combination (a brake filter is a symbolic recursion over every step
     of the log, the costliest part of an :class:`Evaluator`) and kept for the last
@@ -289,11 +386,15 @@ def _maps(data: Data, effects: tuple, k_eff: int) -> tuple:
     th = ca.SX.sym("theta", k_eff)
     p = model_param_vector(data.model, effects, th)
     p_fn = ca.Function("p_of_theta", [th], [p, ca.jacobian(p, th)])
-    u = ca.SX(ca.DM(data.u_cmd))
+    # the brake angle flown from the command on the fit's clock (:func:`brake_command`) and its
+    # derivative there: ``(theta, U, dU/dtau) -> (u, du/dtheta, du/dtau)`` (None: the command itself)
+    cmd, dcmd = ca.SX.sym("u_cmd", data.K), ca.SX.sym("du_cmd_dtau", data.K)
+    u = cmd
     for e, te in zip(effects, split_theta(effects, th)):
         if e.brake_filter is not None:
-            u = e.brake_filter(te, data.u_cmd if u.is_constant() else u, data.t_grid[:-1])
-    u_fn = ca.Function("u_of_theta", [th], [u, ca.jacobian(u, th)])
+            u = e.brake_filter(te, u, data.t_grid[:-1])
+    u_fn = None if all(e.brake_filter is None for e in effects) else ca.Function(
+        "u_of_theta", [th, cmd, dcmd], [u, ca.jacobian(u, th), ca.jtimes(u, cmd, dcmd)])
     # sensor side: logged = gain * model output + offset, per channel
     sensor = {}
     for c, (g, o) in sensor_maps(effects, th).items():
@@ -312,8 +413,11 @@ class Evaluator:
         self.data, self.effects, self.clock = data, tuple(effects), clock
         self.k_eff = sum(e.k for e in effects)
         self.k = self.k_eff + int(clock)
-        if self.k_eff > NS:
-            raise ValueError(f"at most {NS} effect parameters can be fitted together, got {self.k_eff}")
+        #: the clock offset moves the brake command on the grid: its derivative is a sensitivity of the roll-out
+        self.clock_u = bool(clock and command_moves(data))
+        if self.k_eff + self.clock_u > NS:
+            raise ValueError(f"at most {NS - self.clock_u} effect parameters can be fitted together"
+                             f"{' with the clock offset moving the brake command' if self.clock_u else ''}, got {self.k_eff}")
         m = data.model
         self._p, self._u, self._sensor = _maps(data, self.effects, self.k_eff)
         # a barometer-only log's apogee is a height in the site's weather: on another day's air the
@@ -326,7 +430,10 @@ class Evaluator:
             if "filter" in e.extra:
                 self._filters.setdefault(e.extra["filter"][0], []).append((e, i0))
             i0 += e.k
-        self.rollout = sensitivity_rollout(m, data.dt, self.k_eff, any(e.extra.get("long_burn") for e in self.effects))
+        self.rollout = sensitivity_rollout(m, data.dt, self.k_eff + self.clock_u,
+                                           any(e.extra.get("long_burn") for e in self.effects))
+        self._command = brake_command(data) if data.brake_t is not None else None
+        self._single_from = _first_moving_step(data) if self.clock_u else None
         self._cache = (None, None)
 
     def _spec(self, field_):
@@ -417,7 +524,22 @@ class Evaluator:
         ndarray
             Brake angle flown on the grid [rad].
         """
-        return np.array(self._u(np.asarray(theta)[:self.k_eff])[0]).ravel()
+        return self._flown(theta)[0]
+
+    def _flown(self, theta) -> tuple:
+        """The brake angle flown on the grid at ``theta`` [rad] (the command on the fit's clock,
+        :func:`brake_command`, through the effects' brake filters), its derivatives with respect to
+        the effects' parameters (K, k_eff) and to the clock offset (K,) [rad/s]."""
+        d = self.data
+        theta = np.asarray(theta, float)
+        te, tau = theta[:self.k_eff], (float(theta[-1]) if self.clock else 0.0)
+        if self._command is None:
+            return d.u_cmd.copy(), np.zeros((d.K, self.k_eff)), np.zeros(d.K)
+        U, dU = (np.array(v).ravel() for v in self._command(tau))
+        if self._u is None:
+            return U, np.zeros((d.K, self.k_eff)), dU
+        u, ju, jt = self._u(te, U, dU)
+        return np.array(u).ravel(), np.array(ju).reshape(d.K, self.k_eff), np.array(jt).ravel()
 
     def sensor(self, theta, channel: str) -> tuple[float, float]:
         """``(gain, offset)`` of the sensor-side effects on ``channel`` at ``theta``: the log
@@ -465,8 +587,8 @@ class Evaluator:
         d = self.data
         te = np.asarray(theta, float)[:self.k_eff]
         p, jp = self._p(te)
-        u, ju = self._u(te)
-        p, jp, u, ju = np.array(p).ravel(), np.array(jp), np.array(u).ravel(), np.array(ju)
+        p, jp = np.array(p).ravel(), np.array(jp)
+        u, ju, jt = self._flown(theta)
         ns = self.rollout.ns
         dP = np.zeros((d.model.np_, ns))
         dP[:, :self.k_eff] = jp
@@ -474,7 +596,28 @@ class Evaluator:
         U[0] = u
         dU = np.zeros((d.K, d.model.nu, ns))
         dU[:, 0, :self.k_eff] = ju
+        if self.clock_u:                 # the clock offset's column after the effects'
+            dU[:, 0, self.k_eff] = jt
         return p, dP, U, dU
+
+    def rollout_request(self, theta) -> tuple:
+        """:meth:`rollout_inputs` and, where the clock offset moves the brake command, the grid step
+        from which the coast is stepped in grid steps for every offset of the fit
+        (:meth:`~apogee_ctl.identify.rollout.SensitivityRollout.coast_plan`'s ``single_from``): what
+        :meth:`~apogee_ctl.identify.rollout.SensitivityRollout.run_many` takes.
+
+        Parameters
+        ----------
+        theta : array_like
+            Stacked effect parameters [each in its effect's unit], the clock offset [s] last when
+            fitted.
+
+        Returns
+        -------
+        tuple
+            ``(p, dP, U, dU[, single_from])``.
+        """
+        return self.rollout_inputs(theta) + (() if self._single_from is None else (self._single_from,))
 
     def cached(self, theta) -> bool:
         """Whether the predictions at ``theta`` are at hand (the last ones asked for).
@@ -514,7 +657,7 @@ class Evaluator:
         d = self.data
         theta = np.asarray(theta, float)
         te, tau = theta[:self.k_eff], (float(theta[-1]) if self.clock else 0.0)
-        ro = self.rollout.run(*self.rollout_inputs(theta)) if rollout is None else rollout
+        ro = self.rollout.run(*self.rollout_request(theta)) if rollout is None else rollout
         if not np.all(np.isfinite(ro.y)):
             raise SolverError(f"the model became non-finite at theta = {np.round(theta, 6).tolist()}")
         # (derivatives may be undefined at a singular point of an effect's mapping, e.g. the
@@ -522,9 +665,10 @@ class Evaluator:
         out = {}
         tg = d.t_grid
         at = None               # the grid interval of each sample (channels on one clock share it)
+        ke = self.k_eff
         for c in d.channels:
             j = OBS.index(c)
-            Y, dY = ro.y[:, j], ro.dy[:, j, :self.k_eff]
+            Y, dY = ro.y[:, j], ro.dy[:, j, :ke + self.clock_u]   # (the clock offset's through the brake command last)
             for c_lag, lag_s in d.known_lags:   # a measured on-board filter, run from the pad on the grid
                 if c_lag == c:
                     Y, dY, _ = channel_filter("first_order", lag_s, tg[:len(Y)], Y, dY)
@@ -536,13 +680,15 @@ class Evaluator:
             _, i, h, w = at
             y = Y[i] * (1 - w) + Y[i + 1] * w
             dy = dY[i] * (1 - w)[:, None] + dY[i + 1] * w[:, None]
+            if self.clock:      # the samples move on the grid with the offset, and the command with them
+                shift = (Y[i + 1] - Y[i]) / h
+                dy = np.column_stack([dy[:, :ke], shift + dy[:, ke] if self.clock_u else shift])
             if c in self._sensor:
                 g, o, jg, jo = (np.array(v, float) for v in self._sensor[c](te))
                 g, o = float(g.ravel()[0]), float(o.ravel()[0])
-                dy = g * dy + y[:, None] * jg.ravel()[None, :] + jo.ravel()[None, :]
+                pad = np.zeros(int(self.clock))
+                dy = g * dy + y[:, None] * np.r_[jg.ravel(), pad][None, :] + np.r_[jo.ravel(), pad][None, :]
                 y = g * y + o
-            if self.clock:
-                dy = np.column_stack([dy, (Y[i + 1] - Y[i]) / h])
             for e, i0 in self._filters.get(c, ()):
                 y, dy, dtau = channel_filter(e.extra["filter"][1], float(theta[i0]), d.t[c], y, dy)
                 dy = dy.copy()
@@ -794,7 +940,7 @@ def evaluate_many(requests, threads: int | None = None) -> list:
     need = {}
     for i, (ev, th, _) in enumerate(requests):
         if not ev.cached(th):
-            need.setdefault(id(ev.rollout), (ev.rollout, []))[1].append((i, ev.rollout_inputs(th)))
+            need.setdefault(id(ev.rollout), (ev.rollout, []))[1].append((i, ev.rollout_request(th)))
     rolled = {}
     for ro, items in need.values():
         rolled.update(zip((i for i, _ in items), ro.run_many([a for _, a in items], threads)))

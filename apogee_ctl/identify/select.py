@@ -20,9 +20,9 @@ from apogee_ctl.model.simulate import simulate
 from .checks import ALIAS_COS, aliases, altimeter_scale_expected, drag_buildup, parallel, residual_oscillations
 from .effects import REGISTRY, Effect
 from .cut import truncated
-from .fit import BRAKE_ON_RAD, CLOCK_MAX_S, CLOCK_WIDE_S, Data, Evaluator, Fit, evaluate_many, fit_effects, fit_many, prepare
+from .fit import (BRAKE_ON_RAD, CLOCK_MAX_S, CLOCK_WIDE_S, Data, Evaluator, Fit, effects_max, evaluate_many, fit_effects,
+                  fit_many, prepare)
 from . import localise
-from .rollout import NS
 
 PRUNE = localise.PRUNE_SHARE
 
@@ -393,7 +393,7 @@ def _pair_plan(nom: _Nominal, singles, cand_s, order, sig_singles, cols, max_pai
             if i == bi:
                 continue
             e2 = singles[i].effects[0]
-            if best.k - 1 + e2.k > NS:
+            if best.k - 1 + e2.k > effects_max(data):
                 continue
             asked[i] = (Evaluator(data, best.effects + (e2,)), np.concatenate([best.theta[:-1], e2.start, best.theta[-1:]]),
                         None)
@@ -411,7 +411,7 @@ def _pair_plan(nom: _Nominal, singles, cand_s, order, sig_singles, cols, max_pai
         plan += [(bi, i) for i in sorted(scores, key=scores.get)[:max_pairs]]
     seen = set()
     plan = [pq for pq in plan if not (frozenset(pq) in seen or seen.add(frozenset(pq)))]
-    return [(a, b) for a, b in plan if singles[a].k + singles[b].k - 2 <= NS and not (
+    return [(a, b) for a, b in plan if singles[a].k + singles[b].k - 2 <= effects_max(data) and not (
         singles[a].name in cols and singles[b].name in cols and
         parallel(cols[singles[a].name], cols[singles[b].name]) >= ALIAS_COS)]
 
