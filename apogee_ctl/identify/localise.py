@@ -45,7 +45,7 @@ import math
 import numpy as np
 
 from apogee_ctl.errors import SolverError
-from .fit import BRAKE_ON_RAD, Data, Evaluator, evaluate_many
+from .fit import BRAKE_ON_RAD, Data, Evaluator, brake_command, evaluate_many
 
 __all__ = ["floors", "phases", "phase_floor", "phase_rms", "explained", "screen", "signatures", "floor_chi2", "floor_source", "excess", "FLOOR_KEYS", "FLOOR_ALTITUDE_SHARE", "FLOOR_MIN", "PRUNE_SHARE", "SIGNATURE", "MIN_PHASE_S", "BOOST_ACCEL_FACTOR"]
 
@@ -104,10 +104,12 @@ MIN_PHASE_S = 1.0  #: a phase shorter than this joins the next (a floor over a f
 BOOST_ACCEL_FACTOR = 3.0  #: the accelerometer floor is this many times larger on the rail and in the boost
 
 
-def phases(data: Data, t_rail_exit: float) -> dict:
+def phases(data: Data, t_rail_exit: float, tau: float = 0.0) -> dict:
     """``{phase: {channel: mask}}``: rail, boost, unbraked coast, and each brake step (from a
     change of the logged command to the next change that follows a hold); a phase shorter than
-    :data:`MIN_PHASE_S` joins the next one.
+    :data:`MIN_PHASE_S` joins the next one. The samples, the model's rail exit and burnout and the
+    brake command are on one clock, the log's moved by the clock offset ``tau``
+    (:func:`~apogee_ctl.identify.fit.brake_command`); the brake steps are labelled in the log's time.
 
     Parameters
     ----------
@@ -115,6 +117,8 @@ def phases(data: Data, t_rail_exit: float) -> dict:
         The log on the model's clock (:func:`~apogee_ctl.identify.fit.prepare`).
     t_rail_exit : float
         Rail exit [s since ignition].
+    tau : float
+        Clock offset of the log (the nominal model's fitted one) [s].
 
     Returns
     -------
@@ -122,7 +126,9 @@ def phases(data: Data, t_rail_exit: float) -> dict:
         ``{phase label: {channel: mask}}``.
     """
     tb = data.model.motor.burn_time_s
-    tg, u = data.t_grid[:-1], data.u_cmd
+    tg = data.t_grid[:-1]
+    u = data.u_cmd if data.brake_t is None else np.array(brake_command(data)(tau)[0]).ravel()
+    ts = {c: data.t[c] + tau for c in data.channels}     # the samples on the model's clock
     on = u > BRAKE_ON_RAD
     du = np.abs(np.diff(u, prepend=u[0])) > 1e-6
     bounds = [("rail", tg[0]), ("boost", t_rail_exit), ("coast", tb)]
@@ -132,7 +138,7 @@ def phases(data: Data, t_rail_exit: float) -> dict:
             bounds.append(("step", tg[k]))
         last_change = tg[k]
     bounds.sort(key=lambda b: b[1])
-    t_end = max(float(data.t[c][-1]) for c in data.channels) + 1e-9
+    t_end = max(float(ts[c][-1]) for c in data.channels) + 1e-9
     segs = []
     for i, (name, a) in enumerate(bounds):
         b = bounds[i + 1][1] if i + 1 < len(bounds) else t_end
@@ -148,13 +154,13 @@ def phases(data: Data, t_rail_exit: float) -> dict:
             name = name[:-4] + ("brake step" if np.mean(on[(tg >= a) & (tg < b)]) > 0.5 else "coast")
         if "brake step" in name:
             n_brake += 1
-            label = f"brake step {n_brake} ({a - data.t_offset:.1f} s)"
+            label = f"brake step {n_brake} ({a - tau - data.t_offset:.1f} s)"
         elif name == "coast":
             n_coast += 1
-            label = "coast" if n_coast == 1 else f"coast {n_coast} ({a - data.t_offset:.1f} s)"
+            label = "coast" if n_coast == 1 else f"coast {n_coast} ({a - tau - data.t_offset:.1f} s)"
         else:
             label = name
-        out[label] = {c: (data.t[c] >= a) & (data.t[c] < b) for c in data.channels}
+        out[label] = {c: (ts[c] >= a) & (ts[c] < b) for c in data.channels}
     return {k: v for k, v in out.items() if any(m.any() for m in v.values())}
 
 

@@ -189,11 +189,12 @@ def candidates_for(data: Data, names=None) -> list[Effect]:
     return [e for e in effs if e.applicable(data.channels, data.brakes_used)]
 
 
-def _phase_masks(data: Data, nominal, u):
+def _phase_masks(data: Data, nominal, u, tau: float = 0.0):
+    # the samples on the model's clock (offset tau), where the brake angle flown u is
     tb = data.model.motor.burn_time_s
     out = {}
     for c in data.channels:
-        t = data.t[c]
+        t = data.t[c] + tau
         brk = np.interp(t, data.t_grid[:-1], u) > BRAKE_ON_RAD
         out[c] = {"rail": t < nominal.t_rail_exit_s, "boost": (t >= nominal.t_rail_exit_s) & (t < tb),
                   "coast": (t >= tb) & ~brk, "braking": (t >= tb) & brk}
@@ -315,7 +316,7 @@ def _align_nominal(data: Data, floor: dict | None) -> _Nominal:
     nominal_res = _apogee(data, nom, tau0)
     return _Nominal(data, nom, tau0, nom.predict(tau0), nom_fit.chi2, nom_fit.n, nominal_res,
                     localise.floors(data, nominal_res.apogee_agl_m, floor),
-                    localise.phases(data, nominal_res.t_rail_exit_s))
+                    localise.phases(data, nominal_res.t_rail_exit_s, float(tau0[-1])))
 
 
 def _order_candidates(nom: _Nominal, cands) -> tuple[list, dict, dict, list]:
@@ -1077,7 +1078,7 @@ def _assemble(nom: _Nominal, cands, cand_s, pairs, ho: _Heldout, screen, pruned,
     notes += [o.describe() for o in oscillations]
     # "before" is the nominal model on its own best clock (the gain is not inflated by a clock
     # chosen for the extended model)
-    phases = _phase_masks(data, nominal_res, ev.brake(theta))
+    phases = _phase_masks(data, nominal_res, ev.brake(theta), float(theta[-1]) if ev.clock else 0.0)
     rb, rpb = _rmse(data, nom.pred0, phases)
     ra, rpa = _rmse(data, pred1, phases)
     all_c = [Candidate(**{**c.__dict__, "heldout": ho.table.get(c.name),
