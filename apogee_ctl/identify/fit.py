@@ -413,11 +413,14 @@ class Evaluator:
         self.data, self.effects, self.clock = data, tuple(effects), clock
         self.k_eff = sum(e.k for e in effects)
         self.k = self.k_eff + int(clock)
-        #: the clock offset moves the brake command on the grid: its derivative is a sensitivity of the roll-out
-        self.clock_u = bool(clock and command_moves(data))
-        if self.k_eff + self.clock_u > NS:
-            raise ValueError(f"at most {NS - self.clock_u} effect parameters can be fitted together"
-                             f"{' with the clock offset moving the brake command' if self.clock_u else ''}, got {self.k_eff}")
+        if self.k_eff > NS:
+            raise ValueError(f"at most {NS} effect parameters can be fitted together, got {self.k_eff}")
+        #: the fitted clock offset moves the brake command on the grid
+        self.moves = bool(clock and command_moves(data))
+        #: and its derivative through the command is a sensitivity of the roll-out, where the roll-out
+        #: has a column left (a correction of NS parameters: the command follows the offset, the
+        #: Jacobian's offset column holds the samples' move only)
+        self.clock_u = self.moves and self.k_eff < NS
         m = data.model
         self._p, self._u, self._sensor = _maps(data, self.effects, self.k_eff)
         # a barometer-only log's apogee is a height in the site's weather: on another day's air the
@@ -433,7 +436,7 @@ class Evaluator:
         self.rollout = sensitivity_rollout(m, data.dt, self.k_eff + self.clock_u,
                                            any(e.extra.get("long_burn") for e in self.effects))
         self._command = brake_command(data) if data.brake_t is not None else None
-        self._single_from = _first_moving_step(data) if self.clock_u else None
+        self._single_from = _first_moving_step(data) if self.moves else None
         self._cache = (None, None)
 
     def _spec(self, field_):
