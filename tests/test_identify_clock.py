@@ -111,3 +111,17 @@ def test_a_hidden_offset_with_brakes_and_an_airframe_effect_is_found(model):
     fit = fit_effects(prepare(model, log), (get("drag_scale"),))
     lo, hi = fit.ci_dict(nuisance=True)[CLOCK]
     assert lo <= -0.12 <= hi, (lo, hi)
+
+
+def test_a_fast_clock_is_not_answered_within_the_models_accuracy(model):
+    # reference: the independent simulator's flight logged on a clock 0.4 % fast (log time =
+    # 1.004 true time), the brakes deploying, 50 Hz altitude and accelerometer, nothing else hidden.
+    # The instruments stage holds the rate true (an accelerometer scale 2r with bias -2rg is the
+    # same to first order); the airframe sweep must not answer `none` (its residual is not the
+    # model's accuracy): here it names the near-equal airframe and altimeter scales the stretched
+    # time looks like, none of them the rate, which no effect of the library is
+    from apogee_ctl.identify import identify
+    hidden = Hidden(clock_rate=0.004)
+    cols, _ = make_log(hidden, BRAKE, rate_hz=50, seed=3, truth=fly(hidden, BRAKE), channels=("altitude_agl", "accel_axial"))
+    res = identify(model, to_flightlog(cols, "<independent, clock 0.4 % fast>"))
+    assert res.verdict != "none", res.answer

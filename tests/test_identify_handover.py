@@ -110,10 +110,9 @@ def test_the_residual_left_beside_a_handed_over_lag_is_the_models_on_that_rocket
     # reference: the independent simulator flying the drawn rocket, the same log (100 Hz altitude
     # and accelerometer, no pad, clock 0.092 s, noise x1) with the 0.16 s altitude lag and without
     # it. The residual left with the lag handed over is the one the same log leaves without any lag
-    # (within 0.05 of the floor: 1.02-1.03 x on the benchmark's noise draw, not the lag's
-    # remainder: the handed-over lag exactly 0.16 s leaves 1.04 x; the log's 0.092 s clock offset,
-    # which moves the samples and not the brake command, is common to both); no lag is named by
-    # the airframe fit
+    # (within 0.05 of the floor, not the lag's remainder; the log's 0.092 s clock offset, which the
+    # fit finds and moves the samples and the brake command by, is common to both); no lag is named
+    # by the airframe fit
     sys.path.insert(0, str(ROOT / "tests"))
     import bench_identify_untunable as bench
     from apogee_ctl.identify import identify
