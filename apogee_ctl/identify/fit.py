@@ -1,6 +1,7 @@
 """Fitting and selection: where the simulation departs from a log, which effect explains it.
 
-1. The log is put on the model's clock (model time = log time + the model's lift-off time), cut
+1. The log is put on the model's clock (model time = log time + the model's lift-off time + the
+   fitted clock offset, for the channels' samples and the logged brake command alike), cut
    at the measured apogee, and each channel's noise is estimated from the data itself (robust
    second differences: for white noise ``var(x[k+1] - 2 x[k] + x[k-1]) = 6 sigma^2``).
 2. The nominal residuals (model - log) per channel and per phase (rail, boost, coast, braking).
@@ -86,7 +87,7 @@ class Data:
     t_offset: float         #: model time of the log's t = 0 [s]
     K: int                  #: model steps
     t_grid: np.ndarray      #: step grid [s], (K + 1,)
-    u_cmd: np.ndarray       #: logged brake command on the grid [rad], (K,)
+    u_cmd: np.ndarray       #: logged brake command on the grid at clock offset 0 [rad], (K,) (a fit's: :func:`brake_command`)
     brakes_used: bool
     apogee_measured_m: float | None
     t_apogee_measured: float | None
@@ -514,7 +515,8 @@ class Evaluator:
         return np.array(self._p(np.asarray(theta)[:self.k_eff])[0]).ravel()
 
     def brake(self, theta):
-        """Brake angle flown [rad] on the grid at ``theta``.
+        """Brake angle flown [rad] on the grid at ``theta``: the logged command on the fitted clock
+        (:func:`brake_command`) through the effects' brake filters.
 
         Parameters
         ----------
