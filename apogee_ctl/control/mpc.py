@@ -49,7 +49,7 @@ from apogee_ctl.model.reduced import CORRECTED_PARAMS, corrected_params
 from .qp import (QP_MAX_ITER, QP_SEED_STEP_ITER, QP_STEP_ITER, WARM_ACTIVE_TOL, at_active_bounds, qp_constraint_sparsity, rate_differences, rate_row_bounds,
                  saturated, shift_multipliers, warm_active_set_function)
 
-__all__ = ["CORRECTED_PARAMS", "MpcSettings", "MpcStep", "Nmpc", "at_active_bounds", "command_play", "plate_law_function",
+__all__ = ["CORRECTED_PARAMS", "MpcSettings", "MpcStep", "Nmpc", "at_active_bounds", "command_play", "plan_can_absorb", "plate_law_function",
            "predict_apogee", "qp_constraint_sparsity", "saturated", "shift_multipliers",
            "warm_active_set_function", "QP_MAX_ITER", "QP_SEED_STEP_ITER", "QP_STEP_ITER",
            "WARM_ACTIVE_TOL"]
@@ -76,6 +76,7 @@ SEED_VZ_TOL_MPS = 0.05
 #: meet the target to 0.2 m [m]
 SEED_APOGEE_TOL_M = 2.0
 PLATE_DU_FLOOR = 1e-6  #: floor of the plate law's slope in :func:`command_play` [1/rad]
+PLAY_BOUND_TOL_RAD = 1e-6  #: a plan's node this near the travel's end sits at it (:func:`plan_can_absorb`; the QP puts an active bound's node on it) [rad]
 PLAY_NEWTON_ITERATIONS = 8  #: Newton steps to the play's edge on the plate law, from the last command (60 deg to a node at 0: 1e-8 m) [-]
 
 
@@ -610,6 +611,8 @@ class Nmpc:
         st = self._plan_step(t, xr, brake_angle_rad, pcorr, dt_ctrl)
         s = self.s
         play_m = s.command_play_m * min(max(self.plan[3] / s.command_play_t_ref_s, s.command_play_floor), 1.0)
+        if self.command_last is not None and not plan_can_absorb(self.command_last, self.plan[2][1:], self.theta_max):
+            play_m = 0.0          # a hold the plan cannot make up for: its node goes through
         cmd = command_play(self.command_last, st.brake_angle_cmd_rad, self.dz_dtheta1, self.theta1_lin, play_m)
         self.command_last = cmd
         return replace(st, brake_angle_cmd_rad=cmd)
@@ -666,6 +669,36 @@ def plate_law_function() -> ca.Function:
 
 
 _PLATE_LAW = []
+
+
+def plan_can_absorb(last_rad, nodes_rad, theta_max_rad) -> bool:
+    """Whether the plan can make up for a command held at ``last_rad`` instead of its first node:
+    not when every node sits at the travel's end the hold would need it to go beyond (a command
+    held above a plan shut over its whole horizon, or below one open at the travel): the play's
+    cost is then a miss no later node recovers, so the plan's node is sent through. Measured on
+    a barometer in the brakes' wake (1 m/deg, a dispersed flight whose target is out of reach
+    from below): a plan gone shut at 9 s left the command held at 10.6 deg to apogee, -25.1 m
+    against -18.2 m without a play; sent through, -22.8 m.
+
+    Parameters
+    ----------
+    last_rad : float
+        The last command [rad].
+    nodes_rad : array_like
+        The plan's nodes after its start, the first node first [rad].
+    theta_max_rad : float
+        The brakes' travel [rad].
+
+    Returns
+    -------
+    bool
+    """
+    nodes = np.asarray(nodes_rad, dtype=float)
+    if last_rad > nodes[0]:
+        return bool(np.max(nodes) > PLAY_BOUND_TOL_RAD)
+    if last_rad < nodes[0]:
+        return bool(np.min(nodes) < theta_max_rad - PLAY_BOUND_TOL_RAD)
+    return True
 
 
 def _law():

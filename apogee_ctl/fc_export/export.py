@@ -35,7 +35,7 @@ from apogee_ctl.flight.computer import BARO_GAP_S, DESCENT_VZ_MPS, LAUNCH_G, RES
 from apogee_ctl.flight.sensors import SensorOptions
 from apogee_ctl.flight.servo import ActuatorOptions
 from apogee_ctl.control.health import STILL_RAD
-from apogee_ctl.control.mpc import (PLATE_DU_FLOOR, PLAY_NEWTON_ITERATIONS, SEED_APOGEE_TOL_M, SEED_ITERATIONS,
+from apogee_ctl.control.mpc import (PLATE_DU_FLOOR, PLAY_BOUND_TOL_RAD, PLAY_NEWTON_ITERATIONS, SEED_APOGEE_TOL_M, SEED_ITERATIONS,
                                     SEED_MIN_ITERATIONS, SEED_VZ_TOL_MPS, T_BOUNDS_S, MpcSettings)
 from apogee_ctl.numerics.compiled import run_compiler
 from apogee_ctl.errors import ModelError
@@ -150,6 +150,7 @@ def _constants(fc, nmpc_settings: MpcSettings, target: float, rate_hz: float, pr
         ("APC_PLAY_T_REF_S", s.command_play_t_ref_s, "the play's full width this long or more before apogee [s]"),
         ("APC_PLAY_FLOOR", s.command_play_floor, "the play's smallest fraction of its width, near apogee [-]"),
         ("APC_PLATE_DU_FLOOR", PLATE_DU_FLOOR, "floor of the plate law's slope [1/rad]"),
+        ("APC_PLAY_BOUND_TOL", PLAY_BOUND_TOL_RAD, "a plan's node this near the travel's end sits at it (the play) [rad]"),
         ("APC_T_MIN_S", T_BOUNDS_S[0], "shortest time to apogee of a plan [s]"),
         ("APC_T_MAX_S", T_BOUNDS_S[1], "longest time to apogee of a plan [s]"),
         ("APC_RATE_MAX", fc.servo.rate, "servo rate limit [rad/s]"),

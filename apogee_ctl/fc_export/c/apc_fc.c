@@ -621,6 +621,19 @@ static void plate_law(apc_real theta, apc_real *u, apc_real *du) {
     apc_plate_law(fc.arg, fc.res, fc.iw, fc.w, 0);
 }
 
+/* the plan can make up for a command held at cmd instead of its first node
+ * (apogee_ctl.control.mpc.plan_can_absorb): not when every node sits at the travel's end
+ * the hold would need the plan to go beyond */
+static int plan_can_absorb(apc_real cmd) {
+    int i, free = 0;
+    for (i = 1; i <= NN; i++) {
+        if (cmd > fc.plan_th[1]) free = free || fc.plan_th[i] > APC_PLAY_BOUND_TOL;
+        else if (cmd < fc.plan_th[1]) free = free || fc.plan_th[i] < APC_THETA_MAX - APC_PLAY_BOUND_TOL;
+        else free = 1;
+    }
+    return free;
+}
+
 /* the command through the play around the plan (apogee_ctl.control.mpc.command_play): the last
  * command kept while holding it instead of the plan's first node moves the plan's apogee by no
  * more than the play (APC_COMMAND_PLAY_M, shrinking with the time to apogee), else moved to the
@@ -630,6 +643,7 @@ static void plate_law(apc_real theta, apc_real *u, apc_real *du) {
 static apc_real command_play(apc_real plan) {
     apc_real play_m = APC_COMMAND_PLAY_M * minr(maxr(fc.plan_T / APC_PLAY_T_REF_S, APC_PLAY_FLOOR), (apc_real) 1);
     apc_real c = plan;
+    if (fc.has_cmd_last && !plan_can_absorb(fc.cmd_last)) play_m = 0;
     if (fc.has_cmd_last && play_m > 0) {
         apc_real u_lin, du_lin, u_plan, d, u_last, dz_du, du, band, lo, hi;
         int i;
