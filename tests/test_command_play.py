@@ -15,7 +15,7 @@ import shutil
 import numpy as np
 import pytest
 
-from apogee_ctl.control.mpc import MpcSettings, command_play, plate_law_function
+from apogee_ctl.control.mpc import MpcSettings, command_play, plan_can_absorb, plate_law_function
 
 needs_cc = pytest.mark.skipif(shutil.which("make") is None or shutil.which("cc") is None, reason="needs make and cc")
 TH_MAX = math.radians(60.0)
@@ -47,6 +47,19 @@ def test_the_play_holds_inside_its_band_and_stops_at_its_edge():
     assert command_play(shut, 0.0, dz, lin, 2.0) == shut
     assert command_play(None, plan, dz, lin, 2.0) == plan
     assert command_play(far, plan, dz, lin, 0.0) == plan
+
+
+def test_a_plan_at_the_travel_over_its_horizon_cannot_make_up_for_a_hold():
+    """Reference: the statement of plan_can_absorb worked by hand: a command held above a plan
+    whose every node is shut (or below one whose every node is at the travel) cannot be made up
+    for by any later node, so the play lets the node through; one node off the bound, or a
+    hold on the side the plan can still move to, can be; a command on the node needs nothing."""
+    shut, open_ = np.zeros(16), np.full(16, TH_MAX)
+    assert not plan_can_absorb(0.2, shut, TH_MAX) and not plan_can_absorb(0.2, open_, TH_MAX)
+    assert plan_can_absorb(0.2, np.r_[0.0, np.full(15, 1e-3)], TH_MAX)       # a later node can still close
+    assert plan_can_absorb(0.0, shut, TH_MAX) and plan_can_absorb(TH_MAX, open_, TH_MAX)
+    assert plan_can_absorb(0.1, np.r_[TH_MAX, np.full(15, 0.5)], TH_MAX)
+    assert plan_can_absorb(1.0, np.full(16, 0.3), TH_MAX) and plan_can_absorb(0.1, np.full(16, 0.3), TH_MAX)
 
 
 def test_the_play_counts_the_offset_held_to_apogee_by_default():
@@ -104,22 +117,29 @@ def test_the_play_cuts_reversals_and_servo_travel_at_no_cost_in_accuracy(roro1_a
 
 @pytest.mark.slow
 @needs_cc
-def test_the_c_flight_computer_plays_the_command_as_the_python_one(roro1_ab):
-    """Reference: the Python closed loop (flight.fly, the Python flight computer and Nmpc) on one
+@pytest.mark.parametrize("run, wake", [(1, 0.0), (0, 1.0)], ids=["nominal", "barometer in the wake"])
+def test_the_c_flight_computer_plays_the_command_as_the_python_one(roro1_ab, run, wake):
+    """Reference: the Python closed loop (flight.fly, the Python flight computer and Nmpc) on a
     dispersed flight with the 10 m play held to apogee: the C loop (the generated C flight
-    computer, command_play in apc_fc.c) sends the same commands to 1e-8 rad at every call and
-    reaches the same apogee to 1e-6 m (consistency of the two implementations by design), and the
-    play held the command (at most 20 reversals; about 200 without it)."""
+    computer, command_play and plan_can_absorb in apc_fc.c) sends the same commands to 1e-8 rad
+    at every call and reaches the same apogee to 1e-6 m (consistency of the two implementations
+    by design), and the play held the command (at most 20 reversals; about 200 without it). The
+    second flight has the barometer in the brakes' wake (1 m/deg; tests/test_faults.py's first):
+    its plan goes shut at 9 s with the target out of reach from below, and the command follows it
+    to 0 (held at 10.6 deg to apogee before plan_can_absorb)."""
     from apogee_ctl.fc_export.loop import fly_loop
     from apogee_ctl.flight import dispersed_samples, fly, make_controller
-    from apogee_ctl.flight.sensors import axial_accelerometer
+    from apogee_ctl.flight.sensors import Faults, axial_accelerometer
     st = MpcSettings(command_play_m=PLAY_M, time_budget_s=10.0)
-    p = dispersed_samples(roro1_ab, 2, 0)[1]
-    ref = fly(roro1_ab, p, make_controller("mpc", roro1_ab, 3048.0, mpc_settings=st), 3048.0, 20.0, seed=[0, 1],
-              accelerometer=axial_accelerometer(roro1_ab))
-    loop = fly_loop(roro1_ab, p, 3048.0, 20.0, seed=[0, 1], mpc_settings=st)
+    fa = Faults(baro_brake_bias_m_per_deg=wake)
+    p = dispersed_samples(roro1_ab, 2, 0)[run]
+    ref = fly(roro1_ab, p, make_controller("mpc", roro1_ab, 3048.0, mpc_settings=st), 3048.0, 20.0, faults=fa,
+              seed=[0, run], accelerometer=axial_accelerometer(roro1_ab))
+    loop = fly_loop(roro1_ab, p, 3048.0, 20.0, faults=fa, seed=[0, run], mpc_settings=st)
     c = ref.log["brake_angle_cmd_rad"]
     assert np.array_equal(loop.log["t"], ref.log["t"]) and np.max(c) > 0.1
     assert np.max(np.abs(loop.log["brake_angle_cmd_rad"] - c)) < 1e-8
     assert abs(loop.apogee_agl_m - ref.apogee_agl_m) < 1e-6
     assert _reversals(c) <= 20, _reversals(c)
+    if wake:
+        assert c[-1] == 0.0 and np.max(c[ref.log["t"] > 10.0]) == 0.0
