@@ -85,9 +85,9 @@ def test_the_play_cuts_reversals_and_servo_travel_at_no_cost_in_accuracy(roro1_a
     held to apogee (0.5 m a second of time to apogee, 0.4 m at the floor); and with the play of
     2 m over the plan's first node (one interval, which shortens as apogee nears: a command held
     ever further from the plan), which costs accuracy. Measured on these eight (README, 40
-    flights: 201.6 -> 9.4 reversals, 353 -> 88 deg, mean |miss| 0.85 -> 0.85 m, p95 2.35 -> 1.97 m):
-    reversals 215.0 -> 11.9 a flight (max 17; the first-node play 11.6), servo travel 368 -> 98 deg,
-    mean |miss| 0.66 -> 0.66 m, p95 2.08 -> 1.28 m (the first-node play 1.08 / 1.94 m). Tolerances: reversals <= 10 % of the play-free count and <= 12 a flight on
+    flights: 200.5 -> 8.9 reversals, 357 -> 88 deg, mean |miss| 0.84 -> 0.85 m, p95 2.29 -> 1.93 m):
+    reversals 212.8 -> 11.8 a flight (max 18; the first-node play 12.0), servo travel 373 -> 98 deg,
+    mean |miss| 0.68 -> 0.72 m, p95 2.19 -> 1.32 m (the first-node play 1.07 / 1.98 m). Tolerances: reversals <= 10 % of the play-free count and <= 12 a flight on
     average, servo travel <= 35 % of the play-free, the mean |miss| at most 0.3 m worse (the
     issue's budget) and the p95 at most 0.3 m worse; the first-node play of 2 m fails the mean."""
     from apogee_ctl.fc_export.loop import fly_loop
