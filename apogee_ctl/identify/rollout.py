@@ -697,7 +697,7 @@ def rollouts_computed(model: FlightModel) -> int:
     int
         Roll-outs [-].
     """
-    return sum(ro.computed for ro in list(_ALL) if ro.model is model)
+    return rollout_work(model)["rollouts"]
 
 
 def rollout_work(model: FlightModel) -> dict:
