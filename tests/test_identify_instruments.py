@@ -188,3 +188,31 @@ def test_window_open_ends_and_no_apogee_from_a_climbing_window(model, truth, tmp
     text = capsys.readouterr().out
     assert rc == 0
     assert "instruments" in text and "verdict" in text and "window 2 to the log's end" in text
+
+
+
+def test_a_real_flight_from_a_vertical_rail_is_fitted_and_not_judged_when_it_does_not_close():
+    # reference: NDRT 2020's measured log (models/logs, MIT; its file's rail vertical, 90 deg, no
+    # pad segment). A gravity turn from exactly vertical jumps against any tilt once the
+    # accelerometer's speed has gone (this accelerometer's path runs out before the altimeter's
+    # apogee): the fit's finite differences in the rail's angle were 1e10 times the others', it
+    # stalled at its start and reported every accelerometer error as 0 [-6e-23, 6e-23], negligible.
+    # Now the fit leaves its start (its cost at least halved) and, the relation not closing
+    # (the height residual over 100 x its noise), nothing resting on it is judged or named
+    import numpy as np
+
+    from apogee_ctl import FlightModel, load_rocket
+    from apogee_ctl.identify.instruments import check_instruments
+    from apogee_ctl.logs.flightlog import read_log
+    model = FlightModel.from_config(load_rocket(ROOT / "models" / "ndrt_2020.toml"))
+    ins = check_instruments(model, read_log(ROOT / "models" / "logs" / "ndrt_2020_flight_data.csv",
+                                            atmosphere=model.atmosphere))
+    chi2 = float(ins.notes[0].split("chi2/dof ")[1].split(",")[0])
+    assert chi2 < 540.0 / 2, ins.notes
+    assert any("does not close" in n for n in ins.notes), ins.notes
+    assert ins.named == ()
+    for name in ("accel_bias", "accel_scale", "accel_one_g_error", "height_lag_s"):
+        e = ins.get(name)
+        assert e.verdict == "not checked", (name, e)
+        assert e.ci95[1] - e.ci95[0] > 1e-6 or not np.all(np.isfinite(e.ci95)), (name, e)
+    assert "not checked (the kinematic relation does not close)" in ins.summary()

@@ -101,7 +101,7 @@ class Estimate:
     band: float
     speed_error_mps: float
     speed_ci95: tuple
-    verdict: str          #: "named", "negligible", "undecided" or "nuisance"
+    verdict: str          #: "named", "negligible", "undecided", "nuisance" or "not checked" (the kinematic relation does not close)
     meaning: str = ""     #: one line: what it is and what would decide it
 
     def to_json(self) -> dict:
@@ -160,9 +160,13 @@ class Instruments:
         if self.named:
             return "; ".join(f"{e.name} {e.value:.4g} {e.unit} [{e.ci95[0]:.4g}, {e.ci95[1]:.4g}] "
                              f"({e.speed_error_mps:+.1f} m/s of speed by apogee)" for e in self.named)
-        und = [e for e in self.estimates if e.verdict == "undecided"]
+        und = [e.name for e in self.estimates if e.verdict == "undecided"]
+        unjudged = [e.name for e in self.estimates if e.verdict == "not checked"]
+        if unjudged:
+            return "none named" + (f"; undecided: {', '.join(und)}" if und else "") + \
+                "; not checked (the kinematic relation does not close): " + ", ".join(unjudged)
         if und:
-            return "none named; undecided: " + ", ".join(e.name for e in und)
+            return "none named; undecided: " + ", ".join(und)
         return "none: every checked instrument within its negligible band" if self.estimates else \
             "not checked: " + "; ".join(self.unchecked)
 
@@ -270,7 +274,7 @@ def reconstruct(model: FlightModel, t_a, a_m, theta, tau_end: float, sigma_a: fl
     """
     b, k, r, _, _, _, de = theta
     g0, dg = _gravity_line(model)
-    elev = math.radians(model.cfg.site.rail_angle_deg) + de
+    elev = path_elevation(math.radians(model.cfg.site.rail_angle_deg) + de)
     rail = model.cfg.site.rail_length_m
     tau_a = np.asarray(t_a, float) / (1 + r)
     tau = np.arange(tau_a[0], max(tau_end, tau_a[0] + DT_S), DT_S)
@@ -288,6 +292,30 @@ def reconstruct(model: FlightModel, t_a, a_m, theta, tau_end: float, sigma_a: fl
     if n - 1 > i0:
         h[i0 + 1:], vz[i0 + 1:], vv[i0 + 1:] = _heun_path(f[i0:], elev, g0, dg, rail)
     return {"tau": tau, "h": h, "vz": vz, "v": vv, "t_lift": float(tau[i0]), "f": f, "i_start": i0}
+
+
+VERTICAL_TILT_RAD = 1e-3  #: the reconstruction's least tilt from the vertical (:func:`path_elevation`) [rad]
+
+
+def path_elevation(elevation_rad: float) -> float:
+    """The rail's elevation the reconstruction flies: ``pi/2 - hypot(pi/2 - e, VERTICAL_TILT_RAD)``,
+    ``e`` itself to 5e-6 rad at 6 deg from the vertical, never exactly vertical. A gravity turn
+    from an exactly vertical rail stays vertical and falls straight back once the accelerometer's
+    speed has gone, while from any tilt it turns over: the path past that point, and the fit's
+    cost with it, would jump at the vertical (a vertical rail's finite differences 1e10 times the
+    others', the fit stalled at its start). Even in the tilt, the cost is smooth there.
+
+    Parameters
+    ----------
+    elevation_rad : float
+        The rail's elevation, its fitted change included [rad].
+
+    Returns
+    -------
+    float
+        The elevation flown [rad].
+    """
+    return math.pi / 2 - math.hypot(math.pi / 2 - elevation_rad, VERTICAL_TILT_RAD)
 
 
 REC_CHUNK = 256  #: steps of the reconstruction in one call of its accumulated step
@@ -511,7 +539,7 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
             chol["L"] = linalg.cholesky(C, lower=True)
         out = [linalg.solve_triangular(chol["L"], e, lower=True)]
         if n_pad:
-            out.append(np.array([(np.mean(a_m[pad_a]) - ((1 + x[1]) * g0 * math.sin(elev + x[6]) + x[0]))
+            out.append(np.array([(np.mean(a_m[pad_a]) - ((1 + x[1]) * g0 * math.sin(path_elevation(elev + x[6])) + x[0]))
                                  / (sig_a / math.sqrt(n_pad))]))
         out.append(np.array([x[4] / prior_sd["height_scale"], x[6] / prior_sd["rail_angle_delta"]]))
         return np.concatenate(out)
@@ -604,9 +632,11 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
     else:
         unchecked.append("no burnout edge in the accelerometer: its total lag, and a lag shared by every channel, "
                          "are not checked")
-    if not closed:
-        estimates = [dataclasses.replace(e, verdict="undecided") if e.verdict == "named" and e.name not in
-                     ("shared_lag_s", "accel_lag_s") else e for e in estimates]
+    if not closed:      # what rests on the kinematic fit is not judged (the edge's lags are the edge's)
+        estimates = [dataclasses.replace(e, verdict="not checked", meaning=e.meaning + " (not judged: the kinematic "
+                                         "relation does not close)")
+                     if e.verdict != "nuisance" and e.name not in ("shared_lag_s", "accel_lag_s") else e
+                     for e in estimates]
     res_rms = float(np.sqrt(np.mean((pred - hh) ** 2)))
     series = {"t": th, "height": hh, "reconstructed": pred, "channel": hc, "t_rec": rec["tau"] * (1 + x[2]),
               "v_rec": rec["v"]}

@@ -932,10 +932,13 @@ def _relevance(nom: _Nominal, chosen: Candidate, apogee_after_m: float, fit: Fit
             each = [m["verdict"] for m in members.values()]
             verdict = "cause" if "cause" in each else "negligible" if all(v == "negligible" for v in each) else "undecided"
     vals = ", ".join(f"{k} {v:.4g}" for k, v in chosen.params.items())
+    text = f"{chosen.name} ({vals}): {d:+.1f} m at apogee [{lo:+.1f}, {hi:+.1f}] against a band of +-{band:.1f} m"
+    if chosen.effects and all(_is_sensor(e) for e in chosen.effects):
+        text = (f"{chosen.name} ({vals}): the logged channels' error, the flight itself unchanged ({d:+.1f} m at "
+                f"apogee): judged by its significance, not by the apogee's band of +-{band:.1f} m")
     return {"apogee_change_m": d, "apogee_change_ci95_m": [lo, hi], "band_m": band, "verdict": verdict,
             "members": members,
-            "text": f"{chosen.name} ({vals}): {d:+.1f} m at apogee [{lo:+.1f}, {hi:+.1f}] against a band of "
-                    f"+-{band:.1f} m",
+            "text": text,
             "decide": "a longer flight, a second flight or a channel of another kind (an accelerometer beside a "
                       "barometer) would narrow the interval"}
 
