@@ -146,6 +146,7 @@ def test_real_flight_windows_verdict_follows_its_figures(toml, csv):
     assert st.stable == _recomputed(st, whole), (st.verdict, [w.to_json() for w in st.windows])
     aliases = [tuple(a["alias"]) for a in whole.ambiguity] + [a for w in st.windows for a in w.aliases]
     if not st.stable:
+        assert f"the whole flight names {whole.cause}" in st.verdict, st.verdict
         for w in st.windows:
             if not same_explanation(tuple(whole.effects), w.effects, aliases):
                 assert f"the {w.fraction:.0%} window" in st.verdict or f"{w.fraction:.0%} {w.cause}" in st.verdict, \

@@ -272,4 +272,10 @@ def identify_windows(model, log, fractions=WINDOWS, whole=None, **kw) -> Stabili
                         f"({_alias_text(out + [whole], alias)})")
         else:
             verdict += f"; the whole flight names {whole.cause}"
+    elif whole is not None:     # not stable: which windows, if any, name the whole flight's answer
+        alias = {frozenset(p) for p in whole_aliases} | {frozenset(p) for w in out for p in w.aliases}
+        agree = [_label(w) for w in out if same_explanation(tuple(whole.effects), w.effects, alias)]
+        verdict += (f"; the whole flight names {whole.cause}, " +
+                    (f"as the {', '.join(agree)} window{'s' if len(agree) > 1 else ''} do{'' if len(agree) > 1 else 'es'}"
+                     if agree else "which no window names"))
     return Stability(tuple(out), stable, verdict, reasons, within)
