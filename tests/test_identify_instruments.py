@@ -73,6 +73,28 @@ def test_a_lag_on_every_channel_is_named_shared(model, truth):
     assert ins.get("height_lag_s").verdict != "named" and ins.get("accel_lag_s").verdict != "named"
 
 
+@pytest.fixture(scope="module")
+def long_ascents():
+    # a sleeker airframe (a third of the drag): a 27.6 s ascent to 4147 m in both truths
+    from third_sim import fly_third
+    return {"independent": fly(Hidden(drag_scale=0.35), BRAKE), "third": fly_third(Hidden(drag_scale=0.35), BRAKE)}
+
+
+@pytest.mark.parametrize("sim, seed", [("independent", 3), ("third", 2), ("third", 4)])
+def test_no_accelerometer_error_named_on_a_clean_long_ascent_with_a_barometric_gain(model, long_ascents, sim, seed):
+    # reference: clean 100 Hz logs (no instrument error, no pad segment) of a 27.6 s ascent in the
+    # independent simulator and the third truth; the height's gain has its +-5 K spread. These
+    # seeds once had bias and scale named together (about +0.25 m/s^2 and -2.9 %, no error at
+    # 1 g) along the line a height gain draws, and once with intervals 14x too tight from a stale
+    # Jacobian; nothing may be named, and bias and scale apart are undecided (the air's temperature)
+    from apogee_ctl.identify.instruments import check_instruments
+    cols, _ = make_log(Hidden(), BRAKE, seed=seed, truth=long_ascents[sim], rate_hz=100)
+    ins = check_instruments(model, to_flightlog(cols))
+    assert ins.named == (), ins.summary()
+    assert ins.get("accel_one_g_error").verdict != "named"
+    assert "air temperature" in ins.get("accel_scale").meaning or ins.get("accel_scale").verdict == "negligible"
+
+
 #: a drawn rocket of the untunable benchmark's ranges whose motor (Cesaroni M1670: a long, sloping
 #: tail-off) the burnout edge alone, its time scale free, read as a lag of 0.7-1.0 s, undecided, for a
 #: 0.25 s lag on every channel or on the accelerometer alone

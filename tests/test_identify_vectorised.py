@@ -110,10 +110,11 @@ def test_accelerometer_path_is_the_loop_over_samples():
     # reference: Heun's method stepped sample by sample in Python (the loop the accumulated CasADi
     # step replaces), on NDRT 2020's accelerometer (a real flight, 400 Hz through the boost) with
     # its rocket's rail, at the neutral instruments and at a biased, scaled, slower-clocked one
-    # from a given lift-off step; 1e-12 of the largest height and speed
+    # from a given lift-off step (the rail's elevation as the path flies it: a vertical one tilted
+    # by its least tilt); 1e-12 of the largest height and speed
     import math
 
-    from apogee_ctl.identify.instruments import DT_S, _gravity_line, reconstruct
+    from apogee_ctl.identify.instruments import DT_S, _gravity_line, path_elevation, reconstruct
     from apogee_ctl.logs.flightlog import read_log
     from apogee_ctl.model.config import load_rocket
     from apogee_ctl.model.dynamics import FlightModel
@@ -123,7 +124,7 @@ def test_accelerometer_path_is_the_loop_over_samples():
     g0, dg = _gravity_line(model)
     for theta, i_start in ((np.zeros(7), None), (np.array([0.3, 0.02, 1e-3, 0.0, 0.0, 0.0, 0.01]), 40)):
         rec = reconstruct(model, t, a, theta, float(t[-1]), 0.3, i_start)
-        elev = math.radians(model.cfg.site.rail_angle_deg) + theta[6]
+        elev = path_elevation(math.radians(model.cfg.site.rail_angle_deg) + theta[6])   # NDRT's rail is vertical
         want = _heun_loop(rec["f"], rec["i_start"], elev, g0, dg, model.cfg.site.rail_length_m, DT_S)
         assert np.max(rec["h"]) > 100.0
         for got, w in zip((rec["h"], rec["vz"], rec["v"]), want):

@@ -431,6 +431,47 @@ def _verdict(val, lo, hi, band) -> str:
     return "undecided"
 
 
+#: what decides each nuisance, said when an accelerometer's bias or scale apart moves with it
+_DECIDES = {"height_scale": "the day's air temperature (a sounding decides)",
+            "rail_angle_delta": "the rail's elevation (a measured rail angle decides)"}
+
+
+def _moves_within_spreads(x, cov, i: int, band: float, prior_sd: dict, names) -> str:
+    """Whether the verdict on ``x[i]`` changes while a nuisance runs over its spread.
+
+    The accelerometer's bias and scale apart rest on the height's gain (a barometric height's
+    gain is the day's air temperature: a scale error ``s`` of the height reads as the
+    accelerometer's scale ``s`` with bias ``-s g``, no error at 1 g) and on the gravity turn's
+    second-order terms, which a small angle of attack or wind bends. What the fit's posterior
+    says about the nuisance is then no better than the path's model, so the verdict is taken
+    with the nuisance held at each end of its stated spread and at the file's value (the
+    Gaussian conditional of the fit: mean ``x_i + S_in / S_nn (v - x_n)``, variance
+    ``S_ii - S_in^2 / S_nn``); a verdict that changes (a named error changing sign included) is
+    undecided, that nuisance named.
+
+    Returns
+    -------
+    str
+        What it moves with and what decides it; empty when the verdict holds.
+    """
+    def signed(m, se):
+        v = _verdict(m, *_interval(m, se), band)
+        return v + ("+" if m > 0 else "-") if v == "named" else v
+    base = signed(x[i], math.sqrt(max(cov[i, i], 0.0)))
+    out = []
+    for nuis, sd in prior_sd.items():
+        n = names.index(nuis)
+        if not (np.isfinite(cov[n, n]) and cov[n, n] > 0.0):
+            continue
+        for v in (-sd, 0.0, sd):
+            m = x[i] + cov[i, n] / cov[n, n] * (v - x[n])
+            se = math.sqrt(max(cov[i, i] - cov[i, n] ** 2 / cov[n, n], 0.0))
+            if signed(m, se) != base:
+                out.append(f"it moves with {_DECIDES[nuis]} within its spread")
+                break
+    return "; ".join(out)
+
+
 def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREAD_K,
                       rail_spread_deg: float = RAIL_SPREAD_DEG, speed_band_mps: float = SPEED_BAND_MPS) -> Instruments:
     """Check the log's instruments against each other by kinematics, before any airframe fit.
@@ -558,7 +599,12 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
                         diff_step=1e-3, max_nfev=60, method="trf", x_scale=1.0)
     x = full(sol.x)
     r = resid(x)
-    J = sol.jac / x_scale[free]
+    # the Jacobian at the solution by central differences: the solver's own is the last
+    # accepted step's forward difference, and after an `xtol` stop it can be stale (seen: a
+    # bias-scale correlation of -0.07 where the solution's is -0.997, intervals 14x too tight)
+    h = 1e-3
+    J = np.stack([(resid(full(sol.x + h * e)) - resid(full(sol.x - h * e))) / (2 * h)
+                  for e in np.eye(len(sol.x))], axis=1) / x_scale[free]
     n_h = len(th)
     dof = max(len(r) - int(free.sum()), 1)
     s2 = max(float(r @ r) / dof, 1.0)
@@ -599,6 +645,11 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
                        "accel_scale": "the accelerometer's gain (the boost's specific force against the height)",
                        "clock_rate": "the log's clock, held true: the kinematics read a rate r as the accelerometer's "
                                      "scale 2r with bias -2 r g (no error at 1 g); a true clock (GPS time) decides"}[name]
+            if name != "clock_rate":
+                moved = _moves_within_spreads(x, cov, i, band, prior_sd, names)
+                if moved:
+                    verdict = "undecided"
+                    meaning += f" (undecided: {moved})"
             estimates.append(Estimate(name, val, ci, unit, band, dv, sp_ci, verdict, meaning))
         elif name == "relative_lag_s":
             estimates.append(Estimate(name, val, ci, unit, band_lag, val * g0, (ci[0] * g0, ci[1] * g0), "nuisance",
