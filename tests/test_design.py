@@ -96,6 +96,7 @@ def test_search_reads_the_smallest_scale_off_a_known_table():
     assert b == 0.0 and 1.98 <= k <= 1.98 * 1.0176 and s >= 0.99
 
 
+@pytest.mark.slow   # (the report's design section below finds the same plates on 30 flights)
 def test_small_plates_get_a_recommendation_that_holds(tmp_path):
     """A rocket whose plates are 40 % as wide: the search finds the wider plates, and its verified
     share (every flight flown again with them) reaches the request."""

@@ -130,6 +130,7 @@ def test_c_spreads_the_first_plans_qps_over_locked_steps_as_python(roro1_ab, fli
 
 
 @needs_cc
+@pytest.mark.slow   # (the float32 flight below and the float64 caps above in the default run)
 def test_float32_c_holds_the_same_qp_iteration_caps_as_float64(roro1_ab, flight):
     """Reference: the float64 C flight computer at most 2 QP iterations a step (itself equal to
     the Python one, the test above). The float32 build must cap its QP the same (the cap is the

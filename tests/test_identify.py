@@ -22,7 +22,7 @@ from apogee_ctl.model.simulate import BrakeSchedule, BrakeStep, simulate
 
 #: brakes half out after burnout, then further: every phase of the flight is in the log
 SCHEDULE = BrakeSchedule((0.0, 6.0, 6.5, 12.0, 12.5), (0.0, 0.0, 30.0, 30.0, 55.0))
-DEFAULT = ("drag_mach", "brake_lag", "thrust_misalignment")
+DEFAULT = ("drag_mach", "brake_lag")   #: in the default run; the others with -m slow
 NOISE_SEED = 7  #: one noise realisation for every hidden-effect log (coverage: test_interval_coverage)
 
 

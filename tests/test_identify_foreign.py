@@ -86,6 +86,7 @@ def test_floor_from_rocket_file_and_command_line(tmp_path):
             _floor_arg(bad)
 
 
+@pytest.mark.slow   # (the written correction table is flown in tests/test_identify_extend.py)
 def test_drag_correction_table_is_read_by_the_model(model, tmp_path):
     # reference: a constant correction factor 1.1 is a drag_scale of 1.1 (same equations); 1e-6
     from apogee_ctl.model.config import load_rocket

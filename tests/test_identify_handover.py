@@ -58,8 +58,9 @@ def test_a_shared_lag_is_named_once_by_the_instruments(model):
     (Hidden(thrust_scale=0.95, accel_lag_s=0.14), ("pressure", "accel_axial"), 20, "thrust_scale", "thrust_scale",
      0.95, 0.01),
     # 8 % more drag with a 0.3 s filter on every channel, 50 Hz; drag_scale within 0.02
-    (Hidden(drag_scale=1.08, shared_lag_s=0.3, pad_s=2.0), ("altitude_agl", "accel_axial"), 50, "drag_scale",
-     "drag_scale", 1.08, 0.02),
+    # (slow: a lag on every channel named once is also test_a_shared_lag_is_named_once_by_the_instruments)
+    pytest.param(Hidden(drag_scale=1.08, shared_lag_s=0.3, pad_s=2.0), ("altitude_agl", "accel_axial"), 50,
+                 "drag_scale", "drag_scale", 1.08, 0.02, marks=pytest.mark.slow),
 ])
 def test_an_airframe_effect_beside_a_measured_lag_is_the_one_named(model, hidden, channels, rate_hz, cause, name,
                                                                     value, tol):
@@ -74,7 +75,7 @@ def test_an_airframe_effect_beside_a_measured_lag_is_the_one_named(model, hidden
 
 
 @pytest.mark.parametrize("clock_offset_s", [
-    0.0,
+    pytest.param(0.0, marks=pytest.mark.slow),   # (slow: the offset case below holds it, and more)
     # the log's zero 0.092 s after lift-off: the fitted clock offset moves the logged brake command
     # with the channels' samples (before, the command stayed on the log's time, the model's plates
     # opened 0.092 s late and the residual of that timing, 1.2 x the floor, was answered with an

@@ -131,6 +131,7 @@ def test_closed_form_against_linear_and_mandell_range(rocket):
         assert sp.zeta > sp.zeta_closed_form   # the plunge term only adds damping
 
 
+@pytest.mark.slow   # (a second rocket to compile; the closed form and Mandell's range below check the same terms)
 def test_larger_fins_raise_corrective_moment_and_lower_damping(rocket):
     """Reference: seed Figure 45 (fins enlarged after the first flight: corrective moment about
     doubled, damping ratio lower). Fin span +50 mm on RORO1, each rocket on its own flight, at

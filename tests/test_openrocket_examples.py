@@ -99,7 +99,7 @@ def _apogee(tmp_path, name):
     return flight.apogee_agl_m, read_ork(DATA / name).stored["apogee_m"]
 
 
-@pytest.mark.parametrize("name", ["a_simple_model_rocket.ork", "chute_release.ork"])
+@pytest.mark.parametrize("name", [pytest.param("a_simple_model_rocket.ork", marks=pytest.mark.slow), "chute_release.ork"])
 def test_apogee_beside_openrocket(tmp_path, name, capsys):
     """Reference: OpenRocket's stored apogee of the same design and motor; 5 %."""
     ours, theirs = _apogee(tmp_path, name)

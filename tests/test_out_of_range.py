@@ -49,7 +49,8 @@ def test_cli_names_the_quantity(absurd, capsys, rocket, field, words):
 
 
 @pytest.mark.parametrize("rocket, brake, quantity", [
-    ("thrust.toml", None, "thrust"), ("brake.toml", BrakeStep(40.0, 5.0), "drag")])
+    ("thrust.toml", None, "thrust"),
+    pytest.param("brake.toml", BrakeStep(40.0, 5.0), "drag", marks=pytest.mark.slow)])   # (slow: one more rocket to compile)
 def test_diverged_flight_names_the_force(absurd, rocket, brake, quantity):
     """Flown past the checks (the Python API does not run them), the divergence names the force
     and its multiple of the weight, and says it is not a tumble."""

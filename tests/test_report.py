@@ -159,6 +159,20 @@ def test_report_figures_match_independent_runs(small_report):
         assert doc["figures"]["mc_no_brakes_max_abs_error_m"] == pytest.approx(p95[-1], abs=1e-9)
 
 
+def test_wind_and_target_rules_fire_on_the_reports_own_figures(small_report):
+    """Reference: the rule-of-thumb limits, on the shipped rocket's report figures: a wind above a
+    fifth of its rail exit speed and a target 800 m above its unbraked apogee each fire their rule,
+    and the unchanged figures fire neither (the whole report with wind: the slow test below)."""
+    from apogee_ctl.report.rules import evaluate
+    rep = small_report[0]
+    F = dict(rep.figures)
+    codes = lambda G: [w.code for w in evaluate(G, rep.sections)[0]]   # noqa: E731
+    assert "rail_wind" not in codes(F) and "target_above" not in codes(F)
+    G = {**F, "wind_speed_rail_mps": 1.01 * F["v_rail_exit_mps"] / 5.0, "target_m": F["unbraked_apogee_m"] + 800.0}
+    assert {"rail_wind", "target_above"} <= set(codes(G))
+
+
+@pytest.mark.slow   # (a second full report, with wind; the rules alone on figures: the test above)
 def test_warnings_for_wind_and_target(tmp_path):
     """Reference: the rule-of-thumb limits. A 9 m/s wind is more than a fifth of the ~33.8 m/s rail
     exit speed; a 4000 m target is above the unbraked ~3217 m apogee."""

@@ -92,6 +92,7 @@ def _resampled(motor, n):
     return Motor(eng, motor.grain, motor.thrust_scale)
 
 
+@pytest.mark.slow   # (long arrays as data, same numbers: the test below)
 def test_long_curve_flies_the_file_curves_apogee(tmp_path):
     """Calisto with its motor's curve resampled onto 20,000 rows through the file's knots (the same
     thrust) reaches the apogee of the file's curve to 1 mm and burns out at the same time."""
