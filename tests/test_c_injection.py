@@ -70,7 +70,7 @@ def test_c_text_helpers_escape_everything():
 
 
 @needs_cc
-def test_hostile_name_through_export_fc_and_the_study_cache(tmp_path, monkeypatch):
+def test_hostile_name_through_export_fc_and_the_study_sources(tmp_path, monkeypatch):
     marker = tmp_path / "PWNED"
     rocket = _hostile_rocket(tmp_path, marker)
     monkeypatch.setenv("APOGEE_CTL_CACHE", str(tmp_path / "cache"))
@@ -95,7 +95,33 @@ def test_hostile_name_through_export_fc_and_the_study_cache(tmp_path, monkeypatc
     raw = ctypes.string_at(ctypes.addressof(ctypes.c_char.in_dll(p, "apc_name_probe")), p.apc_name_len())
     assert raw == name.encode("utf-8")
     del lib
-    # 2. the study library of `mpc --fc c`, built through the compile cache
+    # 2. the study library's sources (flight computer, truth and loop), as `mpc --fc c` writes them
+    # before its build (the build and load through the compile cache: the slow test below)
+    from apogee_ctl.control.mpc import MpcSettings
+    from apogee_ctl.fc_export.export import export_flight_computer
+    from apogee_ctl.fc_export.loop import _write_truth, coast_step
+    from apogee_ctl.constants import TARGET_APOGEE_AGL_M
+    from apogee_ctl.flight.sensors import SensorOptions
+    from apogee_ctl.flight.servo import ActuatorOptions
+    from apogee_ctl.model.config import load_rocket
+    from apogee_ctl.model.dynamics import FlightModel
+    model = FlightModel.from_config(load_rocket(rocket))
+    study = tmp_path / "study"
+    export_flight_computer(model, study, TARGET_APOGEE_AGL_M, 20.0, "float64", SensorOptions(), ActuatorOptions(), MpcSettings())
+    _write_truth(model, coast_step(20.0)[0], study)
+    _assert_only_escaped(study, name)
+    assert not marker.exists()
+
+
+@needs_cc
+@pytest.mark.slow   # (its sources' escaping: the test above)
+def test_hostile_name_through_the_study_cache(tmp_path, monkeypatch):
+    marker = tmp_path / "PWNED"
+    rocket = _hostile_rocket(tmp_path, marker)
+    monkeypatch.setenv("APOGEE_CTL_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("CFLAGS", "-O0")
+    name = _hostile_name(marker)
+    # the study library of `mpc --fc c`, built through the compile cache and loaded
     from apogee_ctl.model.config import load_rocket
     from apogee_ctl.model.dynamics import FlightModel
     from apogee_ctl.fc_export.loop import study_library_path

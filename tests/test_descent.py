@@ -430,6 +430,7 @@ def test_recovery_section_and_its_checks(tmp_path):
                                                                                   "landing_energy_high"}
 
 
+@pytest.mark.slow   # (the open-loop Monte Carlo to the ground: test_montecarlo_flies_to_the_ground)
 def test_closed_loop_study_lands_its_flights():
     """The closed-loop study descends each closed-loop flight from its true apogee: every PID flight
     lands (finite time, point and rate) 100-400 s after apogee, and the study's JSON holds its

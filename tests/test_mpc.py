@@ -121,6 +121,7 @@ def test_fallback_counting_with_zero_budget(roro1_ab, samples):
     assert math.isfinite(fl.apogee_agl_m)
 
 
+@pytest.mark.slow   # (the mpc command's errors and its run: tests/test_hostile.py)
 def test_cli_json_keys(tmp_path):
     """Reference: the documented JSON keys; a bad --rate is a one-line error, exit 2."""
     from apogee_ctl.cli import main

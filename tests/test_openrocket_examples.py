@@ -218,6 +218,7 @@ def test_ejection_charge_deployment_is_burnout_plus_delay(tmp_path, capsys):
     assert rec[0]["time_s"] == pytest.approx(burn + 3.0)
 
 
+@pytest.mark.slow   # (an imported design flown beside OpenRocket's own results: test_apogee_beside_openrocket)
 def test_import_then_fly_an_openrocket_design(tmp_path, capsys):
     """Import finds the design's H669N among the shipped motors; the rocket file (without
     [[recovery]], which the descent model reads) runs 'simulate' and 'stability' as any rocket file."""
