@@ -15,6 +15,13 @@ os.environ.setdefault("APOGEE_CTL_CFLAGS", "-O0")
 # Makefiles' -O2; the cache keys name the flags): a study library builds in 12 s instead of 30 s,
 # and a C-loop flight lands on the same apogee to the last digit (0.30 s of CPU instead of 0.08 s)
 os.environ.setdefault("CFLAGS", "-O0")
+# Under pytest-xdist each worker has a core of its own: the identification's mapped roll-outs run on
+# one thread there (two threads a worker on two cores took 17 % more CPU and 17 % more time on
+# tests/test_identify_clock.py: 57.8 s against 68.6 s of CPU). The thread map's own tests pass
+# their threads explicitly (tests/test_identify_batched.py).
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    import apogee_ctl.identify.rollout as _rollout
+    _rollout.THREADS = 1
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ROOT / "models"
