@@ -173,7 +173,6 @@ def test_brake_drag_mode_values_and_closed_row_warning(tmp_path):
         load_rocket(_write(tmp_path, _ab_with_table(GOOD), "g.toml"))
 
 
-@pytest.mark.slow   # (three rockets to fly uncompiled; the brake table's grid and modes: the tests above)
 def test_total_brake_table_is_the_whole_rocket_drag():
     """A RocketPy-style total table (override_rocket_drag: the whole rocket's Cd while the brakes
     are out) built on Calisto's own power-off curve (RocketPy's, models/data), its level 0 the

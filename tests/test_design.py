@@ -96,7 +96,7 @@ def test_search_reads_the_smallest_scale_off_a_known_table():
     assert b == 0.0 and 1.98 <= k <= 1.98 * 1.0176 and s >= 0.99
 
 
-@pytest.mark.slow   # (the search's parts on known tables below; the report's design section: tests/test_report.py)
+@pytest.mark.slow   # (the report's design section below finds the same plates on 30 flights)
 def test_small_plates_get_a_recommendation_that_holds(tmp_path):
     """A rocket whose plates are 40 % as wide: the search finds the wider plates, and its verified
     share (every flight flown again with them) reaches the request."""
@@ -137,7 +137,6 @@ def test_cli_design_bad_options_exit_2(capsys):
     assert "air_brakes" in capsys.readouterr().err
 
 
-@pytest.mark.slow   # (the shipped rocket's section on 30 flights: the report's fixture in tests/test_report.py)
 def test_report_design_section_recommends_or_says_why():
     """The readiness report's design section: on the shipped rocket (30 of its dispersed flights:
     short of 99 % as designed) it says by how much, what limits it and the change (verified to reach

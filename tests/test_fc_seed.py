@@ -141,7 +141,6 @@ def test_a_typical_flight_has_its_first_plan_well_before_the_unlock(roro1_ab, sa
 
 
 @needs_cc
-@pytest.mark.slow   # (the first plan's check and steps on the flights above)
 def test_a_first_plan_whose_checks_keep_failing_ends_within_its_steps_as_python(roro1_ab, monkeypatch):
     """Reference: the Python flight computer for the C one, IPOPT refused in Python (the C has
     none), and the rule's count. A target at the edge of the band (3600 m, one of

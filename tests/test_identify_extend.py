@@ -205,7 +205,6 @@ def test_clean_log_leaves_nothing_to_extend(model):
     assert not ext["accepted"], ext["summary"]
 
 
-@pytest.mark.slow   # (a written correction table flown as the fitted weights: the test above)
 def test_write_model_writes_the_correction_the_model_reads(model, tmp_path):
     # reference: the weights as the model's own parameters; --write-model's file must fly the same
     # flight (apogee to 1e-6) and say in its header what the correction is

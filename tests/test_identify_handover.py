@@ -55,9 +55,8 @@ def test_a_shared_lag_is_named_once_by_the_instruments(model):
     # a 5 % thrust deficit with a 0.14 s accelerometer filter, barometer and accelerometer at 20 Hz
     # (the code before: `undecided: wind` on a drawn rocket, `rail_angle` on this one once the lag
     # was handed over without its pad state); thrust_scale within 0.01
-    # (slow, as the one below: a lag handed over beside no airframe effect is the test after them)
-    pytest.param(Hidden(thrust_scale=0.95, accel_lag_s=0.14), ("pressure", "accel_axial"), 20, "thrust_scale",
-                 "thrust_scale", 0.95, 0.01, marks=pytest.mark.slow),
+    (Hidden(thrust_scale=0.95, accel_lag_s=0.14), ("pressure", "accel_axial"), 20, "thrust_scale", "thrust_scale",
+     0.95, 0.01),
     # 8 % more drag with a 0.3 s filter on every channel, 50 Hz; drag_scale within 0.02
     # (slow: a lag on every channel named once is also test_a_shared_lag_is_named_once_by_the_instruments)
     pytest.param(Hidden(drag_scale=1.08, shared_lag_s=0.3, pad_s=2.0), ("altitude_agl", "accel_axial"), 50,
