@@ -154,3 +154,30 @@ def test_foreign_hidden_effect_over_seeds(model, case):
     rows = [run_case(model, case, s) for s in range(5)]
     need = 5 if case.startswith("clean") else 4
     assert sum(bool(r["ok"]) for r in rows) >= need, rows
+
+
+@pytest.mark.parametrize("k, spread_K, verdict", [
+    (0.008, 5.0, "negligible"),          # 2.5 K of air: within the day's +-5 K
+    (-0.04, 5.0, "cause"),               # 12 K: outside it, the altimeter's
+    pytest.param(0.008, 0.3, "cause", marks=pytest.mark.slow),   # the air known (a sounding): the altimeter's
+])
+def test_altitude_gain_judged_against_the_days_air(model, k, spread_K, verdict):
+    # reference: the independent simulator's altitude channel read (1 + k) x its geometric height,
+    # hidden from identify (20 Hz, altitude and accelerometer). A barometric altimeter's gain is the
+    # day's air temperature (k = dT / T): with the site's +-5 K spread, a gain of +0.8 % is a day
+    # 2.5 K warm, not an instrument fault (before, it was named a cause); -4 % lies outside any day
+    # the spread allows. The gain is sized within 10 % either way
+    res, _ = _identify_at(model, Hidden(altimeter_scale=k), rate_hz=20, temp_spread_K=spread_K)
+    assert res.cause == "altimeter_scale", res.answer
+    assert res.params["altimeter_scale"] == pytest.approx(k, rel=0.1)
+    assert res.verdict == verdict, res.answer
+    assert not set(res.instruments["named"]) & {"accel_bias", "accel_scale"}, res.answer   # the altimeter's, not these
+    if verdict == "negligible":
+        assert res.answer.startswith("none: altimeter_scale") and "day's air" in res.answer
+        assert res.relevance["gain_of_air"] == pytest.approx(spread_K / 308.15, rel=0.02)
+
+
+def _identify_at(model, hidden, rate_hz, seed=1, **kw):
+    from apogee_ctl.identify import identify
+    cols, tr = make_log(hidden, BRAKE, seed=seed, rate_hz=rate_hz)
+    return identify(model, to_flightlog(cols), **kw), tr

@@ -33,9 +33,9 @@ def truth():
     return fly(Hidden(), BRAKE)
 
 
-def _check(model, truth, hidden, seed=1, **kw):
+def _check(model, truth, hidden, seed=1, rate_hz=50.0, **kw):
     from apogee_ctl.identify.instruments import check_instruments
-    cols, _ = make_log(hidden, BRAKE, seed=seed, truth=truth)
+    cols, _ = make_log(hidden, BRAKE, seed=seed, truth=truth, rate_hz=rate_hz)
     return check_instruments(model, to_flightlog(cols), temp_spread_K=kw.pop("spread", SOUNDING_K), **kw)
 
 
@@ -238,3 +238,66 @@ def test_a_real_flight_from_a_vertical_rail_is_fitted_and_not_judged_when_it_doe
         assert e.verdict == "not checked", (name, e)
         assert e.ci95[1] - e.ci95[0] > 1e-6 or not np.all(np.isfinite(e.ci95)), (name, e)
     assert "not checked (the kinematic relation does not close)" in ins.summary()
+
+
+def test_launch_gap_spread_is_the_uniform_ignition_phase():
+    # reference: the variance of a uniform distribution, w^2 / 12: a specific force stepping from
+    # rest (g) to 97 m/s^2 at a uniformly drawn phase inside one 50 ms sample gap; the speed the
+    # true step holds beyond the linear interpolation of the samples has a spread of
+    # (97 - g) 0.05 / sqrt(12) = 1.12 m/s, which launch_gap states from the samples alone (within 5 %)
+    import numpy as np
+    from apogee_ctl.identify.instruments import launch_gap
+    ge, a1, dt = 9.8, 97.0, 0.05
+    rng = np.random.default_rng(0)
+    miss = []
+    for phase in rng.uniform(0.0, dt, 4000):
+        true_area = a1 * (dt - phase) + ge * phase             # over the gap [t0, t0 + dt]
+        miss.append(true_area - 0.5 * (ge + a1) * dt)           # the interpolation's trapezoid
+    t = np.arange(-1.0, 1.0, dt)
+    a = np.where(t > 1e-9, a1, ge)
+    assert launch_gap(t, a, ge, 0.3) == pytest.approx(np.std(miss), rel=0.05)
+    assert launch_gap(t, a, ge, 0.3) == pytest.approx((a1 - ge) * dt / 12 ** 0.5, rel=1e-9)
+
+
+@pytest.mark.parametrize("sim", ["independent", "third"])
+def test_no_one_g_error_named_on_clean_low_rate_logs(model, truth, sim):
+    # reference: clean 10 Hz logs (altitude and accelerometer, no pad) of the independent simulator
+    # and the third truth, noise seeds 1, 2 and 4. The thrust rises within one 0.1 s sample gap,
+    # which the linear interpolation of the samples halves: before the launch's speed was a
+    # nuisance with that gap's spread, these logs had a 1 g error of -0.13 to -0.15 m/s^2 named
+    # (it fell to -0.03 at 50-100 Hz). Nothing may be named, the 1 g error within 0.08 m/s^2 of zero
+    from apogee_ctl.identify.instruments import check_instruments
+    from third_sim import fly_third
+    tr = truth if sim == "independent" else fly_third(Hidden(), BRAKE)
+    for seed in (1, 2, 4):
+        cols, _ = make_log(Hidden(), BRAKE, seed=seed, truth=tr, rate_hz=10)
+        ins = check_instruments(model, to_flightlog(cols))
+        assert ins.named == (), (seed, ins.summary())
+        assert abs(ins.get("accel_one_g_error").value) < 0.08, (seed, ins.summary())
+        assert "prior +-" in ins.get("launch_dv_mps").meaning
+
+
+def test_a_bias_is_still_named_at_ten_hertz(model, truth):
+    # reference: a 0.3 m/s^2 bias with a 2 s pad in a 10 Hz log of the independent simulator: the
+    # launch's nuisance widens the flight's part, the pad's reading still names it (within 0.06 m/s^2)
+    ins = _check(model, truth, Hidden(accel_bias=0.3, pad_s=2.0), rate_hz=10)
+    e = ins.get("accel_one_g_error")
+    assert e.verdict == "named", ins.summary()
+    assert e.value == pytest.approx(0.3, abs=0.06)
+
+
+@pytest.mark.parametrize("k", [-0.05, -0.04])
+def test_an_altimeters_gain_is_not_named_the_accelerometers(model, truth, k):
+    # reference: the independent simulator's altitude channel reading (1 + k) x its height (a
+    # standard-atmosphere altimeter on this 35 C day reads about 5 % low), the accelerometer true,
+    # 20 Hz. Kinematically that gain is an accelerometer of scale -k with bias k g (no error at 1 g);
+    # outside the day's air spread it showed as bias -0.45 to -0.52 m/s^2 with scale +3.6 to +4.5 %,
+    # both named. Neither may be named: both undecided, the height's gain said as the other reading
+    # (within 0.01 of k), and the 1 g error not named
+    ins = _check(model, truth, Hidden(altimeter_scale=k), rate_hz=20, spread=5.0)
+    assert ins.named == (), ins.summary()
+    for name in ("accel_bias", "accel_scale"):
+        e = ins.get(name)
+        assert e.verdict == "undecided" and "line a height gain draws" in e.meaning, e.meaning
+    gain = float(ins.get("accel_scale").meaning.split("the height channel reading ")[1].split(" x")[0]) - 1
+    assert gain == pytest.approx(k, abs=0.01)

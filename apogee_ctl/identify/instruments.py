@@ -83,7 +83,8 @@ _KIN = (("accel_bias", "m/s^2", 0.0, 0.1, (-5.0, 5.0)),
         ("relative_lag_s", "s", 0.0, 0.05, (-1.5, 1.5)),
         ("height_scale", "-", 0.0, 0.005, (-0.2, 0.2)),
         ("height_offset_m", "m", 0.0, 1.0, (-500.0, 500.0)),
-        ("rail_angle_delta", "rad", 0.0, 0.005, (-0.2, 0.2)))
+        ("rail_angle_delta", "rad", 0.0, 0.005, (-0.2, 0.2)),
+        ("launch_dv_mps", "m/s", 0.0, 0.5, (-30.0, 30.0)))
 
 
 @dataclass(frozen=True)
@@ -258,7 +259,9 @@ def reconstruct(model: FlightModel, t_a, a_m, theta, tau_end: float, sigma_a: fl
         Accelerometer times [s of the log's clock] and axial specific force [m/s^2].
     theta : sequence of float
         Kinematic parameters in the order of ``_KIN`` (bias [m/s^2], scale [-], clock rate [-],
-        relative lag [s], height gain [-], height offset [m], rail angle delta [rad]).
+        relative lag [s], height gain [-], height offset [m], rail angle delta [rad] and, when
+        given, the launch's speed [m/s] the first sample gap holds beyond its linear
+        interpolation: :func:`launch_gap`).
     tau_end : float
         End of the reconstruction [s of true time].
     sigma_a : float
@@ -272,7 +275,8 @@ def reconstruct(model: FlightModel, t_a, a_m, theta, tau_end: float, sigma_a: fl
         ``tau`` [s of true time], ``h`` [m], ``vz`` [m/s], ``v`` [m/s along the path],
         ``t_lift`` [s of true time: the reconstructed lift-off].
     """
-    b, k, r, _, _, _, de = theta
+    b, k, r, _, _, _, de = theta[:7]
+    dv = float(theta[7]) if len(theta) > 7 else 0.0
     g0, dg = _gravity_line(model)
     elev = path_elevation(math.radians(model.cfg.site.rail_angle_deg) + de)
     rail = model.cfg.site.rail_length_m
@@ -287,6 +291,11 @@ def reconstruct(model: FlightModel, t_a, a_m, theta, tau_end: float, sigma_a: fl
             i0 -= 1
     else:
         i0 = min(int(i_start), len(f) - 1)
+    if dv != 0.0:           # the launch gap's missing (or surplus) speed, over the gap after lift-off
+        gap = max(float(np.median(np.diff(tau_a))) if len(tau_a) > 1 else DT_S, DT_S)
+        n_gap = max(int(round(gap / DT_S)), 1)
+        f = f.copy()
+        f[i0 + 1:i0 + 1 + n_gap] += dv / (n_gap * DT_S)
     n = len(tau)
     h, vz, vv = np.zeros(n), np.zeros(n), np.zeros(n)
     if n - 1 > i0:
@@ -316,6 +325,39 @@ def path_elevation(elevation_rad: float) -> float:
         The elevation flown [rad].
     """
     return math.pi / 2 - math.hypot(math.pi / 2 - elevation_rad, VERTICAL_TILT_RAD)
+
+
+def launch_gap(t_a, a_m, ge: float, sigma_a: float) -> float:
+    """Spread of the launch's speed that the accelerometer's samples cannot hold [m/s].
+
+    The motor's thrust rises within tens of milliseconds, inside one sample gap: between the last
+    sample at rest (``ge``, g along the rail) and the first above it, the specific force's integral
+    lies anywhere from ``ge dt`` (the rise just before that sample) to ``a_first dt`` (just after
+    the one before), the linear interpolation taking the middle; with the ignition's phase uniform
+    in the gap, the speed beyond the interpolation has the spread ``(a_first - ge) dt / sqrt(12)``
+    (1.25 m/s at 20 Hz for a 97 m/s^2 first sample, 0.25 m/s at 100 Hz). Left out, it reads as an
+    accelerometer bias: a speed error at lift-off grows the height like ``t``, a bias like ``t^2 / 2``.
+
+    Parameters
+    ----------
+    t_a, a_m : ndarray
+        Accelerometer times [s] and specific force [m/s^2].
+    ge : float
+        The reading at rest on the rail [m/s^2].
+    sigma_a : float
+        Accelerometer noise [m/s^2].
+
+    Returns
+    -------
+    float
+        The spread [m/s] (at least 0.01).
+    """
+    over = np.asarray(a_m, float) > ge + max(3 * sigma_a, 2.0)
+    if not over.any() or len(t_a) < 2:
+        return 0.01
+    j = int(np.argmax(over))
+    dt = float(t_a[j] - t_a[j - 1]) if j > 0 else float(np.median(np.diff(t_a)))
+    return max((float(a_m[j]) - ge) * dt / math.sqrt(12.0), 0.01)
 
 
 REC_CHUNK = 256  #: steps of the reconstruction in one call of its accumulated step
@@ -550,6 +592,7 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
     q = sig_a**2 * dt_a
     T_site = float(model.atmosphere.temperature(0.0))
     prior_sd = {"height_scale": max(temp_spread_K / T_site, 1e-5), "rail_angle_delta": max(math.radians(rail_spread_deg), 1e-5)}
+    sd_launch = launch_gap(ta, aa, g0 * math.sin(path_elevation(elev)), sig_a)
     names = [p[0] for p in _KIN]
     x0 = np.array([p[2] for p in _KIN], float)
     if "accel_mean_mps2" in pad:
@@ -582,7 +625,7 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
         if n_pad:
             out.append(np.array([(np.mean(a_m[pad_a]) - ((1 + x[1]) * g0 * math.sin(path_elevation(elev + x[6])) + x[0]))
                                  / (sig_a / math.sqrt(n_pad))]))
-        out.append(np.array([x[4] / prior_sd["height_scale"], x[6] / prior_sd["rail_angle_delta"]]))
+        out.append(np.array([x[4] / prior_sd["height_scale"], x[6] / prior_sd["rail_angle_delta"], x[7] / sd_launch]))
         return np.concatenate(out)
 
     # fitted in units of each parameter's typical size (finite-difference steps of 1e-3 of it)
@@ -621,7 +664,8 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
     # does the kinematic relation close? The height residual at its noise (whitened chi-square per
     # sample) and the nuisances inside their spreads; if not, the path is not the gravity turn the
     # check assumes (a thrust misalignment, wind, a tumbling rocket) and nothing is named from it
-    pulls = {"height_scale": x[4] / prior_sd["height_scale"], "rail_angle_delta": x[6] / prior_sd["rail_angle_delta"]}
+    pulls = {"height_scale": x[4] / prior_sd["height_scale"], "rail_angle_delta": x[6] / prior_sd["rail_angle_delta"],
+             "launch_dv_mps": x[7] / sd_launch}
     chi_h = float(r[:n_h] @ r[:n_h]) / max(n_h - len(x), 1)
     closed = chi_h <= CLOSURE_CHI2 and all(abs(v) <= CLOSURE_PULL for v in pulls.values())
     if not closed:
@@ -658,7 +702,9 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
             meaning = {"height_scale": f"the height channel's gain ({hc}: the day's air temperature, prior "
                                        f"+-{temp_spread_K:g} K)",
                        "height_offset_m": "the height channel's zero on the pad (the pad pressure for a barometer)",
-                       "rail_angle_delta": f"the rail's elevation against the file's (prior +-{rail_spread_deg:g} deg)"}[name]
+                       "rail_angle_delta": f"the rail's elevation against the file's (prior +-{rail_spread_deg:g} deg)",
+                       "launch_dv_mps": f"the launch's speed beyond the accelerometer's samples (the thrust's rise "
+                                        f"inside one sample gap; prior +-{sd_launch:.2f} m/s)"}[name]
             estimates.append(Estimate(name, val, ci, unit, float("nan"), float("nan"), (float("nan"), float("nan")),
                                       "nuisance", meaning))
     # what pad and flight measure alike: the accelerometer's error at 1 g (k g + b); bias and scale
@@ -674,6 +720,7 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
                               "the accelerometer's error at 1 g (bias + scale x g): what the pad and the flight both "
                               "measure; bias and scale apart need the height's gain and the clock (a sounding, a GPS "
                               "height)"))
+    estimates = _on_the_height_gain_line(estimates, float(x[4] - x[1]), T_site)
     estimates.append(Estimate("clock_offset_s", float(rec["t_lift"] * (1 + x[2])), _interval(rec["t_lift"], dt_a),
                               "s", float("nan"), float("nan"), (float("nan"), float("nan")), "nuisance",
                               "the accelerometer's lift-off on the log's clock (the log's zero is the reader's)"))
@@ -694,6 +741,42 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
     if not sol.success:
         notes.append(f"the kinematic fit stopped without converging ({sol.message})")
     return Instruments(chans, tuple(estimates), tuple(unchecked), pad, res_rms, tuple(notes), series)
+
+
+def _on_the_height_gain_line(estimates, gain: float, T_site: float) -> list:
+    """Bias and scale apart, both named on the line a height gain draws, made undecided.
+
+    A height channel reading ``(1 + c)`` x the true height is, kinematically, an accelerometer of
+    scale ``-c`` and bias ``c g`` (``h'' = (1 + c)(f - g)``): no error at 1 g, so neither the pad
+    nor the flight's 1 g reading tells them apart, only the height gain's prior (the day's air
+    within its spread). A gain beyond that spread (a standard-atmosphere altimeter on a hot day
+    reads 4-5 % low) then shows as bias and scale of opposite signs, both named. Named that way
+    they are undecided, the height channel's gain ``gain`` (the fitted gain less the scale) said
+    as the other reading; the 1 g error, which both readings share, keeps its verdict.
+
+    Parameters
+    ----------
+    estimates : list of Estimate
+        The kinematic estimates (``accel_bias``, ``accel_scale`` among them).
+    gain : float
+        The height channel's gain that reads as the named bias and scale [-].
+    T_site : float
+        The site's air temperature [K] (a gain ``c`` is a day ``c T`` warmer than the file's).
+
+    Returns
+    -------
+    list of Estimate
+        ``estimates``, bias and scale undecided where they lie on the line.
+    """
+    by = {e.name: e for e in estimates}
+    b, k = by.get("accel_bias"), by.get("accel_scale")
+    if b is None or k is None or b.verdict != "named" or k.verdict != "named" or b.value * k.value >= 0.0:
+        return estimates
+    why = (f" (undecided: bias and scale of opposite signs lie on the line a height gain draws, no error at 1 g: "
+           f"the height channel reading {1 + gain:.4f} x the height, a day {gain * T_site:+.1f} K off the file's "
+           "air or a standard-atmosphere altimeter, reads the same; a GPS height or a true altimeter decides)")
+    return [dataclasses.replace(e, verdict="undecided", meaning=e.meaning + why) if e in (b, k) else e
+            for e in estimates]
 
 
 def _speed_fc(ta, aa, x, t_end, which: str) -> float:

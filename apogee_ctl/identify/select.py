@@ -896,11 +896,37 @@ def _consequence(chosen: Candidate, names, d: float, band: float, half: float | 
     return lo, hi, verdict
 
 
-def _relevance(nom: _Nominal, chosen: Candidate, apogee_after_m: float, fit: Fit | None = None) -> dict:
+def _height_gain_of_air(nom: _Nominal, chosen: Candidate, spread_K: float) -> dict | None:
+    """The altitude channel's gain alone (``altimeter_scale``) against the gain the day's air gives
+    within its stated spread: a barometric altimeter converts pressure to height with an assumed
+    temperature, so a day ``dT`` warmer than the rocket file's reads ``dT / T`` [-] high (the
+    instruments stage's height gain has the same prior). A gain whose interval lies inside
+    ``+-spread_K / T_site`` is the day's air, not the altimeter (negligible: the flight computer's
+    own air estimate takes it up); one that straddles it is undecided (a sounding decides); one
+    outside is the altimeter's. None when the chosen explanation is not the gain alone."""
+    if tuple(chosen.effects) != ("altimeter_scale",) or "altimeter_scale" not in chosen.ci95:
+        return None
+    T_site = float(nom.data.model.atmosphere.temperature(0.0))
+    k_air = max(spread_K, 0.0) / T_site
+    k = float(chosen.params["altimeter_scale"])
+    lo, hi = (float(v) for v in chosen.ci95["altimeter_scale"])
+    inside = -k_air <= lo and hi <= k_air
+    verdict = "cause" if (lo > k_air or hi < -k_air) else "negligible" if inside else "undecided"
+    what = {"negligible": "within", "undecided": "straddling", "cause": "outside"}[verdict]
+    text = (f"altimeter_scale ({k:+.4f} [{lo:+.4f}, {hi:+.4f}]): the altitude channel's gain {what} what the "
+            f"day's air gives for +-{spread_K:g} K at {T_site:.0f} K (+-{k_air:.4f}, a day {k * T_site:+.1f} K off "
+            "the file's)")
+    return {"verdict": verdict, "text": text, "gain_of_air": k_air,
+            "decide": "a sounding of the day's air (or a GPS height) would tell the altimeter from the air"}
+
+
+def _relevance(nom: _Nominal, chosen: Candidate, apogee_after_m: float, fit: Fit | None = None,
+               temp_spread_K: float = 5.0) -> dict:
     """What the chosen explanation does at this flight: metres of apogee, with the interval its
     parameters' 95 % intervals give (linearly), against the negligible band; and the same for each
     airframe effect of a pair alone (``members``: each effect named must lie outside the band on its
-    own, or it is negligible beside the other)."""
+    own, or it is negligible beside the other). The altitude channel's gain alone is judged against
+    the day's air within ``temp_spread_K`` [K] (:func:`_height_gain_of_air`)."""
     ap0 = nom.result.apogee_agl_m
     band = apogee_band(ap0, getattr(nom, "floor", {}).get("altitude_agl"))
     d = apogee_after_m - ap0
@@ -933,14 +959,17 @@ def _relevance(nom: _Nominal, chosen: Candidate, apogee_after_m: float, fit: Fit
             verdict = "cause" if "cause" in each else "negligible" if all(v == "negligible" for v in each) else "undecided"
     vals = ", ".join(f"{k} {v:.4g}" for k, v in chosen.params.items())
     text = f"{chosen.name} ({vals}): {d:+.1f} m at apogee [{lo:+.1f}, {hi:+.1f}] against a band of +-{band:.1f} m"
+    decide = ("a longer flight, a second flight or a channel of another kind (an accelerometer beside a "
+              "barometer) would narrow the interval")
     if chosen.effects and all(_is_sensor(e) for e in chosen.effects):
         text = (f"{chosen.name} ({vals}): the logged channels' error, the flight itself unchanged ({d:+.1f} m at "
                 f"apogee): judged by its significance, not by the apogee's band of +-{band:.1f} m")
+    gain = _height_gain_of_air(nom, chosen, temp_spread_K)
+    if gain is not None:
+        verdict, text, decide = gain["verdict"], gain["text"], gain["decide"]
     return {"apogee_change_m": d, "apogee_change_ci95_m": [lo, hi], "band_m": band, "verdict": verdict,
-            "members": members,
-            "text": text,
-            "decide": "a longer flight, a second flight or a channel of another kind (an accelerometer beside a "
-                      "barometer) would narrow the interval"}
+            "members": members, "text": text, "decide": decide,
+            **({} if gain is None else {"gain_of_air": gain["gain_of_air"]})}
 
 
 def _floor_sensitivity(nom: _Nominal, cand_s, chosen, left: float, verdict: str) -> dict:
@@ -1037,7 +1066,7 @@ def _assemble(nom: _Nominal, cands, cand_s, pairs, ho: _Heldout, screen, pruned,
     if extension.get("accepted"):
         verdict = "cause"
     elif significant:
-        relevance = _relevance(nom, chosen, after_res.apogee_agl_m, ho.fit)
+        relevance = _relevance(nom, chosen, after_res.apogee_agl_m, ho.fit, temp_spread_K)
         verdict = relevance["verdict"]
         small = [e for e, m in relevance["members"].items() if m["verdict"] == "negligible"]
         if verdict == "cause" and small and any(m["verdict"] == "cause" for m in relevance["members"].values()):
