@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from apogee_ctl.numerics.compiled import PerModel, compiled
+from apogee_ctl.numerics.compiled import PerModel, compiled_by_key, model_digest, sources_digest
 from apogee_ctl.model.dynamics import BURN_STRETCH_MAX, FlightModel, day_scale
 from apogee_ctl.model.simulate import RAIL, Stepper, rail_axis, rk4, step_choice_of, stepper
 
@@ -80,6 +80,8 @@ class SensitivityRollout:
         tb = model.motor.burn_time_s
         self.n_stretch = int(np.ceil(tb * (BURN_STRETCH_MAX - 1.0) / dt)) + 1
         self.n_late = self.n_stretch if long_burn else 0
+        #: what the compiled steps' expressions are made of: found by it, they are not built again
+        self._key = sources_digest() + model_digest(model) + repr((float(dt), int(ns))).encode()
         self._step = {c: self._build_step(c) for c in (False, "boost", True)}
         if self.n_late:
             self._step["late"] = self._build_step("late")
@@ -99,6 +101,13 @@ class SensitivityRollout:
         _ALL.add(self)
 
     def _build_step(self, coast):
+        """The compiled step of ``coast`` (False: the boost's split step, "boost": its plain step,
+        True: the coast's, "late": a stretched burn's), found by :attr:`_key` when built before."""
+        name = f"sens{self.ns}h_" + {False: "boost", "boost": "boost_plain", True: "coast", "late": "late_burn"}[coast]
+        name += {True: "_slopes_obs", "boost": "_obs", "late": "_obs"}.get(coast, "")
+        return compiled_by_key(name, self._key + name.encode(), lambda: self._step_function(coast, name))
+
+    def _step_function(self, coast, name: str) -> ca.Function:
         m = self.model
         f = m.f if coast in (False, "late") else m.f_coast
         if coast is False:        # the simulator's boost step itself (split where it leaves the rail)
@@ -115,17 +124,14 @@ class SensitivityRollout:
             x, t, u, p, xn = rk4(f, m.nx, m.nu, m.np_, h)
             S, dU, dP = ca.SX.sym("S", m.nx, self.ns), ca.SX.sym("dU", m.nu, self.ns), ca.SX.sym("dP", m.np_, self.ns)
         Sn = ca.jtimes(xn, ca.vertcat(x, u, p), ca.vertcat(S, dU, dP))
-        name = f"sens{self.ns}h_" + {False: "boost", "boost": "boost_plain", True: "coast", "late": "late_burn"}[coast]
         if coast is True:         # and the slopes at the step's start (its first RK4 stage, shared)
             # and the observations there (they share the first stage's aerodynamics)
             out = ca.cse([xn, Sn, *self._slopes(t, x, S, u, dU, p, dP), *self._observations(t, x, S, u, dU, p, dP)])
-            return compiled(ca.Function(name + "_slopes_obs", [x, S, t, u, dU, p, dP, h], out))
+            return ca.Function(name, [x, S, t, u, dU, p, dP, h], out)
         if coast in ("boost", "late"):  # and the observations at the step's start (its first stage's forces)
             out = ca.cse([xn, Sn, *self._observations(t, x, S, u, dU, p, dP)])
-            return compiled(ca.Function(name + "_obs", [x, S, t, u, dU, p, dP, h], out))
-        if coast is not False:
-            xn, Sn = ca.cse(xn), ca.cse(Sn)
-        return compiled(ca.Function(name, [x, S, t, u, dU, p, dP, h], [xn, Sn]))
+            return ca.Function(name, [x, S, t, u, dU, p, dP, h], out)
+        return ca.Function(name, [x, S, t, u, dU, p, dP, h], [xn, Sn])
 
     def _slopes(self, t, x, S, u, dU, p, dP) -> tuple:
         """The coast's state derivative and that of its sensitivities, ``S' = df/dx S + df/du dU +
@@ -149,21 +155,29 @@ class SensitivityRollout:
     def _build_obs(self):
         """:meth:`_observations` alone: at the grid points no step starts at (inside a long coast
         step, in the rail's window, in a stretched burn's substeps, the last)."""
+        name = f"obs_sens{self.ns}"
+        return compiled_by_key(name, self._key + name.encode(), self._obs_function)
+
+    def _obs_function(self) -> ca.Function:
         m = self.model
         t, x, u, p = ca.SX.sym("t"), ca.SX.sym("x", m.nx), ca.SX.sym("u", m.nu), ca.SX.sym("p", m.np_)
         S, dU, dP = ca.SX.sym("S", m.nx, self.ns), ca.SX.sym("dU", m.nu, self.ns), ca.SX.sym("dP", m.np_, self.ns)
         obs, dobs = self._observations(t, x, S, u, dU, p, dP)
-        return compiled(ca.Function(f"obs_sens{self.ns}", [t, x, S, u, dU, p, dP], [ca.cse(obs), ca.cse(dobs)]))
+        return ca.Function(f"obs_sens{self.ns}", [t, x, S, u, dU, p, dP], [ca.cse(obs), ca.cse(dobs)])
 
     def _build_rates(self):
         """:meth:`_slopes` alone: at the end of a long coast step whose next step holds another input."""
+        name = f"rates_sens{self.ns}"
+        return compiled_by_key(name, self._key + name.encode(), self._rates_function)
+
+    def _rates_function(self) -> ca.Function:
         m = self.model
         t, x, u, p = ca.SX.sym("t"), ca.SX.sym("x", m.nx), ca.SX.sym("u", m.nu), ca.SX.sym("p", m.np_)
         S, dU, dP = ca.SX.sym("S", m.nx, self.ns), ca.SX.sym("dU", m.nu, self.ns), ca.SX.sym("dP", m.np_, self.ns)
         xd, Sd = self._slopes(t, x, S, u, dU, p, dP)
-        return compiled(ca.Function(f"rates_sens{self.ns}", [t, x, S, u, dU, p, dP], [ca.cse(xd), ca.cse(Sd)]))
+        return ca.Function(f"rates_sens{self.ns}", [t, x, S, u, dU, p, dP], [ca.cse(xd), ca.cse(Sd)])
 
-    def coast_plan(self, U, dU, start: int, K: int, single_from: int | None = None) -> tuple:
+    def coast_plan(self, U, dU, start: int, K: int, moving=None) -> tuple:
         """The coast's steps of one roll-out, the same for every theta of a fit: runs of grid steps
         whose input stays the same (``U`` equal to the bit) and does not depend on theta (``dU``
         zero) joined into steps of at most :attr:`coast_max` grid steps, counted from the end of
@@ -171,9 +185,10 @@ class SensitivityRollout:
         which every step is one grid step (as a stretched burn's are: at neutral it is the nominal
         flight). From the first grid step whose input depends on theta (a brake lag's tail, which
         ends where its rounding does, at a step that moves with theta) every step is one grid step,
-        and so from ``single_from`` when given: the first grid step whose input may change for some
-        theta of the fit (a brake command on the fitted clock: where it first changes at the earliest
-        offset of the fit's interval), so that the plan is the same for every offset.
+        and so is every grid step of ``moving`` when given: those whose input may change for some
+        theta of the fit (a brake command on the fitted clock: where the logged command changes, at
+        any offset of the fit's interval; the input's derivative there is not a dependence beyond
+        them), so that the plan is the same for every offset.
 
         Parameters
         ----------
@@ -183,8 +198,8 @@ class SensitivityRollout:
             Their derivatives (K, nu, ns) [input unit per theta unit].
         start, K : int
             The coast's first grid step and the grid's steps [-].
-        single_from : int, optional
-            Every step from this grid step on is one grid step [-].
+        moving : ndarray of bool, optional
+            Grid steps (K,) stepped alone, whose input may change within the fit.
 
         Returns
         -------
@@ -196,10 +211,12 @@ class SensitivityRollout:
             return k, k
         single = k < self.grid.grid.n_boost + self.n_stretch
         driven = np.any(dU[k].reshape(len(k), -1) != 0, axis=1)
+        if moving is not None:
+            moving = np.asarray(moving, bool)[k]
+            driven &= ~moving
+            single |= moving
         if driven.any():
             single |= k >= k[np.argmax(driven)]
-        if single_from is not None:
-            single |= k >= single_from
         new_run = np.ones(len(k), bool)
         new_run[1:] = np.any(U[:, k[1:]] != U[:, k[:-1]], axis=0)
         new_run |= single
@@ -241,7 +258,7 @@ class SensitivityRollout:
         """
         return np.asarray(self.grid.time(np.arange(n_steps + 1)), dtype=float)
 
-    def run(self, p, dP, U, dU, single_from: int | None = None) -> Rollout:
+    def run(self, p, dP, U, dU, moving=None) -> Rollout:
         """Roll out from the pad.
 
         Parameters
@@ -254,15 +271,15 @@ class SensitivityRollout:
             Inputs held over each step (nu, K) [rad, rad/s].
         dU : ndarray
             Their derivatives (K, nu, ns) [input unit per theta unit].
-        single_from : int, optional
-            The coast in grid steps from this grid step on (:meth:`coast_plan`) [-].
+        moving : ndarray of bool, optional
+            Grid steps (K,) the coast steps alone (:meth:`coast_plan`).
 
         Returns
         -------
         Rollout
             Grid times [s since ignition], observations (:data:`OBS`) and their derivatives with respect to theta.
         """
-        return self.run_many([(p, dP, U, dU) + (() if single_from is None else (single_from,))])[0]
+        return self.run_many([(p, dP, U, dU) + (() if moving is None else (np.asarray(moving, bool),))])[0]
 
     def run_many(self, inputs, threads: int | None = None) -> list:
         """Several roll-outs from the pad in one compiled call per phase: the steps ``map``-ped
@@ -272,7 +289,7 @@ class SensitivityRollout:
         Parameters
         ----------
         inputs : sequence of tuple
-            ``(p, dP, U, dU[, single_from])`` of each roll-out, as :meth:`run` takes them.
+            ``(p, dP, U, dU[, moving])`` of each roll-out, as :meth:`run` takes them.
         threads : int, optional
             Threads of the mapped calls.
 
@@ -300,7 +317,7 @@ class SensitivityRollout:
         for K, items in groups.items():
             # batched with those of as many coast steps (a shorter one's are padded to the longest)
             start = min(self.grid.grid.n_boost + self.n_late, K)
-            plans = [self.coast_plan(a[2], a[3], start, K, *(int(v.ravel()[0]) for v in a[4:])) for _, a, _ in items]
+            plans = [self.coast_plan(a[2], a[3], start, K, *(v > 0.5 for v in a[4:])) for _, a, _ in items]
             order = sorted(range(len(items)), key=lambda i: len(plans[i][0]))
             items, plans = [items[i] for i in order], [plans[i] for i in order]
             c = 0

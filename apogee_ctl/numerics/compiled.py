@@ -44,8 +44,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-__all__ = ["COMPILE_LOG", "cache_dir", "compiled", "NativeCall", "native", "PerModel", "compiler_identity",
-           "run_compiler", "cached_build"]
+__all__ = ["COMPILE_LOG", "cache_dir", "compiled", "compiled_by_key", "model_digest", "sources_digest", "NativeCall",
+           "native", "PerModel", "compiler_identity", "run_compiler", "cached_build"]
 
 COMPILE_LOG: list[tuple[str, float, bool]] = []  #: (name, seconds, cache hit)
 _WARNED = []
@@ -256,6 +256,95 @@ def compiled(fn: ca.Function) -> ca.Function:
         return fn
     _LIBRARIES[id(ext)] = (str(out), fn.name())
     COMPILE_LOG.append((fn.name(), time.perf_counter() - t0, hit))
+    return ext
+
+
+_SOURCES: list = []
+
+
+def sources_digest() -> bytes:
+    """Hash of the package's sources and C templates, once per process: what a generated library
+    depends on besides its inputs (a key made of the inputs alone must name the code too)."""
+    if not _SOURCES:
+        h = hashlib.sha256()
+        pkg = Path(__file__).resolve().parent.parent
+        for f in sorted(pkg.rglob("*.py")) + sorted((pkg / "fc_export" / "c").rglob("*.[ch]")):
+            if "plotting" not in f.parts:
+                h.update(f.read_bytes())
+        _SOURCES.append(h.digest())
+    return _SOURCES[0]
+
+
+def model_digest(model) -> bytes:
+    """Hash of what a flight model's generated code is made of: its rocket file's values
+    (``model.cfg``), its motor's thrust curve and masses (the file names the motor, not its
+    content) and its CasADi functions themselves, serialised (tables and all)."""
+    h = hashlib.sha256(repr(model.cfg).encode())
+    eng = model.motor.eng
+    h.update(np.asarray(eng.time_s, dtype=float).tobytes() + np.asarray(eng.thrust_N, dtype=float).tobytes())
+    h.update(repr((eng.propellant_mass_kg, eng.total_mass_kg, model.motor.grain, model.motor.thrust_scale)).encode())
+    for fn in (model.f, model.f_coast, model.y, model.x0_fn):
+        s = fn.serialize()
+        h.update(s.encode() if isinstance(s, str) else bytes(s))
+    return h.digest()
+
+
+_LINK_TEXT = re.compile(r"^([A-Za-z0-9_]+)\n([A-Za-z0-9_]+_[0-9a-f]{20}\.so)\n?$")
+
+
+def compiled_by_key(name: str, key: bytes, build) -> ca.Function:
+    """:func:`compiled` of ``build()``, found by ``key`` without building it when it was before.
+
+    Building a function's expressions (derivatives, common subexpressions) and generating its C
+    source can cost more than loading the library: a key of what the expressions are made of
+    (:func:`sources_digest`, :func:`model_digest` and the builder's own options) names the
+    library in a small file beside it (``NAME_KEY.key``: the function's name and the library's
+    file name); the library itself is verified by its hash as always (:func:`compiled`).
+
+    Parameters
+    ----------
+    name : str
+        The function's name (letters, digits and ``_``).
+    key : bytes
+        Everything the function's expressions depend on.
+    build : callable
+        ``build() -> ca.Function``, called when no library is known by the key.
+
+    Returns
+    -------
+    casadi.Function
+        The compiled function (or ``build()`` itself where :func:`compiled` would give it).
+    """
+    if os.environ.get("APOGEE_CTL_NO_COMPILE"):
+        return build()
+    cc = shutil.which(os.environ.get("CC", "gcc")) or shutil.which("cc")
+    if cc is None:
+        return compiled(build())
+    t0 = time.perf_counter()
+    digest = hashlib.sha256(key + ca.__version__.encode() + compiler_identity(cc, _cflags())).hexdigest()[:20]
+    folder = cache_dir()
+    link = folder / f"{name}_{digest}.key"
+    try:
+        m = _LINK_TEXT.match(link.read_text())
+    except (OSError, UnicodeDecodeError):
+        m = None
+    if m is not None and _verified(folder / m.group(2)):
+        try:
+            ext = ca.external(m.group(1), str(folder / m.group(2)))
+        except RuntimeError:
+            ext = None
+        if ext is not None:
+            _LIBRARIES[id(ext)] = (str(folder / m.group(2)), m.group(1))
+            COMPILE_LOG.append((m.group(1), time.perf_counter() - t0, True))
+            return ext
+    fn = build()
+    ext = compiled(fn)
+    lib = _LIBRARIES.get(id(ext))
+    if lib is not None and Path(lib[0]).parent == folder:
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{name}_", suffix=".key.tmp")
+        with os.fdopen(fd, "w") as fh:
+            fh.write(f"{lib[1]}\n{Path(lib[0]).name}\n")
+        os.replace(tmp, link)
     return ext
 
 
