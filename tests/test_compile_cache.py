@@ -66,6 +66,47 @@ def test_damaged_library_is_rebuilt(cache, damage):
     assert compiled._verified(lib)
 
 
+def test_a_key_finds_the_library_without_building(cache):
+    # reference: NumPy's sin(x) * y; the second call with the same key must not build the
+    # expressions (the builder is not called) and loads the same verified library
+    built = []
+
+    def build():
+        built.append(1)
+        return _fn()
+    f = compiled.compiled_by_key("cache_probe", b"probe key", build)
+    g = compiled.compiled_by_key("cache_probe", b"probe key", build)
+    assert built == [1]
+    assert float(g(0.5, 2.0)) == pytest.approx(math.sin(0.5) * 2.0, rel=1e-15) == float(f(0.5, 2.0))
+    (link,) = cache.glob("cache_probe_*.key")
+    assert link.read_text().split("\n")[1] == _libs(cache)[0].name
+    compiled.compiled_by_key("cache_probe", b"another key", build)
+    assert built == [1, 1], "another key builds"
+
+
+@pytest.mark.parametrize("damage", ["library", "link outside the cache", "link garbage"])
+def test_a_damaged_key_or_library_is_built_again(cache, tmp_path, damage):
+    # reference: NumPy's sin(x) * y; a key file that names a library outside the cache folder, or
+    # garbage, or a library that fails its hash is never loaded: the expressions are built again
+    built = []
+
+    def build():
+        built.append(1)
+        return _fn()
+    compiled.compiled_by_key("cache_probe", b"k", build)
+    (link,) = cache.glob("cache_probe_*.key")
+    if damage == "library":
+        lib = _libs(cache)[0]
+        lib.write_bytes(lib.read_bytes()[:100])
+    elif damage == "link outside the cache":
+        link.write_text(f"cache_probe\n../{_libs(cache)[0].name}\n")
+    else:
+        link.write_bytes(b"\xff\x00 not a key")
+    f = compiled.compiled_by_key("cache_probe", b"k", build)
+    assert built == [1, 1]
+    assert float(f(1.0, 3.0)) == pytest.approx(math.sin(1.0) * 3.0, rel=1e-15)
+
+
 def test_writable_by_others_is_refused(cache, capsys):
     cache.mkdir()
     os.chmod(cache, 0o777)
@@ -241,3 +282,21 @@ def test_sigterm_during_a_build_kills_the_compiler_and_removes_its_folders(tmp_p
     assert _processes_under([str(tmp), str(cache)]) == [], "a compiler outlived its parent"
     assert list(tmp.iterdir()) == [], "a temporary folder was left behind"
     assert [p.name for p in cache.iterdir() if p.name.startswith(".")] == [], "a staging file was left behind"
+
+
+def test_model_digest_names_what_the_model_is_made_of():
+    # reference: the rocket file itself; the same file loaded twice gives one digest (the keyed
+    # libraries are found again), a value changed (0.1 kg of dry mass, the drag scaled by 1 %)
+    # gives another (a library built for one model is never loaded for the other)
+    from dataclasses import replace
+
+    from apogee_ctl.model.config import load_rocket
+    from apogee_ctl.model.dynamics import FlightModel
+    from apogee_ctl.model.shipped import shipped
+    cfg = load_rocket(shipped("roro1_airbrakes.toml"))
+    d0 = compiled.model_digest(FlightModel.from_config(cfg))
+    assert compiled.model_digest(FlightModel.from_config(load_rocket(shipped("roro1_airbrakes.toml")))) == d0
+    heavier = replace(cfg, mass=replace(cfg.mass, mass_kg=cfg.mass.mass_kg + 0.1))
+    draggier = replace(cfg, effects=replace(cfg.effects, drag_scale=1.01))
+    assert compiled.model_digest(FlightModel.from_config(heavier)) != d0
+    assert compiled.model_digest(FlightModel.from_config(draggier)) != d0
