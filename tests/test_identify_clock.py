@@ -85,8 +85,8 @@ def test_the_coast_plan_is_the_same_for_every_offset(offset_log):
     start = ev.rollout.grid.grid.n_boost
     plans = []
     for tau in (0.0, 1e-6, -1e-6, d.clock_max_s, -d.clock_max_s, 0.1234):
-        _, _, U, dU, moving = ev.rollout_request(np.r_[0.2, tau])
-        plans.append(ev.rollout.coast_plan(U, dU, start, d.K, moving))
+        _, _, U, dU, single_from = ev.rollout_request(np.r_[0.2, tau])
+        plans.append(ev.rollout.coast_plan(U, dU, start, d.K, single_from))
     for f, n in plans[1:]:
         assert np.array_equal(f, plans[0][0]) and np.array_equal(n, plans[0][1])
     assert plans[0][1].max() == ev.rollout.coast_max

@@ -354,27 +354,17 @@ def brake_command(data: Data) -> ca.Function:
     return fn
 
 
-def _moving_steps(data: Data) -> np.ndarray:
-    """The grid steps whose brake command may differ for some clock offset of the fit's interval
-    (``+-clock_max_s``): those whose log time at some offset falls where the logged command changes
-    (between two logged samples of different values), with two grid steps' margin either side
-    (K,) bool. There the coast is stepped in grid steps for every offset
-    (:meth:`~apogee_ctl.identify.rollout.SensitivityRollout.coast_plan`); elsewhere the command
-    is the same at every offset and the coast's long steps hold it."""
+def _first_moving_step(data: Data) -> int:
+    """The first grid step whose brake command may differ from the log's first for some clock offset
+    of the fit's interval (``+-clock_max_s``): from there on the coast is stepped in grid steps
+    (:meth:`~apogee_ctl.identify.rollout.SensitivityRollout.coast_plan`), before it the command is
+    the same at every offset."""
     bt, bv = np.asarray(data.brake_t, float), np.asarray(data.brake_v, float)
-    K = data.K
-    moving = np.zeros(K, bool)
-    j = np.flatnonzero(bv[1:] != bv[:-1])
-    if not len(j):
-        return moving
-    s = np.asarray(data.t_grid[:K], float) - data.t_offset        # each step's log time at offset 0
-    margin = data.clock_max_s + 2.0 * data.dt
-    a = np.searchsorted(s, bt[j] - margin, side="left")
-    b = np.searchsorted(s, bt[j + 1] + margin, side="right")
-    mark = np.zeros(K + 1, int)
-    np.add.at(mark, a, 1)
-    np.add.at(mark, b, -1)
-    return np.cumsum(mark)[:K] > 0
+    moved = np.flatnonzero(bv != bv[0])
+    if not len(moved):
+        return data.K
+    t_change = bt[max(int(moved[0]) - 1, 0)] + data.t_offset - data.clock_max_s   # model time, earliest offset
+    return max(int(np.searchsorted(data.t_grid[:data.K], t_change, side="right")) - 2, 0)
 
 
 MAPS_CACHED = 64  #: effect combinations whose parameter, brake and sensor maps are kept
@@ -447,7 +437,7 @@ class Evaluator:
         self.rollout = sensitivity_rollout(m, data.dt, self.k_eff + self.clock_u,
                                            any(e.extra.get("long_burn") for e in self.effects))
         self._command = brake_command(data) if data.brake_t is not None else None
-        self._moving = _moving_steps(data) if self.moves else None
+        self._single_from = _first_moving_step(data) if self.moves else None
         self._cache = (None, None)
 
     def _spec(self, field_):
@@ -616,9 +606,9 @@ class Evaluator:
         return p, dP, U, dU
 
     def rollout_request(self, theta) -> tuple:
-        """:meth:`rollout_inputs` and, where the clock offset moves the brake command, the grid steps
-        where it may move for some offset of the fit, stepped in grid steps for every offset
-        (:meth:`~apogee_ctl.identify.rollout.SensitivityRollout.coast_plan`'s ``moving``): what
+        """:meth:`rollout_inputs` and, where the clock offset moves the brake command, the grid step
+        from which the coast is stepped in grid steps for every offset of the fit
+        (:meth:`~apogee_ctl.identify.rollout.SensitivityRollout.coast_plan`'s ``single_from``): what
         :meth:`~apogee_ctl.identify.rollout.SensitivityRollout.run_many` takes.
 
         Parameters
@@ -630,9 +620,9 @@ class Evaluator:
         Returns
         -------
         tuple
-            ``(p, dP, U, dU[, moving])``.
+            ``(p, dP, U, dU[, single_from])``.
         """
-        return self.rollout_inputs(theta) + (() if self._moving is None else (self._moving,))
+        return self.rollout_inputs(theta) + (() if self._single_from is None else (self._single_from,))
 
     def cached(self, theta) -> bool:
         """Whether the predictions at ``theta`` are at hand (the last ones asked for).

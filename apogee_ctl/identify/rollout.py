@@ -177,7 +177,7 @@ class SensitivityRollout:
         xd, Sd = self._slopes(t, x, S, u, dU, p, dP)
         return ca.Function(f"rates_sens{self.ns}", [t, x, S, u, dU, p, dP], [ca.cse(xd), ca.cse(Sd)])
 
-    def coast_plan(self, U, dU, start: int, K: int, moving=None) -> tuple:
+    def coast_plan(self, U, dU, start: int, K: int, single_from: int | None = None) -> tuple:
         """The coast's steps of one roll-out, the same for every theta of a fit: runs of grid steps
         whose input stays the same (``U`` equal to the bit) and does not depend on theta (``dU``
         zero) joined into steps of at most :attr:`coast_max` grid steps, counted from the end of
@@ -185,10 +185,9 @@ class SensitivityRollout:
         which every step is one grid step (as a stretched burn's are: at neutral it is the nominal
         flight). From the first grid step whose input depends on theta (a brake lag's tail, which
         ends where its rounding does, at a step that moves with theta) every step is one grid step,
-        and so is every grid step of ``moving`` when given: those whose input may change for some
-        theta of the fit (a brake command on the fitted clock: where the logged command changes, at
-        any offset of the fit's interval; the input's derivative there is not a dependence beyond
-        them), so that the plan is the same for every offset.
+        and so from ``single_from`` when given: the first grid step whose input may change for some
+        theta of the fit (a brake command on the fitted clock: where it first changes at the earliest
+        offset of the fit's interval), so that the plan is the same for every offset.
 
         Parameters
         ----------
@@ -198,8 +197,8 @@ class SensitivityRollout:
             Their derivatives (K, nu, ns) [input unit per theta unit].
         start, K : int
             The coast's first grid step and the grid's steps [-].
-        moving : ndarray of bool, optional
-            Grid steps (K,) stepped alone, whose input may change within the fit.
+        single_from : int, optional
+            Every step from this grid step on is one grid step [-].
 
         Returns
         -------
@@ -211,12 +210,10 @@ class SensitivityRollout:
             return k, k
         single = k < self.grid.grid.n_boost + self.n_stretch
         driven = np.any(dU[k].reshape(len(k), -1) != 0, axis=1)
-        if moving is not None:
-            moving = np.asarray(moving, bool)[k]
-            driven &= ~moving
-            single |= moving
         if driven.any():
             single |= k >= k[np.argmax(driven)]
+        if single_from is not None:
+            single |= k >= single_from
         new_run = np.ones(len(k), bool)
         new_run[1:] = np.any(U[:, k[1:]] != U[:, k[:-1]], axis=0)
         new_run |= single
@@ -258,7 +255,7 @@ class SensitivityRollout:
         """
         return np.asarray(self.grid.time(np.arange(n_steps + 1)), dtype=float)
 
-    def run(self, p, dP, U, dU, moving=None) -> Rollout:
+    def run(self, p, dP, U, dU, single_from: int | None = None) -> Rollout:
         """Roll out from the pad.
 
         Parameters
@@ -271,15 +268,15 @@ class SensitivityRollout:
             Inputs held over each step (nu, K) [rad, rad/s].
         dU : ndarray
             Their derivatives (K, nu, ns) [input unit per theta unit].
-        moving : ndarray of bool, optional
-            Grid steps (K,) the coast steps alone (:meth:`coast_plan`).
+        single_from : int, optional
+            The coast in grid steps from this grid step on (:meth:`coast_plan`) [-].
 
         Returns
         -------
         Rollout
             Grid times [s since ignition], observations (:data:`OBS`) and their derivatives with respect to theta.
         """
-        return self.run_many([(p, dP, U, dU) + (() if moving is None else (np.asarray(moving, bool),))])[0]
+        return self.run_many([(p, dP, U, dU) + (() if single_from is None else (single_from,))])[0]
 
     def run_many(self, inputs, threads: int | None = None) -> list:
         """Several roll-outs from the pad in one compiled call per phase: the steps ``map``-ped
@@ -289,7 +286,7 @@ class SensitivityRollout:
         Parameters
         ----------
         inputs : sequence of tuple
-            ``(p, dP, U, dU[, moving])`` of each roll-out, as :meth:`run` takes them.
+            ``(p, dP, U, dU[, single_from])`` of each roll-out, as :meth:`run` takes them.
         threads : int, optional
             Threads of the mapped calls.
 
@@ -317,7 +314,7 @@ class SensitivityRollout:
         for K, items in groups.items():
             # batched with those of as many coast steps (a shorter one's are padded to the longest)
             start = min(self.grid.grid.n_boost + self.n_late, K)
-            plans = [self.coast_plan(a[2], a[3], start, K, *(v > 0.5 for v in a[4:])) for _, a, _ in items]
+            plans = [self.coast_plan(a[2], a[3], start, K, *(int(v.ravel()[0]) for v in a[4:])) for _, a, _ in items]
             order = sorted(range(len(items)), key=lambda i: len(plans[i][0]))
             items, plans = [items[i] for i in order], [plans[i] for i in order]
             c = 0
