@@ -203,6 +203,16 @@ def apogee_consequence(draw: dict, rocket: dict, clean_apogees: dict | None = No
     return {"apogee_effect_m": d, "band_m": band, "below_band": bool(abs(d) < band)}
 
 
+#: the channel each instrument error is made in (an error hidden in a channel the log lacks is unseen)
+INSTRUMENT_CHANNEL = {"accel_bias": "accel_axial", "accel_scale": "accel_axial", "accel_lag": "accel_axial"}
+
+
+def _unseen(effect: str, channels) -> bool:
+    """Whether the hidden instrument ``effect`` lies in a channel the log does not have."""
+    ch = INSTRUMENT_CHANNEL.get(effect)
+    return ch is not None and ch not in channels
+
+
 def score(draw: dict, res, below_band: bool = False) -> dict:
     """Whether the answer is right for the draw's class (see the module)."""
     ins = res.instruments or {}
@@ -222,7 +232,8 @@ def score_answer(draw: dict, verdict: str, effects, ambiguity, instruments_named
     sensor = [e for e in effects if e in SENSOR_SIDE]
     amb = [set(a) for a in ambiguity]
     exp_air = [e for e in draw["effects"] if e in AIRFRAME]
-    exp_ins = [e for e in draw["effects"] if e in INSTRUMENT]
+    # an accelerometer's error on a log without the accelerometer is no departure in the log at all
+    exp_ins = [e for e in draw["effects"] if e in INSTRUMENT and not _unseen(e, draw["channels"])]
     soft = verdict in ("negligible", "undecided")
     # a negligible answer names nothing of the airframe ("none: <largest effect> ... (negligible)")
     air_silent = not air or verdict == "negligible"
@@ -332,10 +343,11 @@ def summarise(rows, say=print):
         cells = []
         for e in INSTRUMENT:
             sub = [r for r in rows if r["truth"] == truth and e in r["effects"]]
-            big = [r for r in sub if not r["small"]]
+            big = [r for r in sub if not r["small"] and not _unseen(e, r["channels"])]
             hit = [r for r in big if INSTRUMENT_NAMES[e] & set(r["instruments_named"] + r["sensor_named"])]
+            unseen = sum(_unseen(e, r["channels"]) for r in sub)
             if big:
-                cells.append(f"{e} {len(hit)}/{len(big)}")
+                cells.append(f"{e} {len(hit)}/{len(big)}" + (f" ({unseen} on logs without its channel)" if unseen else ""))
         if cells:
             say(f"  {truth}: " + ", ".join(cells) + " (sizes above the small limits)")
     false = [r for r in rows if not any(e in INSTRUMENT for e in r["effects"])]

@@ -61,3 +61,16 @@ def test_the_filters_start_at_rest_on_the_pad(truth_past_rise):
     cols, _ = make_log(Hidden(accel_lag_s=0.3), BRAKE, rate_hz=50, seed=1, noise=NO_NOISE, truth=truth_past_rise,
                        channels=("accel_axial",))
     assert cols["accel_axial"][0] == pytest.approx(9.75, abs=0.2)
+
+
+def test_an_accelerometer_error_on_a_log_without_the_accelerometer_is_unseen():
+    # reference: the log's own channels; a bias hidden in an accelerometer the log does not carry
+    # changes nothing in it, so the right answer is the clean log's (nothing named); the same bias
+    # in a log with the accelerometer must be found
+    from bench_identify_untunable import score_answer
+    draw = {"class": "instrument", "effects": ["accel_bias"], "small": False, "channels": ["pressure"]}
+    assert score_answer(draw, "none", [], [], [])["ok"]
+    assert not score_answer(draw, "none", [], [], ["accel_one_g_error"])["ok"]
+    with_acc = dict(draw, channels=["pressure", "accel_axial"])
+    assert not score_answer(with_acc, "none", [], [], [])["ok"]
+    assert score_answer(with_acc, "none", [], [], ["accel_one_g_error"])["ok"]
