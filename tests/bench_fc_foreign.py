@@ -8,7 +8,8 @@ the signed median miss, command reversals per flight (mean, max), commanded serv
 flight [deg] (mean), the median and the largest ``apc_step`` (thread CPU time, pad and locked
 steps included) [ms], and the goals met (p95 |miss|, step <= 2 ms, reversals <= 10 on every flight).
 
-Options: ``--scale geometric|altimeter`` (the target's scale), ``--seeds N`` (seeds 0..N-1,
+Options: ``--scale geometric|altimeter`` (the target's scale), ``--play M`` (the command's play
+in apogee [m], ``export-fc --play``; default 0, off), ``--seeds N`` (seeds 0..N-1,
 default 20), ``--cases a,b`` (case names or their
 numbers in ``--list``), ``--loops rocketpy,independent``, ``--json FILE`` (default
 ``bench_fc_foreign.json`` in the working folder): every flight is written there as it lands,
@@ -99,11 +100,12 @@ def _load(path: Path, fresh: bool) -> dict:
         shutil.rmtree(path.with_suffix(path.suffix + ".libs"), ignore_errors=True)
     if path.exists():
         return json.loads(path.read_text())
-    return {"rate_hz": RATE_HZ, "commit": _commit(), "libraries": {}, "flights": {}}
+    return {"rate_hz": RATE_HZ, "commit": _commit(), "libraries": {}, "flights": {}, "play_m": 0.0}
 
 
 def _library(db: dict, libs: Path, target: float) -> FlightComputerC:
-    fc = FlightComputerC(export_library(libs / f"target_{target:g}", target=target, rate_hz=RATE_HZ))
+    fc = FlightComputerC(export_library(libs / f"target_{target:g}", target=target, rate_hz=RATE_HZ,
+                                        play_m=db.get("play_m", 0.0)))
     known = db["libraries"].get(f"{target:g}")
     if known is not None and known != fc.sha256:
         raise SystemExit(f"the library for {target:g} m differs from the one {db.get('commit')} flew: rerun with --fresh")
@@ -137,6 +139,7 @@ def main(argv=None) -> int:
     ap.add_argument("--json", default="bench_fc_foreign.json")
     ap.add_argument("--scale", choices=("geometric", "altimeter"), default="geometric",
                     help="the target's scale the miss is measured on (default geometric)")
+    ap.add_argument("--play", type=float, default=0.0, help="the command's play in apogee [m] (export-fc --play; default 0)")
     ap.add_argument("--fresh", action="store_true", help="forget the JSON's flights and the exported libraries")
     ap.add_argument("--keep", action="store_true", help="resume even if the flight computer's sources changed")
     ap.add_argument("--list", action="store_true", help="list the cases and stop")
@@ -151,6 +154,11 @@ def main(argv=None) -> int:
         raise SystemExit(f"--loops: unknown {', '.join(bad)} (expected {', '.join(LOOPS)})")
     path = Path(args.json)
     db = _load(path, args.fresh)
+    if not db["flights"]:
+        db["play_m"] = args.play
+    elif db.get("play_m", 0.0) != args.play:
+        raise SystemExit(f"{path} was flown with a play of {db.get('play_m', 0.0):g} m, not {args.play:g}: --fresh or "
+                         "another --json")
     if db["flights"] and not args.keep and _sources_changed(db.get("commit", "")):
         raise SystemExit(f"{path} was flown at {db.get('commit')}; the flight computer's sources (apogee_ctl/, "
                          f"models/) have changed since (now {_commit()}): --fresh to fly it again, --keep to resume")

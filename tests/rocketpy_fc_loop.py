@@ -93,8 +93,8 @@ ROCKET = truth_rocket()   #: the air-brake rocket in the truths' terms (pad, rai
 
 # --------------------------------------------------------------------------- the library, as a user builds it
 def export_library(folder, target: float = 3048.0, rate_hz: float = RATE_HZ, rocket_file=ROCKET_FILE,
-                   float32: bool = False) -> Path:
-    """``apogee-ctl export-fc ROCKET --out FOLDER --target T --rate R`` (a subprocess, with
+                   float32: bool = False, play_m: float = 0.0) -> Path:
+    """``apogee-ctl export-fc ROCKET --out FOLDER --target T --rate R [--play M]`` (a subprocess, with
     ``--allow-unreachable``: the unreachable targets are flown too), built with make; the
     ``libapc_fc.so`` it wrote. An existing export in ``folder`` is kept."""
     folder = Path(folder)
@@ -103,7 +103,8 @@ def export_library(folder, target: float = 3048.0, rate_hz: float = RATE_HZ, roc
         return so
     cmd = [sys.executable, "-c", "import sys; from apogee_ctl.cli import main; sys.exit(main(sys.argv[1:]))",
            "export-fc", str(rocket_file), "--out", str(folder), "--target", repr(float(target)),
-           "--rate", repr(float(rate_hz)), "--allow-unreachable"] + (["--float32"] if float32 else [])
+           "--rate", repr(float(rate_hz)), "--allow-unreachable"] + (["--float32"] if float32 else []) + (
+           ["--play", repr(float(play_m))] if play_m else [])
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT)] + [p for p in os.environ.get("PYTHONPATH", "").split(
         os.pathsep) if p]))
     res = subprocess.run(cmd, capture_output=True, text=True, env=env)

@@ -143,3 +143,23 @@ def test_the_c_flight_computer_plays_the_command_as_the_python_one(roro1_ab, run
     assert _reversals(c) <= 20, _reversals(c)
     if wake:
         assert c[-1] == 0.0 and np.max(c[ref.log["t"] > 10.0]) == 0.0
+
+
+def test_export_fc_play_is_written_or_refused(tmp_path, capsys):
+    # reference: the option itself; --play 10 writes APC_COMMAND_PLAY_M 10 into the exported
+    # constants (the C flight computer's play), a negative or non-finite play is refused: exit 2,
+    # one line naming --play, nothing written
+    from conftest import MODELS
+    from apogee_ctl.cli import main
+    rocket = str(MODELS / "roro1_airbrakes.toml")
+    for bad in ("-1", "nan"):
+        out = tmp_path / f"bad{bad}"
+        assert main(["export-fc", rocket, "--play", bad, "--out", str(out), "--no-build"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and "--play" in err and "Traceback" not in err
+        assert not out.exists()
+    out = tmp_path / "play10"
+    assert main(["export-fc", rocket, "--play", "10", "--out", str(out), "--no-build"]) == 0
+    assert "command play +-10 m" in capsys.readouterr().out
+    line = next(x for x in (out / "apc_constants.h").read_text().splitlines() if "APC_COMMAND_PLAY_M" in x)
+    assert float(line.split("/*")[0].split(")")[-2].strip()) == 10.0     # #define APC_COMMAND_PLAY_M ((double) 10.0)

@@ -12,6 +12,9 @@ folder is the export's own (see :func:`apogee_ctl.fc_export.export.check_export_
 default): the geometric height above the pad or a standard-atmosphere altimeter's reading zeroed
 on the pad (checked against the envelope as the geometric height it is in the file's air);
 ``--baro-height`` what a height input is when the board's barometer gives no pressure.
+``--play`` is the command's play in apogee (:func:`~apogee_ctl.control.mpc.command_play`): a plan
+whose first node moves the apogee less than it is not sent, so the servo does not chatter on the
+estimate's noise (0, the default, sends every plan).
 """
 from __future__ import annotations
 
@@ -22,6 +25,7 @@ from pathlib import Path
 from apogee_ctl.bench.bench_fc import library_sizes
 from apogee_ctl.constants import TARGET_APOGEE_AGL_M
 from apogee_ctl.control.air import BARO_HEIGHTS, TARGET_SCALES, altimeter_target_ratio
+from apogee_ctl.control.mpc import MpcSettings
 from apogee_ctl.control.optimize import burnout_state
 from apogee_ctl.model.atmosphere import site_air
 from apogee_ctl.errors import ModelError
@@ -54,6 +58,9 @@ def add_parser(sub):
     p.add_argument("--baro-height", default="geometric",
                    help=f"what the sample's height input baro_m is when no pressure is given: {' or '.join(BARO_HEIGHTS)} "
                         "(default geometric)")
+    p.add_argument("--play", type=float, default=0.0,
+                   help="the command's play, half-width in apogee [m]: a plan that moves the apogee less is not sent "
+                        "(default 0: every plan is sent)")
     add_unstable_option(p)
     p.add_argument("--no-build", action="store_true", help="only write the sources (default: also run make)")
     return p
@@ -83,6 +90,8 @@ def run(args) -> int:
     if not (math.isfinite(args.target) and args.target > 0):
         raise ModelError("command line", "--target", f"expected an apogee > 0 m, got {args.target}")
     check_rate(args.rate)
+    if not (math.isfinite(args.play) and args.play >= 0.0):
+        raise ModelError("command line", "--play", f"expected a half-width in apogee >= 0 m, got {args.play:g}")
     for opt, v, allowed in (("--target-scale", args.target_scale, TARGET_SCALES), ("--baro-height", args.baro_height, BARO_HEIGHTS)):
         if v is not None and v not in allowed:
             raise ModelError("command line", opt, f"expected one of {', '.join(allowed)}, got {v!r}")
@@ -108,8 +117,10 @@ def run(args) -> int:
             raise ModelError("command line", "--target", what + " (--allow-unreachable exports it anyway)")
         print_warnings([what + ": the flight computer cannot reach it"])
     info = export_flight_computer(model, out, args.target, args.rate, "float32" if args.float32 else "float64",
+                                  mpc_settings=MpcSettings(command_play_m=args.play),
                                   force=args.force, target_scale=scale, baro_height=args.baro_height)
-    print(f"target {args.target:g} m on the {scale.replace('_', ' ')} scale; height input {args.baro_height.replace('_', ' ')}")
+    print(f"target {args.target:g} m on the {scale.replace('_', ' ')} scale; height input {args.baro_height.replace('_', ' ')}"
+          + (f"; command play +-{args.play:g} m" if args.play else ""))
     print(f"wrote {info.precision} flight computer for {cfg.name} into {out} "
           f"(work arrays: {info.work['w']} reals, {info.work['iw']} ints)")
     if not args.no_build and shutil.which("make") and shutil.which("cc"):
