@@ -278,7 +278,18 @@ def sources_digest() -> bytes:
 def model_digest(model) -> bytes:
     """Hash of what a flight model's generated code is made of: its rocket file's values
     (``model.cfg``), its motor's thrust curve and masses (the file names the motor, not its
-    content) and its CasADi functions themselves, serialised (tables and all)."""
+    content) and its CasADi functions themselves, serialised (tables and all).
+
+    Parameters
+    ----------
+    model : FlightModel
+        The rocket.
+
+    Returns
+    -------
+    bytes
+        SHA-256 digest.
+    """
     h = hashlib.sha256(repr(model.cfg).encode())
     eng = model.motor.eng
     h.update(np.asarray(eng.time_s, dtype=float).tobytes() + np.asarray(eng.thrust_N, dtype=float).tobytes())
