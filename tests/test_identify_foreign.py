@@ -131,12 +131,13 @@ def test_foreign_brake_plate_law(model):
 
 
 #: a burn 15 % longer at the same impulse: our model keeps the lower base drag of a burning motor over
-#: the longer burn, the independent simulator has one drag table for the whole flight; burn_time
-#: alone then predicts the held-out apogee 7 m (0.22 %) high, beyond the floor, and a 0.56 % drag
-#: scale comes with it (`burn_time+drag_scale`): a model-form gap between the two codes, not fixed
-#: by tuning the floor (which would hide a 3 m altimeter offset)
-BURN_STRETCH_GAP = pytest.mark.xfail(strict=True, reason="model-form gap: base drag while burning (one drag table in the truth)")
-LIBRARY = ["drag_scale", "drag_mach", "thrust_scale", "thrust_shape", pytest.param("burn_stretch", marks=BURN_STRETCH_GAP),
+#: the longer burn, the independent simulator has one drag table for the whole flight (a model-form gap
+#: between the two codes). It was a strict expected failure (burn_time alone predicted the held-out
+#: apogee 7 m high and came with a 0.56 % drag scale); on the code since the instruments stage's
+#: launch nuisance and the altitude gain's air band it is right on 4 of 5 seeds (burn_time, alone or
+#: with a brake effect, within 0.01 of 1.15; seed 3 answers `none` with the clock at -0.21 s; which
+#: change moved it was not traced)
+LIBRARY = ["drag_scale", "drag_mach", "thrust_scale", "thrust_shape", "burn_stretch",
            "mass", "brake_lag", "brake_exponent", "brake_cd0_scale", "brake_mach", "accel_bias", "altimeter_offset",
            "altitude_lag", "accel_lag", "air_temperature", "clock_offset"]
 
