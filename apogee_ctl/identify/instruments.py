@@ -54,7 +54,7 @@ from scipy.signal import lfilter, lfilter_zi
 
 from apogee_ctl.jsonsafe import json_safe
 from apogee_ctl.logs.flightlog import Channel, FlightLog
-from apogee_ctl.model.dynamics import FlightModel, mass_properties
+from apogee_ctl.model.dynamics import FlightModel, day_scale, mass_properties
 from .fit import correlation_inflation, noise_sigma
 
 __all__ = ["SPEED_BAND_MPS", "TEMP_SPREAD_K", "RAIL_SPREAD_DEG", "Estimate", "Instruments", "check_instruments",
@@ -591,7 +591,7 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
     dt_a = float(np.median(np.diff(ta)))
     q = sig_a**2 * dt_a
     T_site = float(model.atmosphere.temperature(0.0))
-    prior_sd = {"height_scale": max(temp_spread_K / T_site, 1e-5), "rail_angle_delta": max(math.radians(rail_spread_deg), 1e-5)}
+    prior_sd = {"height_scale": max(1.0 / float(day_scale(model.atmosphere, temp_spread_K)) - 1.0, 1e-5), "rail_angle_delta": max(math.radians(rail_spread_deg), 1e-5)}
     sd_launch = launch_gap(ta, aa, g0 * math.sin(path_elevation(elev)), sig_a)
     names = [p[0] for p in _KIN]
     x0 = np.array([p[2] for p in _KIN], float)

@@ -12,7 +12,7 @@ from scipy import stats
 from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
-from apogee_ctl.model.dynamics import FlightModel
+from apogee_ctl.model.dynamics import FlightModel, day_scale
 from apogee_ctl.errors import SolverError
 from apogee_ctl.jsonsafe import json_safe
 from apogee_ctl.model.signals import CHANNELS
@@ -906,8 +906,9 @@ def _height_gain_of_air(nom: _Nominal, chosen: Candidate, spread_K: float) -> di
     outside is the altimeter's. None when the chosen explanation is not the gain alone."""
     if tuple(chosen.effects) != ("altimeter_scale",) or "altimeter_scale" not in chosen.ci95:
         return None
-    T_site = float(nom.data.model.atmosphere.temperature(0.0))
-    k_air = max(spread_K, 0.0) / T_site
+    atm = nom.data.model.atmosphere
+    T_site = float(atm.temperature(0.0))
+    k_air = 1.0 / float(day_scale(atm, max(spread_K, 0.0))) - 1.0     # the model's own day: dT / T_site
     k = float(chosen.params["altimeter_scale"])
     lo, hi = (float(v) for v in chosen.ci95["altimeter_scale"])
     inside = -k_air <= lo and hi <= k_air
