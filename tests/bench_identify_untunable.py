@@ -87,6 +87,11 @@ INSTRUMENT_NAMES = {"accel_bias": {"accel_bias", "accel_one_g_error"}, "accel_sc
                     "altitude_lag": {"height_lag_s", "altitude_lag", "altitude_average"},
                     "accel_lag": {"accel_lag_s", "accel_lag", "accel_average"}, "shared_lag": {"shared_lag_s"},
                     "clock_rate": {"clock_rate"}}
+#: what the instruments stage may leave undecided and still have found: the clock's rate, which the
+#: kinematics read only as the height channel's gain (the day's air, an altimeter's gain or the clock:
+#: a true clock decides), is found when it is one of the readings said; the same reading on a log with
+#: no clock error hidden is a false alarm
+UNDECIDED_FOUND = {"clock_rate"}
 SENSOR_SIDE = {"accel_bias", "altimeter_offset", "altimeter_scale", "altitude_lag", "accel_lag", "altitude_average",
                "accel_average", "vz_scale"}
 
@@ -218,16 +223,25 @@ def score(draw: dict, res, below_band: bool = False) -> dict:
     ins = res.instruments or {}
     return score_answer(draw, res.verdict, list(res.effects), [list(a["effects"]) for a in res.ambiguity],
                         ins.get("named", []), res.floor.get("left_excess"), bool(res.significant),
-                        bool(res.extension.get("accepted")), below_band)
+                        bool(res.extension.get("accepted")), below_band, undecided_of(ins))
+
+
+def undecided_of(ins: dict) -> list:
+    """The instruments section's undecided readings that :data:`UNDECIDED_FOUND` scores."""
+    return sorted(e["name"] for e in ins.get("estimates", []) if e["verdict"] == "undecided" and e["name"] in UNDECIDED_FOUND)
 
 
 def score_answer(draw: dict, verdict: str, effects, ambiguity, instruments_named, left_excess=None,
-                 significant=False, extended=False, below_band: bool = False) -> dict:
+                 significant=False, extended=False, below_band: bool = False, instruments_undecided=()) -> dict:
     """:func:`score` from an answer's plain fields (a row's ``verdict``, ``effects_named``,
-    ``ambiguity``, ``instruments_named``): ``ok`` by the rule with ``below_band`` (an airframe
-    effect under the band at its flight may be answered ``none``), ``ok_size_rule`` by the size
-    limits alone."""
-    ins_named = set(instruments_named)
+    ``ambiguity``, ``instruments_named``, ``instruments_undecided``): ``ok`` by the rule with
+    ``below_band`` (an airframe effect under the band at its flight may be answered ``none``),
+    ``ok_size_rule`` by the size limits alone."""
+    und = set(instruments_undecided) & UNDECIDED_FOUND
+    exp_clock = any(e in UNDECIDED_FOUND for e in draw["effects"])
+    # a clock's reading undecided is the clock found where one is hidden, a false alarm elsewhere
+    ins_named = set(instruments_named) | (und if exp_clock else set())
+    false_undecided = bool(und) and not exp_clock
     air = [e for e in effects if e not in SENSOR_SIDE]
     sensor = [e for e in effects if e in SENSOR_SIDE]
     amb = [set(a) for a in ambiguity]
@@ -252,13 +266,14 @@ def score_answer(draw: dict, verdict: str, effects, ambiguity, instruments_named
         names = INSTRUMENT_NAMES[exp_ins[0]]
         found = bool(names & (ins_named | set(sensor)))
         return found or (draw["small"] and not ins_named)
-    ok_size = air_ok(draw["small"]) and ins_ok()
-    ok = air_ok(draw["small"] or below_band) and ins_ok()
+    ok_size = air_ok(draw["small"]) and ins_ok() and not false_undecided
+    ok = air_ok(draw["small"] or below_band) and ins_ok() and not false_undecided
     if draw["class"] == "clean":
-        ok = ok_size = verdict in ("none", "negligible") and not ins_named and (not effects or verdict == "negligible")
+        ok = ok_size = verdict in ("none", "negligible") and not ins_named and not false_undecided and \
+            (not effects or verdict == "negligible")
     left = left_excess
     return {"ok": bool(ok), "ok_size_rule": bool(ok_size), "air_named": air, "sensor_named": sensor,
-            "instruments_named": sorted(ins_named),
+            "instruments_named": sorted(set(instruments_named)), "instruments_undecided": sorted(und),
             "unexplained_required": left is not None and left > 2 and not significant and not extended,
             "left_excess": left}
 
@@ -301,7 +316,8 @@ def rescore(rows) -> list:
         cons = {k: r[k] for k in ("apogee_effect_m", "band_m", "below_band") if k in r} or \
             apogee_consequence(r, r["rocket"], clean)
         sc = score_answer(r, r["verdict"], r["effects_named"], r["ambiguity"], r["instruments_named"],
-                          r.get("left_excess"), False, False, cons.get("below_band", False))
+                          r.get("left_excess"), False, False, cons.get("below_band", False),
+                          r.get("instruments_undecided", ()))
         sc["unexplained_required"] = r.get("unexplained_required", sc["unexplained_required"])
         out.append({**r, **cons, **sc})
     return out
@@ -344,7 +360,8 @@ def summarise(rows, say=print):
         for e in INSTRUMENT:
             sub = [r for r in rows if r["truth"] == truth and e in r["effects"]]
             big = [r for r in sub if not r["small"] and not _unseen(e, r["channels"])]
-            hit = [r for r in big if INSTRUMENT_NAMES[e] & set(r["instruments_named"] + r["sensor_named"])]
+            hit = [r for r in big if INSTRUMENT_NAMES[e] & set(r["instruments_named"] + r["sensor_named"]
+                                                                + r.get("instruments_undecided", []))]
             unseen = sum(_unseen(e, r["channels"]) for r in sub)
             if big:
                 cells.append(f"{e} {len(hit)}/{len(big)}" + (f" ({unseen} on logs without its channel)" if unseen else ""))
@@ -355,7 +372,8 @@ def summarise(rows, say=print):
         sub = [r for r in false if r["truth"] == truth]
         if sub:
             say(f"  {truth}: an instrument error named on a log without one: "
-                f"{sum(bool(r['instruments_named']) for r in sub)}/{len(sub)}")
+                f"{sum(bool(r['instruments_named']) for r in sub)}/{len(sub)}; the clock's reading undecided on a "
+                f"log without a clock error: {sum(bool(r.get('instruments_undecided')) for r in sub)}/{len(sub)}")
     need = [r for r in rows if r.get("unexplained_required")]
     say(f"unexplained where required (residual > 2 x floor, nothing accepted): "
         f"{sum(r['verdict'] == 'unexplained' for r in need)}/{len(need)}")
@@ -388,11 +406,13 @@ def draw_instrument_log(rng, truth: str, cls: str) -> dict:
             "noise_factor": round(float(rng.uniform(*r["noise_factor"])), 3), "seed": int(rng.integers(1 << 30))}
 
 
-def score_instruments(draw: dict, named: set) -> dict:
-    """The instruments stage's answer for the draw: ``found`` (the hidden error named), ``alone``
-    (named and nothing else but its equivalents), ``ok`` (alone, or nothing named for an error below
-    its small limit, or nothing named on a clean log)."""
+def score_instruments(draw: dict, named: set, undecided=()) -> dict:
+    """The instruments stage's answer for the draw: ``found`` (the hidden error named, or for the
+    clock left undecided among its readings: :data:`UNDECIDED_FOUND`), ``alone`` (found and nothing
+    else named or undecided of those but its equivalents), ``ok`` (alone, or nothing named for an
+    error below its small limit, or nothing named or undecided on a clean log)."""
     cls = draw["class"]
+    named = set(named) | (set(undecided) & UNDECIDED_FOUND)
     if cls == "clean":
         return {"found": False, "alone": False, "ok": not named}
     names = INSTRUMENT_NAMES[cls]
@@ -425,10 +445,11 @@ def instruments_only(n_per_class: int, truths, seed: int = 2026, n_rockets: int 
                                    noise=noise, truth=flights[k], channels=tuple(draw["channels"]))
                 ins = check_instruments(models[k], to_flightlog(cols, f"<{truth} {cls} {i}>"))
                 named = {e.name for e in ins.named}
+                und = {e.name for e in ins.estimates if e.verdict == "undecided" and e.name in UNDECIDED_FOUND}
                 vals = {e.name: [round(e.value, 4), round(e.ci95[0], 4), round(e.ci95[1], 4)] for e in ins.estimates
                         if e.name.endswith("_s") or e.name.startswith("accel") or e.name == "clock_rate"}
-                rows.append({"truth": truth, "rocket": k, **draw, "named": sorted(named), "values": vals,
-                             **score_instruments(draw, named)})
+                rows.append({"truth": truth, "rocket": k, **draw, "named": sorted(named), "undecided": sorted(und),
+                             "values": vals, **score_instruments(draw, named, und)})
     summarise_instruments(rows, say)
     return rows
 

@@ -161,10 +161,12 @@ def test_foreign_hidden_effect_over_seeds(model, case):
     (0.008, 5.0, "negligible"),          # 2.5 K of air: within the day's +-5 K
     (-0.04, 5.0, "cause"),               # 12 K: outside it, the altimeter's
     # the air known (a sounding): the altimeter's; the kinematic check then reads the gain as the
-    # accelerometer's scale (-1.0 % [-1.5, -0.5] named alone, no error at 1 g): the height gain's line
-    # is judged only when bias and scale are both named
+    # accelerometer's scale (-1.0 % [-1.5, -0.5] named alone): on this 20 Hz log without a pad the
+    # error at 1 g is measured -0.067 [-0.118, -0.015] m/s^2, which holds the scale's own (-0.099) and
+    # excludes the gain's (none), so the data, not the rule, names the scale
     pytest.param(0.008, 0.3, "cause", marks=[pytest.mark.slow, pytest.mark.xfail(
-        strict=True, reason="with a sounding the instruments stage names the accelerometer's scale for an altimeter gain")]),
+        strict=True, reason="with a sounding the instruments stage names the accelerometer's scale for an altimeter "
+                            "gain: the 1 g error it measures agrees with the scale, not with the gain")]),
 ])
 def test_altitude_gain_judged_against_the_days_air(model, k, spread_K, verdict):
     # reference: the independent simulator's altitude channel read (1 + k) x its geometric height,

@@ -301,3 +301,47 @@ def test_an_altimeters_gain_is_not_named_the_accelerometers(model, truth, k):
         assert e.verdict == "undecided" and "line a height gain draws" in e.meaning, e.meaning
     gain = float(ins.get("accel_scale").meaning.split("the height channel reading ")[1].split(" x")[0]) - 1
     assert gain == pytest.approx(k, abs=0.01)
+
+
+@pytest.mark.parametrize("sim, rate", [("independent", 0.005), ("third", -0.004)])
+def test_a_clock_rate_is_given_as_the_height_gains_reading(model, truth, sim, rate):
+    # reference: the hidden clock of the independent simulator or the third truth (log time =
+    # (1 + r) x true time), 50 Hz altitude and accelerometer, the site's +-5 K air spread; on the
+    # log's clock the height reads (1 + r)^-2 x the accelerometer's, which a day's air or an
+    # altimeter's gain also gives. The stage names nothing, gives the clock as an undecided reading
+    # of that gain with the hidden rate inside its interval (and within 25 % of it), and on the same
+    # flight logged on a true clock (noise seeds 1 and 2) gives no clock reading at all
+    from apogee_ctl.identify.instruments import check_instruments
+    from third_sim import fly_third
+    tr = truth if sim == "independent" else fly_third(Hidden(), BRAKE)
+    for hidden in (Hidden(clock_rate=rate), Hidden()):
+        for seed in (1, 2):
+            cols, _ = make_log(hidden, BRAKE, seed=seed, truth=tr, rate_hz=50)
+            ins = check_instruments(model, to_flightlog(cols), temp_spread_K=5.0)
+            clock = ins.get("clock_rate")
+            assert ins.named == (), (seed, ins.summary())
+            if hidden.clock_rate:
+                assert clock.verdict == "undecided" and "true clock" in clock.meaning, (seed, clock)
+                assert clock.ci95[0] <= rate <= clock.ci95[1] and clock.value == pytest.approx(rate, rel=0.25), clock
+            else:
+                assert clock.verdict != "undecided", (seed, clock)
+
+
+@pytest.mark.parametrize("one_g, verdict", [
+    ((0.0, -0.02, 0.02, "negligible"), "undecided"),   # the scale's own 1 g error (-0.098) excluded: the gain's line
+    ((-0.07, -0.12, -0.02, "undecided"), "named"),     # it holds -0.098: the scale stands
+    ((-0.10, -0.13, -0.07, "named"), "named"),         # a 1 g error measured: the scale stands
+])
+def test_a_scale_alone_whose_one_g_error_is_refuted_lies_on_the_gain_line(one_g, verdict):
+    # reference: kinematics (a height gain c reads as scale -c with bias c g, no error at 1 g; an
+    # accelerometer's own scale k errs by k g at 1 g). A scale of -1.0 % named alone is undecided
+    # only when the measured 1 g error's interval excludes its own -0.098 m/s^2
+    from apogee_ctl.identify.instruments import Estimate, _on_the_height_gain_line
+    est = [Estimate("accel_bias", 0.03, (-0.02, 0.09), "m/s^2", 0.04, 0.0, (0.0, 0.0), "undecided"),
+           Estimate("accel_scale", -0.010, (-0.015, -0.005), "-", 0.003, 0.0, (0.0, 0.0), "named"),
+           Estimate("accel_one_g_error", one_g[0], one_g[1:3], "m/s^2", 0.04, 0.0, (0.0, 0.0), one_g[3])]
+    out = {e.name: e for e in _on_the_height_gain_line(est, 0.010, 300.0)}
+    assert out["accel_scale"].verdict == verdict
+    assert out["accel_bias"].verdict == "undecided" and out["accel_one_g_error"].verdict == one_g[3]
+    if verdict == "undecided":
+        assert "line a height gain draws" in out["accel_scale"].meaning and "clock" in out["accel_scale"].meaning

@@ -148,14 +148,15 @@ def test_a_hidden_accelerometer_bias_is_named_as_a_bias_not_a_clock_rate(flights
         assert bias is not None and abs(bias - BIAS_LOG["hidden"]["accel_bias"]) <= 0.1, answers
 
 
-def test_a_clock_rate_is_fitted_never_judged(tmp_path):
+def test_a_clock_rate_is_read_from_the_height_gain_never_named(tmp_path):
     # reference: the analytic reading of a clock fast by r in one accelerometer and one height (on
-    # the log's clock h'' = (1 - 2r)(a - g) to first order: an accelerometer of scale 2r and bias
-    # -2 r g, no error at 1 g). The independent simulator's log with a hidden 2 % clock (four times
-    # the benchmark's largest), 100 Hz, a 2 s pad: the stage fits the rate as a nuisance and names
-    # nothing (the old decision called this clock negligible, interval [-0.0006, +0.0018], and named
-    # a 2 % clock on a RocketPy log whose clock was true), and the accelerometer's error at 1 g stays
-    # within 0.05 m/s^2 of none
+    # the log's clock the height reads (1 + r)^-2 x the accelerometer's: the gain of a day's air or
+    # an altimeter, or an accelerometer of scale 2r and bias -2 r g, no error at 1 g). The
+    # independent simulator's log with a hidden 2 % clock (four times the benchmark's largest),
+    # 100 Hz, a 2 s pad: the stage names nothing (the old decision called this clock negligible,
+    # interval [-0.0006, +0.0018], and named a 2 % clock on a RocketPy log whose clock was true),
+    # gives the clock as an undecided reading of the height's gain sized within 10 % with the
+    # truth inside its interval, and the accelerometer's error at 1 g stays within 0.05 m/s^2 of none
     from apogee_ctl.identify.instruments import check_instruments
     from apogee_ctl.model.config import load_rocket
     from apogee_ctl.model.dynamics import FlightModel
@@ -164,6 +165,9 @@ def test_a_clock_rate_is_fitted_never_judged(tmp_path):
     tr["rail_elevation_deg"] = rocket.rail_elevation_deg
     cols, _ = make_log(Hidden(clock_rate=0.02, pad_s=2.0), BRAKE, rate_hz=100, seed=1, truth=tr)
     ins = check_instruments(FlightModel.from_config(load_rocket(_toml(LOW_SITE, tmp_path))), to_flightlog(cols))
-    assert ins.get("clock_rate").verdict == "nuisance"
+    clock = ins.get("clock_rate")
+    assert clock.verdict == "undecided", clock
+    assert clock.value == pytest.approx(0.02, rel=0.1) and clock.ci95[0] <= 0.02 <= clock.ci95[1], clock
+    assert "true clock" in clock.meaning and "air" in clock.meaning
     assert not ins.named, [(e.name, e.value) for e in ins.named]
     assert abs(ins.get("accel_one_g_error").value) <= 0.05

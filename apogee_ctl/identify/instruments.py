@@ -32,8 +32,10 @@ says which of these checks it cannot make. Nor can the log's clock rate be judge
 (a - g)`` to first order, the reading of an accelerometer of scale ``2r`` and bias ``-2 r g`` (no
 error at 1 g, so the pad cannot tell them either); only second-order terms (the gravity turn, the
 rail) part them, too weakly for the fit's local slope, which along that line is the accelerometer
-noise's under the sliding time grid. The clock is held true (a nuisance reported at zero), and a
-true clock (GPS time) decides it.
+noise's under the sliding time grid. The clock is held true in the fit and reported as one reading
+of the height channel's gain against the accelerometer (the day's air, an altimeter's gain and an
+accelerometer's scale with its bias read the same): *undecided* among them when a gain is measured
+whose clock reading is not inside the band; a true clock (GPS time) or a sounding decides it.
 
 Each estimate has a 95 % interval and a negligible band stated in what it does: metres per second
 of the flight computer's speed estimate (the accelerometer integrated, or the height
@@ -684,16 +686,15 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
             per = dv / val if abs(val) > 1e-12 else 0.0
             band = speed_band_mps / abs(per) if per else float("inf")
             sp_ci = tuple(sorted((ci[0] * per, ci[1] * per)))
-            verdict = "nuisance" if name == "clock_rate" else _verdict(val, ci[0], ci[1], band)
+            if name == "clock_rate":
+                continue    # held true in the fit: read from the height's gain below
+            verdict = _verdict(val, ci[0], ci[1], band)
             meaning = {"accel_bias": "the accelerometer's zero (a pad segment, or a longer one, decides it)",
-                       "accel_scale": "the accelerometer's gain (the boost's specific force against the height)",
-                       "clock_rate": "the log's clock, held true: the kinematics read a rate r as the accelerometer's "
-                                     "scale 2r with bias -2 r g (no error at 1 g); a true clock (GPS time) decides"}[name]
-            if name != "clock_rate":
-                moved = _moves_within_spreads(x, cov, i, band, prior_sd, names)
-                if moved:
-                    verdict = "undecided"
-                    meaning += f" (undecided: {moved})"
+                       "accel_scale": "the accelerometer's gain (the boost's specific force against the height)"}[name]
+            moved = _moves_within_spreads(x, cov, i, band, prior_sd, names)
+            if moved:
+                verdict = "undecided"
+                meaning += f" (undecided: {moved})"
             estimates.append(Estimate(name, val, ci, unit, band, dv, sp_ci, verdict, meaning))
         elif name == "relative_lag_s":
             estimates.append(Estimate(name, val, ci, unit, band_lag, val * g0, (ci[0] * g0, ci[1] * g0), "nuisance",
@@ -720,13 +721,20 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
                               "the accelerometer's error at 1 g (bias + scale x g): what the pad and the flight both "
                               "measure; bias and scale apart need the height's gain and the clock (a sounding, a GPS "
                               "height)"))
-    estimates = _on_the_height_gain_line(estimates, float(x[4] - x[1]), T_site)
+    # the height channel's gain against the accelerometer, the one combination the gain line
+    # leaves free of the height's prior: G = height_scale - accel_scale
+    wg = np.zeros(len(x))
+    wg[4], wg[1] = 1.0, -1.0
+    gain, se_gain = float(x[4] - x[1]), float(math.sqrt(max(wg @ cov @ wg, 0.0)))
+    estimates = _on_the_height_gain_line(estimates, gain, T_site)
+    estimates.insert(2, _clock_reading(estimates, gain, se_gain, ta, aa, x, t_ap_true, speed_band_mps, hc,
+                                       T_site, prior_sd["height_scale"]))
     estimates.append(Estimate("clock_offset_s", float(rec["t_lift"] * (1 + x[2])), _interval(rec["t_lift"], dt_a),
                               "s", float("nan"), float("nan"), (float("nan"), float("nan")), "nuisance",
                               "the accelerometer's lift-off on the log's clock (the log's zero is the reader's)"))
     edge = _edge_lag(model, ta, (aa - x[0]) / (1 + x[1]), speed_band_mps, t_scale=1 + x[2], rec=rec)
     if edge is not None:
-        estimates += _split_lags(edge, estimates[3], band_lag, speed_band_mps, g0)
+        estimates += _split_lags(edge, next(e for e in estimates if e.name == "relative_lag_s"), band_lag, speed_band_mps, g0)
     else:
         unchecked.append("no burnout edge in the accelerometer: its total lag, and a lag shared by every channel, "
                          "are not checked")
@@ -744,15 +752,17 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
 
 
 def _on_the_height_gain_line(estimates, gain: float, T_site: float) -> list:
-    """Bias and scale apart, both named on the line a height gain draws, made undecided.
+    """Bias and scale apart, named on the line a height gain draws, made undecided.
 
     A height channel reading ``(1 + c)`` x the true height is, kinematically, an accelerometer of
     scale ``-c`` and bias ``c g`` (``h'' = (1 + c)(f - g)``): no error at 1 g, so neither the pad
     nor the flight's 1 g reading tells them apart, only the height gain's prior (the day's air
     within its spread). A gain beyond that spread (a standard-atmosphere altimeter on a hot day
-    reads 4-5 % low) then shows as bias and scale of opposite signs, both named. Named that way
-    they are undecided, the height channel's gain ``gain`` (the fitted gain less the scale) said
-    as the other reading; the 1 g error, which both readings share, keeps its verdict.
+    reads 4-5 % low; any altimeter gain once a sounding fixes the air) then shows as bias and scale
+    of opposite signs, both named, or as one of them named whose own error at 1 g (``b``, or
+    ``k g``) the measured 1 g error refutes. Named that way they are undecided, the height
+    channel's gain ``gain`` (the fitted gain less the scale) said as the other reading; the 1 g
+    error, which both readings share, keeps its verdict.
 
     Parameters
     ----------
@@ -769,14 +779,96 @@ def _on_the_height_gain_line(estimates, gain: float, T_site: float) -> list:
         ``estimates``, bias and scale undecided where they lie on the line.
     """
     by = {e.name: e for e in estimates}
-    b, k = by.get("accel_bias"), by.get("accel_scale")
-    if b is None or k is None or b.verdict != "named" or k.verdict != "named" or b.value * k.value >= 0.0:
+    b, k, one = by.get("accel_bias"), by.get("accel_scale"), by.get("accel_one_g_error")
+    if b is None or k is None:
         return estimates
-    why = (f" (undecided: bias and scale of opposite signs lie on the line a height gain draws, no error at 1 g: "
-           f"the height channel reading {1 + gain:.4f} x the height, a day {gain * T_site:+.1f} K off the file's "
-           "air or a standard-atmosphere altimeter, reads the same; a GPS height or a true altimeter decides)")
-    return [dataclasses.replace(e, verdict="undecided", meaning=e.meaning + why) if e in (b, k) else e
-            for e in estimates]
+    both = b.verdict == "named" and k.verdict == "named" and b.value * k.value < 0.0
+
+    def refuted(e, at_1g):     # a named bias or scale alone whose own 1 g error the measured one excludes
+        return e.verdict == "named" and one is not None and one.verdict != "named" and \
+            not one.ci95[0] <= at_1g <= one.ci95[1]
+    if not (both or refuted(b, b.value) or refuted(k, k.value * 9.80665)):
+        return estimates
+    how = "bias and scale of opposite signs lie" if both else "alone, its error at 1 g is not measured: it lies"
+    why = (f" (undecided: {how} on the line a height gain draws, no error at 1 g: the height channel reading "
+           f"{1 + gain:.4f} x the height, a day {gain * T_site:+.1f} K off the file's air, a standard-atmosphere "
+           "altimeter or the log's clock, reads the same; a GPS height, a true altimeter or a true clock decides)")
+    return [dataclasses.replace(e, verdict="undecided", meaning=e.meaning + why)
+            if e in (b, k) and e.verdict == "named" else e for e in estimates]
+
+
+def _clock_reading(estimates, gain: float, se_gain: float, ta, aa, x, t_end: float, speed_band_mps: float,
+                   channel: str, T_site: float, sd_air: float) -> Estimate:
+    """The log's clock rate as one reading of the height channel's gain against the accelerometer.
+
+    On the log's clock a rate ``r`` makes the height read ``(1 + r)^-2`` x the accelerometer's
+    height: the gain ``G`` a day's air, an altimeter's gain or an accelerometer's scale ``-G`` with
+    bias ``G g`` also give (none of them with an error at 1 g). The rate is held true in the fit and
+    given here as that reading, ``r = (1 + G)^-1/2 - 1`` with the gain's interval: *negligible*
+    when even read as the clock it is inside the band (the flight computer's speed by apogee),
+    otherwise *undecided* (a true clock, GPS time, or a sounding decides) when a gain is measured
+    (its interval excludes zero); a *nuisance* when none is, or when the accelerometer's error at
+    1 g agrees with a scale of ``-G`` (one cause for both readings).
+
+    Parameters
+    ----------
+    estimates : list of Estimate
+        The kinematic estimates (``accel_one_g_error`` among them).
+    gain, se_gain : float
+        The height channel's gain against the accelerometer and its standard error [-].
+    ta, aa : numpy.ndarray
+        The accelerometer's samples [s], [m/s^2].
+    x : numpy.ndarray
+        The kinematic fit's parameters.
+    t_end : float
+        Apogee on the true clock [s].
+    speed_band_mps : float
+        The negligible band in the flight computer's speed [m/s].
+    channel : str
+        The height channel.
+    T_site : float
+        The site's air temperature [K].
+    sd_air : float
+        The gain's spread the day's air gives [-].
+
+    Returns
+    -------
+    Estimate
+        ``clock_rate``.
+    """
+    def rate(c):     # a gain at or below -1 (a height that does not rise: a fit that did not close) reads as a 1000x clock
+        return float(max(1.0 + c, 1e-6) ** -0.5 - 1.0)
+    lo_g, hi_g = _interval(gain, se_gain)
+    r, ci = rate(gain), (rate(hi_g), rate(lo_g))
+    probe = np.array(x, float)
+    probe[2] = 1e-3
+    per = _speed_fc(ta, aa, probe, t_end, "clock_rate") / 1e-3
+    band = speed_band_mps / abs(per) if per else float("inf")
+    verdict = _verdict(r, ci[0], ci[1], band)
+    g0 = 9.80665
+    one_g = next((e for e in estimates if e.name == "accel_one_g_error"), None)
+    base = (f"the log's clock, held true in the fit: a rate r reads as the height channel's gain "
+            f"{gain:+.4f} [{lo_g:+.4f}, {hi_g:+.4f}] against the accelerometer")
+    se_1g = (one_g.ci95[1] - one_g.ci95[0]) / (2 * Z95) if one_g is not None else float("inf")
+    if one_g is not None and one_g.verdict == "named" and \
+            abs(one_g.value + gain * g0) <= Z95 * math.hypot(se_1g, se_gain * g0):
+        return Estimate("clock_rate", 0.0, ci, "-", band, 0.0, (ci[0] * per, ci[1] * per), "nuisance",
+                        base + f"; the accelerometer's error at 1 g ({one_g.value:+.3f} m/s^2) agrees with a scale of "
+                        f"{-gain:+.4f}, one cause for both")
+    if verdict == "negligible":
+        return Estimate("clock_rate", r, ci, "-", band, r * per, (ci[0] * per, ci[1] * per), "negligible",
+                        base + f"; read as the clock, {r:+.4f} is inside its band (+-{band:.4f})")
+    if lo_g <= 0.0 <= hi_g:     # no gain measured: nothing to read, though the interval reaches past the band
+        return Estimate("clock_rate", r, ci, "-", band, r * per, tuple(sorted((ci[0] * per, ci[1] * per))), "nuisance",
+                        base + f": no gain measured, so no clock read from it; its interval reaches past the band "
+                        f"(+-{band:.4f}), which a longer or faster log, or a true clock (GPS time), would close")
+    air = (f"the day's air {gain * T_site:+.1f} K off the file's ({'within' if abs(gain) <= Z95 * sd_air else 'outside'} "
+           f"its spread, {channel})")
+    return Estimate("clock_rate", r, ci, "-", band, r * per, tuple(sorted((ci[0] * per, ci[1] * per))), "undecided",
+                    base + f" (undecided: the clock {r:+.4f} ({r * per:+.1f} m/s of speed by apogee), or "
+                    + air + ", or an altimeter's gain, or the accelerometer's scale "
+                    f"{-gain:+.4f} with bias {gain * g0:+.3f} m/s^2 read the same; a true clock (GPS time) or a "
+                    "sounding decides)")
 
 
 def _speed_fc(ta, aa, x, t_end, which: str) -> float:
