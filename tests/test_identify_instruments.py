@@ -240,23 +240,28 @@ def test_a_real_flight_from_a_vertical_rail_is_fitted_and_not_judged_when_it_doe
     assert "not checked (the kinematic relation does not close)" in ins.summary()
 
 
-def test_launch_gap_spread_is_the_uniform_ignition_phase():
+def test_rise_gap_is_the_uniform_phase_of_a_step_and_the_corners_of_a_ramp():
     # reference: the variance of a uniform distribution, w^2 / 12: a specific force stepping from
     # rest (g) to 97 m/s^2 at a uniformly drawn phase inside one 50 ms sample gap; the speed the
-    # true step holds beyond the linear interpolation of the samples has a spread of
-    # (97 - g) 0.05 / sqrt(12) = 1.12 m/s, which launch_gap states from the samples alone (within 5 %)
+    # true step holds beyond the linear interpolation of the samples has mean 0 and spread
+    # (97 - g) 0.05 / sqrt(12) = 1.27 m/s (within 2 %). And the trapezoid rule's error at a corner
+    # whose slopes differ by ds, ds u (dt - u) / 2 for the sample u before it: a ramp of 1300 m/s^3
+    # for 75 ms onto a plateau sampled at 20 Hz, 20 ms into the rise, gains 0.39 m/s at lift-off
+    # and loses 0.146 at the plateau, -0.244 m/s in all (within 0.03), when its samples pin the
+    # phase; over a uniform phase the two corners cancel (within 0.02)
     import numpy as np
-    from apogee_ctl.identify.instruments import launch_gap
+    from apogee_ctl.identify.instruments import rise_gap
     ge, a1, dt = 9.8, 97.0, 0.05
-    rng = np.random.default_rng(0)
-    miss = []
-    for phase in rng.uniform(0.0, dt, 4000):
-        true_area = a1 * (dt - phase) + ge * phase             # over the gap [t0, t0 + dt]
-        miss.append(true_area - 0.5 * (ge + a1) * dt)           # the interpolation's trapezoid
-    t = np.arange(-1.0, 1.0, dt)
-    a = np.where(t > 1e-9, a1, ge)
-    assert launch_gap(t, a, ge, 0.3) == pytest.approx(np.std(miss), rel=0.05)
-    assert launch_gap(t, a, ge, 0.3) == pytest.approx((a1 - ge) * dt / 12 ** 0.5, rel=1e-9)
+    tm = np.arange(0.0, 2.0, 1e-5)
+    step = np.where(tm < 1.0, 0.0, a1)
+    mean, sd = rise_gap(tm, step, ge, dt)
+    assert abs(mean) < 0.02 * sd
+    assert sd == pytest.approx((a1 - ge) * dt / 12 ** 0.5, rel=0.02)
+    ramp = np.clip(ge + 1300.0 * (tm - 1.0), 0.0, ge + 1300.0 * 0.075)
+    assert abs(rise_gap(tm, ramp, ge, dt)[0]) < 0.02
+    first = [ge, ge + 1300.0 * 0.02, ge + 1300.0 * 0.07, ge + 1300.0 * 0.075]
+    mean, sd = rise_gap(tm, ramp, ge, dt, first, sigma_a=0.3)
+    assert mean == pytest.approx(-0.39 + 0.14625, abs=0.03) and sd < 0.1, (mean, sd)
 
 
 @pytest.mark.parametrize("sim", ["independent", "third"])
@@ -274,7 +279,7 @@ def test_no_one_g_error_named_on_clean_low_rate_logs(model, truth, sim):
         ins = check_instruments(model, to_flightlog(cols))
         assert ins.named == (), (seed, ins.summary())
         assert abs(ins.get("accel_one_g_error").value) < 0.08, (seed, ins.summary())
-        assert "prior +-" in ins.get("launch_dv_mps").meaning
+        assert "rise's corner" in ins.get("launch_dv_mps").meaning
 
 
 def test_a_bias_is_still_named_at_ten_hertz(model, truth):

@@ -263,7 +263,7 @@ def reconstruct(model: FlightModel, t_a, a_m, theta, tau_end: float, sigma_a: fl
         Kinematic parameters in the order of ``_KIN`` (bias [m/s^2], scale [-], clock rate [-],
         relative lag [s], height gain [-], height offset [m], rail angle delta [rad] and, when
         given, the launch's speed [m/s] the first sample gap holds beyond its linear
-        interpolation: :func:`launch_gap`).
+        interpolation: :func:`rise_gap`).
     tau_end : float
         End of the reconstruction [s of true time].
     sigma_a : float
@@ -329,37 +329,83 @@ def path_elevation(elevation_rad: float) -> float:
     return math.pi / 2 - math.hypot(math.pi / 2 - elevation_rad, VERTICAL_TILT_RAD)
 
 
-def launch_gap(t_a, a_m, ge: float, sigma_a: float) -> float:
-    """Spread of the launch's speed that the accelerometer's samples cannot hold [m/s].
+RISE_WINDOW_S = 0.5    #: the rise's interpolation loss counted this long after lift-off (the rise and its corner) [s]
+RISE_PHASES = 64       #: sample phases the rise's loss is averaged over [-]
 
-    The motor's thrust rises within tens of milliseconds, inside one sample gap: between the last
-    sample at rest (``ge``, g along the rail) and the first above it, the specific force's integral
-    lies anywhere from ``ge dt`` (the rise just before that sample) to ``a_first dt`` (just after
-    the one before), the linear interpolation taking the middle; with the ignition's phase uniform
-    in the gap, the speed beyond the interpolation has the spread ``(a_first - ge) dt / sqrt(12)``
-    (1.25 m/s at 20 Hz for a 97 m/s^2 first sample, 0.25 m/s at 100 Hz). Left out, it reads as an
-    accelerometer bias: a speed error at lift-off grows the height like ``t``, a bias like ``t^2 / 2``.
+
+RISE_FORM_REL = 0.1    #: the rise in the log against the motor file's: this share of the specific force above rest [-]
+
+
+def rise_gap(tm, tpl, ge: float, dt: float, first=None, sigma_a: float = 0.3, before: bool = True) -> tuple:
+    """Mean and spread of the speed the accelerometer's samples miss through the motor's rise [m/s].
+
+    The motor's thrust rises within tens of milliseconds, inside a sample gap or two: the
+    samples, linearly interpolated, cut the rise's corners, by an amount set by where the samples
+    fall in the rise (the ignition's phase in the gap). A concave corner whose slopes differ by
+    ``ds`` loses ``ds u (dt - u) / 2`` for a sample ``u`` after it, ``ds dt^2 / 12`` on average
+    over the phase: averaged over the phase the corners of a rise from rest to the plateau
+    cancel, but a log whose first sample falls at lift-off (a logger started by the launch) misses
+    1.3 m/s at 10 Hz of the file's rise (1300 m/s^3 for 75 ms), which left out reads as an
+    accelerometer bias (a speed error at lift-off grows the height like ``t``, a bias like
+    ``t^2 / 2``). For each phase the loss is the motor file's thrust over mass (the specific force
+    along the rail: the drag is nil in the rise) against its samples' interpolation, samples
+    before lift-off reading ``ge``; the phase is uniform over the gap, or, given the log's samples
+    round the rise, weighted by how well the file's rise through that phase predicts them
+    (their noise and :data:`RISE_FORM_REL` of the rise: the log's motor is not the file's to the
+    percent). The spread for a step from ``ge`` to ``a_first`` is ``(a_first - ge) dt / sqrt(12)``.
 
     Parameters
     ----------
-    t_a, a_m : ndarray
-        Accelerometer times [s] and specific force [m/s^2].
+    tm, tpl : ndarray
+        The motor file's time [s] and thrust over mass [m/s^2] (:func:`_boost_template`).
     ge : float
         The reading at rest on the rail [m/s^2].
+    dt : float
+        The accelerometer's sample step [s].
+    first : sequence of float, optional
+        The log's samples from the first one above ``ge`` plus the detection threshold, up to
+        three, after the one before it when ``before`` [m/s^2]: the phase weighted by them.
     sigma_a : float
-        Accelerometer noise [m/s^2].
+        The accelerometer's noise [m/s^2].
+    before : bool
+        Whether ``first`` starts with the sample before the first above the threshold (a log
+        that starts in flight has none).
 
     Returns
     -------
-    float
-        The spread [m/s] (at least 0.01).
+    tuple of float
+        ``(mean, spread)``: the speed beyond the samples' interpolation [m/s] (the spread at least 0.01).
     """
-    over = np.asarray(a_m, float) > ge + max(3 * sigma_a, 2.0)
-    if not over.any() or len(t_a) < 2:
-        return 0.01
-    j = int(np.argmax(over))
-    dt = float(t_a[j] - t_a[j - 1]) if j > 0 else float(np.median(np.diff(t_a)))
-    return max((float(a_m[j]) - ge) * dt / math.sqrt(12.0), 0.01)
+    above = np.nonzero(tpl > ge)[0]
+    if len(above) == 0 or dt <= 0.0:
+        return 0.0, 0.01
+    t_lift = float(tm[above[0]])
+
+    def spec(t):
+        return np.where(t < t_lift, ge, np.maximum(np.interp(t, tm, tpl), ge))
+    # from a gap before lift-off: the interpolation rises from the last sample at rest
+    fine = np.arange(t_lift - 2 * dt, t_lift + RISE_WINDOW_S, min(dt / 50.0, 5e-4))
+    area_true = np.trapezoid(spec(fine) - ge, fine)
+    # u: the time after lift-off of the first sample above the threshold (the one before it may
+    # already be on the rise, under the threshold)
+    u = (np.arange(2 * RISE_PHASES) + 0.5) / RISE_PHASES * dt
+    miss, chi2 = np.zeros(len(u)), np.zeros(len(u))
+    for n, uu in enumerate(u):
+        ts = np.arange(t_lift + uu - 3 * dt, t_lift + RISE_WINDOW_S + 2 * dt, dt)
+        miss[n] = area_true - np.trapezoid(np.interp(fine, ts, spec(ts)) - ge, fine)
+        if first is not None and len(first):
+            pred = spec(t_lift + uu + dt * (np.arange(len(first)) - int(before)))
+            var = sigma_a**2 + (RISE_FORM_REL * (pred - ge)) ** 2
+            chi2[n] = float(np.sum((np.asarray(first, float) - pred) ** 2 / var))
+    if first is None or not len(first):
+        w = (u < dt).astype(float)                  # the phase uniform over one gap
+    else:
+        w = np.exp(-0.5 * (chi2 - chi2.min()))
+    mean = float(np.sum(w * miss) / np.sum(w))
+    sd = float(np.sqrt(np.sum(w * (miss - mean) ** 2) / np.sum(w)))
+    # the file's rise is not the log's: the loss itself known to that share of its size over the phase
+    typical = float(np.sqrt(np.mean(miss[u < dt] ** 2)))
+    return mean, max(math.hypot(sd, RISE_FORM_REL * math.hypot(mean, typical)), 0.01)
 
 
 REC_CHUNK = 256  #: steps of the reconstruction in one call of its accumulated step
@@ -594,13 +640,19 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
     q = sig_a**2 * dt_a
     T_site = float(model.atmosphere.temperature(0.0))
     prior_sd = {"height_scale": max(1.0 / float(day_scale(model.atmosphere, temp_spread_K)) - 1.0, 1e-5), "rail_angle_delta": max(math.radians(rail_spread_deg), 1e-5)}
-    sd_launch = launch_gap(ta, aa, g0 * math.sin(path_elevation(elev)), sig_a)
+    tpl_boost, ge = _boost_template(model), g0 * math.sin(path_elevation(elev))
+    over = np.nonzero(aa > ge + max(3 * sig_a, 2.0))[0]
+    j = int(over[0]) if len(over) else -1
+    first = aa[max(j - 1, 0):j + 3] if j >= 0 else None
+    mu_launch, sd_launch = rise_gap(tpl_boost[0], tpl_boost[1], ge, float(np.median(np.diff(ta))), first, sig_a,
+                                    before=j > 0)
     names = [p[0] for p in _KIN]
     x0 = np.array([p[2] for p in _KIN], float)
     if "accel_mean_mps2" in pad:
         x0[0] = pad["accel_mean_mps2"] - pad["accel_expected_mps2"]
     if "height_mean_m" in pad:
         x0[5] = pad["height_mean_m"]
+    x0[7] = mu_launch
     lo = np.array([p[4][0] for p in _KIN])
     hi = np.array([p[4][1] for p in _KIN])
     x_scale = np.array([p[3] for p in _KIN])
@@ -627,7 +679,8 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
         if n_pad:
             out.append(np.array([(np.mean(a_m[pad_a]) - ((1 + x[1]) * g0 * math.sin(path_elevation(elev + x[6])) + x[0]))
                                  / (sig_a / math.sqrt(n_pad))]))
-        out.append(np.array([x[4] / prior_sd["height_scale"], x[6] / prior_sd["rail_angle_delta"], x[7] / sd_launch]))
+        out.append(np.array([x[4] / prior_sd["height_scale"], x[6] / prior_sd["rail_angle_delta"],
+                              (x[7] - mu_launch) / sd_launch]))
         return np.concatenate(out)
 
     # fitted in units of each parameter's typical size (finite-difference steps of 1e-3 of it)
@@ -667,7 +720,7 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
     # sample) and the nuisances inside their spreads; if not, the path is not the gravity turn the
     # check assumes (a thrust misalignment, wind, a tumbling rocket) and nothing is named from it
     pulls = {"height_scale": x[4] / prior_sd["height_scale"], "rail_angle_delta": x[6] / prior_sd["rail_angle_delta"],
-             "launch_dv_mps": x[7] / sd_launch}
+             "launch_dv_mps": (x[7] - mu_launch) / sd_launch}
     chi_h = float(r[:n_h] @ r[:n_h]) / max(n_h - len(x), 1)
     closed = chi_h <= CLOSURE_CHI2 and all(abs(v) <= CLOSURE_PULL for v in pulls.values())
     if not closed:
@@ -705,7 +758,8 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
                        "height_offset_m": "the height channel's zero on the pad (the pad pressure for a barometer)",
                        "rail_angle_delta": f"the rail's elevation against the file's (prior +-{rail_spread_deg:g} deg)",
                        "launch_dv_mps": f"the launch's speed beyond the accelerometer's samples (the thrust's rise "
-                                        f"inside one sample gap; prior +-{sd_launch:.2f} m/s)"}[name]
+                                        f"inside one sample gap and the rise's corner the interpolation cuts; prior "
+                                        f"{mu_launch:+.2f} +-{sd_launch:.2f} m/s)"}[name]
             estimates.append(Estimate(name, val, ci, unit, float("nan"), float("nan"), (float("nan"), float("nan")),
                                       "nuisance", meaning))
     # what pad and flight measure alike: the accelerometer's error at 1 g (k g + b); bias and scale
