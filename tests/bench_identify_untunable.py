@@ -88,10 +88,12 @@ INSTRUMENT_NAMES = {"accel_bias": {"accel_bias", "accel_one_g_error"}, "accel_sc
                     "accel_lag": {"accel_lag_s", "accel_lag", "accel_average"}, "shared_lag": {"shared_lag_s"},
                     "clock_rate": {"clock_rate"}}
 #: what the instruments stage may leave undecided and still have found: the clock's rate, which the
-#: kinematics read only as the height channel's gain (the day's air, an altimeter's gain or the clock:
-#: a true clock decides), is found when it is one of the readings said; the same reading on a log with
-#: no clock error hidden is a false alarm
+#: kinematics read only as the height channel's gain (the day's air, an altimeter's gain, the
+#: accelerometer's scale with its bias, or the clock: a true clock decides), is found when it is one of
+#: the readings said; the same reading on a log with no clock error hidden is a false alarm, unless
+#: the hidden error is one of the other readings (:data:`ON_THE_GAIN_LINE`)
 UNDECIDED_FOUND = {"clock_rate"}
+ON_THE_GAIN_LINE = {"accel_scale"}
 SENSOR_SIDE = {"accel_bias", "altimeter_offset", "altimeter_scale", "altitude_lag", "accel_lag", "altitude_average",
                "accel_average", "vz_scale"}
 
@@ -240,8 +242,9 @@ def score_answer(draw: dict, verdict: str, effects, ambiguity, instruments_named
     und = set(instruments_undecided) & UNDECIDED_FOUND
     exp_clock = any(e in UNDECIDED_FOUND for e in draw["effects"])
     # a clock's reading undecided is the clock found where one is hidden, a false alarm elsewhere
+    # (but where the hidden error is another reading of the same gain)
     ins_named = set(instruments_named) | (und if exp_clock else set())
-    false_undecided = bool(und) and not exp_clock
+    false_undecided = bool(und) and not exp_clock and not ON_THE_GAIN_LINE & set(draw["effects"])
     air = [e for e in effects if e not in SENSOR_SIDE]
     sensor = [e for e in effects if e in SENSOR_SIDE]
     amb = [set(a) for a in ambiguity]
@@ -383,7 +386,7 @@ def summarise(rows, say=print):
 #: clean flight
 INSTRUMENT_CLASSES = ("clean",) + tuple(INSTRUMENT)
 #: what the stage may name beside the hidden error without being wrong (bias and scale are one reading at 1 g)
-INSTRUMENT_ALSO = {"accel_bias": {"accel_scale"}, "accel_scale": {"accel_bias"}}
+INSTRUMENT_ALSO = {"accel_bias": {"accel_scale"}, "accel_scale": {"accel_bias"} | UNDECIDED_FOUND}
 
 
 def draw_instrument_log(rng, truth: str, cls: str) -> dict:

@@ -74,3 +74,28 @@ def test_an_accelerometer_error_on_a_log_without_the_accelerometer_is_unseen():
     with_acc = dict(draw, channels=["pressure", "accel_axial"])
     assert not score_answer(with_acc, "none", [], [], [])["ok"]
     assert score_answer(with_acc, "none", [], [], ["accel_one_g_error"])["ok"]
+
+
+def test_a_clock_read_undecided_is_found_where_hidden_and_a_false_alarm_elsewhere():
+    # reference: the scorer's rule for the one instrument error kinematics can only read as the
+    # height's gain (the day's air, an altimeter's gain, an accelerometer's scale with bias, or the
+    # clock): the clock undecided is found on a log with a hidden clock rate, a miss on a clean log
+    # or one with a lag hidden, and no miss where the hidden error is the accelerometer's scale
+    # (another reading of the same gain) and its 1 g error is named
+    from bench_identify_untunable import score_answer, score_instruments
+    base = {"channels": ["altitude_agl", "accel_axial"], "small": False}
+    clock = {**base, "class": "instrument", "effects": ["clock_rate"]}
+    clean = {**base, "class": "clean", "effects": []}
+    lag = {**base, "class": "instrument", "effects": ["altitude_lag"]}
+    scale = {**base, "class": "instrument", "effects": ["accel_scale"]}
+    assert score_answer(clock, "none", [], [], [], instruments_undecided=["clock_rate"])["ok"]
+    assert not score_answer(clock, "none", [], [], [])["ok"]
+    assert score_answer(clean, "none", [], [], [])["ok"]
+    assert not score_answer(clean, "none", [], [], [], instruments_undecided=["clock_rate"])["ok"]
+    assert not score_answer(lag, "none", [], [], ["height_lag_s"], instruments_undecided=["clock_rate"])["ok"]
+    assert score_answer(lag, "none", [], [], ["height_lag_s"])["ok"]
+    assert score_answer(scale, "none", [], [], ["accel_one_g_error"], instruments_undecided=["clock_rate"])["ok"]
+    # the instruments stage alone: the same rule
+    assert score_instruments({**clock, "class": "clock_rate"}, set(), {"clock_rate"})["alone"]
+    assert not score_instruments({**clean}, set(), {"clock_rate"})["ok"]
+    assert score_instruments({**scale, "class": "accel_scale"}, {"accel_one_g_error"}, {"clock_rate"})["alone"]
