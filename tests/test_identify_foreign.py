@@ -188,3 +188,22 @@ def _identify_at(model, hidden, rate_hz, seed=1, **kw):
     from apogee_ctl.identify import identify
     cols, tr = make_log(hidden, BRAKE, seed=seed, rate_hz=rate_hz)
     return identify(model, to_flightlog(cols), **kw), tr
+
+
+@pytest.mark.parametrize("hidden, lag", [(Hidden(shared_lag_s=0.45), 0.45), (Hidden(clock_offset_s=0.5), 0.5),
+                                         (Hidden(clock_offset_s=-0.5), None)])
+def test_a_lag_on_the_one_channel_is_said_with_the_logs_zero(model, hidden, lag):
+    # reference: the independent simulator's barometer-only log (50 Hz) with a 0.45 s first-order
+    # filter on its one channel, or a log whose zero is 0.5 s before (or after) lift-off. To first
+    # order a lag is a time shift (its second-order part, about 10 m through the boost's edges, is
+    # under the model's accuracy): the log is moved, and the answer says both readings with the
+    # size (within 0.06 s), except where the log's rise comes early, which no filter gives
+    from apogee_ctl.identify import identify
+    cols, _ = make_log(hidden, BRAKE, seed=1, rate_hz=50, channels=("pressure",))
+    res = identify(model, to_flightlog(cols))
+    if lag is None:
+        assert "lags by about" not in res.answer, res.answer
+        return
+    assert "its zero is not lift-off, or its one channel (pressure) lags by about" in res.answer, res.answer
+    said = float(res.answer.split("lags by about ")[1].split(" s")[0])
+    assert said == pytest.approx(lag, abs=0.06), res.answer

@@ -729,7 +729,29 @@ def identify(model: FlightModel, log, effects=None, split_fractions=(0.5, 0.6, 0
         bar.close()
         res = _assemble(nom, cands, cand_s, pairs, ho, screen, pruned, floor, extend, t_start,
                         list(zip(singles, cand_s)), temp_spread_K)
-        return _with_instruments(res, ins)
+        return _with_instruments(_zero_or_lag(res, data), ins)
+
+
+def _zero_or_lag(res: Identification, data: Data) -> Identification:
+    """The answer of a one-channel log moved in time, with the reading it cannot tell from that.
+
+    A log whose rise comes later than the model's by more than the clock's bound is moved by that
+    offset (its zero is not lift-off). With one height channel, an on-board first-order filter of
+    that channel (a lag of ``tau``) delays the rise alike: to first order it is a time shift, its
+    second-order part (``a tau^2 / 2`` through the boost's edges: about 10 m for 0.45 s) under
+    the model's accuracy. The answer says both readings, and what would tell them (an
+    accelerometer's channel, whose edges the instruments stage reads, or the lift-off's time).
+    A log moved later (its rise earlier than the model's) has no lag reading: a filter cannot
+    advance a channel.
+    """
+    heights = [c for c in data.channels if c != "accel_axial"]
+    off = float(res.clock_offset_s)
+    if not data.clock_shift_s or len(data.channels) != 1 or not heights or off >= 0.0:
+        return res
+    text = (f"the log's time moved by {off:+.3f} s: its zero is not lift-off, or its one channel ({heights[0]}) lags by "
+            f"about {-off:.2f} s (an on-board filter); one channel cannot tell them, an accelerometer's channel or the "
+            "lift-off's time would")
+    return dataclasses.replace(res, answer=f"{res.answer} ({text})", notes=tuple(res.notes) + (text,))
 
 
 def _handed_over(data: Data, lags) -> Data:
