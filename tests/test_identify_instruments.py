@@ -350,3 +350,19 @@ def test_a_scale_alone_whose_one_g_error_is_refuted_lies_on_the_gain_line(one_g,
     assert out["accel_bias"].verdict == "undecided" and out["accel_one_g_error"].verdict == one_g[3]
     if verdict == "undecided":
         assert "line a height gain draws" in out["accel_scale"].meaning and "clock" in out["accel_scale"].meaning
+
+
+def test_a_height_gain_reaching_minus_one_gives_no_clock_reading():
+    # reference: a clock fast by r reads the height gain (1 + r)^-2 - 1 > -1 for every finite r: a
+    # gain whose interval reaches -1 (a height that does not rise with the accelerometer's) has no
+    # clock reading, and is said so rather than clamped to a 1000x clock
+    import numpy as np
+    from apogee_ctl.identify.instruments import Estimate, _clock_reading
+    one_g = Estimate("accel_one_g_error", 0.0, (-0.02, 0.02), "m/s^2", 0.04, 0.0, (0.0, 0.0), "negligible")
+    ta = np.linspace(0.0, 20.0, 401)
+    aa = np.where(ta < 3.0, 100.0, -10.0)
+    x = np.zeros(8)
+    e = _clock_reading([one_g], -0.98, 0.02, ta, aa, x, 20.0, 1.0, "pressure", 300.0, 0.017)
+    assert e.verdict == "not checked" and "reaches -1" in e.meaning and np.isnan(e.value)
+    e = _clock_reading([one_g], 0.010, 0.001, ta, aa, x, 20.0, 1.0, "pressure", 300.0, 0.017)
+    assert e.verdict == "undecided" and e.value == pytest.approx(1.01 ** -0.5 - 1.0, rel=1e-9)

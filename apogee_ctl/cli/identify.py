@@ -146,9 +146,11 @@ def _print_instruments(ins: dict):
         return
     print(f"instruments    {ins['summary']}  (kinematics only, before the airframe)")
     for e in ins["estimates"]:
+        def num(v):     # a quantity not estimated is null in the JSON
+            return "-" if v is None else f"{v:.4g}"
         lo, hi = e["ci95"]
         sp = "" if e["speed_error_mps"] is None else f"; {e['speed_error_mps']:+.2f} m/s of speed by apogee"
-        print(f"  {e['name']:<22} {e['value']:.4g} {e['unit']}  95 % [{lo:.4g}, {hi:.4g}]  {e['verdict']}{sp}")
+        print(f"  {e['name']:<22} {num(e['value'])} {e['unit']}  95 % [{num(lo)}, {num(hi)}]  {e['verdict']}{sp}")
     for u in ins["unchecked"]:
         print(f"  not checked: {u}")
 

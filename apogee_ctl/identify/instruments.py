@@ -890,9 +890,15 @@ def _clock_reading(estimates, gain: float, se_gain: float, ta, aa, x, t_end: flo
     Estimate
         ``clock_rate``.
     """
-    def rate(c):     # a gain at or below -1 (a height that does not rise: a fit that did not close) reads as a 1000x clock
-        return float(max(1.0 + c, 1e-6) ** -0.5 - 1.0)
+    def rate(c):
+        return float((1.0 + c) ** -0.5 - 1.0)
     lo_g, hi_g = _interval(gain, se_gain)
+    if not 1.0 + lo_g > 0.0:     # a height that does not rise with the accelerometer's: no clock reads that
+        nan = float("nan")
+        return Estimate("clock_rate", nan, (nan, nan), "-", nan, nan, (nan, nan), "not checked",
+                        f"the log's clock: the height channel's gain against the accelerometer, {gain:+.4f} "
+                        f"[{lo_g:+.4f}, {hi_g:+.4f}], reaches -1 (a height that does not rise with the accelerometer's); "
+                        "no clock rate reads as that, so none is given")
     r, ci = rate(gain), (rate(hi_g), rate(lo_g))
     probe = np.array(x, float)
     probe[2] = 1e-3
