@@ -190,8 +190,9 @@ def _identify_at(model, hidden, rate_hz, seed=1, **kw):
     return identify(model, to_flightlog(cols), **kw), tr
 
 
-@pytest.mark.parametrize("hidden, lag", [(Hidden(shared_lag_s=0.45), 0.45), (Hidden(clock_offset_s=0.5), 0.5),
-                                         (Hidden(clock_offset_s=-0.5), None)])
+@pytest.mark.parametrize("hidden, lag", [(Hidden(shared_lag_s=0.45), 0.45),
+                                         pytest.param(Hidden(clock_offset_s=0.5), 0.5, marks=pytest.mark.slow),
+                                         pytest.param(Hidden(clock_offset_s=-0.5), None, marks=pytest.mark.slow)])
 def test_a_lag_on_the_one_channel_is_said_with_the_logs_zero(model, hidden, lag):
     # reference: the independent simulator's barometer-only log (50 Hz) with a 0.45 s first-order
     # filter on its one channel, or a log whose zero is 0.5 s before (or after) lift-off. To first
