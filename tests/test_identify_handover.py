@@ -6,7 +6,9 @@ airframe effect. The instruments stage measures the lag from kinematics and the 
 airframe fit then lags its predictions of that channel by it (``Data.known_lags``) and no longer
 fits a lag of its own there. Before, the airframe fit named the lag a second time (``accel_lag+
 altitude_lag``), or leaned on another effect beside it (a 5 % thrust deficit with a lagged
-accelerometer answered ``undecided: wind``).
+accelerometer answered ``undecided: wind``). Each measured lag is a nuisance of every airframe fit
+with the instruments' interval as its prior (``Evaluator.lags``): held to its point estimate, a lag
+measured 4 % short left 5-9 m of altitude for an airframe effect to take.
 """
 from __future__ import annotations
 
@@ -49,6 +51,7 @@ def test_a_shared_lag_is_named_once_by_the_instruments(model):
     assert res.verdict in ("none", "negligible"), res.answer
     assert not set(res.effects) & LAG_NAMES
     assert any("predictions lagged by what the instruments stage named" in n for n in res.notes)
+    assert not any(k.startswith("instruments:") for k in res.params), res.params   # a nuisance, not an effect
 
 
 @pytest.mark.parametrize("hidden, channels, rate_hz, cause, name, value, tol", [
@@ -132,3 +135,65 @@ def test_the_residual_left_beside_a_handed_over_lag_is_the_models_on_that_rocket
     assert dict(lagged.instruments["lags_handed_over"])["altitude_agl"] == pytest.approx(0.16, abs=0.01)
     assert l_lag == pytest.approx(l_clean, abs=0.05), (l_lag, l_clean)
     assert not set(lagged.effects) & LAG_NAMES
+
+
+def test_a_measured_lags_column_is_the_derivative_of_the_predictions(model):
+    # reference: central differences of the Evaluator's own predictions (step 1e-4 s) on a 20 Hz
+    # altitude and accelerometer log of our simulator; the Jacobian's column of a measured lag
+    # shared by both channels agrees within 1e-4 of the column's largest value, and the prior's
+    # row is (lag - its value) / its standard deviation
+    import dataclasses
+
+    import numpy as np
+
+    from apogee_ctl.identify import synthetic_log
+    from apogee_ctl.identify.fit import KNOWN_LAG, Evaluator, prepare
+    log, _ = synthetic_log(model, rate_hz=20, channels=("altitude_agl", "accel_axial"), seed=1)
+    chans = ("altitude_agl", "accel_axial")
+    data = dataclasses.replace(prepare(model, log), known_lags=(("shared_lag_s", 0.3, 0.02, chans),))
+    ev = Evaluator(data, ())
+    assert ev.names() == [KNOWN_LAG + "shared_lag_s", "clock_offset_s"]
+    theta, h = np.array([0.31, 0.01]), 1e-4
+    pred = ev.predict(theta)
+    for c in chans:
+        up, dn = ev.predict(theta + [h, 0.0])[c][0], ev.predict(theta - [h, 0.0])[c][0]
+        fd = (up - dn) / (2 * h)
+        col = pred[c][1][:, 0]
+        assert np.max(np.abs(col - fd)) <= 1e-4 * np.max(np.abs(col)), c
+    r, J = ev.residuals(theta)
+    assert r[-1] == pytest.approx((0.31 - 0.3) / 0.02)
+    assert J[-1].tolist() == pytest.approx([1 / 0.02, 0.0])
+
+
+#: the benchmark's drawn rocket of seed 2026, independent log 88 (AeroTech M2400T, a 268 m, 17.2 C
+#: site, 87.1 deg rail), 50 Hz altitude and accelerometer, 2 s of pad
+DRAWN_88 = {"dry_mass_kg": 18.42, "motor": "AeroTech_M2400T.eng", "site_elevation_m": 268.4,
+            "site_temperature_C": 17.23, "pad_pressure_Pa": 97714.9, "rail_angle_deg": 87.11}
+
+
+@pytest.mark.slow
+def test_a_lag_measured_short_is_fitted_not_left_to_the_airframe(tmp_path):
+    # reference: the independent simulator flying a drawn rocket with one 0.449 s first-order
+    # filter on every logged channel (the benchmark's log: clock -0.078 s, noise x0.7), nothing
+    # else. The kinematics measure 0.430 s [0.404, 0.456]; held to 0.430 the airframe fit was left
+    # 5-9 m of altitude and answered `undecided: wind` (3.1 m/s). With the lag a nuisance under its
+    # prior the airframe fit takes it within 0.01 s of the truth and names nothing outside its band
+    sys.path.insert(0, str(ROOT / "tests"))
+    import bench_identify_untunable as bench
+    from apogee_ctl.identify import identify
+    from apogee_ctl.model.config import load_rocket
+    from apogee_ctl.model.dynamics import FlightModel
+    rocket = DRAWN_88
+    model = FlightModel.from_config(load_rocket(bench._toml(rocket, tmp_path)))
+    hidden = Hidden(shared_lag_s=0.449073, pad_s=2.0, clock_offset_s=-0.078)
+    truth = bench.fly_truth("independent", hidden, bench._truth_rocket(rocket))
+    noise = {k: v * 0.702 for k, v in bench.NOISE.items()}
+    cols, _ = make_log(hidden, BRAKE, rate_hz=50, seed=555668823, noise=noise, truth=truth,
+                       channels=("altitude_agl", "accel_axial"))
+    res = identify(model, to_flightlog(cols, "<independent, drawn rocket>"))
+    assert res.instruments["named"] == ["shared_lag_s"], res.instruments["summary"]
+    took = next(n for n in res.notes if "as the airframe fit took them" in n)
+    fitted = float(took.split("shared_lag_s ")[1].split(" s")[0])
+    assert fitted == pytest.approx(0.449, abs=0.01), took
+    assert res.verdict in ("none", "negligible"), res.answer
+

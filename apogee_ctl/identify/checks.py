@@ -115,7 +115,7 @@ def aliases(data: Data, fit: Fit, candidates, threshold: float = ALIAS_COS) -> l
         ``(effect of the fit, other effect, |cos| [-])``.
     """
     chosen = {e.name for e in fit.effects}
-    base = fit.theta[:-1]
+    base = fit.effect_theta
     cols, i = {}, 0
     out = []
     for e in fit.effects:
@@ -123,11 +123,11 @@ def aliases(data: Data, fit: Fit, candidates, threshold: float = ALIAS_COS) -> l
         i += e.k
     for c in candidates:
         c: Effect
-        if c.name in chosen or fit.k - 1 + c.k > effects_max(data):
+        if c.name in chosen or fit.k_effects + c.k > effects_max(data):
             continue
         ev = Evaluator(data, fit.effects + (c,))
         try:
-            _, J = ev.residuals(np.concatenate([base, c.neutral, fit.theta[-1:]]))
+            _, J = ev.residuals(np.concatenate([base, c.neutral, fit.nuisance_theta]))
         except SolverError:
             continue
         jc = J[:, i:i + c.k]

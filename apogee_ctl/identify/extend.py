@@ -228,9 +228,10 @@ def correction_job(data: Data, effect: Effect, tau0, mask=None, x0=None, weights
     ev = Evaluator(data, (effect,))
     n = effect.k
     P = _prior_rows(n)
-    Jp = np.column_stack([P, np.zeros((len(P), 1))])
+    Jp = np.column_stack([P, np.zeros((len(P), ev.k - n))])
+    # (the measured lags' prior rows, after the samples, unweighted)
     wt = None if weights is None else np.concatenate([weights[c] if mask is None else weights[c][mask[c]]
-                                                      for c in data.channels])
+                                                      for c in data.channels] + [np.ones(ev.n_lags)])
 
     def wrap(th, r, J):
         if wt is not None:
@@ -245,7 +246,7 @@ def correction_job(data: Data, effect: Effect, tau0, mask=None, x0=None, weights
         r, J = yield ev, theta, mask
         r, J = np.concatenate([r, P @ theta[:n]]), np.vstack([J, Jp])
     chi2 = float(r[:m] @ r[:m])
-    s2 = chi2 / max(m - n - 1, 1)
+    s2 = chi2 / max(m - ev.k, 1)
     infl = correlation_inflation(r[:m], [len(data.t[c]) if mask is None else int(mask[c].sum()) for c in data.channels])
     Jd = J[:m]
     try:
@@ -253,7 +254,7 @@ def correction_job(data: Data, effect: Effect, tau0, mask=None, x0=None, weights
         cov = Hinv * s2 * infl
         df = float(np.trace(Jd.T @ Jd @ Hinv))
     except np.linalg.LinAlgError:
-        cov, df = np.full((n + 1, n + 1), np.inf), float(n + 1)
+        cov, df = np.full((ev.k, ev.k), np.inf), float(ev.k)
     return theta, cov, status, ok, chi2, df
 
 

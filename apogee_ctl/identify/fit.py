@@ -36,7 +36,7 @@ from .effects import Effect, channel_filter, model_param_vector, sensor_maps, sp
 from .logs import liftoff_time
 from .rollout import NS, OBS, sensitivity_rollout
 
-__all__ = ["FIT_CHANNELS", "PHASES", "BRAKE_ON_RAD", "BRAKE_TOL_RAD", "CLOCK_MAX_S", "CLOCK_WIDE_S", "CLOCK", "noise_sigma", "Data",
+__all__ = ["FIT_CHANNELS", "PHASES", "BRAKE_ON_RAD", "BRAKE_TOL_RAD", "CLOCK_MAX_S", "CLOCK_WIDE_S", "CLOCK", "KNOWN_LAG", "is_nuisance", "noise_sigma", "Data",
            "prepare", "Evaluator", "Fit", "fit_effects", "fit_many", "fit_job", "evaluate_many", "run_jobs", "lm_requests",
            "gauss_newton_steps", "stalled", "STALL_CHI2_SHARE", "STALL_SIGMA_SHARE", "RHO_MAX", "correlation_inflation", "gauss_newton",
            "chi2_of", "command_moves", "effects_max", "brake_command"]
@@ -48,6 +48,10 @@ BRAKE_TOL_RAD = math.radians(0.5)  #: logged brake angles this far outside the r
 CLOCK_MAX_S = 0.3  #: largest lift-off timing error of a log the fit may absorb [s]
 CLOCK_WIDE_S = 1.5  #: the bound once the nominal fit has reached :data:`CLOCK_MAX_S` (the log's zero is not lift-off) [s]
 CLOCK = "clock_offset_s"  #: name of the nuisance parameter: model time = log time + t_liftoff + offset
+#: prefix of a measured lag's nuisance parameter (``instruments:shared_lag_s``: :attr:`Data.known_lags`)
+KNOWN_LAG = "instruments:"
+#: a measured lag's bounds in the fit: its value +- this many of its standard deviations (and >= 0)
+KNOWN_LAG_SPAN = 6.0
 
 
 def noise_sigma(values: np.ndarray) -> float:
@@ -95,7 +99,11 @@ class Data:
     dt: float = 0.01        #: RK4 step of the rollout [s]
     clock_max_s: float = 0.3  #: bound of the fitted clock offset [s] (:data:`CLOCK_MAX_S`, or wider for a first alignment)
     clock_shift_s: float = 0.0  #: added to the log's times before fitting (the log's zero was not lift-off) [s]
-    known_lags: tuple = ()  #: ``(channel, time constant [s])`` of on-board first-order filters measured before the fit (the instruments stage): every prediction of the channel goes through them
+    #: on-board first-order filters measured before the fit (the instruments stage,
+    #: :meth:`~apogee_ctl.identify.instruments.Instruments.lag_priors`): ``(name, time constant [s],
+    #: its standard deviation [s], channels)``; every prediction of a channel goes through the sum of
+    #: those on it, each fitted as a nuisance (:data:`KNOWN_LAG`) with that prior
+    known_lags: tuple = ()
     brake_t: np.ndarray | None = None  #: the logged brake command's times, ``clock_shift_s`` added [s since the log's zero]; None without one
     brake_v: np.ndarray | None = None  #: its angles as logged (clipped to the brakes' travel once on the grid) [rad]
 
@@ -371,6 +379,11 @@ MAPS_CACHED = 64  #: effect combinations whose parameter, brake and sensor maps 
 _MAPS: OrderedDict = OrderedDict()
 
 
+def is_nuisance(name: str) -> bool:
+    """Whether a fitted parameter is a nuisance (the clock offset, a measured lag), not an effect's."""
+    return name == CLOCK or name.startswith(KNOWN_LAG)
+
+
 def _maps(data: Data, effects: tuple, k_eff: int) -> tuple:
     """The CasADi maps of ``effects`` on ``data``: model parameters, brake angle flown (from the
     command on the fit's clock) and sensor gains and offsets as functions of theta, with their Jacobians.
@@ -413,7 +426,10 @@ class Evaluator:
     def __init__(self, data: Data, effects: tuple[Effect, ...], clock: bool = True):
         self.data, self.effects, self.clock = data, tuple(effects), clock
         self.k_eff = sum(e.k for e in effects)
-        self.k = self.k_eff + int(clock)
+        #: the measured lags, fitted after the effects and before the clock, each with its prior
+        self.lags = tuple(data.known_lags)
+        self.n_lags = len(self.lags)
+        self.k = self.k_eff + self.n_lags + int(clock)
         if self.k_eff > NS:
             raise ValueError(f"at most {NS} effect parameters can be fitted together, got {self.k_eff}")
         #: the fitted clock offset moves the brake command on the grid
@@ -442,20 +458,24 @@ class Evaluator:
 
     def _spec(self, field_):
         out = [v for e in self.effects for v in getattr(e, field_)]
+        for _, lag, sd, _ in self.lags:
+            out.append({"start": lag, "neutral": lag, "scale": sd,
+                        "bounds": (max(lag - KNOWN_LAG_SPAN * sd, 0.0), lag + KNOWN_LAG_SPAN * sd)}[field_])
         if self.clock:
             b = self.data.clock_max_s
             out.append({"start": 0.0, "neutral": 0.0, "scale": 0.01, "bounds": (-b, b)}[field_])
         return out
 
     def names(self):
-        """Names of the fitted parameters (the clock offset last).
+        """Names of the fitted parameters (the effects', the measured lags', the clock offset last).
 
         Returns
         -------
         list of str
             The parameter names.
         """
-        return [p for e in self.effects for p in e.params] + ([CLOCK] if self.clock else [])
+        return ([p for e in self.effects for p in e.params] + [KNOWN_LAG + name for name, *_ in self.lags]
+                + ([CLOCK] if self.clock else []))
 
     def theta0(self):
         """Start of the fit.
@@ -670,13 +690,14 @@ class Evaluator:
         out = {}
         tg = d.t_grid
         at = None               # the grid interval of each sample (channels on one clock share it)
-        ke = self.k_eff
+        ke, nl = self.k_eff, self.n_lags
         for c in d.channels:
             j = OBS.index(c)
             Y, dY = ro.y[:, j], ro.dy[:, j, :ke + self.clock_u]   # (the clock offset's through the brake command last)
-            for c_lag, lag_s in d.known_lags:   # a measured on-board filter, run from the pad on the grid
-                if c_lag == c:
-                    Y, dY, _ = channel_filter("first_order", lag_s, tg[:len(Y)], Y, dY)
+            # the measured on-board filters of this channel: their sum, run from the pad on the grid
+            on = [q for q, (*_, chans) in enumerate(self.lags) if c in chans]
+            if on:
+                Y, dY, dlag = channel_filter("first_order", float(sum(theta[ke + q] for q in on)), tg[:len(Y)], Y, dY)
             if at is None or not np.array_equal(at[0], d.t[c]):
                 tm = d.t[c] + tau
                 i = np.clip(np.searchsorted(tg, tm, side="right") - 1, 0, len(tg) - 2)
@@ -685,13 +706,18 @@ class Evaluator:
             _, i, h, w = at
             y = Y[i] * (1 - w) + Y[i + 1] * w
             dy = dY[i] * (1 - w)[:, None] + dY[i + 1] * w[:, None]
+            lag_cols = np.zeros((len(y), nl))
+            if on:
+                lag_cols[:, on] = (dlag[i] * (1 - w) + dlag[i + 1] * w)[:, None]
             if self.clock:      # the samples move on the grid with the offset, and the command with them
                 shift = (Y[i + 1] - Y[i]) / h
-                dy = np.column_stack([dy[:, :ke], shift + dy[:, ke] if self.clock_u else shift])
+                dy = np.column_stack([dy[:, :ke], lag_cols, shift + dy[:, ke] if self.clock_u else shift])
+            elif nl:
+                dy = np.column_stack([dy[:, :ke], lag_cols])
             if c in self._sensor:
                 g, o, jg, jo = (np.array(v, float) for v in self._sensor[c](te))
                 g, o = float(g.ravel()[0]), float(o.ravel()[0])
-                pad = np.zeros(int(self.clock))
+                pad = np.zeros(nl + int(self.clock))
                 dy = g * dy + y[:, None] * np.r_[jg.ravel(), pad][None, :] + np.r_[jo.ravel(), pad][None, :]
                 y = g * y + o
             for e, i0 in self._filters.get(c, ()):
@@ -718,7 +744,8 @@ class Evaluator:
         Returns
         -------
         tuple of ndarray
-            ``(r, J)``: residuals over the noise sigma [-] and their Jacobian.
+            ``(r, J)``: residuals over the noise sigma [-] and their Jacobian; a measured lag's
+            prior ``(lag - its value) / its standard deviation`` after the samples, one row a lag.
         """
         pred = self.predict(theta, rollout)
         r, J = [], []
@@ -728,6 +755,13 @@ class Evaluator:
             sel = slice(None) if mask is None else mask[c]
             r.append((y - self.data.y[c])[sel] / s)
             J.append(dy[sel] / s)
+        if self.n_lags:         # the measured lags' priors, after the samples
+            th = np.asarray(theta, float)[self.k_eff:self.k_eff + self.n_lags]
+            mean, sd = (np.array([lag[i] for lag in self.lags], float) for i in (1, 2))
+            r.append((th - mean) / sd)
+            Jp = np.zeros((self.n_lags, self.k))
+            Jp[np.arange(self.n_lags), self.k_eff + np.arange(self.n_lags)] = 1.0 / sd
+            J.append(Jp)
         return np.concatenate(r), np.concatenate(J)
 
 
@@ -748,6 +782,21 @@ class Fit:
     inflation: float = 1.0  #: variance factor for correlated residuals (:func:`correlation_inflation`)
 
     @property
+    def k_effects(self) -> int:
+        """Parameters of the effects, first in ``theta`` (the nuisances after them) [-]."""
+        return sum(e.k for e in self.effects)
+
+    @property
+    def effect_theta(self) -> np.ndarray:
+        """The effects' fitted parameters [each in its effect's unit]."""
+        return self.theta[:self.k_effects]
+
+    @property
+    def nuisance_theta(self) -> np.ndarray:
+        """The nuisances' fitted values: the measured lags' [s], the clock offset [s] last."""
+        return self.theta[self.k_effects:]
+
+    @property
     def s2(self) -> float:
         """Residual variance factor chi2 / (n - k) (1 when the noise estimate is right)."""
         return self.chi2 / max(self.n - self.k, 1)
@@ -765,7 +814,7 @@ class Fit:
         dict
             ``{name: value}`` [each parameter's unit].
         """
-        return {n: float(v) for n, v in zip(self.names, self.theta) if nuisance or n != CLOCK}
+        return {n: float(v) for n, v in zip(self.names, self.theta) if nuisance or not is_nuisance(n)}
 
     def ci_dict(self, nuisance: bool = False) -> dict:
         """95 % intervals by parameter name: [low, high].
@@ -782,7 +831,7 @@ class Fit:
         """
         half = 1.959964 * np.sqrt(np.maximum(np.diag(self.cov), 0.0))
         return {n: [float(v - h), float(v + h)] for n, v, h in zip(self.names, self.theta, half)
-                if nuisance or n != CLOCK}
+                if nuisance or not is_nuisance(n)}
 
 
 def fit_effects(data: Data, effects, mask=None, max_iter: int = 15, x0=None, clock: bool = True,

@@ -229,6 +229,30 @@ class Instruments:
                 out.append((c, float(lag)))
         return tuple(out)
 
+    def lag_priors(self) -> tuple:
+        """The named lags as the airframe fit's nuisance parameters: each named lag, its interval's
+        spread as its prior's, and the channels it delays (one shared by every channel; a channel's
+        own). The airframe fit delays each channel by the sum of the lags on it and fits them with
+        its effects (:attr:`~apogee_ctl.identify.fit.Data.known_lags`): a lag the kinematics
+        measured to a few per cent is not held to its point estimate, whose error would otherwise
+        be left for an airframe effect to explain.
+
+        Returns
+        -------
+        tuple of (str, float, float, tuple)
+            ``(name, lag [s], its standard deviation [s], channels)``, in :meth:`lags`' order.
+        """
+        out = []
+        for e in self.named:
+            if e.name not in ("shared_lag_s", "accel_lag_s", "height_lag_s"):
+                continue
+            chans = tuple(c for c in self.channels if e.name == "shared_lag_s"
+                          or (c == "accel_axial") == (e.name == "accel_lag_s"))
+            sd = (float(e.ci95[1]) - float(e.ci95[0])) / (2 * 1.959964)
+            if chans and e.value > 0.0 and np.isfinite(sd) and sd > 0.0:
+                out.append((e.name, float(e.value), sd, chans))
+        return tuple(out)
+
     def to_json(self) -> dict:
         """The ``instruments`` section of ``apogee-ctl identify --json``.
 

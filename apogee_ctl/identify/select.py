@@ -394,9 +394,9 @@ def _pair_plan(nom: _Nominal, singles, cand_s, order, sig_singles, cols, max_pai
             if i == bi:
                 continue
             e2 = singles[i].effects[0]
-            if best.k - 1 + e2.k > effects_max(data):
+            if best.k_effects + e2.k > effects_max(data):
                 continue
-            asked[i] = (Evaluator(data, best.effects + (e2,)), np.concatenate([best.theta[:-1], e2.start, best.theta[-1:]]),
+            asked[i] = (Evaluator(data, best.effects + (e2,)), np.concatenate([best.effect_theta, e2.start, best.nuisance_theta]),
                         None)
         for i, res in zip(asked, evaluate_many(list(asked.values()))):
             if isinstance(res, SolverError):
@@ -444,8 +444,8 @@ def _pair_stage(nom: _Nominal, singles, cand_s, cols, max_pairs: int, pair_bases
         # from the base's fitted values with the partner at its start or, if its own single
         # fit gained (converged, inside its bounds), at that fit, whichever fits better; with
         # the budget of a pair: an unconverged pair is reported as such, never named
-        own = [singles[b].theta[:-1]] if cand_s[b].screened else []
-        tries.append((base.effects + singles[b].effects, [np.concatenate([base.theta[:-1], p, base.theta[-1:]])
+        own = [singles[b].effect_theta] if cand_s[b].screened else []
+        tries.append((base.effects + singles[b].effects, [np.concatenate([base.effect_theta, p, base.nuisance_theta])
                                                          for p in [singles[b].effects[0].start] + own]))
     fits = fit_many(data, [{"effects": effs, "max_iter": PAIR_MAX_ITER, "max_eval": PAIR_MAX_EVAL, "x0": x0}
                            for (effs, _), x0 in zip(tries, _better_starts(data, tries))])
@@ -686,7 +686,7 @@ def identify(model: FlightModel, log, effects=None, split_fractions=(0.5, 0.6, 0
             except (ValueError, np.linalg.LinAlgError, SolverError) as exc:
                 ins = None
                 log = dataclasses.replace(log, notes=tuple(log.notes) + (f"instruments: the kinematic check failed ({exc})",))
-        lags = ins.lags() if ins is not None else ()
+        lags = ins.lag_priors() if ins is not None else ()
 
         def prep(**kw):
             return _handed_over(prepare(model, log, dt, channels, **kw), lags)
@@ -756,21 +756,26 @@ def _zero_or_lag(res: Identification, data: Data) -> Identification:
 
 def _handed_over(data: Data, lags) -> Data:
     """``data`` whose predictions go through the lags the instruments stage named
-    (:meth:`~apogee_ctl.identify.instruments.Instruments.lags`): the airframe fit runs on the
-    channels as the instruments read them, the lags corrections like the accelerometer's bias
-    and scale."""
-    known = tuple((c, lag) for c, lag in lags if c in data.channels)
+    (:meth:`~apogee_ctl.identify.instruments.Instruments.lag_priors`): the airframe fit runs on the
+    channels as the instruments read them, each lag a nuisance of every fit with the instruments'
+    interval as its prior (the accelerometer's bias and scale are corrections of the log)."""
+    known = []
+    for name, lag, sd, chans in lags:
+        chans = tuple(c for c in chans if c in data.channels)
+        if chans:
+            known.append((name, lag, sd, chans))
     if not known:
         return data
-    note = ("instruments: the airframe fit's predictions lagged by what the instruments stage named: " +
-            ", ".join(f"{c} {lag:.3g} s" for c, lag in known))
-    return dataclasses.replace(data, known_lags=known, notes=data.notes + (note,))
+    note = ("instruments: the airframe fit's predictions lagged by what the instruments stage named, each fitted "
+            "with its interval as a prior: " +
+            ", ".join(f"{name} {lag:.3g} +- {sd:.2g} s ({', '.join(chans)})" for name, lag, sd, chans in known))
+    return dataclasses.replace(data, known_lags=tuple(known), notes=data.notes + (note,))
 
 
 def _without_measured_lags(cands, data: Data) -> list:
     """The candidates without the on-board filters of a channel whose lag the instruments stage
     named and handed over (a lag is named once: a second filter of it would be its remainder)."""
-    measured = {c for c, _ in data.known_lags}
+    measured = {c for *_, chans in data.known_lags for c in chans}
     return [e for e in cands if e.extra.get("filter", (None,))[0] not in measured]
 
 
@@ -964,7 +969,7 @@ def _relevance(nom: _Nominal, chosen: Candidate, apogee_after_m: float, fit: Fit
         for e in fit.effects:
             if e.name in air:
                 ev1 = Evaluator(data, (e,))
-                th1 = np.concatenate([fit.theta[i0:i0 + e.k], fit.theta[-1:]])
+                th1 = np.concatenate([fit.theta[i0:i0 + e.k], fit.nuisance_theta])
                 d1 = _apogee(data, ev1, th1).apogee_agl_m - ap0
                 half1 = _apogee_half_width(nom, chosen, (e,), th1, ap0 + d1)
                 lo1, hi1, v1 = _consequence(chosen, (e.name,), d1, band, half1)
@@ -1124,6 +1129,10 @@ def _assemble(nom: _Nominal, cands, cand_s, pairs, ho: _Heldout, screen, pruned,
     floor_info["sensitivity"] = _floor_sensitivity(nom, cand_s, chosen, left, verdict)
     if floor_info["sensitivity"].get("depends"):
         notes.append(floor_info["sensitivity"]["text"])
+    if ev.n_lags:
+        fitted = np.asarray(theta, float)[ev.k_eff:ev.k_eff + ev.n_lags]
+        notes.append("instruments' lags as the airframe fit took them (their priors beside): " + ", ".join(
+            f"{name} {v:.3g} s ({lag:.3g} +- {sd:.2g})" for (name, lag, sd, _), v in zip(ev.lags, fitted)))
     clock = float(theta[-1])
     if abs(clock) >= data.clock_max_s * (1 - 1e-3):
         notes.append(f"clock offset {clock:+.3f} s is at its bound (+-{data.clock_max_s} s"
