@@ -87,12 +87,15 @@ INSTRUMENT_NAMES = {"accel_bias": {"accel_bias", "accel_one_g_error"}, "accel_sc
                     "altitude_lag": {"height_lag_s", "altitude_lag", "altitude_average"},
                     "accel_lag": {"accel_lag_s", "accel_lag", "accel_average"}, "shared_lag": {"shared_lag_s"},
                     "clock_rate": {"clock_rate"}}
-#: what the instruments stage may leave undecided and still have found: the clock's rate, which the
-#: kinematics read only as the height channel's gain (the day's air, an altimeter's gain, the
-#: accelerometer's scale with its bias, or the clock: a true clock decides), is found when it is one of
-#: the readings said; the same reading on a log with no clock error hidden is a false alarm, unless
-#: the hidden error is one of the other readings (:data:`ON_THE_GAIN_LINE`)
-UNDECIDED_FOUND = {"clock_rate"}
+#: what the identification may leave undecided and still have found, and which hidden errors it finds:
+#: the clock's rate, which the kinematics read only as the height channel's gain (the day's air, an
+#: altimeter's gain, the accelerometer's scale with its bias, or the clock: a true clock decides), is
+#: found when it is one of the readings said; a one-channel log moved in time reads a lag of its one
+#: channel or its zero off lift-off (an accelerometer's channel or the lift-off's time decides), and
+#: on one channel a lag shared by every channel is that channel's. The same reading on a log without
+#: those errors hidden is a false alarm, unless the hidden error is one of the clock's other readings
+#: (:data:`ON_THE_GAIN_LINE`)
+UNDECIDED_FOUND = {"clock_rate": {"clock_rate"}, "height_lag_s": {"altitude_lag", "shared_lag"}}
 ON_THE_GAIN_LINE = {"accel_scale"}
 SENSOR_SIDE = {"accel_bias", "altimeter_offset", "altimeter_scale", "altitude_lag", "accel_lag", "altitude_average",
                "accel_average", "vz_scale"}
@@ -239,12 +242,14 @@ def score_answer(draw: dict, verdict: str, effects, ambiguity, instruments_named
     ``ambiguity``, ``instruments_named``, ``instruments_undecided``): ``ok`` by the rule with
     ``below_band`` (an airframe effect under the band at its flight may be answered ``none``),
     ``ok_size_rule`` by the size limits alone."""
-    und = set(instruments_undecided) & UNDECIDED_FOUND
-    exp_clock = any(e in UNDECIDED_FOUND for e in draw["effects"])
-    # a clock's reading undecided is the clock found where one is hidden, a false alarm elsewhere
-    # (but where the hidden error is another reading of the same gain)
-    ins_named = set(instruments_named) | (und if exp_clock else set())
-    false_undecided = bool(und) and not exp_clock and not ON_THE_GAIN_LINE & set(draw["effects"])
+    und = set(instruments_undecided) & set(UNDECIDED_FOUND)
+    hidden = set(draw["effects"])
+    # an undecided reading is its error found where one is hidden, a false alarm elsewhere (but the
+    # clock's where the hidden error is another reading of the same gain)
+    found_und = {n for n in und if UNDECIDED_FOUND[n] & hidden}
+    ins_named = set(instruments_named) | found_und
+    false_und = und - found_und - ({"clock_rate"} if ON_THE_GAIN_LINE & hidden else set())
+    false_undecided = bool(false_und)
     air = [e for e in effects if e not in SENSOR_SIDE]
     sensor = [e for e in effects if e in SENSOR_SIDE]
     amb = [set(a) for a in ambiguity]
@@ -267,6 +272,8 @@ def score_answer(draw: dict, verdict: str, effects, ambiguity, instruments_named
         if not exp_ins:
             return not ins_named and not sensor
         names = INSTRUMENT_NAMES[exp_ins[0]]
+        if exp_ins[0] == "shared_lag" and len(draw["channels"]) == 1:
+            names = names | INSTRUMENT_NAMES["altitude_lag"]   # one channel: the lag of every channel is its own
         found = bool(names & (ins_named | set(sensor)))
         return found or (draw["small"] and not ins_named)
     ok_size = air_ok(draw["small"]) and ins_ok() and not false_undecided
@@ -375,8 +382,8 @@ def summarise(rows, say=print):
         sub = [r for r in false if r["truth"] == truth]
         if sub:
             say(f"  {truth}: an instrument error named on a log without one: "
-                f"{sum(bool(r['instruments_named']) for r in sub)}/{len(sub)}; the clock's reading undecided on a "
-                f"log without a clock error: {sum(bool(r.get('instruments_undecided')) for r in sub)}/{len(sub)}")
+                f"{sum(bool(r['instruments_named']) for r in sub)}/{len(sub)}; a reading undecided (the clock's, a one-"
+                f"channel lag) on a log without one: {sum(bool(r.get('instruments_undecided')) for r in sub)}/{len(sub)}")
     need = [r for r in rows if r.get("unexplained_required")]
     say(f"unexplained where required (residual > 2 x floor, nothing accepted): "
         f"{sum(r['verdict'] == 'unexplained' for r in need)}/{len(need)}")
@@ -386,7 +393,7 @@ def summarise(rows, say=print):
 #: clean flight
 INSTRUMENT_CLASSES = ("clean",) + tuple(INSTRUMENT)
 #: what the stage may name beside the hidden error without being wrong (bias and scale are one reading at 1 g)
-INSTRUMENT_ALSO = {"accel_bias": {"accel_scale"}, "accel_scale": {"accel_bias"} | UNDECIDED_FOUND}
+INSTRUMENT_ALSO = {"accel_bias": {"accel_scale"}, "accel_scale": {"accel_bias", "clock_rate"}}
 
 
 def draw_instrument_log(rng, truth: str, cls: str) -> dict:
@@ -415,7 +422,7 @@ def score_instruments(draw: dict, named: set, undecided=()) -> dict:
     else named or undecided of those but its equivalents), ``ok`` (alone, or nothing named for an
     error below its small limit, or nothing named or undecided on a clean log)."""
     cls = draw["class"]
-    named = set(named) | (set(undecided) & UNDECIDED_FOUND)
+    named = set(named) | (set(undecided) & set(UNDECIDED_FOUND))
     if cls == "clean":
         return {"found": False, "alone": False, "ok": not named}
     names = INSTRUMENT_NAMES[cls]

@@ -202,9 +202,15 @@ def test_a_lag_on_the_one_channel_is_said_with_the_logs_zero(model, hidden, lag)
     from apogee_ctl.identify import identify
     cols, _ = make_log(hidden, BRAKE, seed=1, rate_hz=50, channels=("pressure",))
     res = identify(model, to_flightlog(cols))
+    readings = [e for e in res.instruments["estimates"] if e["name"] == "height_lag_s"]
     if lag is None:
         assert "lags by about" not in res.answer, res.answer
+        assert not readings, readings
         return
     assert "its zero is not lift-off, or its one channel (pressure) lags by about" in res.answer, res.answer
     said = float(res.answer.split("lags by about ")[1].split(" s")[0])
     assert said == pytest.approx(lag, abs=0.06), res.answer
+    # the same reading in the instruments section, undecided (one channel: not checked by kinematics)
+    assert [e["verdict"] for e in readings] == ["undecided"], res.instruments["estimates"]
+    assert readings[0]["value"] == pytest.approx(said, abs=0.005)
+    assert "undecided: height_lag_s" in res.instruments["summary"]

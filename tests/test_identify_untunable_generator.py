@@ -99,3 +99,23 @@ def test_a_clock_read_undecided_is_found_where_hidden_and_a_false_alarm_elsewher
     assert score_instruments({**clock, "class": "clock_rate"}, set(), {"clock_rate"})["alone"]
     assert not score_instruments({**clean}, set(), {"clock_rate"})["ok"]
     assert score_instruments({**scale, "class": "accel_scale"}, {"accel_one_g_error"}, {"clock_rate"})["alone"]
+
+
+def test_a_one_channel_lag_read_undecided_is_found_where_a_lag_is_hidden():
+    # reference: the scorer's rule for a one-channel log moved in time, which reads a lag of its one
+    # channel or its zero off lift-off (``height_lag_s`` undecided): on one channel a lag shared by
+    # every channel is that channel's, so a hidden shared lag (or the altitude's own) is found by it;
+    # on a clean log, or one whose hidden error is the airframe's, the same reading is a false alarm
+    from bench_identify_untunable import score_answer
+    one = {"channels": ["pressure"], "small": False}
+    shared = {**one, "class": "instrument", "effects": ["shared_lag"]}
+    clean = {**one, "class": "clean", "effects": []}
+    drag = {**one, "class": "airframe", "effects": ["drag_scale"]}
+    assert score_answer(shared, "none", [], [], [], instruments_undecided=["height_lag_s"])["ok"]
+    assert not score_answer(shared, "none", [], [], [])["ok"]
+    assert not score_answer(clean, "none", [], [], [], instruments_undecided=["height_lag_s"])["ok"]
+    assert not score_answer(drag, "cause", ["drag_scale"], [], [], instruments_undecided=["height_lag_s"])["ok"]
+    assert score_answer(drag, "cause", ["drag_scale"], [], [])["ok"]
+    # on two channels the kinematics check the lag shared by both: the one-channel reading does not stand for it
+    two = {**shared, "channels": ["altitude_agl", "accel_axial"]}
+    assert not score_answer(two, "none", [], [], [], instruments_undecided=["height_lag_s"])["ok"]

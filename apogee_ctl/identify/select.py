@@ -729,7 +729,7 @@ def identify(model: FlightModel, log, effects=None, split_fractions=(0.5, 0.6, 0
         bar.close()
         res = _assemble(nom, cands, cand_s, pairs, ho, screen, pruned, floor, extend, t_start,
                         list(zip(singles, cand_s)), temp_spread_K)
-        return _with_instruments(_zero_or_lag(res, data), ins)
+        return _zero_or_lag(_with_instruments(res, ins), data)
 
 
 def _zero_or_lag(res: Identification, data: Data) -> Identification:
@@ -742,7 +742,8 @@ def _zero_or_lag(res: Identification, data: Data) -> Identification:
     the model's accuracy. The answer says both readings, and what would tell them (an
     accelerometer's channel, whose edges the instruments stage reads, or the lift-off's time).
     A log moved later (its rise earlier than the model's) has no lag reading: a filter cannot
-    advance a channel.
+    advance a channel. The lag is also a reading of the instruments section, ``height_lag_s``
+    ``undecided`` (the kinematics, which need a second channel, did not check it).
     """
     heights = [c for c in data.channels if c != "accel_axial"]
     off = float(res.clock_offset_s)
@@ -751,7 +752,15 @@ def _zero_or_lag(res: Identification, data: Data) -> Identification:
     text = (f"the log's time moved by {off:+.3f} s: its zero is not lift-off, or its one channel ({heights[0]}) lags by "
             f"about {-off:.2f} s (an on-board filter); one channel cannot tell them, an accelerometer's channel or the "
             "lift-off's time would")
-    return dataclasses.replace(res, answer=f"{res.answer} ({text})", notes=tuple(res.notes) + (text,))
+    ins = res.instruments
+    if ins:
+        reading = {"name": "height_lag_s", "value": -off, "ci95": None, "unit": "s", "band": None,
+                   "speed_error_mps": None, "speed_ci95": None, "verdict": "undecided",
+                   "meaning": f"the fit's clock: {text}"}
+        ins = {**ins, "estimates": list(ins.get("estimates", [])) + [reading],
+               "summary": f"{ins.get('summary', '')}; undecided: height_lag_s {-off:.3g} s, or the log's zero "
+                          f"{off:+.3g} s from lift-off (one channel cannot tell them)"}
+    return dataclasses.replace(res, answer=f"{res.answer} ({text})", notes=tuple(res.notes) + (text,), instruments=ins)
 
 
 def _handed_over(data: Data, lags) -> Data:
