@@ -223,6 +223,15 @@ def _unseen(effect: str, channels) -> bool:
     return ch is not None and ch not in channels
 
 
+def found_names(effect: str, channels) -> set:
+    """What finds the hidden instrument ``effect`` on a log of ``channels``: its
+    :data:`INSTRUMENT_NAMES`, and on one channel, for a lag shared by every channel, that channel's lag."""
+    names = INSTRUMENT_NAMES[effect]
+    if effect == "shared_lag" and len(channels) == 1:
+        names = names | INSTRUMENT_NAMES["altitude_lag"]
+    return names
+
+
 def score(draw: dict, res, below_band: bool = False) -> dict:
     """Whether the answer is right for the draw's class (see the module)."""
     ins = res.instruments or {}
@@ -271,10 +280,7 @@ def score_answer(draw: dict, verdict: str, effects, ambiguity, instruments_named
     def ins_ok():
         if not exp_ins:
             return not ins_named and not sensor
-        names = INSTRUMENT_NAMES[exp_ins[0]]
-        if exp_ins[0] == "shared_lag" and len(draw["channels"]) == 1:
-            names = names | INSTRUMENT_NAMES["altitude_lag"]   # one channel: the lag of every channel is its own
-        found = bool(names & (ins_named | set(sensor)))
+        found = bool(found_names(exp_ins[0], draw["channels"]) & (ins_named | set(sensor)))
         return found or (draw["small"] and not ins_named)
     ok_size = air_ok(draw["small"]) and ins_ok() and not false_undecided
     ok = air_ok(draw["small"] or below_band) and ins_ok() and not false_undecided
@@ -370,8 +376,8 @@ def summarise(rows, say=print):
         for e in INSTRUMENT:
             sub = [r for r in rows if r["truth"] == truth and e in r["effects"]]
             big = [r for r in sub if not r["small"] and not _unseen(e, r["channels"])]
-            hit = [r for r in big if INSTRUMENT_NAMES[e] & set(r["instruments_named"] + r["sensor_named"]
-                                                                + r.get("instruments_undecided", []))]
+            hit = [r for r in big if found_names(e, r["channels"]) & set(r["instruments_named"] + r["sensor_named"]
+                                                                          + r.get("instruments_undecided", []))]
             unseen = sum(_unseen(e, r["channels"]) for r in sub)
             if big:
                 cells.append(f"{e} {len(hit)}/{len(big)}" + (f" ({unseen} on logs without its channel)" if unseen else ""))
