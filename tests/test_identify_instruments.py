@@ -250,7 +250,7 @@ def test_rise_gap_is_the_uniform_phase_of_a_step_and_the_corners_of_a_ramp():
     # and loses 0.146 at the plateau, -0.244 m/s in all (within 0.03), when its samples pin the
     # phase; over a uniform phase the two corners cancel (within 0.02)
     import numpy as np
-    from apogee_ctl.identify.instruments import rise_gap
+    from apogee_ctl.identify.boost_edges import rise_gap
     ge, a1, dt = 9.8, 97.0, 0.05
     tm = np.arange(0.0, 2.0, 1e-5)
     step = np.where(tm < 1.0, 0.0, a1)

@@ -114,14 +114,14 @@ def test_accelerometer_path_is_the_loop_over_samples():
     # by its least tilt); 1e-12 of the largest height and speed
     import math
 
-    from apogee_ctl.identify.instruments import DT_S, _gravity_line, path_elevation, reconstruct
+    from apogee_ctl.identify.kinematics import DT_S, gravity_line, path_elevation, reconstruct
     from apogee_ctl.logs.flightlog import read_log
     from apogee_ctl.model.config import load_rocket
     from apogee_ctl.model.dynamics import FlightModel
     model = FlightModel.from_config(load_rocket(shipped("ndrt_2020.toml")))
     acc = read_log(shipped("logs/ndrt_2020_flight_data.csv"))["accel_axial"]
     t, a = np.asarray(acc.t, float), np.asarray(acc.values, float)
-    g0, dg = _gravity_line(model)
+    g0, dg = gravity_line(model)
     for theta, i_start in ((np.zeros(7), None), (np.array([0.3, 0.02, 1e-3, 0.0, 0.0, 0.0, 0.01]), 40)):
         rec = reconstruct(model, t, a, theta, float(t[-1]), 0.3, i_start)
         elev = path_elevation(math.radians(model.cfg.site.rail_angle_deg) + theta[6])   # NDRT's rail is vertical

@@ -48,16 +48,17 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 
-import casadi as ca
 import numpy as np
 from scipy import linalg
 from scipy.optimize import least_squares
-from scipy.signal import lfilter, lfilter_zi
 
 from apogee_ctl.jsonsafe import json_safe
 from apogee_ctl.logs.flightlog import Channel, FlightLog
-from apogee_ctl.model.dynamics import FlightModel, day_scale, mass_properties
+from apogee_ctl.model.dynamics import FlightModel, day_scale
+from .boost_edges import boost_template, edge_lag, rise_gap
 from .fit import correlation_inflation, noise_sigma
+from .kinematics import KIN_PARAMS as _KIN
+from .kinematics import gravity_line, lagged, path_elevation, reconstruct, rw_covariance
 
 __all__ = ["SPEED_BAND_MPS", "TEMP_SPREAD_K", "RAIL_SPREAD_DEG", "Estimate", "Instruments", "check_instruments",
            "reconstruct"]
@@ -65,28 +66,10 @@ __all__ = ["SPEED_BAND_MPS", "TEMP_SPREAD_K", "RAIL_SPREAD_DEG", "Estimate", "In
 SPEED_BAND_MPS = 1.0   #: an instrument error smaller than this in the flight computer's speed estimate is negligible [m/s]
 TEMP_SPREAD_K = 5.0    #: spread of the site's air temperature when no sounding is given [K] (a barometric height's gain)
 RAIL_SPREAD_DEG = 1.0  #: spread of the rail's elevation [deg]
-DT_S = 0.02            #: step of the reconstruction [s]
 N_HEIGHT_MAX = 400     #: height samples in the generalised least-squares fit (evenly thinned) [-]
-EDGE_BEFORE_S, EDGE_AFTER_S = 1.2, 1.5  #: the burnout window [s]
-EDGE_RISE_BEFORE_S, EDGE_RISE_AFTER_S = 0.3, 1.2  #: the ignition window round the reconstructed lift-off [s]
-EDGE_DT_S = 0.005      #: step of the boost's template (the file's thrust rises within tens of ms) [s]
-#: the edges' model-form error: one standard error of this share of the lag joins its interval (set on
-#: the independent simulator's logs, whose lags the edges read 1.5-2 % low in median, 8 % at worst) [-]
-EDGE_FORM_REL = 0.03
-EDGE_PROFILE_S = 0.02  #: step of the lag's profile (a fifth of the negligible band's lag) [s]
 Z95 = 1.959963984540054
 CLOSURE_CHI2 = 1.5     #: the kinematic relation closes when the whitened height residual is at most this x its noise [-] ...
 CLOSURE_PULL = 3.0     #: ... and each nuisance within this many of its spreads [-]
-
-#: the kinematic parameters: name, unit, start, scale, bounds
-_KIN = (("accel_bias", "m/s^2", 0.0, 0.1, (-5.0, 5.0)),
-        ("accel_scale", "-", 0.0, 0.01, (-0.3, 0.3)),
-        ("clock_rate", "-", 0.0, 0.001, (-0.05, 0.05)),
-        ("relative_lag_s", "s", 0.0, 0.05, (-1.5, 1.5)),
-        ("height_scale", "-", 0.0, 0.005, (-0.2, 0.2)),
-        ("height_offset_m", "m", 0.0, 1.0, (-500.0, 500.0)),
-        ("rail_angle_delta", "rad", 0.0, 0.005, (-0.2, 0.2)),
-        ("launch_dv_mps", "m/s", 0.0, 0.5, (-30.0, 30.0)))
 
 
 @dataclass(frozen=True)
@@ -268,256 +251,6 @@ class Instruments:
                           "residual_rms_m": self.residual_rms_m, "notes": list(self.notes)})
 
 
-def _gravity_line(model: FlightModel):
-    """``g(h) = g0 + dg h`` from the model's own gravity at the pad and 3 km [m/s^2, 1/s^2]."""
-    g0 = float(model.atmosphere.gravity(0.0))
-    return g0, (float(model.atmosphere.gravity(3000.0)) - g0) / 3000.0
-
-
-def reconstruct(model: FlightModel, t_a, a_m, theta, tau_end: float, sigma_a: float = 0.3, i_start=None):
-    """The flight path the accelerometer alone implies.
-
-    Parameters
-    ----------
-    model : FlightModel
-        The rocket (its rail and gravity only).
-    t_a, a_m : ndarray
-        Accelerometer times [s of the log's clock] and axial specific force [m/s^2].
-    theta : sequence of float
-        Kinematic parameters in the order of ``_KIN`` (bias [m/s^2], scale [-], clock rate [-],
-        relative lag [s], height gain [-], height offset [m], rail angle delta [rad] and, when
-        given, the launch's speed [m/s] the first sample gap holds beyond its linear
-        interpolation: :func:`rise_gap`).
-    tau_end : float
-        End of the reconstruction [s of true time].
-    sigma_a : float
-        Accelerometer noise [m/s^2] (where lift-off is detected).
-    i_start : int, optional
-        Step of lift-off (held fixed in a fit: the cost stays smooth); detected when None.
-
-    Returns
-    -------
-    dict
-        ``tau`` [s of true time], ``h`` [m], ``vz`` [m/s], ``v`` [m/s along the path],
-        ``t_lift`` [s of true time: the reconstructed lift-off].
-    """
-    b, k, r, _, _, _, de = theta[:7]
-    dv = float(theta[7]) if len(theta) > 7 else 0.0
-    g0, dg = _gravity_line(model)
-    elev = path_elevation(math.radians(model.cfg.site.rail_angle_deg) + de)
-    rail = model.cfg.site.rail_length_m
-    tau_a = np.asarray(t_a, float) / (1 + r)
-    tau = np.arange(tau_a[0], max(tau_end, tau_a[0] + DT_S), DT_S)
-    f = (np.interp(tau, tau_a, a_m) - b) / (1 + k)
-    ge = g0 * math.sin(elev)
-    if i_start is None:
-        over = f > ge + max(3 * sigma_a, 2.0)
-        i0 = int(np.argmax(over)) if over.any() else len(f) - 1
-        while i0 > 0 and f[i0 - 1] > ge:
-            i0 -= 1
-    else:
-        i0 = min(int(i_start), len(f) - 1)
-    if dv != 0.0:           # the launch gap's missing (or surplus) speed, over the gap after lift-off
-        gap = max(float(np.median(np.diff(tau_a))) if len(tau_a) > 1 else DT_S, DT_S)
-        n_gap = max(int(round(gap / DT_S)), 1)
-        f = f.copy()
-        f[i0 + 1:i0 + 1 + n_gap] += dv / (n_gap * DT_S)
-    n = len(tau)
-    h, vz, vv = np.zeros(n), np.zeros(n), np.zeros(n)
-    if n - 1 > i0:
-        h[i0 + 1:], vz[i0 + 1:], vv[i0 + 1:] = _heun_path(f[i0:], elev, g0, dg, rail)
-    return {"tau": tau, "h": h, "vz": vz, "v": vv, "t_lift": float(tau[i0]), "f": f, "i_start": i0}
-
-
-VERTICAL_TILT_RAD = 1e-3  #: the reconstruction's least tilt from the vertical (:func:`path_elevation`) [rad]
-
-
-def path_elevation(elevation_rad: float) -> float:
-    """The rail's elevation the reconstruction flies: ``pi/2 - hypot(pi/2 - e, VERTICAL_TILT_RAD)``,
-    ``e`` itself to 5e-6 rad at 6 deg from the vertical, never exactly vertical. A gravity turn
-    from an exactly vertical rail stays vertical and falls straight back once the accelerometer's
-    speed has gone, while from any tilt it turns over: the path past that point, and the fit's
-    cost with it, would jump at the vertical (a vertical rail's finite differences 1e10 times the
-    others', the fit stalled at its start). Even in the tilt, the cost is smooth there.
-
-    Parameters
-    ----------
-    elevation_rad : float
-        The rail's elevation, its fitted change included [rad].
-
-    Returns
-    -------
-    float
-        The elevation flown [rad].
-    """
-    return math.pi / 2 - math.hypot(math.pi / 2 - elevation_rad, VERTICAL_TILT_RAD)
-
-
-RISE_WINDOW_S = 0.5    #: the rise's interpolation loss counted this long after lift-off (the rise and its corner) [s]
-RISE_PHASES = 64       #: sample phases the rise's loss is averaged over [-]
-
-
-RISE_FORM_REL = 0.1    #: the rise in the log against the motor file's: this share of the specific force above rest [-]
-
-
-def rise_gap(tm, tpl, ge: float, dt: float, first=None, sigma_a: float = 0.3, before: bool = True) -> tuple:
-    """Mean and spread of the speed the accelerometer's samples miss through the motor's rise [m/s].
-
-    The motor's thrust rises within tens of milliseconds, inside a sample gap or two: the
-    samples, linearly interpolated, cut the rise's corners, by an amount set by where the samples
-    fall in the rise (the ignition's phase in the gap). A concave corner whose slopes differ by
-    ``ds`` loses ``ds u (dt - u) / 2`` for a sample ``u`` after it, ``ds dt^2 / 12`` on average
-    over the phase: averaged over the phase the corners of a rise from rest to the plateau
-    cancel, but a log whose first sample falls at lift-off (a logger started by the launch) misses
-    1.3 m/s at 10 Hz of the file's rise (1300 m/s^3 for 75 ms), which left out reads as an
-    accelerometer bias (a speed error at lift-off grows the height like ``t``, a bias like
-    ``t^2 / 2``). For each phase the loss is the motor file's thrust over mass (the specific force
-    along the rail: the drag is nil in the rise) against its samples' interpolation, samples
-    before lift-off reading ``ge``; the phase is uniform over the gap, or, given the log's samples
-    round the rise, weighted by how well the file's rise through that phase predicts them
-    (their noise and :data:`RISE_FORM_REL` of the rise: the log's motor is not the file's to the
-    percent). The spread for a step from ``ge`` to ``a_first`` is ``(a_first - ge) dt / sqrt(12)``.
-
-    Parameters
-    ----------
-    tm, tpl : ndarray
-        The motor file's time [s] and thrust over mass [m/s^2] (:func:`_boost_template`).
-    ge : float
-        The reading at rest on the rail [m/s^2].
-    dt : float
-        The accelerometer's sample step [s].
-    first : sequence of float, optional
-        The log's samples from the first one above ``ge`` plus the detection threshold, up to
-        three, after the one before it when ``before`` [m/s^2]: the phase weighted by them.
-    sigma_a : float
-        The accelerometer's noise [m/s^2].
-    before : bool
-        Whether ``first`` starts with the sample before the first above the threshold (a log
-        that starts in flight has none).
-
-    Returns
-    -------
-    tuple of float
-        ``(mean, spread)``: the speed beyond the samples' interpolation [m/s] (the spread at least 0.01).
-    """
-    above = np.nonzero(tpl > ge)[0]
-    if len(above) == 0 or dt <= 0.0:
-        return 0.0, 0.01
-    t_lift = float(tm[above[0]])
-
-    def spec(t):
-        return np.where(t < t_lift, ge, np.maximum(np.interp(t, tm, tpl), ge))
-    # from a gap before lift-off: the interpolation rises from the last sample at rest
-    fine = np.arange(t_lift - 2 * dt, t_lift + RISE_WINDOW_S, min(dt / 50.0, 5e-4))
-    area_true = np.trapezoid(spec(fine) - ge, fine)
-    # u: the time after lift-off of the first sample above the threshold (the one before it may
-    # already be on the rise, under the threshold)
-    u = (np.arange(2 * RISE_PHASES) + 0.5) / RISE_PHASES * dt
-    miss, chi2 = np.zeros(len(u)), np.zeros(len(u))
-    for n, uu in enumerate(u):
-        ts = np.arange(t_lift + uu - 3 * dt, t_lift + RISE_WINDOW_S + 2 * dt, dt)
-        miss[n] = area_true - np.trapezoid(np.interp(fine, ts, spec(ts)) - ge, fine)
-        if first is not None and len(first):
-            pred = spec(t_lift + uu + dt * (np.arange(len(first)) - int(before)))
-            var = sigma_a**2 + (RISE_FORM_REL * (pred - ge)) ** 2
-            chi2[n] = float(np.sum((np.asarray(first, float) - pred) ** 2 / var))
-    if first is None or not len(first):
-        w = (u < dt).astype(float)                  # the phase uniform over one gap
-    else:
-        w = np.exp(-0.5 * (chi2 - chi2.min()))
-    mean = float(np.sum(w * miss) / np.sum(w))
-    sd = float(np.sqrt(np.sum(w * (miss - mean) ** 2) / np.sum(w)))
-    # the file's rise is not the log's: the loss itself known to that share of its size over the phase
-    typical = float(np.sqrt(np.mean(miss[u < dt] ** 2)))
-    return mean, max(math.hypot(sd, RISE_FORM_REL * math.hypot(mean, typical)), 0.01)
-
-
-REC_CHUNK = 256  #: steps of the reconstruction in one call of its accumulated step
-
-
-def _heun_step() -> ca.Function:
-    """One step of :data:`DT_S` of the accelerometer's flight path, Heun's method with the specific
-    force at both ends of the step: along the rail (the path's angle held, no drop below rest) until
-    the distance run reaches the rail's length, then in the vertical plane under gravity
-    ``g0 + dg z``; ``(state, f0, f1, [g0, dg, sin elev, rail]) -> (state, [z, vz, v])`` with the
-    state ``[s, v, gamma, z, on the rail]``, accumulated over :data:`REC_CHUNK` steps."""
-    X, f0, f1, c = ca.SX.sym("x", 5), ca.SX.sym("f0"), ca.SX.sym("f1"), ca.SX.sym("c", 4)
-    s, v, gam, z, on = X[0], X[1], X[2], X[3], X[4]
-    g0, dg, sg, rail = c[0], c[1], c[2], c[3]
-    # on the rail
-    a1 = ca.fmax(f0 - (g0 + dg * z) * sg, 0.0)
-    v2 = v + a1 * DT_S
-    a2 = ca.fmax(f1 - (g0 + dg * (s + v2 * DT_S) * sg) * sg, 0.0)
-    v2 = v + 0.5 * (a1 + a2) * DT_S
-    s_r = s + 0.5 * (v + v2) * DT_S
-    on_rail = ca.vertcat(s_r, v2, gam, s_r * sg, ca.if_else(s_r >= rail, 0.0, 1.0))
-    # off it
-    g = g0 + dg * z
-    sgm, cgm = ca.sin(gam), ca.cos(gam)
-    a1, w1, z1 = f0 - g * sgm, -g * cgm / ca.fmax(v, 1.0), v * sgm
-    vp, gp = v + a1 * DT_S, gam + w1 * DT_S
-    zp = z + z1 * DT_S
-    g2 = g0 + dg * zp
-    sgp, cgp = ca.sin(gp), ca.cos(gp)
-    a2, w2, z2 = f1 - g2 * sgp, -g2 * cgp / ca.fmax(vp, 1.0), vp * sgp
-    free = ca.vertcat(s, v + 0.5 * (a1 + a2) * DT_S, gam + 0.5 * (w1 + w2) * DT_S, z + 0.5 * (z1 + z2) * DT_S, 0.0)
-    Xn = ca.if_else(on > 0.5, on_rail, free)
-    out = ca.vertcat(Xn[3], Xn[1] * ca.sin(Xn[2]), Xn[1])
-    return ca.Function("heun_path_step", [X, f0, f1, c], [Xn, out]).mapaccum("heun_path", REC_CHUNK, 1)
-
-
-_HEUN: list = []
-
-
-def _heun_path(f, elev: float, g0: float, dg: float, rail: float) -> tuple:
-    """The path from rest at the rail's foot under the specific force ``f`` [m/s^2] on the grid of
-    :data:`DT_S` (:func:`_heun_step`): height [m], vertical and path speed [m/s] at the end of
-    each step, ``(len(f) - 1,)`` each."""
-    if not _HEUN:
-        _HEUN.append(_heun_step())
-    step = _HEUN[0]
-    n = len(f) - 1
-    n_pad = -(-n // REC_CHUNK) * REC_CHUNK
-    fp = np.asarray(f, float)[np.minimum(np.arange(n_pad + 1), n)]   # padded by the last force (thrown away)
-    x = ca.DM([0.0, 0.0, elev, 0.0, 1.0])
-    c = ca.DM([g0, dg, math.sin(elev), rail])
-    outs = []
-    for k in range(0, n_pad, REC_CHUNK):
-        X, out = step(x, fp[k:k + REC_CHUNK][None, :], fp[k + 1:k + REC_CHUNK + 1][None, :], c)
-        x = X[:, -1]
-        outs.append(np.array(out))
-    out = np.hstack(outs)[:, :n]
-    return out[0], out[1], out[2]
-
-
-def _first_order(x, lag, dt: float = DT_S):
-    """``x`` on a grid of step ``dt`` (:data:`DT_S`) through a first-order filter of time constant ``lag`` [s],
-    exact for an input linear between samples (smooth in ``lag`` down to 0, where it is ``x``),
-    started at rest on ``x[0]``."""
-    if lag <= 0.0:
-        return np.asarray(x, float)
-    a = math.exp(-dt / lag)
-    b0 = 1.0 - lag * (1.0 - a) / dt
-    b = [b0, (1.0 - a) - b0]
-    return lfilter(b, [1.0, -a], x, zi=lfilter_zi(b, [1.0, -a]) * x[0])[0]
-
-
-def _lagged(tau, h, vz, lag):
-    """The height as a channel lagging the accelerometer by ``lag`` [s] reads it (a first-order
-    filter; a negative lag: the accelerometer lags, the height leads by ``-lag``)."""
-    if lag >= 0.0:
-        return _first_order(h, lag)
-    return h - lag * vz
-
-
-def _rw_covariance(tt, q):
-    """Covariance of the twice-integrated white noise of spectral density ``q`` [m^2/s^3] at
-    times ``tt`` [s since its start]: ``q (t1 t2 m - (t1 + t2) m^2 / 2 + m^3 / 3)``, m = min."""
-    t1, t2 = np.meshgrid(tt, tt, indexing="ij")
-    m = np.minimum(t1, t2)
-    return q * (t1 * t2 * m - (t1 + t2) * m**2 / 2 + m**3 / 3)
-
-
 def _height_channel(model: FlightModel, log):
     if log.has("altitude_agl"):
         ch = log["altitude_agl"]
@@ -614,7 +347,7 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
     has_a = log.has("accel_axial") and len(log["accel_axial"].t) >= 10
     unchecked, notes, estimates, pad = [], [], [], {}
     chans = tuple(c for c in (("accel_axial",) if has_a else ()) + ((hc,) if hc else ()))
-    g0, _ = _gravity_line(model)
+    g0, _ = gravity_line(model)
     elev = math.radians(model.cfg.site.rail_angle_deg)
     t_a = a_m = None
     if has_a:
@@ -639,7 +372,7 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
         unchecked.append(f"a single channel ({one}): the accelerometer cannot be integrated against a height, so its "
                          "bias, scale, the lag between channels and the clock's rate are not checked")
         if has_a:
-            edge = _edge_lag(model, t_a, a_m, speed_band_mps)
+            edge = edge_lag(model, t_a, a_m, speed_band_mps)
             if edge is not None:
                 band_lag = speed_band_mps / g0
                 ci = _interval(edge["lag"], edge["se"])
@@ -664,7 +397,7 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
     q = sig_a**2 * dt_a
     T_site = float(model.atmosphere.temperature(0.0))
     prior_sd = {"height_scale": max(1.0 / float(day_scale(model.atmosphere, temp_spread_K)) - 1.0, 1e-5), "rail_angle_delta": max(math.radians(rail_spread_deg), 1e-5)}
-    tpl_boost, ge = _boost_template(model), g0 * math.sin(path_elevation(elev))
+    tpl_boost, ge = boost_template(model), g0 * math.sin(path_elevation(elev))
     over = np.nonzero(aa > ge + max(3 * sig_a, 2.0))[0]
     j = int(over[0]) if len(over) else -1
     first = aa[max(j - 1, 0):j + 3] if j >= 0 else None
@@ -687,7 +420,7 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
     def parts(x):
         rec = reconstruct(model, ta, aa, x, float(th[-1]) / (1 + x[2]) + 0.1, sig_a, chol.get("i0"))
         chol.setdefault("i0", rec["i_start"])
-        hp = _lagged(rec["tau"], rec["h"], rec["vz"], x[3])
+        hp = lagged(rec["tau"], rec["h"], rec["vz"], x[3])
         tau_h = th / (1 + x[2])
         pred = (1 + x[4]) * np.interp(tau_h, rec["tau"], hp, left=0.0) + x[5]
         return rec, pred, tau_h
@@ -697,7 +430,7 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
         e = pred - hh
         if "L" not in chol:   # the covariance at the start's lift-off (it moves by a sample at most)
             u = np.maximum(tau_h - rec["t_lift"], 0.0)
-            C = _rw_covariance(u, q) + sig_h**2 * np.eye(len(u))
+            C = rw_covariance(u, q) + sig_h**2 * np.eye(len(u))
             chol["L"] = linalg.cholesky(C, lower=True)
         out = [linalg.solve_triangular(chol["L"], e, lower=True)]
         if n_pad:
@@ -810,7 +543,7 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
     estimates.append(Estimate("clock_offset_s", float(rec["t_lift"] * (1 + x[2])), _interval(rec["t_lift"], dt_a),
                               "s", float("nan"), float("nan"), (float("nan"), float("nan")), "nuisance",
                               "the accelerometer's lift-off on the log's clock (the log's zero is the reader's)"))
-    edge = _edge_lag(model, ta, (aa - x[0]) / (1 + x[1]), speed_band_mps, t_scale=1 + x[2], rec=rec)
+    edge = edge_lag(model, ta, (aa - x[0]) / (1 + x[1]), speed_band_mps, t_scale=1 + x[2], rec=rec)
     if edge is not None:
         estimates += _split_lags(edge, next(e for e in estimates if e.name == "relative_lag_s"), band_lag, speed_band_mps, g0)
     else:
@@ -977,134 +710,6 @@ def _speed_fc(ta, aa, x, t_end, which: str) -> float:
         d = integral(true - 9.80665, dt) - integral(true - 9.80665, dt / (1 + r))
     i = int(np.argmax(np.abs(d)))
     return float(d[i])
-
-
-def _boost_template(model: FlightModel):
-    """The motor file's thrust over mass on a fine grid of file time: ``(tm [s], T/m [m/s^2],
-    mass [kg], file time where the rise ends: half the peak thrust [s], file time of burnout: the
-    fastest fall of T/m after its peak [s])``."""
-    motor, cfg = model.motor, model.cfg
-    tm = np.arange(0.0, motor.burn_time_s * 1.3, EDGE_DT_S)
-    thrust = np.array([float(motor.thrust(t)) for t in tm])
-    coarse = tm[::40]
-    mass = np.interp(tm, coarse, [float(mass_properties(cfg, motor, t).mass) for t in coarse])
-    tpl = thrust / mass
-    ip = int(np.argmax(thrust > 0.5 * thrust.max()))     # the rise is over once half the peak is reached
-    k_tb = int(np.argmax(tpl)) + int(np.argmin(np.diff(tpl[int(np.argmax(tpl)):])))
-    return tm, tpl, mass, float(tm[ip]), float(tm[k_tb])
-
-
-def _edge_lag(model: FlightModel, ta, aa, speed_band_mps, t_scale: float = 1.0, rec=None):
-    """The accelerometer's total lag from both edges of the boost: the ignition's rise and the
-    burnout's fall against the motor file's thrust over mass, through a first-order filter.
-
-    The specific force the accelerometer would read with no lag is, on true time ``t``: at rest on
-    the rail ``g sin(elevation)`` until the file's thrust over mass (``gain`` x, on the file's clock
-    ``tsc (t - t_ign)``) exceeds it, then thrust over mass minus the drag over mass
-    (``c0 exp(c1 (v / v_max - 1)) v^2 rho / (rho0 m)``, c0 [kg/m]: a drag coefficient that is positive and
-    grows or falls with the speed along the accelerometer's own reconstructed
-    path ``rec``, read ``lag`` later). Its first-order filter of time constant ``lag`` is fitted to the accelerometer in
-    a window round lift-off and one round burnout. The lag rounds both edges alike; the ignition
-    (a rise of some 10 g within tens of milliseconds in the file) fixes the time shift, and the time
-    between the edges the file's time scale, so the tail-off's stretch does not pass for a lag.
-    Returns None when the log has no such edges."""
-    g0, _ = _gravity_line(model)
-    ge = g0 * math.sin(math.radians(model.cfg.site.rail_angle_deg))
-    tm, tpl, mass, t_rise, t_tb = _boost_template(model)
-    tau = np.asarray(ta, float) / t_scale
-    a = np.asarray(aa, float)
-    if len(a) < 20:
-        return None
-    if rec is None:
-        rec = reconstruct(model, ta, aa, np.zeros(len(_KIN)), float(tau[-1]), noise_sigma(a))
-    dt_a = float(np.median(np.diff(tau)))
-    # the rise: the first sample past half the climb from the rail's reading to the boost's (the
-    # step lies between it and the sample before); the file's rise at the same half
-    k_up = np.flatnonzero(a > ge + 0.5 * (np.percentile(a, 95) - ge))
-    if not len(k_up):
-        return None
-    t_lift = float(tau[k_up[0]]) - 0.5 * dt_a if k_up[0] > 0 else float(tau[0])   # else: a log from lift-off
-    w = max(1, int(round(0.1 / max(dt_a, 1e-3))))
-    sm = np.convolve(a, np.ones(w) / w, mode="same")
-    jp = int(np.argmax(sm))
-    if jp >= len(sm) - 5:
-        return None
-    jb = jp + int(np.argmin(np.diff(sm[jp:])))
-    t_b = float(tau[jb])
-    win = (((tau >= t_lift - EDGE_RISE_BEFORE_S) & (tau <= t_lift + EDGE_RISE_AFTER_S))
-           | ((tau >= t_b - EDGE_BEFORE_S) & (tau <= t_b + EDGE_AFTER_S)))
-    if win.sum() < 15 or tau[-1] < t_b + 0.5 * EDGE_AFTER_S or t_b - t_lift < 0.5:
-        return None
-    grid = np.arange(min(t_lift - 1.0, float(tau[0])), t_b + EDGE_AFTER_S + EDGE_DT_S, EDGE_DT_S)
-    tw, aw = tau[win], a[win]
-    sig = noise_sigma(a)
-    # the drag's speed: the accelerometer's path is its lagged speed integrated, so it runs ``lag``
-    # late; it is read that much later (drag is slow next to the edges)
-    ext = np.arange(grid[0], grid[-1] + 1.6, EDGE_DT_S)
-    v = np.interp(ext, rec["tau"], rec["v"], left=0.0)
-    rho = np.asarray(model.atmosphere.density(np.interp(ext, rec["tau"], rec["h"], left=0.0)), float).ravel()
-    k_lo = int(np.argmax(tpl > ge + 0.5 * (np.percentile(tpl[tpl > 0], 95) - ge)))
-    t_ign0 = t_lift - float(tm[k_lo])
-    tsc0 = float(np.clip((t_tb - float(tm[k_lo])) / max(t_b - t_lift, 0.1), 0.75, 1.25))
-    m = np.interp(tsc0 * (ext - t_ign0), tm, mass)
-    qn_ext = v**2 * rho / float(model.atmosphere.density(0.0)) / m
-    vrel_ext = v / max(float(v.max()), 1.0) - 1.0
-
-    def model_acc(p):
-        lag, t_ign, gain, tsc, c0, c1 = p
-        qn, vrel = np.interp(grid + lag, ext, qn_ext), np.interp(grid + lag, ext, vrel_ext)
-        ft = tsc * (grid - t_ign)
-        f = gain * np.interp(ft, tm, tpl, left=0.0, right=0.0)
-        f = np.where(ft < t_rise, np.maximum(f, ge), f) - c0 * np.exp(c1 * vrel) * qn
-        return np.interp(tw, grid, _first_order(f, lag, EDGE_DT_S))
-
-    def resid(p):
-        return (model_acc(p) - aw) / sig
-
-    lvl = float(np.median(aw[(tw > t_b - 0.8) & (tw < t_b - 0.3)])) if ((tw > t_b - 0.8) & (tw < t_b - 0.3)).any() else ge
-    gain0 = float(np.clip(max(lvl, 1.0) / max(float(np.interp(t_tb - 0.5, tm, tpl)), 1.0), 0.6, 1.4))
-    after = aw[tw > t_b + 0.5]
-    q_b = float(np.interp(t_b + 0.5, ext, qn_ext))
-    c00 = float(np.clip(-np.median(after) / max(q_b, 1.0), 0.0, 0.05)) if len(after) else 0.0
-    sc = np.array([0.05, 0.02, 0.05, 0.05, 1e-4, 0.1])
-    lo = np.array([0.0, t_ign0 - 0.6, 0.5, 0.7, 0.0, -2.0])
-    hi = np.array([1.5, t_ign0 + 0.3, 1.5, 1.3, 0.05, 5.0])
-    best = None
-    for lag0 in (0.02, 0.2, 0.5):
-        # the ignition's time for this lag first by a scan (between samples the cost is flat in it)
-        scan = np.arange(t_ign0 - 0.3, t_ign0 + 0.1, 0.25 * min(dt_a, 0.04))
-        costs = [float(np.sum(resid(np.array([lag0, ti, gain0, tsc0, c00, 0.0])) ** 2)) for ti in scan]
-        p0 = np.clip(np.array([lag0, scan[int(np.argmin(costs))], gain0, tsc0, c00, 0.0]), lo, hi)
-        s = least_squares(lambda z: resid(z * sc), p0 / sc, bounds=(lo / sc, hi / sc), diff_step=1e-3, max_nfev=100)
-        s.x, s.jac = s.x * sc, s.jac / sc
-        if best is None or s.cost < best.cost:
-            best = s
-    r = best.fun
-    dof = max(len(r) - len(best.x), 1)
-    s2 = max(float(r @ r) / dof, 1.0)
-    infl = correlation_inflation(r, [len(r)])
-    # the lag's standard error from its profile: the lag moved by EDGE_PROFILE_S, the rest refitted
-    # (at a lag near zero the filter's slope vanishes and a linearised covariance says nothing)
-    lag_p = float(best.x[0]) + EDGE_PROFILE_S
-
-    def profile(z):
-        return resid(np.concatenate([[lag_p], z * sc[1:]]))
-    sp = least_squares(profile, best.x[1:] / sc[1:], bounds=(lo[1:] / sc[1:], hi[1:] / sc[1:]), diff_step=1e-3,
-                       max_nfev=40)
-    d_chi2 = 2.0 * max(sp.cost - best.cost, 0.0) / (s2 * infl)
-    se_fit = EDGE_PROFILE_S / math.sqrt(max(d_chi2, 1e-12))
-    # the template's own error: each edge alone (the rest held) reads the lag; were the file's edges
-    # the flown ones they would agree, so half their difference joins the interval, with the
-    # model-form share EDGE_FORM_REL
-    each = []
-    for mask in (tw <= t_lift + EDGE_RISE_AFTER_S, tw >= t_b - EDGE_BEFORE_S):
-        def one(z, mask=mask):
-            return resid(np.concatenate([[z[0] * sc[0]], best.x[1:]]))[mask]
-        s1 = least_squares(one, [best.x[0] / sc[0]], bounds=([0.0], [hi[0] / sc[0]]), diff_step=1e-3, max_nfev=40)
-        each.append(float(s1.x[0] * sc[0]))
-    se = math.sqrt(se_fit**2 + (0.5 * (each[0] - each[1]))**2 + (EDGE_FORM_REL * float(best.x[0]))**2)
-    return {"lag": float(best.x[0]), "se": se, "se_fit": se_fit, "rise_lag": each[0], "burnout_lag": each[1],
-            "shift": float(best.x[1] - t_ign0), "time_scale": float(best.x[3]), "chi2": float(r @ r) / dof}
 
 
 def _split_lags(edge, rel: Estimate, band_lag, speed_band_mps, g0):
