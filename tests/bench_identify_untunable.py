@@ -196,10 +196,10 @@ def fly_truth(truth: str, hidden: Hidden, rocket: Rocket) -> dict:
 def apogee_consequence(draw: dict, rocket: dict, clean_apogees: dict | None = None) -> dict:
     """The hidden airframe effects' change of this flight's apogee, flown on the independent
     simulator (the same rocket and brake command, clean and with them), and the airframe's
-    negligible band there (:func:`apogee_ctl.identify.select.apogee_band` of the clean apogee).
+    negligible band there (:func:`apogee_ctl.identify.relevance.apogee_band` of the clean apogee).
     ``below_band``: the effects move the apogee less than the band, so ``none`` or ``negligible``
     is a right answer whatever their size in their own terms. Empty for a draw without one."""
-    from apogee_ctl.identify.select import apogee_band
+    from apogee_ctl.identify.relevance import apogee_band
     if not any(e in AIRFRAME for e in draw["effects"]):
         return {}
     rk = _truth_rocket(rocket)

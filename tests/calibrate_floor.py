@@ -1,7 +1,7 @@
 """The model's accuracy on other rockets, measured: ``python tests/calibrate_floor.py``.
 
 The identification's floor (:data:`apogee_ctl.identify.localise.FLOOR_ALTITUDE_SHARE`) and the
-airframe's negligible band (:data:`apogee_ctl.identify.select.APOGEE_BAND_SHARE`) stand for how
+airframe's negligible band (:data:`apogee_ctl.identify.relevance.APOGEE_BAND_SHARE`) stand for how
 closely our model, given a rocket's description, reproduces a flight of that rocket computed with
 other modelling choices. This script measures it on rockets, motors and sites drawn from the
 untunable benchmark's ranges (tests/bench_identify_untunable.py ``RANGES``) with a seed of their own

@@ -88,7 +88,8 @@ def test_each_airframe_effect_of_a_pair_is_judged_against_the_band(roro1_ab):
     from types import SimpleNamespace
     from apogee_ctl.identify.effects import get
     from apogee_ctl.identify.fit import Evaluator, Fit, prepare
-    from apogee_ctl.identify.select import Candidate, _apogee, _relevance
+    from apogee_ctl.identify.relevance import fit_flight, relevance
+    from apogee_ctl.identify.result import Candidate
     cols, _ = make_log(Hidden(), BRAKE, seed=1)
     data = prepare(roro1_ab, to_flightlog(cols))
     effs = (get("drag_scale"), get("thrust_scale"))
@@ -99,10 +100,10 @@ def test_each_airframe_effect_of_a_pair_is_judged_against_the_band(roro1_ab):
                        True, "converged")
     fit = Fit(chosen.name, effs, ("drag_scale", "thrust_scale", "clock_offset_s"), theta, np.eye(3), 0.0, 100, 3,
               "converged", True)
-    ap0 = _apogee(data, Evaluator(data, ()), np.zeros(1)).apogee_agl_m        # the log's brake command flown
+    ap0 = fit_flight(data, Evaluator(data, ()), np.zeros(1)).apogee_agl_m        # the log's brake command flown
     nom = SimpleNamespace(data=data, result=SimpleNamespace(apogee_agl_m=ap0))
-    after = _apogee(data, Evaluator(data, effs), theta).apogee_agl_m
-    rel = _relevance(nom, chosen, after, fit)
+    after = fit_flight(data, Evaluator(data, effs), theta).apogee_agl_m
+    rel = relevance(nom, chosen, after, fit)
     assert rel["verdict"] == "cause"
     assert rel["members"]["drag_scale"]["verdict"] == "cause"
     assert rel["members"]["thrust_scale"]["verdict"] == "negligible"

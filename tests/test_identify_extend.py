@@ -99,12 +99,12 @@ def _extension_on(model, hidden, brake, name=None, seed=0):
     from apogee_ctl.identify import localise
     from apogee_ctl.identify.extend import extension
     from apogee_ctl.identify.fit import Evaluator, fit_effects, prepare
-    from apogee_ctl.identify.select import _apogee
+    from apogee_ctl.identify.relevance import fit_flight
     cols, tr = make_log(hidden, brake, seed=seed)
     data = prepare(model, to_flightlog(cols))
     nom = Evaluator(data, ())
     tau0 = fit_effects(data, ()).theta
-    res0 = _apogee(data, nom, tau0)
+    res0 = fit_flight(data, nom, tau0)
     fl = localise.floors(data, res0.apogee_agl_m)
     ph = localise.phases(data, res0.t_rail_exit_s)
     t_ap = data.t_apogee_measured
@@ -113,7 +113,7 @@ def _extension_on(model, hidden, brake, name=None, seed=0):
         ts = data.t_offset + fr * (t_ap - data.t_offset)
         masks.append(({c: data.t[c] < ts for c in data.channels}, {c: data.t[c] >= ts for c in data.channels}))
     ext = extension(data, tau0, nom.predict(tau0), ph, fl, masks,
-                    lambda ev, th: _apogee(data, ev, th).apogee_agl_m, data.apogee_measured_m,
+                    lambda ev, th: fit_flight(data, ev, th).apogee_agl_m, data.apogee_measured_m,
                     res0.apogee_agl_m - data.apogee_measured_m, None, name)
     return ext, tr
 

@@ -15,7 +15,7 @@ DATA = Path(__file__).resolve().parent / "data" / "calibrate_floor.json"
 
 def test_floor_and_band_are_the_measured_accuracy():
     from apogee_ctl.identify.localise import FLOOR_ALTITUDE_SHARE
-    from apogee_ctl.identify.select import APOGEE_BAND_SHARE
+    from apogee_ctl.identify.relevance import APOGEE_BAND_SHARE
     d = json.loads(DATA.read_text())
     assert d["truth"] == "independent" and len(d["rows"]) >= 10
     worst = max(r["phase_rms_max_share"] for r in d["rows"])

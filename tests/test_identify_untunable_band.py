@@ -27,7 +27,7 @@ DRAW = {"class": "airframe", "effects": ["brake_cd0_scale"], "small": False, "ch
 @pytest.mark.slow
 def test_a_brake_effect_under_the_band_is_answered_none(tmp_path):
     # reference: the independent simulator's apogee with and without the hidden C_D0 error on the
-    # drawn rocket; its change within the band (select.apogee_band of the clean apogee), and the
+    # drawn rocket; its change within the band (relevance.apogee_band of the clean apogee), and the
     # identification names no airframe effect (verdict none or negligible)
     import bench_identify_untunable as bench
     from independent_sim import NOISE, Hidden, make_log, to_flightlog

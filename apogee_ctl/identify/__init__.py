@@ -10,7 +10,8 @@
 """
 from .effects import REGISTRY, Effect, get, register
 from .logs import synthetic_log
-from .select import Candidate, Identification, identify
+from .result import Candidate, Identification
+from .select import identify
 from .windows import Stability, identify_windows
 
 __all__ = ["REGISTRY", "Effect", "get", "register", "synthetic_log", "Candidate", "Identification", "identify",

@@ -103,9 +103,19 @@ def rise_gap(tm, tpl, ge: float, dt: float, first=None, sigma_a: float = 0.3, be
 
 
 def boost_template(model: FlightModel):
-    """The motor file's thrust over mass on a fine grid of file time: ``(tm [s], T/m [m/s^2],
-    mass [kg], file time where the rise ends: half the peak thrust [s], file time of burnout: the
-    fastest fall of T/m after its peak [s])``."""
+    """The motor file's thrust over mass on a fine grid of file time (:data:`EDGE_DT_S`).
+
+    Parameters
+    ----------
+    model : FlightModel
+        The rocket (its motor file and mass properties).
+
+    Returns
+    -------
+    tuple
+        ``(tm [s], T/m [m/s^2], mass [kg], file time where the rise ends: half the peak thrust [s],
+        file time of burnout: the fastest fall of T/m after its peak [s])``.
+    """
     motor, cfg = model.motor, model.cfg
     tm = np.arange(0.0, motor.burn_time_s * 1.3, EDGE_DT_S)
     thrust = np.array([float(motor.thrust(t)) for t in tm])
@@ -117,7 +127,7 @@ def boost_template(model: FlightModel):
     return tm, tpl, mass, float(tm[ip]), float(tm[k_tb])
 
 
-def edge_lag(model: FlightModel, ta, aa, speed_band_mps, t_scale: float = 1.0, rec=None):
+def edge_lag(model: FlightModel, ta, aa, t_scale: float = 1.0, rec=None):
     """The accelerometer's total lag from both edges of the boost: the ignition's rise and the
     burnout's fall against the motor file's thrust over mass, through a first-order filter.
 
@@ -130,7 +140,27 @@ def edge_lag(model: FlightModel, ta, aa, speed_band_mps, t_scale: float = 1.0, r
     a window round lift-off and one round burnout. The lag rounds both edges alike; the ignition
     (a rise of some 10 g within tens of milliseconds in the file) fixes the time shift, and the time
     between the edges the file's time scale, so the tail-off's stretch does not pass for a lag.
-    Returns None when the log has no such edges."""
+
+    Parameters
+    ----------
+    model : FlightModel
+        The rocket (its motor file, rail and gravity).
+    ta, aa : ndarray
+        Accelerometer times [s of the log's clock] and axial specific force [m/s^2].
+    t_scale : float
+        The log's clock over true time [-] (1 + its rate).
+    rec : dict, optional
+        The accelerometer's reconstructed path (:func:`~apogee_ctl.identify.kinematics.reconstruct`);
+        reconstructed at the neutral instruments when None.
+
+    Returns
+    -------
+    dict or None
+        ``lag`` [s] with its standard error ``se`` [s] (the fit's ``se_fit``, the two edges' difference
+        and :data:`EDGE_FORM_REL`), each edge's own lag ``rise_lag``, ``burnout_lag`` [s], the ignition's
+        ``shift`` [s], the file's ``time_scale`` [-] and the fit's ``chi2`` per degree of freedom [-];
+        None when the log has no such edges.
+    """
     g0, _ = gravity_line(model)
     ge = g0 * math.sin(math.radians(model.cfg.site.rail_angle_deg))
     tm, tpl, mass, t_rise, t_tb = boost_template(model)

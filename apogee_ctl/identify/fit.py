@@ -380,7 +380,18 @@ _MAPS: OrderedDict = OrderedDict()
 
 
 def is_nuisance(name: str) -> bool:
-    """Whether a fitted parameter is a nuisance (the clock offset, a measured lag), not an effect's."""
+    """Whether a fitted parameter is a nuisance (the clock offset, a measured lag), not an effect's.
+
+    Parameters
+    ----------
+    name : str
+        A fitted parameter's name (:meth:`Evaluator.names`).
+
+    Returns
+    -------
+    bool
+        True for :data:`CLOCK` and a :data:`KNOWN_LAG` name.
+    """
     return name == CLOCK or name.startswith(KNOWN_LAG)
 
 

@@ -372,7 +372,7 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
         unchecked.append(f"a single channel ({one}): the accelerometer cannot be integrated against a height, so its "
                          "bias, scale, the lag between channels and the clock's rate are not checked")
         if has_a:
-            edge = edge_lag(model, t_a, a_m, speed_band_mps)
+            edge = edge_lag(model, t_a, a_m)
             if edge is not None:
                 band_lag = speed_band_mps / g0
                 ci = _interval(edge["lag"], edge["se"])
@@ -543,7 +543,7 @@ def check_instruments(model: FlightModel, log, temp_spread_K: float = TEMP_SPREA
     estimates.append(Estimate("clock_offset_s", float(rec["t_lift"] * (1 + x[2])), _interval(rec["t_lift"], dt_a),
                               "s", float("nan"), float("nan"), (float("nan"), float("nan")), "nuisance",
                               "the accelerometer's lift-off on the log's clock (the log's zero is the reader's)"))
-    edge = edge_lag(model, ta, (aa - x[0]) / (1 + x[1]), speed_band_mps, t_scale=1 + x[2], rec=rec)
+    edge = edge_lag(model, ta, (aa - x[0]) / (1 + x[1]), t_scale=1 + x[2], rec=rec)
     if edge is not None:
         estimates += _split_lags(edge, next(e for e in estimates if e.name == "relative_lag_s"), band_lag, speed_band_mps, g0)
     else:

@@ -33,7 +33,18 @@ KIN_PARAMS = (("accel_bias", "m/s^2", 0.0, 0.1, (-5.0, 5.0)),
 
 
 def gravity_line(model: FlightModel):
-    """``g(h) = g0 + dg h`` from the model's own gravity at the pad and 3 km [m/s^2, 1/s^2]."""
+    """``g(h) = g0 + dg h`` from the model's own gravity at the pad and 3 km.
+
+    Parameters
+    ----------
+    model : FlightModel
+        The rocket (its atmosphere's gravity).
+
+    Returns
+    -------
+    tuple of float
+        ``(g0 [m/s^2], dg [1/s^2])``.
+    """
     g0 = float(model.atmosphere.gravity(0.0))
     return g0, (float(model.atmosphere.gravity(3000.0)) - g0) / 3000.0
 
@@ -176,9 +187,24 @@ def _heun_path(f, elev: float, g0: float, dg: float, rail: float) -> tuple:
 
 
 def first_order(x, lag, dt: float = DT_S):
-    """``x`` on a grid of step ``dt`` (:data:`DT_S`) through a first-order filter of time constant ``lag`` [s],
+    """``x`` on a grid of step ``dt`` through a first-order filter of time constant ``lag``,
     exact for an input linear between samples (smooth in ``lag`` down to 0, where it is ``x``),
-    started at rest on ``x[0]``."""
+    started at rest on ``x[0]``.
+
+    Parameters
+    ----------
+    x : ndarray
+        The input on the grid [its unit].
+    lag : float
+        Time constant [s]; 0 or less is the input itself.
+    dt : float
+        The grid's step [s] (:data:`DT_S`).
+
+    Returns
+    -------
+    ndarray
+        The filtered input [its unit].
+    """
     if lag <= 0.0:
         return np.asarray(x, float)
     a = math.exp(-dt / lag)
@@ -188,16 +214,44 @@ def first_order(x, lag, dt: float = DT_S):
 
 
 def lagged(tau, h, vz, lag):
-    """The height as a channel lagging the accelerometer by ``lag`` [s] reads it (a first-order
-    filter; a negative lag: the accelerometer lags, the height leads by ``-lag``)."""
+    """The height as a channel lagging the accelerometer by ``lag`` reads it (a first-order
+    filter; a negative lag: the accelerometer lags, the height leads by ``-lag``).
+
+    Parameters
+    ----------
+    tau : ndarray
+        The reconstruction's grid [s of true time].
+    h, vz : ndarray
+        Height [m] and vertical speed [m/s] on it.
+    lag : float
+        The height channel's lag behind the accelerometer [s].
+
+    Returns
+    -------
+    ndarray
+        The height as the channel reads it [m].
+    """
     if lag >= 0.0:
         return first_order(h, lag)
     return h - lag * vz
 
 
 def rw_covariance(tt, q):
-    """Covariance of the twice-integrated white noise of spectral density ``q`` [m^2/s^3] at
-    times ``tt`` [s since its start]: ``q (t1 t2 m - (t1 + t2) m^2 / 2 + m^3 / 3)``, m = min."""
+    """Covariance of the twice-integrated white noise of spectral density ``q`` at times ``tt``:
+    ``q (t1 t2 m - (t1 + t2) m^2 / 2 + m^3 / 3)``, m = min.
+
+    Parameters
+    ----------
+    tt : ndarray
+        Times since the noise's start [s].
+    q : float
+        Spectral density of the white acceleration noise [m^2/s^3].
+
+    Returns
+    -------
+    ndarray
+        The covariance of the integrated height at ``tt`` [m^2], ``(len(tt), len(tt))``.
+    """
     t1, t2 = np.meshgrid(tt, tt, indexing="ij")
     m = np.minimum(t1, t2)
     return q * (t1 * t2 * m - (t1 + t2) * m**2 / 2 + m**3 / 3)

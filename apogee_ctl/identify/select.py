@@ -12,21 +12,22 @@ from scipy import stats
 from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
-from apogee_ctl.model.dynamics import FlightModel, day_scale
+from apogee_ctl.model.dynamics import FlightModel
 from apogee_ctl.errors import SolverError
-from apogee_ctl.jsonsafe import json_safe
 from apogee_ctl.model.signals import CHANNELS
-from apogee_ctl.model.simulate import simulate
 from .checks import ALIAS_COS, aliases, altimeter_scale_expected, drag_buildup, parallel, residual_oscillations
 from .effects import REGISTRY, Effect
 from .cut import truncated
 from .fit import (BRAKE_ON_RAD, CLOCK_MAX_S, CLOCK_WIDE_S, Data, Evaluator, Fit, effects_max, evaluate_many, fit_effects,
                   fit_many, prepare)
 from . import localise
+from .relevance import fit_flight
+from .result import Candidate, Identification
+from .relevance import relevance as judge_relevance
 
 PRUNE = localise.PRUNE_SHARE
 
-__all__ = ["ALPHA", "HELDOUT_WORSE_SHARE", "APOGEE_BAND_M", "APOGEE_BAND_SHARE", "apogee_band", "FLOOR_STANDS_FOR", "APOGEE_TOL_M", "Candidate", "Identification", "candidates_for", "identify"]
+__all__ = ["ALPHA", "HELDOUT_WORSE_SHARE", "FLOOR_STANDS_FOR", "APOGEE_TOL_M", "Candidate", "Identification", "candidates_for", "identify"]
 
 ALPHA = 1e-3  #: family-wise false-alarm probability of naming an effect in a clean log
 PAIR_MAX_ITER = 25  #: Gauss-Newton iterations of a pair fit (a single's 15 stop pairs of coupled effects early)
@@ -34,135 +35,11 @@ PAIR_MAX_EVAL = 30  #: and its model evaluations
 APOGEE_TOL_M = 1.0  #: a held-out apogee prediction this much worse still counts as "not worse" [m] ...
 APOGEE_FLOOR_FACTOR = 2.0  #: ... or this many altitude floors, if larger
 HELDOUT_WORSE_SHARE = 0.25  #: the held-out part predicted worse than by the nominal model by less than this share of the floor's chi-square there (half the floor, RMS) still counts as "not worse" [-] (half the floor's RMS, the apogee test's own tolerance in kind; on the independent simulator's logs a burn 9 % longer, an effect of the boost alone, predicted the coast worse than the nominal by 0.007 of it: the model-form gap and the noise, not the effect)
-APOGEE_BAND_M = 3.0      #: an airframe effect that moves this flight's apogee less than this is negligible [m] ...
-APOGEE_BAND_SHARE = 1.2e-2  #: ... or this share of the apogee, if larger (the model's apogee accuracy on ten other rockets: 0.04-1.16 %, tests/calibrate_floor.py)
 #: what the built-in floor stands for (the source of the model's accuracy)
 FLOOR_STANDS_FOR = ("the model's accuracy on other rockets: ten rockets, motors and sites against the independent "
                     "simulator (tests/calibrate_floor.py) differ by 0.14-0.80 % of apogee RMS in their worst phase and "
                     "0.04-1.16 % at apogee; on its first-compared rocket 0.06 % and 0.08 %; the real flights in models/logs "
                     "differ from their files by 0.5 % and 1.3 % at apogee (their own departures included)")
-
-
-@dataclass(frozen=True)
-class Candidate:
-    """One candidate explanation and how much it gains.
-
-    ``lr`` is the likelihood-ratio statistic against the reference model (the nominal model, or
-    for a pair the best single effect) in units of the fit's noise; ``bic_gain = lr - k ln N``
-    (positive: better than the reference after the penalty), ``aic_gain = lr - 2 k``; these
-    rank the candidates and decide which pairs are tried. ``significant`` (may be named) tests
-    ``lr / inflation`` instead: the candidate's own residuals, if still correlated in time,
-    count as fewer samples (:func:`~apogee_ctl.identify.fit.correlation_inflation`), so a log
-    whose noise is correlated (a filtered log) does not pass its noise for an effect.
-    """
-
-    name: str
-    effects: tuple
-    params: dict
-    ci95: dict
-    chi2: float
-    lr: float
-    aic_gain: float
-    bic_gain: float
-    p_value: float
-    significant: bool
-    status: str
-    heldout: dict | None = None
-    inflation: float = 1.0
-    screened: bool = False   #: passes the test on the uncorrected ``lr`` (pairs are tried on it)
-    above_floor: float = float("nan")  #: how far above the model's accuracy it improves (> 1: named)
-    above_floor_where: str = ""        #: the channel and phase where it does
-
-    def to_json(self) -> dict:
-        """Plain-data form.
-
-        Returns
-        -------
-        dict
-            Plain data.
-        """
-        return {"name": self.name, "effects": list(self.effects), "params": self.params, "ci95": self.ci95,
-                "chi2": self.chi2, "lr": self.lr, "aic_gain": self.aic_gain, "bic_gain": self.bic_gain,
-                "criterion_gain": self.bic_gain, "p_value": self.p_value, "significant": self.significant,
-                "inflation": self.inflation, "status": self.status, "heldout": self.heldout,
-                "above_floor": self.above_floor, "above_floor_where": self.above_floor_where}
-
-
-@dataclass(frozen=True)
-class Identification:
-    """What the simulation gets wrong in one log, the cause, and the gain of the extended model.
-
-    RMSE are per channel in the channel's SI unit; apogees [m] above the pad (the model's;
-    ``apogee_after_as_logged_m`` through any identified altimeter effect); the held-out
-    errors are predicted minus measured apogee (in the log's frame, through any identified
-    sensor map) of a model fitted on the flight up to ``t_split_s`` only, averaged over the
-    split times (each split's figures in the chosen candidate's ``heldout``).
-    """
-
-    source: str
-    cause: str
-    effects: tuple
-    significant: bool
-    params: dict
-    ci95: dict
-    noise: dict
-    rmse_before: dict
-    rmse_after: dict
-    rmse_phase_before: dict
-    rmse_phase_after: dict
-    apogee_measured_m: float | None
-    apogee_before_m: float
-    apogee_after_m: float
-    heldout_apogee_error_before_m: float | None
-    heldout_apogee_error_after_m: float | None
-    t_split_s: tuple
-    candidates: tuple
-    notes: tuple
-    sweep_time_s: float
-    clock_offset_s: float = 0.0
-    clock_offset_before_s: float = 0.0
-    oscillations: tuple = ()   #: :class:`~apogee_ctl.identify.checks.Oscillation` left in the residuals
-    apogee_after_as_logged_m: float | None = None  #: the extended model's apogee as the log's altimeter reads it
-    floor: dict = field(default_factory=dict)         #: the model's accuracy per channel and how it was set
-    localisation: dict = field(default_factory=dict)  #: the nominal residual by phase and by signature
-    ambiguity: tuple = ()                             #: sets of effects the log cannot tell apart
-    extension: dict = field(default_factory=dict)     #: a non-parametric correction beyond the library
-    #: the log's apogee as a standard-atmosphere altimeter zeroed on the pad reads it (the official reading of a
-    #: competition), beside ``apogee_measured_m`` in the site's weather [m]
-    apogee_standard_m: float | None = None
-    #: the answer in one line: the library's cause, ``none`` within the model's accuracy, or the
-    #: correction beyond the library that replaces the cause when the extension is accepted
-    answer: str = ""
-    #: the instruments stage, checked before the airframe (:mod:`~apogee_ctl.identify.instruments`)
-    instruments: dict = field(default_factory=dict)
-    #: ``"none"``, ``"negligible"``, ``"undecided"``, ``"unexplained"`` or ``"cause"``
-    verdict: str = ""
-    #: the chosen effect's consequence at this flight: metres of apogee, its interval and band
-    relevance: dict = field(default_factory=dict)
-    series: dict = field(default_factory=dict, compare=False, repr=False)
-    instruments_series: dict = field(default_factory=dict, compare=False, repr=False)
-
-    def to_json(self) -> dict:
-        """The JSON of ``apogee-ctl identify --json``.
-
-        Returns
-        -------
-        dict
-            The JSON document (NaN as null).
-        """
-        keys = ("source", "cause", "significant", "params", "ci95", "noise", "rmse_before", "rmse_after",
-                "rmse_phase_before", "rmse_phase_after", "apogee_measured_m", "apogee_before_m",
-                "apogee_after_m", "heldout_apogee_error_before_m", "heldout_apogee_error_after_m",
-                "t_split_s", "notes", "sweep_time_s", "clock_offset_s", "clock_offset_before_s",
-                "apogee_after_as_logged_m", "apogee_standard_m", "answer", "verdict", "relevance", "instruments")
-        out = {k: getattr(self, k) for k in keys}
-        out["effects"] = list(self.effects)
-        out["notes"] = list(self.notes)
-        out["candidates"] = [c.to_json() for c in self.candidates]
-        out["oscillations"] = [o.to_json() for o in self.oscillations]
-        out["floor"], out["localisation"] = self.floor, self.localisation
-        out["ambiguity"], out["extension"] = list(self.ambiguity), self.extension
-        return json_safe(out)
 
 
 def data_units(channel: str) -> str:
@@ -227,12 +104,6 @@ def _test(lr, k, n, n_tests):
     p = float(stats.chi2.sf(max(lr, 0.0), k))
     bic = lr - k * math.log(n)
     return p, bic, bool(bic > 0 and p < ALPHA / max(n_tests, 1))
-
-
-def _apogee(data: Data, ev: Evaluator, theta):
-    res = simulate(data.model, ev.params(theta), dt=data.dt, dt_coast=None, brake=data.brake_schedule(ev.brake(theta)) if data.brakes_used or
-                   any(e.brake_filter for e in ev.effects) else None)
-    return res
 
 
 def _better_starts(data: Data, tries) -> list:
@@ -313,7 +184,7 @@ def _align_nominal(data: Data, floor: dict | None) -> _Nominal:
     if not nom_fit.success:
         raise SolverError(f"aligning the nominal model on the log failed: {nom_fit.status}")
     tau0 = nom_fit.theta
-    nominal_res = _apogee(data, nom, tau0)
+    nominal_res = fit_flight(data, nom, tau0)
     return _Nominal(data, nom, tau0, nom.predict(tau0), nom_fit.chi2, nom_fit.n, nominal_res,
                     localise.floors(data, nominal_res.apogee_agl_m, floor),
                     localise.phases(data, nominal_res.t_rail_exit_s, float(tau0[-1])))
@@ -514,7 +385,7 @@ def _heldout_choice(nom: _Nominal, ranked, split_fractions, max_heldout: int, ba
             r_late, _ = ev.residuals(fe.theta, late)
             # compared in the log's frame: the apogee the logged altimeter would read
             g, o = ev.sensor(fe.theta, "altitude_agl")
-            ap = g * _apogee(data, ev, fe.theta).apogee_agl_m + o
+            ap = g * fit_flight(data, ev, fe.theta).apogee_agl_m + o
             per.append({"t_split_s": float(ts - data.t_offset), "params": fe.param_dict(),
                         "chi2_late_before": c0, "chi2_late_after": float(r_late @ r_late), "apogee_m": ap,
                         "apogee_error_m": None if meas is None else ap - meas})
@@ -605,7 +476,7 @@ def _extension(nom: _Nominal, ho: _Heldout, pred1) -> dict:
 
     def apogee_of(ev_, th):
         g, o = ev_.sensor(th, "altitude_agl")
-        return g * _apogee(data, ev_, th).apogee_agl_m + o
+        return g * fit_flight(data, ev_, th).apogee_agl_m + o
     ref = None if ho.chosen is None else {"name": ho.chosen.name, "pred": pred1, "chi2": ho.fit.chi2, "k": ho.fit.k,
                                           "chi2_late": ho.chosen.heldout["chi2_late_after"],
                                           "abs_err": ho.chosen.heldout.get("apogee_abs_error_m")}
@@ -860,155 +731,6 @@ def _near_equal(nom: _Nominal, ho: _Heldout, fits, ambiguity) -> list[dict]:
     return out
 
 
-def apogee_band(apogee_m: float, floor_altitude_m: float | None = None) -> float:
-    """The airframe's negligible band at this flight [m]: :data:`APOGEE_BAND_SHARE` of the apogee (the
-    model's apogee accuracy on other rockets), narrowed in proportion where the altitude floor is
-    stated below the default (a model validated more closely, :mod:`~apogee_ctl.identify.localise`),
-    and at least :data:`APOGEE_BAND_M`.
-
-    Parameters
-    ----------
-    apogee_m : float
-        Nominal apogee [m].
-    floor_altitude_m : float, optional
-        The altitude floor in use [m RMS]; the default's when None.
-
-    Returns
-    -------
-    float
-        Half-width of the band [m].
-    """
-    default = localise.FLOOR_ALTITUDE_SHARE * apogee_m
-    share = 1.0 if not floor_altitude_m or default <= 0 else min(1.0, floor_altitude_m / default)
-    return max(APOGEE_BAND_M, APOGEE_BAND_SHARE * apogee_m * share)
-
-
-def _is_sensor(name: str) -> bool:
-    eff = REGISTRY[name]
-    return eff.sensor is not None or "filter" in eff.extra
-
-
-def _apogee_half_width(nom: _Nominal, chosen: Candidate, effects, theta, apogee_m: float) -> float | None:
-    """Half-width [m] of the apogee's 95 % interval from the parameters of ``effects`` (each
-    :class:`Effect` with its values in ``theta``, the clock last): the apogee flown with each
-    parameter at the ends of its 95 % interval (inside its bounds), the others at their fit, the
-    larger change of each, added in quadrature. None when a flight at an end fails."""
-    data, i0, total = nom.data, 0, 0.0
-    ev = Evaluator(data, tuple(effects))
-    for e in effects:
-        for j, pname in enumerate(e.params):
-            lo_b, hi_b = e.bounds[j]
-            worst = 0.0
-            for end in chosen.ci95.get(pname, (theta[i0 + j], theta[i0 + j])):
-                th = np.array(theta, float)
-                th[i0 + j] = min(max(float(end), lo_b), hi_b)
-                try:
-                    worst = max(worst, abs(_apogee(data, ev, th).apogee_agl_m - apogee_m))
-                except SolverError:
-                    return None
-            total += worst**2
-        i0 += e.k
-    return math.sqrt(total)
-
-
-def _consequence(chosen: Candidate, names, d: float, band: float, half: float | None = None) -> tuple:
-    """The apogee change ``d`` [m] of the effects ``names`` of ``chosen``, its interval and its
-    verdict against the band ``band`` [m]. The interval is ``d +- half`` (the apogee flown at the
-    parameters' 95 % ends, :func:`_apogee_half_width`) or, without it, scaled linearly from the
-    parameters' relative intervals (a parameter at its neutral value, one of wind's two
-    components, then widens it without bound: hence the flights)."""
-    if half is not None:
-        lo, hi = d - half, d + half
-    else:
-        rel = 0.0
-        for e in names:
-            eff = REGISTRY[e]
-            for pname, neutral in zip(eff.params, eff.neutral):
-                v, (lo, hi) = chosen.params[pname], chosen.ci95[pname]
-                if abs(v - neutral) > 1e-12:
-                    rel = max(rel, (hi - lo) / 2 / abs(v - neutral))
-        lo, hi = sorted((d * (1 - rel), d * (1 + rel)))
-    verdict = "cause" if (lo > band or hi < -band) else "negligible" if (-band <= lo and hi <= band) else "undecided"
-    return lo, hi, verdict
-
-
-def _height_gain_of_air(nom: _Nominal, chosen: Candidate, spread_K: float) -> dict | None:
-    """The altitude channel's gain alone (``altimeter_scale``) against the gain the day's air gives
-    within its stated spread: a barometric altimeter converts pressure to height with an assumed
-    temperature, so a day ``dT`` warmer than the rocket file's reads ``dT / T`` [-] high (the
-    instruments stage's height gain has the same prior). A gain whose interval lies inside
-    ``+-spread_K / T_site`` is the day's air, not the altimeter (negligible: the flight computer's
-    own air estimate takes it up); one that straddles it is undecided (a sounding decides); one
-    outside is the altimeter's. None when the chosen explanation is not the gain alone."""
-    if tuple(chosen.effects) != ("altimeter_scale",) or "altimeter_scale" not in chosen.ci95:
-        return None
-    atm = nom.data.model.atmosphere
-    T_site = float(atm.temperature(0.0))
-    k_air = 1.0 / float(day_scale(atm, max(spread_K, 0.0))) - 1.0     # the model's own day: dT / T_site
-    k = float(chosen.params["altimeter_scale"])
-    lo, hi = (float(v) for v in chosen.ci95["altimeter_scale"])
-    inside = -k_air <= lo and hi <= k_air
-    verdict = "cause" if (lo > k_air or hi < -k_air) else "negligible" if inside else "undecided"
-    what = {"negligible": "within", "undecided": "straddling", "cause": "outside"}[verdict]
-    text = (f"altimeter_scale ({k:+.4f} [{lo:+.4f}, {hi:+.4f}]): the altitude channel's gain {what} what the "
-            f"day's air gives for +-{spread_K:g} K at {T_site:.0f} K (+-{k_air:.4f}, a day {k * T_site:+.1f} K off "
-            "the file's)")
-    return {"verdict": verdict, "text": text, "gain_of_air": k_air,
-            "decide": "a sounding of the day's air (or a GPS height) would tell the altimeter from the air"}
-
-
-def _relevance(nom: _Nominal, chosen: Candidate, apogee_after_m: float, fit: Fit | None = None,
-               temp_spread_K: float = 5.0) -> dict:
-    """What the chosen explanation does at this flight: metres of apogee, with the interval its
-    parameters' 95 % intervals give (linearly), against the negligible band; and the same for each
-    airframe effect of a pair alone (``members``: each effect named must lie outside the band on its
-    own, or it is negligible beside the other). The altitude channel's gain alone is judged against
-    the day's air within ``temp_spread_K`` [K] (:func:`_height_gain_of_air`)."""
-    ap0 = nom.result.apogee_agl_m
-    band = apogee_band(ap0, getattr(nom, "floor", {}).get("altitude_agl"))
-    d = apogee_after_m - ap0
-    half = None if fit is None else _apogee_half_width(nom, chosen, fit.effects, fit.theta, apogee_after_m)
-    lo, hi, verdict = _consequence(chosen, chosen.effects, d, band, half)
-    if chosen.effects and all(_is_sensor(e) for e in chosen.effects):
-        verdict = "cause"     # a sensor's effect is judged by the instruments' band, not the apogee's
-    members = {}
-    air = [e for e in chosen.effects if not _is_sensor(e)]
-    if fit is not None and len(air) >= 2:
-        data, i0 = nom.data, 0
-        for e in fit.effects:
-            if e.name in air:
-                ev1 = Evaluator(data, (e,))
-                th1 = np.concatenate([fit.theta[i0:i0 + e.k], fit.nuisance_theta])
-                d1 = _apogee(data, ev1, th1).apogee_agl_m - ap0
-                half1 = _apogee_half_width(nom, chosen, (e,), th1, ap0 + d1)
-                lo1, hi1, v1 = _consequence(chosen, (e.name,), d1, band, half1)
-                members[e.name] = {"apogee_change_m": d1, "apogee_change_ci95_m": [lo1, hi1], "verdict": v1}
-            i0 += e.k
-        if members and len(members) == len(chosen.effects):
-            # the pair's interval from its members' (linearly, as independent): a well-determined
-            # effect's interval is not widened by its small partner's relative uncertainty
-            half = math.sqrt(sum(((m["apogee_change_ci95_m"][1] - m["apogee_change_ci95_m"][0]) / 2) ** 2
-                                 for m in members.values()))
-            lo, hi = d - half, d + half
-            # and each effect judged on its own: two large effects whose apogees cancel are two
-            # causes (each matters to a controller), not a negligible pair
-            each = [m["verdict"] for m in members.values()]
-            verdict = "cause" if "cause" in each else "negligible" if all(v == "negligible" for v in each) else "undecided"
-    vals = ", ".join(f"{k} {v:.4g}" for k, v in chosen.params.items())
-    text = f"{chosen.name} ({vals}): {d:+.1f} m at apogee [{lo:+.1f}, {hi:+.1f}] against a band of +-{band:.1f} m"
-    decide = ("a longer flight, a second flight or a channel of another kind (an accelerometer beside a "
-              "barometer) would narrow the interval")
-    if chosen.effects and all(_is_sensor(e) for e in chosen.effects):
-        text = (f"{chosen.name} ({vals}): the logged channels' error, the flight itself unchanged ({d:+.1f} m at "
-                f"apogee): judged by its significance, not by the apogee's band of +-{band:.1f} m")
-    gain = _height_gain_of_air(nom, chosen, temp_spread_K)
-    if gain is not None:
-        verdict, text, decide = gain["verdict"], gain["text"], gain["decide"]
-    return {"apogee_change_m": d, "apogee_change_ci95_m": [lo, hi], "band_m": band, "verdict": verdict,
-            "members": members, "text": text, "decide": decide,
-            **({} if gain is None else {"gain_of_air": gain["gain_of_air"]})}
-
-
 def _floor_sensitivity(nom: _Nominal, cand_s, chosen, left: float, verdict: str) -> dict:
     """The decision at half and twice the floor (the floor test of each candidate and of the
     residual left recomputed; the fits are the same)."""
@@ -1071,7 +793,7 @@ def _assemble(nom: _Nominal, cands, cand_s, pairs, ho: _Heldout, screen, pruned,
     if significant:
         ev = Evaluator(data, ho.fit.effects)
         theta = ho.fit.theta
-        after_res = _apogee(data, ev, theta)
+        after_res = fit_flight(data, ev, theta)
         pred1 = ev.predict(theta)
     else:
         ev, theta, after_res, pred1 = nom.ev, nom.tau0, nominal_res, nom.pred0
@@ -1103,7 +825,7 @@ def _assemble(nom: _Nominal, cands, cand_s, pairs, ho: _Heldout, screen, pruned,
     if extension.get("accepted"):
         verdict = "cause"
     elif significant:
-        relevance = _relevance(nom, chosen, after_res.apogee_agl_m, ho.fit, temp_spread_K)
+        relevance = judge_relevance(nom, chosen, after_res.apogee_agl_m, ho.fit, temp_spread_K)
         verdict = relevance["verdict"]
         small = [e for e, m in relevance["members"].items() if m["verdict"] == "negligible"]
         if verdict == "cause" and small and any(m["verdict"] == "cause" for m in relevance["members"].values()):
