@@ -5,8 +5,6 @@ channel's gain against the day's air. Used by :func:`~apogee_ctl.identify.select
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
-
 import numpy as np
 
 from apogee_ctl.errors import SolverError
@@ -15,10 +13,7 @@ from apogee_ctl.model.simulate import simulate
 from .effects import REGISTRY
 from .fit import Data, Evaluator, Fit
 from . import localise
-
-if TYPE_CHECKING:
-    from .result import Candidate
-    from .select import _Nominal
+from .result import Candidate, Nominal
 
 __all__ = ["APOGEE_BAND_M", "APOGEE_BAND_SHARE", "apogee_band", "fit_flight", "relevance"]
 
@@ -76,7 +71,7 @@ def _is_sensor(name: str) -> bool:
     return eff.sensor is not None or "filter" in eff.extra
 
 
-def _apogee_half_width(nom: _Nominal, chosen: Candidate, effects, theta, apogee_m: float) -> float | None:
+def _apogee_half_width(nom: Nominal, chosen: Candidate, effects, theta, apogee_m: float) -> float | None:
     """Half-width [m] of the apogee's 95 % interval from the parameters of ``effects`` (each
     :class:`Effect` with its values in ``theta``, the clock last): the apogee flown with each
     parameter at the ends of its 95 % interval (inside its bounds), the others at their fit, the
@@ -120,7 +115,7 @@ def _consequence(chosen: Candidate, names, d: float, band: float, half: float | 
     return lo, hi, verdict
 
 
-def _height_gain_of_air(nom: _Nominal, chosen: Candidate, spread_K: float) -> dict | None:
+def _height_gain_of_air(nom: Nominal, chosen: Candidate, spread_K: float) -> dict | None:
     """The altitude channel's gain alone (``altimeter_scale``) against the gain the day's air gives
     within its stated spread: a barometric altimeter converts pressure to height with an assumed
     temperature, so a day ``dT`` warmer than the rocket file's reads ``dT / T`` [-] high (the
@@ -145,7 +140,7 @@ def _height_gain_of_air(nom: _Nominal, chosen: Candidate, spread_K: float) -> di
             "decide": "a sounding of the day's air (or a GPS height) would tell the altimeter from the air"}
 
 
-def relevance(nom: _Nominal, chosen: Candidate, apogee_after_m: float, fit: Fit | None = None,
+def relevance(nom: Nominal, chosen: Candidate, apogee_after_m: float, fit: Fit | None = None,
                temp_spread_K: float = 5.0) -> dict:
     """What the chosen explanation does at this flight: metres of apogee, with the interval its
     parameters' 95 % intervals give (linearly), against the negligible band; and the same for each
@@ -155,7 +150,7 @@ def relevance(nom: _Nominal, chosen: Candidate, apogee_after_m: float, fit: Fit 
 
     Parameters
     ----------
-    nom : _Nominal
+    nom : Nominal
         The nominal model aligned to the log (its flight, floor and data).
     chosen : Candidate
         The chosen explanation.

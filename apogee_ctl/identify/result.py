@@ -1,13 +1,17 @@
 """What ``identify`` answers: each candidate explanation as fitted and judged, and the
 identification of a log as a whole (the cause, its checks, the instruments stage, the residuals
-before and after), with their JSON."""
+before and after), with their JSON; and the nominal model aligned on the log, which every
+candidate is judged against."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from apogee_ctl.jsonsafe import json_safe
+import numpy as np
 
-__all__ = ["Candidate", "Identification"]
+from apogee_ctl.jsonsafe import json_safe
+from .fit import Data, Evaluator, Fit
+
+__all__ = ["Candidate", "Identification", "Nominal"]
 
 
 @dataclass(frozen=True)
@@ -130,3 +134,36 @@ class Identification:
         out["floor"], out["localisation"] = self.floor, self.localisation
         out["ambiguity"], out["extension"] = list(self.ambiguity), self.extension
         return json_safe(out)
+
+
+@dataclass(frozen=True)
+class Nominal:
+    """The nominal model aligned on the log: what every candidate is judged against."""
+
+    data: Data
+    ev: Evaluator
+    tau0: np.ndarray       #: its fitted nuisances as a parameter vector (the measured lags, the clock offset last)
+    pred0: dict            #: its predictions per channel
+    chi2_0: float
+    n: int                 #: fitted samples
+    result: object         #: its simulation (:class:`~apogee_ctl.model.simulate.SimResult`)
+    floor: dict            #: the model's accuracy per channel [SI]
+    phases: dict           #: the log's phases (:func:`~apogee_ctl.identify.localise.phases`)
+    preds: dict = field(default_factory=dict, compare=False, repr=False)
+
+    def pred_of(self, f: Fit) -> dict:
+        """The predictions of a fit (computed once per candidate).
+
+        Parameters
+        ----------
+        f : Fit
+            A candidate's fit on this log.
+
+        Returns
+        -------
+        dict
+            ``{channel: (prediction [channel unit], Jacobian)}``.
+        """
+        if f.name not in self.preds:
+            self.preds[f.name] = Evaluator(self.data, f.effects).predict(f.theta)
+        return self.preds[f.name]

@@ -4,7 +4,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from itertools import combinations
 
 import numpy as np
@@ -22,7 +22,7 @@ from .fit import (BRAKE_ON_RAD, CLOCK_MAX_S, CLOCK_WIDE_S, Data, Evaluator, Fit,
                   fit_many, prepare)
 from . import localise
 from .relevance import fit_flight
-from .result import Candidate, Identification
+from .result import Candidate, Identification, Nominal
 from .relevance import relevance as judge_relevance
 
 PRUNE = localise.PRUNE_SHARE
@@ -155,29 +155,7 @@ def _check_notes(data: Data, fit: Fit | None, cands, meas, nominal=None, found=N
     return out
 
 
-@dataclass(frozen=True)
-class _Nominal:
-    """The nominal model aligned on the log: what every candidate is judged against."""
-
-    data: Data
-    ev: Evaluator
-    tau0: np.ndarray       #: its fitted clock offset, as a parameter vector
-    pred0: dict            #: its predictions per channel
-    chi2_0: float
-    n: int                 #: fitted samples
-    result: object         #: its simulation (:class:`~apogee_ctl.model.simulate.SimResult`)
-    floor: dict            #: the model's accuracy per channel [SI]
-    phases: dict           #: the log's phases (:func:`~apogee_ctl.identify.localise.phases`)
-    preds: dict = field(default_factory=dict, compare=False, repr=False)
-
-    def pred_of(self, f: Fit) -> dict:
-        """The predictions of a fit (computed once per candidate)."""
-        if f.name not in self.preds:
-            self.preds[f.name] = Evaluator(self.data, f.effects).predict(f.theta)
-        return self.preds[f.name]
-
-
-def _align_nominal(data: Data, floor: dict | None) -> _Nominal:
+def _align_nominal(data: Data, floor: dict | None) -> Nominal:
     """The nominal model on its best clock, its simulation, the floor and the log's phases."""
     nom = Evaluator(data, ())
     nom_fit = fit_effects(data, ())        # the nominal model, its clock aligned on the log
@@ -185,12 +163,12 @@ def _align_nominal(data: Data, floor: dict | None) -> _Nominal:
         raise SolverError(f"aligning the nominal model on the log failed: {nom_fit.status}")
     tau0 = nom_fit.theta
     nominal_res = fit_flight(data, nom, tau0)
-    return _Nominal(data, nom, tau0, nom.predict(tau0), nom_fit.chi2, nom_fit.n, nominal_res,
+    return Nominal(data, nom, tau0, nom.predict(tau0), nom_fit.chi2, nom_fit.n, nominal_res,
                     localise.floors(data, nominal_res.apogee_agl_m, floor),
                     localise.phases(data, nominal_res.t_rail_exit_s, float(tau0[-1])))
 
 
-def _order_candidates(nom: _Nominal, cands) -> tuple[list, dict, dict, list]:
+def _order_candidates(nom: Nominal, cands) -> tuple[list, dict, dict, list]:
     """Localisation before fitting: the candidates by the share of the nominal chi-square one
     linear step removes, without those that cannot reach the floor.
 
@@ -206,7 +184,7 @@ def _order_candidates(nom: _Nominal, cands) -> tuple[list, dict, dict, list]:
     return kept, screen, cols, pruned
 
 
-def _sweep_singles(nom: _Nominal, cands, bar) -> list[Fit]:
+def _sweep_singles(nom: Nominal, cands, bar) -> list[Fit]:
     """Each candidate fitted alone (with the clock), from its start and the nominal clock."""
     singles = fit_many(nom.data, [{"effects": (e,), "x0": np.concatenate([e.start, nom.tau0]), **e.extra.get("fit", {})}
                                   for e in cands])
@@ -214,7 +192,7 @@ def _sweep_singles(nom: _Nominal, cands, bar) -> list[Fit]:
     return singles
 
 
-def _judge(nom: _Nominal, f: Fit, ref_chi2: float, ref_k: int, tests: int, ref_pred=None) -> Candidate:
+def _judge(nom: Nominal, f: Fit, ref_chi2: float, ref_k: int, tests: int, ref_pred=None) -> Candidate:
     """A fit as a candidate: its gain over the reference (the nominal, or the best single),
     the statistical test, and whether it explains more than the model's accuracy."""
     if not f.success:
@@ -238,7 +216,7 @@ def _judge(nom: _Nominal, f: Fit, ref_chi2: float, ref_k: int, tests: int, ref_p
                      screened=screened and ok and above > 1.0, above_floor=above, above_floor_where=where)
 
 
-def _pair_plan(nom: _Nominal, singles, cand_s, order, sig_singles, cols, max_pairs: int, pair_bases: int) -> list:
+def _pair_plan(nom: Nominal, singles, cand_s, order, sig_singles, cols, max_pairs: int, pair_bases: int) -> list:
     """Which pairs of singles (indices) to fit.
 
     Every pair among the best few singles that pass the (uncorrected) test (a pair can be far
@@ -288,7 +266,7 @@ def _pair_plan(nom: _Nominal, singles, cand_s, order, sig_singles, cols, max_pai
         parallel(cols[singles[a].name], cols[singles[b].name]) >= ALIAS_COS)]
 
 
-def _pair_stage(nom: _Nominal, singles, cand_s, cols, max_pairs: int, pair_bases: int, bar) -> tuple[list, list]:
+def _pair_stage(nom: Nominal, singles, cand_s, cols, max_pairs: int, pair_bases: int, bar) -> tuple[list, list]:
     """Second effects, and the ranked explanations.
 
     Returns ``(pairs, ranked)``: the fitted pairs as ``(Fit, Candidate)`` and the explanations
@@ -342,7 +320,7 @@ class _Heldout:
     notes: tuple
 
 
-def _heldout_choice(nom: _Nominal, ranked, split_fractions, max_heldout: int, bar, singles=()) -> _Heldout:
+def _heldout_choice(nom: Nominal, ranked, split_fractions, max_heldout: int, bar, singles=()) -> _Heldout:
     """Held-out prediction, from several origins (rolling-origin validation: one split alone is
     a coin toss on a real flight): fit on the early part, predict the rest and the apogee; the
     first ranked explanation whose late residuals are in sum no larger (within
@@ -445,7 +423,7 @@ def _heldout_choice(nom: _Nominal, ranked, split_fractions, max_heldout: int, ba
     return _Heldout(splits, masks, err0, heldout, None, None, None, tuple(notes))
 
 
-def _none_note(nom: _Nominal, cand_s) -> str:
+def _none_note(nom: Nominal, cand_s) -> str:
     """Why no effect is named: the residual is within the model's accuracy."""
     data, fl, ap0 = nom.data, nom.floor, nom.result.apogee_agl_m
     within = ", ".join(f"{c} {fl[c]:.3g} {data_units(c)} RMS" for c in data.channels)
@@ -456,7 +434,7 @@ def _none_note(nom: _Nominal, cand_s) -> str:
         f"({best_c.above_floor_where})" if best_c is not None else "")
 
 
-def _ambiguity(nom: _Nominal, ho: _Heldout, cands, cand_s) -> tuple[list, tuple]:
+def _ambiguity(nom: Nominal, ho: _Heldout, cands, cand_s) -> tuple[list, tuple]:
     """The checks of the answer (weather, drag build-up, effects the log cannot tell apart) as
     notes, and the ambiguity sets with the figures of each member."""
     from .checks import ambiguity_sets
@@ -468,7 +446,7 @@ def _ambiguity(nom: _Nominal, ho: _Heldout, cands, cand_s) -> tuple[list, tuple]
             tuple(ambiguity_sets(data, ho.fit, cands, cand_s, found)))
 
 
-def _extension(nom: _Nominal, ho: _Heldout, pred1) -> dict:
+def _extension(nom: Nominal, ho: _Heldout, pred1) -> dict:
     """A structured residual above the model's accuracy left by the answer (the nominal model or
     the library's cause): the correction beyond the library against it."""
     from .extend import extension as fit_extension
@@ -659,7 +637,7 @@ def _without_measured_lags(cands, data: Data) -> list:
     return [e for e in cands if e.extra.get("filter", (None,))[0] not in measured]
 
 
-def _prediction_gap(nom: _Nominal, fa: Fit, fb: Fit) -> float:
+def _prediction_gap(nom: Nominal, fa: Fit, fb: Fit) -> float:
     """Largest RMS difference of two fits' predictions over phases and channels, in floors [-]."""
     fl = nom.floor
     pa, pb = nom.pred_of(fa), nom.pred_of(fb)
@@ -672,7 +650,7 @@ def _prediction_gap(nom: _Nominal, fa: Fit, fb: Fit) -> float:
     return worst
 
 
-def _simplest(nom: _Nominal, ho: _Heldout, singles) -> _Heldout:
+def _simplest(nom: Nominal, ho: _Heldout, singles) -> _Heldout:
     """A pair whose predictions one of its own effects alone matches within the model's accuracy
     everywhere is that effect (the second one explains less than the floor)."""
     if ho.fit is None or len(ho.fit.effects) < 2:
@@ -694,7 +672,7 @@ def _simplest(nom: _Nominal, ho: _Heldout, singles) -> _Heldout:
                                apogee_error_m=h.get("apogee_error_m"), notes=ho.notes + (note,))
 
 
-def _within_spread(nom: _Nominal, ho: _Heldout, cand_s, ambiguity, spread_K: float) -> list[dict]:
+def _within_spread(nom: Nominal, ho: _Heldout, cand_s, ambiguity, spread_K: float) -> list[dict]:
     """On a barometer-only log, the day's air temperature inside its stated spread that explains
     the log too (significant on its own): the answer leans on the assumed temperature, an
     ambiguity set with that input named."""
@@ -712,7 +690,7 @@ def _within_spread(nom: _Nominal, ho: _Heldout, cand_s, ambiguity, spread_K: flo
                              f"the site temperature's +-{spread_K:g} K spread)"}]
 
 
-def _near_equal(nom: _Nominal, ho: _Heldout, fits, ambiguity) -> list[dict]:
+def _near_equal(nom: Nominal, ho: _Heldout, fits, ambiguity) -> list[dict]:
     """Explanations the model's accuracy cannot tell from the chosen one, parallel or not: each
     significant alternative whose predictions differ from the chosen one's by less than the floor
     in every phase and channel (RMS)."""
@@ -731,7 +709,7 @@ def _near_equal(nom: _Nominal, ho: _Heldout, fits, ambiguity) -> list[dict]:
     return out
 
 
-def _floor_sensitivity(nom: _Nominal, cand_s, chosen, left: float, verdict: str) -> dict:
+def _floor_sensitivity(nom: Nominal, cand_s, chosen, left: float, verdict: str) -> dict:
     """The decision at half and twice the floor (the floor test of each candidate and of the
     residual left recomputed; the fits are the same)."""
     out = {}
@@ -783,7 +761,7 @@ def _named_with_aliases(name: str, ambiguity) -> str:
                           for alt, a in alts)
 
 
-def _assemble(nom: _Nominal, cands, cand_s, pairs, ho: _Heldout, screen, pruned, floor, extend: bool,
+def _assemble(nom: Nominal, cands, cand_s, pairs, ho: _Heldout, screen, pruned, floor, extend: bool,
               t_start: float, singles=(), temp_spread_K: float = 5.0) -> Identification:
     """The answer: the chosen explanation (or none), its checks, ambiguity, the extension beyond
     the library, the residuals before and after, and every candidate with its held-out figures."""
