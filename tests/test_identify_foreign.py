@@ -193,7 +193,7 @@ def _identify_at(model, hidden, rate_hz, seed=1, **kw):
 @pytest.mark.parametrize("hidden, lag", [(Hidden(shared_lag_s=0.45), 0.45),
                                          pytest.param(Hidden(clock_offset_s=0.5), 0.5, marks=pytest.mark.slow),
                                          pytest.param(Hidden(clock_offset_s=-0.5), None, marks=pytest.mark.slow)])
-def test_a_lag_on_the_one_channel_is_said_with_the_logs_zero(model, hidden, lag):
+def test_a_lag_on_the_one_channel_is_said_with_the_logs_zero(model, hidden, lag, capsys):
     # reference: the independent simulator's barometer-only log (50 Hz) with a 0.45 s first-order
     # filter on its one channel, or a log whose zero is 0.5 s before (or after) lift-off. To first
     # order a lag is a time shift (its second-order part, about 10 m through the boost's edges, is
@@ -214,3 +214,8 @@ def test_a_lag_on_the_one_channel_is_said_with_the_logs_zero(model, hidden, lag)
     assert [e["verdict"] for e in readings] == ["undecided"], res.instruments["estimates"]
     assert readings[0]["value"] == pytest.approx(said, abs=0.005)
     assert "undecided: height_lag_s" in res.instruments["summary"]
+    # and the command line prints it (no interval: "-")
+    from apogee_ctl.cli.identify import _print_instruments
+    _print_instruments(res.instruments)
+    out = capsys.readouterr().out
+    assert "height_lag_s" in out and "95 % [-, -]  undecided" in out, out

@@ -163,6 +163,13 @@ def test_a_measured_lags_column_is_the_derivative_of_the_predictions(model):
     r, J = ev.residuals(theta)
     assert r[-1] == pytest.approx((0.31 - 0.3) / 0.02)
     assert J[-1].tolist() == pytest.approx([1 / 0.02, 0.0])
+    # a lag the instruments gave no finite interval is handed over held at its value, and said so
+    # (not dropped); a lag on a channel the log does not have is not handed over
+    from apogee_ctl.identify.select import LAG_HELD_SD, _handed_over
+    bare = prepare(model, log)
+    held = _handed_over(bare, (("height_lag_s", 0.2, 0.0, ("altitude_agl",)), ("accel_lag_s", 0.1, 0.01, ("pressure",))))
+    assert held.known_lags == (("height_lag_s", 0.2, LAG_HELD_SD, ("altitude_agl",)),)
+    assert "height_lag_s held at its value" in held.notes[-1], held.notes[-1]
 
 
 #: the benchmark's drawn rocket of seed 2026, independent log 88 (AeroTech M2400T, a 268 m, 17.2 C

@@ -223,7 +223,8 @@ class Instruments:
         Returns
         -------
         tuple of (str, float, float, tuple)
-            ``(name, lag [s], its standard deviation [s], channels)``, in :meth:`lags`' order.
+            ``(name, lag [s], its standard deviation [s], channels)``, in :meth:`lags`' order; the
+            standard deviation 0 where the interval is not finite (the lag is then held at its value).
         """
         out = []
         for e in self.named:
@@ -232,8 +233,7 @@ class Instruments:
             chans = tuple(c for c in self.channels if e.name == "shared_lag_s"
                           or (c == "accel_axial") == (e.name == "accel_lag_s"))
             sd = (float(e.ci95[1]) - float(e.ci95[0])) / (2 * 1.959964)
-            if chans and e.value > 0.0 and np.isfinite(sd) and sd > 0.0:
-                out.append((e.name, float(e.value), sd, chans))
+            out.append((e.name, float(e.value), sd if np.isfinite(sd) and sd > 0.0 else 0.0, chans))
         return tuple(out)
 
     def to_json(self) -> dict:

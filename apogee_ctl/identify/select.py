@@ -603,8 +603,8 @@ def _zero_or_lag(res: Identification, data: Data) -> Identification:
             "lift-off's time would")
     ins = res.instruments
     if ins:
-        reading = {"name": "height_lag_s", "value": -off, "ci95": None, "unit": "s", "band": None,
-                   "speed_error_mps": None, "speed_ci95": None, "verdict": "undecided",
+        reading = {"name": "height_lag_s", "value": -off, "ci95": [None, None], "unit": "s", "band": None,
+                   "speed_error_mps": None, "speed_ci95": [None, None], "verdict": "undecided",
                    "meaning": f"the fit's clock: {text}"}
         ins = {**ins, "estimates": list(ins.get("estimates", [])) + [reading],
                "summary": f"{ins.get('summary', '')}; undecided: height_lag_s {-off:.3g} s, or the log's zero "
@@ -612,21 +612,28 @@ def _zero_or_lag(res: Identification, data: Data) -> Identification:
     return dataclasses.replace(res, answer=f"{res.answer} ({text})", notes=tuple(res.notes) + (text,), instruments=ins)
 
 
+LAG_HELD_SD = 1e-4  #: the prior's spread of a lag the instruments gave no finite interval: held at its value [s]
+
+
 def _handed_over(data: Data, lags) -> Data:
     """``data`` whose predictions go through the lags the instruments stage named
     (:meth:`~apogee_ctl.identify.instruments.Instruments.lag_priors`): the airframe fit runs on the
     channels as the instruments read them, each lag a nuisance of every fit with the instruments'
     interval as its prior (the accelerometer's bias and scale are corrections of the log)."""
-    known = []
+    known, held = [], []
     for name, lag, sd, chans in lags:
         chans = tuple(c for c in chans if c in data.channels)
         if chans:
+            if sd <= 0.0:          # no finite interval: held at its value (a prior this narrow)
+                held.append(name)
+                sd = LAG_HELD_SD
             known.append((name, lag, sd, chans))
     if not known:
         return data
     note = ("instruments: the airframe fit's predictions lagged by what the instruments stage named, each fitted "
             "with its interval as a prior: " +
-            ", ".join(f"{name} {lag:.3g} +- {sd:.2g} s ({', '.join(chans)})" for name, lag, sd, chans in known))
+            ", ".join(f"{name} {lag:.3g} +- {sd:.2g} s ({', '.join(chans)})" for name, lag, sd, chans in known) +
+            "".join(f"; {name} held at its value (the instruments gave it no finite interval)" for name in held))
     return dataclasses.replace(data, known_lags=tuple(known), notes=data.notes + (note,))
 
 
