@@ -264,6 +264,32 @@ def test_rise_gap_is_the_uniform_phase_of_a_step_and_the_corners_of_a_ramp():
     assert mean == pytest.approx(-0.39 + 0.14625, abs=0.03) and sd < 0.1, (mean, sd)
 
 
+def test_liftoff_is_the_rises_foot_whatever_the_pads_noise(model):
+    # reference: a 10 Hz accelerometer at rest on the rail for 2 s (g along the rail plus white
+    # noise of 0.35 m/s^2), lift-off exactly at the sample at t = 0, 97 m/s^2 from the next sample
+    # on. The reconstruction starts at the rise's foot, the rest sample at t = 0, in every one of
+    # 200 noise seeds (to 1e-9 s); and its speed 1 s later is the noise-free log's within the
+    # noise's own integral (4 sigma of 0.35 m/s^2 x sqrt(0.1 s x 1 s)). A walk back while a sample
+    # merely exceeds g followed the pad's noise: half the seeds started 0.1-0.3 s early, and the
+    # launch's speed prior, placed in the gap after the start, was given on the pad (a clock
+    # reading biased by -0.0011 on 10 Hz logs of the independent simulator and the third truth)
+    import math
+    import numpy as np
+    from apogee_ctl.identify.kinematics import gravity_line, path_elevation, reconstruct
+    ge = gravity_line(model)[0] * math.sin(path_elevation(math.radians(model.cfg.site.rail_angle_deg)))
+    t = np.round(np.arange(-2.0, 3.0, 0.1), 9)
+    clean = np.where(t <= 0.0, ge, 97.0)
+    theta = np.zeros(8)
+    v_clean = reconstruct(model, t, clean, theta, 1.0, 0.35)
+    assert v_clean["t_lift"] == pytest.approx(0.0, abs=1e-9)
+    rng = np.random.default_rng(7)
+    for seed in range(200):
+        noisy = clean + rng.normal(0.0, 0.35, len(t))
+        rec = reconstruct(model, t, noisy, theta, 1.0, 0.35)
+        assert rec["t_lift"] == pytest.approx(0.0, abs=1e-9), (seed, rec["t_lift"])
+        assert abs(rec["v"][-1] - v_clean["v"][-1]) < 4 * 0.35 * math.sqrt(0.1 * 1.0), seed
+
+
 @pytest.mark.parametrize("sim", ["independent", "third"])
 def test_no_one_g_error_named_on_clean_low_rate_logs(model, truth, sim):
     # reference: clean 10 Hz logs (altitude and accelerometer, no pad) of the independent simulator

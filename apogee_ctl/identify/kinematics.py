@@ -21,6 +21,9 @@ __all__ = ["DT_S", "KIN_PARAMS", "gravity_line", "reconstruct", "path_elevation"
            "rw_covariance"]
 
 DT_S = 0.02            #: step of the reconstruction [s]
+#: a point of the accelerometer is at rest within this many of its noise's sigma above g along the
+#: rail (:func:`reconstruct`'s lift-off: a rest sample exceeds it with probability 0.13 %)
+REST_SIGMAS = 3.0
 #: the kinematic parameters, in the order :func:`reconstruct` takes them: name, unit, start, scale, bounds
 KIN_PARAMS = (("accel_bias", "m/s^2", 0.0, 0.1, (-5.0, 5.0)),
         ("accel_scale", "-", 0.0, 0.01, (-0.3, 0.3)),
@@ -88,8 +91,14 @@ def reconstruct(model: FlightModel, t_a, a_m, theta, tau_end: float, sigma_a: fl
     if i_start is None:
         over = f > ge + max(3 * sigma_a, 2.0)
         i0 = int(np.argmax(over)) if over.any() else len(f) - 1
-        while i0 > 0 and f[i0 - 1] > ge:
+        # back to the rise's foot: the last point within the rest's noise, from which the samples'
+        # interpolation rises (what :func:`~apogee_ctl.identify.boost_edges.rise_gap` counts the
+        # launch's speed beyond). A walk back while the force merely exceeds g along the rail
+        # would follow the pad's noise, each rest sample above it by chance, and start the flight
+        # samples early; a start on the first point above rest would drop the rise's first step.
+        while i0 > 0 and f[i0 - 1] > ge + REST_SIGMAS * sigma_a:
             i0 -= 1
+        i0 = max(i0 - 1, 0)
     else:
         i0 = min(int(i_start), len(f) - 1)
     if dv != 0.0:           # the launch gap's missing (or surplus) speed, over the gap after lift-off
