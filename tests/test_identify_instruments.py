@@ -288,6 +288,9 @@ def test_liftoff_is_the_rises_foot_whatever_the_pads_noise(model):
         rec = reconstruct(model, t, noisy, theta, 1.0, 0.35)
         assert rec["t_lift"] == pytest.approx(0.0, abs=1e-9), (seed, rec["t_lift"])
         assert abs(rec["v"][-1] - v_clean["v"][-1]) < 4 * 0.35 * math.sqrt(0.1 * 1.0), seed
+    # and a log at rest throughout has no lift-off: its path stays on the pad (no step is flown)
+    rest = reconstruct(model, t, np.full(len(t), ge) + rng.normal(0.0, 0.35, len(t)), theta, 3.0, 0.35)
+    assert not np.any(rest["h"]) and not np.any(rest["v"])
 
 
 @pytest.mark.parametrize("sim", ["independent", "third"])

@@ -98,7 +98,8 @@ def reconstruct(model: FlightModel, t_a, a_m, theta, tau_end: float, sigma_a: fl
         # samples early; a start on the first point above rest would drop the rise's first step.
         while i0 > 0 and f[i0 - 1] > ge + REST_SIGMAS * sigma_a:
             i0 -= 1
-        i0 = max(i0 - 1, 0)
+        if over.any():
+            i0 = max(i0 - 1, 0)
     else:
         i0 = min(int(i_start), len(f) - 1)
     if dv != 0.0:           # the launch gap's missing (or surplus) speed, over the gap after lift-off
